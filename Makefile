@@ -1,0 +1,36 @@
+# AAC-JAX.  `make demo` and `make test` install what they need into .venv themselves.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export PYTHONUNBUFFERED := 1
+
+.PHONY: help install test demo bench-cpu clean
+
+help:
+	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
+	@echo "make test       the CPU test suite"
+	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
+	@echo "make install    create .venv and install aac-jax with its dev extra"
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+test: $(STAMP)
+	$(VENV)/bin/pytest tests
+
+demo: $(STAMP)
+	$(VENV)/bin/aac-jax train --env mass_spring_damper --her future \
+	  --train-adviser 1,0,0 --eval-adviser 1,0,0 --eval-adviser 1.3,0.1,0.1 \
+	  --seeds 3 --total-steps 30000 --out runs/demo --overwrite
+
+bench-cpu: $(STAMP)
+	$(PY) experiments/bench_cpu.py --out results/bench_cpu.json
+
+clean:
+	rm -rf runs/demo .pytest_cache

@@ -1,0 +1,53 @@
+"""Orbax checkpoints of trained SAC states, with the config saved beside them."""
+from __future__ import annotations
+
+import json
+import os
+from typing import Any
+
+import jax
+import orbax.checkpoint as ocp
+
+from aac_jax import config as config_lib
+
+CONFIG_FILE = "config.json"
+CHECKPOINT_DIR = "checkpoint"
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint is missing or does not match the program."""
+
+
+def save(directory: str, sac_state: Any, metadata: dict) -> str:
+    """Write ``sac_state`` (any pytree of arrays) and ``metadata`` (JSON) under ``directory``."""
+    directory = os.path.abspath(directory)
+    os.makedirs(directory, exist_ok=True)
+    path = os.path.join(directory, CHECKPOINT_DIR)
+    checkpointer = ocp.StandardCheckpointer()
+    checkpointer.save(path, sac_state)
+    checkpointer.wait_until_finished()
+    with open(os.path.join(directory, "checkpoint_meta.json"), "w") as f:
+        json.dump(metadata, f, indent=2)
+    return path
+
+
+def load_config(run_dir: str) -> config_lib.TrainConfig:
+    """The TrainConfig a run was made with (its ``config.json``)."""
+    path = os.path.join(run_dir, CONFIG_FILE)
+    if not os.path.isfile(path):
+        raise CheckpointError(f"no {CONFIG_FILE} in {run_dir!r}: not an aac-jax run directory")
+    with open(path) as f:
+        data = json.load(f)
+    return config_lib.from_dict(data["train_config"])
+
+
+def restore(run_dir: str, target: Any) -> Any:
+    """Restore the checkpoint of ``run_dir`` into the structure of ``target`` (arrays or ShapeDtypeStructs)."""
+    path = os.path.join(os.path.abspath(run_dir), CHECKPOINT_DIR)
+    if not os.path.isdir(path):
+        raise CheckpointError(f"no checkpoint in {run_dir!r} (expected {path})")
+    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), target)
+    try:
+        return ocp.StandardCheckpointer().restore(path, abstract)
+    except Exception as err:  # orbax raises several types for a mismatch
+        raise CheckpointError(f"checkpoint in {run_dir!r} does not match this program: {err}") from None

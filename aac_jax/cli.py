@@ -1,0 +1,208 @@
+"""The ``aac-jax`` command line.
+
+Commands:
+  train   train SAC / SAC+HER with a training adviser, evaluate every evaluation adviser
+  envs    list the registered environments and their spaces
+
+Every field of TrainConfig and Hyperparameters is a flag (``--total-steps``,
+``--q-lr`` ...), documented from the field's docstring.  Errors in the input end
+with one line on stderr, exit status 2, and no output directory.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import shlex
+import sys
+
+from aac_jax import adviser as adviser_lib
+from aac_jax import config as config_lib
+
+_SPECIAL = {"env_overrides", "hyper", "hidden_sizes", "train_adviser", "eval_advisers", "her_relabel_prob"}
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _bool(text: str) -> bool:
+    low = str(text).lower()
+    if low in ("1", "true", "yes", "on"):
+        return True
+    if low in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true/false, got {text!r}")
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _gains(text: str):
+    try:
+        return adviser_lib.parse_gains(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _add_dataclass_flags(parser, cls, group_title):
+    group = parser.add_argument_group(group_title)
+    docs = config_lib.field_docs(cls)
+    for field in dataclasses.fields(cls):
+        if field.name in _SPECIAL or field.name in ("env", "her"):
+            continue
+        default = field.default
+        kind = {bool: _bool, int: int, float: _finite_float, str: str}[type(default)]
+        group.add_argument(_flag(field.name), type=kind, default=None, metavar=type(default).__name__.upper(),
+                           help=f"{docs.get(field.name, '')} (default: {default})")
+
+
+def _env_override(text: str):
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"env settings are NAME=VALUE, got {text!r}")
+    key, value = text.split("=", 1)
+    try:
+        parsed = json.loads(value)
+    except json.JSONDecodeError:
+        parsed = value
+    if isinstance(parsed, list):
+        parsed = config_lib._tuplify(parsed)
+    return key.strip(), parsed
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="aac-jax", description="Adviser-Actor-Critic in JAX.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    train = sub.add_parser("train", help="train and evaluate; writes a run directory",
+                           description="Train SAC/SAC+HER with a PID training adviser on an env, vmapped over "
+                                       "seeds, and evaluate every evaluation adviser on the same weights.")
+    train.add_argument("--env", default="mass_spring_damper", help="env name (see `aac-jax envs`)")
+    train.add_argument("--env-set", type=_env_override, action="append", default=[], metavar="NAME=VALUE",
+                       help="override an env constant, e.g. --env-set max_steps=500 (repeatable)")
+    train.add_argument("--her", default="future", help=f"HER strategy: {', '.join(config_lib.HER_STRATEGIES)}")
+    train.add_argument("--train-adviser", type=_gains, default=None, metavar="KP,KI,KD[,T]",
+                       help="PID gains of the behaviour policy's adviser (default 1,0,0 = none)")
+    train.add_argument("--eval-adviser", type=_gains, action="append", default=None, metavar="KP,KI,KD[,T]",
+                       help="an evaluation adviser (repeatable; default: 1,0,0 and 1.3,0.1,0.1)")
+    train.add_argument("--her-relabel-prob", type=_finite_float, default=None,
+                       help="fraction of relabelled samples (default k/(k+1))")
+    train.add_argument("--hidden-sizes", default=None, metavar="W,W",
+                       help="hidden layer widths (default 128,128)")
+    train.add_argument("--seeds", type=_positive_int, default=1, help="number of seeds trained together")
+    train.add_argument("--seed", type=int, default=1, help="first seed number (seeds are seed..seed+N-1)")
+    train.add_argument("--out", default=None, help="run directory to write (default: runs/<env>-<her>)")
+    train.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--config", default=None, help="start from a config.json of an earlier run")
+    _add_dataclass_flags(train, config_lib.TrainConfig, "training settings (static)")
+    _add_dataclass_flags(train, config_lib.Hyperparameters, "hyperparameters (traced)")
+
+    envs = sub.add_parser("envs", help="list environments and their spaces")
+    envs.add_argument("--json", action="store_true", help="print JSON")
+    return parser
+
+
+def config_from_args(args) -> config_lib.TrainConfig:
+    if args.config:
+        from aac_jax import checkpoint
+        base = checkpoint.load_config(os.path.dirname(os.path.abspath(args.config))) \
+            if os.path.basename(args.config) == checkpoint.CONFIG_FILE else checkpoint.load_config(args.config)
+    else:
+        base = config_lib.TrainConfig()
+    hyper_updates = {}
+    for field in dataclasses.fields(config_lib.Hyperparameters):
+        value = getattr(args, field.name, None)
+        if value is not None and field.name not in ("train_adviser", "eval_advisers"):
+            hyper_updates[field.name] = value
+    if args.train_adviser is not None:
+        hyper_updates["train_adviser"] = args.train_adviser
+    if args.eval_adviser:
+        hyper_updates["eval_advisers"] = tuple(args.eval_adviser)
+    updates = {"env": args.env, "her": args.her}
+    for field in dataclasses.fields(config_lib.TrainConfig):
+        if field.name in _SPECIAL or field.name in ("env", "her"):
+            continue
+        value = getattr(args, field.name, None)
+        if value is not None:
+            updates[field.name] = value
+    if args.hidden_sizes:
+        try:
+            updates["hidden_sizes"] = tuple(int(w) for w in args.hidden_sizes.split(","))
+        except ValueError:
+            raise ValueError(f"--hidden-sizes must be integers like 128,128, got {args.hidden_sizes!r}") from None
+    if args.env_set:
+        updates["env_overrides"] = tuple(args.env_set)
+    hyper = dataclasses.replace(base.hyper, **hyper_updates)
+    return dataclasses.replace(base, hyper=hyper, **updates)
+
+
+def cmd_train(args) -> int:
+    from aac_jax import results, runner
+
+    config = config_from_args(args)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    out = args.out or os.path.join("runs", f"{config.env}-{config.her}")
+    command = "aac-jax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    result = runner.run(config, seeds, out, overwrite=args.overwrite, show_progress=not args.no_progress,
+                        command=command)
+    print(f"\n{config.env}, HER={config.her}, training adviser "
+          f"{results.adviser_label(config.hyper.train_adviser)}, "
+          f"{len(seeds)} seeds, final evaluation ({result.wall_time:.0f} s, {result.compile_time:.0f} s of it compiling):")
+    print(result.table)
+    print(f"\nwrote {result.out_dir}")
+    return 0
+
+
+def cmd_envs(args) -> int:
+    from aac_jax import envs
+
+    listing = {name: envs.make(name).spaces() for name in envs.names()}
+    if args.json:
+        print(json.dumps(listing, indent=2))
+        return 0
+    for name, spaces in listing.items():
+        print(f"{name}: observation {spaces['observation']}, goal {spaces['goal']}, action {spaces['action']} "
+              f"in [-1, 1], dt {spaces['dt']} s, {spaces['max_steps']} steps, "
+              f"{spaces['eval_episodes']} evaluation episodes")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "train":
+            return cmd_train(args)
+        if args.command == "envs":
+            return cmd_envs(args)
+    except (ValueError, RuntimeError) as err:  # bad input: one clear line, nothing written
+        print(f"aac-jax: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("aac-jax: interrupted; no output written", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

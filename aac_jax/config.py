@@ -1,0 +1,243 @@
+"""Training configuration: static fields and traced fields kept apart.
+
+* :class:`TrainConfig` holds what changes the compiled program (sizes, loop
+  counts, the env, the HER strategy).  It is frozen and hashable.
+* :class:`Hyperparameters` holds what may differ between runs of one compiled
+  program (learning rates, discount, adviser gains).  :func:`traced_hparams`
+  turns it into the :class:`HParams` pytree that ``train(key, hparams)`` takes,
+  so a sweep can ``jax.vmap`` over it.
+
+Derived values (relabel probability, target entropy) are computed by functions,
+never written back into a config.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from aac_jax import adviser as adviser_lib
+
+HER_STRATEGIES = ("none", "final", "future", "episode")
+ACTIVATIONS = ("selu", "silu", "relu", "elu", "tanh")
+CRITIC_LOSSES = ("huber", "mse")
+
+Gains = tuple  # (kp, ki, kd, T)
+
+
+@dataclasses.dataclass(frozen=True)
+class Hyperparameters:
+    """Traced settings: a batch of these runs in one compiled program."""
+
+    gamma: float = 0.995
+    """Discount factor."""
+    tau: float = 0.005
+    """Polyak factor of the target critics' soft update."""
+    q_lr: float = 5e-4
+    """Adam learning rate of the twin critics."""
+    actor_lr: float = 3e-4
+    """Adam learning rate of the actor."""
+    alpha_lr: float = 3e-4
+    """Adam learning rate of the entropy temperature."""
+    initial_alpha: float = 0.2
+    """Initial entropy temperature (a raw parameter, as in the authors' code, not its log)."""
+    her_relabel_prob: Optional[float] = None
+    """Fraction of sampled transitions given a HER goal; None = k/(k+1) from her_k (0 when her='none')."""
+    train_adviser: Gains = adviser_lib.IDENTITY_GAINS
+    """(Kp, Ki, Kd, T) of the adviser used by the behaviour policy while training."""
+    eval_advisers: tuple = (adviser_lib.IDENTITY_GAINS, (1.3, 0.1, 0.1, 0.1))
+    """(Kp, Ki, Kd, T) of every adviser evaluated on the same weights."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Static settings of one training program (paper defaults, REFERENCE.md section 2)."""
+
+    env: str = "mass_spring_damper"
+    """Registered env name (see `aac-jax envs`)."""
+    env_overrides: tuple = ()
+    """Env config overrides as ((field, value), ...)."""
+    total_steps: int = 52_000
+    """Environment steps per run (52 "episodes" of 1000 steps)."""
+    learning_starts: int = 1000
+    """Transitions collected before the first gradient update."""
+    random_warmup: bool = True
+    """Act uniformly at random until learning starts."""
+    batch_size: int = 64
+    """Minibatch size of every gradient update."""
+    buffer_size: int = 1_000_000
+    """Replay capacity in transitions, per run."""
+    updates_per_step: int = 1
+    """Gradient updates per environment step (UTD ratio)."""
+    hidden_sizes: tuple = (128, 128)
+    """Hidden layer widths of actor and critics (plus the output layer: 3 layers)."""
+    activation: str = "selu"
+    """Hidden activation: selu (authors' code), silu (paper text), relu, elu, tanh."""
+    critic_loss: str = "huber"
+    """Critic regression loss: huber (smooth L1, authors' code) or mse."""
+    initial_log_std: float = 0.0
+    """Initial value of the actor's state-independent log standard deviation."""
+    her: str = "future"
+    """HER strategy: none, final, future or episode."""
+    her_k: int = 4
+    """Relabelled goals per real one (sets the relabel probability k/(k+1))."""
+    recompute_termination: bool = True
+    """Recompute the done flag of relabelled transitions with the env's rule (the authors do not)."""
+    advised_updates: bool = False
+    """Feed the adviser's output, not the plain error, to the learning updates too."""
+    eval_interval: int = 1000
+    """Steps between evaluations; also the chunk length of run_chunk.  Must divide total_steps."""
+    eval_horizon: int = 1000
+    """Fixed length of every evaluation episode (they do not stop at success)."""
+    steady_state_window: int = 200
+    """The sound steady-state error is the mean error over this many final steps."""
+    settle_band: float = 0.05
+    """Settling band, as a fraction of the initial error."""
+    scan_unroll: int = 1
+    """Unroll factor of the training scan."""
+    hyper: Hyperparameters = Hyperparameters()
+    """The traced settings (defaults of every run of this program)."""
+
+
+@struct.dataclass
+class HParams:
+    """The traced settings as a pytree of arrays (vmappable)."""
+
+    gamma: jax.Array
+    tau: jax.Array
+    q_lr: jax.Array
+    actor_lr: jax.Array
+    alpha_lr: jax.Array
+    initial_alpha: jax.Array
+    her_relabel_prob: jax.Array
+    train_adviser: adviser_lib.PIDAdviser
+    eval_advisers: adviser_lib.PIDAdviser
+
+
+def relabel_probability(config: TrainConfig, hyper: Optional[Hyperparameters] = None) -> float:
+    """The HER relabel probability implied by the config."""
+    hyper = hyper or config.hyper
+    if config.her == "none":
+        return 0.0
+    if hyper.her_relabel_prob is not None:
+        return float(hyper.her_relabel_prob)
+    return config.her_k / (config.her_k + 1.0)
+
+
+def _pid(gains, what: str) -> adviser_lib.PIDAdviser:
+    gains = tuple(gains)
+    if len(gains) == 3:
+        gains = gains + (adviser_lib.IDENTITY_GAINS[3],)
+    if len(gains) != 4:
+        raise ValueError(f"{what} must be (kp, ki, kd) or (kp, ki, kd, T), got {gains!r}")
+    try:
+        return adviser_lib.PID(*gains)
+    except ValueError as err:
+        raise ValueError(f"{what}: {err}") from None
+
+
+def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None) -> HParams:
+    """Turn (static config, Python hyperparameters) into the traced HParams pytree."""
+    hyper = hyper or config.hyper
+    f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
+    return HParams(
+        gamma=f32(hyper.gamma),
+        tau=f32(hyper.tau),
+        q_lr=f32(hyper.q_lr),
+        actor_lr=f32(hyper.actor_lr),
+        alpha_lr=f32(hyper.alpha_lr),
+        initial_alpha=f32(hyper.initial_alpha),
+        her_relabel_prob=f32(relabel_probability(config, hyper)),
+        train_adviser=_pid(hyper.train_adviser, "train adviser"),
+        eval_advisers=adviser_lib.stack([_pid(g, "eval adviser") for g in hyper.eval_advisers]),
+    )
+
+
+def stack_hparams(items: list[HParams]) -> HParams:
+    """Stack HParams along a new leading axis, for jax.vmap(train)(keys, hparams)."""
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *items)
+
+
+def target_entropy(action_size: int) -> float:
+    """SAC's target entropy: minus the action dimension."""
+    return -float(action_size)
+
+
+def validate(config: TrainConfig) -> None:
+    """Raise ValueError with a clear message on any inconsistent setting."""
+    def need(cond, msg):
+        if not cond:
+            raise ValueError(msg)
+
+    need(config.her in HER_STRATEGIES, f"unknown HER strategy {config.her!r}; valid: {', '.join(HER_STRATEGIES)}")
+    need(config.activation in ACTIVATIONS, f"unknown activation {config.activation!r}; valid: {', '.join(ACTIVATIONS)}")
+    need(config.critic_loss in CRITIC_LOSSES, f"unknown critic loss {config.critic_loss!r}; valid: {', '.join(CRITIC_LOSSES)}")
+    for name in ("total_steps", "batch_size", "buffer_size", "updates_per_step", "eval_interval",
+                 "eval_horizon", "steady_state_window", "scan_unroll"):
+        value = getattr(config, name)
+        need(isinstance(value, int) and value >= 1, f"{name} must be a positive integer, got {value!r}")
+    need(config.her_k >= 1, f"her_k must be >= 1, got {config.her_k}")
+    need(config.learning_starts >= 0, f"learning_starts must be >= 0, got {config.learning_starts}")
+    need(config.total_steps % config.eval_interval == 0,
+         f"total_steps ({config.total_steps}) must be a multiple of eval_interval ({config.eval_interval})")
+    need(config.steady_state_window <= config.eval_horizon,
+         f"steady_state_window ({config.steady_state_window}) must not exceed eval_horizon ({config.eval_horizon})")
+    need(all(isinstance(h, int) and h >= 1 for h in config.hidden_sizes) and len(config.hidden_sizes) >= 1,
+         f"hidden_sizes must be positive integers, got {config.hidden_sizes!r}")
+    need(math.isfinite(config.settle_band) and config.settle_band > 0, f"settle_band must be > 0, got {config.settle_band}")
+    hyper = config.hyper
+    for name in ("gamma", "tau", "q_lr", "actor_lr", "alpha_lr", "initial_alpha"):
+        value = getattr(hyper, name)
+        need(isinstance(value, (int, float)) and math.isfinite(value), f"{name} must be a finite number, got {value!r}")
+    need(0.0 <= hyper.gamma <= 1.0, f"gamma must be in [0, 1], got {hyper.gamma}")
+    need(0.0 < hyper.tau <= 1.0, f"tau must be in (0, 1], got {hyper.tau}")
+    if hyper.her_relabel_prob is not None:
+        need(0.0 <= hyper.her_relabel_prob <= 1.0, f"her_relabel_prob must be in [0, 1], got {hyper.her_relabel_prob}")
+    need(len(hyper.eval_advisers) >= 1, "at least one evaluation adviser is needed")
+    traced_hparams(config)  # validates every gain set
+
+
+def to_dict(config: TrainConfig) -> dict:
+    """A JSON-ready dict of the config."""
+    return dataclasses.asdict(config)
+
+
+def _tuplify(value):
+    if isinstance(value, list):
+        return tuple(_tuplify(v) for v in value)
+    return value
+
+
+def from_dict(data: dict) -> TrainConfig:
+    """Inverse of :func:`to_dict` (JSON lists become tuples)."""
+    data = dict(data)
+    hyper = Hyperparameters(**{k: _tuplify(v) for k, v in data.pop("hyper", {}).items()})
+    fields = {k: _tuplify(v) for k, v in data.items()}
+    return TrainConfig(hyper=hyper, **fields)
+
+
+def field_docs(cls) -> dict[str, str]:
+    """The docstring written under each field of a config dataclass."""
+    import ast
+    import inspect
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body
+    docs = {}
+    for node, nxt in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+            if isinstance(nxt, ast.Expr) and isinstance(getattr(nxt, "value", None), ast.Constant) \
+                    and isinstance(nxt.value.value, str):
+                docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
+def numpy_gains(pid: adviser_lib.PIDAdviser) -> np.ndarray:
+    """(n, 4) array of (kp, ki, kd, T) of a stacked PID."""
+    return np.stack([np.asarray(pid.kp), np.asarray(pid.ki), np.asarray(pid.kd), np.asarray(pid.T)], axis=-1)

@@ -1,0 +1,53 @@
+"""Figures people would rather look at than read."""
+from __future__ import annotations
+
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from aac_jax.results import adviser_label  # noqa: E402
+
+
+def _band(ax, x, per_seed, label, log=False):
+    mean = np.nanmean(per_seed, axis=0)
+    std = np.nanstd(per_seed, axis=0)
+    line, = ax.plot(x, mean, label=label)
+    low = mean - std
+    if log:
+        low = np.maximum(low, mean * 0.1)
+    ax.fill_between(x, low, mean + std, color=line.get_color(), alpha=0.2)
+
+
+def training_curves(path: str, arrays: dict, steps, eval_gains, title: str = "") -> str:
+    """Steady-state error (log) and return against training steps, mean +- std over seeds."""
+    fig, (ax_err, ax_ret) = plt.subplots(1, 2, figsize=(11, 4))
+    x = np.asarray(steps) / 1000.0
+    for a, gains in enumerate(eval_gains):
+        label = adviser_label(gains)
+        sse = np.mean(arrays["eval_steady_state_error"][:, :, a], axis=-1)
+        _band(ax_err, x, sse, label, log=True)
+        ret = np.mean(arrays["eval_episode_return"][:, :, a], axis=-1)
+        _band(ax_ret, x, ret, "eval " + label)
+    if np.any(np.isfinite(arrays["train_return"])):
+        _band(ax_ret, x, arrays["train_return"], "training episodes")
+    ax_err.set_yscale("log")
+    ax_err.set_xlabel("training steps (thousands)")
+    ax_err.set_ylabel("steady-state error (mean of last N steps)")
+    ax_err.set_title("Evaluation steady-state error")
+    ax_ret.set_xlabel("training steps (thousands)")
+    ax_ret.set_ylabel("episode return")
+    ax_ret.set_title("Return")
+    for ax in (ax_err, ax_ret):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

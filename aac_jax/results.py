@@ -1,0 +1,119 @@
+"""Turning stacked ChunkMetrics into files people read: JSON, CSV, TensorBoard, tables."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+from typing import Sequence
+
+import numpy as np
+
+from aac_jax import evaluate as eval_lib
+
+TRAIN_FIELDS = ("train_return", "train_episodes", "train_success_rate", "critic_loss", "actor_loss",
+                "q_value", "alpha", "entropy")
+
+
+def full_gains(gains: Sequence[float]) -> tuple:
+    """(kp, ki, kd, T) from a 3- or 4-tuple."""
+    gains = tuple(float(g) for g in gains)
+    return gains if len(gains) == 4 else gains + (0.1,)
+
+
+def adviser_label(gains: Sequence[float]) -> str:
+    kp, ki, kd, T = full_gains(gains)
+    if (kp, ki, kd) == (1.0, 0.0, 0.0):
+        return "none (1,0,0)"
+    return f"PID({kp:g},{ki:g},{kd:g},T={T:g})"
+
+
+def to_numpy(metrics) -> dict:
+    """Stacked metrics of shape (seeds, chunks, ...) as a dict of NumPy arrays."""
+    out = {name: np.asarray(getattr(metrics, name)) for name in TRAIN_FIELDS}
+    for name in eval_lib.METRICS:
+        out["eval_" + name] = np.asarray(getattr(metrics.eval, name))  # (seeds, chunks, advisers, episodes)
+    return out
+
+
+def _clean(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def write_metrics(directory: str, arrays: dict, seeds: Sequence[int], steps: Sequence[int],
+                  eval_gains: Sequence[Sequence[float]]) -> None:
+    """metrics.json, train_metrics.csv and eval_metrics.csv (one row per seed x chunk [x adviser])."""
+    n_seeds, n_chunks = arrays["train_return"].shape[:2]
+    payload = {
+        "seeds": list(seeds),
+        "steps": list(map(int, steps)),
+        "eval_advisers": [list(map(float, g)) for g in eval_gains],
+        "train": {k: np.where(np.isfinite(arrays[k]), arrays[k], np.nan).tolist() for k in TRAIN_FIELDS},
+        "eval": {k: np.mean(arrays["eval_" + k], axis=-1).tolist() for k in eval_lib.METRICS},
+        "eval_per_episode": {k: arrays["eval_" + k].tolist() for k in eval_lib.METRICS},
+    }
+    text = json.dumps(payload, allow_nan=True).replace("NaN", "null")
+    with open(os.path.join(directory, "metrics.json"), "w") as f:
+        f.write(text)
+    with open(os.path.join(directory, "train_metrics.csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(("seed", "chunk", "step") + TRAIN_FIELDS)
+        for s in range(n_seeds):
+            for c in range(n_chunks):
+                w.writerow([seeds[s], c, steps[c]] + [_clean(float(arrays[k][s, c])) for k in TRAIN_FIELDS])
+    with open(os.path.join(directory, "eval_metrics.csv"), "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(("seed", "chunk", "step", "adviser", "kp", "ki", "kd", "T") + eval_lib.METRICS)
+        for s in range(n_seeds):
+            for c in range(n_chunks):
+                for a, gains in enumerate(eval_gains):
+                    row = [seeds[s], c, steps[c], adviser_label(gains)] + [float(g) for g in gains]
+                    row += [float(np.mean(arrays["eval_" + k][s, c, a])) for k in eval_lib.METRICS]
+                    w.writerow(row)
+
+
+def write_tensorboard(directory: str, arrays: dict, steps: Sequence[int], eval_gains) -> None:
+    """Scalars averaged over seeds, one series per metric and evaluation adviser."""
+    from tensorboardX import SummaryWriter
+
+    writer = SummaryWriter(os.path.join(directory, "tensorboard"))
+    try:
+        for c, step in enumerate(steps):
+            for k in TRAIN_FIELDS:
+                value = np.nanmean(arrays[k][:, c]) if np.any(np.isfinite(arrays[k][:, c])) else float("nan")
+                writer.add_scalar(f"train/{k}", float(value), int(step))
+            for a, gains in enumerate(eval_gains):
+                label = adviser_label(gains).replace(" ", "")
+                for k in eval_lib.METRICS:
+                    writer.add_scalar(f"eval/{label}/{k}", float(np.mean(arrays["eval_" + k][:, c, a])), int(step))
+    finally:
+        writer.close()
+
+
+def final_summary(arrays: dict, eval_gains) -> list[dict]:
+    """Per evaluation adviser, mean and std over seeds of the last evaluation."""
+    rows = []
+    for a, gains in enumerate(eval_gains):
+        row = {"adviser": adviser_label(gains), "gains": list(map(float, gains))}
+        for k in eval_lib.METRICS:
+            per_seed = np.mean(arrays["eval_" + k][:, -1, a], axis=-1)
+            row[k] = {"mean": float(np.mean(per_seed)), "std": float(np.std(per_seed)),
+                      "per_seed": per_seed.tolist()}
+        rows.append(row)
+    return rows
+
+
+def format_table(rows: list[dict]) -> str:
+    """The final table: steady-state error per evaluation adviser, mean +- std over seeds."""
+    head = ("evaluation adviser", "steady-state err (sound)", "final err (authors)", "success", "return")
+    lines = [head]
+    for r in rows:
+        f = lambda k, p=4: f"{r[k]['mean']:.{p}f} ± {r[k]['std']:.{p}f}"  # noqa: E731
+        lines.append((r["adviser"], f("steady_state_error"), f("final_error"), f("success_rate", 2),
+                      f("episode_return", 1)))
+    widths = [max(len(line[i]) for line in lines) for i in range(len(head))]
+    fmt = lambda line: "  ".join(cell.ljust(w) for cell, w in zip(line, widths))  # noqa: E731
+    rule = "  ".join("-" * w for w in widths)
+    return "\n".join([fmt(lines[0]), rule] + [fmt(line) for line in lines[1:]])

@@ -1,0 +1,140 @@
+"""The host-side driver of a training run: chunks, a progress bar, outputs.
+
+``run(config, seeds, out_dir)`` compiles the vmapped chunk once, runs it with a
+progress bar (ETA included), then writes, into ``out_dir``:
+
+* ``config.json``, the Orbax ``checkpoint/`` of the final SAC states,
+* ``metrics.json``, ``train_metrics.csv``, ``eval_metrics.csv``, ``tensorboard/``,
+* ``curves.png`` and ``summary.json`` (the final table).
+
+Everything is written into a temporary sibling folder that is renamed at the
+end, so a failed run leaves no half-written output directory behind.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from typing import NamedTuple, Optional, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aac_jax import checkpoint, plotting, results
+from aac_jax import config as config_lib
+from aac_jax.train import make_train
+
+
+class RunResult(NamedTuple):
+    out_dir: Optional[str]
+    summary: list
+    arrays: dict
+    table: str
+    wall_time: float
+    compile_time: float
+
+
+def prepare_output_dir(out_dir: str, overwrite: bool = False) -> str:
+    """Check that ``out_dir`` can be created (before any work) and return a temp folder beside it."""
+    out_dir = os.path.abspath(out_dir)
+    if os.path.exists(out_dir):
+        if not os.path.isdir(out_dir):
+            raise ValueError(f"output path {out_dir!r} exists and is not a directory")
+        if os.listdir(out_dir) and not overwrite:
+            raise ValueError(f"output directory {out_dir!r} is not empty (pass --overwrite to replace it)")
+    parent = os.path.dirname(out_dir)
+    try:
+        os.makedirs(parent, exist_ok=True)
+        tmp = tempfile.mkdtemp(prefix="." + os.path.basename(out_dir) + ".partial-", dir=parent)
+    except OSError as err:
+        raise ValueError(f"cannot write output directory {out_dir!r}: {err.strerror or err}") from None
+    return tmp
+
+
+def _finalise_output(tmp: str, out_dir: str) -> None:
+    out_dir = os.path.abspath(out_dir)
+    if os.path.isdir(out_dir):
+        shutil.rmtree(out_dir)
+    os.replace(tmp, out_dir)
+
+
+def seed_keys(seeds: Sequence[int]) -> jax.Array:
+    """One key per seed number, independent of how many seeds run together."""
+    return jnp.stack([jax.random.PRNGKey(int(s)) for s in seeds])
+
+
+def run(config: config_lib.TrainConfig, seeds: Sequence[int], out_dir: Optional[str] = None,
+        overwrite: bool = False, show_progress: bool = True, command: str = "") -> RunResult:
+    """Train ``len(seeds)`` runs of ``config`` together; write outputs if ``out_dir`` is given."""
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("at least one seed is needed")
+    program = make_train(config)  # validates the config
+    tmp = prepare_output_dir(out_dir, overwrite) if out_dir else None
+    try:
+        result = _run(program, config, seeds, tmp, show_progress, command)
+        if tmp:
+            _finalise_output(tmp, out_dir)
+        return result._replace(out_dir=os.path.abspath(out_dir) if out_dir else None)
+    except BaseException:
+        if tmp:
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def _run(program, config, seeds, out, show_progress, command) -> RunResult:
+    from tqdm import tqdm
+
+    keys = seed_keys(seeds)
+    init = jax.jit(jax.vmap(program.init))
+    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
+    start = time.perf_counter()
+    state = init(keys)
+    compiled = chunk.lower(state, 0).compile()
+    compile_time = time.perf_counter() - start
+    chunk_metrics = []
+    bar = tqdm(total=config.total_steps, unit="step", unit_scale=True, disable=not show_progress,
+               desc=f"train {config.env} x{len(seeds)} seeds", file=sys.stderr, mininterval=0.5)
+    with bar:
+        for c in range(program.num_chunks):
+            state, metrics = compiled(state, c)
+            chunk_metrics.append(jax.device_get(metrics))
+            bar.update(config.eval_interval)
+            sse = np.mean(chunk_metrics[-1].eval.steady_state_error, axis=(0, 2))
+            bar.set_postfix_str("sse " + " ".join(f"{v:.3g}" for v in sse))
+    jax.block_until_ready(state)
+    wall_time = time.perf_counter() - start
+    stacked = jax.tree.map(lambda *xs: np.stack(xs, axis=1), *chunk_metrics)  # (seeds, chunks, ...)
+    arrays = results.to_numpy(stacked)
+    eval_gains = [results.full_gains(g) for g in config.hyper.eval_advisers]
+    steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
+    summary = results.final_summary(arrays, eval_gains)
+    table = results.format_table(summary)
+    if out:
+        meta = {
+            "train_config": config_lib.to_dict(config),
+            "seeds": seeds,
+            "command": command,
+            "device": str(jax.devices()[0].device_kind),
+            "platform": platform.platform(),
+            "jax_version": jax.__version__,
+            "wall_time_s": wall_time,
+            "compile_time_s": compile_time,
+        }
+        with open(os.path.join(out, checkpoint.CONFIG_FILE), "w") as f:
+            json.dump(meta, f, indent=2)
+        checkpoint.save(out, state.sac, {"chunks_done": program.num_chunks, "seeds": seeds})
+        results.write_metrics(out, arrays, seeds, steps, eval_gains)
+        results.write_tensorboard(out, arrays, steps, eval_gains)
+        plotting.training_curves(os.path.join(out, "curves.png"), arrays, steps, eval_gains,
+                                 title=f"{config.env}, HER={config.her}, train adviser {results.adviser_label(config.hyper.train_adviser)}, {len(seeds)} seeds")
+        with open(os.path.join(out, "summary.json"), "w") as f:
+            json.dump({"summary": summary, "wall_time_s": wall_time, "compile_time_s": compile_time}, f, indent=2)
+        with open(os.path.join(out, "summary.txt"), "w") as f:
+            f.write(table + "\n")
+    return RunResult(out, summary, arrays, table, wall_time, compile_time)

@@ -1,0 +1,50 @@
+"""SAC losses with explicit parameters (Haarnoja et al. 2018, "SAC: algorithms and applications").
+
+Each takes the parameters it differentiates as its first argument.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from aac_jax.sac import networks as nets
+
+
+def regression(pred, target, kind: str):
+    """Huber (= PyTorch's smooth L1 with beta 1, the authors' choice) or squared error."""
+    if kind == "huber":
+        return optax.huber_loss(pred, target, delta=1.0)
+    return jnp.square(pred - target)
+
+
+def critic_loss(critic_params, target_critic_params, actor_params, alpha, x, action, reward, next_x,
+                terminated, key, gamma, networks: nets.Networks, kind: str = "huber"):
+    """Soft Bellman residual, eq. (5)-(6) with the twin-critic minimum:
+
+    ``y = r + gamma (1 - terminated) (min_i Q'_i(s', a') - alpha log pi(a'|s'))``, ``a' ~ pi(s')``.
+    Truncation is not a terminal: only ``terminated`` stops the bootstrap.
+    Returns the batch mean of the loss summed over both critics, and the mean Q.
+    """
+    next_action, next_log_prob = nets.sample_action(networks, actor_params, next_x, key)
+    next_q = jnp.min(nets.twin_q(networks, target_critic_params, next_x, next_action), axis=0)
+    target = reward + gamma * (1.0 - terminated.astype(jnp.float32)) * (next_q - alpha * next_log_prob)
+    target = jax.lax.stop_gradient(target)
+    q = nets.twin_q(networks, critic_params, x, action)
+    loss = jnp.sum(jnp.mean(regression(q, target[None], kind), axis=-1))
+    return loss, jnp.mean(q)
+
+
+def actor_loss(actor_params, critic_params, alpha, x, key, networks: nets.Networks):
+    """Policy objective, eq. (7)/(9): ``E[alpha log pi(a|s) - min_i Q_i(s, a)]``, ``a ~ pi(s)`` reparameterised.
+
+    Returns the loss and the per-sample log-probabilities (for the temperature loss).
+    """
+    action, log_prob = nets.sample_action(networks, actor_params, x, key)
+    q = jnp.min(nets.twin_q(networks, critic_params, x, action), axis=0)
+    return jnp.mean(alpha * log_prob - q), log_prob
+
+
+def alpha_loss(alpha, log_prob, target_entropy):
+    """Temperature objective, eq. (18): ``E[-alpha (log pi(a|s) + H_target)]`` on a raw alpha."""
+    return -jnp.mean(alpha * jax.lax.stop_gradient(log_prob + target_entropy))

@@ -1,0 +1,104 @@
+"""Actor and twin critics of the paper's SAC, in Flax.
+
+Two hidden layers plus the output layer, width 128, SELU by default, orthogonal
+weights and zero biases (the authors' code).  The actor is a tanh-squashed
+Gaussian with a state-independent trainable log-std.  The twin critics are one
+critic module with its parameters stacked on a leading axis of 2 and applied
+with ``jax.vmap``, so both run as one fused computation.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+ACTIVATION_FNS = {"selu": nn.selu, "silu": nn.silu, "relu": nn.relu, "elu": nn.elu, "tanh": nn.tanh}
+LOG_STD_BOUNDS = (-20.0, 2.0)
+LOG_PROB_EPS = 1e-3
+"""The authors' correction term: log(1 - a^2 + 1e-3)."""
+
+
+class MLP(nn.Module):
+    hidden_sizes: Sequence[int]
+    out_size: int
+    activation: str = "selu"
+
+    @nn.compact
+    def __call__(self, x):
+        act = ACTIVATION_FNS[self.activation]
+        init = dict(kernel_init=nn.initializers.orthogonal(), bias_init=nn.initializers.zeros)
+        for width in self.hidden_sizes:
+            x = act(nn.Dense(width, **init)(x))
+        return nn.Dense(self.out_size, **init)(x)
+
+
+class Actor(nn.Module):
+    """Gaussian policy head: returns (mean, log_std) of the pre-tanh action."""
+
+    hidden_sizes: Sequence[int]
+    action_size: int
+    activation: str = "selu"
+    initial_log_std: float = 0.0
+
+    @nn.compact
+    def __call__(self, x):
+        mean = MLP(self.hidden_sizes, self.action_size, self.activation)(x)
+        log_std = self.param("log_std", nn.initializers.constant(self.initial_log_std), (self.action_size,))
+        log_std = jnp.clip(log_std, *LOG_STD_BOUNDS)
+        return mean, jnp.broadcast_to(log_std, mean.shape)
+
+
+class Critic(nn.Module):
+    """Q(x, a) -> scalar."""
+
+    hidden_sizes: Sequence[int]
+    activation: str = "selu"
+
+    @nn.compact
+    def __call__(self, x, action):
+        return MLP(self.hidden_sizes, 1, self.activation)(jnp.concatenate([x, action], axis=-1))[..., 0]
+
+
+class Networks(NamedTuple):
+    actor: Actor
+    critic: Critic
+
+
+def make_networks(hidden_sizes, action_size: int, activation: str, initial_log_std: float) -> Networks:
+    hidden = tuple(hidden_sizes)
+    return Networks(Actor(hidden, action_size, activation, initial_log_std), Critic(hidden, activation))
+
+
+def init_params(networks: Networks, key, input_size: int, action_size: int):
+    """``(actor_params, twin_critic_params)``; the critics' leaves have a leading axis of 2."""
+    k_actor, k_critic = jax.random.split(key)
+    x = jnp.zeros((1, input_size), jnp.float32)
+    a = jnp.zeros((1, action_size), jnp.float32)
+    actor_params = networks.actor.init(k_actor, x)
+    critic_params = jax.vmap(lambda k: networks.critic.init(k, x, a))(jax.random.split(k_critic, 2))
+    return actor_params, critic_params
+
+
+def twin_q(networks: Networks, critic_params, x, action):
+    """Both critics' values, shape (2,) + batch."""
+    return jax.vmap(networks.critic.apply, in_axes=(0, None, None))(critic_params, x, action)
+
+
+def sample_action(networks: Networks, actor_params, x, key):
+    """A reparameterised tanh-Gaussian sample and its log-probability."""
+    mean, log_std = networks.actor.apply(actor_params, x)
+    std = jnp.exp(log_std)
+    noise = jax.random.normal(key, mean.shape, mean.dtype)
+    pre_tanh = mean + std * noise
+    action = jnp.tanh(pre_tanh)
+    gaussian_log_prob = -0.5 * jnp.square(noise) - log_std - 0.5 * jnp.log(2.0 * jnp.pi)
+    log_prob = jnp.sum(gaussian_log_prob - jnp.log(1.0 - jnp.square(action) + LOG_PROB_EPS), axis=-1)
+    return action, log_prob
+
+
+def deterministic_action(networks: Networks, actor_params, x):
+    """The policy's mode, tanh(mean): used in evaluation."""
+    mean, _ = networks.actor.apply(actor_params, x)
+    return jnp.tanh(mean)

@@ -1,0 +1,312 @@
+"""One whole AAC training run as one pure function.
+
+``program = make_train(config)`` gives:
+
+* ``program(key, hparams=None) -> (SACState, ChunkMetrics)``: the whole run, pure,
+  so ``jax.jit(jax.vmap(program))(keys)`` trains many seeds (and, with a batch of
+  ``hparams``, many adviser gains or learning rates) as one XLA program;
+* ``program.init(key, hparams=None) -> RunnerState`` and
+  ``program.run_chunk(state, chunk_index) -> (RunnerState, ChunkMetrics)``: the
+  same step in chunks of ``eval_interval`` steps, for progress, checkpoints and
+  resume without recompiling.
+
+Each environment step: act with the *training adviser* in front of the actor,
+store the plain transition, auto-reset, then one (or ``updates_per_step``) SAC
+update on a HER-relabelled minibatch.  At the end of every chunk every
+*evaluation adviser* is evaluated on the same weights.
+
+The step counter that indexes the replay ring is the scan's own counter, not part
+of the batched state, so under ``vmap`` the ring write stays a shared
+``dynamic_update_slice`` rather than a scatter.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple, Optional
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from aac_jax import config as config_lib
+from aac_jax import evaluate as eval_lib
+from aac_jax import her, replay
+from aac_jax import observation as obs_lib
+from aac_jax import envs as envs_lib
+from aac_jax.sac import losses
+from aac_jax.sac import networks as nets
+
+
+@struct.dataclass
+class SACState:
+    """Parameters and optimiser states of the SAC learner."""
+
+    actor_params: Any
+    critic_params: Any
+    target_critic_params: Any
+    alpha: jax.Array
+    actor_opt_state: Any
+    critic_opt_state: Any
+    alpha_opt_state: Any
+
+
+@struct.dataclass
+class TrainStats:
+    """Sums accumulated over one chunk (reset at its start)."""
+
+    episode_return: jax.Array
+    episodes: jax.Array
+    successes: jax.Array
+    critic_loss: jax.Array
+    actor_loss: jax.Array
+    q_value: jax.Array
+    entropy: jax.Array
+    updates: jax.Array
+
+
+@struct.dataclass
+class RunnerState:
+    """Everything one training run carries between steps."""
+
+    sac: SACState
+    env_state: envs_lib.State
+    buffer: replay.ReplayBuffer
+    key: jax.Array
+    hparams: config_lib.HParams
+    episode_return: jax.Array
+    """Return of the training episode in progress."""
+    stats: TrainStats
+
+
+class ChunkMetrics(NamedTuple):
+    """What each chunk reports; under vmap every field gains leading axes."""
+
+    train_return: jax.Array
+    """Mean return of the training episodes that ended in the chunk (NaN if none)."""
+    train_episodes: jax.Array
+    train_success_rate: jax.Array
+    critic_loss: jax.Array
+    actor_loss: jax.Array
+    q_value: jax.Array
+    alpha: jax.Array
+    entropy: jax.Array
+    eval: eval_lib.EvalMetrics
+    """Per (evaluation adviser, evaluation episode)."""
+
+
+class UpdateInfo(NamedTuple):
+    critic_loss: jax.Array
+    actor_loss: jax.Array
+    q_value: jax.Array
+    entropy: jax.Array
+
+
+def _zero_stats() -> TrainStats:
+    z = jnp.zeros((), jnp.float32)
+    return TrainStats(z, z, z, z, z, z, z, z)
+
+
+class TrainProgram(NamedTuple):
+    """The functions of one compiled training program (see the module docstring)."""
+
+    train: Callable
+    init: Callable
+    run_chunk: Callable
+    config: config_lib.TrainConfig
+    env: Any
+    networks: nets.Networks
+    num_chunks: int
+
+    def __call__(self, key, hparams: Optional[config_lib.HParams] = None):
+        return self.train(key, hparams)
+
+
+def make_env(config: config_lib.TrainConfig):
+    return envs_lib.make(config.env, **dict(config.env_overrides))
+
+
+def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int], None]] = None) -> TrainProgram:
+    """Build the training program for ``config`` (validated here; errors are ValueError).
+
+    ``progress``, if given, is called from inside ``train`` with the number of
+    finished chunks (through ``jax.debug.callback``) so a host-side bar can move.
+    """
+    config_lib.validate(config)
+    env = make_env(config)
+    if config.buffer_size <= env.max_steps:
+        raise ValueError(f"buffer_size ({config.buffer_size}) must exceed the env's episode limit ({env.max_steps})")
+    networks = nets.make_networks(config.hidden_sizes, env.action_size, config.activation, config.initial_log_std)
+    input_size = obs_lib.input_size(env)
+    entropy_target = config_lib.target_entropy(env.action_size)
+    num_chunks = config.total_steps // config.eval_interval
+    default_hparams = config_lib.traced_hparams(config)
+
+    def resolve(hparams):
+        return default_hparams if hparams is None else hparams
+
+    # ---- learner -------------------------------------------------------------
+    def sac_update(sac: SACState, batch: her.Batch, key, hp: config_lib.HParams):
+        k_critic, k_actor = jax.random.split(key)
+        if config.advised_updates:
+            block, next_block = batch.synthetic_error, batch.next_synthetic_error
+        else:
+            block = batch.achieved_goal - batch.desired_goal
+            next_block = batch.next_achieved_goal - batch.desired_goal
+        x = obs_lib.extended(batch.observation, batch.achieved_goal, block)
+        next_x = obs_lib.extended(batch.next_observation, batch.next_achieved_goal, next_block)
+
+        (critic_loss, q_value), critic_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
+            sac.critic_params, sac.target_critic_params, sac.actor_params, sac.alpha, x, batch.action,
+            batch.reward, next_x, batch.terminated, k_critic, hp.gamma, networks, config.critic_loss)
+        critic_tx = optax.adam(hp.q_lr)
+        updates, critic_opt_state = critic_tx.update(critic_grads, sac.critic_opt_state, sac.critic_params)
+        critic_params = optax.apply_updates(sac.critic_params, updates)
+
+        (actor_loss, log_prob), actor_grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(
+            sac.actor_params, critic_params, sac.alpha, x, k_actor, networks)
+        actor_tx = optax.adam(hp.actor_lr)
+        updates, actor_opt_state = actor_tx.update(actor_grads, sac.actor_opt_state, sac.actor_params)
+        actor_params = optax.apply_updates(sac.actor_params, updates)
+
+        alpha_grad = jax.grad(losses.alpha_loss)(sac.alpha, log_prob, entropy_target)
+        alpha_tx = optax.adam(hp.alpha_lr)
+        updates, alpha_opt_state = alpha_tx.update(alpha_grad, sac.alpha_opt_state, sac.alpha)
+        alpha = optax.apply_updates(sac.alpha, updates)
+
+        target = optax.incremental_update(critic_params, sac.target_critic_params, hp.tau)
+        new = SACState(actor_params, critic_params, target, alpha, actor_opt_state, critic_opt_state, alpha_opt_state)
+        return new, UpdateInfo(critic_loss, actor_loss, q_value, -jnp.mean(log_prob))
+
+    def learn(sac: SACState, buffer, key, hp, num_inserted):
+        def one_update(carry, k):
+            k_sample, k_update = jax.random.split(k)
+            batch = her.sample(k_sample, buffer, num_inserted, config.batch_size, env, config.her,
+                               hp.her_relabel_prob, config.recompute_termination)
+            return sac_update(carry, batch, k_update, hp)
+
+        keys = jax.random.split(key, config.updates_per_step)
+        sac, infos = jax.lax.scan(one_update, sac, keys)
+        return sac, jax.tree.map(jnp.mean, infos)
+
+    def skip_learn(sac, buffer, key, hp, num_inserted):
+        z = jnp.zeros((), jnp.float32)
+        return sac, UpdateInfo(z, z, z, z)
+
+    # ---- one environment step -------------------------------------------------
+    def env_step(state: RunnerState, step):
+        hp = state.hparams
+        next_key, k_act, k_random, k_reset, k_learn = jax.random.split(state.key, 5)
+        current = state.env_state
+        x = obs_lib.extended(current.obs.observation, current.obs.achieved_goal, current.synthetic_error)
+        action, _ = nets.sample_action(networks, state.sac.actor_params, x, k_act)
+        if config.random_warmup and config.learning_starts > 0:
+            random_action = jax.random.uniform(k_random, action.shape, minval=-1.0, maxval=1.0)
+            action = jnp.where(step < config.learning_starts, random_action, action)
+        nxt = env.step(current, action, hp.train_adviser)
+        transition = replay.Transition(
+            observation=current.obs.observation,
+            achieved_goal=current.obs.achieved_goal,
+            desired_goal=current.obs.desired_goal,
+            synthetic_error=current.synthetic_error,
+            action=action,
+            next_observation=nxt.obs.observation,
+            next_achieved_goal=nxt.obs.achieved_goal,
+            next_synthetic_error=nxt.synthetic_error,
+            terminated=nxt.terminated,
+        )
+        buffer = replay.insert(state.buffer, transition, step, nxt.done)
+        episode_return = state.episode_return + nxt.reward
+        done = nxt.done.astype(jnp.float32)
+        num_inserted = step + 1
+        sac, info = jax.lax.cond(num_inserted >= max(config.learning_starts, 1), learn, skip_learn,
+                                 state.sac, buffer, k_learn, hp, num_inserted)
+        learned = (num_inserted >= max(config.learning_starts, 1)).astype(jnp.float32)
+        s = state.stats
+        stats = TrainStats(
+            episode_return=s.episode_return + done * episode_return,
+            episodes=s.episodes + done,
+            successes=s.successes + done * nxt.success.astype(jnp.float32),
+            critic_loss=s.critic_loss + info.critic_loss,
+            actor_loss=s.actor_loss + info.actor_loss,
+            q_value=s.q_value + info.q_value,
+            entropy=s.entropy + info.entropy,
+            updates=s.updates + learned,
+        )
+        return RunnerState(
+            sac=sac,
+            env_state=env.auto_reset(nxt, k_reset, hp.train_adviser),
+            buffer=buffer,
+            key=next_key,
+            hparams=hp,
+            episode_return=jnp.where(nxt.done, 0.0, episode_return),
+            stats=stats,
+        ), None
+
+    # ---- public functions -------------------------------------------------------
+    def init(key, hparams: Optional[config_lib.HParams] = None) -> RunnerState:
+        hp = resolve(hparams)
+        k_params, k_env, k_run = jax.random.split(key, 3)
+        actor_params, critic_params = nets.init_params(networks, k_params, input_size, env.action_size)
+        alpha = jnp.asarray(hp.initial_alpha, jnp.float32)
+        sac = SACState(
+            actor_params=actor_params,
+            critic_params=critic_params,
+            target_critic_params=critic_params,
+            alpha=alpha,
+            actor_opt_state=optax.adam(hp.actor_lr).init(actor_params),
+            critic_opt_state=optax.adam(hp.q_lr).init(critic_params),
+            alpha_opt_state=optax.adam(hp.alpha_lr).init(alpha),
+        )
+        env_state = env.reset(k_env, hp.train_adviser)
+        g = env_state.obs
+        example = replay.Transition(
+            observation=g.observation, achieved_goal=g.achieved_goal, desired_goal=g.desired_goal,
+            synthetic_error=env_state.synthetic_error, action=jnp.zeros((env.action_size,), jnp.float32),
+            next_observation=g.observation, next_achieved_goal=g.achieved_goal,
+            next_synthetic_error=env_state.synthetic_error, terminated=env_state.terminated)
+        return RunnerState(
+            sac=sac,
+            env_state=env_state,
+            buffer=replay.init(config.buffer_size, example),
+            key=k_run,
+            hparams=hp,
+            episode_return=jnp.zeros((), jnp.float32),
+            stats=_zero_stats(),
+        )
+
+    def run_chunk(state: RunnerState, chunk_index) -> tuple[RunnerState, ChunkMetrics]:
+        first_step = jnp.asarray(chunk_index, jnp.int32) * config.eval_interval
+        steps = first_step + jnp.arange(config.eval_interval, dtype=jnp.int32)
+        state = state.replace(stats=_zero_stats())
+        state, _ = jax.lax.scan(env_step, state, steps, unroll=config.scan_unroll)
+        s = state.stats
+        per_update = lambda v: v / jnp.maximum(s.updates, 1.0)  # noqa: E731
+        evaluation = eval_lib.evaluate(env, networks, state.sac.actor_params, state.hparams.eval_advisers,
+                                       config.eval_horizon, config.steady_state_window, config.settle_band)
+        metrics = ChunkMetrics(
+            train_return=jnp.where(s.episodes > 0, s.episode_return / jnp.maximum(s.episodes, 1.0), jnp.nan),
+            train_episodes=s.episodes,
+            train_success_rate=jnp.where(s.episodes > 0, s.successes / jnp.maximum(s.episodes, 1.0), jnp.nan),
+            critic_loss=per_update(s.critic_loss),
+            actor_loss=per_update(s.actor_loss),
+            q_value=per_update(s.q_value),
+            alpha=state.sac.alpha,
+            entropy=per_update(s.entropy),
+            eval=evaluation,
+        )
+        return state, metrics
+
+    def train(key, hparams: Optional[config_lib.HParams] = None):
+        state = init(key, hparams)
+
+        def chunk(carry, index):
+            carry, metrics = run_chunk(carry, index)
+            if progress is not None:
+                jax.debug.callback(progress, index + 1)
+            return carry, metrics
+
+        state, metrics = jax.lax.scan(chunk, state, jnp.arange(num_chunks, dtype=jnp.int32))
+        return state.sac, metrics
+
+    return TrainProgram(train=train, init=init, run_chunk=run_chunk, config=config, env=env,
+                        networks=networks, num_chunks=num_chunks)

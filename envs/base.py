@@ -1,0 +1,195 @@
+"""The shared shape of AAC-JAX goal environments: a brax/MJX-style pure API.
+
+Every env is a Python object holding static constants and an MJX model; all of
+its methods are pure functions of their arguments, so they jit and vmap.
+
+* ``reset(key, adviser=None) -> State``
+* ``step(state, action, adviser=None) -> State``  (no reset; ``done`` flags set)
+* ``auto_reset(state, key, adviser=None) -> State``  (new goal, adviser state zeroed)
+* ``eval_reset(index, adviser=None) -> State``  (the env's fixed evaluation set)
+
+The adviser (a :class:`aac_jax.adviser.PIDAdviser`) is an argument rather than a
+field of the env so that its gains stay traced and can be vmapped; its memory
+lives in ``State.adviser``.  ``State.synthetic_error`` is the adviser's output for
+the current observation, i.e. the last block of the actor's extended observation.
+"""
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple, Optional
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from aac_jax.adviser import PIDAdviser, PIDState
+
+
+class GoalObs(NamedTuple):
+    """A goal-conditioned observation, as in Gymnasium-Robotics."""
+
+    observation: jax.Array
+    achieved_goal: jax.Array
+    desired_goal: jax.Array
+
+
+@struct.dataclass
+class State:
+    """Everything an env carries from one step to the next."""
+
+    data: Any
+    """The physics state (an ``mjx.Data`` or an env-specific pytree)."""
+    obs: GoalObs
+    """The current goal-conditioned observation."""
+    synthetic_error: jax.Array
+    """The adviser's output for ``obs`` (``g_a - g_d`` when there is no adviser)."""
+    adviser: PIDState
+    """The adviser's integral and filter memory, reset at every episode start."""
+    reward: jax.Array
+    """Reward of the transition that led to this state (0 after a reset)."""
+    terminated: jax.Array
+    """True when the episode ended on success or failure (a real terminal)."""
+    truncated: jax.Array
+    """True when the episode hit the step limit without terminating (not a terminal)."""
+    success: jax.Array
+    """True when the success rule holds for ``obs``."""
+    steps: jax.Array
+    """Steps taken in the current episode."""
+
+    @property
+    def done(self) -> jax.Array:
+        return jnp.logical_or(self.terminated, self.truncated)
+
+
+def config_with_overrides(config_cls, name: str, overrides: dict):
+    """Build a frozen env config, rejecting unknown fields with the list of valid ones."""
+    valid = {f.name for f in dataclasses.fields(config_cls)}
+    unknown = sorted(set(overrides) - valid)
+    if unknown:
+        raise ValueError(
+            f"unknown setting(s) {unknown} for env {name!r}; valid settings: {sorted(valid)}"
+        )
+    return config_cls(**overrides)
+
+
+class GoalEnv:
+    """Base class; subclasses set the sizes and implement the physics hooks."""
+
+    name: str = "goal_env"
+    observation_size: int
+    goal_size: int
+    action_size: int
+    dt: float
+    max_steps: int
+    num_eval_episodes: int
+
+    # ---- rules every env defines once, shared with HER --------------------
+    def compute_reward(self, achieved_goal, desired_goal, action, observation):
+        raise NotImplementedError
+
+    def is_success(self, achieved_goal, desired_goal):
+        raise NotImplementedError
+
+    def is_failure(self, observation):
+        raise NotImplementedError
+
+    def goal_error(self, achieved_goal, desired_goal):
+        """The authors' error: the full norm of ``g_a - g_d``."""
+        return jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
+
+    def steady_state_error(self, achieved_goal, desired_goal):
+        """The error the sound steady-state metric averages (defaults to the goal error)."""
+        return self.goal_error(achieved_goal, desired_goal)
+
+    # ---- physics hooks -----------------------------------------------------
+    def _sample_initial(self, key) -> tuple[Any, jax.Array]:
+        """Random ``(physics_state, desired_goal)`` from the training distribution."""
+        raise NotImplementedError
+
+    def _eval_initial(self, index) -> tuple[Any, jax.Array]:
+        """``(physics_state, desired_goal)`` of fixed evaluation episode ``index``."""
+        raise NotImplementedError
+
+    def _physics_step(self, data, action) -> Any:
+        """Advance the physics by one control step under an action in [-1, 1]."""
+        raise NotImplementedError
+
+    def _observe(self, data) -> tuple[jax.Array, jax.Array]:
+        """``(observation, achieved_goal)`` of a physics state."""
+        raise NotImplementedError
+
+    # ---- the pure API --------------------------------------------------------
+    def _advise(self, adviser: Optional[PIDAdviser], memory: PIDState, obs: GoalObs):
+        if adviser is None:
+            return obs.achieved_goal - obs.desired_goal, memory
+        error = obs.desired_goal - obs.achieved_goal
+        return adviser.apply(memory, error, self.dt)
+
+    def _start(self, data, goal, adviser) -> State:
+        observation, achieved = self._observe(data)
+        obs = GoalObs(observation, achieved, goal)
+        zero_memory = PIDState(
+            integral=jnp.zeros((self.goal_size,), jnp.float32),
+            filtered=jnp.zeros((self.goal_size,), jnp.float32),
+        )
+        synthetic_error, memory = self._advise(adviser, zero_memory, obs)
+        return State(
+            data=data,
+            obs=obs,
+            synthetic_error=synthetic_error,
+            adviser=memory,
+            reward=jnp.zeros((), jnp.float32),
+            terminated=jnp.zeros((), bool),
+            truncated=jnp.zeros((), bool),
+            success=self.is_success(achieved, goal),
+            steps=jnp.zeros((), jnp.int32),
+        )
+
+    def reset(self, key, adviser: Optional[PIDAdviser] = None) -> State:
+        data, goal = self._sample_initial(key)
+        return self._start(data, goal, adviser)
+
+    def eval_reset(self, index, adviser: Optional[PIDAdviser] = None) -> State:
+        data, goal = self._eval_initial(index)
+        return self._start(data, goal, adviser)
+
+    def step(self, state: State, action, adviser: Optional[PIDAdviser] = None) -> State:
+        action = jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0)
+        data = self._physics_step(state.data, action)
+        observation, achieved = self._observe(data)
+        goal = state.obs.desired_goal
+        obs = GoalObs(observation, achieved, goal)
+        success = self.is_success(achieved, goal)
+        terminated = jnp.logical_or(success, self.is_failure(observation))
+        steps = state.steps + 1
+        truncated = jnp.logical_and(steps >= self.max_steps, jnp.logical_not(terminated))
+        synthetic_error, memory = self._advise(adviser, state.adviser, obs)
+        return State(
+            data=data,
+            obs=obs,
+            synthetic_error=synthetic_error,
+            adviser=memory,
+            reward=self.compute_reward(achieved, goal, action, observation),
+            terminated=terminated,
+            truncated=truncated,
+            success=success,
+            steps=steps,
+        )
+
+    def auto_reset(self, state: State, key, adviser: Optional[PIDAdviser] = None) -> State:
+        """Where ``state.done``, start a new episode: a new goal and a zeroed adviser."""
+        fresh = self.reset(key, adviser)
+        return jax.tree.map(lambda new, old: jnp.where(state.done, new, old), fresh, state)
+
+    # ---- description -----------------------------------------------------------
+    def spaces(self) -> dict:
+        """Sizes and bounds, for listings and adapters."""
+        return {
+            "observation": self.observation_size,
+            "goal": self.goal_size,
+            "action": self.action_size,
+            "action_bounds": [-1.0, 1.0],
+            "dt": self.dt,
+            "max_steps": self.max_steps,
+            "eval_episodes": self.num_eval_episodes,
+        }

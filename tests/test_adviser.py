@@ -1,0 +1,108 @@
+"""The PID adviser against a plain NumPy loop of REFERENCE.md section 1."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from aac_jax import adviser as adv
+
+
+def numpy_pid(errors, kp, ki, kd, T, dt):
+    """The authors' discretisation, written out sample by sample."""
+    integral = np.zeros(errors.shape[1])
+    filtered = np.zeros(errors.shape[1])
+    out = []
+    for e in errors:
+        integral = integral + e * dt
+        derivative = (e - filtered) / T
+        filtered = filtered + (e - filtered) * dt / T
+        out.append(-kp * e - ki * integral - kd * derivative)
+    return np.array(out)
+
+
+def run_shipped(pid, errors, dt):
+    def body(state, e):
+        eps, state = pid.apply(state, e, dt)
+        return state, eps
+    _, eps = jax.lax.scan(body, pid.init(errors.shape[1]), jnp.asarray(errors, jnp.float32))
+    return np.asarray(eps)
+
+
+GAIN_SETS = [(1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.01, 0.01, 0.1), (1.3, 0.1, 0.1, 0.1),
+             (2.5, 0.7, 0.3, 0.05), (0.4, 1.5, 0.0, 0.3)]
+
+
+@pytest.mark.parametrize("gains", GAIN_SETS)
+@pytest.mark.parametrize("dt", [0.05, 0.1])
+def test_matches_numpy_loop(gains, dt):
+    rng = np.random.default_rng(hash((gains, dt)) % 2**32)
+    errors = rng.normal(size=(200, 4)).astype(np.float32)
+    expected = numpy_pid(errors.astype(np.float64), *gains, dt)
+    got = run_shipped(adv.PID(*gains), errors, dt)
+    np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-4)
+
+
+def test_many_random_gain_sets_vmapped():
+    rng = np.random.default_rng(0)
+    gains = np.column_stack([rng.uniform(0, 3, 64), rng.uniform(0, 1, 64), rng.uniform(0, 1, 64),
+                             rng.uniform(0.02, 0.5, 64)])
+    errors = rng.normal(size=(100, 3)).astype(np.float32)
+    pids = adv.PID(gains[:, 0], gains[:, 1], gains[:, 2], gains[:, 3])
+    got = jax.vmap(lambda p: jnp.asarray(run_shipped_traced(p, errors, 0.05)))(pids)
+    for i in range(64):
+        np.testing.assert_allclose(np.asarray(got[i]), numpy_pid(errors.astype(np.float64), *gains[i], 0.05),
+                                   rtol=2e-4, atol=2e-4)
+
+
+def run_shipped_traced(pid, errors, dt):
+    def body(state, e):
+        eps, state = pid.apply(state, e, dt)
+        return state, eps
+    return jax.lax.scan(body, pid.init(errors.shape[1]), jnp.asarray(errors))[1]
+
+
+def test_identity_gives_minus_e_exactly():
+    rng = np.random.default_rng(1)
+    errors = rng.normal(size=(300, 4)).astype(np.float32) * 10
+    got = run_shipped(adv.identity(), errors, 0.05)
+    assert np.array_equal(got, -errors)
+
+
+def test_state_resets_to_zero_and_integral_accumulates():
+    pid = adv.PID(1.0, 1.0, 0.0)
+    state = pid.init(2)
+    assert np.all(np.asarray(state.integral) == 0) and np.all(np.asarray(state.filtered) == 0)
+    _, state = pid.apply(state, jnp.array([1.0, -2.0]), 0.1)
+    np.testing.assert_allclose(state.integral, [0.1, -0.2], rtol=1e-6)
+
+
+def test_limits():
+    pid = adv.PID(1.0, 10.0, 0.0, integral_limit=0.5, output_limit=2.0)
+    state = pid.init(1)
+    for _ in range(100):
+        eps, state = pid.apply(state, jnp.array([3.0]), 0.1)
+    assert float(state.integral[0]) == pytest.approx(0.5)
+    assert float(eps[0]) == pytest.approx(-2.0)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(kp=float("nan"), ki=0, kd=0), "finite"),
+    (dict(kp=1, ki=float("inf"), kd=0), "finite"),
+    (dict(kp=1, ki=0, kd=0, T=0.0), "T must be > 0"),
+    (dict(kp=1, ki=0, kd=0, T=-0.1), "T must be > 0"),
+    (dict(kp=1, ki=0, kd=0, output_limit=-1.0), "output_limit"),
+])
+def test_bad_gains_raise(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        adv.PID(**kwargs)
+
+
+@pytest.mark.parametrize("text", ["1,0", "a,b,c", "1,0,0,0", "1,nan,0", "", "1,,0"])
+def test_parse_gains_rejects(text):
+    with pytest.raises(ValueError):
+        adv.parse_gains(text)
+
+
+def test_parse_gains_accepts():
+    assert adv.parse_gains("1.3,0.1,0.1") == (1.3, 0.1, 0.1, 0.1)
+    assert adv.parse_gains("1,0,0,0.2") == (1.0, 0.0, 0.0, 0.2)
