@@ -27,7 +27,7 @@ test: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/aac-jax train --env mass_spring_damper --her future \
 	  --train-adviser 1,0,0 --eval-adviser 1,0,0 --eval-adviser 1.3,0.1,0.1 \
-	  --seeds 3 --total-steps 30000 --out runs/demo --overwrite
+	  --seeds 3 --out runs/demo --overwrite
 
 bench-cpu: $(STAMP)
 	$(PY) experiments/bench_cpu.py --out results/bench_cpu.json

@@ -51,3 +51,18 @@ def restore(run_dir: str, target: Any) -> Any:
         return ocp.StandardCheckpointer().restore(path, abstract)
     except Exception as err:  # orbax raises several types for a mismatch
         raise CheckpointError(f"checkpoint in {run_dir!r} does not match this program: {err}") from None
+
+
+def load_run(run_dir: str):
+    """``(program, seeds, sac_state)`` of a finished run directory; the SAC leaves have a seed axis."""
+    from aac_jax.train import make_train
+
+    if not os.path.isdir(run_dir):
+        raise CheckpointError(f"run directory {run_dir!r} does not exist")
+    config = load_config(run_dir)
+    with open(os.path.join(run_dir, CONFIG_FILE)) as f:
+        seeds = json.load(f)["seeds"]
+    program = make_train(config)
+    keys = jax.numpy.stack([jax.random.PRNGKey(int(s)) for s in seeds])
+    target = jax.eval_shape(jax.vmap(program.init), keys).sac
+    return program, seeds, restore(run_dir, target)

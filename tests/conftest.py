@@ -5,10 +5,13 @@ import os
 
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=1")
 
+import dataclasses  # noqa: E402
+
 import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
 import pytest  # noqa: E402
 
-from aac_jax import TrainConfig, make_train  # noqa: E402
+from aac_jax import TrainConfig, make_train, stack_hparams, traced_hparams  # noqa: E402
 from aac_jax.config import Hyperparameters  # noqa: E402
 
 # A CPU-sized run that still learns the mass-spring-damper.
@@ -25,18 +28,26 @@ SMALL_CONFIG = TrainConfig(
 )
 
 
+PID2_TRAIN = (1.3, 0.01, 0.01, 0.1)
+
+
 class TracedProgram:
-    """A make_train program whose trace count is recorded."""
+    """A make_train program, vmapped over (key, hparams), whose traces are counted."""
 
     def __init__(self, config):
         self.traces = 0
         self.program = make_train(config)
 
-        def counted(keys):
+        def counted(keys, hparams):
             self.traces += 1
-            return jax.vmap(self.program.train)(keys)
+            return jax.vmap(self.program.train)(keys, hparams)
 
         self.train = jax.jit(counted)
+
+
+@pytest.fixture(scope="session")
+def small_config():
+    return SMALL_CONFIG
 
 
 @pytest.fixture(scope="session")
@@ -45,9 +56,17 @@ def small_program():
 
 
 @pytest.fixture(scope="session")
-def small_run(small_program):
-    """Two seeds of SMALL_CONFIG trained once for every test that needs a trained policy."""
-    keys = jax.random.split(jax.random.PRNGKey(7), 2)
-    sac, metrics = small_program.train(keys)
+def small_batch():
+    """Runs 0 and 1: two seeds, no training adviser.  Run 2: run 0's seed with the PID2 training adviser."""
+    keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(7)])
+    plain = traced_hparams(SMALL_CONFIG)
+    advised = traced_hparams(SMALL_CONFIG, dataclasses.replace(SMALL_CONFIG.hyper, train_adviser=PID2_TRAIN))
+    return keys, stack_hparams([plain, plain, advised])
+
+
+@pytest.fixture(scope="session")
+def small_run(small_program, small_batch):
+    """SMALL_CONFIG trained once, for every test that needs a trained policy."""
+    sac, metrics = small_program.train(*small_batch)
     jax.block_until_ready(sac)
     return sac, metrics

@@ -1,0 +1,92 @@
+"""Training throughput at the paper's settings, measured on this machine.
+
+Mass-spring-damper, SAC+HER future, UTD 1, batch 64, a 1e6-transition buffer per
+seed and an evaluation of 2 advisers x 3 goals x 1000 steps after every 1000
+steps (the paper's per-episode evaluation).  For each seed count it records the
+compile time, then times whole 1000-step chunks after learning has started:
+env steps/s and gradient updates/s, per seed and in aggregate.
+
+    python experiments/bench_cpu.py --seeds 1 8 --chunks 3 --out results/bench_cpu.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aac_jax import TrainConfig, make_train
+
+AUTHORS_STEPS_PER_S = 188.0  # REFERENCE.md section 6: the authors' PyTorch SAC+HER on one core of this machine
+
+
+def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
+    config = TrainConfig(total_steps=1000 * (chunks + 2), buffer_size=buffer_size)
+    program = make_train(config)
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
+    t0 = time.perf_counter()
+    state = jax.jit(jax.vmap(program.init))(keys)
+    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
+    compiled = chunk.lower(state, 0).compile()
+    compile_s = time.perf_counter() - t0
+    state, _ = compiled(state, 0)  # warm-up: the first 1000 steps, learning starts at its end
+    jax.block_until_ready(state)
+    times = []
+    for c in range(1, chunks + 1):
+        t = time.perf_counter()
+        state, metrics = compiled(state, c)
+        jax.block_until_ready(state)
+        times.append(time.perf_counter() - t)
+    per_chunk = float(np.median(times))
+    steps_per_s = config.eval_interval / per_chunk
+    return {
+        "seeds": seeds,
+        "buffer_size_per_seed": buffer_size,
+        "compile_s": compile_s,
+        "chunk_s": times,
+        "env_steps_per_s_per_seed": steps_per_s,
+        "env_steps_per_s_aggregate": steps_per_s * seeds,
+        "updates_per_s_per_seed": steps_per_s * config.updates_per_step,
+        "updates_per_s_aggregate": steps_per_s * seeds * config.updates_per_step,
+        "speedup_vs_authors_aggregate": steps_per_s * seeds / AUTHORS_STEPS_PER_S,
+        "note": "each chunk = 1000 env steps + 1000 updates + evaluation of 2 advisers x 3 goals x 1000 steps",
+    }
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 8])
+    parser.add_argument("--chunks", type=int, default=3, help="timed 1000-step chunks per seed count")
+    parser.add_argument("--buffer-size", type=int, default=1_000_000)
+    parser.add_argument("--out", default="results/bench_cpu.json")
+    args = parser.parse_args()
+    rows = []
+    for n in args.seeds:
+        row = bench_training(n, args.chunks, args.buffer_size)
+        rows.append(row)
+        print(f"{n:>5} seeds: compile {row['compile_s']:.1f} s, {row['env_steps_per_s_per_seed']:.0f} env steps/s "
+              f"per seed, {row['env_steps_per_s_aggregate']:.0f} aggregate "
+              f"({row['speedup_vs_authors_aggregate']:.1f}x the authors' {AUTHORS_STEPS_PER_S:.0f}/s), "
+              f"{row['updates_per_s_aggregate']:.0f} updates/s", flush=True)
+    result = {
+        "benchmark": "mass_spring_damper SAC+HER, UTD 1, batch 64, per-chunk evaluation",
+        "device": jax.devices()[0].device_kind,
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "jax_version": jax.__version__,
+        "authors_env_steps_per_s": AUTHORS_STEPS_PER_S,
+        "runs": rows,
+    }
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(result, f, indent=2)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

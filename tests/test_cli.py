@@ -1,0 +1,126 @@
+"""The aac-jax command line, run as a real subprocess."""
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from aac_jax import checkpoint
+from aac_jax.sac import networks as nets
+from aac_jax import observation as obs_lib
+
+TINY = ["--total-steps", "400", "--eval-interval", "200", "--eval-horizon", "60", "--steady-state-window", "20",
+        "--learning-starts", "100", "--buffer-size", "3000", "--hidden-sizes", "16,16", "--batch-size", "16",
+        "--env-set", "max_steps=200", "--no-progress"]
+
+
+def cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "aac_jax.cli", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "run"
+    proc = cli("train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
+               "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2", "--out", str(out), *TINY)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out, proc
+
+
+def test_train_writes_every_output(trained_run):
+    out, proc = trained_run
+    for name in ("config.json", "checkpoint", "metrics.json", "train_metrics.csv", "eval_metrics.csv",
+                 "tensorboard", "curves.png", "summary.json"):
+        assert os.path.exists(out / name), name
+    assert os.listdir(out / "tensorboard")
+    assert "steady-state err" in proc.stdout and "PID(1.3,0.1,0.1" in proc.stdout
+    meta = json.loads((out / "config.json").read_text())
+    assert meta["seeds"] == [1, 2]
+    assert meta["train_config"]["hyper"]["train_adviser"] == [1.3, 0.01, 0.01, 0.1]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert np.asarray(metrics["eval"]["steady_state_error"]).shape == (2, 2, 2)
+    rows = (out / "eval_metrics.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 2 * 2 * 2
+    assert not [p for p in os.listdir(out.parent) if ".partial-" in p]
+
+
+def test_checkpoint_restores_into_a_working_policy(trained_run):
+    out, _ = trained_run
+    program, seeds, sac = checkpoint.load_run(str(out))
+    assert seeds == [1, 2]
+    env = program.env
+    x = np.zeros((1, obs_lib.input_size(env)), np.float32)
+    params = jax.tree.map(lambda leaf: leaf[0], sac.actor_params)
+    action = nets.deterministic_action(program.networks, params, x)
+    assert action.shape == (1, env.action_size) and np.all(np.isfinite(np.asarray(action)))
+    seed0, seed1 = (np.asarray(leaf) for leaf in jax.tree.leaves(sac.actor_params)[-1:] * 2)
+    assert not np.allclose(np.asarray(jax.tree.leaves(sac.actor_params)[-1])[0],
+                           np.asarray(jax.tree.leaves(sac.actor_params)[-1])[1])
+
+
+def test_missing_checkpoint_is_a_clear_error(tmp_path):
+    with pytest.raises(checkpoint.CheckpointError, match="not an aac-jax run directory"):
+        checkpoint.load_run(str(tmp_path))
+    with pytest.raises(checkpoint.CheckpointError, match="does not exist"):
+        checkpoint.load_run(str(tmp_path / "nope"))
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--train-adviser", "1.3,0.01"], "kp,ki,kd"),
+    (["--train-adviser", "a,b,c"], "numbers"),
+    (["--eval-adviser", "1,nan,0"], "finite"),
+    (["--eval-adviser", "1,0,0,0"], "T must be > 0"),
+    (["--eval-adviser", "1,0,0,-1"], "T must be > 0"),
+    (["--env", "cartpole"], "valid envs: mass_spring_damper"),
+    (["--her", "sometimes"], "HER strategy"),
+    (["--seeds", "0"], "must be >= 1"),
+    (["--seeds", "-3"], "must be >= 1"),
+    (["--gamma", "nan"], "finite"),
+    (["--env-set", "masss=1"], "valid settings"),
+])
+def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message):
+    out = tmp_path / "run"
+    proc = cli("train", "--out", str(out), *TINY, *args)
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not out.exists()
+    assert os.listdir(tmp_path) == []
+
+
+def test_unwritable_output_path(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    proc = cli("train", "--out", str(blocker / "run"), *TINY)
+    assert proc.returncode == 2
+    assert "cannot write output directory" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert os.listdir(tmp_path) == ["file"]
+
+
+def test_non_empty_output_needs_overwrite(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "keep").write_text("x")
+    proc = cli("train", "--out", str(out), *TINY)
+    assert proc.returncode == 2 and "--overwrite" in proc.stderr
+    assert (out / "keep").exists()
+
+
+def test_envs_lists_the_registry():
+    proc = cli("envs", "--json")
+    assert proc.returncode == 0
+    listing = json.loads(proc.stdout)
+    assert listing["mass_spring_damper"]["goal"] == 4
+
+
+def test_help_documents_every_setting():
+    proc = cli("train", "--help")
+    assert proc.returncode == 0
+    for flag in ("--total-steps", "--q-lr", "--recompute-termination", "--eval-adviser", "--her-k"):
+        assert flag in proc.stdout
+    assert "Relabelled goals per real one" in proc.stdout

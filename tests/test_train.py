@@ -1,0 +1,115 @@
+"""The whole training program: it learns, seeds differ, it compiles once."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from aac_jax import TrainConfig, make_train
+from aac_jax.config import Hyperparameters
+
+
+def random_policy_metrics(env, horizon, window, key):
+    """Mean steady-state error and return of uniform random actions on the env's evaluation episodes."""
+    def episode(index, k):
+        state = env.eval_reset(index)
+
+        def body(s, kk):
+            nxt = env.step(s, jax.random.uniform(kk, (env.action_size,), minval=-1, maxval=1))
+            return nxt, (env.steady_state_error(nxt.obs.achieved_goal, nxt.obs.desired_goal), nxt.reward)
+
+        _, (err, reward) = jax.lax.scan(body, state, jax.random.split(k, horizon))
+        return jnp.mean(err[-window:]), jnp.sum(reward)
+
+    indices = jnp.arange(env.num_eval_episodes)
+    errs, rets = jax.jit(jax.vmap(episode))(indices, jax.random.split(key, env.num_eval_episodes))
+    return float(jnp.mean(errs)), float(jnp.mean(rets))
+
+
+def test_learning_beats_random_policy(small_program, small_run, small_config):
+    _, metrics = small_run
+    env = small_program.program.env
+    random_err, random_ret = random_policy_metrics(env, small_config.eval_horizon,
+                                                   small_config.steady_state_window, jax.random.PRNGKey(0))
+    # runs 0 and 1, last evaluation, evaluated without an adviser
+    trained_err = float(np.mean(np.asarray(metrics.eval.steady_state_error)[:2, -1, 0]))
+    trained_ret = float(np.mean(np.asarray(metrics.eval.episode_return)[:2, -1, 0]))
+    assert trained_err < 0.5 * random_err, (trained_err, random_err)
+    assert trained_ret > random_ret + 10.0, (trained_ret, random_ret)
+    # and the evaluation adviser helps on the same weights
+    advised_err = float(np.mean(np.asarray(metrics.eval.steady_state_error)[:2, -1, 1]))
+    assert advised_err < trained_err
+
+
+def test_vmapped_seeds_give_different_parameters(small_run):
+    sac, _ = small_run
+    kernel = np.asarray(jax.tree.leaves(sac.actor_params)[-1])
+    assert kernel.shape[0] == 3
+    assert not np.allclose(kernel[0], kernel[1])
+
+
+def test_training_adviser_is_a_traced_setting(small_run, small_config):
+    """Runs 0 and 2 share the seed (so their initial weights) but not the training adviser."""
+    sac, metrics = small_run
+    for leaf in jax.tree.leaves(sac.actor_params):
+        leaf = np.asarray(leaf)
+        assert not np.allclose(leaf[0], leaf[2])
+    train_return = np.asarray(metrics.train_return)
+    assert train_return.shape == (3, small_config.total_steps // small_config.eval_interval)
+
+
+def test_metric_shapes_and_values(small_run, small_config):
+    _, metrics = small_run
+    n_chunks = small_config.total_steps // small_config.eval_interval
+    assert metrics.eval.steady_state_error.shape == (3, n_chunks, 2, 3)
+    for field in metrics.eval:
+        assert np.all(np.isfinite(np.asarray(field)))
+    assert np.all(np.asarray(metrics.eval.success_rate) >= 0) and np.all(np.asarray(metrics.eval.success_rate) <= 1)
+    assert np.all(np.asarray(metrics.eval.settling_time) <= small_config.eval_horizon * 0.05 + 1e-6)
+    # no updates in the first chunk's first 500 steps, then losses are finite
+    assert np.all(np.isfinite(np.asarray(metrics.critic_loss)))
+
+
+def test_compiles_exactly_once(small_program, small_run, small_batch):
+    keys, hparams = small_batch
+    assert small_program.traces == 1
+    sac, _ = small_program.train(jax.random.split(jax.random.PRNGKey(99), 3), hparams)
+    jax.block_until_ready(sac)
+    assert small_program.traces == 1
+
+
+def test_chunks_equal_the_whole_program():
+    """init + run_chunk (the CLI path) computes what train(key) computes."""
+    config = TrainConfig(total_steps=600, eval_interval=200, eval_horizon=50, steady_state_window=10,
+                         learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
+                         env_overrides=(("max_steps", 150),),
+                         hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)))
+    program = make_train(config)
+    key = jax.random.PRNGKey(3)
+    sac, metrics = jax.jit(program.train)(key)
+    state = jax.jit(program.init)(key)
+    chunk = jax.jit(program.run_chunk)
+    for c in range(program.num_chunks):
+        state, m = chunk(state, c)
+    np.testing.assert_allclose(np.asarray(m.eval.steady_state_error), np.asarray(metrics.eval.steady_state_error[-1]),
+                               rtol=1e-4, atol=1e-5)
+    for a, b in zip(jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(sac.actor_params)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("changes, message", [
+    (dict(her="sometimes"), "HER strategy"),
+    (dict(activation="gelu"), "activation"),
+    (dict(critic_loss="l3"), "critic loss"),
+    (dict(total_steps=1500, eval_interval=1000), "multiple"),
+    (dict(batch_size=0), "batch_size"),
+    (dict(env="cartpole"), "valid envs"),
+    (dict(buffer_size=500), "buffer_size"),
+    (dict(hyper=Hyperparameters(train_adviser=(1.0, float("nan"), 0.0))), "finite"),
+    (dict(hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, -0.1),))), "T must be > 0"),
+    (dict(hyper=Hyperparameters(eval_advisers=())), "evaluation adviser"),
+    (dict(hyper=Hyperparameters(gamma=1.5)), "gamma"),
+])
+def test_bad_config_is_rejected(changes, message):
+    import dataclasses
+    with pytest.raises(ValueError, match=message):
+        make_train(dataclasses.replace(TrainConfig(), **changes))
