@@ -68,7 +68,7 @@ def sample(key, buffer: replay.ReplayBuffer, num_inserted, batch_size: int, env,
         uniform = jax.random.uniform(k_goal, (batch_size,))
         source = goal_step(strategy, uniform, step, start, end) % buffer.capacity
         relabelled = jax.random.uniform(k_mask, (batch_size,)) < relabel_prob
-        goal = jnp.where(relabelled[:, None], buffer.data.next_achieved_goal[source], goal)
+        goal = jnp.where(relabelled[:, None], buffer.field(buffer.rows[source], "next_achieved_goal"), goal)
     reward = env.compute_reward(tr.next_achieved_goal, goal, tr.action, tr.next_observation)
     if recompute_termination:
         terminated = jnp.logical_or(env.is_success(tr.next_achieved_goal, goal), env.is_failure(tr.next_observation))

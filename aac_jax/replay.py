@@ -1,6 +1,8 @@
 """A fixed-shape replay ring that remembers its episodes, for HER under jit.
 
-Transitions are written in time order at slot ``step % capacity``.  The write
+Transitions are written in time order at slot ``step % capacity``, packed as one
+float32 row each, so a write is one row update and a minibatch one row gather
+(rather than one per field: fewer kernels and fewer cache misses).  The write
 index comes from the (unbatched) step counter, so a vmapped batch of runs shares
 it and the write stays a ``dynamic_update_slice``.  Episode structure is kept in
 two integer arrays:
@@ -39,25 +41,42 @@ class Transition(NamedTuple):
 class ReplayBuffer:
     """Ring storage plus episode bookkeeping; see the module docstring."""
 
-    data: Transition
-    """Every field with a leading axis of ``capacity``."""
+    rows: jax.Array
+    """(capacity, row_size) float32: one packed transition per slot."""
     episode_start: jax.Array
     """(capacity,) int32: absolute start step of each slot's episode."""
     episode_end: jax.Array
     """(capacity,) int32: indexed by ``start % capacity``, the episode's last step (-1 = unknown)."""
     current_start: jax.Array
     """() int32: absolute start step of the episode being collected."""
+    widths: tuple = struct.field(pytree_node=False, default=())
+    """Width of each Transition field inside a row (static)."""
 
     @property
     def capacity(self) -> int:
         return self.episode_start.shape[-1]
 
+    def field(self, rows, name: str):
+        """Field ``name`` of packed ``rows`` (..., row_size), in its own dtype and shape."""
+        index = Transition._fields.index(name)
+        start = sum(self.widths[:index])
+        value = rows[..., start:start + self.widths[index]]
+        if name == "terminated":
+            return value[..., 0] > 0.5
+        return value
+
+
+def _pack(transition: Transition) -> jax.Array:
+    parts = [jnp.atleast_1d(jnp.asarray(x, jnp.float32)) for x in transition]
+    return jnp.concatenate(parts, axis=-1)
+
 
 def init(capacity: int, example: Transition) -> ReplayBuffer:
     """An empty buffer for transitions shaped like ``example`` (one unbatched transition)."""
-    data = jax.tree.map(lambda x: jnp.zeros((capacity,) + jnp.shape(x), jnp.asarray(x).dtype), example)
+    widths = tuple(int(jnp.atleast_1d(jnp.asarray(x)).shape[-1]) for x in example)
     return ReplayBuffer(
-        data=data,
+        rows=jnp.zeros((capacity, sum(widths)), jnp.float32),
+        widths=widths,
         episode_start=jnp.zeros((capacity,), jnp.int32),
         episode_end=jnp.full((capacity,), -1, jnp.int32),
         current_start=jnp.zeros((), jnp.int32),
@@ -68,18 +87,15 @@ def insert(buffer: ReplayBuffer, transition: Transition, step, episode_done) -> 
     """Write the transition taken at absolute ``step``; ``episode_done`` closes its episode."""
     capacity = buffer.capacity
     slot = jnp.asarray(step, jnp.int32) % capacity
-    data = jax.tree.map(
-        lambda store, x: jax.lax.dynamic_update_index_in_dim(store, jnp.asarray(x, store.dtype), slot, 0),
-        buffer.data,
-        transition,
-    )
+    rows = jax.lax.dynamic_update_index_in_dim(buffer.rows, _pack(transition), slot, 0)
     episode_start = jax.lax.dynamic_update_index_in_dim(buffer.episode_start, buffer.current_start, slot, 0)
     start_slot = buffer.current_start % capacity
     old_end = buffer.episode_end[start_slot]
     step = jnp.asarray(step, jnp.int32)
     episode_end = buffer.episode_end.at[start_slot].set(jnp.where(episode_done, step, old_end))
     current_start = jnp.where(episode_done, step + 1, buffer.current_start)
-    return ReplayBuffer(data=data, episode_start=episode_start, episode_end=episode_end, current_start=current_start)
+    return buffer.replace(rows=rows, episode_start=episode_start, episode_end=episode_end,
+                          current_start=current_start)
 
 
 def size(buffer: ReplayBuffer, num_inserted) -> jax.Array:
@@ -115,4 +131,5 @@ def episode_bounds(buffer: ReplayBuffer, slot, num_inserted, max_episode_steps: 
 
 def gather(buffer: ReplayBuffer, slots) -> Transition:
     """The transitions at ``slots``."""
-    return jax.tree.map(lambda x: x[slots], buffer.data)
+    rows = buffer.rows[slots]
+    return Transition(*[buffer.field(rows, name) for name in Transition._fields])

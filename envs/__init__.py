@@ -5,11 +5,15 @@ of the env's frozen config dataclass.
 """
 from __future__ import annotations
 
+import dataclasses
+
 from .base import GoalEnv, GoalObs, State, config_with_overrides
 from .mass_spring_damper import MassSpringDamper, MassSpringDamperConfig
+from .robot_arm import RobotArm, RobotArmConfig
 
 _REGISTRY = {
     "mass_spring_damper": (MassSpringDamper, MassSpringDamperConfig),
+    "robot_arm": (RobotArm, RobotArmConfig),
 }
 
 
@@ -18,12 +22,18 @@ def names() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def make(name: str, **overrides) -> GoalEnv:
-    """Build the env ``name`` with its config fields overridden by ``overrides``."""
+def make(name: str, variant: str = "paper", **overrides) -> GoalEnv:
+    """Build the env ``name`` (``variant``: "paper" = the authors' constants) with config overrides."""
     if name not in _REGISTRY:
         raise ValueError(f"unknown env {name!r}; valid envs: {', '.join(names())}")
     env_cls, config_cls = _REGISTRY[name]
+    variants = getattr(env_cls, "variants", ("paper",))
+    if variant not in variants:
+        raise ValueError(f"unknown variant {variant!r} for env {name!r}; valid variants: {', '.join(variants)}")
+    if "variant" in {f.name for f in dataclasses.fields(config_cls)}:
+        overrides = dict(overrides, variant=variant)
     return env_cls(config_with_overrides(config_cls, name, overrides))
 
 
-__all__ = ["GoalEnv", "GoalObs", "State", "make", "names", "MassSpringDamper", "MassSpringDamperConfig"]
+__all__ = ["GoalEnv", "GoalObs", "State", "make", "names", "MassSpringDamper", "MassSpringDamperConfig",
+           "RobotArm", "RobotArmConfig"]

@@ -3,8 +3,10 @@
 Mass-spring-damper, SAC+HER future, UTD 1, batch 64, a 1e6-transition buffer per
 seed and an evaluation of 2 advisers x 3 goals x 1000 steps after every 1000
 steps (the paper's per-episode evaluation).  For each seed count it records the
-compile time, then times whole 1000-step chunks after learning has started:
-env steps/s and gradient updates/s, per seed and in aggregate.
+compile time, then times whole 1000-step chunks: env steps/s and gradient
+updates/s, per seed and in aggregate.  The timed chunks are the last ones of the
+paper's 52-chunk schedule (the ring's step counter is the chunk index), so
+minibatches are drawn from a buffer of ~50k transitions, as at the end of a run.
 
     python experiments/bench_cpu.py --seeds 1 8 --chunks 3 --out results/bench_cpu.json
 """
@@ -26,7 +28,7 @@ AUTHORS_STEPS_PER_S = 188.0  # REFERENCE.md section 6: the authors' PyTorch SAC+
 
 
 def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
-    config = TrainConfig(total_steps=1000 * (chunks + 2), buffer_size=buffer_size)
+    config = TrainConfig(total_steps=52_000, buffer_size=buffer_size)
     program = make_train(config)
     keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
     t0 = time.perf_counter()
@@ -37,7 +39,7 @@ def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
     state, _ = compiled(state, 0)  # warm-up: the first 1000 steps, learning starts at its end
     jax.block_until_ready(state)
     times = []
-    for c in range(1, chunks + 1):
+    for c in range(program.num_chunks - chunks, program.num_chunks):
         t = time.perf_counter()
         state, metrics = compiled(state, c)
         jax.block_until_ready(state)

@@ -1,18 +1,14 @@
 """Shared fixtures: small shapes, and compiled programs cached for the whole session."""
 from __future__ import annotations
 
-import os
+import dataclasses
 
-os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=1")
+import jax
+import jax.numpy as jnp
+import pytest
 
-import dataclasses  # noqa: E402
-
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import pytest  # noqa: E402
-
-from aac_jax import TrainConfig, make_train, stack_hparams, traced_hparams  # noqa: E402
-from aac_jax.config import Hyperparameters  # noqa: E402
+from aac_jax import TrainConfig, make_train, stack_hparams, traced_hparams
+from aac_jax.config import Hyperparameters
 
 # A CPU-sized run that still learns the mass-spring-damper.
 SMALL_CONFIG = TrainConfig(
