@@ -9,11 +9,13 @@ import dataclasses
 
 from .base import GoalEnv, GoalObs, State, config_with_overrides
 from .mass_spring_damper import MassSpringDamper, MassSpringDamperConfig
+from .quadcopter import Quadcopter, QuadcopterConfig
 from .robot_arm import RobotArm, RobotArmConfig
 
 _REGISTRY = {
     "mass_spring_damper": (MassSpringDamper, MassSpringDamperConfig),
     "robot_arm": (RobotArm, RobotArmConfig),
+    "quadcopter": (Quadcopter, QuadcopterConfig),
 }
 
 
@@ -36,4 +38,4 @@ def make(name: str, variant: str = "paper", **overrides) -> GoalEnv:
 
 
 __all__ = ["GoalEnv", "GoalObs", "State", "make", "names", "MassSpringDamper", "MassSpringDamperConfig",
-           "RobotArm", "RobotArmConfig"]
+           "RobotArm", "RobotArmConfig", "Quadcopter", "QuadcopterConfig"]

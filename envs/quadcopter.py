@@ -1,0 +1,350 @@
+"""Velocity control of a quadcopter (AAC paper), as a pure-functional MJX env.
+
+The rigid body is an MJX free body integrated at 1 ms; at every internal step
+this module computes, from rlschool's ``QuadrotorSim`` model (REFERENCE.md
+section 3), the motor dynamics, rotor thrust and torque, and quadratic force and
+moment drag, and applies them as a body wrench.  The inner controller (attitude
+P, rate P, vertical-speed P and the mixer) turns the policy's
+``(vz, pitch, roll, yaw)`` setpoints into four motor voltages once per 0.05 s
+control step; the voltages are held for the 50 internal steps, as
+``QuadrotorSim.step(voltages, 0.05)`` holds them.
+
+Variants:
+
+* ``paper``: the authors' constants (0.5 kg).  Two quirks of rlschool are kept
+  and stated: its rigid body has no gyroscopic term (MuJoCo's ``w x I w`` is
+  cancelled by an equal torque), and its "accelerometer" never sees the body's
+  acceleration: it reads gravity rotated into the body frame only.
+* ``px4_1400g``: the paper's real drone, 1.40 kg and 35 cm axle distance
+  (rotors at +-0.124 m).  Assumed: inertia scaled from the paper variant by
+  mass x arm length^2 (x1.32), rlschool's rotor, motor and drag constants, the
+  collective offset set to the computed hover voltage, the gyroscopic term kept,
+  and a true accelerometer (specific force: thrust and drag over mass).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from flax import struct
+
+from ._mjx import mjx
+from .base import GoalEnv
+
+XML_PATH = os.path.join(os.path.dirname(__file__), "quadcopter.xml")
+VARIANTS = ("paper", "px4_1400g")
+
+
+@dataclasses.dataclass(frozen=True)
+class QuadcopterConfig:
+    """Constants of the quadcopter; the defaults are the authors' (rlschool's) ones."""
+
+    variant: str = "paper"
+    """paper (0.5 kg, rlschool) or px4_1400g (the paper's real 1.40 kg drone, assumed constants)."""
+    dt: float = 0.05
+    """Control step, in seconds."""
+    internal_dt: float = 0.001
+    """Physics step, in seconds (the control step must be a multiple)."""
+    mass: Optional[float] = None
+    """Body mass in kg (None: 0.5 for paper, 1.40 for px4_1400g)."""
+    inertia: Optional[tuple] = None
+    """Diagonal inertia in kg m^2 (None: the variant's)."""
+    force_drag: tuple = (0.12, 0.12, 0.10)
+    """Quadratic force-drag coefficients (body axes)."""
+    moment_drag: tuple = (0.074, 0.074, 0.0506)
+    """Quadratic moment-drag coefficients (body axes)."""
+    thrust_coeffs: tuple = (1.538e-5, -2.5e-4, 0.0)
+    """CT0, CT1, CT2 of thrust = CT0 w^2 + CT1 w v + CT2 v^2 sign(v)."""
+    motor_mm: float = 0.010
+    """Motor load torque Mm."""
+    motor_jm: float = 2.573e-4
+    """Rotor inertia Jm."""
+    motor_ra: float = 0.2010
+    """Armature resistance RA."""
+    motor_phi: float = 0.017242179827506
+    """Motor constant phi."""
+    arm_length: Optional[float] = None
+    """Rotor offset along x and y from the centre, m (None: 0.18 paper, 0.35/2/sqrt(2) px4_1400g)."""
+    voltage_limits: tuple = (0.1, 15.0)
+    """Motor voltages are clipped to this range."""
+    gravity: float = 9.8
+    """Gravity along -z, m/s^2."""
+    attitude_gains: tuple = (10.0, 10.0, 1.5)
+    """P gains of the (roll, pitch, yaw) attitude loop."""
+    rate_limits: tuple = (300.0 / 57.3, 300.0 / 57.3, 200.0 / 57.3)
+    """Body-rate setpoint limits, rad/s."""
+    rate_gains: tuple = (3.0, 3.0, 1.0)
+    """P gains of the body-rate loop."""
+    vz_gain: float = 3.0
+    """Gain of the collective on the vertical-speed error."""
+    hover_voltage: Optional[float] = None
+    """Collective offset, V (None: 5.0 for paper, the computed hover voltage for px4_1400g)."""
+    mixer_arm: float = 0.2
+    """l of the mixer T1 = c + l(p+q-r), T2 = c + l(p-q+r), T3 = c - l(p-q-r), T4 = c - l(p+q+r)."""
+    vz_limit: float = 2.0
+    """Actions in [-1, 1] map to vz setpoints in [-vz_limit, vz_limit] m/s."""
+    angle_limit: float = 0.2
+    """... and to pitch, roll, yaw setpoints in [-angle_limit, angle_limit] rad."""
+    init_velocity_range: float = 2.0
+    """Each initial world-velocity component is +-U(0, r)."""
+    init_rate_range: float = 5.0
+    """Each initial body rate is +-U(0, r)."""
+    goal_range: float = 1.0
+    """Goal velocities ~ U(-r, r)^3."""
+    success_velocity: float = 0.05
+    """Success when the velocity error is below this."""
+    max_steps: int = 1000
+    """Episodes truncate after this many control steps."""
+    success_bonus: float = 50.0
+    """Reward added on success."""
+    num_eval_episodes: int = 10
+    """Size of the fixed evaluation set, drawn once from the env's own distribution."""
+    eval_seed: int = 2025
+    """Seed of that draw."""
+
+
+DEFAULT_CONFIG = QuadcopterConfig()
+
+
+@dataclasses.dataclass(frozen=True)
+class QuadConstants:
+    """Variant-resolved constants (derived from the config, never written back to it)."""
+
+    mass: float
+    inertia: tuple
+    arm_length: float
+    hover_voltage: float
+    cancel_gyroscopic: bool
+    true_accelerometer: bool
+
+
+def hover_voltage(config: QuadcopterConfig, mass: float) -> float:
+    """Voltage at which four rotors in steady state carry ``mass`` (me = Mm at steady state)."""
+    thrust = mass * config.gravity / 4.0
+    speed = math.sqrt(thrust / config.thrust_coeffs[0])
+    return config.motor_phi * speed + config.motor_mm * config.motor_ra / config.motor_phi
+
+
+def resolve(config: QuadcopterConfig) -> QuadConstants:
+    if config.variant not in VARIANTS:
+        raise ValueError(f"unknown quadcopter variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
+    paper = config.variant == "paper"
+    mass = config.mass if config.mass is not None else (0.5 if paper else 1.40)
+    arm = config.arm_length if config.arm_length is not None else (0.18 if paper else 0.35 / 2 / math.sqrt(2))
+    if config.inertia is not None:
+        inertia = tuple(config.inertia)
+    else:
+        base = (0.0135, 0.0135, 0.024)
+        scale = 1.0 if paper else (1.40 / 0.5) * (arm / 0.18) ** 2
+        inertia = tuple(i * scale for i in base)
+    hover = config.hover_voltage if config.hover_voltage is not None else (5.0 if paper else hover_voltage(config, mass))
+    return QuadConstants(mass, inertia, arm, hover, cancel_gyroscopic=paper, true_accelerometer=not paper)
+
+
+def _rotation(quat):
+    """Body-to-world rotation matrix of a MuJoCo quaternion (w, x, y, z)."""
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    return jnp.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def attitude(rotation):
+    """(pitch, roll, yaw) of a body-to-world rotation, as rlschool computes them."""
+    r = rotation
+    roll = jnp.arctan2(r[2, 1], r[2, 2])
+    pitch = jnp.arctan2(-r[2, 0], jnp.sqrt(r[2, 1] ** 2 + r[2, 2] ** 2))
+    yaw = jnp.arctan2(r[1, 0], r[0, 0])
+    return pitch, roll, yaw
+
+
+@struct.dataclass
+class QuadPhysics:
+    """The quadcopter's physics state."""
+
+    data: mjx.Data
+    """The MJX rigid body (free joint: world position, quaternion, world velocity, body rates)."""
+    rotor_speed: jax.Array
+    """(4,) propeller angular speeds, rad/s."""
+    specific_force: jax.Array
+    """(3,) thrust plus drag over mass in the body frame, at the last internal step."""
+
+
+def compute_reward(achieved_goal, desired_goal, action, observation, config=DEFAULT_CONFIG):
+    """``-|v - g| dt + bonus*success``."""
+    error = jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
+    return -error * config.dt + config.success_bonus * is_success(achieved_goal, desired_goal, config).astype(jnp.float32)
+
+
+def is_success(achieved_goal, desired_goal, config=DEFAULT_CONFIG):
+    """World velocity within success_velocity of the goal."""
+    return jnp.linalg.norm(achieved_goal - desired_goal, axis=-1) < config.success_velocity
+
+
+def is_failure(observation, config=DEFAULT_CONFIG):
+    """The quadcopter task has no failure rule."""
+    return jnp.zeros(jnp.shape(observation)[:-1], bool)
+
+
+class Quadcopter(GoalEnv):
+    """Track a 3-D world-velocity goal with (vz, pitch, roll, yaw) setpoints."""
+
+    name = "quadcopter"
+    variants = VARIANTS
+    observation_size = 12
+    goal_size = 3
+    action_size = 4
+
+    def __init__(self, config: QuadcopterConfig = DEFAULT_CONFIG):
+        self.config = config
+        self.constants = resolve(config)
+        self.dt = float(config.dt)
+        self.max_steps = int(config.max_steps)
+        self.substeps = int(round(config.dt / config.internal_dt))
+        if self.substeps < 1 or abs(self.substeps * config.internal_dt - config.dt) > 1e-9:
+            raise ValueError(f"dt ({config.dt}) must be a positive multiple of internal_dt ({config.internal_dt})")
+        self.num_eval_episodes = int(config.num_eval_episodes)
+        a = self.constants.arm_length
+        self.rotors = np.array([[a, a, 0.0], [-a, a, 0.0], [-a, -a, 0.0], [a, -a, 0.0]], np.float32)
+        self.mj_model = self._build_model()
+        with jax.ensure_compile_time_eval():
+            self.mjx_model = mjx.put_model(self.mj_model)
+            keys = jax.random.split(jax.random.PRNGKey(config.eval_seed), self.num_eval_episodes)
+            v, w, goal = jax.vmap(self._sample)(keys)
+        self._eval = tuple(np.asarray(x) for x in (v, w, goal))
+
+    def _build_model(self) -> mujoco.MjModel:
+        spec = mujoco.MjSpec.from_file(XML_PATH)
+        spec.option.timestep = self.config.internal_dt
+        spec.option.gravity = [0, 0, -self.config.gravity]
+        body = spec.body("quad")
+        body.mass = self.constants.mass
+        body.inertia = list(self.constants.inertia)
+        a = self.constants.arm_length
+        for i, (x, y, _) in enumerate(self.rotors, start=1):
+            spec.geom(f"rotor{i}").pos = [float(x), float(y), 0.02]
+        spec.geom("frame_a").fromto = [-a, -a, 0, a, a, 0]
+        spec.geom("frame_b").fromto = [-a, a, 0, a, -a, 0]
+        return spec.compile()
+
+    @property
+    def eval_goals(self) -> np.ndarray:
+        return self._eval[2].copy()
+
+    # rules
+    def compute_reward(self, achieved_goal, desired_goal, action, observation):
+        return compute_reward(achieved_goal, desired_goal, action, observation, self.config)
+
+    def is_success(self, achieved_goal, desired_goal):
+        return is_success(achieved_goal, desired_goal, self.config)
+
+    def is_failure(self, observation):
+        return is_failure(observation, self.config)
+
+    # the model of rlschool's QuadrotorSim, one internal step under voltages
+    def internal_step(self, phys: QuadPhysics, voltage) -> QuadPhysics:
+        c, k = self.config, self.constants
+        data = phys.data
+        rotation = _rotation(data.qpos[3:7])
+        v_world = data.qvel[:3]
+        w_body = data.qvel[3:6]
+        volts = jnp.clip(voltage, *c.voltage_limits)
+        motor_torque = c.motor_phi / c.motor_ra * (volts - c.motor_phi * phys.rotor_speed)
+        speed = phys.rotor_speed + c.internal_dt * (motor_torque - c.motor_mm) / c.motor_jm
+        rotors = jnp.asarray(self.rotors)
+        body_v = rotation.T @ v_world
+        lever = jnp.linalg.norm(rotors, axis=1)
+        v_axial = body_v[2] + jnp.cross(w_body, rotors)[:, 2] * lever
+        sign = jnp.where(v_axial > 0, 1.0, -1.0)
+        ct0, ct1, ct2 = c.thrust_coeffs
+        thrust = ct0 * speed * speed + ct1 * speed * v_axial + ct2 * v_axial * v_axial * sign
+        thrust_vectors = jnp.zeros((4, 3)).at[:, 2].set(thrust)
+        torque = jnp.sum(jnp.cross(rotors, thrust_vectors), axis=0)
+        torque = torque.at[2].add(-motor_torque[0] + motor_torque[1] - motor_torque[2] + motor_torque[3])
+        drag_force = -jnp.linalg.norm(v_world) * jnp.asarray(c.force_drag) * body_v
+        drag_torque = -jnp.linalg.norm(w_body) * jnp.asarray(c.moment_drag) * w_body
+        force_body = jnp.array([0.0, 0.0, jnp.sum(thrust)]) + drag_force
+        torque_body = torque + drag_torque
+        if k.cancel_gyroscopic:
+            inertia = jnp.asarray(k.inertia)
+            torque_body = torque_body + jnp.cross(w_body, inertia * w_body)
+        wrench = jnp.concatenate([rotation @ force_body, rotation @ torque_body])
+        data = data.replace(xfrc_applied=data.xfrc_applied.at[1].set(wrench))
+        data = mjx.step(self.mjx_model, data)
+        return QuadPhysics(data=data, rotor_speed=speed, specific_force=force_body / k.mass)
+
+    def controller(self, phys: QuadPhysics, action):
+        """Motor voltages from the policy's action in [-1, 1] (attitude P, rate P, vz P, mixer)."""
+        c, k = self.config, self.constants
+        a = jnp.clip(action, -1.0, 1.0)
+        vz_sp = c.vz_limit * a[0]
+        pitch_sp, roll_sp, yaw_sp = c.angle_limit * a[1], c.angle_limit * a[2], c.angle_limit * a[3]
+        rotation = _rotation(phys.data.qpos[3:7])
+        pitch, roll, yaw = attitude(rotation)
+        yaw_error = jnp.mod(yaw_sp - yaw + jnp.pi, 2 * jnp.pi) - jnp.pi
+        errors = jnp.stack([roll_sp - roll, pitch_sp - pitch, yaw_error])
+        limits = jnp.asarray(c.rate_limits)
+        rate_sp = jnp.clip(jnp.asarray(c.attitude_gains) * errors, -limits, limits)
+        p, q, r = jnp.asarray(c.rate_gains) * (rate_sp - phys.data.qvel[3:6])
+        body_vz = (rotation.T @ phys.data.qvel[:3])[2]
+        collective = c.vz_gain * (vz_sp - body_vz) + k.hover_voltage
+        l = c.mixer_arm  # noqa: E741
+        volts = jnp.stack([collective + l * (p + q - r), collective + l * (p - q + r),
+                           collective - l * (p - q - r), collective - l * (p + q + r)])
+        return jnp.clip(volts, *c.voltage_limits)
+
+    def run_voltages(self, phys: QuadPhysics, voltage) -> QuadPhysics:
+        """Hold ``voltage`` for one control step of internal steps."""
+        def body(p, _):
+            return self.internal_step(p, voltage), None
+        phys, _ = jax.lax.scan(body, phys, None, length=self.substeps)
+        return phys
+
+    # GoalEnv hooks
+    def _sample(self, key):
+        c = self.config
+        k_v, k_vs, k_w, k_ws, k_g = jax.random.split(key, 5)
+        def signed(k_mag, k_sign, scale):
+            sign = jnp.where(jax.random.uniform(k_sign, (3,)) > 0.5, 1.0, -1.0)
+            return scale * jax.random.uniform(k_mag, (3,)) * sign
+        velocity = signed(k_v, k_vs, c.init_velocity_range)
+        rates = signed(k_w, k_ws, c.init_rate_range)
+        goal = jax.random.uniform(k_g, (3,), minval=-c.goal_range, maxval=c.goal_range)
+        return velocity, rates, goal
+
+    def _physics(self, velocity, rates) -> QuadPhysics:
+        data = mjx.make_data(self.mjx_model)
+        qvel = jnp.concatenate([velocity, rates]).astype(jnp.float32)
+        return QuadPhysics(data=data.replace(qvel=qvel), rotor_speed=jnp.zeros((4,), jnp.float32),
+                           specific_force=jnp.zeros((3,), jnp.float32))
+
+    def _sample_initial(self, key):
+        velocity, rates, goal = self._sample(key)
+        return self._physics(velocity, rates), goal
+
+    def _eval_initial(self, index):
+        v, w, g = (jnp.asarray(x)[index] for x in self._eval)
+        return self._physics(v, w), g
+
+    def _physics_step(self, phys, action):
+        return self.run_voltages(phys, self.controller(phys, action))
+
+    def _observe(self, phys: QuadPhysics):
+        rotation = _rotation(phys.data.qpos[3:7])
+        v_world = phys.data.qvel[:3]
+        body_v = rotation.T @ v_world
+        if self.constants.true_accelerometer:
+            accelerometer = phys.specific_force
+        else:  # rlschool's reading: gravity rotated into the body frame, never the body's acceleration
+            accelerometer = rotation.T @ jnp.array([0.0, 0.0, -self.config.gravity])
+        pitch, roll, yaw = attitude(rotation)
+        observation = jnp.concatenate([body_v, accelerometer, phys.data.qvel[3:6], jnp.stack([pitch, roll, yaw])])
+        return observation.astype(jnp.float32), v_world.astype(jnp.float32)
