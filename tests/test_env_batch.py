@@ -1,4 +1,8 @@
-"""Every env under jit and vmap: 1,024 envs, 1,000 random steps, stable shapes, no NaN."""
+"""Every env under jit and vmap: 1,024 envs of random steps, stable shapes, no NaN.
+
+1,000 control steps for the mass-spring-damper and the arm; 100 for the quadcopter,
+whose control step is 50 physics steps (so 5,000 physics steps), to keep CI short.
+"""
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -11,7 +15,7 @@ from aac_jax import adviser, envs
 def test_1024_envs_1000_random_steps(name):
     env = envs.make(name)
     pid = adviser.PID(1.3, 0.1, 0.1)
-    n, steps = 1024, 1000
+    n, steps = 1024, (100 if name == "quadcopter" else 1000)
 
     def run(key):
         k_reset, k_steps = jax.random.split(key)

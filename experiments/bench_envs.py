@@ -1,0 +1,66 @@
+"""CPU (or GPU) env steps/s of every env at N parallel envs, with the PID adviser, under jit + vmap.
+
+    python experiments/bench_envs.py --envs 1024 --steps 200 --out results/bench_envs.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+
+from aac_jax import adviser, envs
+
+
+def measure(name: str, n: int, steps: int) -> dict:
+    env = envs.make(name)
+    pid = adviser.PID(1.3, 0.1, 0.1)
+
+    def rollout(key):
+        k_reset, k_steps = jax.random.split(key)
+        state = jax.vmap(lambda k: env.reset(k, pid))(jax.random.split(k_reset, n))
+
+        def body(s, k):
+            k_act, k_auto = jax.random.split(k)
+            action = jax.random.uniform(k_act, (n, env.action_size), minval=-1, maxval=1)
+            nxt = jax.vmap(lambda st, a: env.step(st, a, pid))(s, action)
+            return jax.vmap(lambda st, kk: env.auto_reset(st, kk, pid))(nxt, jax.random.split(k_auto, n)), None
+
+        final, _ = jax.lax.scan(body, state, jax.random.split(k_steps, steps))
+        return final.obs.observation
+
+    run = jax.jit(rollout)
+    t = time.perf_counter()
+    jax.block_until_ready(run(jax.random.PRNGKey(0)))
+    compile_s = time.perf_counter() - t
+    t = time.perf_counter()
+    jax.block_until_ready(run(jax.random.PRNGKey(1)))
+    elapsed = time.perf_counter() - t
+    return {"env": name, "parallel_envs": n, "steps": steps, "compile_s": compile_s, "run_s": elapsed,
+            "env_steps_per_s": n * steps / elapsed}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--envs", type=int, default=1024)
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--names", nargs="+", default=envs.names())
+    parser.add_argument("--out", default="results/bench_envs.json")
+    args = parser.parse_args()
+    rows = []
+    for name in args.names:
+        row = measure(name, args.envs, args.steps)
+        rows.append(row)
+        print(f"{name:>20}: {row['env_steps_per_s']:,.0f} env steps/s at {args.envs} envs "
+              f"(compile {row['compile_s']:.1f} s)", flush=True)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump({"device": jax.devices()[0].device_kind, "runs": rows}, f, indent=2)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
