@@ -16,6 +16,9 @@ if not _os.environ.get("AAC_JAX_KEEP_XLA_FLAGS"):
     if "xla_cpu_multi_thread_eigen" not in _flags:
         _os.environ["XLA_FLAGS"] = (_flags + " --xla_cpu_multi_thread_eigen=false").strip()
 
+# Offscreen MuJoCo rendering (aac-jax render) needs a headless GL; EGL works here.
+_os.environ.setdefault("MUJOCO_GL", "egl")
+
 from aac_jax.adviser import PID, PIDAdviser, PIDState
 from aac_jax.config import Hyperparameters, TrainConfig, traced_hparams, stack_hparams
 from aac_jax.train import make_train

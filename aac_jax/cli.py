@@ -2,6 +2,7 @@
 
 Commands:
   train   train SAC / SAC+HER with a training adviser, evaluate every evaluation adviser
+  render  write a GIF/MP4 of an evaluation rollout (MuJoCo offscreen, or matplotlib)
   envs    list the registered environments and their spaces
 
 Every field of TrainConfig and Hyperparameters is a flag (``--total-steps``,
@@ -117,6 +118,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_dataclass_flags(train, config_lib.TrainConfig, "training settings (static)")
     _add_dataclass_flags(train, config_lib.Hyperparameters, "hyperparameters (traced)")
 
+    render = sub.add_parser("render", help="write a GIF/MP4 of an evaluation rollout",
+                            description="Roll out a trained policy (or a random one) on a fixed evaluation "
+                                        "episode and write a video; says which renderer was used.")
+    render.add_argument("--checkpoint", default=None, help="a run directory written by `aac-jax train`")
+    render.add_argument("--env", default=None, help="env name (default: the run's; required without --checkpoint)")
+    render.add_argument("--seed-index", type=int, default=0, help="which of the run's seeds to show")
+    render.add_argument("--episode", type=int, default=0, help="index in the env's fixed evaluation set")
+    render.add_argument("--eval-adviser", type=_gains, default=None, metavar="KP,KI,KD[,T]",
+                        help="adviser in front of the policy (default none)")
+    render.add_argument("--steps", type=_positive_int, default=None, help="rollout length (default min(300, limit))")
+    render.add_argument("--backend", choices=("auto", "mujoco", "matplotlib"), default="auto")
+    render.add_argument("--out", required=True, help="output .gif or .mp4")
+
     envs = sub.add_parser("envs", help="list environments and their spaces")
     envs.add_argument("--json", action="store_true", help="print JSON")
     return parser
@@ -173,6 +187,35 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_render(args) -> int:
+    import jax
+
+    from aac_jax import checkpoint, envs, render
+    from aac_jax.sac import networks as nets
+
+    if args.checkpoint:
+        program, seeds, sac = checkpoint.load_run(args.checkpoint)
+        if args.env and args.env != program.config.env:
+            raise ValueError(f"--env {args.env!r} does not match the run's env {program.config.env!r}")
+        if not 0 <= args.seed_index < len(seeds):
+            raise ValueError(f"--seed-index must be in [0, {len(seeds)}), got {args.seed_index}")
+        env = program.env
+        params = jax.tree.map(lambda leaf: leaf[args.seed_index], sac.actor_params)
+        policy = lambda x, key: nets.deterministic_action(program.networks, params, x)  # noqa: E731
+        what = f"seed {seeds[args.seed_index]} of {args.checkpoint}"
+    elif args.env:
+        env = envs.make(args.env)
+        policy = lambda x, key: jax.random.uniform(key, (env.action_size,), minval=-1, maxval=1)  # noqa: E731
+        what = "a random policy"
+    else:
+        raise ValueError("render needs --checkpoint RUN_DIR or --env NAME")
+    pid = adviser_lib.PID(*args.eval_adviser) if args.eval_adviser else None
+    used = render.render(env, policy, args.out, adviser=pid, episode=args.episode, steps=args.steps,
+                         backend=args.backend)
+    print(f"wrote {args.out}: {env.name}, {what}, evaluation episode {args.episode}, rendered with {used}")
+    return 0
+
+
 def cmd_envs(args) -> int:
     from aac_jax import envs
 
@@ -195,6 +238,8 @@ def main(argv=None) -> int:
             return cmd_train(args)
         if args.command == "envs":
             return cmd_envs(args)
+        if args.command == "render":
+            return cmd_render(args)
     except (ValueError, RuntimeError) as err:  # bad input: one clear line, nothing written
         print(f"aac-jax: error: {err}", file=sys.stderr)
         return 2

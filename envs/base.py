@@ -181,6 +181,10 @@ class GoalEnv:
         fresh = self.reset(key, adviser)
         return jax.tree.map(lambda new, old: jnp.where(state.done, new, old), fresh, state)
 
+    def goal_marker(self, goal):
+        """Where to draw a goal in the MuJoCo scene (x, y, z), or None when a goal is no place."""
+        return None
+
     # ---- description -----------------------------------------------------------
     def spaces(self) -> dict:
         """Sizes and bounds, for listings and adapters."""

@@ -150,6 +150,9 @@ class MassSpringDamper(GoalEnv):
         """Position error only: the velocity goal is always zero."""
         return jnp.linalg.norm(achieved_goal[..., :2] - desired_goal[..., :2], axis=-1)
 
+    def goal_marker(self, goal):
+        return np.array([goal[0], goal[1], 0.1])
+
     # physics
     def _data(self, qpos, qvel):
         return mjx.make_data(self.mjx_model).replace(qpos=qpos, qvel=qvel)

@@ -8,6 +8,8 @@
   <worldbody>
     <light pos="0 0 6" dir="0 0 -1"/>
     <geom name="floor" type="plane" size="6 6 0.1" rgba="0.9 0.9 0.9 1" contype="0" conaffinity="0"/>
+    <site name="goal" pos="0 0 0.1" size="0.06" rgba="0.1 0.7 0.1 0.7"/>
+    <site name="fake_goal" pos="0 0 0.1" size="0.05" rgba="1.0 0.5 0.0 0.7"/>
     <body name="mass" pos="0 0 0.1">
       <joint name="slide_x" type="slide" axis="1 0 0" stiffness="0.25" damping="0.25"/>
       <joint name="slide_y" type="slide" axis="0 1 0" stiffness="0.25" damping="0.25"/>

@@ -169,6 +169,9 @@ class RobotArm(GoalEnv):
     def is_failure(self, observation):
         return is_failure(observation, self.config)
 
+    def goal_marker(self, goal):
+        return np.asarray(goal[:3])
+
     def _sample(self, key):
         c = self.config
         k_q, k_v, k_g = jax.random.split(key, 3)

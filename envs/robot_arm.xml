@@ -30,6 +30,7 @@
       </body>
     </body>
     <site name="goal" pos="0.75 0.75 0.15" size="0.04" rgba="0 0.8 0 0.6"/>
+    <site name="fake_goal" pos="0.75 0.75 0.15" size="0.03" rgba="1.0 0.5 0.0 0.7"/>
   </worldbody>
   <actuator>
     <motor name="yaw" joint="yaw" gear="1" ctrlrange="-1 1" ctrllimited="true"/>

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -66,3 +68,35 @@ def small_run(small_program, small_batch):
     sac, metrics = small_program.train(*small_batch)
     jax.block_until_ready(sac)
     return sac, metrics
+
+
+TINY_CLI = ["--total-steps", "400", "--eval-interval", "200", "--eval-horizon", "60", "--steady-state-window", "20",
+            "--learning-starts", "100", "--buffer-size", "3000", "--hidden-sizes", "16,16", "--batch-size", "16",
+            "--env-set", "max_steps=200", "--no-progress"]
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "aac_jax.cli", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=600)
+
+
+@pytest.fixture(scope="session")
+def cli():
+    """Run the aac-jax command line as a real subprocess."""
+    return _cli
+
+
+@pytest.fixture(scope="session")
+def tiny_args():
+    return list(TINY_CLI)
+
+
+@pytest.fixture(scope="session")
+def trained_run(tmp_path_factory):
+    """A tiny 2-seed run written by the CLI, shared by the CLI and render tests."""
+    out = tmp_path_factory.mktemp("cli") / "run"
+    proc = _cli("train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
+                "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2", "--out", str(out),
+                *TINY_CLI)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out, proc

@@ -1,8 +1,6 @@
 """The aac-jax command line, run as a real subprocess."""
 import json
 import os
-import subprocess
-import sys
 
 import jax
 import numpy as np
@@ -11,25 +9,6 @@ import pytest
 from aac_jax import checkpoint
 from aac_jax.sac import networks as nets
 from aac_jax import observation as obs_lib
-
-TINY = ["--total-steps", "400", "--eval-interval", "200", "--eval-horizon", "60", "--steady-state-window", "20",
-        "--learning-starts", "100", "--buffer-size", "3000", "--hidden-sizes", "16,16", "--batch-size", "16",
-        "--env-set", "max_steps=200", "--no-progress"]
-
-
-def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "aac_jax.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=600)
-
-
-@pytest.fixture(scope="module")
-def trained_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("cli") / "run"
-    proc = cli("train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
-               "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2", "--out", str(out), *TINY)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return out, proc
-
 
 def test_train_writes_every_output(trained_run):
     out, proc = trained_run
@@ -82,9 +61,9 @@ def test_missing_checkpoint_is_a_clear_error(tmp_path):
     (["--gamma", "nan"], "finite"),
     (["--env-set", "masss=1"], "valid settings"),
 ])
-def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message):
+def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message, cli, tiny_args):
     out = tmp_path / "run"
-    proc = cli("train", "--out", str(out), *TINY, *args)
+    proc = cli("train", "--out", str(out), *tiny_args, *args)
     assert proc.returncode == 2
     assert message in proc.stderr
     assert "Traceback" not in proc.stderr
@@ -92,33 +71,33 @@ def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message):
     assert os.listdir(tmp_path) == []
 
 
-def test_unwritable_output_path(tmp_path):
+def test_unwritable_output_path(tmp_path, cli, tiny_args):
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    proc = cli("train", "--out", str(blocker / "run"), *TINY)
+    proc = cli("train", "--out", str(blocker / "run"), *tiny_args)
     assert proc.returncode == 2
     assert "cannot write output directory" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert os.listdir(tmp_path) == ["file"]
 
 
-def test_non_empty_output_needs_overwrite(tmp_path):
+def test_non_empty_output_needs_overwrite(tmp_path, cli, tiny_args):
     out = tmp_path / "run"
     out.mkdir()
     (out / "keep").write_text("x")
-    proc = cli("train", "--out", str(out), *TINY)
+    proc = cli("train", "--out", str(out), *tiny_args)
     assert proc.returncode == 2 and "--overwrite" in proc.stderr
     assert (out / "keep").exists()
 
 
-def test_envs_lists_the_registry():
+def test_envs_lists_the_registry(cli):
     proc = cli("envs", "--json")
     assert proc.returncode == 0
     listing = json.loads(proc.stdout)
     assert listing["mass_spring_damper"]["goal"] == 4
 
 
-def test_help_documents_every_setting():
+def test_help_documents_every_setting(cli):
     proc = cli("train", "--help")
     assert proc.returncode == 0
     for flag in ("--total-steps", "--q-lr", "--recompute-termination", "--eval-adviser", "--her-k"):
