@@ -5,12 +5,14 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export PYTHONUNBUFFERED := 1
 
-.PHONY: help install test demo bench-cpu clean
+.PHONY: help install test demo bench-cpu bench-envs short-runs clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
 	@echo "make test       the CPU test suite"
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
+	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
+	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
 	@echo "make install    create .venv and install aac-jax with its dev extra"
 
 $(STAMP): pyproject.toml
@@ -31,6 +33,12 @@ demo: $(STAMP)
 
 bench-cpu: $(STAMP)
 	$(PY) experiments/bench_cpu.py --out results/bench_cpu.json
+
+bench-envs: $(STAMP)
+	$(PY) experiments/bench_envs.py --envs 1024 --steps 100 --out results/bench_envs.json
+
+short-runs: $(STAMP)
+	$(PY) experiments/short_runs.py --out results/short_runs.json
 
 clean:
 	rm -rf runs/demo .pytest_cache

@@ -184,6 +184,9 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
                                hp.her_relabel_prob, config.recompute_termination)
             return sac_update(carry, batch, k_update, hp)
 
+        if config.updates_per_step == 1:
+            # No loop at UTD 1: one fewer nested while for XLA (see make_train's note on nesting).
+            return one_update(sac, key)
         keys = jax.random.split(key, config.updates_per_step)
         sac, infos = jax.lax.scan(one_update, sac, keys)
         return sac, jax.tree.map(jnp.mean, infos)
@@ -274,16 +277,12 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
             stats=_zero_stats(),
         )
 
-    def run_chunk(state: RunnerState, chunk_index) -> tuple[RunnerState, ChunkMetrics]:
-        first_step = jnp.asarray(chunk_index, jnp.int32) * config.eval_interval
-        steps = first_step + jnp.arange(config.eval_interval, dtype=jnp.int32)
-        state = state.replace(stats=_zero_stats())
-        state, _ = jax.lax.scan(env_step, state, steps, unroll=config.scan_unroll)
+    def chunk_metrics(state: RunnerState) -> ChunkMetrics:
         s = state.stats
         per_update = lambda v: v / jnp.maximum(s.updates, 1.0)  # noqa: E731
         evaluation = eval_lib.evaluate(env, networks, state.sac.actor_params, state.hparams.eval_advisers,
                                        config.eval_horizon, config.steady_state_window, config.settle_band)
-        metrics = ChunkMetrics(
+        return ChunkMetrics(
             train_return=jnp.where(s.episodes > 0, s.episode_return / jnp.maximum(s.episodes, 1.0), jnp.nan),
             train_episodes=s.episodes,
             train_success_rate=jnp.where(s.episodes > 0, s.successes / jnp.maximum(s.episodes, 1.0), jnp.nan),
@@ -294,19 +293,43 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
             entropy=per_update(s.entropy),
             eval=evaluation,
         )
-        return state, metrics
+
+    def run_chunk(state: RunnerState, chunk_index) -> tuple[RunnerState, ChunkMetrics]:
+        first_step = jnp.asarray(chunk_index, jnp.int32) * config.eval_interval
+        steps = first_step + jnp.arange(config.eval_interval, dtype=jnp.int32)
+        state = state.replace(stats=_zero_stats())
+        state, _ = jax.lax.scan(env_step, state, steps, unroll=config.scan_unroll)
+        return state, chunk_metrics(state)
 
     def train(key, hparams: Optional[config_lib.HParams] = None):
-        state = init(key, hparams)
+        """The whole run as one scan over every step; each chunk's end evaluates under a cond.
 
-        def chunk(carry, index):
-            carry, metrics = run_chunk(carry, index)
+        One flat loop rather than a loop of chunks around a loop of steps: XLA:CPU was
+        seen to hang on the deeper nest (all pool threads parked) on the 2-core machine.
+        """
+        state = init(key, hparams)
+        template = jax.eval_shape(chunk_metrics, state)
+        table = jax.tree.map(lambda t: jnp.zeros((num_chunks,) + t.shape, t.dtype), template)
+
+        def evaluate_chunk(args):
+            carry, rows, step = args
+            index = step // config.eval_interval
+            metrics = chunk_metrics(carry)
+            rows = jax.tree.map(lambda r, m: jax.lax.dynamic_update_index_in_dim(r, m, index, 0), rows, metrics)
             if progress is not None:
                 jax.debug.callback(progress, index + 1)
-            return carry, metrics
+            return carry.replace(stats=_zero_stats()), rows, step
 
-        state, metrics = jax.lax.scan(chunk, state, jnp.arange(num_chunks, dtype=jnp.int32))
-        return state.sac, metrics
+        def body(carry, step):
+            state, rows = carry
+            state, _ = env_step(state, step)
+            chunk_end = (step + 1) % config.eval_interval == 0
+            state, rows, _ = jax.lax.cond(chunk_end, evaluate_chunk, lambda args: args, (state, rows, step))
+            return (state, rows), None
+
+        steps = jnp.arange(config.total_steps, dtype=jnp.int32)
+        (state, table), _ = jax.lax.scan(body, (state, table), steps, unroll=config.scan_unroll)
+        return state.sac, table
 
     return TrainProgram(train=train, init=init, run_chunk=run_chunk, config=config, env=env,
                         networks=networks, num_chunks=num_chunks)

@@ -9,6 +9,13 @@ P, rate P, vertical-speed P and the mixer) turns the policy's
 control step; the voltages are held for the 50 internal steps, as
 ``QuadrotorSim.step(voltages, 0.05)`` holds them.
 
+The mixer is implemented as REFERENCE.md states it, with ``(p, q, r)`` the rate-loop
+outputs about body x, y, z.  With rlschool's rotor layout (1: +x+y, 2: -x+y,
+3: -x-y, 4: +x-y) its ``p`` column is the roll pattern, its ``r`` column the pitch
+pattern and its ``q`` column the diagonal (yaw-torque) pattern; so, as specified,
+the pitch torque follows the yaw-rate loop and the (transient) yaw torque the
+pitch-rate loop.  We keep the stated mixer rather than guess another.
+
 Variants:
 
 * ``paper``: the authors' constants (0.5 kg).  Two quirks of rlschool are kept

@@ -1,0 +1,77 @@
+"""A short CPU training run on every env, against a uniform random policy on the same evaluation set.
+
+For each env: train SAC+HER (no training adviser) for a few thousand steps, then
+compare the final steady-state error (the sound metric, no evaluation adviser)
+and the evaluation return with those of a random policy on the env's fixed
+evaluation episodes.  Writes a JSON table.
+
+    python experiments/short_runs.py --out results/short_runs.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aac_jax import TrainConfig, Hyperparameters, make_train, envs
+
+BUDGETS = {"mass_spring_damper": 10_000, "robot_arm": 20_000, "quadcopter": 20_000}
+
+
+def random_policy(env, horizon, window, key):
+    def episode(index, k):
+        state = env.eval_reset(index)
+
+        def body(s, kk):
+            nxt = env.step(s, jax.random.uniform(kk, (env.action_size,), minval=-1, maxval=1))
+            return nxt, (env.steady_state_error(nxt.obs.achieved_goal, nxt.obs.desired_goal), nxt.reward)
+
+        _, (err, reward) = jax.lax.scan(body, state, jax.random.split(k, horizon))
+        return jnp.mean(err[-window:]), jnp.sum(reward)
+
+    idx = jnp.arange(env.num_eval_episodes)
+    errs, rets = jax.jit(jax.vmap(episode))(idx, jax.random.split(key, env.num_eval_episodes))
+    return float(jnp.mean(errs)), float(jnp.mean(rets))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--horizon", type=int, default=300, help="episode limit and evaluation horizon")
+    parser.add_argument("--names", nargs="+", default=list(BUDGETS))
+    parser.add_argument("--out", default="results/short_runs.json")
+    args = parser.parse_args()
+    rows = []
+    for name in args.names:
+        config = TrainConfig(env=name, total_steps=BUDGETS[name], eval_interval=BUDGETS[name] // 4,
+                             eval_horizon=args.horizon, steady_state_window=50,
+                             env_overrides=(("max_steps", args.horizon),),
+                             hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))))
+        program = make_train(config)
+        t = time.perf_counter()
+        _, metrics = jax.jit(jax.vmap(program.train))(jax.random.split(jax.random.PRNGKey(0), args.seeds))
+        sse = np.asarray(metrics.eval.steady_state_error)[:, -1].mean(-1)  # (seeds, advisers)
+        ret = np.asarray(metrics.eval.episode_return)[:, -1].mean(-1)
+        wall = time.perf_counter() - t
+        rand_err, rand_ret = random_policy(program.env, args.horizon, 50, jax.random.PRNGKey(1))
+        row = {"env": name, "steps": BUDGETS[name], "seeds": args.seeds, "wall_s": wall,
+               "trained_sse_no_adviser": sse[:, 0].tolist(), "trained_sse_pid_1.3_0.1_0.1": sse[:, 1].tolist(),
+               "trained_return_no_adviser": ret[:, 0].tolist(), "random_sse": rand_err, "random_return": rand_ret,
+               "beats_random": bool(np.all(sse[:, 0] < rand_err) and np.all(ret[:, 0] > rand_ret))}
+        rows.append(row)
+        print(f"{name:>20}: trained sse {np.round(sse[:, 0], 3).tolist()} (PID eval {np.round(sse[:, 1], 3).tolist()}) "
+              f"vs random {rand_err:.3f}; return {np.round(ret[:, 0], 1).tolist()} vs random {rand_ret:.1f} "
+              f"({wall:.0f} s)", flush=True)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump({"device": jax.devices()[0].device_kind, "runs": rows}, f, indent=2)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
