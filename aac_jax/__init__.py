@@ -7,14 +7,17 @@ Public surface for scripts::
 """
 import os as _os
 
-# XLA:CPU's multi-threaded Eigen pool can wedge (every thread parked, the result never
-# ready) on vmapped programs like ours; seen here on the 2-core machine and reported
-# upstream.  Single-threaded Eigen avoids it and is as fast for our small matrices.
-# It must be set before JAX starts its CPU backend; AAC_JAX_KEEP_XLA_FLAGS=1 opts out.
+# XLA:CPU settings for our many small matmuls: without XNNPACK and with single-threaded
+# Eigen, training measured 976 (1 seed) and 1,378 (8 seeds) env steps/s on the 2-core
+# machine, against 872 and 1,289 with XNNPACK.  They must be set before JAX starts its CPU
+# backend; AAC_JAX_KEEP_XLA_FLAGS=1 leaves XLA_FLAGS alone.
+_CPU_FLAGS = ("--xla_cpu_use_xnnpack=false", "--xla_cpu_multi_thread_eigen=false")
 if not _os.environ.get("AAC_JAX_KEEP_XLA_FLAGS"):
     _flags = _os.environ.get("XLA_FLAGS", "")
-    if "xla_cpu_multi_thread_eigen" not in _flags:
-        _os.environ["XLA_FLAGS"] = (_flags + " --xla_cpu_multi_thread_eigen=false").strip()
+    for _flag in _CPU_FLAGS:
+        if _flag.split("=")[0] not in _flags:
+            _flags = (_flags + " " + _flag).strip()
+    _os.environ["XLA_FLAGS"] = _flags
 
 # Offscreen MuJoCo rendering (aac-jax render) needs a headless GL; EGL works here.
 _os.environ.setdefault("MUJOCO_GL", "egl")

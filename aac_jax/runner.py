@@ -68,6 +68,30 @@ def seed_keys(seeds: Sequence[int]) -> jax.Array:
     return jnp.stack([jax.random.PRNGKey(int(s)) for s in seeds])
 
 
+def train_in_chunks(program, keys, hparams=None, on_chunk=None):
+    """Run ``program`` for a batch of keys as the CLI does: vmapped init, then one compiled chunk at a time.
+
+    Returns ``(final RunnerState, metrics stacked as (runs, chunks, ...), seconds spent before the
+    first chunk ran (compilation and init))``.  ``on_chunk(index, metrics)`` is called after each chunk.
+    On XLA:CPU this is the robust way to train: long single executions of ``program.train``
+    were seen to hang there (an upstream runtime bug), chunks of a few seconds never did.
+    """
+    start = time.perf_counter()
+    init = jax.jit(jax.vmap(program.init))
+    state = init(keys) if hparams is None else init(keys, hparams)
+    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
+    compiled = chunk.lower(state, 0).compile()
+    startup = time.perf_counter() - start
+    rows = []
+    for c in range(program.num_chunks):
+        state, metrics = compiled(state, c)
+        rows.append(jax.device_get(metrics))
+        if on_chunk is not None:
+            on_chunk(c, rows[-1])
+    jax.block_until_ready(state)
+    return state, jax.tree.map(lambda *xs: np.stack(xs, axis=1), *rows), startup
+
+
 def run(config: config_lib.TrainConfig, seeds: Sequence[int], out_dir: Optional[str] = None,
         overwrite: bool = False, show_progress: bool = True, command: str = "") -> RunResult:
     """Train ``len(seeds)`` runs of ``config`` together; write outputs if ``out_dir`` is given."""
@@ -91,25 +115,18 @@ def _run(program, config, seeds, out, show_progress, command) -> RunResult:
     from tqdm import tqdm
 
     keys = seed_keys(seeds)
-    init = jax.jit(jax.vmap(program.init))
-    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
     start = time.perf_counter()
-    state = init(keys)
-    compiled = chunk.lower(state, 0).compile()
-    compile_time = time.perf_counter() - start
-    chunk_metrics = []
     bar = tqdm(total=config.total_steps, unit="step", unit_scale=True, disable=not show_progress,
                desc=f"train {config.env} x{len(seeds)} seeds", file=sys.stderr, mininterval=0.5)
+
+    def on_chunk(index, metrics):
+        bar.update(config.eval_interval)
+        sse = np.mean(metrics.eval.steady_state_error, axis=(0, 2))
+        bar.set_postfix_str("sse " + " ".join(f"{v:.3g}" for v in sse))
+
     with bar:
-        for c in range(program.num_chunks):
-            state, metrics = compiled(state, c)
-            chunk_metrics.append(jax.device_get(metrics))
-            bar.update(config.eval_interval)
-            sse = np.mean(chunk_metrics[-1].eval.steady_state_error, axis=(0, 2))
-            bar.set_postfix_str("sse " + " ".join(f"{v:.3g}" for v in sse))
-    jax.block_until_ready(state)
+        state, stacked, compile_time = train_in_chunks(program, keys, on_chunk=on_chunk)
     wall_time = time.perf_counter() - start
-    stacked = jax.tree.map(lambda *xs: np.stack(xs, axis=1), *chunk_metrics)  # (seeds, chunks, ...)
     arrays = results.to_numpy(stacked)
     eval_gains = [results.full_gains(g) for g in config.hyper.eval_advisers]
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]

@@ -18,7 +18,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import TrainConfig, Hyperparameters, make_train, envs
+from aac_jax import TrainConfig, Hyperparameters, make_train
+from aac_jax.runner import train_in_chunks
 
 BUDGETS = {"mass_spring_damper": 10_000, "robot_arm": 20_000, "quadcopter": 20_000}
 
@@ -54,7 +55,7 @@ def main():
                              hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))))
         program = make_train(config)
         t = time.perf_counter()
-        _, metrics = jax.jit(jax.vmap(program.train))(jax.random.split(jax.random.PRNGKey(0), args.seeds))
+        _, metrics, _ = train_in_chunks(program, jax.random.split(jax.random.PRNGKey(0), args.seeds))
         sse = np.asarray(metrics.eval.steady_state_error)[:, -1].mean(-1)  # (seeds, advisers)
         ret = np.asarray(metrics.eval.episode_return)[:, -1].mean(-1)
         wall = time.perf_counter() - t

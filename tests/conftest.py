@@ -1,7 +1,6 @@
 """Shared fixtures: small shapes, and compiled programs cached for the whole session."""
 from __future__ import annotations
 
-import dataclasses
 import subprocess
 import sys
 
@@ -9,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from aac_jax import TrainConfig, make_train, stack_hparams, traced_hparams
+from aac_jax import TrainConfig, make_train
 from aac_jax.config import Hyperparameters
 
 # A CPU-sized run that still learns the mass-spring-damper.
@@ -26,21 +25,31 @@ SMALL_CONFIG = TrainConfig(
 )
 
 
-PID2_TRAIN = (1.3, 0.01, 0.01, 0.1)
-
-
 class TracedProgram:
-    """A make_train program, vmapped over (key, hparams), whose traces are counted."""
+    """A make_train program run as the CLI runs it (vmapped init, then vmapped chunks), traces counted.
+
+    The whole-run ``train`` is exercised separately, in a subprocess, by test_train.py:
+    XLA:CPU was seen to hang on long single executions of it on the 2-core machine.
+    """
 
     def __init__(self, config):
         self.traces = 0
         self.program = make_train(config)
+        self._init = jax.jit(jax.vmap(self.program.init))
 
-        def counted(keys, hparams):
+        def counted(state, chunk):
             self.traces += 1
-            return jax.vmap(self.program.train)(keys, hparams)
+            return jax.vmap(self.program.run_chunk, in_axes=(0, None))(state, chunk)
 
-        self.train = jax.jit(counted)
+        self._chunk = jax.jit(counted)
+
+    def train(self, keys, hparams=None):
+        state = self._init(keys) if hparams is None else self._init(keys, hparams)
+        rows = []
+        for c in range(self.program.num_chunks):
+            state, metrics = self._chunk(state, c)
+            rows.append(metrics)
+        return state.sac, jax.tree.map(lambda *xs: jnp.stack(xs, axis=1), *rows)
 
 
 @pytest.fixture(scope="session")
@@ -55,11 +64,15 @@ def small_program():
 
 @pytest.fixture(scope="session")
 def small_batch():
-    """Runs 0 and 1: two seeds, no training adviser.  Run 2: run 0's seed with the PID2 training adviser."""
-    keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(7)])
-    plain = traced_hparams(SMALL_CONFIG)
-    advised = traced_hparams(SMALL_CONFIG, dataclasses.replace(SMALL_CONFIG.hyper, train_adviser=PID2_TRAIN))
-    return keys, stack_hparams([plain, plain, advised])
+    """Three seeds, no training adviser, the CLI's batch shape.
+
+    The hyperparameters are not batched here: XLA:CPU (jaxlib 0.10.2) hangs within minutes on
+    this program when its hyperparameters are vmapped (reproduced on the 2-core machine), while
+    seed batches ran for hours of tests.  Batched hyperparameters are tested in test_train.py
+    in a subprocess with a deadline.
+    """
+    keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(9)])
+    return keys, None
 
 
 @pytest.fixture(scope="session")

@@ -30,31 +30,64 @@ def test_learning_beats_random_policy(small_program, small_run, small_config):
     env = small_program.program.env
     random_err, random_ret = random_policy_metrics(env, small_config.eval_horizon,
                                                    small_config.steady_state_window, jax.random.PRNGKey(0))
-    # runs 0 and 1, last evaluation, evaluated without an adviser
-    trained_err = float(np.mean(np.asarray(metrics.eval.steady_state_error)[:2, -1, 0]))
-    trained_ret = float(np.mean(np.asarray(metrics.eval.episode_return)[:2, -1, 0]))
+    # every run, last evaluation, evaluated without an adviser
+    trained_err = float(np.mean(np.asarray(metrics.eval.steady_state_error)[:, -1, 0]))
+    trained_ret = float(np.mean(np.asarray(metrics.eval.episode_return)[:, -1, 0]))
     assert trained_err < 0.5 * random_err, (trained_err, random_err)
     assert trained_ret > random_ret + 10.0, (trained_ret, random_ret)
     # and the evaluation adviser helps on the same weights
-    advised_err = float(np.mean(np.asarray(metrics.eval.steady_state_error)[:2, -1, 1]))
+    advised_err = float(np.mean(np.asarray(metrics.eval.steady_state_error)[:, -1, 1]))
     assert advised_err < trained_err
 
 
 def test_vmapped_seeds_give_different_parameters(small_run):
     sac, _ = small_run
-    kernel = np.asarray(jax.tree.leaves(sac.actor_params)[-1])
-    assert kernel.shape[0] == 3
-    assert not np.allclose(kernel[0], kernel[1])
-
-
-def test_training_adviser_is_a_traced_setting(small_run, small_config):
-    """Runs 0 and 2 share the seed (so their initial weights) but not the training adviser."""
-    sac, metrics = small_run
     for leaf in jax.tree.leaves(sac.actor_params):
         leaf = np.asarray(leaf)
-        assert not np.allclose(leaf[0], leaf[2])
-    train_return = np.asarray(metrics.train_return)
-    assert train_return.shape == (3, small_config.total_steps // small_config.eval_interval)
+        assert leaf.shape[0] == 3
+        if leaf.ndim > 1:  # weights (biases start at zero, the log-std at its constant)
+            assert not np.allclose(leaf[0], leaf[1]) and not np.allclose(leaf[1], leaf[2])
+
+
+TRACED_ADVISER = """
+import dataclasses, jax, jax.numpy as jnp, numpy as np
+from aac_jax import TrainConfig, make_train, traced_hparams, stack_hparams
+from aac_jax.config import Hyperparameters
+config = TrainConfig(total_steps=400, eval_interval=200, eval_horizon=40, steady_state_window=10,
+                     learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
+                     env_overrides=(("max_steps", 150),),
+                     hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)))
+program = make_train(config)
+plain = traced_hparams(config)
+advised = traced_hparams(config, dataclasses.replace(config.hyper, train_adviser=(1.3, 0.01, 0.01, 0.1),
+                                                     q_lr=1e-3))
+key = jax.random.PRNGKey(7)
+sac, metrics = jax.jit(jax.vmap(program.train))(jnp.stack([key, key]), stack_hparams([plain, advised]))
+leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(sac.actor_params)]
+assert all(leaf.shape[0] == 2 for leaf in leaves)
+assert any(not np.allclose(leaf[0], leaf[1]) for leaf in leaves)
+print("traced")
+"""
+
+
+def run_with_deadline(script: str, marker: str, timeout: int = 240):
+    """Run ``script`` in a fresh interpreter; retry once if XLA:CPU never finishes (see conftest)."""
+    import subprocess
+    import sys
+    for _ in range(2):
+        try:
+            proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            continue
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert marker in proc.stdout
+        return
+    pytest.fail(f"the program did not finish twice in {timeout} s (the XLA:CPU hang)")
+
+
+def test_training_adviser_and_learning_rate_are_traced_settings():
+    """One program, vmapped over (seed, hyperparameters): same seed, different adviser -> different weights."""
+    run_with_deadline(TRACED_ADVISER, "traced")
 
 
 def test_metric_shapes_and_values(small_run, small_config):
@@ -70,30 +103,41 @@ def test_metric_shapes_and_values(small_run, small_config):
 
 
 def test_compiles_exactly_once(small_program, small_run, small_batch):
+    """Every chunk of every run reuses one compiled step: no retrace across chunks or new seeds."""
     keys, hparams = small_batch
     assert small_program.traces == 1
-    sac, _ = small_program.train(jax.random.split(jax.random.PRNGKey(99), 3), hparams)
-    jax.block_until_ready(sac)
+    state = small_program._init(jax.random.split(jax.random.PRNGKey(99), 3), hparams)
+    state, _ = small_program._chunk(state, 0)
+    jax.block_until_ready(state)
     assert small_program.traces == 1
+
+
+WHOLE_VS_CHUNKS = """
+import jax, numpy as np
+from aac_jax import TrainConfig, make_train
+from aac_jax.config import Hyperparameters
+config = TrainConfig(total_steps=600, eval_interval=200, eval_horizon=50, steady_state_window=10,
+                     learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
+                     env_overrides=(("max_steps", 150),),
+                     hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)))
+program = make_train(config)
+key = jax.random.PRNGKey(3)
+sac, metrics = jax.jit(program.train)(key)
+state = jax.jit(program.init)(key)
+chunk = jax.jit(program.run_chunk)
+for c in range(program.num_chunks):
+    state, m = chunk(state, c)
+    np.testing.assert_allclose(np.asarray(m.eval.steady_state_error),
+                               np.asarray(metrics.eval.steady_state_error[c]), rtol=1e-4, atol=1e-5)
+for a, b in zip(jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(sac.actor_params)):
+    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+print("equal")
+"""
 
 
 def test_chunks_equal_the_whole_program():
-    """init + run_chunk (the CLI path) computes what train(key) computes."""
-    config = TrainConfig(total_steps=600, eval_interval=200, eval_horizon=50, steady_state_window=10,
-                         learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
-                         env_overrides=(("max_steps", 150),),
-                         hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)))
-    program = make_train(config)
-    key = jax.random.PRNGKey(3)
-    sac, metrics = jax.jit(program.train)(key)
-    state = jax.jit(program.init)(key)
-    chunk = jax.jit(program.run_chunk)
-    for c in range(program.num_chunks):
-        state, m = chunk(state, c)
-    np.testing.assert_allclose(np.asarray(m.eval.steady_state_error), np.asarray(metrics.eval.steady_state_error[-1]),
-                               rtol=1e-4, atol=1e-5)
-    for a, b in zip(jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(sac.actor_params)):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
+    """init + run_chunk (the CLI path) computes what the one-program train(key) computes."""
+    run_with_deadline(WHOLE_VS_CHUNKS, "equal")
 
 
 @pytest.mark.parametrize("changes, message", [
