@@ -25,6 +25,14 @@ from flax import struct
 from aac_jax.adviser import PIDAdviser, PIDState
 
 
+class Rules(NamedTuple):
+    """An env module's rule functions, each taking the env config as its last argument."""
+
+    compute_reward: Any
+    is_success: Any
+    is_failure: Any
+
+
 class GoalObs(NamedTuple):
     """A goal-conditioned observation, as in Gymnasium-Robotics."""
 
@@ -83,15 +91,19 @@ class GoalEnv:
     max_steps: int
     num_eval_episodes: int
 
+    rules: Rules
+    """The env module's compute_reward / is_success / is_failure, shared by step and HER."""
+    config: Any
+
     # ---- rules every env defines once, shared with HER --------------------
     def compute_reward(self, achieved_goal, desired_goal, action, observation):
-        raise NotImplementedError
+        return self.rules.compute_reward(achieved_goal, desired_goal, action, observation, self.config)
 
     def is_success(self, achieved_goal, desired_goal):
-        raise NotImplementedError
+        return self.rules.is_success(achieved_goal, desired_goal, self.config)
 
     def is_failure(self, observation):
-        raise NotImplementedError
+        return self.rules.is_failure(observation, self.config)
 
     def goal_error(self, achieved_goal, desired_goal):
         """The authors' error: the full norm of ``g_a - g_d``."""

@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 from ._mjx import mjx
 
-from .base import GoalEnv
+from .base import GoalEnv, Rules
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "mass_spring_damper.xml")
 
@@ -106,6 +106,7 @@ class MassSpringDamper(GoalEnv):
     """Position control of a 2-D mass-spring-damper (goal = position and velocity)."""
 
     name = "mass_spring_damper"
+    rules = Rules(compute_reward, is_success, is_failure)
     observation_size = 4
     goal_size = 4
     action_size = 2
@@ -136,15 +137,6 @@ class MassSpringDamper(GoalEnv):
         """The fixed evaluation goals, shape (num_eval_episodes, 4)."""
         return self._eval_goals.copy()
 
-    # rules
-    def compute_reward(self, achieved_goal, desired_goal, action, observation):
-        return compute_reward(achieved_goal, desired_goal, action, observation, self.config)
-
-    def is_success(self, achieved_goal, desired_goal):
-        return is_success(achieved_goal, desired_goal, self.config)
-
-    def is_failure(self, observation):
-        return is_failure(observation, self.config)
 
     def steady_state_error(self, achieved_goal, desired_goal):
         """Position error only: the velocity goal is always zero."""

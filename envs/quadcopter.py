@@ -42,7 +42,7 @@ import numpy as np
 from flax import struct
 
 from ._mjx import mjx
-from .base import GoalEnv
+from .base import GoalEnv, Rules
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "quadcopter.xml")
 VARIANTS = ("paper", "px4_1400g")
@@ -205,6 +205,7 @@ class Quadcopter(GoalEnv):
     """Track a 3-D world-velocity goal with (vz, pitch, roll, yaw) setpoints."""
 
     name = "quadcopter"
+    rules = Rules(compute_reward, is_success, is_failure)
     variants = VARIANTS
     observation_size = 12
     goal_size = 3
@@ -246,15 +247,6 @@ class Quadcopter(GoalEnv):
     def eval_goals(self) -> np.ndarray:
         return self._eval[2].copy()
 
-    # rules
-    def compute_reward(self, achieved_goal, desired_goal, action, observation):
-        return compute_reward(achieved_goal, desired_goal, action, observation, self.config)
-
-    def is_success(self, achieved_goal, desired_goal):
-        return is_success(achieved_goal, desired_goal, self.config)
-
-    def is_failure(self, observation):
-        return is_failure(observation, self.config)
 
     # the model of rlschool's QuadrotorSim, one internal step under voltages
     def internal_step(self, phys: QuadPhysics, voltage) -> QuadPhysics:

@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from ._mjx import mjx
-from .base import GoalEnv
+from .base import GoalEnv, Rules
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "robot_arm.xml")
 VARIANTS = ("paper", "physical")
@@ -111,6 +111,7 @@ class RobotArm(GoalEnv):
     """Reach a 3-D goal with the end effector of a 3-DoF arm."""
 
     name = "robot_arm"
+    rules = Rules(compute_reward, is_success, is_failure)
     variants = VARIANTS
     observation_size = 9
     goal_size = 3
@@ -160,14 +161,6 @@ class RobotArm(GoalEnv):
     def eval_goals(self) -> np.ndarray:
         return self._eval_goal.copy()
 
-    def compute_reward(self, achieved_goal, desired_goal, action, observation):
-        return compute_reward(achieved_goal, desired_goal, action, observation, self.config)
-
-    def is_success(self, achieved_goal, desired_goal):
-        return is_success(achieved_goal, desired_goal, self.config)
-
-    def is_failure(self, observation):
-        return is_failure(observation, self.config)
 
     def goal_marker(self, goal):
         return np.asarray(goal[:3])
