@@ -73,8 +73,7 @@ def train_in_chunks(program, keys, hparams=None, on_chunk=None):
 
     Returns ``(final RunnerState, metrics stacked as (runs, chunks, ...), seconds spent before the
     first chunk ran (compilation and init))``.  ``on_chunk(index, metrics)`` is called after each chunk.
-    On XLA:CPU this is the robust way to train: long single executions of ``program.train``
-    were seen to hang there (an upstream runtime bug), chunks of a few seconds never did.
+    This is the CLI's path; it reports progress between chunks without host callbacks.
     """
     start = time.perf_counter()
     init = jax.jit(jax.vmap(program.init))

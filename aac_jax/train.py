@@ -304,8 +304,8 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
     def train(key, hparams: Optional[config_lib.HParams] = None):
         """The whole run as one scan over every step; each chunk's end evaluates under a cond.
 
-        One flat loop rather than a loop of chunks around a loop of steps: XLA:CPU was
-        seen to hang on the deeper nest (all pool threads parked) on the 2-core machine.
+        One flat loop rather than a loop of chunks around a loop of steps keeps the
+        program's loop nest as shallow as run_chunk's.
         """
         state = init(key, hparams)
         template = jax.eval_shape(chunk_metrics, state)

@@ -28,8 +28,7 @@ SMALL_CONFIG = TrainConfig(
 class TracedProgram:
     """A make_train program run as the CLI runs it (vmapped init, then vmapped chunks), traces counted.
 
-    The whole-run ``train`` is exercised separately, in a subprocess, by test_train.py:
-    XLA:CPU was seen to hang on long single executions of it on the 2-core machine.
+    The whole-run ``train`` is exercised separately, in a subprocess, by test_train.py.
     """
 
     def __init__(self, config):
