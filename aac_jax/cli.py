@@ -219,14 +219,14 @@ def cmd_render(args) -> int:
 def cmd_envs(args) -> int:
     from aac_jax import envs
 
-    listing = {name: envs.make(name).spaces() for name in envs.names()}
+    listing = {name: dict(envs.make(name).spaces(), variants=list(envs.variants(name))) for name in envs.names()}
     if args.json:
         print(json.dumps(listing, indent=2))
         return 0
     for name, spaces in listing.items():
         print(f"{name}: observation {spaces['observation']}, goal {spaces['goal']}, action {spaces['action']} "
               f"in [-1, 1], dt {spaces['dt']} s, {spaces['max_steps']} steps, "
-              f"{spaces['eval_episodes']} evaluation episodes")
+              f"{spaces['eval_episodes']} evaluation episodes; variants: {', '.join(spaces['variants'])}")
     return 0
 
 

@@ -60,6 +60,8 @@ class TrainConfig:
 
     env: str = "mass_spring_damper"
     """Registered env name (see `aac-jax envs`)."""
+    variant: str = "paper"
+    """Env variant: "paper" (the authors' constants) or another listed by `aac-jax envs`."""
     env_overrides: tuple = ()
     """Env config overrides as ((field, value), ...)."""
     total_steps: int = 52_000
@@ -181,6 +183,7 @@ def validate(config: TrainConfig) -> None:
                  "eval_horizon", "steady_state_window", "scan_unroll"):
         value = getattr(config, name)
         need(isinstance(value, int) and value >= 1, f"{name} must be a positive integer, got {value!r}")
+    need("variant" not in dict(config.env_overrides), "choose the env variant with variant (--variant), not an env override")
     need(config.her_k >= 1, f"her_k must be >= 1, got {config.her_k}")
     need(config.learning_starts >= 0, f"learning_starts must be >= 0, got {config.learning_starts}")
     need(config.total_steps % config.eval_interval == 0,

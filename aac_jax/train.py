@@ -112,6 +112,8 @@ class TrainProgram(NamedTuple):
     train: Callable
     init: Callable
     run_chunk: Callable
+    update: Callable
+    """update(state, key, num_inserted) -> RunnerState: one learner update alone, for cost measurements."""
     config: config_lib.TrainConfig
     env: Any
     networks: nets.Networks
@@ -122,7 +124,7 @@ class TrainProgram(NamedTuple):
 
 
 def make_env(config: config_lib.TrainConfig):
-    return envs_lib.make(config.env, **dict(config.env_overrides))
+    return envs_lib.make(config.env, variant=config.variant, **dict(config.env_overrides))
 
 
 def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int], None]] = None) -> TrainProgram:
@@ -301,6 +303,10 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
         state, _ = jax.lax.scan(env_step, state, steps, unroll=config.scan_unroll)
         return state, chunk_metrics(state)
 
+    def update(state: RunnerState, key, num_inserted) -> RunnerState:
+        sac, _ = learn(state.sac, state.buffer, key, state.hparams, num_inserted)
+        return state.replace(sac=sac)
+
     def train(key, hparams: Optional[config_lib.HParams] = None):
         """The whole run as one scan over every step; each chunk's end evaluates under a cond.
 
@@ -331,5 +337,5 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
         (state, table), _ = jax.lax.scan(body, (state, table), steps, unroll=config.scan_unroll)
         return state.sac, table
 
-    return TrainProgram(train=train, init=init, run_chunk=run_chunk, config=config, env=env,
+    return TrainProgram(train=train, init=init, run_chunk=run_chunk, update=update, config=config, env=env,
                         networks=networks, num_chunks=num_chunks)

@@ -1,8 +1,11 @@
 """Shared fixtures: small shapes, and compiled programs cached for the whole session."""
 from __future__ import annotations
 
+import os
+import pickle
 import subprocess
 import sys
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -61,25 +64,64 @@ def small_program():
     return TracedProgram(SMALL_CONFIG)
 
 
-@pytest.fixture(scope="session")
-def small_batch():
-    """Three seeds, no training adviser, the CLI's batch shape.
+class TrainedRun(NamedTuple):
+    sac: object
+    """The final SAC states, leading axis = the 3 seeds (NumPy arrays)."""
+    metrics: object
+    """ChunkMetrics, axes (seeds, chunks, ...)."""
+    traces: int
+    """How many times the chunk step was traced over the whole run."""
 
-    The hyperparameters are not batched here: XLA:CPU (jaxlib 0.10.2) hangs within minutes on
-    this program when its hyperparameters are vmapped (reproduced on the 2-core machine), while
-    seed batches ran for hours of tests.  Batched hyperparameters are tested in test_train.py
-    in a subprocess with a deadline.
+
+SMALL_RUN_SCRIPT = """
+import pickle, sys
+import jax, jax.numpy as jnp
+sys.path.insert(0, {tests!r})
+from conftest import SMALL_CONFIG, TracedProgram
+program = TracedProgram(SMALL_CONFIG)
+keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(9)])
+sac, metrics = program.train(keys)
+with open({out!r}, "wb") as f:
+    pickle.dump((jax.device_get(sac), jax.device_get(metrics), program.traces), f)
+print("trained")
+"""
+
+
+def run_with_deadline(script: str, marker: str, timeout: int = 300, attempts: int = 3) -> str:
+    """Run ``script`` in a fresh interpreter, retried when it does not finish in ``timeout`` s.
+
+    XLA:CPU (jaxlib 0.10.x) now and then never completes an execution of the training
+    program (README, "Notes on the CPU backend"); a fresh process does.  Any other
+    failure fails at once.
     """
-    keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(9)])
-    return keys, None
+    for _ in range(attempts):
+        try:
+            proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            continue
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert marker in proc.stdout, proc.stdout[-2000:]
+        return proc.stdout
+    pytest.fail(f"the program did not finish in {timeout} s, {attempts} times (the XLA:CPU hang)")
 
 
 @pytest.fixture(scope="session")
-def small_run(small_program, small_batch):
-    """SMALL_CONFIG trained once, for every test that needs a trained policy."""
-    sac, metrics = small_program.train(*small_batch)
-    jax.block_until_ready(sac)
-    return sac, metrics
+def isolated():
+    """run_with_deadline, for tests whose programs are big enough to meet the XLA:CPU hang."""
+    return run_with_deadline
+
+
+@pytest.fixture(scope="session")
+def small_run(tmp_path_factory):
+    """SMALL_CONFIG trained once on 3 seeds (7, 8, 9), as the CLI runs it, for every test that needs a policy.
+
+    It trains in a subprocess with a deadline (see run_with_deadline).
+    """
+    out = tmp_path_factory.mktemp("small_run") / "run.pkl"
+    run_with_deadline(SMALL_RUN_SCRIPT.format(tests=os.path.dirname(os.path.abspath(__file__)), out=str(out)),
+                      "trained", timeout=420)
+    with open(out, "rb") as f:
+        return TrainedRun(*pickle.load(f))
 
 
 TINY_CLI = ["--total-steps", "400", "--eval-interval", "200", "--eval-horizon", "60", "--steady-state-window", "20",
@@ -87,9 +129,9 @@ TINY_CLI = ["--total-steps", "400", "--eval-interval", "200", "--eval-horizon", 
             "--env-set", "max_steps=200", "--no-progress"]
 
 
-def _cli(*args, cwd=None):
+def _cli(*args, cwd=None, timeout=600):
     return subprocess.run([sys.executable, "-m", "aac_jax.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=600)
+                          cwd=cwd, timeout=timeout)
 
 
 @pytest.fixture(scope="session")
@@ -107,8 +149,15 @@ def tiny_args():
 def trained_run(tmp_path_factory):
     """A tiny 2-seed run written by the CLI, shared by the CLI and render tests."""
     out = tmp_path_factory.mktemp("cli") / "run"
-    proc = _cli("train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
-                "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2", "--out", str(out),
-                *TINY_CLI)
+    for _ in range(3):  # a fresh process, should XLA:CPU never finish (see run_with_deadline)
+        try:
+            proc = _cli("train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser",
+                        "1.3,0.01,0.01", "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2",
+                        "--out", str(out), "--overwrite", *TINY_CLI, timeout=240)
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    else:
+        pytest.fail("aac-jax train did not finish in 240 s, 3 times (the XLA:CPU hang)")
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out, proc

@@ -60,6 +60,8 @@ def test_missing_checkpoint_is_a_clear_error(tmp_path):
     (["--seeds", "-3"], "must be >= 1"),
     (["--gamma", "nan"], "finite"),
     (["--env-set", "masss=1"], "valid settings"),
+    (["--env", "robot_arm", "--variant", "heavy"], "valid variants: paper, physical"),
+    (["--env-set", "variant=physical"], "not an env override"),
 ])
 def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message, cli, tiny_args):
     out = tmp_path / "run"
@@ -95,6 +97,10 @@ def test_envs_lists_the_registry(cli):
     assert proc.returncode == 0
     listing = json.loads(proc.stdout)
     assert listing["mass_spring_damper"]["goal"] == 4
+    assert listing["robot_arm"]["variants"] == ["paper", "physical"]
+    assert listing["quadcopter"]["variants"] == ["paper", "px4_1400g"]
+    text = cli("envs")
+    assert "quadcopter:" in text.stdout and "variants: paper, px4_1400g" in text.stdout
 
 
 def test_help_documents_every_setting(cli):

@@ -26,7 +26,7 @@ def random_policy_metrics(env, horizon, window, key):
 
 
 def test_learning_beats_random_policy(small_program, small_run, small_config):
-    _, metrics = small_run
+    metrics = small_run.metrics
     env = small_program.program.env
     random_err, random_ret = random_policy_metrics(env, small_config.eval_horizon,
                                                    small_config.steady_state_window, jax.random.PRNGKey(0))
@@ -41,7 +41,7 @@ def test_learning_beats_random_policy(small_program, small_run, small_config):
 
 
 def test_vmapped_seeds_give_different_parameters(small_run):
-    sac, _ = small_run
+    sac = small_run.sac
     for leaf in jax.tree.leaves(sac.actor_params):
         leaf = np.asarray(leaf)
         assert leaf.shape[0] == 3
@@ -70,28 +70,13 @@ print("traced")
 """
 
 
-def run_with_deadline(script: str, marker: str, timeout: int = 240):
-    """Run ``script`` in a fresh interpreter; retry once if XLA:CPU never finishes (see conftest)."""
-    import subprocess
-    import sys
-    for _ in range(2):
-        try:
-            proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout)
-        except subprocess.TimeoutExpired:
-            continue
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        assert marker in proc.stdout
-        return
-    pytest.fail(f"the program did not finish twice in {timeout} s (the XLA:CPU hang)")
-
-
-def test_training_adviser_and_learning_rate_are_traced_settings():
+def test_training_adviser_and_learning_rate_are_traced_settings(isolated):
     """One program, vmapped over (seed, hyperparameters): same seed, different adviser -> different weights."""
-    run_with_deadline(TRACED_ADVISER, "traced")
+    isolated(TRACED_ADVISER, "traced")
 
 
 def test_metric_shapes_and_values(small_run, small_config):
-    _, metrics = small_run
+    metrics = small_run.metrics
     n_chunks = small_config.total_steps // small_config.eval_interval
     assert metrics.eval.steady_state_error.shape == (3, n_chunks, 2, 3)
     for field in metrics.eval:
@@ -102,14 +87,11 @@ def test_metric_shapes_and_values(small_run, small_config):
     assert np.all(np.isfinite(np.asarray(metrics.critic_loss)))
 
 
-def test_compiles_exactly_once(small_program, small_run, small_config):
-    """All chunks of the fixture's runs reused one compiled step: no retrace across chunks.
-
-    (No extra execution here: each in-process execution risks the XLA:CPU hang in README.)
-    """
-    assert small_program.traces == 1
+def test_compiles_exactly_once(small_run, small_config):
+    """All chunks of the fixture's runs reused one compiled step: no retrace across chunks."""
+    assert small_run.traces == 1
     n_chunks = small_config.total_steps // small_config.eval_interval
-    assert np.asarray(small_run[1].train_return).shape[1] == n_chunks > 1
+    assert np.asarray(small_run.metrics.train_return).shape[1] == n_chunks > 1
 
 
 WHOLE_VS_CHUNKS = """
@@ -135,9 +117,9 @@ print("equal")
 """
 
 
-def test_chunks_equal_the_whole_program():
+def test_chunks_equal_the_whole_program(isolated):
     """init + run_chunk (the CLI path) computes what the one-program train(key) computes."""
-    run_with_deadline(WHOLE_VS_CHUNKS, "equal")
+    isolated(WHOLE_VS_CHUNKS, "equal")
 
 
 @pytest.mark.parametrize("changes, message", [

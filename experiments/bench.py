@@ -1,0 +1,322 @@
+"""Training speed at the paper's settings, with Brax's SAC measured beside ours on the same device.
+
+Mass-spring-damper, SAC+HER future, UTD 1, batch 64, a 1e6-transition buffer per
+seed (reduced where the batch would not fit, and flagged) and an evaluation of 3
+advisers x 3 goals x 1000 steps after every 1000 steps (the paper's per-episode
+evaluation).  Four parts, all in one process so they share one device:
+
+* ``ours``: for each seed count, compile time, then the steady-state time of whole
+  1000-step chunks (the last ones of the 52-chunk schedule), env steps/s and
+  gradient updates/s per seed and in aggregate, and peak device memory;
+* ``brax``: ``brax.training.agents.sac.train`` on the same env (an adapter exposes
+  our MJX env through Brax's ``Env`` API), 1 env, UTD 1, batch 64, the same
+  network widths and discount; steady-state env steps/s from its later epochs;
+* ``grid``: the paper's whole mass-spring-damper grid (HER none/future x the
+  naive/PID1/PID2 training advisers x 5 seeds, 52 episodes, 3 evaluation advisers
+  after every episode) as a user runs it: build, compile and train, end to end;
+* ``floor``: one bare SAC update (sample + critic/actor/alpha steps), for the
+  bound on what a training step can cost.
+
+    python experiments/bench.py --out results/bench_gpu.json             # the GPU run
+    python experiments/bench.py --seeds 1 --brax-steps 3000 --no-grid    # a CPU check
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+import os
+import platform
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aac_jax import TrainConfig, Hyperparameters, make_train, traced_hparams, stack_hparams
+from aac_jax import envs as envs_lib
+from aac_jax.train import ChunkMetrics
+
+BRAX_H100_ENV_STEPS_PER_S = 841.0  # REFERENCE.md section 6, for the record; the live figure is measured below
+AUTHORS_STEPS_PER_S = 188.0
+EVAL_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))  # naive, PID1, PID2-eval
+TRAIN_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.01, 0.01, 0.1))  # naive, PID1, PID2
+MEMORY_FRACTION = 0.6  # of the device limit, for the per-seed state (the rest: activations, XLA scratch)
+
+
+def device_info() -> dict:
+    device = jax.devices()[0]
+    stats = _memory_stats()
+    return {"platform": device.platform, "device_kind": device.device_kind,
+            "memory_limit_bytes": stats.get("bytes_limit"), "jax": jax.__version__,
+            "host": platform.platform(), "cpu_count": os.cpu_count()}
+
+
+def _memory_stats() -> dict:
+    try:
+        return jax.devices()[0].memory_stats() or {}
+    except Exception:  # CPU backends may not report
+        return {}
+
+
+def state_bytes(program, seeds: int) -> int:
+    keys = jnp.zeros((seeds, 2), jnp.uint32)
+    shapes = jax.eval_shape(jax.vmap(program.init), keys)
+    return int(sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(shapes)))
+
+
+def fitting_buffer(config: TrainConfig, seeds: int, limit) -> tuple[int, bool]:
+    """The largest buffer <= config.buffer_size (a multiple of 1000) whose state fits MEMORY_FRACTION of ``limit``."""
+    if not limit:
+        return config.buffer_size, False
+    per_row = (state_bytes(make_train(dataclasses.replace(config, buffer_size=2000)), 1)
+               - state_bytes(make_train(dataclasses.replace(config, buffer_size=1000)), 1)) / 1000.0
+    fixed = state_bytes(make_train(dataclasses.replace(config, buffer_size=1000)), 1) - 1000 * per_row
+    budget = MEMORY_FRACTION * limit / seeds - fixed
+    size = min(config.buffer_size, int(budget // per_row) // 1000 * 1000)
+    if size <= config.total_steps:
+        size = max(size, 0)
+    return size, size < config.buffer_size
+
+
+def bench_ours(seeds: int, timed_chunks: int, limit) -> dict:
+    base = TrainConfig(total_steps=52_000, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
+    buffer_size, reduced = fitting_buffer(base, seeds, limit)
+    if buffer_size <= 1000:
+        return {"seeds": seeds, "skipped": f"does not fit: even a 1000-row buffer per seed exceeds "
+                                           f"{MEMORY_FRACTION:.0%} of {limit / 2**30:.1f} GiB"}
+    config = dataclasses.replace(base, buffer_size=buffer_size)
+    program = make_train(config)
+    keys = jax.random.split(jax.random.PRNGKey(0), seeds)
+    t0 = time.perf_counter()
+    state = jax.jit(jax.vmap(program.init))(keys)
+    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
+    compiled = chunk.lower(state, 0).compile()
+    compile_s = time.perf_counter() - t0
+    state, _ = compiled(state, 0)  # learning starts at the end of chunk 0
+    jax.block_until_ready(state)
+    times = []
+    for c in range(program.num_chunks - timed_chunks, program.num_chunks):
+        t = time.perf_counter()
+        state, metrics = compiled(state, c)
+        jax.block_until_ready(state)
+        times.append(time.perf_counter() - t)
+    per_chunk = float(np.median(times))
+    rate = config.eval_interval / per_chunk
+    peak = _memory_stats().get("peak_bytes_in_use")
+    return {
+        "seeds": seeds,
+        "buffer_size_per_seed": buffer_size,
+        "buffer_reduced": reduced,
+        "state_bytes": state_bytes(program, seeds),
+        "compile_s": compile_s,
+        "chunk_s": times,
+        "env_steps_per_s_per_seed": rate,
+        "env_steps_per_s_aggregate": rate * seeds,
+        "updates_per_s_per_seed": rate * config.updates_per_step,
+        "updates_per_s_aggregate": rate * seeds * config.updates_per_step,
+        "peak_bytes_in_use": peak,
+        "final_sse_no_adviser": float(np.mean(np.asarray(metrics.eval.steady_state_error)[:, 0])),
+    }
+
+
+def bench_floor(seeds: int, repeats: int = 1000) -> dict:
+    """A scan of bare learner updates (HER sample + critic, actor and alpha steps): a training step's floor."""
+    config = TrainConfig(total_steps=52_000, buffer_size=60_000, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
+    program = make_train(config)
+    state = jax.jit(jax.vmap(program.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
+    state, _ = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)))(state, 0)  # 1000 rows to sample from
+
+    def many(st, key):
+        def body(s, k):
+            return program.update(s, k, 1000), None
+        return jax.lax.scan(body, st, jax.random.split(key, repeats))[0]
+
+    run = jax.jit(jax.vmap(many), donate_argnums=0)
+    keys = jax.random.split(jax.random.PRNGKey(1), seeds)
+    state = run(state, keys)  # compile + warm-up
+    jax.block_until_ready(state)
+    t = time.perf_counter()
+    state = run(state, keys)
+    jax.block_until_ready(state)
+    seconds = time.perf_counter() - t
+    return {"seeds": seeds, "updates_per_s_per_seed": repeats / seconds, "updates_per_s_aggregate": repeats * seeds / seconds}
+
+
+# ---- Brax's SAC on the same env -------------------------------------------------------------
+
+def _shim_device_put_replicated():
+    """Brax 0.14.2's trainers call jax.device_put_replicated, which JAX 0.10 removed."""
+    if hasattr(jax, "device_put_replicated"):
+        return
+
+    def device_put_replicated(x, devices):
+        return jax.tree.map(lambda a: jax.device_put_sharded([a] * len(devices), devices)
+                            if hasattr(jax, "device_put_sharded")
+                            else jnp.stack([a] * len(devices)), x)
+    jax.device_put_replicated = device_put_replicated
+
+
+def brax_env(name: str = "mass_spring_damper"):
+    """Our MJX goal env through Brax's ``Env`` API: obs = [s, g_a, g_a - g_d], the env's own reward."""
+    from brax.envs.base import Env, State
+
+    goal_env = envs_lib.make(name)
+
+    def flat(s):
+        o = s.obs
+        return jnp.concatenate([o.observation, o.achieved_goal, o.achieved_goal - o.desired_goal])
+
+    class BraxGoalEnv(Env):
+        def reset(self, rng):
+            s = goal_env.reset(rng)
+            zero = jnp.zeros((), jnp.float32)
+            return State(pipeline_state=s, obs=flat(s), reward=zero, done=zero, metrics={}, info={})
+
+        def step(self, state, action):
+            s = goal_env.step(state.pipeline_state, action)
+            return state.replace(pipeline_state=s, obs=flat(s), reward=s.reward,
+                                 done=s.terminated.astype(jnp.float32))
+
+        @property
+        def observation_size(self):
+            return goal_env.observation_size + 2 * goal_env.goal_size
+
+        @property
+        def action_size(self):
+            return goal_env.action_size
+
+        @property
+        def backend(self):
+            return "mjx"
+
+    return BraxGoalEnv(), goal_env.max_steps
+
+
+def bench_brax(steps: int, epochs: int) -> dict:
+    _shim_device_put_replicated()
+    from brax.training.agents.sac import networks as sac_networks
+    from brax.training.agents.sac import train as sac_train
+
+    env, episode_length = brax_env()
+    rows = []
+
+    def progress(step, metrics):
+        rows.append({"step": int(step), "time": time.perf_counter(),
+                     "sps": float(metrics.get("training/sps", float("nan"))),
+                     "walltime": float(metrics.get("training/walltime", float("nan")))})
+
+    t0 = time.perf_counter()
+    sac_train.train(
+        environment=env, num_timesteps=steps, episode_length=episode_length, num_envs=1, num_eval_envs=1,
+        learning_rate=3e-4, discounting=0.995, batch_size=64, num_evals=epochs + 1, tau=0.005,
+        min_replay_size=1000, max_replay_size=1_000_000, grad_updates_per_step=1, seed=0,
+        network_factory=functools.partial(sac_networks.make_sac_networks, hidden_layer_sizes=(128, 128)),
+        progress_fn=progress)
+    total = time.perf_counter() - t0
+    steady = [r["sps"] for r in rows[2:]]  # rows[0] is the initial eval, rows[1] holds the compile
+    sps = float(np.median(steady)) if steady else float("nan")
+    return {"num_envs": 1, "grad_updates_per_step": 1, "batch_size": 64, "num_timesteps": steps,
+            "env_steps_per_s": sps, "updates_per_s": sps, "wall_s": total, "progress": rows,
+            "note": "steady-state sps from Brax's own training/sps of epochs after the first"}
+
+
+# ---- the paper's grid, end to end -----------------------------------------------------------
+
+def bench_grid(seeds: int = 5, total_steps: int = 52_000) -> dict:
+    """HER {none, future} x 3 training advisers x ``seeds`` in one vmapped program, as a user runs it."""
+    t0 = time.perf_counter()
+    config = TrainConfig(total_steps=total_steps, her="future", hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
+    program = make_train(config)
+    cells, keys = [], []
+    for relabel in (0.0, None):  # None: k/(k+1) = 0.8, "future"
+        for gains in TRAIN_ADVISERS:
+            hyper = dataclasses.replace(config.hyper, train_adviser=gains, her_relabel_prob=relabel)
+            for s in range(1, seeds + 1):
+                cells.append(traced_hparams(config, hyper))
+                keys.append(jax.random.PRNGKey(s))
+    hparams, keys = stack_hparams(cells), jnp.stack(keys)
+    init = jax.jit(jax.vmap(program.init))
+    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
+    state = init(keys, hparams)
+    compiled = chunk.lower(state, 0).compile()
+    compile_s = time.perf_counter() - t0
+    rows = []
+    for c in range(program.num_chunks):
+        state, metrics = compiled(state, c)
+        rows.append(metrics)
+    jax.block_until_ready(state)
+    table = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs], axis=1), *rows)
+    wall = time.perf_counter() - t0
+    sse = np.asarray(table.eval.steady_state_error)[:, -1].mean(-1)  # (cells, eval advisers)
+    final = np.asarray(table.eval.final_error)[:, -1].mean(-1)
+    return {"cells": len(cells), "runs": "HER {none, future} x train advisers naive/PID1/PID2 x seeds 1..%d" % seeds,
+            "episodes": program.num_chunks, "eval_advisers": EVAL_ADVISERS,
+            "wall_s_end_to_end": wall, "compile_s": compile_s,
+            "final_sse_by_cell": sse.tolist(), "final_error_by_cell": final.tolist()}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 8, 64, 256, 1024])
+    parser.add_argument("--chunks", type=int, default=3, help="timed 1000-step chunks per seed count")
+    parser.add_argument("--brax-steps", type=int, default=41_000, help="Brax SAC env steps (0: skip Brax)")
+    parser.add_argument("--brax-epochs", type=int, default=4)
+    parser.add_argument("--no-grid", action="store_true", help="skip the paper-grid timing")
+    parser.add_argument("--floor-seeds", type=int, nargs="*", default=[1, 256], help="seed counts of the bare-update floor")
+    parser.add_argument("--grid-steps", type=int, default=52_000)
+    parser.add_argument("--out", default="results/bench_gpu.json")
+    args = parser.parse_args(argv)
+    if any(s < 1 for s in args.seeds) or args.chunks < 1 or args.chunks > 50:
+        parser.error("--seeds must be positive and --chunks in 1..50")
+    info = device_info()
+    print(f"device: {info['device_kind']} ({info['platform']}), jax {info['jax']}", flush=True)
+    result = {"benchmark": "mass_spring_damper, SAC+HER future, UTD 1, batch 64, 3 eval advisers per episode",
+              "device": info, "argv": sys.argv, "ours": [], "brax": None, "grid": None}
+
+    def save():
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)) or ".", exist_ok=True)
+        tmp = args.out + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump(result, f, indent=2)
+        os.replace(tmp, args.out)
+
+    if args.brax_steps:
+        row = bench_brax(args.brax_steps, args.brax_epochs)
+        result["brax"] = row
+        print(f"brax sac, 1 env: {row['env_steps_per_s']:.0f} env steps/s ({row['wall_s']:.1f} s in all)", flush=True)
+        save()
+    for n in args.seeds:
+        row = bench_ours(n, args.chunks, info["memory_limit_bytes"])
+        result["ours"].append(row)
+        if "skipped" in row:
+            print(f"{n:>5} seeds: skipped, {row['skipped']}", flush=True)
+        else:
+            brax = result["brax"]["env_steps_per_s"] if result["brax"] else float("nan")
+            print(f"{n:>5} seeds: compile {row['compile_s']:.1f} s, {row['env_steps_per_s_per_seed']:.0f} env steps/s "
+                  f"per seed, {row['updates_per_s_aggregate']:.0f} updates/s aggregate "
+                  f"({row['updates_per_s_aggregate'] / brax:.1f}x Brax), buffer {row['buffer_size_per_seed']}"
+                  f"{' (reduced to fit)' if row['buffer_reduced'] else ''}, peak "
+                  f"{(row['peak_bytes_in_use'] or 0) / 2**30:.2f} GiB", flush=True)
+        save()
+    result["floor"] = []
+    for n in args.floor_seeds:
+        row = bench_floor(n)
+        result["floor"].append(row)
+        print(f"{n:>5} seeds: bare learner update alone {row['updates_per_s_per_seed']:.0f}/s per seed, "
+              f"{row['updates_per_s_aggregate']:.0f}/s aggregate", flush=True)
+        save()
+    if not args.no_grid:
+        row = bench_grid(total_steps=args.grid_steps)
+        result["grid"] = row
+        print(f"paper grid ({row['cells']} runs, {row['episodes']} episodes): {row['wall_s_end_to_end']:.1f} s end to "
+              f"end, compile {row['compile_s']:.1f} s", flush=True)
+        save()
+    save()
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
