@@ -5,11 +5,12 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export PYTHONUNBUFFERED := 1
 
-.PHONY: help install test demo bench-cpu bench-envs short-runs clean
+.PHONY: help install test demo bench bench-cpu bench-envs short-runs clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
 	@echo "make test       the CPU test suite"
+	@echo "make bench      ours vs Brax SAC, 1..1024 seeds, the paper grid (results/bench_gpu.json; run it on a GPU)"
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
 	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
@@ -30,6 +31,9 @@ demo: $(STAMP)
 	$(VENV)/bin/aac-jax train --env mass_spring_damper --her future \
 	  --train-adviser 1,0,0 --eval-adviser 1,0,0 --eval-adviser 1.3,0.1,0.1 \
 	  --seeds 3 --out runs/demo --overwrite
+
+bench: $(STAMP)
+	$(PY) experiments/bench.py --out results/bench_gpu.json
 
 bench-cpu: $(STAMP)
 	$(PY) experiments/bench_cpu.py --out results/bench_cpu.json

@@ -7,17 +7,14 @@ Public surface for scripts::
 """
 import os as _os
 
-# XLA:CPU settings for our many small matmuls: without XNNPACK and with single-threaded
-# Eigen, training measured 976 (1 seed) and 1,378 (8 seeds) env steps/s on the 2-core
-# machine, against 872 and 1,289 with XNNPACK.  They must be set before JAX starts its CPU
-# backend; AAC_JAX_KEEP_XLA_FLAGS=1 leaves XLA_FLAGS alone.
-_CPU_FLAGS = ("--xla_cpu_use_xnnpack=false", "--xla_cpu_multi_thread_eigen=false")
-if not _os.environ.get("AAC_JAX_KEEP_XLA_FLAGS"):
-    _flags = _os.environ.get("XLA_FLAGS", "")
-    for _flag in _CPU_FLAGS:
-        if _flag.split("=")[0] not in _flags:
-            _flags = (_flags + " " + _flag).strip()
-    _os.environ["XLA_FLAGS"] = _flags
+from aac_jax import cpu_backend as _cpu_backend
+
+# XLA:CPU flags and a one-worker intra-op pool (see aac_jax/cpu_backend.py for the measured
+# reasons): the flags must be in XLA_FLAGS and the pool sized before JAX starts its CPU
+# backend, so both happen at import.  AAC_JAX_CPU_BACKEND=default leaves JAX as it is.
+if not _cpu_backend._opted_out():
+    _cpu_backend.add_flags()
+_cpu_backend.start()
 
 # Offscreen MuJoCo rendering (aac-jax render) needs a headless GL; EGL works here.
 _os.environ.setdefault("MUJOCO_GL", "egl")

@@ -71,9 +71,9 @@ def fitting_buffer(config: TrainConfig, seeds: int, limit) -> tuple[int, bool]:
     """The largest buffer <= config.buffer_size (a multiple of 1000) whose state fits MEMORY_FRACTION of ``limit``."""
     if not limit:
         return config.buffer_size, False
-    per_row = (state_bytes(make_train(dataclasses.replace(config, buffer_size=2000)), 1)
-               - state_bytes(make_train(dataclasses.replace(config, buffer_size=1000)), 1)) / 1000.0
-    fixed = state_bytes(make_train(dataclasses.replace(config, buffer_size=1000)), 1) - 1000 * per_row
+    small = state_bytes(make_train(dataclasses.replace(config, buffer_size=2000)), 1)
+    per_row = (state_bytes(make_train(dataclasses.replace(config, buffer_size=3000)), 1) - small) / 1000.0
+    fixed = small - 2000 * per_row
     budget = MEMORY_FRACTION * limit / seeds - fixed
     size = min(config.buffer_size, int(budget // per_row) // 1000 * 1000)
     if size <= config.total_steps:
@@ -84,8 +84,8 @@ def fitting_buffer(config: TrainConfig, seeds: int, limit) -> tuple[int, bool]:
 def bench_ours(seeds: int, timed_chunks: int, limit) -> dict:
     base = TrainConfig(total_steps=52_000, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
     buffer_size, reduced = fitting_buffer(base, seeds, limit)
-    if buffer_size <= 1000:
-        return {"seeds": seeds, "skipped": f"does not fit: even a 1000-row buffer per seed exceeds "
+    if buffer_size <= 2000:
+        return {"seeds": seeds, "skipped": f"does not fit: even a 2000-row buffer per seed exceeds "
                                            f"{MEMORY_FRACTION:.0%} of {limit / 2**30:.1f} GiB"}
     config = dataclasses.replace(base, buffer_size=buffer_size)
     program = make_train(config)
@@ -267,11 +267,15 @@ def main(argv=None):
     parser.add_argument("--no-grid", action="store_true", help="skip the paper-grid timing")
     parser.add_argument("--floor-seeds", type=int, nargs="*", default=[1, 256], help="seed counts of the bare-update floor")
     parser.add_argument("--grid-steps", type=int, default=52_000)
+    parser.add_argument("--memory-limit-gib", type=float, default=None,
+                        help="device memory to plan buffers for (default: what the device reports)")
     parser.add_argument("--out", default="results/bench_gpu.json")
     args = parser.parse_args(argv)
     if any(s < 1 for s in args.seeds) or args.chunks < 1 or args.chunks > 50:
         parser.error("--seeds must be positive and --chunks in 1..50")
     info = device_info()
+    if args.memory_limit_gib:
+        info["memory_limit_bytes"] = int(args.memory_limit_gib * 2**30)
     print(f"device: {info['device_kind']} ({info['platform']}), jax {info['jax']}", flush=True)
     result = {"benchmark": "mass_spring_damper, SAC+HER future, UTD 1, batch 64, 3 eval advisers per episode",
               "device": info, "argv": sys.argv, "ours": [], "brax": None, "grid": None}

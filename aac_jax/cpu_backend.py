@@ -1,0 +1,91 @@
+"""How aac_jax starts JAX's CPU backend: tuned XLA flags and one intra-op worker thread.
+
+Two measured reasons (README, "Notes on the CPU backend"):
+
+* XNNPACK and multi-threaded Eigen slow our many small matmuls down;
+* with the default intra-op pool (one worker per core), XLA:CPU (jaxlib 0.10.1 and
+  0.10.2) sometimes never completes an execution of the training program: every
+  thread parks and the result is never ready.  With one worker it ran clean and
+  faster in the same reproducer.
+
+The pool is sized from the process's CPU affinity when the backend starts, so
+:func:`start` narrows the affinity to one core, starts the backend, then gives
+every thread its full affinity back: one worker, free to run on any core.
+
+Nothing happens when an accelerator plugin is installed or requested, when the
+backend is already running, or when ``AAC_JAX_CPU_BACKEND=default`` is set.
+"""
+from __future__ import annotations
+
+import importlib.util
+import os
+
+FLAGS = ("--xla_cpu_use_xnnpack=false", "--xla_cpu_multi_thread_eigen=false")
+OPT_OUT = "AAC_JAX_CPU_BACKEND"
+_ACCELERATOR_PLUGINS = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_plugin", "jax_rocm7_plugin",
+                        "libtpu", "jax_plugins.xla_cuda12", "jax_plugins.xla_cuda13")
+
+
+def _opted_out() -> bool:
+    return os.environ.get(OPT_OUT, "").lower() == "default" or bool(os.environ.get("AAC_JAX_KEEP_XLA_FLAGS"))
+
+
+def accelerator_expected() -> bool:
+    """True when JAX will (or may) use a GPU or TPU in this process."""
+    platforms = os.environ.get("JAX_PLATFORMS", "").lower()
+    if platforms:
+        return any(p.strip() not in ("", "cpu") for p in platforms.split(","))
+    for name in _ACCELERATOR_PLUGINS:
+        try:
+            if importlib.util.find_spec(name) is not None:
+                return True
+        except (ImportError, ValueError):
+            continue
+    return False
+
+
+def add_flags(environ=os.environ) -> str:
+    """Append our XLA:CPU flags to XLA_FLAGS, keeping any the user set."""
+    flags = environ.get("XLA_FLAGS", "")
+    for flag in FLAGS:
+        if flag.split("=")[0] not in flags:
+            flags = (flags + " " + flag).strip()
+    environ["XLA_FLAGS"] = flags
+    return flags
+
+
+def _set_all_threads(mask) -> None:
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), mask)
+        except OSError:  # a thread that ended meanwhile
+            pass
+
+
+def start() -> bool:
+    """Start JAX's CPU backend with one intra-op worker; True if this call did it."""
+    if _opted_out() or accelerator_expected() or not hasattr(os, "sched_setaffinity"):
+        return False
+    from jax._src import xla_bridge
+    if xla_bridge.backends_are_initialized():
+        return False
+    import jax
+    mask = os.sched_getaffinity(0)
+    os.sched_setaffinity(0, {min(mask)})
+    try:
+        jax.devices()
+    finally:
+        _set_all_threads(mask)
+    return True
+
+
+def intra_op_workers() -> int:
+    """Threads of XLA:CPU's intra-op pool in this process (for tests and diagnostics)."""
+    count = 0
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                count += f.read().strip() == "tf_XLAEigen"
+        except OSError:
+            pass
+    return count

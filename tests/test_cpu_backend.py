@@ -1,0 +1,55 @@
+"""aac_jax starts XLA:CPU with one intra-op worker and gives every thread its affinity back."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from aac_jax import cpu_backend
+
+PROBE = """
+import json, os
+import aac_jax, jax, jax.numpy as jnp
+from aac_jax import cpu_backend
+jax.block_until_ready(jax.jit(lambda x: x * 2)(jnp.ones(3)))
+masks = {tid: sorted(os.sched_getaffinity(int(tid))) for tid in os.listdir("/proc/self/task")}
+print(json.dumps({"workers": cpu_backend.intra_op_workers(), "masks": masks,
+                  "flags": os.environ.get("XLA_FLAGS", "")}))
+"""
+
+
+def probe(**env):
+    proc = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "XLA_FLAGS": "", **env})
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores to tell one worker from the default")
+def test_one_worker_and_full_affinity_restored():
+    full = sorted(os.sched_getaffinity(0))
+    seen = probe(AAC_JAX_CPU_BACKEND="")
+    assert seen["workers"] == 1
+    assert all(mask == full for mask in seen["masks"].values()), seen["masks"]
+    assert "--xla_cpu_use_xnnpack=false" in seen["flags"]
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores to tell one worker from the default")
+def test_opt_out_leaves_jax_alone():
+    seen = probe(AAC_JAX_CPU_BACKEND="default")
+    assert seen["workers"] == len(os.sched_getaffinity(0))
+    assert "xla_cpu_use_xnnpack" not in seen["flags"]
+
+
+@pytest.mark.parametrize("platforms, expected", [("cuda", True), ("cpu", False), ("cpu,cuda", True), ("tpu", True)])
+def test_requested_accelerator_is_left_alone(monkeypatch, platforms, expected):
+    monkeypatch.setenv("JAX_PLATFORMS", platforms)
+    assert cpu_backend.accelerator_expected() is expected
+
+
+def test_flags_keep_what_the_user_set():
+    environ = {"XLA_FLAGS": "--xla_cpu_use_xnnpack=true --xla_dump_to=/tmp/x"}
+    flags = cpu_backend.add_flags(environ)
+    assert "--xla_cpu_use_xnnpack=true" in flags and "--xla_cpu_use_xnnpack=false" not in flags
+    assert "--xla_dump_to=/tmp/x" in flags and "--xla_cpu_multi_thread_eigen=false" in flags
