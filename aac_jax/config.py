@@ -101,7 +101,7 @@ class TrainConfig:
     settle_band: float = 0.05
     """Settling band, as a fraction of the initial error."""
     scan_unroll: int = 1
-    """Unroll factor of the training scan."""
+    """Unroll factor of the training and evaluation scans."""
     hyper: Hyperparameters = Hyperparameters()
     """The traced settings (defaults of every run of this program)."""
 

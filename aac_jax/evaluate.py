@@ -49,7 +49,7 @@ class Trace(NamedTuple):
     synthetic_error: jax.Array
 
 
-def rollout(env, networks: nets.Networks, actor_params, adviser, episode_index, horizon: int):
+def rollout(env, networks: nets.Networks, actor_params, adviser, episode_index, horizon: int, unroll: int = 1):
     """A deterministic fixed-horizon rollout; returns (initial_state, Trace with a leading time axis)."""
     first = env.eval_reset(episode_index, adviser)
 
@@ -69,7 +69,7 @@ def rollout(env, networks: nets.Networks, actor_params, adviser, episode_index, 
         )
         return nxt, trace
 
-    _, trace = jax.lax.scan(body, first, None, length=horizon)
+    _, trace = jax.lax.scan(body, first, None, length=horizon, unroll=unroll)
     return first, trace
 
 
@@ -102,12 +102,12 @@ def episode_metrics(env, first, trace: Trace, window: int, settle_band: float) -
 
 
 def evaluate(env, networks: nets.Networks, actor_params, advisers, horizon: int, window: int,
-             settle_band: float) -> EvalMetrics:
+             settle_band: float, unroll: int = 1) -> EvalMetrics:
     """Metrics of every (adviser, evaluation episode): arrays of shape (n_advisers, n_episodes)."""
     episodes = jnp.arange(env.num_eval_episodes)
 
     def one(adviser, index):
-        first, trace = rollout(env, networks, actor_params, adviser, index, horizon)
+        first, trace = rollout(env, networks, actor_params, adviser, index, horizon, unroll)
         return episode_metrics(env, first, trace, window, settle_band)
 
     per_episode = jax.vmap(one, in_axes=(None, 0))

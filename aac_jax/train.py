@@ -283,7 +283,8 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
         s = state.stats
         per_update = lambda v: v / jnp.maximum(s.updates, 1.0)  # noqa: E731
         evaluation = eval_lib.evaluate(env, networks, state.sac.actor_params, state.hparams.eval_advisers,
-                                       config.eval_horizon, config.steady_state_window, config.settle_band)
+                                       config.eval_horizon, config.steady_state_window, config.settle_band,
+                                       config.scan_unroll)
         return ChunkMetrics(
             train_return=jnp.where(s.episodes > 0, s.episode_return / jnp.maximum(s.episodes, 1.0), jnp.nan),
             train_episodes=s.episodes,

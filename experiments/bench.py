@@ -28,6 +28,7 @@ import functools
 import json
 import os
 import platform
+import re
 import sys
 import time
 
@@ -81,8 +82,16 @@ def fitting_buffer(config: TrainConfig, seeds: int, limit) -> tuple[int, bool]:
     return size, size < config.buffer_size
 
 
-def bench_ours(seeds: int, timed_chunks: int, limit) -> dict:
-    base = TrainConfig(total_steps=52_000, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
+def kernel_count(compiled) -> dict:
+    """Instructions of the optimised HLO that become kernels or library calls (a proxy for launches per step)."""
+    text = compiled.as_text() or ""
+    count = lambda op: len(re.findall(rf"[ )]{op}\(", text))  # noqa: E731
+    return {"fusions": count("fusion"), "custom_calls": count("custom-call"), "whiles": count("while"),
+            "conditionals": count("conditional"), "hlo_lines": text.count("\n")}
+
+
+def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1) -> dict:
+    base = TrainConfig(total_steps=52_000, scan_unroll=unroll, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
     buffer_size, reduced = fitting_buffer(base, seeds, limit)
     if buffer_size <= 2000:
         return {"seeds": seeds, "skipped": f"does not fit: even a 2000-row buffer per seed exceeds "
@@ -95,6 +104,7 @@ def bench_ours(seeds: int, timed_chunks: int, limit) -> dict:
     chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
     compiled = chunk.lower(state, 0).compile()
     compile_s = time.perf_counter() - t0
+    kernels = kernel_count(compiled)
     state, _ = compiled(state, 0)  # learning starts at the end of chunk 0
     jax.block_until_ready(state)
     times = []
@@ -108,6 +118,8 @@ def bench_ours(seeds: int, timed_chunks: int, limit) -> dict:
     peak = _memory_stats().get("peak_bytes_in_use")
     return {
         "seeds": seeds,
+        "scan_unroll": unroll,
+        "hlo": kernels,
         "buffer_size_per_seed": buffer_size,
         "buffer_reduced": reduced,
         "state_bytes": state_bytes(program, seeds),
@@ -267,6 +279,8 @@ def main(argv=None):
     parser.add_argument("--no-grid", action="store_true", help="skip the paper-grid timing")
     parser.add_argument("--floor-seeds", type=int, nargs="*", default=[1, 256], help="seed counts of the bare-update floor")
     parser.add_argument("--grid-steps", type=int, default=52_000)
+    parser.add_argument("--unroll", type=int, default=1, help="scan unroll of training and evaluation")
+    parser.add_argument("--tag", default="", help="a label stored in the JSON (e.g. the XLA flags tried)")
     parser.add_argument("--memory-limit-gib", type=float, default=None,
                         help="device memory to plan buffers for (default: what the device reports)")
     parser.add_argument("--out", default="results/bench_gpu.json")
@@ -278,7 +292,8 @@ def main(argv=None):
         info["memory_limit_bytes"] = int(args.memory_limit_gib * 2**30)
     print(f"device: {info['device_kind']} ({info['platform']}), jax {info['jax']}", flush=True)
     result = {"benchmark": "mass_spring_damper, SAC+HER future, UTD 1, batch 64, 3 eval advisers per episode",
-              "device": info, "argv": sys.argv, "ours": [], "brax": None, "grid": None}
+              "device": info, "argv": sys.argv, "tag": args.tag,
+              "xla_flags": os.environ.get("XLA_FLAGS", ""), "ours": [], "brax": None, "grid": None}
 
     def save():
         os.makedirs(os.path.dirname(os.path.abspath(args.out)) or ".", exist_ok=True)
@@ -293,7 +308,7 @@ def main(argv=None):
         print(f"brax sac, 1 env: {row['env_steps_per_s']:.0f} env steps/s ({row['wall_s']:.1f} s in all)", flush=True)
         save()
     for n in args.seeds:
-        row = bench_ours(n, args.chunks, info["memory_limit_bytes"])
+        row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll)
         result["ours"].append(row)
         if "skipped" in row:
             print(f"{n:>5} seeds: skipped, {row['skipped']}", flush=True)

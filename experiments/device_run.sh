@@ -6,7 +6,10 @@
 #   bash experiments/device_run.sh experiments/bench.py --out "$OUT/bench_gpu.json"
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target .site .whl/*.whl
+if [ ! -f .site/.installed ]; then
+  python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upgrade --target .site .whl/*.whl
+  touch .site/.installed
+fi
 pkg=$(mktemp -d)
 cp -r aac_jax "$pkg/" && cp -r envs "$pkg/aac_jax/envs"
 export PYTHONPATH="$PWD/.site:$pkg"

@@ -1,0 +1,62 @@
+"""experiments/bench.py measures and writes JSON; bench_report.py renders BENCHMARKS.md tables from it."""
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(name, os.path.join(ROOT, "experiments", f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_brax_adapter_steps_our_env():
+    bench = load("bench")
+    env, episode_length = bench.brax_env()
+    assert episode_length == 1000 and env.observation_size == 12 and env.action_size == 2
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    nxt = jax.jit(env.step)(state, jnp.array([1.0, -1.0]))
+    o = nxt.pipeline_state.obs
+    np.testing.assert_allclose(nxt.obs, np.concatenate([o.observation, o.achieved_goal, o.achieved_goal - o.desired_goal]))
+    assert float(nxt.reward) == float(nxt.pipeline_state.reward)
+
+
+def test_bench_writes_its_measurements(tmp_path, isolated):
+    out = tmp_path / "bench.json"
+    script = (f"import sys; sys.argv = ['bench.py', '--seeds', '1', '--chunks', '1', '--brax-steps', '0', '--no-grid', "
+              f"'--floor-seeds', '--memory-limit-gib', '0.05', '--out', {str(out)!r}]; "
+              f"import runpy; runpy.run_path({os.path.join(ROOT, 'experiments', 'bench.py')!r}, run_name='__main__'); "
+              f"print('measured')")
+    isolated(script, "measured", timeout=400)
+    result = json.loads(out.read_text())
+    (row,) = result["ours"]
+    assert row["seeds"] == 1 and row["env_steps_per_s_per_seed"] > 0 and row["compile_s"] > 0
+    # 0.05 GiB cannot hold a 1e6-row buffer: it is cut to fit and says so
+    assert row["buffer_reduced"] and 2000 < row["buffer_size_per_seed"] < 1_000_000
+    assert row["hlo"]["whiles"] >= 1
+
+
+def test_report_renders_tables_from_json(tmp_path):
+    doc = tmp_path / "BENCHMARKS.md"
+    shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
+    gpu = os.path.join(ROOT, "results", "bench_gpu.json")
+    args = [sys.executable, os.path.join(ROOT, "experiments", "bench_report.py"), gpu, "--doc", str(doc)]
+    first = subprocess.run(args, capture_output=True, text=True, timeout=60)
+    assert first.returncode == 0, first.stderr
+    once = doc.read_text()
+    subprocess.run(args, check=True, capture_output=True, timeout=60)
+    assert doc.read_text() == once  # regenerating changes nothing
+    with open(gpu) as f:
+        result = json.load(f)
+    assert f"{result['brax']['env_steps_per_s']:,.0f} env steps/s" in once
+    assert f"{result['ours'][0]['env_steps_per_s_per_seed']:,.0f}" in once
