@@ -34,7 +34,9 @@ def training_curves(path: str, arrays: dict, steps, eval_gains, title: str = "")
         _band(ax_ret, x, ret, "eval " + label)
     if np.any(np.isfinite(arrays["train_return"])):
         _band(ax_ret, x, arrays["train_return"], "training episodes")
-    ax_err.set_yscale("log")
+    sse_all = np.asarray(arrays["eval_steady_state_error"])
+    if np.any(np.isfinite(sse_all) & (sse_all > 0)):  # a diverged run (all NaN) still gets its figure
+        ax_err.set_yscale("log")
     ax_err.set_xlabel("training steps (thousands)")
     ax_err.set_ylabel("steady-state error (mean of last N steps)")
     ax_err.set_title("Evaluation steady-state error")

@@ -6,9 +6,11 @@ Variants:
   independent joints, no gravity.  Realised in MJX with near-massless links and
   joint armature 1 plus damping 1, so the joint-space mass matrix is the identity.
 * ``physical``: gravity (9.81 m/s^2) and real link inertia.  Assumed constants:
-  0.3 kg per moving link spread along the link (0.5 kg base), armature 0.01,
+  0.3 kg per moving link spread along the link (0.5 kg base), armature 0.05,
   damping 0.1 N m s, and a torque limit of 5 N m (gear 5), enough to hold the
-  arm out horizontally (about 3 N m at the shoulder).
+  arm out horizontally (about 3 N m at the shoulder).  Its light joints are stiff
+  for one RK4 step of 0.1 s (random torques drove the state to NaN), so each
+  control step is PHYSICAL_SUBSTEPS RK4 steps of dt / PHYSICAL_SUBSTEPS.
 
 Observation ``(cos th, sin th, th')`` (9), achieved goal = end-effector position
 from the forward kinematics of REFERENCE.md section 3, goal x, y ~ U(0.5, 1),
@@ -29,6 +31,7 @@ from .base import GoalEnv, Rules
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "robot_arm.xml")
 VARIANTS = ("paper", "physical")
+PHYSICAL_SUBSTEPS = 10
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,6 +125,7 @@ class RobotArm(GoalEnv):
             raise ValueError(f"unknown robot_arm variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
         self.config = config
         self.dt = float(config.dt)
+        self.substeps = PHYSICAL_SUBSTEPS if config.variant == "physical" else 1
         self.max_steps = int(config.max_steps)
         self.num_eval_episodes = int(config.num_eval_episodes)
         self.mj_model = self._build_model()
@@ -134,7 +138,7 @@ class RobotArm(GoalEnv):
     def _build_model(self) -> mujoco.MjModel:
         c = self.config
         spec = mujoco.MjSpec.from_file(XML_PATH)
-        spec.option.timestep = c.dt
+        spec.option.timestep = c.dt / (PHYSICAL_SUBSTEPS if c.variant == "physical" else 1)
         l1, l2, l3 = c.link_lengths
         spec.geom("base").fromto = [0, 0, 0, 0, 0, l1]
         spec.body("upper_arm").pos = [0, 0, l1]
@@ -152,7 +156,7 @@ class RobotArm(GoalEnv):
                 body.inertia = [1e-4, moment, moment] if name != "base" else [moment, moment, 1e-4]
         model = spec.compile()
         if c.variant == "physical":
-            model.dof_armature[:] = 0.01
+            model.dof_armature[:] = 0.05
             model.dof_damping[:] = 0.1
             model.actuator_gear[:, 0] = 5.0
         return model
@@ -185,7 +189,10 @@ class RobotArm(GoalEnv):
                 jnp.asarray(self._eval_goal)[index])
 
     def _physics_step(self, data, action):
-        return mjx.step(self.mjx_model, data.replace(ctrl=action))
+        data = data.replace(ctrl=action)
+        if self.substeps == 1:
+            return mjx.step(self.mjx_model, data)
+        return jax.lax.fori_loop(0, self.substeps, lambda _, d: mjx.step(self.mjx_model, d), data)
 
     def _observe(self, data):
         q, v = data.qpos, data.qvel

@@ -109,3 +109,18 @@ def test_help_documents_every_setting(cli):
     for flag in ("--total-steps", "--q-lr", "--recompute-termination", "--eval-adviser", "--her-k"):
         assert flag in proc.stdout
     assert "Relabelled goals per real one" in proc.stdout
+
+
+@pytest.mark.parametrize("env, variant", [("robot_arm", "physical"), ("quadcopter", "px4_1400g")])
+def test_cli_trains_the_other_envs(tmp_path, cli, tiny_args, env, variant):
+    """SAC + HER + a PID training adviser from the command line, on the arm and the quadcopter."""
+    out = tmp_path / "run"
+    args = [a for a in tiny_args if a not in ("--env-set", "max_steps=200")]
+    proc = cli("train", "--env", env, "--variant", variant, "--her", "future", "--train-adviser", "1.3,0.01,0.01",
+               "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "1", "--out", str(out),
+               "--env-set", "max_steps=100", *args, timeout=400)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    config = json.loads((out / "config.json").read_text())["train_config"]
+    assert config["env"] == env and config["variant"] == variant
+    rows = json.loads((out / "summary.json").read_text())["summary"]
+    assert len(rows) == 2 and all(np.isfinite(row["steady_state_error"]["mean"]) for row in rows)

@@ -70,6 +70,25 @@ def test_physical_variant_has_gravity_and_coupling():
     assert abs(float(state.obs.observation[6])) < 1e-6  # the yaw joint feels no gravity
 
 
+def test_physical_variant_stays_finite_under_bang_bang_torques():
+    """Full random +-1 torques for 1000 control steps from 64 eval-like starts: no NaN, no blow-up."""
+    env = envs.make("robot_arm", variant="physical")
+
+    def rollout(key):
+        k_reset, k_act = jax.random.split(key)
+        state = env.reset(k_reset)
+
+        def body(s, k):
+            nxt = env.step(s, jnp.sign(jax.random.uniform(k, (3,), minval=-1, maxval=1)))
+            return nxt, (nxt.obs.observation, nxt.obs.achieved_goal)
+
+        return jax.lax.scan(body, state, jax.random.split(k_act, 1000))[1]
+
+    obs, achieved = jax.jit(jax.vmap(rollout))(jax.random.split(jax.random.PRNGKey(3), 64))
+    assert np.all(np.isfinite(np.asarray(obs))) and np.all(np.isfinite(np.asarray(achieved)))
+    assert np.max(np.abs(np.asarray(achieved))) <= 2.5 + 1e-4  # the end effector stays within the arm's reach
+
+
 def test_reset_distribution_and_goal_box(env):
     states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), 2000))
     goal = np.asarray(states.obs.desired_goal)
