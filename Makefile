@@ -5,11 +5,14 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export PYTHONUNBUFFERED := 1
 
-.PHONY: help install test demo bench bench-cpu bench-envs short-runs clean
+.PHONY: help install test demo paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
 	@echo "make test       the CPU test suite"
+	@echo "make paper      the paper's sweep on all three envs (experiments/paper.toml -> runs/paper; GPU-sized)"
+	@echo "make paper-msd  / paper-arm / paper-quad: the paper's sweep on one env (runs/paper-<env>)"
+	@echo "make paper-smoke the CPU-sized sweep of CI (experiments/smoke.toml -> runs/smoke)"
 	@echo "make bench      ours vs Brax SAC, 1..1024 seeds, the paper grid (results/bench_gpu.json; run it on a GPU)"
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
 	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
@@ -31,6 +34,21 @@ demo: $(STAMP)
 	$(VENV)/bin/aac-jax train --env mass_spring_damper --her future \
 	  --train-adviser 1,0,0 --eval-adviser 1,0,0 --eval-adviser 1.3,0.1,0.1 \
 	  --seeds 3 --out runs/demo --overwrite
+
+paper: $(STAMP)
+	$(VENV)/bin/aac-jax sweep experiments/paper --out runs/paper --overwrite
+
+paper-msd: $(STAMP)
+	$(VENV)/bin/aac-jax sweep experiments/paper_msd --out runs/paper-msd --overwrite
+
+paper-arm: $(STAMP)
+	$(VENV)/bin/aac-jax sweep experiments/paper_arm --out runs/paper-arm --overwrite
+
+paper-quad: $(STAMP)
+	$(VENV)/bin/aac-jax sweep experiments/paper_quad --out runs/paper-quad --overwrite
+
+paper-smoke: $(STAMP)
+	$(VENV)/bin/aac-jax sweep experiments/smoke --out runs/smoke --overwrite
 
 bench: $(STAMP)
 	$(PY) experiments/bench.py --out results/bench_gpu.json

@@ -131,6 +131,16 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--backend", choices=("auto", "mujoco", "matplotlib"), default="auto")
     render.add_argument("--out", required=True, help="output .gif or .mp4")
 
+    sweep = sub.add_parser("sweep", help="run a sweep spec (experiments/<name>.toml): every cell of an env in one program",
+                           description="Run every (HER, training adviser, seed) cell of a sweep spec, one vmapped "
+                                       "program per env, evaluating every evaluation adviser on the same weights. "
+                                       "Writes runs/<name>/ with RESULTS.md, results.json, curves.png and per-env "
+                                       "checkpoints and metrics.")
+    sweep.add_argument("spec", help="spec file, e.g. experiments/paper (or experiments/paper.toml)")
+    sweep.add_argument("--out", default=None, help="output directory (default runs/<spec name>)")
+    sweep.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     envs = sub.add_parser("envs", help="list environments and their spaces")
     envs.add_argument("--json", action="store_true", help="print JSON")
     return parser
@@ -187,6 +197,20 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from aac_jax import sweep, sweep_run
+
+    spec = sweep.load_spec(args.spec)
+    out = args.out or os.path.join("runs", spec.name)
+    command = "aac-jax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    meta = sweep_run.run_sweep(spec, out, overwrite=args.overwrite, show_progress=not args.no_progress,
+                               command=command)
+    with open(os.path.join(out, "RESULTS.md")) as f:
+        print(f.read())
+    print(f"wrote {os.path.abspath(out)} ({meta['wall_time_s']:.0f} s)")
+    return 0
+
+
 def cmd_render(args) -> int:
     import jax
 
@@ -236,6 +260,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "train":
             return cmd_train(args)
+        if args.command == "sweep":
+            return cmd_sweep(args)
         if args.command == "envs":
             return cmd_envs(args)
         if args.command == "render":

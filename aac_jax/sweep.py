@@ -1,0 +1,157 @@
+"""Experiment sweeps: a versioned spec file, grouped so each env is one vmapped program.
+
+A spec (TOML, in ``experiments/``) names every setting::
+
+    name = "paper"
+    envs = ["mass_spring_damper", "robot_arm", "quadcopter"]
+    seeds = [1, 2, 3, 4, 5]
+    her = ["none", "future"]                      # SAC and SAC+HER
+    train_advisers = [[1, 0, 0, 0.1], [1.3, 0.01, 0.01, 0.1]]
+    eval_advisers = [[1, 0, 0, 0.1], [1.3, 0.1, 0.1, 0.1]]
+    [train]                                       # TrainConfig fields for every env
+    total_steps = 51000
+    [env.quadcopter]                              # per-env TrainConfig fields
+    eval_horizon = 1000
+
+Per env, every (HER setting, training adviser, seed) cell trains in one jitted,
+vmapped program: HER on/off is the traced relabel probability (0 for "none"),
+the training adviser a traced PID; every evaluation adviser is evaluated on the
+same weights after every episode.  No cell is trained twice.
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from aac_jax import config as config_lib
+from aac_jax import envs as envs_lib
+from aac_jax.results import full_gains
+
+SWEEP_HER = ("none", "future")
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """One sweep, as read from its spec file."""
+
+    name: str
+    """Name of the sweep; outputs go to runs/<name>/ by default."""
+    envs: tuple
+    """Registered env names, each trained as its own program."""
+    seeds: tuple
+    """Seed numbers of every cell."""
+    her: tuple = SWEEP_HER
+    """HER settings: "none" (SAC) and/or "future" (SAC+HER, k = her_k)."""
+    train_advisers: tuple = ((1.0, 0.0, 0.0, 0.1),)
+    """(Kp, Ki, Kd, T) of each training adviser."""
+    eval_advisers: tuple = ((1.0, 0.0, 0.0, 0.1),)
+    """(Kp, Ki, Kd, T) of each evaluation adviser, all evaluated on every cell's weights."""
+    train: tuple = ()
+    """TrainConfig fields for every env, as ((field, value), ...)."""
+    per_env: tuple = ()
+    """Per-env TrainConfig fields, as ((env, ((field, value), ...)), ...)."""
+    description: str = ""
+    """What the sweep is for."""
+
+
+class Cell(NamedTuple):
+    her: str
+    train_adviser: tuple
+    seed: int
+
+
+def _tuplify(value):
+    if isinstance(value, list):
+        return tuple(_tuplify(v) for v in value)
+    if isinstance(value, dict):
+        return tuple((k, _tuplify(v)) for k, v in value.items())
+    return value
+
+
+def resolve_path(path: str) -> str:
+    """``experiments/paper`` or ``experiments/paper.toml`` -> the spec file."""
+    for candidate in (path, path + ".toml"):
+        if os.path.isfile(candidate):
+            return candidate
+    raise ValueError(f"no sweep spec at {path!r} (nor {path + '.toml'!r})")
+
+
+def load_spec(path: str) -> SweepSpec:
+    """Read and validate a spec file; errors are ValueError with the offending key named."""
+    path = resolve_path(path)
+    try:
+        with open(path, "rb") as f:
+            raw = tomllib.load(f)
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{path}: not valid TOML: {err}") from None
+    known = {f.name for f in dataclasses.fields(SweepSpec)} | {"env"}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise ValueError(f"{path}: unknown keys {', '.join(unknown)}; valid: {', '.join(sorted(known))}")
+    for key in ("name", "envs", "seeds"):
+        if key not in raw:
+            raise ValueError(f"{path}: missing {key!r}")
+    per_env = raw.pop("env", {})
+    spec = SweepSpec(**{k: _tuplify(v) for k, v in raw.items()}, per_env=_tuplify(per_env))
+    validate(spec)
+    return spec
+
+
+def validate(spec: SweepSpec) -> None:
+    def need(cond, msg):
+        if not cond:
+            raise ValueError(f"sweep {spec.name!r}: {msg}")
+
+    need(spec.envs and all(e in envs_lib.names() for e in spec.envs),
+         f"envs must be among {', '.join(envs_lib.names())}, got {list(spec.envs)}")
+    need(spec.seeds and len(set(spec.seeds)) == len(spec.seeds) and all(isinstance(s, int) for s in spec.seeds),
+         f"seeds must be distinct integers, got {list(spec.seeds)}")
+    need(spec.her and set(spec.her) <= set(SWEEP_HER), f"her must be among {SWEEP_HER}, got {list(spec.her)}")
+    need(spec.train_advisers and spec.eval_advisers, "needs at least one training and one evaluation adviser")
+    for env, _ in spec.per_env:
+        need(env in spec.envs, f"[env.{env}] names an env that is not in envs")
+    for env in spec.envs:
+        program_config(spec, env)  # TrainConfig's own validation, with the sweep's name in front
+
+
+def cells(spec: SweepSpec) -> list[Cell]:
+    """Every (HER, training adviser, seed) cell, in the order of the program's batch axis."""
+    return [Cell(h, full_gains(g), int(s)) for h in spec.her for g in spec.train_advisers for s in spec.seeds]
+
+
+def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
+    """The static config shared by every cell of ``env``: HER "future" (a relabel probability of 0 is SAC)."""
+    fields = dict(spec.train)
+    fields.update(dict(dict(spec.per_env).get(env, ())))
+    hyper_fields = dict(fields.pop("hyper", ()))
+    try:
+        hyper = config_lib.Hyperparameters(eval_advisers=tuple(full_gains(g) for g in spec.eval_advisers),
+                                           **hyper_fields)
+        config = config_lib.TrainConfig(env=env, her="future", hyper=hyper, **fields)
+        config_lib.validate(config)
+    except TypeError as err:
+        raise ValueError(f"sweep {spec.name!r}, env {env}: {err}") from None
+    except ValueError as err:
+        raise ValueError(f"sweep {spec.name!r}, env {env}: {err}") from None
+    return config
+
+
+def batch(spec: SweepSpec, config: config_lib.TrainConfig):
+    """(keys, stacked HParams) over :func:`cells`, for ``jax.vmap(program.init)``."""
+    items, keys = [], []
+    for cell in cells(spec):
+        relabel = 0.0 if cell.her == "none" else config_lib.relabel_probability(config)
+        hyper = dataclasses.replace(config.hyper, train_adviser=cell.train_adviser, her_relabel_prob=relabel)
+        items.append(config_lib.traced_hparams(config, hyper))
+        keys.append(jax.random.PRNGKey(cell.seed))
+    return jnp.stack(keys), config_lib.stack_hparams(items)
+
+
+def spec_to_dict(spec: SweepSpec) -> dict:
+    """A JSON-ready dict of the spec."""
+    return dataclasses.asdict(spec)

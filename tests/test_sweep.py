@@ -1,0 +1,88 @@
+"""Sweeps: spec files, one program per env over every cell, outputs, RESULTS.md regenerated from files."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from aac_jax import sweep, sweep_report
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SPECS = os.path.join(ROOT, "experiments")
+
+
+@pytest.mark.parametrize("name, cells", [("paper", 20), ("authors_grid", 30), ("smoke", 8)])
+def test_shipped_specs_load_and_name_every_cell(name, cells):
+    spec = sweep.load_spec(os.path.join(SPECS, name))
+    grid = sweep.cells(spec)
+    assert len(grid) == cells == len(set(grid))  # no cell twice
+    keys, hparams = sweep.batch(spec, sweep.program_config(spec, spec.envs[0]))
+    assert keys.shape == (cells, 2) and hparams.her_relabel_prob.shape == (cells,)
+    relabel = {c.her: float(p) for c, p in zip(grid, np.asarray(hparams.her_relabel_prob))}
+    assert relabel == {"none": 0.0, "future": pytest.approx(0.8)}
+
+
+@pytest.mark.parametrize("text, message", [
+    ('name = "x"\nseeds = [1]\n', "missing 'envs'"),
+    ('name = "x"\nenvs = ["cartpole"]\nseeds = [1]\n', "envs must be among"),
+    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1, 1]\n', "distinct"),
+    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\nher = ["final"]\n', "her must be among"),
+    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\nbogus = 1\n', "unknown keys bogus"),
+    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\n[train]\ntotal_steps = 1001\n', "multiple of eval_interval"),
+    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\n[train]\ntotal_stepz = 1000\n', "total_stepz"),
+    ('name = "x"\nenvs = [\n', "not valid TOML"),
+])
+def test_bad_spec_is_refused_with_its_reason(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        sweep.load_spec(str(path))
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory, cli):
+    out = tmp_path_factory.mktemp("sweep") / "smoke"
+    proc = cli("sweep", os.path.join(SPECS, "smoke"), "--out", str(out), "--no-progress", timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out, proc
+
+
+def test_smoke_sweep_writes_everything(smoke_run):
+    out, proc = smoke_run
+    for name in ("config.json", "RESULTS.md", "results.json", "curves.png",
+                 "mass_spring_damper/metrics.json", "mass_spring_damper/eval_metrics.csv",
+                 "mass_spring_damper/checkpoint_meta.json"):
+        assert (out / name).is_file(), name
+    assert any((out / "mass_spring_damper" / "tensorboard").iterdir())
+    assert (out / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    meta = json.loads((out / "config.json").read_text())
+    assert len(meta["cells"]) == 8 and meta["wall_time_s"] > 0
+    results = json.loads((out / "results.json").read_text())
+    assert len(results["rows"]) == 8 and {c["algorithm"] for c in results["claims"]} == {"SAC", "SAC+HER"}
+    assert "Did the paper's claim hold?" in proc.stdout
+
+
+def test_every_cell_evaluates_its_advisers_on_the_same_weights(smoke_run):
+    """Each cell's metrics carry every evaluation adviser: one set of weights, several advisers."""
+    out, _ = smoke_run
+    saved = json.loads((out / "mass_spring_damper" / "metrics.json").read_text())
+    sse = np.asarray(saved["eval_per_episode"]["steady_state_error"])
+    assert sse.shape[:3] == (8, 4, 2)  # cells, episodes, evaluation advisers
+    assert not np.allclose(sse[:, :, 0], sse[:, :, 1])  # the advisers act on the same policy differently
+
+
+def test_results_regenerate_deterministically(smoke_run):
+    out, _ = smoke_run
+    before = (out / "RESULTS.md").read_text()
+    sweep_report.regenerate(str(out))
+    assert (out / "RESULTS.md").read_text() == before
+
+
+def test_sweep_that_cannot_fit_is_refused_before_it_starts(tmp_path, cli):
+    spec = tmp_path / "huge.toml"
+    spec.write_text('name = "huge"\nenvs = ["mass_spring_damper"]\nseeds = [1, 2, 3, 4, 5, 6, 7, 8]\n'
+                    '[train]\nbuffer_size = 2000000000\n')
+    out = tmp_path / "out"
+    proc = cli("sweep", str(spec), "--out", str(out), timeout=300)
+    assert proc.returncode == 2 and "split the seeds" in proc.stderr and "GiB" in proc.stderr
+    assert not out.exists() and os.listdir(tmp_path) == ["huge.toml"]
