@@ -108,7 +108,10 @@ def markdown(spec, rows, verdicts, meta) -> str:
         lines.append(f"| {r['env']} | {r['algorithm']} | {r['strategy']} | {_pm(r['steady_state_error'])} | "
                      f"{red('steady_state_error')} | {_pm(r['final_error'])} | {red('final_error')} | "
                      f"{_pm(r['success_rate'], 2)} | {_pm(r['episode_return'], 1)} |")
-    lines += ["", "Figures: `curves.png` (error and return against episode, per env and algorithm)."]
+    lines += ["", "Figures: `curves.png` (error and return against episode, per env and algorithm), "
+              "`pid_response.png` (the paper's error model under stable, marginal and unstable PID gains)"
+              + (", `fake_goals.png` (a trained actor's trajectory and the adviser's fake goals)"
+                 if "mass_spring_damper" in spec.envs else "") + "."]
     return "\n".join(lines) + "\n"
 
 
@@ -118,6 +121,8 @@ def write(directory: str, spec, cells, arrays: dict, meta: dict) -> str:
     with open(os.path.join(directory, "results.json"), "w") as f:
         json.dump({"rows": rows, "claims": verdicts}, f, indent=2)
     curves(os.path.join(directory, "curves.png"), spec, cells, arrays)
+    from aac_jax import figures
+    figures.pid_error_response(os.path.join(directory, "pid_response.png"))
     path = os.path.join(directory, "RESULTS.md")
     with open(path, "w") as f:
         f.write(markdown(spec, rows, verdicts, meta))

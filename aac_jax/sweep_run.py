@@ -6,6 +6,9 @@ folder renamed at the end, so a failed sweep leaves nothing half-written):
 * ``config.json``: the spec, every env's TrainConfig, the cells, device and times;
 * ``<env>/``: the Orbax checkpoint of every cell's final SAC state, ``metrics.json``
   and the CSVs (one row per cell x episode [x evaluation adviser]), TensorBoard files;
+* ``fake_goals.png`` (with the mass-spring-damper): a trained actor's trajectory and the
+  adviser's fake goals from (0, 0) to (1.2, 1.2); ``pid_response.png``: the paper's error
+  model under stable, marginal and unstable gains;
 * ``curves.png``: steady-state error and return against episode, one panel per env x
   algorithm, one line per strategy (mean +- std over seeds);
 * ``RESULTS.md`` and ``results.json``: the final table (see :mod:`aac_jax.sweep_report`).
@@ -96,6 +99,8 @@ def run_sweep(spec: sweep_lib.SweepSpec, out_dir: str, overwrite: bool = False, 
                 state, stacked, compile_time = train_in_chunks(program, keys, hparams, on_chunk=on_chunk)
                 arrays = results.to_numpy(stacked)
                 _write_env(os.path.join(tmp, env), config, program, cells, state, arrays)
+                if env == "mass_spring_damper":
+                    _fake_goal_figure(os.path.join(tmp, "fake_goals.png"), spec, program, cells, state)
                 per_env[env] = {"arrays": arrays, "compile_s": compile_time,
                                 "wall_s": time.perf_counter() - t_env, "state_bytes": needs[env]}
         wall = time.perf_counter() - start
@@ -118,6 +123,21 @@ def run_sweep(spec: sweep_lib.SweepSpec, out_dir: str, overwrite: bool = False, 
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def _fake_goal_figure(path, spec, program, cells, state):
+    """Figure (b), from a SAC+HER cell trained without an adviser when there is one, else the first cell."""
+    from aac_jax import adviser as adviser_lib
+    from aac_jax import figures
+
+    advised = [g for g in spec.eval_advisers if tuple(g[:3]) != (1.0, 0.0, 0.0)]
+    if not advised:
+        return None
+    plain = [i for i, c in enumerate(cells) if tuple(c.train_adviser[:3]) == (1.0, 0.0, 0.0)] or [0]
+    index = next((i for i in plain if cells[i].her == "future"), plain[0])
+    params = jax.tree.map(lambda x: x[index], state.sac.actor_params)
+    return figures.fake_goal_picture(path, program.env, program.networks, params,
+                                     adviser_lib.PID(*results.full_gains(advised[0])), adviser_lib.identity())
 
 
 def _write_env(directory, config, program, cells, state, arrays):

@@ -49,7 +49,7 @@ def smoke_run(tmp_path_factory, cli):
 
 def test_smoke_sweep_writes_everything(smoke_run):
     out, proc = smoke_run
-    for name in ("config.json", "RESULTS.md", "results.json", "curves.png",
+    for name in ("config.json", "RESULTS.md", "results.json", "curves.png", "pid_response.png", "fake_goals.png",
                  "mass_spring_damper/metrics.json", "mass_spring_damper/eval_metrics.csv",
                  "mass_spring_damper/checkpoint_meta.json"):
         assert (out / name).is_file(), name
