@@ -54,15 +54,20 @@ def restore(run_dir: str, target: Any) -> Any:
 
 
 def load_run(run_dir: str):
-    """``(program, seeds, sac_state)`` of a finished run directory; the SAC leaves have a seed axis."""
+    """``(program, runs, sac_state)`` of a finished run directory; the SAC leaves have a run axis.
+
+    ``runs`` are the seeds of a ``aac-jax train`` directory, or the cells (dicts) of one env
+    of a sweep (``runs/<sweep>/<env>/``).
+    """
     from aac_jax.train import make_train
 
     if not os.path.isdir(run_dir):
         raise CheckpointError(f"run directory {run_dir!r} does not exist")
     config = load_config(run_dir)
     with open(os.path.join(run_dir, CONFIG_FILE)) as f:
-        seeds = json.load(f)["seeds"]
+        meta = json.load(f)
+    runs = meta["seeds"] if "seeds" in meta else meta["cells"]
     program = make_train(config)
-    keys = jax.numpy.stack([jax.random.PRNGKey(int(s)) for s in seeds])
+    keys = jax.ShapeDtypeStruct((len(runs), 2), jax.numpy.uint32)
     target = jax.eval_shape(jax.vmap(program.init), keys).sac
-    return program, seeds, restore(run_dir, target)
+    return program, runs, restore(run_dir, target)

@@ -141,6 +141,14 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    ev = sub.add_parser("eval", help="evaluate saved weights with any advisers, without training",
+                        description="Evaluate the final weights of a train run or of every cell of a sweep "
+                                    "(runs/<sweep>) on the env's fixed evaluation episodes, under each --eval-adviser.")
+    ev.add_argument("--run", required=True, help="a run directory of aac-jax train or aac-jax sweep")
+    ev.add_argument("--eval-adviser", action="append", type=_gains, required=True, metavar="KP,KI,KD[,T]",
+                    help="an adviser to evaluate (repeat the flag for several)")
+    ev.add_argument("--json", default=None, help="also write the rows to this JSON file")
+
     envs = sub.add_parser("envs", help="list environments and their spaces")
     envs.add_argument("--json", action="store_true", help="print JSON")
     return parser
@@ -211,6 +219,20 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+def cmd_eval(args) -> int:
+    from aac_jax import reevaluate
+
+    rows = []
+    for run_dir in reevaluate.run_dirs(args.run):
+        rows += reevaluate.evaluate_dir(run_dir, args.eval_adviser)
+    print(reevaluate.format_rows(rows))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=2)
+        print(f"wrote {args.json}")
+    return 0
+
+
 def cmd_render(args) -> int:
     import jax
 
@@ -260,6 +282,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "train":
             return cmd_train(args)
+        if args.command == "eval":
+            return cmd_eval(args)
         if args.command == "sweep":
             return cmd_sweep(args)
         if args.command == "envs":

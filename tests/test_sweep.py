@@ -86,3 +86,24 @@ def test_sweep_that_cannot_fit_is_refused_before_it_starts(tmp_path, cli):
     proc = cli("sweep", str(spec), "--out", str(out), timeout=300)
     assert proc.returncode == 2 and "split the seeds" in proc.stderr and "GiB" in proc.stderr
     assert not out.exists() and os.listdir(tmp_path) == ["huge.toml"]
+
+
+def test_eval_of_saved_weights_gives_the_sweeps_own_numbers(smoke_run, cli, tmp_path):
+    """aac-jax eval restores every cell's checkpoint and re-evaluates: the sweep's final table comes back."""
+    out, _ = smoke_run
+    rows_file = tmp_path / "eval.json"
+    proc = cli("eval", "--run", str(out), "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1",
+               "--json", str(rows_file), timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    again = {(r["runs"], r["eval_label"]): r["steady_state_error"]["mean"] for r in json.loads(rows_file.read_text())}
+    table = json.loads((out / "results.json").read_text())["rows"]
+    assert len(again) == len(table) == 8
+    for row in table:
+        algorithm_and_train = f"{row['algorithm']}, train {sweep_report.adviser_label(row['train_adviser'])}"
+        key = (algorithm_and_train, sweep_report.adviser_label(row["eval_adviser"]))
+        assert again[key] == pytest.approx(row["steady_state_error"]["mean"], rel=1e-4, abs=1e-6)
+
+
+def test_eval_refuses_what_is_not_a_run(tmp_path, cli):
+    proc = cli("eval", "--run", str(tmp_path), "--eval-adviser", "1,0,0", timeout=120)
+    assert proc.returncode == 2 and "not an aac-jax run directory" in proc.stderr and "Traceback" not in proc.stderr

@@ -1,0 +1,71 @@
+"""Evaluating saved weights under any advisers, without training (``aac-jax eval``)."""
+from __future__ import annotations
+
+import json
+import os
+
+import jax
+import numpy as np
+
+from aac_jax import adviser as adviser_lib
+from aac_jax import checkpoint
+from aac_jax import evaluate as eval_lib
+from aac_jax.results import adviser_label, full_gains
+
+
+def run_dirs(path: str) -> list[str]:
+    """The run directories under ``path``: itself (``aac-jax train``) or one per env (``aac-jax sweep``)."""
+    config = os.path.join(path, checkpoint.CONFIG_FILE)
+    if not os.path.isfile(config):
+        raise checkpoint.CheckpointError(f"no {checkpoint.CONFIG_FILE} in {path!r}: not an aac-jax run directory")
+    with open(config) as f:
+        meta = json.load(f)
+    if "train_config" in meta:
+        return [path]
+    if "spec" in meta:
+        return [os.path.join(path, env) for env in meta["spec"]["envs"]]
+    raise checkpoint.CheckpointError(f"{config} is neither a training run's nor a sweep's config")
+
+
+def _label(run) -> str:
+    if isinstance(run, dict):  # a sweep cell
+        return f"{'SAC+HER' if run['her'] == 'future' else 'SAC'}, train {adviser_label(run['train_adviser'])}"
+    return "train run"
+
+
+def evaluate_dir(run_dir: str, gains: list) -> list[dict]:
+    """Every saved run x adviser on the env's evaluation episodes; rows grouped over seeds."""
+    program, runs, sac = checkpoint.load_run(run_dir)
+    config = program.config
+    advisers = adviser_lib.stack([adviser_lib.PID(*full_gains(g)) for g in gains])
+
+    def one(params):
+        return eval_lib.evaluate(program.env, program.networks, params, advisers, config.eval_horizon,
+                                 config.steady_state_window, config.settle_band)
+
+    metrics = jax.jit(jax.vmap(one))(sac.actor_params)  # (runs, advisers, episodes)
+    per_run = {k: np.asarray(getattr(metrics, k)).mean(-1) for k in eval_lib.METRICS}
+    rows = []
+    labels = [_label(r) for r in runs]
+    for label in dict.fromkeys(labels):
+        index = [i for i, lab in enumerate(labels) if lab == label]
+        for a, g in enumerate(gains):
+            row = {"run_dir": run_dir, "env": config.env, "runs": label, "count": len(index),
+                   "eval_adviser": list(full_gains(g)), "eval_label": adviser_label(g)}
+            for k in eval_lib.METRICS:
+                values = per_run[k][index, a]
+                row[k] = {"mean": float(values.mean()), "std": float(values.std()), "per_run": values.tolist()}
+            rows.append(row)
+    return rows
+
+
+def format_rows(rows: list[dict]) -> str:
+    head = ("env", "runs", "n", "evaluation adviser", "steady-state err (sound)", "final err (authors)", "success",
+            "return")
+    table = [head]
+    for r in rows:
+        f = lambda k, p=4: f"{r[k]['mean']:.{p}f} ± {r[k]['std']:.{p}f}"  # noqa: E731
+        table.append((r["env"], r["runs"], str(r["count"]), r["eval_label"], f("steady_state_error"),
+                      f("final_error"), f("success_rate", 2), f("episode_return", 1)))
+    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in table)
