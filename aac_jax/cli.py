@@ -140,6 +140,10 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", default=None, help="output directory (default runs/<spec name>)")
     sweep.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.add_argument("--resume", action="store_true",
+                       help="continue an interrupted sweep from its last progress checkpoint (same spec)")
+    sweep.add_argument("--checkpoint-every", type=_positive_int, default=10, metavar="EPISODES",
+                       help="episodes between progress checkpoints of the env in flight (default 10)")
 
     ev = sub.add_parser("eval", help="evaluate saved weights with any advisers, without training",
                         description="Evaluate the final weights of a train run or of every cell of a sweep "
@@ -212,7 +216,7 @@ def cmd_sweep(args) -> int:
     out = args.out or os.path.join("runs", spec.name)
     command = "aac-jax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     meta = sweep_run.run_sweep(spec, out, overwrite=args.overwrite, show_progress=not args.no_progress,
-                               command=command)
+                               command=command, resume=args.resume, checkpoint_every=args.checkpoint_every)
     with open(os.path.join(out, "RESULTS.md")) as f:
         print(f.read())
     print(f"wrote {os.path.abspath(out)} ({meta['wall_time_s']:.0f} s)")

@@ -1,7 +1,10 @@
 """Running a sweep: one compiled program per env, a progress bar over the whole sweep, outputs.
 
-``run_sweep(spec, out_dir)`` writes, into ``out_dir`` (through a temporary sibling
-folder renamed at the end, so a failed sweep leaves nothing half-written):
+``run_sweep(spec, out_dir)`` works in ``.<out_dir>.partial`` beside ``out_dir`` and renames it
+at the end, so ``out_dir`` only ever holds a finished sweep.  Every ``checkpoint_every``
+episodes the env in flight is checkpointed whole (:mod:`aac_jax.sweep_state`); a sweep that
+was killed continues from there with ``resume=True`` (``aac-jax sweep ... --resume``) and
+ends with the same numbers as an uninterrupted one.  Outputs:
 
 * ``config.json``: the spec, every env's TrainConfig, the cells, device and times;
 * ``<env>/``: the Orbax checkpoint of every cell's final SAC state, ``metrics.json``
@@ -25,10 +28,10 @@ import time
 import jax
 import numpy as np
 
-from aac_jax import checkpoint, results, sweep_report
+from aac_jax import checkpoint, results, sweep_report, sweep_state
 from aac_jax import config as config_lib
 from aac_jax import sweep as sweep_lib
-from aac_jax.runner import _finalise_output, prepare_output_dir, train_in_chunks
+from aac_jax.runner import _finalise_output
 from aac_jax.train import make_train
 
 MEMORY_FRACTION = 0.8
@@ -68,61 +71,131 @@ def check_fits(spec, env: str, program, n_cells: int, limit) -> int:
     return need
 
 
+def partial_dir(out_dir: str) -> str:
+    """Where a sweep in flight lives until it is renamed to ``out_dir`` (fixed, so --resume finds it)."""
+    out_dir = os.path.abspath(out_dir)
+    return os.path.join(os.path.dirname(out_dir), "." + os.path.basename(out_dir) + ".partial")
+
+
+def _identity(spec, configs) -> dict:
+    return {"spec": sweep_lib.spec_to_dict(spec),
+            "train_configs": {env: config_lib.to_dict(c) for env, c in configs.items()}}
+
+
+def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
+    """The partial folder to work in: a fresh one, or (``resume``) the interrupted one of this very sweep."""
+    out_dir = os.path.abspath(out_dir)
+    partial = partial_dir(out_dir)
+    marker = os.path.join(partial, "sweep_identity.json")
+    identity = json.loads(json.dumps(_identity(spec, configs)))
+    if resume and os.path.isdir(partial):
+        try:
+            with open(marker) as f:
+                started = json.load(f)
+        except (OSError, ValueError):
+            raise ValueError(f"{partial} is not a resumable sweep (no readable sweep_identity.json); "
+                             f"start again without --resume") from None
+        if started != identity:
+            raise ValueError(f"the interrupted sweep in {partial} was started with another spec or config; "
+                             f"resume it with the same spec, or start again without --resume")
+        return partial
+    if os.path.isdir(partial) and not overwrite:
+        raise ValueError(f"an interrupted sweep is in {partial}: pass --resume to continue it, "
+                         f"or --overwrite to start again")
+    if os.path.exists(out_dir) and (not os.path.isdir(out_dir) or os.listdir(out_dir)) and not overwrite:
+        raise ValueError(f"output directory {out_dir!r} is not empty (pass --overwrite to replace it)")
+    shutil.rmtree(partial, ignore_errors=True)
+    try:
+        os.makedirs(partial)
+    except OSError as err:
+        raise ValueError(f"cannot write output directory {out_dir!r}: {err.strerror or err}") from None
+    with open(marker, "w") as f:
+        json.dump(identity, f, indent=2)
+    return partial
+
+
 def run_sweep(spec: sweep_lib.SweepSpec, out_dir: str, overwrite: bool = False, show_progress: bool = True,
-              command: str = "") -> dict:
+              command: str = "", resume: bool = False, checkpoint_every: int = 10) -> dict:
+    """Run (or, with ``resume``, continue) a sweep; progress checkpoints every ``checkpoint_every`` episodes."""
     from tqdm import tqdm
 
+    if checkpoint_every < 1:
+        raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
     cells = sweep_lib.cells(spec)
     configs = {env: sweep_lib.program_config(spec, env) for env in spec.envs}
     programs = {env: make_train(configs[env]) for env in spec.envs}
     limit = memory_limit()
     needs = {env: check_fits(spec, env, programs[env], len(cells), limit) for env in spec.envs}
-    tmp = prepare_output_dir(out_dir, overwrite)
-    try:
-        start = time.perf_counter()
-        total = sum(configs[e].total_steps for e in spec.envs) * len(cells)
-        bar = tqdm(total=total, unit="step", unit_scale=True, disable=not show_progress, file=sys.stderr,
-                   desc=f"sweep {spec.name}: {len(spec.envs)} envs x {len(cells)} cells", mininterval=0.5)
-        per_env = {}
-        with bar:
-            for env in spec.envs:
-                config, program = configs[env], programs[env]
-                keys, hparams = sweep_lib.batch(spec, config)
-                bar.set_postfix_str(f"{env}: compiling")
+    tmp = _prepare(spec, configs, out_dir, overwrite, resume)
+    start = time.perf_counter()
+    total = sum(configs[e].total_steps for e in spec.envs) * len(cells)
+    bar = tqdm(total=total, unit="step", unit_scale=True, disable=not show_progress, file=sys.stderr,
+               desc=f"sweep {spec.name}: {len(spec.envs)} envs x {len(cells)} cells", mininterval=0.5)
+    with bar:
+        for env in spec.envs:
+            env_dir = os.path.join(tmp, env)
+            if os.path.isfile(os.path.join(env_dir, "timing.json")):  # finished before an interruption
+                bar.update(configs[env].total_steps * len(cells))
+                continue
+            _train_env(spec, env, configs[env], programs[env], cells, env_dir, needs[env], bar, checkpoint_every)
+    per_env = {}
+    for env in spec.envs:
+        with open(os.path.join(tmp, env, "timing.json")) as f:
+            per_env[env] = json.load(f)
+    meta = {
+        **_identity(spec, configs),
+        "cells": [c._asdict() for c in cells],
+        "command": command,
+        "device": str(jax.devices()[0].device_kind),
+        "platform": platform.platform(),
+        "jax_version": jax.__version__,
+        "wall_time_s": time.perf_counter() - start,
+        "resumed": bool(resume),
+        "per_env": per_env,
+    }
+    with open(os.path.join(tmp, "config.json"), "w") as f:
+        json.dump(meta, f, indent=2)
+    sweep_report.regenerate(tmp)  # from the saved files, so a rerun of the report gives the same bytes
+    os.remove(os.path.join(tmp, "sweep_identity.json"))
+    _finalise_output(tmp, out_dir)
+    return meta
 
-                def on_chunk(index, metrics, env=env, config=config):
-                    bar.update(config.eval_interval * len(cells))
-                    sse = np.mean(metrics.eval.steady_state_error, axis=(0, 2))
-                    bar.set_postfix_str(f"{env} ep {index + 1}: sse " + " ".join(f"{v:.3g}" for v in sse))
 
-                t_env = time.perf_counter()
-                state, stacked, compile_time = train_in_chunks(program, keys, hparams, on_chunk=on_chunk)
-                arrays = results.to_numpy(stacked)
-                _write_env(os.path.join(tmp, env), config, program, cells, state, arrays)
-                if env == "mass_spring_damper":
-                    _fake_goal_figure(os.path.join(tmp, "fake_goals.png"), spec, program, cells, state)
-                per_env[env] = {"arrays": arrays, "compile_s": compile_time,
-                                "wall_s": time.perf_counter() - t_env, "state_bytes": needs[env]}
-        wall = time.perf_counter() - start
-        meta = {
-            "spec": dict(sweep_lib.spec_to_dict(spec)),
-            "train_configs": {env: config_lib.to_dict(c) for env, c in configs.items()},
-            "cells": [c._asdict() for c in cells],
-            "command": command,
-            "device": str(jax.devices()[0].device_kind),
-            "platform": platform.platform(),
-            "jax_version": jax.__version__,
-            "wall_time_s": wall,
-            "per_env": {e: {k: v for k, v in d.items() if k != "arrays"} for e, d in per_env.items()},
-        }
-        with open(os.path.join(tmp, "config.json"), "w") as f:
-            json.dump(meta, f, indent=2)
-        sweep_report.regenerate(tmp)  # from the saved files, so a rerun of the report gives the same bytes
-        _finalise_output(tmp, out_dir)
-        return meta
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint_every):
+    """Train every cell of one env, from its newest progress checkpoint if there is one."""
+    keys, hparams = sweep_lib.batch(spec, config)
+    t_env = time.perf_counter()
+    init = jax.jit(jax.vmap(program.init))
+    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
+    bar.set_postfix_str(f"{env}: compiling")
+    state = init(keys, hparams)
+    compiled = chunk.lower(state, 0).compile()
+    compile_time = time.perf_counter() - t_env
+    rows, first = [], 0
+    done = sweep_state.latest(env_dir)
+    if done is not None:
+        row_template = jax.eval_shape(chunk, state, 0)[1]
+        state, rows = sweep_state.restore(env_dir, done, state, row_template)
+        first = done + 1
+        bar.update(first * config.eval_interval * len(cells))
+    for c in range(first, program.num_chunks):
+        state, metrics = compiled(state, c)
+        rows.append(jax.device_get(metrics))
+        bar.update(config.eval_interval * len(cells))
+        sse = np.mean(metrics.eval.steady_state_error, axis=(0, 2))
+        bar.set_postfix_str(f"{env} ep {c + 1}: sse " + " ".join(f"{v:.3g}" for v in sse))
+        if (c + 1) % checkpoint_every == 0 and c + 1 < program.num_chunks:
+            sweep_state.save(env_dir, c, state, rows)
+    jax.block_until_ready(state)
+    stacked = jax.tree.map(lambda *xs: np.stack(xs, axis=1), *rows)
+    arrays = results.to_numpy(stacked)
+    _write_env(env_dir, config, program, cells, state, arrays)
+    if env == "mass_spring_damper":
+        _fake_goal_figure(os.path.join(os.path.dirname(env_dir), "fake_goals.png"), spec, program, cells, state)
+    sweep_state.clear(env_dir)
+    with open(os.path.join(env_dir, "timing.json"), "w") as f:  # written last: marks the env finished
+        json.dump({"compile_s": compile_time, "wall_s": time.perf_counter() - t_env, "state_bytes": need,
+                   "resumed_from_episode": first}, f, indent=2)
 
 
 def _fake_goal_figure(path, spec, program, cells, state):
@@ -141,7 +214,7 @@ def _fake_goal_figure(path, spec, program, cells, state):
 
 
 def _write_env(directory, config, program, cells, state, arrays):
-    os.makedirs(directory)
+    os.makedirs(directory, exist_ok=True)
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
     gains = [results.full_gains(g) for g in config.hyper.eval_advisers]
     checkpoint.save(directory, state.sac, {"chunks_done": program.num_chunks, "cells": [c._asdict() for c in cells]})

@@ -107,3 +107,65 @@ def test_eval_of_saved_weights_gives_the_sweeps_own_numbers(smoke_run, cli, tmp_
 def test_eval_refuses_what_is_not_a_run(tmp_path, cli):
     proc = cli("eval", "--run", str(tmp_path), "--eval-adviser", "1,0,0", timeout=120)
     assert proc.returncode == 2 and "not an aac-jax run directory" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def _long_smoke(tmp_path, name="long", seeds="[1, 2]", filename="long.toml"):
+    text = open(os.path.join(SPECS, "smoke.toml")).read()
+    text = text.replace('name = "smoke"', f'name = "{name}"').replace("total_steps = 800", "total_steps = 2000")
+    text = text.replace("seeds = [1, 2]", f"seeds = {seeds}")
+    path = tmp_path / filename
+    path.write_text(text)
+    return str(path)
+
+
+def test_killed_sweep_resumes_to_identical_results(tmp_path, cli):
+    """SIGKILL mid-run, refuse a mismatched or corrupt resume, then --resume: bit-identical results."""
+    import glob
+    import shutil
+    import subprocess
+    import sys
+    import time
+
+    spec = _long_smoke(tmp_path)
+    reference = tmp_path / "reference"
+    proc = cli("sweep", spec, "--out", str(reference), "--no-progress", timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+    out = tmp_path / "run"
+    partial = tmp_path / ".run.partial"
+    running = subprocess.Popen([sys.executable, "-m", "aac_jax.cli", "sweep", spec, "--out", str(out), "--no-progress",
+                                "--checkpoint-every", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 400
+    while not glob.glob(str(partial / "mass_spring_damper" / "progress" / "chunk-*")):
+        assert running.poll() is None, "the sweep ended before it could be killed"
+        assert time.time() < deadline
+        time.sleep(0.01)
+    running.kill()
+    running.wait()
+    assert not out.exists() and partial.is_dir()
+
+    # another spec into the same output is refused, and the interrupted sweep is kept
+    other = _long_smoke(tmp_path, name="long", seeds="[1, 3]", filename="other.toml")
+    refused = cli("sweep", other, "--out", str(out), "--resume", timeout=300)
+    assert refused.returncode == 2 and "another spec or config" in refused.stderr
+    # starting again without --resume or --overwrite is refused too
+    refused = cli("sweep", spec, "--out", str(out), timeout=300)
+    assert refused.returncode == 2 and "--resume" in refused.stderr
+
+    # a corrupt progress checkpoint is refused with a clear message
+    damaged = tmp_path / ".damaged.partial"
+    shutil.copytree(partial, damaged)
+    for path in glob.glob(str(damaged / "mass_spring_damper" / "progress" / "chunk-*" / "state.npz")):
+        with open(path, "r+b") as f:
+            f.truncate(100)
+    refused = cli("sweep", spec, "--out", str(tmp_path / "damaged"), "--resume", timeout=300)
+    assert refused.returncode == 2 and "cannot be read" in refused.stderr and "Traceback" not in refused.stderr
+
+    resumed = cli("sweep", spec, "--out", str(out), "--resume", "--no-progress", "--checkpoint-every", "1", timeout=600)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert not partial.exists()
+    timing = json.loads((out / "mass_spring_damper" / "timing.json").read_text())
+    assert timing["resumed_from_episode"] > 0
+    for name in ("mass_spring_damper/metrics.json", "mass_spring_damper/eval_metrics.csv"):
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+    assert json.loads((out / "results.json").read_text()) == json.loads((reference / "results.json").read_text())

@@ -1,0 +1,81 @@
+"""Progress checkpoints of a sweep in flight: the whole batched RunnerState plus the metrics so far.
+
+``<partial>/<env>/progress/chunk-<c>/`` holds ``state.npz`` (every leaf of the state after
+chunk ``c``; NumPy rather than Orbax, which refuses the zero-size leaves of MJX data) and
+``rows.npz`` (the ChunkMetrics of chunks 0..c).  It is written into a temporary
+sibling and renamed into place, so a kill during a write leaves the previous checkpoint
+whole; older ones are removed only after the new one is in place.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+
+import jax
+import numpy as np
+
+from aac_jax.checkpoint import CheckpointError
+
+PROGRESS = "progress"
+_NAME = re.compile(r"^chunk-(\d+)$")
+
+
+def _dir(env_dir: str) -> str:
+    return os.path.join(env_dir, PROGRESS)
+
+
+def save(env_dir: str, chunk: int, state, rows: list) -> str:
+    """Checkpoint ``state`` after ``chunk`` with the metrics ``rows`` of chunks 0..chunk."""
+    folder = _dir(env_dir)
+    os.makedirs(folder, exist_ok=True)
+    final = os.path.join(folder, f"chunk-{chunk}")
+    tmp = os.path.join(folder, f".tmp-chunk-{chunk}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    os.makedirs(tmp)
+    np.savez(os.path.join(tmp, "state.npz"), *[np.asarray(x) for x in jax.tree.leaves(jax.device_get(state))])
+    stacked = jax.tree.map(lambda *xs: np.stack(xs), *rows)
+    np.savez(os.path.join(tmp, "rows.npz"), *jax.tree.leaves(stacked))
+    os.replace(tmp, final)
+    for name in os.listdir(folder):
+        match = _NAME.match(name)
+        if match and int(match.group(1)) < chunk:
+            shutil.rmtree(os.path.join(folder, name), ignore_errors=True)
+    return final
+
+
+def latest(env_dir: str):
+    """The newest complete progress checkpoint's chunk index, or None."""
+    folder = _dir(env_dir)
+    if not os.path.isdir(folder):
+        return None
+    chunks = [int(m.group(1)) for m in map(_NAME.match, os.listdir(folder)) if m]
+    return max(chunks) if chunks else None
+
+
+def restore(env_dir: str, chunk: int, state_template, row_template):
+    """(state, rows) of ``chunk``, into the structures of the templates; CheckpointError if unreadable."""
+    path = os.path.join(_dir(env_dir), f"chunk-{chunk}")
+    try:
+        with np.load(os.path.join(path, "state.npz")) as saved:
+            state_leaves = [saved[f"arr_{i}"] for i in range(len(saved.files))]
+        with np.load(os.path.join(path, "rows.npz")) as saved:
+            leaves = [saved[f"arr_{i}"] for i in range(len(saved.files))]
+    except Exception as err:  # orbax, tensorstore and numpy raise many types for a damaged file
+        raise CheckpointError(f"the progress checkpoint {path} cannot be read ({type(err).__name__}: "
+                              f"{str(err)[:200]}); start the sweep again without --resume") from None
+    template = jax.tree.leaves(state_template)
+    if len(state_leaves) != len(template) or any(
+            a.shape != t.shape or a.dtype != t.dtype for a, t in zip(state_leaves, template)):
+        raise CheckpointError(f"the progress checkpoint {path} holds the state of another program")
+    state = jax.tree.unflatten(jax.tree.structure(state_template), [jax.numpy.asarray(a) for a in state_leaves])
+    treedef = jax.tree.structure(row_template)
+    if len(leaves) != treedef.num_leaves or any(l.shape[0] != chunk + 1 for l in leaves):
+        raise CheckpointError(f"the progress checkpoint {path} holds metrics of another program")
+    stacked = jax.tree.unflatten(treedef, leaves)
+    rows = [jax.tree.map(lambda x, i=i: x[i], stacked) for i in range(chunk + 1)]
+    return state, rows
+
+
+def clear(env_dir: str) -> None:
+    shutil.rmtree(_dir(env_dir), ignore_errors=True)
