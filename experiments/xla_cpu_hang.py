@@ -1,0 +1,83 @@
+"""Reproducer of the XLA:CPU execution hang (README, "Notes on the CPU backend").
+
+Runs the test suite's small training config for 3 runs with vmapped hyperparameters,
+chunk after chunk, for ``--seconds``; a watchdog reports a hang when no chunk has
+finished for ``--watchdog`` seconds, and writes the native stacks of every thread with
+gdb (when gdb is installed) before exiting with status 3.
+
+    python experiments/xla_cpu_hang.py --seconds 540                        # aac_jax's one-worker pool
+    AAC_JAX_CPU_BACKEND=default python experiments/xla_cpu_hang.py          # JAX's default pool
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+
+import jax
+import jax.numpy as jnp
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests"))
+from conftest import SMALL_CONFIG  # noqa: E402
+
+from aac_jax import cpu_backend, make_train, stack_hparams, traced_hparams  # noqa: E402
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seconds", type=float, default=540.0)
+    parser.add_argument("--watchdog", type=float, default=45.0)
+    parser.add_argument("--stacks", default="xla_cpu_hang_stacks.txt", help="where gdb's stacks go on a hang")
+    parser.add_argument("--out", default=None, help="optional JSON with the outcome")
+    args = parser.parse_args(argv)
+
+    program = make_train(SMALL_CONFIG)
+    plain = traced_hparams(SMALL_CONFIG)
+    advised = traced_hparams(SMALL_CONFIG, dataclasses.replace(SMALL_CONFIG.hyper, train_adviser=(1.3, 0.01, 0.01, 0.1)))
+    hparams = stack_hparams([plain, plain, advised])
+    keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(7)])
+    init = jax.jit(jax.vmap(program.init))
+    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)))
+    workers = cpu_backend.intra_op_workers()
+    done = {"chunks": 0, "last": float("inf")}  # armed once the first chunk (and its compile) is done
+
+    def report(outcome: str, elapsed: float):
+        line = {"outcome": outcome, "chunks": done["chunks"], "seconds": round(elapsed, 1), "intra_op_workers": workers,
+                "jax": jax.__version__}
+        print(json.dumps(line), flush=True)
+        if args.out:
+            with open(args.out, "w") as f:
+                json.dump(line, f, indent=2)
+
+    start = time.time()
+
+    def watchdog():
+        while True:
+            time.sleep(1.0)
+            if time.time() - done["last"] > args.watchdog:
+                if shutil.which("gdb"):
+                    with open(args.stacks, "w") as f:
+                        subprocess.run(["gdb", "-p", str(os.getpid()), "-batch", "-ex", "thread apply all bt 30"],
+                                       stdout=f, stderr=subprocess.STDOUT)
+                report("hang", time.time() - start)
+                os._exit(3)
+
+    threading.Thread(target=watchdog, daemon=True).start()
+    while time.time() - start < args.seconds:
+        state = init(keys, hparams)
+        for c in range(program.num_chunks):
+            state, _ = chunk(state, c)
+            jax.block_until_ready(state)
+            done["chunks"] += 1
+            done["last"] = time.time()
+    report("no hang", time.time() - start)
+
+
+if __name__ == "__main__":
+    main()
