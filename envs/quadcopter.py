@@ -58,6 +58,10 @@ class QuadcopterConfig:
     """Control step, in seconds."""
     internal_dt: float = 0.001
     """Physics step, in seconds (the control step must be a multiple)."""
+    rigid_body: str = "closed_form"
+    """closed_form: MuJoCo's semi-implicit Euler step of the free body written out (equal to
+    mjx.step to float32 rounding, tested; about 15x fewer GPU kernels per internal step), or
+    mjx: mjx.step itself."""
     mass: Optional[float] = None
     """Body mass in kg (None: 0.5 for paper, 1.40 for px4_1400g)."""
     inertia: Optional[tuple] = None
@@ -141,6 +145,8 @@ def hover_voltage(config: QuadcopterConfig, mass: float) -> float:
 def resolve(config: QuadcopterConfig) -> QuadConstants:
     if config.variant not in VARIANTS:
         raise ValueError(f"unknown quadcopter variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
+    if config.rigid_body not in ("closed_form", "mjx"):
+        raise ValueError(f"rigid_body must be 'closed_form' or 'mjx', not {config.rigid_body!r}")
     paper = config.variant == "paper"
     mass = config.mass if config.mass is not None else (0.5 if paper else 1.40)
     arm = config.arm_length if config.arm_length is not None else (0.18 if paper else 0.35 / 2 / math.sqrt(2))
@@ -162,6 +168,62 @@ def _rotation(quat):
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
     ])
+
+
+# The internal step below is written in scalars (tuples of arrays, no small matmuls, no
+# gathers): XLA then fuses a whole internal step into a handful of kernels, where 3x3 dots
+# and concatenations would each cost a kernel launch on a GPU, 50 times per control step.
+def _rotation_entries(qw, qx, qy, qz):
+    return ((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)),
+            (2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)),
+            (2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)))
+
+
+def _apply(r, v):
+    return tuple(r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2] for i in range(3))
+
+
+def _apply_transpose(r, v):
+    return tuple(r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2] for i in range(3))
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _norm(v):
+    return jnp.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def free_body_euler(qpos, qvel, wrench, mass, inertia, gravity, dt):
+    """One step of MuJoCo's Euler integrator for a lone free body with its centre of mass at
+    the body origin and a diagonal inertia: ``(qpos, qvel)`` after ``dt`` under the world
+    ``wrench`` (force, torque) applied at the centre of mass. All arguments but the constants
+    are tuples of scalars (7, 6 and 6 of them), and so are the results.
+
+    As ``mj_Euler`` does: the velocity first (linear in the world frame, angular in the body
+    frame, with the gyroscopic bias), then the position with the new velocity, the quaternion
+    turned by the body rates and renormalised.
+    """
+    r = _rotation_entries(*qpos[3:7])
+    w = qvel[3:6]
+    torque_body = _apply_transpose(r, wrench[3:6])
+    momentum = tuple(inertia[i] * w[i] for i in range(3))
+    gyroscopic = _cross(w, momentum)
+    v_new = (qvel[0] + dt * wrench[0] / mass, qvel[1] + dt * wrench[1] / mass,
+             qvel[2] + dt * (wrench[2] / mass - gravity))
+    w_new = tuple(w[i] + dt * (torque_body[i] - gyroscopic[i]) / inertia[i] for i in range(3))
+    rate = _norm(w_new)
+    half = 0.5 * dt * rate
+    # sin(half) / rate, finite at rate 0
+    scale = jnp.where(rate > 0, jnp.sin(half) / jnp.where(rate > 0, rate, 1.0), 0.5 * dt)
+    tw, tx, ty, tz = jnp.cos(half), scale * w_new[0], scale * w_new[1], scale * w_new[2]
+    aw, ax, ay, az = qpos[3:7]
+    quat = (aw * tw - ax * tx - ay * ty - az * tz, aw * tx + ax * tw + ay * tz - az * ty,
+            aw * ty - ax * tz + ay * tw + az * tx, aw * tz + ax * ty - ay * tx + az * tw)
+    length = jnp.sqrt(sum(e * e for e in quat))
+    position = tuple(qpos[i] + dt * v_new[i] for i in range(3))
+    return position + tuple(e / length for e in quat), v_new + w_new
 
 
 def attitude(rotation):
@@ -248,37 +310,78 @@ class Quadcopter(GoalEnv):
         return self._eval[2].copy()
 
 
-    # the model of rlschool's QuadrotorSim, one internal step under voltages
-    def internal_step(self, phys: QuadPhysics, voltage) -> QuadPhysics:
+    # the model of rlschool's QuadrotorSim: motors, thrust, drag, as a world wrench on the body
+    def _forces(self, qpos, qvel, rotor_speed, voltage):
+        """(new rotor speeds, world wrench at the centre of mass, body specific force), all as
+        tuples of scalars (4, 6 and 3 of them), from tuples of qpos, qvel, speeds and volts."""
         c, k = self.config, self.constants
-        data = phys.data
-        rotation = _rotation(data.qpos[3:7])
-        v_world = data.qvel[:3]
-        w_body = data.qvel[3:6]
-        volts = jnp.clip(voltage, *c.voltage_limits)
-        motor_torque = c.motor_phi / c.motor_ra * (volts - c.motor_phi * phys.rotor_speed)
-        speed = phys.rotor_speed + c.internal_dt * (motor_torque - c.motor_mm) / c.motor_jm
-        rotors = jnp.asarray(self.rotors)
-        body_v = rotation.T @ v_world
-        lever = jnp.linalg.norm(rotors, axis=1)
-        v_axial = body_v[2] + jnp.cross(w_body, rotors)[:, 2] * lever
-        sign = jnp.where(v_axial > 0, 1.0, -1.0)
+        r = _rotation_entries(*qpos[3:7])
+        v_world, w_body = qvel[:3], qvel[3:6]
+        low, high = c.voltage_limits
+        motor_torque, speed = [], []
+        for i in range(4):
+            volts = jnp.clip(voltage[i], low, high)
+            motor_torque.append(c.motor_phi / c.motor_ra * (volts - c.motor_phi * rotor_speed[i]))
+            speed.append(rotor_speed[i] + c.internal_dt * (motor_torque[i] - c.motor_mm) / c.motor_jm)
+        body_v = _apply_transpose(r, v_world)
         ct0, ct1, ct2 = c.thrust_coeffs
-        thrust = ct0 * speed * speed + ct1 * speed * v_axial + ct2 * v_axial * v_axial * sign
-        thrust_vectors = jnp.zeros((4, 3)).at[:, 2].set(thrust)
-        torque = jnp.sum(jnp.cross(rotors, thrust_vectors), axis=0)
-        torque = torque.at[2].add(-motor_torque[0] + motor_torque[1] - motor_torque[2] + motor_torque[3])
-        drag_force = -jnp.linalg.norm(v_world) * jnp.asarray(c.force_drag) * body_v
-        drag_torque = -jnp.linalg.norm(w_body) * jnp.asarray(c.moment_drag) * w_body
-        force_body = jnp.array([0.0, 0.0, jnp.sum(thrust)]) + drag_force
-        torque_body = torque + drag_torque
+        thrust, torque = [], [0.0, 0.0, 0.0]
+        for i, (rx, ry, _) in enumerate(self.rotors.tolist()):
+            lever = math.hypot(rx, ry)
+            v_axial = body_v[2] + (w_body[0] * ry - w_body[1] * rx) * lever
+            sign = jnp.where(v_axial > 0, 1.0, -1.0)
+            t = ct0 * speed[i] * speed[i] + ct1 * speed[i] * v_axial + ct2 * v_axial * v_axial * sign
+            thrust.append(t)
+            torque[0] = torque[0] + ry * t
+            torque[1] = torque[1] - rx * t
+        torque[2] = -motor_torque[0] + motor_torque[1] - motor_torque[2] + motor_torque[3]
+        speed_norm, rate_norm = _norm(v_world), _norm(w_body)
+        force_body = tuple(-speed_norm * c.force_drag[i] * body_v[i] for i in range(3))
+        force_body = (force_body[0], force_body[1], force_body[2] + sum(thrust))
+        torque_body = tuple(torque[i] - rate_norm * c.moment_drag[i] * w_body[i] for i in range(3))
         if k.cancel_gyroscopic:
-            inertia = jnp.asarray(k.inertia)
-            torque_body = torque_body + jnp.cross(w_body, inertia * w_body)
-        wrench = jnp.concatenate([rotation @ force_body, rotation @ torque_body])
-        data = data.replace(xfrc_applied=data.xfrc_applied.at[1].set(wrench))
-        data = mjx.step(self.mjx_model, data)
-        return QuadPhysics(data=data, rotor_speed=speed, specific_force=force_body / k.mass)
+            gyroscopic = _cross(w_body, tuple(k.inertia[i] * w_body[i] for i in range(3)))
+            torque_body = tuple(torque_body[i] + gyroscopic[i] for i in range(3))
+        wrench = _apply(r, force_body) + _apply(r, torque_body)
+        return tuple(speed), wrench, tuple(f / k.mass for f in force_body)
+
+    def _closed_form_step(self, carry, voltage):
+        qpos, qvel, rotor_speed, _ = carry
+        speed, wrench, specific_force = self._forces(qpos, qvel, rotor_speed, voltage)
+        qpos, qvel = free_body_euler(qpos, qvel, wrench, self.constants.mass, self.constants.inertia,
+                                     self.config.gravity, self.config.internal_dt)
+        return qpos, qvel, speed, specific_force
+
+    def internal_step(self, phys: QuadPhysics, voltage) -> QuadPhysics:
+        """One internal step under motor ``voltage``."""
+        return self._run(phys, voltage, 1)
+
+    def run_voltages(self, phys: QuadPhysics, voltage) -> QuadPhysics:
+        """Hold ``voltage`` for one control step of internal steps."""
+        return self._run(phys, voltage, self.substeps)
+
+    def _run(self, phys: QuadPhysics, voltage, steps: int) -> QuadPhysics:
+        data = phys.data
+        volts = tuple(voltage[i] for i in range(4))
+        if self.config.rigid_body == "mjx":
+            def mjx_body(p, _):
+                d = p.data
+                speed, wrench, specific_force = self._forces(
+                    tuple(d.qpos[i] for i in range(7)), tuple(d.qvel[i] for i in range(6)),
+                    tuple(p.rotor_speed[i] for i in range(4)), volts)
+                d = mjx.step(self.mjx_model, d.replace(xfrc_applied=d.xfrc_applied.at[1].set(jnp.stack(wrench))))
+                return QuadPhysics(data=d, rotor_speed=jnp.stack(speed), specific_force=jnp.stack(specific_force)), None
+            phys, _ = jax.lax.scan(mjx_body, phys, None, length=steps)
+            return phys
+        # only the scalars that change ride the loop, not the whole mjx.Data
+        def light_body(carry, _):
+            return self._closed_form_step(carry, volts), None
+        carry = tuple(tuple(x[i] for i in range(x.shape[0]))
+                      for x in (data.qpos, data.qvel, phys.rotor_speed, phys.specific_force))
+        (qpos, qvel, speed, specific_force), _ = jax.lax.scan(light_body, carry, None, length=steps)
+        data = data.replace(qpos=jnp.stack(qpos), qvel=jnp.stack(qvel),
+                            time=data.time + steps * self.config.internal_dt)
+        return QuadPhysics(data=data, rotor_speed=jnp.stack(speed), specific_force=jnp.stack(specific_force))
 
     def controller(self, phys: QuadPhysics, action):
         """Motor voltages from the policy's action in [-1, 1] (attitude P, rate P, vz P, mixer)."""
@@ -299,13 +402,6 @@ class Quadcopter(GoalEnv):
         volts = jnp.stack([collective + l * (p + q - r), collective + l * (p - q + r),
                            collective - l * (p - q - r), collective - l * (p + q + r)])
         return jnp.clip(volts, *c.voltage_limits)
-
-    def run_voltages(self, phys: QuadPhysics, voltage) -> QuadPhysics:
-        """Hold ``voltage`` for one control step of internal steps."""
-        def body(p, _):
-            return self.internal_step(p, voltage), None
-        phys, _ = jax.lax.scan(body, phys, None, length=self.substeps)
-        return phys
 
     # GoalEnv hooks
     def _sample(self, key):

@@ -13,5 +13,8 @@ fi
 pkg=$(mktemp -d)
 cp -r aac_jax "$pkg/" && cp -r envs "$pkg/aac_jax/envs"
 export PYTHONPATH="$PWD/.site:$pkg"
+# Keep the working directory off sys.path, so "-m aac_jax.cli" finds the laid-out package
+# (with its envs) and not the source tree's aac_jax/.
+export PYTHONSAFEPATH=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader || true
 exec python3 "$@"

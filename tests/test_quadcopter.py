@@ -144,3 +144,30 @@ def test_reset_distribution_and_eval_set(env):
 def test_unknown_variant():
     with pytest.raises(ValueError, match="valid variants: paper, px4_1400g"):
         envs.make("quadcopter", variant="x500")
+
+
+@pytest.mark.parametrize("variant", ["paper", "px4_1400g"])
+def test_closed_form_rigid_body_equals_mjx_step(variant):
+    """The default closed-form free-body step against MuJoCo's own (mjx.step) on one trajectory
+    of random actions: 40 control steps = 2,000 internal steps, tumbling rates included."""
+    fast = envs.make("quadcopter", variant=variant)
+    reference = envs.make("quadcopter", variant=variant, rigid_body="mjx")
+    assert fast.config.rigid_body == "closed_form"
+    state_fast = state_ref = fast.reset(jax.random.PRNGKey(3))
+    actions = jax.random.uniform(jax.random.PRNGKey(4), (40, 4), minval=-1.0, maxval=1.0)
+    step_fast, step_ref = jax.jit(fast.step), jax.jit(reference.step)
+    worst = 0.0
+    for action in actions:
+        state_fast, state_ref = step_fast(state_fast, action), step_ref(state_ref, action)
+        for a, b in ((state_fast.data.data.qpos, state_ref.data.data.qpos),
+                     (state_fast.data.data.qvel, state_ref.data.data.qvel),
+                     (state_fast.obs.observation, state_ref.obs.observation)):
+            worst = max(worst, float(jnp.max(jnp.abs(a - b))))
+    assert float(jnp.max(jnp.abs(state_ref.data.data.qvel[3:6]))) > 0.1  # it did rotate
+    assert worst < 1e-4, worst
+    np.testing.assert_allclose(float(state_fast.data.data.time), float(state_ref.data.data.time), rtol=1e-4)
+
+
+def test_unknown_rigid_body():
+    with pytest.raises(ValueError, match="rigid_body"):
+        envs.make("quadcopter", rigid_body="euler")
