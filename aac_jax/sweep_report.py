@@ -83,13 +83,23 @@ def _pm(stat, digits=4) -> str:
     return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
 
 
+def _wall_time_line(meta) -> str:
+    per_env = ", ".join(f"{e} {d['wall_s']:.1f} s (compile {d['compile_s']:.1f} s"
+                        + (f", on {d['device']}" if d.get("device") else "") + ")"
+                        for e, d in meta.get("per_env", {}).items())
+    wall = meta.get("wall_time_s", float("nan"))
+    if meta.get("resumed"):
+        return (f"- Wall time: {wall:.1f} s in the invocation that finished it (a resumed one: envs finished "
+                f"before the interruption are not in it), compile included; per env: {per_env}")
+    return f"- Wall time: {wall:.1f} s in all, compile included; per env: {per_env}"
+
+
 def markdown(spec, rows, verdicts, meta) -> str:
     lines = [f"# Results of sweep `{spec.name}`", "", spec.description.strip(), "",
              f"- Command: `{meta.get('command') or 'aac-jax sweep'}`",
-             f"- Device: {meta.get('device')} ({meta.get('platform')}), jax {meta.get('jax_version')}",
-             f"- Wall time: {meta.get('wall_time_s', float('nan')):.1f} s in all, compile included; per env: "
-             + ", ".join(f"{e} {d['wall_s']:.1f} s (compile {d['compile_s']:.1f} s)"
-                         for e, d in meta.get("per_env", {}).items()),
+             f"- Device{' of the invocation that finished it' if meta.get('resumed') else ''}: "
+             f"{meta.get('device')} ({meta.get('platform')}), jax {meta.get('jax_version')}",
+             _wall_time_line(meta),
              f"- Seeds {', '.join(map(str, spec.seeds))}; last evaluation of every run (fixed horizon, deterministic "
              "policy). Steady-state error, sound: mean error over the last N steps; authors': the error at the "
              "step their episode would end.", "",

@@ -195,7 +195,7 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
     sweep_state.clear(env_dir)
     with open(os.path.join(env_dir, "timing.json"), "w") as f:  # written last: marks the env finished
         json.dump({"compile_s": compile_time, "wall_s": time.perf_counter() - t_env, "state_bytes": need,
-                   "resumed_from_episode": first}, f, indent=2)
+                   "resumed_from_episode": first, "device": str(jax.devices()[0].device_kind)}, f, indent=2)
 
 
 def _fake_goal_figure(path, spec, program, cells, state):

@@ -86,6 +86,16 @@ def variants_table(results: list) -> str:
     return "\n".join(lines)
 
 
+def quad_step_table(result: dict) -> str:
+    lines = [f"Device: **{result['device']}**, jax {result['jax_version']} "
+             "(`experiments/bench_quad_step.py`: a jitted rollout of random actions).", "",
+             "| rigid body | quadcopters (vmapped) | ms per control step (50 internal steps) | compile (s) |",
+             "|---|---:|---:|---:|"]
+    for row in result["rows"]:
+        lines.append(f"| {row['rigid_body']} | {row['batch']} | {row['ms_per_control_step']:.3f} | {row['compile_s']:.1f} |")
+    return "\n".join(lines)
+
+
 def replace_block(doc: str, name: str, body: str) -> str:
     pattern = re.compile(rf"(<!-- bench:{name} -->\n)(?:.*?\n)?(<!-- /bench:{name} -->)", re.S)
     if not pattern.search(doc):
@@ -98,6 +108,7 @@ def main(argv=None):
     parser.add_argument("gpu_json")
     parser.add_argument("--cpu", help="results/bench_cpu.json")
     parser.add_argument("--variants", nargs="*", default=[], help="JSON files of A/B runs (one table)")
+    parser.add_argument("--quad-step", help="results/bench_quad_step_gpu.json (experiments/bench_quad_step.py)")
     parser.add_argument("--doc", default="BENCHMARKS.md")
     args = parser.parse_args(argv)
     with open(args.gpu_json) as f:
@@ -114,6 +125,9 @@ def main(argv=None):
             with open(path) as f:
                 runs.append(json.load(f))
         doc = replace_block(doc, "variants", variants_table(runs))
+    if args.quad_step:
+        with open(args.quad_step) as f:
+            doc = replace_block(doc, "quad", quad_step_table(json.load(f)))
     with open(args.doc, "w") as f:
         f.write(doc)
     print(f"updated {args.doc}")

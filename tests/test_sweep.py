@@ -1,6 +1,7 @@
 """Sweeps: spec files, one program per env over every cell, outputs, RESULTS.md regenerated from files."""
 import json
 import os
+import shutil
 
 import numpy as np
 import pytest
@@ -169,3 +170,19 @@ def test_killed_sweep_resumes_to_identical_results(tmp_path, cli):
     for name in ("mass_spring_damper/metrics.json", "mass_spring_damper/eval_metrics.csv"):
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name
     assert json.loads((out / "results.json").read_text()) == json.loads((reference / "results.json").read_text())
+
+
+def test_committed_paper_results_regenerate_byte_for_byte(tmp_path):
+    """results/paper (the GPU run of experiments/paper.toml) holds its saved metrics: its
+    RESULTS.md is what the report code makes of them, not an edited copy."""
+    from aac_jax import sweep_report
+    source = os.path.join(os.path.dirname(__file__), "..", "results", "paper")
+    copy = tmp_path / "paper"
+    shutil.copytree(source, copy)
+    sweep_report.regenerate(str(copy))
+    with open(os.path.join(source, "RESULTS.md")) as a, open(copy / "RESULTS.md") as b:
+        assert a.read() == b.read()
+    with open(copy / "results.json") as f:
+        claims = json.load(f)["claims"]
+    assert {(c["env"], c["algorithm"]) for c in claims} == {
+        (e, a) for e in ("mass_spring_damper", "robot_arm", "quadcopter") for a in ("SAC", "SAC+HER")}

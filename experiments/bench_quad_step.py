@@ -1,0 +1,65 @@
+"""Cost of one quadcopter control step (50 internal steps) under each rigid-body integrator.
+
+Times a jitted 200-step rollout of a batch of quadcopters with random actions, for the
+closed-form free-body step (the default) and for mjx.step, and writes both to JSON:
+    python experiments/bench_quad_step.py --out results/bench_quad_step.json [--batch 20]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+
+import aac_jax  # noqa: F401  (sets up the CPU backend before JAX starts)
+from aac_jax import envs
+
+
+def time_rollout(rigid_body: str, batch: int, steps: int) -> dict:
+    env = envs.make("quadcopter", rigid_body=rigid_body)
+    keys = jax.random.split(jax.random.PRNGKey(0), batch)
+    actions = jax.random.uniform(jax.random.PRNGKey(1), (steps, batch, 4), minval=-1.0, maxval=1.0)
+
+    @jax.jit
+    def rollout(keys, actions):
+        state = jax.vmap(env.reset)(keys)
+        def body(s, a):
+            s = jax.vmap(env.step)(s, a)
+            return s, s.obs.achieved_goal
+        return jax.lax.scan(body, state, actions)[1]
+
+    t0 = time.perf_counter()
+    compiled = rollout.lower(keys, actions).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(keys, actions))
+    t0 = time.perf_counter()
+    out = jax.block_until_ready(compiled(keys, actions))
+    run_s = time.perf_counter() - t0
+    return {"rigid_body": rigid_body, "batch": batch, "control_steps": steps, "compile_s": compile_s,
+            "ms_per_control_step": 1e3 * run_s / steps, "finite": bool(jnp.all(jnp.isfinite(out)))}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="results/bench_quad_step.json", help="JSON file to write")
+    parser.add_argument("--batch", type=int, default=20, help="quadcopters stepped together (vmapped)")
+    parser.add_argument("--steps", type=int, default=200, help="control steps timed")
+    args = parser.parse_args(argv)
+    rows = [time_rollout(rb, args.batch, args.steps) for rb in ("closed_form", "mjx")]
+    report = {"device": str(jax.devices()[0].device_kind), "jax_version": jax.__version__, "rows": rows}
+    for r in rows:
+        print(f"{r['rigid_body']:12s} batch {r['batch']}: {r['ms_per_control_step']:.3f} ms per control step "
+              f"(compile {r['compile_s']:.1f} s)")
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    tmp = args.out + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(report, f, indent=2)
+    os.replace(tmp, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
