@@ -46,7 +46,10 @@ def restore(run_dir: str, target: Any) -> Any:
     path = os.path.join(os.path.abspath(run_dir), CHECKPOINT_DIR)
     if not os.path.isdir(path):
         raise CheckpointError(f"no checkpoint in {run_dir!r} (expected {path})")
-    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype), target)
+    # Every leaf lands whole on this process's first device, whatever devices wrote it (a GPU,
+    # several, another host): the sharding of the saved arrays is not restored.
+    sharding = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+    abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), target)
     try:
         return ocp.StandardCheckpointer().restore(path, abstract)
     except Exception as err:  # orbax raises several types for a mismatch

@@ -90,6 +90,26 @@ def _env_override(text: str):
     return key.strip(), parsed
 
 
+def _add_design_flags(parser) -> None:
+    parser.add_argument("--run", required=True,
+                        help="a run directory of aac-jax train, or one env's folder of a sweep (runs/<sweep>/<env>)")
+    parser.add_argument("--cell", type=int, default=0, help="which trained actor: index of the seed or sweep cell")
+    parser.add_argument("--dims", default=None, metavar="I,J",
+                        help="goal dimensions the verdict covers (default all)")
+    parser.add_argument("--min-r2", type=_finite_float, default=0.5,
+                        help="below this R^2 of any judged dimension, no verdict is given (default 0.5)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the probing rollouts")
+
+
+def _dims_arg(text):
+    if text is None:
+        return None
+    try:
+        return [int(d) for d in text.split(",")]
+    except ValueError:
+        raise ValueError(f"--dims must be integers like 0,1, got {text!r}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="aac-jax", description="Adviser-Actor-Critic in JAX.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -115,6 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument("--config", default=None, help="start from a config.json of an earlier run")
+    train.add_argument("--stability-model", default=None, metavar="STABILITY_JSON",
+                       help="warn when an evaluation adviser is unstable under this model (from aac-jax stability)")
     _add_dataclass_flags(train, config_lib.TrainConfig, "training settings (static)")
     _add_dataclass_flags(train, config_lib.Hyperparameters, "hyperparameters (traced)")
 
@@ -144,6 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="continue an interrupted sweep from its last progress checkpoint (same spec)")
     sweep.add_argument("--checkpoint-every", type=_positive_int, default=10, metavar="EPISODES",
                        help="episodes between progress checkpoints of the env in flight (default 10)")
+    sweep.add_argument("--stability-model", default=None, metavar="STABILITY_JSON",
+                       help="warn when an evaluation adviser is unstable under this model (from aac-jax stability)")
 
     ev = sub.add_parser("eval", help="evaluate saved weights with any advisers, without training",
                         description="Evaluate the final weights of a train run or of every cell of a sweep "
@@ -152,6 +176,36 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--eval-adviser", action="append", type=_gains, required=True, metavar="KP,KI,KD[,T]",
                     help="an adviser to evaluate (repeat the flag for several)")
     ev.add_argument("--json", default=None, help="also write the rows to this JSON file")
+
+    stab = sub.add_parser("stability", help="identify a trained actor's error model and its stable adviser gains",
+                          description="Roll out one trained actor with small probing shifts of the synthetic "
+                                      "error, fit the paper's second-order error model per goal dimension "
+                                      "(a0, a1, B, a constant disturbance) by least squares, and print it with "
+                                      "the Routh-Hurwitz stable region. Saves <run>/stability.json, which "
+                                      "aac-jax eval (and train/sweep --stability-model) warn from.")
+    _add_design_flags(stab)
+    stab.add_argument("--episodes", type=_positive_int, default=16, help="probing rollouts (default 16)")
+    stab.add_argument("--steps", type=_positive_int, default=300, help="steps per probing rollout (default 300)")
+    stab.add_argument("--amplitude", type=_finite_float, default=0.3,
+                      help="probe amplitude added to the synthetic error (default 0.3)")
+    stab.add_argument("--hold", type=_positive_int, default=5, help="steps each probe level is held (default 5)")
+    stab.add_argument("--skip", type=int, default=60, help="initial transient steps left out of the fit (default 60)")
+    stab.add_argument("--json", default=None, help="also write the model and verdicts to this JSON file")
+
+    tune = sub.add_parser("tune", help="search PID adviser gains on a trained actor (one jitted, vmapped program)",
+                          description="Evaluate every (Kp, Ki, Kd) of a grid on a trained actor's weights, with "
+                                      "the steady-state error, ITAE, overshoot and the Routh-Hurwitz verdict under "
+                                      "the run's identified error model (identified first if needed); print the "
+                                      "best stable gains and write a heatmap over (Kp, Ki) at the best Kd.")
+    _add_design_flags(tune)
+    tune.add_argument("--kp", default="0.5:3:0.25", help="Kp values: start:stop:step or one number")
+    tune.add_argument("--ki", default="0:0.5:0.05", help="Ki values")
+    tune.add_argument("--kd", default="0:0.5:0.05", help="Kd values")
+    tune.add_argument("--T", type=_finite_float, default=0.1, help="derivative filter constant (default 0.1)")
+    tune.add_argument("--horizon", type=_positive_int, default=None, help="rollout steps (default: the run's eval horizon)")
+    tune.add_argument("--top", type=_positive_int, default=5, help="rows of the printed ranking (default 5)")
+    tune.add_argument("--out", default=None, help="heatmap PNG (default <run>/tune_heatmap.png)")
+    tune.add_argument("--json", default=None, help="also write every gain set's metrics to this JSON file")
 
     envs = sub.add_parser("envs", help="list environments and their spaces")
     envs.add_argument("--json", action="store_true", help="print JSON")
@@ -196,6 +250,7 @@ def cmd_train(args) -> int:
     from aac_jax import results, runner
 
     config = config_from_args(args)
+    _warn_unstable(args.stability_model, config.hyper.eval_advisers)
     seeds = list(range(args.seed, args.seed + args.seeds))
     out = args.out or os.path.join("runs", f"{config.env}-{config.her}")
     command = "aac-jax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
@@ -213,6 +268,7 @@ def cmd_sweep(args) -> int:
     from aac_jax import sweep, sweep_run
 
     spec = sweep.load_spec(args.spec)
+    _warn_unstable(args.stability_model, spec.eval_advisers)
     out = args.out or os.path.join("runs", spec.name)
     command = "aac-jax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     meta = sweep_run.run_sweep(spec, out, overwrite=args.overwrite, show_progress=not args.no_progress,
@@ -228,6 +284,9 @@ def cmd_eval(args) -> int:
 
     rows = []
     for run_dir in reevaluate.run_dirs(args.run):
+        model_path = os.path.join(run_dir, "stability.json")
+        if os.path.isfile(model_path):
+            _warn_unstable(model_path, args.eval_adviser)
         rows += reevaluate.evaluate_dir(run_dir, args.eval_adviser)
     print(reevaluate.format_rows(rows))
     if args.json:
@@ -235,6 +294,93 @@ def cmd_eval(args) -> int:
             json.dump(rows, f, indent=2)
         print(f"wrote {args.json}")
     return 0
+
+
+def _warn_unstable(model_path, gains) -> None:
+    """Print a warning for each adviser the model predicts unstable; changes nothing."""
+    if not model_path:
+        return
+    from aac_jax import stability
+
+    if not os.path.isfile(model_path):
+        raise ValueError(f"stability model {model_path!r} does not exist (write one with aac-jax stability)")
+    model = stability.load_model(model_path)
+    with open(model_path) as f:
+        saved = json.load(f)
+    for line in stability.unstable_warnings(model, [tuple(g) for g in gains], saved.get("min_r2", 0.5),
+                                            saved.get("dims")):
+        print(f"{line} (model: {model_path})", file=sys.stderr)
+
+
+def cmd_stability(args) -> int:
+    from aac_jax import adviser_design as design
+    from aac_jax import stability
+
+    if not 0 <= args.skip <= args.steps - 3:
+        raise ValueError(f"--skip must be in [0, --steps - 3 = {args.steps - 3}], got {args.skip}")
+    program, run, _, model = design.identify_run(args.run, args.cell, args.seed, args.episodes, args.steps,
+                                                 args.amplitude, args.hold, args.skip, save=False)
+    dims = stability._dims(model, _dims_arg(args.dims))
+    path = stability.save_model(os.path.join(args.run, stability.MODEL_FILE), model, {
+        "cell": args.cell, "run": run, "env": program.config.env, "dims": dims, "min_r2": args.min_r2,
+        "probe": {"seed": args.seed, "episodes": args.episodes, "steps": args.steps, "amplitude": args.amplitude,
+                  "hold": args.hold, "skip": args.skip}})
+    print(f"{program.config.env}, run {args.cell} ({run}): identified error model "
+          f"e'' = a0 e + a1 e' + B eps + d\n")
+    print(design.format_model(model, dims, args.min_r2))
+    print("\nstable region (Routh-Hurwitz, per dimension, b = B_ii):")
+    print("\n".join("  " + line for line in stability.stable_region(model)))
+    gains = [tuple(g[:3]) for g in program.config.hyper.eval_advisers]
+    if design.PAPER_EVAL_GAINS not in gains:
+        gains.append(design.PAPER_EVAL_GAINS)
+    print(f"\nverdicts (dims {','.join(map(str, dims))}):")
+    print("\n".join("  " + line for line in design.verdict_lines(model, gains, dims, args.min_r2)))
+    print(f"\nwrote {path}")
+    if args.json:
+        verdicts = {str(g): str(stability.model_verdict(model, *g, args.min_r2, dims)[0]) for g in gains}
+        _write_json(args.json, {"model": model.to_dict(), "dims": dims, "verdicts": verdicts,
+                                "tracking_rho": stability.command_tracking(model.tracking_gain())[0]})
+    return 0
+
+
+def cmd_tune(args) -> int:
+    from aac_jax import adviser_design as design
+    from aac_jax import stability
+
+    kp, ki, kd = (stability.parse_range(getattr(args, n), n) for n in ("kp", "ki", "kd"))
+    if not args.T > 0:
+        raise ValueError(f"--T must be > 0, got {args.T}")
+    out = args.out or os.path.join(args.run, "tune_heatmap.png")
+    if not out.endswith(".png"):
+        raise ValueError(f"--out must be a .png file, got {out!r}")
+    dims_arg = _dims_arg(args.dims)
+    result, model, size, program = design.tune_run(args.run, kp, ki, kd, args.T, args.cell, dims_arg, args.min_r2,
+                                                   args.horizon, seed=args.seed)
+    dims = stability._dims(model, dims_arg)
+    best = result.best()
+    print(f"{program.config.env}, run {args.cell}: {size} gain sets (+ the paper's {design.PAPER_EVAL_GAINS}) "
+          f"on {program.env.num_eval_episodes} evaluation episodes, T = {args.T:g}\n")
+    print(design.format_search(result, size, args.top))
+    print("\n" + design.agreement(result, size))
+    print(f"\nbest {'stable ' if result.verdict[best] == stability.STABLE else ''}gains: "
+          f"Kp={result.kp[best]:.4g} Ki={result.ki[best]:.4g} Kd={result.kd[best]:.4g} "
+          f"(steady-state error {result.metrics['steady_state_error'][best]:.4g}, against "
+          f"{result.metrics['steady_state_error'][-1]:.4g} for the paper's {design.PAPER_EVAL_GAINS})")
+    design.heatmap(out, result, size, kp, ki, kd, model, dims, args.min_r2)
+    print(f"wrote {out}")
+    if args.json:
+        _write_json(args.json, {"kp": result.kp.tolist(), "ki": result.ki.tolist(), "kd": result.kd.tolist(),
+                                "T": result.T, "verdict": result.verdict.tolist(), "best": best,
+                                "metrics": {k: v.tolist() for k, v in result.metrics.items()}})
+    return 0
+
+
+def _write_json(path: str, payload: dict) -> None:
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(payload, f, indent=2)
+    os.replace(tmp, path)
+    print(f"wrote {path}")
 
 
 def cmd_render(args) -> int:
@@ -294,6 +440,10 @@ def main(argv=None) -> int:
             return cmd_envs(args)
         if args.command == "render":
             return cmd_render(args)
+        if args.command == "stability":
+            return cmd_stability(args)
+        if args.command == "tune":
+            return cmd_tune(args)
     except (ValueError, RuntimeError) as err:  # bad input: one clear line, nothing written
         print(f"aac-jax: error: {err}", file=sys.stderr)
         return 2

@@ -1,0 +1,190 @@
+"""``aac-jax stability`` and ``aac-jax tune``: the adviser-design tools on a saved run.
+
+Both read a run directory (``aac-jax train``'s, or one env's folder of a sweep), pick one
+trained actor (``cell``: the index of the seed or sweep cell), and work on its weights.
+``stability`` identifies the actor's error model and saves it as ``stability.json`` in the
+run directory; ``tune`` searches PID gains on the same weights and draws a heatmap.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import jax
+import numpy as np
+
+from aac_jax import checkpoint
+from aac_jax import stability as st
+from aac_jax.results import adviser_label
+
+PAPER_EVAL_GAINS = (1.3, 0.1, 0.1)
+
+
+def load_actor(run_dir: str, cell: int):
+    """``(program, run label, actor params)`` of run ``cell`` of ``run_dir``."""
+    if os.path.isfile(os.path.join(run_dir, checkpoint.CONFIG_FILE)):
+        with open(os.path.join(run_dir, checkpoint.CONFIG_FILE)) as f:
+            meta = json.load(f)
+        if "spec" in meta:
+            envs = ", ".join(os.path.join(run_dir, e) for e in meta["spec"]["envs"])
+            raise checkpoint.CheckpointError(f"{run_dir!r} is a whole sweep: pass one env's folder ({envs})")
+    program, runs, sac = checkpoint.load_run(run_dir)
+    if not 0 <= cell < len(runs):
+        raise ValueError(f"--cell must be in [0, {len(runs)}) for {run_dir!r}, got {cell}")
+    params = jax.tree.map(lambda x: x[cell], sac.actor_params)
+    return program, runs[cell], params
+
+
+def identify_run(run_dir: str, cell: int = 0, seed: int = 0, episodes: int = 16, steps: int = 300,
+                 amplitude: float = 0.3, hold: int = 5, skip: int = 60, save: bool = True):
+    """Identify the error model of one trained actor; saves ``stability.json`` beside its checkpoint."""
+    program, run, params = load_actor(run_dir, cell)
+    model = st.identify(st.trained_policy(program.networks, params), program.env, jax.random.PRNGKey(seed),
+                        episodes=episodes, steps=steps, amplitude=amplitude, hold=hold, skip=skip)
+    if save:
+        st.save_model(os.path.join(run_dir, st.MODEL_FILE), model,
+                      {"cell": cell, "run": run, "env": program.config.env,
+                       "probe": {"seed": seed, "episodes": episodes, "steps": steps, "amplitude": amplitude,
+                                 "hold": hold, "skip": skip}})
+    return program, run, params, model
+
+
+def format_model(model: st.ErrorModel, dims, min_r2: float) -> str:
+    head = ("dim", "a0", "a1", "B_ii", "mean d", "R^2", "residual rms", "fit")
+    rows = [head]
+    for i in range(len(model.a0)):
+        fit = "ok" if model.r2[i] >= min_r2 else f"poor (R^2 < {min_r2:g})"
+        used = "" if i in dims else " (not judged)"
+        rows.append((str(i), f"{model.a0[i]:.4g}", f"{model.a1[i]:.4g}", f"{model.B[i, i]:.4g}",
+                     f"{model.disturbance[:, i].mean():.4g}", f"{model.r2[i]:.3f}", f"{model.residual_rms[i]:.4g}",
+                     fit + used))
+    widths = [max(len(r[c]) for r in rows) for c in range(len(head))]
+    table = "\n".join("  ".join(v.ljust(w) for v, w in zip(r, widths)) for r in rows)
+    rho, ok = st.command_tracking(model.tracking_gain())
+    return (table + f"\n\ncommand tracking (appendix): rho(I - B_dc) = {rho:.3f} "
+            f"({'< 1: advising reduces the error' if ok else '>= 1: advising need not reduce the error'})\n"
+            f"fitted on {model.samples} samples per dimension, dt = {model.dt:g} s")
+
+
+def verdict_lines(model: st.ErrorModel, gains: list, dims, min_r2: float) -> list[str]:
+    lines = []
+    for g in gains:
+        overall, per_dim = st.model_verdict(model, g[0], g[1], g[2], min_r2, dims)
+        detail = "; ".join(f"dim {i}: {per_dim.verdict[i]}" + (f" ({per_dim.violated[i]})" if per_dim.violated[i] else "")
+                           for i in dims)
+        poles = ", ".join(f"{p:.3g}" for p in per_dim.poles[dims[0]])
+        lines.append(f"{adviser_label(g)}: {overall} [{detail}]; poles of dim {dims[0]}: {poles}")
+    return lines
+
+
+def tune_run(run_dir: str, kp, ki, kd, T: float = 0.1, cell: int = 0, dims=None, min_r2: float = 0.5,
+             horizon=None, batch_size: int = 64, seed: int = 0):
+    """Search the (kp x ki x kd) grid, plus the paper's evaluation gains, on one trained actor.
+
+    Uses the run's ``stability.json`` when it was identified for the same cell, else
+    identifies (and saves) the model first.  Returns ``(result, model, grid_size, program)``:
+    the grid's gain sets come first in ``result``, the paper's last.
+    """
+    path = os.path.join(run_dir, st.MODEL_FILE)
+    model = None
+    if os.path.isfile(path):
+        with open(path) as f:
+            saved_cell = json.load(f).get("cell")
+        if saved_cell == cell:
+            model = st.load_model(path)
+    if model is None:
+        program, _, params, model = identify_run(run_dir, cell, seed=seed)
+    else:
+        program, _, params = load_actor(run_dir, cell)
+    config = program.config
+    horizon = int(horizon or config.eval_horizon)
+    window = min(config.steady_state_window, horizon)
+    gkp, gki, gkd = st.gain_grid(kp, ki, kd)
+    size = gkp.size
+    gkp, gki, gkd = (np.append(g, p) for g, p in zip((gkp, gki, gkd), PAPER_EVAL_GAINS))
+    search = st.make_gain_search(program.env, program.networks, horizon, window, batch_size)
+    result = st.search_gains(search, params, model, gkp, gki, gkd, T, min_r2, dims)
+    return result, model, size, program
+
+
+def heatmap(path: str, result: st.SearchResult, size: int, kp, ki, kd, model: st.ErrorModel, dims,
+            min_r2: float) -> str:
+    """Steady-state error over (Kp, Ki) at the best Kd, with the predicted stability boundary."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    kp, ki, kd = (np.asarray(v, np.float64) for v in (kp, ki, kd))
+    best = result.best()
+    best_kd = result.kd[best] if best < size else kd[int(np.argmin(np.abs(kd - result.kd[best])))]
+    k = int(np.argmin(np.abs(kd - best_kd)))
+    sse = result.metrics["steady_state_error"][:size].reshape(len(kp), len(ki), len(kd))[:, :, k]
+    fig, ax = plt.subplots(figsize=(7, 5.2))
+    finite = sse[np.isfinite(sse) & (sse > 0)]
+    floor = max(float(finite.min()) if finite.size else 1e-6, 1e-6)
+    norm = LogNorm(vmin=floor, vmax=max(float(finite.max()) if finite.size else 1.0, floor * 10))
+    extent = (kp[0] - 0.5 * _step(kp), kp[-1] + 0.5 * _step(kp), ki[0] - 0.5 * _step(ki), ki[-1] + 0.5 * _step(ki))
+    image = ax.imshow(np.clip(sse, floor, None).T, origin="lower", aspect="auto", extent=extent, norm=norm,
+                      cmap="viridis")
+    fig.colorbar(image, ax=ax, label="steady-state error (evaluation episodes, mean)")
+    fine_kp = np.linspace(extent[0], extent[1], 200)
+    fine_ki = np.linspace(extent[2], extent[3], 200)
+    KP, KI = np.meshgrid(fine_kp, fine_ki, indexing="ij")
+    _, per_dim = st.model_verdict(model, KP, KI, np.full(KP.shape, kd[k]), min_r2, dims)
+    margin = np.min(per_dim.margins[..., dims, :], axis=(-1, -2))
+    if np.nanmin(margin) < 0 < np.nanmax(margin):
+        ax.contour(KP, KI, margin, levels=[0.0], colors="red", linewidths=2)
+        ax.plot([], [], color="red", label="predicted stability boundary (Routh-Hurwitz)")
+    else:
+        verdict = "stable" if np.nanmin(margin) > 0 else "unstable"
+        ax.plot([], [], color="none", label=f"predicted {verdict} over the whole plane")
+    ax.plot(result.kp[best], result.ki[best], marker="*", color="white", markersize=16, markeredgecolor="black",
+            linestyle="none", label=f"best stable: {adviser_label((result.kp[best], result.ki[best], result.kd[best]))}")
+    ax.set_xlabel("Kp")
+    ax.set_ylabel("Ki")
+    fit = "" if np.all(model.r2[dims] >= min_r2) else " (poor fit: boundary not trusted)"
+    ax.set_title(f"steady-state error at Kd = {kd[k]:g}, T = {result.T:g}{fit}")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    tmp = path + ".tmp.png"
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def _step(values: np.ndarray) -> float:
+    return float(values[1] - values[0]) if values.size > 1 else 1.0
+
+
+def agreement(result: st.SearchResult, size: int) -> str:
+    """How the grid's predictions fared in simulation."""
+    verdict, unsettled = result.verdict[:size], result.metrics["unsettled"][:size]
+    parts = []
+    for name, mask in (("predicted stable", verdict == st.STABLE),
+                       ("predicted unstable or marginal", np.isin(verdict, (st.UNSTABLE, st.MARGINAL)))):
+        n = int(mask.sum())
+        if n:
+            settled = float(np.mean(unsettled[mask] == 0.0))
+            parts.append(f"{name}: {n} gain sets, {settled:.0%} of them settled in every episode")
+    if np.any(verdict == st.UNKNOWN):
+        parts.append(f"no verdict: {int(np.sum(verdict == st.UNKNOWN))} gain sets (poor fit)")
+    return "prediction against simulation: " + "; ".join(parts)
+
+
+def format_search(result: st.SearchResult, size: int, top: int) -> str:
+    sse = result.metrics["steady_state_error"]
+    order = [i for i in np.argsort(np.where(np.isfinite(sse), sse, np.inf)[:size]) if result.verdict[i] == st.STABLE]
+    if not order:
+        order = list(np.argsort(np.where(np.isfinite(sse), sse, np.inf)[:size]))
+    head = ("Kp", "Ki", "Kd", "steady-state err", "ITAE", "overshoot", "unsettled", "prediction")
+
+    def row(i, tag=""):
+        m = result.metrics
+        return (f"{result.kp[i]:.4g}", f"{result.ki[i]:.4g}", f"{result.kd[i]:.4g}", f"{m['steady_state_error'][i]:.4g}",
+                f"{m['itae'][i]:.4g}", f"{m['overshoot'][i]:.3f}", f"{m['unsettled'][i]:.2f}", result.verdict[i] + tag)
+
+    rows = [head] + [row(i) for i in order[:top]] + [row(len(sse) - 1, " (the paper's evaluation gains)")]
+    widths = [max(len(r[c]) for r in rows) for c in range(len(head))]
+    return "\n".join("  ".join(v.ljust(w) for v, w in zip(r, widths)) for r in rows)
