@@ -81,17 +81,20 @@ def tune_run(run_dir: str, kp, ki, kd, T: float = 0.1, cell: int = 0, dims=None,
              horizon=None, batch_size: int = 64, seed: int = 0):
     """Search the (kp x ki x kd) grid, plus the paper's evaluation gains, on one trained actor.
 
-    Uses the run's ``stability.json`` when it was identified for the same cell, else
-    identifies (and saves) the model first.  Returns ``(result, model, grid_size, program)``:
-    the grid's gain sets come first in ``result``, the paper's last.
+    Uses the run's ``stability.json`` (and its judged ``dims`` when ``dims`` is None) when it
+    was identified for the same cell, else identifies (and saves) the model first.  Returns
+    ``(result, model, grid_size, program, dims)``: the grid's gain sets come first in
+    ``result``, the paper's last.
     """
     path = os.path.join(run_dir, st.MODEL_FILE)
     model = None
     if os.path.isfile(path):
         with open(path) as f:
-            saved_cell = json.load(f).get("cell")
-        if saved_cell == cell:
+            saved = json.load(f)
+        if saved.get("cell") == cell:
             model = st.load_model(path)
+            # the dimensions and fit threshold chosen with aac-jax stability, unless given here
+            dims = saved.get("dims") if dims is None else dims
     if model is None:
         program, _, params, model = identify_run(run_dir, cell, seed=seed)
     else:
@@ -104,7 +107,7 @@ def tune_run(run_dir: str, kp, ki, kd, T: float = 0.1, cell: int = 0, dims=None,
     gkp, gki, gkd = (np.append(g, p) for g, p in zip((gkp, gki, gkd), PAPER_EVAL_GAINS))
     search = st.make_gain_search(program.env, program.networks, horizon, window, batch_size)
     result = st.search_gains(search, params, model, gkp, gki, gkd, T, min_r2, dims)
-    return result, model, size, program
+    return result, model, size, program, st._dims(model, dims)
 
 
 def heatmap(path: str, result: st.SearchResult, size: int, kp, ki, kd, model: st.ErrorModel, dims,

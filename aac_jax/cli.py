@@ -198,7 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "the run's identified error model (identified first if needed); print the "
                                       "best stable gains and write a heatmap over (Kp, Ki) at the best Kd.")
     _add_design_flags(tune)
-    tune.add_argument("--kp", default="0.5:3:0.25", help="Kp values: start:stop:step or one number")
+    tune.add_argument("--kp", default="0.5:3:0.25", help="Kp values: start:stop:step or one number "
+                      "(--dims defaults to the dimensions judged by aac-jax stability for this cell)")
     tune.add_argument("--ki", default="0:0.5:0.05", help="Ki values")
     tune.add_argument("--kd", default="0:0.5:0.05", help="Kd values")
     tune.add_argument("--T", type=_finite_float, default=0.1, help="derivative filter constant (default 0.1)")
@@ -354,9 +355,8 @@ def cmd_tune(args) -> int:
     if not out.endswith(".png"):
         raise ValueError(f"--out must be a .png file, got {out!r}")
     dims_arg = _dims_arg(args.dims)
-    result, model, size, program = design.tune_run(args.run, kp, ki, kd, args.T, args.cell, dims_arg, args.min_r2,
-                                                   args.horizon, seed=args.seed)
-    dims = stability._dims(model, dims_arg)
+    result, model, size, program, dims = design.tune_run(args.run, kp, ki, kd, args.T, args.cell, dims_arg,
+                                                         args.min_r2, args.horizon, seed=args.seed)
     best = result.best()
     print(f"{program.config.env}, run {args.cell}: {size} gain sets (+ the paper's {design.PAPER_EVAL_GAINS}) "
           f"on {program.env.num_eval_episodes} evaluation episodes, T = {args.T:g}\n")
