@@ -78,7 +78,7 @@ def verdict_lines(model: st.ErrorModel, gains: list, dims, min_r2: float) -> lis
 
 
 def tune_run(run_dir: str, kp, ki, kd, T: float = 0.1, cell: int = 0, dims=None, min_r2: float = 0.5,
-             horizon=None, batch_size: int = 64, seed: int = 0):
+             horizon=None, batch_size: int = 64, seed: int = 0, devices=None):
     """Search the (kp x ki x kd) grid, plus the paper's evaluation gains, on one trained actor.
 
     Uses the run's ``stability.json`` (and its judged ``dims`` when ``dims`` is None) when it
@@ -105,7 +105,7 @@ def tune_run(run_dir: str, kp, ki, kd, T: float = 0.1, cell: int = 0, dims=None,
     gkp, gki, gkd = st.gain_grid(kp, ki, kd)
     size = gkp.size
     gkp, gki, gkd = (np.append(g, p) for g, p in zip((gkp, gki, gkd), PAPER_EVAL_GAINS))
-    search = st.make_gain_search(program.env, program.networks, horizon, window, batch_size)
+    search = st.make_gain_search(program.env, program.networks, horizon, window, batch_size, devices=devices)
     result = st.search_gains(search, params, model, gkp, gki, gkd, T, min_r2, dims)
     return result, model, size, program, st._dims(model, dims)
 

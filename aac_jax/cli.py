@@ -135,6 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--overwrite", action="store_true", help="replace a non-empty --out")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument("--config", default=None, help="start from a config.json of an earlier run")
+    train.add_argument("--devices", default=None, metavar="all|N", help="split the seeds/cells over all or N devices (of every host); default: one device, unsharded")
     train.add_argument("--stability-model", default=None, metavar="STABILITY_JSON",
                        help="warn when an evaluation adviser is unstable under this model (from aac-jax stability)")
     _add_dataclass_flags(train, config_lib.TrainConfig, "training settings (static)")
@@ -166,6 +167,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="continue an interrupted sweep from its last progress checkpoint (same spec)")
     sweep.add_argument("--checkpoint-every", type=_positive_int, default=10, metavar="EPISODES",
                        help="episodes between progress checkpoints of the env in flight (default 10)")
+    sweep.add_argument("--devices", default=None, metavar="all|N", help="split the seeds/cells over all or N devices (of every host); default: one device, unsharded")
     sweep.add_argument("--stability-model", default=None, metavar="STABILITY_JSON",
                        help="warn when an evaluation adviser is unstable under this model (from aac-jax stability)")
 
@@ -207,6 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--top", type=_positive_int, default=5, help="rows of the printed ranking (default 5)")
     tune.add_argument("--out", default=None, help="heatmap PNG (default <run>/tune_heatmap.png)")
     tune.add_argument("--json", default=None, help="also write every gain set's metrics to this JSON file")
+    tune.add_argument("--devices", default=None, metavar="all|N",
+                      help="split the gain sets over all or N devices; default: one device, unsharded")
 
     envs = sub.add_parser("envs", help="list environments and their spaces")
     envs.add_argument("--json", action="store_true", help="print JSON")
@@ -250,13 +254,16 @@ def config_from_args(args) -> config_lib.TrainConfig:
 def cmd_train(args) -> int:
     from aac_jax import results, runner
 
+    from aac_jax import sharding
+
     config = config_from_args(args)
+    devices = sharding.parse_devices(args.devices)
     _warn_unstable(args.stability_model, config.hyper.eval_advisers)
     seeds = list(range(args.seed, args.seed + args.seeds))
     out = args.out or os.path.join("runs", f"{config.env}-{config.her}")
     command = "aac-jax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     result = runner.run(config, seeds, out, overwrite=args.overwrite, show_progress=not args.no_progress,
-                        command=command)
+                        command=command, devices=devices)
     print(f"\n{config.env}, HER={config.her}, training adviser "
           f"{results.adviser_label(config.hyper.train_adviser)}, "
           f"{len(seeds)} seeds, final evaluation ({result.wall_time:.0f} s, {result.compile_time:.0f} s of it compiling):")
@@ -268,12 +275,16 @@ def cmd_train(args) -> int:
 def cmd_sweep(args) -> int:
     from aac_jax import sweep, sweep_run
 
+    from aac_jax import sharding
+
     spec = sweep.load_spec(args.spec)
+    devices = sharding.parse_devices(args.devices)
     _warn_unstable(args.stability_model, spec.eval_advisers)
     out = args.out or os.path.join("runs", spec.name)
     command = "aac-jax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     meta = sweep_run.run_sweep(spec, out, overwrite=args.overwrite, show_progress=not args.no_progress,
-                               command=command, resume=args.resume, checkpoint_every=args.checkpoint_every)
+                               command=command, resume=args.resume, checkpoint_every=args.checkpoint_every,
+                               devices=devices)
     with open(os.path.join(out, "RESULTS.md")) as f:
         print(f.read())
     print(f"wrote {os.path.abspath(out)} ({meta['wall_time_s']:.0f} s)")
@@ -348,6 +359,9 @@ def cmd_tune(args) -> int:
     from aac_jax import adviser_design as design
     from aac_jax import stability
 
+    from aac_jax import sharding
+
+    devices = sharding.parse_devices(args.devices)
     kp, ki, kd = (stability.parse_range(getattr(args, n), n) for n in ("kp", "ki", "kd"))
     if not args.T > 0:
         raise ValueError(f"--T must be > 0, got {args.T}")
@@ -356,7 +370,8 @@ def cmd_tune(args) -> int:
         raise ValueError(f"--out must be a .png file, got {out!r}")
     dims_arg = _dims_arg(args.dims)
     result, model, size, program, dims = design.tune_run(args.run, kp, ki, kd, args.T, args.cell, dims_arg,
-                                                         args.min_r2, args.horizon, seed=args.seed)
+                                                         args.min_r2, args.horizon, seed=args.seed,
+                                                         devices=devices)
     best = result.best()
     print(f"{program.config.env}, run {args.cell}: {size} gain sets (+ the paper's {design.PAPER_EVAL_GAINS}) "
           f"on {program.env.num_eval_episodes} evaluation episodes, T = {args.T:g}\n")
@@ -430,6 +445,8 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        from aac_jax import sharding
+        sharding.initialize_distributed()  # several hosts, when the coordinator variables say so
         if args.command == "train":
             return cmd_train(args)
         if args.command == "eval":

@@ -27,7 +27,9 @@ _ACCELERATOR_PLUGINS = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_pl
 
 
 def _opted_out() -> bool:
-    return os.environ.get(OPT_OUT, "").lower() == "default" or bool(os.environ.get("AAC_JAX_KEEP_XLA_FLAGS"))
+    # a multi-process run (JAX_COORDINATOR_ADDRESS) must start the backends after jax.distributed
+    return (os.environ.get(OPT_OUT, "").lower() == "default" or bool(os.environ.get("AAC_JAX_KEEP_XLA_FLAGS"))
+            or bool(os.environ.get("JAX_COORDINATOR_ADDRESS")))
 
 
 def accelerator_expected() -> bool:

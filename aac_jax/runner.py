@@ -19,13 +19,13 @@ import shutil
 import sys
 import tempfile
 import time
-from typing import NamedTuple, Optional, Sequence
+from typing import Any, Callable, NamedTuple, Optional, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import checkpoint, plotting, results
+from aac_jax import checkpoint, plotting, results, sharding
 from aac_jax import config as config_lib
 from aac_jax.train import make_train
 
@@ -68,39 +68,92 @@ def seed_keys(seeds: Sequence[int]) -> jax.Array:
     return jnp.stack([jax.random.PRNGKey(int(s)) for s in seeds])
 
 
-def train_in_chunks(program, keys, hparams=None, on_chunk=None):
+class ChunkDriver(NamedTuple):
+    """The compiled chunk step of a batch of runs, on one device or spread over several."""
+
+    state: Any
+    """The initial RunnerState (padded and sharded on the multi-device path)."""
+    step: Callable
+    """``(state, chunk index) -> (state, metrics as NumPy without padding)``."""
+    to_host: Callable
+    """``state -> NumPy state without padding``."""
+    adopt: Callable
+    """``NumPy state (e.g. a restored checkpoint) -> state placed as the step expects``."""
+
+
+def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> ChunkDriver:
+    """Initialise ``program`` for a batch of keys and compile its vmapped chunk once.
+
+    ``devices=None`` keeps every run on the default device; ``devices=N`` splits the run
+    axis over the first N devices (``aac_jax.sharding``), padding it to a multiple of N.
+    """
+    runs = int(keys.shape[0])
+    args = (keys,) if hparams is None else (keys, hparams)
+    if devices is None:
+        init = jax.jit(jax.vmap(program.init))
+        state = init(*args)
+        chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
+        compiled = chunk.lower(state, 0).compile()
+
+        def step(state, c):
+            state, metrics = compiled(state, c)
+            return state, jax.device_get(metrics)
+
+        return ChunkDriver(state, step, jax.device_get, lambda host: jax.tree.map(jnp.asarray, host))
+    where = sharding.placement(runs, devices)
+    init = jax.jit(jax.vmap(program.init), out_shardings=where.sharding)
+    state = init(*(sharding.place(a, where) for a in args))
+    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), in_shardings=(where.sharding, where.replicated),
+                    out_shardings=where.sharding, donate_argnums=0)
+    index = jax.ShapeDtypeStruct((), jnp.int32, sharding=where.replicated)
+    compiled = chunk.lower(state, index).compile()
+
+    def step(state, c):
+        state, metrics = compiled(state, jax.device_put(jnp.int32(c), where.replicated))
+        return state, sharding.to_host(metrics, runs)
+
+    return ChunkDriver(state, step, lambda s: sharding.to_host(s, runs), lambda host: sharding.place(host, where))
+
+
+def train_in_chunks(program, keys, hparams=None, on_chunk=None, devices: Optional[int] = None):
     """Run ``program`` for a batch of keys as the CLI does: vmapped init, then one compiled chunk at a time.
 
     Returns ``(final RunnerState, metrics stacked as (runs, chunks, ...), seconds spent before the
     first chunk ran (compilation and init))``.  ``on_chunk(index, metrics)`` is called after each chunk.
-    This is the CLI's path; it reports progress between chunks without host callbacks.
+    This is the CLI's path; it reports progress between chunks without host callbacks.  With
+    ``devices`` the run axis is sharded (see ``start_chunks``) and the final state comes back as
+    NumPy without the padding.
     """
     start = time.perf_counter()
-    init = jax.jit(jax.vmap(program.init))
-    state = init(keys) if hparams is None else init(keys, hparams)
-    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
-    compiled = chunk.lower(state, 0).compile()
+    driver = start_chunks(program, keys, hparams, devices)
+    state = driver.state
     startup = time.perf_counter() - start
     rows = []
     for c in range(program.num_chunks):
-        state, metrics = compiled(state, c)
-        rows.append(jax.device_get(metrics))
+        state, metrics = driver.step(state, c)
+        rows.append(metrics)
         if on_chunk is not None:
             on_chunk(c, rows[-1])
     jax.block_until_ready(state)
+    if devices is not None:
+        state = driver.to_host(state)
     return state, jax.tree.map(lambda *xs: np.stack(xs, axis=1), *rows), startup
 
 
 def run(config: config_lib.TrainConfig, seeds: Sequence[int], out_dir: Optional[str] = None,
-        overwrite: bool = False, show_progress: bool = True, command: str = "") -> RunResult:
-    """Train ``len(seeds)`` runs of ``config`` together; write outputs if ``out_dir`` is given."""
+        overwrite: bool = False, show_progress: bool = True, command: str = "",
+        devices: Optional[int] = None) -> RunResult:
+    """Train ``len(seeds)`` runs of ``config`` together; write outputs if ``out_dir`` is given
+    (by process 0 only).  ``devices``: split the seeds over that many devices."""
     seeds = list(seeds)
     if not seeds:
         raise ValueError("at least one seed is needed")
     program = make_train(config)  # validates the config
+    if not sharding.is_writer():
+        out_dir = None
     tmp = prepare_output_dir(out_dir, overwrite) if out_dir else None
     try:
-        result = _run(program, config, seeds, tmp, show_progress, command)
+        result = _run(program, config, seeds, tmp, show_progress, command, devices)
         if tmp:
             _finalise_output(tmp, out_dir)
         return result._replace(out_dir=os.path.abspath(out_dir) if out_dir else None)
@@ -110,7 +163,7 @@ def run(config: config_lib.TrainConfig, seeds: Sequence[int], out_dir: Optional[
         raise
 
 
-def _run(program, config, seeds, out, show_progress, command) -> RunResult:
+def _run(program, config, seeds, out, show_progress, command, devices=None) -> RunResult:
     from tqdm import tqdm
 
     keys = seed_keys(seeds)
@@ -124,7 +177,7 @@ def _run(program, config, seeds, out, show_progress, command) -> RunResult:
         bar.set_postfix_str("sse " + " ".join(f"{v:.3g}" for v in sse))
 
     with bar:
-        state, stacked, compile_time = train_in_chunks(program, keys, on_chunk=on_chunk)
+        state, stacked, compile_time = train_in_chunks(program, keys, on_chunk=on_chunk, devices=devices)
     wall_time = time.perf_counter() - start
     arrays = results.to_numpy(stacked)
     eval_gains = [results.full_gains(g) for g in config.hyper.eval_advisers]
@@ -137,6 +190,7 @@ def _run(program, config, seeds, out, show_progress, command) -> RunResult:
             "seeds": seeds,
             "command": command,
             "device": str(jax.devices()[0].device_kind),
+            "devices": devices or 1,
             "platform": platform.platform(),
             "jax_version": jax.__version__,
             "wall_time_s": wall_time,

@@ -318,11 +318,12 @@ def gain_grid(kp, ki, kd):
 
 
 def make_gain_search(env, networks: nets.Networks, horizon: int, window: int, batch_size: int = 64,
-                     settle_band: float = 0.1):
+                     settle_band: float = 0.1, devices=None):
     """A jitted ``search(actor_params, kp, ki, kd, T) -> GainMetrics`` over a flat batch of gains.
 
     One program for any number of gain sets of one shape: the gains are traced, and
-    ``lax.map`` walks them ``batch_size`` at a time so memory stays bounded.
+    ``lax.map`` walks them ``batch_size`` at a time so memory stays bounded.  ``devices=N``
+    splits the gain sets over N devices (padded to a multiple of N, the padding dropped).
     """
     if window < 1 or window > horizon:
         raise ValueError(f"window must be in [1, horizon={horizon}], got {window}")
@@ -356,12 +357,28 @@ def make_gain_search(env, networks: nets.Networks, horizon: int, window: int, ba
         per_episode = jax.vmap(one_episode, in_axes=(None, None, 0))(actor_params, adviser, episodes)
         return GainMetrics(*[jnp.mean(m) for m in per_episode])
 
-    @jax.jit
-    def search(actor_params, kp, ki, kd, T):
-        gains = tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T))
+    def walk(actor_params, gains):
         return jax.lax.map(lambda g: one_gain(actor_params, g), gains, batch_size=batch_size)
 
-    return search
+    @jax.jit
+    def search(actor_params, kp, ki, kd, T):
+        return walk(actor_params, tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T)))
+
+    if devices is None:
+        return search
+    from aac_jax import sharding
+
+    per_device = jax.jit(jax.vmap(walk, in_axes=(None, 0)))
+
+    def sharded_search(actor_params, kp, ki, kd, T):
+        count = int(np.asarray(kp).shape[0])
+        where = sharding.placement(count, devices)
+        gains = tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T))
+        split = tuple(sharding.pad(g, where.padded).reshape(devices, -1) for g in gains)
+        out = per_device(jax.device_put(actor_params, where.replicated), jax.device_put(split, where.sharding))
+        return jax.tree.map(lambda x: np.asarray(sharding.to_host(x)).reshape(-1)[:count], out)
+
+    return sharded_search
 
 
 class SearchResult(NamedTuple):

@@ -28,7 +28,7 @@ import time
 import jax
 import numpy as np
 
-from aac_jax import checkpoint, results, sweep_report, sweep_state
+from aac_jax import checkpoint, results, runner, sharding, sweep_report, sweep_state
 from aac_jax import config as config_lib
 from aac_jax import sweep as sweep_lib
 from aac_jax.runner import _finalise_output
@@ -115,17 +115,34 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
 
 
 def run_sweep(spec: sweep_lib.SweepSpec, out_dir: str, overwrite: bool = False, show_progress: bool = True,
-              command: str = "", resume: bool = False, checkpoint_every: int = 10) -> dict:
-    """Run (or, with ``resume``, continue) a sweep; progress checkpoints every ``checkpoint_every`` episodes."""
-    from tqdm import tqdm
+              command: str = "", resume: bool = False, checkpoint_every: int = 10, devices=None) -> dict:
+    """Run (or, with ``resume``, continue) a sweep; progress checkpoints every ``checkpoint_every`` episodes.
 
+    ``devices=N`` splits the cells of each env over N devices (of every host); only process 0
+    writes ``out_dir``, the others work in a scratch folder that is removed.
+    """
     if checkpoint_every < 1:
         raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
+    if not sharding.is_writer():
+        import tempfile
+        scratch = tempfile.mkdtemp(prefix="aac-jax-sweep-")
+        try:
+            return _run_sweep(spec, os.path.join(scratch, "out"), True, False, command, False, checkpoint_every,
+                              devices)
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)
+    return _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpoint_every, devices)
+
+
+def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpoint_every, devices) -> dict:
+    from tqdm import tqdm
+
     cells = sweep_lib.cells(spec)
     configs = {env: sweep_lib.program_config(spec, env) for env in spec.envs}
     programs = {env: make_train(configs[env]) for env in spec.envs}
     limit = memory_limit()
-    needs = {env: check_fits(spec, env, programs[env], len(cells), limit) for env in spec.envs}
+    per_device = -(-len(cells) // (devices or 1))
+    needs = {env: check_fits(spec, env, programs[env], per_device, limit) for env in spec.envs}
     tmp = _prepare(spec, configs, out_dir, overwrite, resume)
     start = time.perf_counter()
     total = sum(configs[e].total_steps for e in spec.envs) * len(cells)
@@ -137,7 +154,8 @@ def run_sweep(spec: sweep_lib.SweepSpec, out_dir: str, overwrite: bool = False, 
             if os.path.isfile(os.path.join(env_dir, "timing.json")):  # finished before an interruption
                 bar.update(configs[env].total_steps * len(cells))
                 continue
-            _train_env(spec, env, configs[env], programs[env], cells, env_dir, needs[env], bar, checkpoint_every)
+            _train_env(spec, env, configs[env], programs[env], cells, env_dir, needs[env], bar, checkpoint_every,
+                       devices)
     per_env = {}
     for env in spec.envs:
         with open(os.path.join(tmp, env, "timing.json")) as f:
@@ -151,6 +169,7 @@ def run_sweep(spec: sweep_lib.SweepSpec, out_dir: str, overwrite: bool = False, 
         "jax_version": jax.__version__,
         "wall_time_s": time.perf_counter() - start,
         "resumed": bool(resume),
+        "devices": devices or 1,
         "per_env": per_env,
     }
     with open(os.path.join(tmp, "config.json"), "w") as f:
@@ -161,32 +180,32 @@ def run_sweep(spec: sweep_lib.SweepSpec, out_dir: str, overwrite: bool = False, 
     return meta
 
 
-def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint_every):
+def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint_every, devices=None):
     """Train every cell of one env, from its newest progress checkpoint if there is one."""
     keys, hparams = sweep_lib.batch(spec, config)
     t_env = time.perf_counter()
-    init = jax.jit(jax.vmap(program.init))
-    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
     bar.set_postfix_str(f"{env}: compiling")
-    state = init(keys, hparams)
-    compiled = chunk.lower(state, 0).compile()
+    driver = runner.start_chunks(program, keys, hparams, devices)
+    state = driver.state
     compile_time = time.perf_counter() - t_env
     rows, first = [], 0
     done = sweep_state.latest(env_dir)
     if done is not None:
-        row_template = jax.eval_shape(chunk, state, 0)[1]
-        state, rows = sweep_state.restore(env_dir, done, state, row_template)
+        host_state = driver.to_host(state)
+        chunk_shape = jax.eval_shape(jax.vmap(program.run_chunk, in_axes=(0, None)), host_state, 0)[1]
+        host_state, rows = sweep_state.restore(env_dir, done, host_state, chunk_shape)
+        state = driver.adopt(host_state)
         first = done + 1
         bar.update(first * config.eval_interval * len(cells))
     for c in range(first, program.num_chunks):
-        state, metrics = compiled(state, c)
-        rows.append(jax.device_get(metrics))
+        state, metrics = driver.step(state, c)
+        rows.append(metrics)
         bar.update(config.eval_interval * len(cells))
         sse = np.mean(metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str(f"{env} ep {c + 1}: sse " + " ".join(f"{v:.3g}" for v in sse))
         if (c + 1) % checkpoint_every == 0 and c + 1 < program.num_chunks:
-            sweep_state.save(env_dir, c, state, rows)
-    jax.block_until_ready(state)
+            sweep_state.save(env_dir, c, driver.to_host(state), rows)
+    state = driver.to_host(state)
     stacked = jax.tree.map(lambda *xs: np.stack(xs, axis=1), *rows)
     arrays = results.to_numpy(stacked)
     _write_env(env_dir, config, program, cells, state, arrays)

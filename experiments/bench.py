@@ -38,6 +38,7 @@ import numpy as np
 
 from aac_jax import TrainConfig, Hyperparameters, make_train, traced_hparams, stack_hparams
 from aac_jax import envs as envs_lib
+from aac_jax import runner, sharding
 from aac_jax.train import ChunkMetrics
 
 BRAX_H100_ENV_STEPS_PER_S = 841.0  # REFERENCE.md section 6, for the record; the live figure is measured below
@@ -90,7 +91,9 @@ def kernel_count(compiled) -> dict:
             "conditionals": count("conditional"), "hlo_lines": text.count("\n")}
 
 
-def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1) -> dict:
+def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1, devices=None, driver: bool = False) -> dict:
+    """Ours at ``seeds`` seeds.  ``driver``: through ``runner.start_chunks`` as the CLI runs it
+    (metrics fetched every chunk), unsharded (``devices=None``) or over ``devices`` devices."""
     base = TrainConfig(total_steps=52_000, scan_unroll=unroll, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
     buffer_size, reduced = fitting_buffer(base, seeds, limit)
     if buffer_size <= 2000:
@@ -100,17 +103,21 @@ def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1) -> dict:
     program = make_train(config)
     keys = jax.random.split(jax.random.PRNGKey(0), seeds)
     t0 = time.perf_counter()
-    state = jax.jit(jax.vmap(program.init))(keys)
-    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
-    compiled = chunk.lower(state, 0).compile()
+    if driver or devices is not None:
+        chunks = runner.start_chunks(program, keys, devices=devices)
+        state, step, kernels = chunks.state, chunks.step, None
+    else:
+        state = jax.jit(jax.vmap(program.init))(keys)
+        chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
+        step = chunk.lower(state, 0).compile()
+        kernels = kernel_count(step)
     compile_s = time.perf_counter() - t0
-    kernels = kernel_count(compiled)
-    state, _ = compiled(state, 0)  # learning starts at the end of chunk 0
+    state, _ = step(state, 0)  # learning starts at the end of chunk 0
     jax.block_until_ready(state)
     times = []
     for c in range(program.num_chunks - timed_chunks, program.num_chunks):
         t = time.perf_counter()
-        state, metrics = compiled(state, c)
+        state, metrics = step(state, c)
         jax.block_until_ready(state)
         times.append(time.perf_counter() - t)
     per_chunk = float(np.median(times))
@@ -118,6 +125,8 @@ def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1) -> dict:
     peak = _memory_stats().get("peak_bytes_in_use")
     return {
         "seeds": seeds,
+        "path": "unsharded" if devices is None and not driver else
+                ("driver, unsharded" if devices is None else f"driver, sharded over {devices} device(s)"),
         "scan_unroll": unroll,
         "hlo": kernels,
         "buffer_size_per_seed": buffer_size,
@@ -283,8 +292,15 @@ def main(argv=None):
     parser.add_argument("--tag", default="", help="a label stored in the JSON (e.g. the XLA flags tried)")
     parser.add_argument("--memory-limit-gib", type=float, default=None,
                         help="device memory to plan buffers for (default: what the device reports)")
+    parser.add_argument("--devices", default=None,
+                        help="all|N: also time each seed count sharded over N devices, beside the unsharded "
+                             "path through the same driver (the sharding's no-slowdown check)")
     parser.add_argument("--out", default="results/bench_gpu.json")
     args = parser.parse_args(argv)
+    try:
+        devices = sharding.parse_devices(args.devices)
+    except ValueError as err:
+        parser.error(str(err))
     if any(s < 1 for s in args.seeds) or args.chunks < 1 or args.chunks > 50:
         parser.error("--seeds must be positive and --chunks in 1..50")
     info = device_info()
@@ -307,6 +323,16 @@ def main(argv=None):
         result["brax"] = row
         print(f"brax sac, 1 env: {row['env_steps_per_s']:.0f} env steps/s ({row['wall_s']:.1f} s in all)", flush=True)
         save()
+    if devices is not None:
+        result["sharding"] = []
+        for n in args.seeds:
+            for d in (None, devices):
+                row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, devices=d, driver=True)
+                result["sharding"].append(row)
+                if "skipped" not in row:
+                    print(f"{n:>5} seeds, {row['path']}: compile {row['compile_s']:.1f} s, "
+                          f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed", flush=True)
+                save()
     for n in args.seeds:
         row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll)
         result["ours"].append(row)

@@ -161,3 +161,13 @@ def trained_run(tmp_path_factory):
         pytest.fail("aac-jax train did not finish in 240 s, 3 times (the XLA:CPU hang)")
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out, proc
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory, cli):
+    """experiments/smoke.toml swept once by the CLI (one device): ``(out_dir, process)``."""
+    out = tmp_path_factory.mktemp("sweep") / "smoke"
+    specs = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments")
+    proc = cli("sweep", os.path.join(specs, "smoke"), "--out", str(out), "--no-progress", timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return out, proc

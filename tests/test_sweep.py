@@ -40,14 +40,6 @@ def test_bad_spec_is_refused_with_its_reason(tmp_path, text, message):
         sweep.load_spec(str(path))
 
 
-@pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory, cli):
-    out = tmp_path_factory.mktemp("sweep") / "smoke"
-    proc = cli("sweep", os.path.join(SPECS, "smoke"), "--out", str(out), "--no-progress", timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return out, proc
-
-
 def test_smoke_sweep_writes_everything(smoke_run):
     out, proc = smoke_run
     for name in ("config.json", "RESULTS.md", "results.json", "curves.png", "pid_response.png", "fake_goals.png",

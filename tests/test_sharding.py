@@ -1,0 +1,160 @@
+"""The run axis sharded over 4 simulated CPU devices (a subprocess with
+--xla_force_host_platform_device_count=4) gives the results of one device."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+TESTS = os.path.dirname(os.path.abspath(__file__))
+SPECS = os.path.join(TESTS, "..", "experiments")
+
+SCRIPT = r"""
+import json, pickle, sys
+import jax, numpy as np
+import aac_jax
+from aac_jax import runner, sharding
+from aac_jax.config import TrainConfig, Hyperparameters
+from aac_jax.train import make_train
+assert jax.device_count() == 4, jax.devices()
+config = TrainConfig(total_steps=400, eval_interval=200, eval_horizon=40, steady_state_window=10, learning_starts=100,
+                     buffer_size=2000, hidden_sizes=(16, 16), batch_size=16, env_overrides=(("max_steps", 100),),
+                     hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))))
+program = make_train(config)
+out = {}
+for seeds, devices in ((4, None), (4, 4), (5, None), (5, 4)):
+    keys = runner.seed_keys(range(1, seeds + 1))
+    state, metrics, _ = runner.train_in_chunks(program, keys, devices=devices)
+    state, metrics = jax.device_get((state, metrics))
+    out[f"{seeds}-{devices}"] = (jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(metrics))
+with open(sys.argv[1], "wb") as f:
+    pickle.dump(out, f)
+print("sharded-ok")
+"""
+
+
+def _env(devices=4):
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + f" --xla_force_host_platform_device_count={devices}").strip()
+    return env
+
+
+def _run(args, env, timeout=600):
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def sharded(tmp_path_factory):
+    import pickle
+    path = tmp_path_factory.mktemp("sharded") / "out.pkl"
+    for _ in range(3):  # a fresh process, should XLA:CPU never finish (see conftest.run_with_deadline)
+        try:
+            proc = _run(["-c", SCRIPT, str(path)], _env(), timeout=300)
+            break
+        except subprocess.TimeoutExpired:
+            continue
+    else:
+        pytest.fail("the sharded training did not finish in 300 s, 3 times")
+    assert proc.returncode == 0 and "sharded-ok" in proc.stdout, proc.stderr[-3000:]
+    with open(path, "rb") as f:
+        return pickle.load(f)
+
+
+def _assert_same(a, b):
+    """Equal to float32 rounding.  Not bit for bit: XLA:CPU picks its matmul kernels by the
+    per-device batch (4 runs on one device, 1 on each of four), so sums round differently."""
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        x, y = np.asarray(x), np.asarray(y)
+        assert x.shape == y.shape
+        if x.dtype.kind in "biu":
+            np.testing.assert_array_equal(x, y)
+        else:
+            np.testing.assert_allclose(x, y, rtol=1e-3, atol=1e-5)
+
+
+def test_four_devices_give_the_results_of_one(sharded):
+    params_1, metrics_1 = sharded["4-None"]
+    params_4, metrics_4 = sharded["4-4"]
+    _assert_same(params_1, params_4)
+    _assert_same(metrics_1, metrics_4)
+    assert not np.allclose(params_1[0][0], params_1[0][1])  # the seeds did differ
+
+
+def test_five_runs_on_four_devices_are_padded_and_trimmed(sharded):
+    params_1, metrics_1 = sharded["5-None"]
+    params_4, metrics_4 = sharded["5-4"]
+    assert all(np.asarray(x).shape[0] == 5 for x in params_4 + metrics_4)
+    _assert_same(params_1, params_4)
+    _assert_same(metrics_1, metrics_4)
+    # the first four seeds match the four-seed run: runs are independent of their batch
+    _assert_same([x[:4] for x in params_4], sharded["4-4"][0])
+
+
+def test_checkpoint_from_four_devices_restores_on_one_and_too_many_devices_are_refused(tmp_path, tiny_args):
+    run = tmp_path / "run"
+    proc = _run(["-m", "aac_jax.cli", "train", "--seeds", "3", "--devices", "all", "--out", str(run), *tiny_args],
+                _env(), timeout=400)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.load(open(run / "config.json"))["devices"] == 4
+    proc = _run(["-m", "aac_jax.cli", "eval", "--run", str(run), "--eval-adviser", "1.3,0.1,0.1"], dict(os.environ))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "train run" in proc.stdout and "3" in proc.stdout
+    proc = _run(["-m", "aac_jax.cli", "train", "--devices", "9", "--out", str(tmp_path / "nine"), *tiny_args],
+                _env(), timeout=120)
+    assert proc.returncode == 2 and "only 4 device" in proc.stderr, proc.stderr[-2000:]
+    assert not (tmp_path / "nine").exists()
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "two", "1.5", ""])
+def test_bad_devices_values(value):
+    from aac_jax import sharding
+    with pytest.raises(ValueError, match="'all' or a positive integer"):
+        sharding.parse_devices(value)
+
+
+def test_devices_all_and_a_count():
+    import jax
+    from aac_jax import sharding
+    assert sharding.parse_devices(None) is None
+    assert sharding.parse_devices("all") == jax.device_count()
+    assert sharding.parse_devices("1") == 1
+
+
+def test_sharded_sweep_matches_the_unsharded_one(smoke_run, tmp_path):
+    """8 cells on 3 devices (padded to 9), in a 4-device process, against the 1-device smoke sweep."""
+    out = tmp_path / "smoke"
+    proc = _run(["-m", "aac_jax.cli", "sweep", os.path.join(SPECS, "smoke"), "--out", str(out), "--no-progress",
+                 "--devices", "3"], _env(), timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    sharded = json.load(open(out / "results.json"))["rows"]
+    single = json.load(open(smoke_run[0] / "results.json"))["rows"]
+    assert len(sharded) == len(single)
+    for a, b in zip(sharded, single):
+        assert {k: v for k, v in a.items() if not isinstance(v, (dict, float))} == \
+            {k: v for k, v in b.items() if not isinstance(v, (dict, float))}
+        for key in (k for k, v in a.items() if isinstance(v, float)):
+            assert a[key] == pytest.approx(b[key], rel=1e-4, abs=1e-6), key
+        for key in ("steady_state_error", "final_error", "success_rate", "episode_return"):
+            # float32 rounding only (see _assert_same): about 1e-6 relative
+            np.testing.assert_allclose(a[key]["per_seed"], b[key]["per_seed"], rtol=1e-4, atol=1e-6)
+    assert json.load(open(out / "config.json"))["devices"] == 3
+
+
+def test_sharded_gain_search_matches(tmp_path, trained_run):
+    import shutil
+    run = tmp_path / "run"
+    shutil.copytree(trained_run[0], run)
+    grid = ["--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0.1", "--horizon", "40"]
+    one = _run(["-m", "aac_jax.cli", "tune", "--run", str(run), *grid, "--json", str(tmp_path / "one.json")],
+               dict(os.environ))
+    assert one.returncode == 0, one.stderr[-3000:]
+    four = _run(["-m", "aac_jax.cli", "tune", "--run", str(run), *grid, "--devices", "4",
+                 "--json", str(tmp_path / "four.json")], _env())
+    assert four.returncode == 0, four.stderr[-3000:]
+    a, b = json.load(open(tmp_path / "one.json")), json.load(open(tmp_path / "four.json"))
+    assert len(b["kp"]) == 3 * 3 + 1
+    for key in a["metrics"]:
+        np.testing.assert_allclose(a["metrics"][key], b["metrics"][key], rtol=1e-5, atol=1e-7)
