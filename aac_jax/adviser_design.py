@@ -36,17 +36,21 @@ def load_actor(run_dir: str, cell: int):
 
 
 def identify_run(run_dir: str, cell: int = 0, seed: int = 0, episodes: int = 16, steps: int = 300,
-                 amplitude: float = 0.3, hold: int = 5, skip: int = 60, save: bool = True):
-    """Identify the error model of one trained actor; saves ``stability.json`` beside its checkpoint."""
+                 amplitude: float = 0.3, hold: int = 5, skip: int = 60, dims=None, min_r2: float = 0.5):
+    """Identify the error model of one trained actor and save it as ``stability.json`` beside its
+    checkpoint, with the dimensions judged (checked first) and the fit threshold.
+
+    Returns ``(program, run, actor params, model, judged dims)``.
+    """
     program, run, params = load_actor(run_dir, cell)
+    dims = st.judged_dims(program.env.goal_size, dims)
     model = st.identify(st.trained_policy(program.networks, params), program.env, jax.random.PRNGKey(seed),
                         episodes=episodes, steps=steps, amplitude=amplitude, hold=hold, skip=skip)
-    if save:
-        st.save_model(os.path.join(run_dir, st.MODEL_FILE), model,
-                      {"cell": cell, "run": run, "env": program.config.env,
-                       "probe": {"seed": seed, "episodes": episodes, "steps": steps, "amplitude": amplitude,
-                                 "hold": hold, "skip": skip}})
-    return program, run, params, model
+    st.save_model(os.path.join(run_dir, st.MODEL_FILE), model,
+                  {"cell": cell, "run": run, "env": program.config.env, "dims": dims, "min_r2": min_r2,
+                   "probe": {"seed": seed, "episodes": episodes, "steps": steps, "amplitude": amplitude,
+                             "hold": hold, "skip": skip}})
+    return program, run, params, model, dims
 
 
 def format_model(model: st.ErrorModel, dims, min_r2: float) -> str:
@@ -96,7 +100,7 @@ def tune_run(run_dir: str, kp, ki, kd, T: float = 0.1, cell: int = 0, dims=None,
             # the dimensions and fit threshold chosen with aac-jax stability, unless given here
             dims = saved.get("dims") if dims is None else dims
     if model is None:
-        program, _, params, model = identify_run(run_dir, cell, seed=seed)
+        program, _, params, model, _ = identify_run(run_dir, cell, seed=seed, dims=dims, min_r2=min_r2)
     else:
         program, _, params = load_actor(run_dir, cell)
     config = program.config
@@ -107,7 +111,7 @@ def tune_run(run_dir: str, kp, ki, kd, T: float = 0.1, cell: int = 0, dims=None,
     gkp, gki, gkd = (np.append(g, p) for g, p in zip((gkp, gki, gkd), PAPER_EVAL_GAINS))
     search = st.make_gain_search(program.env, program.networks, horizon, window, batch_size, devices=devices)
     result = st.search_gains(search, params, model, gkp, gki, gkd, T, min_r2, dims)
-    return result, model, size, program, st._dims(model, dims)
+    return result, model, size, program, st.judged_dims(len(model.a0), dims)
 
 
 def heatmap(path: str, result: st.SearchResult, size: int, kp, ki, kd, model: st.ErrorModel, dims,
@@ -120,8 +124,7 @@ def heatmap(path: str, result: st.SearchResult, size: int, kp, ki, kd, model: st
 
     kp, ki, kd = (np.asarray(v, np.float64) for v in (kp, ki, kd))
     best = result.best()
-    best_kd = result.kd[best] if best < size else kd[int(np.argmin(np.abs(kd - result.kd[best])))]
-    k = int(np.argmin(np.abs(kd - best_kd)))
+    k = int(np.argmin(np.abs(kd - result.kd[best])))  # the grid's Kd nearest the best gains' (the paper's too)
     sse = result.metrics["steady_state_error"][:size].reshape(len(kp), len(ki), len(kd))[:, :, k]
     fig, ax = plt.subplots(figsize=(7, 5.2))
     finite = sse[np.isfinite(sse) & (sse > 0)]

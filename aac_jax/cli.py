@@ -330,13 +330,10 @@ def cmd_stability(args) -> int:
 
     if not 0 <= args.skip <= args.steps - 3:
         raise ValueError(f"--skip must be in [0, --steps - 3 = {args.steps - 3}], got {args.skip}")
-    program, run, _, model = design.identify_run(args.run, args.cell, args.seed, args.episodes, args.steps,
-                                                 args.amplitude, args.hold, args.skip, save=False)
-    dims = stability._dims(model, _dims_arg(args.dims))
-    path = stability.save_model(os.path.join(args.run, stability.MODEL_FILE), model, {
-        "cell": args.cell, "run": run, "env": program.config.env, "dims": dims, "min_r2": args.min_r2,
-        "probe": {"seed": args.seed, "episodes": args.episodes, "steps": args.steps, "amplitude": args.amplitude,
-                  "hold": args.hold, "skip": args.skip}})
+    program, run, _, model, dims = design.identify_run(args.run, args.cell, args.seed, args.episodes, args.steps,
+                                                       args.amplitude, args.hold, args.skip, _dims_arg(args.dims),
+                                                       args.min_r2)
+    path = os.path.join(args.run, stability.MODEL_FILE)
     print(f"{program.config.env}, run {args.cell} ({run}): identified error model "
           f"e'' = a0 e + a1 e' + B eps + d\n")
     print(design.format_model(model, dims, args.min_r2))

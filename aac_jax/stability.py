@@ -224,8 +224,8 @@ def trained_policy(networks: nets.Networks, actor_params):
     return lambda x: nets.deterministic_action(networks, actor_params, x)
 
 
-def _dims(model: ErrorModel, dims) -> list[int]:
-    n = len(model.a0)
+def judged_dims(n: int, dims) -> list[int]:
+    """The goal dimensions a verdict covers: ``dims`` checked against ``n`` (default all)."""
     dims = list(range(n)) if dims is None else [int(d) for d in dims]
     if not dims or any(d < 0 or d >= n for d in dims):
         raise ValueError(f"dims must be goal dimensions in [0, {n}), got {dims}")
@@ -239,7 +239,7 @@ def model_verdict(model: ErrorModel, kp, ki, kd, min_r2: float = 0.5, dims=None)
     ``dims`` (default all) wins; 'no verdict' when one of them was fitted with R^2 below
     ``min_r2``), and ``per_dim`` is a RouthResult with a trailing axis over every dimension.
     """
-    dims = _dims(model, dims)
+    dims = judged_dims(len(model.a0), dims)
     kp, ki, kd = (np.asarray(v, np.float64)[..., None] for v in (kp, ki, kd))
     per_dim = routh_hurwitz(kp, ki, kd, model.a0, model.a1, np.diag(model.B))
     rank = {STABLE: 0, MARGINAL: 1, UNSTABLE: 2}
@@ -283,7 +283,7 @@ def load_model(path: str) -> ErrorModel:
 
 def unstable_warnings(model: ErrorModel, gains: list, min_r2: float = 0.5, dims=None) -> list[str]:
     """A warning line for every adviser (Kp, Ki, Kd[, T]) that ``model`` predicts unstable or marginal."""
-    dims = _dims(model, dims)
+    dims = judged_dims(len(model.a0), dims)
     lines = []
     for g in gains:
         kp, ki, kd = g[:3]
