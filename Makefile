@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export PYTHONUNBUFFERED := 1
 
-.PHONY: help install test demo paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs clean
+.PHONY: help install test demo paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
@@ -17,6 +17,7 @@ help:
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
 	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
+	@echo "make fly-report fly RUN (default runs/paper/quadcopter) over MAVLink vs the pure sim (results/deploy)"
 	@echo "make install    create .venv and install aac-jax with its dev extra"
 
 $(STAMP): pyproject.toml
@@ -61,6 +62,11 @@ bench-envs: $(STAMP)
 
 short-runs: $(STAMP)
 	$(PY) experiments/short_runs.py --out results/short_runs.json
+
+RUN ?= runs/paper/quadcopter
+CELL ?= 17
+fly-report: $(STAMP)
+	$(PY) experiments/fly_report.py --run $(RUN) --cell $(CELL) --out results/deploy
 
 clean:
 	rm -rf runs/demo .pytest_cache

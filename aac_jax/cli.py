@@ -55,6 +55,13 @@ def _gains(text: str):
         raise argparse.ArgumentTypeError(str(err)) from None
 
 
+def _positive_float(text: str) -> float:
+    value = _finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {value:g}")
+    return value
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -211,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--json", default=None, help="also write every gain set's metrics to this JSON file")
     tune.add_argument("--devices", default=None, metavar="all|N",
                       help="split the gain sets over all or N devices; default: one device, unsharded")
+
+    from aac_jax.deploy import commands as deploy_commands
+    deploy_commands.add_parsers(sub, _gains, _positive_float)
 
     envs = sub.add_parser("envs", help="list environments and their spaces")
     envs.add_argument("--json", action="store_true", help="print JSON")
@@ -458,6 +468,9 @@ def main(argv=None) -> int:
             return cmd_stability(args)
         if args.command == "tune":
             return cmd_tune(args)
+        if args.command in ("fly", "sim-vehicle"):
+            from aac_jax.deploy import commands as deploy_commands
+            return (deploy_commands.cmd_fly if args.command == "fly" else deploy_commands.cmd_sim_vehicle)(args)
     except (ValueError, RuntimeError) as err:  # bad input: one clear line, nothing written
         print(f"aac-jax: error: {err}", file=sys.stderr)
         return 2

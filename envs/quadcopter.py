@@ -385,23 +385,52 @@ class Quadcopter(GoalEnv):
 
     def controller(self, phys: QuadPhysics, action):
         """Motor voltages from the policy's action in [-1, 1] (attitude P, rate P, vz P, mixer)."""
-        c, k = self.config, self.constants
+        c = self.config
         a = jnp.clip(action, -1.0, 1.0)
-        vz_sp = c.vz_limit * a[0]
-        pitch_sp, roll_sp, yaw_sp = c.angle_limit * a[1], c.angle_limit * a[2], c.angle_limit * a[3]
-        rotation = _rotation(phys.data.qpos[3:7])
-        pitch, roll, yaw = attitude(rotation)
+        return self.attitude_controller(phys, c.angle_limit * a[1], c.angle_limit * a[2], c.angle_limit * a[3],
+                                        self.collective(phys, c.vz_limit * a[0]))
+
+    def collective(self, phys: QuadPhysics, vz_setpoint):
+        """The collective voltage of the vertical-speed P law, ``vz_gain (vz_sp - body vz) + hover``."""
+        body_vz = (_rotation(phys.data.qpos[3:7]).T @ phys.data.qvel[:3])[2]
+        return self.config.vz_gain * (vz_setpoint - body_vz) + self.constants.hover_voltage
+
+    def attitude_controller(self, phys: QuadPhysics, pitch_sp, roll_sp, yaw_sp, collective,
+                            standard_mixer: bool = False):
+        """Motor voltages that steer to an attitude (sim frame, rad) at a collective voltage:
+        attitude P, rate P and the mixer. The deploy vehicle drives it with MAVLink setpoints.
+
+        ``standard_mixer`` (static) swaps the stated mixer (module docstring) for the X mixer
+        whose columns are the roll, pitch and yaw torque patterns of these rotors, as PX4's
+        own attitude control has; the policy was trained with the stated one.
+        """
+        c = self.config
+        pitch, roll, yaw = attitude(_rotation(phys.data.qpos[3:7]))
         yaw_error = jnp.mod(yaw_sp - yaw + jnp.pi, 2 * jnp.pi) - jnp.pi
         errors = jnp.stack([roll_sp - roll, pitch_sp - pitch, yaw_error])
         limits = jnp.asarray(c.rate_limits)
         rate_sp = jnp.clip(jnp.asarray(c.attitude_gains) * errors, -limits, limits)
         p, q, r = jnp.asarray(c.rate_gains) * (rate_sp - phys.data.qvel[3:6])
-        body_vz = (rotation.T @ phys.data.qvel[:3])[2]
-        collective = c.vz_gain * (vz_sp - body_vz) + k.hover_voltage
         l = c.mixer_arm  # noqa: E741
-        volts = jnp.stack([collective + l * (p + q - r), collective + l * (p - q + r),
-                           collective - l * (p - q - r), collective - l * (p + q + r)])
+        if standard_mixer:  # rotors 1: +x+y, 2: -x+y, 3: -x-y, 4: +x-y; yaw from the motor torques
+            volts = jnp.stack([collective + l * (p - q - r), collective + l * (p + q + r),
+                               collective + l * (-p + q - r), collective + l * (-p - q + r)])
+        else:
+            volts = jnp.stack([collective + l * (p + q - r), collective + l * (p - q + r),
+                               collective - l * (p - q - r), collective - l * (p + q + r)])
         return jnp.clip(volts, *c.voltage_limits)
+
+    def run_internal(self, phys: QuadPhysics, voltage, steps: int) -> QuadPhysics:
+        """Hold ``voltage`` for ``steps`` internal steps (``steps`` static)."""
+        return self._run(phys, voltage, steps)
+
+    def physics_at_rest(self) -> QuadPhysics:
+        """Level, still, rotors stopped, at the origin: where a flight starts."""
+        return self._physics(jnp.zeros((3,)), jnp.zeros((3,)))
+
+    def start_episode(self, phys: QuadPhysics, goal, adviser=None):
+        """An episode State from a given physics state and goal (adviser memory zeroed)."""
+        return self._start(phys, jnp.asarray(goal, jnp.float32), adviser)
 
     # GoalEnv hooks
     def _sample(self, key):

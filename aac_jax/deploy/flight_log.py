@@ -1,0 +1,90 @@
+"""The flight log: one CSV row per bridge tick, written as it flies (a crash keeps what was
+flown), a JSON summary at the end, and a plot."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+
+import numpy as np
+
+COLUMNS = (["t", "phase", "mode", "armed", "fresh", "hold", "clipped"]
+           + [f"v_ned_{a}" for a in "xyz"] + [f"euler_ned_{a}" for a in ("roll", "pitch", "yaw")]
+           + [f"gyro_frd_{a}" for a in "xyz"] + [f"accel_frd_{a}" for a in "xyz"]
+           + [f"obs_{i}" for i in range(12)] + [f"achieved_{a}" for a in "xyz"] + [f"goal_{a}" for a in "xyz"]
+           + [f"synthetic_{a}" for a in "xyz"] + [f"integral_{a}" for a in "xyz"] + [f"action_{i}" for i in range(4)]
+           + [f"q_{a}" for a in "wxyz"] + ["thrust"] + [f"v_sp_ned_{a}" for a in "xyz"])
+NAN3, NAN4 = [math.nan] * 3, [math.nan] * 4
+
+
+class FlightLog:
+    """Rows go to ``<out>/flight.csv`` as they come; ``close`` writes flight.json and flight.png."""
+
+    def __init__(self, out_dir: str):
+        if os.path.isdir(out_dir) and os.listdir(out_dir):
+            raise ValueError(f"flight log folder {out_dir!r} is not empty; pass another --out")
+        os.makedirs(out_dir, exist_ok=True)
+        self.out_dir = out_dir
+        self._file = open(os.path.join(out_dir, "flight.csv"), "w", newline="")
+        self._csv = csv.writer(self._file)
+        self._csv.writerow(COLUMNS)
+        self.rows = []
+
+    def write(self, **row) -> None:
+        values = []
+        for name in COLUMNS:
+            values.append(row.get(name, math.nan))
+        self._csv.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in values])
+        self._file.flush()
+        self.rows.append(values)
+
+    def close(self, summary: dict) -> None:
+        self._file.close()
+        with open(os.path.join(self.out_dir, "flight.json.tmp"), "w") as f:
+            json.dump(summary, f, indent=2)
+        os.replace(os.path.join(self.out_dir, "flight.json.tmp"), os.path.join(self.out_dir, "flight.json"))
+        if self.rows:
+            plot(self.out_dir, self.rows, summary)
+
+
+def column(rows, name) -> np.ndarray:
+    i = COLUMNS.index(name)
+    return np.array([r[i] for r in rows], dtype=float if name not in ("phase", "mode") else object)
+
+
+def plot(out_dir: str, rows, summary: dict) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = column(rows, "t")
+    phase = column(rows, "phase")
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    colours = ("tab:blue", "tab:orange", "tab:green")
+    for i, axis in enumerate("xyz"):
+        axes[0].plot(t, column(rows, f"v_ned_{axis}"), color=colours[i], label=f"v {'NED'[i]}")
+        axes[0].plot(t, -column(rows, f"goal_{axis}") if axis != "x" else column(rows, f"goal_{axis}"),
+                     color=colours[i], ls="--", lw=1)
+    axes[0].set_ylabel("velocity NED (m/s)\n(dashed: goal)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    error = np.linalg.norm(np.stack([column(rows, f"achieved_{a}") - column(rows, f"goal_{a}") for a in "xyz"]), axis=0)
+    axes[1].plot(t, error, color="k")
+    axes[1].set_ylabel("|v - goal| (m/s)")
+    axes[1].set_yscale("log")
+    for i in range(4):
+        axes[2].plot(t, column(rows, f"action_{i}"), label=("vz", "pitch", "roll", "yaw")[i])
+    axes[2].plot(t, column(rows, "thrust"), color="k", lw=1, label="thrust")
+    axes[2].set_ylabel("action / thrust")
+    axes[2].set_xlabel("time since the bridge started (s)")
+    axes[2].legend(loc="upper right", fontsize=8, ncol=5)
+    for ax in axes:
+        flight = t[phase == "flight"]
+        if flight.size:
+            ax.axvspan(flight[0], flight[-1], color="0.92", zorder=0)
+    sse = summary.get("steady_state_error")
+    fig.suptitle(f"{summary.get('mode', '')} flight, adviser {summary.get('adviser')}; steady-state |v - g| "
+                 f"{sse:.3g} m/s" if isinstance(sse, float) else "flight")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "flight.png"), dpi=110)
+    plt.close(fig)

@@ -1,0 +1,137 @@
+"""The MAVLink side shared by the bridge and the loopback vehicle: connections, signing,
+PX4's mode numbers, and a receive loop that never lets a bad packet through or crash it.
+
+MAVLink 2 is required (signing is a MAVLink 2 feature): ``MAVLINK20`` is set before
+pymavlink is imported, which is how pymavlink chooses its protocol version.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Optional
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+mavlink = mavutil.mavlink
+
+# PX4's custom main modes (px4_custom_mode.h) and the AUTO sub-modes used here.
+MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO, MAIN_ACRO, MAIN_OFFBOARD = 1, 2, 3, 4, 5, 6
+SUB_AUTO_TAKEOFF, SUB_AUTO_LOITER, SUB_AUTO_LAND = 2, 3, 6
+MODE_NAMES = {(MAIN_MANUAL, 0): "MANUAL", (MAIN_ALTCTL, 0): "ALTCTL", (MAIN_POSCTL, 0): "POSCTL",
+              (MAIN_AUTO, SUB_AUTO_TAKEOFF): "AUTO.TAKEOFF", (MAIN_AUTO, SUB_AUTO_LOITER): "AUTO.LOITER", (MAIN_AUTO, SUB_AUTO_LAND): "AUTO.LAND",
+              (MAIN_ACRO, 0): "ACRO", (MAIN_OFFBOARD, 0): "OFFBOARD"}
+
+VELOCITY_TYPE_MASK = 3527
+"""SET_POSITION_TARGET_LOCAL_NED: velocity only, yaw and yaw rate ignored."""
+ATTITUDE_TYPE_MASK = 7
+"""SET_ATTITUDE_TARGET: body rates ignored, attitude and thrust used."""
+FORCE_DISARM = 21196
+"""param2 of MAV_CMD_COMPONENT_ARM_DISARM that disarms in the air."""
+
+
+def pack_custom_mode(main: int, sub: int = 0) -> int:
+    """HEARTBEAT.custom_mode as PX4 packs it: main mode in bits 16-23, sub mode in 24-31."""
+    return (int(main) << 16) | (int(sub) << 24)
+
+
+def unpack_custom_mode(custom_mode: int) -> tuple[int, int]:
+    """(main, sub) of a packed HEARTBEAT.custom_mode."""
+    return (int(custom_mode) >> 16) & 0xFF, (int(custom_mode) >> 24) & 0xFF
+
+
+def mode_name(main: int, sub: int = 0) -> str:
+    return MODE_NAMES.get((main, sub if main == MAIN_AUTO else 0), f"main {main} sub {sub}")
+
+
+def read_signing_key(path: str) -> bytes:
+    """A 32-byte MAVLink 2 signing key from ``path``: 32 raw bytes, or 64 hex digits."""
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+    except OSError as err:
+        raise ValueError(f"cannot read the signing key {path!r}: {err.strerror}") from None
+    text = raw.strip()
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text.decode("ascii"))
+        except (ValueError, UnicodeDecodeError):
+            pass
+    if len(raw) == 32:
+        return raw
+    raise ValueError(f"the signing key {path!r} must hold 32 raw bytes or 64 hex digits, not {len(raw)} bytes")
+
+
+@dataclass
+class Counters:
+    """What a receive loop has seen that it did not act on."""
+
+    malformed: int = 0
+    """Packets that failed to parse: bad CRC, bad length, garbage, non-finite fields."""
+    rejected_unsigned: int = 0
+    """Packets refused because they were unsigned (or badly signed) while signing is on."""
+    ignored: int = 0
+    """Well-formed messages not for us or of a type this side does not use."""
+    handled: int = 0
+    """Messages acted on."""
+    by_reason: dict = field(default_factory=dict)
+
+    def bad(self, reason: str) -> None:
+        if "signature" in reason.lower():
+            self.rejected_unsigned += 1
+        else:
+            self.malformed += 1
+        key = reason.split(":")[0][:60]
+        self.by_reason[key] = self.by_reason.get(key, 0) + 1
+
+    def as_dict(self) -> dict:
+        return {"malformed": self.malformed, "rejected_unsigned": self.rejected_unsigned, "ignored": self.ignored,
+                "handled": self.handled, "by_reason": dict(self.by_reason)}
+
+
+def connect(url: str, source_system: int, source_component: int, signing_key: Optional[bytes],
+            counters: Counters):
+    """A pymavlink connection; with a key, every message it sends is signed and every
+    unsigned or wrongly signed message it receives is refused (and counted)."""
+    try:
+        conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component,
+                                          autoreconnect=True)
+    except Exception as err:  # pymavlink raises bare Exceptions and OSErrors for a bad address
+        raise ValueError(f"cannot open MAVLink connection {url!r}: {err}") from None
+    if signing_key is not None:
+        def refuse_unsigned(_mav, _msg_id):
+            return False
+        conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=refuse_unsigned)
+    return conn
+
+
+def receive(conn, counters: Counters):
+    """Every message waiting on ``conn``, well-formed ones only; bad packets are counted.
+
+    pymavlink's robust parser turns a bad packet into a BAD_DATA message, an invalid
+    signature included; anything it raises on is counted too, so a hostile or broken sender
+    cannot stop the loop.
+    """
+    messages = []
+    while True:
+        try:
+            msg = conn.recv_msg()
+        except Exception as err:  # noqa: BLE001 - a parser exception is a malformed packet, never a crash
+            counters.bad(f"parser error: {type(err).__name__}")
+            break
+        if msg is None:
+            break
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            counters.bad(getattr(msg, "reason", "bad data"))
+            continue
+        messages.append(msg)
+    if conn.mav.signing.secret_key is not None:
+        # pymavlink counts refusals itself; fold them into ours once
+        refused = conn.mav.signing.reject_count
+        counters.rejected_unsigned = max(counters.rejected_unsigned, refused)
+    return messages
+
+
+def send_heartbeat(conn, mav_type, autopilot, base_mode, custom_mode, system_status) -> None:
+    conn.mav.heartbeat_send(mav_type, autopilot, base_mode, custom_mode, system_status)

@@ -1,0 +1,437 @@
+"""``aac-jax sim-vehicle``: a loopback vehicle that speaks MAVLink as PX4 does, flown by the
+project's quadcopter model and its inner controller.
+
+No PX4 or ArduPilot simulator can be installed here (REFERENCE.md section 5), so the bridge
+is tested against this process over real UDP. What it copies from PX4:
+
+* HEARTBEAT at 1 Hz as ``MAV_TYPE_QUADROTOR`` / ``MAV_AUTOPILOT_PX4``, custom mode packed
+  (main mode in bits 16-23), armed flag in ``base_mode``;
+* telemetry at PX4's defaults for an onboard link (mavlink_main.cpp, MAVLINK_MODE_ONBOARD):
+  ATTITUDE 100 Hz, LOCAL_POSITION_NED 30 Hz, HIGHRES_IMU 50 Hz, EXTENDED_SYS_STATE 5 Hz;
+  ``MAV_CMD_SET_MESSAGE_INTERVAL`` changes them;
+* COMMAND_ACK for every COMMAND_LONG addressed to it;
+* OFFBOARD (``MAV_CMD_DO_SET_MODE``, param2 = 6) only after setpoints have streamed for more
+  than 1 s at more than 2 Hz (every gap under 0.5 s), else TEMPORARILY_REJECTED;
+* ``MAV_CMD_NAV_TAKEOFF`` (param7: metres above the ground here) climbs at 1.5 m/s, then
+  holds (AUTO.LOITER): OFFBOARD can then start in the air, as flights usually do;
+* arming and disarming (``MAV_CMD_COMPONENT_ARM_DISARM``); disarming in the air is denied
+  unless forced (param2 = 21196); auto-disarm 2 s after landing (COM_DISARM_LAND);
+* the offboard-loss failsafe: no setpoint for 1 s (COM_OF_LOSS_T) in OFFBOARD switches to
+  AUTO.LAND, which descends at 0.7 m/s (MPC_LAND_SPEED) onto a flat ground at z = 0;
+* with a signing key, only correctly signed MAVLink 2 packets are accepted.
+
+Setpoints: ``SET_ATTITUDE_TARGET`` (quaternion + thrust; thrust maps to a collective of
+``thrust * V_max``) drives the env's own inner loop (attitude P, rate P, mixer), and
+``SET_POSITION_TARGET_LOCAL_NED`` with type_mask 3527 drives a velocity loop with PX4's
+default P and I acceleration gains (MPC_XY_VEL_P_ACC 1.8, _I_ 0.4; MPC_Z_VEL_P_ACC 4,
+_I_ 2) turned into tilt and collective, through the standard X mixer (PX4's attitude
+control is sane; the env's stated mixer, which the policy was trained with, pitches from
+the yaw-rate loop and serves attitude setpoints only). Under attitude setpoints the inner loop updates every
+``inner_period`` (the env's control step by default, so that a flight sees the zero-order
+hold the policy was trained with); the vehicle's own loops update at every physics chunk, as
+PX4's fast attitude control does. The rigid body steps at the env's 1 ms in chunks of ``physics_period``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import signal
+import sys
+import time
+from collections import deque
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import frames
+from . import link as link_lib
+from .link import mavlink
+
+SYSTEM_ID, COMPONENT_ID = 1, 1
+STREAMS = {"HEARTBEAT": 1.0, "ATTITUDE": 100.0, "LOCAL_POSITION_NED": 30.0, "HIGHRES_IMU": 50.0,
+           "EXTENDED_SYS_STATE": 5.0}
+"""PX4's default rates (Hz) on an onboard link."""
+MESSAGE_IDS = {"HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT, "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
+               "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+               "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+               "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE}
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleConfig:
+    """The loopback vehicle's behaviour; the defaults are PX4's."""
+
+    speed: float = 1.0
+    """Simulated seconds per wall-clock second."""
+    physics_period: float = 0.005
+    """Simulated seconds per physics chunk (telemetry is sent between chunks)."""
+    inner_period: Optional[float] = None
+    """Seconds between inner-controller updates (None: the env's control step)."""
+    offboard_min_stream: float = 1.0
+    """Setpoints must have streamed this long (s) before OFFBOARD is accepted."""
+    offboard_max_gap: float = 0.5
+    """... with no gap this long (s) or longer, i.e. at more than 2 Hz."""
+    offboard_loss_timeout: float = 1.0
+    """No setpoint for this long (s) in OFFBOARD triggers the failsafe (PX4's COM_OF_LOSS_T)."""
+    takeoff_speed: float = 1.5
+    """Climb speed of AUTO.TAKEOFF, m/s (MPC_TKO_SPEED)."""
+    land_speed: float = 0.7
+    """Descent speed of AUTO.LAND, m/s (MPC_LAND_SPEED)."""
+    disarm_after_landing: float = 2.0
+    """Seconds on the ground after which a landed vehicle disarms itself (COM_DISARM_LAND)."""
+    max_tilt: float = 0.35
+    """Tilt limit of the velocity loop, rad."""
+    velocity_gains: tuple = (1.8, 0.4, 4.0, 2.0)
+    """(xy P, xy I, z P, z I) of the velocity loop, acceleration per m/s (PX4's defaults)."""
+
+
+class SimVehicle:
+    """The vehicle's state machine and physics; ``run`` is its real-time loop."""
+
+    def __init__(self, env, conn, counters: link_lib.Counters, config: VehicleConfig = VehicleConfig(),
+                 events=None):
+        self.env, self.conn, self.counters, self.config = env, conn, counters, config
+        self.events = events
+        self.inner_period = config.inner_period or env.dt
+        self.chunk_steps = max(1, int(round(config.physics_period / env.config.internal_dt)))
+        self.physics_period = self.chunk_steps * env.config.internal_dt
+        self._advance = jax.jit(lambda phys, volts: env.run_internal(phys, volts, self.chunk_steps))
+        self._inner = jax.jit(env.attitude_controller, static_argnames="standard_mixer")
+        self.phys = env.physics_at_rest()
+        self.time = 0.0
+        self.armed = False
+        self.main_mode, self.sub_mode = link_lib.MAIN_POSCTL, 0
+        self.on_ground = True
+        self.ground_since = 0.0
+        self.setpoint = None  # ("attitude", (roll, pitch, yaw) sim, collective V) or ("velocity", v_sim)
+        self.setpoint_times = deque()
+        self.stream_start = None
+        self.last_setpoint = -math.inf
+        self.volts = np.full(4, env.config.voltage_limits[0], np.float32)
+        self.next_inner = 0.0
+        self.velocity_integral = np.zeros(3)
+        self.last_velocity_update = 0.0
+        self.takeoff_altitude = 0.0
+        self.rates = dict(STREAMS)
+        self.next_due = {name: 0.0 for name in STREAMS}
+        self.failsafes = 0
+        self.overruns = 0
+        self.max_altitude = 0.0
+
+    # ---- bookkeeping -----------------------------------------------------------------
+    def event(self, kind: str, **fields) -> None:
+        record = {"t": round(self.time, 4), "event": kind, **fields}
+        if self.events is not None:
+            self.events.write(json.dumps(record) + "\n")
+            self.events.flush()
+
+    def status_text(self, text: str, severity=mavlink.MAV_SEVERITY_INFO) -> None:
+        self.conn.mav.statustext_send(severity, text.encode()[:50])
+
+    def set_mode(self, main: int, sub: int = 0, why: str = "") -> None:
+        if (main, sub) != (self.main_mode, self.sub_mode):
+            self.event("mode", mode=link_lib.mode_name(main, sub), was=link_lib.mode_name(self.main_mode, self.sub_mode),
+                       why=why)
+            self.velocity_integral[:] = 0.0
+        self.main_mode, self.sub_mode = main, sub
+
+    def set_armed(self, armed: bool, why: str) -> None:
+        if armed != self.armed:
+            self.event("armed" if armed else "disarmed", why=why)
+            self.status_text("Armed" if armed else f"Disarmed ({why})")
+        self.armed = armed
+
+    def stream_ready(self) -> bool:
+        """Setpoints for longer than offboard_min_stream, no gap of offboard_max_gap or more."""
+        c = self.config
+        return (self.stream_start is not None and self.time - self.last_setpoint < c.offboard_max_gap
+                and self.time - self.stream_start > c.offboard_min_stream)
+
+    # ---- messages ----------------------------------------------------------------------
+    def handle(self, msg) -> None:
+        kind = msg.get_type()
+        target = getattr(msg, "target_system", None)
+        if target not in (None, 0, SYSTEM_ID) or kind not in HANDLERS:
+            self.counters.ignored += 1
+            return
+        try:
+            HANDLERS[kind](self, msg)
+        except (ValueError, OverflowError) as err:  # non-finite or out-of-range fields
+            self.counters.bad(f"{kind}: {err}")
+            return
+        self.counters.handled += 1
+
+    def _note_setpoint(self) -> None:
+        if self.time - self.last_setpoint >= self.config.offboard_max_gap:
+            self.stream_start = self.time
+        self.last_setpoint = self.time
+
+    def on_attitude_target(self, msg) -> None:
+        q = np.array(msg.q, np.float64)
+        if not (np.all(np.isfinite(q)) and math.isfinite(msg.thrust) and np.linalg.norm(q) > 0.5):
+            raise ValueError("non-finite or zero attitude target")
+        roll, pitch, yaw = frames.euler_from_rotation(frames.rotation_from_quaternion(q))
+        collective = float(np.clip(msg.thrust, 0.0, 1.0)) * self.env.config.voltage_limits[1]
+        self.setpoint = ("attitude", frames.euler_ned_to_sim(roll, pitch, yaw), collective)
+        self._note_setpoint()
+        if self.attitude_setpoint_active():
+            # applied at once and held until the next one: the bridge's ticks set the training's
+            # zero-order hold, with no extra wait for this loop's own clock
+            self.update_inner()
+            self.next_inner = self.time + self.inner_period
+
+    def on_position_target(self, msg) -> None:
+        if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED or msg.type_mask != link_lib.VELOCITY_TYPE_MASK:
+            raise ValueError(f"unsupported frame {msg.coordinate_frame} / type_mask {msg.type_mask}")
+        v = np.array([msg.vx, msg.vy, msg.vz], np.float64)
+        if not np.all(np.isfinite(v)):
+            raise ValueError("non-finite velocity setpoint")
+        self.setpoint = ("velocity", frames.ned_to_sim(v))
+        self._note_setpoint()
+
+    def on_command(self, msg) -> None:
+        result = self.command(msg)
+        self.conn.mav.command_ack_send(msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())
+
+    def command(self, msg) -> int:
+        c = msg.command
+        params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
+        if c == mavlink.MAV_CMD_DO_SET_MODE:
+            if not int(params[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return mavlink.MAV_RESULT_DENIED
+            main, sub = int(params[1]), int(params[2])
+            if main == link_lib.MAIN_OFFBOARD:
+                if not self.stream_ready():
+                    self.event("offboard_rejected", stream_s=None if self.stream_start is None
+                               else round(self.time - self.stream_start, 3))
+                    self.status_text("Offboard rejected: no setpoint stream >2 Hz for >1 s",
+                                     mavlink.MAV_SEVERITY_WARNING)
+                    return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+                self.set_mode(main, 0, "command")
+                return mavlink.MAV_RESULT_ACCEPTED
+            if (main, sub if main == link_lib.MAIN_AUTO else 0) in link_lib.MODE_NAMES:
+                self.set_mode(main, sub if main == link_lib.MAIN_AUTO else 0, "command")
+                return mavlink.MAV_RESULT_ACCEPTED
+            return mavlink.MAV_RESULT_DENIED
+        if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            if params[0] >= 0.5:
+                self.set_armed(True, "command")
+                self.ground_since = self.time
+                return mavlink.MAV_RESULT_ACCEPTED
+            if self.on_ground or int(params[1]) == link_lib.FORCE_DISARM:
+                self.set_armed(False, "command")
+                return mavlink.MAV_RESULT_ACCEPTED
+            return mavlink.MAV_RESULT_DENIED
+        if c == mavlink.MAV_CMD_NAV_TAKEOFF:
+            if not self.armed or not math.isfinite(params[6]) or params[6] <= 0:
+                return mavlink.MAV_RESULT_DENIED
+            self.takeoff_altitude = float(params[6])  # metres above the ground (PX4 takes AMSL)
+            self.set_mode(link_lib.MAIN_AUTO, link_lib.SUB_AUTO_TAKEOFF, "command")
+            return mavlink.MAV_RESULT_ACCEPTED
+        if c == mavlink.MAV_CMD_NAV_LAND:
+            self.set_mode(link_lib.MAIN_AUTO, link_lib.SUB_AUTO_LAND, "command")
+            return mavlink.MAV_RESULT_ACCEPTED
+        if c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            names = {v: k for k, v in MESSAGE_IDS.items()}
+            name = names.get(int(params[0]))
+            if name is None:
+                return mavlink.MAV_RESULT_UNSUPPORTED
+            interval = params[1]
+            self.rates[name] = STREAMS[name] if interval == 0 else (0.0 if interval < 0 else 1e6 / interval)
+            self.event("message_interval", message=name, hz=round(self.rates[name], 3))
+            return mavlink.MAV_RESULT_ACCEPTED
+        return mavlink.MAV_RESULT_UNSUPPORTED
+
+    # ---- control and physics -------------------------------------------------------------
+    def velocity_loop(self, v_sp_sim: np.ndarray):
+        """(roll, pitch, yaw) sim and collective volts of a world-velocity setpoint (PX4-like P + I)."""
+        c, env = self.config, self.env
+        kp_xy, ki_xy, kp_z, ki_z = c.velocity_gains
+        v = np.asarray(self.phys.data.qvel[:3], np.float64)
+        error = v_sp_sim - v
+        dt = min(self.time - self.last_velocity_update, self.inner_period)
+        self.last_velocity_update = self.time
+        self.velocity_integral = np.clip(self.velocity_integral + error * dt, -2.0, 2.0)
+        accel = np.array([kp_xy, kp_xy, kp_z]) * error + np.array([ki_xy, ki_xy, ki_z]) * self.velocity_integral
+        g = env.config.gravity
+        horizontal, vertical = accel[:2], max(accel[2] + g, 0.2 * g)
+        limit = vertical * math.tan(c.max_tilt)
+        norm = np.linalg.norm(horizontal)
+        if norm > limit:
+            horizontal = horizontal * limit / norm
+        force = np.array([horizontal[0], horizontal[1], vertical])
+        # tilt in the heading frame; the yaw is held (type_mask 3527 leaves it to the vehicle)
+        yaw = frames.euler_from_rotation(frames.rotation_from_quaternion(np.asarray(self.phys.data.qpos[3:7])))[2]
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        heading = np.array([cy * force[0] + sy * force[1], -sy * force[0] + cy * force[1], force[2]])
+        d = heading / np.linalg.norm(heading)
+        roll, pitch = math.asin(-d[1]), math.atan2(d[0], d[2])
+        thrust = env.constants.mass * np.linalg.norm(force)
+        k = env.config
+        volts = k.motor_phi * math.sqrt(thrust / 4.0 / k.thrust_coeffs[0]) + k.motor_mm * k.motor_ra / k.motor_phi
+        return (roll, pitch, yaw), volts
+
+    def attitude_setpoint_active(self) -> bool:
+        return (self.armed and self.main_mode == link_lib.MAIN_OFFBOARD and self.setpoint is not None
+                and self.setpoint[0] == "attitude")
+
+    def update_inner(self) -> None:
+        if not self.armed:
+            self.volts = np.full(4, self.env.config.voltage_limits[0], np.float32)
+            return
+        offboard = self.main_mode == link_lib.MAIN_OFFBOARD
+        if offboard and self.time - self.last_setpoint > self.config.offboard_loss_timeout:
+            self.failsafes += 1
+            self.set_mode(link_lib.MAIN_AUTO, link_lib.SUB_AUTO_LAND, "failsafe: offboard setpoints lost")
+            self.status_text("Failsafe: offboard signal lost, landing", mavlink.MAV_SEVERITY_CRITICAL)
+            offboard = False
+        attitude_setpoint = offboard and self.setpoint is not None and self.setpoint[0] == "attitude"
+        if attitude_setpoint:
+            (roll, pitch, yaw), collective = self.setpoint[1], self.setpoint[2]
+        elif offboard and self.setpoint is not None:
+            (roll, pitch, yaw), collective = self.velocity_loop(self.setpoint[1])
+        elif self.main_mode == link_lib.MAIN_AUTO and self.sub_mode == link_lib.SUB_AUTO_TAKEOFF:
+            if float(self.phys.data.qpos[2]) >= self.takeoff_altitude - 0.05:
+                self.set_mode(link_lib.MAIN_AUTO, link_lib.SUB_AUTO_LOITER, "takeoff altitude reached")
+            (roll, pitch, yaw), collective = self.velocity_loop(np.array([0.0, 0.0, self.config.takeoff_speed]))
+        elif self.main_mode == link_lib.MAIN_AUTO and self.sub_mode == link_lib.SUB_AUTO_LAND:
+            (roll, pitch, yaw), collective = self.velocity_loop(np.array([0.0, 0.0, -self.config.land_speed]))
+        else:  # hold modes: hover in place
+            (roll, pitch, yaw), collective = self.velocity_loop(np.zeros(3))
+        # the policy's setpoints meet the inner loop it was trained with; the vehicle's own
+        # velocity loop (velocity setpoints, landing, hold) flies with the standard X mixer
+        self.volts = np.asarray(self._inner(self.phys, pitch, roll, yaw, collective,
+                                            standard_mixer=not attitude_setpoint))
+
+    def step_physics(self) -> None:
+        phys = self._advance(self.phys, jnp.asarray(self.volts))
+        qpos, qvel = np.asarray(phys.data.qpos), np.asarray(phys.data.qvel)
+        if not self.armed:  # motors off: the rotors stop
+            phys = phys.replace(rotor_speed=jnp.zeros((4,), jnp.float32))
+        if qpos[2] <= 0.0:  # flat ground: no sinking, no sliding, level
+            yaw = frames.euler_from_rotation(frames.rotation_from_quaternion(qpos[3:7]))[2]
+            qpos = np.concatenate([[qpos[0], qpos[1], 0.0], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]])
+            descending = qvel[2] <= 0.0
+            if descending:
+                qvel = np.zeros(6)
+            phys = phys.replace(data=phys.data.replace(qpos=jnp.asarray(qpos, jnp.float32),
+                                                       qvel=jnp.asarray(qvel, jnp.float32)))
+            if not self.on_ground and descending:
+                self.event("touchdown")
+                self.ground_since = self.time
+            self.on_ground = self.on_ground or descending
+        elif qpos[2] > 0.02:
+            if self.on_ground:
+                self.event("takeoff")
+            self.on_ground = False
+        self.max_altitude = max(self.max_altitude, float(qpos[2]))
+        self.phys = phys
+        self.time += self.physics_period
+        landing = self.main_mode == link_lib.MAIN_AUTO and self.sub_mode == link_lib.SUB_AUTO_LAND
+        if self.armed and self.on_ground and landing and self.time - self.ground_since > self.config.disarm_after_landing:
+            self.set_armed(False, "landed")
+            self.set_mode(link_lib.MAIN_POSCTL, 0, "landed")
+
+    # ---- telemetry -----------------------------------------------------------------------
+    def landed_state(self) -> int:
+        if self.on_ground:
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self.main_mode == link_lib.MAIN_AUTO and self.sub_mode == link_lib.SUB_AUTO_LAND:
+            return mavlink.MAV_LANDED_STATE_LANDING
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    def send_telemetry(self) -> None:
+        due = [name for name, hz in self.rates.items() if hz > 0 and self.time >= self.next_due[name]]
+        if not due:
+            return
+        t = frames.telemetry_from_sim(np.asarray(self.phys.data.qpos), np.asarray(self.phys.data.qvel),
+                                      np.asarray(self.phys.specific_force))
+        ms, us = int(self.time * 1e3), int(self.time * 1e6)
+        mav = self.conn.mav
+        for name in due:
+            self.next_due[name] = max(self.next_due[name] + 1.0 / self.rates[name], self.time)
+            if name == "HEARTBEAT":
+                base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+                mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base,
+                                   link_lib.pack_custom_mode(self.main_mode, self.sub_mode),
+                                   mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
+            elif name == "ATTITUDE":
+                mav.attitude_send(ms, *t.euler_ned, *t.gyro_frd)
+            elif name == "LOCAL_POSITION_NED":
+                mav.local_position_ned_send(ms, *t.position_ned, *t.velocity_ned)
+            elif name == "HIGHRES_IMU":
+                altitude = float(-t.position_ned[2])
+                mav.highres_imu_send(us, *t.accel_frd, *t.gyro_frd, 0.2, 0.0, 0.4, 1013.25, 0.0, altitude, 20.0,
+                                     0b1111111111111, 0)
+            elif name == "EXTENDED_SYS_STATE":
+                mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, self.landed_state())
+
+    # ---- the loop --------------------------------------------------------------------------
+    def tick(self) -> None:
+        for msg in link_lib.receive(self.conn, self.counters):
+            self.handle(msg)
+        # the policy's attitude setpoints get the training's zero-order hold; the vehicle's own
+        # loops run at every physics chunk, as PX4's fast attitude control does
+        if self.time >= self.next_inner - 1e-9 or not self.attitude_setpoint_active():
+            self.update_inner()
+            self.next_inner = self.time + self.inner_period
+        self.step_physics()
+        self.send_telemetry()
+
+    def run(self, duration: Optional[float] = None, stop=lambda: False) -> None:
+        """Run in real time (times ``speed``) until ``stop()`` or ``duration`` wall seconds."""
+        start = time.monotonic()
+        wall_period = self.physics_period / self.config.speed
+        ticks = 0
+        while not stop() and (duration is None or time.monotonic() - start < duration):
+            self.tick()
+            ticks += 1
+            lag = start + ticks * wall_period - time.monotonic()
+            if lag > 0:
+                time.sleep(lag)
+            elif lag < -0.25:  # too far behind to catch up: let simulated time slip
+                self.overruns += 1
+                start -= lag
+
+    def summary(self) -> dict:
+        return {"sim_time_s": round(self.time, 3), "armed": self.armed,
+                "mode": link_lib.mode_name(self.main_mode, self.sub_mode), "failsafes": self.failsafes,
+                "max_altitude_m": round(self.max_altitude, 3), "overruns": self.overruns,
+                "messages": self.counters.as_dict()}
+
+
+HANDLERS = {"SET_ATTITUDE_TARGET": SimVehicle.on_attitude_target,
+            "SET_POSITION_TARGET_LOCAL_NED": SimVehicle.on_position_target,
+            "COMMAND_LONG": SimVehicle.on_command,
+            "HEARTBEAT": lambda self, msg: None}
+
+
+def run_vehicle(listen: str, env, config: VehicleConfig, signing_key: Optional[bytes] = None,
+                duration: Optional[float] = None, log_path: Optional[str] = None) -> dict:
+    """Open ``listen``, fly until SIGINT/SIGTERM (or ``duration`` s), return the summary."""
+    counters = link_lib.Counters()
+    conn = link_lib.connect(listen, SYSTEM_ID, COMPONENT_ID, signing_key, counters)
+    stopping = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stopping.append(True))
+    events = open(log_path, "w") if log_path else None
+    try:
+        vehicle = SimVehicle(env, conn, counters, config, events)
+        local_port = None
+        if listen.startswith("udpout:"):  # bind now, so the event log can say where it listens
+            conn.port.bind(("", 0))
+            local_port = conn.port.getsockname()[1]
+        vehicle.event("start", listen=listen, local_port=local_port, signing=signing_key is not None,
+                      speed=config.speed)
+        print(f"sim-vehicle: {env.name} ({env.config.variant}) on {listen}, signing "
+              f"{'on' if signing_key else 'off'}, speed x{config.speed:g}", file=sys.stderr, flush=True)
+        vehicle.run(duration, stop=lambda: bool(stopping))
+        vehicle.event("stop", **vehicle.summary())
+    finally:
+        if events is not None:
+            events.close()
+        conn.close()
+    return vehicle.summary()

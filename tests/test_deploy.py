@@ -1,0 +1,438 @@
+"""aac_jax.deploy: the frame conversion against the env's own observation, and the bridge and
+the loopback vehicle talking real MAVLink 2 over UDP on 127.0.0.1, each in its own process.
+
+One vehicle process serves the module's flights in turn (it is left landed and disarmed after
+each); the tests' own ground station (pymavlink in this process) plays a second, hostile or
+slow, peer.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+from aac_jax import envs  # noqa: E402
+from aac_jax.deploy import frames, link, policy as policy_lib  # noqa: E402
+
+mavlink = mavutil.mavlink
+KEY = bytes(range(32))
+ADVISER = (1.3, 0.1, 0.1, 0.1)
+
+
+# ---- frames -------------------------------------------------------------------------------------
+def _random_physics(env, key):
+    k_q, k_v, k_w, k_p, k_f = jax.random.split(key, 5)
+    quat = jax.random.normal(k_q, (4,))
+    quat = quat / jnp.linalg.norm(quat)
+    phys = env.physics_at_rest()
+    data = phys.data.replace(qpos=jnp.concatenate([jax.random.normal(k_p, (3,)), quat]),
+                             qvel=jnp.concatenate([jax.random.normal(k_v, (3,)), jax.random.normal(k_w, (3,))]))
+    return phys.replace(data=data, specific_force=jax.random.normal(k_f, (3,)) * 5)
+
+
+@pytest.mark.parametrize("variant", ["paper", "px4_1400g"])
+def test_observation_from_px4_telemetry_equals_the_envs_observation(variant):
+    env = envs.make("quadcopter", variant=variant)
+    for i in range(20):
+        phys = _random_physics(env, jax.random.PRNGKey(i))
+        expected_obs, expected_goal = env._observe(phys)
+        telemetry = frames.telemetry_from_sim(phys.data.qpos, phys.data.qvel, phys.specific_force)
+        obs, achieved = frames.observation_from_telemetry(telemetry, env.constants.true_accelerometer)
+        np.testing.assert_allclose(obs, np.asarray(expected_obs), atol=2e-5)
+        np.testing.assert_allclose(achieved, np.asarray(expected_goal), atol=1e-6)
+
+
+def test_frame_round_trips():
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        v = rng.normal(size=3)
+        np.testing.assert_allclose(frames.sim_to_ned(frames.ned_to_sim(v)), v)
+        roll, pitch, yaw = rng.uniform(-1.4, 1.4), rng.uniform(-1.4, 1.4), rng.uniform(-3.1, 3.1)
+        q = frames.quaternion_from_euler(roll, pitch, yaw)
+        assert abs(np.linalg.norm(q) - 1) < 1e-12
+        np.testing.assert_allclose(frames.rotation_from_quaternion(q), frames.rotation_from_euler(roll, pitch, yaw),
+                                   atol=1e-12)
+        np.testing.assert_allclose(frames.euler_from_rotation(frames.rotation_from_euler(roll, pitch, yaw)),
+                                   (roll, pitch, yaw), atol=1e-9)
+        np.testing.assert_allclose(frames.euler_sim_to_ned(*frames.euler_ned_to_sim(roll, pitch, yaw)),
+                                   (roll, pitch, yaw))
+        r_ned = frames.rotation_from_euler(roll, pitch, yaw)
+        r_sim = frames.rotation_from_euler(*frames.euler_ned_to_sim(roll, pitch, yaw))
+        np.testing.assert_allclose(r_sim, np.diag(frames.FLIP) @ r_ned @ np.diag(frames.FLIP), atol=1e-12)
+
+
+def test_known_attitudes():
+    deg = np.pi / 180
+    # nose up 30 deg in PX4's convention: the nose points up in the z-up sim world
+    nose = frames.rotation_from_euler(*frames.euler_ned_to_sim(0.0, 30 * deg, 0.0)) @ [1, 0, 0]
+    np.testing.assert_allclose(nose, [np.cos(30 * deg), 0, 0.5], atol=1e-12)
+    # heading east (yaw 90 deg NED): the nose points east, which is -y in the sim's x-north y-west world
+    nose = frames.rotation_from_euler(*frames.euler_ned_to_sim(0.0, 0.0, 90 * deg)) @ [1, 0, 0]
+    np.testing.assert_allclose(nose, [0, -1, 0], atol=1e-12)
+    # right wing down 20 deg (roll > 0 in FRD): the sim body's left (+y) axis rises
+    left = frames.rotation_from_euler(*frames.euler_ned_to_sim(20 * deg, 0.0, 0.0)) @ [0, 1, 0]
+    np.testing.assert_allclose(left, [0, np.cos(20 * deg), np.sin(20 * deg)], atol=1e-12)
+    # at rest, level: PX4's accelerometer reads -g on FRD z; as the true specific force in FLU it is +g
+    level = frames.Telemetry(np.zeros(3), np.array([1.0, 2.0, -0.5]), np.zeros(3), np.zeros(3),
+                             np.array([0.0, 0.0, -9.8]))
+    obs, achieved = frames.observation_from_telemetry(level, true_accelerometer=True)
+    np.testing.assert_allclose(obs[3:6], [0, 0, 9.8], atol=1e-6)
+    np.testing.assert_allclose(achieved, [1.0, -2.0, 0.5])  # north 1, east 2 (= -y), climbing 0.5
+    obs, _ = frames.observation_from_telemetry(level, true_accelerometer=False)
+    np.testing.assert_allclose(obs[3:6], [0, 0, -9.8], atol=1e-6)  # rlschool's gravity-only reading
+
+
+def test_attitude_target_round_trip_and_thrust_mapping():
+    env = envs.make("quadcopter")
+    setpoint = policy_lib.setpoint_of_action([0.5, 1.0, -0.5, 0.25], env.config)
+    assert setpoint == pytest.approx((1.0, 0.2, -0.1, 0.05))
+    target = policy_lib.attitude_target(setpoint, body_vz=0.4, env=env)
+    roll, pitch, yaw = frames.euler_ned_to_sim(*frames.euler_from_rotation(frames.rotation_from_quaternion(target.q)))
+    assert (pitch, roll, yaw) == pytest.approx((0.2, -0.1, 0.05), abs=1e-9)
+    # the vehicle's collective thrust * V_max equals the sim's vz law 3 (1.0 - 0.4) + 5 V
+    assert target.thrust * env.config.voltage_limits[1] == pytest.approx(3.0 * 0.6 + 5.0)
+    assert policy_lib.hold_target(env).thrust * 15.0 == pytest.approx(5.0)
+
+
+def test_mode_packing_and_bad_keys(tmp_path):
+    assert link.pack_custom_mode(link.MAIN_OFFBOARD) == 6 << 16
+    assert link.unpack_custom_mode(link.pack_custom_mode(link.MAIN_AUTO, link.SUB_AUTO_LAND)) == (4, 6)
+    (tmp_path / "hex").write_text(KEY.hex() + "\n")
+    (tmp_path / "raw").write_bytes(KEY)
+    (tmp_path / "short").write_bytes(b"abc")
+    assert link.read_signing_key(str(tmp_path / "hex")) == KEY == link.read_signing_key(str(tmp_path / "raw"))
+    with pytest.raises(ValueError, match="32 raw bytes or 64 hex"):
+        link.read_signing_key(str(tmp_path / "short"))
+    with pytest.raises(ValueError, match="cannot read"):
+        link.read_signing_key(str(tmp_path / "missing"))
+
+
+# ---- processes -------------------------------------------------------------------------------------
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "aac_jax.cli", *args]
+
+
+@pytest.fixture(scope="module")
+def quad_run(tmp_path_factory, cli):
+    """A quadcopter policy trained briefly by the CLI (its flying is poor; the plumbing is what is tested)."""
+    out = tmp_path_factory.mktemp("deploy") / "quad"
+    proc = cli("train", "--env", "quadcopter", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
+               "--total-steps", "3000", "--eval-interval", "1500", "--eval-horizon", "50", "--steady-state-window", "10",
+               "--learning-starts", "500", "--buffer-size", "5000", "--hidden-sizes", "32,32", "--env-set",
+               "max_steps=200", "--no-progress", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return str(out)
+
+
+class Vehicle:
+    def __init__(self, tmp, port):
+        self.port, self.log = port, tmp / "vehicle.jsonl"
+        (tmp / "key").write_bytes(KEY)
+        self.key_file = str(tmp / "key")
+        self.proc = subprocess.Popen(_cli("sim-vehicle", "--listen", f"udpout:127.0.0.1:{port}", "--signing-key",
+                                          self.key_file, "--land-speed", "2.0", "--log", str(self.log)),
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.time() + 60
+        while not self.events("start"):
+            assert self.proc.poll() is None, self.proc.stderr.read()[-2000:]
+            assert time.time() < deadline, "the vehicle did not start"
+            time.sleep(0.2)
+        self.local_port = self.events("start")[0]["local_port"]
+
+    def events(self, kind=None):
+        if not self.log.exists():
+            return []
+        lines = [json.loads(x) for x in self.log.read_text().splitlines() if x.strip()]
+        return [e for e in lines if kind is None or e["event"] == kind]
+
+    def stop(self):
+        self.proc.send_signal(signal.SIGTERM)
+        out, err = self.proc.communicate(timeout=30)
+        assert self.proc.returncode == 0, err[-2000:]
+        return json.loads(out.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def vehicle(tmp_path_factory):
+    v = Vehicle(tmp_path_factory.mktemp("vehicle"), _free_udp_port())
+    yield v
+    if v.proc.poll() is None:
+        v.proc.kill()
+        v.proc.wait()
+
+
+def _bridge(vehicle, out, *args):
+    return subprocess.Popen(_cli("fly", "--connect", f"udpin:127.0.0.1:{vehicle.port}", "--signing-key",
+                                 vehicle.key_file, "--out", str(out), *args),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(proc, marker, timeout):
+    """Read the bridge's stderr until ``marker``; returns the lines read."""
+    lines, deadline = [], time.time() + timeout
+    while time.time() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        lines.append(line)
+        if marker in line:
+            return lines
+    pytest.fail(f"{marker!r} not seen in {timeout} s: {''.join(lines)[-2000:]}")
+
+
+class GroundStation:
+    """This test process on the bridge's port: listens to the vehicle, sends what a test needs."""
+
+    def __init__(self, port, key=None):
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=200, source_component=1)
+        if key is not None:
+            self.conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=lambda *_: False)
+        self.heartbeats = []
+
+    def collect(self, seconds, kinds=None):
+        messages, deadline = [], time.time() + seconds
+        while time.time() < deadline:
+            msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            if msg.get_type() == "HEARTBEAT":
+                self.heartbeats.append(msg)
+            if kinds is None or msg.get_type() in kinds:
+                messages.append(msg)
+        return messages
+
+    def mode(self):
+        beat = self.heartbeats[-1]
+        return link.unpack_custom_mode(beat.custom_mode), bool(beat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def command(self, command, *params):
+        p = list(params) + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(1, 1, command, 0, *p)
+
+    def close(self):
+        self.conn.close()
+
+
+def _garbage(ports, stop):
+    rng = np.random.default_rng(1)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        while not stop.is_set():
+            for port in ports:
+                junk = bytes(rng.integers(0, 256, int(rng.integers(1, 300)), dtype=np.uint8))
+                if rng.random() < 0.3:  # a MAVLink 2 start byte and a plausible header, then nonsense
+                    junk = bytes([0xFD, 9, 0, 0, 7, 1, 1, 0, 0, 0]) + junk
+                s.sendto(junk, ("127.0.0.1", port))
+            time.sleep(0.02)
+
+
+def _flight(out):
+    with open(out / "flight.json") as f:
+        return json.load(f)
+
+
+# ---- flights ---------------------------------------------------------------------------------------
+def test_policy_flight_with_garbage_then_ctrl_c_lands_and_disarms(vehicle, quad_run, tmp_path):
+    out = tmp_path / "flight"
+    proc = _bridge(vehicle, out, "--run", quad_run, "--goal", "0.4,0,-0.3", "--eval-adviser", "1.3,0.1,0.1")
+    stop = threading.Event()
+    try:
+        _wait_for(proc, "flight_start", 90)
+        thrower = threading.Thread(target=_garbage, args=([vehicle.port, vehicle.local_port], stop))
+        thrower.start()
+        time.sleep(4.0)
+        stop.set()
+        thrower.join()
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        out_text, err_text = proc.communicate(timeout=60)
+    finally:
+        stop.set()
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err_text[-3000:]
+    summary = _flight(out)
+    assert summary["message"] == "landed and disarmed"
+    kinds = [e["event"] for e in summary["events"]]
+    assert kinds.index("flight_start") < kinds.index("flight_end") < kinds.index("disarmed")
+    assert [e for e in summary["events"] if e["event"] == "flight_end"][0]["why"] == "SIGINT"
+    assert summary["messages"]["malformed"] > 0  # the garbage reached it and was dropped
+    assert summary["flight_seconds"] > 4.0
+    assert (out / "flight.png").stat().st_size > 10_000
+
+    # OFFBOARD came after more than 1 s of setpoints, and the vehicle flew: armed, took off, landed
+    events = vehicle.events()
+    offboard = [e for e in events if e["event"] == "mode" and e["mode"] == "OFFBOARD"][-1]
+    assert [e for e in events if e["event"] == "armed"][-1]["t"] >= offboard["t"]
+    assert any(e["event"] == "message_interval" and e["message"] == "HIGHRES_IMU" and e["hz"] == 100 for e in events)
+
+    # every flight tick ran the shipped policy on what the bridge logged
+    import csv
+    rows = [r for r in csv.DictReader(open(out / "flight.csv")) if r["phase"] == "flight" and r["fresh"] == "1"]
+    assert len(rows) > 60
+    flight_policy = policy_lib.load_policy(quad_run, 0, ADVISER)
+    memory = flight_policy.initial_memory()
+    for row in rows:
+        obs = np.array([float(row[f"obs_{i}"]) for i in range(12)], np.float32)
+        achieved = np.array([float(row[f"achieved_{a}"]) for a in "xyz"], np.float32)
+        goal = np.array([float(row[f"goal_{a}"]) for a in "xyz"], np.float32)
+        np.testing.assert_allclose(goal, frames.ned_to_sim([0.4, 0, -0.3]), atol=1e-6)
+        action, synthetic, memory = flight_policy.act(memory, obs, achieved, goal)
+        np.testing.assert_allclose(synthetic, [float(row[f"synthetic_{a}"]) for a in "xyz"], rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(np.clip(action, -1, 1), [float(row[f"action_{i}"]) for i in range(4)], atol=1e-4)
+
+
+def test_unsigned_commands_are_rejected_when_signing_is_on(vehicle):
+    assert vehicle.proc.poll() is None
+    ground = GroundStation(vehicle.port)  # no key: unsigned
+    try:
+        ground.collect(1.5)
+        ground.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        acks = ground.collect(1.5, {"COMMAND_ACK"})
+        assert acks == []  # refused before it was read: no ACK
+        assert ground.mode()[1] is False  # still disarmed
+    finally:
+        ground.close()
+    signed = GroundStation(vehicle.port, KEY)
+    try:
+        signed.collect(1.0)
+        signed.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 20_000)
+        acks = signed.collect(1.5, {"COMMAND_ACK"})
+        assert [(a.command, a.result) for a in acks] == [(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_RESULT_ACCEPTED)]
+    finally:
+        signed.close()
+
+
+def test_offboard_refused_under_2_hz_then_accepted(vehicle):
+    ground = GroundStation(vehicle.port, KEY)
+    env = envs.make("quadcopter")
+    hold = policy_lib.hold_target(env)
+
+    def stream(rate, seconds):
+        end = time.time() + seconds
+        while time.time() < end:
+            ground.conn.mav.set_attitude_target_send(0, 1, 1, 7, [float(x) for x in hold.q], 0, 0, 0, hold.thrust)
+            ground.collect(1.0 / rate)
+
+    def set_offboard():
+        ground.command(mavlink.MAV_CMD_DO_SET_MODE, 1, link.MAIN_OFFBOARD)
+        acks = ground.collect(0.5, {"COMMAND_ACK"})
+        return [a.result for a in acks if a.command == mavlink.MAV_CMD_DO_SET_MODE]
+
+    try:
+        ground.collect(1.2)  # past the failsafe's 1 s, should an earlier test have left a stream
+        stream(1.5, 3.0)
+        assert set_offboard() == [mavlink.MAV_RESULT_TEMPORARILY_REJECTED]
+        stream(10.0, 1.5)
+        assert set_offboard() == [mavlink.MAV_RESULT_ACCEPTED]
+        ground.command(mavlink.MAV_CMD_DO_SET_MODE, 1, link.MAIN_POSCTL)
+        ground.collect(0.5)
+    finally:
+        ground.close()
+
+
+def test_killed_bridge_triggers_the_failsafe(vehicle, quad_run, tmp_path):
+    proc = _bridge(vehicle, tmp_path / "killed", "--run", quad_run, "--goal", "0,0,-0.5")
+    try:
+        _wait_for(proc, "flight_start", 90)
+        time.sleep(1.0)
+    finally:
+        proc.kill()
+        proc.wait()
+    ground = GroundStation(vehicle.port, KEY)
+    try:
+        texts = ground.collect(3.0, {"STATUSTEXT"})
+        assert any("Failsafe" in t.text for t in texts), [t.text for t in texts]
+        assert any(e["mode"] == "AUTO.LAND" and e["why"].startswith("failsafe") for e in vehicle.events("mode"))
+        deadline = time.time() + 30
+        while not (ground.heartbeats and ground.mode()[1] is False):
+            assert time.time() < deadline, "the vehicle did not land and disarm itself"
+            ground.collect(0.5)
+        assert vehicle.events("disarmed")[-1]["why"] == "landed"  # auto-disarm on the ground
+    finally:
+        ground.close()
+
+
+def test_velocity_mode_holds_the_commanded_velocity(vehicle, tmp_path):
+    out = tmp_path / "velocity"
+    proc = _bridge(vehicle, out, "--mode", "velocity", "--goal", "0.5,-0.3,-0.4", "--duration", "8",
+                   "--steady-window", "2")
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err[-3000:]
+    summary = _flight(out)
+    assert summary["steady_state_error"] < 0.1, summary["steady_state_error"]  # PX4-like loop: +-0.05 m/s wobble
+    np.testing.assert_allclose(summary["final_velocity_sim"], frames.ned_to_sim([0.5, -0.3, -0.4]), atol=0.15)
+
+
+def test_stale_telemetry_holds_then_stops(vehicle, quad_run, tmp_path):
+    out = tmp_path / "stale"
+    proc = _bridge(vehicle, out, "--run", quad_run, "--goal", "0,0,-0.5", "--hold-limit", "1.0")
+    ground = None
+    try:
+        _wait_for(proc, "flight_start", 90)
+        time.sleep(1.0)
+        ground = GroundStation(_free_udp_port(), KEY)  # its own port: it reaches the vehicle directly
+        for name in ("ATTITUDE", "LOCAL_POSITION_NED", "HIGHRES_IMU"):  # the vehicle stops reporting
+            msg = ground.conn.mav.command_long_encode(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                      getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), -1, 0, 0, 0, 0, 0)
+            ground.conn.port.sendto(msg.pack(ground.conn.mav), ("127.0.0.1", vehicle.local_port))
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        if ground is not None:
+            ground.close()
+    assert proc.returncode == 3, err[-3000:]
+    summary = _flight(out)
+    assert summary["counts"]["hold_stale"] >= 10
+    assert "telemetry stale" in summary["message"]
+    import csv
+    rows = list(csv.DictReader(open(out / "flight.csv")))
+    held = [r for r in rows if r["phase"] == "flight" and r["fresh"] == "0"]
+    assert held and all(float(r["q_w"]) == 1.0 and float(r["thrust"]) == pytest.approx(1 / 3, abs=1e-6) for r in held)
+    # put the vehicle back: telemetry at the defaults again, and landed
+    ground = GroundStation(vehicle.port, KEY)
+    try:
+        for name in ("ATTITUDE", "LOCAL_POSITION_NED", "HIGHRES_IMU"):
+            ground.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), 0)
+        ground.collect(5.0)
+    finally:
+        ground.close()
+
+
+def test_bad_fly_input_fails_cleanly(cli, tmp_path, quad_run):
+    proc = cli("fly", "--goal", "1,2", "--run", quad_run)
+    assert proc.returncode == 2 and "--goal must be three" in proc.stderr
+    proc = cli("fly", "--goal", "0,0,0", "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2 and "pass --run" in proc.stderr
+    assert not (tmp_path / "x").exists()
+    port = _free_udp_port()
+    proc = cli("fly", "--goal", "0,0,0", "--run", quad_run, "--connect", f"udpin:127.0.0.1:{port}",
+               "--heartbeat-timeout", "1", "--out", str(tmp_path / "nobody"))
+    assert proc.returncode == 4 and "no heartbeat" in proc.stderr
+
+
+def test_vehicle_summary_counts_what_it_refused(vehicle):
+    summary = vehicle.stop()
+    assert summary["armed"] is False
+    assert summary["messages"]["malformed"] > 0  # the garbage of the first flight
+    assert summary["messages"]["rejected_unsigned"] > 0  # the unsigned ARM
+    assert summary["failsafes"] >= 1
