@@ -96,6 +96,23 @@ def quad_step_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def sharding_table(result: dict) -> str:
+    """The same driver unsharded and sharded over one device, pairwise (experiments/bench.py --devices 1)."""
+    lines = [f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; one command "
+             f"(`python {' '.join(result['argv'])}`).", "",
+             "| seeds | path | compile (s) | env steps/s per seed | change vs unsharded |", "|---:|---|---:|---:|---:|"]
+    base = {}
+    for row in result["sharding"]:
+        rate = row["env_steps_per_s_per_seed"]
+        if row["path"].endswith("unsharded"):
+            base[row["seeds"]] = rate
+            change = ""
+        else:
+            change = f"{100 * (rate / base[row['seeds']] - 1):+.1f}%"
+        lines.append(f"| {row['seeds']} | {row['path']} | {row['compile_s']:.1f} | {rate:,.0f} | {change} |")
+    return "\n".join(lines)
+
+
 def replace_block(doc: str, name: str, body: str) -> str:
     pattern = re.compile(rf"(<!-- bench:{name} -->\n)(?:.*?\n)?(<!-- /bench:{name} -->)", re.S)
     if not pattern.search(doc):
@@ -109,6 +126,7 @@ def main(argv=None):
     parser.add_argument("--cpu", help="results/bench_cpu.json")
     parser.add_argument("--variants", nargs="*", default=[], help="JSON files of A/B runs (one table)")
     parser.add_argument("--quad-step", help="results/bench_quad_step_gpu.json (experiments/bench_quad_step.py)")
+    parser.add_argument("--sharding", help="results/bench_sharding_gpu.json (bench.py --devices 1)")
     parser.add_argument("--doc", default="BENCHMARKS.md")
     args = parser.parse_args(argv)
     with open(args.gpu_json) as f:
@@ -128,6 +146,9 @@ def main(argv=None):
     if args.quad_step:
         with open(args.quad_step) as f:
             doc = replace_block(doc, "quad", quad_step_table(json.load(f)))
+    if args.sharding:
+        with open(args.sharding) as f:
+            doc = replace_block(doc, "sharding", sharding_table(json.load(f)))
     with open(args.doc, "w") as f:
         f.write(doc)
     print(f"updated {args.doc}")
