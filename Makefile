@@ -29,7 +29,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 test: $(STAMP)
-	$(VENV)/bin/pytest tests
+	$(VENV)/bin/pytest tests --durations=15
 
 demo: $(STAMP)
 	$(VENV)/bin/aac-jax train --env mass_spring_damper --her future \

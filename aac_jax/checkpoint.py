@@ -23,12 +23,19 @@ def save(directory: str, sac_state: Any, metadata: dict) -> str:
     directory = os.path.abspath(directory)
     os.makedirs(directory, exist_ok=True)
     path = os.path.join(directory, CHECKPOINT_DIR)
-    checkpointer = ocp.StandardCheckpointer()
+    checkpointer = ocp.StandardCheckpointer(multiprocessing_options=_this_process_only())
     checkpointer.save(path, sac_state)
     checkpointer.wait_until_finished()
     with open(os.path.join(directory, "checkpoint_meta.json"), "w") as f:
         json.dump(metadata, f, indent=2)
     return path
+
+
+def _this_process_only():
+    """Orbax options for a save made by this process alone (with the gathered, host-local
+    arrays): in a multi-host run only process 0 writes, so Orbax must not wait for the rest."""
+    index = jax.process_index()
+    return ocp.options.MultiprocessingOptions(primary_host=index, active_processes={index})
 
 
 def load_config(run_dir: str) -> config_lib.TrainConfig:
@@ -51,7 +58,7 @@ def restore(run_dir: str, target: Any) -> Any:
     sharding = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
     abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), target)
     try:
-        return ocp.StandardCheckpointer().restore(path, abstract)
+        return ocp.StandardCheckpointer(multiprocessing_options=_this_process_only()).restore(path, abstract)
     except Exception as err:  # orbax raises several types for a mismatch
         raise CheckpointError(f"checkpoint in {run_dir!r} does not match this program: {err}") from None
 

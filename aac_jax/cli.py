@@ -278,8 +278,13 @@ def cmd_train(args) -> int:
           f"{results.adviser_label(config.hyper.train_adviser)}, "
           f"{len(seeds)} seeds, final evaluation ({result.wall_time:.0f} s, {result.compile_time:.0f} s of it compiling):")
     print(result.table)
-    print(f"\nwrote {result.out_dir}")
+    print(f"\nwrote {result.out_dir}" if result.out_dir else f"\n{_not_the_writer()}")
     return 0
+
+
+def _not_the_writer() -> str:
+    import jax
+    return f"process {jax.process_index()} of {jax.process_count()}: process 0 writes the outputs"
 
 
 def cmd_sweep(args) -> int:
@@ -295,6 +300,9 @@ def cmd_sweep(args) -> int:
     meta = sweep_run.run_sweep(spec, out, overwrite=args.overwrite, show_progress=not args.no_progress,
                                command=command, resume=args.resume, checkpoint_every=args.checkpoint_every,
                                devices=devices)
+    if not sharding.is_writer():
+        print(_not_the_writer())
+        return 0
     with open(os.path.join(out, "RESULTS.md")) as f:
         print(f.read())
     print(f"wrote {os.path.abspath(out)} ({meta['wall_time_s']:.0f} s)")

@@ -121,7 +121,8 @@ class MassSpringDamper(GoalEnv):
         self.mj_model = self._build_model()
         # Built eagerly: created lazily inside a trace it would leak tracers.
         with jax.ensure_compile_time_eval():
-            self.mjx_model = mjx.put_model(self.mj_model)
+            # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
+            self.mjx_model = mjx.put_model(self.mj_model, device=jax.local_devices()[0])
 
     def _build_model(self) -> mujoco.MjModel:
         model = mujoco.MjModel.from_xml_path(XML_PATH)

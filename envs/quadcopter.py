@@ -286,7 +286,8 @@ class Quadcopter(GoalEnv):
         self.rotors = np.array([[a, a, 0.0], [-a, a, 0.0], [-a, -a, 0.0], [a, -a, 0.0]], np.float32)
         self.mj_model = self._build_model()
         with jax.ensure_compile_time_eval():
-            self.mjx_model = mjx.put_model(self.mj_model)
+            # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
+            self.mjx_model = mjx.put_model(self.mj_model, device=jax.local_devices()[0])
             keys = jax.random.split(jax.random.PRNGKey(config.eval_seed), self.num_eval_episodes)
             v, w, goal = jax.vmap(self._sample)(keys)
         self._eval = tuple(np.asarray(x) for x in (v, w, goal))

@@ -24,6 +24,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
+from aac_jax import adviser as adviser_lib  # noqa: E402
 from aac_jax import envs  # noqa: E402
 from aac_jax.deploy import frames, link, policy as policy_lib  # noqa: E402
 
@@ -373,7 +374,7 @@ def test_killed_bridge_triggers_the_failsafe(vehicle, quad_run, tmp_path):
 
 def test_velocity_mode_holds_the_commanded_velocity(vehicle, tmp_path):
     out = tmp_path / "velocity"
-    proc = _bridge(vehicle, out, "--mode", "velocity", "--goal", "0.5,-0.3,-0.4", "--duration", "8",
+    proc = _bridge(vehicle, out, "--mode", "velocity", "--goal", "0.5,-0.3,-0.4", "--duration", "6",
                    "--steady-window", "2")
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err[-3000:]
@@ -430,9 +431,77 @@ def test_bad_fly_input_fails_cleanly(cli, tmp_path, quad_run):
     assert proc.returncode == 4 and "no heartbeat" in proc.stderr
 
 
-def test_vehicle_summary_counts_what_it_refused(vehicle):
-    summary = vehicle.stop()
-    assert summary["armed"] is False
+def test_link_lost_exits_nonzero_and_the_vehicle_counted_what_it_refused(vehicle, quad_run, tmp_path):
+    out = tmp_path / "lost"
+    proc = _bridge(vehicle, out, "--run", quad_run, "--goal", "0,0,-0.5", "--takeoff", "1.0", "--link-timeout", "1.5")
+    try:
+        _wait_for(proc, "flight_start", 90)
+        summary = vehicle.stop()  # the vehicle goes away mid-flight
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 4, err[-3000:]
+    assert "link lost: no heartbeat" in err
+    assert any(e["event"] == "airborne" for e in _flight(out)["events"])  # it took off before OFFBOARD
     assert summary["messages"]["malformed"] > 0  # the garbage of the first flight
     assert summary["messages"]["rejected_unsigned"] > 0  # the unsigned ARM
     assert summary["failsafes"] >= 1
+
+
+# ---- the bridge's limits, without a vehicle --------------------------------------------------------
+class _Recorder:
+    def __init__(self):
+        self.sent = []
+
+    def __getattr__(self, name):
+        return lambda *args: self.sent.append((name, args))
+
+
+class _Conn:
+    def __init__(self):
+        self.mav = _Recorder()
+
+
+class _FixedPolicy:
+    """Stands in for the actor: returns a set action, so the bridge's handling of it is what is tested."""
+
+    adviser, label = None, "fixed"
+
+    def __init__(self, action):
+        self.action = np.asarray(action, np.float32)
+
+    def initial_memory(self):
+        return adviser_lib.PIDState(integral=np.zeros(3, np.float32), filtered=np.zeros(3, np.float32))
+
+    def act(self, memory, observation, achieved, goal):
+        return self.action, achieved - goal, memory
+
+
+@pytest.mark.parametrize("action, expect", [([np.nan, 0, 0, 0], "hold"), ([2.0, -3.0, 0.5, 0.0], "clipped"),
+                                            ([0.2, 0.1, -0.1, 0.0], "as is")])
+def test_bridge_clips_actions_and_holds_on_nan(tmp_path, action, expect):
+    from aac_jax.deploy import bridge as bridge_lib
+    from aac_jax.deploy.flight_log import FlightLog
+
+    env = envs.make("quadcopter")
+    conn = _Conn()
+    bridge = bridge_lib.Bridge(conn, link.Counters(), bridge_lib.FlyOptions(goal_ned=(0.5, 0.0, 0.0)), env,
+                               _FixedPolicy(action), FlightLog(str(tmp_path / "log")))
+    bridge.vehicle = (1, 1)
+    telemetry = frames.Telemetry(np.zeros(3), np.array([0.1, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.array([0, 0, -9.8]))
+    row = bridge.control("flight", telemetry, True)
+    (name, args), = conn.mav.sent
+    assert name == "set_attitude_target_send"
+    q, thrust = np.array(args[4]), args[8]
+    if expect == "hold":
+        assert bridge.counts["hold_nan"] == 1 and row["hold"] == 1
+        np.testing.assert_allclose(q, [1, 0, 0, 0])
+        assert thrust == pytest.approx(policy_lib.default_hover_thrust(env))
+        return
+    clipped = np.clip(action, -1, 1)
+    target = policy_lib.attitude_target(policy_lib.setpoint_of_action(clipped, env.config), 0.0, env)
+    np.testing.assert_allclose(q, target.q, atol=1e-7)
+    assert thrust == pytest.approx(target.thrust)
+    assert bridge.counts["clipped"] == (expect == "clipped")
+    np.testing.assert_allclose([row[f"action_{i}"] for i in range(4)], clipped)

@@ -93,15 +93,23 @@ def test_five_runs_on_four_devices_are_padded_and_trimmed(sharded):
     _assert_same([x[:4] for x in params_4], sharded["4-4"][0])
 
 
-def test_checkpoint_from_four_devices_restores_on_one_and_too_many_devices_are_refused(tmp_path, tiny_args):
-    run = tmp_path / "run"
-    proc = _run(["-m", "aac_jax.cli", "train", "--seeds", "3", "--devices", "all", "--out", str(run), *tiny_args],
+@pytest.fixture(scope="module")
+def four_device_run(tmp_path_factory, tiny_args):
+    """``aac-jax train --seeds 4 --devices all`` in one process with 4 simulated devices."""
+    run = tmp_path_factory.mktemp("four") / "run"
+    proc = _run(["-m", "aac_jax.cli", "train", "--seeds", "4", "--devices", "all", "--out", str(run), *tiny_args],
                 _env(), timeout=400)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    return run
+
+
+def test_checkpoint_from_four_devices_restores_on_one_and_too_many_devices_are_refused(tmp_path, tiny_args,
+                                                                                        four_device_run):
+    run = four_device_run
     assert json.load(open(run / "config.json"))["devices"] == 4
     proc = _run(["-m", "aac_jax.cli", "eval", "--run", str(run), "--eval-adviser", "1.3,0.1,0.1"], dict(os.environ))
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "train run" in proc.stdout and "3" in proc.stdout
+    assert "train run" in proc.stdout and "4" in proc.stdout
     proc = _run(["-m", "aac_jax.cli", "train", "--devices", "9", "--out", str(tmp_path / "nine"), *tiny_args],
                 _env(), timeout=120)
     assert proc.returncode == 2 and "only 4 device" in proc.stderr, proc.stderr[-2000:]
@@ -158,3 +166,48 @@ def test_sharded_gain_search_matches(tmp_path, trained_run):
     assert len(b["kp"]) == 3 * 3 + 1
     for key in a["metrics"]:
         np.testing.assert_allclose(a["metrics"][key], b["metrics"][key], rtol=1e-5, atol=1e-7)
+
+
+def _free_tcp_port() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_two_processes_write_once_and_match_one_process(tmp_path, tiny_args, four_device_run):
+    """Two processes on this machine, joined by jax.distributed through the coordinator
+    variables, train the 4 seeds over their 2 + 2 simulated devices: only process 0 writes,
+    and its checkpoint and metrics match the one-process, 4-device run."""
+    from aac_jax import checkpoint
+
+    port = _free_tcp_port()
+    args = ["-m", "aac_jax.cli", "train", "--seeds", "4", "--devices", "all", *tiny_args]
+    procs = [subprocess.Popen([sys.executable, *args, "--out", str(tmp_path / f"host{i}")],
+                              env={**_env(2), "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
+                                   "JAX_NUM_PROCESSES": "2", "JAX_PROCESS_ID": str(i)},
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for i in range(2)]
+    try:
+        outputs = [p.communicate(timeout=400) for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    for p, (_, err) in zip(procs, outputs):
+        assert p.returncode == 0, err[-3000:]
+    assert "process 1 of 2: process 0 writes the outputs" in outputs[1][0]
+    assert not (tmp_path / "host1").exists()
+    two = checkpoint.load_run(str(tmp_path / "host0"))[2].actor_params
+    one = checkpoint.load_run(str(four_device_run))[2].actor_params
+    _assert_same(jax_leaves(two), jax_leaves(one))
+    metrics_two = json.load(open(tmp_path / "host0" / "metrics.json"))
+    metrics_one = json.load(open(four_device_run / "metrics.json"))
+    for group in ("train", "eval"):
+        for key, value in metrics_one[group].items():
+            np.testing.assert_allclose(metrics_two[group][key], value, rtol=1e-3, atol=1e-5, err_msg=key)
+
+
+def jax_leaves(tree):
+    import jax
+    return [np.asarray(x) for x in jax.tree.leaves(tree)]

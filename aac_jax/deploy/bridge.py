@@ -276,7 +276,7 @@ class Bridge:
                 self.event("airborne", altitude=round(altitude, 2))
                 return
             if self.stopping:
-                raise FlightError(EXIT_REFUSED, f"stopped ({self.stopping}) during the takeoff")
+                return
             if now - last_request > 0.5:
                 if not self.armed:
                     self.requested[mavlink.MAV_CMD_COMPONENT_ARM_DISARM] = True
@@ -294,6 +294,9 @@ class Bridge:
         self.connect()
         if o.takeoff > 0:
             self.take_off()
+            if self.stopping:
+                self.event("flight_end", why=self.stopping, phase="takeoff")
+                return self.land() if self.armed else EXIT_OK
         period = 1.0 / o.rate
         phase, phase_start, last_request = "prestream", self.now(), -math.inf
         stale_since = None
