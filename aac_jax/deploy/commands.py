@@ -34,7 +34,8 @@ def add_parsers(sub, gains_type, positive_float) -> None:
     fly.add_argument("--cell", type=int, default=0, help="which seed/cell of the run to fly (default 0)")
     fly.add_argument("--connect", default="udpin:127.0.0.1:14540", help="pymavlink address (default udpin:127.0.0.1:14540)")
     fly.add_argument("--goal", type=_triple, required=True, metavar="VN,VE,VD",
-                     help="commanded velocity, north,east,down in m/s (down < 0 climbs)")
+                     help="commanded velocity, north,east,down in m/s (down < 0 climbs); write --goal=-0.4,0,0 "
+                          "when it starts with a minus")
     fly.add_argument("--eval-adviser", type=gains_type, default=None, metavar="KP,KI,KD[,T]",
                      help="PID adviser in front of the policy (default none)")
     fly.add_argument("--mode", choices=("attitude", "velocity"), default="attitude",

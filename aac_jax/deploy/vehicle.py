@@ -115,6 +115,7 @@ class SimVehicle:
         self.velocity_integral = np.zeros(3)
         self.last_velocity_update = 0.0
         self.takeoff_altitude = 0.0
+        self.yaw_hold = None  # the heading the vehicle's own velocity loop holds
         self.rates = dict(STREAMS)
         self.next_due = {name: 0.0 for name in STREAMS}
         self.failsafes = 0
@@ -136,6 +137,7 @@ class SimVehicle:
             self.event("mode", mode=link_lib.mode_name(main, sub), was=link_lib.mode_name(self.main_mode, self.sub_mode),
                        why=why)
             self.velocity_integral[:] = 0.0
+            self.yaw_hold = None
         self.main_mode, self.sub_mode = main, sub
 
     def set_armed(self, armed: bool, why: str) -> None:
@@ -189,6 +191,8 @@ class SimVehicle:
         v = np.array([msg.vx, msg.vy, msg.vz], np.float64)
         if not np.all(np.isfinite(v)):
             raise ValueError("non-finite velocity setpoint")
+        if self.setpoint is None or self.setpoint[0] != "velocity":
+            self.yaw_hold = None
         self.setpoint = ("velocity", frames.ned_to_sim(v))
         self._note_setpoint()
 
@@ -263,8 +267,11 @@ class SimVehicle:
         if norm > limit:
             horizontal = horizontal * limit / norm
         force = np.array([horizontal[0], horizontal[1], vertical])
-        # tilt in the heading frame; the yaw is held (type_mask 3527 leaves it to the vehicle)
+        # tilt in the heading frame; the heading is held where this loop took over (type_mask 3527
+        # leaves the yaw to the vehicle), or it would drift and drag the tilt round with it
         yaw = frames.euler_from_rotation(frames.rotation_from_quaternion(np.asarray(self.phys.data.qpos[3:7])))[2]
+        if self.yaw_hold is None:
+            self.yaw_hold = yaw
         cy, sy = math.cos(yaw), math.sin(yaw)
         heading = np.array([cy * force[0] + sy * force[1], -sy * force[0] + cy * force[1], force[2]])
         d = heading / np.linalg.norm(heading)
@@ -272,7 +279,7 @@ class SimVehicle:
         thrust = env.constants.mass * np.linalg.norm(force)
         k = env.config
         volts = k.motor_phi * math.sqrt(thrust / 4.0 / k.thrust_coeffs[0]) + k.motor_mm * k.motor_ra / k.motor_phi
-        return (roll, pitch, yaw), volts
+        return (roll, pitch, self.yaw_hold), volts
 
     def attitude_setpoint_active(self) -> bool:
         return (self.armed and self.main_mode == link_lib.MAIN_OFFBOARD and self.setpoint is not None
