@@ -172,6 +172,12 @@ class Bridge:
         p = list(params) + [0.0] * (7 - len(params))
         self.conn.mav.command_long_send(self.vehicle[0], self.vehicle[1], command, 0, *p)
 
+    def begin_tick(self) -> float:
+        """Read what has arrived, fail on a lost link, and return the time."""
+        self.poll()
+        self.check_link()
+        return self.now()
+
     def check_link(self) -> None:
         if self.heartbeat_at is not None and self.now() - self.heartbeat_at > self.options.link_timeout:
             raise FlightError(EXIT_LINK, f"link lost: no heartbeat from the vehicle for "
@@ -257,8 +263,7 @@ class Bridge:
             if self.now() > deadline:
                 missing = [k for k in ("ATTITUDE", "LOCAL_POSITION_NED", "HIGHRES_IMU") if k not in self.latest]
                 raise FlightError(EXIT_LINK, f"no {', '.join(missing)} from the vehicle within {o.heartbeat_timeout:g} s")
-            self.poll()
-            self.check_link()
+            self.begin_tick()
             self.wait(0.02)
 
     def take_off(self) -> None:
@@ -267,9 +272,7 @@ class Bridge:
         o = self.options
         start, last_request = self.now(), -math.inf
         while True:
-            self.poll()
-            self.check_link()
-            now = self.now()
+            now = self.begin_tick()
             telemetry, _ = self.telemetry()
             altitude = -float(telemetry.position_ned[2]) if telemetry is not None else 0.0
             if self.mode == (link_lib.MAIN_AUTO, link_lib.SUB_AUTO_LOITER) and altitude >= 0.9 * o.takeoff:
@@ -302,9 +305,7 @@ class Bridge:
         stale_since = None
         next_tick = self.now()
         while True:
-            self.poll()
-            self.check_link()
-            now = self.now()
+            now = self.begin_tick()
             telemetry, fresh = self.telemetry()
             offboard = self.mode[0] == link_lib.MAIN_OFFBOARD
             if phase == "prestream" and now - phase_start > o.prestream:
@@ -357,9 +358,7 @@ class Bridge:
         o = self.options
         start, last_request = self.now(), -math.inf
         while True:
-            self.poll()
-            self.check_link()
-            now = self.now()
+            now = self.begin_tick()
             landing = self.mode == (link_lib.MAIN_AUTO, link_lib.SUB_AUTO_LAND)
             if not self.armed:
                 self.event("disarmed")

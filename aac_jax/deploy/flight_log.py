@@ -9,6 +9,8 @@ import os
 
 import numpy as np
 
+from .frames import FLIP
+
 COLUMNS = (["t", "phase", "mode", "armed", "fresh", "hold", "clipped"]
            + [f"v_ned_{a}" for a in "xyz"] + [f"euler_ned_{a}" for a in ("roll", "pitch", "yaw")]
            + [f"gyro_frd_{a}" for a in "xyz"] + [f"accel_frd_{a}" for a in "xyz"]
@@ -64,8 +66,7 @@ def plot(out_dir: str, rows, summary: dict) -> None:
     colours = ("tab:blue", "tab:orange", "tab:green")
     for i, axis in enumerate("xyz"):
         axes[0].plot(t, column(rows, f"v_ned_{axis}"), color=colours[i], label=f"v {'NED'[i]}")
-        axes[0].plot(t, -column(rows, f"goal_{axis}") if axis != "x" else column(rows, f"goal_{axis}"),
-                     color=colours[i], ls="--", lw=1)
+        axes[0].plot(t, FLIP[i] * column(rows, f"goal_{axis}"), color=colours[i], ls="--", lw=1)  # sim -> NED
     axes[0].set_ylabel("velocity NED (m/s)\n(dashed: goal)")
     axes[0].legend(loc="upper right", fontsize=8)
     error = np.linalg.norm(np.stack([column(rows, f"achieved_{a}") - column(rows, f"goal_{a}") for a in "xyz"]), axis=0)

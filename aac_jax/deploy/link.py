@@ -126,10 +126,6 @@ def receive(conn, counters: Counters):
             counters.bad(getattr(msg, "reason", "bad data"))
             continue
         messages.append(msg)
-    if conn.mav.signing.secret_key is not None:
-        # pymavlink counts refusals itself; fold them into ours once
-        refused = conn.mav.signing.reject_count
-        counters.rejected_unsigned = max(counters.rejected_unsigned, refused)
     return messages
 
 

@@ -269,7 +269,7 @@ class SimVehicle:
         force = np.array([horizontal[0], horizontal[1], vertical])
         # tilt in the heading frame; the heading is held where this loop took over (type_mask 3527
         # leaves the yaw to the vehicle), or it would drift and drag the tilt round with it
-        yaw = frames.euler_from_rotation(frames.rotation_from_quaternion(np.asarray(self.phys.data.qpos[3:7])))[2]
+        yaw = _yaw(np.asarray(self.phys.data.qpos))
         if self.yaw_hold is None:
             self.yaw_hold = yaw
         cy, sy = math.cos(yaw), math.sin(yaw)
@@ -319,7 +319,7 @@ class SimVehicle:
         if not self.armed:  # motors off: the rotors stop
             phys = phys.replace(rotor_speed=jnp.zeros((4,), jnp.float32))
         if qpos[2] <= 0.0:  # flat ground: no sinking, no sliding, level
-            yaw = frames.euler_from_rotation(frames.rotation_from_quaternion(qpos[3:7]))[2]
+            yaw = _yaw(qpos)
             qpos = np.concatenate([[qpos[0], qpos[1], 0.0], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]])
             descending = qvel[2] <= 0.0
             if descending:
@@ -408,6 +408,11 @@ class SimVehicle:
                 "mode": link_lib.mode_name(self.main_mode, self.sub_mode), "failsafes": self.failsafes,
                 "max_altitude_m": round(self.max_altitude, 3), "overruns": self.overruns,
                 "messages": self.counters.as_dict()}
+
+
+def _yaw(qpos) -> float:
+    """Sim yaw of a free-body qpos (position, then the MuJoCo quaternion)."""
+    return frames.euler_from_rotation(frames.rotation_from_quaternion(qpos[3:7]))[2]
 
 
 HANDLERS = {"SET_ATTITUDE_TARGET": SimVehicle.on_attitude_target,
