@@ -13,7 +13,8 @@ help:
 	@echo "make paper      the paper's sweep on all three envs (experiments/paper.toml -> runs/paper; GPU-sized)"
 	@echo "make paper-msd  / paper-arm / paper-quad: the paper's sweep on one env (runs/paper-<env>)"
 	@echo "make paper-smoke the CPU-sized sweep of CI (experiments/smoke.toml -> runs/smoke)"
-	@echo "make bench      ours vs Brax SAC, 1..1024 seeds, the paper grid (results/bench_gpu.json; run it on a GPU)"
+	@echo "make bench      ours vs Brax SAC, 1..1024 seeds, changes tried, matmul precision, the paper grid and"
+	@echo "                the whole paper sweep cold and warm (results/bench_gpu.json; run it on a GPU)"
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
 	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
@@ -52,7 +53,8 @@ paper-smoke: $(STAMP)
 	$(VENV)/bin/aac-jax sweep experiments/smoke --out runs/smoke --overwrite
 
 bench: $(STAMP)
-	$(PY) experiments/bench.py --out results/bench_gpu.json
+	$(PY) experiments/bench.py --changes --precision-seeds 256 1024 --precision-grid --cache-grid \
+	  --sweep experiments/paper --out results/bench_gpu.json
 
 bench-cpu: $(STAMP)
 	$(PY) experiments/bench_cpu.py --out results/bench_cpu.json

@@ -117,6 +117,15 @@ def _dims_arg(text):
         raise ValueError(f"--dims must be integers like 0,1, got {text!r}") from None
 
 
+def _add_cache_flags(parser) -> None:
+    from aac_jax import compile_cache
+
+    parser.add_argument("--compile-cache", default=None, metavar="DIR",
+                        help=f"persistent compilation cache (default {compile_cache.default_dir()})")
+    parser.add_argument("--no-compile-cache", action="store_true",
+                        help="compile everything afresh, and cache nothing")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="aac-jax", description="Adviser-Actor-Critic in JAX.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -145,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--devices", default=None, metavar="all|N", help="split the seeds/cells over all or N devices (of every host); default: one device, unsharded")
     train.add_argument("--stability-model", default=None, metavar="STABILITY_JSON",
                        help="warn when an evaluation adviser is unstable under this model (from aac-jax stability)")
+    _add_cache_flags(train)
     _add_dataclass_flags(train, config_lib.TrainConfig, "training settings (static)")
     _add_dataclass_flags(train, config_lib.Hyperparameters, "hyperparameters (traced)")
 
@@ -159,6 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="adviser in front of the policy (default none)")
     render.add_argument("--steps", type=_positive_int, default=None, help="rollout length (default min(300, limit))")
     render.add_argument("--backend", choices=("auto", "mujoco", "matplotlib"), default="auto")
+    _add_cache_flags(render)
     render.add_argument("--out", required=True, help="output .gif or .mp4")
 
     sweep = sub.add_parser("sweep", help="run a sweep spec (experiments/<name>.toml): every cell of an env in one program",
@@ -175,6 +186,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--checkpoint-every", type=_positive_int, default=10, metavar="EPISODES",
                        help="episodes between progress checkpoints of the env in flight (default 10)")
     sweep.add_argument("--devices", default=None, metavar="all|N", help="split the seeds/cells over all or N devices (of every host); default: one device, unsharded")
+    _add_cache_flags(sweep)
     sweep.add_argument("--stability-model", default=None, metavar="STABILITY_JSON",
                        help="warn when an evaluation adviser is unstable under this model (from aac-jax stability)")
 
@@ -184,6 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--run", required=True, help="a run directory of aac-jax train or aac-jax sweep")
     ev.add_argument("--eval-adviser", action="append", type=_gains, required=True, metavar="KP,KI,KD[,T]",
                     help="an adviser to evaluate (repeat the flag for several)")
+    _add_cache_flags(ev)
     ev.add_argument("--json", default=None, help="also write the rows to this JSON file")
 
     stab = sub.add_parser("stability", help="identify a trained actor's error model and its stable adviser gains",
@@ -199,6 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="probe amplitude added to the synthetic error (default 0.3)")
     stab.add_argument("--hold", type=_positive_int, default=5, help="steps each probe level is held (default 5)")
     stab.add_argument("--skip", type=int, default=60, help="initial transient steps left out of the fit (default 60)")
+    _add_cache_flags(stab)
     stab.add_argument("--json", default=None, help="also write the model and verdicts to this JSON file")
 
     tune = sub.add_parser("tune", help="search PID adviser gains on a trained actor (one jitted, vmapped program)",
@@ -216,6 +230,7 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--top", type=_positive_int, default=5, help="rows of the printed ranking (default 5)")
     tune.add_argument("--out", default=None, help="heatmap PNG (default <run>/tune_heatmap.png)")
     tune.add_argument("--json", default=None, help="also write every gain set's metrics to this JSON file")
+    _add_cache_flags(tune)
     tune.add_argument("--devices", default=None, metavar="all|N",
                       help="split the gain sets over all or N devices; default: one device, unsharded")
 
@@ -461,6 +476,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         from aac_jax import sharding
+        if hasattr(args, "compile_cache") and not args.no_compile_cache:
+            from aac_jax import compile_cache
+            compile_cache.enable(args.compile_cache)
         sharding.initialize_distributed()  # several hosts, when the coordinator variables say so
         if args.command == "train":
             return cmd_train(args)

@@ -26,6 +26,7 @@ from aac_jax import adviser as adviser_lib
 HER_STRATEGIES = ("none", "final", "future", "episode")
 ACTIVATIONS = ("selu", "silu", "relu", "elu", "tanh")
 CRITIC_LOSSES = ("huber", "mse")
+MATMUL_PRECISIONS = ("default", "float32", "tensorfloat32", "bfloat16")
 
 Gains = tuple  # (kp, ki, kd, T)
 
@@ -90,6 +91,8 @@ class TrainConfig:
     """Relabelled goals per real one (sets the relabel probability k/(k+1))."""
     recompute_termination: bool = True
     """Recompute the done flag of relabelled transitions with the env's rule (the authors do not)."""
+    shared_actor_pass: bool = True
+    """One actor forward pass over [s'; s] serves the critic target and the actor loss (fewer kernels; same maths)."""
     advised_updates: bool = False
     """Feed the adviser's output, not the plain error, to the learning updates too."""
     eval_interval: int = 1000
@@ -98,10 +101,14 @@ class TrainConfig:
     """Fixed length of every evaluation episode (they do not stop at success)."""
     steady_state_window: int = 200
     """The sound steady-state error is the mean error over this many final steps."""
+    lockstep_eval: bool = True
+    """Evaluate each chunk's end weights in lockstep with the next chunk's training (needs eval_horizon <= eval_interval; else separate rollouts)."""
     settle_band: float = 0.05
     """Settling band, as a fraction of the initial error."""
     scan_unroll: int = 1
     """Unroll factor of the training and evaluation scans."""
+    matmul_precision: str = "default"
+    """Network matmuls: default (JAX's), float32 (full), tensorfloat32, or bfloat16 (bf16 inputs, f32 accumulation)."""
     hyper: Hyperparameters = Hyperparameters()
     """The traced settings (defaults of every run of this program)."""
 
@@ -178,6 +185,8 @@ def validate(config: TrainConfig) -> None:
 
     need(config.her in HER_STRATEGIES, f"unknown HER strategy {config.her!r}; valid: {', '.join(HER_STRATEGIES)}")
     need(config.activation in ACTIVATIONS, f"unknown activation {config.activation!r}; valid: {', '.join(ACTIVATIONS)}")
+    need(config.matmul_precision in MATMUL_PRECISIONS,
+         f"unknown matmul precision {config.matmul_precision!r}; valid: {', '.join(MATMUL_PRECISIONS)}")
     need(config.critic_loss in CRITIC_LOSSES, f"unknown critic loss {config.critic_loss!r}; valid: {', '.join(CRITIC_LOSSES)}")
     for name in ("total_steps", "batch_size", "buffer_size", "updates_per_step", "eval_interval",
                  "eval_horizon", "steady_state_window", "scan_unroll"):

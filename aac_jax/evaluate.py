@@ -49,32 +49,40 @@ class Trace(NamedTuple):
     synthetic_error: jax.Array
 
 
+def policy_input(state):
+    """The actor's extended observation of an env state, with the adviser's synthetic error."""
+    return obs_lib.extended(state.obs.observation, state.obs.achieved_goal, state.synthetic_error)
+
+
+def record(env, nxt) -> Trace:
+    """What an evaluation step records of the state it reached."""
+    ag, g = nxt.obs.achieved_goal, nxt.obs.desired_goal
+    return Trace(
+        goal_error=env.goal_error(ag, g),
+        steady_state_error=env.steady_state_error(ag, g),
+        reward=nxt.reward,
+        terminated=nxt.terminated,
+        success=nxt.success,
+        achieved_goal=ag,
+        synthetic_error=nxt.synthetic_error,
+    )
+
+
 def rollout(env, networks: nets.Networks, actor_params, adviser, episode_index, horizon: int, unroll: int = 1):
     """A deterministic fixed-horizon rollout; returns (initial_state, Trace with a leading time axis)."""
     first = env.eval_reset(episode_index, adviser)
 
     def body(state, _):
-        x = obs_lib.extended(state.obs.observation, state.obs.achieved_goal, state.synthetic_error)
-        action = nets.deterministic_action(networks, actor_params, x)
+        action = nets.deterministic_action(networks, actor_params, policy_input(state))
         nxt = env.step(state, action, adviser)
-        ag, g = nxt.obs.achieved_goal, nxt.obs.desired_goal
-        trace = Trace(
-            goal_error=env.goal_error(ag, g),
-            steady_state_error=env.steady_state_error(ag, g),
-            reward=nxt.reward,
-            terminated=nxt.terminated,
-            success=nxt.success,
-            achieved_goal=ag,
-            synthetic_error=nxt.synthetic_error,
-        )
-        return nxt, trace
+        return nxt, record(env, nxt)
 
     _, trace = jax.lax.scan(body, first, None, length=horizon, unroll=unroll)
     return first, trace
 
 
-def episode_metrics(env, first, trace: Trace, window: int, settle_band: float) -> EvalMetrics:
-    """Reduce one rollout's Trace to its metrics."""
+def episode_metrics(env, first, trace, window: int, settle_band: float) -> EvalMetrics:
+    """Reduce one rollout's trace (a Trace or a MetricTrace, leading time axis) to its metrics."""
     horizon = trace.goal_error.shape[0]
     t = jnp.arange(horizon)
     ended = jnp.logical_or(trace.terminated, t == horizon - 1)
@@ -99,6 +107,40 @@ def episode_metrics(env, first, trace: Trace, window: int, settle_band: float) -
         itae=itae,
         episode_return=episode_return,
     )
+
+
+class MetricTrace(NamedTuple):
+    """The per-step scalars that episode_metrics reduces: what an evaluation in lockstep keeps."""
+
+    goal_error: jax.Array
+    steady_state_error: jax.Array
+    reward: jax.Array
+    terminated: jax.Array
+    success: jax.Array
+
+
+def metric_trace(trace: Trace) -> MetricTrace:
+    return MetricTrace(*(getattr(trace, name) for name in MetricTrace._fields))
+
+
+def evaluation_grid(env, advisers):
+    """Every (adviser, evaluation episode) pair, adviser-major, as flat batches of length A x E.
+
+    Returns ``(advisers repeated per episode, episode indices)``.
+    """
+    episodes = env.num_eval_episodes
+    count = jax.tree.leaves(advisers)[0].shape[0]
+    repeated = jax.tree.map(lambda x: jnp.repeat(x, episodes, axis=0), advisers)
+    return repeated, jnp.tile(jnp.arange(episodes), count)
+
+
+def grid_metrics(env, advisers, trace: MetricTrace, window: int, settle_band: float) -> EvalMetrics:
+    """Metrics of a flat evaluation grid's trace, fields (horizon, A x E), reshaped to (A, E)."""
+    grid_advisers, episodes = evaluation_grid(env, advisers)
+    first = jax.vmap(env.eval_reset)(episodes, grid_advisers)
+    metrics = jax.vmap(lambda f, tr: episode_metrics(env, f, tr, window, settle_band), in_axes=(0, 1))(first, trace)
+    count = jax.tree.leaves(advisers)[0].shape[0]
+    return jax.tree.map(lambda m: m.reshape((count, env.num_eval_episodes)), metrics)
 
 
 def evaluate(env, networks: nets.Networks, actor_params, advisers, horizon: int, window: int,

@@ -27,7 +27,7 @@ import numpy as np
 
 from aac_jax import checkpoint, plotting, results, sharding
 from aac_jax import config as config_lib
-from aac_jax.train import make_train
+from aac_jax.train import align_chunks, make_train
 
 
 class RunResult(NamedTuple):
@@ -74,7 +74,10 @@ class ChunkDriver(NamedTuple):
     state: Any
     """The initial RunnerState (padded and sharded on the multi-device path)."""
     step: Callable
-    """``(state, chunk index) -> (state, metrics as NumPy without padding)``."""
+    """``(state, chunk index) -> (state, metrics as NumPy without padding)``; the metrics' ``eval``
+    is of the weights the chunk started with (``aac_jax.train.align_chunks``)."""
+    finish: Callable
+    """``state -> EvalMetrics as NumPy``: the evaluation of the state's (final) weights."""
     to_host: Callable
     """``state -> NumPy state without padding``."""
     adopt: Callable
@@ -99,7 +102,9 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
             state, metrics = compiled(state, c)
             return state, jax.device_get(metrics)
 
-        return ChunkDriver(state, step, jax.device_get, lambda host: jax.tree.map(jnp.asarray, host))
+        finish = jax.jit(jax.vmap(program.finish))
+        return ChunkDriver(state, step, lambda s: jax.device_get(finish(s)), jax.device_get,
+                           lambda host: jax.tree.map(jnp.asarray, host))
     where = sharding.placement(runs, devices)
     init = jax.jit(jax.vmap(program.init), out_shardings=where.sharding)
     state = init(*(sharding.place(a, where) for a in args))
@@ -112,14 +117,18 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
         state, metrics = compiled(state, jax.device_put(jnp.int32(c), where.replicated))
         return state, sharding.to_host(metrics, runs)
 
-    return ChunkDriver(state, step, lambda s: sharding.to_host(s, runs), lambda host: sharding.place(host, where))
+    finish = jax.jit(jax.vmap(program.finish), in_shardings=where.sharding, out_shardings=where.sharding)
+    return ChunkDriver(state, step, lambda s: sharding.to_host(finish(s), runs), lambda s: sharding.to_host(s, runs),
+                       lambda host: sharding.place(host, where))
 
 
 def train_in_chunks(program, keys, hparams=None, on_chunk=None, devices: Optional[int] = None):
     """Run ``program`` for a batch of keys as the CLI does: vmapped init, then one compiled chunk at a time.
 
     Returns ``(final RunnerState, metrics stacked as (runs, chunks, ...), seconds spent before the
-    first chunk ran (compilation and init))``.  ``on_chunk(index, metrics)`` is called after each chunk.
+    first chunk ran (compilation and init))``; each chunk's ``eval`` is of the weights at its end.
+    ``on_chunk(index, metrics)`` is called after each chunk, with the evaluation of the weights that
+    chunk started with (the one of its own end weights runs during the next chunk).
     This is the CLI's path; it reports progress between chunks without host callbacks.  With
     ``devices`` the run axis is sharded (see ``start_chunks``) and the final state comes back as
     NumPy without the padding.
@@ -134,6 +143,7 @@ def train_in_chunks(program, keys, hparams=None, on_chunk=None, devices: Optiona
         rows.append(metrics)
         if on_chunk is not None:
             on_chunk(c, rows[-1])
+    rows = align_chunks(rows, driver.finish(state))
     jax.block_until_ready(state)
     if devices is not None:
         state = driver.to_host(state)

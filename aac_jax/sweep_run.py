@@ -32,7 +32,7 @@ from aac_jax import checkpoint, results, runner, sharding, sweep_report, sweep_s
 from aac_jax import config as config_lib
 from aac_jax import sweep as sweep_lib
 from aac_jax.runner import _finalise_output
-from aac_jax.train import make_train
+from aac_jax.train import align_chunks, make_train
 
 MEMORY_FRACTION = 0.8
 
@@ -205,6 +205,7 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
         bar.set_postfix_str(f"{env} ep {c + 1}: sse " + " ".join(f"{v:.3g}" for v in sse))
         if (c + 1) % checkpoint_every == 0 and c + 1 < program.num_chunks:
             sweep_state.save(env_dir, c, driver.to_host(state), rows)
+    rows = align_chunks(rows, driver.finish(state))
     state = driver.to_host(state)
     stacked = jax.tree.map(lambda *xs: np.stack(xs, axis=1), *rows)
     arrays = results.to_numpy(stacked)

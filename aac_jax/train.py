@@ -5,15 +5,25 @@
 * ``program(key, hparams=None) -> (SACState, ChunkMetrics)``: the whole run, pure,
   so ``jax.jit(jax.vmap(program))(keys)`` trains many seeds (and, with a batch of
   ``hparams``, many adviser gains or learning rates) as one XLA program;
-* ``program.init(key, hparams=None) -> RunnerState`` and
-  ``program.run_chunk(state, chunk_index) -> (RunnerState, ChunkMetrics)``: the
-  same step in chunks of ``eval_interval`` steps, for progress, checkpoints and
-  resume without recompiling.
+* ``program.init(key, hparams=None) -> RunnerState``,
+  ``program.run_chunk(state, chunk_index) -> (RunnerState, ChunkMetrics)`` and
+  ``program.finish(state) -> EvalMetrics``: the same steps in chunks of
+  ``eval_interval`` steps, for progress, checkpoints and resume without recompiling.
+  A chunk's ``eval`` field is the evaluation of the weights the chunk *started* with;
+  :func:`align_chunks` turns the rows and ``finish`` into the table of ``train``.
 
 Each environment step: act with the *training adviser* in front of the actor,
 store the plain transition, auto-reset, then one (or ``updates_per_step``) SAC
-update on a HER-relabelled minibatch.  At the end of every chunk every
-*evaluation adviser* is evaluated on the same weights.
+update on a HER-relabelled minibatch.  The weights at the end of every chunk are
+evaluated under every *evaluation adviser* on the env's fixed episodes.
+
+Evaluation in lockstep (``lockstep_eval``, when ``eval_horizon <= eval_interval``): the weights at the
+end of chunk k are kept as a snapshot in the state, and their evaluation episodes
+advance one step with every training step of chunk k+1, in the same batched env
+step as the training env.  So the evaluation adds no sequential chain of its own;
+only the last chunk's weights are evaluated after training, by the separate
+rollout of :mod:`aac_jax.evaluate`.  With a longer horizon every chunk's weights
+are evaluated by that rollout instead.  The metrics are the same either way.
 
 The step counter that indexes the replay ring is the scan's own counter, not part
 of the batched state, so under ``vmap`` the ring write stays a shared
@@ -21,6 +31,7 @@ of the batched state, so under ``vmap`` the ring write stays a shared
 """
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable, NamedTuple, Optional
 
 import jax
@@ -65,6 +76,20 @@ class TrainStats:
 
 
 @struct.dataclass
+class LockstepEval:
+    """An evaluation that runs alongside training: the flat (adviser x episode) grid of env states."""
+
+    actor_params: Any
+    """The snapshot of the actor being evaluated (the weights at the end of the last chunk)."""
+    advisers: Any
+    """The evaluation adviser of every grid entry (A x E)."""
+    env_state: envs_lib.State
+    """The grid's env states, leading axis A x E."""
+    trace: eval_lib.MetricTrace
+    """Per-step scalars so far, fields (eval_horizon, A x E)."""
+
+
+@struct.dataclass
 class RunnerState:
     """Everything one training run carries between steps."""
 
@@ -76,6 +101,8 @@ class RunnerState:
     episode_return: jax.Array
     """Return of the training episode in progress."""
     stats: TrainStats
+    evaluation: Optional[LockstepEval] = None
+    """The evaluation in lockstep (None when evaluations are separate rollouts)."""
 
 
 class ChunkMetrics(NamedTuple):
@@ -91,7 +118,7 @@ class ChunkMetrics(NamedTuple):
     alpha: jax.Array
     entropy: jax.Array
     eval: eval_lib.EvalMetrics
-    """Per (evaluation adviser, evaluation episode)."""
+    """Per (evaluation adviser, evaluation episode); see the module docstring for which weights."""
 
 
 class UpdateInfo(NamedTuple):
@@ -114,6 +141,8 @@ class TrainProgram(NamedTuple):
     run_chunk: Callable
     update: Callable
     """update(state, key, num_inserted) -> RunnerState: one learner update alone, for cost measurements."""
+    finish: Callable
+    """finish(state) -> EvalMetrics: the evaluation of the state's weights (after the last chunk)."""
     config: config_lib.TrainConfig
     env: Any
     networks: nets.Networks
@@ -123,24 +152,34 @@ class TrainProgram(NamedTuple):
         return self.train(key, hparams)
 
 
+def align_chunks(rows: list, final_eval) -> list:
+    """Chunk rows as ``run_chunk`` gives them plus ``finish``'s metrics -> rows whose ``eval``
+    belongs to the weights at the end of that chunk (the table ``train`` returns)."""
+    evals = [r.eval for r in rows[1:]] + [final_eval]
+    return [r._replace(eval=e) for r, e in zip(rows, evals)]
+
+
+def _with_first(one, many):
+    """Prepend one unbatched pytree to a batched one of the same structure."""
+    return jax.tree.map(lambda a, b: jnp.concatenate([jnp.asarray(a)[None], b], axis=0), one, many)
+
+
 def make_env(config: config_lib.TrainConfig):
     return envs_lib.make(config.env, variant=config.variant, **dict(config.env_overrides))
 
 
-def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int], None]] = None) -> TrainProgram:
-    """Build the training program for ``config`` (validated here; errors are ValueError).
-
-    ``progress``, if given, is called from inside ``train`` with the number of
-    finished chunks (through ``jax.debug.callback``) so a host-side bar can move.
-    """
+def make_train(config: config_lib.TrainConfig) -> TrainProgram:
+    """Build the training program for ``config`` (validated here; errors are ValueError)."""
     config_lib.validate(config)
     env = make_env(config)
     if config.buffer_size <= env.max_steps:
         raise ValueError(f"buffer_size ({config.buffer_size}) must exceed the env's episode limit ({env.max_steps})")
-    networks = nets.make_networks(config.hidden_sizes, env.action_size, config.activation, config.initial_log_std)
+    networks = nets.make_networks(config.hidden_sizes, env.action_size, config.activation, config.initial_log_std,
+                                  jnp.bfloat16 if config.matmul_precision == "bfloat16" else None)
     input_size = obs_lib.input_size(env)
     entropy_target = config_lib.target_entropy(env.action_size)
     num_chunks = config.total_steps // config.eval_interval
+    lockstep = config.lockstep_eval and config.eval_horizon <= config.eval_interval
     default_hparams = config_lib.traced_hparams(config)
 
     def resolve(hparams):
@@ -157,15 +196,34 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
         x = obs_lib.extended(batch.observation, batch.achieved_goal, block)
         next_x = obs_lib.extended(batch.next_observation, batch.next_achieved_goal, next_block)
 
-        (critic_loss, q_value), critic_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
-            sac.critic_params, sac.target_critic_params, sac.actor_params, sac.alpha, x, batch.action,
-            batch.reward, next_x, batch.terminated, k_critic, hp.gamma, networks, config.critic_loss)
+        if config.shared_actor_pass:
+            # One actor pass over [next_x; x] serves the critic's target (a' ~ pi(s')) and the actor's
+            # loss, whose gradient flows back through the same pass's VJP.
+            batch_size = x.shape[0]
+            policy, actor_vjp = jax.vjp(lambda p: networks.actor.apply(p, jnp.concatenate([next_x, x])),
+                                        sac.actor_params)
+            next_action, next_log_prob = nets.squash(policy[0][:batch_size], policy[1][:batch_size], k_critic)
+            target = losses.bellman_target(sac.target_critic_params, sac.alpha, next_x, next_action, next_log_prob,
+                                           batch.reward, batch.terminated, hp.gamma, networks)
+            (critic_loss, q_value), critic_grads = jax.value_and_grad(losses.critic_regression, has_aux=True)(
+                sac.critic_params, x, batch.action, target, networks, config.critic_loss)
+        else:
+            (critic_loss, q_value), critic_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
+                sac.critic_params, sac.target_critic_params, sac.actor_params, sac.alpha, x, batch.action,
+                batch.reward, next_x, batch.terminated, k_critic, hp.gamma, networks, config.critic_loss)
         critic_tx = optax.adam(hp.q_lr)
         updates, critic_opt_state = critic_tx.update(critic_grads, sac.critic_opt_state, sac.critic_params)
         critic_params = optax.apply_updates(sac.critic_params, updates)
 
-        (actor_loss, log_prob), actor_grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(
-            sac.actor_params, critic_params, sac.alpha, x, k_actor, networks)
+        if config.shared_actor_pass:
+            own = jax.tree.map(lambda p: p[batch_size:], policy)
+            (actor_loss, log_prob), policy_grads = jax.value_and_grad(losses.actor_objective, has_aux=True)(
+                own, critic_params, sac.alpha, x, k_actor, networks)
+            padded = jax.tree.map(lambda g: jnp.concatenate([jnp.zeros_like(g), g]), policy_grads)
+            (actor_grads,) = actor_vjp(padded)
+        else:
+            (actor_loss, log_prob), actor_grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(
+                sac.actor_params, critic_params, sac.alpha, x, k_actor, networks)
         actor_tx = optax.adam(hp.actor_lr)
         updates, actor_opt_state = actor_tx.update(actor_grads, sac.actor_opt_state, sac.actor_params)
         actor_params = optax.apply_updates(sac.actor_params, updates)
@@ -202,12 +260,15 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
         hp = state.hparams
         next_key, k_act, k_random, k_reset, k_learn = jax.random.split(state.key, 5)
         current = state.env_state
-        x = obs_lib.extended(current.obs.observation, current.obs.achieved_goal, current.synthetic_error)
-        action, _ = nets.sample_action(networks, state.sac.actor_params, x, k_act)
+        action, _ = nets.sample_action(networks, state.sac.actor_params, eval_lib.policy_input(current), k_act)
         if config.random_warmup and config.learning_starts > 0:
             random_action = jax.random.uniform(k_random, action.shape, minval=-1.0, maxval=1.0)
             action = jnp.where(step < config.learning_starts, random_action, action)
-        nxt = env.step(current, action, hp.train_adviser)
+        evaluation = state.evaluation
+        if evaluation is None:
+            nxt = env.step(current, action, hp.train_adviser)
+        else:
+            nxt, evaluation = lockstep_step(evaluation, current, action, hp.train_adviser, step)
         transition = replay.Transition(
             observation=current.obs.observation,
             achieved_goal=current.obs.achieved_goal,
@@ -245,7 +306,37 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
             hparams=hp,
             episode_return=jnp.where(nxt.done, 0.0, episode_return),
             stats=stats,
+            evaluation=evaluation,
         ), None
+
+    # ---- the evaluation in lockstep --------------------------------------------
+    def lockstep_step(evaluation: LockstepEval, current, action, train_adviser, step):
+        """One env step of the training env and of the whole evaluation grid, as one batch."""
+        grid = evaluation.env_state
+        eval_action = nets.deterministic_action(networks, evaluation.actor_params, eval_lib.policy_input(grid))
+        stepped = jax.vmap(env.step)(_with_first(current, grid), _with_first(action, eval_action),
+                                     _with_first(train_adviser, evaluation.advisers))
+        nxt = jax.tree.map(lambda x: x[0], stepped)
+        grid = jax.tree.map(lambda x: x[1:], stepped)
+        t = step % config.eval_interval
+        row = eval_lib.metric_trace(eval_lib.record(env, grid))
+        if config.eval_horizon == config.eval_interval:
+            index = t
+        else:  # past the horizon the grid runs on unrecorded; its last row stays as written
+            index = jnp.minimum(t, config.eval_horizon - 1)
+            row = jax.tree.map(lambda new, buf: jnp.where(t < config.eval_horizon, new, buf[index]),
+                               row, evaluation.trace)
+        trace = jax.tree.map(lambda buf, r: jax.lax.dynamic_update_index_in_dim(buf, r, index, 0),
+                             evaluation.trace, row)
+        return nxt, evaluation.replace(env_state=grid, trace=trace)
+
+    def start_evaluation(actor_params, eval_advisers) -> LockstepEval:
+        """The grid at the start of its episodes, evaluating ``actor_params``."""
+        advisers, episodes = eval_lib.evaluation_grid(env, eval_advisers)
+        grid = jax.vmap(env.eval_reset)(episodes, advisers)
+        row = eval_lib.metric_trace(eval_lib.record(env, grid))
+        trace = jax.tree.map(lambda r: jnp.zeros((config.eval_horizon,) + r.shape, r.dtype), row)
+        return LockstepEval(actor_params=actor_params, advisers=advisers, env_state=grid, trace=trace)
 
     # ---- public functions -------------------------------------------------------
     def init(key, hparams: Optional[config_lib.HParams] = None) -> RunnerState:
@@ -277,14 +368,21 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
             hparams=hp,
             episode_return=jnp.zeros((), jnp.float32),
             stats=_zero_stats(),
+            evaluation=start_evaluation(actor_params, hp.eval_advisers) if lockstep else None,
         )
 
-    def chunk_metrics(state: RunnerState) -> ChunkMetrics:
+    def finish(state: RunnerState) -> eval_lib.EvalMetrics:
+        return eval_lib.evaluate(env, networks, state.sac.actor_params, state.hparams.eval_advisers,
+                                 config.eval_horizon, config.steady_state_window, config.settle_band,
+                                 config.scan_unroll)
+
+    def lockstep_metrics(state: RunnerState) -> eval_lib.EvalMetrics:
+        return eval_lib.grid_metrics(env, state.hparams.eval_advisers, state.evaluation.trace,
+                                     config.steady_state_window, config.settle_band)
+
+    def chunk_metrics(state: RunnerState, evaluation: eval_lib.EvalMetrics) -> ChunkMetrics:
         s = state.stats
         per_update = lambda v: v / jnp.maximum(s.updates, 1.0)  # noqa: E731
-        evaluation = eval_lib.evaluate(env, networks, state.sac.actor_params, state.hparams.eval_advisers,
-                                       config.eval_horizon, config.steady_state_window, config.settle_band,
-                                       config.scan_unroll)
         return ChunkMetrics(
             train_return=jnp.where(s.episodes > 0, s.episode_return / jnp.maximum(s.episodes, 1.0), jnp.nan),
             train_episodes=s.episodes,
@@ -297,12 +395,23 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
             eval=evaluation,
         )
 
+    def next_evaluation(state: RunnerState) -> RunnerState:
+        """Snapshot the current weights as the next evaluation in lockstep."""
+        return state.replace(evaluation=start_evaluation(state.sac.actor_params, state.hparams.eval_advisers))
+
     def run_chunk(state: RunnerState, chunk_index) -> tuple[RunnerState, ChunkMetrics]:
+        """Train one chunk; its ``eval`` is of the weights it started with (see align_chunks)."""
         first_step = jnp.asarray(chunk_index, jnp.int32) * config.eval_interval
         steps = first_step + jnp.arange(config.eval_interval, dtype=jnp.int32)
         state = state.replace(stats=_zero_stats())
+        if not lockstep:
+            evaluation = finish(state)
         state, _ = jax.lax.scan(env_step, state, steps, unroll=config.scan_unroll)
-        return state, chunk_metrics(state)
+        if lockstep:
+            evaluation = lockstep_metrics(state)
+            metrics = chunk_metrics(state, evaluation)
+            return next_evaluation(state), metrics
+        return state, chunk_metrics(state, evaluation)
 
     def update(state: RunnerState, key, num_inserted) -> RunnerState:
         sac, _ = learn(state.sac, state.buffer, key, state.hparams, num_inserted)
@@ -315,16 +424,18 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
         program's loop nest as shallow as run_chunk's.
         """
         state = init(key, hparams)
-        template = jax.eval_shape(chunk_metrics, state)
+        template = jax.eval_shape(lambda st: chunk_metrics(st, finish(st)), state)
         table = jax.tree.map(lambda t: jnp.zeros((num_chunks,) + t.shape, t.dtype), template)
 
         def evaluate_chunk(args):
             carry, rows, step = args
             index = step // config.eval_interval
-            metrics = chunk_metrics(carry)
+            if lockstep:  # the evaluation of the weights this chunk started with; realigned below
+                metrics = chunk_metrics(carry, lockstep_metrics(carry))
+                carry = next_evaluation(carry)
+            else:
+                metrics = chunk_metrics(carry, finish(carry))
             rows = jax.tree.map(lambda r, m: jax.lax.dynamic_update_index_in_dim(r, m, index, 0), rows, metrics)
-            if progress is not None:
-                jax.debug.callback(progress, index + 1)
             return carry.replace(stats=_zero_stats()), rows, step
 
         def body(carry, step):
@@ -336,7 +447,24 @@ def make_train(config: config_lib.TrainConfig, progress: Optional[Callable[[int]
 
         steps = jnp.arange(config.total_steps, dtype=jnp.int32)
         (state, table), _ = jax.lax.scan(body, (state, table), steps, unroll=config.scan_unroll)
+        if lockstep:
+            final = finish(state)
+            evals = jax.tree.map(lambda rows, last: jnp.concatenate([rows[1:], last[None]], axis=0),
+                                 table.eval, final)
+            table = table._replace(eval=evals)
         return state.sac, table
 
-    return TrainProgram(train=train, init=init, run_chunk=run_chunk, update=update, config=config, env=env,
-                        networks=networks, num_chunks=num_chunks)
+    if config.matmul_precision in ("float32", "tensorfloat32"):
+        train, init, run_chunk, update, finish = (_with_precision(f, config.matmul_precision)
+                                                  for f in (train, init, run_chunk, update, finish))
+    return TrainProgram(train=train, init=init, run_chunk=run_chunk, update=update, finish=finish, config=config,
+                        env=env, networks=networks, num_chunks=num_chunks)
+
+
+def _with_precision(fn, precision: str):
+    """``fn`` traced under ``jax.default_matmul_precision(precision)``, which sets every dot it traces."""
+    @functools.wraps(fn)
+    def wrapped(*args, **kwargs):
+        with jax.default_matmul_precision(precision):
+            return fn(*args, **kwargs)
+    return wrapped

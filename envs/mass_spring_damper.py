@@ -1,7 +1,9 @@
 """The 2-D mass-spring-damper of the AAC paper, as a pure-functional MJX env.
 
 Per axis ``m x'' = f - c x' - k x`` with m = 0.5, c = 0.25, k = 0.25, integrated by
-MuJoCo's RK4 at the 0.05 s control step (REFERENCE.md section 3).  Observation and
+RK4 at the 0.05 s control step (REFERENCE.md section 3): by default that equation of the
+MJCF model written out (``physics="closed_form"``, a few fused kernels), or MuJoCo's own
+RK4 through ``mjx.step`` (``physics="mjx"``); the two agree to float32 rounding (tested).  Observation and
 achieved goal are both ``(x, y, vx, vy)``; the desired goal is ``(gx, gy, 0, 0)``.
 """
 from __future__ import annotations
@@ -14,8 +16,8 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 from ._mjx import mjx
-
 from .base import GoalEnv, Rules
+from .joints import JointState, check_physics, mjx_step, rk4
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "mass_spring_damper.xml")
 
@@ -26,6 +28,8 @@ class MassSpringDamperConfig:
 
     dt: float = 0.05
     """Control step and RK4 step, in seconds."""
+    physics: str = "closed_form"
+    """closed_form (the model's equation, RK4 written out so it fuses) or mjx (mjx.step)."""
     mass: float = 0.5
     """Mass of the body, kg."""
     damping: float = 0.25
@@ -112,6 +116,7 @@ class MassSpringDamper(GoalEnv):
     action_size = 2
 
     def __init__(self, config: MassSpringDamperConfig = DEFAULT_CONFIG):
+        check_physics(self.name, config.physics)
         self.config = config
         self.dt = float(config.dt)
         self.max_steps = int(config.max_steps)
@@ -148,7 +153,7 @@ class MassSpringDamper(GoalEnv):
 
     # physics
     def _data(self, qpos, qvel):
-        return mjx.make_data(self.mjx_model).replace(qpos=qpos, qvel=qvel)
+        return JointState(jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32))
 
     def _sample_initial(self, key):
         k_pos, k_vel, k_goal = jax.random.split(key, 3)
@@ -164,7 +169,11 @@ class MassSpringDamper(GoalEnv):
         return self._data(jnp.zeros((2,)), jnp.zeros((2,))), goal
 
     def _physics_step(self, data, action):
-        return mjx.step(self.mjx_model, data.replace(ctrl=action))
+        c = self.config
+        if c.physics == "mjx":
+            return mjx_step(self.mjx_model, data, action)
+        force = c.force_limit * action
+        return rk4(lambda q, v: (force - c.damping * v - c.stiffness * q) / c.mass, data, self.dt)
 
     def _observe(self, data):
         state = jnp.concatenate([data.qpos, data.qvel]).astype(jnp.float32)

@@ -12,6 +12,12 @@ Variants:
   for one RK4 step of 0.1 s (random torques drove the state to NaN), so each
   control step is PHYSICAL_SUBSTEPS RK4 steps of dt / PHYSICAL_SUBSTEPS.
 
+Physics (``RobotArmConfig.physics``): ``closed_form`` (default) integrates the paper
+variant's per-joint equation ``armature th'' = gear u - damping th'`` (the MJCF model's
+own constants; its links' 1e-6 kg are left out) with RK4 written out so that it fuses;
+``mjx`` calls ``mjx.step``.  The two agree to float32 rounding (tested).  The physical
+variant, whose mass matrix depends on the pose, always steps with ``mjx.step``.
+
 Observation ``(cos th, sin th, th')`` (9), achieved goal = end-effector position
 from the forward kinematics of REFERENCE.md section 3, goal x, y ~ U(0.5, 1),
 z ~ U(0, 0.3).
@@ -28,6 +34,7 @@ import numpy as np
 
 from ._mjx import mjx
 from .base import GoalEnv, Rules
+from .joints import JointState, check_physics, mjx_step, rk4
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "robot_arm.xml")
 VARIANTS = ("paper", "physical")
@@ -42,6 +49,8 @@ class RobotArmConfig:
     """paper (independent joints, th'' = u - th') or physical (gravity and link inertia)."""
     dt: float = 0.1
     """Control step and RK4 step, in seconds."""
+    physics: str = "closed_form"
+    """closed_form (paper variant: the joints' equation, RK4 written out) or mjx (mjx.step); physical uses mjx."""
     link_lengths: tuple = (0.5, 1.0, 1.0)
     """l1 (base height), l2, l3 in metres."""
     goal_low: tuple = (0.5, 0.5, 0.0)
@@ -123,8 +132,10 @@ class RobotArm(GoalEnv):
     def __init__(self, config: RobotArmConfig = DEFAULT_CONFIG):
         if config.variant not in VARIANTS:
             raise ValueError(f"unknown robot_arm variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
+        check_physics(self.name, config.physics)
         self.config = config
         self.dt = float(config.dt)
+        self.physics = "mjx" if config.variant == "physical" else config.physics
         self.substeps = PHYSICAL_SUBSTEPS if config.variant == "physical" else 1
         self.max_steps = int(config.max_steps)
         self.num_eval_episodes = int(config.num_eval_episodes)
@@ -160,6 +171,10 @@ class RobotArm(GoalEnv):
             model.dof_armature[:] = 0.05
             model.dof_damping[:] = 0.1
             model.actuator_gear[:, 0] = 5.0
+        # the closed form's per-joint constants, read from the model that mjx steps
+        self._armature = np.asarray(model.dof_armature, np.float32).copy()
+        self._damping = np.asarray(model.dof_damping, np.float32).copy()
+        self._gear = np.asarray(model.actuator_gear[:, 0], np.float32).copy()
         return model
 
     @property
@@ -179,7 +194,7 @@ class RobotArm(GoalEnv):
         return qpos, qvel, goal
 
     def _data(self, qpos, qvel):
-        return mjx.make_data(self.mjx_model).replace(qpos=qpos, qvel=qvel)
+        return JointState(jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32))
 
     def _sample_initial(self, key):
         qpos, qvel, goal = self._sample(key)
@@ -190,10 +205,10 @@ class RobotArm(GoalEnv):
                 jnp.asarray(self._eval_goal)[index])
 
     def _physics_step(self, data, action):
-        data = data.replace(ctrl=action)
-        if self.substeps == 1:
-            return mjx.step(self.mjx_model, data)
-        return jax.lax.fori_loop(0, self.substeps, lambda _, d: mjx.step(self.mjx_model, d), data)
+        if self.physics == "mjx":
+            return mjx_step(self.mjx_model, data, action, self.substeps)
+        torque = self._gear * action
+        return rk4(lambda q, v: (torque - self._damping * v) / self._armature, data, self.dt)
 
     def _observe(self, data):
         q, v = data.qpos, data.qvel

@@ -38,7 +38,7 @@ import numpy as np
 
 from aac_jax import TrainConfig, Hyperparameters, make_train, traced_hparams, stack_hparams
 from aac_jax import envs as envs_lib
-from aac_jax import runner, sharding
+from aac_jax import compile_cache, hlo_count, runner, sharding
 from aac_jax.train import ChunkMetrics
 
 BRAX_H100_ENV_STEPS_PER_S = 841.0  # REFERENCE.md section 6, for the record; the live figure is measured below
@@ -83,18 +83,28 @@ def fitting_buffer(config: TrainConfig, seeds: int, limit) -> tuple[int, bool]:
     return size, size < config.buffer_size
 
 
-def kernel_count(compiled) -> dict:
-    """Instructions of the optimised HLO that become kernels or library calls (a proxy for launches per step)."""
+def kernel_count(compiled, trip_count: int) -> dict:
+    """Kernel launches of the optimised HLO (a static proxy): per training step, and in the whole chunk."""
     text = compiled.as_text() or ""
     count = lambda op: len(re.findall(rf"[ )]{op}\(", text))  # noqa: E731
+    try:
+        per_step = hlo_count.kernels_per_iteration(text, trip_count)
+    except ValueError:  # the loop was not annotated with its trip count
+        per_step = hlo_count.KernelCount(-1, -1, -1)
+    chunk = hlo_count.kernels_of_program(text)
     return {"fusions": count("fusion"), "custom_calls": count("custom-call"), "whiles": count("while"),
-            "conditionals": count("conditional"), "hlo_lines": text.count("\n")}
+            "conditionals": count("conditional"), "hlo_lines": text.count("\n"),
+            "per_step": per_step._asdict() | {"total": per_step.total},
+            "per_chunk": chunk._asdict() | {"total": chunk.total}}
 
 
-def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1, devices=None, driver: bool = False) -> dict:
+def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1, devices=None, driver: bool = False,
+               changes: tuple = (), variant: str = "default") -> dict:
     """Ours at ``seeds`` seeds.  ``driver``: through ``runner.start_chunks`` as the CLI runs it
-    (metrics fetched every chunk), unsharded (``devices=None``) or over ``devices`` devices."""
+    (metrics fetched every chunk), unsharded (``devices=None``) or over ``devices`` devices.
+    ``changes``: TrainConfig fields ((name, value), ...) that differ from the default (``variant`` names them)."""
     base = TrainConfig(total_steps=52_000, scan_unroll=unroll, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
+    base = dataclasses.replace(base, **dict(changes))
     buffer_size, reduced = fitting_buffer(base, seeds, limit)
     if buffer_size <= 2000:
         return {"seeds": seeds, "skipped": f"does not fit: even a 2000-row buffer per seed exceeds "
@@ -110,7 +120,7 @@ def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1, devices=No
         state = jax.jit(jax.vmap(program.init))(keys)
         chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
         step = chunk.lower(state, 0).compile()
-        kernels = kernel_count(step)
+        kernels = kernel_count(step, config.eval_interval)
     compile_s = time.perf_counter() - t0
     state, _ = step(state, 0)  # learning starts at the end of chunk 0
     jax.block_until_ready(state)
@@ -125,6 +135,8 @@ def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1, devices=No
     peak = _memory_stats().get("peak_bytes_in_use")
     return {
         "seeds": seeds,
+        "variant": variant,
+        "changes": dict(changes),
         "path": "unsharded" if devices is None and not driver else
                 ("driver, unsharded" if devices is None else f"driver, sharded over {devices} device(s)"),
         "scan_unroll": unroll,
@@ -157,13 +169,18 @@ def bench_floor(seeds: int, repeats: int = 1000) -> dict:
 
     run = jax.jit(jax.vmap(many), donate_argnums=0)
     keys = jax.random.split(jax.random.PRNGKey(1), seeds)
+    try:
+        kernels = hlo_count.kernels_per_iteration(run.lower(state, keys).compile().as_text(), repeats)
+    except ValueError:
+        kernels = hlo_count.KernelCount(-1, -1, -1)
     state = run(state, keys)  # compile + warm-up
     jax.block_until_ready(state)
     t = time.perf_counter()
     state = run(state, keys)
     jax.block_until_ready(state)
     seconds = time.perf_counter() - t
-    return {"seeds": seeds, "updates_per_s_per_seed": repeats / seconds, "updates_per_s_aggregate": repeats * seeds / seconds}
+    return {"seeds": seeds, "updates_per_s_per_seed": repeats / seconds, "updates_per_s_aggregate": repeats * seeds / seconds,
+            "kernels_per_update": kernels._asdict() | {"total": kernels.total}}
 
 
 # ---- Brax's SAC on the same env -------------------------------------------------------------
@@ -246,10 +263,11 @@ def bench_brax(steps: int, epochs: int) -> dict:
 
 # ---- the paper's grid, end to end -----------------------------------------------------------
 
-def bench_grid(seeds: int = 5, total_steps: int = 52_000) -> dict:
+def bench_grid(seeds: int = 5, total_steps: int = 52_000, changes: tuple = ()) -> dict:
     """HER {none, future} x 3 training advisers x ``seeds`` in one vmapped program, as a user runs it."""
     t0 = time.perf_counter()
-    config = TrainConfig(total_steps=total_steps, her="future", hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
+    config = TrainConfig(total_steps=total_steps, her="future", hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS),
+                         **dict(changes))
     program = make_train(config)
     cells, keys = [], []
     for relabel in (0.0, None):  # None: k/(k+1) = 0.8, "future"
@@ -259,29 +277,80 @@ def bench_grid(seeds: int = 5, total_steps: int = 52_000) -> dict:
                 cells.append(traced_hparams(config, hyper))
                 keys.append(jax.random.PRNGKey(s))
     hparams, keys = stack_hparams(cells), jnp.stack(keys)
-    init = jax.jit(jax.vmap(program.init))
-    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
-    state = init(keys, hparams)
-    compiled = chunk.lower(state, 0).compile()
-    compile_s = time.perf_counter() - t0
-    rows = []
-    for c in range(program.num_chunks):
-        state, metrics = compiled(state, c)
-        rows.append(metrics)
-    jax.block_until_ready(state)
-    table = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs], axis=1), *rows)
+    build_s = time.perf_counter() - t0
+    state, table, startup_s = runner.train_in_chunks(program, keys, hparams)
+    compile_s = build_s + startup_s
     wall = time.perf_counter() - t0
     sse = np.asarray(table.eval.steady_state_error)[:, -1].mean(-1)  # (cells, eval advisers)
     final = np.asarray(table.eval.final_error)[:, -1].mean(-1)
     return {"cells": len(cells), "runs": "HER {none, future} x train advisers naive/PID1/PID2 x seeds 1..%d" % seeds,
+            "changes": dict(changes), "seeds_per_strategy": seeds,
             "episodes": program.num_chunks, "eval_advisers": EVAL_ADVISERS,
             "wall_s_end_to_end": wall, "compile_s": compile_s,
             "final_sse_by_cell": sse.tolist(), "final_error_by_cell": final.tolist()}
 
 
+# ---- the changes tried, each against the default -------------------------------------------------
+
+BEFORE = (("env_overrides", (("physics", "mjx"),)), ("lockstep_eval", False), ("shared_actor_pass", False))
+CHANGES = (
+    ("before: mjx.step, separate evaluation", BEFORE),
+    ("lockstep evaluation only", (("env_overrides", (("physics", "mjx"),)), ("shared_actor_pass", False))),
+    ("closed-form env step only", (("lockstep_eval", False), ("shared_actor_pass", False))),
+    ("both, but a separate actor pass per loss", (("shared_actor_pass", False),)),
+)
+PRECISIONS = ("float32", "tensorfloat32", "bfloat16")
+
+
+def run_subprocess(args: list, env_changes: dict) -> dict:
+    """Run a command in a fresh process (a cold or warm compilation cache); its wall time."""
+    import subprocess
+
+    env = dict(os.environ, **env_changes)
+    t = time.perf_counter()
+    proc = subprocess.run(args, capture_output=True, text=True, env=env)
+    wall = time.perf_counter() - t
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(args)} failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
+    return {"argv": args, "wall_s": wall, "stdout_tail": proc.stdout[-2000:], "stderr_tail": proc.stderr[-1500:]}
+
+
+def cached_grid_runs(out_dir: str, grid_steps: int) -> list:
+    """The paper grid twice in fresh processes sharing one new persistent cache: cold, then warm."""
+    import tempfile
+
+    cache = tempfile.mkdtemp(prefix="aac-jax-cache-")
+    rows = []
+    for label in ("cold", "warm"):
+        out = os.path.join(out_dir, f"grid_{label}.json")
+        run = run_subprocess([sys.executable, os.path.abspath(__file__), "--grid-only", "--compile-cache", cache,
+                              "--grid-steps", str(grid_steps), "--out", out], {})
+        with open(out) as f:
+            grid = json.load(f)["grid"]
+        rows.append({"cache": label, "process_wall_s": run["wall_s"], **grid})
+    return rows
+
+
+def sweep_runs(spec: str, out_dir: str) -> list:
+    """``aac-jax sweep SPEC`` (what ``make paper`` runs) twice, fresh processes, one new cache: cold, warm."""
+    import tempfile
+
+    cache = tempfile.mkdtemp(prefix="aac-jax-cache-")
+    rows = []
+    for label in ("cold", "warm"):
+        out = os.path.join(out_dir, f"sweep_{label}")
+        run = run_subprocess([sys.executable, "-m", "aac_jax.cli", "sweep", spec, "--out", out, "--overwrite",
+                              "--no-progress", "--compile-cache", cache], {})
+        with open(os.path.join(out, "config.json")) as f:
+            meta = json.load(f)
+        rows.append({"cache": label, "spec": spec, "out": out, "process_wall_s": run["wall_s"],
+                     "sweep_wall_s": meta["wall_time_s"], "per_env": meta["per_env"]})
+    return rows
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 8, 64, 256, 1024])
+    parser.add_argument("--seeds", type=int, nargs="*", default=[1, 8, 64, 256, 1024])
     parser.add_argument("--chunks", type=int, default=3, help="timed 1000-step chunks per seed count")
     parser.add_argument("--brax-steps", type=int, default=41_000, help="Brax SAC env steps (0: skip Brax)")
     parser.add_argument("--brax-epochs", type=int, default=4)
@@ -295,8 +364,24 @@ def main(argv=None):
     parser.add_argument("--devices", default=None,
                         help="all|N: also time each seed count sharded over N devices, beside the unsharded "
                              "path through the same driver (the sharding's no-slowdown check)")
+    parser.add_argument("--changes", action="store_true",
+                        help="also time the changes tried (before/after rows) at --changes-seeds")
+    parser.add_argument("--changes-seeds", type=int, nargs="*", default=[1, 256])
+    parser.add_argument("--precision-seeds", type=int, nargs="*", default=[],
+                        help="time each matmul precision at these seed counts (e.g. 256 1024)")
+    parser.add_argument("--precision-grid", action="store_true",
+                        help="train the paper grid under each matmul precision (the learning check)")
+    parser.add_argument("--cache-grid", action="store_true",
+                        help="the paper grid in two fresh processes sharing a new compilation cache (cold, warm)")
+    parser.add_argument("--sweep", default=None, metavar="SPEC",
+                        help="time `aac-jax sweep SPEC` cold and warm (fresh processes, one new cache)")
+    parser.add_argument("--work", default=None, help="folder for the sweep outputs and subprocess JSON")
+    parser.add_argument("--grid-only", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--compile-cache", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--out", default="results/bench_gpu.json")
     args = parser.parse_args(argv)
+    if args.compile_cache:
+        compile_cache.enable(args.compile_cache)
     try:
         devices = sharding.parse_devices(args.devices)
     except ValueError as err:
@@ -318,6 +403,12 @@ def main(argv=None):
             json.dump(result, f, indent=2)
         os.replace(tmp, args.out)
 
+    if args.grid_only:
+        result["grid"] = bench_grid(total_steps=args.grid_steps)
+        save()
+        return
+    work = args.work or os.path.join(os.path.dirname(os.path.abspath(args.out)), "bench_work")
+    os.makedirs(work, exist_ok=True)
     if args.brax_steps:
         row = bench_brax(args.brax_steps, args.brax_epochs)
         result["brax"] = row
@@ -353,11 +444,50 @@ def main(argv=None):
         print(f"{n:>5} seeds: bare learner update alone {row['updates_per_s_per_seed']:.0f}/s per seed, "
               f"{row['updates_per_s_aggregate']:.0f}/s aggregate", flush=True)
         save()
+    if args.changes:
+        result["changes"] = []
+        for name, changes in CHANGES:
+            for n in args.changes_seeds:
+                row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, changes=changes,
+                                 variant=name)
+                result["changes"].append(row)
+                print(f"{name}, {n} seeds: compile {row['compile_s']:.1f} s, "
+                      f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
+                      f"{row['hlo']['per_step']['total']} kernels per step", flush=True)
+                save()
+    if args.precision_seeds:
+        result["precision"] = []
+        for precision in PRECISIONS:
+            for n in args.precision_seeds:
+                row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll,
+                                 changes=(("matmul_precision", precision),), variant=precision)
+                result["precision"].append(row)
+                print(f"{precision}, {n} seeds: {row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
+                      f"{row['updates_per_s_aggregate']:.0f} updates/s aggregate", flush=True)
+                save()
     if not args.no_grid:
         row = bench_grid(total_steps=args.grid_steps)
         result["grid"] = row
         print(f"paper grid ({row['cells']} runs, {row['episodes']} episodes): {row['wall_s_end_to_end']:.1f} s end to "
               f"end, compile {row['compile_s']:.1f} s", flush=True)
+        save()
+    if args.precision_grid:
+        result["precision_grid"] = []
+        for precision in PRECISIONS:
+            row = bench_grid(total_steps=args.grid_steps, changes=(("matmul_precision", precision),))
+            result["precision_grid"].append(row)
+            print(f"paper grid under {precision}: {row['wall_s_end_to_end']:.1f} s", flush=True)
+            save()
+    if args.cache_grid:
+        result["grid_cache"] = cached_grid_runs(work, args.grid_steps)
+        for row in result["grid_cache"]:
+            print(f"paper grid, {row['cache']} cache: {row['wall_s_end_to_end']:.1f} s "
+                  f"(compile {row['compile_s']:.1f} s), process {row['process_wall_s']:.1f} s", flush=True)
+        save()
+    if args.sweep:
+        result["sweep"] = sweep_runs(args.sweep, work)
+        for row in result["sweep"]:
+            print(f"aac-jax sweep {row['spec']}, {row['cache']} cache: {row['process_wall_s']:.1f} s", flush=True)
         save()
     save()
     print(f"wrote {args.out}")

@@ -39,13 +39,23 @@ def gpu_table(result: dict) -> str:
         lines.append(f"| {row['seeds']:,} | {buffer} | {row['compile_s']:.1f} | {chunk:.3f} | "
                      f"{row['env_steps_per_s_per_seed']:,.0f} | {row['updates_per_s_aggregate']:,.0f} | {ratio} | "
                      f"{peak_s} |")
-    lines += ["", "Each chunk: 1,000 env steps + 1,000 SAC+HER updates per seed + an evaluation of 3 advisers x "
-              "3 goals x 1,000 steps; timed chunks are the last of the 52-chunk schedule."]
+    lines += ["", "Each chunk: 1,000 env steps + 1,000 SAC+HER updates per seed + the evaluation of 3 advisers x "
+              "3 goals x 1,000 steps (in lockstep with the training steps, the default); timed chunks are the last "
+              "of the 52-chunk schedule."]
+    per_step = [row for row in result["ours"] if "hlo" in row and row["hlo"] and "per_step" in row["hlo"]]
+    if per_step:
+        lines += ["", "Kernel launches per training step (static count of the optimised HLO: fusions + library "
+                      "calls + other kernels in one iteration of the training loop): "
+                  + ", ".join(f"{r['seeds']:,} seeds {_kernels(r['hlo']['per_step'])}" for r in per_step) + "."]
     if result.get("floor"):
         lines += ["", "| seeds | bare learner update alone: updates/s per seed | aggregate |", "|---:|---:|---:|"]
         for row in result["floor"]:
             lines.append(f"| {row['seeds']:,} | {row['updates_per_s_per_seed']:,.0f} | "
                          f"{row['updates_per_s_aggregate']:,.0f} |")
+        kernels = [r for r in result["floor"] if r.get("kernels_per_update")]
+        if kernels:
+            lines += ["", "Kernel launches per bare update: "
+                      + ", ".join(f"{r['seeds']:,} seeds {_kernels(r['kernels_per_update'])}" for r in kernels) + "."]
     grid = result.get("grid")
     if grid:
         lines += ["", f"The paper's mass-spring-damper grid ({grid['runs']}, {grid['cells']} runs, "
@@ -55,8 +65,16 @@ def gpu_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def _kernels(count: dict) -> str:
+    if count.get("total", -1) < 0:
+        return "n/a"
+    return f"{count['total']} ({count['fusions']} + {count['library_calls']} + {count['other_kernels']})"
+
+
 def cpu_table(result: dict) -> str:
-    lines = [f"Device: {result['device']} ({result['cpu_count']} cores), jax {result['jax_version']}.", "",
+    notes = sorted({row.get("note", "") for row in result["runs"]} - {""})
+    lines = [f"Device: {result['device']} ({result['cpu_count']} cores), jax {result['jax_version']}; "
+             + "; ".join(notes) + ".", "",
              "| seeds | compile (s) | env steps/s per seed | aggregate | vs the authors' 188/s |",
              "|---:|---:|---:|---:|---:|"]
     for row in result["runs"]:
@@ -113,6 +131,137 @@ def sharding_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+PREDICTIONS = {
+    "before: mjx.step, separate evaluation": "the starting point, remeasured in this run",
+    "lockstep evaluation only": "1 seed: the evaluation's 1,000-step chain goes, so about 1.6-1.9x "
+                                "(the chain was about half the chunk); 256 seeds: small, compute-bound",
+    "closed-form env step only": "1 seed: two MJX RK4 steps of ~100 kernels each per step become ~2 fused "
+                                 "kernels, so 1.5-2x; compile about halved",
+    "both, but a separate actor pass per loss": "the update without the shared actor pass over [s'; s]: "
+                                                "3 matmuls and their fusions more per update, so 5-10 % slower",
+    "default": "all three together: 1 seed at about 1/(update + a few us), 3-4x the start",
+}
+
+
+def changes_table(result: dict) -> str:
+    """The changes tried: each variant's rows and the default's rows at the same seed counts, one run."""
+    rows = result.get("changes") or []
+    seeds = sorted({r["seeds"] for r in rows})
+    default = [r for r in result["ours"] if r.get("seeds") in seeds and "skipped" not in r]
+    before = {r["seeds"]: r["env_steps_per_s_per_seed"] for r in rows if r["variant"].startswith("before")}
+    lines = [f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; same run as the table "
+             "above (`results/bench_gpu.json`, key `changes`).", "",
+             "| change | prediction | seeds | compile (s) | env steps/s per seed | vs before | kernels per step | adopted |",
+             "|---|---|---:|---:|---:|---:|---:|---|"]
+    for row in rows + [dict(r, variant="default") for r in default]:
+        name = row["variant"]
+        rate = row["env_steps_per_s_per_seed"]
+        change = f"{rate / before[row['seeds']]:.2f}x" if row["seeds"] in before else ""
+        adopted = {"default": "yes: the default", "both, but a separate actor pass per loss": "no (the shared pass is)"}.get(
+            name, "start" if name.startswith("before") else "yes")
+        label = "default: all three" if name == "default" else name
+        lines.append(f"| {label} | {PREDICTIONS.get(name, '')} | {row['seeds']:,} | {row['compile_s']:.1f} | "
+                     f"{rate:,.0f} | {change} | {_kernels(row['hlo']['per_step']) if row.get('hlo') else 'n/a'} "
+                     f"| {adopted} |")
+    return "\n".join(lines)
+
+
+def precision_table(result: dict) -> str:
+    """Matmul precision: speed at each seed count, and what the paper grid learnt under each."""
+    default = {r["seeds"]: r for r in result["ours"] if "skipped" not in r}
+    lines = [f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; same run "
+             "(`results/bench_gpu.json`, keys `precision`, `precision_grid`).", "",
+             "| matmul precision | seeds | env steps/s per seed | updates/s aggregate | vs default |",
+             "|---|---:|---:|---:|---:|"]
+    for row in [dict(r, variant="default") for s, r in default.items()
+                if s in {p["seeds"] for p in result.get("precision", [])}] + result.get("precision", []):
+        base = default.get(row["seeds"])
+        ratio = f"{row['updates_per_s_aggregate'] / base['updates_per_s_aggregate']:.2f}x" if base else ""
+        lines.append(f"| {row['variant']} | {row['seeds']:,} | {row['env_steps_per_s_per_seed']:,.0f} | "
+                     f"{row['updates_per_s_aggregate']:,.0f} | {ratio} |")
+    grids = ([dict(result["grid"], label="default")] if result.get("grid") else []) + \
+        [dict(g, label=g["changes"].get("matmul_precision", "?")) for g in result.get("precision_grid", [])]
+    if grids:
+        lines += ["", "What the paper grid learnt (final evaluation, sound steady-state error under the PID2 "
+                      "evaluation adviser, mean +- std over the 5 seeds of each of the 6 training strategies):", "",
+                  "| matmul precision | " + " | ".join(_strategy_names(grids[0])) + " | wall (s) |",
+                  "|---|" + "---:|" * (len(_strategy_names(grids[0])) + 1)]
+        for g in grids:
+            cells = _strategy_sse(g)
+            lines.append(f"| {g['label']} | " + " | ".join(f"{m:.4f} +- {s:.4f}" for m, s in cells)
+                         + f" | {g['wall_s_end_to_end']:.1f} |")
+    return "\n".join(lines)
+
+
+def _strategy_names(grid: dict) -> list:
+    return [f"{her} / {adv}" for her in ("none", "future") for adv in ("naive", "PID1", "PID2")]
+
+
+def _strategy_sse(grid: dict) -> list:
+    import statistics
+
+    seeds = grid.get("seeds_per_strategy", 5)
+    sse = [cell[-1] for cell in grid["final_sse_by_cell"]]  # the last evaluation adviser: PID2-eval
+    groups = [sse[i:i + seeds] for i in range(0, len(sse), seeds)]
+    return [(statistics.fmean(g), statistics.pstdev(g)) for g in groups]
+
+
+def goals_table(result: dict) -> str:
+    """The issue's goals, met or not, computed from the run."""
+    brax = (result.get("brax") or {}).get("env_steps_per_s")
+    ours = {r["seeds"]: r for r in result["ours"] if "skipped" not in r}
+    floor = {r["seeds"]: r for r in result.get("floor", [])}
+    cache = {r["cache"]: r for r in result.get("grid_cache", [])}
+    sweep = {r["cache"]: r for r in result.get("sweep", [])}
+    rows = []
+
+    def add(goal, measured, met):
+        rows.append(f"| {goal} | {measured} | {'yes' if met else 'no'} |")
+
+    if brax and 1 in ours:
+        ratio = ours[1]["updates_per_s_aggregate"] / brax
+        add("one seed >= 3x Brax's 1-env rate", f"{ratio:.2f}x ({ours[1]['updates_per_s_aggregate']:,.0f} against "
+            f"{brax:,.0f}/s)", ratio >= 3)
+    if brax and 256 in ours:
+        ratio = ours[256]["updates_per_s_aggregate"] / brax
+        add("256 seeds >= 300x Brax's 1-env rate", f"{ratio:.0f}x", ratio >= 300)
+        if 256 in floor:
+            share = ours[256]["updates_per_s_aggregate"] / floor[256]["updates_per_s_aggregate"]
+            add("256 seeds >= 80 % of the bare-update floor", f"{100 * share:.0f} % "
+                f"({ours[256]['updates_per_s_aggregate']:,.0f} of {floor[256]['updates_per_s_aggregate']:,.0f}/s)",
+                share >= 0.8)
+    if "cold" in cache:
+        add("MSD grid <= 40 s cold", f"{cache['cold']['process_wall_s']:.1f} s (process start to end; "
+            f"{cache['cold']['compile_s']:.1f} s of it building and compiling)", cache["cold"]["process_wall_s"] <= 40)
+    elif result.get("grid"):
+        add("MSD grid <= 40 s cold", f"{result['grid']['wall_s_end_to_end']:.1f} s", result["grid"]["wall_s_end_to_end"] <= 40)
+    if "warm" in cache:
+        add("MSD grid <= 20 s, warm cache", f"{cache['warm']['process_wall_s']:.1f} s "
+            f"({cache['warm']['compile_s']:.1f} s building and loading)", cache["warm"]["process_wall_s"] <= 20)
+    if "cold" in sweep:
+        add("whole paper sweep <= 120 s cold", f"{sweep['cold']['process_wall_s']:.1f} s "
+            f"(warm: {sweep.get('warm', {}).get('process_wall_s', float('nan')):.1f} s)",
+            sweep["cold"]["process_wall_s"] <= 120)
+    if ours:
+        worst = max(r["compile_s"] for r in ours.values())
+        add("compile of one training program <= 15 s", f"{min(r['compile_s'] for r in ours.values()):.1f}-{worst:.1f} s "
+            f"(1 to {max(ours):,} seeds)", worst <= 15)
+    return "\n".join([f"Device: **{result['device']['device_kind']}**; computed from `results/bench_gpu.json`.", "",
+                      "| goal | measured | met? |", "|---|---|---|"] + rows)
+
+
+def sweep_table(result: dict) -> str:
+    lines = [f"Device: **{result['device']['device_kind']}**; fresh processes sharing one new compilation cache.", "",
+             "| run | cache | wall, process start to end (s) | per env: compile / total (s) |", "|---|---|---:|---|"]
+    for row in result.get("grid_cache", []):
+        lines.append(f"| MSD grid ({row['cells']} runs x {row['episodes']} episodes) | {row['cache']} | "
+                     f"{row['process_wall_s']:.1f} | {row['compile_s']:.1f} / {row['wall_s_end_to_end']:.1f} |")
+    for row in result.get("sweep", []):
+        per_env = ", ".join(f"{env} {t['compile_s']:.1f} / {t['wall_s']:.1f}" for env, t in row["per_env"].items())
+        lines.append(f"| `aac-jax sweep {row['spec']}` | {row['cache']} | {row['process_wall_s']:.1f} | {per_env} |")
+    return "\n".join(lines)
+
+
 def replace_block(doc: str, name: str, body: str) -> str:
     pattern = re.compile(rf"(<!-- bench:{name} -->\n)(?:.*?\n)?(<!-- /bench:{name} -->)", re.S)
     if not pattern.search(doc):
@@ -122,18 +271,35 @@ def replace_block(doc: str, name: str, body: str) -> str:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("gpu_json")
+    parser.add_argument("gpu_json", nargs="+",
+                        help="bench.py JSON; several (parts of one session on one machine) are merged, later keys win")
+    parser.add_argument("--merged-out", default=None, help="write the merged GPU JSON here (e.g. results/bench_gpu.json)")
     parser.add_argument("--cpu", help="results/bench_cpu.json")
     parser.add_argument("--variants", nargs="*", default=[], help="JSON files of A/B runs (one table)")
     parser.add_argument("--quad-step", help="results/bench_quad_step_gpu.json (experiments/bench_quad_step.py)")
     parser.add_argument("--sharding", help="results/bench_sharding_gpu.json (bench.py --devices 1)")
     parser.add_argument("--doc", default="BENCHMARKS.md")
     args = parser.parse_args(argv)
-    with open(args.gpu_json) as f:
-        gpu = json.load(f)
+    gpu = {}
+    for path in args.gpu_json:
+        with open(path) as f:
+            part = json.load(f)
+        if gpu and part["device"]["device_kind"] != gpu["device"]["device_kind"]:
+            raise SystemExit(f"{path} was measured on {part['device']['device_kind']}, not "
+                             f"{gpu['device']['device_kind']}: parts of one table must share a card")
+        parts = gpu.get("parts", []) + [" ".join(part.get("argv", []))]
+        gpu.update({k: v for k, v in part.items() if v not in (None, [], {}) or k not in gpu})
+        gpu["parts"] = parts
+    if args.merged_out:
+        with open(args.merged_out, "w") as f:
+            json.dump(gpu, f, indent=2)
     with open(args.doc) as f:
         doc = f.read()
     doc = replace_block(doc, "gpu", gpu_table(gpu))
+    for name, render, key in (("changes", changes_table, "changes"), ("precision", precision_table, "precision"),
+                              ("compile", sweep_table, "grid_cache"), ("goals", goals_table, "brax")):
+        if gpu.get(key):
+            doc = replace_block(doc, name, render(gpu))
     if args.cpu:
         with open(args.cpu) as f:
             doc = replace_block(doc, "cpu", cpu_table(json.load(f)))

@@ -13,6 +13,7 @@ import pytest
 
 from aac_jax import TrainConfig, make_train
 from aac_jax.config import Hyperparameters
+from aac_jax.train import align_chunks
 
 # A CPU-sized run that still learns the mass-spring-damper.
 SMALL_CONFIG = TrainConfig(
@@ -44,6 +45,7 @@ class TracedProgram:
             return jax.vmap(self.program.run_chunk, in_axes=(0, None))(state, chunk)
 
         self._chunk = jax.jit(counted)
+        self._finish = jax.jit(jax.vmap(self.program.finish))
 
     def train(self, keys, hparams=None):
         state = self._init(keys) if hparams is None else self._init(keys, hparams)
@@ -51,6 +53,7 @@ class TracedProgram:
         for c in range(self.program.num_chunks):
             state, metrics = self._chunk(state, c)
             rows.append(metrics)
+        rows = align_chunks(rows, self._finish(state))
         return state.sac, jax.tree.map(lambda *xs: jnp.stack(xs, axis=1), *rows)
 
 

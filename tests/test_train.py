@@ -98,6 +98,7 @@ WHOLE_VS_CHUNKS = """
 import jax, numpy as np
 from aac_jax import TrainConfig, make_train
 from aac_jax.config import Hyperparameters
+from aac_jax.train import align_chunks
 config = TrainConfig(total_steps=600, eval_interval=200, eval_horizon=50, steady_state_window=10,
                      learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
                      env_overrides=(("max_steps", 150),),
@@ -107,8 +108,12 @@ key = jax.random.PRNGKey(3)
 sac, metrics = jax.jit(program.train)(key)
 state = jax.jit(program.init)(key)
 chunk = jax.jit(program.run_chunk)
+rows = []
 for c in range(program.num_chunks):
     state, m = chunk(state, c)
+    rows.append(m)
+rows = align_chunks(rows, jax.jit(program.finish)(state))
+for c, m in enumerate(rows):
     np.testing.assert_allclose(np.asarray(m.eval.steady_state_error),
                                np.asarray(metrics.eval.steady_state_error[c]), rtol=1e-4, atol=1e-5)
 for a, b in zip(jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(sac.actor_params)):
@@ -139,3 +144,22 @@ def test_bad_config_is_rejected(changes, message):
     import dataclasses
     with pytest.raises(ValueError, match=message):
         make_train(dataclasses.replace(TrainConfig(), **changes))
+
+
+def test_shared_actor_pass_is_the_same_update():
+    """The update with one actor pass over [s'; s] equals the one with a pass each (same maths)."""
+    import dataclasses
+
+    base = TrainConfig(total_steps=400, eval_interval=200, eval_horizon=20, steady_state_window=10,
+                       learning_starts=100, buffer_size=2000, hidden_sizes=(16, 16), batch_size=16,
+                       env_overrides=(("max_steps", 150),))
+    states = []
+    for shared in (False, True):
+        program = make_train(dataclasses.replace(base, shared_actor_pass=shared))
+        state, _ = jax.jit(program.run_chunk)(jax.jit(program.init)(jax.random.PRNGKey(0)), 0)
+        states.append(jax.jit(lambda s, k: program.update(s, k, 200))(state, jax.random.PRNGKey(5)).sac)
+    before = jax.jit(program.init)(jax.random.PRNGKey(0)).sac
+    for got, want, start in zip(jax.tree.leaves(states[1]), jax.tree.leaves(states[0]), jax.tree.leaves(before)):
+        np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-5, atol=1e-6)
+    assert any(not np.allclose(a, b) for a, b in zip(jax.tree.leaves(states[1].actor_params),
+                                                       jax.tree.leaves(before.actor_params)))

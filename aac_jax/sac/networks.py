@@ -8,7 +8,7 @@ with ``jax.vmap``, so both run as one fused computation.
 """
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import flax.linen as nn
 import jax
@@ -24,14 +24,16 @@ class MLP(nn.Module):
     hidden_sizes: Sequence[int]
     out_size: int
     activation: str = "selu"
+    dtype: Any = None
+    """Computation dtype of the layers (None: float32); parameters and the output stay float32."""
 
     @nn.compact
     def __call__(self, x):
         act = ACTIVATION_FNS[self.activation]
-        init = dict(kernel_init=nn.initializers.orthogonal(), bias_init=nn.initializers.zeros)
+        init = dict(kernel_init=nn.initializers.orthogonal(), bias_init=nn.initializers.zeros, dtype=self.dtype)
         for width in self.hidden_sizes:
             x = act(nn.Dense(width, **init)(x))
-        return nn.Dense(self.out_size, **init)(x)
+        return nn.Dense(self.out_size, **init)(x).astype(jnp.float32)
 
 
 class Actor(nn.Module):
@@ -41,10 +43,11 @@ class Actor(nn.Module):
     action_size: int
     activation: str = "selu"
     initial_log_std: float = 0.0
+    dtype: Any = None
 
     @nn.compact
     def __call__(self, x):
-        mean = MLP(self.hidden_sizes, self.action_size, self.activation)(x)
+        mean = MLP(self.hidden_sizes, self.action_size, self.activation, self.dtype)(x)
         log_std = self.param("log_std", nn.initializers.constant(self.initial_log_std), (self.action_size,))
         log_std = jnp.clip(log_std, *LOG_STD_BOUNDS)
         return mean, jnp.broadcast_to(log_std, mean.shape)
@@ -55,10 +58,11 @@ class Critic(nn.Module):
 
     hidden_sizes: Sequence[int]
     activation: str = "selu"
+    dtype: Any = None
 
     @nn.compact
     def __call__(self, x, action):
-        return MLP(self.hidden_sizes, 1, self.activation)(jnp.concatenate([x, action], axis=-1))[..., 0]
+        return MLP(self.hidden_sizes, 1, self.activation, self.dtype)(jnp.concatenate([x, action], axis=-1))[..., 0]
 
 
 class Networks(NamedTuple):
@@ -66,9 +70,11 @@ class Networks(NamedTuple):
     critic: Critic
 
 
-def make_networks(hidden_sizes, action_size: int, activation: str, initial_log_std: float) -> Networks:
+def make_networks(hidden_sizes, action_size: int, activation: str, initial_log_std: float,
+                  dtype=None) -> Networks:
+    """``dtype``: the layers' computation dtype (None = float32; jnp.bfloat16 for bf16 matmuls)."""
     hidden = tuple(hidden_sizes)
-    return Networks(Actor(hidden, action_size, activation, initial_log_std), Critic(hidden, activation))
+    return Networks(Actor(hidden, action_size, activation, initial_log_std, dtype), Critic(hidden, activation, dtype))
 
 
 def init_params(networks: Networks, key, input_size: int, action_size: int):
@@ -86,9 +92,8 @@ def twin_q(networks: Networks, critic_params, x, action):
     return jax.vmap(networks.critic.apply, in_axes=(0, None, None))(critic_params, x, action)
 
 
-def sample_action(networks: Networks, actor_params, x, key):
-    """A reparameterised tanh-Gaussian sample and its log-probability."""
-    mean, log_std = networks.actor.apply(actor_params, x)
+def squash(mean, log_std, key):
+    """A reparameterised tanh-Gaussian sample of the actor's ``(mean, log_std)`` and its log-probability."""
     std = jnp.exp(log_std)
     noise = jax.random.normal(key, mean.shape, mean.dtype)
     pre_tanh = mean + std * noise
@@ -96,6 +101,12 @@ def sample_action(networks: Networks, actor_params, x, key):
     gaussian_log_prob = -0.5 * jnp.square(noise) - log_std - 0.5 * jnp.log(2.0 * jnp.pi)
     log_prob = jnp.sum(gaussian_log_prob - jnp.log(1.0 - jnp.square(action) + LOG_PROB_EPS), axis=-1)
     return action, log_prob
+
+
+def sample_action(networks: Networks, actor_params, x, key):
+    """A reparameterised tanh-Gaussian sample and its log-probability."""
+    mean, log_std = networks.actor.apply(actor_params, x)
+    return squash(mean, log_std, key)
 
 
 def deterministic_action(networks: Networks, actor_params, x):

@@ -1,0 +1,50 @@
+"""The evaluation in lockstep with training equals the separate rollout of the same weights."""
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+from aac_jax import TrainConfig, make_train
+from aac_jax import evaluate as eval_lib
+from aac_jax.config import Hyperparameters
+from aac_jax.train import align_chunks
+
+ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))
+
+
+def _config(horizon: int) -> TrainConfig:
+    return TrainConfig(total_steps=600, eval_interval=200, eval_horizon=horizon, steady_state_window=10,
+                       learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
+                       env_overrides=(("max_steps", 150),), hyper=Hyperparameters(eval_advisers=ADVISERS))
+
+
+@pytest.mark.parametrize("horizon", [200, 70])
+def test_lockstep_metrics_equal_the_separate_rollout(horizon):
+    """Each chunk's evaluation, run in lockstep with the next chunk's training, gives the metrics
+    that evaluate.evaluate (the separate rollout) gives for the weights at that chunk's end."""
+    program = make_train(_config(horizon))
+    state = jax.jit(program.init)(jax.random.PRNGKey(3))
+    assert state.evaluation is not None  # horizon <= interval: lockstep is on
+    chunk, finish = jax.jit(program.run_chunk), jax.jit(program.finish)
+    rows, separate = [], []
+    for c in range(program.num_chunks):
+        state, metrics = chunk(state, c)
+        rows.append(metrics)
+        separate.append(finish(state))  # the reference: a separate rollout of the chunk's end weights
+    for c, (row, reference) in enumerate(zip(align_chunks(rows, finish(state)), separate)):
+        for name, got, want in zip(eval_lib.METRICS, row.eval, reference):
+            np.testing.assert_allclose(np.asarray(got, np.float64), np.asarray(want, np.float64), rtol=1e-5,
+                                       atol=1e-6, err_msg=f"chunk {c}, {name}")
+    assert np.asarray(rows[-1].eval.steady_state_error).shape == (len(ADVISERS), program.env.num_eval_episodes)
+    # the weights did change between chunks, so equal metrics are not equal by accident
+    assert not np.allclose(np.asarray(separate[0].itae), np.asarray(separate[-1].itae))
+
+
+def test_a_horizon_longer_than_the_chunk_evaluates_separately():
+    program = make_train(dataclasses.replace(_config(200), eval_horizon=300))
+    state = jax.jit(program.init)(jax.random.PRNGKey(3))
+    assert state.evaluation is None
+    state, metrics = jax.jit(program.run_chunk)(state, 0)
+    initial = jax.jit(program.finish)(jax.jit(program.init)(jax.random.PRNGKey(3)))
+    np.testing.assert_array_equal(np.asarray(metrics.eval.itae), np.asarray(initial.itae))
