@@ -472,8 +472,13 @@ def cmd_envs(args) -> int:
 
 
 def main(argv=None) -> int:
+    from aac_jax import cpu_backend
+
+    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command == "render":  # MuJoCo reads MUJOCO_GL once, when it is first imported
+        os.environ.setdefault("MUJOCO_GL", "egl")
     try:
         from aac_jax import sharding
         if hasattr(args, "compile_cache") and not args.no_compile_cache:

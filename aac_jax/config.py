@@ -27,6 +27,7 @@ HER_STRATEGIES = ("none", "final", "future", "episode")
 ACTIVATIONS = ("selu", "silu", "relu", "elu", "tanh")
 CRITIC_LOSSES = ("huber", "mse")
 MATMUL_PRECISIONS = ("default", "float32", "tensorfloat32", "bfloat16")
+EVAL_MODES = ("auto", "lockstep", "separate")
 
 Gains = tuple  # (kp, ki, kd, T)
 
@@ -101,8 +102,8 @@ class TrainConfig:
     """Fixed length of every evaluation episode (they do not stop at success)."""
     steady_state_window: int = 200
     """The sound steady-state error is the mean error over this many final steps."""
-    lockstep_eval: bool = True
-    """Evaluate each chunk's end weights in lockstep with the next chunk's training (needs eval_horizon <= eval_interval; else separate rollouts)."""
+    eval_mode: str = "auto"
+    """lockstep (each chunk's end weights evaluated alongside the next chunk's training; needs eval_horizon <= eval_interval), separate (a rollout after each chunk), or auto: lockstep on an accelerator, separate on a CPU (faster on each)."""
     settle_band: float = 0.05
     """Settling band, as a fraction of the initial error."""
     scan_unroll: int = 1
@@ -126,6 +127,13 @@ class HParams:
     her_relabel_prob: jax.Array
     train_adviser: adviser_lib.PIDAdviser
     eval_advisers: adviser_lib.PIDAdviser
+
+
+def lockstep_evaluation(config: TrainConfig) -> bool:
+    """Whether the program evaluates in lockstep with training (``eval_mode``, resolved)."""
+    if config.eval_mode == "auto":
+        return jax.default_backend() != "cpu" and config.eval_horizon <= config.eval_interval
+    return config.eval_mode == "lockstep"
 
 
 def relabel_probability(config: TrainConfig, hyper: Optional[Hyperparameters] = None) -> float:
@@ -187,6 +195,9 @@ def validate(config: TrainConfig) -> None:
     need(config.activation in ACTIVATIONS, f"unknown activation {config.activation!r}; valid: {', '.join(ACTIVATIONS)}")
     need(config.matmul_precision in MATMUL_PRECISIONS,
          f"unknown matmul precision {config.matmul_precision!r}; valid: {', '.join(MATMUL_PRECISIONS)}")
+    need(config.eval_mode in EVAL_MODES, f"unknown eval mode {config.eval_mode!r}; valid: {', '.join(EVAL_MODES)}")
+    need(config.eval_mode != "lockstep" or config.eval_horizon <= config.eval_interval,
+         f"eval_mode lockstep needs eval_horizon ({config.eval_horizon}) <= eval_interval ({config.eval_interval})")
     need(config.critic_loss in CRITIC_LOSSES, f"unknown critic loss {config.critic_loss!r}; valid: {', '.join(CRITIC_LOSSES)}")
     for name in ("total_steps", "batch_size", "buffer_size", "updates_per_step", "eval_interval",
                  "eval_horizon", "steady_state_window", "scan_unroll"):

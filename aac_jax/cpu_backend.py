@@ -12,8 +12,11 @@ The pool is sized from the process's CPU affinity when the backend starts, so
 :func:`start` narrows the affinity to one core, starts the backend, then gives
 every thread its full affinity back: one worker, free to run on any core.
 
-Nothing happens when an accelerator plugin is installed or requested, when the
-backend is already running, or when ``AAC_JAX_CPU_BACKEND=default`` is set.
+Nothing here runs at import.  Entry points (the CLI's ``main``, the experiments, the test
+suite's conftest) call :func:`configure` before JAX starts a backend; a script that uses
+the Python API on a CPU does the same.  It does nothing when an accelerator plugin is
+installed or requested, when the backend is already running, or when
+``AAC_JAX_CPU_BACKEND=default`` is set.
 """
 from __future__ import annotations
 
@@ -79,6 +82,14 @@ def start() -> bool:
     finally:
         _set_all_threads(mask)
     return True
+
+
+def configure() -> bool:
+    """Add our XLA:CPU flags and start the CPU backend with one intra-op worker; True if it started it."""
+    if _opted_out():
+        return False
+    add_flags()
+    return start()
 
 
 def intra_op_workers() -> int:

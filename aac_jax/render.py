@@ -2,8 +2,8 @@
 
 ``render(env, policy, out_path, ...)`` rolls out one fixed evaluation episode
 (deterministic policy, with an optional adviser) and writes a GIF (or an MP4
-where ffmpeg exists).  It tries MuJoCo's renderer (``MUJOCO_GL=egl``, the
-default set by aac_jax, or ``osmesa``) and falls back to a matplotlib drawing of
+where ffmpeg exists).  It tries MuJoCo's renderer (headless needs ``MUJOCO_GL=egl`` or
+``osmesa`` set before MuJoCo is first imported; ``aac-jax render`` sets egl) and falls back to a matplotlib drawing of
 the achieved goal, the real goal and the adviser's fake goal when no GL works.
 It returns which backend was used.
 """

@@ -17,13 +17,15 @@ store the plain transition, auto-reset, then one (or ``updates_per_step``) SAC
 update on a HER-relabelled minibatch.  The weights at the end of every chunk are
 evaluated under every *evaluation adviser* on the env's fixed episodes.
 
-Evaluation in lockstep (``lockstep_eval``, when ``eval_horizon <= eval_interval``): the weights at the
+Evaluation in lockstep (``eval_mode``: by default on an accelerator, where it is faster, and
+not on a CPU, where it is not; it needs ``eval_horizon <= eval_interval``): the weights at the
 end of chunk k are kept as a snapshot in the state, and their evaluation episodes
 advance one step with every training step of chunk k+1, in the same batched env
 step as the training env.  So the evaluation adds no sequential chain of its own;
 only the last chunk's weights are evaluated after training, by the separate
 rollout of :mod:`aac_jax.evaluate`.  With a longer horizon every chunk's weights
-are evaluated by that rollout instead.  The metrics are the same either way.
+are evaluated by that rollout instead (``eval_mode="separate"``).  The metrics are the same
+either way (tests/test_evaluate.py).
 
 The step counter that indexes the replay ring is the scan's own counter, not part
 of the batched state, so under ``vmap`` the ring write stays a shared
@@ -179,7 +181,7 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
     input_size = obs_lib.input_size(env)
     entropy_target = config_lib.target_entropy(env.action_size)
     num_chunks = config.total_steps // config.eval_interval
-    lockstep = config.lockstep_eval and config.eval_horizon <= config.eval_interval
+    lockstep = config_lib.lockstep_evaluation(config)
     default_hparams = config_lib.traced_hparams(config)
 
     def resolve(hparams):

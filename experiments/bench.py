@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aac_jax import cpu_backend
 from aac_jax import TrainConfig, Hyperparameters, make_train, traced_hparams, stack_hparams
 from aac_jax import envs as envs_lib
 from aac_jax import compile_cache, hlo_count, runner, sharding
@@ -292,12 +293,13 @@ def bench_grid(seeds: int = 5, total_steps: int = 52_000, changes: tuple = ()) -
 
 # ---- the changes tried, each against the default -------------------------------------------------
 
-BEFORE = (("env_overrides", (("physics", "mjx"),)), ("lockstep_eval", False), ("shared_actor_pass", False))
+BEFORE = (("env_overrides", (("physics", "mjx"),)), ("eval_mode", "separate"), ("shared_actor_pass", False))
 CHANGES = (
     ("before: mjx.step, separate evaluation", BEFORE),
-    ("lockstep evaluation only", (("env_overrides", (("physics", "mjx"),)), ("shared_actor_pass", False))),
-    ("closed-form env step only", (("lockstep_eval", False), ("shared_actor_pass", False))),
-    ("both, but a separate actor pass per loss", (("shared_actor_pass", False),)),
+    ("lockstep evaluation only", (("env_overrides", (("physics", "mjx"),)), ("shared_actor_pass", False),
+                                  ("eval_mode", "lockstep"))),
+    ("closed-form env step only", (("eval_mode", "separate"), ("shared_actor_pass", False))),
+    ("both, but a separate actor pass per loss", (("shared_actor_pass", False), ("eval_mode", "lockstep"))),
 )
 PRECISIONS = ("float32", "tensorfloat32", "bfloat16")
 
@@ -349,6 +351,7 @@ def sweep_runs(spec: str, out_dir: str) -> list:
 
 
 def main(argv=None):
+    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="*", default=[1, 8, 64, 256, 1024])
     parser.add_argument("--chunks", type=int, default=3, help="timed 1000-step chunks per seed count")

@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aac_jax import cpu_backend
 from aac_jax import TrainConfig, make_train
 
 AUTHORS_STEPS_PER_S = 188.0  # REFERENCE.md section 6: the authors' PyTorch SAC+HER on one core of this machine
@@ -61,6 +62,7 @@ def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
 
 
 def main():
+    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 8])
     parser.add_argument("--chunks", type=int, default=3, help="timed 1000-step chunks per seed count")

@@ -12,6 +12,7 @@ import time
 import jax
 import jax.numpy as jnp
 
+from aac_jax import cpu_backend
 from aac_jax import adviser, envs
 
 
@@ -44,6 +45,7 @@ def measure(name: str, n: int, steps: int) -> dict:
 
 
 def main():
+    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", type=int, default=1024)
     parser.add_argument("--steps", type=int, default=200)

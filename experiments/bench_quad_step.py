@@ -14,6 +14,7 @@ import time
 import jax
 import jax.numpy as jnp
 
+from aac_jax import cpu_backend
 import aac_jax  # noqa: F401  (sets up the CPU backend before JAX starts)
 from aac_jax import envs
 
@@ -43,6 +44,7 @@ def time_rollout(rigid_body: str, batch: int, steps: int) -> dict:
 
 
 def main(argv=None) -> int:
+    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/bench_quad_step.json", help="JSON file to write")
     parser.add_argument("--batch", type=int, default=20, help="quadcopters stepped together (vmapped)")

@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from aac_jax import cpu_backend
 from aac_jax.deploy import frames
 from aac_jax.deploy import policy as policy_lib
 
@@ -44,6 +45,7 @@ def _trace(folder):
 
 
 def main(argv=None) -> int:
+    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", required=True, help="a quadcopter run directory")
     parser.add_argument("--cell", type=int, default=0)

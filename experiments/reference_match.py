@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aac_jax import cpu_backend
 from aac_jax import envs
 from aac_jax.envs import quadcopter as quad
 
@@ -104,6 +105,7 @@ def quadcopter(seeds=(0, 1, 2)) -> dict:
 
 
 def main(argv=None):
+    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", default="results/reference_match.json")
     args = parser.parse_args(argv)

@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aac_jax import cpu_backend
 from aac_jax import TrainConfig, Hyperparameters, make_train
 from aac_jax.runner import train_in_chunks
 
@@ -41,6 +42,7 @@ def random_policy(env, horizon, window, key):
 
 
 def main():
+    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--horizon", type=int, default=300, help="episode limit and evaluation horizon")

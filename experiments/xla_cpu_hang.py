@@ -30,6 +30,7 @@ from aac_jax import cpu_backend, make_train, stack_hparams, traced_hparams  # no
 
 
 def main(argv=None):
+    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=540.0)
     parser.add_argument("--watchdog", type=float, default=45.0)

@@ -11,7 +11,11 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from aac_jax import TrainConfig, make_train
+from aac_jax import cpu_backend
+
+cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it
+
+from aac_jax import TrainConfig, make_train  # noqa: E402
 from aac_jax.config import Hyperparameters
 from aac_jax.train import align_chunks
 
@@ -97,6 +101,7 @@ def run_with_deadline(script: str, marker: str, timeout: int = 300, attempts: in
     program (README, "Notes on the CPU backend"); a fresh process does.  Any other
     failure fails at once.
     """
+    script = "from aac_jax import cpu_backend\ncpu_backend.configure()\n" + script  # an entry point, as the CLI
     for _ in range(attempts):
         try:
             proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout)

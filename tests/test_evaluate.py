@@ -16,7 +16,8 @@ ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))
 def _config(horizon: int) -> TrainConfig:
     return TrainConfig(total_steps=600, eval_interval=200, eval_horizon=horizon, steady_state_window=10,
                        learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
-                       env_overrides=(("max_steps", 150),), hyper=Hyperparameters(eval_advisers=ADVISERS))
+                       env_overrides=(("max_steps", 150),), hyper=Hyperparameters(eval_advisers=ADVISERS),
+                       eval_mode="lockstep")
 
 
 @pytest.mark.parametrize("horizon", [200, 70])
@@ -41,10 +42,19 @@ def test_lockstep_metrics_equal_the_separate_rollout(horizon):
     assert not np.allclose(np.asarray(separate[0].itae), np.asarray(separate[-1].itae))
 
 
-def test_a_horizon_longer_than_the_chunk_evaluates_separately():
-    program = make_train(dataclasses.replace(_config(200), eval_horizon=300))
+def test_separate_evaluation_reports_the_weights_each_chunk_started_with():
+    program = make_train(dataclasses.replace(_config(200), eval_mode="separate"))
     state = jax.jit(program.init)(jax.random.PRNGKey(3))
     assert state.evaluation is None
     state, metrics = jax.jit(program.run_chunk)(state, 0)
     initial = jax.jit(program.finish)(jax.jit(program.init)(jax.random.PRNGKey(3)))
     np.testing.assert_array_equal(np.asarray(metrics.eval.itae), np.asarray(initial.itae))
+
+
+def test_auto_mode_and_a_lockstep_that_cannot_be():
+    from aac_jax import config as config_lib
+
+    # this suite runs on a CPU, where auto means separate rollouts (faster there: BENCHMARKS.md)
+    assert not config_lib.lockstep_evaluation(dataclasses.replace(_config(200), eval_mode="auto"))
+    with pytest.raises(ValueError, match="eval_horizon"):
+        make_train(dataclasses.replace(_config(200), eval_horizon=300))

@@ -14,7 +14,8 @@ SPECS = os.path.join(TESTS, "..", "experiments")
 SCRIPT = r"""
 import json, pickle, sys
 import jax, numpy as np
-import aac_jax
+from aac_jax import cpu_backend
+cpu_backend.configure()
 from aac_jax import runner, sharding
 from aac_jax.config import TrainConfig, Hyperparameters
 from aac_jax.train import make_train
