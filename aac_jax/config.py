@@ -18,7 +18,6 @@ from typing import Optional
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
 from aac_jax import adviser as adviser_lib
@@ -259,8 +258,3 @@ def field_docs(cls) -> dict[str, str]:
                     and isinstance(nxt.value.value, str):
                 docs[node.target.id] = " ".join(nxt.value.value.split())
     return docs
-
-
-def numpy_gains(pid: adviser_lib.PIDAdviser) -> np.ndarray:
-    """(n, 4) array of (kp, ki, kd, T) of a stacked PID."""
-    return np.stack([np.asarray(pid.kp), np.asarray(pid.ki), np.asarray(pid.kd), np.asarray(pid.T)], axis=-1)

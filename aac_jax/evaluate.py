@@ -68,16 +68,32 @@ def record(env, nxt) -> Trace:
     )
 
 
+def run_steps(env, act, adviser, first, record, length=None, xs=None, unroll: int = 1):
+    """The one rollout loop of the package: from ``first``, ``length`` steps (or one per ``xs``).
+
+    Each step takes ``action = act(state, x)`` and ``nxt = env.step(state, action, adviser)``
+    and keeps ``record(state, x, nxt)``, where ``x`` is that step's entry of ``xs`` (None
+    without ``xs``).  Returns ``(last state, records stacked on a leading time axis)``.
+    Evaluation, the stability tools, rendering and the flight simulator all roll out here.
+    """
+    def body(state, x):
+        nxt = env.step(state, act(state, x), adviser)
+        return nxt, record(state, x, nxt)
+
+    return jax.lax.scan(body, first, xs, length=length, unroll=unroll)
+
+
+def deterministic_policy(networks: nets.Networks, actor_params):
+    """``act(state, _)`` of run_steps: the actor's mode on the state's extended observation."""
+    return lambda state, _: nets.deterministic_action(networks, actor_params, policy_input(state))
+
+
 def rollout(env, networks: nets.Networks, actor_params, adviser, episode_index, horizon: int, unroll: int = 1):
-    """A deterministic fixed-horizon rollout; returns (initial_state, Trace with a leading time axis)."""
+    """A deterministic fixed-horizon rollout of evaluation episode ``episode_index``;
+    returns (initial_state, Trace with a leading time axis)."""
     first = env.eval_reset(episode_index, adviser)
-
-    def body(state, _):
-        action = nets.deterministic_action(networks, actor_params, policy_input(state))
-        nxt = env.step(state, action, adviser)
-        return nxt, record(env, nxt)
-
-    _, trace = jax.lax.scan(body, first, None, length=horizon, unroll=unroll)
+    _, trace = run_steps(env, deterministic_policy(networks, actor_params), adviser, first,
+                         lambda state, x, nxt: record(env, nxt), length=horizon, unroll=unroll)
     return first, trace
 
 
@@ -154,8 +170,3 @@ def evaluate(env, networks: nets.Networks, actor_params, advisers, horizon: int,
 
     per_episode = jax.vmap(one, in_axes=(None, 0))
     return jax.vmap(per_episode, in_axes=(0, None))(advisers, episodes)
-
-
-def summarise(metrics: EvalMetrics) -> EvalMetrics:
-    """Mean over the evaluation episodes (last axis)."""
-    return EvalMetrics(*[jnp.mean(m, axis=-1) for m in metrics])

@@ -12,10 +12,5 @@ def extended(observation, achieved_goal, error_block):
     return jnp.concatenate([observation, achieved_goal, error_block], axis=-1)
 
 
-def plain(observation, achieved_goal, desired_goal):
-    """``[s, g_a, g_a - g_d]``: what the learning updates see in faithful mode."""
-    return extended(observation, achieved_goal, achieved_goal - desired_goal)
-
-
 def input_size(env) -> int:
     return env.observation_size + 2 * env.goal_size

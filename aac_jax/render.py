@@ -16,7 +16,7 @@ from typing import Callable, Optional
 import jax
 import numpy as np
 
-from aac_jax import observation as obs_lib
+from aac_jax import evaluate as eval_lib
 
 
 def _qpos(data):
@@ -30,13 +30,14 @@ def rollout(env, policy: Callable, adviser, episode: int, steps: int, key=None):
     """
     keys = jax.random.split(jax.random.PRNGKey(0) if key is None else key, steps)
 
-    def body(state, k):
-        x = obs_lib.extended(state.obs.observation, state.obs.achieved_goal, state.synthetic_error)
-        nxt = env.step(state, policy(x, k), adviser)
-        return nxt, (_qpos(state.data), state.obs.achieved_goal, state.obs.desired_goal,
-                     state.obs.achieved_goal - state.synthetic_error)
+    def act(state, k):
+        return policy(eval_lib.policy_input(state), k)
 
-    run = jax.jit(lambda ks: jax.lax.scan(body, env.eval_reset(episode, adviser), ks)[1])
+    def shown(state, k, nxt):
+        return (_qpos(state.data), state.obs.achieved_goal, state.obs.desired_goal,
+                state.obs.achieved_goal - state.synthetic_error)
+
+    run = jax.jit(lambda ks: eval_lib.run_steps(env, act, adviser, env.eval_reset(episode, adviser), shown, xs=ks)[1])
     return tuple(np.asarray(x) for x in run(keys))
 
 

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aac_jax import adviser as adviser_lib
+from aac_jax import evaluate as eval_lib
 from aac_jax import observation as obs_lib
 from aac_jax.sac import networks as nets
 
@@ -194,14 +195,17 @@ def probe_rollouts(policy, env, key, episodes: int = 16, steps: int = 300, ampli
         probe = jax.random.uniform(k_probe, (levels, env.goal_size), minval=-amplitude, maxval=amplitude)
         probe = jnp.repeat(probe, hold, axis=0)[:steps]
 
-        def body(state, u):
-            error = state.obs.desired_goal - state.obs.achieved_goal
-            shown = state.synthetic_error + u  # the env's block is g_a - g_d = -e without an adviser
-            x = obs_lib.extended(state.obs.observation, state.obs.achieved_goal, shown)
-            return env.step(state, policy(x)), (error, shown)
+        def shown(state, u):  # the env's block is g_a - g_d = -e without an adviser
+            return state.synthetic_error + u
 
-        _, (errors, shown) = jax.lax.scan(body, env.reset(k_reset), probe)
-        return errors, shown
+        def act(state, u):
+            return policy(obs_lib.extended(state.obs.observation, state.obs.achieved_goal, shown(state, u)))
+
+        def kept(state, u, nxt):
+            return state.obs.desired_goal - state.obs.achieved_goal, shown(state, u)
+
+        _, (errors, shown_errors) = eval_lib.run_steps(env, act, None, env.reset(k_reset), kept, xs=probe)
+        return errors, shown_errors
 
     return jax.jit(jax.vmap(one))(jax.random.split(key, episodes))
 
@@ -332,13 +336,12 @@ def make_gain_search(env, networks: nets.Networks, horizon: int, window: int, ba
     def one_episode(actor_params, adviser, index):
         first = env.eval_reset(index, adviser)
 
-        def body(state, _):
-            x = obs_lib.extended(state.obs.observation, state.obs.achieved_goal, state.synthetic_error)
-            nxt = env.step(state, nets.deterministic_action(networks, actor_params, x), adviser)
+        def kept(state, _, nxt):
             ag, g = nxt.obs.achieved_goal, nxt.obs.desired_goal
-            return nxt, (env.steady_state_error(ag, g), g - ag)
+            return env.steady_state_error(ag, g), g - ag
 
-        _, (sse, error) = jax.lax.scan(body, first, None, length=horizon)
+        _, (sse, error) = eval_lib.run_steps(env, eval_lib.deterministic_policy(networks, actor_params), adviser,
+                                             first, kept, length=horizon)
         e0 = first.obs.desired_goal - first.obs.achieved_goal
         size0 = jnp.maximum(jnp.linalg.norm(e0), 1e-6)
         along = error @ e0 / size0  # > 0: short of the goal; < 0: past it

@@ -131,20 +131,22 @@ class GoalEnv:
         raise NotImplementedError
 
     # ---- the pure API --------------------------------------------------------
-    def _advise(self, adviser: Optional[PIDAdviser], memory: PIDState, obs: GoalObs):
+    def advise(self, adviser: Optional[PIDAdviser], memory: PIDState, obs: GoalObs):
+        """``(synthetic_error, new memory)`` of one adviser step on ``obs`` (``g_a - g_d`` without an adviser)."""
         if adviser is None:
             return obs.achieved_goal - obs.desired_goal, memory
         error = obs.desired_goal - obs.achieved_goal
         return adviser.apply(memory, error, self.dt)
 
+    def initial_adviser_memory(self) -> PIDState:
+        """The adviser's memory at an episode start: zeros, one entry per goal dimension."""
+        return PIDState(integral=jnp.zeros((self.goal_size,), jnp.float32),
+                        filtered=jnp.zeros((self.goal_size,), jnp.float32))
+
     def _start(self, data, goal, adviser) -> State:
         observation, achieved = self._observe(data)
         obs = GoalObs(observation, achieved, goal)
-        zero_memory = PIDState(
-            integral=jnp.zeros((self.goal_size,), jnp.float32),
-            filtered=jnp.zeros((self.goal_size,), jnp.float32),
-        )
-        synthetic_error, memory = self._advise(adviser, zero_memory, obs)
+        synthetic_error, memory = self.advise(adviser, self.initial_adviser_memory(), obs)
         return State(
             data=data,
             obs=obs,
@@ -175,7 +177,7 @@ class GoalEnv:
         terminated = jnp.logical_or(success, self.is_failure(observation))
         steps = state.steps + 1
         truncated = jnp.logical_and(steps >= self.max_steps, jnp.logical_not(terminated))
-        synthetic_error, memory = self._advise(adviser, state.adviser, obs)
+        synthetic_error, memory = self.advise(adviser, state.adviser, obs)
         return State(
             data=data,
             obs=obs,

@@ -29,11 +29,6 @@ class JointState:
     qvel: jax.Array
 
 
-def check_physics(name: str, physics: str) -> None:
-    if physics not in PHYSICS:
-        raise ValueError(f"{name}: physics must be one of {', '.join(PHYSICS)}, not {physics!r}")
-
-
 def rk4(acceleration, state: JointState, dt: float, steps: int = 1) -> JointState:
     """``steps`` classic RK4 steps of ``q'' = acceleration(q, q')`` of length ``dt``.
 

@@ -17,7 +17,8 @@ import mujoco
 import numpy as np
 from ._mjx import mjx
 from .base import GoalEnv, Rules
-from .joints import JointState, check_physics, mjx_step, rk4
+from .joints import PHYSICS, JointState, mjx_step, rk4
+from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "mass_spring_damper.xml")
 
@@ -69,6 +70,14 @@ class MassSpringDamperConfig:
 
 
 DEFAULT_CONFIG = MassSpringDamperConfig()
+RANGES = {
+    **dict.fromkeys(("dt", "mass", "force_limit", "goal_range", "success_position", "success_velocity",
+                     "failure_bound"), POSITIVE),
+    **dict.fromkeys(("damping", "stiffness", "init_position_range", "init_velocity_range", "distance_weight",
+                     "velocity_weight", "action_weight", "time_penalty", "success_bonus", "failure_penalty"),
+                    NONNEGATIVE),
+    "max_steps": COUNT,
+}
 
 
 # ---- the rules, shared by the env and by HER ---------------------------------
@@ -116,7 +125,7 @@ class MassSpringDamper(GoalEnv):
     action_size = 2
 
     def __init__(self, config: MassSpringDamperConfig = DEFAULT_CONFIG):
-        check_physics(self.name, config.physics)
+        validate(self.name, config, RANGES, {"physics": PHYSICS})
         self.config = config
         self.dt = float(config.dt)
         self.max_steps = int(config.max_steps)

@@ -43,6 +43,7 @@ from flax import struct
 
 from ._mjx import mjx
 from .base import GoalEnv, Rules
+from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "quadcopter.xml")
 VARIANTS = ("paper", "px4_1400g")
@@ -121,6 +122,14 @@ class QuadcopterConfig:
 
 
 DEFAULT_CONFIG = QuadcopterConfig()
+RANGES = {
+    **dict.fromkeys(("dt", "internal_dt", "mass", "inertia", "motor_jm", "motor_ra", "motor_phi", "arm_length",
+                     "gravity", "rate_limits", "hover_voltage", "mixer_arm", "vz_limit", "angle_limit",
+                     "success_velocity", "goal_range"), POSITIVE),
+    **dict.fromkeys(("force_drag", "moment_drag", "motor_mm", "voltage_limits", "attitude_gains", "rate_gains",
+                     "vz_gain", "init_velocity_range", "init_rate_range", "success_bonus"), NONNEGATIVE),
+    **dict.fromkeys(("max_steps", "num_eval_episodes"), COUNT),
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -274,6 +283,11 @@ class Quadcopter(GoalEnv):
     action_size = 4
 
     def __init__(self, config: QuadcopterConfig = DEFAULT_CONFIG):
+        if config.variant not in VARIANTS:
+            raise ValueError(f"unknown quadcopter variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
+        validate(self.name, config, RANGES, {"variant": VARIANTS, "rigid_body": ("closed_form", "mjx")})
+        if config.voltage_limits[0] >= config.voltage_limits[1]:
+            raise ValueError(f"quadcopter: voltage_limits must be (low, high) with low < high, got {config.voltage_limits}")
         self.config = config
         self.constants = resolve(config)
         self.dt = float(config.dt)
@@ -352,10 +366,6 @@ class Quadcopter(GoalEnv):
         qpos, qvel = free_body_euler(qpos, qvel, wrench, self.constants.mass, self.constants.inertia,
                                      self.config.gravity, self.config.internal_dt)
         return qpos, qvel, speed, specific_force
-
-    def internal_step(self, phys: QuadPhysics, voltage) -> QuadPhysics:
-        """One internal step under motor ``voltage``."""
-        return self._run(phys, voltage, 1)
 
     def run_voltages(self, phys: QuadPhysics, voltage) -> QuadPhysics:
         """Hold ``voltage`` for one control step of internal steps."""

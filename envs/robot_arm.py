@@ -34,7 +34,8 @@ import numpy as np
 
 from ._mjx import mjx
 from .base import GoalEnv, Rules
-from .joints import JointState, check_physics, mjx_step, rk4
+from .joints import PHYSICS, JointState, mjx_step, rk4
+from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "robot_arm.xml")
 VARIANTS = ("paper", "physical")
@@ -84,6 +85,12 @@ class RobotArmConfig:
 
 
 DEFAULT_CONFIG = RobotArmConfig()
+RANGES = {
+    **dict.fromkeys(("dt", "link_lengths", "success_distance", "failure_velocity"), POSITIVE),
+    **dict.fromkeys(("init_angle_range", "init_velocity_range", "distance_weight", "velocity_weight",
+                     "action_weight", "success_bonus", "failure_penalty"), NONNEGATIVE),
+    **dict.fromkeys(("max_steps", "num_eval_episodes"), COUNT),
+}
 
 
 def forward_kinematics(angles, link_lengths=DEFAULT_CONFIG.link_lengths):
@@ -132,7 +139,10 @@ class RobotArm(GoalEnv):
     def __init__(self, config: RobotArmConfig = DEFAULT_CONFIG):
         if config.variant not in VARIANTS:
             raise ValueError(f"unknown robot_arm variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
-        check_physics(self.name, config.physics)
+        validate(self.name, config, RANGES, {"physics": PHYSICS, "variant": VARIANTS})
+        if any(lo > hi for lo, hi in zip(config.goal_low, config.goal_high)):
+            raise ValueError(f"robot_arm: goal_low must be <= goal_high in every axis, got {config.goal_low} and "
+                             f"{config.goal_high}")
         self.config = config
         self.dt = float(config.dt)
         self.physics = "mjx" if config.variant == "physical" else config.physics

@@ -60,6 +60,7 @@ def test_missing_checkpoint_is_a_clear_error(tmp_path):
     (["--seeds", "-3"], "must be >= 1"),
     (["--gamma", "nan"], "finite"),
     (["--env-set", "masss=1"], "valid settings"),
+    (["--env-set", "max_steps=-5"], "max_steps must be >= 1"),
     (["--env", "robot_arm", "--variant", "heavy"], "valid variants: paper, physical"),
     (["--env-set", "variant=physical"], "not an env override"),
 ])

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aac_jax import adviser as adviser_lib
+from aac_jax import evaluate as eval_lib
 from aac_jax import observation as obs_lib
 from aac_jax.envs import GoalObs
 from aac_jax.sac import networks as nets
@@ -90,7 +91,7 @@ class FlightPolicy:
 
         def act(memory, observation, achieved, goal):
             obs = GoalObs(observation, achieved, goal)
-            synthetic_error, memory = env._advise(adviser, memory, obs)
+            synthetic_error, memory = env.advise(adviser, memory, obs)
             x = obs_lib.extended(obs.observation, obs.achieved_goal, synthetic_error)
             return nets.deterministic_action(networks, actor_params, x), synthetic_error, memory
 
@@ -99,7 +100,7 @@ class FlightPolicy:
 
     def initial_memory(self):
         """The adviser's memory at the start of a flight (zeros, as at an episode start)."""
-        return adviser_lib.PIDState(integral=jnp.zeros((3,), jnp.float32), filtered=jnp.zeros((3,), jnp.float32))
+        return self.env.initial_adviser_memory()
 
     def act(self, memory, observation, achieved, goal):
         """``(action, synthetic error, new memory)`` for one control tick (NumPy in, arrays out)."""
@@ -116,11 +117,8 @@ class FlightPolicy:
         def rollout(goal):
             state = env.start_episode(env.physics_at_rest(), goal, adviser)
 
-            def body(state, _):
-                x = obs_lib.extended(state.obs.observation, state.obs.achieved_goal, state.synthetic_error)
-                state = env.step(state, nets.deterministic_action(networks, params, x), adviser)
-                return state, state.obs.achieved_goal
-            _, velocities = jax.lax.scan(body, state, None, length=steps)
+            _, velocities = eval_lib.run_steps(env, eval_lib.deterministic_policy(networks, params), adviser, state,
+                                               lambda state, _, nxt: nxt.obs.achieved_goal, length=steps)
             return velocities
 
         return np.asarray(jax.jit(rollout)(jnp.asarray(goal_sim, jnp.float32)))
