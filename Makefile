@@ -9,7 +9,7 @@ export PYTHONUNBUFFERED := 1
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
-	@echo "make test       the CPU test suite"
+	@echo "make test       lint and format check (ruff), then the CPU test suite"
 	@echo "make paper      the paper's sweep on all three envs (experiments/paper.toml -> runs/paper; GPU-sized)"
 	@echo "make paper-msd  / paper-arm / paper-quad: the paper's sweep on one env (runs/paper-<env>)"
 	@echo "make paper-smoke the CPU-sized sweep of CI (experiments/smoke.toml -> runs/smoke)"
@@ -30,6 +30,8 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/pytest tests --durations=15
 
 demo: $(STAMP)

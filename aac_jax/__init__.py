@@ -10,11 +10,20 @@ backend start-up.  Entry points configure what they need explicitly; a script on
 calls ``aac_jax.cpu_backend.configure()`` first (README, "Notes on the CPU backend").
 ``make_train`` and the learner load on first use, so ``import aac_jax.envs`` stays light.
 """
+
 from aac_jax.adviser import PID, PIDAdviser, PIDState
 from aac_jax.config import Hyperparameters, TrainConfig, stack_hparams, traced_hparams
 
-__all__ = ["PID", "PIDAdviser", "PIDState", "TrainConfig", "Hyperparameters", "make_train",
-           "traced_hparams", "stack_hparams"]
+__all__ = [
+    "PID",
+    "PIDAdviser",
+    "PIDState",
+    "TrainConfig",
+    "Hyperparameters",
+    "make_train",
+    "traced_hparams",
+    "stack_hparams",
+]
 __version__ = "0.1.0"
 
 

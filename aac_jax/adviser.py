@@ -14,6 +14,7 @@ per control step (REFERENCE.md section 1)::
 Anti-windup (``integral_limit``) and an output limit are optional and off by
 default, which is faithful to the authors' code.
 """
+
 from __future__ import annotations
 
 import math

@@ -5,6 +5,7 @@ trained actor (``cell``: the index of the seed or sweep cell), and work on its w
 ``stability`` identifies the actor's error model and saves it as ``stability.json`` in the
 run directory; ``tune`` searches PID gains on the same weights and draws a heatmap.
 """
+
 from __future__ import annotations
 
 import json
@@ -35,8 +36,18 @@ def load_actor(run_dir: str, cell: int):
     return program, runs[cell], params
 
 
-def identify_run(run_dir: str, cell: int = 0, seed: int = 0, episodes: int = 16, steps: int = 300,
-                 amplitude: float = 0.3, hold: int = 5, skip: int = 60, dims=None, min_r2: float = 0.5):
+def identify_run(
+    run_dir: str,
+    cell: int = 0,
+    seed: int = 0,
+    episodes: int = 16,
+    steps: int = 300,
+    amplitude: float = 0.3,
+    hold: int = 5,
+    skip: int = 60,
+    dims=None,
+    min_r2: float = 0.5,
+):
     """Identify the error model of one trained actor and save it as ``stability.json`` beside its
     checkpoint, with the dimensions judged (checked first) and the fit threshold.
 
@@ -44,12 +55,35 @@ def identify_run(run_dir: str, cell: int = 0, seed: int = 0, episodes: int = 16,
     """
     program, run, params = load_actor(run_dir, cell)
     dims = st.judged_dims(program.env.goal_size, dims)
-    model = st.identify(st.trained_policy(program.networks, params), program.env, jax.random.PRNGKey(seed),
-                        episodes=episodes, steps=steps, amplitude=amplitude, hold=hold, skip=skip)
-    st.save_model(os.path.join(run_dir, st.MODEL_FILE), model,
-                  {"cell": cell, "run": run, "env": program.config.env, "dims": dims, "min_r2": min_r2,
-                   "probe": {"seed": seed, "episodes": episodes, "steps": steps, "amplitude": amplitude,
-                             "hold": hold, "skip": skip}})
+    model = st.identify(
+        st.trained_policy(program.networks, params),
+        program.env,
+        jax.random.PRNGKey(seed),
+        episodes=episodes,
+        steps=steps,
+        amplitude=amplitude,
+        hold=hold,
+        skip=skip,
+    )
+    st.save_model(
+        os.path.join(run_dir, st.MODEL_FILE),
+        model,
+        {
+            "cell": cell,
+            "run": run,
+            "env": program.config.env,
+            "dims": dims,
+            "min_r2": min_r2,
+            "probe": {
+                "seed": seed,
+                "episodes": episodes,
+                "steps": steps,
+                "amplitude": amplitude,
+                "hold": hold,
+                "skip": skip,
+            },
+        },
+    )
     return program, run, params, model, dims
 
 
@@ -59,30 +93,55 @@ def format_model(model: st.ErrorModel, dims, min_r2: float) -> str:
     for i in range(len(model.a0)):
         fit = "ok" if model.r2[i] >= min_r2 else f"poor (R^2 < {min_r2:g})"
         used = "" if i in dims else " (not judged)"
-        rows.append((str(i), f"{model.a0[i]:.4g}", f"{model.a1[i]:.4g}", f"{model.B[i, i]:.4g}",
-                     f"{model.disturbance[:, i].mean():.4g}", f"{model.r2[i]:.3f}", f"{model.residual_rms[i]:.4g}",
-                     fit + used))
+        rows.append(
+            (
+                str(i),
+                f"{model.a0[i]:.4g}",
+                f"{model.a1[i]:.4g}",
+                f"{model.B[i, i]:.4g}",
+                f"{model.disturbance[:, i].mean():.4g}",
+                f"{model.r2[i]:.3f}",
+                f"{model.residual_rms[i]:.4g}",
+                fit + used,
+            )
+        )
     widths = [max(len(r[c]) for r in rows) for c in range(len(head))]
     table = "\n".join("  ".join(v.ljust(w) for v, w in zip(r, widths)) for r in rows)
     rho, ok = st.command_tracking(model.tracking_gain())
-    return (table + f"\n\ncommand tracking (appendix): rho(I - B_dc) = {rho:.3f} "
-            f"({'< 1: advising reduces the error' if ok else '>= 1: advising need not reduce the error'})\n"
-            f"fitted on {model.samples} samples per dimension, dt = {model.dt:g} s")
+    return (
+        table + f"\n\ncommand tracking (appendix): rho(I - B_dc) = {rho:.3f} "
+        f"({'< 1: advising reduces the error' if ok else '>= 1: advising need not reduce the error'})\n"
+        f"fitted on {model.samples} samples per dimension, dt = {model.dt:g} s"
+    )
 
 
 def verdict_lines(model: st.ErrorModel, gains: list, dims, min_r2: float) -> list[str]:
     lines = []
     for g in gains:
         overall, per_dim = st.model_verdict(model, g[0], g[1], g[2], min_r2, dims)
-        detail = "; ".join(f"dim {i}: {per_dim.verdict[i]}" + (f" ({per_dim.violated[i]})" if per_dim.violated[i] else "")
-                           for i in dims)
+        detail = "; ".join(
+            f"dim {i}: {per_dim.verdict[i]}" + (f" ({per_dim.violated[i]})" if per_dim.violated[i] else "")
+            for i in dims
+        )
         poles = ", ".join(f"{p:.3g}" for p in per_dim.poles[dims[0]])
         lines.append(f"{adviser_label(g)}: {overall} [{detail}]; poles of dim {dims[0]}: {poles}")
     return lines
 
 
-def tune_run(run_dir: str, kp, ki, kd, T: float = 0.1, cell: int = 0, dims=None, min_r2: float = 0.5,
-             horizon=None, batch_size: int = 64, seed: int = 0, devices=None):
+def tune_run(
+    run_dir: str,
+    kp,
+    ki,
+    kd,
+    T: float = 0.1,
+    cell: int = 0,
+    dims=None,
+    min_r2: float = 0.5,
+    horizon=None,
+    batch_size: int = 64,
+    seed: int = 0,
+    devices=None,
+):
     """Search the (kp x ki x kd) grid, plus the paper's evaluation gains, on one trained actor.
 
     Uses the run's ``stability.json`` (and its judged ``dims`` when ``dims`` is None) when it
@@ -114,10 +173,12 @@ def tune_run(run_dir: str, kp, ki, kd, T: float = 0.1, cell: int = 0, dims=None,
     return result, model, size, program, st.judged_dims(len(model.a0), dims)
 
 
-def heatmap(path: str, result: st.SearchResult, size: int, kp, ki, kd, model: st.ErrorModel, dims,
-            min_r2: float) -> str:
+def heatmap(
+    path: str, result: st.SearchResult, size: int, kp, ki, kd, model: st.ErrorModel, dims, min_r2: float
+) -> str:
     """Steady-state error over (Kp, Ki) at the best Kd, with the predicted stability boundary."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
@@ -131,8 +192,9 @@ def heatmap(path: str, result: st.SearchResult, size: int, kp, ki, kd, model: st
     floor = max(float(finite.min()) if finite.size else 1e-6, 1e-6)
     norm = LogNorm(vmin=floor, vmax=max(float(finite.max()) if finite.size else 1.0, floor * 10))
     extent = (kp[0] - 0.5 * _step(kp), kp[-1] + 0.5 * _step(kp), ki[0] - 0.5 * _step(ki), ki[-1] + 0.5 * _step(ki))
-    image = ax.imshow(np.clip(sse, floor, None).T, origin="lower", aspect="auto", extent=extent, norm=norm,
-                      cmap="viridis")
+    image = ax.imshow(
+        np.clip(sse, floor, None).T, origin="lower", aspect="auto", extent=extent, norm=norm, cmap="viridis"
+    )
     fig.colorbar(image, ax=ax, label="steady-state error (evaluation episodes, mean)")
     fine_kp = np.linspace(extent[0], extent[1], 200)
     fine_ki = np.linspace(extent[2], extent[3], 200)
@@ -145,8 +207,16 @@ def heatmap(path: str, result: st.SearchResult, size: int, kp, ki, kd, model: st
     else:
         verdict = "stable" if np.nanmin(margin) > 0 else "unstable"
         ax.plot([], [], color="none", label=f"predicted {verdict} over the whole plane")
-    ax.plot(result.kp[best], result.ki[best], marker="*", color="white", markersize=16, markeredgecolor="black",
-            linestyle="none", label=f"best stable: {adviser_label((result.kp[best], result.ki[best], result.kd[best]))}")
+    ax.plot(
+        result.kp[best],
+        result.ki[best],
+        marker="*",
+        color="white",
+        markersize=16,
+        markeredgecolor="black",
+        linestyle="none",
+        label=f"best stable: {adviser_label((result.kp[best], result.ki[best], result.kd[best]))}",
+    )
     ax.set_xlabel("Kp")
     ax.set_ylabel("Ki")
     fit = "" if np.all(model.r2[dims] >= min_r2) else " (poor fit: boundary not trusted)"
@@ -168,8 +238,10 @@ def agreement(result: st.SearchResult, size: int) -> str:
     """How the grid's predictions fared in simulation."""
     verdict, unsettled = result.verdict[:size], result.metrics["unsettled"][:size]
     parts = []
-    for name, mask in (("predicted stable", verdict == st.STABLE),
-                       ("predicted unstable or marginal", np.isin(verdict, (st.UNSTABLE, st.MARGINAL)))):
+    for name, mask in (
+        ("predicted stable", verdict == st.STABLE),
+        ("predicted unstable or marginal", np.isin(verdict, (st.UNSTABLE, st.MARGINAL))),
+    ):
         n = int(mask.sum())
         if n:
             settled = float(np.mean(unsettled[mask] == 0.0))
@@ -188,8 +260,16 @@ def format_search(result: st.SearchResult, size: int, top: int) -> str:
 
     def row(i, tag=""):
         m = result.metrics
-        return (f"{result.kp[i]:.4g}", f"{result.ki[i]:.4g}", f"{result.kd[i]:.4g}", f"{m['steady_state_error'][i]:.4g}",
-                f"{m['itae'][i]:.4g}", f"{m['overshoot'][i]:.3f}", f"{m['unsettled'][i]:.2f}", result.verdict[i] + tag)
+        return (
+            f"{result.kp[i]:.4g}",
+            f"{result.ki[i]:.4g}",
+            f"{result.kd[i]:.4g}",
+            f"{m['steady_state_error'][i]:.4g}",
+            f"{m['itae'][i]:.4g}",
+            f"{m['overshoot'][i]:.3f}",
+            f"{m['unsettled'][i]:.2f}",
+            result.verdict[i] + tag,
+        )
 
     rows = [head] + [row(i) for i in order[:top]] + [row(len(sse) - 1, " (the paper's evaluation gains)")]
     widths = [max(len(r[c]) for r in rows) for c in range(len(head))]

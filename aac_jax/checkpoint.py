@@ -1,4 +1,5 @@
 """Orbax checkpoints of trained SAC states, with the config saved beside them."""
+
 from __future__ import annotations
 
 import json

@@ -5,6 +5,7 @@ the program and the device, so the next run of the same command, a resumed sweep
 a rerun of the test suite load it in a fraction of that.  Nothing here runs at
 import: the CLI's ``main``, the experiments and the test suite call :func:`enable`.
 """
+
 from __future__ import annotations
 
 import os

@@ -10,6 +10,7 @@
 Derived values (relabel probability, target entropy) are computed by functions,
 never written back into a config.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -186,32 +187,60 @@ def target_entropy(action_size: int) -> float:
 
 def validate(config: TrainConfig) -> None:
     """Raise ValueError with a clear message on any inconsistent setting."""
+
     def need(cond, msg):
         if not cond:
             raise ValueError(msg)
 
     need(config.her in HER_STRATEGIES, f"unknown HER strategy {config.her!r}; valid: {', '.join(HER_STRATEGIES)}")
     need(config.activation in ACTIVATIONS, f"unknown activation {config.activation!r}; valid: {', '.join(ACTIVATIONS)}")
-    need(config.matmul_precision in MATMUL_PRECISIONS,
-         f"unknown matmul precision {config.matmul_precision!r}; valid: {', '.join(MATMUL_PRECISIONS)}")
+    need(
+        config.matmul_precision in MATMUL_PRECISIONS,
+        f"unknown matmul precision {config.matmul_precision!r}; valid: {', '.join(MATMUL_PRECISIONS)}",
+    )
     need(config.eval_mode in EVAL_MODES, f"unknown eval mode {config.eval_mode!r}; valid: {', '.join(EVAL_MODES)}")
-    need(config.eval_mode != "lockstep" or config.eval_horizon <= config.eval_interval,
-         f"eval_mode lockstep needs eval_horizon ({config.eval_horizon}) <= eval_interval ({config.eval_interval})")
-    need(config.critic_loss in CRITIC_LOSSES, f"unknown critic loss {config.critic_loss!r}; valid: {', '.join(CRITIC_LOSSES)}")
-    for name in ("total_steps", "batch_size", "buffer_size", "updates_per_step", "eval_interval",
-                 "eval_horizon", "steady_state_window", "scan_unroll"):
+    need(
+        config.eval_mode != "lockstep" or config.eval_horizon <= config.eval_interval,
+        f"eval_mode lockstep needs eval_horizon ({config.eval_horizon}) <= eval_interval ({config.eval_interval})",
+    )
+    need(
+        config.critic_loss in CRITIC_LOSSES,
+        f"unknown critic loss {config.critic_loss!r}; valid: {', '.join(CRITIC_LOSSES)}",
+    )
+    for name in (
+        "total_steps",
+        "batch_size",
+        "buffer_size",
+        "updates_per_step",
+        "eval_interval",
+        "eval_horizon",
+        "steady_state_window",
+        "scan_unroll",
+    ):
         value = getattr(config, name)
         need(isinstance(value, int) and value >= 1, f"{name} must be a positive integer, got {value!r}")
-    need("variant" not in dict(config.env_overrides), "choose the env variant with variant (--variant), not an env override")
+    need(
+        "variant" not in dict(config.env_overrides),
+        "choose the env variant with variant (--variant), not an env override",
+    )
     need(config.her_k >= 1, f"her_k must be >= 1, got {config.her_k}")
     need(config.learning_starts >= 0, f"learning_starts must be >= 0, got {config.learning_starts}")
-    need(config.total_steps % config.eval_interval == 0,
-         f"total_steps ({config.total_steps}) must be a multiple of eval_interval ({config.eval_interval})")
-    need(config.steady_state_window <= config.eval_horizon,
-         f"steady_state_window ({config.steady_state_window}) must not exceed eval_horizon ({config.eval_horizon})")
-    need(all(isinstance(h, int) and h >= 1 for h in config.hidden_sizes) and len(config.hidden_sizes) >= 1,
-         f"hidden_sizes must be positive integers, got {config.hidden_sizes!r}")
-    need(math.isfinite(config.settle_band) and config.settle_band > 0, f"settle_band must be > 0, got {config.settle_band}")
+    need(
+        config.total_steps % config.eval_interval == 0,
+        f"total_steps ({config.total_steps}) must be a multiple of eval_interval ({config.eval_interval})",
+    )
+    need(
+        config.steady_state_window <= config.eval_horizon,
+        f"steady_state_window ({config.steady_state_window}) must not exceed eval_horizon ({config.eval_horizon})",
+    )
+    need(
+        all(isinstance(h, int) and h >= 1 for h in config.hidden_sizes) and len(config.hidden_sizes) >= 1,
+        f"hidden_sizes must be positive integers, got {config.hidden_sizes!r}",
+    )
+    need(
+        math.isfinite(config.settle_band) and config.settle_band > 0,
+        f"settle_band must be > 0, got {config.settle_band}",
+    )
     hyper = config.hyper
     for name in ("gamma", "tau", "q_lr", "actor_lr", "alpha_lr", "initial_alpha"):
         value = getattr(hyper, name)
@@ -254,7 +283,10 @@ def field_docs(cls) -> dict[str, str]:
     docs = {}
     for node, nxt in zip(body, body[1:]):
         if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-            if isinstance(nxt, ast.Expr) and isinstance(getattr(nxt, "value", None), ast.Constant) \
-                    and isinstance(nxt.value.value, str):
+            if (
+                isinstance(nxt, ast.Expr)
+                and isinstance(getattr(nxt, "value", None), ast.Constant)
+                and isinstance(nxt.value.value, str)
+            ):
                 docs[node.target.id] = " ".join(nxt.value.value.split())
     return docs

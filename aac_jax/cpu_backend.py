@@ -18,6 +18,7 @@ the Python API on a CPU does the same.  It does nothing when an accelerator plug
 installed or requested, when the backend is already running, or when
 ``AAC_JAX_CPU_BACKEND=default`` is set.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -25,14 +26,24 @@ import os
 
 FLAGS = ("--xla_cpu_use_xnnpack=false", "--xla_cpu_multi_thread_eigen=false")
 OPT_OUT = "AAC_JAX_CPU_BACKEND"
-_ACCELERATOR_PLUGINS = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm60_plugin", "jax_rocm7_plugin",
-                        "libtpu", "jax_plugins.xla_cuda12", "jax_plugins.xla_cuda13")
+_ACCELERATOR_PLUGINS = (
+    "jax_cuda12_plugin",
+    "jax_cuda13_plugin",
+    "jax_rocm60_plugin",
+    "jax_rocm7_plugin",
+    "libtpu",
+    "jax_plugins.xla_cuda12",
+    "jax_plugins.xla_cuda13",
+)
 
 
 def _opted_out() -> bool:
     # a multi-process run (JAX_COORDINATOR_ADDRESS) must start the backends after jax.distributed
-    return (os.environ.get(OPT_OUT, "").lower() == "default" or bool(os.environ.get("AAC_JAX_KEEP_XLA_FLAGS"))
-            or bool(os.environ.get("JAX_COORDINATOR_ADDRESS")))
+    return (
+        os.environ.get(OPT_OUT, "").lower() == "default"
+        or bool(os.environ.get("AAC_JAX_KEEP_XLA_FLAGS"))
+        or bool(os.environ.get("JAX_COORDINATOR_ADDRESS"))
+    )
 
 
 def accelerator_expected() -> bool:
@@ -72,9 +83,11 @@ def start() -> bool:
     if _opted_out() or accelerator_expected() or not hasattr(os, "sched_setaffinity"):
         return False
     from jax._src import xla_bridge
+
     if xla_bridge.backends_are_initialized():
         return False
     import jax
+
     mask = os.sched_getaffinity(0)
     os.sched_setaffinity(0, {min(mask)})
     try:

@@ -13,6 +13,7 @@ horizon without stopping at success.  From each rollout come (REFERENCE.md secti
 * ``itae``: integral of time x absolute error;
 * ``episode_return``: the return up to the authors' episode end.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -76,6 +77,7 @@ def run_steps(env, act, adviser, first, record, length=None, xs=None, unroll: in
     without ``xs``).  Returns ``(last state, records stacked on a leading time axis)``.
     Evaluation, the stability tools, rendering and the flight simulator all roll out here.
     """
+
     def body(state, x):
         nxt = env.step(state, act(state, x), adviser)
         return nxt, record(state, x, nxt)
@@ -92,8 +94,15 @@ def rollout(env, networks: nets.Networks, actor_params, adviser, episode_index, 
     """A deterministic fixed-horizon rollout of evaluation episode ``episode_index``;
     returns (initial_state, Trace with a leading time axis)."""
     first = env.eval_reset(episode_index, adviser)
-    _, trace = run_steps(env, deterministic_policy(networks, actor_params), adviser, first,
-                         lambda state, x, nxt: record(env, nxt), length=horizon, unroll=unroll)
+    _, trace = run_steps(
+        env,
+        deterministic_policy(networks, actor_params),
+        adviser,
+        first,
+        lambda state, x, nxt: record(env, nxt),
+        length=horizon,
+        unroll=unroll,
+    )
     return first, trace
 
 
@@ -107,7 +116,7 @@ def episode_metrics(env, first, trace, window: int, settle_band: float) -> EvalM
     success = trace.success[end] & trace.terminated[end]
     before_end = t <= end
     episode_return = jnp.sum(jnp.where(before_end, trace.reward, 0.0))
-    steady = jnp.mean(trace.steady_state_error[horizon - window:])
+    steady = jnp.mean(trace.steady_state_error[horizon - window :])
     initial = env.steady_state_error(first.obs.achieved_goal, first.obs.desired_goal)
     band = settle_band * jnp.maximum(initial, 1e-6)
     outside = trace.steady_state_error > band
@@ -159,8 +168,9 @@ def grid_metrics(env, advisers, trace: MetricTrace, window: int, settle_band: fl
     return jax.tree.map(lambda m: m.reshape((count, env.num_eval_episodes)), metrics)
 
 
-def evaluate(env, networks: nets.Networks, actor_params, advisers, horizon: int, window: int,
-             settle_band: float, unroll: int = 1) -> EvalMetrics:
+def evaluate(
+    env, networks: nets.Networks, actor_params, advisers, horizon: int, window: int, settle_band: float, unroll: int = 1
+) -> EvalMetrics:
     """Metrics of every (adviser, evaluation episode): arrays of shape (n_advisers, n_episodes)."""
     episodes = jnp.arange(env.num_eval_episodes)
 

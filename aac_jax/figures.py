@@ -8,6 +8,7 @@
   unstable gains (Routh-Hurwitz on ``s^3 + (Kd - a1) s^2 + (Kp - a0) s + Ki``),
   integrated with RK4 in NumPy.
 """
+
 from __future__ import annotations
 
 import os
@@ -21,8 +22,9 @@ import numpy as np  # noqa: E402
 from aac_jax.results import adviser_label  # noqa: E402
 
 
-def fake_goal_picture(path: str, env, networks, actor_params, adviser, no_adviser, episode: int = 0,
-                      horizon: int = 400) -> str:
+def fake_goal_picture(
+    path: str, env, networks, actor_params, adviser, no_adviser, episode: int = 0, horizon: int = 400
+) -> str:
     """Real trajectory and fake goals of one evaluation episode, without and with ``adviser``."""
     import jax
 
@@ -32,19 +34,28 @@ def fake_goal_picture(path: str, env, networks, actor_params, adviser, no_advise
     goal = np.asarray(env.eval_reset(episode).obs.desired_goal)[:2]
     for gains_adviser, style in ((no_adviser, "--"), (adviser, "-")):
         first, trace = jax.jit(lambda p, a: evaluate.rollout(env, networks, p, a, episode, horizon))(
-            actor_params, gains_adviser)
-        position = np.concatenate([np.asarray(first.obs.achieved_goal)[None, :2],
-                                   np.asarray(trace.achieved_goal)[:, :2]])
+            actor_params, gains_adviser
+        )
+        position = np.concatenate(
+            [np.asarray(first.obs.achieved_goal)[None, :2], np.asarray(trace.achieved_goal)[:, :2]]
+        )
         fake = np.asarray(trace.achieved_goal)[:, :2] - np.asarray(trace.synthetic_error)[:, :2]
         gains = [float(np.asarray(getattr(gains_adviser, k))) for k in ("kp", "ki", "kd", "T")]
         label = adviser_label(gains)
-        line, = ax_plane.plot(position[:, 0], position[:, 1], style, label=f"trajectory, {label}")
+        (line,) = ax_plane.plot(position[:, 0], position[:, 1], style, label=f"trajectory, {label}")
         if tuple(gains[:3]) != (1.0, 0.0, 0.0):
-            ax_plane.plot(fake[::10, 0], fake[::10, 1], ".", color=line.get_color(), alpha=0.5,
-                          label="fake goal (every 10th step)")
+            ax_plane.plot(
+                fake[::10, 0],
+                fake[::10, 1],
+                ".",
+                color=line.get_color(),
+                alpha=0.5,
+                label="fake goal (every 10th step)",
+            )
         t = np.arange(1, horizon + 1) * env.dt
-        ax_time.plot(t, np.linalg.norm(position[1:] - goal, axis=1), style, color=line.get_color(),
-                     label=f"|x - g|, {label}")
+        ax_time.plot(
+            t, np.linalg.norm(position[1:] - goal, axis=1), style, color=line.get_color(), label=f"|x - g|, {label}"
+        )
         if tuple(gains[:3]) != (1.0, 0.0, 0.0):
             ax_time.plot(t, np.linalg.norm(fake - goal, axis=1), ":", color=line.get_color(), label="|fake goal - g|")
     ax_plane.plot(*goal, "*", color="green", markersize=14, label="goal")
@@ -79,6 +90,7 @@ def routh_verdict(kp, ki, kd, a0, a1) -> str:
 
 def error_response(kp, ki, kd, a0, a1, e0=1.0, dt=0.01, seconds=40.0) -> np.ndarray:
     """e(t) of the closed loop from e(0) = e0, e'(0) = 0, with RK4 on (int e, e, e')."""
+
     def deriv(s):
         integral, e, de = s
         return np.array([e, de, a1 * de + a0 * e - (kp * e + ki * integral + kd * de)])

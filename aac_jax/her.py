@@ -10,6 +10,7 @@ the achieved goal of another step of *the same episode*:
 The new reward comes from the env's own ``compute_reward``, and (by default) the
 new done flag from its own success/failure rule, so they cannot drift from the env.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -53,8 +54,16 @@ def goal_step(strategy: str, uniform, step, start, end):
     return low + offset
 
 
-def sample(key, buffer: replay.ReplayBuffer, num_inserted, batch_size: int, env, strategy: str,
-           relabel_prob, recompute_termination: bool = True) -> Batch:
+def sample(
+    key,
+    buffer: replay.ReplayBuffer,
+    num_inserted,
+    batch_size: int,
+    env,
+    strategy: str,
+    relabel_prob,
+    recompute_termination: bool = True,
+) -> Batch:
     """Sample ``batch_size`` transitions uniformly and relabel them (see module docstring)."""
     k_slot, k_goal, k_mask = jax.random.split(key, 3)
     filled = replay.size(buffer, num_inserted)

@@ -7,6 +7,7 @@ matmuls and the like) and the other unfused ops that run as kernels of their own
 following nested loops (times their trip counts) and conditionals (the costlier
 branch).  It is a static proxy: what really launches also depends on the runtime.
 """
+
 from __future__ import annotations
 
 import re
@@ -14,8 +15,20 @@ from typing import NamedTuple
 
 _HEAD = re.compile(r"^(?:ENTRY )?%(\S+) \(.*\{$")
 _OP = re.compile(r"= .*? ([a-z][a-z0-9\-_]*)\(")
-_FREE = {"parameter", "constant", "tuple", "get-tuple-element", "bitcast", "after-all", "partition-id",
-         "replica-id", "opt-barrier", "copy-start", "copy-done", "add-dependency"}
+_FREE = {
+    "parameter",
+    "constant",
+    "tuple",
+    "get-tuple-element",
+    "bitcast",
+    "after-all",
+    "partition-id",
+    "replica-id",
+    "opt-barrier",
+    "copy-start",
+    "copy-done",
+    "add-dependency",
+}
 
 
 class KernelCount(NamedTuple):
@@ -57,21 +70,31 @@ def _count(comps, name: str, seen=()) -> KernelCount:
             trips = re.search(r'known_trip_count":\{"n":"(\d+)"', line)
             inner = _count(comps, body, seen + (name,))
             n = int(trips.group(1)) if trips else 1
-            fusions, library, other = fusions + n * inner.fusions, library + n * inner.library_calls, \
-                other + n * inner.other_kernels
+            fusions, library, other = (
+                fusions + n * inner.fusions,
+                library + n * inner.library_calls,
+                other + n * inner.other_kernels,
+            )
         elif kind == "conditional":
-            branches = re.findall(r"%([^\s,{}]+)", line.split("branch_computations=")[-1]) \
-                if "branch_computations=" in line else \
-                [re.search(r"true_computation=%([^\s,]+)", line).group(1),
-                 re.search(r"false_computation=%([^\s,]+)", line).group(1)]
+            branches = (
+                re.findall(r"%([^\s,{}]+)", line.split("branch_computations=")[-1])
+                if "branch_computations=" in line
+                else [
+                    re.search(r"true_computation=%([^\s,]+)", line).group(1),
+                    re.search(r"false_computation=%([^\s,]+)", line).group(1),
+                ]
+            )
             best = max((_count(comps, b, seen + (name,)) for b in branches), key=lambda k: k.total)
             fusions, library, other = fusions + best.fusions, library + best.library_calls, other + best.other_kernels
         elif kind in ("call", "async-start"):
             callee = re.search(r"(?:to_apply|calls)=%([^\s,]+)", line)
             if callee:
                 inner = _count(comps, callee.group(1), seen + (name,))
-                fusions, library, other = fusions + inner.fusions, library + inner.library_calls, \
-                    other + inner.other_kernels
+                fusions, library, other = (
+                    fusions + inner.fusions,
+                    library + inner.library_calls,
+                    other + inner.other_kernels,
+                )
         elif kind not in _FREE and not kind.endswith("-done"):
             other += 1
     return KernelCount(fusions, library, other)

@@ -2,6 +2,7 @@
 
 ``block`` is ``g_a - g_d`` (the plain error) or the adviser's synthetic error.
 """
+
 from __future__ import annotations
 
 import jax.numpy as jnp

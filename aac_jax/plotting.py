@@ -1,4 +1,5 @@
 """Figures people would rather look at than read."""
+
 from __future__ import annotations
 
 import os
@@ -15,7 +16,7 @@ from aac_jax.results import adviser_label  # noqa: E402
 def _band(ax, x, per_seed, label, log=False):
     mean = np.nanmean(per_seed, axis=0)
     std = np.nanstd(per_seed, axis=0)
-    line, = ax.plot(x, mean, label=label)
+    (line,) = ax.plot(x, mean, label=label)
     low = mean - std
     if log:
         low = np.maximum(low, mean * 0.1)

@@ -1,4 +1,5 @@
 """Evaluating saved weights under any advisers, without training (``aac-jax eval``)."""
+
 from __future__ import annotations
 
 import json
@@ -40,8 +41,15 @@ def evaluate_dir(run_dir: str, gains: list) -> list[dict]:
     advisers = adviser_lib.stack([adviser_lib.PID(*full_gains(g)) for g in gains])
 
     def one(params):
-        return eval_lib.evaluate(program.env, program.networks, params, advisers, config.eval_horizon,
-                                 config.steady_state_window, config.settle_band)
+        return eval_lib.evaluate(
+            program.env,
+            program.networks,
+            params,
+            advisers,
+            config.eval_horizon,
+            config.steady_state_window,
+            config.settle_band,
+        )
 
     metrics = jax.jit(jax.vmap(one))(sac.actor_params)  # (runs, advisers, episodes)
     per_run = {k: np.asarray(getattr(metrics, k)).mean(-1) for k in eval_lib.METRICS}
@@ -50,8 +58,14 @@ def evaluate_dir(run_dir: str, gains: list) -> list[dict]:
     for label in dict.fromkeys(labels):
         index = [i for i, lab in enumerate(labels) if lab == label]
         for a, g in enumerate(gains):
-            row = {"run_dir": run_dir, "env": config.env, "runs": label, "count": len(index),
-                   "eval_adviser": list(full_gains(g)), "eval_label": adviser_label(g)}
+            row = {
+                "run_dir": run_dir,
+                "env": config.env,
+                "runs": label,
+                "count": len(index),
+                "eval_adviser": list(full_gains(g)),
+                "eval_label": adviser_label(g),
+            }
             for k in eval_lib.METRICS:
                 values = per_run[k][index, a]
                 row[k] = {"mean": float(values.mean()), "std": float(values.std()), "per_run": values.tolist()}
@@ -60,12 +74,30 @@ def evaluate_dir(run_dir: str, gains: list) -> list[dict]:
 
 
 def format_rows(rows: list[dict]) -> str:
-    head = ("env", "runs", "n", "evaluation adviser", "steady-state err (sound)", "final err (authors)", "success",
-            "return")
+    head = (
+        "env",
+        "runs",
+        "n",
+        "evaluation adviser",
+        "steady-state err (sound)",
+        "final err (authors)",
+        "success",
+        "return",
+    )
     table = [head]
     for r in rows:
         f = lambda k, p=4: f"{r[k]['mean']:.{p}f} ± {r[k]['std']:.{p}f}"  # noqa: E731
-        table.append((r["env"], r["runs"], str(r["count"]), r["eval_label"], f("steady_state_error"),
-                      f("final_error"), f("success_rate", 2), f("episode_return", 1)))
+        table.append(
+            (
+                r["env"],
+                r["runs"],
+                str(r["count"]),
+                r["eval_label"],
+                f("steady_state_error"),
+                f("final_error"),
+                f("success_rate", 2),
+                f("episode_return", 1),
+            )
+        )
     widths = [max(len(row[i]) for row in table) for i in range(len(head))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(row, widths)) for row in table)

@@ -7,6 +7,7 @@ where ffmpeg exists).  It tries MuJoCo's renderer (headless needs ``MUJOCO_GL=eg
 the achieved goal, the real goal and the adviser's fake goal when no GL works.
 It returns which backend was used.
 """
+
 from __future__ import annotations
 
 import os
@@ -34,8 +35,12 @@ def rollout(env, policy: Callable, adviser, episode: int, steps: int, key=None):
         return policy(eval_lib.policy_input(state), k)
 
     def shown(state, k, nxt):
-        return (_qpos(state.data), state.obs.achieved_goal, state.obs.desired_goal,
-                state.obs.achieved_goal - state.synthetic_error)
+        return (
+            _qpos(state.data),
+            state.obs.achieved_goal,
+            state.obs.desired_goal,
+            state.obs.achieved_goal - state.synthetic_error,
+        )
 
     run = jax.jit(lambda ks: eval_lib.run_steps(env, act, adviser, env.eval_reset(episode, adviser), shown, xs=ks)[1])
     return tuple(np.asarray(x) for x in run(keys))
@@ -47,12 +52,33 @@ def _save(frames: list, out_path: str, fps: int) -> None:
     if out_path.endswith(".mp4"):
         if shutil.which("ffmpeg") is None:
             raise ValueError("writing MP4 needs ffmpeg on PATH; ask for a .gif instead")
-        import matplotlib.animation as animation  # noqa: F401  (ffmpeg writer through matplotlib)
         import subprocess
+
+        import matplotlib.animation as animation  # noqa: F401  (ffmpeg writer through matplotlib)
+
         h, w, _ = frames[0].shape
-        proc = subprocess.run(["ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-                               "-s", f"{w}x{h}", "-r", str(fps), "-i", "-", "-pix_fmt", "yuv420p", out_path],
-                              input=b"".join(f.tobytes() for f in frames))
+        proc = subprocess.run(
+            [
+                "ffmpeg",
+                "-y",
+                "-loglevel",
+                "error",
+                "-f",
+                "rawvideo",
+                "-pix_fmt",
+                "rgb24",
+                "-s",
+                f"{w}x{h}",
+                "-r",
+                str(fps),
+                "-i",
+                "-",
+                "-pix_fmt",
+                "yuv420p",
+                out_path,
+            ],
+            input=b"".join(f.tobytes() for f in frames),
+        )
         if proc.returncode != 0:
             raise RuntimeError("ffmpeg failed to write the MP4")
         return
@@ -106,14 +132,14 @@ def _matplotlib_frames(env, achieved, desired, fake, width, height, stride):
     for i in range(0, len(achieved), stride):
         ax_xy.cla()
         ax_err.cla()
-        ax_xy.plot(achieved[:i + 1, 0], achieved[:i + 1, 1], color="tab:blue", label="achieved")
+        ax_xy.plot(achieved[: i + 1, 0], achieved[: i + 1, 1], color="tab:blue", label="achieved")
         ax_xy.scatter(*desired[i, :2], color="tab:green", marker="*", s=120, label="goal")
         ax_xy.scatter(*fake[i, :2], color="tab:orange", marker="x", s=60, label="fake goal")
         ax_xy.set_xlim(lo[0], hi[0])
         ax_xy.set_ylim(lo[1], hi[1])
         ax_xy.set_title(f"{env.name}: goal dims 1-2")
         ax_xy.legend(fontsize=7, loc="upper left")
-        ax_err.semilogy(t[:i + 1], np.maximum(error[:i + 1], 1e-6), color="tab:red")
+        ax_err.semilogy(t[: i + 1], np.maximum(error[: i + 1], 1e-6), color="tab:red")
         ax_err.set_xlim(0, t[-1])
         ax_err.set_xlabel("time (s)")
         ax_err.set_title("|g_a - g_d|")
@@ -123,8 +149,18 @@ def _matplotlib_frames(env, achieved, desired, fake, width, height, stride):
     return frames
 
 
-def render(env, policy: Callable, out_path: str, adviser=None, episode: int = 0, steps: Optional[int] = None,
-           width: int = 480, height: int = 360, fps: int = 20, backend: str = "auto") -> str:
+def render(
+    env,
+    policy: Callable,
+    out_path: str,
+    adviser=None,
+    episode: int = 0,
+    steps: Optional[int] = None,
+    width: int = 480,
+    height: int = 360,
+    fps: int = 20,
+    backend: str = "auto",
+) -> str:
     """Write a video of evaluation episode ``episode``; returns the backend used ("mujoco" or "matplotlib")."""
     if not (out_path.endswith(".gif") or out_path.endswith(".mp4")):
         raise ValueError(f"output must end in .gif or .mp4, got {out_path!r}")

@@ -14,6 +14,7 @@ two integer arrays:
 A transition's episode is then ``[episode_start, end]`` with ``end`` the stored
 end, or the latest step while the episode is still running.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -60,7 +61,7 @@ class ReplayBuffer:
         """Field ``name`` of packed ``rows`` (..., row_size), in its own dtype and shape."""
         index = Transition._fields.index(name)
         start = sum(self.widths[:index])
-        value = rows[..., start:start + self.widths[index]]
+        value = rows[..., start : start + self.widths[index]]
         if name == "terminated":
             return value[..., 0] > 0.5
         return value
@@ -94,8 +95,7 @@ def insert(buffer: ReplayBuffer, transition: Transition, step, episode_done) -> 
     step = jnp.asarray(step, jnp.int32)
     episode_end = buffer.episode_end.at[start_slot].set(jnp.where(episode_done, step, old_end))
     current_start = jnp.where(episode_done, step + 1, buffer.current_start)
-    return buffer.replace(rows=rows, episode_start=episode_start, episode_end=episode_end,
-                          current_start=current_start)
+    return buffer.replace(rows=rows, episode_start=episode_start, episode_end=episode_end, current_start=current_start)
 
 
 def size(buffer: ReplayBuffer, num_inserted) -> jax.Array:

@@ -1,4 +1,5 @@
 """Turning stacked ChunkMetrics into files people read: JSON, CSV, TensorBoard, tables."""
+
 from __future__ import annotations
 
 import csv
@@ -11,8 +12,16 @@ import numpy as np
 
 from aac_jax import evaluate as eval_lib
 
-TRAIN_FIELDS = ("train_return", "train_episodes", "train_success_rate", "critic_loss", "actor_loss",
-                "q_value", "alpha", "entropy")
+TRAIN_FIELDS = (
+    "train_return",
+    "train_episodes",
+    "train_success_rate",
+    "critic_loss",
+    "actor_loss",
+    "q_value",
+    "alpha",
+    "entropy",
+)
 
 
 def full_gains(gains: Sequence[float]) -> tuple:
@@ -42,8 +51,9 @@ def _clean(x):
     return x
 
 
-def write_metrics(directory: str, arrays: dict, seeds: Sequence[int], steps: Sequence[int],
-                  eval_gains: Sequence[Sequence[float]]) -> None:
+def write_metrics(
+    directory: str, arrays: dict, seeds: Sequence[int], steps: Sequence[int], eval_gains: Sequence[Sequence[float]]
+) -> None:
     """metrics.json, train_metrics.csv and eval_metrics.csv (one row per seed x chunk [x adviser])."""
     n_seeds, n_chunks = arrays["train_return"].shape[:2]
     payload = {
@@ -99,8 +109,7 @@ def final_summary(arrays: dict, eval_gains) -> list[dict]:
         row = {"adviser": adviser_label(gains), "gains": list(map(float, gains))}
         for k in eval_lib.METRICS:
             per_seed = np.mean(arrays["eval_" + k][:, -1, a], axis=-1)
-            row[k] = {"mean": float(np.mean(per_seed)), "std": float(np.std(per_seed)),
-                      "per_seed": per_seed.tolist()}
+            row[k] = {"mean": float(np.mean(per_seed)), "std": float(np.std(per_seed)), "per_seed": per_seed.tolist()}
         rows.append(row)
     return rows
 
@@ -111,8 +120,9 @@ def format_table(rows: list[dict]) -> str:
     lines = [head]
     for r in rows:
         f = lambda k, p=4: f"{r[k]['mean']:.{p}f} ± {r[k]['std']:.{p}f}"  # noqa: E731
-        lines.append((r["adviser"], f("steady_state_error"), f("final_error"), f("success_rate", 2),
-                      f("episode_return", 1)))
+        lines.append(
+            (r["adviser"], f("steady_state_error"), f("final_error"), f("success_rate", 2), f("episode_return", 1))
+        )
     widths = [max(len(line[i]) for line in lines) for i in range(len(head))]
     fmt = lambda line: "  ".join(cell.ljust(w) for cell, w in zip(line, widths))  # noqa: E731
     rule = "  ".join("-" * w for w in widths)

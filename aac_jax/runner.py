@@ -10,6 +10,7 @@ progress bar (ETA included), then writes, into ``out_dir``:
 Everything is written into a temporary sibling folder that is renamed at the
 end, so a failed run leaves no half-written output directory behind.
 """
+
 from __future__ import annotations
 
 import json
@@ -103,13 +104,22 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
             return state, jax.device_get(metrics)
 
         finish = jax.jit(jax.vmap(program.finish))
-        return ChunkDriver(state, step, lambda s: jax.device_get(finish(s)), jax.device_get,
-                           lambda host: jax.tree.map(jnp.asarray, host))
+        return ChunkDriver(
+            state,
+            step,
+            lambda s: jax.device_get(finish(s)),
+            jax.device_get,
+            lambda host: jax.tree.map(jnp.asarray, host),
+        )
     where = sharding.placement(runs, devices)
     init = jax.jit(jax.vmap(program.init), out_shardings=where.sharding)
     state = init(*(sharding.place(a, where) for a in args))
-    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), in_shardings=(where.sharding, where.replicated),
-                    out_shardings=where.sharding, donate_argnums=0)
+    chunk = jax.jit(
+        jax.vmap(program.run_chunk, in_axes=(0, None)),
+        in_shardings=(where.sharding, where.replicated),
+        out_shardings=where.sharding,
+        donate_argnums=0,
+    )
     index = jax.ShapeDtypeStruct((), jnp.int32, sharding=where.replicated)
     compiled = chunk.lower(state, index).compile()
 
@@ -118,8 +128,13 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
         return state, sharding.to_host(metrics, runs)
 
     finish = jax.jit(jax.vmap(program.finish), in_shardings=where.sharding, out_shardings=where.sharding)
-    return ChunkDriver(state, step, lambda s: sharding.to_host(finish(s), runs), lambda s: sharding.to_host(s, runs),
-                       lambda host: sharding.place(host, where))
+    return ChunkDriver(
+        state,
+        step,
+        lambda s: sharding.to_host(finish(s), runs),
+        lambda s: sharding.to_host(s, runs),
+        lambda host: sharding.place(host, where),
+    )
 
 
 def train_in_chunks(program, keys, hparams=None, on_chunk=None, devices: Optional[int] = None):
@@ -150,9 +165,15 @@ def train_in_chunks(program, keys, hparams=None, on_chunk=None, devices: Optiona
     return state, jax.tree.map(lambda *xs: np.stack(xs, axis=1), *rows), startup
 
 
-def run(config: config_lib.TrainConfig, seeds: Sequence[int], out_dir: Optional[str] = None,
-        overwrite: bool = False, show_progress: bool = True, command: str = "",
-        devices: Optional[int] = None) -> RunResult:
+def run(
+    config: config_lib.TrainConfig,
+    seeds: Sequence[int],
+    out_dir: Optional[str] = None,
+    overwrite: bool = False,
+    show_progress: bool = True,
+    command: str = "",
+    devices: Optional[int] = None,
+) -> RunResult:
     """Train ``len(seeds)`` runs of ``config`` together; write outputs if ``out_dir`` is given
     (by process 0 only).  ``devices``: split the seeds over that many devices."""
     seeds = list(seeds)
@@ -178,8 +199,15 @@ def _run(program, config, seeds, out, show_progress, command, devices=None) -> R
 
     keys = seed_keys(seeds)
     start = time.perf_counter()
-    bar = tqdm(total=config.total_steps, unit="step", unit_scale=True, disable=not show_progress,
-               desc=f"train {config.env} x{len(seeds)} seeds", file=sys.stderr, mininterval=0.5)
+    bar = tqdm(
+        total=config.total_steps,
+        unit="step",
+        unit_scale=True,
+        disable=not show_progress,
+        desc=f"train {config.env} x{len(seeds)} seeds",
+        file=sys.stderr,
+        mininterval=0.5,
+    )
 
     def on_chunk(index, metrics):
         bar.update(config.eval_interval)
@@ -211,8 +239,13 @@ def _run(program, config, seeds, out, show_progress, command, devices=None) -> R
         checkpoint.save(out, state.sac, {"chunks_done": program.num_chunks, "seeds": seeds})
         results.write_metrics(out, arrays, seeds, steps, eval_gains)
         results.write_tensorboard(out, arrays, steps, eval_gains)
-        plotting.training_curves(os.path.join(out, "curves.png"), arrays, steps, eval_gains,
-                                 title=f"{config.env}, HER={config.her}, train adviser {results.adviser_label(config.hyper.train_adviser)}, {len(seeds)} seeds")
+        plotting.training_curves(
+            os.path.join(out, "curves.png"),
+            arrays,
+            steps,
+            eval_gains,
+            title=f"{config.env}, HER={config.her}, train adviser {results.adviser_label(config.hyper.train_adviser)}, {len(seeds)} seeds",
+        )
         with open(os.path.join(out, "summary.json"), "w") as f:
             json.dump({"summary": summary, "wall_time_s": wall_time, "compile_time_s": compile_time}, f, indent=2)
         with open(os.path.join(out, "summary.txt"), "w") as f:

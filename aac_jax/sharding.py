@@ -11,6 +11,7 @@ Several hosts: when the standard coordinator variables are set (``JAX_COORDINATO
 SLURM), :func:`initialize_distributed` calls ``jax.distributed.initialize`` and the mesh
 spans every host's devices; only process 0 writes files.
 """
+
 from __future__ import annotations
 
 import os
@@ -31,13 +32,17 @@ def initialize_distributed() -> bool:
         return False
     missing = [v for v in COORDINATOR_VARIABLES if not os.environ.get(v)]
     if missing:
-        raise ValueError(f"JAX_COORDINATOR_ADDRESS is set but {', '.join(missing)} is not: set all of "
-                         f"{', '.join(COORDINATOR_VARIABLES)} for a multi-host run")
+        raise ValueError(
+            f"JAX_COORDINATOR_ADDRESS is set but {', '.join(missing)} is not: set all of "
+            f"{', '.join(COORDINATOR_VARIABLES)} for a multi-host run"
+        )
     if jax.distributed.is_initialized():
         return True
-    jax.distributed.initialize(coordinator_address=os.environ["JAX_COORDINATOR_ADDRESS"],
-                               num_processes=int(os.environ["JAX_NUM_PROCESSES"]),
-                               process_id=int(os.environ["JAX_PROCESS_ID"]))
+    jax.distributed.initialize(
+        coordinator_address=os.environ["JAX_COORDINATOR_ADDRESS"],
+        num_processes=int(os.environ["JAX_NUM_PROCESSES"]),
+        process_id=int(os.environ["JAX_PROCESS_ID"]),
+    )
     return True
 
 
@@ -55,8 +60,7 @@ def parse_devices(text: Optional[str]):
     if count < 1:
         raise ValueError(f"--devices must be 'all' or a positive integer, got {text!r}")
     if count > available:
-        raise ValueError(f"--devices {count}: only {available} device(s) are visible "
-                         f"({jax.devices()[0].platform})")
+        raise ValueError(f"--devices {count}: only {available} device(s) are visible ({jax.devices()[0].platform})")
     return count
 
 
@@ -88,12 +92,14 @@ def placement(runs: int, count: int) -> Placement:
 
 def pad(tree: Any, padded: int) -> Any:
     """Extend the leading axis of every leaf to ``padded`` with copies of its last entry."""
+
     def one(x):
         x = jnp.asarray(x)
         extra = padded - x.shape[0]
         if extra <= 0:
             return x
         return jnp.concatenate([x, jnp.repeat(x[-1:], extra, axis=0)], axis=0)
+
     return jax.tree.map(one, tree)
 
 
@@ -106,6 +112,7 @@ def to_host(tree: Any, runs: Optional[int] = None) -> Any:
     """Gather a (possibly sharded, possibly multi-host) tree as NumPy, padding dropped."""
     if jax.process_count() > 1:
         from jax.experimental import multihost_utils
+
         tree = multihost_utils.process_allgather(tree, tiled=True)
     tree = jax.device_get(tree)
     if runs is None:

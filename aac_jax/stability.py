@@ -16,6 +16,7 @@ which is the paper's ``s^3 + Kd' s^2 + Kp' s + Ki`` for ``b = 1``.  Routh-Hurwit
 ``b Kd - a1 > 0``, ``b Ki > 0`` and ``(b Kd - a1)(b Kp - a0) > b Ki``.  The appendix's MIMO
 condition for command tracking is ``rho(I - B) < 1``.
 """
+
 from __future__ import annotations
 
 import json
@@ -145,15 +146,16 @@ def fit_error_model(errors, synthetic, dt: float) -> ErrorModel:
     e = np.asarray(errors, np.float64)
     eps = np.asarray(synthetic, np.float64)
     if e.ndim != 3 or e.shape != eps.shape:
-        raise ValueError(f"errors and synthetic must be (episodes, steps, n) arrays of one shape, "
-                         f"got {e.shape} and {eps.shape}")
+        raise ValueError(
+            f"errors and synthetic must be (episodes, steps, n) arrays of one shape, got {e.shape} and {eps.shape}"
+        )
     if not dt > 0:
         raise ValueError(f"dt must be > 0, got {dt}")
     episodes, steps, n = e.shape
     if steps < 3:
         raise ValueError("need at least 3 steps per episode to form second differences")
     rate = (e[:, 2:] - e[:, :-2]) / (2 * dt)
-    accel = (e[:, 2:] - 2 * e[:, 1:-1] + e[:, :-2]) / dt ** 2
+    accel = (e[:, 2:] - 2 * e[:, 1:-1] + e[:, :-2]) / dt**2
     # eps[t - 1] acts over (t - 1, t) and eps[t] over (t, t + 1): the second difference at t
     # sees their mean
     mid, shown = e[:, 1:-1], 0.5 * (eps[:, :-2] + eps[:, 1:-1])
@@ -163,21 +165,22 @@ def fit_error_model(errors, synthetic, dt: float) -> ErrorModel:
     B = np.zeros((n, n))
     disturbance = np.zeros((episodes, n))
     for i in range(n):
-        X = np.concatenate([mid[..., i].reshape(-1, 1), rate[..., i].reshape(-1, 1),
-                            shown.reshape(samples, n), episode_dummies], axis=1)
+        X = np.concatenate(
+            [mid[..., i].reshape(-1, 1), rate[..., i].reshape(-1, 1), shown.reshape(samples, n), episode_dummies],
+            axis=1,
+        )
         y = accel[..., i].reshape(-1)
         coef, *_ = np.linalg.lstsq(X, y, rcond=None)
         residual = y - X @ coef
-        a0[i], a1[i], B[i] = coef[0], coef[1], coef[2:2 + n]
-        disturbance[:, i] = coef[2 + n:]
+        a0[i], a1[i], B[i] = coef[0], coef[1], coef[2 : 2 + n]
+        disturbance[:, i] = coef[2 + n :]
         total = np.sum((y - y.mean()) ** 2)
-        r2[i] = 1.0 - np.sum(residual ** 2) / total if total > 0 else 0.0
-        rms[i] = float(np.sqrt(np.mean(residual ** 2)))
+        r2[i] = 1.0 - np.sum(residual**2) / total if total > 0 else 0.0
+        rms[i] = float(np.sqrt(np.mean(residual**2)))
     return ErrorModel(a0, a1, B, disturbance, r2, rms, float(dt), int(samples))
 
 
-def probe_rollouts(policy, env, key, episodes: int = 16, steps: int = 300, amplitude: float = 0.3,
-                   hold: int = 5):
+def probe_rollouts(policy, env, key, episodes: int = 16, steps: int = 300, amplitude: float = 0.3, hold: int = 5):
     """Rollouts of ``policy`` shown ``eps = -e + u``, with ``u`` a small random staircase.
 
     ``u`` is uniform in ``+-amplitude`` per dimension, held for ``hold`` steps; without it
@@ -210,8 +213,9 @@ def probe_rollouts(policy, env, key, episodes: int = 16, steps: int = 300, ampli
     return jax.jit(jax.vmap(one))(jax.random.split(key, episodes))
 
 
-def identify(policy, env, key, episodes: int = 16, steps: int = 300, amplitude: float = 0.3,
-             hold: int = 5, skip: int = 60) -> ErrorModel:
+def identify(
+    policy, env, key, episodes: int = 16, steps: int = 300, amplitude: float = 0.3, hold: int = 5, skip: int = 60
+) -> ErrorModel:
     """Fit the error model of ``policy`` (a function of the extended observation) on ``env``.
 
     The first ``skip`` steps of each probing rollout (the large-error transient, where the
@@ -263,8 +267,10 @@ def stable_region(model: ErrorModel) -> list[str]:
             lines.append(f"dim {i}: B_ii = 0, the adviser has no effect on this dimension")
             continue
         rel = ">" if b > 0 else "<"
-        lines.append(f"dim {i}: Kd {rel} {a1 / b:.4g}, Ki {rel} 0, and "
-                     f"({b:.4g} Kd {-a1:+.4g}) ({b:.4g} Kp {-a0:+.4g}) > {b:.4g} Ki")
+        lines.append(
+            f"dim {i}: Kd {rel} {a1 / b:.4g}, Ki {rel} 0, and "
+            f"({b:.4g} Kd {-a1:+.4g}) ({b:.4g} Kp {-a0:+.4g}) > {b:.4g} Ki"
+        )
     return lines
 
 
@@ -296,8 +302,10 @@ def unstable_warnings(model: ErrorModel, gains: list, min_r2: float = 0.5, dims=
         overall, per_dim = model_verdict(model, kp, ki, kd, min_r2, dims)
         if overall in (UNSTABLE, MARGINAL):
             bad = [f"dim {i}: {per_dim.violated[i]}" for i in dims if per_dim.verdict[i] != STABLE]
-            lines.append(f"warning: adviser PID({kp:g},{ki:g},{kd:g}) is predicted {overall} under the identified "
-                         f"error model ({'; '.join(bad)}); it is used as given")
+            lines.append(
+                f"warning: adviser PID({kp:g},{ki:g},{kd:g}) is predicted {overall} under the identified "
+                f"error model ({'; '.join(bad)}); it is used as given"
+            )
     return lines
 
 
@@ -316,13 +324,21 @@ class GainMetrics(NamedTuple):
 
 def gain_grid(kp, ki, kd):
     """Flattened (Kp, Ki, Kd) of the Cartesian grid, each (len(kp) * len(ki) * len(kd),)."""
-    grids = np.meshgrid(np.asarray(kp, np.float64), np.asarray(ki, np.float64), np.asarray(kd, np.float64),
-                        indexing="ij")
+    grids = np.meshgrid(
+        np.asarray(kp, np.float64), np.asarray(ki, np.float64), np.asarray(kd, np.float64), indexing="ij"
+    )
     return tuple(g.reshape(-1) for g in grids)
 
 
-def make_gain_search(env, networks: nets.Networks, horizon: int, window: int, batch_size: int = 64,
-                     settle_band: float = 0.1, devices=None):
+def make_gain_search(
+    env,
+    networks: nets.Networks,
+    horizon: int,
+    window: int,
+    batch_size: int = 64,
+    settle_band: float = 0.1,
+    devices=None,
+):
     """A jitted ``search(actor_params, kp, ki, kd, T) -> GainMetrics`` over a flat batch of gains.
 
     One program for any number of gain sets of one shape: the gains are traced, and
@@ -340,8 +356,9 @@ def make_gain_search(env, networks: nets.Networks, horizon: int, window: int, ba
             ag, g = nxt.obs.achieved_goal, nxt.obs.desired_goal
             return env.steady_state_error(ag, g), g - ag
 
-        _, (sse, error) = eval_lib.run_steps(env, eval_lib.deterministic_policy(networks, actor_params), adviser,
-                                             first, kept, length=horizon)
+        _, (sse, error) = eval_lib.run_steps(
+            env, eval_lib.deterministic_policy(networks, actor_params), adviser, first, kept, length=horizon
+        )
         e0 = first.obs.desired_goal - first.obs.achieved_goal
         size0 = jnp.maximum(jnp.linalg.norm(e0), 1e-6)
         along = error @ e0 / size0  # > 0: short of the goal; < 0: past it
@@ -350,9 +367,13 @@ def make_gain_search(env, networks: nets.Networks, horizon: int, window: int, ba
         initial_sse = env.steady_state_error(first.obs.achieved_goal, first.obs.desired_goal)
         finite = jnp.all(jnp.isfinite(sse))
         clean = jnp.where(jnp.isfinite(sse), sse, jnp.inf)
-        unsettled = jnp.logical_or(~finite, jnp.mean(clean[horizon - window:]) > settle_band * initial_sse)
-        return (jnp.mean(clean[horizon - window:]), jnp.sum(time * clean) * env.dt, overshoot,
-                unsettled.astype(jnp.float32))
+        unsettled = jnp.logical_or(~finite, jnp.mean(clean[horizon - window :]) > settle_band * initial_sse)
+        return (
+            jnp.mean(clean[horizon - window :]),
+            jnp.sum(time * clean) * env.dt,
+            overshoot,
+            unsettled.astype(jnp.float32),
+        )
 
     def one_gain(actor_params, gains):
         kp, ki, kd, T = gains
@@ -404,8 +425,9 @@ class SearchResult(NamedTuple):
         return int(np.argmin(sse))
 
 
-def search_gains(search, actor_params, model: Optional[ErrorModel], kp, ki, kd, T: float = 0.1,
-                 min_r2: float = 0.5, dims=None) -> SearchResult:
+def search_gains(
+    search, actor_params, model: Optional[ErrorModel], kp, ki, kd, T: float = 0.1, min_r2: float = 0.5, dims=None
+) -> SearchResult:
     """Evaluate every gain set (flat arrays of one length) with ``search`` from ``make_gain_search``."""
     kp, ki, kd = (np.asarray(v, np.float64).reshape(-1) for v in (kp, ki, kd))
     if not (kp.shape == ki.shape == kd.shape):
@@ -416,8 +438,7 @@ def search_gains(search, actor_params, model: Optional[ErrorModel], kp, ki, kd, 
         raise ValueError("no gain sets to search")
     out = search(actor_params, kp, ki, kd, np.full(kp.shape, T))
     metrics = {k: np.asarray(v, np.float64) for k, v in out._asdict().items()}
-    verdict = (model_verdict(model, kp, ki, kd, min_r2, dims)[0] if model is not None
-               else np.full(kp.shape, UNKNOWN))
+    verdict = model_verdict(model, kp, ki, kd, min_r2, dims)[0] if model is not None else np.full(kp.shape, UNKNOWN)
     return SearchResult(kp, ki, kd, float(T), metrics, np.asarray(verdict))
 
 

@@ -18,15 +18,16 @@ vmapped program: HER on/off is the traced relabel probability (0 for "none"),
 the training adviser a traced PID; every evaluation adviser is evaluated on the
 same weights after every episode.  No cell is trained twice.
 """
+
 from __future__ import annotations
 
 import dataclasses
 import os
-import tomllib
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import tomllib
 
 from aac_jax import config as config_lib
 from aac_jax import envs as envs_lib
@@ -107,10 +108,14 @@ def validate(spec: SweepSpec) -> None:
         if not cond:
             raise ValueError(f"sweep {spec.name!r}: {msg}")
 
-    need(spec.envs and all(e in envs_lib.names() for e in spec.envs),
-         f"envs must be among {', '.join(envs_lib.names())}, got {list(spec.envs)}")
-    need(spec.seeds and len(set(spec.seeds)) == len(spec.seeds) and all(isinstance(s, int) for s in spec.seeds),
-         f"seeds must be distinct integers, got {list(spec.seeds)}")
+    need(
+        spec.envs and all(e in envs_lib.names() for e in spec.envs),
+        f"envs must be among {', '.join(envs_lib.names())}, got {list(spec.envs)}",
+    )
+    need(
+        spec.seeds and len(set(spec.seeds)) == len(spec.seeds) and all(isinstance(s, int) for s in spec.seeds),
+        f"seeds must be distinct integers, got {list(spec.seeds)}",
+    )
     need(spec.her and set(spec.her) <= set(SWEEP_HER), f"her must be among {SWEEP_HER}, got {list(spec.her)}")
     need(spec.train_advisers and spec.eval_advisers, "needs at least one training and one evaluation adviser")
     for env, _ in spec.per_env:
@@ -130,8 +135,9 @@ def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
     fields.update(dict(dict(spec.per_env).get(env, ())))
     hyper_fields = dict(fields.pop("hyper", ()))
     try:
-        hyper = config_lib.Hyperparameters(eval_advisers=tuple(full_gains(g) for g in spec.eval_advisers),
-                                           **hyper_fields)
+        hyper = config_lib.Hyperparameters(
+            eval_advisers=tuple(full_gains(g) for g in spec.eval_advisers), **hyper_fields
+        )
         config = config_lib.TrainConfig(env=env, her="future", hyper=hyper, **fields)
         config_lib.validate(config)
     except TypeError as err:

@@ -7,6 +7,7 @@ checked per env and algorithm is the paper's: some adviser strategy cuts the fin
 steady-state error (the sound metric) by at least half against no adviser, without
 a lower return.
 """
+
 from __future__ import annotations
 
 import json
@@ -23,8 +24,12 @@ CLAIM_REDUCTION = 0.5
 
 def strategy_name(train_gains, eval_gains) -> str:
     trained, evaluated = tuple(train_gains[:3]) != IDENTITY, tuple(eval_gains[:3]) != IDENTITY
-    name = {(False, False): "no adviser", (False, True): "evaluate adviser", (True, False): "train adviser",
-            (True, True): "train + evaluate adviser"}[(trained, evaluated)]
+    name = {
+        (False, False): "no adviser",
+        (False, True): "evaluate adviser",
+        (True, False): "train adviser",
+        (True, True): "train + evaluate adviser",
+    }[(trained, evaluated)]
     return f"{name} [train {adviser_label(train_gains)}, eval {adviser_label(eval_gains)}]"
 
 
@@ -41,16 +46,25 @@ def table(spec, cells, arrays: dict) -> list[dict]:
         for her in spec.her:
             baseline = None
             for train_gains in spec.train_advisers:
-                index = [i for i, c in enumerate(cells) if c.her == her and tuple(c.train_adviser[:3]) == tuple(train_gains[:3])]
+                index = [
+                    i
+                    for i, c in enumerate(cells)
+                    if c.her == her and tuple(c.train_adviser[:3]) == tuple(train_gains[:3])
+                ]
                 for e, eval_gains in enumerate(spec.eval_advisers):
                     last = lambda k: np.mean(a["eval_" + k][index, -1, e], axis=-1)  # noqa: E731  (seeds,)
-                    row = {"env": env, "algorithm": ALGORITHMS[her], "strategy": strategy_name(train_gains, eval_gains),
-                           "train_adviser": list(train_gains), "eval_adviser": list(eval_gains),
-                           "seeds": [cells[i].seed for i in index],
-                           "steady_state_error": _stats(last("steady_state_error")),
-                           "final_error": _stats(last("final_error")),
-                           "success_rate": _stats(last("success_rate")),
-                           "episode_return": _stats(last("episode_return"))}
+                    row = {
+                        "env": env,
+                        "algorithm": ALGORITHMS[her],
+                        "strategy": strategy_name(train_gains, eval_gains),
+                        "train_adviser": list(train_gains),
+                        "eval_adviser": list(eval_gains),
+                        "seeds": [cells[i].seed for i in index],
+                        "steady_state_error": _stats(last("steady_state_error")),
+                        "final_error": _stats(last("final_error")),
+                        "success_rate": _stats(last("success_rate")),
+                        "episode_return": _stats(last("episode_return")),
+                    }
                     if tuple(train_gains[:3]) == IDENTITY and tuple(eval_gains[:3]) == IDENTITY:
                         baseline = row
                     rows.append(row)
@@ -71,11 +85,20 @@ def claims(rows: list[dict]) -> list[dict]:
             if base is None or not advised:
                 continue
             best = max(advised, key=lambda r: r["steady_state_error_reduction"])
-            held = (best["steady_state_error_reduction"] >= CLAIM_REDUCTION
-                    and best["episode_return"]["mean"] >= base["episode_return"]["mean"])
-            verdicts.append({"env": env, "algorithm": algorithm, "held": bool(held), "best": best["strategy"],
-                             "reduction": best["steady_state_error_reduction"],
-                             "return_change": best["episode_return"]["mean"] - base["episode_return"]["mean"]})
+            held = (
+                best["steady_state_error_reduction"] >= CLAIM_REDUCTION
+                and best["episode_return"]["mean"] >= base["episode_return"]["mean"]
+            )
+            verdicts.append(
+                {
+                    "env": env,
+                    "algorithm": algorithm,
+                    "held": bool(held),
+                    "best": best["strategy"],
+                    "reduction": best["steady_state_error_reduction"],
+                    "return_change": best["episode_return"]["mean"] - base["episode_return"]["mean"],
+                }
+            )
     return verdicts
 
 
@@ -84,44 +107,73 @@ def _pm(stat, digits=4) -> str:
 
 
 def _wall_time_line(meta) -> str:
-    per_env = ", ".join(f"{e} {d['wall_s']:.1f} s (compile {d['compile_s']:.1f} s"
-                        + (f", on {d['device']}" if d.get("device") else "") + ")"
-                        for e, d in meta.get("per_env", {}).items())
+    per_env = ", ".join(
+        f"{e} {d['wall_s']:.1f} s (compile {d['compile_s']:.1f} s"
+        + (f", on {d['device']}" if d.get("device") else "")
+        + ")"
+        for e, d in meta.get("per_env", {}).items()
+    )
     wall = meta.get("wall_time_s", float("nan"))
     if meta.get("resumed"):
-        return (f"- Wall time: {wall:.1f} s in the invocation that finished it (a resumed one: envs finished "
-                f"before the interruption are not in it), compile included; per env: {per_env}")
+        return (
+            f"- Wall time: {wall:.1f} s in the invocation that finished it (a resumed one: envs finished "
+            f"before the interruption are not in it), compile included; per env: {per_env}"
+        )
     return f"- Wall time: {wall:.1f} s in all, compile included; per env: {per_env}"
 
 
 def markdown(spec, rows, verdicts, meta) -> str:
-    lines = [f"# Results of sweep `{spec.name}`", "", spec.description.strip(), "",
-             f"- Command: `{meta.get('command') or 'aac-jax sweep'}`",
-             f"- Device{' of the invocation that finished it' if meta.get('resumed') else ''}: "
-             f"{meta.get('device')} ({meta.get('platform')}), jax {meta.get('jax_version')}",
-             _wall_time_line(meta),
-             f"- Seeds {', '.join(map(str, spec.seeds))}; last evaluation of every run (fixed horizon, deterministic "
-             "policy). Steady-state error, sound: mean error over the last N steps; authors': the error at the "
-             "step their episode would end.", "",
-             "## Did the paper's claim hold?", "",
-             f"Claim: some adviser strategy cuts the sound steady-state error by at least "
-             f"{CLAIM_REDUCTION:.0%} against no adviser, without a lower return.", ""]
+    lines = [
+        f"# Results of sweep `{spec.name}`",
+        "",
+        spec.description.strip(),
+        "",
+        f"- Command: `{meta.get('command') or 'aac-jax sweep'}`",
+        f"- Device{' of the invocation that finished it' if meta.get('resumed') else ''}: "
+        f"{meta.get('device')} ({meta.get('platform')}), jax {meta.get('jax_version')}",
+        _wall_time_line(meta),
+        f"- Seeds {', '.join(map(str, spec.seeds))}; last evaluation of every run (fixed horizon, deterministic "
+        "policy). Steady-state error, sound: mean error over the last N steps; authors': the error at the "
+        "step their episode would end.",
+        "",
+        "## Did the paper's claim hold?",
+        "",
+        f"Claim: some adviser strategy cuts the sound steady-state error by at least "
+        f"{CLAIM_REDUCTION:.0%} against no adviser, without a lower return.",
+        "",
+    ]
     for v in verdicts:
-        lines.append(f"- **{v['env']}, {v['algorithm']}: {'held' if v['held'] else 'did not hold'}.** Best: "
-                     f"{v['best']}: sound steady-state error {1 - v['reduction']:.2f}x that of no adviser, "
-                     f"return {v['return_change']:+.1f}.")
-    lines += ["", "## Final table", "",
-              "| env | algorithm | strategy | steady-state error (sound) | reduction vs no adviser | final error "
-              "(authors) | reduction vs no adviser | success | return |", "|---|---|---|---|---:|---|---:|---|---|"]
+        lines.append(
+            f"- **{v['env']}, {v['algorithm']}: {'held' if v['held'] else 'did not hold'}.** Best: "
+            f"{v['best']}: sound steady-state error {1 - v['reduction']:.2f}x that of no adviser, "
+            f"return {v['return_change']:+.1f}."
+        )
+    lines += [
+        "",
+        "## Final table",
+        "",
+        "| env | algorithm | strategy | steady-state error (sound) | reduction vs no adviser | final error "
+        "(authors) | reduction vs no adviser | success | return |",
+        "|---|---|---|---|---:|---|---:|---|---|",
+    ]
     for r in rows:
         red = lambda k: f"{r[k + '_reduction']:+.0%}" if k + "_reduction" in r else ""  # noqa: E731
-        lines.append(f"| {r['env']} | {r['algorithm']} | {r['strategy']} | {_pm(r['steady_state_error'])} | "
-                     f"{red('steady_state_error')} | {_pm(r['final_error'])} | {red('final_error')} | "
-                     f"{_pm(r['success_rate'], 2)} | {_pm(r['episode_return'], 1)} |")
-    lines += ["", "Figures: `curves.png` (error and return against episode, per env and algorithm), "
-              "`pid_response.png` (the paper's error model under stable, marginal and unstable PID gains)"
-              + (", `fake_goals.png` (a trained actor's trajectory and the adviser's fake goals)"
-                 if "mass_spring_damper" in spec.envs else "") + "."]
+        lines.append(
+            f"| {r['env']} | {r['algorithm']} | {r['strategy']} | {_pm(r['steady_state_error'])} | "
+            f"{red('steady_state_error')} | {_pm(r['final_error'])} | {red('final_error')} | "
+            f"{_pm(r['success_rate'], 2)} | {_pm(r['episode_return'], 1)} |"
+        )
+    lines += [
+        "",
+        "Figures: `curves.png` (error and return against episode, per env and algorithm), "
+        "`pid_response.png` (the paper's error model under stable, marginal and unstable PID gains)"
+        + (
+            ", `fake_goals.png` (a trained actor's trajectory and the adviser's fake goals)"
+            if "mass_spring_damper" in spec.envs
+            else ""
+        )
+        + ".",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -132,6 +184,7 @@ def write(directory: str, spec, cells, arrays: dict, meta: dict) -> str:
         json.dump({"rows": rows, "claims": verdicts}, f, indent=2)
     curves(os.path.join(directory, "curves.png"), spec, cells, arrays)
     from aac_jax import figures
+
     figures.pid_error_response(os.path.join(directory, "pid_response.png"))
     path = os.path.join(directory, "RESULTS.md")
     with open(path, "w") as f:
@@ -158,6 +211,7 @@ def regenerate(directory: str) -> str:
 def curves(path: str, spec, cells, arrays: dict) -> str:
     """Figure (a): per env x algorithm, steady-state error (log) and return against episode, one line per strategy."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -167,13 +221,15 @@ def curves(path: str, spec, cells, arrays: dict) -> str:
         a = arrays[env]
         episodes = np.arange(1, a["eval_steady_state_error"].shape[1] + 1)
         for train_gains in spec.train_advisers:
-            index = [i for i, c in enumerate(cells) if c.her == her and tuple(c.train_adviser[:3]) == tuple(train_gains[:3])]
+            index = [
+                i for i, c in enumerate(cells) if c.her == her and tuple(c.train_adviser[:3]) == tuple(train_gains[:3])
+            ]
             for e, eval_gains in enumerate(spec.eval_advisers):
                 label = strategy_name(train_gains, eval_gains).split(" [")[0]
                 for row, key in ((0, "steady_state_error"), (1, "episode_return")):
                     per_seed = np.mean(a["eval_" + key][index, :, e], axis=-1)
                     mean, std = per_seed.mean(0), per_seed.std(0)
-                    line, = axes[row, p].plot(episodes, mean, label=label)
+                    (line,) = axes[row, p].plot(episodes, mean, label=label)
                     low = np.maximum(mean - std, mean * 0.1) if row == 0 else mean - std
                     axes[row, p].fill_between(episodes, low, mean + std, color=line.get_color(), alpha=0.15)
         axes[0, p].set_title(f"{env}, {ALGORITHMS[her]}", fontsize=10)

@@ -16,6 +16,7 @@ ends with the same numbers as an uninterrupted one.  Outputs:
   algorithm, one line per strategy (mean +- std over seeds);
 * ``RESULTS.md`` and ``results.json``: the final table (see :mod:`aac_jax.sweep_report`).
 """
+
 from __future__ import annotations
 
 import json
@@ -67,7 +68,8 @@ def check_fits(spec, env: str, program, n_cells: int, limit) -> int:
         raise ValueError(
             f"sweep {spec.name!r}, env {env}: {n_cells} cells need about {need / 2**30:.1f} GiB of state "
             f"(replay buffers included), more than {MEMORY_FRACTION:.0%} of the device's {limit / 2**30:.1f} GiB; "
-            f"about {fit} cells fit: split the seeds over several specs, or lower buffer_size in [train]")
+            f"about {fit} cells fit: split the seeds over several specs, or lower buffer_size in [train]"
+        )
     return need
 
 
@@ -78,8 +80,10 @@ def partial_dir(out_dir: str) -> str:
 
 
 def _identity(spec, configs) -> dict:
-    return {"spec": sweep_lib.spec_to_dict(spec),
-            "train_configs": {env: config_lib.to_dict(c) for env, c in configs.items()}}
+    return {
+        "spec": sweep_lib.spec_to_dict(spec),
+        "train_configs": {env: config_lib.to_dict(c) for env, c in configs.items()},
+    }
 
 
 def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
@@ -93,15 +97,19 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
             with open(marker) as f:
                 started = json.load(f)
         except (OSError, ValueError):
-            raise ValueError(f"{partial} is not a resumable sweep (no readable sweep_identity.json); "
-                             f"start again without --resume") from None
+            raise ValueError(
+                f"{partial} is not a resumable sweep (no readable sweep_identity.json); start again without --resume"
+            ) from None
         if started != identity:
-            raise ValueError(f"the interrupted sweep in {partial} was started with another spec or config; "
-                             f"resume it with the same spec, or start again without --resume")
+            raise ValueError(
+                f"the interrupted sweep in {partial} was started with another spec or config; "
+                f"resume it with the same spec, or start again without --resume"
+            )
         return partial
     if os.path.isdir(partial) and not overwrite:
-        raise ValueError(f"an interrupted sweep is in {partial}: pass --resume to continue it, "
-                         f"or --overwrite to start again")
+        raise ValueError(
+            f"an interrupted sweep is in {partial}: pass --resume to continue it, or --overwrite to start again"
+        )
     if os.path.exists(out_dir) and (not os.path.isdir(out_dir) or os.listdir(out_dir)) and not overwrite:
         raise ValueError(f"output directory {out_dir!r} is not empty (pass --overwrite to replace it)")
     shutil.rmtree(partial, ignore_errors=True)
@@ -114,8 +122,16 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
     return partial
 
 
-def run_sweep(spec: sweep_lib.SweepSpec, out_dir: str, overwrite: bool = False, show_progress: bool = True,
-              command: str = "", resume: bool = False, checkpoint_every: int = 10, devices=None) -> dict:
+def run_sweep(
+    spec: sweep_lib.SweepSpec,
+    out_dir: str,
+    overwrite: bool = False,
+    show_progress: bool = True,
+    command: str = "",
+    resume: bool = False,
+    checkpoint_every: int = 10,
+    devices=None,
+) -> dict:
     """Run (or, with ``resume``, continue) a sweep; progress checkpoints every ``checkpoint_every`` episodes.
 
     ``devices=N`` splits the cells of each env over N devices (of every host); only process 0
@@ -125,10 +141,12 @@ def run_sweep(spec: sweep_lib.SweepSpec, out_dir: str, overwrite: bool = False, 
         raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
     if not sharding.is_writer():
         import tempfile
+
         scratch = tempfile.mkdtemp(prefix="aac-jax-sweep-")
         try:
-            return _run_sweep(spec, os.path.join(scratch, "out"), True, False, command, False, checkpoint_every,
-                              devices)
+            return _run_sweep(
+                spec, os.path.join(scratch, "out"), True, False, command, False, checkpoint_every, devices
+            )
         finally:
             shutil.rmtree(scratch, ignore_errors=True)
     return _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpoint_every, devices)
@@ -146,16 +164,24 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     tmp = _prepare(spec, configs, out_dir, overwrite, resume)
     start = time.perf_counter()
     total = sum(configs[e].total_steps for e in spec.envs) * len(cells)
-    bar = tqdm(total=total, unit="step", unit_scale=True, disable=not show_progress, file=sys.stderr,
-               desc=f"sweep {spec.name}: {len(spec.envs)} envs x {len(cells)} cells", mininterval=0.5)
+    bar = tqdm(
+        total=total,
+        unit="step",
+        unit_scale=True,
+        disable=not show_progress,
+        file=sys.stderr,
+        desc=f"sweep {spec.name}: {len(spec.envs)} envs x {len(cells)} cells",
+        mininterval=0.5,
+    )
     with bar:
         for env in spec.envs:
             env_dir = os.path.join(tmp, env)
             if os.path.isfile(os.path.join(env_dir, "timing.json")):  # finished before an interruption
                 bar.update(configs[env].total_steps * len(cells))
                 continue
-            _train_env(spec, env, configs[env], programs[env], cells, env_dir, needs[env], bar, checkpoint_every,
-                       devices)
+            _train_env(
+                spec, env, configs[env], programs[env], cells, env_dir, needs[env], bar, checkpoint_every, devices
+            )
     per_env = {}
     for env in spec.envs:
         with open(os.path.join(tmp, env, "timing.json")) as f:
@@ -214,8 +240,17 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
         _fake_goal_figure(os.path.join(os.path.dirname(env_dir), "fake_goals.png"), spec, program, cells, state)
     sweep_state.clear(env_dir)
     with open(os.path.join(env_dir, "timing.json"), "w") as f:  # written last: marks the env finished
-        json.dump({"compile_s": compile_time, "wall_s": time.perf_counter() - t_env, "state_bytes": need,
-                   "resumed_from_episode": first, "device": str(jax.devices()[0].device_kind)}, f, indent=2)
+        json.dump(
+            {
+                "compile_s": compile_time,
+                "wall_s": time.perf_counter() - t_env,
+                "state_bytes": need,
+                "resumed_from_episode": first,
+                "device": str(jax.devices()[0].device_kind),
+            },
+            f,
+            indent=2,
+        )
 
 
 def _fake_goal_figure(path, spec, program, cells, state):
@@ -229,8 +264,14 @@ def _fake_goal_figure(path, spec, program, cells, state):
     plain = [i for i, c in enumerate(cells) if tuple(c.train_adviser[:3]) == (1.0, 0.0, 0.0)] or [0]
     index = next((i for i in plain if cells[i].her == "future"), plain[0])
     params = jax.tree.map(lambda x: x[index], state.sac.actor_params)
-    return figures.fake_goal_picture(path, program.env, program.networks, params,
-                                     adviser_lib.PID(*results.full_gains(advised[0])), adviser_lib.identity())
+    return figures.fake_goal_picture(
+        path,
+        program.env,
+        program.networks,
+        params,
+        adviser_lib.PID(*results.full_gains(advised[0])),
+        adviser_lib.identity(),
+    )
 
 
 def _write_env(directory, config, program, cells, state, arrays):

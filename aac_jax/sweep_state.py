@@ -6,6 +6,7 @@ chunk ``c``; NumPy rather than Orbax, which refuses the zero-size leaves of MJX 
 sibling and renamed into place, so a kill during a write leaves the previous checkpoint
 whole; older ones are removed only after the new one is in place.
 """
+
 from __future__ import annotations
 
 import os
@@ -62,15 +63,18 @@ def restore(env_dir: str, chunk: int, state_template, row_template):
         with np.load(os.path.join(path, "rows.npz")) as saved:
             leaves = [saved[f"arr_{i}"] for i in range(len(saved.files))]
     except Exception as err:  # orbax, tensorstore and numpy raise many types for a damaged file
-        raise CheckpointError(f"the progress checkpoint {path} cannot be read ({type(err).__name__}: "
-                              f"{str(err)[:200]}); start the sweep again without --resume") from None
+        raise CheckpointError(
+            f"the progress checkpoint {path} cannot be read ({type(err).__name__}: "
+            f"{str(err)[:200]}); start the sweep again without --resume"
+        ) from None
     template = jax.tree.leaves(state_template)
     if len(state_leaves) != len(template) or any(
-            a.shape != t.shape or a.dtype != t.dtype for a, t in zip(state_leaves, template)):
+        a.shape != t.shape or a.dtype != t.dtype for a, t in zip(state_leaves, template)
+    ):
         raise CheckpointError(f"the progress checkpoint {path} holds the state of another program")
     state = jax.tree.unflatten(jax.tree.structure(state_template), [jax.numpy.asarray(a) for a in state_leaves])
     treedef = jax.tree.structure(row_template)
-    if len(leaves) != treedef.num_leaves or any(l.shape[0] != chunk + 1 for l in leaves):
+    if len(leaves) != treedef.num_leaves or any(leaf.shape[0] != chunk + 1 for leaf in leaves):
         raise CheckpointError(f"the progress checkpoint {path} holds metrics of another program")
     stacked = jax.tree.unflatten(treedef, leaves)
     rows = [jax.tree.map(lambda x, i=i: x[i], stacked) for i in range(chunk + 1)]

@@ -31,6 +31,7 @@ The step counter that indexes the replay ring is the scan's own counter, not par
 of the batched state, so under ``vmap`` the ring write stays a shared
 ``dynamic_update_slice`` rather than a scatter.
 """
+
 from __future__ import annotations
 
 import functools
@@ -42,10 +43,10 @@ import optax
 from flax import struct
 
 from aac_jax import config as config_lib
+from aac_jax import envs as envs_lib
 from aac_jax import evaluate as eval_lib
 from aac_jax import her, replay
 from aac_jax import observation as obs_lib
-from aac_jax import envs as envs_lib
 from aac_jax.sac import losses
 from aac_jax.sac import networks as nets
 
@@ -176,8 +177,13 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
     env = make_env(config)
     if config.buffer_size <= env.max_steps:
         raise ValueError(f"buffer_size ({config.buffer_size}) must exceed the env's episode limit ({env.max_steps})")
-    networks = nets.make_networks(config.hidden_sizes, env.action_size, config.activation, config.initial_log_std,
-                                  jnp.bfloat16 if config.matmul_precision == "bfloat16" else None)
+    networks = nets.make_networks(
+        config.hidden_sizes,
+        env.action_size,
+        config.activation,
+        config.initial_log_std,
+        jnp.bfloat16 if config.matmul_precision == "bfloat16" else None,
+    )
     input_size = obs_lib.input_size(env)
     entropy_target = config_lib.target_entropy(env.action_size)
     num_chunks = config.total_steps // config.eval_interval
@@ -202,17 +208,40 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
             # One actor pass over [next_x; x] serves the critic's target (a' ~ pi(s')) and the actor's
             # loss, whose gradient flows back through the same pass's VJP.
             batch_size = x.shape[0]
-            policy, actor_vjp = jax.vjp(lambda p: networks.actor.apply(p, jnp.concatenate([next_x, x])),
-                                        sac.actor_params)
+            policy, actor_vjp = jax.vjp(
+                lambda p: networks.actor.apply(p, jnp.concatenate([next_x, x])), sac.actor_params
+            )
             next_action, next_log_prob = nets.squash(policy[0][:batch_size], policy[1][:batch_size], k_critic)
-            target = losses.bellman_target(sac.target_critic_params, sac.alpha, next_x, next_action, next_log_prob,
-                                           batch.reward, batch.terminated, hp.gamma, networks)
+            target = losses.bellman_target(
+                sac.target_critic_params,
+                sac.alpha,
+                next_x,
+                next_action,
+                next_log_prob,
+                batch.reward,
+                batch.terminated,
+                hp.gamma,
+                networks,
+            )
             (critic_loss, q_value), critic_grads = jax.value_and_grad(losses.critic_regression, has_aux=True)(
-                sac.critic_params, x, batch.action, target, networks, config.critic_loss)
+                sac.critic_params, x, batch.action, target, networks, config.critic_loss
+            )
         else:
             (critic_loss, q_value), critic_grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
-                sac.critic_params, sac.target_critic_params, sac.actor_params, sac.alpha, x, batch.action,
-                batch.reward, next_x, batch.terminated, k_critic, hp.gamma, networks, config.critic_loss)
+                sac.critic_params,
+                sac.target_critic_params,
+                sac.actor_params,
+                sac.alpha,
+                x,
+                batch.action,
+                batch.reward,
+                next_x,
+                batch.terminated,
+                k_critic,
+                hp.gamma,
+                networks,
+                config.critic_loss,
+            )
         critic_tx = optax.adam(hp.q_lr)
         updates, critic_opt_state = critic_tx.update(critic_grads, sac.critic_opt_state, sac.critic_params)
         critic_params = optax.apply_updates(sac.critic_params, updates)
@@ -220,12 +249,14 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
         if config.shared_actor_pass:
             own = jax.tree.map(lambda p: p[batch_size:], policy)
             (actor_loss, log_prob), policy_grads = jax.value_and_grad(losses.actor_objective, has_aux=True)(
-                own, critic_params, sac.alpha, x, k_actor, networks)
+                own, critic_params, sac.alpha, x, k_actor, networks
+            )
             padded = jax.tree.map(lambda g: jnp.concatenate([jnp.zeros_like(g), g]), policy_grads)
             (actor_grads,) = actor_vjp(padded)
         else:
             (actor_loss, log_prob), actor_grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(
-                sac.actor_params, critic_params, sac.alpha, x, k_actor, networks)
+                sac.actor_params, critic_params, sac.alpha, x, k_actor, networks
+            )
         actor_tx = optax.adam(hp.actor_lr)
         updates, actor_opt_state = actor_tx.update(actor_grads, sac.actor_opt_state, sac.actor_params)
         actor_params = optax.apply_updates(sac.actor_params, updates)
@@ -242,8 +273,16 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
     def learn(sac: SACState, buffer, key, hp, num_inserted):
         def one_update(carry, k):
             k_sample, k_update = jax.random.split(k)
-            batch = her.sample(k_sample, buffer, num_inserted, config.batch_size, env, config.her,
-                               hp.her_relabel_prob, config.recompute_termination)
+            batch = her.sample(
+                k_sample,
+                buffer,
+                num_inserted,
+                config.batch_size,
+                env,
+                config.her,
+                hp.her_relabel_prob,
+                config.recompute_termination,
+            )
             return sac_update(carry, batch, k_update, hp)
 
         if config.updates_per_step == 1:
@@ -286,8 +325,16 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
         episode_return = state.episode_return + nxt.reward
         done = nxt.done.astype(jnp.float32)
         num_inserted = step + 1
-        sac, info = jax.lax.cond(num_inserted >= max(config.learning_starts, 1), learn, skip_learn,
-                                 state.sac, buffer, k_learn, hp, num_inserted)
+        sac, info = jax.lax.cond(
+            num_inserted >= max(config.learning_starts, 1),
+            learn,
+            skip_learn,
+            state.sac,
+            buffer,
+            k_learn,
+            hp,
+            num_inserted,
+        )
         learned = (num_inserted >= max(config.learning_starts, 1)).astype(jnp.float32)
         s = state.stats
         stats = TrainStats(
@@ -316,8 +363,11 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
         """One env step of the training env and of the whole evaluation grid, as one batch."""
         grid = evaluation.env_state
         eval_action = nets.deterministic_action(networks, evaluation.actor_params, eval_lib.policy_input(grid))
-        stepped = jax.vmap(env.step)(_with_first(current, grid), _with_first(action, eval_action),
-                                     _with_first(train_adviser, evaluation.advisers))
+        stepped = jax.vmap(env.step)(
+            _with_first(current, grid),
+            _with_first(action, eval_action),
+            _with_first(train_adviser, evaluation.advisers),
+        )
         nxt = jax.tree.map(lambda x: x[0], stepped)
         grid = jax.tree.map(lambda x: x[1:], stepped)
         t = step % config.eval_interval
@@ -326,10 +376,12 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
             index = t
         else:  # past the horizon the grid runs on unrecorded; its last row stays as written
             index = jnp.minimum(t, config.eval_horizon - 1)
-            row = jax.tree.map(lambda new, buf: jnp.where(t < config.eval_horizon, new, buf[index]),
-                               row, evaluation.trace)
-        trace = jax.tree.map(lambda buf, r: jax.lax.dynamic_update_index_in_dim(buf, r, index, 0),
-                             evaluation.trace, row)
+            row = jax.tree.map(
+                lambda new, buf: jnp.where(t < config.eval_horizon, new, buf[index]), row, evaluation.trace
+            )
+        trace = jax.tree.map(
+            lambda buf, r: jax.lax.dynamic_update_index_in_dim(buf, r, index, 0), evaluation.trace, row
+        )
         return nxt, evaluation.replace(env_state=grid, trace=trace)
 
     def start_evaluation(actor_params, eval_advisers) -> LockstepEval:
@@ -358,10 +410,16 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
         env_state = env.reset(k_env, hp.train_adviser)
         g = env_state.obs
         example = replay.Transition(
-            observation=g.observation, achieved_goal=g.achieved_goal, desired_goal=g.desired_goal,
-            synthetic_error=env_state.synthetic_error, action=jnp.zeros((env.action_size,), jnp.float32),
-            next_observation=g.observation, next_achieved_goal=g.achieved_goal,
-            next_synthetic_error=env_state.synthetic_error, terminated=env_state.terminated)
+            observation=g.observation,
+            achieved_goal=g.achieved_goal,
+            desired_goal=g.desired_goal,
+            synthetic_error=env_state.synthetic_error,
+            action=jnp.zeros((env.action_size,), jnp.float32),
+            next_observation=g.observation,
+            next_achieved_goal=g.achieved_goal,
+            next_synthetic_error=env_state.synthetic_error,
+            terminated=env_state.terminated,
+        )
         return RunnerState(
             sac=sac,
             env_state=env_state,
@@ -374,13 +432,21 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
         )
 
     def finish(state: RunnerState) -> eval_lib.EvalMetrics:
-        return eval_lib.evaluate(env, networks, state.sac.actor_params, state.hparams.eval_advisers,
-                                 config.eval_horizon, config.steady_state_window, config.settle_band,
-                                 config.scan_unroll)
+        return eval_lib.evaluate(
+            env,
+            networks,
+            state.sac.actor_params,
+            state.hparams.eval_advisers,
+            config.eval_horizon,
+            config.steady_state_window,
+            config.settle_band,
+            config.scan_unroll,
+        )
 
     def lockstep_metrics(state: RunnerState) -> eval_lib.EvalMetrics:
-        return eval_lib.grid_metrics(env, state.hparams.eval_advisers, state.evaluation.trace,
-                                     config.steady_state_window, config.settle_band)
+        return eval_lib.grid_metrics(
+            env, state.hparams.eval_advisers, state.evaluation.trace, config.steady_state_window, config.settle_band
+        )
 
     def chunk_metrics(state: RunnerState, evaluation: eval_lib.EvalMetrics) -> ChunkMetrics:
         s = state.stats
@@ -451,22 +517,33 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
         (state, table), _ = jax.lax.scan(body, (state, table), steps, unroll=config.scan_unroll)
         if lockstep:
             final = finish(state)
-            evals = jax.tree.map(lambda rows, last: jnp.concatenate([rows[1:], last[None]], axis=0),
-                                 table.eval, final)
+            evals = jax.tree.map(lambda rows, last: jnp.concatenate([rows[1:], last[None]], axis=0), table.eval, final)
             table = table._replace(eval=evals)
         return state.sac, table
 
     if config.matmul_precision in ("float32", "tensorfloat32"):
-        train, init, run_chunk, update, finish = (_with_precision(f, config.matmul_precision)
-                                                  for f in (train, init, run_chunk, update, finish))
-    return TrainProgram(train=train, init=init, run_chunk=run_chunk, update=update, finish=finish, config=config,
-                        env=env, networks=networks, num_chunks=num_chunks)
+        train, init, run_chunk, update, finish = (
+            _with_precision(f, config.matmul_precision) for f in (train, init, run_chunk, update, finish)
+        )
+    return TrainProgram(
+        train=train,
+        init=init,
+        run_chunk=run_chunk,
+        update=update,
+        finish=finish,
+        config=config,
+        env=env,
+        networks=networks,
+        num_chunks=num_chunks,
+    )
 
 
 def _with_precision(fn, precision: str):
     """``fn`` traced under ``jax.default_matmul_precision(precision)``, which sets every dot it traces."""
+
     @functools.wraps(fn)
     def wrapped(*args, **kwargs):
         with jax.default_matmul_precision(precision):
             return fn(*args, **kwargs)
+
     return wrapped

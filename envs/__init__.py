@@ -3,6 +3,7 @@
 ``make(name, **overrides)`` builds an env from the registry; overrides are fields
 of the env's frozen config dataclass.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,5 +45,17 @@ def make(name: str, variant: str = "paper", **overrides) -> GoalEnv:
     return env_cls(config_with_overrides(config_cls, name, overrides))
 
 
-__all__ = ["GoalEnv", "GoalObs", "State", "make", "names", "variants", "MassSpringDamper", "MassSpringDamperConfig",
-           "RobotArm", "RobotArmConfig", "Quadcopter", "QuadcopterConfig"]
+__all__ = [
+    "GoalEnv",
+    "GoalObs",
+    "State",
+    "make",
+    "names",
+    "variants",
+    "MassSpringDamper",
+    "MassSpringDamperConfig",
+    "RobotArm",
+    "RobotArmConfig",
+    "Quadcopter",
+    "QuadcopterConfig",
+]

@@ -13,6 +13,7 @@ field of the env so that its gains stay traced and can be vmapped; its memory
 lives in ``State.adviser``.  ``State.synthetic_error`` is the adviser's output for
 the current observation, i.e. the last block of the actor's extended observation.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -74,9 +75,7 @@ def config_with_overrides(config_cls, name: str, overrides: dict):
     valid = {f.name for f in dataclasses.fields(config_cls)}
     unknown = sorted(set(overrides) - valid)
     if unknown:
-        raise ValueError(
-            f"unknown setting(s) {unknown} for env {name!r}; valid settings: {sorted(valid)}"
-        )
+        raise ValueError(f"unknown setting(s) {unknown} for env {name!r}; valid settings: {sorted(valid)}")
     return config_cls(**overrides)
 
 
@@ -140,8 +139,9 @@ class GoalEnv:
 
     def initial_adviser_memory(self) -> PIDState:
         """The adviser's memory at an episode start: zeros, one entry per goal dimension."""
-        return PIDState(integral=jnp.zeros((self.goal_size,), jnp.float32),
-                        filtered=jnp.zeros((self.goal_size,), jnp.float32))
+        return PIDState(
+            integral=jnp.zeros((self.goal_size,), jnp.float32), filtered=jnp.zeros((self.goal_size,), jnp.float32)
+        )
 
     def _start(self, data, goal, adviser) -> State:
         observation, achieved = self._observe(data)

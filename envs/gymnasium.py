@@ -8,6 +8,7 @@ and the goal-env methods ``compute_reward``, ``compute_terminated`` and
 They delegate to the env's own rules, so a relabelled reward equals the env's.
 Seeding goes through ``reset(seed=...)``.  Each step runs the jitted JAX env.
 """
+
 from __future__ import annotations
 
 from typing import Any, Optional
@@ -19,9 +20,10 @@ from gymnasium import spaces
 
 from aac_jax import envs as envs_lib
 
-
-MISSING_INFO = ("the info dicts lack '{key}': the reward needs the step's action and next observation. "
-                "With Stable-Baselines3 pass replay_buffer_kwargs=dict(copy_info_dict=True) to HerReplayBuffer.")
+MISSING_INFO = (
+    "the info dicts lack '{key}': the reward needs the step's action and next observation. "
+    "With Stable-Baselines3 pass replay_buffer_kwargs=dict(copy_info_dict=True) to HerReplayBuffer."
+)
 
 
 def _stack(info, key: str, size: int, batch_shape) -> np.ndarray:
@@ -46,11 +48,13 @@ class GoalEnv(gymnasium.Env):
         e = self.env
         # finite (if loose) bounds: Gymnasium warns on infinite ones
         box = lambda n: spaces.Box(-1e6, 1e6, (n,), np.float32)  # noqa: E731
-        self.observation_space = spaces.Dict({
-            "observation": box(e.observation_size),
-            "achieved_goal": box(e.goal_size),
-            "desired_goal": box(e.goal_size),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "observation": box(e.observation_size),
+                "achieved_goal": box(e.goal_size),
+                "desired_goal": box(e.goal_size),
+            }
+        )
         self.action_space = spaces.Box(-1.0, 1.0, (e.action_size,), np.float32)
         self._reset = jax.jit(e.reset)
         self._step = jax.jit(e.step)
@@ -59,17 +63,22 @@ class GoalEnv(gymnasium.Env):
 
     def _obs(self, state) -> dict:
         o = state.obs
-        return {"observation": np.asarray(o.observation, np.float32),
-                "achieved_goal": np.asarray(o.achieved_goal, np.float32),
-                "desired_goal": np.asarray(o.desired_goal, np.float32)}
+        return {
+            "observation": np.asarray(o.observation, np.float32),
+            "achieved_goal": np.asarray(o.achieved_goal, np.float32),
+            "desired_goal": np.asarray(o.desired_goal, np.float32),
+        }
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
         key = jax.random.PRNGKey(int(self.np_random.integers(0, 2**31 - 1)))
         self._state = self._reset(key)
         obs = self._obs(self._state)
-        info = {"is_success": bool(self._state.success), "action": np.zeros(self.env.action_size, np.float32),
-                "next_observation": obs["observation"]}
+        info = {
+            "is_success": bool(self._state.success),
+            "action": np.zeros(self.env.action_size, np.float32),
+            "next_observation": obs["observation"],
+        }
         return obs, info
 
     def step(self, action):
@@ -80,8 +89,11 @@ class GoalEnv(gymnasium.Env):
             raise ValueError(f"action must be finite, got {action}")
         self._state = self._step(self._state, np.clip(action, -1.0, 1.0))
         obs = self._obs(self._state)
-        info = {"is_success": bool(self._state.success), "action": np.clip(action, -1.0, 1.0),
-                "next_observation": obs["observation"]}
+        info = {
+            "is_success": bool(self._state.success),
+            "action": np.clip(action, -1.0, 1.0),
+            "next_observation": obs["observation"],
+        }
         return obs, float(self._state.reward), bool(self._state.terminated), bool(self._state.truncated), info
 
     # goal-env methods, vectorised over any batch of goals
@@ -96,8 +108,10 @@ class GoalEnv(gymnasium.Env):
     def compute_terminated(self, achieved_goal, desired_goal, info: Any):
         ag = np.asarray(achieved_goal, np.float32)
         observation = _stack(info, "next_observation", self.env.observation_size, ag.shape[:-1])
-        done = np.logical_or(np.asarray(self.env.is_success(ag, np.asarray(desired_goal, np.float32))),
-                             np.asarray(self.env.is_failure(observation)))
+        done = np.logical_or(
+            np.asarray(self.env.is_success(ag, np.asarray(desired_goal, np.float32))),
+            np.asarray(self.env.is_failure(observation)),
+        )
         return done if ag.shape[:-1] else bool(done)
 
     def compute_truncated(self, achieved_goal, desired_goal, info: Any):

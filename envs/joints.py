@@ -10,6 +10,7 @@ chosen by its config's ``physics`` field:
 * ``mjx``: :func:`mjx_step` builds an ``mjx.Data`` from the state and calls
   ``mjx.step`` (the reference the closed form is tested against).
 """
+
 from __future__ import annotations
 
 import jax

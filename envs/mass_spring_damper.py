@@ -6,6 +6,7 @@ MJCF model written out (``physics="closed_form"``, a few fused kernels), or MuJo
 RK4 through ``mjx.step`` (``physics="mjx"``); the two agree to float32 rounding (tested).  Observation and
 achieved goal are both ``(x, y, vx, vy)``; the desired goal is ``(gx, gy, 0, 0)``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -15,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+
 from ._mjx import mjx
 from .base import GoalEnv, Rules
 from .joints import PHYSICS, JointState, mjx_step, rk4
@@ -71,11 +73,24 @@ class MassSpringDamperConfig:
 
 DEFAULT_CONFIG = MassSpringDamperConfig()
 RANGES = {
-    **dict.fromkeys(("dt", "mass", "force_limit", "goal_range", "success_position", "success_velocity",
-                     "failure_bound"), POSITIVE),
-    **dict.fromkeys(("damping", "stiffness", "init_position_range", "init_velocity_range", "distance_weight",
-                     "velocity_weight", "action_weight", "time_penalty", "success_bonus", "failure_penalty"),
-                    NONNEGATIVE),
+    **dict.fromkeys(
+        ("dt", "mass", "force_limit", "goal_range", "success_position", "success_velocity", "failure_bound"), POSITIVE
+    ),
+    **dict.fromkeys(
+        (
+            "damping",
+            "stiffness",
+            "init_position_range",
+            "init_velocity_range",
+            "distance_weight",
+            "velocity_weight",
+            "action_weight",
+            "time_penalty",
+            "success_bonus",
+            "failure_penalty",
+        ),
+        NONNEGATIVE,
+    ),
     "max_steps": COUNT,
 }
 
@@ -151,7 +166,6 @@ class MassSpringDamper(GoalEnv):
     def eval_goals(self) -> np.ndarray:
         """The fixed evaluation goals, shape (num_eval_episodes, 4)."""
         return self._eval_goals.copy()
-
 
     def steady_state_error(self, achieved_goal, desired_goal):
         """Position error only: the velocity goal is always zero."""

@@ -28,6 +28,7 @@ Variants:
   collective offset set to the computed hover voltage, the gyroscopic term kept,
   and a true accelerometer (specific force: thrust and drag over mass).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -123,11 +124,42 @@ class QuadcopterConfig:
 
 DEFAULT_CONFIG = QuadcopterConfig()
 RANGES = {
-    **dict.fromkeys(("dt", "internal_dt", "mass", "inertia", "motor_jm", "motor_ra", "motor_phi", "arm_length",
-                     "gravity", "rate_limits", "hover_voltage", "mixer_arm", "vz_limit", "angle_limit",
-                     "success_velocity", "goal_range"), POSITIVE),
-    **dict.fromkeys(("force_drag", "moment_drag", "motor_mm", "voltage_limits", "attitude_gains", "rate_gains",
-                     "vz_gain", "init_velocity_range", "init_rate_range", "success_bonus"), NONNEGATIVE),
+    **dict.fromkeys(
+        (
+            "dt",
+            "internal_dt",
+            "mass",
+            "inertia",
+            "motor_jm",
+            "motor_ra",
+            "motor_phi",
+            "arm_length",
+            "gravity",
+            "rate_limits",
+            "hover_voltage",
+            "mixer_arm",
+            "vz_limit",
+            "angle_limit",
+            "success_velocity",
+            "goal_range",
+        ),
+        POSITIVE,
+    ),
+    **dict.fromkeys(
+        (
+            "force_drag",
+            "moment_drag",
+            "motor_mm",
+            "voltage_limits",
+            "attitude_gains",
+            "rate_gains",
+            "vz_gain",
+            "init_velocity_range",
+            "init_rate_range",
+            "success_bonus",
+        ),
+        NONNEGATIVE,
+    ),
     **dict.fromkeys(("max_steps", "num_eval_episodes"), COUNT),
 }
 
@@ -165,27 +197,33 @@ def resolve(config: QuadcopterConfig) -> QuadConstants:
         base = (0.0135, 0.0135, 0.024)
         scale = 1.0 if paper else (1.40 / 0.5) * (arm / 0.18) ** 2
         inertia = tuple(i * scale for i in base)
-    hover = config.hover_voltage if config.hover_voltage is not None else (5.0 if paper else hover_voltage(config, mass))
+    hover = (
+        config.hover_voltage if config.hover_voltage is not None else (5.0 if paper else hover_voltage(config, mass))
+    )
     return QuadConstants(mass, inertia, arm, hover, cancel_gyroscopic=paper, true_accelerometer=not paper)
 
 
 def _rotation(quat):
     """Body-to-world rotation matrix of a MuJoCo quaternion (w, x, y, z)."""
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
-    return jnp.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return jnp.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 # The internal step below is written in scalars (tuples of arrays, no small matmuls, no
 # gathers): XLA then fuses a whole internal step into a handful of kernels, where 3x3 dots
 # and concatenations would each cost a kernel launch on a GPU, 50 times per control step.
 def _rotation_entries(qw, qx, qy, qz):
-    return ((1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)),
-            (2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)),
-            (2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)))
+    return (
+        (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)),
+        (2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)),
+        (2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)),
+    )
 
 
 def _apply(r, v):
@@ -219,8 +257,11 @@ def free_body_euler(qpos, qvel, wrench, mass, inertia, gravity, dt):
     torque_body = _apply_transpose(r, wrench[3:6])
     momentum = tuple(inertia[i] * w[i] for i in range(3))
     gyroscopic = _cross(w, momentum)
-    v_new = (qvel[0] + dt * wrench[0] / mass, qvel[1] + dt * wrench[1] / mass,
-             qvel[2] + dt * (wrench[2] / mass - gravity))
+    v_new = (
+        qvel[0] + dt * wrench[0] / mass,
+        qvel[1] + dt * wrench[1] / mass,
+        qvel[2] + dt * (wrench[2] / mass - gravity),
+    )
     w_new = tuple(w[i] + dt * (torque_body[i] - gyroscopic[i]) / inertia[i] for i in range(3))
     rate = _norm(w_new)
     half = 0.5 * dt * rate
@@ -228,8 +269,12 @@ def free_body_euler(qpos, qvel, wrench, mass, inertia, gravity, dt):
     scale = jnp.where(rate > 0, jnp.sin(half) / jnp.where(rate > 0, rate, 1.0), 0.5 * dt)
     tw, tx, ty, tz = jnp.cos(half), scale * w_new[0], scale * w_new[1], scale * w_new[2]
     aw, ax, ay, az = qpos[3:7]
-    quat = (aw * tw - ax * tx - ay * ty - az * tz, aw * tx + ax * tw + ay * tz - az * ty,
-            aw * ty - ax * tz + ay * tw + az * tx, aw * tz + ax * ty - ay * tx + az * tw)
+    quat = (
+        aw * tw - ax * tx - ay * ty - az * tz,
+        aw * tx + ax * tw + ay * tz - az * ty,
+        aw * ty - ax * tz + ay * tw + az * tx,
+        aw * tz + ax * ty - ay * tx + az * tw,
+    )
     length = jnp.sqrt(sum(e * e for e in quat))
     position = tuple(qpos[i] + dt * v_new[i] for i in range(3))
     return position + tuple(e / length for e in quat), v_new + w_new
@@ -259,7 +304,9 @@ class QuadPhysics:
 def compute_reward(achieved_goal, desired_goal, action, observation, config=DEFAULT_CONFIG):
     """``-|v - g| dt + bonus*success``."""
     error = jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
-    return -error * config.dt + config.success_bonus * is_success(achieved_goal, desired_goal, config).astype(jnp.float32)
+    return -error * config.dt + config.success_bonus * is_success(achieved_goal, desired_goal, config).astype(
+        jnp.float32
+    )
 
 
 def is_success(achieved_goal, desired_goal, config=DEFAULT_CONFIG):
@@ -287,7 +334,9 @@ class Quadcopter(GoalEnv):
             raise ValueError(f"unknown quadcopter variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
         validate(self.name, config, RANGES, {"variant": VARIANTS, "rigid_body": ("closed_form", "mjx")})
         if config.voltage_limits[0] >= config.voltage_limits[1]:
-            raise ValueError(f"quadcopter: voltage_limits must be (low, high) with low < high, got {config.voltage_limits}")
+            raise ValueError(
+                f"quadcopter: voltage_limits must be (low, high) with low < high, got {config.voltage_limits}"
+            )
         self.config = config
         self.constants = resolve(config)
         self.dt = float(config.dt)
@@ -323,7 +372,6 @@ class Quadcopter(GoalEnv):
     @property
     def eval_goals(self) -> np.ndarray:
         return self._eval[2].copy()
-
 
     # the model of rlschool's QuadrotorSim: motors, thrust, drag, as a world wrench on the body
     def _forces(self, qpos, qvel, rotor_speed, voltage):
@@ -363,8 +411,15 @@ class Quadcopter(GoalEnv):
     def _closed_form_step(self, carry, voltage):
         qpos, qvel, rotor_speed, _ = carry
         speed, wrench, specific_force = self._forces(qpos, qvel, rotor_speed, voltage)
-        qpos, qvel = free_body_euler(qpos, qvel, wrench, self.constants.mass, self.constants.inertia,
-                                     self.config.gravity, self.config.internal_dt)
+        qpos, qvel = free_body_euler(
+            qpos,
+            qvel,
+            wrench,
+            self.constants.mass,
+            self.constants.inertia,
+            self.config.gravity,
+            self.config.internal_dt,
+        )
         return qpos, qvel, speed, specific_force
 
     def run_voltages(self, phys: QuadPhysics, voltage) -> QuadPhysics:
@@ -375,39 +430,55 @@ class Quadcopter(GoalEnv):
         data = phys.data
         volts = tuple(voltage[i] for i in range(4))
         if self.config.rigid_body == "mjx":
+
             def mjx_body(p, _):
                 d = p.data
                 speed, wrench, specific_force = self._forces(
-                    tuple(d.qpos[i] for i in range(7)), tuple(d.qvel[i] for i in range(6)),
-                    tuple(p.rotor_speed[i] for i in range(4)), volts)
+                    tuple(d.qpos[i] for i in range(7)),
+                    tuple(d.qvel[i] for i in range(6)),
+                    tuple(p.rotor_speed[i] for i in range(4)),
+                    volts,
+                )
                 d = mjx.step(self.mjx_model, d.replace(xfrc_applied=d.xfrc_applied.at[1].set(jnp.stack(wrench))))
                 return QuadPhysics(data=d, rotor_speed=jnp.stack(speed), specific_force=jnp.stack(specific_force)), None
+
             phys, _ = jax.lax.scan(mjx_body, phys, None, length=steps)
             return phys
+
         # only the scalars that change ride the loop, not the whole mjx.Data
         def light_body(carry, _):
             return self._closed_form_step(carry, volts), None
-        carry = tuple(tuple(x[i] for i in range(x.shape[0]))
-                      for x in (data.qpos, data.qvel, phys.rotor_speed, phys.specific_force))
+
+        carry = tuple(
+            tuple(x[i] for i in range(x.shape[0]))
+            for x in (data.qpos, data.qvel, phys.rotor_speed, phys.specific_force)
+        )
         (qpos, qvel, speed, specific_force), _ = jax.lax.scan(light_body, carry, None, length=steps)
-        data = data.replace(qpos=jnp.stack(qpos), qvel=jnp.stack(qvel),
-                            time=data.time + steps * self.config.internal_dt)
+        data = data.replace(
+            qpos=jnp.stack(qpos), qvel=jnp.stack(qvel), time=data.time + steps * self.config.internal_dt
+        )
         return QuadPhysics(data=data, rotor_speed=jnp.stack(speed), specific_force=jnp.stack(specific_force))
 
     def controller(self, phys: QuadPhysics, action):
         """Motor voltages from the policy's action in [-1, 1] (attitude P, rate P, vz P, mixer)."""
         c = self.config
         a = jnp.clip(action, -1.0, 1.0)
-        return self.attitude_controller(phys, c.angle_limit * a[1], c.angle_limit * a[2], c.angle_limit * a[3],
-                                        self.collective(phys, c.vz_limit * a[0]))
+        return self.attitude_controller(
+            phys,
+            c.angle_limit * a[1],
+            c.angle_limit * a[2],
+            c.angle_limit * a[3],
+            self.collective(phys, c.vz_limit * a[0]),
+        )
 
     def collective(self, phys: QuadPhysics, vz_setpoint):
         """The collective voltage of the vertical-speed P law, ``vz_gain (vz_sp - body vz) + hover``."""
         body_vz = (_rotation(phys.data.qpos[3:7]).T @ phys.data.qvel[:3])[2]
         return self.config.vz_gain * (vz_setpoint - body_vz) + self.constants.hover_voltage
 
-    def attitude_controller(self, phys: QuadPhysics, pitch_sp, roll_sp, yaw_sp, collective,
-                            standard_mixer: bool = False):
+    def attitude_controller(
+        self, phys: QuadPhysics, pitch_sp, roll_sp, yaw_sp, collective, standard_mixer: bool = False
+    ):
         """Motor voltages that steer to an attitude (sim frame, rad) at a collective voltage:
         attitude P, rate P and the mixer. The deploy vehicle drives it with MAVLink setpoints.
 
@@ -424,11 +495,23 @@ class Quadcopter(GoalEnv):
         p, q, r = jnp.asarray(c.rate_gains) * (rate_sp - phys.data.qvel[3:6])
         l = c.mixer_arm  # noqa: E741
         if standard_mixer:  # rotors 1: +x+y, 2: -x+y, 3: -x-y, 4: +x-y; yaw from the motor torques
-            volts = jnp.stack([collective + l * (p - q - r), collective + l * (p + q + r),
-                               collective + l * (-p + q - r), collective + l * (-p - q + r)])
+            volts = jnp.stack(
+                [
+                    collective + l * (p - q - r),
+                    collective + l * (p + q + r),
+                    collective + l * (-p + q - r),
+                    collective + l * (-p - q + r),
+                ]
+            )
         else:
-            volts = jnp.stack([collective + l * (p + q - r), collective + l * (p - q + r),
-                               collective - l * (p - q - r), collective - l * (p + q + r)])
+            volts = jnp.stack(
+                [
+                    collective + l * (p + q - r),
+                    collective + l * (p - q + r),
+                    collective - l * (p - q - r),
+                    collective - l * (p + q + r),
+                ]
+            )
         return jnp.clip(volts, *c.voltage_limits)
 
     def run_internal(self, phys: QuadPhysics, voltage, steps: int) -> QuadPhysics:
@@ -447,9 +530,11 @@ class Quadcopter(GoalEnv):
     def _sample(self, key):
         c = self.config
         k_v, k_vs, k_w, k_ws, k_g = jax.random.split(key, 5)
+
         def signed(k_mag, k_sign, scale):
             sign = jnp.where(jax.random.uniform(k_sign, (3,)) > 0.5, 1.0, -1.0)
             return scale * jax.random.uniform(k_mag, (3,)) * sign
+
         velocity = signed(k_v, k_vs, c.init_velocity_range)
         rates = signed(k_w, k_ws, c.init_rate_range)
         goal = jax.random.uniform(k_g, (3,), minval=-c.goal_range, maxval=c.goal_range)
@@ -458,8 +543,11 @@ class Quadcopter(GoalEnv):
     def _physics(self, velocity, rates) -> QuadPhysics:
         data = mjx.make_data(self.mjx_model)
         qvel = jnp.concatenate([velocity, rates]).astype(jnp.float32)
-        return QuadPhysics(data=data.replace(qvel=qvel), rotor_speed=jnp.zeros((4,), jnp.float32),
-                           specific_force=jnp.zeros((3,), jnp.float32))
+        return QuadPhysics(
+            data=data.replace(qvel=qvel),
+            rotor_speed=jnp.zeros((4,), jnp.float32),
+            specific_force=jnp.zeros((3,), jnp.float32),
+        )
 
     def _sample_initial(self, key):
         velocity, rates, goal = self._sample(key)

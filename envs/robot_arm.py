@@ -22,6 +22,7 @@ Observation ``(cos th, sin th, th')`` (9), achieved goal = end-effector position
 from the forward kinematics of REFERENCE.md section 3, goal x, y ~ U(0.5, 1),
 z ~ U(0, 0.3).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -87,8 +88,18 @@ class RobotArmConfig:
 DEFAULT_CONFIG = RobotArmConfig()
 RANGES = {
     **dict.fromkeys(("dt", "link_lengths", "success_distance", "failure_velocity"), POSITIVE),
-    **dict.fromkeys(("init_angle_range", "init_velocity_range", "distance_weight", "velocity_weight",
-                     "action_weight", "success_bonus", "failure_penalty"), NONNEGATIVE),
+    **dict.fromkeys(
+        (
+            "init_angle_range",
+            "init_velocity_range",
+            "distance_weight",
+            "velocity_weight",
+            "action_weight",
+            "success_bonus",
+            "failure_penalty",
+        ),
+        NONNEGATIVE,
+    ),
     **dict.fromkeys(("max_steps", "num_eval_episodes"), COUNT),
 }
 
@@ -108,9 +119,11 @@ def _joint_velocity(observation):
 def compute_reward(achieved_goal, desired_goal, action, observation, config=DEFAULT_CONFIG):
     """``(-w_d d - w_v |th'| - w_a |a|) dt + bonus*success - penalty*failure``."""
     distance = jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
-    shaped = (-config.distance_weight * distance
-              - config.velocity_weight * jnp.linalg.norm(_joint_velocity(observation), axis=-1)
-              - config.action_weight * jnp.linalg.norm(action, axis=-1)) * config.dt
+    shaped = (
+        -config.distance_weight * distance
+        - config.velocity_weight * jnp.linalg.norm(_joint_velocity(observation), axis=-1)
+        - config.action_weight * jnp.linalg.norm(action, axis=-1)
+    ) * config.dt
     success = is_success(achieved_goal, desired_goal, config).astype(jnp.float32)
     failure = is_failure(observation, config).astype(jnp.float32)
     return shaped + config.success_bonus * success - config.failure_penalty * failure
@@ -141,8 +154,9 @@ class RobotArm(GoalEnv):
             raise ValueError(f"unknown robot_arm variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
         validate(self.name, config, RANGES, {"physics": PHYSICS, "variant": VARIANTS})
         if any(lo > hi for lo, hi in zip(config.goal_low, config.goal_high)):
-            raise ValueError(f"robot_arm: goal_low must be <= goal_high in every axis, got {config.goal_low} and "
-                             f"{config.goal_high}")
+            raise ValueError(
+                f"robot_arm: goal_low must be <= goal_high in every axis, got {config.goal_low} and {config.goal_high}"
+            )
         self.config = config
         self.dt = float(config.dt)
         self.physics = "mjx" if config.variant == "physical" else config.physics
@@ -174,7 +188,7 @@ class RobotArm(GoalEnv):
                 body = spec.body(name)
                 body.mass = mass
                 body.ipos = [0, 0, length / 2] if name == "base" else [length / 2, 0, 0]
-                moment = mass * length ** 2 / 12.0
+                moment = mass * length**2 / 12.0
                 body.inertia = [1e-4, moment, moment] if name != "base" else [moment, moment, 1e-4]
         model = spec.compile()
         if c.variant == "physical":
@@ -190,7 +204,6 @@ class RobotArm(GoalEnv):
     @property
     def eval_goals(self) -> np.ndarray:
         return self._eval_goal.copy()
-
 
     def goal_marker(self, goal):
         return np.asarray(goal[:3])
@@ -211,8 +224,10 @@ class RobotArm(GoalEnv):
         return self._data(qpos, qvel), goal
 
     def _eval_initial(self, index):
-        return (self._data(jnp.asarray(self._eval_qpos)[index], jnp.asarray(self._eval_qvel)[index]),
-                jnp.asarray(self._eval_goal)[index])
+        return (
+            self._data(jnp.asarray(self._eval_qpos)[index], jnp.asarray(self._eval_qvel)[index]),
+            jnp.asarray(self._eval_goal)[index],
+        )
 
     def _physics_step(self, data, action):
         if self.physics == "mjx":

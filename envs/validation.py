@@ -4,6 +4,7 @@ Every field is checked against the type of its default (a float must be a finite
 an int a whole number, a tuple of numbers one of the same length with finite entries, a
 str one of the listed choices where there are choices); the env module adds the ranges.
 """
+
 from __future__ import annotations
 
 import dataclasses

@@ -20,6 +20,7 @@ evaluation).  Four parts, all in one process so they share one device:
     python experiments/bench.py --out results/bench_gpu.json             # the GPU run
     python experiments/bench.py --seeds 1 --brax-steps 3000 --no-grid    # a CPU check
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,11 +37,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import cpu_backend
-from aac_jax import TrainConfig, Hyperparameters, make_train, traced_hparams, stack_hparams
+from aac_jax import (
+    Hyperparameters,
+    TrainConfig,
+    compile_cache,
+    cpu_backend,
+    hlo_count,
+    make_train,
+    runner,
+    sharding,
+    stack_hparams,
+    traced_hparams,
+)
 from aac_jax import envs as envs_lib
-from aac_jax import compile_cache, hlo_count, runner, sharding
-from aac_jax.train import ChunkMetrics
 
 BRAX_H100_ENV_STEPS_PER_S = 841.0  # REFERENCE.md section 6, for the record; the live figure is measured below
 AUTHORS_STEPS_PER_S = 188.0
@@ -52,9 +61,14 @@ MEMORY_FRACTION = 0.6  # of the device limit, for the per-seed state (the rest: 
 def device_info() -> dict:
     device = jax.devices()[0]
     stats = _memory_stats()
-    return {"platform": device.platform, "device_kind": device.device_kind,
-            "memory_limit_bytes": stats.get("bytes_limit"), "jax": jax.__version__,
-            "host": platform.platform(), "cpu_count": os.cpu_count()}
+    return {
+        "platform": device.platform,
+        "device_kind": device.device_kind,
+        "memory_limit_bytes": stats.get("bytes_limit"),
+        "jax": jax.__version__,
+        "host": platform.platform(),
+        "cpu_count": os.cpu_count(),
+    }
 
 
 def _memory_stats() -> dict:
@@ -93,14 +107,27 @@ def kernel_count(compiled, trip_count: int) -> dict:
     except ValueError:  # the loop was not annotated with its trip count
         per_step = hlo_count.KernelCount(-1, -1, -1)
     chunk = hlo_count.kernels_of_program(text)
-    return {"fusions": count("fusion"), "custom_calls": count("custom-call"), "whiles": count("while"),
-            "conditionals": count("conditional"), "hlo_lines": text.count("\n"),
-            "per_step": per_step._asdict() | {"total": per_step.total},
-            "per_chunk": chunk._asdict() | {"total": chunk.total}}
+    return {
+        "fusions": count("fusion"),
+        "custom_calls": count("custom-call"),
+        "whiles": count("while"),
+        "conditionals": count("conditional"),
+        "hlo_lines": text.count("\n"),
+        "per_step": per_step._asdict() | {"total": per_step.total},
+        "per_chunk": chunk._asdict() | {"total": chunk.total},
+    }
 
 
-def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1, devices=None, driver: bool = False,
-               changes: tuple = (), variant: str = "default") -> dict:
+def bench_ours(
+    seeds: int,
+    timed_chunks: int,
+    limit,
+    unroll: int = 1,
+    devices=None,
+    driver: bool = False,
+    changes: tuple = (),
+    variant: str = "default",
+) -> dict:
     """Ours at ``seeds`` seeds.  ``driver``: through ``runner.start_chunks`` as the CLI runs it
     (metrics fetched every chunk), unsharded (``devices=None``) or over ``devices`` devices.
     ``changes``: TrainConfig fields ((name, value), ...) that differ from the default (``variant`` names them)."""
@@ -108,8 +135,11 @@ def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1, devices=No
     base = dataclasses.replace(base, **dict(changes))
     buffer_size, reduced = fitting_buffer(base, seeds, limit)
     if buffer_size <= 2000:
-        return {"seeds": seeds, "skipped": f"does not fit: even a 2000-row buffer per seed exceeds "
-                                           f"{MEMORY_FRACTION:.0%} of {limit / 2**30:.1f} GiB"}
+        return {
+            "seeds": seeds,
+            "skipped": f"does not fit: even a 2000-row buffer per seed exceeds "
+            f"{MEMORY_FRACTION:.0%} of {limit / 2**30:.1f} GiB",
+        }
     config = dataclasses.replace(base, buffer_size=buffer_size)
     program = make_train(config)
     keys = jax.random.split(jax.random.PRNGKey(0), seeds)
@@ -138,8 +168,9 @@ def bench_ours(seeds: int, timed_chunks: int, limit, unroll: int = 1, devices=No
         "seeds": seeds,
         "variant": variant,
         "changes": dict(changes),
-        "path": "unsharded" if devices is None and not driver else
-                ("driver, unsharded" if devices is None else f"driver, sharded over {devices} device(s)"),
+        "path": "unsharded"
+        if devices is None and not driver
+        else ("driver, unsharded" if devices is None else f"driver, sharded over {devices} device(s)"),
         "scan_unroll": unroll,
         "hlo": kernels,
         "buffer_size_per_seed": buffer_size,
@@ -166,6 +197,7 @@ def bench_floor(seeds: int, repeats: int = 1000) -> dict:
     def many(st, key):
         def body(s, k):
             return program.update(s, k, 1000), None
+
         return jax.lax.scan(body, st, jax.random.split(key, repeats))[0]
 
     run = jax.jit(jax.vmap(many), donate_argnums=0)
@@ -180,11 +212,16 @@ def bench_floor(seeds: int, repeats: int = 1000) -> dict:
     state = run(state, keys)
     jax.block_until_ready(state)
     seconds = time.perf_counter() - t
-    return {"seeds": seeds, "updates_per_s_per_seed": repeats / seconds, "updates_per_s_aggregate": repeats * seeds / seconds,
-            "kernels_per_update": kernels._asdict() | {"total": kernels.total}}
+    return {
+        "seeds": seeds,
+        "updates_per_s_per_seed": repeats / seconds,
+        "updates_per_s_aggregate": repeats * seeds / seconds,
+        "kernels_per_update": kernels._asdict() | {"total": kernels.total},
+    }
 
 
 # ---- Brax's SAC on the same env -------------------------------------------------------------
+
 
 def _shim_device_put_replicated():
     """Brax 0.14.2's trainers call jax.device_put_replicated, which JAX 0.10 removed."""
@@ -192,9 +229,15 @@ def _shim_device_put_replicated():
         return
 
     def device_put_replicated(x, devices):
-        return jax.tree.map(lambda a: jax.device_put_sharded([a] * len(devices), devices)
-                            if hasattr(jax, "device_put_sharded")
-                            else jnp.stack([a] * len(devices)), x)
+        return jax.tree.map(
+            lambda a: (
+                jax.device_put_sharded([a] * len(devices), devices)
+                if hasattr(jax, "device_put_sharded")
+                else jnp.stack([a] * len(devices))
+            ),
+            x,
+        )
+
     jax.device_put_replicated = device_put_replicated
 
 
@@ -216,8 +259,7 @@ def brax_env(name: str = "mass_spring_damper"):
 
         def step(self, state, action):
             s = goal_env.step(state.pipeline_state, action)
-            return state.replace(pipeline_state=s, obs=flat(s), reward=s.reward,
-                                 done=s.terminated.astype(jnp.float32))
+            return state.replace(pipeline_state=s, obs=flat(s), reward=s.reward, done=s.terminated.astype(jnp.float32))
 
         @property
         def observation_size(self):
@@ -243,32 +285,59 @@ def bench_brax(steps: int, epochs: int) -> dict:
     rows = []
 
     def progress(step, metrics):
-        rows.append({"step": int(step), "time": time.perf_counter(),
-                     "sps": float(metrics.get("training/sps", float("nan"))),
-                     "walltime": float(metrics.get("training/walltime", float("nan")))})
+        rows.append(
+            {
+                "step": int(step),
+                "time": time.perf_counter(),
+                "sps": float(metrics.get("training/sps", float("nan"))),
+                "walltime": float(metrics.get("training/walltime", float("nan"))),
+            }
+        )
 
     t0 = time.perf_counter()
     sac_train.train(
-        environment=env, num_timesteps=steps, episode_length=episode_length, num_envs=1, num_eval_envs=1,
-        learning_rate=3e-4, discounting=0.995, batch_size=64, num_evals=epochs + 1, tau=0.005,
-        min_replay_size=1000, max_replay_size=1_000_000, grad_updates_per_step=1, seed=0,
+        environment=env,
+        num_timesteps=steps,
+        episode_length=episode_length,
+        num_envs=1,
+        num_eval_envs=1,
+        learning_rate=3e-4,
+        discounting=0.995,
+        batch_size=64,
+        num_evals=epochs + 1,
+        tau=0.005,
+        min_replay_size=1000,
+        max_replay_size=1_000_000,
+        grad_updates_per_step=1,
+        seed=0,
         network_factory=functools.partial(sac_networks.make_sac_networks, hidden_layer_sizes=(128, 128)),
-        progress_fn=progress)
+        progress_fn=progress,
+    )
     total = time.perf_counter() - t0
     steady = [r["sps"] for r in rows[2:]]  # rows[0] is the initial eval, rows[1] holds the compile
     sps = float(np.median(steady)) if steady else float("nan")
-    return {"num_envs": 1, "grad_updates_per_step": 1, "batch_size": 64, "num_timesteps": steps,
-            "env_steps_per_s": sps, "updates_per_s": sps, "wall_s": total, "progress": rows,
-            "note": "steady-state sps from Brax's own training/sps of epochs after the first"}
+    return {
+        "num_envs": 1,
+        "grad_updates_per_step": 1,
+        "batch_size": 64,
+        "num_timesteps": steps,
+        "env_steps_per_s": sps,
+        "updates_per_s": sps,
+        "wall_s": total,
+        "progress": rows,
+        "note": "steady-state sps from Brax's own training/sps of epochs after the first",
+    }
 
 
 # ---- the paper's grid, end to end -----------------------------------------------------------
 
+
 def bench_grid(seeds: int = 5, total_steps: int = 52_000, changes: tuple = ()) -> dict:
     """HER {none, future} x 3 training advisers x ``seeds`` in one vmapped program, as a user runs it."""
     t0 = time.perf_counter()
-    config = TrainConfig(total_steps=total_steps, her="future", hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS),
-                         **dict(changes))
+    config = TrainConfig(
+        total_steps=total_steps, her="future", hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS), **dict(changes)
+    )
     program = make_train(config)
     cells, keys = [], []
     for relabel in (0.0, None):  # None: k/(k+1) = 0.8, "future"
@@ -284,11 +353,18 @@ def bench_grid(seeds: int = 5, total_steps: int = 52_000, changes: tuple = ()) -
     wall = time.perf_counter() - t0
     sse = np.asarray(table.eval.steady_state_error)[:, -1].mean(-1)  # (cells, eval advisers)
     final = np.asarray(table.eval.final_error)[:, -1].mean(-1)
-    return {"cells": len(cells), "runs": "HER {none, future} x train advisers naive/PID1/PID2 x seeds 1..%d" % seeds,
-            "changes": dict(changes), "seeds_per_strategy": seeds,
-            "episodes": program.num_chunks, "eval_advisers": EVAL_ADVISERS,
-            "wall_s_end_to_end": wall, "compile_s": compile_s,
-            "final_sse_by_cell": sse.tolist(), "final_error_by_cell": final.tolist()}
+    return {
+        "cells": len(cells),
+        "runs": "HER {none, future} x train advisers naive/PID1/PID2 x seeds 1..%d" % seeds,
+        "changes": dict(changes),
+        "seeds_per_strategy": seeds,
+        "episodes": program.num_chunks,
+        "eval_advisers": EVAL_ADVISERS,
+        "wall_s_end_to_end": wall,
+        "compile_s": compile_s,
+        "final_sse_by_cell": sse.tolist(),
+        "final_error_by_cell": final.tolist(),
+    }
 
 
 # ---- the changes tried, each against the default -------------------------------------------------
@@ -296,8 +372,10 @@ def bench_grid(seeds: int = 5, total_steps: int = 52_000, changes: tuple = ()) -
 BEFORE = (("env_overrides", (("physics", "mjx"),)), ("eval_mode", "separate"), ("shared_actor_pass", False))
 CHANGES = (
     ("before: mjx.step, separate evaluation", BEFORE),
-    ("lockstep evaluation only", (("env_overrides", (("physics", "mjx"),)), ("shared_actor_pass", False),
-                                  ("eval_mode", "lockstep"))),
+    (
+        "lockstep evaluation only",
+        (("env_overrides", (("physics", "mjx"),)), ("shared_actor_pass", False), ("eval_mode", "lockstep")),
+    ),
     ("closed-form env step only", (("eval_mode", "separate"), ("shared_actor_pass", False))),
     ("both, but a separate actor pass per loss", (("shared_actor_pass", False), ("eval_mode", "lockstep"))),
 )
@@ -325,8 +403,20 @@ def cached_grid_runs(out_dir: str, grid_steps: int) -> list:
     rows = []
     for label in ("cold", "warm"):
         out = os.path.join(out_dir, f"grid_{label}.json")
-        run = run_subprocess([sys.executable, os.path.abspath(__file__), "--grid-only", "--compile-cache", cache,
-                              "--grid-steps", str(grid_steps), "--out", out], {})
+        run = run_subprocess(
+            [
+                sys.executable,
+                os.path.abspath(__file__),
+                "--grid-only",
+                "--compile-cache",
+                cache,
+                "--grid-steps",
+                str(grid_steps),
+                "--out",
+                out,
+            ],
+            {},
+        )
         with open(out) as f:
             grid = json.load(f)["grid"]
         rows.append({"cache": label, "process_wall_s": run["wall_s"], **grid})
@@ -341,12 +431,34 @@ def sweep_runs(spec: str, out_dir: str) -> list:
     rows = []
     for label in ("cold", "warm"):
         out = os.path.join(out_dir, f"sweep_{label}")
-        run = run_subprocess([sys.executable, "-m", "aac_jax.cli", "sweep", spec, "--out", out, "--overwrite",
-                              "--no-progress", "--compile-cache", cache], {})
+        run = run_subprocess(
+            [
+                sys.executable,
+                "-m",
+                "aac_jax.cli",
+                "sweep",
+                spec,
+                "--out",
+                out,
+                "--overwrite",
+                "--no-progress",
+                "--compile-cache",
+                cache,
+            ],
+            {},
+        )
         with open(os.path.join(out, "config.json")) as f:
             meta = json.load(f)
-        rows.append({"cache": label, "spec": spec, "out": out, "process_wall_s": run["wall_s"],
-                     "sweep_wall_s": meta["wall_time_s"], "per_env": meta["per_env"]})
+        rows.append(
+            {
+                "cache": label,
+                "spec": spec,
+                "out": out,
+                "process_wall_s": run["wall_s"],
+                "sweep_wall_s": meta["wall_time_s"],
+                "per_env": meta["per_env"],
+            }
+        )
     return rows
 
 
@@ -358,26 +470,51 @@ def main(argv=None):
     parser.add_argument("--brax-steps", type=int, default=41_000, help="Brax SAC env steps (0: skip Brax)")
     parser.add_argument("--brax-epochs", type=int, default=4)
     parser.add_argument("--no-grid", action="store_true", help="skip the paper-grid timing")
-    parser.add_argument("--floor-seeds", type=int, nargs="*", default=[1, 256], help="seed counts of the bare-update floor")
+    parser.add_argument(
+        "--floor-seeds", type=int, nargs="*", default=[1, 256], help="seed counts of the bare-update floor"
+    )
     parser.add_argument("--grid-steps", type=int, default=52_000)
     parser.add_argument("--unroll", type=int, default=1, help="scan unroll of training and evaluation")
     parser.add_argument("--tag", default="", help="a label stored in the JSON (e.g. the XLA flags tried)")
-    parser.add_argument("--memory-limit-gib", type=float, default=None,
-                        help="device memory to plan buffers for (default: what the device reports)")
-    parser.add_argument("--devices", default=None,
-                        help="all|N: also time each seed count sharded over N devices, beside the unsharded "
-                             "path through the same driver (the sharding's no-slowdown check)")
-    parser.add_argument("--changes", action="store_true",
-                        help="also time the changes tried (before/after rows) at --changes-seeds")
+    parser.add_argument(
+        "--memory-limit-gib",
+        type=float,
+        default=None,
+        help="device memory to plan buffers for (default: what the device reports)",
+    )
+    parser.add_argument(
+        "--devices",
+        default=None,
+        help="all|N: also time each seed count sharded over N devices, beside the unsharded "
+        "path through the same driver (the sharding's no-slowdown check)",
+    )
+    parser.add_argument(
+        "--changes", action="store_true", help="also time the changes tried (before/after rows) at --changes-seeds"
+    )
     parser.add_argument("--changes-seeds", type=int, nargs="*", default=[1, 256])
-    parser.add_argument("--precision-seeds", type=int, nargs="*", default=[],
-                        help="time each matmul precision at these seed counts (e.g. 256 1024)")
-    parser.add_argument("--precision-grid", action="store_true",
-                        help="train the paper grid under each matmul precision (the learning check)")
-    parser.add_argument("--cache-grid", action="store_true",
-                        help="the paper grid in two fresh processes sharing a new compilation cache (cold, warm)")
-    parser.add_argument("--sweep", default=None, metavar="SPEC",
-                        help="time `aac-jax sweep SPEC` cold and warm (fresh processes, one new cache)")
+    parser.add_argument(
+        "--precision-seeds",
+        type=int,
+        nargs="*",
+        default=[],
+        help="time each matmul precision at these seed counts (e.g. 256 1024)",
+    )
+    parser.add_argument(
+        "--precision-grid",
+        action="store_true",
+        help="train the paper grid under each matmul precision (the learning check)",
+    )
+    parser.add_argument(
+        "--cache-grid",
+        action="store_true",
+        help="the paper grid in two fresh processes sharing a new compilation cache (cold, warm)",
+    )
+    parser.add_argument(
+        "--sweep",
+        default=None,
+        metavar="SPEC",
+        help="time `aac-jax sweep SPEC` cold and warm (fresh processes, one new cache)",
+    )
     parser.add_argument("--work", default=None, help="folder for the sweep outputs and subprocess JSON")
     parser.add_argument("--grid-only", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--compile-cache", default=None, help=argparse.SUPPRESS)
@@ -395,9 +532,16 @@ def main(argv=None):
     if args.memory_limit_gib:
         info["memory_limit_bytes"] = int(args.memory_limit_gib * 2**30)
     print(f"device: {info['device_kind']} ({info['platform']}), jax {info['jax']}", flush=True)
-    result = {"benchmark": "mass_spring_damper, SAC+HER future, UTD 1, batch 64, 3 eval advisers per episode",
-              "device": info, "argv": sys.argv, "tag": args.tag,
-              "xla_flags": os.environ.get("XLA_FLAGS", ""), "ours": [], "brax": None, "grid": None}
+    result = {
+        "benchmark": "mass_spring_damper, SAC+HER future, UTD 1, batch 64, 3 eval advisers per episode",
+        "device": info,
+        "argv": sys.argv,
+        "tag": args.tag,
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "ours": [],
+        "brax": None,
+        "grid": None,
+    }
 
     def save():
         os.makedirs(os.path.dirname(os.path.abspath(args.out)) or ".", exist_ok=True)
@@ -424,8 +568,11 @@ def main(argv=None):
                 row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, devices=d, driver=True)
                 result["sharding"].append(row)
                 if "skipped" not in row:
-                    print(f"{n:>5} seeds, {row['path']}: compile {row['compile_s']:.1f} s, "
-                          f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed", flush=True)
+                    print(
+                        f"{n:>5} seeds, {row['path']}: compile {row['compile_s']:.1f} s, "
+                        f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed",
+                        flush=True,
+                    )
                 save()
     for n in args.seeds:
         row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll)
@@ -434,45 +581,65 @@ def main(argv=None):
             print(f"{n:>5} seeds: skipped, {row['skipped']}", flush=True)
         else:
             brax = result["brax"]["env_steps_per_s"] if result["brax"] else float("nan")
-            print(f"{n:>5} seeds: compile {row['compile_s']:.1f} s, {row['env_steps_per_s_per_seed']:.0f} env steps/s "
-                  f"per seed, {row['updates_per_s_aggregate']:.0f} updates/s aggregate "
-                  f"({row['updates_per_s_aggregate'] / brax:.1f}x Brax), buffer {row['buffer_size_per_seed']}"
-                  f"{' (reduced to fit)' if row['buffer_reduced'] else ''}, peak "
-                  f"{(row['peak_bytes_in_use'] or 0) / 2**30:.2f} GiB", flush=True)
+            print(
+                f"{n:>5} seeds: compile {row['compile_s']:.1f} s, {row['env_steps_per_s_per_seed']:.0f} env steps/s "
+                f"per seed, {row['updates_per_s_aggregate']:.0f} updates/s aggregate "
+                f"({row['updates_per_s_aggregate'] / brax:.1f}x Brax), buffer {row['buffer_size_per_seed']}"
+                f"{' (reduced to fit)' if row['buffer_reduced'] else ''}, peak "
+                f"{(row['peak_bytes_in_use'] or 0) / 2**30:.2f} GiB",
+                flush=True,
+            )
         save()
     result["floor"] = []
     for n in args.floor_seeds:
         row = bench_floor(n)
         result["floor"].append(row)
-        print(f"{n:>5} seeds: bare learner update alone {row['updates_per_s_per_seed']:.0f}/s per seed, "
-              f"{row['updates_per_s_aggregate']:.0f}/s aggregate", flush=True)
+        print(
+            f"{n:>5} seeds: bare learner update alone {row['updates_per_s_per_seed']:.0f}/s per seed, "
+            f"{row['updates_per_s_aggregate']:.0f}/s aggregate",
+            flush=True,
+        )
         save()
     if args.changes:
         result["changes"] = []
         for name, changes in CHANGES:
             for n in args.changes_seeds:
-                row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, changes=changes,
-                                 variant=name)
+                row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, changes=changes, variant=name)
                 result["changes"].append(row)
-                print(f"{name}, {n} seeds: compile {row['compile_s']:.1f} s, "
-                      f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
-                      f"{row['hlo']['per_step']['total']} kernels per step", flush=True)
+                print(
+                    f"{name}, {n} seeds: compile {row['compile_s']:.1f} s, "
+                    f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
+                    f"{row['hlo']['per_step']['total']} kernels per step",
+                    flush=True,
+                )
                 save()
     if args.precision_seeds:
         result["precision"] = []
         for precision in PRECISIONS:
             for n in args.precision_seeds:
-                row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll,
-                                 changes=(("matmul_precision", precision),), variant=precision)
+                row = bench_ours(
+                    n,
+                    args.chunks,
+                    info["memory_limit_bytes"],
+                    args.unroll,
+                    changes=(("matmul_precision", precision),),
+                    variant=precision,
+                )
                 result["precision"].append(row)
-                print(f"{precision}, {n} seeds: {row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
-                      f"{row['updates_per_s_aggregate']:.0f} updates/s aggregate", flush=True)
+                print(
+                    f"{precision}, {n} seeds: {row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
+                    f"{row['updates_per_s_aggregate']:.0f} updates/s aggregate",
+                    flush=True,
+                )
                 save()
     if not args.no_grid:
         row = bench_grid(total_steps=args.grid_steps)
         result["grid"] = row
-        print(f"paper grid ({row['cells']} runs, {row['episodes']} episodes): {row['wall_s_end_to_end']:.1f} s end to "
-              f"end, compile {row['compile_s']:.1f} s", flush=True)
+        print(
+            f"paper grid ({row['cells']} runs, {row['episodes']} episodes): {row['wall_s_end_to_end']:.1f} s end to "
+            f"end, compile {row['compile_s']:.1f} s",
+            flush=True,
+        )
         save()
     if args.precision_grid:
         result["precision_grid"] = []
@@ -484,8 +651,11 @@ def main(argv=None):
     if args.cache_grid:
         result["grid_cache"] = cached_grid_runs(work, args.grid_steps)
         for row in result["grid_cache"]:
-            print(f"paper grid, {row['cache']} cache: {row['wall_s_end_to_end']:.1f} s "
-                  f"(compile {row['compile_s']:.1f} s), process {row['process_wall_s']:.1f} s", flush=True)
+            print(
+                f"paper grid, {row['cache']} cache: {row['wall_s_end_to_end']:.1f} s "
+                f"(compile {row['compile_s']:.1f} s), process {row['process_wall_s']:.1f} s",
+                flush=True,
+            )
         save()
     if args.sweep:
         result["sweep"] = sweep_runs(args.sweep, work)

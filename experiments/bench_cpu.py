@@ -10,6 +10,7 @@ minibatches are drawn from a buffer of ~50k transitions, as at the end of a run.
 
     python experiments/bench_cpu.py --seeds 1 8 --chunks 3 --out results/bench_cpu.json
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,8 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import cpu_backend
-from aac_jax import TrainConfig, make_train
+from aac_jax import TrainConfig, cpu_backend, make_train
 
 AUTHORS_STEPS_PER_S = 188.0  # REFERENCE.md section 6: the authors' PyTorch SAC+HER on one core of this machine
 
@@ -73,10 +73,13 @@ def main():
     for n in args.seeds:
         row = bench_training(n, args.chunks, args.buffer_size)
         rows.append(row)
-        print(f"{n:>5} seeds: compile {row['compile_s']:.1f} s, {row['env_steps_per_s_per_seed']:.0f} env steps/s "
-              f"per seed, {row['env_steps_per_s_aggregate']:.0f} aggregate "
-              f"({row['speedup_vs_authors_aggregate']:.1f}x the authors' {AUTHORS_STEPS_PER_S:.0f}/s), "
-              f"{row['updates_per_s_aggregate']:.0f} updates/s", flush=True)
+        print(
+            f"{n:>5} seeds: compile {row['compile_s']:.1f} s, {row['env_steps_per_s_per_seed']:.0f} env steps/s "
+            f"per seed, {row['env_steps_per_s_aggregate']:.0f} aggregate "
+            f"({row['speedup_vs_authors_aggregate']:.1f}x the authors' {AUTHORS_STEPS_PER_S:.0f}/s), "
+            f"{row['updates_per_s_aggregate']:.0f} updates/s",
+            flush=True,
+        )
     result = {
         "benchmark": "mass_spring_damper SAC+HER, UTD 1, batch 64, per-chunk evaluation",
         "device": jax.devices()[0].device_kind,

@@ -1,7 +1,8 @@
 """CPU (or GPU) env steps/s of every env at N parallel envs, with the PID adviser, under jit + vmap.
 
-    python experiments/bench_envs.py --envs 1024 --steps 200 --out results/bench_envs.json
+python experiments/bench_envs.py --envs 1024 --steps 200 --out results/bench_envs.json
 """
+
 from __future__ import annotations
 
 import argparse
@@ -10,10 +11,8 @@ import os
 import time
 
 import jax
-import jax.numpy as jnp
 
-from aac_jax import cpu_backend
-from aac_jax import adviser, envs
+from aac_jax import adviser, cpu_backend, envs
 
 
 def measure(name: str, n: int, steps: int) -> dict:
@@ -40,8 +39,14 @@ def measure(name: str, n: int, steps: int) -> dict:
     t = time.perf_counter()
     jax.block_until_ready(run(jax.random.PRNGKey(1)))
     elapsed = time.perf_counter() - t
-    return {"env": name, "parallel_envs": n, "steps": steps, "compile_s": compile_s, "run_s": elapsed,
-            "env_steps_per_s": n * steps / elapsed}
+    return {
+        "env": name,
+        "parallel_envs": n,
+        "steps": steps,
+        "compile_s": compile_s,
+        "run_s": elapsed,
+        "env_steps_per_s": n * steps / elapsed,
+    }
 
 
 def main():
@@ -56,8 +61,11 @@ def main():
     for name in args.names:
         row = measure(name, args.envs, args.steps)
         rows.append(row)
-        print(f"{name:>20}: {row['env_steps_per_s']:,.0f} env steps/s at {args.envs} envs "
-              f"(compile {row['compile_s']:.1f} s)", flush=True)
+        print(
+            f"{name:>20}: {row['env_steps_per_s']:,.0f} env steps/s at {args.envs} envs "
+            f"(compile {row['compile_s']:.1f} s)",
+            flush=True,
+        )
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump({"device": jax.devices()[0].device_kind, "runs": rows}, f, indent=2)

@@ -4,6 +4,7 @@ Times a jitted 200-step rollout of a batch of quadcopters with random actions, f
 closed-form free-body step (the default) and for mjx.step, and writes both to JSON:
     python experiments/bench_quad_step.py --out results/bench_quad_step.json [--batch 20]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -14,9 +15,8 @@ import time
 import jax
 import jax.numpy as jnp
 
-from aac_jax import cpu_backend
 import aac_jax  # noqa: F401  (sets up the CPU backend before JAX starts)
-from aac_jax import envs
+from aac_jax import cpu_backend, envs
 
 
 def time_rollout(rigid_body: str, batch: int, steps: int) -> dict:
@@ -27,9 +27,11 @@ def time_rollout(rigid_body: str, batch: int, steps: int) -> dict:
     @jax.jit
     def rollout(keys, actions):
         state = jax.vmap(env.reset)(keys)
+
         def body(s, a):
             s = jax.vmap(env.step)(s, a)
             return s, s.obs.achieved_goal
+
         return jax.lax.scan(body, state, actions)[1]
 
     t0 = time.perf_counter()
@@ -39,8 +41,14 @@ def time_rollout(rigid_body: str, batch: int, steps: int) -> dict:
     t0 = time.perf_counter()
     out = jax.block_until_ready(compiled(keys, actions))
     run_s = time.perf_counter() - t0
-    return {"rigid_body": rigid_body, "batch": batch, "control_steps": steps, "compile_s": compile_s,
-            "ms_per_control_step": 1e3 * run_s / steps, "finite": bool(jnp.all(jnp.isfinite(out)))}
+    return {
+        "rigid_body": rigid_body,
+        "batch": batch,
+        "control_steps": steps,
+        "compile_s": compile_s,
+        "ms_per_control_step": 1e3 * run_s / steps,
+        "finite": bool(jnp.all(jnp.isfinite(out))),
+    }
 
 
 def main(argv=None) -> int:
@@ -53,8 +61,10 @@ def main(argv=None) -> int:
     rows = [time_rollout(rb, args.batch, args.steps) for rb in ("closed_form", "mjx")]
     report = {"device": str(jax.devices()[0].device_kind), "jax_version": jax.__version__, "rows": rows}
     for r in rows:
-        print(f"{r['rigid_body']:12s} batch {r['batch']}: {r['ms_per_control_step']:.3f} ms per control step "
-              f"(compile {r['compile_s']:.1f} s)")
+        print(
+            f"{r['rigid_body']:12s} batch {r['batch']}: {r['ms_per_control_step']:.3f} ms per control step "
+            f"(compile {r['compile_s']:.1f} s)"
+        )
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     tmp = args.out + ".tmp"
     with open(tmp, "w") as f:

@@ -5,6 +5,7 @@ prose around them is kept.  Nothing in a table is typed by hand.
 
     python experiments/bench_report.py results/bench_gpu.json --cpu results/bench_cpu.json --doc BENCHMARKS.md
 """
+
 from __future__ import annotations
 
 import argparse
@@ -18,15 +19,22 @@ def gpu_table(result: dict) -> str:
     device = result["device"]
     brax = result.get("brax") or {}
     brax_rate = brax.get("env_steps_per_s")
-    lines = [f"Device: **{device['device_kind']}**, jax {device['jax']}. Command: `{' '.join(result.get('argv', []))}`.",
-             ""]
+    lines = [
+        f"Device: **{device['device_kind']}**, jax {device['jax']}. Command: `{' '.join(result.get('argv', []))}`.",
+        "",
+    ]
     if brax_rate:
-        lines += [f"Brax 0.14.2 SAC (`brax.training.agents.sac`), 1 env, UTD 1, batch 64, same env and widths: "
-                  f"**{brax_rate:,.0f} env steps/s = updates/s** (steady state, {brax['num_timesteps']:,} steps, "
-                  f"{brax['wall_s']:.1f} s in all, compile included).", ""]
-    lines += ["| seeds | buffer per seed | compile (s) | chunk (s) | env steps/s per seed | updates/s aggregate "
-              "| vs Brax 1 env | peak device memory (GiB) |",
-              "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        lines += [
+            f"Brax 0.14.2 SAC (`brax.training.agents.sac`), 1 env, UTD 1, batch 64, same env and widths: "
+            f"**{brax_rate:,.0f} env steps/s = updates/s** (steady state, {brax['num_timesteps']:,} steps, "
+            f"{brax['wall_s']:.1f} s in all, compile included).",
+            "",
+        ]
+    lines += [
+        "| seeds | buffer per seed | compile (s) | chunk (s) | env steps/s per seed | updates/s aggregate "
+        "| vs Brax 1 env | peak device memory (GiB) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for row in result["ours"]:
         if "skipped" in row:
             lines.append(f"| {row['seeds']} | skipped: {row['skipped']} | | | | | | |")
@@ -36,32 +44,49 @@ def gpu_table(result: dict) -> str:
         buffer = f"{row['buffer_size_per_seed']:,}" + (" (reduced to fit)" if row["buffer_reduced"] else "")
         peak = row.get("peak_bytes_in_use")
         peak_s = f"{peak / 2**30:.2f}" if peak else "n/a"
-        lines.append(f"| {row['seeds']:,} | {buffer} | {row['compile_s']:.1f} | {chunk:.3f} | "
-                     f"{row['env_steps_per_s_per_seed']:,.0f} | {row['updates_per_s_aggregate']:,.0f} | {ratio} | "
-                     f"{peak_s} |")
-    lines += ["", "Each chunk: 1,000 env steps + 1,000 SAC+HER updates per seed + the evaluation of 3 advisers x "
-              "3 goals x 1,000 steps (in lockstep with the training steps, the default); timed chunks are the last "
-              "of the 52-chunk schedule."]
+        lines.append(
+            f"| {row['seeds']:,} | {buffer} | {row['compile_s']:.1f} | {chunk:.3f} | "
+            f"{row['env_steps_per_s_per_seed']:,.0f} | {row['updates_per_s_aggregate']:,.0f} | {ratio} | "
+            f"{peak_s} |"
+        )
+    lines += [
+        "",
+        "Each chunk: 1,000 env steps + 1,000 SAC+HER updates per seed + the evaluation of 3 advisers x "
+        "3 goals x 1,000 steps (in lockstep with the training steps, the default); timed chunks are the last "
+        "of the 52-chunk schedule.",
+    ]
     per_step = [row for row in result["ours"] if "hlo" in row and row["hlo"] and "per_step" in row["hlo"]]
     if per_step:
-        lines += ["", "Kernel launches per training step (static count of the optimised HLO: fusions + library "
-                      "calls + other kernels in one iteration of the training loop): "
-                  + ", ".join(f"{r['seeds']:,} seeds {_kernels(r['hlo']['per_step'])}" for r in per_step) + "."]
+        lines += [
+            "",
+            "Kernel launches per training step (static count of the optimised HLO: fusions + library "
+            "calls + other kernels in one iteration of the training loop): "
+            + ", ".join(f"{r['seeds']:,} seeds {_kernels(r['hlo']['per_step'])}" for r in per_step)
+            + ".",
+        ]
     if result.get("floor"):
         lines += ["", "| seeds | bare learner update alone: updates/s per seed | aggregate |", "|---:|---:|---:|"]
         for row in result["floor"]:
-            lines.append(f"| {row['seeds']:,} | {row['updates_per_s_per_seed']:,.0f} | "
-                         f"{row['updates_per_s_aggregate']:,.0f} |")
+            lines.append(
+                f"| {row['seeds']:,} | {row['updates_per_s_per_seed']:,.0f} | {row['updates_per_s_aggregate']:,.0f} |"
+            )
         kernels = [r for r in result["floor"] if r.get("kernels_per_update")]
         if kernels:
-            lines += ["", "Kernel launches per bare update: "
-                      + ", ".join(f"{r['seeds']:,} seeds {_kernels(r['kernels_per_update'])}" for r in kernels) + "."]
+            lines += [
+                "",
+                "Kernel launches per bare update: "
+                + ", ".join(f"{r['seeds']:,} seeds {_kernels(r['kernels_per_update'])}" for r in kernels)
+                + ".",
+            ]
     grid = result.get("grid")
     if grid:
-        lines += ["", f"The paper's mass-spring-damper grid ({grid['runs']}, {grid['cells']} runs, "
-                      f"{grid['episodes']} episodes, 3 evaluation advisers after every episode), end to end as a user "
-                      f"runs it: **{grid['wall_s_end_to_end']:.1f} s**, of which {grid['compile_s']:.1f} s is "
-                      f"building and compiling."]
+        lines += [
+            "",
+            f"The paper's mass-spring-damper grid ({grid['runs']}, {grid['cells']} runs, "
+            f"{grid['episodes']} episodes, 3 evaluation advisers after every episode), end to end as a user "
+            f"runs it: **{grid['wall_s_end_to_end']:.1f} s**, of which {grid['compile_s']:.1f} s is "
+            f"building and compiling.",
+        ]
     return "\n".join(lines)
 
 
@@ -73,52 +98,74 @@ def _kernels(count: dict) -> str:
 
 def cpu_table(result: dict) -> str:
     notes = sorted({row.get("note", "") for row in result["runs"]} - {""})
-    lines = [f"Device: {result['device']} ({result['cpu_count']} cores), jax {result['jax_version']}; "
-             + "; ".join(notes) + ".", "",
-             "| seeds | compile (s) | env steps/s per seed | aggregate | vs the authors' 188/s |",
-             "|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"Device: {result['device']} ({result['cpu_count']} cores), jax {result['jax_version']}; "
+        + "; ".join(notes)
+        + ".",
+        "",
+        "| seeds | compile (s) | env steps/s per seed | aggregate | vs the authors' 188/s |",
+        "|---:|---:|---:|---:|---:|",
+    ]
     for row in result["runs"]:
-        lines.append(f"| {row['seeds']} | {row['compile_s']:.1f} | {row['env_steps_per_s_per_seed']:,.0f} | "
-                     f"{row['env_steps_per_s_aggregate']:,.0f} | {row['env_steps_per_s_aggregate'] / AUTHORS_STEPS_PER_S:.1f}x |")
+        lines.append(
+            f"| {row['seeds']} | {row['compile_s']:.1f} | {row['env_steps_per_s_per_seed']:,.0f} | "
+            f"{row['env_steps_per_s_aggregate']:,.0f} | {row['env_steps_per_s_aggregate'] / AUTHORS_STEPS_PER_S:.1f}x |"
+        )
     return "\n".join(lines)
 
 
 def variants_table(results: list) -> str:
     """One row per (run, seed count): A/B runs of XLA flags and scan unrolling, all from one command."""
-    lines = [f"Device: **{results[0]['device']['device_kind']}**, jax {results[0]['device']['jax']}; all rows from one "
-             "device command, one process per row group.", "",
-             "| variant | XLA_FLAGS (GPU part) | scan unroll | seeds | compile (s) | env steps/s per seed "
-             "| updates/s aggregate | fusions + library calls in the chunk program |",
-             "|---|---|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"Device: **{results[0]['device']['device_kind']}**, jax {results[0]['device']['jax']}; all rows from one "
+        "device command, one process per row group.",
+        "",
+        "| variant | XLA_FLAGS (GPU part) | scan unroll | seeds | compile (s) | env steps/s per seed "
+        "| updates/s aggregate | fusions + library calls in the chunk program |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for result in results:
         gpu_flags = " ".join(f for f in result.get("xla_flags", "").split() if "xla_gpu" in f) or "(none)"
         for row in result["ours"]:
             hlo = row.get("hlo", {})
-            lines.append(f"| {result.get('tag') or 'default'} | `{gpu_flags}` | {row.get('scan_unroll', 1)} | "
-                         f"{row['seeds']} | {row['compile_s']:.1f} | {row['env_steps_per_s_per_seed']:,.0f} | "
-                         f"{row['updates_per_s_aggregate']:,.0f} | {hlo.get('fusions', 0)} + {hlo.get('custom_calls', 0)} |")
+            lines.append(
+                f"| {result.get('tag') or 'default'} | `{gpu_flags}` | {row.get('scan_unroll', 1)} | "
+                f"{row['seeds']} | {row['compile_s']:.1f} | {row['env_steps_per_s_per_seed']:,.0f} | "
+                f"{row['updates_per_s_aggregate']:,.0f} | {hlo.get('fusions', 0)} + {hlo.get('custom_calls', 0)} |"
+            )
         grid = result.get("grid")
         if grid:
-            lines.append(f"| {result.get('tag')}: paper grid | `{gpu_flags}` | 1 | {grid['cells']} | {grid['compile_s']:.1f} "
-                         f"| end to end {grid['wall_s_end_to_end']:.1f} s | | |")
+            lines.append(
+                f"| {result.get('tag')}: paper grid | `{gpu_flags}` | 1 | {grid['cells']} | {grid['compile_s']:.1f} "
+                f"| end to end {grid['wall_s_end_to_end']:.1f} s | | |"
+            )
     return "\n".join(lines)
 
 
 def quad_step_table(result: dict) -> str:
-    lines = [f"Device: **{result['device']}**, jax {result['jax_version']} "
-             "(`experiments/bench_quad_step.py`: a jitted rollout of random actions).", "",
-             "| rigid body | quadcopters (vmapped) | ms per control step (50 internal steps) | compile (s) |",
-             "|---|---:|---:|---:|"]
+    lines = [
+        f"Device: **{result['device']}**, jax {result['jax_version']} "
+        "(`experiments/bench_quad_step.py`: a jitted rollout of random actions).",
+        "",
+        "| rigid body | quadcopters (vmapped) | ms per control step (50 internal steps) | compile (s) |",
+        "|---|---:|---:|---:|",
+    ]
     for row in result["rows"]:
-        lines.append(f"| {row['rigid_body']} | {row['batch']} | {row['ms_per_control_step']:.3f} | {row['compile_s']:.1f} |")
+        lines.append(
+            f"| {row['rigid_body']} | {row['batch']} | {row['ms_per_control_step']:.3f} | {row['compile_s']:.1f} |"
+        )
     return "\n".join(lines)
 
 
 def sharding_table(result: dict) -> str:
     """The same driver unsharded and sharded over one device, pairwise (experiments/bench.py --devices 1)."""
-    lines = [f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; one command "
-             f"(`python {' '.join(result['argv'])}`).", "",
-             "| seeds | path | compile (s) | env steps/s per seed | change vs unsharded |", "|---:|---|---:|---:|---:|"]
+    lines = [
+        f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; one command "
+        f"(`python {' '.join(result['argv'])}`).",
+        "",
+        "| seeds | path | compile (s) | env steps/s per seed | change vs unsharded |",
+        "|---:|---|---:|---:|---:|",
+    ]
     base = {}
     for row in result["sharding"]:
         rate = row["env_steps_per_s_per_seed"]
@@ -134,11 +181,11 @@ def sharding_table(result: dict) -> str:
 PREDICTIONS = {
     "before: mjx.step, separate evaluation": "the starting point, remeasured in this run",
     "lockstep evaluation only": "1 seed: the evaluation's 1,000-step chain goes, so about 1.6-1.9x "
-                                "(the chain was about half the chunk); 256 seeds: small, compute-bound",
+    "(the chain was about half the chunk); 256 seeds: small, compute-bound",
     "closed-form env step only": "1 seed: two MJX RK4 steps of ~100 kernels each per step become ~2 fused "
-                                 "kernels, so 1.5-2x; compile about halved",
+    "kernels, so 1.5-2x; compile about halved",
     "both, but a separate actor pass per loss": "the update without the shared actor pass over [s'; s]: "
-                                                "3 matmuls and their fusions more per update, so 5-10 % slower",
+    "3 matmuls and their fusions more per update, so 5-10 % slower",
     "default": "all three together: 1 seed at about 1/(update + a few us), 3-4x the start",
 }
 
@@ -149,47 +196,68 @@ def changes_table(result: dict) -> str:
     seeds = sorted({r["seeds"] for r in rows})
     default = [r for r in result["ours"] if r.get("seeds") in seeds and "skipped" not in r]
     before = {r["seeds"]: r["env_steps_per_s_per_seed"] for r in rows if r["variant"].startswith("before")}
-    lines = [f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; same run as the table "
-             "above (`results/bench_gpu.json`, key `changes`).", "",
-             "| change | prediction | seeds | compile (s) | env steps/s per seed | vs before | kernels per step | adopted |",
-             "|---|---|---:|---:|---:|---:|---:|---|"]
+    lines = [
+        f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; same run as the table "
+        "above (`results/bench_gpu.json`, key `changes`).",
+        "",
+        "| change | prediction | seeds | compile (s) | env steps/s per seed | vs before | kernels per step | adopted |",
+        "|---|---|---:|---:|---:|---:|---:|---|",
+    ]
     for row in rows + [dict(r, variant="default") for r in default]:
         name = row["variant"]
         rate = row["env_steps_per_s_per_seed"]
         change = f"{rate / before[row['seeds']]:.2f}x" if row["seeds"] in before else ""
-        adopted = {"default": "yes: the default", "both, but a separate actor pass per loss": "no (the shared pass is)"}.get(
-            name, "start" if name.startswith("before") else "yes")
+        adopted = {
+            "default": "yes: the default",
+            "both, but a separate actor pass per loss": "no (the shared pass is)",
+        }.get(name, "start" if name.startswith("before") else "yes")
         label = "default: all three" if name == "default" else name
-        lines.append(f"| {label} | {PREDICTIONS.get(name, '')} | {row['seeds']:,} | {row['compile_s']:.1f} | "
-                     f"{rate:,.0f} | {change} | {_kernels(row['hlo']['per_step']) if row.get('hlo') else 'n/a'} "
-                     f"| {adopted} |")
+        lines.append(
+            f"| {label} | {PREDICTIONS.get(name, '')} | {row['seeds']:,} | {row['compile_s']:.1f} | "
+            f"{rate:,.0f} | {change} | {_kernels(row['hlo']['per_step']) if row.get('hlo') else 'n/a'} "
+            f"| {adopted} |"
+        )
     return "\n".join(lines)
 
 
 def precision_table(result: dict) -> str:
     """Matmul precision: speed at each seed count, and what the paper grid learnt under each."""
     default = {r["seeds"]: r for r in result["ours"] if "skipped" not in r}
-    lines = [f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; same run "
-             "(`results/bench_gpu.json`, keys `precision`, `precision_grid`).", "",
-             "| matmul precision | seeds | env steps/s per seed | updates/s aggregate | vs default |",
-             "|---|---:|---:|---:|---:|"]
-    for row in [dict(r, variant="default") for s, r in default.items()
-                if s in {p["seeds"] for p in result.get("precision", [])}] + result.get("precision", []):
+    lines = [
+        f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; same run "
+        "(`results/bench_gpu.json`, keys `precision`, `precision_grid`).",
+        "",
+        "| matmul precision | seeds | env steps/s per seed | updates/s aggregate | vs default |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for row in [
+        dict(r, variant="default") for s, r in default.items() if s in {p["seeds"] for p in result.get("precision", [])}
+    ] + result.get("precision", []):
         base = default.get(row["seeds"])
         ratio = f"{row['updates_per_s_aggregate'] / base['updates_per_s_aggregate']:.2f}x" if base else ""
-        lines.append(f"| {row['variant']} | {row['seeds']:,} | {row['env_steps_per_s_per_seed']:,.0f} | "
-                     f"{row['updates_per_s_aggregate']:,.0f} | {ratio} |")
-    grids = ([dict(result["grid"], label="default")] if result.get("grid") else []) + \
-        [dict(g, label=g["changes"].get("matmul_precision", "?")) for g in result.get("precision_grid", [])]
+        lines.append(
+            f"| {row['variant']} | {row['seeds']:,} | {row['env_steps_per_s_per_seed']:,.0f} | "
+            f"{row['updates_per_s_aggregate']:,.0f} | {ratio} |"
+        )
+    grids = ([dict(result["grid"], label="default")] if result.get("grid") else []) + [
+        dict(g, label=g["changes"].get("matmul_precision", "?")) for g in result.get("precision_grid", [])
+    ]
     if grids:
-        lines += ["", "What the paper grid learnt (final evaluation, sound steady-state error under the PID2 "
-                      "evaluation adviser, mean +- std over the 5 seeds of each of the 6 training strategies):", "",
-                  "| matmul precision | " + " | ".join(_strategy_names(grids[0])) + " | wall (s) |",
-                  "|---|" + "---:|" * (len(_strategy_names(grids[0])) + 1)]
+        lines += [
+            "",
+            "What the paper grid learnt (final evaluation, sound steady-state error under the PID2 "
+            "evaluation adviser, mean +- std over the 5 seeds of each of the 6 training strategies):",
+            "",
+            "| matmul precision | " + " | ".join(_strategy_names(grids[0])) + " | wall (s) |",
+            "|---|" + "---:|" * (len(_strategy_names(grids[0])) + 1),
+        ]
         for g in grids:
             cells = _strategy_sse(g)
-            lines.append(f"| {g['label']} | " + " | ".join(f"{m:.4f} +- {s:.4f}" for m, s in cells)
-                         + f" | {g['wall_s_end_to_end']:.1f} |")
+            lines.append(
+                f"| {g['label']} | "
+                + " | ".join(f"{m:.4f} +- {s:.4f}" for m, s in cells)
+                + f" | {g['wall_s_end_to_end']:.1f} |"
+            )
     return "\n".join(lines)
 
 
@@ -202,7 +270,7 @@ def _strategy_sse(grid: dict) -> list:
 
     seeds = grid.get("seeds_per_strategy", 5)
     sse = [cell[-1] for cell in grid["final_sse_by_cell"]]  # the last evaluation adviser: PID2-eval
-    groups = [sse[i:i + seeds] for i in range(0, len(sse), seeds)]
+    groups = [sse[i : i + seeds] for i in range(0, len(sse), seeds)]
     return [(statistics.fmean(g), statistics.pstdev(g)) for g in groups]
 
 
@@ -220,42 +288,78 @@ def goals_table(result: dict) -> str:
 
     if brax and 1 in ours:
         ratio = ours[1]["updates_per_s_aggregate"] / brax
-        add("one seed >= 3x Brax's 1-env rate", f"{ratio:.2f}x ({ours[1]['updates_per_s_aggregate']:,.0f} against "
-            f"{brax:,.0f}/s)", ratio >= 3)
+        add(
+            "one seed >= 3x Brax's 1-env rate",
+            f"{ratio:.2f}x ({ours[1]['updates_per_s_aggregate']:,.0f} against {brax:,.0f}/s)",
+            ratio >= 3,
+        )
     if brax and 256 in ours:
         ratio = ours[256]["updates_per_s_aggregate"] / brax
         add("256 seeds >= 300x Brax's 1-env rate", f"{ratio:.0f}x", ratio >= 300)
         if 256 in floor:
             share = ours[256]["updates_per_s_aggregate"] / floor[256]["updates_per_s_aggregate"]
-            add("256 seeds >= 80 % of the bare-update floor", f"{100 * share:.0f} % "
+            add(
+                "256 seeds >= 80 % of the bare-update floor",
+                f"{100 * share:.0f} % "
                 f"({ours[256]['updates_per_s_aggregate']:,.0f} of {floor[256]['updates_per_s_aggregate']:,.0f}/s)",
-                share >= 0.8)
+                share >= 0.8,
+            )
     if "cold" in cache:
-        add("MSD grid <= 40 s cold", f"{cache['cold']['process_wall_s']:.1f} s (process start to end; "
-            f"{cache['cold']['compile_s']:.1f} s of it building and compiling)", cache["cold"]["process_wall_s"] <= 40)
+        add(
+            "MSD grid <= 40 s cold",
+            f"{cache['cold']['process_wall_s']:.1f} s (process start to end; "
+            f"{cache['cold']['compile_s']:.1f} s of it building and compiling)",
+            cache["cold"]["process_wall_s"] <= 40,
+        )
     elif result.get("grid"):
-        add("MSD grid <= 40 s cold", f"{result['grid']['wall_s_end_to_end']:.1f} s", result["grid"]["wall_s_end_to_end"] <= 40)
+        add(
+            "MSD grid <= 40 s cold",
+            f"{result['grid']['wall_s_end_to_end']:.1f} s",
+            result["grid"]["wall_s_end_to_end"] <= 40,
+        )
     if "warm" in cache:
-        add("MSD grid <= 20 s, warm cache", f"{cache['warm']['process_wall_s']:.1f} s "
-            f"({cache['warm']['compile_s']:.1f} s building and loading)", cache["warm"]["process_wall_s"] <= 20)
+        add(
+            "MSD grid <= 20 s, warm cache",
+            f"{cache['warm']['process_wall_s']:.1f} s ({cache['warm']['compile_s']:.1f} s building and loading)",
+            cache["warm"]["process_wall_s"] <= 20,
+        )
     if "cold" in sweep:
-        add("whole paper sweep <= 120 s cold", f"{sweep['cold']['process_wall_s']:.1f} s "
+        add(
+            "whole paper sweep <= 120 s cold",
+            f"{sweep['cold']['process_wall_s']:.1f} s "
             f"(warm: {sweep.get('warm', {}).get('process_wall_s', float('nan')):.1f} s)",
-            sweep["cold"]["process_wall_s"] <= 120)
+            sweep["cold"]["process_wall_s"] <= 120,
+        )
     if ours:
         worst = max(r["compile_s"] for r in ours.values())
-        add("compile of one training program <= 15 s", f"{min(r['compile_s'] for r in ours.values()):.1f}-{worst:.1f} s "
-            f"(1 to {max(ours):,} seeds)", worst <= 15)
-    return "\n".join([f"Device: **{result['device']['device_kind']}**; computed from `results/bench_gpu.json`.", "",
-                      "| goal | measured | met? |", "|---|---|---|"] + rows)
+        add(
+            "compile of one training program <= 15 s",
+            f"{min(r['compile_s'] for r in ours.values()):.1f}-{worst:.1f} s (1 to {max(ours):,} seeds)",
+            worst <= 15,
+        )
+    return "\n".join(
+        [
+            f"Device: **{result['device']['device_kind']}**; computed from `results/bench_gpu.json`.",
+            "",
+            "| goal | measured | met? |",
+            "|---|---|---|",
+        ]
+        + rows
+    )
 
 
 def sweep_table(result: dict) -> str:
-    lines = [f"Device: **{result['device']['device_kind']}**; fresh processes sharing one new compilation cache.", "",
-             "| run | cache | wall, process start to end (s) | per env: compile / total (s) |", "|---|---|---:|---|"]
+    lines = [
+        f"Device: **{result['device']['device_kind']}**; fresh processes sharing one new compilation cache.",
+        "",
+        "| run | cache | wall, process start to end (s) | per env: compile / total (s) |",
+        "|---|---|---:|---|",
+    ]
     for row in result.get("grid_cache", []):
-        lines.append(f"| MSD grid ({row['cells']} runs x {row['episodes']} episodes) | {row['cache']} | "
-                     f"{row['process_wall_s']:.1f} | {row['compile_s']:.1f} / {row['wall_s_end_to_end']:.1f} |")
+        lines.append(
+            f"| MSD grid ({row['cells']} runs x {row['episodes']} episodes) | {row['cache']} | "
+            f"{row['process_wall_s']:.1f} | {row['compile_s']:.1f} / {row['wall_s_end_to_end']:.1f} |"
+        )
     for row in result.get("sweep", []):
         per_env = ", ".join(f"{env} {t['compile_s']:.1f} / {t['wall_s']:.1f}" for env, t in row["per_env"].items())
         lines.append(f"| `aac-jax sweep {row['spec']}` | {row['cache']} | {row['process_wall_s']:.1f} | {per_env} |")
@@ -271,9 +375,14 @@ def replace_block(doc: str, name: str, body: str) -> str:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("gpu_json", nargs="+",
-                        help="bench.py JSON; several (parts of one session on one machine) are merged, later keys win")
-    parser.add_argument("--merged-out", default=None, help="write the merged GPU JSON here (e.g. results/bench_gpu.json)")
+    parser.add_argument(
+        "gpu_json",
+        nargs="+",
+        help="bench.py JSON; several (parts of one session on one machine) are merged, later keys win",
+    )
+    parser.add_argument(
+        "--merged-out", default=None, help="write the merged GPU JSON here (e.g. results/bench_gpu.json)"
+    )
     parser.add_argument("--cpu", help="results/bench_cpu.json")
     parser.add_argument("--variants", nargs="*", default=[], help="JSON files of A/B runs (one table)")
     parser.add_argument("--quad-step", help="results/bench_quad_step_gpu.json (experiments/bench_quad_step.py)")
@@ -285,8 +394,10 @@ def main(argv=None):
         with open(path) as f:
             part = json.load(f)
         if gpu and part["device"]["device_kind"] != gpu["device"]["device_kind"]:
-            raise SystemExit(f"{path} was measured on {part['device']['device_kind']}, not "
-                             f"{gpu['device']['device_kind']}: parts of one table must share a card")
+            raise SystemExit(
+                f"{path} was measured on {part['device']['device_kind']}, not "
+                f"{gpu['device']['device_kind']}: parts of one table must share a card"
+            )
         parts = gpu.get("parts", []) + [" ".join(part.get("argv", []))]
         gpu.update({k: v for k, v in part.items() if v not in (None, [], {}) or k not in gpu})
         gpu["parts"] = parts
@@ -296,8 +407,12 @@ def main(argv=None):
     with open(args.doc) as f:
         doc = f.read()
     doc = replace_block(doc, "gpu", gpu_table(gpu))
-    for name, render, key in (("changes", changes_table, "changes"), ("precision", precision_table, "precision"),
-                              ("compile", sweep_table, "grid_cache"), ("goals", goals_table, "brax")):
+    for name, render, key in (
+        ("changes", changes_table, "changes"),
+        ("precision", precision_table, "precision"),
+        ("compile", sweep_table, "grid_cache"),
+        ("goals", goals_table, "brax"),
+    ):
         if gpu.get(key):
             doc = replace_block(doc, name, render(gpu))
     if args.cpu:

@@ -7,6 +7,7 @@ policy in the pure simulator. Writes <out>/flight_report.json, FLIGHTS.md and fl
 Each flight is a real `aac-jax sim-vehicle` process and a real `aac-jax fly` process talking
 MAVLink 2 (signed) over UDP on 127.0.0.1, in real time.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -49,13 +50,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", required=True, help="a quadcopter run directory")
     parser.add_argument("--cell", type=int, default=0)
-    parser.add_argument("--goal", action="append", default=None,
-                        help="north,east,down m/s (repeatable; default three goals)")
+    parser.add_argument(
+        "--goal", action="append", default=None, help="north,east,down m/s (repeatable; default three goals)"
+    )
     parser.add_argument("--adviser", default="1.3,0.1,0.1", help="the evaluation adviser flown")
     parser.add_argument("--duration", type=float, default=30.0, help="seconds of OFFBOARD flight per flight")
     parser.add_argument("--window", type=float, default=10.0, help="steady-state window, s")
-    parser.add_argument("--takeoff", type=float, default=3.0,
-                        help="climb this high before OFFBOARD (0: start on the ground)")
+    parser.add_argument(
+        "--takeoff", type=float, default=3.0, help="climb this high before OFFBOARD (0: start on the ground)"
+    )
     parser.add_argument("--out", default="results/deploy")
     args = parser.parse_args(argv)
     goals = args.goal or ["0.5,-0.3,-0.2", "-0.4,0.4,0.0", "0.0,0.3,-0.4"]
@@ -65,9 +68,11 @@ def main(argv=None) -> int:
     with open(key, "wb") as f:
         f.write(os.urandom(32))
     adviser_name = f"policy + adviser PID{gains}"
-    flights = {"policy, no adviser": ["--run", args.run, "--cell", str(args.cell)],
-               adviser_name: ["--run", args.run, "--cell", str(args.cell), "--eval-adviser", args.adviser],
-               "vehicle velocity loop (type_mask 3527)": ["--mode", "velocity", "--run", args.run]}
+    flights = {
+        "policy, no adviser": ["--run", args.run, "--cell", str(args.cell)],
+        adviser_name: ["--run", args.run, "--cell", str(args.cell), "--eval-adviser", args.adviser],
+        "vehicle velocity loop (type_mask 3527)": ["--mode", "velocity", "--run", args.run],
+    }
     results = {}
     vehicle = None
     try:
@@ -78,27 +83,63 @@ def main(argv=None) -> int:
                 folder = os.path.join(work, f"flight{number}")
                 # a fresh vehicle for every flight: on the pad, level, facing north (yaw 0, as in training)
                 port = _port()
-                vehicle = subprocess.Popen(_cli("sim-vehicle", "--listen", f"udpout:127.0.0.1:{port}", "--signing-key",
-                                                key, "--run", args.run, "--land-speed", "2.0", "--log",
-                                                os.path.join(work, f"vehicle{number}.jsonl")),
-                                           stderr=subprocess.DEVNULL, stdout=subprocess.PIPE, text=True)
+                vehicle = subprocess.Popen(
+                    _cli(
+                        "sim-vehicle",
+                        "--listen",
+                        f"udpout:127.0.0.1:{port}",
+                        "--signing-key",
+                        key,
+                        "--run",
+                        args.run,
+                        "--land-speed",
+                        "2.0",
+                        "--log",
+                        os.path.join(work, f"vehicle{number}.jsonl"),
+                    ),
+                    stderr=subprocess.DEVNULL,
+                    stdout=subprocess.PIPE,
+                    text=True,
+                )
                 started = time.time()
-                proc = subprocess.run(_cli("fly", "--connect", f"udpin:127.0.0.1:{port}", "--signing-key", key,
-                                           f"--goal={goal}", "--duration", str(args.duration), "--takeoff",
-                                           str(args.takeoff), "--steady-window", str(args.window), "--out", folder,
-                                           *extra), capture_output=True, text=True)
+                proc = subprocess.run(
+                    _cli(
+                        "fly",
+                        "--connect",
+                        f"udpin:127.0.0.1:{port}",
+                        "--signing-key",
+                        key,
+                        f"--goal={goal}",
+                        "--duration",
+                        str(args.duration),
+                        "--takeoff",
+                        str(args.takeoff),
+                        "--steady-window",
+                        str(args.window),
+                        "--out",
+                        folder,
+                        *extra,
+                    ),
+                    capture_output=True,
+                    text=True,
+                )
                 if proc.returncode != 0:
                     raise SystemExit(f"{name}, goal {goal}: fly exited {proc.returncode}: {proc.stderr[-2000:]}")
                 summary = json.load(open(os.path.join(folder, "flight.json")))
                 t, v = _trace(folder)
-                results[goal][name] = {"mavlink_steady_state_error": summary["steady_state_error"],
-                                       "mavlink_final_velocity_sim": summary["final_velocity_sim"],
-                                       "flight_seconds": summary["flight_seconds"],
-                                       "wall_seconds": round(time.time() - started, 1),
-                                       "messages": summary["messages"], "counts": summary["counts"],
-                                       "trace": {"t": t[::4].round(3).tolist(), "v": v[::4].round(4).tolist()}}
-                print(f"goal {goal}, {name}: MAVLink steady-state |v - g| {summary['steady_state_error']:.4f} m/s",
-                      flush=True)
+                results[goal][name] = {
+                    "mavlink_steady_state_error": summary["steady_state_error"],
+                    "mavlink_final_velocity_sim": summary["final_velocity_sim"],
+                    "flight_seconds": summary["flight_seconds"],
+                    "wall_seconds": round(time.time() - started, 1),
+                    "messages": summary["messages"],
+                    "counts": summary["counts"],
+                    "trace": {"t": t[::4].round(3).tolist(), "v": v[::4].round(4).tolist()},
+                }
+                print(
+                    f"goal {goal}, {name}: MAVLink steady-state |v - g| {summary['steady_state_error']:.4f} m/s",
+                    flush=True,
+                )
                 vehicle.send_signal(signal.SIGTERM)
                 vehicle.wait(timeout=30)
     finally:
@@ -115,42 +156,65 @@ def main(argv=None) -> int:
             r["pure_sim_trace"] = {"t": t[::4].round(3).tolist(), "v": v[::4].round(4).tolist()}
             print(f"goal {goal}, {name}: pure sim steady-state |v - g| {r['pure_sim_steady_state_error']:.4f} m/s")
     os.makedirs(args.out, exist_ok=True)
-    mean = {name: {k: float(np.mean([results[g][name][k] for g in goals]))
-                   for k in ("mavlink_steady_state_error", "pure_sim_steady_state_error") if k in results[goals[0]][name]}
-            for name in flights}
-    report = {"run": args.run, "cell": args.cell, "goals_ned": goals, "duration_s": args.duration,
-              "window_s": args.window, "takeoff_m": args.takeoff, "flights": results, "mean_over_goals": mean,
-              "command": "python experiments/fly_report.py " + " ".join(argv if argv is not None else sys.argv[1:])}
+    mean = {
+        name: {
+            k: float(np.mean([results[g][name][k] for g in goals]))
+            for k in ("mavlink_steady_state_error", "pure_sim_steady_state_error")
+            if k in results[goals[0]][name]
+        }
+        for name in flights
+    }
+    report = {
+        "run": args.run,
+        "cell": args.cell,
+        "goals_ned": goals,
+        "duration_s": args.duration,
+        "window_s": args.window,
+        "takeoff_m": args.takeoff,
+        "flights": results,
+        "mean_over_goals": mean,
+        "command": "python experiments/fly_report.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+    }
     with open(os.path.join(args.out, "flight_report.json"), "w") as f:
         json.dump(report, f, indent=1)
-    lines = ["# Flights over MAVLink against the loopback vehicle\n",
-             f"Run `{args.run}`, cell {args.cell}. Each flight: `aac-jax fly` and `aac-jax sim-vehicle` as separate "
-             f"processes, MAVLink 2 signed, over UDP on 127.0.0.1, in real time, a fresh vehicle per flight (level, facing north); {args.duration:g} s of OFFBOARD flight "
-             f"starting in a hover at {args.takeoff:g} m (0: on the ground). The pure sim flies the same policy from rest. "
-             f"Steady-state error = mean |v - g| over the last {args.window:g} s.\n",
-             f"Command: `{report['command']}`\n",
-             "| goal (N, E, D) m/s | flight | over MAVLink (m/s) | pure sim, same policy (m/s) | malformed / rejected msgs |",
-             "|---|---|---:|---:|---:|"]
+    lines = [
+        "# Flights over MAVLink against the loopback vehicle\n",
+        f"Run `{args.run}`, cell {args.cell}. Each flight: `aac-jax fly` and `aac-jax sim-vehicle` as separate "
+        f"processes, MAVLink 2 signed, over UDP on 127.0.0.1, in real time, a fresh vehicle per flight (level, facing north); {args.duration:g} s of OFFBOARD flight "
+        f"starting in a hover at {args.takeoff:g} m (0: on the ground). The pure sim flies the same policy from rest. "
+        f"Steady-state error = mean |v - g| over the last {args.window:g} s.\n",
+        f"Command: `{report['command']}`\n",
+        "| goal (N, E, D) m/s | flight | over MAVLink (m/s) | pure sim, same policy (m/s) | malformed / rejected msgs |",
+        "|---|---|---:|---:|---:|",
+    ]
     for goal in goals:
         for name, r in results[goal].items():
             sim = r.get("pure_sim_steady_state_error")
-            lines.append(f"| {goal} | {name} | {r['mavlink_steady_state_error']:.4f} | "
-                         f"{'' if sim is None else f'{sim:.4f}'} | "
-                         f"{r['messages']['malformed']} / {r['messages']['rejected_unsigned']} |")
+            lines.append(
+                f"| {goal} | {name} | {r['mavlink_steady_state_error']:.4f} | "
+                f"{'' if sim is None else f'{sim:.4f}'} | "
+                f"{r['messages']['malformed']} / {r['messages']['rejected_unsigned']} |"
+            )
     for name, m in mean.items():
         sim = m.get("pure_sim_steady_state_error")
-        lines.append(f"| **mean of {len(goals)}** | {name} | **{m['mavlink_steady_state_error']:.4f}** | "
-                     f"{'' if sim is None else f'**{sim:.4f}**'} | |")
+        lines.append(
+            f"| **mean of {len(goals)}** | {name} | **{m['mavlink_steady_state_error']:.4f}** | "
+            f"{'' if sim is None else f'**{sim:.4f}**'} | |"
+        )
     with open(os.path.join(args.out, "FLIGHTS.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
-    _plot(os.path.join(args.out, "flights.png"), results[goals[0]],
-          frames.ned_to_sim(tuple(float(v) for v in goals[0].split(","))))
+    _plot(
+        os.path.join(args.out, "flights.png"),
+        results[goals[0]],
+        frames.ned_to_sim(tuple(float(v) for v in goals[0].split(","))),
+    )
     print(f"wrote {args.out}/flight_report.json, FLIGHTS.md, flights.png")
     return 0
 
 
 def _plot(path, results, goal_sim):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

@@ -9,6 +9,7 @@ writes the wall times, compile times and the scaling efficiency
 ``(t_1 / t_N) / N`` to JSON. It runs on CPU with simulated devices too
 (``XLA_FLAGS=--xla_force_host_platform_device_count=2 ... --spec experiments/smoke --no-bench``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,8 +23,11 @@ import time
 
 def _sweep(spec: str, devices: str, out: str) -> dict:
     start = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "aac_jax.cli", "sweep", spec, "--out", out, "--no-progress",
-                           "--devices", devices], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "aac_jax.cli", "sweep", spec, "--out", out, "--no-progress", "--devices", devices],
+        capture_output=True,
+        text=True,
+    )
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         raise SystemExit(f"sweep --devices {devices} failed: {proc.stderr[-3000:]}")
@@ -33,9 +37,13 @@ def _sweep(spec: str, devices: str, out: str) -> dict:
         if os.path.isfile(timing):
             with open(timing) as f:
                 envs[env] = json.load(f)
-    return {"devices": devices, "wall_s_process": wall, "envs": envs,
-            "sweep_wall_s": sum(e["wall_s"] for e in envs.values()),
-            "compile_s": sum(e["compile_s"] for e in envs.values())}
+    return {
+        "devices": devices,
+        "wall_s_process": wall,
+        "envs": envs,
+        "sweep_wall_s": sum(e["wall_s"] for e in envs.values()),
+        "compile_s": sum(e["compile_s"] for e in envs.values()),
+    }
 
 
 def main(argv=None) -> int:
@@ -56,16 +64,41 @@ def main(argv=None) -> int:
     print(f"{count} devices: {every['sweep_wall_s']:.1f} s (compile {every['compile_s']:.1f} s)", flush=True)
     speedup = one["sweep_wall_s"] / every["sweep_wall_s"]
     train_one, train_all = (r["sweep_wall_s"] - r["compile_s"] for r in (one, every))
-    report = {"device": jax.devices()[0].device_kind, "device_count": count, "jax": jax.__version__,
-              "spec": args.spec, "one_device": one, "all_devices": every, "speedup_end_to_end": speedup,
-              "efficiency_end_to_end": speedup / count,
-              "efficiency_after_compile": (train_one / train_all) / count if train_all > 0 else None,
-              "argv": sys.argv}
+    report = {
+        "device": jax.devices()[0].device_kind,
+        "device_count": count,
+        "jax": jax.__version__,
+        "spec": args.spec,
+        "one_device": one,
+        "all_devices": every,
+        "speedup_end_to_end": speedup,
+        "efficiency_end_to_end": speedup / count,
+        "efficiency_after_compile": (train_one / train_all) / count if train_all > 0 else None,
+        "argv": sys.argv,
+    }
     if not args.no_bench:
         bench_out = os.path.join(work, "bench.json")
-        proc = subprocess.run([sys.executable, os.path.join(os.path.dirname(__file__), "bench.py"), "--devices", "all",
-                               "--seeds", "256", "1024", "--chunks", "2", "--brax-steps", "0", "--no-grid",
-                               "--floor-seeds", "--out", bench_out], capture_output=True, text=True)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                os.path.join(os.path.dirname(__file__), "bench.py"),
+                "--devices",
+                "all",
+                "--seeds",
+                "256",
+                "1024",
+                "--chunks",
+                "2",
+                "--brax-steps",
+                "0",
+                "--no-grid",
+                "--floor-seeds",
+                "--out",
+                bench_out,
+            ],
+            capture_output=True,
+            text=True,
+        )
         if proc.returncode != 0:
             raise SystemExit(f"bench.py --devices all failed: {proc.stderr[-3000:]}")
         with open(bench_out) as f:

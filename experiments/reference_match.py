@@ -10,6 +10,7 @@ All with random actions / voltages; writes the worst absolute deviation of each 
 
     python experiments/reference_match.py --out results/reference_match.json
 """
+
 from __future__ import annotations
 
 import argparse
@@ -21,8 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import cpu_backend
-from aac_jax import envs
+from aac_jax import cpu_backend, envs
 from aac_jax.envs import quadcopter as quad
 
 TESTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests")
@@ -68,8 +68,12 @@ def robot_arm(steps=50) -> dict:
         obs = np.asarray(state.obs.observation)
         worst_state = max(worst_state, float(np.max(np.abs(obs - np.concatenate([np.cos(q), np.sin(q), v])))))
         worst_fk = max(worst_fk, float(np.max(np.abs(np.asarray(state.obs.achieved_goal) - ref.numpy_fk(q)))))
-    return {"reference": "NumPy RK4 + analytic FK", "steps": steps, "max_abs_state_error": worst_state,
-            "max_abs_end_effector_error": worst_fk}
+    return {
+        "reference": "NumPy RK4 + analytic FK",
+        "steps": steps,
+        "max_abs_state_error": worst_state,
+        "max_abs_end_effector_error": worst_fk,
+    }
 
 
 def quadcopter(seeds=(0, 1, 2)) -> dict:
@@ -94,14 +98,20 @@ def quadcopter(seeds=(0, 1, 2)) -> dict:
             volts = rng.uniform(3.0, 7.0, 4).astype(np.float32)
             sim.step(volts, env.dt)
             phys = run_voltages(phys, jnp.asarray(volts))
-        pairs = {"rotor_speed": (phys.rotor_speed, sim.propeller_angular_velocity),
-                 "body_rates": (phys.data.qvel[3:6], sim.body_angular_velocity),
-                 "rotation_matrix": (rotation(phys.data.qpos[3:7]), sim.rotation_matrix),
-                 "world_velocity": (phys.data.qvel[:3], sim.global_velocity)}
+        pairs = {
+            "rotor_speed": (phys.rotor_speed, sim.propeller_angular_velocity),
+            "body_rates": (phys.data.qvel[3:6], sim.body_angular_velocity),
+            "rotation_matrix": (rotation(phys.data.qpos[3:7]), sim.rotation_matrix),
+            "world_velocity": (phys.data.qvel[:3], sim.global_velocity),
+        }
         for name, (ours, theirs) in pairs.items():
             worst[name] = max(worst[name], float(np.max(np.abs(np.asarray(ours) - np.asarray(theirs)))))
-    return {"reference": "rlschool QuadrotorSim, same voltages", "seconds": 1.0, "seeds": list(seeds),
-            **{f"max_abs_{k}_error": v for k, v in worst.items()}}
+    return {
+        "reference": "rlschool QuadrotorSim, same voltages",
+        "seconds": 1.0,
+        "seeds": list(seeds),
+        **{f"max_abs_{k}_error": v for k, v in worst.items()},
+    }
 
 
 def main(argv=None):

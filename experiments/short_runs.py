@@ -7,6 +7,7 @@ evaluation episodes.  Writes a JSON table.
 
     python experiments/short_runs.py --out results/short_runs.json
 """
+
 from __future__ import annotations
 
 import argparse
@@ -18,8 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import cpu_backend
-from aac_jax import TrainConfig, Hyperparameters, make_train
+from aac_jax import Hyperparameters, TrainConfig, cpu_backend, make_train
 from aac_jax.runner import train_in_chunks
 
 BUDGETS = {"mass_spring_damper": 10_000, "robot_arm": 20_000, "quadcopter": 20_000}
@@ -51,10 +51,15 @@ def main():
     args = parser.parse_args()
     rows = []
     for name in args.names:
-        config = TrainConfig(env=name, total_steps=BUDGETS[name], eval_interval=BUDGETS[name] // 4,
-                             eval_horizon=args.horizon, steady_state_window=50,
-                             env_overrides=(("max_steps", args.horizon),),
-                             hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))))
+        config = TrainConfig(
+            env=name,
+            total_steps=BUDGETS[name],
+            eval_interval=BUDGETS[name] // 4,
+            eval_horizon=args.horizon,
+            steady_state_window=50,
+            env_overrides=(("max_steps", args.horizon),),
+            hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
+        )
         program = make_train(config)
         t = time.perf_counter()
         _, metrics, _ = train_in_chunks(program, jax.random.split(jax.random.PRNGKey(0), args.seeds))
@@ -62,14 +67,25 @@ def main():
         ret = np.asarray(metrics.eval.episode_return)[:, -1].mean(-1)
         wall = time.perf_counter() - t
         rand_err, rand_ret = random_policy(program.env, args.horizon, 50, jax.random.PRNGKey(1))
-        row = {"env": name, "steps": BUDGETS[name], "seeds": args.seeds, "wall_s": wall,
-               "trained_sse_no_adviser": sse[:, 0].tolist(), "trained_sse_pid_1.3_0.1_0.1": sse[:, 1].tolist(),
-               "trained_return_no_adviser": ret[:, 0].tolist(), "random_sse": rand_err, "random_return": rand_ret,
-               "beats_random": bool(np.all(sse[:, 0] < rand_err) and np.all(ret[:, 0] > rand_ret))}
+        row = {
+            "env": name,
+            "steps": BUDGETS[name],
+            "seeds": args.seeds,
+            "wall_s": wall,
+            "trained_sse_no_adviser": sse[:, 0].tolist(),
+            "trained_sse_pid_1.3_0.1_0.1": sse[:, 1].tolist(),
+            "trained_return_no_adviser": ret[:, 0].tolist(),
+            "random_sse": rand_err,
+            "random_return": rand_ret,
+            "beats_random": bool(np.all(sse[:, 0] < rand_err) and np.all(ret[:, 0] > rand_ret)),
+        }
         rows.append(row)
-        print(f"{name:>20}: trained sse {np.round(sse[:, 0], 3).tolist()} (PID eval {np.round(sse[:, 1], 3).tolist()}) "
-              f"vs random {rand_err:.3f}; return {np.round(ret[:, 0], 1).tolist()} vs random {rand_ret:.1f} "
-              f"({wall:.0f} s)", flush=True)
+        print(
+            f"{name:>20}: trained sse {np.round(sse[:, 0], 3).tolist()} (PID eval {np.round(sse[:, 1], 3).tolist()}) "
+            f"vs random {rand_err:.3f}; return {np.round(ret[:, 0], 1).tolist()} vs random {rand_ret:.1f} "
+            f"({wall:.0f} s)",
+            flush=True,
+        )
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as f:
         json.dump({"device": jax.devices()[0].device_kind, "runs": rows}, f, indent=2)

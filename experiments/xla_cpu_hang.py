@@ -8,6 +8,7 @@ gdb (when gdb is installed) before exiting with status 3.
     python experiments/xla_cpu_hang.py --seconds 540                        # aac_jax's one-worker pool
     AAC_JAX_CPU_BACKEND=default python experiments/xla_cpu_hang.py          # JAX's default pool
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,7 +41,9 @@ def main(argv=None):
 
     program = make_train(SMALL_CONFIG)
     plain = traced_hparams(SMALL_CONFIG)
-    advised = traced_hparams(SMALL_CONFIG, dataclasses.replace(SMALL_CONFIG.hyper, train_adviser=(1.3, 0.01, 0.01, 0.1)))
+    advised = traced_hparams(
+        SMALL_CONFIG, dataclasses.replace(SMALL_CONFIG.hyper, train_adviser=(1.3, 0.01, 0.01, 0.1))
+    )
     hparams = stack_hparams([plain, plain, advised])
     keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(7)])
     init = jax.jit(jax.vmap(program.init))
@@ -49,8 +52,13 @@ def main(argv=None):
     done = {"chunks": 0, "last": float("inf")}  # armed once the first chunk (and its compile) is done
 
     def report(outcome: str, elapsed: float):
-        line = {"outcome": outcome, "chunks": done["chunks"], "seconds": round(elapsed, 1), "intra_op_workers": workers,
-                "jax": jax.__version__}
+        line = {
+            "outcome": outcome,
+            "chunks": done["chunks"],
+            "seconds": round(elapsed, 1),
+            "intra_op_workers": workers,
+            "jax": jax.__version__,
+        }
         print(json.dumps(line), flush=True)
         if args.out:
             with open(args.out, "w") as f:
@@ -64,8 +72,11 @@ def main(argv=None):
             if time.time() - done["last"] > args.watchdog:
                 if shutil.which("gdb"):
                     with open(args.stacks, "w") as f:
-                        subprocess.run(["gdb", "-p", str(os.getpid()), "-batch", "-ex", "thread apply all bt 30"],
-                                       stdout=f, stderr=subprocess.STDOUT)
+                        subprocess.run(
+                            ["gdb", "-p", str(os.getpid()), "-batch", "-ex", "thread apply all bt 30"],
+                            stdout=f,
+                            stderr=subprocess.STDOUT,
+                        )
                 report("hang", time.time() - start)
                 os._exit(3)
 

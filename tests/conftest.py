@@ -1,4 +1,5 @@
 """Shared fixtures: small shapes, and compiled programs cached for the whole session."""
+
 from __future__ import annotations
 
 import os
@@ -11,13 +12,11 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from aac_jax import cpu_backend
-
-cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it
-
-from aac_jax import TrainConfig, make_train  # noqa: E402
+from aac_jax import TrainConfig, cpu_backend, make_train
 from aac_jax.config import Hyperparameters
 from aac_jax.train import align_chunks
+
+cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it (imports start nothing)
 
 # A CPU-sized run that still learns the mass-spring-damper.
 SMALL_CONFIG = TrainConfig(
@@ -126,20 +125,40 @@ def small_run(tmp_path_factory):
     It trains in a subprocess with a deadline (see run_with_deadline).
     """
     out = tmp_path_factory.mktemp("small_run") / "run.pkl"
-    run_with_deadline(SMALL_RUN_SCRIPT.format(tests=os.path.dirname(os.path.abspath(__file__)), out=str(out)),
-                      "trained", timeout=420)
+    run_with_deadline(
+        SMALL_RUN_SCRIPT.format(tests=os.path.dirname(os.path.abspath(__file__)), out=str(out)), "trained", timeout=420
+    )
     with open(out, "rb") as f:
         return TrainedRun(*pickle.load(f))
 
 
-TINY_CLI = ["--total-steps", "400", "--eval-interval", "200", "--eval-horizon", "60", "--steady-state-window", "20",
-            "--learning-starts", "100", "--buffer-size", "3000", "--hidden-sizes", "16,16", "--batch-size", "16",
-            "--env-set", "max_steps=200", "--no-progress"]
+TINY_CLI = [
+    "--total-steps",
+    "400",
+    "--eval-interval",
+    "200",
+    "--eval-horizon",
+    "60",
+    "--steady-state-window",
+    "20",
+    "--learning-starts",
+    "100",
+    "--buffer-size",
+    "3000",
+    "--hidden-sizes",
+    "16,16",
+    "--batch-size",
+    "16",
+    "--env-set",
+    "max_steps=200",
+    "--no-progress",
+]
 
 
 def _cli(*args, cwd=None, timeout=600):
-    return subprocess.run([sys.executable, "-m", "aac_jax.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "aac_jax.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=timeout
+    )
 
 
 @pytest.fixture(scope="session")
@@ -159,9 +178,26 @@ def trained_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("cli") / "run"
     for _ in range(3):  # a fresh process, should XLA:CPU never finish (see run_with_deadline)
         try:
-            proc = _cli("train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser",
-                        "1.3,0.01,0.01", "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2",
-                        "--out", str(out), "--overwrite", *TINY_CLI, timeout=240)
+            proc = _cli(
+                "train",
+                "--env",
+                "mass_spring_damper",
+                "--her",
+                "future",
+                "--train-adviser",
+                "1.3,0.01,0.01",
+                "--eval-adviser",
+                "1,0,0",
+                "--eval-adviser",
+                "1.3,0.1,0.1",
+                "--seeds",
+                "2",
+                "--out",
+                str(out),
+                "--overwrite",
+                *TINY_CLI,
+                timeout=240,
+            )
             break
         except subprocess.TimeoutExpired:
             continue

@@ -1,4 +1,5 @@
 """The PID adviser against a plain NumPy loop of REFERENCE.md section 1."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -24,12 +25,19 @@ def run_shipped(pid, errors, dt):
     def body(state, e):
         eps, state = pid.apply(state, e, dt)
         return state, eps
+
     _, eps = jax.lax.scan(body, pid.init(errors.shape[1]), jnp.asarray(errors, jnp.float32))
     return np.asarray(eps)
 
 
-GAIN_SETS = [(1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.01, 0.01, 0.1), (1.3, 0.1, 0.1, 0.1),
-             (2.5, 0.7, 0.3, 0.05), (0.4, 1.5, 0.0, 0.3)]
+GAIN_SETS = [
+    (1.0, 0.0, 0.0, 0.1),
+    (1.3, 0.0, 0.0, 0.1),
+    (1.3, 0.01, 0.01, 0.1),
+    (1.3, 0.1, 0.1, 0.1),
+    (2.5, 0.7, 0.3, 0.05),
+    (0.4, 1.5, 0.0, 0.3),
+]
 
 
 @pytest.mark.parametrize("gains", GAIN_SETS)
@@ -44,20 +52,23 @@ def test_matches_numpy_loop(gains, dt):
 
 def test_many_random_gain_sets_vmapped():
     rng = np.random.default_rng(0)
-    gains = np.column_stack([rng.uniform(0, 3, 64), rng.uniform(0, 1, 64), rng.uniform(0, 1, 64),
-                             rng.uniform(0.02, 0.5, 64)])
+    gains = np.column_stack(
+        [rng.uniform(0, 3, 64), rng.uniform(0, 1, 64), rng.uniform(0, 1, 64), rng.uniform(0.02, 0.5, 64)]
+    )
     errors = rng.normal(size=(100, 3)).astype(np.float32)
     pids = adv.PID(gains[:, 0], gains[:, 1], gains[:, 2], gains[:, 3])
     got = jax.vmap(lambda p: jnp.asarray(run_shipped_traced(p, errors, 0.05)))(pids)
     for i in range(64):
-        np.testing.assert_allclose(np.asarray(got[i]), numpy_pid(errors.astype(np.float64), *gains[i], 0.05),
-                                   rtol=2e-4, atol=2e-4)
+        np.testing.assert_allclose(
+            np.asarray(got[i]), numpy_pid(errors.astype(np.float64), *gains[i], 0.05), rtol=2e-4, atol=2e-4
+        )
 
 
 def run_shipped_traced(pid, errors, dt):
     def body(state, e):
         eps, state = pid.apply(state, e, dt)
         return state, eps
+
     return jax.lax.scan(body, pid.init(errors.shape[1]), jnp.asarray(errors))[1]
 
 
@@ -85,13 +96,16 @@ def test_limits():
     assert float(eps[0]) == pytest.approx(-2.0)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(kp=float("nan"), ki=0, kd=0), "finite"),
-    (dict(kp=1, ki=float("inf"), kd=0), "finite"),
-    (dict(kp=1, ki=0, kd=0, T=0.0), "T must be > 0"),
-    (dict(kp=1, ki=0, kd=0, T=-0.1), "T must be > 0"),
-    (dict(kp=1, ki=0, kd=0, output_limit=-1.0), "output_limit"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(kp=float("nan"), ki=0, kd=0), "finite"),
+        (dict(kp=1, ki=float("inf"), kd=0), "finite"),
+        (dict(kp=1, ki=0, kd=0, T=0.0), "T must be > 0"),
+        (dict(kp=1, ki=0, kd=0, T=-0.1), "T must be > 0"),
+        (dict(kp=1, ki=0, kd=0, output_limit=-1.0), "output_limit"),
+    ],
+)
 def test_bad_gains_raise(kwargs, message):
     with pytest.raises(ValueError, match=message):
         adv.PID(**kwargs)

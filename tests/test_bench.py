@@ -1,4 +1,5 @@
 """experiments/bench.py measures and writes JSON; bench_report.py renders BENCHMARKS.md tables from it."""
+
 import importlib.util
 import json
 import os
@@ -27,16 +28,20 @@ def test_brax_adapter_steps_our_env():
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     nxt = jax.jit(env.step)(state, jnp.array([1.0, -1.0]))
     o = nxt.pipeline_state.obs
-    np.testing.assert_allclose(nxt.obs, np.concatenate([o.observation, o.achieved_goal, o.achieved_goal - o.desired_goal]))
+    np.testing.assert_allclose(
+        nxt.obs, np.concatenate([o.observation, o.achieved_goal, o.achieved_goal - o.desired_goal])
+    )
     assert float(nxt.reward) == float(nxt.pipeline_state.reward)
 
 
 def test_bench_writes_its_measurements(tmp_path, isolated):
     out = tmp_path / "bench.json"
-    script = (f"import sys; sys.argv = ['bench.py', '--seeds', '1', '--chunks', '1', '--brax-steps', '0', '--no-grid', "
-              f"'--floor-seeds', '--memory-limit-gib', '0.05', '--out', {str(out)!r}]; "
-              f"import runpy; runpy.run_path({os.path.join(ROOT, 'experiments', 'bench.py')!r}, run_name='__main__'); "
-              f"print('measured')")
+    script = (
+        f"import sys; sys.argv = ['bench.py', '--seeds', '1', '--chunks', '1', '--brax-steps', '0', '--no-grid', "
+        f"'--floor-seeds', '--memory-limit-gib', '0.05', '--out', {str(out)!r}]; "
+        f"import runpy; runpy.run_path({os.path.join(ROOT, 'experiments', 'bench.py')!r}, run_name='__main__'); "
+        f"print('measured')"
+    )
     isolated(script, "measured", timeout=400)
     result = json.loads(out.read_text())
     (row,) = result["ours"]

@@ -1,4 +1,5 @@
 """The aac-jax command line, run as a real subprocess."""
+
 import json
 import os
 
@@ -7,13 +8,22 @@ import numpy as np
 import pytest
 
 from aac_jax import checkpoint
-from aac_jax.sac import networks as nets
 from aac_jax import observation as obs_lib
+from aac_jax.sac import networks as nets
+
 
 def test_train_writes_every_output(trained_run):
     out, proc = trained_run
-    for name in ("config.json", "checkpoint", "metrics.json", "train_metrics.csv", "eval_metrics.csv",
-                 "tensorboard", "curves.png", "summary.json"):
+    for name in (
+        "config.json",
+        "checkpoint",
+        "metrics.json",
+        "train_metrics.csv",
+        "eval_metrics.csv",
+        "tensorboard",
+        "curves.png",
+        "summary.json",
+    ):
         assert os.path.exists(out / name), name
     assert os.listdir(out / "tensorboard")
     assert "steady-state err" in proc.stdout and "PID(1.3,0.1,0.1" in proc.stdout
@@ -37,8 +47,9 @@ def test_checkpoint_restores_into_a_working_policy(trained_run):
     action = nets.deterministic_action(program.networks, params, x)
     assert action.shape == (1, env.action_size) and np.all(np.isfinite(np.asarray(action)))
     seed0, seed1 = (np.asarray(leaf) for leaf in jax.tree.leaves(sac.actor_params)[-1:] * 2)
-    assert not np.allclose(np.asarray(jax.tree.leaves(sac.actor_params)[-1])[0],
-                           np.asarray(jax.tree.leaves(sac.actor_params)[-1])[1])
+    assert not np.allclose(
+        np.asarray(jax.tree.leaves(sac.actor_params)[-1])[0], np.asarray(jax.tree.leaves(sac.actor_params)[-1])[1]
+    )
 
 
 def test_missing_checkpoint_is_a_clear_error(tmp_path):
@@ -48,22 +59,25 @@ def test_missing_checkpoint_is_a_clear_error(tmp_path):
         checkpoint.load_run(str(tmp_path / "nope"))
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--train-adviser", "1.3,0.01"], "kp,ki,kd"),
-    (["--train-adviser", "a,b,c"], "numbers"),
-    (["--eval-adviser", "1,nan,0"], "finite"),
-    (["--eval-adviser", "1,0,0,0"], "T must be > 0"),
-    (["--eval-adviser", "1,0,0,-1"], "T must be > 0"),
-    (["--env", "cartpole"], "valid envs: mass_spring_damper"),
-    (["--her", "sometimes"], "HER strategy"),
-    (["--seeds", "0"], "must be >= 1"),
-    (["--seeds", "-3"], "must be >= 1"),
-    (["--gamma", "nan"], "finite"),
-    (["--env-set", "masss=1"], "valid settings"),
-    (["--env-set", "max_steps=-5"], "max_steps must be >= 1"),
-    (["--env", "robot_arm", "--variant", "heavy"], "valid variants: paper, physical"),
-    (["--env-set", "variant=physical"], "not an env override"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--train-adviser", "1.3,0.01"], "kp,ki,kd"),
+        (["--train-adviser", "a,b,c"], "numbers"),
+        (["--eval-adviser", "1,nan,0"], "finite"),
+        (["--eval-adviser", "1,0,0,0"], "T must be > 0"),
+        (["--eval-adviser", "1,0,0,-1"], "T must be > 0"),
+        (["--env", "cartpole"], "valid envs: mass_spring_damper"),
+        (["--her", "sometimes"], "HER strategy"),
+        (["--seeds", "0"], "must be >= 1"),
+        (["--seeds", "-3"], "must be >= 1"),
+        (["--gamma", "nan"], "finite"),
+        (["--env-set", "masss=1"], "valid settings"),
+        (["--env-set", "max_steps=-5"], "max_steps must be >= 1"),
+        (["--env", "robot_arm", "--variant", "heavy"], "valid variants: paper, physical"),
+        (["--env-set", "variant=physical"], "not an env override"),
+    ],
+)
 def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message, cli, tiny_args):
     out = tmp_path / "run"
     proc = cli("train", "--out", str(out), *tiny_args, *args)
@@ -117,9 +131,29 @@ def test_cli_trains_the_other_envs(tmp_path, cli, tiny_args, env, variant):
     """SAC + HER + a PID training adviser from the command line, on the arm and the quadcopter."""
     out = tmp_path / "run"
     args = [a for a in tiny_args if a not in ("--env-set", "max_steps=200")]
-    proc = cli("train", "--env", env, "--variant", variant, "--her", "future", "--train-adviser", "1.3,0.01,0.01",
-               "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "1", "--out", str(out),
-               "--env-set", "max_steps=100", *args, timeout=400)
+    proc = cli(
+        "train",
+        "--env",
+        env,
+        "--variant",
+        variant,
+        "--her",
+        "future",
+        "--train-adviser",
+        "1.3,0.01,0.01",
+        "--eval-adviser",
+        "1,0,0",
+        "--eval-adviser",
+        "1.3,0.1,0.1",
+        "--seeds",
+        "1",
+        "--out",
+        str(out),
+        "--env-set",
+        "max_steps=100",
+        *args,
+        timeout=400,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     config = json.loads((out / "config.json").read_text())["train_config"]
     assert config["env"] == env and config["variant"] == variant

@@ -1,5 +1,6 @@
 """cpu_backend.configure() starts XLA:CPU with one intra-op worker and gives every thread its affinity back;
 importing aac_jax or aac_jax.envs changes nothing in the process."""
+
 import json
 import os
 import subprocess
@@ -22,8 +23,13 @@ print(json.dumps({"workers": cpu_backend.intra_op_workers(), "masks": masks,
 
 
 def probe(**env):
-    proc = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, timeout=120,
-                          env={**os.environ, "XLA_FLAGS": "", **env})
+    proc = subprocess.run(
+        [sys.executable, "-c", PROBE],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "XLA_FLAGS": "", **env},
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])
 

@@ -5,6 +5,7 @@ One vehicle process serves the module's flights in turn (it is left landed and d
 each); the tests' own ground station (pymavlink in this process) plays a second, hostile or
 slow, peer.
 """
+
 from __future__ import annotations
 
 import json
@@ -26,7 +27,8 @@ from pymavlink import mavutil  # noqa: E402
 
 from aac_jax import adviser as adviser_lib  # noqa: E402
 from aac_jax import envs  # noqa: E402
-from aac_jax.deploy import frames, link, policy as policy_lib  # noqa: E402
+from aac_jax.deploy import frames, link  # noqa: E402
+from aac_jax.deploy import policy as policy_lib
 
 mavlink = mavutil.mavlink
 KEY = bytes(range(32))
@@ -39,8 +41,10 @@ def _random_physics(env, key):
     quat = jax.random.normal(k_q, (4,))
     quat = quat / jnp.linalg.norm(quat)
     phys = env.physics_at_rest()
-    data = phys.data.replace(qpos=jnp.concatenate([jax.random.normal(k_p, (3,)), quat]),
-                             qvel=jnp.concatenate([jax.random.normal(k_v, (3,)), jax.random.normal(k_w, (3,))]))
+    data = phys.data.replace(
+        qpos=jnp.concatenate([jax.random.normal(k_p, (3,)), quat]),
+        qvel=jnp.concatenate([jax.random.normal(k_v, (3,)), jax.random.normal(k_w, (3,))]),
+    )
     return phys.replace(data=data, specific_force=jax.random.normal(k_f, (3,)) * 5)
 
 
@@ -64,12 +68,15 @@ def test_frame_round_trips():
         roll, pitch, yaw = rng.uniform(-1.4, 1.4), rng.uniform(-1.4, 1.4), rng.uniform(-3.1, 3.1)
         q = frames.quaternion_from_euler(roll, pitch, yaw)
         assert abs(np.linalg.norm(q) - 1) < 1e-12
-        np.testing.assert_allclose(frames.rotation_from_quaternion(q), frames.rotation_from_euler(roll, pitch, yaw),
-                                   atol=1e-12)
-        np.testing.assert_allclose(frames.euler_from_rotation(frames.rotation_from_euler(roll, pitch, yaw)),
-                                   (roll, pitch, yaw), atol=1e-9)
-        np.testing.assert_allclose(frames.euler_sim_to_ned(*frames.euler_ned_to_sim(roll, pitch, yaw)),
-                                   (roll, pitch, yaw))
+        np.testing.assert_allclose(
+            frames.rotation_from_quaternion(q), frames.rotation_from_euler(roll, pitch, yaw), atol=1e-12
+        )
+        np.testing.assert_allclose(
+            frames.euler_from_rotation(frames.rotation_from_euler(roll, pitch, yaw)), (roll, pitch, yaw), atol=1e-9
+        )
+        np.testing.assert_allclose(
+            frames.euler_sim_to_ned(*frames.euler_ned_to_sim(roll, pitch, yaw)), (roll, pitch, yaw)
+        )
         r_ned = frames.rotation_from_euler(roll, pitch, yaw)
         r_sim = frames.rotation_from_euler(*frames.euler_ned_to_sim(roll, pitch, yaw))
         np.testing.assert_allclose(r_sim, np.diag(frames.FLIP) @ r_ned @ np.diag(frames.FLIP), atol=1e-12)
@@ -87,8 +94,9 @@ def test_known_attitudes():
     left = frames.rotation_from_euler(*frames.euler_ned_to_sim(20 * deg, 0.0, 0.0)) @ [0, 1, 0]
     np.testing.assert_allclose(left, [0, np.cos(20 * deg), np.sin(20 * deg)], atol=1e-12)
     # at rest, level: PX4's accelerometer reads -g on FRD z; as the true specific force in FLU it is +g
-    level = frames.Telemetry(np.zeros(3), np.array([1.0, 2.0, -0.5]), np.zeros(3), np.zeros(3),
-                             np.array([0.0, 0.0, -9.8]))
+    level = frames.Telemetry(
+        np.zeros(3), np.array([1.0, 2.0, -0.5]), np.zeros(3), np.zeros(3), np.array([0.0, 0.0, -9.8])
+    )
     obs, achieved = frames.observation_from_telemetry(level, true_accelerometer=True)
     np.testing.assert_allclose(obs[3:6], [0, 0, 9.8], atol=1e-6)
     np.testing.assert_allclose(achieved, [1.0, -2.0, 0.5])  # north 1, east 2 (= -y), climbing 0.5
@@ -136,10 +144,34 @@ def _cli(*args):
 def quad_run(tmp_path_factory, cli):
     """A quadcopter policy trained briefly by the CLI (its flying is poor; the plumbing is what is tested)."""
     out = tmp_path_factory.mktemp("deploy") / "quad"
-    proc = cli("train", "--env", "quadcopter", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
-               "--total-steps", "3000", "--eval-interval", "1500", "--eval-horizon", "50", "--steady-state-window", "10",
-               "--learning-starts", "500", "--buffer-size", "5000", "--hidden-sizes", "32,32", "--env-set",
-               "max_steps=200", "--no-progress", "--out", str(out))
+    proc = cli(
+        "train",
+        "--env",
+        "quadcopter",
+        "--her",
+        "future",
+        "--train-adviser",
+        "1.3,0.01,0.01",
+        "--total-steps",
+        "3000",
+        "--eval-interval",
+        "1500",
+        "--eval-horizon",
+        "50",
+        "--steady-state-window",
+        "10",
+        "--learning-starts",
+        "500",
+        "--buffer-size",
+        "5000",
+        "--hidden-sizes",
+        "32,32",
+        "--env-set",
+        "max_steps=200",
+        "--no-progress",
+        "--out",
+        str(out),
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     return str(out)
 
@@ -149,9 +181,22 @@ class Vehicle:
         self.port, self.log = port, tmp / "vehicle.jsonl"
         (tmp / "key").write_bytes(KEY)
         self.key_file = str(tmp / "key")
-        self.proc = subprocess.Popen(_cli("sim-vehicle", "--listen", f"udpout:127.0.0.1:{port}", "--signing-key",
-                                          self.key_file, "--land-speed", "2.0", "--log", str(self.log)),
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            _cli(
+                "sim-vehicle",
+                "--listen",
+                f"udpout:127.0.0.1:{port}",
+                "--signing-key",
+                self.key_file,
+                "--land-speed",
+                "2.0",
+                "--log",
+                str(self.log),
+            ),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         deadline = time.time() + 60
         while not self.events("start"):
             assert self.proc.poll() is None, self.proc.stderr.read()[-2000:]
@@ -182,9 +227,21 @@ def vehicle(tmp_path_factory):
 
 
 def _bridge(vehicle, out, *args):
-    return subprocess.Popen(_cli("fly", "--connect", f"udpin:127.0.0.1:{vehicle.port}", "--signing-key",
-                                 vehicle.key_file, "--out", str(out), *args),
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        _cli(
+            "fly",
+            "--connect",
+            f"udpin:127.0.0.1:{vehicle.port}",
+            "--signing-key",
+            vehicle.key_file,
+            "--out",
+            str(out),
+            *args,
+        ),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _wait_for(proc, marker, timeout):
@@ -287,6 +344,7 @@ def test_policy_flight_with_garbage_then_ctrl_c_lands_and_disarms(vehicle, quad_
 
     # every flight tick ran the shipped policy on what the bridge logged
     import csv
+
     rows = [r for r in csv.DictReader(open(out / "flight.csv")) if r["phase"] == "flight" and r["fresh"] == "1"]
     assert len(rows) > 60
     flight_policy = policy_lib.load_policy(quad_run, 0, ADVISER)
@@ -317,7 +375,9 @@ def test_unsigned_commands_are_rejected_when_signing_is_on(vehicle):
         signed.collect(1.0)
         signed.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 20_000)
         acks = signed.collect(1.5, {"COMMAND_ACK"})
-        assert [(a.command, a.result) for a in acks] == [(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_RESULT_ACCEPTED)]
+        assert [(a.command, a.result) for a in acks] == [
+            (mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAV_RESULT_ACCEPTED)
+        ]
     finally:
         signed.close()
 
@@ -374,8 +434,9 @@ def test_killed_bridge_triggers_the_failsafe(vehicle, quad_run, tmp_path):
 
 def test_velocity_mode_holds_the_commanded_velocity(vehicle, tmp_path):
     out = tmp_path / "velocity"
-    proc = _bridge(vehicle, out, "--mode", "velocity", "--goal", "0.5,-0.3,-0.4", "--duration", "6",
-                   "--steady-window", "2")
+    proc = _bridge(
+        vehicle, out, "--mode", "velocity", "--goal", "0.5,-0.3,-0.4", "--duration", "6", "--steady-window", "2"
+    )
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 0, err[-3000:]
     summary = _flight(out)
@@ -392,8 +453,19 @@ def test_stale_telemetry_holds_then_stops(vehicle, quad_run, tmp_path):
         time.sleep(1.0)
         ground = GroundStation(_free_udp_port(), KEY)  # its own port: it reaches the vehicle directly
         for name in ("ATTITUDE", "LOCAL_POSITION_NED", "HIGHRES_IMU"):  # the vehicle stops reporting
-            msg = ground.conn.mav.command_long_encode(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                                      getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), -1, 0, 0, 0, 0, 0)
+            msg = ground.conn.mav.command_long_encode(
+                1,
+                1,
+                mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                0,
+                getattr(mavlink, f"MAVLINK_MSG_ID_{name}"),
+                -1,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
             ground.conn.port.sendto(msg.pack(ground.conn.mav), ("127.0.0.1", vehicle.local_port))
         _, err = proc.communicate(timeout=60)
     finally:
@@ -406,6 +478,7 @@ def test_stale_telemetry_holds_then_stops(vehicle, quad_run, tmp_path):
     assert summary["counts"]["hold_stale"] >= 10
     assert "telemetry stale" in summary["message"]
     import csv
+
     rows = list(csv.DictReader(open(out / "flight.csv")))
     held = [r for r in rows if r["phase"] == "flight" and r["fresh"] == "0"]
     assert held and all(float(r["q_w"]) == 1.0 and float(r["thrust"]) == pytest.approx(1 / 3, abs=1e-6) for r in held)
@@ -426,8 +499,19 @@ def test_bad_fly_input_fails_cleanly(cli, tmp_path, quad_run):
     assert proc.returncode == 2 and "pass --run" in proc.stderr
     assert not (tmp_path / "x").exists()
     port = _free_udp_port()
-    proc = cli("fly", "--goal", "0,0,0", "--run", quad_run, "--connect", f"udpin:127.0.0.1:{port}",
-               "--heartbeat-timeout", "1", "--out", str(tmp_path / "nobody"))
+    proc = cli(
+        "fly",
+        "--goal",
+        "0,0,0",
+        "--run",
+        quad_run,
+        "--connect",
+        f"udpin:127.0.0.1:{port}",
+        "--heartbeat-timeout",
+        "1",
+        "--out",
+        str(tmp_path / "nobody"),
+    )
     assert proc.returncode == 4 and "no heartbeat" in proc.stderr
 
 
@@ -478,20 +562,30 @@ class _FixedPolicy:
         return self.action, achieved - goal, memory
 
 
-@pytest.mark.parametrize("action, expect", [([np.nan, 0, 0, 0], "hold"), ([2.0, -3.0, 0.5, 0.0], "clipped"),
-                                            ([0.2, 0.1, -0.1, 0.0], "as is")])
+@pytest.mark.parametrize(
+    "action, expect",
+    [([np.nan, 0, 0, 0], "hold"), ([2.0, -3.0, 0.5, 0.0], "clipped"), ([0.2, 0.1, -0.1, 0.0], "as is")],
+)
 def test_bridge_clips_actions_and_holds_on_nan(tmp_path, action, expect):
     from aac_jax.deploy import bridge as bridge_lib
     from aac_jax.deploy.flight_log import FlightLog
 
     env = envs.make("quadcopter")
     conn = _Conn()
-    bridge = bridge_lib.Bridge(conn, link.Counters(), bridge_lib.FlyOptions(goal_ned=(0.5, 0.0, 0.0)), env,
-                               _FixedPolicy(action), FlightLog(str(tmp_path / "log")))
+    bridge = bridge_lib.Bridge(
+        conn,
+        link.Counters(),
+        bridge_lib.FlyOptions(goal_ned=(0.5, 0.0, 0.0)),
+        env,
+        _FixedPolicy(action),
+        FlightLog(str(tmp_path / "log")),
+    )
     bridge.vehicle = (1, 1)
-    telemetry = frames.Telemetry(np.zeros(3), np.array([0.1, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.array([0, 0, -9.8]))
+    telemetry = frames.Telemetry(
+        np.zeros(3), np.array([0.1, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.array([0, 0, -9.8])
+    )
     row = bridge.control("flight", telemetry, True)
-    (name, args), = conn.mav.sent
+    ((name, args),) = conn.mav.sent
     assert name == "set_attitude_target_send"
     q, thrust = np.array(args[4]), args[8]
     if expect == "hold":

@@ -3,6 +3,7 @@
 1,000 control steps for the mass-spring-damper and the arm; 100 for the quadcopter,
 whose control step is 50 physics steps (so 5,000 physics steps), to keep CI short.
 """
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -26,8 +27,9 @@ def test_1024_envs_1000_random_steps(name):
             action = jax.random.uniform(k_act, (n, env.action_size), minval=-1, maxval=1)
             nxt = jax.vmap(lambda st, a: env.step(st, a, pid))(s, action)
             nxt_reset = jax.vmap(lambda st, kk: env.auto_reset(st, kk, pid))(nxt, jax.random.split(k_auto, n))
-            bad = jnp.logical_not(jnp.all(jnp.isfinite(nxt.obs.observation))) | \
-                jnp.logical_not(jnp.all(jnp.isfinite(nxt.reward)))
+            bad = jnp.logical_not(jnp.all(jnp.isfinite(nxt.obs.observation))) | jnp.logical_not(
+                jnp.all(jnp.isfinite(nxt.reward))
+            )
             return nxt_reset, (bad, jnp.sum(nxt.done))
 
         return jax.lax.scan(body, state, jax.random.split(k_steps, steps))

@@ -1,4 +1,5 @@
 """The evaluation in lockstep with training equals the separate rollout of the same weights."""
+
 import dataclasses
 
 import jax
@@ -14,10 +15,19 @@ ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))
 
 
 def _config(horizon: int) -> TrainConfig:
-    return TrainConfig(total_steps=600, eval_interval=200, eval_horizon=horizon, steady_state_window=10,
-                       learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
-                       env_overrides=(("max_steps", 150),), hyper=Hyperparameters(eval_advisers=ADVISERS),
-                       eval_mode="lockstep")
+    return TrainConfig(
+        total_steps=600,
+        eval_interval=200,
+        eval_horizon=horizon,
+        steady_state_window=10,
+        learning_starts=100,
+        buffer_size=2000,
+        hidden_sizes=(16,),
+        batch_size=16,
+        env_overrides=(("max_steps", 150),),
+        hyper=Hyperparameters(eval_advisers=ADVISERS),
+        eval_mode="lockstep",
+    )
 
 
 @pytest.mark.parametrize("horizon", [200, 70])
@@ -35,8 +45,13 @@ def test_lockstep_metrics_equal_the_separate_rollout(horizon):
         separate.append(finish(state))  # the reference: a separate rollout of the chunk's end weights
     for c, (row, reference) in enumerate(zip(align_chunks(rows, finish(state)), separate)):
         for name, got, want in zip(eval_lib.METRICS, row.eval, reference):
-            np.testing.assert_allclose(np.asarray(got, np.float64), np.asarray(want, np.float64), rtol=1e-5,
-                                       atol=1e-6, err_msg=f"chunk {c}, {name}")
+            np.testing.assert_allclose(
+                np.asarray(got, np.float64),
+                np.asarray(want, np.float64),
+                rtol=1e-5,
+                atol=1e-6,
+                err_msg=f"chunk {c}, {name}",
+            )
     assert np.asarray(rows[-1].eval.steady_state_error).shape == (len(ADVISERS), program.env.num_eval_episodes)
     # the weights did change between chunks, so equal metrics are not equal by accident
     assert not np.allclose(np.asarray(separate[0].itae), np.asarray(separate[-1].itae))

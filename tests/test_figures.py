@@ -1,13 +1,21 @@
 """The sweep's explanatory figures: the PID error model's verdicts hold in its own simulation."""
+
 import numpy as np
 import pytest
 
 from aac_jax import figures
 
 
-@pytest.mark.parametrize("kp, ki, kd, a0, a1", [(1.3, 0.1, 0.1, -0.5, -1.0), (1.3, 1.98, 0.1, -0.5, -1.0),
-                                                 (1.3, 2.5, 0.1, -0.5, -1.0), (0.2, 0.3, 0.0, 0.0, 0.0),
-                                                 (2.0, 0.5, 1.0, 0.3, -0.2)])
+@pytest.mark.parametrize(
+    "kp, ki, kd, a0, a1",
+    [
+        (1.3, 0.1, 0.1, -0.5, -1.0),
+        (1.3, 1.98, 0.1, -0.5, -1.0),
+        (1.3, 2.5, 0.1, -0.5, -1.0),
+        (0.2, 0.3, 0.0, 0.0, 0.0),
+        (2.0, 0.5, 1.0, 0.3, -0.2),
+    ],
+)
 def test_verdict_agrees_with_numpy_roots_and_the_simulation(kp, ki, kd, a0, a1):
     roots = np.roots([1.0, kd - a1, kp - a0, ki])
     verdict = figures.routh_verdict(kp, ki, kd, a0, a1)

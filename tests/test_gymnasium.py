@@ -1,4 +1,5 @@
 """The Gymnasium adapter under the real checkers of Gymnasium and Stable-Baselines3."""
+
 import warnings
 
 import numpy as np
@@ -15,6 +16,7 @@ def adapter(request):
 
 def test_gymnasium_check_env(adapter):
     from gymnasium.utils.env_checker import check_env
+
     with warnings.catch_warnings():
         warnings.simplefilter("error", category=UserWarning)  # a checker warning fails the test
         check_env(adapter, skip_render_check=True)
@@ -22,6 +24,7 @@ def test_gymnasium_check_env(adapter):
 
 def test_sb3_check_env(adapter):
     from stable_baselines3.common.env_checker import check_env
+
     with warnings.catch_warnings():
         warnings.simplefilter("error", category=UserWarning)
         check_env(adapter, warn=True)
@@ -32,7 +35,9 @@ def test_vectorised_goal_methods_match_single_calls(adapter):
     infos, ags, dgs = [], [], []
     for _ in range(8):
         obs, reward, terminated, truncated, info = adapter.step(adapter.action_space.sample())
-        assert reward == pytest.approx(adapter.compute_reward(obs["achieved_goal"], obs["desired_goal"], info), abs=1e-5)
+        assert reward == pytest.approx(
+            adapter.compute_reward(obs["achieved_goal"], obs["desired_goal"], info), abs=1e-5
+        )
         infos.append(info)
         ags.append(obs["achieved_goal"])
         dgs.append(obs["desired_goal"])
@@ -54,10 +59,19 @@ def test_seeding_is_reproducible(adapter):
 
 def test_sb3_sac_with_her_runs_on_the_adapter():
     from stable_baselines3 import SAC, HerReplayBuffer
+
     env = gym_adapter.make("mass_spring_damper", max_steps=100)
-    model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer,
-                replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future", copy_info_dict=True),
-                learning_starts=100, batch_size=32, policy_kwargs=dict(net_arch=[32, 32]), seed=0, verbose=0)
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future", copy_info_dict=True),
+        learning_starts=100,
+        batch_size=32,
+        policy_kwargs=dict(net_arch=[32, 32]),
+        seed=0,
+        verbose=0,
+    )
     model.learn(total_timesteps=300)
     sample = model.replay_buffer.sample(16)
     assert sample.rewards.shape == (16, 1) and np.all(np.isfinite(sample.rewards.numpy()))

@@ -1,4 +1,5 @@
 """HER relabelling against a NumPy relabeller, on a buffer with known episodes."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -17,8 +18,9 @@ def numpy_goal_step(strategy, u, step, start, end):
 
 def fill(capacity, lengths, max_steps):
     """Insert episodes of the given lengths; next_achieved_goal = (episode id, absolute step, 0, 0)."""
-    example = replay.Transition(*[jnp.zeros(4)] * 4, jnp.zeros(2), jnp.zeros(4), jnp.zeros(4), jnp.zeros(4),
-                                jnp.array(False))
+    example = replay.Transition(
+        *[jnp.zeros(4)] * 4, jnp.zeros(2), jnp.zeros(4), jnp.zeros(4), jnp.zeros(4), jnp.array(False)
+    )
     buffer = replay.init(capacity, example)
     insert = jax.jit(replay.insert)
     step = 0
@@ -26,8 +28,13 @@ def fill(capacity, lengths, max_steps):
     for ep, length in enumerate(lengths):
         for t in range(length):
             marker = jnp.array([ep, step, 0.0, 0.0], jnp.float32)
-            tr = example._replace(next_achieved_goal=marker, achieved_goal=marker, next_observation=marker,
-                                  desired_goal=jnp.array([9.0, 9.0, 0.0, 0.0]), terminated=jnp.array(t == length - 1))
+            tr = example._replace(
+                next_achieved_goal=marker,
+                achieved_goal=marker,
+                next_observation=marker,
+                desired_goal=jnp.array([9.0, 9.0, 0.0, 0.0]),
+                terminated=jnp.array(t == length - 1),
+            )
             buffer = insert(buffer, tr, step, jnp.array(t == length - 1 or t == max_steps - 1))
             episode_of_step[step] = ep
             step += 1
@@ -100,11 +107,14 @@ def test_sampled_goals_come_from_the_same_episode(strategy, capacity):
             else:
                 assert bounds[ep][0] <= goal_step <= bounds[ep][1]
         # rewards and terminals are the env's own rules on the new goal
-        expected_reward = env.compute_reward(batch.next_achieved_goal, batch.desired_goal, batch.action,
-                                             batch.next_observation)
+        expected_reward = env.compute_reward(
+            batch.next_achieved_goal, batch.desired_goal, batch.action, batch.next_observation
+        )
         np.testing.assert_allclose(batch.reward, expected_reward, rtol=1e-6)
-        expected_done = np.logical_or(np.asarray(env.is_success(batch.next_achieved_goal, batch.desired_goal)),
-                                      np.asarray(env.is_failure(batch.next_observation)))
+        expected_done = np.logical_or(
+            np.asarray(env.is_success(batch.next_achieved_goal, batch.desired_goal)),
+            np.asarray(env.is_failure(batch.next_observation)),
+        )
         np.testing.assert_array_equal(batch.terminated, expected_done)
     fraction = relabel_count / (4 * 512)
     assert 0.75 < fraction < 0.85

@@ -1,4 +1,5 @@
 """The closed-form joint physics of the mass-spring-damper and the arm against mjx.step."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -11,14 +12,18 @@ def _rollout(env, state, actions):
     def body(s, a):
         nxt = env.step(s, a)
         return nxt, jnp.concatenate([nxt.data.qpos, nxt.data.qvel])
+
     return jax.jit(lambda s: jax.lax.scan(body, s, actions)[1])(state)
 
 
-@pytest.mark.parametrize("name, overrides, tolerance", [
-    ("mass_spring_damper", {}, 1e-5),
-    ("mass_spring_damper", {"mass": 2.0, "damping": 0.1, "stiffness": 1.0, "force_limit": 0.5}, 1e-5),
-    ("robot_arm", {}, 1e-4),  # the closed form leaves out the MJCF links' 1e-6 kg
-])
+@pytest.mark.parametrize(
+    "name, overrides, tolerance",
+    [
+        ("mass_spring_damper", {}, 1e-5),
+        ("mass_spring_damper", {"mass": 2.0, "damping": 0.1, "stiffness": 1.0, "force_limit": 0.5}, 1e-5),
+        ("robot_arm", {}, 1e-4),  # the closed form leaves out the MJCF links' 1e-6 kg
+    ],
+)
 def test_closed_form_equals_mjx_step(name, overrides, tolerance):
     closed, reference = (envs.make(name, physics=p, **overrides) for p in ("closed_form", "mjx"))
     start = closed.reset(jax.random.PRNGKey(1))

@@ -1,4 +1,5 @@
 """The MJX mass-spring-damper against an RK4 reference, and its rules."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -11,9 +12,11 @@ from aac_jax.envs import mass_spring_damper as msd
 
 def rk4_reference(state, force, dt, m=0.5, c=0.25, k=0.25):
     """Classic RK4 of m x'' = f - c x' - k x per axis (state = x, y, vx, vy)."""
+
     def deriv(s):
         x, v = s[:2], s[2:]
         return np.concatenate([v, (force - c * v - k * x) / m])
+
     k1 = deriv(state)
     k2 = deriv(state + dt / 2 * k1)
     k3 = deriv(state + dt / 2 * k2)
@@ -76,7 +79,7 @@ def test_reward_matches_formula():
     v = np.linalg.norm(ag[:, 2:] - g[:, 2:], axis=1)
     fail = np.any(np.abs(obs[:, :2]) > 4.8, axis=1)
     succ = (d < 0.01) & (v < 0.01)
-    expected = (-d**2 - 0.5 * v**2 - 0.1 * np.linalg.norm(a, axis=1) - 1.0) * 0.05 + 50 * succ - 50 * fail
+    expected = (-(d**2) - 0.5 * v**2 - 0.1 * np.linalg.norm(a, axis=1) - 1.0) * 0.05 + 50 * succ - 50 * fail
     np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-5)
     assert fail.any()
 

@@ -1,4 +1,5 @@
 """The MJX quadcopter against rlschool's QuadrotorSim (the authors' simulator) as an oracle."""
+
 import importlib.util
 import json
 import os
@@ -18,7 +19,9 @@ def load_rlschool():
     if spec is None:
         pytest.fail("rlschool (the test oracle) is not installed: install aac-jax[dev]")
     folder = os.path.join(spec.submodule_search_locations[0], "quadrotor")
-    module_spec = importlib.util.spec_from_file_location("rlschool_quadrotorsim", os.path.join(folder, "quadrotorsim.py"))
+    module_spec = importlib.util.spec_from_file_location(
+        "rlschool_quadrotorsim", os.path.join(folder, "quadrotorsim.py")
+    )
     module = importlib.util.module_from_spec(module_spec)
     module_spec.loader.exec_module(module)
     return module, os.path.join(folder, "config.json")
@@ -45,7 +48,8 @@ def test_authors_constants_are_rlschools():
     assert c.moment_drag == (cfg["drag"]["m_xx"], cfg["drag"]["m_yy"], cfg["drag"]["m_zz"])
     assert c.thrust_coeffs == tuple(float(v) for v in cfg["thrust"]["CT"])
     assert (c.motor_mm, c.motor_jm, c.motor_ra, c.motor_phi) == tuple(
-        float(cfg["thrust"][n]) for n in ("Mm", "Jm", "RA", "phi"))
+        float(cfg["thrust"][n]) for n in ("Mm", "Jm", "RA", "phi")
+    )
     assert c.voltage_limits == (cfg["electric"]["min_voltage"], cfg["electric"]["max_voltage"])
     assert c.internal_dt == cfg["precision"]
 
@@ -159,9 +163,11 @@ def test_closed_form_rigid_body_equals_mjx_step(variant):
     worst = 0.0
     for action in actions:
         state_fast, state_ref = step_fast(state_fast, action), step_ref(state_ref, action)
-        for a, b in ((state_fast.data.data.qpos, state_ref.data.data.qpos),
-                     (state_fast.data.data.qvel, state_ref.data.data.qvel),
-                     (state_fast.obs.observation, state_ref.obs.observation)):
+        for a, b in (
+            (state_fast.data.data.qpos, state_ref.data.data.qpos),
+            (state_fast.data.data.qvel, state_ref.data.data.qvel),
+            (state_fast.obs.observation, state_ref.obs.observation),
+        ):
             worst = max(worst, float(jnp.max(jnp.abs(a - b))))
     assert float(jnp.max(jnp.abs(state_ref.data.data.qvel[3:6]))) > 0.1  # it did rotate
     assert worst < 1e-4, worst

@@ -1,4 +1,5 @@
 """aac-jax render, as a real subprocess, on a real run directory."""
+
 from PIL import Image
 
 
@@ -10,8 +11,9 @@ def frames_of(path):
 def test_render_trained_run_with_mujoco(trained_run, cli, tmp_path):
     run_dir, _ = trained_run
     out = tmp_path / "rollout.gif"
-    proc = cli("render", "--checkpoint", str(run_dir), "--eval-adviser", "1.3,0.1,0.1", "--steps", "40",
-               "--out", str(out))
+    proc = cli(
+        "render", "--checkpoint", str(run_dir), "--eval-adviser", "1.3,0.1,0.1", "--steps", "40", "--out", str(out)
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "rendered with" in proc.stdout
     n, size = frames_of(out)
@@ -29,12 +31,13 @@ def test_render_matplotlib_fallback_for_every_env(cli, tmp_path):
 
 def test_render_bad_input(cli, tmp_path, trained_run):
     run_dir, _ = trained_run
-    for args, message in ((["--env", "mass_spring_damper", "--out", str(tmp_path / "x.avi")], ".gif or .mp4"),
-                          (["--out", str(tmp_path / "x.gif")], "--checkpoint RUN_DIR or --env NAME"),
-                          (["--checkpoint", str(tmp_path / "nope"), "--out", str(tmp_path / "x.gif")], "does not exist"),
-                          (["--checkpoint", str(run_dir), "--seed-index", "5", "--out", str(tmp_path / "x.gif")],
-                           "--seed-index"),
-                          (["--env", "robot_arm", "--episode", "10", "--out", str(tmp_path / "x.gif")], "episode")):
+    for args, message in (
+        (["--env", "mass_spring_damper", "--out", str(tmp_path / "x.avi")], ".gif or .mp4"),
+        (["--out", str(tmp_path / "x.gif")], "--checkpoint RUN_DIR or --env NAME"),
+        (["--checkpoint", str(tmp_path / "nope"), "--out", str(tmp_path / "x.gif")], "does not exist"),
+        (["--checkpoint", str(run_dir), "--seed-index", "5", "--out", str(tmp_path / "x.gif")], "--seed-index"),
+        (["--env", "robot_arm", "--episode", "10", "--out", str(tmp_path / "x.gif")], "episode"),
+    ):
         proc = cli("render", *args)
         assert proc.returncode == 2, (args, proc.stderr)
         assert message in proc.stderr and "Traceback" not in proc.stderr

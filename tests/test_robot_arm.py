@@ -1,4 +1,5 @@
 """The MJX robot arm against an RK4 reference of th'' = u - th', and its rules."""
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -11,8 +12,10 @@ from aac_jax.envs import robot_arm as arm
 
 def rk4_reference(q, v, u, dt):
     """Classic RK4 of independent joints th'' = u - th'."""
+
     def deriv(s):
         return np.concatenate([s[3:], u - s[3:]])
+
     s = np.concatenate([q, v])
     k1 = deriv(s)
     k2 = deriv(s + dt / 2 * k1)
@@ -44,8 +47,12 @@ def test_paper_dynamics_match_rk4(env):
         state = step(state, jnp.asarray(u, jnp.float32))
         q, v = rk4_reference(q, v, u, env.dt)
         obs = np.asarray(state.obs.observation)
-        worst = max(worst, np.max(np.abs(obs[:3] - np.cos(q))), np.max(np.abs(obs[3:6] - np.sin(q))),
-                    np.max(np.abs(obs[6:] - v)))
+        worst = max(
+            worst,
+            np.max(np.abs(obs[:3] - np.cos(q))),
+            np.max(np.abs(obs[3:6] - np.sin(q))),
+            np.max(np.abs(obs[6:] - v)),
+        )
         np.testing.assert_allclose(state.obs.achieved_goal, numpy_fk(q), atol=1e-4)
     assert worst < 1e-4
 

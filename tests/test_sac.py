@@ -1,4 +1,5 @@
 """SAC on probe problems with known answers."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -23,7 +24,8 @@ def test_one_step_probe_q_converges_to_reward():
         k_a, k_l = jax.random.split(key)
         action = jax.random.uniform(k_a, (64, 1), minval=-1, maxval=1)
         (loss, _), grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
-            params, params, actor_params, 0.2, x, action, reward, x, terminated, k_l, 0.99, networks, "huber")
+            params, params, actor_params, 0.2, x, action, reward, x, terminated, k_l, 0.99, networks, "huber"
+        )
         updates, opt = tx.update(grads, opt)
         return optax.apply_updates(params, updates), opt, loss
 
@@ -47,8 +49,20 @@ def test_discounted_probe_bootstraps_through_non_terminal():
         k_a, k_l = jax.random.split(key)
         action = jax.random.uniform(k_a, (64, 1), minval=-1, maxval=1)
         (loss, _), grads = jax.value_and_grad(losses.critic_loss, has_aux=True)(
-            params, target, actor_params, 0.0, x, action, jnp.ones(64), x, jnp.zeros(64, bool), k_l, 0.5,
-            networks, "mse")
+            params,
+            target,
+            actor_params,
+            0.0,
+            x,
+            action,
+            jnp.ones(64),
+            x,
+            jnp.zeros(64, bool),
+            k_l,
+            0.5,
+            networks,
+            "mse",
+        )
         updates, opt = tx.update(grads, opt)
         params = optax.apply_updates(params, updates)
         return params, optax.incremental_update(params, target, 0.05), opt
@@ -89,8 +103,9 @@ def test_actor_loss_moves_policy_toward_higher_q():
     opt = tx.init(actor_params)
     before = float(jnp.mean(nets.deterministic_action(networks, actor_params, x)))
     for key in jax.random.split(jax.random.PRNGKey(1), 100):
-        (loss, _), grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(actor_params, critic_params, 0.01,
-                                                                               x, key, fake)
+        (loss, _), grads = jax.value_and_grad(losses.actor_loss, has_aux=True)(
+            actor_params, critic_params, 0.01, x, key, fake
+        )
         updates, opt = tx.update(grads, opt)
         actor_params = optax.apply_updates(actor_params, updates)
     after = float(jnp.mean(nets.deterministic_action(networks, actor_params, x)))

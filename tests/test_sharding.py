@@ -1,5 +1,6 @@
 """The run axis sharded over 4 simulated CPU devices (a subprocess with
 --xla_force_host_platform_device_count=4) gives the results of one device."""
+
 import json
 import os
 import subprocess
@@ -49,6 +50,7 @@ def _run(args, env, timeout=600):
 @pytest.fixture(scope="module")
 def sharded(tmp_path_factory):
     import pickle
+
     path = tmp_path_factory.mktemp("sharded") / "out.pkl"
     for _ in range(3):  # a fresh process, should XLA:CPU never finish (see conftest.run_with_deadline)
         try:
@@ -98,21 +100,28 @@ def test_five_runs_on_four_devices_are_padded_and_trimmed(sharded):
 def four_device_run(tmp_path_factory, tiny_args):
     """``aac-jax train --seeds 4 --devices all`` in one process with 4 simulated devices."""
     run = tmp_path_factory.mktemp("four") / "run"
-    proc = _run(["-m", "aac_jax.cli", "train", "--seeds", "4", "--devices", "all", "--out", str(run), *tiny_args],
-                _env(), timeout=400)
+    proc = _run(
+        ["-m", "aac_jax.cli", "train", "--seeds", "4", "--devices", "all", "--out", str(run), *tiny_args],
+        _env(),
+        timeout=400,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return run
 
 
-def test_checkpoint_from_four_devices_restores_on_one_and_too_many_devices_are_refused(tmp_path, tiny_args,
-                                                                                        four_device_run):
+def test_checkpoint_from_four_devices_restores_on_one_and_too_many_devices_are_refused(
+    tmp_path, tiny_args, four_device_run
+):
     run = four_device_run
     assert json.load(open(run / "config.json"))["devices"] == 4
     proc = _run(["-m", "aac_jax.cli", "eval", "--run", str(run), "--eval-adviser", "1.3,0.1,0.1"], dict(os.environ))
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "train run" in proc.stdout and "4" in proc.stdout
-    proc = _run(["-m", "aac_jax.cli", "train", "--devices", "9", "--out", str(tmp_path / "nine"), *tiny_args],
-                _env(), timeout=120)
+    proc = _run(
+        ["-m", "aac_jax.cli", "train", "--devices", "9", "--out", str(tmp_path / "nine"), *tiny_args],
+        _env(),
+        timeout=120,
+    )
     assert proc.returncode == 2 and "only 4 device" in proc.stderr, proc.stderr[-2000:]
     assert not (tmp_path / "nine").exists()
 
@@ -120,13 +129,16 @@ def test_checkpoint_from_four_devices_restores_on_one_and_too_many_devices_are_r
 @pytest.mark.parametrize("value", ["0", "-2", "two", "1.5", ""])
 def test_bad_devices_values(value):
     from aac_jax import sharding
+
     with pytest.raises(ValueError, match="'all' or a positive integer"):
         sharding.parse_devices(value)
 
 
 def test_devices_all_and_a_count():
     import jax
+
     from aac_jax import sharding
+
     assert sharding.parse_devices(None) is None
     assert sharding.parse_devices("all") == jax.device_count()
     assert sharding.parse_devices("1") == 1
@@ -135,15 +147,29 @@ def test_devices_all_and_a_count():
 def test_sharded_sweep_matches_the_unsharded_one(smoke_run, tmp_path):
     """8 cells on 3 devices (padded to 9), in a 4-device process, against the 1-device smoke sweep."""
     out = tmp_path / "smoke"
-    proc = _run(["-m", "aac_jax.cli", "sweep", os.path.join(SPECS, "smoke"), "--out", str(out), "--no-progress",
-                 "--devices", "3"], _env(), timeout=600)
+    proc = _run(
+        [
+            "-m",
+            "aac_jax.cli",
+            "sweep",
+            os.path.join(SPECS, "smoke"),
+            "--out",
+            str(out),
+            "--no-progress",
+            "--devices",
+            "3",
+        ],
+        _env(),
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     sharded = json.load(open(out / "results.json"))["rows"]
     single = json.load(open(smoke_run[0] / "results.json"))["rows"]
     assert len(sharded) == len(single)
     for a, b in zip(sharded, single):
-        assert {k: v for k, v in a.items() if not isinstance(v, (dict, float))} == \
-            {k: v for k, v in b.items() if not isinstance(v, (dict, float))}
+        assert {k: v for k, v in a.items() if not isinstance(v, (dict, float))} == {
+            k: v for k, v in b.items() if not isinstance(v, (dict, float))
+        }
         for key in (k for k, v in a.items() if isinstance(v, float)):
             assert a[key] == pytest.approx(b[key], rel=1e-4, abs=1e-6), key
         for key in ("steady_state_error", "final_error", "success_rate", "episode_return"):
@@ -154,14 +180,29 @@ def test_sharded_sweep_matches_the_unsharded_one(smoke_run, tmp_path):
 
 def test_sharded_gain_search_matches(tmp_path, trained_run):
     import shutil
+
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
     grid = ["--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0.1", "--horizon", "40"]
-    one = _run(["-m", "aac_jax.cli", "tune", "--run", str(run), *grid, "--json", str(tmp_path / "one.json")],
-               dict(os.environ))
+    one = _run(
+        ["-m", "aac_jax.cli", "tune", "--run", str(run), *grid, "--json", str(tmp_path / "one.json")], dict(os.environ)
+    )
     assert one.returncode == 0, one.stderr[-3000:]
-    four = _run(["-m", "aac_jax.cli", "tune", "--run", str(run), *grid, "--devices", "4",
-                 "--json", str(tmp_path / "four.json")], _env())
+    four = _run(
+        [
+            "-m",
+            "aac_jax.cli",
+            "tune",
+            "--run",
+            str(run),
+            *grid,
+            "--devices",
+            "4",
+            "--json",
+            str(tmp_path / "four.json"),
+        ],
+        _env(),
+    )
     assert four.returncode == 0, four.stderr[-3000:]
     a, b = json.load(open(tmp_path / "one.json")), json.load(open(tmp_path / "four.json"))
     assert len(b["kp"]) == 3 * 3 + 1
@@ -171,6 +212,7 @@ def test_sharded_gain_search_matches(tmp_path, trained_run):
 
 def _free_tcp_port() -> int:
     import socket
+
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -184,11 +226,21 @@ def test_two_processes_write_once_and_match_one_process(tmp_path, tiny_args, fou
 
     port = _free_tcp_port()
     args = ["-m", "aac_jax.cli", "train", "--seeds", "4", "--devices", "all", *tiny_args]
-    procs = [subprocess.Popen([sys.executable, *args, "--out", str(tmp_path / f"host{i}")],
-                              env={**_env(2), "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
-                                   "JAX_NUM_PROCESSES": "2", "JAX_PROCESS_ID": str(i)},
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for i in range(2)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, *args, "--out", str(tmp_path / f"host{i}")],
+            env={
+                **_env(2),
+                "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
+                "JAX_NUM_PROCESSES": "2",
+                "JAX_PROCESS_ID": str(i),
+            },
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in range(2)
+    ]
     try:
         outputs = [p.communicate(timeout=400) for p in procs]
     finally:
@@ -211,4 +263,5 @@ def test_two_processes_write_once_and_match_one_process(tmp_path, tiny_args, fou
 
 def jax_leaves(tree):
     import jax
+
     return [np.asarray(x) for x in jax.tree.leaves(tree)]

@@ -1,6 +1,7 @@
 """aac_jax.stability: Routh-Hurwitz against numpy.roots, identification of a known linear
 system simulated in NumPy, the gain search compiled once, and the predictions checked in
 simulation on a short-trained mass-spring-damper actor."""
+
 import json
 import os
 import shutil
@@ -31,15 +32,18 @@ def test_routh_hurwitz_agrees_with_numpy_roots():
     assert {"stable", "unstable"} <= set(result.verdict.tolist())
 
 
-@pytest.mark.parametrize("gains, a1, verdict, violated", [
-    ((1.0, 0.0, 0.0), -1.0, "marginal", "Ki > 0"),        # no adviser: a pole at 0
-    ((1.0, 0.0, 0.0), 0.0, "marginal", "Kd' > 0"),        # s^3 + s: 0 and +-j
-    ((2.0, 2.0, 1.0), 0.0, "marginal", "Kd' Kp' > Ki"),   # Kd'Kp' = Ki: poles +-j sqrt(Kp')
-    ((2.0, 2.5, 1.0), 0.0, "unstable", "Kd' Kp' > Ki"),
-    ((2.0, 1.0, 1.0), 0.0, "stable", ""),
-    ((2.0, 1.0, -1.0), 0.0, "unstable", "Kd' > 0"),
-    ((2.0, -1.0, 1.0), 0.0, "unstable", "Ki > 0"),
-])
+@pytest.mark.parametrize(
+    "gains, a1, verdict, violated",
+    [
+        ((1.0, 0.0, 0.0), -1.0, "marginal", "Ki > 0"),  # no adviser: a pole at 0
+        ((1.0, 0.0, 0.0), 0.0, "marginal", "Kd' > 0"),  # s^3 + s: 0 and +-j
+        ((2.0, 2.0, 1.0), 0.0, "marginal", "Kd' Kp' > Ki"),  # Kd'Kp' = Ki: poles +-j sqrt(Kp')
+        ((2.0, 2.5, 1.0), 0.0, "unstable", "Kd' Kp' > Ki"),
+        ((2.0, 1.0, 1.0), 0.0, "stable", ""),
+        ((2.0, 1.0, -1.0), 0.0, "unstable", "Kd' > 0"),
+        ((2.0, -1.0, 1.0), 0.0, "unstable", "Ki > 0"),
+    ],
+)
 def test_routh_hurwitz_boundary_cases(gains, a1, verdict, violated):
     result = st.routh_hurwitz(*gains, a0=0.0, a1=a1)
     assert str(result.verdict) == verdict
@@ -82,8 +86,10 @@ def simulate_linear(a0, a1, B, dt=0.01, episodes=12, steps=400, seed=0):
         for t in range(steps):
             eps = -e + probe[t]
             errors[k, t], shown[k, t] = e, eps
+
             def f(e_, v_):
                 return v_, a0 * e_ + a1 * v_ + B @ eps + d
+
             for _ in range(fine):  # eps is held over the sample, as the actor's action is
                 k1 = f(e, v)
                 k2 = f(e + h / 2 * k1[0], v + h / 2 * k1[1])
@@ -165,8 +171,9 @@ def test_predicted_unstable_gains_fail_and_stable_ones_converge(actor, small_con
     ki = np.array([0.25 * boundary, 10.0 * boundary])
     verdict, _ = st.model_verdict(model, 1.3, ki, 0.1, dims=dims)
     assert verdict.tolist() == [st.STABLE, st.UNSTABLE]
-    search = st.make_gain_search(program.env, program.networks, horizon=small_config.eval_horizon,
-                                 window=small_config.steady_state_window)
+    search = st.make_gain_search(
+        program.env, program.networks, horizon=small_config.eval_horizon, window=small_config.steady_state_window
+    )
     result = st.search_gains(search, params, model, np.full(2, 1.3), ki, np.full(2, 0.1), dims=dims)
     sse, unsettled = result.metrics["steady_state_error"], result.metrics["unsettled"]
     assert unsettled[0] == 0.0 and sse[0] < 0.1, result.metrics
@@ -178,19 +185,42 @@ def test_predicted_unstable_gains_fail_and_stable_ones_converge(actor, small_con
 def test_stability_and_tune_commands(cli, trained_run, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
-    proc = cli("stability", "--run", str(run), "--episodes", "4", "--steps", "120", "--skip", "20",
-               "--json", str(tmp_path / "model.json"))
+    proc = cli(
+        "stability",
+        "--run",
+        str(run),
+        "--episodes",
+        "4",
+        "--steps",
+        "120",
+        "--skip",
+        "20",
+        "--json",
+        str(tmp_path / "model.json"),
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "identified error model" in proc.stdout and "stable region" in proc.stdout
     assert "PID(1.3,0.1,0.1,T=0.1)" in proc.stdout
     saved = json.load(open(run / "stability.json"))
     assert len(saved["model"]["a0"]) == 4 and saved["cell"] == 0
     assert json.load(open(tmp_path / "model.json"))["verdicts"]
-    proc = cli("tune", "--run", str(run), "--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0,",
-               "--horizon", "60")
+    proc = cli("tune", "--run", str(run), "--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0,", "--horizon", "60")
     assert proc.returncode == 2 and "--kd" in proc.stderr
-    proc = cli("tune", "--run", str(run), "--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0:0.1:0.1",
-               "--horizon", "60", "--json", str(tmp_path / "tune.json"))
+    proc = cli(
+        "tune",
+        "--run",
+        str(run),
+        "--kp",
+        "1:1.5:0.25",
+        "--ki",
+        "0:0.2:0.1",
+        "--kd",
+        "0:0.1:0.1",
+        "--horizon",
+        "60",
+        "--json",
+        str(tmp_path / "tune.json"),
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "best" in proc.stdout and "the paper's evaluation gains" in proc.stdout
     with open(run / "tune_heatmap.png", "rb") as f:
@@ -202,8 +232,16 @@ def test_stability_and_tune_commands(cli, trained_run, tmp_path):
 def test_eval_warns_about_unstable_advisers_and_changes_nothing(cli, trained_run, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
-    model = st.ErrorModel(a0=np.full(4, -0.5), a1=np.full(4, -1.0), B=np.eye(4), disturbance=np.zeros((1, 4)),
-                          r2=np.ones(4), residual_rms=np.zeros(4), dt=0.05, samples=100)
+    model = st.ErrorModel(
+        a0=np.full(4, -0.5),
+        a1=np.full(4, -1.0),
+        B=np.eye(4),
+        disturbance=np.zeros((1, 4)),
+        r2=np.ones(4),
+        residual_rms=np.zeros(4),
+        dt=0.05,
+        samples=100,
+    )
     st.save_model(str(run / "stability.json"), model, {"cell": 0})
     proc = cli("eval", "--run", str(run), "--eval-adviser", "1.3,50,0.1", "--eval-adviser", "1.3,0.1,0.1")
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -212,13 +250,16 @@ def test_eval_warns_about_unstable_advisers_and_changes_nothing(cli, trained_run
     assert "1.3,50,0.1" in proc.stdout.replace("PID(", "").replace(",T=0.1)", "")
 
 
-@pytest.mark.parametrize("args, message", [
-    (["tune", "--T", "-1"], "--T must be > 0"),
-    (["tune", "--kp", "3:1:0.5"], "stop >= start"),
-    (["tune", "--cell", "9"], "--cell must be in"),
-    (["stability", "--dims", "7"], "dims must be goal dimensions"),
-    (["stability", "--skip", "500"], "--skip must be in"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["tune", "--T", "-1"], "--T must be > 0"),
+        (["tune", "--kp", "3:1:0.5"], "stop >= start"),
+        (["tune", "--cell", "9"], "--cell must be in"),
+        (["stability", "--dims", "7"], "dims must be goal dimensions"),
+        (["stability", "--skip", "500"], "--skip must be in"),
+    ],
+)
 def test_bad_input_gives_a_clear_error(cli, trained_run, tmp_path, args, message):
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
@@ -241,8 +282,17 @@ def test_a_run_without_a_checkpoint_is_refused(cli, trained_run, tmp_path):
 def test_train_and_sweep_warning_hook(tmp_path, capsys):
     """train and sweep call this with --stability-model before they start; it only prints."""
     from aac_jax import cli
-    model = st.ErrorModel(a0=np.full(2, -0.5), a1=np.full(2, -1.0), B=np.eye(2), disturbance=np.zeros((1, 2)),
-                          r2=np.ones(2), residual_rms=np.zeros(2), dt=0.05, samples=100)
+
+    model = st.ErrorModel(
+        a0=np.full(2, -0.5),
+        a1=np.full(2, -1.0),
+        B=np.eye(2),
+        disturbance=np.zeros((1, 2)),
+        r2=np.ones(2),
+        residual_rms=np.zeros(2),
+        dt=0.05,
+        samples=100,
+    )
     path = st.save_model(str(tmp_path / "stability.json"), model, {"dims": [0, 1], "min_r2": 0.5})
     gains = [(1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1), (0.2, 5.0, 0.0, 0.1)]
     cli._warn_unstable(path, gains)

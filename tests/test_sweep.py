@@ -1,4 +1,5 @@
 """Sweeps: spec files, one program per env over every cell, outputs, RESULTS.md regenerated from files."""
+
 import json
 import os
 import shutil
@@ -23,16 +24,19 @@ def test_shipped_specs_load_and_name_every_cell(name, cells):
     assert relabel == {"none": 0.0, "future": pytest.approx(0.8)}
 
 
-@pytest.mark.parametrize("text, message", [
-    ('name = "x"\nseeds = [1]\n', "missing 'envs'"),
-    ('name = "x"\nenvs = ["cartpole"]\nseeds = [1]\n', "envs must be among"),
-    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1, 1]\n', "distinct"),
-    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\nher = ["final"]\n', "her must be among"),
-    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\nbogus = 1\n', "unknown keys bogus"),
-    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\n[train]\ntotal_steps = 1001\n', "multiple of eval_interval"),
-    ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\n[train]\ntotal_stepz = 1000\n', "total_stepz"),
-    ('name = "x"\nenvs = [\n', "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('name = "x"\nseeds = [1]\n', "missing 'envs'"),
+        ('name = "x"\nenvs = ["cartpole"]\nseeds = [1]\n', "envs must be among"),
+        ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1, 1]\n', "distinct"),
+        ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\nher = ["final"]\n', "her must be among"),
+        ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\nbogus = 1\n', "unknown keys bogus"),
+        ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\n[train]\ntotal_steps = 1001\n', "multiple of eval_interval"),
+        ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\n[train]\ntotal_stepz = 1000\n', "total_stepz"),
+        ('name = "x"\nenvs = [\n', "not valid TOML"),
+    ],
+)
 def test_bad_spec_is_refused_with_its_reason(tmp_path, text, message):
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -42,9 +46,17 @@ def test_bad_spec_is_refused_with_its_reason(tmp_path, text, message):
 
 def test_smoke_sweep_writes_everything(smoke_run):
     out, proc = smoke_run
-    for name in ("config.json", "RESULTS.md", "results.json", "curves.png", "pid_response.png", "fake_goals.png",
-                 "mass_spring_damper/metrics.json", "mass_spring_damper/eval_metrics.csv",
-                 "mass_spring_damper/checkpoint_meta.json"):
+    for name in (
+        "config.json",
+        "RESULTS.md",
+        "results.json",
+        "curves.png",
+        "pid_response.png",
+        "fake_goals.png",
+        "mass_spring_damper/metrics.json",
+        "mass_spring_damper/eval_metrics.csv",
+        "mass_spring_damper/checkpoint_meta.json",
+    ):
         assert (out / name).is_file(), name
     assert any((out / "mass_spring_damper" / "tensorboard").iterdir())
     assert (out / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -73,8 +85,10 @@ def test_results_regenerate_deterministically(smoke_run):
 
 def test_sweep_that_cannot_fit_is_refused_before_it_starts(tmp_path, cli):
     spec = tmp_path / "huge.toml"
-    spec.write_text('name = "huge"\nenvs = ["mass_spring_damper"]\nseeds = [1, 2, 3, 4, 5, 6, 7, 8]\n'
-                    '[train]\nbuffer_size = 2000000000\n')
+    spec.write_text(
+        'name = "huge"\nenvs = ["mass_spring_damper"]\nseeds = [1, 2, 3, 4, 5, 6, 7, 8]\n'
+        "[train]\nbuffer_size = 2000000000\n"
+    )
     out = tmp_path / "out"
     proc = cli("sweep", str(spec), "--out", str(out), timeout=300)
     assert proc.returncode == 2 and "split the seeds" in proc.stderr and "GiB" in proc.stderr
@@ -85,8 +99,18 @@ def test_eval_of_saved_weights_gives_the_sweeps_own_numbers(smoke_run, cli, tmp_
     """aac-jax eval restores every cell's checkpoint and re-evaluates: the sweep's final table comes back."""
     out, _ = smoke_run
     rows_file = tmp_path / "eval.json"
-    proc = cli("eval", "--run", str(out), "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1",
-               "--json", str(rows_file), timeout=300)
+    proc = cli(
+        "eval",
+        "--run",
+        str(out),
+        "--eval-adviser",
+        "1,0,0",
+        "--eval-adviser",
+        "1.3,0.1,0.1",
+        "--json",
+        str(rows_file),
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     again = {(r["runs"], r["eval_label"]): r["steady_state_error"]["mean"] for r in json.loads(rows_file.read_text())}
     table = json.loads((out / "results.json").read_text())["rows"]
@@ -126,8 +150,22 @@ def test_killed_sweep_resumes_to_identical_results(tmp_path, cli):
 
     out = tmp_path / "run"
     partial = tmp_path / ".run.partial"
-    running = subprocess.Popen([sys.executable, "-m", "aac_jax.cli", "sweep", spec, "--out", str(out), "--no-progress",
-                                "--checkpoint-every", "1"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    running = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "aac_jax.cli",
+            "sweep",
+            spec,
+            "--out",
+            str(out),
+            "--no-progress",
+            "--checkpoint-every",
+            "1",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.time() + 400
     while not glob.glob(str(partial / "mass_spring_damper" / "progress" / "chunk-*")):
         assert running.poll() is None, "the sweep ended before it could be killed"
@@ -168,6 +206,7 @@ def test_committed_paper_results_regenerate_byte_for_byte(tmp_path):
     """results/paper (the GPU run of experiments/paper.toml) holds its saved metrics: its
     RESULTS.md is what the report code makes of them, not an edited copy."""
     from aac_jax import sweep_report
+
     source = os.path.join(os.path.dirname(__file__), "..", "results", "paper")
     copy = tmp_path / "paper"
     shutil.copytree(source, copy)
@@ -177,4 +216,5 @@ def test_committed_paper_results_regenerate_byte_for_byte(tmp_path):
     with open(copy / "results.json") as f:
         claims = json.load(f)["claims"]
     assert {(c["env"], c["algorithm"]) for c in claims} == {
-        (e, a) for e in ("mass_spring_damper", "robot_arm", "quadcopter") for a in ("SAC", "SAC+HER")}
+        (e, a) for e in ("mass_spring_damper", "robot_arm", "quadcopter") for a in ("SAC", "SAC+HER")
+    }

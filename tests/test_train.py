@@ -1,4 +1,5 @@
 """The whole training program: it learns, seeds differ, it compiles once."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -10,6 +11,7 @@ from aac_jax.config import Hyperparameters
 
 def random_policy_metrics(env, horizon, window, key):
     """Mean steady-state error and return of uniform random actions on the env's evaluation episodes."""
+
     def episode(index, k):
         state = env.eval_reset(index)
 
@@ -28,8 +30,9 @@ def random_policy_metrics(env, horizon, window, key):
 def test_learning_beats_random_policy(small_program, small_run, small_config):
     metrics = small_run.metrics
     env = small_program.program.env
-    random_err, random_ret = random_policy_metrics(env, small_config.eval_horizon,
-                                                   small_config.steady_state_window, jax.random.PRNGKey(0))
+    random_err, random_ret = random_policy_metrics(
+        env, small_config.eval_horizon, small_config.steady_state_window, jax.random.PRNGKey(0)
+    )
     # every run, last evaluation, evaluated without an adviser
     trained_err = float(np.mean(np.asarray(metrics.eval.steady_state_error)[:, -1, 0]))
     trained_ret = float(np.mean(np.asarray(metrics.eval.episode_return)[:, -1, 0]))
@@ -127,21 +130,25 @@ def test_chunks_equal_the_whole_program(isolated):
     isolated(WHOLE_VS_CHUNKS, "equal")
 
 
-@pytest.mark.parametrize("changes, message", [
-    (dict(her="sometimes"), "HER strategy"),
-    (dict(activation="gelu"), "activation"),
-    (dict(critic_loss="l3"), "critic loss"),
-    (dict(total_steps=1500, eval_interval=1000), "multiple"),
-    (dict(batch_size=0), "batch_size"),
-    (dict(env="cartpole"), "valid envs"),
-    (dict(buffer_size=500), "buffer_size"),
-    (dict(hyper=Hyperparameters(train_adviser=(1.0, float("nan"), 0.0))), "finite"),
-    (dict(hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, -0.1),))), "T must be > 0"),
-    (dict(hyper=Hyperparameters(eval_advisers=())), "evaluation adviser"),
-    (dict(hyper=Hyperparameters(gamma=1.5)), "gamma"),
-])
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        (dict(her="sometimes"), "HER strategy"),
+        (dict(activation="gelu"), "activation"),
+        (dict(critic_loss="l3"), "critic loss"),
+        (dict(total_steps=1500, eval_interval=1000), "multiple"),
+        (dict(batch_size=0), "batch_size"),
+        (dict(env="cartpole"), "valid envs"),
+        (dict(buffer_size=500), "buffer_size"),
+        (dict(hyper=Hyperparameters(train_adviser=(1.0, float("nan"), 0.0))), "finite"),
+        (dict(hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, -0.1),))), "T must be > 0"),
+        (dict(hyper=Hyperparameters(eval_advisers=())), "evaluation adviser"),
+        (dict(hyper=Hyperparameters(gamma=1.5)), "gamma"),
+    ],
+)
 def test_bad_config_is_rejected(changes, message):
     import dataclasses
+
     with pytest.raises(ValueError, match=message):
         make_train(dataclasses.replace(TrainConfig(), **changes))
 
@@ -150,9 +157,17 @@ def test_shared_actor_pass_is_the_same_update():
     """The update with one actor pass over [s'; s] equals the one with a pass each (same maths)."""
     import dataclasses
 
-    base = TrainConfig(total_steps=400, eval_interval=200, eval_horizon=20, steady_state_window=10,
-                       learning_starts=100, buffer_size=2000, hidden_sizes=(16, 16), batch_size=16,
-                       env_overrides=(("max_steps", 150),))
+    base = TrainConfig(
+        total_steps=400,
+        eval_interval=200,
+        eval_horizon=20,
+        steady_state_window=10,
+        learning_starts=100,
+        buffer_size=2000,
+        hidden_sizes=(16, 16),
+        batch_size=16,
+        env_overrides=(("max_steps", 150),),
+    )
     states = []
     for shared in (False, True):
         program = make_train(dataclasses.replace(base, shared_actor_pass=shared))
@@ -161,5 +176,7 @@ def test_shared_actor_pass_is_the_same_update():
     before = jax.jit(program.init)(jax.random.PRNGKey(0)).sac
     for got, want, start in zip(jax.tree.leaves(states[1]), jax.tree.leaves(states[0]), jax.tree.leaves(before)):
         np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-5, atol=1e-6)
-    assert any(not np.allclose(a, b) for a, b in zip(jax.tree.leaves(states[1].actor_params),
-                                                       jax.tree.leaves(before.actor_params)))
+    assert any(
+        not np.allclose(a, b)
+        for a, b in zip(jax.tree.leaves(states[1].actor_params), jax.tree.leaves(before.actor_params))
+    )

@@ -22,6 +22,7 @@ Safety, as the exit codes say:
 A NaN in the policy's output sends a hold setpoint for that tick; an output outside [-1, 1]
 is clipped; both are counted. Malformed and unexpected messages are counted and dropped.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -36,7 +37,7 @@ import numpy as np
 from . import frames
 from . import link as link_lib
 from . import policy as policy_lib
-from .flight_log import NAN3, NAN4, FlightLog
+from .flight_log import FlightLog
 from .link import mavlink
 
 SYSTEM_ID, COMPONENT_ID = 255, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
@@ -88,8 +89,15 @@ class FlyOptions:
 
 
 class Bridge:
-    def __init__(self, conn, counters: link_lib.Counters, options: FlyOptions, env,
-                 flight_policy: Optional[policy_lib.FlightPolicy], log: FlightLog):
+    def __init__(
+        self,
+        conn,
+        counters: link_lib.Counters,
+        options: FlyOptions,
+        env,
+        flight_policy: Optional[policy_lib.FlightPolicy],
+        log: FlightLog,
+    ):
         self.conn, self.counters, self.options, self.env = conn, counters, options, env
         self.policy, self.log = flight_policy, log
         self.goal_sim = frames.ned_to_sim(options.goal_ned).astype(np.float32)
@@ -115,8 +123,11 @@ class Bridge:
 
     def event(self, kind: str, **fields) -> None:
         self.events.append({"t": round(self.now(), 3), "event": kind, **fields})
-        print(f"fly [{self.now():7.2f} s] {kind}" + "".join(f" {k}={v}" for k, v in fields.items()),
-              file=sys.stderr, flush=True)
+        print(
+            f"fly [{self.now():7.2f} s] {kind}" + "".join(f" {k}={v}" for k, v in fields.items()),
+            file=sys.stderr,
+            flush=True,
+        )
 
     def poll(self) -> None:
         for msg in link_lib.receive(self.conn, self.counters):
@@ -180,8 +191,9 @@ class Bridge:
 
     def check_link(self) -> None:
         if self.heartbeat_at is not None and self.now() - self.heartbeat_at > self.options.link_timeout:
-            raise FlightError(EXIT_LINK, f"link lost: no heartbeat from the vehicle for "
-                                         f"{self.now() - self.heartbeat_at:.1f} s")
+            raise FlightError(
+                EXIT_LINK, f"link lost: no heartbeat from the vehicle for {self.now() - self.heartbeat_at:.1f} s"
+            )
 
     def wait(self, seconds: float) -> None:
         time.sleep(max(0.0, seconds) / self.options.speed)
@@ -194,23 +206,48 @@ class Bridge:
             return None, False
         att, pos, imu = (self.latest[k][1] for k in needed)
         fresh = all(self.now() - self.latest[k][0] <= self.options.stale_limit for k in needed)
-        t = frames.Telemetry(position_ned=np.array([pos.x, pos.y, pos.z]), velocity_ned=np.array([pos.vx, pos.vy, pos.vz]),
-                             euler_ned=np.array([att.roll, att.pitch, att.yaw]),
-                             gyro_frd=np.array([imu.xgyro, imu.ygyro, imu.zgyro]),
-                             accel_frd=np.array([imu.xacc, imu.yacc, imu.zacc]))
+        t = frames.Telemetry(
+            position_ned=np.array([pos.x, pos.y, pos.z]),
+            velocity_ned=np.array([pos.vx, pos.vy, pos.vz]),
+            euler_ned=np.array([att.roll, att.pitch, att.yaw]),
+            gyro_frd=np.array([imu.xgyro, imu.ygyro, imu.zgyro]),
+            accel_frd=np.array([imu.xacc, imu.yacc, imu.zacc]),
+        )
         return t, fresh
 
     # ---- setpoints --------------------------------------------------------------------------
     def send_attitude(self, target: policy_lib.AttitudeTarget) -> None:
         ms = int(self.now() * 1e3) & 0xFFFFFFFF
-        self.conn.mav.set_attitude_target_send(ms, self.vehicle[0], self.vehicle[1], link_lib.ATTITUDE_TYPE_MASK,
-                                               [float(x) for x in target.q], 0.0, 0.0, 0.0, target.thrust)
+        self.conn.mav.set_attitude_target_send(
+            ms,
+            self.vehicle[0],
+            self.vehicle[1],
+            link_lib.ATTITUDE_TYPE_MASK,
+            [float(x) for x in target.q],
+            0.0,
+            0.0,
+            0.0,
+            target.thrust,
+        )
 
     def send_velocity(self, v_ned) -> None:
         ms = int(self.now() * 1e3) & 0xFFFFFFFF
-        self.conn.mav.set_position_target_local_ned_send(ms, self.vehicle[0], self.vehicle[1], mavlink.MAV_FRAME_LOCAL_NED,
-                                                         link_lib.VELOCITY_TYPE_MASK, 0, 0, 0, *[float(v) for v in v_ned],
-                                                         0, 0, 0, 0, 0)
+        self.conn.mav.set_position_target_local_ned_send(
+            ms,
+            self.vehicle[0],
+            self.vehicle[1],
+            mavlink.MAV_FRAME_LOCAL_NED,
+            link_lib.VELOCITY_TYPE_MASK,
+            0,
+            0,
+            0,
+            *[float(v) for v in v_ned],
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
 
     def hold(self) -> dict:
         if self.options.mode == "velocity":
@@ -227,11 +264,15 @@ class Bridge:
         if self.options.mode == "velocity":
             self.send_velocity(self.options.goal_ned)
             return dict(zip(("v_sp_ned_x", "v_sp_ned_y", "v_sp_ned_z"), map(float, self.options.goal_ned)))
-        observation, achieved = frames.observation_from_telemetry(telemetry, self.env.constants.true_accelerometer,
-                                                                  self.env.config.gravity)
+        observation, achieved = frames.observation_from_telemetry(
+            telemetry, self.env.constants.true_accelerometer, self.env.config.gravity
+        )
         action, synthetic, self.memory = self.policy.act(self.memory, observation, achieved, self.goal_sim)
-        row = {**_vector("obs_", range(12), observation), **_vector("synthetic_", "xyz", synthetic),
-               **_vector("integral_", "xyz", np.asarray(self.memory.integral))}
+        row = {
+            **_vector("obs_", range(12), observation),
+            **_vector("synthetic_", "xyz", synthetic),
+            **_vector("integral_", "xyz", np.asarray(self.memory.integral)),
+        }
         if not np.all(np.isfinite(action)):
             self.counts["hold_nan"] += 1
             return {**row, **self.hold(), "hold": 1}
@@ -240,8 +281,12 @@ class Bridge:
             row["clipped"] = 1
         action = np.clip(action, -1.0, 1.0)
         setpoint = policy_lib.setpoint_of_action(action, self.env.config)
-        body_vz = float((frames.rotation_from_euler(*frames.euler_ned_to_sim(*telemetry.euler_ned)).T
-                         @ frames.ned_to_sim(telemetry.velocity_ned))[2])
+        body_vz = float(
+            (
+                frames.rotation_from_euler(*frames.euler_ned_to_sim(*telemetry.euler_ned)).T
+                @ frames.ned_to_sim(telemetry.velocity_ned)
+            )[2]
+        )
         target = policy_lib.attitude_target(setpoint, body_vz, self.env, self.options.hover_thrust)
         self.send_attitude(target)
         return {**row, **_vector("action_", range(4), action), **_target_row(target)}
@@ -252,8 +297,11 @@ class Bridge:
         deadline = self.now() + o.heartbeat_timeout
         while self.heartbeat_at is None:
             if self.now() > deadline:
-                raise FlightError(EXIT_LINK, f"no heartbeat from a vehicle within {o.heartbeat_timeout:g} s; "
-                                             "is it running, and is --connect right?")
+                raise FlightError(
+                    EXIT_LINK,
+                    f"no heartbeat from a vehicle within {o.heartbeat_timeout:g} s; "
+                    "is it running, and is --connect right?",
+                )
             self.poll()
             self.wait(0.02)
         interval = 1e6 / o.telemetry_rate
@@ -262,7 +310,9 @@ class Bridge:
         while self.telemetry()[0] is None:
             if self.now() > deadline:
                 missing = [k for k in ("ATTITUDE", "LOCAL_POSITION_NED", "HIGHRES_IMU") if k not in self.latest]
-                raise FlightError(EXIT_LINK, f"no {', '.join(missing)} from the vehicle within {o.heartbeat_timeout:g} s")
+                raise FlightError(
+                    EXIT_LINK, f"no {', '.join(missing)} from the vehicle within {o.heartbeat_timeout:g} s"
+                )
             self.begin_tick()
             self.wait(0.02)
 
@@ -288,8 +338,11 @@ class Bridge:
                     self.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, o.takeoff)
                 last_request = now
             if now - start > 10.0 + 2.0 * o.takeoff:
-                raise FlightError(EXIT_REFUSED, f"the vehicle did not take off to {o.takeoff:g} m "
-                                                f"(mode {link_lib.mode_name(*self.mode)}, altitude {altitude:.2f} m)")
+                raise FlightError(
+                    EXIT_REFUSED,
+                    f"the vehicle did not take off to {o.takeoff:g} m "
+                    f"(mode {link_lib.mode_name(*self.mode)}, altitude {altitude:.2f} m)",
+                )
             self.wait(0.05)
 
     def fly(self) -> int:
@@ -318,16 +371,22 @@ class Bridge:
                 elif now - last_request > 0.5:
                     if not offboard:
                         self.requested[mavlink.MAV_CMD_DO_SET_MODE] = (link_lib.MAIN_OFFBOARD, 0)
-                        self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                     link_lib.MAIN_OFFBOARD)
+                        self.command(
+                            mavlink.MAV_CMD_DO_SET_MODE,
+                            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                            link_lib.MAIN_OFFBOARD,
+                        )
                     else:
                         self.requested[mavlink.MAV_CMD_COMPONENT_ARM_DISARM] = True
                         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
                     last_request = now
                 if now - phase_start > 5.0:
-                    raise FlightError(EXIT_REFUSED, f"the vehicle did not enter OFFBOARD and arm within 5 s "
-                                                    f"(mode {link_lib.mode_name(*self.mode)}, armed {self.armed}; "
-                                                    f"acks {self.acks[-4:]})")
+                    raise FlightError(
+                        EXIT_REFUSED,
+                        f"the vehicle did not enter OFFBOARD and arm within 5 s "
+                        f"(mode {link_lib.mode_name(*self.mode)}, armed {self.armed}; "
+                        f"acks {self.acks[-4:]})",
+                    )
             if self.stopping and phase != "flight":
                 self.event("flight_end", why=self.stopping, phase=phase)
                 return self.land() if self.armed else EXIT_OK
@@ -340,8 +399,9 @@ class Bridge:
                     if now - stale_since > o.hold_limit:
                         self.event("telemetry_stale", seconds=round(now - stale_since, 2))
                         self.land()
-                        raise FlightError(EXIT_STALE, f"telemetry stale for {now - stale_since:.1f} s: held, "
-                                                      "then asked to land")
+                        raise FlightError(
+                            EXIT_STALE, f"telemetry stale for {now - stale_since:.1f} s: held, then asked to land"
+                        )
                 else:
                     stale_since = None
                 if self.stopping or (o.duration is not None and now - phase_start >= o.duration):
@@ -372,17 +432,26 @@ class Bridge:
                     self.command(mavlink.MAV_CMD_NAV_LAND)
                 last_request = now
             if now - start > o.land_timeout:
-                raise FlightError(EXIT_NOT_LANDED, f"the vehicle did not report landed within {o.land_timeout:g} s; "
-                                                   "it is left in AUTO.LAND")
+                raise FlightError(
+                    EXIT_NOT_LANDED,
+                    f"the vehicle did not report landed within {o.land_timeout:g} s; it is left in AUTO.LAND",
+                )
             telemetry, fresh = self.telemetry()
             self.log_tick("landing", telemetry, fresh, {})
             self.wait(0.05)
 
     def log_tick(self, phase, telemetry, fresh, row) -> None:
-        fields = {"t": round(self.now(), 4), "phase": phase, "mode": link_lib.mode_name(*self.mode),
-                  "armed": int(self.armed), "fresh": int(bool(fresh)), "hold": row.pop("hold", 0),
-                  "clipped": row.pop("clipped", 0),
-                  **_vector("goal_", "xyz", self.goal_sim), **row}
+        fields = {
+            "t": round(self.now(), 4),
+            "phase": phase,
+            "mode": link_lib.mode_name(*self.mode),
+            "armed": int(self.armed),
+            "fresh": int(bool(fresh)),
+            "hold": row.pop("hold", 0),
+            "clipped": row.pop("clipped", 0),
+            **_vector("goal_", "xyz", self.goal_sim),
+            **row,
+        }
         if telemetry is not None:
             fields.update(_vector("v_ned_", "xyz", telemetry.velocity_ned))
             fields.update(_vector("euler_ned_", ("roll", "pitch", "yaw"), telemetry.euler_ned))
@@ -393,20 +462,33 @@ class Bridge:
 
     def summary(self, exit_code: int, message: str = "") -> dict:
         from .flight_log import column
+
         rows = [r for r in self.log.rows if r[1] == "flight"]
         t = column(rows, "t") if rows else np.zeros(0)
         v = np.stack([column(rows, f"achieved_{a}") for a in "xyz"], axis=-1) if rows else np.zeros((0, 3))
         flight_s = float(t[-1] - t[0]) if rows else 0.0
         sse = policy_lib.steady_state_error(t, v, self.goal_sim, self.options.steady_window) if rows else math.nan
-        return {"exit_code": exit_code, "message": message, "mode": self.options.mode,
-                "goal_ned": list(map(float, self.options.goal_ned)), "goal_sim": self.goal_sim.tolist(),
-                "adviser": None if self.policy is None or self.policy.adviser is None
-                else list(self.policy.adviser.as_tuple()),
-                "policy": None if self.policy is None else self.policy.label,
-                "flight_seconds": round(flight_s, 3), "steady_state_window_s": self.options.steady_window,
-                "steady_state_error": sse, "final_velocity_sim": v[-1].tolist() if len(v) else None,
-                "counts": self.counts, "messages": self.counters.as_dict(), "acks": self.acks,
-                "vehicle_texts": self.texts, "events": self.events, "options": dataclasses.asdict(self.options)}
+        return {
+            "exit_code": exit_code,
+            "message": message,
+            "mode": self.options.mode,
+            "goal_ned": list(map(float, self.options.goal_ned)),
+            "goal_sim": self.goal_sim.tolist(),
+            "adviser": None
+            if self.policy is None or self.policy.adviser is None
+            else list(self.policy.adviser.as_tuple()),
+            "policy": None if self.policy is None else self.policy.label,
+            "flight_seconds": round(flight_s, 3),
+            "steady_state_window_s": self.options.steady_window,
+            "steady_state_error": sse,
+            "final_velocity_sim": v[-1].tolist() if len(v) else None,
+            "counts": self.counts,
+            "messages": self.counters.as_dict(),
+            "acks": self.acks,
+            "vehicle_texts": self.texts,
+            "events": self.events,
+            "options": dataclasses.asdict(self.options),
+        }
 
 
 def _finite_fields(msg) -> bool:
@@ -425,8 +507,9 @@ def _target_row(target: policy_lib.AttitudeTarget) -> dict:
     return {**_vector("q_", "wxyz", target.q), "thrust": float(target.thrust)}
 
 
-def fly(connect: str, options: FlyOptions, env, flight_policy, out_dir: str,
-        signing_key: Optional[bytes] = None) -> tuple[int, dict]:
+def fly(
+    connect: str, options: FlyOptions, env, flight_policy, out_dir: str, signing_key: Optional[bytes] = None
+) -> tuple[int, dict]:
     """Fly; returns (exit code, summary). The log is in ``out_dir`` whatever happens."""
     counters = link_lib.Counters()
     log = FlightLog(out_dir)

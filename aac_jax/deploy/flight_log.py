@@ -1,5 +1,6 @@
 """The flight log: one CSV row per bridge tick, written as it flies (a crash keeps what was
 flown), a JSON summary at the end, and a plot."""
+
 from __future__ import annotations
 
 import csv
@@ -11,12 +12,22 @@ import numpy as np
 
 from .frames import FLIP
 
-COLUMNS = (["t", "phase", "mode", "armed", "fresh", "hold", "clipped"]
-           + [f"v_ned_{a}" for a in "xyz"] + [f"euler_ned_{a}" for a in ("roll", "pitch", "yaw")]
-           + [f"gyro_frd_{a}" for a in "xyz"] + [f"accel_frd_{a}" for a in "xyz"]
-           + [f"obs_{i}" for i in range(12)] + [f"achieved_{a}" for a in "xyz"] + [f"goal_{a}" for a in "xyz"]
-           + [f"synthetic_{a}" for a in "xyz"] + [f"integral_{a}" for a in "xyz"] + [f"action_{i}" for i in range(4)]
-           + [f"q_{a}" for a in "wxyz"] + ["thrust"] + [f"v_sp_ned_{a}" for a in "xyz"])
+COLUMNS = (
+    ["t", "phase", "mode", "armed", "fresh", "hold", "clipped"]
+    + [f"v_ned_{a}" for a in "xyz"]
+    + [f"euler_ned_{a}" for a in ("roll", "pitch", "yaw")]
+    + [f"gyro_frd_{a}" for a in "xyz"]
+    + [f"accel_frd_{a}" for a in "xyz"]
+    + [f"obs_{i}" for i in range(12)]
+    + [f"achieved_{a}" for a in "xyz"]
+    + [f"goal_{a}" for a in "xyz"]
+    + [f"synthetic_{a}" for a in "xyz"]
+    + [f"integral_{a}" for a in "xyz"]
+    + [f"action_{i}" for i in range(4)]
+    + [f"q_{a}" for a in "wxyz"]
+    + ["thrust"]
+    + [f"v_sp_ned_{a}" for a in "xyz"]
+)
 NAN3, NAN4 = [math.nan] * 3, [math.nan] * 4
 
 
@@ -57,6 +68,7 @@ def column(rows, name) -> np.ndarray:
 
 def plot(out_dir: str, rows, summary: dict) -> None:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -84,8 +96,11 @@ def plot(out_dir: str, rows, summary: dict) -> None:
         if flight.size:
             ax.axvspan(flight[0], flight[-1], color="0.92", zorder=0)
     sse = summary.get("steady_state_error")
-    fig.suptitle(f"{summary.get('mode', '')} flight, adviser {summary.get('adviser')}; steady-state |v - g| "
-                 f"{sse:.3g} m/s" if isinstance(sse, float) else "flight")
+    fig.suptitle(
+        f"{summary.get('mode', '')} flight, adviser {summary.get('adviser')}; steady-state |v - g| {sse:.3g} m/s"
+        if isinstance(sse, float)
+        else "flight"
+    )
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "flight.png"), dpi=110)
     plt.close(fig)

@@ -16,6 +16,7 @@ y west, z up (NWU), so that one sign flip ``D = diag(1, -1, -1)`` maps NED to th
 Everything here is NumPy on single samples: the bridge and the vehicle call it once per
 message, where a jitted call would cost more than it saves.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -37,17 +38,24 @@ sim_to_ned = ned_to_sim  # D is its own inverse; the second name says which way 
 def rotation_from_euler(roll, pitch, yaw) -> np.ndarray:
     """Body-to-world rotation of ZYX Euler angles (yaw, then pitch, then roll)."""
     cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def euler_from_rotation(rotation) -> tuple[float, float, float]:
     """(roll, pitch, yaw) of a body-to-world rotation (the inverse of rotation_from_euler,
     and the formula the quadcopter env's ``attitude`` uses)."""
     r = np.asarray(rotation)
-    return (float(np.arctan2(r[2, 1], r[2, 2])), float(np.arctan2(-r[2, 0], np.hypot(r[2, 1], r[2, 2]))),
-            float(np.arctan2(r[1, 0], r[0, 0])))
+    return (
+        float(np.arctan2(r[2, 1], r[2, 2])),
+        float(np.arctan2(-r[2, 0], np.hypot(r[2, 1], r[2, 2]))),
+        float(np.arctan2(r[1, 0], r[0, 0])),
+    )
 
 
 def quaternion_from_euler(roll, pitch, yaw) -> np.ndarray:
@@ -56,16 +64,26 @@ def quaternion_from_euler(roll, pitch, yaw) -> np.ndarray:
     cr, sr = np.cos(roll / 2), np.sin(roll / 2)
     cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
     cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
-    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
 
 
 def rotation_from_quaternion(q) -> np.ndarray:
     """Body-to-world rotation of a (w, x, y, z) quaternion (normalised first)."""
     w, x, y, z = np.asarray(q, np.float64) / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def euler_ned_to_sim(roll, pitch, yaw) -> tuple[float, float, float]:
@@ -97,9 +115,13 @@ def telemetry_from_sim(qpos, qvel, specific_force) -> Telemetry:
     body-to-world), ``qvel`` (world velocity, body rates) and the body specific force (FLU)."""
     qpos, qvel = np.asarray(qpos, np.float64), np.asarray(qvel, np.float64)
     roll, pitch, yaw = euler_from_rotation(rotation_from_quaternion(qpos[3:7]))
-    return Telemetry(position_ned=sim_to_ned(qpos[:3]), velocity_ned=sim_to_ned(qvel[:3]),
-                     euler_ned=np.array(euler_sim_to_ned(roll, pitch, yaw)), gyro_frd=sim_to_ned(qvel[3:6]),
-                     accel_frd=sim_to_ned(specific_force))
+    return Telemetry(
+        position_ned=sim_to_ned(qpos[:3]),
+        velocity_ned=sim_to_ned(qvel[:3]),
+        euler_ned=np.array(euler_sim_to_ned(roll, pitch, yaw)),
+        gyro_frd=sim_to_ned(qvel[3:6]),
+        accel_frd=sim_to_ned(specific_force),
+    )
 
 
 def observation_from_telemetry(telemetry: Telemetry, true_accelerometer: bool, gravity: float = 9.8):

@@ -4,6 +4,7 @@ PX4's mode numbers, and a receive loop that never lets a bad packet through or c
 MAVLink 2 is required (signing is a MAVLink 2 feature): ``MAVLINK20`` is set before
 pymavlink is imported, which is how pymavlink chooses its protocol version.
 """
+
 from __future__ import annotations
 
 import os
@@ -18,9 +19,16 @@ mavlink = mavutil.mavlink
 # PX4's custom main modes (px4_custom_mode.h) and the AUTO sub-modes used here.
 MAIN_MANUAL, MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO, MAIN_ACRO, MAIN_OFFBOARD = 1, 2, 3, 4, 5, 6
 SUB_AUTO_TAKEOFF, SUB_AUTO_LOITER, SUB_AUTO_LAND = 2, 3, 6
-MODE_NAMES = {(MAIN_MANUAL, 0): "MANUAL", (MAIN_ALTCTL, 0): "ALTCTL", (MAIN_POSCTL, 0): "POSCTL",
-              (MAIN_AUTO, SUB_AUTO_TAKEOFF): "AUTO.TAKEOFF", (MAIN_AUTO, SUB_AUTO_LOITER): "AUTO.LOITER", (MAIN_AUTO, SUB_AUTO_LAND): "AUTO.LAND",
-              (MAIN_ACRO, 0): "ACRO", (MAIN_OFFBOARD, 0): "OFFBOARD"}
+MODE_NAMES = {
+    (MAIN_MANUAL, 0): "MANUAL",
+    (MAIN_ALTCTL, 0): "ALTCTL",
+    (MAIN_POSCTL, 0): "POSCTL",
+    (MAIN_AUTO, SUB_AUTO_TAKEOFF): "AUTO.TAKEOFF",
+    (MAIN_AUTO, SUB_AUTO_LOITER): "AUTO.LOITER",
+    (MAIN_AUTO, SUB_AUTO_LAND): "AUTO.LAND",
+    (MAIN_ACRO, 0): "ACRO",
+    (MAIN_OFFBOARD, 0): "OFFBOARD",
+}
 
 VELOCITY_TYPE_MASK = 3527
 """SET_POSITION_TARGET_LOCAL_NED: velocity only, yaw and yaw rate ignored."""
@@ -85,22 +93,29 @@ class Counters:
         self.by_reason[key] = self.by_reason.get(key, 0) + 1
 
     def as_dict(self) -> dict:
-        return {"malformed": self.malformed, "rejected_unsigned": self.rejected_unsigned, "ignored": self.ignored,
-                "handled": self.handled, "by_reason": dict(self.by_reason)}
+        return {
+            "malformed": self.malformed,
+            "rejected_unsigned": self.rejected_unsigned,
+            "ignored": self.ignored,
+            "handled": self.handled,
+            "by_reason": dict(self.by_reason),
+        }
 
 
-def connect(url: str, source_system: int, source_component: int, signing_key: Optional[bytes],
-            counters: Counters):
+def connect(url: str, source_system: int, source_component: int, signing_key: Optional[bytes], counters: Counters):
     """A pymavlink connection; with a key, every message it sends is signed and every
     unsigned or wrongly signed message it receives is refused (and counted)."""
     try:
-        conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=source_component,
-                                          autoreconnect=True)
+        conn = mavutil.mavlink_connection(
+            url, source_system=source_system, source_component=source_component, autoreconnect=True
+        )
     except Exception as err:  # pymavlink raises bare Exceptions and OSErrors for a bad address
         raise ValueError(f"cannot open MAVLink connection {url!r}: {err}") from None
     if signing_key is not None:
+
         def refuse_unsigned(_mav, _msg_id):
             return False
+
         conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=refuse_unsigned)
     return conn
 

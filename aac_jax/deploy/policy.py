@@ -14,6 +14,7 @@ clipped to [0, 1]. The default ``hover_thrust`` is ``V_hover / V_max`` (1/3 for 
 (``V = thrust * V_max``). On a real airframe, set ``hover_thrust`` to its measured hover
 thrust (PX4's MPC_THR_HOVER).
 """
+
 from __future__ import annotations
 
 import math
@@ -55,8 +56,9 @@ class AttitudeTarget(NamedTuple):
 def setpoint_of_action(action, config) -> Setpoint:
     """The env's mapping of an action in [-1, 1]^4 to (vz, pitch, roll, yaw) setpoints."""
     a = np.clip(np.asarray(action, np.float64), -1.0, 1.0)
-    return Setpoint(config.vz_limit * a[0], config.angle_limit * a[1], config.angle_limit * a[2],
-                    config.angle_limit * a[3])
+    return Setpoint(
+        config.vz_limit * a[0], config.angle_limit * a[1], config.angle_limit * a[2], config.angle_limit * a[3]
+    )
 
 
 def attitude_target(setpoint: Setpoint, body_vz: float, env, hover_thrust: Optional[float] = None) -> AttitudeTarget:
@@ -104,8 +106,12 @@ class FlightPolicy:
 
     def act(self, memory, observation, achieved, goal):
         """``(action, synthetic error, new memory)`` for one control tick (NumPy in, arrays out)."""
-        action, synthetic, memory = self._act(memory, jnp.asarray(observation, jnp.float32),
-                                              jnp.asarray(achieved, jnp.float32), jnp.asarray(goal, jnp.float32))
+        action, synthetic, memory = self._act(
+            memory,
+            jnp.asarray(observation, jnp.float32),
+            jnp.asarray(achieved, jnp.float32),
+            jnp.asarray(goal, jnp.float32),
+        )
         return np.asarray(action), np.asarray(synthetic), memory
 
     def simulate(self, goal_sim, seconds: float):
@@ -117,8 +123,14 @@ class FlightPolicy:
         def rollout(goal):
             state = env.start_episode(env.physics_at_rest(), goal, adviser)
 
-            _, velocities = eval_lib.run_steps(env, eval_lib.deterministic_policy(networks, params), adviser, state,
-                                               lambda state, _, nxt: nxt.obs.achieved_goal, length=steps)
+            _, velocities = eval_lib.run_steps(
+                env,
+                eval_lib.deterministic_policy(networks, params),
+                adviser,
+                state,
+                lambda state, _, nxt: nxt.obs.achieved_goal,
+                length=steps,
+            )
             return velocities
 
         return np.asarray(jax.jit(rollout)(jnp.asarray(goal_sim, jnp.float32)))

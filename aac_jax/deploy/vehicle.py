@@ -31,6 +31,7 @@ the yaw-rate loop and serves attitude setpoints only). Under attitude setpoints 
 hold the policy was trained with); the vehicle's own loops update at every physics chunk, as
 PX4's fast attitude control does. The rigid body steps at the env's 1 ms in chunks of ``physics_period``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -51,13 +52,21 @@ from . import link as link_lib
 from .link import mavlink
 
 SYSTEM_ID, COMPONENT_ID = 1, 1
-STREAMS = {"HEARTBEAT": 1.0, "ATTITUDE": 100.0, "LOCAL_POSITION_NED": 30.0, "HIGHRES_IMU": 50.0,
-           "EXTENDED_SYS_STATE": 5.0}
+STREAMS = {
+    "HEARTBEAT": 1.0,
+    "ATTITUDE": 100.0,
+    "LOCAL_POSITION_NED": 30.0,
+    "HIGHRES_IMU": 50.0,
+    "EXTENDED_SYS_STATE": 5.0,
+}
 """PX4's default rates (Hz) on an onboard link."""
-MESSAGE_IDS = {"HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT, "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
-               "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-               "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
-               "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE}
+MESSAGE_IDS = {
+    "HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+    "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
+    "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+    "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,8 +100,7 @@ class VehicleConfig:
 class SimVehicle:
     """The vehicle's state machine and physics; ``run`` is its real-time loop."""
 
-    def __init__(self, env, conn, counters: link_lib.Counters, config: VehicleConfig = VehicleConfig(),
-                 events=None):
+    def __init__(self, env, conn, counters: link_lib.Counters, config: VehicleConfig = VehicleConfig(), events=None):
         self.env, self.conn, self.counters, self.config = env, conn, counters, config
         self.events = events
         self.inner_period = config.inner_period or env.dt
@@ -134,8 +142,12 @@ class SimVehicle:
 
     def set_mode(self, main: int, sub: int = 0, why: str = "") -> None:
         if (main, sub) != (self.main_mode, self.sub_mode):
-            self.event("mode", mode=link_lib.mode_name(main, sub), was=link_lib.mode_name(self.main_mode, self.sub_mode),
-                       why=why)
+            self.event(
+                "mode",
+                mode=link_lib.mode_name(main, sub),
+                was=link_lib.mode_name(self.main_mode, self.sub_mode),
+                why=why,
+            )
             self.velocity_integral[:] = 0.0
             self.yaw_hold = None
         self.main_mode, self.sub_mode = main, sub
@@ -149,8 +161,11 @@ class SimVehicle:
     def stream_ready(self) -> bool:
         """Setpoints for longer than offboard_min_stream, no gap of offboard_max_gap or more."""
         c = self.config
-        return (self.stream_start is not None and self.time - self.last_setpoint < c.offboard_max_gap
-                and self.time - self.stream_start > c.offboard_min_stream)
+        return (
+            self.stream_start is not None
+            and self.time - self.last_setpoint < c.offboard_max_gap
+            and self.time - self.stream_start > c.offboard_min_stream
+        )
 
     # ---- messages ----------------------------------------------------------------------
     def handle(self, msg) -> None:
@@ -209,10 +224,13 @@ class SimVehicle:
             main, sub = int(params[1]), int(params[2])
             if main == link_lib.MAIN_OFFBOARD:
                 if not self.stream_ready():
-                    self.event("offboard_rejected", stream_s=None if self.stream_start is None
-                               else round(self.time - self.stream_start, 3))
-                    self.status_text("Offboard rejected: no setpoint stream >2 Hz for >1 s",
-                                     mavlink.MAV_SEVERITY_WARNING)
+                    self.event(
+                        "offboard_rejected",
+                        stream_s=None if self.stream_start is None else round(self.time - self.stream_start, 3),
+                    )
+                    self.status_text(
+                        "Offboard rejected: no setpoint stream >2 Hz for >1 s", mavlink.MAV_SEVERITY_WARNING
+                    )
                     return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
                 self.set_mode(main, 0, "command")
                 return mavlink.MAV_RESULT_ACCEPTED
@@ -282,8 +300,12 @@ class SimVehicle:
         return (roll, pitch, self.yaw_hold), volts
 
     def attitude_setpoint_active(self) -> bool:
-        return (self.armed and self.main_mode == link_lib.MAIN_OFFBOARD and self.setpoint is not None
-                and self.setpoint[0] == "attitude")
+        return (
+            self.armed
+            and self.main_mode == link_lib.MAIN_OFFBOARD
+            and self.setpoint is not None
+            and self.setpoint[0] == "attitude"
+        )
 
     def update_inner(self) -> None:
         if not self.armed:
@@ -310,8 +332,9 @@ class SimVehicle:
             (roll, pitch, yaw), collective = self.velocity_loop(np.zeros(3))
         # the policy's setpoints meet the inner loop it was trained with; the vehicle's own
         # velocity loop (velocity setpoints, landing, hold) flies with the standard X mixer
-        self.volts = np.asarray(self._inner(self.phys, pitch, roll, yaw, collective,
-                                            standard_mixer=not attitude_setpoint))
+        self.volts = np.asarray(
+            self._inner(self.phys, pitch, roll, yaw, collective, standard_mixer=not attitude_setpoint)
+        )
 
     def step_physics(self) -> None:
         phys = self._advance(self.phys, jnp.asarray(self.volts))
@@ -324,8 +347,9 @@ class SimVehicle:
             descending = qvel[2] <= 0.0
             if descending:
                 qvel = np.zeros(6)
-            phys = phys.replace(data=phys.data.replace(qpos=jnp.asarray(qpos, jnp.float32),
-                                                       qvel=jnp.asarray(qvel, jnp.float32)))
+            phys = phys.replace(
+                data=phys.data.replace(qpos=jnp.asarray(qpos, jnp.float32), qvel=jnp.asarray(qvel, jnp.float32))
+            )
             if not self.on_ground and descending:
                 self.event("touchdown")
                 self.ground_since = self.time
@@ -338,7 +362,12 @@ class SimVehicle:
         self.phys = phys
         self.time += self.physics_period
         landing = self.main_mode == link_lib.MAIN_AUTO and self.sub_mode == link_lib.SUB_AUTO_LAND
-        if self.armed and self.on_ground and landing and self.time - self.ground_since > self.config.disarm_after_landing:
+        if (
+            self.armed
+            and self.on_ground
+            and landing
+            and self.time - self.ground_since > self.config.disarm_after_landing
+        ):
             self.set_armed(False, "landed")
             self.set_mode(link_lib.MAIN_POSCTL, 0, "landed")
 
@@ -354,25 +383,33 @@ class SimVehicle:
         due = [name for name, hz in self.rates.items() if hz > 0 and self.time >= self.next_due[name]]
         if not due:
             return
-        t = frames.telemetry_from_sim(np.asarray(self.phys.data.qpos), np.asarray(self.phys.data.qvel),
-                                      np.asarray(self.phys.specific_force))
+        t = frames.telemetry_from_sim(
+            np.asarray(self.phys.data.qpos), np.asarray(self.phys.data.qvel), np.asarray(self.phys.specific_force)
+        )
         ms, us = int(self.time * 1e3), int(self.time * 1e6)
         mav = self.conn.mav
         for name in due:
             self.next_due[name] = max(self.next_due[name] + 1.0 / self.rates[name], self.time)
             if name == "HEARTBEAT":
-                base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
-                mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base,
-                                   link_lib.pack_custom_mode(self.main_mode, self.sub_mode),
-                                   mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
+                base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+                    mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
+                )
+                mav.heartbeat_send(
+                    mavlink.MAV_TYPE_QUADROTOR,
+                    mavlink.MAV_AUTOPILOT_PX4,
+                    base,
+                    link_lib.pack_custom_mode(self.main_mode, self.sub_mode),
+                    mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY,
+                )
             elif name == "ATTITUDE":
                 mav.attitude_send(ms, *t.euler_ned, *t.gyro_frd)
             elif name == "LOCAL_POSITION_NED":
                 mav.local_position_ned_send(ms, *t.position_ned, *t.velocity_ned)
             elif name == "HIGHRES_IMU":
                 altitude = float(-t.position_ned[2])
-                mav.highres_imu_send(us, *t.accel_frd, *t.gyro_frd, 0.2, 0.0, 0.4, 1013.25, 0.0, altitude, 20.0,
-                                     0b1111111111111, 0)
+                mav.highres_imu_send(
+                    us, *t.accel_frd, *t.gyro_frd, 0.2, 0.0, 0.4, 1013.25, 0.0, altitude, 20.0, 0b1111111111111, 0
+                )
             elif name == "EXTENDED_SYS_STATE":
                 mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, self.landed_state())
 
@@ -404,10 +441,15 @@ class SimVehicle:
                 start -= lag
 
     def summary(self) -> dict:
-        return {"sim_time_s": round(self.time, 3), "armed": self.armed,
-                "mode": link_lib.mode_name(self.main_mode, self.sub_mode), "failsafes": self.failsafes,
-                "max_altitude_m": round(self.max_altitude, 3), "overruns": self.overruns,
-                "messages": self.counters.as_dict()}
+        return {
+            "sim_time_s": round(self.time, 3),
+            "armed": self.armed,
+            "mode": link_lib.mode_name(self.main_mode, self.sub_mode),
+            "failsafes": self.failsafes,
+            "max_altitude_m": round(self.max_altitude, 3),
+            "overruns": self.overruns,
+            "messages": self.counters.as_dict(),
+        }
 
 
 def _yaw(qpos) -> float:
@@ -415,14 +457,22 @@ def _yaw(qpos) -> float:
     return frames.euler_from_rotation(frames.rotation_from_quaternion(qpos[3:7]))[2]
 
 
-HANDLERS = {"SET_ATTITUDE_TARGET": SimVehicle.on_attitude_target,
-            "SET_POSITION_TARGET_LOCAL_NED": SimVehicle.on_position_target,
-            "COMMAND_LONG": SimVehicle.on_command,
-            "HEARTBEAT": lambda self, msg: None}
+HANDLERS = {
+    "SET_ATTITUDE_TARGET": SimVehicle.on_attitude_target,
+    "SET_POSITION_TARGET_LOCAL_NED": SimVehicle.on_position_target,
+    "COMMAND_LONG": SimVehicle.on_command,
+    "HEARTBEAT": lambda self, msg: None,
+}
 
 
-def run_vehicle(listen: str, env, config: VehicleConfig, signing_key: Optional[bytes] = None,
-                duration: Optional[float] = None, log_path: Optional[str] = None) -> dict:
+def run_vehicle(
+    listen: str,
+    env,
+    config: VehicleConfig,
+    signing_key: Optional[bytes] = None,
+    duration: Optional[float] = None,
+    log_path: Optional[str] = None,
+) -> dict:
     """Open ``listen``, fly until SIGINT/SIGTERM (or ``duration`` s), return the summary."""
     counters = link_lib.Counters()
     conn = link_lib.connect(listen, SYSTEM_ID, COMPONENT_ID, signing_key, counters)
@@ -436,10 +486,15 @@ def run_vehicle(listen: str, env, config: VehicleConfig, signing_key: Optional[b
         if listen.startswith("udpout:"):  # bind now, so the event log can say where it listens
             conn.port.bind(("", 0))
             local_port = conn.port.getsockname()[1]
-        vehicle.event("start", listen=listen, local_port=local_port, signing=signing_key is not None,
-                      speed=config.speed)
-        print(f"sim-vehicle: {env.name} ({env.config.variant}) on {listen}, signing "
-              f"{'on' if signing_key else 'off'}, speed x{config.speed:g}", file=sys.stderr, flush=True)
+        vehicle.event(
+            "start", listen=listen, local_port=local_port, signing=signing_key is not None, speed=config.speed
+        )
+        print(
+            f"sim-vehicle: {env.name} ({env.config.variant}) on {listen}, signing "
+            f"{'on' if signing_key else 'off'}, speed x{config.speed:g}",
+            file=sys.stderr,
+            flush=True,
+        )
         vehicle.run(duration, stop=lambda: bool(stopping))
         vehicle.event("stop", **vehicle.summary())
     finally:

@@ -2,6 +2,7 @@
 
 Each takes the parameters it differentiates as its first argument.
 """
+
 from __future__ import annotations
 
 import jax
@@ -18,8 +19,9 @@ def regression(pred, target, kind: str):
     return jnp.square(pred - target)
 
 
-def bellman_target(target_critic_params, alpha, next_x, next_action, next_log_prob, reward, terminated, gamma,
-                   networks: nets.Networks):
+def bellman_target(
+    target_critic_params, alpha, next_x, next_action, next_log_prob, reward, terminated, gamma, networks: nets.Networks
+):
     """``y = r + gamma (1 - terminated) (min_i Q'_i(s', a') - alpha log pi(a'|s'))``, without gradient.
 
     Truncation is not a terminal: only ``terminated`` stops the bootstrap.
@@ -36,13 +38,27 @@ def critic_regression(critic_params, x, action, target, networks: nets.Networks,
     return loss, jnp.mean(q)
 
 
-def critic_loss(critic_params, target_critic_params, actor_params, alpha, x, action, reward, next_x,
-                terminated, key, gamma, networks: nets.Networks, kind: str = "huber"):
+def critic_loss(
+    critic_params,
+    target_critic_params,
+    actor_params,
+    alpha,
+    x,
+    action,
+    reward,
+    next_x,
+    terminated,
+    key,
+    gamma,
+    networks: nets.Networks,
+    kind: str = "huber",
+):
     """Soft Bellman residual, eq. (5)-(6) with the twin-critic minimum, ``a' ~ pi(s')``
     (:func:`bellman_target`, :func:`critic_regression`)."""
     next_action, next_log_prob = nets.sample_action(networks, actor_params, next_x, key)
-    target = bellman_target(target_critic_params, alpha, next_x, next_action, next_log_prob, reward, terminated,
-                            gamma, networks)
+    target = bellman_target(
+        target_critic_params, alpha, next_x, next_action, next_log_prob, reward, terminated, gamma, networks
+    )
     return critic_regression(critic_params, x, action, target, networks, kind)
 
 

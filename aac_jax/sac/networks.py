@@ -6,6 +6,7 @@ Gaussian with a state-independent trainable log-std.  The twin critics are one
 critic module with its parameters stacked on a leading axis of 2 and applied
 with ``jax.vmap``, so both run as one fused computation.
 """
+
 from __future__ import annotations
 
 from typing import Any, NamedTuple, Sequence
@@ -70,8 +71,7 @@ class Networks(NamedTuple):
     critic: Critic
 
 
-def make_networks(hidden_sizes, action_size: int, activation: str, initial_log_std: float,
-                  dtype=None) -> Networks:
+def make_networks(hidden_sizes, action_size: int, activation: str, initial_log_std: float, dtype=None) -> Networks:
     """``dtype``: the layers' computation dtype (None = float32; jnp.bfloat16 for bf16 matmuls)."""
     hidden = tuple(hidden_sizes)
     return Networks(Actor(hidden, action_size, activation, initial_log_std, dtype), Critic(hidden, activation, dtype))
