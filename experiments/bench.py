@@ -423,13 +423,13 @@ def cached_grid_runs(out_dir: str, grid_steps: int) -> list:
     return rows
 
 
-def sweep_runs(spec: str, out_dir: str) -> list:
-    """``aac-jax sweep SPEC`` (what ``make paper`` runs) twice, fresh processes, one new cache: cold, warm."""
+def sweep_runs(spec: str, out_dir: str, warm: bool = True) -> list:
+    """``aac-jax sweep SPEC`` (what ``make paper`` runs) in fresh processes sharing one new cache: cold, then warm."""
     import tempfile
 
     cache = tempfile.mkdtemp(prefix="aac-jax-cache-")
     rows = []
-    for label in ("cold", "warm"):
+    for label in ("cold", "warm") if warm else ("cold",):
         out = os.path.join(out_dir, f"sweep_{label}")
         run = run_subprocess(
             [
@@ -515,6 +515,7 @@ def main(argv=None):
         metavar="SPEC",
         help="time `aac-jax sweep SPEC` cold and warm (fresh processes, one new cache)",
     )
+    parser.add_argument("--sweep-cold-only", action="store_true", help="time the sweep cold only")
     parser.add_argument("--work", default=None, help="folder for the sweep outputs and subprocess JSON")
     parser.add_argument("--grid-only", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--compile-cache", default=None, help=argparse.SUPPRESS)
@@ -658,7 +659,7 @@ def main(argv=None):
             )
         save()
     if args.sweep:
-        result["sweep"] = sweep_runs(args.sweep, work)
+        result["sweep"] = sweep_runs(args.sweep, work, warm=not args.sweep_cold_only)
         for row in result["sweep"]:
             print(f"aac-jax sweep {row['spec']}, {row['cache']} cache: {row['process_wall_s']:.1f} s", flush=True)
         save()

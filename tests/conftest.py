@@ -93,29 +93,53 @@ print("trained")
 """
 
 
-def run_with_deadline(script: str, marker: str, timeout: int = 300, attempts: int = 3) -> str:
-    """Run ``script`` in a fresh interpreter, retried when it does not finish in ``timeout`` s.
+def note_retry(what: str) -> None:
+    """Say so, in the CI log and in $AAC_JAX_RETRY_LOG (which .ci/run counts), whenever a test retries."""
+    line = f"RETRIED {what}"
+    print(line, file=sys.__stderr__, flush=True)  # past pytest's capture
+    log = os.environ.get("AAC_JAX_RETRY_LOG")
+    if log:
+        with open(log, "a") as f:
+            f.write(line + "\n")
+
+
+def run_with_deadline(argv: list, timeout: int = 300, attempts: int = 3, **kwargs) -> subprocess.CompletedProcess:
+    """Run ``argv`` as a subprocess, again (and said, see note_retry) when it does not finish in ``timeout`` s.
 
     XLA:CPU (jaxlib 0.10.x) now and then never completes an execution of the training
     program (README, "Notes on the CPU backend"); a fresh process does.  Any other
-    failure fails at once.
+    outcome is returned at once for the test to judge.
     """
-    script = "from aac_jax import cpu_backend\ncpu_backend.configure()\n" + script  # an entry point, as the CLI
-    for _ in range(attempts):
+    test = os.environ.get("PYTEST_CURRENT_TEST", "a fixture").split(" (")[0]
+    for attempt in range(attempts):
+        if attempt:
+            note_retry(f"{test}: attempt {attempt + 1} of {attempts}, the last did not finish in {timeout} s")
         try:
-            proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout)
+            return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, **kwargs)
         except subprocess.TimeoutExpired:
             continue
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        assert marker in proc.stdout, proc.stdout[-2000:]
-        return proc.stdout
-    pytest.fail(f"the program did not finish in {timeout} s, {attempts} times (the XLA:CPU hang)")
+    pytest.fail(f"{' '.join(argv[:3])} ... did not finish in {timeout} s, {attempts} times (the XLA:CPU hang)")
+
+
+def run_script(script: str, marker: str, timeout: int = 300) -> str:
+    """Run a Python program in a fresh interpreter with a deadline; assert it printed ``marker``."""
+    script = "from aac_jax import cpu_backend\ncpu_backend.configure()\n" + script  # an entry point, as the CLI
+    proc = run_with_deadline([sys.executable, "-c", script], timeout=timeout)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert marker in proc.stdout, proc.stdout[-2000:]
+    return proc.stdout
+
+
+@pytest.fixture(scope="session")
+def deadline():
+    """run_with_deadline: a subprocess retried (and said) when it does not finish in time."""
+    return run_with_deadline
 
 
 @pytest.fixture(scope="session")
 def isolated():
-    """run_with_deadline, for tests whose programs are big enough to meet the XLA:CPU hang."""
-    return run_with_deadline
+    """run_script, for tests whose programs are big enough to meet the XLA:CPU hang."""
+    return run_script
 
 
 @pytest.fixture(scope="session")
@@ -125,7 +149,7 @@ def small_run(tmp_path_factory):
     It trains in a subprocess with a deadline (see run_with_deadline).
     """
     out = tmp_path_factory.mktemp("small_run") / "run.pkl"
-    run_with_deadline(
+    run_script(
         SMALL_RUN_SCRIPT.format(tests=os.path.dirname(os.path.abspath(__file__)), out=str(out)), "trained", timeout=420
     )
     with open(out, "rb") as f:
@@ -176,33 +200,10 @@ def tiny_args():
 def trained_run(tmp_path_factory):
     """A tiny 2-seed run written by the CLI, shared by the CLI and render tests."""
     out = tmp_path_factory.mktemp("cli") / "run"
-    for _ in range(3):  # a fresh process, should XLA:CPU never finish (see run_with_deadline)
-        try:
-            proc = _cli(
-                "train",
-                "--env",
-                "mass_spring_damper",
-                "--her",
-                "future",
-                "--train-adviser",
-                "1.3,0.01,0.01",
-                "--eval-adviser",
-                "1,0,0",
-                "--eval-adviser",
-                "1.3,0.1,0.1",
-                "--seeds",
-                "2",
-                "--out",
-                str(out),
-                "--overwrite",
-                *TINY_CLI,
-                timeout=240,
-            )
-            break
-        except subprocess.TimeoutExpired:
-            continue
-    else:
-        pytest.fail("aac-jax train did not finish in 240 s, 3 times (the XLA:CPU hang)")
+    args = ["train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
+            "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2", "--out", str(out),
+            "--overwrite", *TINY_CLI]  # fmt: skip
+    proc = run_with_deadline([sys.executable, "-m", "aac_jax.cli", *args], timeout=240)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out, proc
 

@@ -48,18 +48,11 @@ def _run(args, env, timeout=600):
 
 
 @pytest.fixture(scope="module")
-def sharded(tmp_path_factory):
+def sharded(tmp_path_factory, deadline):
     import pickle
 
     path = tmp_path_factory.mktemp("sharded") / "out.pkl"
-    for _ in range(3):  # a fresh process, should XLA:CPU never finish (see conftest.run_with_deadline)
-        try:
-            proc = _run(["-c", SCRIPT, str(path)], _env(), timeout=300)
-            break
-        except subprocess.TimeoutExpired:
-            continue
-    else:
-        pytest.fail("the sharded training did not finish in 300 s, 3 times")
+    proc = deadline([sys.executable, "-c", SCRIPT, str(path)], timeout=300, env=_env())
     assert proc.returncode == 0 and "sharded-ok" in proc.stdout, proc.stderr[-3000:]
     with open(path, "rb") as f:
         return pickle.load(f)
