@@ -49,11 +49,12 @@ def gpu_table(result: dict) -> str:
             f"{row['env_steps_per_s_per_seed']:,.0f} | {row['updates_per_s_aggregate']:,.0f} | {ratio} | "
             f"{peak_s} |"
         )
+    lockstep = any("variant" in r for r in result["ours"])  # runs since issue 14 evaluate in lockstep on a GPU
+    how = "in lockstep with the training steps" if lockstep else "a separate 1,000-step rollout after the chunk"
     lines += [
         "",
         "Each chunk: 1,000 env steps + 1,000 SAC+HER updates per seed + the evaluation of 3 advisers x "
-        "3 goals x 1,000 steps (in lockstep with the training steps, the default); timed chunks are the last "
-        "of the 52-chunk schedule.",
+        f"3 goals x 1,000 steps ({how}); timed chunks are the last of the 52-chunk schedule.",
     ]
     per_step = [row for row in result["ours"] if "hlo" in row and row["hlo"] and "per_step" in row["hlo"]]
     if per_step:
