@@ -15,7 +15,7 @@ CONFIG_FILE = "config.json"
 CHECKPOINT_DIR = "checkpoint"
 
 
-class CheckpointError(RuntimeError):
+class CheckpointError(ValueError):
     """A checkpoint is missing or does not match the program."""
 
 

@@ -654,7 +654,7 @@ def main(argv=None) -> int:
             from aac_jax.deploy import commands as deploy_commands
 
             return (deploy_commands.cmd_fly if args.command == "fly" else deploy_commands.cmd_sim_vehicle)(args)
-    except (ValueError, RuntimeError) as err:  # bad input: one clear line, nothing written
+    except ValueError as err:  # bad input: one clear line, nothing written; anything else is a bug: traceback, exit 1
         print(f"aac-jax: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

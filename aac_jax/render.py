@@ -80,7 +80,7 @@ def _save(frames: list, out_path: str, fps: int) -> None:
             input=b"".join(f.tobytes() for f in frames),
         )
         if proc.returncode != 0:
-            raise RuntimeError("ffmpeg failed to write the MP4")
+            raise ValueError("ffmpeg failed to write the MP4")
         return
     images = [Image.fromarray(f) for f in frames]
     images[0].save(out_path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
@@ -175,7 +175,7 @@ def render(
             frames, used = _mujoco_frames(env, qpos, desired, fake, width, height, stride), "mujoco"
         except Exception as err:  # no GL context on this machine
             if backend == "mujoco":
-                raise RuntimeError(f"MuJoCo rendering failed ({err}); try --backend matplotlib") from None
+                raise ValueError(f"MuJoCo rendering failed ({err}); try --backend matplotlib") from None
     if frames is None:
         frames, used = _matplotlib_frames(env, achieved, desired, fake, width, height, stride), "matplotlib"
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)

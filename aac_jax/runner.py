@@ -64,6 +64,47 @@ def _finalise_output(tmp: str, out_dir: str) -> None:
     os.replace(tmp, out_dir)
 
 
+MEMORY_FRACTION = 0.8
+"""Of the device's memory, what the batched training state may take (the rest: XLA's scratch)."""
+
+
+def state_bytes(program, runs: int) -> int:
+    """Bytes of the batched RunnerState of ``runs`` runs (replay buffers included), from shapes only."""
+    keys = jax.ShapeDtypeStruct((runs, 2), np.uint32)
+    shapes = jax.eval_shape(jax.vmap(program.init), keys)
+    return int(sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(shapes)))
+
+
+def memory_limit() -> Optional[int]:
+    """What the default device can hold: its reported limit, or the host's RAM for the CPU."""
+    device = jax.devices()[0]
+    try:
+        stats = device.memory_stats() or {}
+    except Exception:
+        stats = {}
+    if stats.get("bytes_limit"):
+        return int(stats["bytes_limit"])
+    if device.platform == "cpu" and hasattr(os, "sysconf"):
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    return None
+
+
+def check_memory(program, runs: int, what: str, unit: str, advice: str, limit: Optional[int] = None) -> int:
+    """Refuse, before anything compiles, ``runs`` runs whose state would not fit on one device.
+
+    Returns the estimate in bytes; the error gives it, the limit, how many ``unit`` fit and ``advice``.
+    """
+    need = state_bytes(program, runs)
+    limit = memory_limit() if limit is None else limit
+    if limit and need > MEMORY_FRACTION * limit:
+        fit = max(int(MEMORY_FRACTION * limit // (need / runs)), 0)
+        raise ValueError(
+            f"{what}: {runs} {unit} need about {need / 2**30:.1f} GiB of state (replay buffers included), more "
+            f"than {MEMORY_FRACTION:.0%} of the device's {limit / 2**30:.1f} GiB; about {fit} {unit} fit: {advice}"
+        )
+    return need
+
+
 def seed_keys(seeds: Sequence[int]) -> jax.Array:
     """One key per seed number, independent of how many seeds run together."""
     return jnp.stack([jax.random.PRNGKey(int(s)) for s in seeds])
@@ -180,6 +221,14 @@ def run(
     if not seeds:
         raise ValueError("at least one seed is needed")
     program = make_train(config)  # validates the config
+    per_device = -(-len(seeds) // (devices or 1))
+    check_memory(
+        program,
+        per_device,
+        f"train {config.env}",
+        "seeds" if devices is None else "seeds per device",
+        "train fewer seeds at a time (--seeds), spread them over devices (--devices), or lower --buffer-size",
+    )
     if not sharding.is_writer():
         out_dir = None
     tmp = prepare_output_dir(out_dir, overwrite) if out_dir else None

@@ -35,42 +35,17 @@ from aac_jax import sweep as sweep_lib
 from aac_jax.runner import _finalise_output
 from aac_jax.train import align_chunks, make_train
 
-MEMORY_FRACTION = 0.8
-
-
-def state_bytes(program, n_cells: int) -> int:
-    """Bytes of the batched RunnerState (replay buffers included), from shapes only."""
-    keys = jax.ShapeDtypeStruct((n_cells, 2), np.uint32)
-    shapes = jax.eval_shape(jax.vmap(program.init), keys)
-    return int(sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(shapes)))
-
-
-def memory_limit() -> int | None:
-    """What the default device can hold: its reported limit, or the host's RAM for the CPU."""
-    device = jax.devices()[0]
-    try:
-        stats = device.memory_stats() or {}
-    except Exception:
-        stats = {}
-    if stats.get("bytes_limit"):
-        return int(stats["bytes_limit"])
-    if device.platform == "cpu" and hasattr(os, "sysconf"):
-        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    return None
-
 
 def check_fits(spec, env: str, program, n_cells: int, limit) -> int:
-    """Refuse, before anything runs, a program whose state would not fit; suggest a split."""
-    need = state_bytes(program, n_cells)
-    if limit and need > MEMORY_FRACTION * limit:
-        per_cell = need / n_cells
-        fit = max(int(MEMORY_FRACTION * limit // per_cell), 0)
-        raise ValueError(
-            f"sweep {spec.name!r}, env {env}: {n_cells} cells need about {need / 2**30:.1f} GiB of state "
-            f"(replay buffers included), more than {MEMORY_FRACTION:.0%} of the device's {limit / 2**30:.1f} GiB; "
-            f"about {fit} cells fit: split the seeds over several specs, or lower buffer_size in [train]"
-        )
-    return need
+    """Refuse, before anything runs, an env whose cells' state would not fit; suggest a split."""
+    return runner.check_memory(
+        program,
+        n_cells,
+        f"sweep {spec.name!r}, env {env}",
+        "cells",
+        "split the seeds over several specs, or lower buffer_size in [train]",
+        limit,
+    )
 
 
 def partial_dir(out_dir: str) -> str:
@@ -158,7 +133,7 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     cells = sweep_lib.cells(spec)
     configs = {env: sweep_lib.program_config(spec, env) for env in spec.envs}
     programs = {env: make_train(configs[env]) for env in spec.envs}
-    limit = memory_limit()
+    limit = runner.memory_limit()
     per_device = -(-len(cells) // (devices or 1))
     needs = {env: check_fits(spec, env, programs[env], per_device, limit) for env in spec.envs}
     tmp = _prepare(spec, configs, out_dir, overwrite, resume)

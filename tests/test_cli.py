@@ -74,6 +74,7 @@ def test_missing_checkpoint_is_a_clear_error(tmp_path):
         (["--gamma", "nan"], "finite"),
         (["--env-set", "masss=1"], "valid settings"),
         (["--env-set", "max_steps=-5"], "max_steps must be >= 1"),
+        (["--seeds", "4096", "--buffer-size", "1000000"], "GiB of state (replay buffers included)"),
         (["--env", "robot_arm", "--variant", "heavy"], "valid variants: paper, physical"),
         (["--env-set", "variant=physical"], "not an env override"),
     ],
