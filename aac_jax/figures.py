@@ -78,14 +78,10 @@ def fake_goal_picture(
 
 
 def routh_verdict(kp, ki, kd, a0, a1) -> str:
-    """stable / marginal / unstable for s^3 + (Kd - a1) s^2 + (Kp - a0) s + Ki."""
-    c2, c1, c0 = kd - a1, kp - a0, ki
-    margin = c2 * c1 - c0
-    if c2 > 0 and c0 > 0 and margin > 1e-9:
-        return "stable"
-    if c2 > 0 and c0 > 0 and abs(margin) <= 1e-9:
-        return "marginal"
-    return "unstable"
+    """stable / marginal / unstable for s^3 + (Kd - a1) s^2 + (Kp - a0) s + Ki (``stability.routh_hurwitz``)."""
+    from aac_jax import stability
+
+    return str(stability.routh_hurwitz(kp, ki, kd, a0, a1).verdict)
 
 
 def error_response(kp, ki, kd, a0, a1, e0=1.0, dt=0.01, seconds=40.0) -> np.ndarray:
