@@ -124,6 +124,8 @@ class ChunkDriver(NamedTuple):
     """``state -> NumPy state without padding``."""
     adopt: Callable
     """``NumPy state (e.g. a restored checkpoint) -> state placed as the step expects``."""
+    compiled: Any = None
+    """The compiled chunk executable (its HLO is what the benchmarks count kernels in)."""
 
 
 def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> ChunkDriver:
@@ -151,6 +153,7 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
             lambda s: jax.device_get(finish(s)),
             jax.device_get,
             lambda host: jax.tree.map(jnp.asarray, host),
+            compiled,
         )
     where = sharding.placement(runs, devices)
     init = jax.jit(jax.vmap(program.init), out_shardings=where.sharding)
@@ -175,6 +178,7 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
         lambda s: sharding.to_host(finish(s), runs),
         lambda s: sharding.to_host(s, runs),
         lambda host: sharding.place(host, where),
+        compiled,
     )
 
 

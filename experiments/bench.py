@@ -124,12 +124,11 @@ def bench_ours(
     limit,
     unroll: int = 1,
     devices=None,
-    driver: bool = False,
     changes: tuple = (),
     variant: str = "default",
 ) -> dict:
-    """Ours at ``seeds`` seeds.  ``driver``: through ``runner.start_chunks`` as the CLI runs it
-    (metrics fetched every chunk), unsharded (``devices=None``) or over ``devices`` devices.
+    """Ours at ``seeds`` seeds, through ``runner.start_chunks`` as the CLI runs it (metrics fetched
+    every chunk), unsharded (``devices=None``) or over ``devices`` devices.
     ``changes``: TrainConfig fields ((name, value), ...) that differ from the default (``variant`` names them)."""
     base = TrainConfig(total_steps=52_000, scan_unroll=unroll, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
     base = dataclasses.replace(base, **dict(changes))
@@ -144,14 +143,9 @@ def bench_ours(
     program = make_train(config)
     keys = jax.random.split(jax.random.PRNGKey(0), seeds)
     t0 = time.perf_counter()
-    if driver or devices is not None:
-        chunks = runner.start_chunks(program, keys, devices=devices)
-        state, step, kernels = chunks.state, chunks.step, None
-    else:
-        state = jax.jit(jax.vmap(program.init))(keys)
-        chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
-        step = chunk.lower(state, 0).compile()
-        kernels = kernel_count(step, config.eval_interval)
+    chunks = runner.start_chunks(program, keys, devices=devices)  # the one driver, as the CLI runs it
+    state, step = chunks.state, chunks.step
+    kernels = kernel_count(chunks.compiled, config.eval_interval)
     compile_s = time.perf_counter() - t0
     state, _ = step(state, 0)  # learning starts at the end of chunk 0
     jax.block_until_ready(state)
@@ -168,9 +162,7 @@ def bench_ours(
         "seeds": seeds,
         "variant": variant,
         "changes": dict(changes),
-        "path": "unsharded"
-        if devices is None and not driver
-        else ("driver, unsharded" if devices is None else f"driver, sharded over {devices} device(s)"),
+        "path": "driver, unsharded" if devices is None else f"driver, sharded over {devices} device(s)",
         "scan_unroll": unroll,
         "hlo": kernels,
         "buffer_size_per_seed": buffer_size,
@@ -566,7 +558,7 @@ def main(argv=None):
         result["sharding"] = []
         for n in args.seeds:
             for d in (None, devices):
-                row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, devices=d, driver=True)
+                row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, devices=d)
                 result["sharding"].append(row)
                 if "skipped" not in row:
                     print(

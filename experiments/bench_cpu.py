@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import TrainConfig, cpu_backend, make_train
+from aac_jax import TrainConfig, cpu_backend, make_train, runner
 
 AUTHORS_STEPS_PER_S = 188.0  # REFERENCE.md section 6: the authors' PyTorch SAC+HER on one core of this machine
 
@@ -33,16 +33,15 @@ def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
     program = make_train(config)
     keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
     t0 = time.perf_counter()
-    state = jax.jit(jax.vmap(program.init))(keys)
-    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
-    compiled = chunk.lower(state, 0).compile()
+    driver = runner.start_chunks(program, keys)  # the one driver, as the CLI runs it
+    state, step = driver.state, driver.step
     compile_s = time.perf_counter() - t0
-    state, _ = compiled(state, 0)  # warm-up: the first 1000 steps, learning starts at its end
+    state, _ = step(state, 0)  # warm-up: the first 1000 steps, learning starts at its end
     jax.block_until_ready(state)
     times = []
     for c in range(program.num_chunks - chunks, program.num_chunks):
         t = time.perf_counter()
-        state, metrics = compiled(state, c)
+        state, metrics = step(state, c)
         jax.block_until_ready(state)
         times.append(time.perf_counter() - t)
     per_chunk = float(np.median(times))
