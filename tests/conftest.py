@@ -79,20 +79,6 @@ class TrainedRun(NamedTuple):
     """How many times the chunk step was traced over the whole run."""
 
 
-SMALL_RUN_SCRIPT = """
-import pickle, sys
-import jax, jax.numpy as jnp
-sys.path.insert(0, {tests!r})
-from conftest import SMALL_CONFIG, TracedProgram
-program = TracedProgram(SMALL_CONFIG)
-keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(9)])
-sac, metrics = program.train(keys)
-with open({out!r}, "wb") as f:
-    pickle.dump((jax.device_get(sac), jax.device_get(metrics), program.traces), f)
-print("trained")
-"""
-
-
 def note_retry(what: str) -> None:
     """Say so, in the CI log and in $AAC_JAX_RETRY_LOG (which .ci/run counts), whenever a test retries."""
     line = f"RETRIED {what}"
@@ -121,10 +107,12 @@ def run_with_deadline(argv: list, timeout: int = 300, attempts: int = 3, **kwarg
     pytest.fail(f"{' '.join(argv[:3])} ... did not finish in {timeout} s, {attempts} times (the XLA:CPU hang)")
 
 
-def run_script(script: str, marker: str, timeout: int = 300) -> str:
-    """Run a Python program in a fresh interpreter with a deadline; assert it printed ``marker``."""
-    script = "from aac_jax import cpu_backend\ncpu_backend.configure()\n" + script  # an entry point, as the CLI
-    proc = run_with_deadline([sys.executable, "-c", script], timeout=timeout)
+PROGRAMS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "programs")
+
+
+def run_script(program: str, args: list, marker: str, timeout: int = 300, **kwargs) -> str:
+    """Run ``tests/programs/<program>`` in a fresh interpreter with a deadline; assert it printed ``marker``."""
+    proc = run_with_deadline([sys.executable, os.path.join(PROGRAMS, program), *args], timeout=timeout, **kwargs)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert marker in proc.stdout, proc.stdout[-2000:]
     return proc.stdout
@@ -149,9 +137,7 @@ def small_run(tmp_path_factory):
     It trains in a subprocess with a deadline (see run_with_deadline).
     """
     out = tmp_path_factory.mktemp("small_run") / "run.pkl"
-    run_script(
-        SMALL_RUN_SCRIPT.format(tests=os.path.dirname(os.path.abspath(__file__)), out=str(out)), "trained", timeout=420
-    )
+    run_script("small_run.py", [str(out)], "trained", timeout=420)
     with open(out, "rb") as f:
         return TrainedRun(*pickle.load(f))
 

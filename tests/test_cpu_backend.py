@@ -10,21 +10,12 @@ import pytest
 
 from aac_jax import cpu_backend
 
-PROBE = """
-import json, os
-import aac_jax, jax, jax.numpy as jnp
-from aac_jax import cpu_backend
-cpu_backend.configure()
-jax.block_until_ready(jax.jit(lambda x: x * 2)(jnp.ones(3)))
-masks = {tid: sorted(os.sched_getaffinity(int(tid))) for tid in os.listdir("/proc/self/task")}
-print(json.dumps({"workers": cpu_backend.intra_op_workers(), "masks": masks,
-                  "flags": os.environ.get("XLA_FLAGS", "")}))
-"""
+PROGRAMS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "programs")
 
 
 def probe(**env):
     proc = subprocess.run(
-        [sys.executable, "-c", PROBE],
+        [sys.executable, os.path.join(PROGRAMS, "cpu_probe.py")],
         capture_output=True,
         text=True,
         timeout=120,
@@ -63,30 +54,18 @@ def test_flags_keep_what_the_user_set():
     assert "--xla_dump_to=/tmp/x" in flags and "--xla_cpu_multi_thread_eigen=false" in flags
 
 
-IMPORT_PROBE = """
-import json, os, sys
-def seen():
-    return {"affinity": sorted(os.sched_getaffinity(0)), "xla_flags": os.environ.get("XLA_FLAGS"),
-            "mujoco_gl": os.environ.get("MUJOCO_GL"), "env": dict(os.environ)}
-before = seen()
-import aac_jax.envs
-after_envs = seen()
-learner = sorted(m for m in sys.modules if m in ("aac_jax.train", "aac_jax.sac.losses", "aac_jax.her", "optax"))
-import aac_jax
-from aac_jax import TrainConfig, PID
-after = seen()
-import jax
-print(json.dumps({"before": before, "after_envs": after_envs, "after": after, "learner": learner,
-                  "backend_started": jax._src.xla_bridge.backends_are_initialized()}))
-"""
-
-
 @pytest.mark.parametrize("flags", ["", "--xla_dump_to=/tmp/nowhere"])
 def test_importing_changes_nothing(flags):
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "XLA_FLAGS")}
     if flags:
         env["XLA_FLAGS"] = flags
-    proc = subprocess.run([sys.executable, "-c", IMPORT_PROBE], capture_output=True, text=True, timeout=120, env=env)
+    proc = subprocess.run(
+        [sys.executable, os.path.join(PROGRAMS, "import_probe.py")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     seen = json.loads(proc.stdout.strip().splitlines()[-1])
     assert seen["before"] == seen["after_envs"] == seen["after"]  # affinity, XLA_FLAGS, MUJOCO_GL, every variable

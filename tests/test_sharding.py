@@ -12,30 +12,6 @@ import pytest
 TESTS = os.path.dirname(os.path.abspath(__file__))
 SPECS = os.path.join(TESTS, "..", "experiments")
 
-SCRIPT = r"""
-import json, pickle, sys
-import jax, numpy as np
-from aac_jax import cpu_backend
-cpu_backend.configure()
-from aac_jax import runner, sharding
-from aac_jax.config import TrainConfig, Hyperparameters
-from aac_jax.train import make_train
-assert jax.device_count() == 4, jax.devices()
-config = TrainConfig(total_steps=400, eval_interval=200, eval_horizon=40, steady_state_window=10, learning_starts=100,
-                     buffer_size=2000, hidden_sizes=(16, 16), batch_size=16, env_overrides=(("max_steps", 100),),
-                     hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))))
-program = make_train(config)
-out = {}
-for seeds, devices in ((4, None), (4, 4), (5, None), (5, 4)):
-    keys = runner.seed_keys(range(1, seeds + 1))
-    state, metrics, _ = runner.train_in_chunks(program, keys, devices=devices)
-    state, metrics = jax.device_get((state, metrics))
-    out[f"{seeds}-{devices}"] = (jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(metrics))
-with open(sys.argv[1], "wb") as f:
-    pickle.dump(out, f)
-print("sharded-ok")
-"""
-
 
 def _env(devices=4):
     env = dict(os.environ)
@@ -48,12 +24,11 @@ def _run(args, env, timeout=600):
 
 
 @pytest.fixture(scope="module")
-def sharded(tmp_path_factory, deadline):
+def sharded(tmp_path_factory, isolated):
     import pickle
 
     path = tmp_path_factory.mktemp("sharded") / "out.pkl"
-    proc = deadline([sys.executable, "-c", SCRIPT, str(path)], timeout=300, env=_env())
-    assert proc.returncode == 0 and "sharded-ok" in proc.stdout, proc.stderr[-3000:]
+    isolated("sharded_training.py", [str(path)], "sharded-ok", timeout=300, env=_env())
     with open(path, "rb") as f:
         return pickle.load(f)
 

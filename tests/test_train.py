@@ -52,30 +52,9 @@ def test_vmapped_seeds_give_different_parameters(small_run):
             assert not np.allclose(leaf[0], leaf[1]) and not np.allclose(leaf[1], leaf[2])
 
 
-TRACED_ADVISER = """
-import dataclasses, jax, jax.numpy as jnp, numpy as np
-from aac_jax import TrainConfig, make_train, traced_hparams, stack_hparams
-from aac_jax.config import Hyperparameters
-config = TrainConfig(total_steps=400, eval_interval=200, eval_horizon=40, steady_state_window=10,
-                     learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
-                     env_overrides=(("max_steps", 150),),
-                     hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)))
-program = make_train(config)
-plain = traced_hparams(config)
-advised = traced_hparams(config, dataclasses.replace(config.hyper, train_adviser=(1.3, 0.01, 0.01, 0.1),
-                                                     q_lr=1e-3))
-key = jax.random.PRNGKey(7)
-sac, metrics = jax.jit(jax.vmap(program.train))(jnp.stack([key, key]), stack_hparams([plain, advised]))
-leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(sac.actor_params)]
-assert all(leaf.shape[0] == 2 for leaf in leaves)
-assert any(not np.allclose(leaf[0], leaf[1]) for leaf in leaves)
-print("traced")
-"""
-
-
 def test_training_adviser_and_learning_rate_are_traced_settings(isolated):
     """One program, vmapped over (seed, hyperparameters): same seed, different adviser -> different weights."""
-    isolated(TRACED_ADVISER, "traced")
+    isolated("traced_adviser.py", [], "traced")
 
 
 def test_metric_shapes_and_values(small_run, small_config):
@@ -97,37 +76,9 @@ def test_compiles_exactly_once(small_run, small_config):
     assert np.asarray(small_run.metrics.train_return).shape[1] == n_chunks > 1
 
 
-WHOLE_VS_CHUNKS = """
-import jax, numpy as np
-from aac_jax import TrainConfig, make_train
-from aac_jax.config import Hyperparameters
-from aac_jax.train import align_chunks
-config = TrainConfig(total_steps=600, eval_interval=200, eval_horizon=50, steady_state_window=10,
-                     learning_starts=100, buffer_size=2000, hidden_sizes=(16,), batch_size=16,
-                     env_overrides=(("max_steps", 150),),
-                     hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)))
-program = make_train(config)
-key = jax.random.PRNGKey(3)
-sac, metrics = jax.jit(program.train)(key)
-state = jax.jit(program.init)(key)
-chunk = jax.jit(program.run_chunk)
-rows = []
-for c in range(program.num_chunks):
-    state, m = chunk(state, c)
-    rows.append(m)
-rows = align_chunks(rows, jax.jit(program.finish)(state))
-for c, m in enumerate(rows):
-    np.testing.assert_allclose(np.asarray(m.eval.steady_state_error),
-                               np.asarray(metrics.eval.steady_state_error[c]), rtol=1e-4, atol=1e-5)
-for a, b in zip(jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(sac.actor_params)):
-    np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
-print("equal")
-"""
-
-
 def test_chunks_equal_the_whole_program(isolated):
     """init + run_chunk (the CLI path) computes what the one-program train(key) computes."""
-    isolated(WHOLE_VS_CHUNKS, "equal")
+    isolated("whole_vs_chunks.py", [], "equal")
 
 
 @pytest.mark.parametrize(

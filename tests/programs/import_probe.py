@@ -1,0 +1,38 @@
+"""What importing aac_jax.envs and aac_jax changes in the process (JSON); a program of the test suite."""
+
+import json
+import os
+import sys
+
+
+def seen():
+    return {
+        "affinity": sorted(os.sched_getaffinity(0)),
+        "xla_flags": os.environ.get("XLA_FLAGS"),
+        "mujoco_gl": os.environ.get("MUJOCO_GL"),
+        "env": dict(os.environ),
+    }
+
+
+before = seen()
+import aac_jax.envs  # noqa: E402, F401  (the imports this program measures)
+
+after_envs = seen()
+learner = sorted(m for m in sys.modules if m in ("aac_jax.train", "aac_jax.sac.losses", "aac_jax.her", "optax"))
+import aac_jax  # noqa: E402, F401
+from aac_jax import PID, TrainConfig  # noqa: E402, F401
+
+after = seen()
+import jax  # noqa: E402
+
+print(
+    json.dumps(
+        {
+            "before": before,
+            "after_envs": after_envs,
+            "after": after,
+            "learner": learner,
+            "backend_started": jax._src.xla_bridge.backends_are_initialized(),
+        }
+    )
+)

@@ -1,0 +1,43 @@
+"""4 and 5 seeds trained unsharded and over 4 simulated devices; pickles the results to argv[1].
+
+A program of the test suite, run in a fresh interpreter with a deadline
+(tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.
+"""
+
+import pickle
+import sys
+
+import jax
+
+from aac_jax import (
+    cpu_backend,
+    runner,
+)
+from aac_jax.config import Hyperparameters, TrainConfig
+from aac_jax.train import make_train
+
+cpu_backend.configure()  # before any JAX work: this program is an entry point
+
+assert jax.device_count() == 4, jax.devices()
+config = TrainConfig(
+    total_steps=400,
+    eval_interval=200,
+    eval_horizon=40,
+    steady_state_window=10,
+    learning_starts=100,
+    buffer_size=2000,
+    hidden_sizes=(16, 16),
+    batch_size=16,
+    env_overrides=(("max_steps", 100),),
+    hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
+)
+program = make_train(config)
+out = {}
+for seeds, devices in ((4, None), (4, 4), (5, None), (5, 4)):
+    keys = runner.seed_keys(range(1, seeds + 1))
+    state, metrics, _ = runner.train_in_chunks(program, keys, devices=devices)
+    state, metrics = jax.device_get((state, metrics))
+    out[f"{seeds}-{devices}"] = (jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(metrics))
+with open(sys.argv[1], "wb") as f:
+    pickle.dump(out, f)
+print("sharded-ok")

@@ -1,0 +1,26 @@
+"""SMALL_CONFIG trained on seeds 7, 8, 9 as the CLI runs it; pickles (sac, metrics, traces) to argv[1].
+
+A program of the test suite, run in a fresh interpreter with a deadline
+(tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.
+"""
+
+import os
+import pickle
+import sys
+
+import jax
+import jax.numpy as jnp
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from conftest import SMALL_CONFIG, TracedProgram  # noqa: E402
+
+from aac_jax import cpu_backend  # noqa: E402
+
+cpu_backend.configure()  # before any JAX work: this program is an entry point
+
+program = TracedProgram(SMALL_CONFIG)
+keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(9)])
+sac, metrics = program.train(keys)
+with open(sys.argv[1], "wb") as f:
+    pickle.dump((jax.device_get(sac), jax.device_get(metrics), program.traces), f)
+print("trained")
