@@ -34,21 +34,20 @@ def test_brax_adapter_steps_our_env():
     assert float(nxt.reward) == float(nxt.pipeline_state.reward)
 
 
-def test_bench_writes_its_measurements(tmp_path, isolated):
+def test_bench_writes_its_measurements(tmp_path, deadline):
     out = tmp_path / "bench.json"
-    script = (
-        f"import sys; sys.argv = ['bench.py', '--seeds', '1', '--chunks', '1', '--brax-steps', '0', '--no-grid', "
-        f"'--floor-seeds', '--memory-limit-gib', '0.05', '--out', {str(out)!r}]; "
-        f"import runpy; runpy.run_path({os.path.join(ROOT, 'experiments', 'bench.py')!r}, run_name='__main__'); "
-        f"print('measured')"
-    )
-    isolated(script, "measured", timeout=400)
+    bench = os.path.join(ROOT, "experiments", "bench.py")
+    args = ["--seeds", "1", "--chunks", "1", "--brax-steps", "0", "--no-grid", "--floor-seeds",
+            "--memory-limit-gib", "0.05", "--out", str(out)]  # fmt: skip
+    proc = deadline([sys.executable, bench, *args], timeout=400)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "wrote" in proc.stdout, proc.stdout[-2000:]
     result = json.loads(out.read_text())
     (row,) = result["ours"]
     assert row["seeds"] == 1 and row["env_steps_per_s_per_seed"] > 0 and row["compile_s"] > 0
     # 0.05 GiB cannot hold a 1e6-row buffer: it is cut to fit and says so
     assert row["buffer_reduced"] and 2000 < row["buffer_size_per_seed"] < 1_000_000
-    assert row["hlo"]["whiles"] >= 1
+    assert row["hlo"]["whiles"] >= 1 and row["hlo"]["per_step"]["total"] > 0
 
 
 def test_report_renders_tables_from_json(tmp_path):
