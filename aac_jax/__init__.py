@@ -2,19 +2,24 @@
 
 Public surface for scripts::
 
-    from aac_jax import TrainConfig, Hyperparameters, make_train, PID
+    from aac_jax import TrainConfig, Hyperparameters, make_train, Gains, PID
     import aac_jax.envs
 
 Importing changes nothing in the process: no environment variables, no CPU affinity, no
 backend start-up.  Entry points configure what they need explicitly; a script on a CPU
-calls ``aac_jax.cpu_backend.configure()`` first (README, "Notes on the CPU backend").
+calls ``aac_jax.xla.cpu_backend.configure()`` first (README, "Notes on the CPU backend").
 ``make_train`` and the learner load on first use, so ``import aac_jax.envs`` stays light.
+
+Layers (imports only go down): ``xla`` < ``core`` (and ``envs``) < ``design`` < ``run`` <
+``deploy`` < ``cli``.
 """
 
-from aac_jax.adviser import PID, PIDAdviser, PIDState
-from aac_jax.config import Hyperparameters, TrainConfig, stack_hparams, traced_hparams
+from aac_jax.core.adviser import PID, PIDAdviser, PIDState
+from aac_jax.core.config import Hyperparameters, TrainConfig, stack_hparams, traced_hparams
+from aac_jax.core.gains import Gains
 
 __all__ = [
+    "Gains",
     "PID",
     "PIDAdviser",
     "PIDState",
@@ -29,7 +34,7 @@ __version__ = "0.1.0"
 
 def __getattr__(name):
     if name == "make_train":
-        from aac_jax.train import make_train
+        from aac_jax.core.train import make_train
 
         return make_train
     raise AttributeError(f"module 'aac_jax' has no attribute {name!r}")

@@ -20,8 +20,9 @@ import os
 import shlex
 import sys
 
-from aac_jax import adviser as adviser_lib
-from aac_jax import config as config_lib
+from aac_jax.core import adviser as adviser_lib
+from aac_jax.core import config as config_lib
+from aac_jax.core.gains import Gains
 
 _SPECIAL = {"env_overrides", "hyper", "hidden_sizes", "train_adviser", "eval_advisers", "her_relabel_prob"}
 
@@ -51,7 +52,7 @@ def _finite_float(text: str) -> float:
 
 def _gains(text: str):
     try:
-        return adviser_lib.parse_gains(text)
+        return Gains.parse(text)
     except ValueError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
 
@@ -99,7 +100,7 @@ def _env_override(text: str):
     except json.JSONDecodeError:
         parsed = value
     if isinstance(parsed, list):
-        parsed = config_lib._tuplify(parsed)
+        parsed = config_lib.tuplify(parsed)
     return key.strip(), parsed
 
 
@@ -130,7 +131,7 @@ def _dims_arg(text):
 
 
 def _add_cache_flags(parser) -> None:
-    from aac_jax import compile_cache
+    from aac_jax.xla import compile_cache
 
     parser.add_argument(
         "--compile-cache",
@@ -346,7 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def config_from_args(args) -> config_lib.TrainConfig:
     if args.config:
-        from aac_jax import checkpoint
+        from aac_jax.run import checkpoint
 
         base = (
             checkpoint.load_config(os.path.dirname(os.path.abspath(args.config)))
@@ -383,7 +384,8 @@ def config_from_args(args) -> config_lib.TrainConfig:
 
 
 def cmd_train(args) -> int:
-    from aac_jax import results, runner, sharding
+    from aac_jax.run import driver as runner
+    from aac_jax.xla import sharding
 
     config = config_from_args(args)
     devices = sharding.parse_devices(args.devices)
@@ -402,7 +404,7 @@ def cmd_train(args) -> int:
     )
     print(
         f"\n{config.env}, HER={config.her}, training adviser "
-        f"{results.adviser_label(config.hyper.train_adviser)}, "
+        f"{Gains.of(config.hyper.train_adviser).label}, "
         f"{len(seeds)} seeds, final evaluation ({result.wall_time:.0f} s, {result.compile_time:.0f} s of it compiling):"
     )
     print(result.table)
@@ -417,7 +419,9 @@ def _not_the_writer() -> str:
 
 
 def cmd_sweep(args) -> int:
-    from aac_jax import sharding, sweep, sweep_run
+    from aac_jax.run.sweep import run as sweep_run
+    from aac_jax.run.sweep import spec as sweep
+    from aac_jax.xla import sharding
 
     spec = sweep.load_spec(args.spec)
     devices = sharding.parse_devices(args.devices)
@@ -444,7 +448,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_eval(args) -> int:
-    from aac_jax import reevaluate
+    from aac_jax.run import reevaluate
 
     rows = []
     for run_dir in reevaluate.run_dirs(args.run):
@@ -464,7 +468,7 @@ def _warn_unstable(model_path, gains) -> None:
     """Print a warning for each adviser the model predicts unstable; changes nothing."""
     if not model_path:
         return
-    from aac_jax import stability
+    from aac_jax.design import stability
 
     if not os.path.isfile(model_path):
         raise ValueError(f"stability model {model_path!r} does not exist (write one with aac-jax stability)")
@@ -478,12 +482,13 @@ def _warn_unstable(model_path, gains) -> None:
 
 
 def cmd_stability(args) -> int:
-    from aac_jax import adviser_design as design
-    from aac_jax import stability
+    from aac_jax.core.gains import PAPER_EVAL
+    from aac_jax.design import stability, tune
+    from aac_jax.run import saved
 
     if not 0 <= args.skip <= args.steps - 3:
         raise ValueError(f"--skip must be in [0, --steps - 3 = {args.steps - 3}], got {args.skip}")
-    program, run, _, model, dims = design.identify_run(
+    program, run, _, model, dims = saved.identify_run(
         args.run,
         args.cell,
         args.seed,
@@ -497,17 +502,17 @@ def cmd_stability(args) -> int:
     )
     path = os.path.join(args.run, stability.MODEL_FILE)
     print(f"{program.config.env}, run {args.cell} ({run}): identified error model e'' = a0 e + a1 e' + B eps + d\n")
-    print(design.format_model(model, dims, args.min_r2))
+    print(tune.format_model(model, dims, args.min_r2))
     print("\nstable region (Routh-Hurwitz, per dimension, b = B_ii):")
     print("\n".join("  " + line for line in stability.stable_region(model)))
-    gains = [tuple(g[:3]) for g in program.config.hyper.eval_advisers]
-    if design.PAPER_EVAL_GAINS not in gains:
-        gains.append(design.PAPER_EVAL_GAINS)
+    gains = list(program.config.hyper.eval_advisers)
+    if PAPER_EVAL not in gains:
+        gains.append(PAPER_EVAL)
     print(f"\nverdicts (dims {','.join(map(str, dims))}):")
-    print("\n".join("  " + line for line in design.verdict_lines(model, gains, dims, args.min_r2)))
+    print("\n".join("  " + line for line in tune.verdict_lines(model, gains, dims, args.min_r2)))
     print(f"\nwrote {path}")
     if args.json:
-        verdicts = {str(g): str(stability.model_verdict(model, *g, args.min_r2, dims)[0]) for g in gains}
+        verdicts = {g.label: str(stability.model_verdict(model, *g[:3], args.min_r2, dims)[0]) for g in gains}
         _write_json(
             args.json,
             {
@@ -521,8 +526,10 @@ def cmd_stability(args) -> int:
 
 
 def cmd_tune(args) -> int:
-    from aac_jax import adviser_design as design
-    from aac_jax import sharding, stability
+    from aac_jax.core.gains import PAPER_EVAL
+    from aac_jax.design import stability, tune
+    from aac_jax.run import saved
+    from aac_jax.xla import sharding
 
     devices = sharding.parse_devices(args.devices)
     kp, ki, kd = (stability.parse_range(getattr(args, n), n) for n in ("kp", "ki", "kd"))
@@ -532,23 +539,23 @@ def cmd_tune(args) -> int:
     if not out.endswith(".png"):
         raise ValueError(f"--out must be a .png file, got {out!r}")
     dims_arg = _dims_arg(args.dims)
-    result, model, size, program, dims = design.tune_run(
+    result, model, size, program, dims = saved.tune_run(
         args.run, kp, ki, kd, args.T, args.cell, dims_arg, args.min_r2, args.horizon, seed=args.seed, devices=devices
     )
     best = result.best()
     print(
-        f"{program.config.env}, run {args.cell}: {size} gain sets (+ the paper's {design.PAPER_EVAL_GAINS}) "
+        f"{program.config.env}, run {args.cell}: {size} gain sets (+ the paper's {PAPER_EVAL.label}) "
         f"on {program.env.num_eval_episodes} evaluation episodes, T = {args.T:g}\n"
     )
-    print(design.format_search(result, size, args.top))
-    print("\n" + design.agreement(result, size))
+    print(tune.format_search(result, size, args.top))
+    print("\n" + tune.agreement(result, size))
     print(
         f"\nbest {'stable ' if result.verdict[best] == stability.STABLE else ''}gains: "
         f"Kp={result.kp[best]:.4g} Ki={result.ki[best]:.4g} Kd={result.kd[best]:.4g} "
         f"(steady-state error {result.metrics['steady_state_error'][best]:.4g}, against "
-        f"{result.metrics['steady_state_error'][-1]:.4g} for the paper's {design.PAPER_EVAL_GAINS})"
+        f"{result.metrics['steady_state_error'][-1]:.4g} for the paper's {PAPER_EVAL.label})"
     )
-    design.heatmap(out, result, size, kp, ki, kd, model, dims, args.min_r2)
+    tune.heatmap(out, result, size, kp, ki, kd, model, dims, args.min_r2)
     print(f"wrote {out}")
     if args.json:
         _write_json(
@@ -577,8 +584,10 @@ def _write_json(path: str, payload: dict) -> None:
 def cmd_render(args) -> int:
     import jax
 
-    from aac_jax import checkpoint, envs, render
-    from aac_jax.sac import networks as nets
+    from aac_jax import envs
+    from aac_jax.core.sac import networks as nets
+    from aac_jax.design import render
+    from aac_jax.run import checkpoint
 
     if args.checkpoint:
         program, seeds, sac = checkpoint.load_run(args.checkpoint)
@@ -621,7 +630,7 @@ def cmd_envs(args) -> int:
 
 
 def main(argv=None) -> int:
-    from aac_jax import cpu_backend
+    from aac_jax.xla import cpu_backend
 
     cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = build_parser()
@@ -629,10 +638,10 @@ def main(argv=None) -> int:
     if args.command == "render":  # MuJoCo reads MUJOCO_GL once, when it is first imported
         os.environ.setdefault("MUJOCO_GL", "egl")
     try:
-        from aac_jax import sharding
+        from aac_jax.xla import sharding
 
         if hasattr(args, "compile_cache") and not args.no_compile_cache:
-            from aac_jax import compile_cache
+            from aac_jax.xla import compile_cache
 
             compile_cache.enable(args.compile_cache)
         sharding.initialize_distributed()  # several hosts, when the coordinator variables say so

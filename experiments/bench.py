@@ -37,19 +37,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import (
-    Hyperparameters,
-    TrainConfig,
-    compile_cache,
-    cpu_backend,
-    hlo_count,
-    make_train,
-    runner,
-    sharding,
-    stack_hparams,
-    traced_hparams,
-)
+from aac_jax import Hyperparameters, TrainConfig, make_train, stack_hparams, traced_hparams
 from aac_jax import envs as envs_lib
+from aac_jax.run import driver as runner
+from aac_jax.xla import compile_cache, cpu_backend, hlo_count, sharding
 
 BRAX_H100_ENV_STEPS_PER_S = 841.0  # REFERENCE.md section 6, for the record; the live figure is measured below
 AUTHORS_STEPS_PER_S = 188.0

@@ -23,7 +23,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import TrainConfig, cpu_backend, make_train, runner
+from aac_jax import TrainConfig, make_train
+from aac_jax.run import driver as runner
+from aac_jax.xla import cpu_backend
 
 AUTHORS_STEPS_PER_S = 188.0  # REFERENCE.md section 6: the authors' PyTorch SAC+HER on one core of this machine
 

@@ -12,7 +12,9 @@ import time
 
 import jax
 
-from aac_jax import adviser, cpu_backend, envs
+from aac_jax import envs
+from aac_jax.core import adviser
+from aac_jax.xla import cpu_backend
 
 
 def measure(name: str, n: int, steps: int) -> dict:

@@ -16,7 +16,8 @@ import jax
 import jax.numpy as jnp
 
 import aac_jax  # noqa: F401  (sets up the CPU backend before JAX starts)
-from aac_jax import cpu_backend, envs
+from aac_jax import envs
+from aac_jax.xla import cpu_backend
 
 
 def time_rollout(rigid_body: str, batch: int, steps: int) -> dict:

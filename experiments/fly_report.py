@@ -23,9 +23,9 @@ import time
 
 import numpy as np
 
-from aac_jax import cpu_backend
 from aac_jax.deploy import frames
 from aac_jax.deploy import policy as policy_lib
+from aac_jax.xla import cpu_backend
 
 
 def _port() -> int:

@@ -22,8 +22,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import cpu_backend, envs
+from aac_jax import envs
 from aac_jax.envs import quadcopter as quad
+from aac_jax.xla import cpu_backend
 
 TESTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests")
 

@@ -19,8 +19,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import Hyperparameters, TrainConfig, cpu_backend, make_train
-from aac_jax.runner import train_in_chunks
+from aac_jax import Hyperparameters, TrainConfig, make_train
+from aac_jax.run.driver import train_in_chunks
+from aac_jax.xla import cpu_backend
 
 BUDGETS = {"mass_spring_damper": 10_000, "robot_arm": 20_000, "quadcopter": 20_000}
 

@@ -27,7 +27,8 @@ import jax.numpy as jnp
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests"))
 from conftest import SMALL_CONFIG  # noqa: E402
 
-from aac_jax import cpu_backend, make_train, stack_hparams, traced_hparams  # noqa: E402
+from aac_jax import make_train, stack_hparams, traced_hparams  # noqa: E402
+from aac_jax.xla import cpu_backend
 
 
 def main(argv=None):

@@ -12,9 +12,10 @@ import jax
 import jax.numpy as jnp
 import pytest
 
-from aac_jax import TrainConfig, cpu_backend, make_train
-from aac_jax.config import Hyperparameters
-from aac_jax.train import align_chunks
+from aac_jax import TrainConfig, make_train
+from aac_jax.core.config import Hyperparameters
+from aac_jax.core.train import align_chunks
+from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it (imports start nothing)
 

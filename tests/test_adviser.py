@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aac_jax import adviser as adv
+from aac_jax.core import adviser as adv
 
 
 def numpy_pid(errors, kp, ki, kd, T, dt):
@@ -109,14 +109,3 @@ def test_limits():
 def test_bad_gains_raise(kwargs, message):
     with pytest.raises(ValueError, match=message):
         adv.PID(**kwargs)
-
-
-@pytest.mark.parametrize("text", ["1,0", "a,b,c", "1,0,0,0", "1,nan,0", "", "1,,0"])
-def test_parse_gains_rejects(text):
-    with pytest.raises(ValueError):
-        adv.parse_gains(text)
-
-
-def test_parse_gains_accepts():
-    assert adv.parse_gains("1.3,0.1,0.1") == (1.3, 0.1, 0.1, 0.1)
-    assert adv.parse_gains("1,0,0,0.2") == (1.0, 0.0, 0.0, 0.2)

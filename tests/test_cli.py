@@ -7,9 +7,9 @@ import jax
 import numpy as np
 import pytest
 
-from aac_jax import checkpoint
-from aac_jax import observation as obs_lib
-from aac_jax.sac import networks as nets
+from aac_jax.core import observation as obs_lib
+from aac_jax.core.sac import networks as nets
+from aac_jax.run import checkpoint
 
 
 def test_train_writes_every_output(trained_run):

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from aac_jax import cpu_backend
+from aac_jax.xla import cpu_backend
 
 PROGRAMS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "programs")
 

@@ -25,8 +25,8 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from aac_jax import adviser as adviser_lib  # noqa: E402
 from aac_jax import envs  # noqa: E402
+from aac_jax.core import adviser as adviser_lib  # noqa: E402
 from aac_jax.deploy import frames, link  # noqa: E402
 from aac_jax.deploy import policy as policy_lib
 

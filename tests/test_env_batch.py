@@ -9,7 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aac_jax import adviser, envs
+from aac_jax import envs
+from aac_jax.core import adviser
 
 
 @pytest.mark.parametrize("name", envs.names())

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from aac_jax import TrainConfig, make_train
-from aac_jax import evaluate as eval_lib
-from aac_jax.config import Hyperparameters
-from aac_jax.train import align_chunks
+from aac_jax.core import evaluate as eval_lib
+from aac_jax.core.config import Hyperparameters
+from aac_jax.core.train import align_chunks
 
 ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))
 
@@ -67,7 +67,7 @@ def test_separate_evaluation_reports_the_weights_each_chunk_started_with():
 
 
 def test_auto_mode_and_a_lockstep_that_cannot_be():
-    from aac_jax import config as config_lib
+    from aac_jax.core import config as config_lib
 
     # this suite runs on a CPU, where auto means separate rollouts (faster there: BENCHMARKS.md)
     assert not config_lib.lockstep_evaluation(dataclasses.replace(_config(200), eval_mode="auto"))

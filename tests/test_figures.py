@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from aac_jax import figures
+from aac_jax.design import figures
 
 
 @pytest.mark.parametrize(

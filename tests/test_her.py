@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aac_jax import envs, her, replay
+from aac_jax import envs
+from aac_jax.core import her, replay
 
 
 def numpy_goal_step(strategy, u, step, start, end):

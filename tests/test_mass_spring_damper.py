@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aac_jax import adviser as adv
 from aac_jax import envs
+from aac_jax.core import adviser as adv
 from aac_jax.envs import mass_spring_damper as msd
 
 

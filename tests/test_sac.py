@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from aac_jax.sac import losses
-from aac_jax.sac import networks as nets
+from aac_jax.core.sac import losses
+from aac_jax.core.sac import networks as nets
 
 
 def test_one_step_probe_q_converges_to_reward():

@@ -96,7 +96,7 @@ def test_checkpoint_from_four_devices_restores_on_one_and_too_many_devices_are_r
 
 @pytest.mark.parametrize("value", ["0", "-2", "two", "1.5", ""])
 def test_bad_devices_values(value):
-    from aac_jax import sharding
+    from aac_jax.xla import sharding
 
     with pytest.raises(ValueError, match="'all' or a positive integer"):
         sharding.parse_devices(value)
@@ -105,7 +105,7 @@ def test_bad_devices_values(value):
 def test_devices_all_and_a_count():
     import jax
 
-    from aac_jax import sharding
+    from aac_jax.xla import sharding
 
     assert sharding.parse_devices(None) is None
     assert sharding.parse_devices("all") == jax.device_count()
@@ -190,7 +190,7 @@ def test_two_processes_write_once_and_match_one_process(tmp_path, tiny_args, fou
     """Two processes on this machine, joined by jax.distributed through the coordinator
     variables, train the 4 seeds over their 2 + 2 simulated devices: only process 0 writes,
     and its checkpoint and metrics match the one-process, 4-device run."""
-    from aac_jax import checkpoint
+    from aac_jax.run import checkpoint
 
     port = _free_tcp_port()
     args = ["-m", "aac_jax.cli", "train", "--seeds", "4", "--devices", "all", *tiny_args]

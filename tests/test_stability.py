@@ -1,4 +1,4 @@
-"""aac_jax.stability: Routh-Hurwitz against numpy.roots, identification of a known linear
+"""aac_jax.design.stability: Routh-Hurwitz against numpy.roots, identification of a known linear
 system simulated in NumPy, the gain search compiled once, and the predictions checked in
 simulation on a short-trained mass-spring-damper actor."""
 
@@ -10,8 +10,8 @@ import jax
 import numpy as np
 import pytest
 
-from aac_jax import stability as st
-from aac_jax.train import make_train
+from aac_jax.core.train import make_train
+from aac_jax.design import stability as st
 
 
 # ---- Routh-Hurwitz ---------------------------------------------------------------------

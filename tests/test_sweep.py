@@ -7,7 +7,8 @@ import shutil
 import numpy as np
 import pytest
 
-from aac_jax import sweep, sweep_report
+from aac_jax.run.sweep import report as sweep_report
+from aac_jax.run.sweep import spec as sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SPECS = os.path.join(ROOT, "experiments")
@@ -116,8 +117,8 @@ def test_eval_of_saved_weights_gives_the_sweeps_own_numbers(smoke_run, cli, tmp_
     table = json.loads((out / "results.json").read_text())["rows"]
     assert len(again) == len(table) == 8
     for row in table:
-        algorithm_and_train = f"{row['algorithm']}, train {sweep_report.adviser_label(row['train_adviser'])}"
-        key = (algorithm_and_train, sweep_report.adviser_label(row["eval_adviser"]))
+        algorithm_and_train = f"{row['algorithm']}, train {sweep_report.Gains.of(row['train_adviser']).label}"
+        key = (algorithm_and_train, sweep_report.Gains.of(row["eval_adviser"]).label)
         assert again[key] == pytest.approx(row["steady_state_error"]["mean"], rel=1e-4, abs=1e-6)
 
 
@@ -205,7 +206,7 @@ def test_killed_sweep_resumes_to_identical_results(tmp_path, cli):
 def test_committed_paper_results_regenerate_byte_for_byte(tmp_path):
     """results/paper (the GPU run of experiments/paper.toml) holds its saved metrics: its
     RESULTS.md is what the report code makes of them, not an edited copy."""
-    from aac_jax import sweep_report
+    from aac_jax.run.sweep import report as sweep_report
 
     source = os.path.join(os.path.dirname(__file__), "..", "results", "paper")
     copy = tmp_path / "paper"

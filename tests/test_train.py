@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aac_jax import TrainConfig, make_train
-from aac_jax.config import Hyperparameters
+from aac_jax.core.config import Hyperparameters
 
 
 def random_policy_metrics(env, horizon, window, key):

@@ -170,7 +170,8 @@ def add_parsers(sub, gains_type, positive_float) -> None:
 
 
 def _env_of(run_dir, variant):
-    from aac_jax import checkpoint, envs
+    from aac_jax import envs
+    from aac_jax.run import checkpoint
 
     if run_dir is not None:
         config = checkpoint.load_config(run_dir)

@@ -24,11 +24,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import adviser as adviser_lib
-from aac_jax import evaluate as eval_lib
-from aac_jax import observation as obs_lib
+from aac_jax.core import adviser as adviser_lib
+from aac_jax.core import evaluate as eval_lib
+from aac_jax.core import observation as obs_lib
+from aac_jax.core.sac import networks as nets
 from aac_jax.envs import GoalObs
-from aac_jax.sac import networks as nets
 
 from . import frames
 
@@ -138,7 +138,7 @@ class FlightPolicy:
 
 def load_policy(run_dir: str, cell: int = 0, adviser_gains=None) -> FlightPolicy:
     """The FlightPolicy of run ``cell`` of a quadcopter run directory (train or one sweep env)."""
-    from aac_jax.adviser_design import load_actor
+    from aac_jax.run.checkpoint import load_actor
 
     program, run, params = load_actor(run_dir, cell)
     pid = adviser_lib.PID(*adviser_gains) if adviser_gains is not None else None

@@ -10,7 +10,7 @@ import os
 import jax
 import jax.numpy as jnp
 
-from aac_jax import cpu_backend
+from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 

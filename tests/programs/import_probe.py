@@ -18,7 +18,9 @@ before = seen()
 import aac_jax.envs  # noqa: E402, F401  (the imports this program measures)
 
 after_envs = seen()
-learner = sorted(m for m in sys.modules if m in ("aac_jax.train", "aac_jax.sac.losses", "aac_jax.her", "optax"))
+learner = sorted(
+    m for m in sys.modules if m in ("aac_jax.core.train", "aac_jax.core.sac.losses", "aac_jax.core.her", "optax")
+)
 import aac_jax  # noqa: E402, F401
 from aac_jax import PID, TrainConfig  # noqa: E402, F401
 

@@ -9,12 +9,10 @@ import sys
 
 import jax
 
-from aac_jax import (
-    cpu_backend,
-    runner,
-)
-from aac_jax.config import Hyperparameters, TrainConfig
-from aac_jax.train import make_train
+from aac_jax.core.config import Hyperparameters, TrainConfig
+from aac_jax.core.train import make_train
+from aac_jax.run import driver as runner
+from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 

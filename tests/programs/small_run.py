@@ -14,7 +14,7 @@ import jax.numpy as jnp
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from conftest import SMALL_CONFIG, TracedProgram  # noqa: E402
 
-from aac_jax import cpu_backend  # noqa: E402
+from aac_jax.xla import cpu_backend  # noqa: E402
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 

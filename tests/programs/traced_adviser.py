@@ -10,14 +10,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import (
-    TrainConfig,
-    cpu_backend,
-    make_train,
-    stack_hparams,
-    traced_hparams,
-)
-from aac_jax.config import Hyperparameters
+from aac_jax import TrainConfig, make_train, stack_hparams, traced_hparams
+from aac_jax.core.config import Hyperparameters
+from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 

@@ -7,13 +7,10 @@ A program of the test suite, run in a fresh interpreter with a deadline
 import jax
 import numpy as np
 
-from aac_jax import (
-    TrainConfig,
-    cpu_backend,
-    make_train,
-)
-from aac_jax.config import Hyperparameters
-from aac_jax.train import align_chunks
+from aac_jax import TrainConfig, make_train
+from aac_jax.core.config import Hyperparameters
+from aac_jax.core.train import align_chunks
+from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from aac_jax import replay
+from aac_jax.core import replay
 
 
 class Batch(NamedTuple):

@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from aac_jax.results import adviser_label  # noqa: E402
+from aac_jax.core.gains import Gains  # noqa: E402
 
 
 def fake_goal_picture(
@@ -28,7 +28,7 @@ def fake_goal_picture(
     """Real trajectory and fake goals of one evaluation episode, without and with ``adviser``."""
     import jax
 
-    from aac_jax import evaluate
+    from aac_jax.core import evaluate
 
     fig, (ax_plane, ax_time) = plt.subplots(1, 2, figsize=(11, 4.5))
     goal = np.asarray(env.eval_reset(episode).obs.desired_goal)[:2]
@@ -41,9 +41,9 @@ def fake_goal_picture(
         )
         fake = np.asarray(trace.achieved_goal)[:, :2] - np.asarray(trace.synthetic_error)[:, :2]
         gains = [float(np.asarray(getattr(gains_adviser, k))) for k in ("kp", "ki", "kd", "T")]
-        label = adviser_label(gains)
+        label = Gains.of(gains).label
         (line,) = ax_plane.plot(position[:, 0], position[:, 1], style, label=f"trajectory, {label}")
-        if tuple(gains[:3]) != (1.0, 0.0, 0.0):
+        if not Gains.of(gains).is_identity:
             ax_plane.plot(
                 fake[::10, 0],
                 fake[::10, 1],
@@ -56,7 +56,7 @@ def fake_goal_picture(
         ax_time.plot(
             t, np.linalg.norm(position[1:] - goal, axis=1), style, color=line.get_color(), label=f"|x - g|, {label}"
         )
-        if tuple(gains[:3]) != (1.0, 0.0, 0.0):
+        if not Gains.of(gains).is_identity:
             ax_time.plot(t, np.linalg.norm(fake - goal, axis=1), ":", color=line.get_color(), label="|fake goal - g|")
     ax_plane.plot(*goal, "*", color="green", markersize=14, label="goal")
     ax_plane.plot(0, 0, "ko", label="start")
@@ -79,7 +79,7 @@ def fake_goal_picture(
 
 def routh_verdict(kp, ki, kd, a0, a1) -> str:
     """stable / marginal / unstable for s^3 + (Kd - a1) s^2 + (Kp - a0) s + Ki (``stability.routh_hurwitz``)."""
-    from aac_jax import stability
+    from aac_jax.design import stability
 
     return str(stability.routh_hurwitz(kp, ki, kd, a0, a1).verdict)
 

@@ -23,7 +23,7 @@ end of chunk k are kept as a snapshot in the state, and their evaluation episode
 advance one step with every training step of chunk k+1, in the same batched env
 step as the training env.  So the evaluation adds no sequential chain of its own;
 only the last chunk's weights are evaluated after training, by the separate
-rollout of :mod:`aac_jax.evaluate`.  With a longer horizon every chunk's weights
+rollout of :mod:`aac_jax.core.evaluate`.  With a longer horizon every chunk's weights
 are evaluated by that rollout instead (``eval_mode="separate"``).  The metrics are the same
 either way (tests/test_evaluate.py).
 
@@ -42,13 +42,13 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from aac_jax import config as config_lib
 from aac_jax import envs as envs_lib
-from aac_jax import evaluate as eval_lib
-from aac_jax import her, replay
-from aac_jax import observation as obs_lib
-from aac_jax.sac import losses
-from aac_jax.sac import networks as nets
+from aac_jax.core import config as config_lib
+from aac_jax.core import evaluate as eval_lib
+from aac_jax.core import her, replay
+from aac_jax.core import observation as obs_lib
+from aac_jax.core.sac import losses
+from aac_jax.core.sac import networks as nets
 
 
 @struct.dataclass

@@ -9,7 +9,7 @@ from typing import Any
 import jax
 import orbax.checkpoint as ocp
 
-from aac_jax import config as config_lib
+from aac_jax.core import config as config_lib
 
 CONFIG_FILE = "config.json"
 CHECKPOINT_DIR = "checkpoint"
@@ -70,7 +70,7 @@ def load_run(run_dir: str):
     ``runs`` are the seeds of a ``aac-jax train`` directory, or the cells (dicts) of one env
     of a sweep (``runs/<sweep>/<env>/``).
     """
-    from aac_jax.train import make_train
+    from aac_jax.core.train import make_train
 
     if not os.path.isdir(run_dir):
         raise CheckpointError(f"run directory {run_dir!r} does not exist")
@@ -82,3 +82,18 @@ def load_run(run_dir: str):
     keys = jax.ShapeDtypeStruct((len(runs), 2), jax.numpy.uint32)
     target = jax.eval_shape(jax.vmap(program.init), keys).sac
     return program, runs, restore(run_dir, target)
+
+
+def load_actor(run_dir: str, cell: int):
+    """``(program, run label, actor params)`` of run ``cell`` of ``run_dir``."""
+    if os.path.isfile(os.path.join(run_dir, CONFIG_FILE)):
+        with open(os.path.join(run_dir, CONFIG_FILE)) as f:
+            meta = json.load(f)
+        if "spec" in meta:
+            envs = ", ".join(os.path.join(run_dir, e) for e in meta["spec"]["envs"])
+            raise CheckpointError(f"{run_dir!r} is a whole sweep: pass one env's folder ({envs})")
+    program, runs, sac = load_run(run_dir)
+    if not 0 <= cell < len(runs):
+        raise ValueError(f"--cell must be in [0, {len(runs)}) for {run_dir!r}, got {cell}")
+    params = jax.tree.map(lambda x: x[cell], sac.actor_params)
+    return program, runs[cell], params

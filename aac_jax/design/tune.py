@@ -1,90 +1,17 @@
-"""``aac-jax stability`` and ``aac-jax tune``: the adviser-design tools on a saved run.
+"""What ``aac-jax stability`` and ``aac-jax tune`` show: the error-model table, the verdict of
+each adviser, the ranking of a gain search, its agreement with simulation, and its heatmap.
 
-Both read a run directory (``aac-jax train``'s, or one env's folder of a sweep), pick one
-trained actor (``cell``: the index of the seed or sweep cell), and work on its weights.
-``stability`` identifies the actor's error model and saves it as ``stability.json`` in the
-run directory; ``tune`` searches PID gains on the same weights and draws a heatmap.
+The runs they are computed on are loaded by :mod:`aac_jax.run.saved`.
 """
 
 from __future__ import annotations
 
-import json
 import os
 
-import jax
 import numpy as np
 
-from aac_jax import checkpoint
-from aac_jax import stability as st
-from aac_jax.results import adviser_label
-
-PAPER_EVAL_GAINS = (1.3, 0.1, 0.1)
-
-
-def load_actor(run_dir: str, cell: int):
-    """``(program, run label, actor params)`` of run ``cell`` of ``run_dir``."""
-    if os.path.isfile(os.path.join(run_dir, checkpoint.CONFIG_FILE)):
-        with open(os.path.join(run_dir, checkpoint.CONFIG_FILE)) as f:
-            meta = json.load(f)
-        if "spec" in meta:
-            envs = ", ".join(os.path.join(run_dir, e) for e in meta["spec"]["envs"])
-            raise checkpoint.CheckpointError(f"{run_dir!r} is a whole sweep: pass one env's folder ({envs})")
-    program, runs, sac = checkpoint.load_run(run_dir)
-    if not 0 <= cell < len(runs):
-        raise ValueError(f"--cell must be in [0, {len(runs)}) for {run_dir!r}, got {cell}")
-    params = jax.tree.map(lambda x: x[cell], sac.actor_params)
-    return program, runs[cell], params
-
-
-def identify_run(
-    run_dir: str,
-    cell: int = 0,
-    seed: int = 0,
-    episodes: int = 16,
-    steps: int = 300,
-    amplitude: float = 0.3,
-    hold: int = 5,
-    skip: int = 60,
-    dims=None,
-    min_r2: float = 0.5,
-):
-    """Identify the error model of one trained actor and save it as ``stability.json`` beside its
-    checkpoint, with the dimensions judged (checked first) and the fit threshold.
-
-    Returns ``(program, run, actor params, model, judged dims)``.
-    """
-    program, run, params = load_actor(run_dir, cell)
-    dims = st.judged_dims(program.env.goal_size, dims)
-    model = st.identify(
-        st.trained_policy(program.networks, params),
-        program.env,
-        jax.random.PRNGKey(seed),
-        episodes=episodes,
-        steps=steps,
-        amplitude=amplitude,
-        hold=hold,
-        skip=skip,
-    )
-    st.save_model(
-        os.path.join(run_dir, st.MODEL_FILE),
-        model,
-        {
-            "cell": cell,
-            "run": run,
-            "env": program.config.env,
-            "dims": dims,
-            "min_r2": min_r2,
-            "probe": {
-                "seed": seed,
-                "episodes": episodes,
-                "steps": steps,
-                "amplitude": amplitude,
-                "hold": hold,
-                "skip": skip,
-            },
-        },
-    )
-    return program, run, params, model, dims
+from aac_jax.core.gains import Gains
+from aac_jax.design import stability as st
 
 
 def format_model(model: st.ErrorModel, dims, min_r2: float) -> str:
@@ -124,53 +51,8 @@ def verdict_lines(model: st.ErrorModel, gains: list, dims, min_r2: float) -> lis
             for i in dims
         )
         poles = ", ".join(f"{p:.3g}" for p in per_dim.poles[dims[0]])
-        lines.append(f"{adviser_label(g)}: {overall} [{detail}]; poles of dim {dims[0]}: {poles}")
+        lines.append(f"{Gains.of(g).label}: {overall} [{detail}]; poles of dim {dims[0]}: {poles}")
     return lines
-
-
-def tune_run(
-    run_dir: str,
-    kp,
-    ki,
-    kd,
-    T: float = 0.1,
-    cell: int = 0,
-    dims=None,
-    min_r2: float = 0.5,
-    horizon=None,
-    batch_size: int = 64,
-    seed: int = 0,
-    devices=None,
-):
-    """Search the (kp x ki x kd) grid, plus the paper's evaluation gains, on one trained actor.
-
-    Uses the run's ``stability.json`` (and its judged ``dims`` when ``dims`` is None) when it
-    was identified for the same cell, else identifies (and saves) the model first.  Returns
-    ``(result, model, grid_size, program, dims)``: the grid's gain sets come first in
-    ``result``, the paper's last.
-    """
-    path = os.path.join(run_dir, st.MODEL_FILE)
-    model = None
-    if os.path.isfile(path):
-        with open(path) as f:
-            saved = json.load(f)
-        if saved.get("cell") == cell:
-            model = st.load_model(path)
-            # the dimensions and fit threshold chosen with aac-jax stability, unless given here
-            dims = saved.get("dims") if dims is None else dims
-    if model is None:
-        program, _, params, model, _ = identify_run(run_dir, cell, seed=seed, dims=dims, min_r2=min_r2)
-    else:
-        program, _, params = load_actor(run_dir, cell)
-    config = program.config
-    horizon = int(horizon or config.eval_horizon)
-    window = min(config.steady_state_window, horizon)
-    gkp, gki, gkd = st.gain_grid(kp, ki, kd)
-    size = gkp.size
-    gkp, gki, gkd = (np.append(g, p) for g, p in zip((gkp, gki, gkd), PAPER_EVAL_GAINS))
-    search = st.make_gain_search(program.env, program.networks, horizon, window, batch_size, devices=devices)
-    result = st.search_gains(search, params, model, gkp, gki, gkd, T, min_r2, dims)
-    return result, model, size, program, st.judged_dims(len(model.a0), dims)
 
 
 def heatmap(
@@ -215,7 +97,7 @@ def heatmap(
         markersize=16,
         markeredgecolor="black",
         linestyle="none",
-        label=f"best stable: {adviser_label((result.kp[best], result.ki[best], result.kd[best]))}",
+        label=f"best stable: {Gains.of((result.kp[best], result.ki[best], result.kd[best])).label}",
     )
     ax.set_xlabel("Kp")
     ax.set_ylabel("Ki")

@@ -21,8 +21,11 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from aac_jax import observation as obs_lib
-from aac_jax.sac import networks as nets
+from aac_jax.core import observation as obs_lib
+from aac_jax.core.sac import networks as nets
+
+SETTLE_BAND = 0.05
+"""The settling band every metric uses unless told otherwise: a fraction of the initial error."""
 
 METRICS = ("final_error", "steady_state_error", "success_rate", "settling_time", "itae", "episode_return")
 

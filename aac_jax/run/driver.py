@@ -7,8 +7,8 @@ progress bar (ETA included), then writes, into ``out_dir``:
 * ``metrics.json``, ``train_metrics.csv``, ``eval_metrics.csv``, ``tensorboard/``,
 * ``curves.png`` and ``summary.json`` (the final table).
 
-Everything is written into a temporary sibling folder that is renamed at the
-end, so a failed run leaves no half-written output directory behind.
+Everything is written into a partial folder beside it that is renamed at the end
+(:mod:`aac_jax.run.outputs`), so a failed run leaves no half-written output directory.
 """
 
 from __future__ import annotations
@@ -16,9 +16,7 @@ from __future__ import annotations
 import json
 import os
 import platform
-import shutil
 import sys
-import tempfile
 import time
 from typing import Any, Callable, NamedTuple, Optional, Sequence
 
@@ -26,9 +24,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import checkpoint, plotting, results, sharding
-from aac_jax import config as config_lib
-from aac_jax.train import align_chunks, make_train
+from aac_jax.core import config as config_lib
+from aac_jax.core.gains import Gains
+from aac_jax.core.train import align_chunks, make_train
+from aac_jax.run import checkpoint, outputs, plotting, results
+from aac_jax.xla import sharding
 
 
 class RunResult(NamedTuple):
@@ -38,30 +38,6 @@ class RunResult(NamedTuple):
     table: str
     wall_time: float
     compile_time: float
-
-
-def prepare_output_dir(out_dir: str, overwrite: bool = False) -> str:
-    """Check that ``out_dir`` can be created (before any work) and return a temp folder beside it."""
-    out_dir = os.path.abspath(out_dir)
-    if os.path.exists(out_dir):
-        if not os.path.isdir(out_dir):
-            raise ValueError(f"output path {out_dir!r} exists and is not a directory")
-        if os.listdir(out_dir) and not overwrite:
-            raise ValueError(f"output directory {out_dir!r} is not empty (pass --overwrite to replace it)")
-    parent = os.path.dirname(out_dir)
-    try:
-        os.makedirs(parent, exist_ok=True)
-        tmp = tempfile.mkdtemp(prefix="." + os.path.basename(out_dir) + ".partial-", dir=parent)
-    except OSError as err:
-        raise ValueError(f"cannot write output directory {out_dir!r}: {err.strerror or err}") from None
-    return tmp
-
-
-def _finalise_output(tmp: str, out_dir: str) -> None:
-    out_dir = os.path.abspath(out_dir)
-    if os.path.isdir(out_dir):
-        shutil.rmtree(out_dir)
-    os.replace(tmp, out_dir)
 
 
 MEMORY_FRACTION = 0.8
@@ -117,7 +93,7 @@ class ChunkDriver(NamedTuple):
     """The initial RunnerState (padded and sharded on the multi-device path)."""
     step: Callable
     """``(state, chunk index) -> (state, metrics as NumPy without padding)``; the metrics' ``eval``
-    is of the weights the chunk started with (``aac_jax.train.align_chunks``)."""
+    is of the weights the chunk started with (``aac_jax.core.train.align_chunks``)."""
     finish: Callable
     """``state -> EvalMetrics as NumPy``: the evaluation of the state's (final) weights."""
     to_host: Callable
@@ -132,7 +108,7 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
     """Initialise ``program`` for a batch of keys and compile its vmapped chunk once.
 
     ``devices=None`` keeps every run on the default device; ``devices=N`` splits the run
-    axis over the first N devices (``aac_jax.sharding``), padding it to a multiple of N.
+    axis over the first N devices (``aac_jax.xla.sharding``), padding it to a multiple of N.
     """
     runs = int(keys.shape[0])
     args = (keys,) if hparams is None else (keys, hparams)
@@ -182,27 +158,49 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
     )
 
 
-def train_in_chunks(program, keys, hparams=None, on_chunk=None, devices: Optional[int] = None):
-    """Run ``program`` for a batch of keys as the CLI does: vmapped init, then one compiled chunk at a time.
+class ChunkDone(NamedTuple):
+    """What ``train_in_chunks`` tells ``on_chunk`` after every chunk."""
+
+    index: int
+    """The chunk just run."""
+    metrics: Any
+    """Its metrics as NumPy; ``eval`` is of the weights the chunk started with."""
+    rows: list
+    """The metrics of every chunk so far (what a progress checkpoint saves)."""
+    host_state: Callable
+    """``() -> the RunnerState as NumPy without padding`` (fetched only when called)."""
+
+
+def train_in_chunks(
+    program,
+    keys,
+    hparams=None,
+    on_chunk: Optional[Callable[[ChunkDone], None]] = None,
+    devices: Optional[int] = None,
+    restore: Optional[Callable[[ChunkDriver], Optional[tuple]]] = None,
+):
+    """The one chunk loop: vmapped init, one compiled chunk at a time, the final evaluation.
 
     Returns ``(final RunnerState, metrics stacked as (runs, chunks, ...), seconds spent before the
     first chunk ran (compilation and init))``; each chunk's ``eval`` is of the weights at its end.
-    ``on_chunk(index, metrics)`` is called after each chunk, with the evaluation of the weights that
-    chunk started with (the one of its own end weights runs during the next chunk).
-    This is the CLI's path; it reports progress between chunks without host callbacks.  With
-    ``devices`` the run axis is sharded (see ``start_chunks``) and the final state comes back as
-    NumPy without the padding.
+    ``on_chunk(ChunkDone)`` is called after each chunk (progress bars, progress checkpoints), with
+    the evaluation of the weights that chunk started with.  ``restore(driver)`` may return
+    ``(state, rows, first chunk)`` to continue an interrupted run (``aac-jax sweep --resume``).
+    With ``devices`` the run axis is sharded (see ``start_chunks``) and the final state comes
+    back as NumPy without the padding.
     """
     start = time.perf_counter()
     driver = start_chunks(program, keys, hparams, devices)
-    state = driver.state
+    state, rows, first = driver.state, [], 0
     startup = time.perf_counter() - start
-    rows = []
-    for c in range(program.num_chunks):
+    resumed = restore(driver) if restore is not None else None
+    if resumed is not None:
+        state, rows, first = resumed
+    for c in range(first, program.num_chunks):
         state, metrics = driver.step(state, c)
         rows.append(metrics)
         if on_chunk is not None:
-            on_chunk(c, rows[-1])
+            on_chunk(ChunkDone(c, metrics, rows, lambda: driver.to_host(state)))
     rows = align_chunks(rows, driver.finish(state))
     jax.block_until_ready(state)
     if devices is not None:
@@ -235,15 +233,13 @@ def run(
     )
     if not sharding.is_writer():
         out_dir = None
-    tmp = prepare_output_dir(out_dir, overwrite) if out_dir else None
+    partial = outputs.begin(out_dir, overwrite) if out_dir else None
     try:
-        result = _run(program, config, seeds, tmp, show_progress, command, devices)
-        if tmp:
-            _finalise_output(tmp, out_dir)
-        return result._replace(out_dir=os.path.abspath(out_dir) if out_dir else None)
+        result = _run(program, config, seeds, partial, show_progress, command, devices)
+        return result._replace(out_dir=outputs.publish(partial, out_dir) if out_dir else None)
     except BaseException:
-        if tmp:
-            shutil.rmtree(tmp, ignore_errors=True)
+        if partial:
+            outputs.discard(partial)
         raise
 
 
@@ -262,16 +258,16 @@ def _run(program, config, seeds, out, show_progress, command, devices=None) -> R
         mininterval=0.5,
     )
 
-    def on_chunk(index, metrics):
+    def on_chunk(done: ChunkDone):
         bar.update(config.eval_interval)
-        sse = np.mean(metrics.eval.steady_state_error, axis=(0, 2))
+        sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str("sse " + " ".join(f"{v:.3g}" for v in sse))
 
     with bar:
         state, stacked, compile_time = train_in_chunks(program, keys, on_chunk=on_chunk, devices=devices)
     wall_time = time.perf_counter() - start
     arrays = results.to_numpy(stacked)
-    eval_gains = [results.full_gains(g) for g in config.hyper.eval_advisers]
+    eval_gains = [Gains.of(g) for g in config.hyper.eval_advisers]
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
     summary = results.final_summary(arrays, eval_gains)
     table = results.format_table(summary)
@@ -297,7 +293,7 @@ def _run(program, config, seeds, out, show_progress, command, devices=None) -> R
             arrays,
             steps,
             eval_gains,
-            title=f"{config.env}, HER={config.her}, train adviser {results.adviser_label(config.hyper.train_adviser)}, {len(seeds)} seeds",
+            title=f"{config.env}, HER={config.her}, train adviser {Gains.of(config.hyper.train_adviser).label}, {len(seeds)} seeds",
         )
         with open(os.path.join(out, "summary.json"), "w") as f:
             json.dump({"summary": summary, "wall_time_s": wall_time, "compile_time_s": compile_time}, f, indent=2)

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from aac_jax.sac import networks as nets
+from aac_jax.core.sac import networks as nets
 
 
 def regression(pred, target, kind: str):

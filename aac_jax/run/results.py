@@ -10,7 +10,8 @@ from typing import Sequence
 
 import numpy as np
 
-from aac_jax import evaluate as eval_lib
+from aac_jax.core import evaluate as eval_lib
+from aac_jax.core.gains import Gains
 
 TRAIN_FIELDS = (
     "train_return",
@@ -22,19 +23,6 @@ TRAIN_FIELDS = (
     "alpha",
     "entropy",
 )
-
-
-def full_gains(gains: Sequence[float]) -> tuple:
-    """(kp, ki, kd, T) from a 3- or 4-tuple."""
-    gains = tuple(float(g) for g in gains)
-    return gains if len(gains) == 4 else gains + (0.1,)
-
-
-def adviser_label(gains: Sequence[float]) -> str:
-    kp, ki, kd, T = full_gains(gains)
-    if (kp, ki, kd) == (1.0, 0.0, 0.0):
-        return "none (1,0,0)"
-    return f"PID({kp:g},{ki:g},{kd:g},T={T:g})"
 
 
 def to_numpy(metrics) -> dict:
@@ -79,7 +67,7 @@ def write_metrics(
         for s in range(n_seeds):
             for c in range(n_chunks):
                 for a, gains in enumerate(eval_gains):
-                    row = [seeds[s], c, steps[c], adviser_label(gains)] + [float(g) for g in gains]
+                    row = [seeds[s], c, steps[c], Gains.of(gains).label] + [float(g) for g in gains]
                     row += [float(np.mean(arrays["eval_" + k][s, c, a])) for k in eval_lib.METRICS]
                     w.writerow(row)
 
@@ -95,7 +83,7 @@ def write_tensorboard(directory: str, arrays: dict, steps: Sequence[int], eval_g
                 value = np.nanmean(arrays[k][:, c]) if np.any(np.isfinite(arrays[k][:, c])) else float("nan")
                 writer.add_scalar(f"train/{k}", float(value), int(step))
             for a, gains in enumerate(eval_gains):
-                label = adviser_label(gains).replace(" ", "")
+                label = Gains.of(gains).label.replace(" ", "")
                 for k in eval_lib.METRICS:
                     writer.add_scalar(f"eval/{label}/{k}", float(np.mean(arrays["eval_" + k][:, c, a])), int(step))
     finally:
@@ -106,7 +94,7 @@ def final_summary(arrays: dict, eval_gains) -> list[dict]:
     """Per evaluation adviser, mean and std over seeds of the last evaluation."""
     rows = []
     for a, gains in enumerate(eval_gains):
-        row = {"adviser": adviser_label(gains), "gains": list(map(float, gains))}
+        row = {"adviser": Gains.of(gains).label, "gains": list(map(float, gains))}
         for k in eval_lib.METRICS:
             per_seed = np.mean(arrays["eval_" + k][:, -1, a], axis=-1)
             row[k] = {"mean": float(np.mean(per_seed)), "std": float(np.std(per_seed)), "per_seed": per_seed.tolist()}

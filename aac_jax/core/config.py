@@ -21,15 +21,15 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from aac_jax import adviser as adviser_lib
+from aac_jax.core import adviser as adviser_lib
+from aac_jax.core.evaluate import SETTLE_BAND
+from aac_jax.core.gains import IDENTITY, PAPER_EVAL, Gains
 
 HER_STRATEGIES = ("none", "final", "future", "episode")
 ACTIVATIONS = ("selu", "silu", "relu", "elu", "tanh")
 CRITIC_LOSSES = ("huber", "mse")
 MATMUL_PRECISIONS = ("default", "float32", "tensorfloat32", "bfloat16")
 EVAL_MODES = ("auto", "lockstep", "separate")
-
-Gains = tuple  # (kp, ki, kd, T)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,10 +50,16 @@ class Hyperparameters:
     """Initial entropy temperature (a raw parameter, as in the authors' code, not its log)."""
     her_relabel_prob: Optional[float] = None
     """Fraction of sampled transitions given a HER goal; None = k/(k+1) from her_k (0 when her='none')."""
-    train_adviser: Gains = adviser_lib.IDENTITY_GAINS
+    train_adviser: Gains = IDENTITY
     """(Kp, Ki, Kd, T) of the adviser used by the behaviour policy while training."""
-    eval_advisers: tuple = (adviser_lib.IDENTITY_GAINS, (1.3, 0.1, 0.1, 0.1))
+    eval_advisers: tuple[Gains, ...] = (IDENTITY, PAPER_EVAL)
     """(Kp, Ki, Kd, T) of every adviser evaluated on the same weights."""
+
+    def __post_init__(self):
+        # 3-tuples, JSON lists and Gains all become Gains, so two configs that mean the same
+        # adviser hash (and compile) the same.
+        object.__setattr__(self, "train_adviser", Gains.of(self.train_adviser))
+        object.__setattr__(self, "eval_advisers", tuple(Gains.of(g) for g in self.eval_advisers))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,7 +110,7 @@ class TrainConfig:
     """The sound steady-state error is the mean error over this many final steps."""
     eval_mode: str = "auto"
     """lockstep (each chunk's end weights evaluated alongside the next chunk's training; needs eval_horizon <= eval_interval), separate (a rollout after each chunk), or auto: lockstep on an accelerator, separate on a CPU (faster on each)."""
-    settle_band: float = 0.05
+    settle_band: float = SETTLE_BAND
     """Settling band, as a fraction of the initial error."""
     scan_unroll: int = 1
     """Unroll factor of the training and evaluation scans."""
@@ -147,13 +153,8 @@ def relabel_probability(config: TrainConfig, hyper: Optional[Hyperparameters] = 
 
 
 def _pid(gains, what: str) -> adviser_lib.PIDAdviser:
-    gains = tuple(gains)
-    if len(gains) == 3:
-        gains = gains + (adviser_lib.IDENTITY_GAINS[3],)
-    if len(gains) != 4:
-        raise ValueError(f"{what} must be (kp, ki, kd) or (kp, ki, kd, T), got {gains!r}")
     try:
-        return adviser_lib.PID(*gains)
+        return adviser_lib.PID(*Gains.of(gains))
     except ValueError as err:
         raise ValueError(f"{what}: {err}") from None
 
@@ -258,17 +259,20 @@ def to_dict(config: TrainConfig) -> dict:
     return dataclasses.asdict(config)
 
 
-def _tuplify(value):
+def tuplify(value):
+    """JSON lists (and dicts) as nested tuples, so a loaded config hashes like the one saved."""
     if isinstance(value, list):
-        return tuple(_tuplify(v) for v in value)
+        return tuple(tuplify(v) for v in value)
+    if isinstance(value, dict):
+        return tuple((k, tuplify(v)) for k, v in value.items())
     return value
 
 
 def from_dict(data: dict) -> TrainConfig:
     """Inverse of :func:`to_dict` (JSON lists become tuples)."""
     data = dict(data)
-    hyper = Hyperparameters(**{k: _tuplify(v) for k, v in data.pop("hyper", {}).items()})
-    fields = {k: _tuplify(v) for k, v in data.items()}
+    hyper = Hyperparameters(**{k: tuplify(v) for k, v in data.pop("hyper", {}).items()})
+    fields = {k: tuplify(v) for k, v in data.items()}
     return TrainConfig(hyper=hyper, **fields)
 
 

@@ -17,7 +17,7 @@ from typing import Callable, Optional
 import jax
 import numpy as np
 
-from aac_jax import evaluate as eval_lib
+from aac_jax.core import evaluate as eval_lib
 
 
 def _qpos(data):

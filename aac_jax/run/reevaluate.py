@@ -8,10 +8,10 @@ import os
 import jax
 import numpy as np
 
-from aac_jax import adviser as adviser_lib
-from aac_jax import checkpoint
-from aac_jax import evaluate as eval_lib
-from aac_jax.results import adviser_label, full_gains
+from aac_jax.core import adviser as adviser_lib
+from aac_jax.core import evaluate as eval_lib
+from aac_jax.core.gains import Gains
+from aac_jax.run import checkpoint
 
 
 def run_dirs(path: str) -> list[str]:
@@ -30,7 +30,7 @@ def run_dirs(path: str) -> list[str]:
 
 def _label(run) -> str:
     if isinstance(run, dict):  # a sweep cell
-        return f"{'SAC+HER' if run['her'] == 'future' else 'SAC'}, train {adviser_label(run['train_adviser'])}"
+        return f"{'SAC+HER' if run['her'] == 'future' else 'SAC'}, train {Gains.of(run['train_adviser']).label}"
     return "train run"
 
 
@@ -38,7 +38,7 @@ def evaluate_dir(run_dir: str, gains: list) -> list[dict]:
     """Every saved run x adviser on the env's evaluation episodes; rows grouped over seeds."""
     program, runs, sac = checkpoint.load_run(run_dir)
     config = program.config
-    advisers = adviser_lib.stack([adviser_lib.PID(*full_gains(g)) for g in gains])
+    advisers = adviser_lib.stack([adviser_lib.PID(*Gains.of(g)) for g in gains])
 
     def one(params):
         return eval_lib.evaluate(
@@ -63,8 +63,8 @@ def evaluate_dir(run_dir: str, gains: list) -> list[dict]:
                 "env": config.env,
                 "runs": label,
                 "count": len(index),
-                "eval_adviser": list(full_gains(g)),
-                "eval_label": adviser_label(g),
+                "eval_adviser": list(Gains.of(g)),
+                "eval_label": Gains.of(g).label,
             }
             for k in eval_lib.METRICS:
                 values = per_run[k][index, a]

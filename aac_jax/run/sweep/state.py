@@ -16,7 +16,7 @@ import shutil
 import jax
 import numpy as np
 
-from aac_jax.checkpoint import CheckpointError
+from aac_jax.run.checkpoint import CheckpointError
 
 PROGRESS = "progress"
 _NAME = re.compile(r"^chunk-(\d+)$")

@@ -25,6 +25,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from aac_jax.core import gains as gains_lib
+
 
 @struct.dataclass
 class PIDState:
@@ -119,13 +121,9 @@ def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None) -> "PIDAdvise
     )
 
 
-IDENTITY_GAINS = (1.0, 0.0, 0.0, 0.1)
-"""``(Kp, Ki, Kd, T)`` of the "no adviser" case: eps = -e."""
-
-
 def identity() -> PIDAdviser:
     """The "no adviser" PID: it returns ``-e`` exactly."""
-    return PID(*IDENTITY_GAINS)
+    return PID(*gains_lib.IDENTITY)
 
 
 def stack(pids: list[PIDAdviser]) -> PIDAdviser:
@@ -136,21 +134,3 @@ def stack(pids: list[PIDAdviser]) -> PIDAdviser:
     if len(limits) != 1:
         raise ValueError("stacked PIDs must share integral_limit and output_limit")
     return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, jnp.float32) for x in xs]), *pids)
-
-
-def parse_gains(text: str) -> tuple[float, float, float, float]:
-    """Parse ``"kp,ki,kd"`` or ``"kp,ki,kd,T"`` into four floats, with a clear error."""
-    parts = [p.strip() for p in str(text).split(",")]
-    if len(parts) not in (3, 4) or any(p == "" for p in parts):
-        raise ValueError(f"adviser gains must be 'kp,ki,kd' or 'kp,ki,kd,T', got {text!r}")
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise ValueError(f"adviser gains must be numbers, got {text!r}") from None
-    if not all(math.isfinite(v) for v in values):
-        raise ValueError(f"adviser gains must be finite, got {text!r}")
-    if len(values) == 3:
-        values.append(IDENTITY_GAINS[3])
-    if values[3] <= 0:
-        raise ValueError(f"adviser filter constant T must be > 0, got {text!r}")
-    return tuple(values)  # type: ignore[return-value]

@@ -2,7 +2,7 @@
 
 ``run_sweep(spec, out_dir)`` works in ``.<out_dir>.partial`` beside ``out_dir`` and renames it
 at the end, so ``out_dir`` only ever holds a finished sweep.  Every ``checkpoint_every``
-episodes the env in flight is checkpointed whole (:mod:`aac_jax.sweep_state`); a sweep that
+episodes the env in flight is checkpointed whole (:mod:`aac_jax.run.sweep.state`); a sweep that
 was killed continues from there with ``resume=True`` (``aac-jax sweep ... --resume``) and
 ends with the same numbers as an uninterrupted one.  Outputs:
 
@@ -14,7 +14,7 @@ ends with the same numbers as an uninterrupted one.  Outputs:
   model under stable, marginal and unstable gains;
 * ``curves.png``: steady-state error and return against episode, one panel per env x
   algorithm, one line per strategy (mean +- std over seeds);
-* ``RESULTS.md`` and ``results.json``: the final table (see :mod:`aac_jax.sweep_report`).
+* ``RESULTS.md`` and ``results.json``: the final table (see :mod:`aac_jax.run.sweep.report`).
 """
 
 from __future__ import annotations
@@ -29,11 +29,15 @@ import time
 import jax
 import numpy as np
 
-from aac_jax import checkpoint, results, runner, sharding, sweep_report, sweep_state
-from aac_jax import config as config_lib
-from aac_jax import sweep as sweep_lib
-from aac_jax.runner import _finalise_output
-from aac_jax.train import align_chunks, make_train
+from aac_jax.core import config as config_lib
+from aac_jax.core.gains import Gains
+from aac_jax.core.train import make_train
+from aac_jax.run import checkpoint, outputs, results
+from aac_jax.run import driver as runner
+from aac_jax.run.sweep import report as sweep_report
+from aac_jax.run.sweep import spec as sweep_lib
+from aac_jax.run.sweep import state as sweep_state
+from aac_jax.xla import sharding
 
 
 def check_fits(spec, env: str, program, n_cells: int, limit) -> int:
@@ -48,12 +52,6 @@ def check_fits(spec, env: str, program, n_cells: int, limit) -> int:
     )
 
 
-def partial_dir(out_dir: str) -> str:
-    """Where a sweep in flight lives until it is renamed to ``out_dir`` (fixed, so --resume finds it)."""
-    out_dir = os.path.abspath(out_dir)
-    return os.path.join(os.path.dirname(out_dir), "." + os.path.basename(out_dir) + ".partial")
-
-
 def _identity(spec, configs) -> dict:
     return {
         "spec": sweep_lib.spec_to_dict(spec),
@@ -64,7 +62,7 @@ def _identity(spec, configs) -> dict:
 def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
     """The partial folder to work in: a fresh one, or (``resume``) the interrupted one of this very sweep."""
     out_dir = os.path.abspath(out_dir)
-    partial = partial_dir(out_dir)
+    partial = outputs.partial_dir(out_dir)
     marker = os.path.join(partial, "sweep_identity.json")
     identity = json.loads(json.dumps(_identity(spec, configs)))
     if resume and os.path.isdir(partial):
@@ -85,13 +83,7 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
         raise ValueError(
             f"an interrupted sweep is in {partial}: pass --resume to continue it, or --overwrite to start again"
         )
-    if os.path.exists(out_dir) and (not os.path.isdir(out_dir) or os.listdir(out_dir)) and not overwrite:
-        raise ValueError(f"output directory {out_dir!r} is not empty (pass --overwrite to replace it)")
-    shutil.rmtree(partial, ignore_errors=True)
-    try:
-        os.makedirs(partial)
-    except OSError as err:
-        raise ValueError(f"cannot write output directory {out_dir!r}: {err.strerror or err}") from None
+    partial = outputs.begin(out_dir, overwrite)
     with open(marker, "w") as f:
         json.dump(identity, f, indent=2)
     return partial
@@ -177,7 +169,7 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
         json.dump(meta, f, indent=2)
     sweep_report.regenerate(tmp)  # from the saved files, so a rerun of the report gives the same bytes
     os.remove(os.path.join(tmp, "sweep_identity.json"))
-    _finalise_output(tmp, out_dir)
+    outputs.publish(tmp, out_dir)
     return meta
 
 
@@ -186,29 +178,32 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
     keys, hparams = sweep_lib.batch(spec, config)
     t_env = time.perf_counter()
     bar.set_postfix_str(f"{env}: compiling")
-    driver = runner.start_chunks(program, keys, hparams, devices)
-    state = driver.state
-    compile_time = time.perf_counter() - t_env
-    rows, first = [], 0
-    done = sweep_state.latest(env_dir)
-    if done is not None:
-        host_state = driver.to_host(state)
+    first = 0
+
+    def restore(driver):
+        nonlocal first
+        done = sweep_state.latest(env_dir)
+        if done is None:
+            return None
+        host_state = driver.to_host(driver.state)
         chunk_shape = jax.eval_shape(jax.vmap(program.run_chunk, in_axes=(0, None)), host_state, 0)[1]
         host_state, rows = sweep_state.restore(env_dir, done, host_state, chunk_shape)
-        state = driver.adopt(host_state)
         first = done + 1
         bar.update(first * config.eval_interval * len(cells))
-    for c in range(first, program.num_chunks):
-        state, metrics = driver.step(state, c)
-        rows.append(metrics)
+        return driver.adopt(host_state), rows, first
+
+    def on_chunk(done: runner.ChunkDone):
+        c = done.index
         bar.update(config.eval_interval * len(cells))
-        sse = np.mean(metrics.eval.steady_state_error, axis=(0, 2))
+        sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str(f"{env} ep {c + 1}: sse " + " ".join(f"{v:.3g}" for v in sse))
         if (c + 1) % checkpoint_every == 0 and c + 1 < program.num_chunks:
-            sweep_state.save(env_dir, c, driver.to_host(state), rows)
-    rows = align_chunks(rows, driver.finish(state))
-    state = driver.to_host(state)
-    stacked = jax.tree.map(lambda *xs: np.stack(xs, axis=1), *rows)
+            sweep_state.save(env_dir, c, done.host_state(), done.rows)
+
+    state, stacked, compile_time = runner.train_in_chunks(
+        program, keys, hparams, on_chunk=on_chunk, devices=devices, restore=restore
+    )
+    state = jax.device_get(state)
     arrays = results.to_numpy(stacked)
     _write_env(env_dir, config, program, cells, state, arrays)
     if env == "mass_spring_damper":
@@ -230,13 +225,13 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
 
 def _fake_goal_figure(path, spec, program, cells, state):
     """Figure (b), from a SAC+HER cell trained without an adviser when there is one, else the first cell."""
-    from aac_jax import adviser as adviser_lib
-    from aac_jax import figures
+    from aac_jax.core import adviser as adviser_lib
+    from aac_jax.design import figures
 
-    advised = [g for g in spec.eval_advisers if tuple(g[:3]) != (1.0, 0.0, 0.0)]
+    advised = [g for g in spec.eval_advisers if not Gains.of(g).is_identity]
     if not advised:
         return None
-    plain = [i for i, c in enumerate(cells) if tuple(c.train_adviser[:3]) == (1.0, 0.0, 0.0)] or [0]
+    plain = [i for i, c in enumerate(cells) if Gains.of(c.train_adviser).is_identity] or [0]
     index = next((i for i in plain if cells[i].her == "future"), plain[0])
     params = jax.tree.map(lambda x: x[index], state.sac.actor_params)
     return figures.fake_goal_picture(
@@ -244,7 +239,7 @@ def _fake_goal_figure(path, spec, program, cells, state):
         program.env,
         program.networks,
         params,
-        adviser_lib.PID(*results.full_gains(advised[0])),
+        adviser_lib.PID(*Gains.of(advised[0])),
         adviser_lib.identity(),
     )
 
@@ -252,9 +247,9 @@ def _fake_goal_figure(path, spec, program, cells, state):
 def _write_env(directory, config, program, cells, state, arrays):
     os.makedirs(directory, exist_ok=True)
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
-    gains = [results.full_gains(g) for g in config.hyper.eval_advisers]
+    gains = [Gains.of(g) for g in config.hyper.eval_advisers]
     checkpoint.save(directory, state.sac, {"chunks_done": program.num_chunks, "cells": [c._asdict() for c in cells]})
-    labels = [f"{c.her}|{results.adviser_label(c.train_adviser)}|seed{c.seed}" for c in cells]
+    labels = [f"{c.her}|{Gains.of(c.train_adviser).label}|seed{c.seed}" for c in cells]
     results.write_metrics(directory, arrays, labels, steps, gains)
     results.write_tensorboard(directory, arrays, steps, gains)
     with open(os.path.join(directory, "config.json"), "w") as f:

@@ -29,9 +29,9 @@ import jax
 import jax.numpy as jnp
 import tomllib
 
-from aac_jax import config as config_lib
 from aac_jax import envs as envs_lib
-from aac_jax.results import full_gains
+from aac_jax.core import config as config_lib
+from aac_jax.core.gains import Gains
 
 SWEEP_HER = ("none", "future")
 
@@ -61,17 +61,11 @@ class SweepSpec:
 
 
 class Cell(NamedTuple):
+    """One run of a sweep: its HER setting, training adviser and seed."""
+
     her: str
-    train_adviser: tuple
+    train_adviser: Gains
     seed: int
-
-
-def _tuplify(value):
-    if isinstance(value, list):
-        return tuple(_tuplify(v) for v in value)
-    if isinstance(value, dict):
-        return tuple((k, _tuplify(v)) for k, v in value.items())
-    return value
 
 
 def resolve_path(path: str) -> str:
@@ -98,7 +92,7 @@ def load_spec(path: str) -> SweepSpec:
         if key not in raw:
             raise ValueError(f"{path}: missing {key!r}")
     per_env = raw.pop("env", {})
-    spec = SweepSpec(**{k: _tuplify(v) for k, v in raw.items()}, per_env=_tuplify(per_env))
+    spec = SweepSpec(**{k: config_lib.tuplify(v) for k, v in raw.items()}, per_env=config_lib.tuplify(per_env))
     validate(spec)
     return spec
 
@@ -126,7 +120,7 @@ def validate(spec: SweepSpec) -> None:
 
 def cells(spec: SweepSpec) -> list[Cell]:
     """Every (HER, training adviser, seed) cell, in the order of the program's batch axis."""
-    return [Cell(h, full_gains(g), int(s)) for h in spec.her for g in spec.train_advisers for s in spec.seeds]
+    return [Cell(h, Gains.of(g), int(s)) for h in spec.her for g in spec.train_advisers for s in spec.seeds]
 
 
 def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
@@ -135,9 +129,7 @@ def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
     fields.update(dict(dict(spec.per_env).get(env, ())))
     hyper_fields = dict(fields.pop("hyper", ()))
     try:
-        hyper = config_lib.Hyperparameters(
-            eval_advisers=tuple(full_gains(g) for g in spec.eval_advisers), **hyper_fields
-        )
+        hyper = config_lib.Hyperparameters(eval_advisers=tuple(Gains.of(g) for g in spec.eval_advisers), **hyper_fields)
         config = config_lib.TrainConfig(env=env, her="future", hyper=hyper, **fields)
         config_lib.validate(config)
     except TypeError as err:

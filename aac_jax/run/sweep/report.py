@@ -15,22 +15,22 @@ import os
 
 import numpy as np
 
-from aac_jax.results import adviser_label
+from aac_jax.core import config as config_lib
+from aac_jax.core.gains import Gains
 
 ALGORITHMS = {"none": "SAC", "future": "SAC+HER"}
-IDENTITY = (1.0, 0.0, 0.0)
 CLAIM_REDUCTION = 0.5
 
 
 def strategy_name(train_gains, eval_gains) -> str:
-    trained, evaluated = tuple(train_gains[:3]) != IDENTITY, tuple(eval_gains[:3]) != IDENTITY
+    trained, evaluated = not Gains.of(train_gains).is_identity, not Gains.of(eval_gains).is_identity
     name = {
         (False, False): "no adviser",
         (False, True): "evaluate adviser",
         (True, False): "train adviser",
         (True, True): "train + evaluate adviser",
     }[(trained, evaluated)]
-    return f"{name} [train {adviser_label(train_gains)}, eval {adviser_label(eval_gains)}]"
+    return f"{name} [train {Gains.of(train_gains).label}, eval {Gains.of(eval_gains).label}]"
 
 
 def _stats(values) -> dict:
@@ -65,7 +65,7 @@ def table(spec, cells, arrays: dict) -> list[dict]:
                         "success_rate": _stats(last("success_rate")),
                         "episode_return": _stats(last("episode_return")),
                     }
-                    if tuple(train_gains[:3]) == IDENTITY and tuple(eval_gains[:3]) == IDENTITY:
+                    if Gains.of(train_gains).is_identity and Gains.of(eval_gains).is_identity:
                         baseline = row
                     rows.append(row)
             for row in rows:
@@ -183,7 +183,7 @@ def write(directory: str, spec, cells, arrays: dict, meta: dict) -> str:
     with open(os.path.join(directory, "results.json"), "w") as f:
         json.dump({"rows": rows, "claims": verdicts}, f, indent=2)
     curves(os.path.join(directory, "curves.png"), spec, cells, arrays)
-    from aac_jax import figures
+    from aac_jax.design import figures
 
     figures.pid_error_response(os.path.join(directory, "pid_response.png"))
     path = os.path.join(directory, "RESULTS.md")
@@ -194,12 +194,12 @@ def write(directory: str, spec, cells, arrays: dict, meta: dict) -> str:
 
 def regenerate(directory: str) -> str:
     """Rewrite RESULTS.md, results.json and curves.png of a finished sweep from its saved files alone."""
-    from aac_jax import sweep as sweep_lib
+    from aac_jax.run.sweep import spec as sweep_lib
 
     with open(os.path.join(directory, "config.json")) as f:
         meta = json.load(f)
-    spec = sweep_lib.SweepSpec(**{k: sweep_lib._tuplify(v) for k, v in meta["spec"].items()})
-    cells = [sweep_lib.Cell(c["her"], tuple(c["train_adviser"]), c["seed"]) for c in meta["cells"]]
+    spec = sweep_lib.SweepSpec(**{k: config_lib.tuplify(v) for k, v in meta["spec"].items()})
+    cells = [sweep_lib.Cell(c["her"], Gains.of(c["train_adviser"]), c["seed"]) for c in meta["cells"]]
     arrays = {}
     for env in spec.envs:
         with open(os.path.join(directory, env, "metrics.json")) as f:

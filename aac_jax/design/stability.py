@@ -27,10 +27,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import adviser as adviser_lib
-from aac_jax import evaluate as eval_lib
-from aac_jax import observation as obs_lib
-from aac_jax.sac import networks as nets
+from aac_jax.core import adviser as adviser_lib
+from aac_jax.core import evaluate as eval_lib
+from aac_jax.core import observation as obs_lib
+from aac_jax.core.gains import Gains
+from aac_jax.core.sac import networks as nets
 
 STABLE, MARGINAL, UNSTABLE, UNKNOWN = "stable", "marginal", "unstable", "no verdict"
 CONDITIONS = ("Kd' > 0", "Ki > 0", "Kd' Kp' > Ki")
@@ -296,8 +297,8 @@ def unstable_warnings(model: ErrorModel, gains: list, min_r2: float = 0.5, dims=
     dims = judged_dims(len(model.a0), dims)
     lines = []
     for g in gains:
-        kp, ki, kd = g[:3]
-        if (kp, ki, kd) == (1.0, 0.0, 0.0):  # no adviser: eps = -e, no loop added
+        kp, ki, kd, _ = g = Gains.of(g)
+        if g.is_identity:  # no adviser: eps = -e, no loop added
             continue
         overall, per_dim = model_verdict(model, kp, ki, kd, min_r2, dims)
         if overall in (UNSTABLE, MARGINAL):
@@ -336,7 +337,7 @@ def make_gain_search(
     horizon: int,
     window: int,
     batch_size: int = 64,
-    settle_band: float = 0.1,
+    settle_band: float = eval_lib.SETTLE_BAND,
     devices=None,
 ):
     """A jitted ``search(actor_params, kp, ki, kd, T) -> GainMetrics`` over a flat batch of gains.
@@ -390,7 +391,7 @@ def make_gain_search(
 
     if devices is None:
         return search
-    from aac_jax import sharding
+    from aac_jax.xla import sharding
 
     per_device = jax.jit(jax.vmap(walk, in_axes=(None, 0)))
 

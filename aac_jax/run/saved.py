@@ -1,0 +1,117 @@
+"""The adviser-design tools on a saved run (``aac-jax stability``, ``aac-jax tune``).
+
+Both read a run directory (``aac-jax train``'s, or one env's folder of a sweep), pick one
+trained actor (``cell``: the index of the seed or sweep cell), and work on its weights.
+``identify_run`` identifies the actor's error model and saves it as ``stability.json`` in
+the run directory; ``tune_run`` searches PID gains on the same weights.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import jax
+import numpy as np
+
+from aac_jax.core.gains import PAPER_EVAL
+from aac_jax.design import stability as st
+from aac_jax.run.checkpoint import load_actor
+
+
+def identify_run(
+    run_dir: str,
+    cell: int = 0,
+    seed: int = 0,
+    episodes: int = 16,
+    steps: int = 300,
+    amplitude: float = 0.3,
+    hold: int = 5,
+    skip: int = 60,
+    dims=None,
+    min_r2: float = 0.5,
+):
+    """Identify the error model of one trained actor and save it as ``stability.json`` beside its
+    checkpoint, with the dimensions judged (checked first) and the fit threshold.
+
+    Returns ``(program, run, actor params, model, judged dims)``.
+    """
+    program, run, params = load_actor(run_dir, cell)
+    dims = st.judged_dims(program.env.goal_size, dims)
+    model = st.identify(
+        st.trained_policy(program.networks, params),
+        program.env,
+        jax.random.PRNGKey(seed),
+        episodes=episodes,
+        steps=steps,
+        amplitude=amplitude,
+        hold=hold,
+        skip=skip,
+    )
+    st.save_model(
+        os.path.join(run_dir, st.MODEL_FILE),
+        model,
+        {
+            "cell": cell,
+            "run": run,
+            "env": program.config.env,
+            "dims": dims,
+            "min_r2": min_r2,
+            "probe": {
+                "seed": seed,
+                "episodes": episodes,
+                "steps": steps,
+                "amplitude": amplitude,
+                "hold": hold,
+                "skip": skip,
+            },
+        },
+    )
+    return program, run, params, model, dims
+
+
+def tune_run(
+    run_dir: str,
+    kp,
+    ki,
+    kd,
+    T: float = 0.1,
+    cell: int = 0,
+    dims=None,
+    min_r2: float = 0.5,
+    horizon=None,
+    batch_size: int = 64,
+    seed: int = 0,
+    devices=None,
+):
+    """Search the (kp x ki x kd) grid, plus the paper's evaluation gains, on one trained actor.
+
+    Uses the run's ``stability.json`` (and its judged ``dims`` when ``dims`` is None) when it
+    was identified for the same cell, else identifies (and saves) the model first.  Returns
+    ``(result, model, grid_size, program, dims)``: the grid's gain sets come first in
+    ``result``, the paper's last.
+    """
+    path = os.path.join(run_dir, st.MODEL_FILE)
+    model = None
+    if os.path.isfile(path):
+        with open(path) as f:
+            saved = json.load(f)
+        if saved.get("cell") == cell:
+            model = st.load_model(path)
+            # the dimensions and fit threshold chosen with aac-jax stability, unless given here
+            dims = saved.get("dims") if dims is None else dims
+    if model is None:
+        program, _, params, model, _ = identify_run(run_dir, cell, seed=seed, dims=dims, min_r2=min_r2)
+    else:
+        program, _, params = load_actor(run_dir, cell)
+    config = program.config
+    horizon = int(horizon or config.eval_horizon)
+    window = min(config.steady_state_window, horizon)
+    gkp, gki, gkd = st.gain_grid(kp, ki, kd)
+    size = gkp.size
+    gkp, gki, gkd = (np.append(g, p) for g, p in zip((gkp, gki, gkd), PAPER_EVAL[:3]))
+    search = st.make_gain_search(
+        program.env, program.networks, horizon, window, batch_size, config.settle_band, devices=devices
+    )
+    result = st.search_gains(search, params, model, gkp, gki, gkd, T, min_r2, dims)
+    return result, model, size, program, st.judged_dims(len(model.a0), dims)

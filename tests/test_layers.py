@@ -1,0 +1,74 @@
+"""The package's layers: every import of aac_jax goes down, never up or sideways into a higher layer.
+
+    xla  <  core (+ envs)  <  design  <  run  <  deploy  <  cli
+
+Read from the source (imports inside functions included), so a lazy import cannot hide an
+upward dependency.
+"""
+
+import ast
+import pathlib
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+LAYERS = {"xla": 0, "core": 1, "envs": 1, "design": 2, "run": 3, "deploy": 4, "cli": 5}
+
+
+def layer_of(module: str) -> int | None:
+    """The layer of a dotted aac_jax module name (None for the package root)."""
+    parts = module.split(".")
+    if parts[0] != "aac_jax" or len(parts) == 1:
+        return None
+    return LAYERS[parts[1]]
+
+
+def modules():
+    for path in sorted((ROOT / "aac_jax").rglob("*.py")):
+        rel = path.relative_to(ROOT).with_suffix("")
+        yield ".".join(p for p in rel.parts if p != "__init__"), path
+    for path in sorted((ROOT / "envs").glob("*.py")):
+        yield "aac_jax.envs" + ("" if path.stem == "__init__" else "." + path.stem), path
+
+
+def imported(path: pathlib.Path, module: str) -> set[str]:
+    names = set()
+    package = module if path.stem == "__init__" else module.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")
+                base = ".".join(up[: len(up) - node.level + 1] + ([base] if base else []))
+            if base == "aac_jax":  # "from aac_jax import envs": the names are modules
+                names.update(f"aac_jax.{a.name}" for a in node.names if a.name in LAYERS)
+            else:
+                names.add(base)
+    return {n for n in names if n.startswith("aac_jax.")}
+
+
+ALL = list(modules())
+
+
+def test_every_module_is_in_a_layer():
+    for module, _ in ALL:
+        if module != "aac_jax":
+            assert layer_of(module) is not None, module
+
+
+@pytest.mark.parametrize("module,path", ALL, ids=[m for m, _ in ALL])
+def test_imports_only_go_down(module, path):
+    own = layer_of(module)
+    if own is None:
+        return  # the package root re-exports the core's public names
+    up = sorted(n for n in imported(path, module) if layer_of(n) > own)
+    assert not up, f"{module} (layer {own}) imports from a higher layer: {up}"
+
+
+def test_the_checker_sees_an_upward_import(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f():\n    from aac_jax.run import driver\n")
+    assert "aac_jax.run" in imported(bad, "aac_jax.core.bad")
+    assert layer_of("aac_jax.run.driver") > layer_of("aac_jax.core.bad")
