@@ -85,6 +85,7 @@ def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message, cli,
     assert proc.returncode == 2
     assert message in proc.stderr
     assert "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr  # one line, tyro's box folded
     assert not out.exists()
     assert os.listdir(tmp_path) == []
 
@@ -160,3 +161,54 @@ def test_cli_trains_the_other_envs(tmp_path, cli, tiny_args, env, variant):
     assert config["env"] == env and config["variant"] == variant
     rows = json.loads((out / "summary.json").read_text())["summary"]
     assert len(rows) == 2 and all(np.isfinite(row["steady_state_error"]["mean"]) for row in rows)
+
+
+def test_every_command_has_help(cli):
+    from aac_jax import cli as cli_lib
+
+    listing = cli()
+    assert listing.returncode == 2 and all(name in listing.stdout for name in cli_lib.commands())
+    for name in cli_lib.commands():
+        proc = cli(name, "--help")
+        assert proc.returncode == 0 and f"usage: aac-jax {name}" in proc.stdout, proc.stderr
+
+
+def test_config_sets_the_defaults_that_flags_override(trained_run):
+    from aac_jax import cli as cli_lib
+    from aac_jax.core.gains import Gains
+
+    out, _ = trained_run
+    command = cli_lib.parse(["train", "--config", str(out / "config.json"), "--q-lr", "0.002"])
+    assert command.settings.hyper.train_adviser == Gains(1.3, 0.01, 0.01)  # from the run
+    assert command.settings.hyper.eval_advisers == (Gains(1, 0, 0), Gains(1.3, 0.1, 0.1))
+    assert command.settings.hyper.q_lr == 0.002  # the flag wins
+    again = cli_lib.parse(["train", "--config", str(out), "--eval-adviser", "2,0,0"])
+    assert again.settings.hyper.eval_advisers == (Gains(2, 0, 0),)  # a repeated flag replaces, not extends
+
+
+def test_typed_flags_reach_the_config():
+    from aac_jax import cli as cli_lib
+
+    command = cli_lib.parse(
+        ["train", "--random-warmup", "no", "--hidden-sizes", "32,16", "--env-set", "max_steps=300",
+         "--env-set", "physics=mjx", "--her", "none", "--seeds", "3", "--overwrite"]
+    )  # fmt: skip
+    settings = command.settings
+    assert settings.random_warmup is False and settings.hidden_sizes == (32, 16) and settings.her == "none"
+    assert settings.env_overrides == (("max_steps", 300), ("physics", "mjx"))
+    assert command.seeds == 3 and command.overwrite is True
+
+
+def test_an_internal_error_is_not_called_bad_input(monkeypatch):
+    """Anything but ValueError propagates (a traceback and exit status 1 from Python), never exit 2."""
+    from aac_jax import cli as cli_lib
+    from aac_jax.run import commands
+
+    def broken(self):
+        raise RuntimeError("INTERNAL: out of memory")
+
+    monkeypatch.setattr(commands.Envs, "run", broken)
+    with pytest.raises(RuntimeError, match="INTERNAL"):
+        cli_lib.main(["envs"])
+    monkeypatch.setattr(commands.Envs, "run", lambda self: (_ for _ in ()).throw(ValueError("bad value")))
+    assert cli_lib.main(["envs"]) == 2

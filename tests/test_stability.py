@@ -281,7 +281,7 @@ def test_a_run_without_a_checkpoint_is_refused(cli, trained_run, tmp_path):
 
 def test_train_and_sweep_warning_hook(tmp_path, capsys):
     """train and sweep call this with --stability-model before they start; it only prints."""
-    from aac_jax import cli
+    from aac_jax.run import commands
 
     model = st.ErrorModel(
         a0=np.full(2, -0.5),
@@ -295,11 +295,11 @@ def test_train_and_sweep_warning_hook(tmp_path, capsys):
     )
     path = st.save_model(str(tmp_path / "stability.json"), model, {"dims": [0, 1], "min_r2": 0.5})
     gains = [(1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1), (0.2, 5.0, 0.0, 0.1)]
-    cli._warn_unstable(path, gains)
+    commands.warn_unstable(path, gains)
     err = capsys.readouterr().err
     assert "PID(0.2,5,0) is predicted unstable" in err and "1.3,0.1" not in err
     with pytest.raises(ValueError, match="does not exist"):
-        cli._warn_unstable(str(tmp_path / "missing.json"), gains)
+        commands.warn_unstable(str(tmp_path / "missing.json"), gains)
     (tmp_path / "bad.json").write_text("{}")
     with pytest.raises(ValueError, match="not a stability model"):
-        cli._warn_unstable(str(tmp_path / "bad.json"), gains)
+        commands.warn_unstable(str(tmp_path / "bad.json"), gains)

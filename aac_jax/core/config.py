@@ -274,23 +274,3 @@ def from_dict(data: dict) -> TrainConfig:
     hyper = Hyperparameters(**{k: tuplify(v) for k, v in data.pop("hyper", {}).items()})
     fields = {k: tuplify(v) for k, v in data.items()}
     return TrainConfig(hyper=hyper, **fields)
-
-
-def field_docs(cls) -> dict[str, str]:
-    """The docstring written under each field of a config dataclass."""
-    import ast
-    import inspect
-    import textwrap
-
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body
-    docs = {}
-    for node, nxt in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-            if (
-                isinstance(nxt, ast.Expr)
-                and isinstance(getattr(nxt, "value", None), ast.Constant)
-                and isinstance(nxt.value.value, str)
-            ):
-                docs[node.target.id] = " ".join(nxt.value.value.split())
-    return docs

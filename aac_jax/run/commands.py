@@ -1,0 +1,453 @@
+"""The ``aac-jax`` commands that train, sweep, evaluate, design and render.
+
+Each command is a frozen dataclass: its fields are the flags (tyro builds them, with each
+field's docstring as the help) and ``run()`` does the work, returning the exit status.  Bad
+input raises ValueError, which the CLI prints as one line with exit status 2.  The MAVLink
+commands are in :mod:`aac_jax.deploy.commands`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shlex
+import sys
+from typing import Annotated, Literal, Optional
+
+import tyro
+
+from aac_jax.core import config as config_lib
+from aac_jax.core.gains import PAPER_EVAL, Gains
+from aac_jax.run import flags
+
+
+def _command_line() -> str:
+    return "aac-jax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+
+
+def _write_json(path: str, payload) -> None:
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(payload, f, indent=2)
+    os.replace(tmp, path)
+    print(f"wrote {path}")
+
+
+def _not_the_writer() -> str:
+    import jax
+
+    return f"process {jax.process_index()} of {jax.process_count()}: process 0 writes the outputs"
+
+
+def warn_unstable(model_path: Optional[str], gains) -> None:
+    """Print a warning for each adviser the model predicts unstable; changes nothing."""
+    if not model_path:
+        return
+    from aac_jax.design import stability
+
+    if not os.path.isfile(model_path):
+        raise ValueError(f"stability model {model_path!r} does not exist (write one with aac-jax stability)")
+    model = stability.load_model(model_path)
+    with open(model_path) as f:
+        saved = json.load(f)
+    for line in stability.unstable_warnings(model, list(gains), saved.get("min_r2", 0.5), saved.get("dims")):
+        print(f"{line} (model: {model_path})", file=sys.stderr)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CompiledCommand:
+    """Flags of every command that compiles a program."""
+
+    compile_cache: Optional[str] = None
+    """Persistent compilation cache folder (default ~/.cache/aac-jax/xla)."""
+    no_compile_cache: bool = False
+    """Compile everything afresh, and cache nothing."""
+
+    def enable_cache(self) -> None:
+        if not self.no_compile_cache:
+            from aac_jax.xla import compile_cache
+
+            compile_cache.enable(self.compile_cache)
+
+
+def base_config(path: Optional[str]) -> config_lib.TrainConfig:
+    """The config ``--config`` starts from (a run's config.json or folder), else the defaults."""
+    if not path:
+        return config_lib.TrainConfig()
+    from aac_jax.run import checkpoint
+
+    if os.path.basename(path) == checkpoint.CONFIG_FILE:
+        path = os.path.dirname(os.path.abspath(path))
+    return checkpoint.load_config(path)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Train(CompiledCommand):
+    """Train SAC/SAC+HER with a PID training adviser on an env, vmapped over seeds, and evaluate
+    every evaluation adviser on the same weights; writes a run directory."""
+
+    settings: Annotated[config_lib.TrainConfig, tyro.conf.OmitArgPrefixes] = config_lib.TrainConfig()
+    seeds: flags.PositiveInt = 1
+    """Number of seeds trained together."""
+    seed: flags.Int = 1
+    """First seed number (seeds are seed..seed+N-1)."""
+    out: Optional[str] = None
+    """Run directory to write (default: runs/<env>-<her>)."""
+    overwrite: bool = False
+    """Replace a non-empty --out."""
+    no_progress: bool = False
+    """No progress bar."""
+    config: Optional[str] = None
+    """Start from the config.json of an earlier run (the other flags override it)."""
+    devices: Optional[flags.Devices] = None
+    """Split the seeds over all or N devices (of every host); default: one device, unsharded."""
+    stability_model: Optional[str] = None
+    """Warn when an evaluation adviser is unstable under this model (STABILITY_JSON from aac-jax stability)."""
+
+    def run(self) -> int:
+        from aac_jax.run import driver
+        from aac_jax.xla import sharding
+
+        config = self.settings
+        devices = sharding.parse_devices(self.devices)
+        warn_unstable(self.stability_model, config.hyper.eval_advisers)
+        seeds = list(range(self.seed, self.seed + self.seeds))
+        out = self.out or os.path.join("runs", f"{config.env}-{config.her}")
+        result = driver.run(
+            config,
+            seeds,
+            out,
+            overwrite=self.overwrite,
+            show_progress=not self.no_progress,
+            command=_command_line(),
+            devices=devices,
+        )
+        print(
+            f"\n{config.env}, HER={config.her}, training adviser {config.hyper.train_adviser.label}, "
+            f"{len(seeds)} seeds, final evaluation ({result.wall_time:.0f} s, {result.compile_time:.0f} s of it "
+            "compiling):"
+        )
+        print(result.table)
+        print(f"\nwrote {result.out_dir}" if result.out_dir else f"\n{_not_the_writer()}")
+        return 0
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Sweep(CompiledCommand):
+    """Run every (HER, training adviser, seed) cell of a sweep spec, one vmapped program per env,
+    evaluating every evaluation adviser on the same weights.  Writes runs/<name>/ with
+    RESULTS.md, results.json, curves.png and per-env checkpoints and metrics."""
+
+    spec: Annotated[str, tyro.conf.Positional, tyro.conf.arg(metavar="SPEC")]
+    """Spec file, e.g. experiments/paper (or experiments/paper.toml)."""
+    out: Optional[str] = None
+    """Output directory (default runs/<spec name>)."""
+    overwrite: bool = False
+    """Replace a non-empty --out."""
+    no_progress: bool = False
+    """No progress bar."""
+    resume: bool = False
+    """Continue an interrupted sweep from its last progress checkpoint (same spec)."""
+    checkpoint_every: flags.PositiveInt = 10
+    """Episodes between progress checkpoints of the env in flight."""
+    devices: Optional[flags.Devices] = None
+    """Split the cells over all or N devices (of every host); default: one device, unsharded."""
+    stability_model: Optional[str] = None
+    """Warn when an evaluation adviser is unstable under this model (STABILITY_JSON from aac-jax stability)."""
+
+    def run(self) -> int:
+        from aac_jax.run.sweep import run as sweep_run
+        from aac_jax.run.sweep import spec as sweep_spec
+        from aac_jax.xla import sharding
+
+        spec = sweep_spec.load_spec(self.spec)
+        devices = sharding.parse_devices(self.devices)
+        warn_unstable(self.stability_model, [Gains.of(g) for g in spec.eval_advisers])
+        out = self.out or os.path.join("runs", spec.name)
+        meta = sweep_run.run_sweep(
+            spec,
+            out,
+            overwrite=self.overwrite,
+            show_progress=not self.no_progress,
+            command=_command_line(),
+            resume=self.resume,
+            checkpoint_every=self.checkpoint_every,
+            devices=devices,
+        )
+        if not sharding.is_writer():
+            print(_not_the_writer())
+            return 0
+        with open(os.path.join(out, "RESULTS.md")) as f:
+            print(f.read())
+        print(f"wrote {os.path.abspath(out)} ({meta['wall_time_s']:.0f} s)")
+        return 0
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Eval(CompiledCommand):
+    """Evaluate the final weights of a train run or of every cell of a sweep (runs/<sweep>) on the
+    env's fixed evaluation episodes, under each --eval-adviser, without training."""
+
+    run_dir: Annotated[str, tyro.conf.arg(name="run")]
+    """A run directory of aac-jax train or aac-jax sweep."""
+    eval_adviser: Annotated[tuple[flags.GainsFlag, ...], tyro.conf.UseAppendAction]
+    """An adviser to evaluate."""
+    json: Optional[str] = None
+    """Also write the rows to this JSON file."""
+
+    def run(self) -> int:
+        from aac_jax.run import reevaluate
+
+        if not self.eval_adviser:
+            raise ValueError("give at least one --eval-adviser KP,KI,KD[,T]")
+        rows = []
+        for run_dir in reevaluate.run_dirs(self.run_dir):
+            model_path = os.path.join(run_dir, "stability.json")
+            if os.path.isfile(model_path):
+                warn_unstable(model_path, self.eval_adviser)
+            rows += reevaluate.evaluate_dir(run_dir, list(self.eval_adviser))
+        print(reevaluate.format_rows(rows))
+        if self.json:
+            _write_json(self.json, rows)
+        return 0
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class DesignCommand(CompiledCommand):
+    """Flags of the adviser-design commands, which work on one trained actor of a saved run."""
+
+    run_dir: Annotated[str, tyro.conf.arg(name="run")]
+    """A run directory of aac-jax train, or one env's folder of a sweep (runs/<sweep>/<env>)."""
+    cell: flags.Int = 0
+    """Which trained actor: index of the seed or sweep cell."""
+    dims: Optional[flags.Dims] = None
+    """Goal dimensions the verdict covers (default all)."""
+    min_r2: flags.FiniteFloat = 0.5
+    """Below this R^2 of any judged dimension, no verdict is given."""
+    seed: flags.Int = 0
+    """Seed of the probing rollouts."""
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Stability(DesignCommand):
+    """Roll out one trained actor with small probing shifts of the synthetic error, fit the paper's
+    second-order error model per goal dimension (a0, a1, B, a constant disturbance) by least
+    squares, and print it with the Routh-Hurwitz stable region.  Saves <run>/stability.json,
+    which aac-jax eval (and train/sweep --stability-model) warn from."""
+
+    episodes: flags.PositiveInt = 16
+    """Probing rollouts."""
+    steps: flags.PositiveInt = 300
+    """Steps per probing rollout."""
+    amplitude: flags.FiniteFloat = 0.3
+    """Probe amplitude added to the synthetic error."""
+    hold: flags.PositiveInt = 5
+    """Steps each probe level is held."""
+    skip: flags.Int = 60
+    """Initial transient steps left out of the fit."""
+    json: Optional[str] = None
+    """Also write the model and verdicts to this JSON file."""
+
+    def run(self) -> int:
+        from aac_jax.design import stability, tune
+        from aac_jax.run import saved
+
+        if not 0 <= self.skip <= self.steps - 3:
+            raise ValueError(f"--skip must be in [0, --steps - 3 = {self.steps - 3}], got {self.skip}")
+        program, run, _, model, dims = saved.identify_run(
+            self.run_dir,
+            self.cell,
+            self.seed,
+            self.episodes,
+            self.steps,
+            self.amplitude,
+            self.hold,
+            self.skip,
+            list(self.dims) if self.dims is not None else None,
+            self.min_r2,
+        )
+        path = os.path.join(self.run_dir, stability.MODEL_FILE)
+        print(f"{program.config.env}, run {self.cell} ({run}): identified error model e'' = a0 e + a1 e' + B eps + d\n")
+        print(tune.format_model(model, dims, self.min_r2))
+        print("\nstable region (Routh-Hurwitz, per dimension, b = B_ii):")
+        print("\n".join("  " + line for line in stability.stable_region(model)))
+        gains = list(program.config.hyper.eval_advisers)
+        if PAPER_EVAL not in gains:
+            gains.append(PAPER_EVAL)
+        print(f"\nverdicts (dims {','.join(map(str, dims))}):")
+        print("\n".join("  " + line for line in tune.verdict_lines(model, gains, dims, self.min_r2)))
+        print(f"\nwrote {path}")
+        if self.json:
+            verdicts = {g.label: str(stability.model_verdict(model, *g[:3], self.min_r2, dims)[0]) for g in gains}
+            _write_json(
+                self.json,
+                {
+                    "model": model.to_dict(),
+                    "dims": dims,
+                    "verdicts": verdicts,
+                    "tracking_rho": stability.command_tracking(model.tracking_gain())[0],
+                },
+            )
+        return 0
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Tune(DesignCommand):
+    """Evaluate every (Kp, Ki, Kd) of a grid on a trained actor's weights, with the steady-state
+    error, ITAE, overshoot and the Routh-Hurwitz verdict under the run's identified error model
+    (identified first if needed); print the best stable gains and write a heatmap over (Kp, Ki)
+    at the best Kd.  --dims defaults to the dimensions judged by aac-jax stability for this cell."""
+
+    kp: str = "0.5:3:0.25"
+    """Kp values: start:stop:step or one number."""
+    ki: str = "0:0.5:0.05"
+    """Ki values."""
+    kd: str = "0:0.5:0.05"
+    """Kd values."""
+    T: flags.FiniteFloat = 0.1
+    """Derivative filter constant."""
+    horizon: Optional[flags.PositiveInt] = None
+    """Rollout steps (default: the run's eval horizon)."""
+    top: flags.PositiveInt = 5
+    """Rows of the printed ranking."""
+    out: Optional[str] = None
+    """Heatmap PNG (default <run>/tune_heatmap.png)."""
+    json: Optional[str] = None
+    """Also write every gain set's metrics to this JSON file."""
+    devices: Optional[flags.Devices] = None
+    """Split the gain sets over all or N devices; default: one device, unsharded."""
+
+    def run(self) -> int:
+        from aac_jax.design import stability, tune
+        from aac_jax.run import saved
+        from aac_jax.xla import sharding
+
+        devices = sharding.parse_devices(self.devices)
+        kp, ki, kd = (stability.parse_range(getattr(self, n), n) for n in ("kp", "ki", "kd"))
+        if not self.T > 0:
+            raise ValueError(f"--T must be > 0, got {self.T}")
+        out = self.out or os.path.join(self.run_dir, "tune_heatmap.png")
+        if not out.endswith(".png"):
+            raise ValueError(f"--out must be a .png file, got {out!r}")
+        dims = list(self.dims) if self.dims is not None else None
+        result, model, size, program, dims = saved.tune_run(
+            self.run_dir,
+            kp,
+            ki,
+            kd,
+            self.T,
+            self.cell,
+            dims,
+            self.min_r2,
+            self.horizon,
+            seed=self.seed,
+            devices=devices,
+        )
+        best = result.best()
+        print(
+            f"{program.config.env}, run {self.cell}: {size} gain sets (+ the paper's {PAPER_EVAL.label}) "
+            f"on {program.env.num_eval_episodes} evaluation episodes, T = {self.T:g}\n"
+        )
+        print(tune.format_search(result, size, self.top))
+        print("\n" + tune.agreement(result, size))
+        print(
+            f"\nbest {'stable ' if result.verdict[best] == stability.STABLE else ''}gains: "
+            f"Kp={result.kp[best]:.4g} Ki={result.ki[best]:.4g} Kd={result.kd[best]:.4g} "
+            f"(steady-state error {result.metrics['steady_state_error'][best]:.4g}, against "
+            f"{result.metrics['steady_state_error'][-1]:.4g} for the paper's {PAPER_EVAL.label})"
+        )
+        tune.heatmap(out, result, size, kp, ki, kd, model, dims, self.min_r2)
+        print(f"wrote {out}")
+        if self.json:
+            _write_json(
+                self.json,
+                {
+                    "kp": result.kp.tolist(),
+                    "ki": result.ki.tolist(),
+                    "kd": result.kd.tolist(),
+                    "T": result.T,
+                    "verdict": result.verdict.tolist(),
+                    "best": best,
+                    "metrics": {k: v.tolist() for k, v in result.metrics.items()},
+                },
+            )
+        return 0
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Render(CompiledCommand):
+    """Roll out a trained policy (or a random one) on a fixed evaluation episode and write a
+    video; says which renderer was used."""
+
+    out: str
+    """Output .gif or .mp4."""
+    checkpoint: Optional[str] = None
+    """A run directory written by aac-jax train."""
+    env: Optional[str] = None
+    """Env name (default: the run's; required without --checkpoint)."""
+    seed_index: flags.Int = 0
+    """Which of the run's seeds to show."""
+    episode: flags.Int = 0
+    """Index in the env's fixed evaluation set."""
+    eval_adviser: Optional[flags.GainsFlag] = None
+    """Adviser in front of the policy (default none)."""
+    steps: Optional[flags.PositiveInt] = None
+    """Rollout length (default min(300, the episode limit))."""
+    backend: Literal["auto", "mujoco", "matplotlib"] = "auto"
+    """Renderer: MuJoCo offscreen, matplotlib, or auto (MuJoCo when it can)."""
+
+    def run(self) -> int:
+        import jax
+
+        from aac_jax import envs
+        from aac_jax.core import adviser as adviser_lib
+        from aac_jax.core.sac import networks as nets
+        from aac_jax.design import render
+        from aac_jax.run import checkpoint
+
+        if self.checkpoint:
+            program, seeds, sac = checkpoint.load_run(self.checkpoint)
+            if self.env and self.env != program.config.env:
+                raise ValueError(f"--env {self.env!r} does not match the run's env {program.config.env!r}")
+            if not 0 <= self.seed_index < len(seeds):
+                raise ValueError(f"--seed-index must be in [0, {len(seeds)}), got {self.seed_index}")
+            env = program.env
+            params = jax.tree.map(lambda leaf: leaf[self.seed_index], sac.actor_params)
+            policy = lambda x, key: nets.deterministic_action(program.networks, params, x)  # noqa: E731
+            what = f"seed {seeds[self.seed_index]} of {self.checkpoint}"
+        elif self.env:
+            env = envs.make(self.env)
+            policy = lambda x, key: jax.random.uniform(key, (env.action_size,), minval=-1, maxval=1)  # noqa: E731
+            what = "a random policy"
+        else:
+            raise ValueError("render needs --checkpoint RUN_DIR or --env NAME")
+        pid = adviser_lib.PID(*self.eval_adviser) if self.eval_adviser else None
+        used = render.render(
+            env, policy, self.out, adviser=pid, episode=self.episode, steps=self.steps, backend=self.backend
+        )
+        print(f"wrote {self.out}: {env.name}, {what}, evaluation episode {self.episode}, rendered with {used}")
+        return 0
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Envs:
+    """List the registered environments and their spaces."""
+
+    json: bool = False
+    """Print JSON."""
+
+    def run(self) -> int:
+        from aac_jax import envs
+
+        listing = {name: dict(envs.make(name).spaces(), variants=list(envs.variants(name))) for name in envs.names()}
+        if self.json:
+            print(json.dumps(listing, indent=2))
+            return 0
+        for name, spaces in listing.items():
+            print(
+                f"{name}: observation {spaces['observation']}, goal {spaces['goal']}, action {spaces['action']} "
+                f"in [-1, 1], dt {spaces['dt']} s, {spaces['max_steps']} steps, "
+                f"{spaces['eval_episodes']} evaluation episodes; variants: {', '.join(spaces['variants'])}"
+            )
+        return 0

@@ -1,0 +1,203 @@
+"""The value types of the ``aac-jax`` flags, as tyro constructor specs.
+
+tyro builds every command's flags from dataclasses and their field docstrings; these are
+the values it cannot infer from a type alone: adviser gains ``KP,KI,KD[,T]``, numbers that
+must be positive or finite, ``all|N`` devices, ``I,J`` dimensions, ``W,W`` widths, env
+settings ``NAME=VALUE``, and booleans written ``true``/``false`` (config fields take a
+value, as they do in a config file).  A bad value raises ValueError with a message that
+the CLI prints on one line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Annotated, Any, Callable, Optional
+
+from tyro.constructors import PrimitiveConstructorSpec
+
+from aac_jax.core import config as config_lib
+from aac_jax.core.gains import Gains
+
+
+def _spec(metavar: str, parse: Callable[[str], Any], kind, show: Callable[[Any], str] = str):
+    return PrimitiveConstructorSpec(
+        nargs=1,
+        metavar=metavar,
+        instance_from_str=lambda args: parse(args[0]),
+        is_instance=lambda x: isinstance(x, kind),
+        str_from_instance=lambda x: [show(x)],
+    )
+
+
+def parse_bool(text: str) -> bool:
+    low = str(text).strip().lower()
+    if low in ("1", "true", "yes", "on"):
+        return True
+    if low in ("0", "false", "no", "off"):
+        return False
+    raise ValueError(f"expected true/false, got {text!r}")
+
+
+def parse_finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def parse_positive_float(text: str) -> float:
+    value = parse_finite(text)
+    if value <= 0:
+        raise ValueError(f"must be > 0, got {value:g}")
+    return value
+
+
+def parse_int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"expected an integer, got {text!r}") from None
+
+
+def parse_positive_int(text: str) -> int:
+    value = parse_int(text)
+    if value < 1:
+        raise ValueError(f"must be >= 1, got {value}")
+    return value
+
+
+def parse_widths(text: str) -> tuple[int, ...]:
+    try:
+        widths = tuple(int(w) for w in str(text).split(","))
+    except ValueError:
+        raise ValueError(f"hidden sizes must be integers like 128,128, got {text!r}") from None
+    return widths
+
+
+def parse_dims(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(d) for d in str(text).split(","))
+    except ValueError:
+        raise ValueError(f"--dims must be integers like 0,1, got {text!r}") from None
+
+
+def parse_env_setting(text: str) -> tuple[str, Any]:
+    """``NAME=VALUE``; the value is read as JSON when it parses (numbers, lists), else kept as text."""
+    if "=" not in text:
+        raise ValueError(f"env settings are NAME=VALUE, got {text!r}")
+    key, value = text.split("=", 1)
+    try:
+        parsed = json.loads(value)
+    except json.JSONDecodeError:
+        parsed = value
+    return key.strip(), config_lib.tuplify(parsed)
+
+
+Bool = Annotated[bool, _spec("BOOL", parse_bool, bool, lambda x: str(x).lower())]
+"""A boolean that takes a value: true/false, yes/no, on/off, 1/0."""
+FiniteFloat = Annotated[float, _spec("FLOAT", parse_finite, (int, float))]
+PositiveFloat = Annotated[float, _spec("FLOAT", parse_positive_float, (int, float))]
+Int = Annotated[int, _spec("INT", parse_int, int)]
+PositiveInt = Annotated[int, _spec("N", parse_positive_int, int)]
+GainsFlag = Annotated[Gains, _spec("KP,KI,KD[,T]", Gains.parse, tuple, lambda g: ",".join(f"{v:g}" for v in g))]
+Widths = Annotated[tuple, _spec("W,W", parse_widths, tuple, lambda w: ",".join(map(str, w)))]
+Dims = Annotated[tuple, _spec("I,J", parse_dims, tuple, lambda d: ",".join(map(str, d)))]
+EnvSetting = Annotated[tuple, _spec("NAME=VALUE", parse_env_setting, tuple, lambda kv: f"{kv[0]}={json.dumps(kv[1])}")]
+Devices = Annotated[str, _spec("all|N", str.strip, str)]
+"""``all`` or a device count; checked against the visible devices by ``xla.sharding.parse_devices``."""
+
+
+# ---- TrainConfig and Hyperparameters as flags ------------------------------------------------
+
+_FIELD_FLAGS = {
+    # field: (flag type, flag name if not the field's) where the field's own annotation is not what the CLI takes
+    "env_overrides": (tuple[EnvSetting, ...], "env-set"),
+    "hidden_sizes": (Widths, None),
+    "eval_advisers": (tuple[GainsFlag, ...], "eval-adviser"),
+    "train_adviser": (GainsFlag, None),
+    "her_relabel_prob": (Optional[FiniteFloat], None),
+}
+_BY_TYPE = {int: Int, float: FiniteFloat}
+
+
+def _field_type(name: str, annotation):
+    import tyro
+
+    if name in _FIELD_FLAGS:
+        kind, flag = _FIELD_FLAGS[name]
+        if flag is None:
+            return kind
+        # a repeatable flag under the CLI's own (singular) name
+        return Annotated[kind, tyro.conf.UseAppendAction, tyro.conf.arg(name=flag)]
+    if name == "hyper":
+        return Annotated[annotation, tyro.conf.OmitArgPrefixes]
+    if annotation is bool:  # takes a value, as in a config file, rather than --x/--no-x
+        return Annotated[Bool, tyro.conf.FlagConversionOff]
+    return _BY_TYPE.get(annotation, annotation)
+
+
+_REPEATED_HELP = {
+    "env_overrides": "Override an env constant, e.g. --env-set max_steps=500 (`aac-jax envs` lists the envs).",
+    "eval_advisers": "An adviser evaluated on the same weights.",
+}
+
+
+def _help(field, repeated: dict):
+    if field.name not in repeated:
+        return field.helptext
+    return f"{_REPEATED_HELP[field.name]} (default: {_show(repeated[field.name])})"
+
+
+def _show(values) -> str:
+    if not values:
+        return "none"
+    return ", ".join(v.label if isinstance(v, Gains) else f"{v[0]}={json.dumps(v[1])}" for v in values)
+
+
+def config_registry():
+    """A tyro registry that turns TrainConfig and Hyperparameters into the train command's flags.
+
+    tyro reads each field's docstring for its help; this rule only swaps the value types above
+    in (and keeps the hyperparameters' flags unprefixed: ``--q-lr``, not ``--hyper.q-lr``).
+    """
+    from tyro.constructors import ConstructorRegistry, StructConstructorSpec, StructFieldSpec
+
+    registry = ConstructorRegistry()
+    inside: set = set()
+
+    @registry.struct_rule
+    def config_rule(info):
+        if info.type not in (config_lib.TrainConfig, config_lib.Hyperparameters) or info.type in inside:
+            return None
+        inside.add(info.type)
+        try:  # tyro's own dataclass rule (this one steps aside), with its docstring help
+            spec = ConstructorRegistry.get_struct_spec(info)
+        finally:
+            inside.discard(info.type)
+        # A repeatable flag given at all replaces its default (tyro's append would extend it), so
+        # those fields start empty and an empty one gets its default back.
+        repeated = {f.name: f.default for f in spec.fields if f.name in _FIELD_FLAGS and _FIELD_FLAGS[f.name][1]}
+        fields = tuple(
+            StructFieldSpec(
+                f.name,
+                _field_type(f.name, f.type),
+                () if f.name in repeated else f.default,
+                _help(f, repeated),
+                f._call_argname,
+            )
+            for f in spec.fields
+        )
+
+        def instantiate(*args, **kwargs):
+            for name, default in repeated.items():
+                if kwargs.get(name) == ():
+                    kwargs[name] = default
+            return spec.instantiate(*args, **kwargs)
+
+        return StructConstructorSpec(instantiate=instantiate, fields=fields)
+
+    return registry
