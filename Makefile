@@ -2,6 +2,9 @@
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
+# Test workers: two processes, one per core of the CI machine; each test file stays on one worker
+# (--dist loadfile), so its module fixtures compile once.
+TEST_WORKERS ?= 2
 STAMP := $(VENV)/.installed
 export PYTHONUNBUFFERED := 1
 
@@ -32,7 +35,7 @@ install: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(VENV)/bin/pytest tests --durations=15
+	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile --durations=15
 
 demo: $(STAMP)
 	$(VENV)/bin/aac-jax train --env mass_spring_damper --her future \
