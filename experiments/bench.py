@@ -135,17 +135,9 @@ def bench_ours(
     keys = jax.random.split(jax.random.PRNGKey(0), seeds)
     t0 = time.perf_counter()
     chunks = runner.start_chunks(program, keys, devices=devices)  # the one driver, as the CLI runs it
-    state, step = chunks.state, chunks.step
     kernels = kernel_count(chunks.compiled, config.eval_interval)
     compile_s = time.perf_counter() - t0
-    state, _ = step(state, 0)  # learning starts at the end of chunk 0
-    jax.block_until_ready(state)
-    times = []
-    for c in range(program.num_chunks - timed_chunks, program.num_chunks):
-        t = time.perf_counter()
-        state, metrics = step(state, c)
-        jax.block_until_ready(state)
-        times.append(time.perf_counter() - t)
+    state, metrics, times = runner.time_chunks(chunks, program.num_chunks, timed_chunks)
     per_chunk = float(np.median(times))
     rate = config.eval_interval / per_chunk
     peak = _memory_stats().get("peak_bytes_in_use")

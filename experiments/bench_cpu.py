@@ -36,16 +36,8 @@ def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
     keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
     t0 = time.perf_counter()
     driver = runner.start_chunks(program, keys)  # the one driver, as the CLI runs it
-    state, step = driver.state, driver.step
     compile_s = time.perf_counter() - t0
-    state, _ = step(state, 0)  # warm-up: the first 1000 steps, learning starts at its end
-    jax.block_until_ready(state)
-    times = []
-    for c in range(program.num_chunks - chunks, program.num_chunks):
-        t = time.perf_counter()
-        state, metrics = step(state, c)
-        jax.block_until_ready(state)
-        times.append(time.perf_counter() - t)
+    state, metrics, times = runner.time_chunks(driver, program.num_chunks, chunks)
     per_chunk = float(np.median(times))
     steps_per_s = config.eval_interval / per_chunk
     return {

@@ -158,6 +158,22 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
     )
 
 
+def time_chunks(driver: ChunkDriver, num_chunks: int, timed: int) -> tuple[Any, Any, list]:
+    """Wall seconds of each of the last ``timed`` chunks, after chunk 0 as a warm-up (learning
+    starts at its end): the benchmarks' clock.  Returns ``(state, last chunk's metrics, seconds)``."""
+    if not 1 <= timed < num_chunks:
+        raise ValueError(f"timed chunks must be in [1, {num_chunks - 1}], got {timed}")
+    state, metrics = driver.step(driver.state, 0)
+    jax.block_until_ready(state)
+    times = []
+    for c in range(num_chunks - timed, num_chunks):
+        start = time.perf_counter()
+        state, metrics = driver.step(state, c)
+        jax.block_until_ready(state)
+        times.append(time.perf_counter() - start)
+    return state, metrics, times
+
+
 class ChunkDone(NamedTuple):
     """What ``train_in_chunks`` tells ``on_chunk`` after every chunk."""
 
