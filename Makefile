@@ -3,7 +3,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 # Test workers: two processes, one per core of the CI machine; each test file stays on one worker
-# (--dist loadfile), so its module fixtures compile once.
+# (--dist loadfile), so its module fixtures compile once.  The real-time MAVLink flights run
+# after, alone (a compile beside them would starve their clock).
 TEST_WORKERS ?= 2
 STAMP := $(VENV)/.installed
 export PYTHONUNBUFFERED := 1
@@ -35,7 +36,8 @@ install: $(STAMP)
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile --durations=15
+	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime" --durations=15
+	$(VENV)/bin/pytest tests -m realtime --durations=5
 
 demo: $(STAMP)
 	$(VENV)/bin/aac-jax train --env mass_spring_damper --her future \

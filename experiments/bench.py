@@ -166,8 +166,8 @@ def bench_floor(seeds: int, repeats: int = 1000) -> dict:
     """A scan of bare learner updates (HER sample + critic, actor and alpha steps): a training step's floor."""
     config = TrainConfig(total_steps=52_000, buffer_size=60_000, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
     program = make_train(config)
-    state = jax.jit(jax.vmap(program.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
-    state, _ = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)))(state, 0)  # 1000 rows to sample from
+    driver = runner.start_chunks(program, jax.random.split(jax.random.PRNGKey(0), seeds))
+    state, _ = driver.step(driver.state, 0)  # 1000 rows to sample from
 
     def many(st, key):
         def body(s, k):

@@ -28,7 +28,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 from conftest import SMALL_CONFIG  # noqa: E402
 
 from aac_jax import make_train, stack_hparams, traced_hparams  # noqa: E402
-from aac_jax.xla import cpu_backend
+from aac_jax.run import driver as runner  # noqa: E402
+from aac_jax.xla import cpu_backend  # noqa: E402
 
 
 def main(argv=None):
@@ -47,8 +48,8 @@ def main(argv=None):
     )
     hparams = stack_hparams([plain, plain, advised])
     keys = jnp.stack([jax.random.PRNGKey(7), jax.random.PRNGKey(8), jax.random.PRNGKey(7)])
-    init = jax.jit(jax.vmap(program.init))
-    chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)))
+    driver = runner.start_chunks(program, keys, hparams)  # the CLI's driver: compiled once, state donated
+    initial = driver.to_host(driver.state)
     workers = cpu_backend.intra_op_workers()
     done = {"chunks": 0, "last": float("inf")}  # armed once the first chunk (and its compile) is done
 
@@ -83,9 +84,9 @@ def main(argv=None):
 
     threading.Thread(target=watchdog, daemon=True).start()
     while time.time() - start < args.seconds:
-        state = init(keys, hparams)
+        state = driver.adopt(initial)
         for c in range(program.num_chunks):
-            state, _ = chunk(state, c)
+            state, _ = driver.step(state, c)
             jax.block_until_ready(state)
             done["chunks"] += 1
             done["last"] = time.time()

@@ -203,3 +203,11 @@ def smoke_run(tmp_path_factory, cli):
     proc = cli("sweep", os.path.join(specs, "smoke"), "--out", str(out), "--no-progress", timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return out, proc
+
+
+def pytest_collection_modifyitems(config, items):
+    """Flights against the real-time sim vehicle are marked ``realtime``: `make test` runs them in
+    a pass of their own, after the parallel one, so no other test's compile starves their clock."""
+    for item in items:
+        if "vehicle" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.realtime)
