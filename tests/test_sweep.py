@@ -29,7 +29,7 @@ def test_shipped_specs_load_and_name_every_cell(name, cells):
     "text, message",
     [
         ('name = "x"\nseeds = [1]\n', "missing 'envs'"),
-        ('name = "x"\nenvs = ["cartpole"]\nseeds = [1]\n', "envs must be among"),
+        ('name = "x"\nenvs = ["cartpole"]\nseeds = [1]\n', "unknown env 'cartpole'; valid envs"),
         ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1, 1]\n', "distinct"),
         ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\nher = ["final"]\n', "her must be among"),
         ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\nbogus = 1\n', "unknown keys bogus"),

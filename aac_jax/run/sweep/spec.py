@@ -102,10 +102,12 @@ def validate(spec: SweepSpec) -> None:
         if not cond:
             raise ValueError(f"sweep {spec.name!r}: {msg}")
 
-    need(
-        spec.envs and all(e in envs_lib.names() for e in spec.envs),
-        f"envs must be among {', '.join(envs_lib.names())}, got {list(spec.envs)}",
-    )
+    need(spec.envs, "envs must name at least one env")
+    for env in spec.envs:
+        try:
+            envs_lib.spec(env)  # a registered name, or a module:ClassName imported and registered now
+        except ValueError as err:
+            need(False, str(err))
     need(
         spec.seeds and len(set(spec.seeds)) == len(spec.seeds) and all(isinstance(s, int) for s in spec.seeds),
         f"seeds must be distinct integers, got {list(spec.seeds)}",

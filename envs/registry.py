@@ -1,0 +1,176 @@
+"""The public env registry: the shipped envs and any a researcher adds.
+
+``register(name, env_cls, config_cls, variants=("paper",))`` checks the class against the
+:class:`~aac_jax.envs.base.GoalEnv` protocol and adds it; ``make(name)`` builds one.  A name
+of the form ``module:ClassName`` or ``path/to/file.py:ClassName`` is imported and
+registered on first use, so an env defined outside the package runs from the CLI
+(``aac-jax train --env examples/tilted_puck.py:TiltedPuck``) and from sweep specs; its class
+names its config dataclass as ``config_class`` (and may list ``variants``).
+
+The protocol, checked at registration:
+
+* the env class subclasses ``GoalEnv`` and implements its four physics hooks,
+  ``_sample_initial(key)``, ``_eval_initial(index)``, ``_physics_step(data, action)`` and
+  ``_observe(data)``; ``GoalEnv`` builds the pure ``reset``/``step``/``eval_reset``/
+  ``auto_reset`` from them, with the adviser's memory in ``State.adviser``;
+* it has a ``name`` and ``rules = Rules(compute_reward, is_success, is_failure)``: plain
+  functions of arrays (any leading batch shape) with the env config as their last argument.
+  HER relabels with them, so ``compute_reward(achieved_goal, desired_goal, action,
+  observation)`` and ``is_success(achieved_goal, desired_goal)`` may depend on nothing but
+  their arguments, and ``is_failure(observation)`` not on the goal;
+* its config is a frozen dataclass whose every field has a default (the default env).
+
+And when it is built (``make``): ``observation_size``, ``goal_size``, ``action_size``,
+``max_steps`` and ``num_eval_episodes`` are positive integers and ``dt`` a positive number.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.util
+import inspect
+import math
+import os
+import sys
+from numbers import Integral, Real
+from typing import NamedTuple
+
+from .base import GoalEnv, Rules, config_with_overrides
+
+HOOKS = ("_sample_initial", "_eval_initial", "_physics_step", "_observe")
+SIZES = ("observation_size", "goal_size", "action_size", "max_steps", "num_eval_episodes")
+
+
+class EnvSpec(NamedTuple):
+    """One registered env."""
+
+    env_cls: type
+    config_cls: type
+    variants: tuple
+
+
+_REGISTRY: dict[str, EnvSpec] = {}
+"""Name -> spec; filled by :func:`register` (the shipped envs register when ``aac_jax.envs`` loads)."""
+
+
+def protocol_problems(env_cls, config_cls) -> list[str]:
+    """What ``env_cls``/``config_cls`` lack of the GoalEnv protocol (empty when nothing)."""
+    if not (inspect.isclass(env_cls) and issubclass(env_cls, GoalEnv)):
+        return [f"{env_cls!r} is not a subclass of aac_jax.envs.GoalEnv"]
+    problems = [
+        f"physics hook {hook}() is not implemented"
+        for hook in HOOKS
+        if getattr(env_cls, hook, None) is getattr(GoalEnv, hook)
+    ]
+    if not isinstance(getattr(env_cls, "name", None), str) or env_cls.name == GoalEnv.name:
+        problems.append("class attribute name (a str naming the env) is missing")
+    rules = getattr(env_cls, "rules", None)
+    if not isinstance(rules, Rules):
+        problems.append("class attribute rules = Rules(compute_reward, is_success, is_failure) is missing")
+    else:
+        problems += [f"rules.{field} is not callable" for field in Rules._fields if not callable(getattr(rules, field))]
+    if not (dataclasses.is_dataclass(config_cls) and inspect.isclass(config_cls)):
+        problems.append(f"config {config_cls!r} is not a dataclass")
+    else:
+        if not config_cls.__dataclass_params__.frozen:
+            problems.append(f"config {config_cls.__name__} is not frozen (@dataclasses.dataclass(frozen=True))")
+        missing = [
+            f.name
+            for f in dataclasses.fields(config_cls)
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        ]
+        if missing:
+            problems.append(f"config fields without a default: {', '.join(missing)}")
+    return problems
+
+
+def register(name: str, env_cls, config_cls, variants: tuple = ("paper",), replace: bool = False) -> None:
+    """Add an env under ``name``; ValueError, naming what is missing, if it breaks the protocol."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"an env name is a non-empty string, got {name!r}")
+    problems = protocol_problems(env_cls, config_cls)
+    variants = tuple(variants)
+    if not variants or not all(isinstance(v, str) for v in variants):
+        problems.append(f"variants must be a non-empty tuple of names, got {variants!r}")
+    if problems:
+        raise ValueError(f"cannot register env {name!r}: " + "; ".join(problems))
+    if name in _REGISTRY and not replace and _REGISTRY[name] != (env_cls, config_cls, variants):
+        raise ValueError(f"env {name!r} is already registered (pass replace=True to replace it)")
+    _REGISTRY[name] = EnvSpec(env_cls, config_cls, variants)
+
+
+def _import_entry(name: str):
+    """The class named by ``module:ClassName`` or ``path/file.py:ClassName``."""
+    where, _, attr = name.rpartition(":")
+    if where.endswith(".py"):
+        path = os.path.abspath(where)
+        if not os.path.isfile(path):
+            raise ValueError(f"env {name!r}: no file {where!r}")
+        module_name = "aac_jax_user_env_" + os.path.splitext(os.path.basename(path))[0]
+        module = sys.modules.get(module_name)
+        if module is None or getattr(module, "__file__", None) != path:
+            spec = importlib.util.spec_from_file_location(module_name, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[module_name] = module  # dataclasses look their module up while the class is made
+            spec.loader.exec_module(module)
+    else:
+        try:
+            module = importlib.import_module(where)
+        except ImportError as err:
+            raise ValueError(f"env {name!r}: cannot import module {where!r} ({err})") from None
+    if not hasattr(module, attr):
+        raise ValueError(f"env {name!r}: module {where!r} has no {attr!r}")
+    return getattr(module, attr)
+
+
+def spec(name: str) -> EnvSpec:
+    """The registered env ``name``, importing and registering a ``module:ClassName`` on first use."""
+    if name not in _REGISTRY and isinstance(name, str) and ":" in name:
+        env_cls = _import_entry(name)
+        config_cls = getattr(env_cls, "config_class", None)
+        if config_cls is None:
+            raise ValueError(f"env {name!r}: the class names no config dataclass (class attribute config_class)")
+        register(name, env_cls, config_cls, tuple(getattr(env_cls, "variants", ("paper",))))
+    if name not in _REGISTRY:
+        raise ValueError(
+            f"unknown env {name!r}; valid envs: {', '.join(names())} (or module:ClassName, path/file.py:ClassName)"
+        )
+    return _REGISTRY[name]
+
+
+def names() -> list[str]:
+    """The registered env names."""
+    return sorted(_REGISTRY)
+
+
+def variants(name: str) -> tuple:
+    """The variants of env ``name``; the first is the default."""
+    return spec(name).variants
+
+
+def check_built(env) -> None:
+    """The protocol's checks on a built env: sizes and the control step."""
+    problems = []
+    for size in SIZES:
+        value = getattr(env, size, None)
+        if not (isinstance(value, Integral) and not isinstance(value, bool) and value >= 1):
+            problems.append(f"{size} must be a positive integer, got {value!r}")
+    dt = getattr(env, "dt", None)
+    if not (isinstance(dt, Real) and math.isfinite(dt) and dt > 0):
+        problems.append(f"dt must be a positive number, got {dt!r}")
+    if problems:
+        raise ValueError(f"env {env.name!r} does not follow the GoalEnv protocol: " + "; ".join(problems))
+
+
+def make(name: str, variant: str | None = None, **overrides) -> GoalEnv:
+    """Build env ``name`` (``variant``: default the first, "paper" for the shipped envs) with config overrides."""
+    env_cls, config_cls, valid = spec(name)
+    variant = valid[0] if variant is None else variant
+    if variant not in valid:
+        raise ValueError(f"unknown variant {variant!r} for env {name!r}; valid variants: {', '.join(valid)}")
+    if "variant" in {f.name for f in dataclasses.fields(config_cls)}:
+        overrides = dict(overrides, variant=variant)
+    env = env_cls(config_with_overrides(config_cls, name, overrides))
+    check_built(env)
+    return env

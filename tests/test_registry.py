@@ -1,0 +1,143 @@
+"""The public env registry: the GoalEnv protocol checked at registration, envs from outside the
+package by module:ClassName or file.py:ClassName, and the example env trained end to end."""
+
+import dataclasses
+import json
+import os
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from aac_jax import envs
+from aac_jax.envs import GoalEnv, Rules
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PUCK = os.path.join(ROOT, "examples", "tilted_puck.py") + ":TiltedPuck"
+
+
+@dataclasses.dataclass(frozen=True)
+class GoodConfig:
+    dt: float = 0.1
+    max_steps: int = 50
+
+
+def _rule(*args):
+    return jnp.zeros(())
+
+
+class Broken(GoalEnv):
+    """No physics hooks but _sample_initial, no name, no rules."""
+
+    def _sample_initial(self, key):
+        return None, jnp.zeros(2)
+
+
+def test_registering_a_broken_env_names_what_is_missing():
+    with pytest.raises(ValueError) as err:
+        envs.register("broken", Broken, GoodConfig)
+    message = str(err.value)
+    for part in ("_eval_initial", "_physics_step", "_observe", "name", "rules"):
+        assert part in message
+    assert "_sample_initial" not in message  # the one it has
+    assert "broken" not in envs.names()
+
+
+def test_registering_bad_configs_and_non_envs_is_refused():
+    @dataclasses.dataclass
+    class Mutable:
+        dt: float = 0.1
+
+    @dataclasses.dataclass(frozen=True)
+    class NoDefault:
+        dt: float
+
+    class Fine(GoalEnv):
+        name = "fine"
+        rules = Rules(_rule, _rule, _rule)
+        _sample_initial = _eval_initial = _physics_step = _observe = lambda self, *a: None
+
+    with pytest.raises(ValueError, match="not frozen"):
+        envs.register("mutable", Fine, Mutable)
+    with pytest.raises(ValueError, match="without a default: dt"):
+        envs.register("nodefault", Fine, NoDefault)
+    with pytest.raises(ValueError, match="not a subclass of aac_jax.envs.GoalEnv"):
+        envs.register("plain", object, GoodConfig)
+    with pytest.raises(ValueError, match="rules.is_failure is not callable"):
+        envs.register("norule", type("NoRule", (Fine,), {"rules": Rules(_rule, _rule, None)}), GoodConfig)
+    with pytest.raises(ValueError, match="already registered"):
+        envs.register("mass_spring_damper", Fine, GoodConfig)
+    assert envs.protocol_problems(Fine, GoodConfig) == []
+
+
+def test_a_built_env_with_bad_sizes_is_refused():
+    class NoSizes(GoalEnv):
+        name = "no_sizes"
+        config_class = GoodConfig
+        rules = Rules(_rule, _rule, _rule)
+        _sample_initial = _eval_initial = _physics_step = _observe = lambda self, *a: None
+
+        def __init__(self, config):
+            self.config, self.dt, self.max_steps = config, config.dt, config.max_steps
+            self.observation_size, self.goal_size, self.action_size, self.num_eval_episodes = 3, 0, 1, 1
+
+    envs.register("no_sizes", NoSizes, GoodConfig, replace=True)
+    with pytest.raises(ValueError, match="goal_size must be a positive integer, got 0"):
+        envs.make("no_sizes")
+
+
+@pytest.mark.parametrize(
+    "name, message",
+    [
+        ("no_such_module_here:Env", "cannot import module 'no_such_module_here'"),
+        ("examples/missing.py:Env", "no file 'examples/missing.py'"),
+        (os.path.join(ROOT, "examples", "tilted_puck.py") + ":Nope", "has no 'Nope'"),
+        (os.path.join(ROOT, "examples", "tilted_puck.py") + ":TiltedPuckConfig", "names no config dataclass"),
+        ("cartpole", "valid envs: "),
+    ],
+)
+def test_bad_env_names_are_clear_errors(name, message):
+    with pytest.raises(ValueError, match=message):
+        envs.make(name)
+
+
+def test_the_example_env_follows_the_protocol_and_shares_its_rules_with_her():
+    env = envs.make(PUCK)
+    assert env.name == "tilted_puck" and PUCK in envs.names()
+    state = env.eval_reset(0)
+    step = jax.jit(env.step)
+    for _ in range(40):
+        state = step(state, jnp.zeros(2))
+    # with no push the tilt pulls the puck along +x: the disturbance an adviser must remove
+    assert float(state.obs.achieved_goal[0]) > 0.2 and float(state.obs.achieved_goal[2]) > 0.3
+    # the rules vectorise over a batch of relabelled goals, as HER calls them
+    goals = jnp.stack([state.obs.achieved_goal, state.obs.desired_goal])
+    rewards = env.compute_reward(jnp.stack([state.obs.achieved_goal] * 2), goals, jnp.zeros((2, 2)), goals)
+    success = env.is_success(jnp.stack([state.obs.achieved_goal] * 2), goals)
+    assert rewards.shape == (2,) and bool(success[0]) and not bool(success[1])
+    assert float(rewards[0]) > float(rewards[1])
+
+
+def test_the_example_trains_from_the_python_api(capsys):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("tilted_puck_example", PUCK.rsplit(":", 1)[0])
+    example = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = example  # dataclasses look their module up
+    spec.loader.exec_module(example)
+    example.main(["--total-steps", "400", "--eval-interval", "200", "--seeds", "1", "--hidden", "16"])
+    out = capsys.readouterr().out
+    assert "none (1,0,0)" in out and "PID(1.3,0.1,0.1,T=0.1)" in out
+
+
+def test_the_example_trains_and_evaluates_from_the_cli(tmp_path, cli, tiny_args):
+    out = tmp_path / "puck"
+    proc = cli("train", "--env", "examples/tilted_puck.py:TiltedPuck", "--out", str(out), *tiny_args, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.load(open(out / "config.json"))["train_config"]["env"] == "examples/tilted_puck.py:TiltedPuck"
+    rows = tmp_path / "rows.json"
+    again = cli("eval", "--run", str(out), "--eval-adviser", "1.3,0.1,0.1", "--json", str(rows), cwd=ROOT)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert np.isfinite(json.load(open(rows))[0]["steady_state_error"]["mean"])
