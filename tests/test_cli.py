@@ -163,14 +163,15 @@ def test_cli_trains_the_other_envs(tmp_path, cli, tiny_args, env, variant):
     assert len(rows) == 2 and all(np.isfinite(row["steady_state_error"]["mean"]) for row in rows)
 
 
-def test_every_command_has_help(cli):
+def test_every_command_has_help(cli, capsys):
     from aac_jax import cli as cli_lib
 
-    listing = cli()
+    listing = cli()  # the real entry point, once: no command lists them all, exit 2
     assert listing.returncode == 2 and all(name in listing.stdout for name in cli_lib.commands())
     for name in cli_lib.commands():
-        proc = cli(name, "--help")
-        assert proc.returncode == 0 and f"usage: aac-jax {name}" in proc.stdout, proc.stderr
+        assert cli_lib.main([name, "--help"]) == 0
+        out = capsys.readouterr().out
+        assert f"usage: aac-jax {name}" in out and "show this help message" in out
 
 
 def test_config_sets_the_defaults_that_flags_override(trained_run):
