@@ -7,6 +7,9 @@ and the goal-env methods ``compute_reward``, ``compute_terminated`` and
 ``compute_truncated``, vectorised over a batch, that HER implementations call.
 They delegate to the env's own rules, so a relabelled reward equals the env's.
 Seeding goes through ``reset(seed=...)``.  Each step runs the jitted JAX env.
+
+``Advised(env, adviser)`` puts an adviser in front of the policy of any Gymnasium goal env
+(this adapter's or a third party's): AAC for policies trained by other libraries.
 """
 
 from __future__ import annotations
@@ -60,6 +63,11 @@ class GoalEnv(gymnasium.Env):
         self._step = jax.jit(e.step)
         self._state = None
         self._compute_reward = jax.jit(e.compute_reward)
+
+    @property
+    def dt(self) -> float:
+        """Seconds per step (what an adviser integrates over)."""
+        return self.env.dt
 
     def _obs(self, state) -> dict:
         o = state.obs
@@ -123,3 +131,62 @@ class GoalEnv(gymnasium.Env):
 def make(name: str, variant: str = "paper", **overrides) -> GoalEnv:
     """A Gymnasium env for the registered AAC-JAX env ``name``."""
     return GoalEnv(name, variant=variant, **overrides)
+
+
+GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
+
+
+class Advised(gymnasium.Wrapper):
+    """AAC for any Gymnasium goal env: an adviser between the env and its policy.
+
+    ``Advised(env, adviser, dt=None)`` wraps an env whose observation is the goal-env Dict
+    (``observation``, ``achieved_goal``, ``desired_goal``), ours or a third party's.  At every
+    reset and step the adviser (a ``PIDAdviser``, or gains ``(kp, ki, kd[, T])``) takes the
+    goal error ``e = desired_goal - achieved_goal`` and returns the synthetic error ``eps``;
+    the policy is shown the fake goal ``achieved_goal - eps`` as its ``desired_goal``, so
+    ``achieved_goal - desired_goal`` is ``eps``, as in the envs' own advised step.  The
+    adviser's memory starts from zero with every episode.  Rewards, ``info`` and the env
+    itself are untouched: the real goal is ``real_goal``, the last synthetic error
+    ``synthetic_error``.  ``dt`` defaults to the env's own (``env.unwrapped.dt``).
+    """
+
+    def __init__(self, env: gymnasium.Env, adviser, dt: Optional[float] = None):
+        super().__init__(env)
+        space = env.observation_space
+        if not isinstance(space, spaces.Dict) or any(k not in space.spaces for k in GOAL_KEYS):
+            raise ValueError(f"Advised needs a goal env with a Dict observation of {', '.join(GOAL_KEYS)}, got {space}")
+        goal = space["desired_goal"]
+        if goal.shape != space["achieved_goal"].shape or len(goal.shape) != 1:
+            raise ValueError(f"achieved_goal and desired_goal must be vectors of one shape, got {space}")
+        from aac_jax.core import adviser as adviser_lib
+        from aac_jax.core.gains import Gains
+
+        if not isinstance(adviser, adviser_lib.PIDAdviser):
+            adviser = adviser_lib.PID(*Gains.of(adviser))
+        dt = dt if dt is not None else getattr(env.unwrapped, "dt", None)
+        if dt is None or not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"Advised needs the env's control step: pass dt (> 0), got {dt!r}")
+        self.adviser, self.dt, self.goal_size = adviser, float(dt), int(goal.shape[0])
+        self._apply = jax.jit(lambda memory, error: adviser.apply(memory, error, self.dt))
+        self._memory = None
+        self.real_goal = None
+        self.synthetic_error = None
+
+    def _advise(self, obs: dict) -> dict:
+        achieved = np.asarray(obs["achieved_goal"], np.float32)
+        self.real_goal = np.asarray(obs["desired_goal"], np.float32)
+        synthetic, self._memory = self._apply(self._memory, self.real_goal - achieved)
+        self.synthetic_error = np.asarray(synthetic, np.float32)
+        dtype = self.observation_space["desired_goal"].dtype
+        return dict(obs, desired_goal=(achieved - self.synthetic_error).astype(dtype))
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._memory = self.adviser.init(self.goal_size)
+        return self._advise(obs), info
+
+    def step(self, action):
+        if self._memory is None:
+            raise RuntimeError("call reset() before step()")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._advise(obs), reward, terminated, truncated, info

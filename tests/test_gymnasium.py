@@ -83,3 +83,74 @@ def test_missing_info_is_a_clear_error(adapter):
     obs, _ = adapter.reset(seed=0)
     with pytest.raises(KeyError, match="copy_info_dict=True"):
         adapter.compute_reward(obs["achieved_goal"][None], obs["desired_goal"][None], [{}])
+
+
+# ---- Advised: an adviser in front of any Gymnasium goal env's policy -------------------------------
+def test_advised_passes_gymnasiums_checker():
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", category=UserWarning)
+        # the one warning a checker gives any wrapper; every other one fails the test
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped version")
+        check_env(
+            gym_adapter.Advised(gym_adapter.make("mass_spring_damper", max_steps=50), (1.3, 0.1, 0.1)),
+            skip_render_check=True,
+        )
+
+
+def test_advised_shows_the_synthetic_error_of_the_envs_own_advised_step():
+    """Through the wrapper, achieved_goal - desired_goal is the synthetic error the JAX env's own
+    advise() computes on the same observations; the reward, info and real goal are untouched."""
+    from aac_jax.core.adviser import PID
+
+    inner = gym_adapter.make("mass_spring_damper", max_steps=40)
+    wrapped = gym_adapter.Advised(inner, (1.3, 0.1, 0.1))
+    pid, env = PID(1.3, 0.1, 0.1), inner.env
+    obs, _ = wrapped.reset(seed=5)
+    memory = env.initial_adviser_memory()
+    rng = np.random.default_rng(0)
+    for t in range(40):
+        synthetic, memory = env.advise(pid, memory, inner._state.obs)
+        np.testing.assert_allclose(obs["achieved_goal"] - obs["desired_goal"], synthetic, atol=1e-5)
+        np.testing.assert_array_equal(wrapped.real_goal, np.asarray(inner._state.obs.desired_goal))
+        action = rng.uniform(-1, 1, 2).astype(np.float32)
+        obs, reward, terminated, truncated, info = wrapped.step(action)
+        assert reward == pytest.approx(float(inner._state.reward))  # the env's reward, with the real goal
+        assert info["is_success"] == bool(inner._state.success)
+        if terminated or truncated:
+            break
+    # a new episode starts the adviser's memory from zero again
+    obs, _ = wrapped.reset(seed=6)
+    first, _ = env.advise(pid, env.initial_adviser_memory(), inner._state.obs)
+    np.testing.assert_allclose(obs["achieved_goal"] - obs["desired_goal"], first, atol=1e-5)
+
+
+def test_the_identity_adviser_changes_nothing():
+    wrapped = gym_adapter.Advised(gym_adapter.make("robot_arm", max_steps=20), (1, 0, 0))
+    obs, _ = wrapped.reset(seed=1)
+    for _ in range(5):
+        np.testing.assert_allclose(obs["desired_goal"], wrapped.real_goal, atol=1e-6)
+        obs, *_ = wrapped.step(wrapped.action_space.sample())
+
+
+def test_advised_refuses_what_is_not_a_goal_env():
+    import gymnasium
+
+    class Plain(gymnasium.Env):
+        observation_space = gymnasium.spaces.Box(-1, 1, (3,))
+        action_space = gymnasium.spaces.Box(-1, 1, (1,))
+
+    with pytest.raises(ValueError, match="Dict observation"):
+        gym_adapter.Advised(Plain(), (1.3, 0.1, 0.1), dt=0.1)
+    with pytest.raises(ValueError, match="pass dt"):
+        inner = gym_adapter.make("mass_spring_damper")
+
+        class NoDt(gymnasium.Wrapper):
+            @property
+            def unwrapped(self):
+                return self
+
+        gym_adapter.Advised(NoDt(inner), (1.3, 0.1, 0.1))
+    with pytest.raises(ValueError, match="finite"):
+        gym_adapter.Advised(gym_adapter.make("mass_spring_damper"), (1.3, float("nan"), 0.1))
