@@ -8,8 +8,8 @@ its methods are pure functions of their arguments, so they jit and vmap.
 * ``auto_reset(state, key, adviser=None) -> State``  (new goal, adviser state zeroed)
 * ``eval_reset(index, adviser=None) -> State``  (the env's fixed evaluation set)
 
-The adviser (a :class:`aac_jax.core.adviser.PIDAdviser`) is an argument rather than a
-field of the env so that its gains stay traced and can be vmapped; its memory
+The adviser (any :class:`aac_jax.core.adviser.Adviser`, e.g. a ``PIDAdviser``) is an
+argument rather than a field of the env so that its gains stay traced and can be vmapped; its memory
 lives in ``State.adviser``.  ``State.synthetic_error`` is the adviser's output for
 the current observation, i.e. the last block of the actor's extended observation.
 """
@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from aac_jax.core.adviser import PIDAdviser, PIDState
+from aac_jax.core.adviser import Adviser, PIDState
 
 
 class Rules(NamedTuple):
@@ -52,8 +52,8 @@ class State:
     """The current goal-conditioned observation."""
     synthetic_error: jax.Array
     """The adviser's output for ``obs`` (``g_a - g_d`` when there is no adviser)."""
-    adviser: PIDState
-    """The adviser's integral and filter memory, reset at every episode start."""
+    adviser: Any
+    """The adviser's memory (a PID's integral and filter), restarted at every episode start."""
     reward: jax.Array
     """Reward of the transition that led to this state (0 after a reset)."""
     terminated: jax.Array
@@ -130,15 +130,17 @@ class GoalEnv:
         raise NotImplementedError
 
     # ---- the pure API --------------------------------------------------------
-    def advise(self, adviser: Optional[PIDAdviser], memory: PIDState, obs: GoalObs):
+    def advise(self, adviser: Optional[Adviser], memory: PIDState, obs: GoalObs):
         """``(synthetic_error, new memory)`` of one adviser step on ``obs`` (``g_a - g_d`` without an adviser)."""
         if adviser is None:
             return obs.achieved_goal - obs.desired_goal, memory
         error = obs.desired_goal - obs.achieved_goal
         return adviser.apply(memory, error, self.dt)
 
-    def initial_adviser_memory(self) -> PIDState:
-        """The adviser's memory at an episode start: zeros, one entry per goal dimension."""
+    def initial_adviser_memory(self, adviser: Optional[Adviser] = None):
+        """The adviser's memory at an episode start: its own ``init``, or a PID's zeros without one."""
+        if adviser is not None:
+            return adviser.init(self.goal_size)
         return PIDState(
             integral=jnp.zeros((self.goal_size,), jnp.float32), filtered=jnp.zeros((self.goal_size,), jnp.float32)
         )
@@ -146,7 +148,7 @@ class GoalEnv:
     def _start(self, data, goal, adviser) -> State:
         observation, achieved = self._observe(data)
         obs = GoalObs(observation, achieved, goal)
-        synthetic_error, memory = self.advise(adviser, self.initial_adviser_memory(), obs)
+        synthetic_error, memory = self.advise(adviser, self.initial_adviser_memory(adviser), obs)
         return State(
             data=data,
             obs=obs,
@@ -159,15 +161,15 @@ class GoalEnv:
             steps=jnp.zeros((), jnp.int32),
         )
 
-    def reset(self, key, adviser: Optional[PIDAdviser] = None) -> State:
+    def reset(self, key, adviser: Optional[Adviser] = None) -> State:
         data, goal = self._sample_initial(key)
         return self._start(data, goal, adviser)
 
-    def eval_reset(self, index, adviser: Optional[PIDAdviser] = None) -> State:
+    def eval_reset(self, index, adviser: Optional[Adviser] = None) -> State:
         data, goal = self._eval_initial(index)
         return self._start(data, goal, adviser)
 
-    def step(self, state: State, action, adviser: Optional[PIDAdviser] = None) -> State:
+    def step(self, state: State, action, adviser: Optional[Adviser] = None) -> State:
         action = jnp.clip(jnp.asarray(action, jnp.float32), -1.0, 1.0)
         data = self._physics_step(state.data, action)
         observation, achieved = self._observe(data)
@@ -190,7 +192,7 @@ class GoalEnv:
             steps=steps,
         )
 
-    def auto_reset(self, state: State, key, adviser: Optional[PIDAdviser] = None) -> State:
+    def auto_reset(self, state: State, key, adviser: Optional[Adviser] = None) -> State:
         """Where ``state.done``, start a new episode: a new goal and a zeroed adviser."""
         fresh = self.reset(key, adviser)
         return jax.tree.map(lambda new, old: jnp.where(state.done, new, old), fresh, state)

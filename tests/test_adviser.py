@@ -109,3 +109,53 @@ def test_limits():
 def test_bad_gains_raise(kwargs, message):
     with pytest.raises(ValueError, match=message):
         adv.PID(**kwargs)
+
+
+# ---- any adviser that follows the protocol runs in the env step ------------------------------------
+from flax import struct  # noqa: E402
+
+
+@struct.dataclass
+class LeakyIntegral:
+    """Not a PID: eps = -(kp e + ki z) with a leaky integral z <- leak z + e dt; memory is one array."""
+
+    kp: jax.Array
+    ki: jax.Array
+    leak: float = struct.field(pytree_node=False, default=0.9)
+
+    def init(self, goal_dim):
+        return jnp.zeros((goal_dim,), jnp.float32)
+
+    def apply(self, z, e, dt):
+        z = self.leak * z + e * dt
+        return -(self.kp * e + self.ki * z), z
+
+
+def test_a_non_pid_adviser_runs_through_the_env_step_jitted_and_vmapped():
+    from aac_jax import envs
+
+    env = envs.make("mass_spring_damper")
+    advisers = LeakyIntegral(kp=jnp.array([1.0, 1.5]), ki=jnp.array([0.0, 0.4]))
+    assert isinstance(advisers, adv.Adviser)
+    actions = np.random.default_rng(0).uniform(-1, 1, (30, 2)).astype(np.float32)
+
+    def rollout(adviser):
+        def body(state, action):
+            state = env.step(state, action, adviser)
+            return state, (state.synthetic_error, state.obs.achieved_goal, state.obs.desired_goal)
+
+        first = env.eval_reset(0, adviser)
+        return jax.lax.scan(body, first, actions)[1], first
+
+    (eps, achieved, desired), first = jax.jit(jax.vmap(rollout))(advisers)
+    assert first.adviser.shape == (2, 4)  # the adviser's own memory type, per adviser
+    for i, (kp, ki) in enumerate([(1.0, 0.0), (1.5, 0.4)]):
+        z = np.zeros(4)
+        g0 = np.asarray(first.obs.desired_goal[i]) - np.asarray(first.obs.achieved_goal[i])
+        z = 0.9 * z + g0 * env.dt
+        for t in range(len(actions)):
+            e = np.asarray(desired[i, t]) - np.asarray(achieved[i, t])
+            z = 0.9 * z + e * env.dt
+            np.testing.assert_allclose(eps[i, t], -(kp * e + ki * z), rtol=1e-5, atol=1e-6)
+    # the first adviser is the identity in disguise: its synthetic error is g_a - g_d
+    np.testing.assert_allclose(eps[0], achieved[0] - desired[0], atol=1e-6)

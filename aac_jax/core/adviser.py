@@ -18,7 +18,7 @@ default, which is faithful to the authors' code.
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import Any, Optional, Protocol, runtime_checkable
 
 import jax
 import jax.numpy as jnp
@@ -26,6 +26,24 @@ import numpy as np
 from flax import struct
 
 from aac_jax.core import gains as gains_lib
+
+
+@runtime_checkable
+class Adviser(Protocol):
+    """What the env step asks of an adviser; :class:`PIDAdviser` is one implementation.
+
+    Both methods are pure.  An adviser is a pytree (a ``flax.struct.dataclass``) whose
+    parameters are leaves, so a batch of advisers stacks and vmaps as PIDs do; its memory
+    is any pytree, carried in ``State.adviser`` and started from ``init`` every episode.
+    """
+
+    def init(self, goal_dim: int) -> Any:
+        """The memory at an episode start, for a goal of ``goal_dim`` dimensions."""
+        ...
+
+    def apply(self, state: Any, e: jax.Array, dt) -> tuple[jax.Array, Any]:
+        """One step on the goal error ``e = g_d - g_a``: ``(synthetic error eps, new memory)``."""
+        ...
 
 
 @struct.dataclass
