@@ -8,13 +8,10 @@ import subprocess
 import sys
 from typing import NamedTuple
 
-import jax
-import jax.numpy as jnp
 import pytest
 
 from aac_jax import TrainConfig, make_train
 from aac_jax.core.config import Hyperparameters
-from aac_jax.core.train import align_chunks
 from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it (imports start nothing)
@@ -34,7 +31,8 @@ SMALL_CONFIG = TrainConfig(
 
 
 class TracedProgram:
-    """A make_train program run as the CLI runs it (vmapped init, then vmapped chunks), traces counted.
+    """A make_train program run through the CLI's one chunk loop (``run.driver.train_in_chunks``),
+    with the traces of its chunk step counted.
 
     The whole-run ``train`` is exercised separately, in a subprocess, by test_train.py.
     """
@@ -42,23 +40,18 @@ class TracedProgram:
     def __init__(self, config):
         self.traces = 0
         self.program = make_train(config)
-        self._init = jax.jit(jax.vmap(self.program.init))
 
         def counted(state, chunk):
             self.traces += 1
-            return jax.vmap(self.program.run_chunk, in_axes=(0, None))(state, chunk)
+            return self.program.run_chunk(state, chunk)
 
-        self._chunk = jax.jit(counted)
-        self._finish = jax.jit(jax.vmap(self.program.finish))
+        self._counted = self.program._replace(run_chunk=counted)
 
     def train(self, keys, hparams=None):
-        state = self._init(keys) if hparams is None else self._init(keys, hparams)
-        rows = []
-        for c in range(self.program.num_chunks):
-            state, metrics = self._chunk(state, c)
-            rows.append(metrics)
-        rows = align_chunks(rows, self._finish(state))
-        return state.sac, jax.tree.map(lambda *xs: jnp.stack(xs, axis=1), *rows)
+        from aac_jax.run import driver
+
+        state, metrics, _ = driver.train_in_chunks(self._counted, keys, hparams)
+        return state.sac, metrics
 
 
 @pytest.fixture(scope="session")
