@@ -128,9 +128,12 @@ def test_help_documents_every_setting(cli):
     assert "Relabelled goals per real one" in proc.stdout
 
 
-@pytest.mark.parametrize("env, variant", [("robot_arm", "physical"), ("quadcopter", "px4_1400g")])
+@pytest.mark.parametrize("env, variant", [("robot_arm", "paper"), ("quadcopter", "px4_1400g")])
 def test_cli_trains_the_other_envs(tmp_path, cli, tiny_args, env, variant):
-    """SAC + HER + a PID training adviser from the command line, on the arm and the quadcopter."""
+    """SAC + HER + a PID training adviser from the command line, on the arm and the quadcopter.
+
+    (An mjx.step env, the example puck, trains from the CLI in test_registry.py; the arm's physical
+    variant is stepped in test_robot_arm.py.)"""
     out = tmp_path / "run"
     args = [a for a in tiny_args if a not in ("--env-set", "max_steps=200")]
     proc = cli(
