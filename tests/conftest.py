@@ -30,6 +30,30 @@ SMALL_CONFIG = TrainConfig(
 )
 
 
+def tiny_config(**changes) -> TrainConfig:
+    """The smallest run that still passes through every part of the program (warm-up, updates, HER,
+    evaluation), so it compiles fast; ``changes`` are TrainConfig fields."""
+    base = dict(
+        total_steps=400,
+        eval_interval=200,
+        eval_horizon=40,
+        steady_state_window=10,
+        learning_starts=100,
+        buffer_size=2000,
+        hidden_sizes=(16,),
+        batch_size=16,
+        env_overrides=(("max_steps", 150),),
+        hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)),
+    )
+    return TrainConfig(**{**base, **changes})
+
+
+@pytest.fixture(scope="session", name="tiny_config")
+def tiny_config_fixture():
+    """:func:`tiny_config`, for the tests (the test programs import it)."""
+    return tiny_config
+
+
 class TracedProgram:
     """A make_train program run through the CLI's one chunk loop (``run.driver.train_in_chunks``),
     with the traces of its chunk step counted.

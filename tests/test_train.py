@@ -104,21 +104,11 @@ def test_bad_config_is_rejected(changes, message):
         make_train(dataclasses.replace(TrainConfig(), **changes))
 
 
-def test_shared_actor_pass_is_the_same_update():
+def test_shared_actor_pass_is_the_same_update(tiny_config):
     """The update with one actor pass over [s'; s] equals the one with a pass each (same maths)."""
     import dataclasses
 
-    base = TrainConfig(
-        total_steps=400,
-        eval_interval=200,
-        eval_horizon=20,
-        steady_state_window=10,
-        learning_starts=100,
-        buffer_size=2000,
-        hidden_sizes=(16, 16),
-        batch_size=16,
-        env_overrides=(("max_steps", 150),),
-    )
+    base = tiny_config(eval_horizon=20, hidden_sizes=(16, 16), hyper=Hyperparameters())
     states = []
     for shared in (False, True):
         program = make_train(dataclasses.replace(base, shared_actor_pass=shared))

@@ -11,7 +11,6 @@ import sys
 from typing import Annotated, Literal, Optional
 
 import tyro
-from tyro.constructors import PrimitiveConstructorSpec
 
 from aac_jax.run import flags
 
@@ -27,14 +26,7 @@ def parse_velocity(text: str) -> tuple:
 
 
 Velocity = Annotated[
-    tuple,
-    PrimitiveConstructorSpec(
-        nargs=1,
-        metavar="VN,VE,VD",
-        instance_from_str=lambda args: parse_velocity(args[0]),
-        is_instance=lambda x: isinstance(x, tuple),
-        str_from_instance=lambda x: [",".join(f"{v:g}" for v in x)],
-    ),
+    tuple, flags.value_spec("VN,VE,VD", parse_velocity, tuple, lambda v: ",".join(f"{x:g}" for x in v))
 ]
 
 

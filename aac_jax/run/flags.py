@@ -20,7 +20,8 @@ from aac_jax.core import config as config_lib
 from aac_jax.core.gains import Gains
 
 
-def _spec(metavar: str, parse: Callable[[str], Any], kind, show: Callable[[Any], str] = str):
+def value_spec(metavar: str, parse: Callable[[str], Any], kind, show: Callable[[Any], str] = str):
+    """A one-value flag: ``parse`` turns its text into the value (ValueError on bad text)."""
     return PrimitiveConstructorSpec(
         nargs=1,
         metavar=metavar,
@@ -97,17 +98,19 @@ def parse_env_setting(text: str) -> tuple[str, Any]:
     return key.strip(), config_lib.tuplify(parsed)
 
 
-Bool = Annotated[bool, _spec("BOOL", parse_bool, bool, lambda x: str(x).lower())]
+Bool = Annotated[bool, value_spec("BOOL", parse_bool, bool, lambda x: str(x).lower())]
 """A boolean that takes a value: true/false, yes/no, on/off, 1/0."""
-FiniteFloat = Annotated[float, _spec("FLOAT", parse_finite, (int, float))]
-PositiveFloat = Annotated[float, _spec("FLOAT", parse_positive_float, (int, float))]
-Int = Annotated[int, _spec("INT", parse_int, int)]
-PositiveInt = Annotated[int, _spec("N", parse_positive_int, int)]
-GainsFlag = Annotated[Gains, _spec("KP,KI,KD[,T]", Gains.parse, tuple, lambda g: ",".join(f"{v:g}" for v in g))]
-Widths = Annotated[tuple, _spec("W,W", parse_widths, tuple, lambda w: ",".join(map(str, w)))]
-Dims = Annotated[tuple, _spec("I,J", parse_dims, tuple, lambda d: ",".join(map(str, d)))]
-EnvSetting = Annotated[tuple, _spec("NAME=VALUE", parse_env_setting, tuple, lambda kv: f"{kv[0]}={json.dumps(kv[1])}")]
-Devices = Annotated[str, _spec("all|N", str.strip, str)]
+FiniteFloat = Annotated[float, value_spec("FLOAT", parse_finite, (int, float))]
+PositiveFloat = Annotated[float, value_spec("FLOAT", parse_positive_float, (int, float))]
+Int = Annotated[int, value_spec("INT", parse_int, int)]
+PositiveInt = Annotated[int, value_spec("N", parse_positive_int, int)]
+GainsFlag = Annotated[Gains, value_spec("KP,KI,KD[,T]", Gains.parse, tuple, lambda g: ",".join(f"{v:g}" for v in g))]
+Widths = Annotated[tuple, value_spec("W,W", parse_widths, tuple, lambda w: ",".join(map(str, w)))]
+Dims = Annotated[tuple, value_spec("I,J", parse_dims, tuple, lambda d: ",".join(map(str, d)))]
+EnvSetting = Annotated[
+    tuple, value_spec("NAME=VALUE", parse_env_setting, tuple, lambda kv: f"{kv[0]}={json.dumps(kv[1])}")
+]
+Devices = Annotated[str, value_spec("all|N", str.strip, str)]
 """``all`` or a device count; checked against the visible devices by ``xla.sharding.parse_devices``."""
 
 

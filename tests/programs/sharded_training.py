@@ -4,28 +4,25 @@ A program of the test suite, run in a fresh interpreter with a deadline
 (tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.
 """
 
+import os
 import pickle
 import sys
 
 import jax
 
-from aac_jax.core.config import Hyperparameters, TrainConfig
-from aac_jax.core.train import make_train
-from aac_jax.run import driver as runner
-from aac_jax.xla import cpu_backend
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from conftest import tiny_config  # noqa: E402
+
+from aac_jax.core.config import Hyperparameters  # noqa: E402
+from aac_jax.core.train import make_train  # noqa: E402
+from aac_jax.run import driver as runner  # noqa: E402
+from aac_jax.xla import cpu_backend  # noqa: E402
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 
 assert jax.device_count() == 4, jax.devices()
-config = TrainConfig(
-    total_steps=400,
-    eval_interval=200,
-    eval_horizon=40,
-    steady_state_window=10,
-    learning_starts=100,
-    buffer_size=2000,
+config = tiny_config(
     hidden_sizes=(16, 16),
-    batch_size=16,
     env_overrides=(("max_steps", 100),),
     hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
 )

@@ -5,29 +5,22 @@ A program of the test suite, run in a fresh interpreter with a deadline
 """
 
 import dataclasses
+import os
+import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax import TrainConfig, make_train, stack_hparams, traced_hparams
-from aac_jax.core.config import Hyperparameters
-from aac_jax.xla import cpu_backend
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from conftest import tiny_config  # noqa: E402
+
+from aac_jax import make_train, stack_hparams, traced_hparams  # noqa: E402
+from aac_jax.xla import cpu_backend  # noqa: E402
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 
-config = TrainConfig(
-    total_steps=400,
-    eval_interval=200,
-    eval_horizon=40,
-    steady_state_window=10,
-    learning_starts=100,
-    buffer_size=2000,
-    hidden_sizes=(16,),
-    batch_size=16,
-    env_overrides=(("max_steps", 150),),
-    hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)),
-)
+config = tiny_config()
 program = make_train(config)
 plain = traced_hparams(config)
 advised = traced_hparams(config, dataclasses.replace(config.hyper, train_adviser=(1.3, 0.01, 0.01, 0.1), q_lr=1e-3))

@@ -4,28 +4,22 @@ A program of the test suite, run in a fresh interpreter with a deadline
 (tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.
 """
 
+import os
+import sys
+
 import jax
 import numpy as np
 
-from aac_jax import TrainConfig, make_train
-from aac_jax.core.config import Hyperparameters
-from aac_jax.core.train import align_chunks
-from aac_jax.xla import cpu_backend
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from conftest import tiny_config  # noqa: E402
+
+from aac_jax import make_train  # noqa: E402
+from aac_jax.core.train import align_chunks  # noqa: E402
+from aac_jax.xla import cpu_backend  # noqa: E402
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 
-config = TrainConfig(
-    total_steps=600,
-    eval_interval=200,
-    eval_horizon=50,
-    steady_state_window=10,
-    learning_starts=100,
-    buffer_size=2000,
-    hidden_sizes=(16,),
-    batch_size=16,
-    env_overrides=(("max_steps", 150),),
-    hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)),
-)
+config = tiny_config(total_steps=600, eval_horizon=50)
 program = make_train(config)
 key = jax.random.PRNGKey(3)
 sac, metrics = jax.jit(program.train)(key)
