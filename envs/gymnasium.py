@@ -141,7 +141,8 @@ class Advised(gymnasium.Wrapper):
 
     ``Advised(env, adviser, dt=None)`` wraps an env whose observation is the goal-env Dict
     (``observation``, ``achieved_goal``, ``desired_goal``), ours or a third party's.  At every
-    reset and step the adviser (a ``PIDAdviser``, or gains ``(kp, ki, kd[, T])``) takes the
+    reset and step the adviser (any :class:`aac_jax.core.adviser.Adviser`, or a spec: gains
+    ``(kp, ki, kd[, T])``, an ``AdaptiveGains``) takes the
     goal error ``e = desired_goal - achieved_goal`` and returns the synthetic error ``eps``;
     the policy is shown the fake goal ``achieved_goal - eps`` as its ``desired_goal``, so
     ``achieved_goal - desired_goal`` is ``eps``, as in the envs' own advised step.  The
@@ -159,10 +160,9 @@ class Advised(gymnasium.Wrapper):
         if goal.shape != space["achieved_goal"].shape or len(goal.shape) != 1:
             raise ValueError(f"achieved_goal and desired_goal must be vectors of one shape, got {space}")
         from aac_jax.core import adviser as adviser_lib
-        from aac_jax.core.gains import Gains
 
-        if not isinstance(adviser, adviser_lib.PIDAdviser):
-            adviser = adviser_lib.PID(*Gains.of(adviser))
+        if not isinstance(adviser, adviser_lib.Adviser):
+            adviser = adviser_lib.build(adviser)
         dt = dt if dt is not None else getattr(env.unwrapped, "dt", None)
         if dt is None or not np.isfinite(dt) or dt <= 0:
             raise ValueError(f"Advised needs the env's control step: pass dt (> 0), got {dt!r}")

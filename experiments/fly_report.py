@@ -53,7 +53,20 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--goal", action="append", default=None, help="north,east,down m/s (repeatable; default three goals)"
     )
-    parser.add_argument("--adviser", default="1.3,0.1,0.1", help="the evaluation adviser flown")
+    parser.add_argument(
+        "--adviser",
+        action="append",
+        default=None,
+        help="an evaluation adviser flown: KP,KI,KD[,T] or adaptive:... (repeatable; default 1.3,0.1,0.1)",
+    )
+    parser.add_argument(
+        "--vehicle-env-set",
+        action="append",
+        default=[],
+        help="NAME=VALUE: a quadcopter config field of the simulated vehicle only (e.g. mass=0.65), repeatable",
+    )
+    parser.add_argument("--no-vehicle-loop", action="store_true", help="skip the vehicle's own velocity loop")
+    parser.add_argument("--no-plain-policy", action="store_true", help="skip the policy without an adviser")
     parser.add_argument("--duration", type=float, default=30.0, help="seconds of OFFBOARD flight per flight")
     parser.add_argument("--window", type=float, default=10.0, help="steady-state window, s")
     parser.add_argument(
@@ -62,17 +75,26 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="results/deploy")
     args = parser.parse_args(argv)
     goals = args.goal or ["0.5,-0.3,-0.2", "-0.4,0.4,0.0", "0.0,0.3,-0.4"]
-    gains = tuple(float(v) for v in args.adviser.split(","))
+    from aac_jax.core.gains import format_spec, parse_spec
+
+    try:
+        specs = [parse_spec(a) for a in (args.adviser or ["1.3,0.1,0.1"])]
+    except ValueError as err:
+        parser.error(str(err))
     work = tempfile.mkdtemp(prefix="fly_report_")
     key = os.path.join(work, "key")
     with open(key, "wb") as f:
         f.write(os.urandom(32))
-    adviser_name = f"policy + adviser PID{gains}"
-    flights = {
-        "policy, no adviser": ["--run", args.run, "--cell", str(args.cell)],
-        adviser_name: ["--run", args.run, "--cell", str(args.cell), "--eval-adviser", args.adviser],
-        "vehicle velocity loop (type_mask 3527)": ["--mode", "velocity", "--run", args.run],
-    }
+    flights, advisers = {}, {"policy, no adviser": None}
+    if not args.no_plain_policy:
+        flights["policy, no adviser"] = ["--run", args.run, "--cell", str(args.cell)]
+    for spec in specs:
+        name = f"policy + adviser {spec.label}"
+        flights[name] = ["--run", args.run, "--cell", str(args.cell), "--eval-adviser", format_spec(spec)]
+        advisers[name] = spec
+    if not args.no_vehicle_loop:
+        flights["vehicle velocity loop (type_mask 3527)"] = ["--mode", "velocity", "--run", args.run]
+    vehicle_env = [f"--env-set={kv}" for kv in args.vehicle_env_set]
     results = {}
     vehicle = None
     try:
@@ -96,6 +118,7 @@ def main(argv=None) -> int:
                         "2.0",
                         "--log",
                         os.path.join(work, f"vehicle{number}.jsonl"),
+                        *vehicle_env,
                     ),
                     stderr=subprocess.DEVNULL,
                     stdout=subprocess.PIPE,
@@ -147,7 +170,10 @@ def main(argv=None) -> int:
             vehicle.kill()
     for goal in goals:
         goal_sim = frames.ned_to_sim(tuple(float(v) for v in goal.split(",")))
-        for name, gains_used in (("policy, no adviser", None), (adviser_name, gains)):
+        for name in flights:
+            if name not in advisers:
+                continue
+            gains_used = advisers[name]
             flight_policy = policy_lib.load_policy(args.run, args.cell, gains_used)
             v = flight_policy.simulate(goal_sim, args.duration)
             t = np.arange(1, len(v) + 1) * flight_policy.env.dt
@@ -171,6 +197,7 @@ def main(argv=None) -> int:
         "duration_s": args.duration,
         "window_s": args.window,
         "takeoff_m": args.takeoff,
+        "vehicle_env_set": args.vehicle_env_set,
         "flights": results,
         "mean_over_goals": mean,
         "command": "python experiments/fly_report.py " + " ".join(argv if argv is not None else sys.argv[1:]),
@@ -182,7 +209,8 @@ def main(argv=None) -> int:
         f"Run `{args.run}`, cell {args.cell}. Each flight: `aac-jax fly` and `aac-jax sim-vehicle` as separate "
         f"processes, MAVLink 2 signed, over UDP on 127.0.0.1, in real time, a fresh vehicle per flight (level, facing north); {args.duration:g} s of OFFBOARD flight "
         f"starting in a hover at {args.takeoff:g} m (0: on the ground). The pure sim flies the same policy from rest. "
-        f"Steady-state error = mean |v - g| over the last {args.window:g} s.\n",
+        f"Steady-state error = mean |v - g| over the last {args.window:g} s. Simulated vehicle: "
+        f"{', '.join(args.vehicle_env_set) or 'the constants the policy was trained on'}.\n",
         f"Command: `{report['command']}`\n",
         "| goal (N, E, D) m/s | flight | over MAVLink (m/s) | pure sim, same policy (m/s) | malformed / rejected msgs |",
         "|---|---|---:|---:|---:|",
@@ -218,7 +246,8 @@ def _plot(path, results, goal_sim):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(results), 1, figsize=(9, 3 * len(results)), sharex=True)
+    fig, axes = plt.subplots(len(results), 1, figsize=(9, 3 * len(results)), sharex=True, squeeze=False)
+    axes = axes[:, 0]
     for ax, (name, r) in zip(axes, results.items()):
         t, v = np.array(r["trace"]["t"]), np.array(r["trace"]["v"])
         ax.plot(t, np.linalg.norm(v - goal_sim, axis=1), label="over MAVLink")

@@ -159,3 +159,66 @@ def test_a_non_pid_adviser_runs_through_the_env_step_jitted_and_vmapped():
             np.testing.assert_allclose(eps[i, t], -(kp * e + ki * z), rtol=1e-5, atol=1e-6)
     # the first adviser is the identity in disguise: its synthetic error is g_a - g_d
     np.testing.assert_allclose(eps[0], achieved[0] - desired[0], atol=1e-6)
+
+
+# ---- the adaptive PID (AdaptiveGains): the MIT rule on the integral gain ---------------------------
+def numpy_adaptive(errors, kp, ki, kd, T, rate, ki_max, dt):
+    """The adaptive law written out in NumPy float64, as the module docstring states it."""
+    integral = np.zeros(errors.shape[1])
+    filtered = np.zeros(errors.shape[1])
+    gain = np.full(errors.shape[1], ki, np.float64)
+    out, gains = [], []
+    for e in errors:
+        integral = integral + e * dt
+        derivative = (e - filtered) / T
+        filtered = filtered + (e - filtered) * dt / T
+        if rate > 0:
+            gain = np.clip(gain + rate * e * integral * dt, 0.0, ki_max)
+        out.append(-kp * e - gain * integral - kd * derivative)
+        gains.append(gain.copy())
+    return np.asarray(out), np.asarray(gains)
+
+
+@pytest.mark.parametrize("rate, ki_max", [(0.0, 2.0), (3.0, 2.0), (50.0, 0.4)])
+def test_adaptive_matches_numpy_loop_and_rate_zero_is_the_pid(rate, ki_max):
+    from aac_jax.core.gains import ADAPTIVE, AdaptiveGains
+
+    rng = np.random.default_rng(3)
+    errors = 0.2 + rng.normal(0, 0.05, (300, 3))  # a persistent positive error
+    spec = AdaptiveGains(ADAPTIVE, 1.3, 0.1, 0.1, 0.1, rate, ki_max)
+    adaptive = adv.build(spec)
+    assert isinstance(adaptive, adv.AdaptivePIDAdviser) and isinstance(adaptive, adv.Adviser)
+    step = jax.jit(adaptive.apply)
+    memory, eps, gains = adaptive.init(3), [], []
+    for e in errors:
+        out, memory = step(memory, jnp.asarray(e, jnp.float32), 0.05)
+        eps.append(np.asarray(out))
+        gains.append(np.asarray(memory.ki))
+    want, want_gains = numpy_adaptive(errors, 1.3, 0.1, 0.1, 0.1, rate, ki_max, 0.05)
+    np.testing.assert_allclose(np.asarray(eps), want, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(np.asarray(gains), want_gains, rtol=1e-4, atol=1e-6)
+    if rate == 0:
+        pid = adv.PID(1.3, 0.1, 0.1)
+        memory, state = adaptive.init(3), pid.init(3)
+        for e in errors:
+            a, memory = step(memory, jnp.asarray(e, jnp.float32), 0.05)
+            b, state = pid.apply(state, jnp.asarray(e, jnp.float32), 0.05)
+            np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-7)
+    else:
+        assert np.all(want_gains[-1] > 0.1)  # a persistent positive error raised Ki
+
+
+def test_mixed_specs_build_as_one_kind_and_vmap():
+    from aac_jax.core.gains import parse_spec
+
+    specs = [(1, 0, 0), (1.3, 0.1, 0.1), parse_spec("adaptive:1.3,0.1,0.1,0.1,5,1")]
+    assert adv.common_kind(specs).__name__ == "AdaptiveGains"
+    batch = adv.stack(adv.build_all(specs))
+    np.testing.assert_array_equal(np.asarray(batch.rate), [0.0, 0.0, 5.0])
+    e = jnp.full((3, 2), 0.3)
+    memory = jax.vmap(lambda a: a.init(2))(batch)
+    eps, _ = jax.vmap(lambda a, m, x: a.apply(m, x, 0.1))(batch, memory, e)
+    np.testing.assert_allclose(np.asarray(eps[0]), -0.3, rtol=1e-6)  # the identity, built adaptive
+    assert adv.common_kind([(1, 0, 0), (2, 0, 0)]).__name__ == "Gains"
+    with pytest.raises(ValueError, match="one kind"):
+        adv.stack([adv.PID(1, 0, 0), adv.build(parse_spec("adaptive:1,0,0"))])

@@ -52,6 +52,28 @@ def test_checkpoint_restores_into_a_working_policy(trained_run):
     )
 
 
+def test_exported_actors_stand_in_for_the_checkpoint(trained_run, tmp_path):
+    import shutil
+
+    out, _ = trained_run
+    _, _, sac = checkpoint.load_run(str(out))
+    slim = tmp_path / "slim"
+    slim.mkdir()
+    shutil.copy(out / "config.json", slim / "config.json")
+    shutil.copytree(out / "checkpoint", slim / "checkpoint")
+    path = checkpoint.export_actors(str(slim))
+    shutil.rmtree(slim / "checkpoint")
+    program, seeds, actors = checkpoint.load_actors(str(slim))
+    assert seeds == [1, 2] and os.path.getsize(path) < 1_000_000
+    for saved, loaded in zip(jax.tree.leaves(sac.actor_params), jax.tree.leaves(actors)):
+        np.testing.assert_array_equal(np.asarray(saved), np.asarray(loaded))
+    _, run, params = checkpoint.load_actor(str(slim), 1)
+    assert run == 2 and jax.tree.leaves(params)[0].shape == jax.tree.leaves(actors)[0].shape[1:]
+    (slim / checkpoint.ACTORS_FILE).write_bytes(b"\x80")
+    with pytest.raises(checkpoint.CheckpointError, match="does not match"):
+        checkpoint.load_actors(str(slim))
+
+
 def test_missing_checkpoint_is_a_clear_error(tmp_path):
     with pytest.raises(checkpoint.CheckpointError, match="not an aac-jax run directory"):
         checkpoint.load_run(str(tmp_path))
@@ -216,3 +238,54 @@ def test_an_internal_error_is_not_called_bad_input(monkeypatch):
         cli_lib.main(["envs"])
     monkeypatch.setattr(commands.Envs, "run", lambda self: (_ for _ in ()).throw(ValueError("bad value")))
     assert cli_lib.main(["envs"]) == 2
+
+
+def test_an_adaptive_adviser_trains_and_evaluates_from_the_cli(cli, tiny_args, tmp_path):
+    out = tmp_path / "adaptive"
+    proc = cli(
+        "train",
+        "--env",
+        "mass_spring_damper",
+        "--her",
+        "none",
+        "--train-adviser",
+        "adaptive:1.3,0.01,0.01,0.1,1,2",
+        "--eval-adviser",
+        "1,0,0",
+        "--eval-adviser",
+        "adaptive:1.3,0.1,0.1,0.1,3,2",
+        "--seeds",
+        "1",
+        "--out",
+        str(out),
+        *tiny_args,
+        timeout=240,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "adaptive(1.3,0.1,0.1,T=0.1,rate=3,max=2)" in proc.stdout
+    saved = json.loads((out / "config.json").read_text())["train_config"]["hyper"]
+    assert saved["train_adviser"] == ["adaptive", 1.3, 0.01, 0.01, 0.1, 1.0, 2.0]
+    rows_file = tmp_path / "rows.json"
+    proc = cli(
+        "eval",
+        "--run",
+        str(out),
+        "--eval-adviser",
+        "1.3,0.1,0.1",
+        "--eval-adviser",
+        "adaptive:1.3,0.1,0.1,0.1,3,2",
+        "--perturb",
+        "input_disturbance=0.1",
+        "--env-set",
+        "mass=0.65",
+        "--json",
+        str(rows_file),
+        timeout=240,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "evaluated under: mass=0.65, input disturbance +0.1" in proc.stdout
+    rows = json.loads(rows_file.read_text())
+    assert [r["eval_label"] for r in rows] == ["PID(1.3,0.1,0.1,T=0.1)", "adaptive(1.3,0.1,0.1,T=0.1,rate=3,max=2)"]
+    assert rows[0]["perturbation"]["input_disturbance"] == 0.1 and rows[0]["env_set"] == [["mass", 0.65]]
+    proc = cli("eval", "--run", str(out), "--eval-adviser", "1,0,0", "--perturb", "gain=2")
+    assert proc.returncode == 2 and "NAME one of" in proc.stderr

@@ -359,6 +359,33 @@ def test_policy_flight_with_garbage_then_ctrl_c_lands_and_disarms(vehicle, quad_
         np.testing.assert_allclose(np.clip(action, -1, 1), [float(row[f"action_{i}"]) for i in range(4)], atol=1e-4)
 
 
+def test_an_adaptive_adviser_flies_and_its_ticks_replay(vehicle, quad_run, tmp_path):
+    """fly takes any adviser spec: the adaptive PID flies, logs its spec, and every logged tick is
+    what the shipped policy with that adviser computes from the logged telemetry."""
+    import csv
+
+    from aac_jax.core.gains import parse_spec
+
+    spec = "adaptive:1.3,0.1,0.1,0.1,3,2"
+    out = tmp_path / "adaptive"
+    proc = _bridge(vehicle, out, "--run", quad_run, "--goal", "0.3,0.2,-0.2", "--duration", "4", "--eval-adviser", spec)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err[-3000:]
+    summary = _flight(out)
+    assert summary["adviser"] == ["adaptive", 1.3, 0.1, 0.1, 0.1, 3.0, 2.0]
+    rows = [r for r in csv.DictReader(open(out / "flight.csv")) if r["phase"] == "flight" and r["fresh"] == "1"]
+    assert len(rows) > 40
+    flight_policy = policy_lib.load_policy(quad_run, 0, parse_spec(spec))
+    memory = flight_policy.initial_memory()
+    for row in rows:
+        obs = np.array([float(row[f"obs_{i}"]) for i in range(12)], np.float32)
+        achieved = np.array([float(row[f"achieved_{a}"]) for a in "xyz"], np.float32)
+        goal = np.array([float(row[f"goal_{a}"]) for a in "xyz"], np.float32)
+        action, synthetic, memory = flight_policy.act(memory, obs, achieved, goal)
+        np.testing.assert_allclose(synthetic, [float(row[f"synthetic_{a}"]) for a in "xyz"], rtol=1e-4, atol=1e-4)
+    assert not np.allclose(np.asarray(memory.ki), 0.1)  # the integral gain adapted in flight
+
+
 def test_unsigned_commands_are_rejected_when_signing_is_on(vehicle):
     assert vehicle.proc.poll() is None
     ground = GroundStation(vehicle.port)  # no key: unsigned

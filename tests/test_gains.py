@@ -54,3 +54,37 @@ def test_configs_hold_gains_and_round_trip_through_json():
     # a 3-tuple and the 4-tuple with the default T mean the same adviser, so the same config
     short = TrainConfig(hyper=Hyperparameters(train_adviser=(1.3, 0.01, 0.01), eval_advisers=hyper.eval_advisers))
     assert short == config and hash(short) == hash(config)
+
+
+# ---- adviser specs beyond PID gains ---------------------------------------------------------------
+def test_adaptive_specs_parse_round_trip_and_refuse_bad_text():
+    from aac_jax.core.gains import ADAPTIVE, AdaptiveGains, format_spec, parse_spec, spec_of
+
+    spec = parse_spec("adaptive:1.3,0.1,0.1")
+    assert spec == AdaptiveGains(ADAPTIVE, 1.3, 0.1, 0.1, 0.1, 1.0, 2.0)
+    assert parse_spec(format_spec(spec)) == spec and spec_of(json.loads(json.dumps(spec))) == spec
+    assert spec.pid == Gains(1.3, 0.1, 0.1) and not spec.is_identity
+    assert spec.label == "adaptive(1.3,0.1,0.1,T=0.1,rate=1,max=2)"
+    assert AdaptiveGains.from_gains(IDENTITY).is_identity and parse_spec("1,0,0") == IDENTITY
+    for text, match in (
+        ("pidx:1,0,0", "unknown adviser kind"),
+        ("adaptive:1,0", "adaptive"),
+        ("adaptive:1,0,0,0.1,-1", "rate >= 0"),
+        ("adaptive:1,0,0,0,1", "T > 0"),
+        ("adaptive:1,,0", "adaptive:kp"),
+        ("adaptive:1,0,0,0.1,1,nan", "finite"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            parse_spec(text)
+    with pytest.raises(ValueError, match="unknown adviser kind"):
+        spec_of(["lqr", 1, 2])
+
+
+def test_a_config_with_an_adaptive_adviser_survives_json():
+    from aac_jax.core.gains import parse_spec
+
+    spec = parse_spec("adaptive:1.3,0.1,0.1,0.1,3,1")
+    config = TrainConfig(hyper=Hyperparameters(train_adviser=spec, eval_advisers=((1, 0, 0), spec)))
+    again = from_dict(json.loads(json.dumps(to_dict(config))))
+    assert again == config and hash(again) == hash(config)
+    assert again.hyper.train_adviser == spec

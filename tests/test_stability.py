@@ -10,8 +10,12 @@ import jax
 import numpy as np
 import pytest
 
+from aac_jax.core import adviser as adviser_lib
+from aac_jax.core import observation as obs_lib
+from aac_jax.core.sac import networks as nets
 from aac_jax.core.train import make_train
 from aac_jax.design import stability as st
+from aac_jax.run import checkpoint
 
 
 # ---- Routh-Hurwitz ---------------------------------------------------------------------
@@ -218,15 +222,76 @@ def test_stability_and_tune_commands(cli, trained_run, tmp_path):
         "0:0.1:0.1",
         "--horizon",
         "60",
+        "--tune-episodes",
+        "3",
+        "--validation-episodes",
+        "4",
         "--json",
         str(tmp_path / "tune.json"),
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "best" in proc.stdout and "the paper's evaluation gains" in proc.stdout
+    assert "tuning set:" in proc.stdout and "validation set:" in proc.stdout
     with open(run / "tune_heatmap.png", "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     tuned = json.load(open(tmp_path / "tune.json"))
     assert len(tuned["kp"]) == 3 * 3 * 2 + 1
+    tuning, validation = tuned["tuning_set"], tuned["validation_set"]
+    assert (tuning["seed"], len(tuning["goals"]), validation["seed"], len(validation["goals"])) == (1, 3, 2, 4)
+    assert not np.isclose(np.asarray(tuning["goals"])[:, None], np.asarray(validation["goals"])[None]).all(-1).any()
+    # the validation figures are those episodes': the paper's gains (last) re-rolled here by hand
+    program, _, params = checkpoint.load_actor(str(run), 0)
+    env, pid = program.env, adviser_lib.PID(1.3, 0.1, 0.1)
+    keys = jax.random.split(jax.random.PRNGKey(2), 4)
+    window = min(program.config.steady_state_window, 60)
+    step = jax.jit(
+        lambda state: env.step(
+            state,
+            nets.deterministic_action(
+                program.networks,
+                params,
+                obs_lib.extended(state.obs.observation, state.obs.achieved_goal, state.synthetic_error)[None],
+            )[0],
+            pid,
+        )
+    )
+    errors = []
+    for key in keys:
+        state = env.reset(key, pid)
+        np.testing.assert_allclose(state.obs.desired_goal, validation["goals"][len(errors)], rtol=1e-6)
+        trace = []
+        for _ in range(60):
+            state = step(state)
+            trace.append(float(env.steady_state_error(state.obs.achieved_goal, state.obs.desired_goal)))
+        errors.append(np.mean(trace[-window:]))
+    np.testing.assert_allclose(tuned["validation_metrics"]["steady_state_error"][-1], np.mean(errors), rtol=2e-3)
+    assert tuned["metrics"]["steady_state_error"][-1] != tuned["validation_metrics"]["steady_state_error"][-1]
+    proc = cli("tune", "--run", str(run), "--tune-seed", "3", "--validation-seed", "3")
+    assert proc.returncode == 2 and "must differ" in proc.stderr
+    proc = cli(
+        "tune",
+        "--run",
+        str(run),
+        "--kp",
+        "1",
+        "--ki",
+        "0:0.2:0.1",
+        "--kd",
+        "0",
+        "--horizon",
+        "60",
+        "--tune-episodes",
+        "2",
+        "--validation-episodes",
+        "2",
+        "--adviser",
+        "adaptive:1,0,0,0.1,5,1",
+        "--json",
+        str(tmp_path / "adaptive.json"),
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "adaptive(1,0,0,T=0.1,rate=5,max=1)" in proc.stdout
+    assert json.load(open(tmp_path / "adaptive.json"))["adviser"] == ["adaptive", 1.0, 0.0, 0.0, 0.1, 5.0, 1.0]
 
 
 def test_eval_warns_about_unstable_advisers_and_changes_nothing(cli, trained_run, tmp_path):
@@ -245,7 +310,7 @@ def test_eval_warns_about_unstable_advisers_and_changes_nothing(cli, trained_run
     st.save_model(str(run / "stability.json"), model, {"cell": 0})
     proc = cli("eval", "--run", str(run), "--eval-adviser", "1.3,50,0.1", "--eval-adviser", "1.3,0.1,0.1")
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "PID(1.3,50,0.1) is predicted unstable" in proc.stderr
+    assert "PID(1.3,50,0.1,T=0.1) is predicted unstable" in proc.stderr
     assert "PID(1.3,0.1,0.1)" not in proc.stderr
     assert "1.3,50,0.1" in proc.stdout.replace("PID(", "").replace(",T=0.1)", "")
 
@@ -297,7 +362,7 @@ def test_train_and_sweep_warning_hook(tmp_path, capsys):
     gains = [(1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1), (0.2, 5.0, 0.0, 0.1)]
     commands.warn_unstable(path, gains)
     err = capsys.readouterr().err
-    assert "PID(0.2,5,0) is predicted unstable" in err and "1.3,0.1" not in err
+    assert "PID(0.2,5,0,T=0.1) is predicted unstable" in err and "1.3,0.1" not in err
     with pytest.raises(ValueError, match="does not exist"):
         commands.warn_unstable(str(tmp_path / "missing.json"), gains)
     (tmp_path / "bad.json").write_text("{}")

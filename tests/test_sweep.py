@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
+from aac_jax.core.gains import spec_of
 from aac_jax.run.sweep import report as sweep_report
 from aac_jax.run.sweep import spec as sweep
 
@@ -117,8 +118,8 @@ def test_eval_of_saved_weights_gives_the_sweeps_own_numbers(smoke_run, cli, tmp_
     table = json.loads((out / "results.json").read_text())["rows"]
     assert len(again) == len(table) == 8
     for row in table:
-        algorithm_and_train = f"{row['algorithm']}, train {sweep_report.Gains.of(row['train_adviser']).label}"
-        key = (algorithm_and_train, sweep_report.Gains.of(row["eval_adviser"]).label)
+        algorithm_and_train = f"{row['algorithm']}, train {spec_of(row['train_adviser']).label}"
+        key = (algorithm_and_train, spec_of(row["eval_adviser"]).label)
         assert again[key] == pytest.approx(row["steady_state_error"]["mean"], rel=1e-4, abs=1e-6)
 
 

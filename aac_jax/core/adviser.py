@@ -1,4 +1,4 @@
-"""The PID adviser of Adviser-Actor-Critic.
+"""The advisers of Adviser-Actor-Critic: the protocol, the PID, and an adaptive PID.
 
 The adviser turns the goal error ``e = g_d - g_a`` into a synthetic error ``eps``
 that replaces the ``g_a - g_d`` block of the actor's extended observation, so the
@@ -13,6 +13,10 @@ per control step (REFERENCE.md section 1)::
 ``PID(1, 0, 0)`` gives back ``-e`` exactly, which is the "no adviser" case.
 Anti-windup (``integral_limit``) and an output limit are optional and off by
 default, which is faithful to the authors' code.
+
+:class:`AdaptivePIDAdviser` is a second implementation of the :class:`Adviser` protocol:
+the same law with its integral gain adapted online (``aac_jax.core.gains.AdaptiveGains``).
+:func:`build` turns any adviser spec into its adviser.
 """
 
 from __future__ import annotations
@@ -139,16 +143,97 @@ def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None) -> "PIDAdvise
     )
 
 
+@struct.dataclass
+class AdaptivePIDState:
+    """The adaptive adviser's memory: the PID's, plus the integral gain adapted so far."""
+
+    integral: jax.Array
+    """Running integral of the goal error, one entry per goal dimension."""
+    filtered: jax.Array
+    """Low-pass-filtered goal error used by the derivative term."""
+    ki: jax.Array
+    """The adapted integral gain, one per goal dimension (the spec's ``ki`` at reset)."""
+
+
+@struct.dataclass
+class AdaptivePIDAdviser:
+    """A PID whose integral gain adapts online by the MIT rule (:class:`aac_jax.core.gains.AdaptiveGains`).
+
+    The PID part is the authors' discretisation, step for step; after the integral update,
+    ``Ki <- clip(Ki + rate * e * I * dt, 0, ki_max)`` per goal dimension, and the new ``Ki``
+    weighs this step's integral.  With ``rate = 0`` it is the fixed PID.
+    """
+
+    kp: jax.Array
+    """Proportional gain."""
+    ki: jax.Array
+    """Integral gain at the episode start."""
+    kd: jax.Array
+    """Derivative gain."""
+    T: jax.Array
+    """Time constant of the derivative's low-pass filter, in seconds (> 0)."""
+    rate: jax.Array
+    """Adaptation rate of the integral gain (>= 0; 0 = a fixed PID)."""
+    ki_max: jax.Array
+    """Upper bound of the adapted integral gain."""
+
+    def init(self, goal_dim: int) -> AdaptivePIDState:
+        """Zero integral and filter, the starting ``ki`` in every goal dimension."""
+        zeros = jnp.zeros((goal_dim,), jnp.float32)
+        return AdaptivePIDState(integral=zeros, filtered=zeros, ki=zeros + self.ki)
+
+    def apply(self, state: AdaptivePIDState, e: jax.Array, dt) -> tuple[jax.Array, AdaptivePIDState]:
+        """One step on the goal error ``e = g_d - g_a``; returns ``(eps, new_state)``."""
+        e = jnp.asarray(e, jnp.float32)
+        integral = state.integral + e * dt
+        derivative = (e - state.filtered) / self.T
+        filtered = state.filtered + (e - state.filtered) * dt / self.T
+        adapted = jnp.clip(state.ki + self.rate * e * integral * dt, 0.0, self.ki_max)
+        ki = jnp.where(self.rate > 0, adapted, state.ki)
+        eps = -(self.kp * e) - ki * integral - self.kd * derivative
+        return eps, AdaptivePIDState(integral=integral, filtered=filtered, ki=ki)
+
+
+def build(spec, kind: Optional[type] = None):
+    """The adviser (a pytree) of an adviser spec: PID gains, an ``AdaptiveGains``, or their
+    JSON lists.  ``kind`` (a spec class) converts a PID spec to that kind's equivalent, so
+    that advisers of mixed specs share one pytree and stack."""
+    spec = gains_lib.spec_of(spec)
+    if kind is gains_lib.AdaptiveGains and isinstance(spec, gains_lib.Gains):
+        spec = gains_lib.AdaptiveGains.from_gains(spec)
+    if isinstance(spec, gains_lib.AdaptiveGains):
+        f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
+        return AdaptivePIDAdviser(*(f32(v) for v in spec[1:]))
+    return PID(*spec)
+
+
+def common_kind(specs) -> type:
+    """The one spec class that every adviser of ``specs`` can be built as (PIDs join any kind)."""
+    kinds = {type(gains_lib.spec_of(s)) for s in specs} - {gains_lib.Gains}
+    if len(kinds) > 1:
+        names = ", ".join(sorted(k.__name__ for k in kinds))
+        raise ValueError(f"one program takes PIDs and at most one other adviser kind, got {names}")
+    return kinds.pop() if kinds else gains_lib.Gains
+
+
+def build_all(specs) -> list:
+    """Every spec built as their :func:`common_kind`, ready to :func:`stack`."""
+    specs = list(specs)
+    kind = common_kind(specs)
+    return [build(s, kind) for s in specs]
+
+
 def identity() -> PIDAdviser:
     """The "no adviser" PID: it returns ``-e`` exactly."""
     return PID(*gains_lib.IDENTITY)
 
 
-def stack(pids: list[PIDAdviser]) -> PIDAdviser:
-    """Stack PIDs along a new leading axis so they can be vmapped over."""
-    if not pids:
-        raise ValueError("stack needs at least one PID")
-    limits = {(p.integral_limit, p.output_limit) for p in pids}
-    if len(limits) != 1:
+def stack(advisers: list):
+    """Stack advisers of one kind (see :func:`build_all`) along a new leading axis, for vmap."""
+    if not advisers:
+        raise ValueError("stack needs at least one adviser")
+    if len({type(a) for a in advisers}) != 1:
+        raise ValueError("stacked advisers must be of one kind (build them with build_all)")
+    if isinstance(advisers[0], PIDAdviser) and len({(p.integral_limit, p.output_limit) for p in advisers}) != 1:
         raise ValueError("stacked PIDs must share integral_limit and output_limit")
-    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, jnp.float32) for x in xs]), *pids)
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, jnp.float32) for x in xs]), *advisers)

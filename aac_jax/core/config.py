@@ -23,7 +23,7 @@ from flax import struct
 
 from aac_jax.core import adviser as adviser_lib
 from aac_jax.core.evaluate import SETTLE_BAND
-from aac_jax.core.gains import IDENTITY, PAPER_EVAL, Gains
+from aac_jax.core.gains import IDENTITY, PAPER_EVAL, AdviserSpec, spec_of
 
 HER_STRATEGIES = ("none", "final", "future", "episode")
 ACTIVATIONS = ("selu", "silu", "relu", "elu", "tanh")
@@ -50,16 +50,16 @@ class Hyperparameters:
     """Initial entropy temperature (a raw parameter, as in the authors' code, not its log)."""
     her_relabel_prob: Optional[float] = None
     """Fraction of sampled transitions given a HER goal; None = k/(k+1) from her_k (0 when her='none')."""
-    train_adviser: Gains = IDENTITY
-    """(Kp, Ki, Kd, T) of the adviser used by the behaviour policy while training."""
-    eval_advisers: tuple[Gains, ...] = (IDENTITY, PAPER_EVAL)
-    """(Kp, Ki, Kd, T) of every adviser evaluated on the same weights."""
+    train_adviser: AdviserSpec = IDENTITY
+    """The adviser used by the behaviour policy while training: PID (Kp, Ki, Kd, T) or another kind's spec."""
+    eval_advisers: tuple[AdviserSpec, ...] = (IDENTITY, PAPER_EVAL)
+    """Every adviser evaluated on the same weights (PID gains, or another kind's spec)."""
 
     def __post_init__(self):
-        # 3-tuples, JSON lists and Gains all become Gains, so two configs that mean the same
+        # 3-tuples, JSON lists and specs all become specs, so two configs that mean the same
         # adviser hash (and compile) the same.
-        object.__setattr__(self, "train_adviser", Gains.of(self.train_adviser))
-        object.__setattr__(self, "eval_advisers", tuple(Gains.of(g) for g in self.eval_advisers))
+        object.__setattr__(self, "train_adviser", spec_of(self.train_adviser))
+        object.__setattr__(self, "eval_advisers", tuple(spec_of(g) for g in self.eval_advisers))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,8 +131,10 @@ class HParams:
     alpha_lr: jax.Array
     initial_alpha: jax.Array
     her_relabel_prob: jax.Array
-    train_adviser: adviser_lib.PIDAdviser
-    eval_advisers: adviser_lib.PIDAdviser
+    train_adviser: adviser_lib.Adviser
+    """A PIDAdviser, or the one other kind of every adviser of the program."""
+    eval_advisers: adviser_lib.Adviser
+    """The evaluation advisers stacked (leading axis), of the training adviser's kind."""
 
 
 def lockstep_evaluation(config: TrainConfig) -> bool:
@@ -152,17 +154,23 @@ def relabel_probability(config: TrainConfig, hyper: Optional[Hyperparameters] = 
     return config.her_k / (config.her_k + 1.0)
 
 
-def _pid(gains, what: str) -> adviser_lib.PIDAdviser:
-    try:
-        return adviser_lib.PID(*Gains.of(gains))
-    except ValueError as err:
-        raise ValueError(f"{what}: {err}") from None
+def _advisers(hyper: Hyperparameters):
+    """(training adviser, stacked evaluation advisers), all built as one kind so they batch together."""
+    kind = adviser_lib.common_kind((hyper.train_adviser,) + tuple(hyper.eval_advisers))
+    built = []
+    for what, spec in [("train adviser", hyper.train_adviser)] + [("eval adviser", g) for g in hyper.eval_advisers]:
+        try:
+            built.append(adviser_lib.build(spec, kind))
+        except ValueError as err:
+            raise ValueError(f"{what}: {err}") from None
+    return built[0], adviser_lib.stack(built[1:])
 
 
 def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None) -> HParams:
     """Turn (static config, Python hyperparameters) into the traced HParams pytree."""
     hyper = hyper or config.hyper
     f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
+    train_adviser, eval_advisers = _advisers(hyper)
     return HParams(
         gamma=f32(hyper.gamma),
         tau=f32(hyper.tau),
@@ -171,8 +179,8 @@ def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None)
         alpha_lr=f32(hyper.alpha_lr),
         initial_alpha=f32(hyper.initial_alpha),
         her_relabel_prob=f32(relabel_probability(config, hyper)),
-        train_adviser=_pid(hyper.train_adviser, "train adviser"),
-        eval_advisers=adviser_lib.stack([_pid(g, "eval adviser") for g in hyper.eval_advisers]),
+        train_adviser=train_adviser,
+        eval_advisers=eval_advisers,
     )
 
 

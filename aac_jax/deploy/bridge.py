@@ -474,9 +474,7 @@ class Bridge:
             "mode": self.options.mode,
             "goal_ned": list(map(float, self.options.goal_ned)),
             "goal_sim": self.goal_sim.tolist(),
-            "adviser": None
-            if self.policy is None or self.policy.adviser is None
-            else list(self.policy.adviser.as_tuple()),
+            "adviser": None if self.policy is None or self.policy.spec is None else list(self.policy.spec),
             "policy": None if self.policy is None else self.policy.label,
             "flight_seconds": round(flight_s, 3),
             "steady_state_window_s": self.options.steady_window,

@@ -111,20 +111,23 @@ class SimVehicle:
     """No setpoint for this many s in OFFBOARD: failsafe landing (PX4's COM_OF_LOSS_T)."""
     log: Optional[str] = None
     """Write the vehicle's events as JSON lines to this file."""
+    env_set: Annotated[tuple[flags.EnvSetting, ...], tyro.conf.UseAppendAction] = ()
+    """Change a quadcopter config field of the simulated vehicle only, e.g. mass=0.65 (a vehicle
+    heavier than the policy was trained on); repeat for more."""
 
     def run(self) -> int:
         return sim_vehicle(self)
 
 
-def _env_of(run_dir, variant):
+def _env_of(run_dir, variant, env_set=()):
     from aac_jax import envs
     from aac_jax.run import checkpoint
 
     if run_dir is not None:
         config = checkpoint.load_config(run_dir)
-        env = envs.make(config.env, variant=config.variant, **dict(config.env_overrides))
+        env = envs.make(config.env, variant=config.variant, **{**dict(config.env_overrides), **dict(env_set)})
     else:
-        env = envs.make("quadcopter", variant=variant)
+        env = envs.make("quadcopter", variant=variant, **dict(env_set))
     if env.name != "quadcopter":
         raise ValueError(f"the MAVLink tools fly the quadcopter; {run_dir!r} is a {env.name} run")
     return env
@@ -176,7 +179,7 @@ def sim_vehicle(args: SimVehicle) -> int:
     from . import link, vehicle
 
     key = link.read_signing_key(args.signing_key) if args.signing_key else None
-    env = _env_of(args.run_dir, args.variant)
+    env = _env_of(args.run_dir, args.variant, args.env_set)
     config = vehicle.VehicleConfig(
         speed=args.speed, land_speed=args.land_speed, offboard_loss_timeout=args.offboard_loss_timeout
     )

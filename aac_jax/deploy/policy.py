@@ -85,10 +85,12 @@ def hold_target(env, hover_thrust: Optional[float] = None) -> AttitudeTarget:
 class FlightPolicy:
     """A trained quadcopter actor, with an optional evaluation adviser in front of it."""
 
-    def __init__(self, program, actor_params, adviser: Optional[adviser_lib.PIDAdviser], label: str = ""):
+    def __init__(self, program, actor_params, adviser: Optional[adviser_lib.Adviser], label: str = "", spec=None):
         if program.env.name != "quadcopter":
             raise ValueError(f"aac-jax fly flies quadcopter runs; this run's env is {program.env.name!r}")
         self.program, self.env, self.adviser, self.label = program, program.env, adviser, label
+        self.spec = spec
+        """The adviser's spec (PID gains or another kind's), as flight logs record it."""
         networks, env = program.networks, program.env
 
         def act(memory, observation, achieved, goal):
@@ -102,7 +104,7 @@ class FlightPolicy:
 
     def initial_memory(self):
         """The adviser's memory at the start of a flight (zeros, as at an episode start)."""
-        return self.env.initial_adviser_memory()
+        return self.env.initial_adviser_memory(self.adviser)
 
     def act(self, memory, observation, achieved, goal):
         """``(action, synthetic error, new memory)`` for one control tick (NumPy in, arrays out)."""
@@ -137,12 +139,15 @@ class FlightPolicy:
 
 
 def load_policy(run_dir: str, cell: int = 0, adviser_gains=None) -> FlightPolicy:
-    """The FlightPolicy of run ``cell`` of a quadcopter run directory (train or one sweep env)."""
+    """The FlightPolicy of run ``cell`` of a quadcopter run directory (train or one sweep env);
+    ``adviser_gains`` is any adviser spec (PID gains, an ``AdaptiveGains``), or None for none."""
+    from aac_jax.core.gains import spec_of
     from aac_jax.run.checkpoint import load_actor
 
     program, run, params = load_actor(run_dir, cell)
-    pid = adviser_lib.PID(*adviser_gains) if adviser_gains is not None else None
-    return FlightPolicy(program, params, pid, label=str(run))
+    spec = spec_of(adviser_gains) if adviser_gains is not None else None
+    adviser = adviser_lib.build(spec) if spec is not None else None
+    return FlightPolicy(program, params, adviser, label=str(run), spec=spec)
 
 
 def velocity_error(velocities, goal) -> np.ndarray:

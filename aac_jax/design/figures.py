@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from aac_jax.core.gains import Gains  # noqa: E402
+from aac_jax.core.gains import spec_of  # noqa: E402
 
 
 def fake_goal_picture(
@@ -41,9 +41,9 @@ def fake_goal_picture(
         )
         fake = np.asarray(trace.achieved_goal)[:, :2] - np.asarray(trace.synthetic_error)[:, :2]
         gains = [float(np.asarray(getattr(gains_adviser, k))) for k in ("kp", "ki", "kd", "T")]
-        label = Gains.of(gains).label
+        label = spec_of(gains).label
         (line,) = ax_plane.plot(position[:, 0], position[:, 1], style, label=f"trajectory, {label}")
-        if not Gains.of(gains).is_identity:
+        if not spec_of(gains).is_identity:
             ax_plane.plot(
                 fake[::10, 0],
                 fake[::10, 1],
@@ -56,7 +56,7 @@ def fake_goal_picture(
         ax_time.plot(
             t, np.linalg.norm(position[1:] - goal, axis=1), style, color=line.get_color(), label=f"|x - g|, {label}"
         )
-        if not Gains.of(gains).is_identity:
+        if not spec_of(gains).is_identity:
             ax_time.plot(t, np.linalg.norm(fake - goal, axis=1), ":", color=line.get_color(), label="|fake goal - g|")
     ax_plane.plot(*goal, "*", color="green", markersize=14, label="goal")
     ax_plane.plot(0, 0, "ko", label="start")

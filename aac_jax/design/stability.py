@@ -30,7 +30,7 @@ import numpy as np
 from aac_jax.core import adviser as adviser_lib
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import observation as obs_lib
-from aac_jax.core.gains import Gains
+from aac_jax.core.gains import Gains, spec_of
 from aac_jax.core.sac import networks as nets
 
 STABLE, MARGINAL, UNSTABLE, UNKNOWN = "stable", "marginal", "unstable", "no verdict"
@@ -297,14 +297,15 @@ def unstable_warnings(model: ErrorModel, gains: list, min_r2: float = 0.5, dims=
     dims = judged_dims(len(model.a0), dims)
     lines = []
     for g in gains:
-        kp, ki, kd, _ = g = Gains.of(g)
-        if g.is_identity:  # no adviser: eps = -e, no loop added
+        spec = spec_of(g)
+        kp, ki, kd, _ = spec.pid
+        if spec.is_identity:  # no adviser: eps = -e, no loop added
             continue
         overall, per_dim = model_verdict(model, kp, ki, kd, min_r2, dims)
         if overall in (UNSTABLE, MARGINAL):
             bad = [f"dim {i}: {per_dim.violated[i]}" for i in dims if per_dim.verdict[i] != STABLE]
             lines.append(
-                f"warning: adviser PID({kp:g},{ki:g},{kd:g}) is predicted {overall} under the identified "
+                f"warning: adviser {spec.label} is predicted {overall} under the identified "
                 f"error model ({'; '.join(bad)}); it is used as given"
             )
     return lines
@@ -339,19 +340,27 @@ def make_gain_search(
     batch_size: int = 64,
     settle_band: float = eval_lib.SETTLE_BAND,
     devices=None,
+    adviser=None,
+    random_episodes: bool = False,
 ):
-    """A jitted ``search(actor_params, kp, ki, kd, T) -> GainMetrics`` over a flat batch of gains.
+    """A jitted ``search(actor_params, kp, ki, kd, T, episodes=None) -> GainMetrics`` over a flat
+    batch of gains.
 
     One program for any number of gain sets of one shape: the gains are traced, and
     ``lax.map`` walks them ``batch_size`` at a time so memory stays bounded.  ``devices=N``
     splits the gain sets over N devices (padded to a multiple of N, the padding dropped).
+    ``adviser`` is the spec whose kind (and non-PID settings) every grid point keeps, a PID
+    by default.  The episodes are the env's fixed evaluation episodes (indices, all of them
+    by default) or, with ``random_episodes``, episodes drawn by ``env.reset`` from PRNG keys
+    (shape ``(E, 2)``), so that gains can be tuned on one draw and validated on another.
     """
     if window < 1 or window > horizon:
         raise ValueError(f"window must be in [1, horizon={horizon}], got {window}")
-    episodes = jnp.arange(env.num_eval_episodes)
+    template = spec_of(adviser) if adviser is not None else Gains(1.0, 0.0, 0.0)
+    default_episodes = None if random_episodes else jnp.arange(env.num_eval_episodes)
 
-    def one_episode(actor_params, adviser, index):
-        first = env.eval_reset(index, adviser)
+    def one_episode(actor_params, adviser, episode):
+        first = env.reset(episode, adviser) if random_episodes else env.eval_reset(episode, adviser)
 
         def kept(state, _, nxt):
             ag, g = nxt.obs.achieved_goal, nxt.obs.desired_goal
@@ -376,31 +385,55 @@ def make_gain_search(
             unsettled.astype(jnp.float32),
         )
 
-    def one_gain(actor_params, gains):
-        kp, ki, kd, T = gains
-        adviser = adviser_lib.PIDAdviser(kp=kp, ki=ki, kd=kd, T=T)
+    def one_adviser(actor_params, adviser, episodes):
         per_episode = jax.vmap(one_episode, in_axes=(None, None, 0))(actor_params, adviser, episodes)
         return GainMetrics(*[jnp.mean(m) for m in per_episode])
 
-    def walk(actor_params, gains):
-        return jax.lax.map(lambda g: one_gain(actor_params, g), gains, batch_size=batch_size)
+    def stacked(gains):
+        return jax.vmap(lambda *g: adviser_lib.build(template.with_gains(*g)))(*gains)
+
+    def walk(actor_params, advisers, episodes):
+        return jax.lax.map(lambda a: one_adviser(actor_params, a, episodes), advisers, batch_size=batch_size)
+
+    def chosen(episodes):
+        if episodes is None:
+            if default_episodes is None:
+                raise ValueError("a search over random episodes needs their PRNG keys (episodes=)")
+            return default_episodes
+        return jnp.asarray(episodes)
 
     @jax.jit
-    def search(actor_params, kp, ki, kd, T):
-        return walk(actor_params, tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T)))
+    def run(actor_params, kp, ki, kd, T, episodes):
+        return walk(actor_params, stacked(tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T))), episodes)
+
+    run_advisers = jax.jit(walk)
+
+    def search(actor_params, kp, ki, kd, T, episodes=None):
+        return run(actor_params, kp, ki, kd, T, chosen(episodes))
+
+    def advisers(actor_params, batch, episodes=None):
+        """The same metrics for a stacked batch of advisers of any one kind (``adviser.stack``)."""
+        return run_advisers(actor_params, batch, chosen(episodes))
+
+    search._cache_size = run._cache_size  # how many programs were compiled (tests: one per shape)
+    search.advisers = advisers
 
     if devices is None:
         return search
     from aac_jax.xla import sharding
 
-    per_device = jax.jit(jax.vmap(walk, in_axes=(None, 0)))
+    per_device = jax.jit(jax.vmap(walk, in_axes=(None, 0, None)))
 
-    def sharded_search(actor_params, kp, ki, kd, T):
+    def sharded_search(actor_params, kp, ki, kd, T, episodes=None):
         count = int(np.asarray(kp).shape[0])
         where = sharding.placement(count, devices)
         gains = tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T))
-        split = tuple(sharding.pad(g, where.padded).reshape(devices, -1) for g in gains)
-        out = per_device(jax.device_put(actor_params, where.replicated), jax.device_put(split, where.sharding))
+        split = stacked(tuple(sharding.pad(g, where.padded).reshape(devices, -1) for g in gains))
+        out = per_device(
+            jax.device_put(actor_params, where.replicated),
+            jax.device_put(split, where.sharding),
+            jax.device_put(chosen(episodes), where.replicated),
+        )
         return jax.tree.map(lambda x: np.asarray(sharding.to_host(x)).reshape(-1)[:count], out)
 
     return sharded_search
@@ -427,9 +460,19 @@ class SearchResult(NamedTuple):
 
 
 def search_gains(
-    search, actor_params, model: Optional[ErrorModel], kp, ki, kd, T: float = 0.1, min_r2: float = 0.5, dims=None
+    search,
+    actor_params,
+    model: Optional[ErrorModel],
+    kp,
+    ki,
+    kd,
+    T: float = 0.1,
+    min_r2: float = 0.5,
+    dims=None,
+    episodes=None,
 ) -> SearchResult:
-    """Evaluate every gain set (flat arrays of one length) with ``search`` from ``make_gain_search``."""
+    """Evaluate every gain set (flat arrays of one length) with ``search`` from ``make_gain_search``,
+    on its default episodes or on ``episodes`` (indices, or PRNG keys for a random-episode search)."""
     kp, ki, kd = (np.asarray(v, np.float64).reshape(-1) for v in (kp, ki, kd))
     if not (kp.shape == ki.shape == kd.shape):
         raise ValueError(f"kp, ki and kd must have one length, got {kp.shape}, {ki.shape}, {kd.shape}")
@@ -437,7 +480,7 @@ def search_gains(
         raise ValueError(f"the derivative filter constant T must be > 0, got {T}")
     if kp.size == 0:
         raise ValueError("no gain sets to search")
-    out = search(actor_params, kp, ki, kd, np.full(kp.shape, T))
+    out = search(actor_params, kp, ki, kd, np.full(kp.shape, T), episodes)
     metrics = {k: np.asarray(v, np.float64) for k, v in out._asdict().items()}
     verdict = model_verdict(model, kp, ki, kd, min_r2, dims)[0] if model is not None else np.full(kp.shape, UNKNOWN)
     return SearchResult(kp, ki, kd, float(T), metrics, np.asarray(verdict))

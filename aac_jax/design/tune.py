@@ -10,7 +10,7 @@ import os
 
 import numpy as np
 
-from aac_jax.core.gains import Gains
+from aac_jax.core.gains import spec_of
 from aac_jax.design import stability as st
 
 
@@ -51,7 +51,7 @@ def verdict_lines(model: st.ErrorModel, gains: list, dims, min_r2: float) -> lis
             for i in dims
         )
         poles = ", ".join(f"{p:.3g}" for p in per_dim.poles[dims[0]])
-        lines.append(f"{Gains.of(g).label}: {overall} [{detail}]; poles of dim {dims[0]}: {poles}")
+        lines.append(f"{spec_of(g).label}: {overall} [{detail}]; poles of dim {dims[0]}: {poles}")
     return lines
 
 
@@ -97,7 +97,7 @@ def heatmap(
         markersize=16,
         markeredgecolor="black",
         linestyle="none",
-        label=f"best stable: {Gains.of((result.kp[best], result.ki[best], result.kd[best])).label}",
+        label=f"best stable: {spec_of((result.kp[best], result.ki[best], result.kd[best])).label}",
     )
     ax.set_xlabel("Kp")
     ax.set_ylabel("Ki")
@@ -133,25 +133,31 @@ def agreement(result: st.SearchResult, size: int) -> str:
     return "prediction against simulation: " + "; ".join(parts)
 
 
-def format_search(result: st.SearchResult, size: int, top: int) -> str:
+def format_search(result: st.SearchResult, size: int, top: int, validation: st.SearchResult = None) -> str:
+    """The ranking on ``result`` (best stable first, the paper's gains last), with the same gain
+    sets' figures on ``validation`` beside it when given."""
     sse = result.metrics["steady_state_error"]
     order = [i for i in np.argsort(np.where(np.isfinite(sse), sse, np.inf)[:size]) if result.verdict[i] == st.STABLE]
     if not order:
         order = list(np.argsort(np.where(np.isfinite(sse), sse, np.inf)[:size]))
-    head = ("Kp", "Ki", "Kd", "steady-state err", "ITAE", "overshoot", "unsettled", "prediction")
+    head = ("Kp", "Ki", "Kd", "steady-state err", "ITAE", "overshoot", "unsettled")
+    if validation is not None:
+        head += ("validation: steady-state err", "ITAE", "overshoot", "unsettled")
+    head += ("prediction",)
 
-    def row(i, tag=""):
-        m = result.metrics
+    def figures(m, i):
         return (
-            f"{result.kp[i]:.4g}",
-            f"{result.ki[i]:.4g}",
-            f"{result.kd[i]:.4g}",
             f"{m['steady_state_error'][i]:.4g}",
             f"{m['itae'][i]:.4g}",
             f"{m['overshoot'][i]:.3f}",
             f"{m['unsettled'][i]:.2f}",
-            result.verdict[i] + tag,
         )
+
+    def row(i, tag=""):
+        cells = (f"{result.kp[i]:.4g}", f"{result.ki[i]:.4g}", f"{result.kd[i]:.4g}") + figures(result.metrics, i)
+        if validation is not None:
+            cells += figures(validation.metrics, i)
+        return cells + (result.verdict[i] + tag,)
 
     rows = [head] + [row(i) for i in order[:top]] + [row(len(sse) - 1, " (the paper's evaluation gains)")]
     widths = [max(len(r[c]) for r in rows) for c in range(len(head))]

@@ -7,12 +7,18 @@ import os
 from typing import Any
 
 import jax
+import numpy as np
 import orbax.checkpoint as ocp
+from flax import serialization
 
 from aac_jax.core import config as config_lib
 
 CONFIG_FILE = "config.json"
 CHECKPOINT_DIR = "checkpoint"
+ACTORS_FILE = "actors.msgpack"
+"""The actors alone (every run's policy weights, a few MB), written by :func:`export_actors`
+so that trained weights can travel and be committed without the critics, optimiser states
+and replay-sized checkpoint; :func:`load_actors` reads it where no checkpoint is."""
 
 
 class CheckpointError(ValueError):
@@ -70,6 +76,13 @@ def load_run(run_dir: str):
     ``runs`` are the seeds of a ``aac-jax train`` directory, or the cells (dicts) of one env
     of a sweep (``runs/<sweep>/<env>/``).
     """
+    program, runs = _program_and_runs(run_dir)
+    keys = jax.ShapeDtypeStruct((len(runs), 2), jax.numpy.uint32)
+    target = jax.eval_shape(jax.vmap(program.init), keys).sac
+    return program, runs, restore(run_dir, target)
+
+
+def _program_and_runs(run_dir: str):
     from aac_jax.core.train import make_train
 
     if not os.path.isdir(run_dir):
@@ -77,11 +90,41 @@ def load_run(run_dir: str):
     config = load_config(run_dir)
     with open(os.path.join(run_dir, CONFIG_FILE)) as f:
         meta = json.load(f)
-    runs = meta["seeds"] if "seeds" in meta else meta["cells"]
-    program = make_train(config)
-    keys = jax.ShapeDtypeStruct((len(runs), 2), jax.numpy.uint32)
-    target = jax.eval_shape(jax.vmap(program.init), keys).sac
-    return program, runs, restore(run_dir, target)
+    return make_train(config), meta["seeds"] if "seeds" in meta else meta["cells"]
+
+
+def _actor_target(program, count: int):
+    keys = jax.ShapeDtypeStruct((count, 2), jax.numpy.uint32)
+    return jax.eval_shape(jax.vmap(program.init), keys).sac.actor_params
+
+
+def load_actors(run_dir: str):
+    """``(program, runs, actor params with a run axis)``, from the checkpoint of ``run_dir``
+    or, where it has none, from the ``actors.msgpack`` that :func:`export_actors` wrote."""
+    exported = os.path.join(run_dir, ACTORS_FILE)
+    if os.path.isdir(os.path.join(run_dir, CHECKPOINT_DIR)) or not os.path.isfile(exported):
+        program, runs, sac = load_run(run_dir)
+        return program, runs, sac.actor_params
+    program, runs = _program_and_runs(run_dir)
+    target = jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), _actor_target(program, len(runs)))
+    with open(exported, "rb") as f:
+        data = f.read()
+    try:
+        params = serialization.from_bytes(target, data)
+    except (ValueError, KeyError) as err:
+        raise CheckpointError(f"{exported!r} does not match this program: {err}") from None
+    return program, runs, jax.tree.map(jax.numpy.asarray, params)
+
+
+def export_actors(run_dir: str) -> str:
+    """Write ``actors.msgpack`` (every run's actor weights) beside the checkpoint of ``run_dir``."""
+    _, _, sac = load_run(run_dir)
+    path = os.path.join(run_dir, ACTORS_FILE)
+    tmp = path + ".partial"
+    with open(tmp, "wb") as f:
+        f.write(serialization.to_bytes(jax.device_get(sac.actor_params)))
+    os.replace(tmp, path)
+    return path
 
 
 def load_actor(run_dir: str, cell: int):
@@ -92,8 +135,8 @@ def load_actor(run_dir: str, cell: int):
         if "spec" in meta:
             envs = ", ".join(os.path.join(run_dir, e) for e in meta["spec"]["envs"])
             raise CheckpointError(f"{run_dir!r} is a whole sweep: pass one env's folder ({envs})")
-    program, runs, sac = load_run(run_dir)
+    program, runs, actors = load_actors(run_dir)
     if not 0 <= cell < len(runs):
         raise ValueError(f"--cell must be in [0, {len(runs)}) for {run_dir!r}, got {cell}")
-    params = jax.tree.map(lambda x: x[cell], sac.actor_params)
+    params = jax.tree.map(lambda x: x[cell], actors)
     return program, runs[cell], params

@@ -18,7 +18,7 @@ from typing import Annotated, Literal, Optional
 import tyro
 
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import PAPER_EVAL, Gains
+from aac_jax.core.gains import PAPER_EVAL, spec_of
 from aac_jax.run import flags
 
 
@@ -163,7 +163,7 @@ class Sweep(CompiledCommand):
 
         spec = sweep_spec.load_spec(self.spec)
         devices = sharding.parse_devices(self.devices)
-        warn_unstable(self.stability_model, [Gains.of(g) for g in spec.eval_advisers])
+        warn_unstable(self.stability_model, [spec_of(g) for g in spec.eval_advisers])
         out = self.out or os.path.join("runs", spec.name)
         meta = sweep_run.run_sweep(
             spec,
@@ -193,20 +193,30 @@ class Eval(CompiledCommand):
     """A run directory of aac-jax train or aac-jax sweep."""
     eval_adviser: Annotated[tuple[flags.GainsFlag, ...], tyro.conf.UseAppendAction]
     """An adviser to evaluate."""
+    env_set: Annotated[tuple[flags.EnvSetting, ...], tyro.conf.UseAppendAction] = ()
+    """Change an env config field at evaluation only (model mismatch), e.g. mass=0.65; repeat for more."""
+    perturb: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
+    """An evaluation-time perturbation NAME=VALUE: actuator_gain, input_disturbance, observation_noise,
+    noise_seed (envs/perturbed.py); repeat for more."""
     json: Optional[str] = None
     """Also write the rows to this JSON file."""
 
     def run(self) -> int:
+        from aac_jax.envs import perturbed
         from aac_jax.run import reevaluate
 
         if not self.eval_adviser:
             raise ValueError("give at least one --eval-adviser KP,KI,KD[,T]")
+        perturbation = perturbed.parse(self.perturb) if self.perturb else None
+        if self.env_set or perturbation is not None:
+            what = [f"{k}={v}" for k, v in self.env_set] + ([perturbation.label] if perturbation else [])
+            print(f"evaluated under: {', '.join(what)} (training saw none of it)")
         rows = []
         for run_dir in reevaluate.run_dirs(self.run_dir):
             model_path = os.path.join(run_dir, "stability.json")
             if os.path.isfile(model_path):
                 warn_unstable(model_path, self.eval_adviser)
-            rows += reevaluate.evaluate_dir(run_dir, list(self.eval_adviser))
+            rows += reevaluate.evaluate_dir(run_dir, list(self.eval_adviser), self.env_set, perturbation)
         print(reevaluate.format_rows(rows))
         if self.json:
             _write_json(self.json, rows)
@@ -307,6 +317,17 @@ class Tune(DesignCommand):
     """Kd values."""
     T: flags.FiniteFloat = 0.1
     """Derivative filter constant."""
+    adviser: Optional[flags.GainsFlag] = None
+    """The adviser kind the grid varies the gains of, e.g. adaptive:1.3,0.1,0.1,0.1,1,2 keeps its rate
+    and bound (its gains are replaced by the grid's); default: a PID."""
+    tune_episodes: flags.PositiveInt = 10
+    """Episodes of the tuning set (drawn from the env's reset distribution) that the gains are chosen on."""
+    tune_seed: flags.Int = 1
+    """PRNG seed of the tuning set."""
+    validation_episodes: flags.PositiveInt = 20
+    """Episodes of the validation set, disjoint from the tuning set; the chosen gains are quoted on it."""
+    validation_seed: flags.Int = 2
+    """PRNG seed of the validation set (must differ from --tune-seed)."""
     horizon: Optional[flags.PositiveInt] = None
     """Rollout steps (default: the run's eval horizon)."""
     top: flags.PositiveInt = 5
@@ -314,7 +335,7 @@ class Tune(DesignCommand):
     out: Optional[str] = None
     """Heatmap PNG (default <run>/tune_heatmap.png)."""
     json: Optional[str] = None
-    """Also write every gain set's metrics to this JSON file."""
+    """Also write every gain set's metrics, on both sets, and the sets themselves to this JSON file."""
     devices: Optional[flags.Devices] = None
     """Split the gain sets over all or N devices; default: one device, unsharded."""
 
@@ -327,11 +348,13 @@ class Tune(DesignCommand):
         kp, ki, kd = (stability.parse_range(getattr(self, n), n) for n in ("kp", "ki", "kd"))
         if not self.T > 0:
             raise ValueError(f"--T must be > 0, got {self.T}")
+        if self.tune_seed == self.validation_seed:
+            raise ValueError(f"--tune-seed and --validation-seed must differ, got {self.tune_seed} for both")
         out = self.out or os.path.join(self.run_dir, "tune_heatmap.png")
         if not out.endswith(".png"):
             raise ValueError(f"--out must be a .png file, got {out!r}")
         dims = list(self.dims) if self.dims is not None else None
-        result, model, size, program, dims = saved.tune_run(
+        tuned = saved.tune_run(
             self.run_dir,
             kp,
             ki,
@@ -343,21 +366,32 @@ class Tune(DesignCommand):
             self.horizon,
             seed=self.seed,
             devices=devices,
+            adviser=self.adviser,
+            tune_seed=self.tune_seed,
+            tune_episodes=self.tune_episodes,
+            validation_seed=self.validation_seed,
+            validation_episodes=self.validation_episodes,
         )
+        result, validation, size, program = tuned.tuning, tuned.validation, tuned.size, tuned.program
         best = result.best()
+        kind = "" if self.adviser is None else f", adviser kind {spec_of(self.adviser).label} (gains from the grid)"
         print(
-            f"{program.config.env}, run {self.cell}: {size} gain sets (+ the paper's {PAPER_EVAL.label}) "
-            f"on {program.env.num_eval_episodes} evaluation episodes, T = {self.T:g}\n"
+            f"{program.config.env}, run {self.cell}: {size} gain sets (+ the paper's {PAPER_EVAL.label}){kind}, "
+            f"T = {self.T:g}; chosen on a tuning set of {self.tune_episodes} episodes (seed {self.tune_seed}), "
+            f"quoted on a validation set of {self.validation_episodes} (seed {self.validation_seed})\n"
         )
-        print(tune.format_search(result, size, self.top))
-        print("\n" + tune.agreement(result, size))
+        print(tune.format_search(result, size, self.top, validation))
+        print("\ntuning set, " + tune.agreement(result, size))
+        print("validation set, " + tune.agreement(validation, size))
+        val = validation.metrics["steady_state_error"]
         print(
-            f"\nbest {'stable ' if result.verdict[best] == stability.STABLE else ''}gains: "
-            f"Kp={result.kp[best]:.4g} Ki={result.ki[best]:.4g} Kd={result.kd[best]:.4g} "
-            f"(steady-state error {result.metrics['steady_state_error'][best]:.4g}, against "
-            f"{result.metrics['steady_state_error'][-1]:.4g} for the paper's {PAPER_EVAL.label})"
+            f"\nbest {'stable ' if result.verdict[best] == stability.STABLE else ''}gains on the tuning set: "
+            f"Kp={result.kp[best]:.4g} Ki={result.ki[best]:.4g} Kd={result.kd[best]:.4g}\n"
+            f"  tuning set:     steady-state error {result.metrics['steady_state_error'][best]:.4g}, against "
+            f"{result.metrics['steady_state_error'][-1]:.4g} for the paper's {PAPER_EVAL.label}\n"
+            f"  validation set: steady-state error {val[best]:.4g}, against {val[-1]:.4g} for the paper's {PAPER_EVAL.label}"
         )
-        tune.heatmap(out, result, size, kp, ki, kd, model, dims, self.min_r2)
+        tune.heatmap(out, result, size, kp, ki, kd, tuned.model, tuned.dims, self.min_r2)
         print(f"wrote {out}")
         if self.json:
             _write_json(
@@ -367,9 +401,13 @@ class Tune(DesignCommand):
                     "ki": result.ki.tolist(),
                     "kd": result.kd.tolist(),
                     "T": result.T,
+                    "adviser": None if self.adviser is None else list(spec_of(self.adviser)),
                     "verdict": result.verdict.tolist(),
                     "best": best,
+                    "tuning_set": tuned.tuning_set.record(),
+                    "validation_set": tuned.validation_set.record(),
                     "metrics": {k: v.tolist() for k, v in result.metrics.items()},
+                    "validation_metrics": {k: v.tolist() for k, v in validation.metrics.items()},
                 },
             )
         return 0
@@ -407,13 +445,13 @@ class Render(CompiledCommand):
         from aac_jax.run import checkpoint
 
         if self.checkpoint:
-            program, seeds, sac = checkpoint.load_run(self.checkpoint)
+            program, seeds, actors = checkpoint.load_actors(self.checkpoint)
             if self.env and self.env != program.config.env:
                 raise ValueError(f"--env {self.env!r} does not match the run's env {program.config.env!r}")
             if not 0 <= self.seed_index < len(seeds):
                 raise ValueError(f"--seed-index must be in [0, {len(seeds)}), got {self.seed_index}")
             env = program.env
-            params = jax.tree.map(lambda leaf: leaf[self.seed_index], sac.actor_params)
+            params = jax.tree.map(lambda leaf: leaf[self.seed_index], actors)
             policy = lambda x, key: nets.deterministic_action(program.networks, params, x)  # noqa: E731
             what = f"seed {seeds[self.seed_index]} of {self.checkpoint}"
         elif self.env:
@@ -422,7 +460,7 @@ class Render(CompiledCommand):
             what = "a random policy"
         else:
             raise ValueError("render needs --checkpoint RUN_DIR or --env NAME")
-        pid = adviser_lib.PID(*self.eval_adviser) if self.eval_adviser else None
+        pid = adviser_lib.build(self.eval_adviser) if self.eval_adviser else None
         used = render.render(
             env, policy, self.out, adviser=pid, episode=self.episode, steps=self.steps, backend=self.backend
         )

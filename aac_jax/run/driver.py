@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import Gains
+from aac_jax.core.gains import spec_of
 from aac_jax.core.train import align_chunks, make_train
 from aac_jax.run import checkpoint, outputs, plotting, results
 from aac_jax.xla import sharding
@@ -283,7 +283,7 @@ def _run(program, config, seeds, out, show_progress, command, devices=None) -> R
         state, stacked, compile_time = train_in_chunks(program, keys, on_chunk=on_chunk, devices=devices)
     wall_time = time.perf_counter() - start
     arrays = results.to_numpy(stacked)
-    eval_gains = [Gains.of(g) for g in config.hyper.eval_advisers]
+    eval_gains = [spec_of(g) for g in config.hyper.eval_advisers]
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
     summary = results.final_summary(arrays, eval_gains)
     table = results.format_table(summary)
@@ -309,7 +309,7 @@ def _run(program, config, seeds, out, show_progress, command, devices=None) -> R
             arrays,
             steps,
             eval_gains,
-            title=f"{config.env}, HER={config.her}, train adviser {Gains.of(config.hyper.train_adviser).label}, {len(seeds)} seeds",
+            title=f"{config.env}, HER={config.her}, train adviser {spec_of(config.hyper.train_adviser).label}, {len(seeds)} seeds",
         )
         with open(os.path.join(out, "summary.json"), "w") as f:
             json.dump({"summary": summary, "wall_time_s": wall_time, "compile_time_s": compile_time}, f, indent=2)

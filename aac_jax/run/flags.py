@@ -17,7 +17,7 @@ from typing import Annotated, Any, Callable, Optional
 from tyro.constructors import PrimitiveConstructorSpec
 
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import Gains
+from aac_jax.core.gains import AdaptiveGains, AdviserSpec, Gains, format_spec, parse_spec
 
 
 def value_spec(metavar: str, parse: Callable[[str], Any], kind, show: Callable[[Any], str] = str):
@@ -104,7 +104,10 @@ FiniteFloat = Annotated[float, value_spec("FLOAT", parse_finite, (int, float))]
 PositiveFloat = Annotated[float, value_spec("FLOAT", parse_positive_float, (int, float))]
 Int = Annotated[int, value_spec("INT", parse_int, int)]
 PositiveInt = Annotated[int, value_spec("N", parse_positive_int, int)]
-GainsFlag = Annotated[Gains, value_spec("KP,KI,KD[,T]", Gains.parse, tuple, lambda g: ",".join(f"{v:g}" for v in g))]
+GainsFlag = Annotated[
+    AdviserSpec, value_spec("KP,KI,KD[,T]|adaptive:KP,KI,KD[,T,RATE,KI_MAX]", parse_spec, tuple, format_spec)
+]
+"""An adviser: PID gains, or ``adaptive:`` and the adaptive adviser's (see ``aac_jax.core.gains``)."""
 Widths = Annotated[tuple, value_spec("W,W", parse_widths, tuple, lambda w: ",".join(map(str, w)))]
 Dims = Annotated[tuple, value_spec("I,J", parse_dims, tuple, lambda d: ",".join(map(str, d)))]
 EnvSetting = Annotated[
@@ -158,7 +161,7 @@ def _help(field, repeated: dict):
 def _show(values) -> str:
     if not values:
         return "none"
-    return ", ".join(v.label if isinstance(v, Gains) else f"{v[0]}={json.dumps(v[1])}" for v in values)
+    return ", ".join(v.label if isinstance(v, (Gains, AdaptiveGains)) else f"{v[0]}={json.dumps(v[1])}" for v in values)
 
 
 def config_registry():

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from aac_jax.core.gains import Gains  # noqa: E402
+from aac_jax.core.gains import spec_of  # noqa: E402
 
 
 def _band(ax, x, per_seed, label, log=False):
@@ -28,7 +28,7 @@ def training_curves(path: str, arrays: dict, steps, eval_gains, title: str = "")
     fig, (ax_err, ax_ret) = plt.subplots(1, 2, figsize=(11, 4))
     x = np.asarray(steps) / 1000.0
     for a, gains in enumerate(eval_gains):
-        label = Gains.of(gains).label
+        label = spec_of(gains).label
         sse = np.mean(arrays["eval_steady_state_error"][:, :, a], axis=-1)
         _band(ax_err, x, sse, label, log=True)
         ret = np.mean(arrays["eval_episode_return"][:, :, a], axis=-1)

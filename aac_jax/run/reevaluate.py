@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 
@@ -10,7 +11,7 @@ import numpy as np
 
 from aac_jax.core import adviser as adviser_lib
 from aac_jax.core import evaluate as eval_lib
-from aac_jax.core.gains import Gains
+from aac_jax.core.gains import spec_of
 from aac_jax.run import checkpoint
 
 
@@ -30,19 +31,35 @@ def run_dirs(path: str) -> list[str]:
 
 def _label(run) -> str:
     if isinstance(run, dict):  # a sweep cell
-        return f"{'SAC+HER' if run['her'] == 'future' else 'SAC'}, train {Gains.of(run['train_adviser']).label}"
+        return f"{'SAC+HER' if run['her'] == 'future' else 'SAC'}, train {spec_of(run['train_adviser']).label}"
     return "train run"
 
 
-def evaluate_dir(run_dir: str, gains: list) -> list[dict]:
-    """Every saved run x adviser on the env's evaluation episodes; rows grouped over seeds."""
-    program, runs, sac = checkpoint.load_run(run_dir)
+def evaluation_env(program, env_set=(), perturbation=None):
+    """The env of a saved run, with evaluation-time config changes (``env_set``: (field, value)
+    pairs over the run's own overrides) and a :class:`envs.perturbed.Perturbation`, if any."""
+    from aac_jax import envs
+    from aac_jax.envs import perturbed
+
+    env = program.env
+    if env_set:
+        config = program.config
+        env = envs.make(config.env, variant=config.variant, **{**dict(config.env_overrides), **dict(env_set)})
+    return perturbed.perturbed(env, perturbation)
+
+
+def evaluate_dir(run_dir: str, gains: list, env_set=(), perturbation=None) -> list[dict]:
+    """Every saved run x adviser on the env's evaluation episodes; rows grouped over seeds.
+
+    ``env_set`` and ``perturbation`` change the env at evaluation time only (robustness)."""
+    program, runs, actors = checkpoint.load_actors(run_dir)
     config = program.config
-    advisers = adviser_lib.stack([adviser_lib.PID(*Gains.of(g)) for g in gains])
+    env = evaluation_env(program, env_set, perturbation)
+    advisers = adviser_lib.stack(adviser_lib.build_all(gains))
 
     def one(params):
         return eval_lib.evaluate(
-            program.env,
+            env,
             program.networks,
             params,
             advisers,
@@ -51,7 +68,7 @@ def evaluate_dir(run_dir: str, gains: list) -> list[dict]:
             config.settle_band,
         )
 
-    metrics = jax.jit(jax.vmap(one))(sac.actor_params)  # (runs, advisers, episodes)
+    metrics = jax.jit(jax.vmap(one))(actors)  # (runs, advisers, episodes)
     per_run = {k: np.asarray(getattr(metrics, k)).mean(-1) for k in eval_lib.METRICS}
     rows = []
     labels = [_label(r) for r in runs]
@@ -63,8 +80,10 @@ def evaluate_dir(run_dir: str, gains: list) -> list[dict]:
                 "env": config.env,
                 "runs": label,
                 "count": len(index),
-                "eval_adviser": list(Gains.of(g)),
-                "eval_label": Gains.of(g).label,
+                "eval_adviser": list(spec_of(g)),
+                "eval_label": spec_of(g).label,
+                "env_set": [list(kv) for kv in env_set],
+                "perturbation": None if perturbation is None else dataclasses.asdict(perturbation),
             }
             for k in eval_lib.METRICS:
                 values = per_run[k][index, a]

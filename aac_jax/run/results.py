@@ -11,7 +11,7 @@ from typing import Sequence
 import numpy as np
 
 from aac_jax.core import evaluate as eval_lib
-from aac_jax.core.gains import Gains
+from aac_jax.core.gains import spec_of
 
 TRAIN_FIELDS = (
     "train_return",
@@ -47,7 +47,7 @@ def write_metrics(
     payload = {
         "seeds": list(seeds),
         "steps": list(map(int, steps)),
-        "eval_advisers": [list(map(float, g)) for g in eval_gains],
+        "eval_advisers": [list(spec_of(g)) for g in eval_gains],
         "train": {k: np.where(np.isfinite(arrays[k]), arrays[k], np.nan).tolist() for k in TRAIN_FIELDS},
         "eval": {k: np.mean(arrays["eval_" + k], axis=-1).tolist() for k in eval_lib.METRICS},
         "eval_per_episode": {k: arrays["eval_" + k].tolist() for k in eval_lib.METRICS},
@@ -67,7 +67,7 @@ def write_metrics(
         for s in range(n_seeds):
             for c in range(n_chunks):
                 for a, gains in enumerate(eval_gains):
-                    row = [seeds[s], c, steps[c], Gains.of(gains).label] + [float(g) for g in gains]
+                    row = [seeds[s], c, steps[c], spec_of(gains).label] + [float(g) for g in spec_of(gains).pid]
                     row += [float(np.mean(arrays["eval_" + k][s, c, a])) for k in eval_lib.METRICS]
                     w.writerow(row)
 
@@ -83,7 +83,7 @@ def write_tensorboard(directory: str, arrays: dict, steps: Sequence[int], eval_g
                 value = np.nanmean(arrays[k][:, c]) if np.any(np.isfinite(arrays[k][:, c])) else float("nan")
                 writer.add_scalar(f"train/{k}", float(value), int(step))
             for a, gains in enumerate(eval_gains):
-                label = Gains.of(gains).label.replace(" ", "")
+                label = spec_of(gains).label.replace(" ", "")
                 for k in eval_lib.METRICS:
                     writer.add_scalar(f"eval/{label}/{k}", float(np.mean(arrays["eval_" + k][:, c, a])), int(step))
     finally:
@@ -94,7 +94,7 @@ def final_summary(arrays: dict, eval_gains) -> list[dict]:
     """Per evaluation adviser, mean and std over seeds of the last evaluation."""
     rows = []
     for a, gains in enumerate(eval_gains):
-        row = {"adviser": Gains.of(gains).label, "gains": list(map(float, gains))}
+        row = {"adviser": spec_of(gains).label, "gains": list(spec_of(gains))}
         for k in eval_lib.METRICS:
             per_seed = np.mean(arrays["eval_" + k][:, -1, a], axis=-1)
             row[k] = {"mean": float(np.mean(per_seed)), "std": float(np.std(per_seed)), "per_seed": per_seed.tolist()}

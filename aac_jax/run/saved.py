@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+from typing import NamedTuple
 
 import jax
 import numpy as np
@@ -70,6 +71,42 @@ def identify_run(
     return program, run, params, model, dims
 
 
+class EpisodeSet(NamedTuple):
+    """Episodes drawn from an env's own reset distribution: the PRNG seed, the count and their goals."""
+
+    seed: int
+    episodes: int
+    keys: np.ndarray
+    goals: np.ndarray
+
+    def record(self) -> dict:
+        """What the tune output keeps of the set (JSON-ready)."""
+        return {"seed": self.seed, "episodes": self.episodes, "goals": self.goals.tolist()}
+
+
+def episode_set(env, seed: int, episodes: int) -> EpisodeSet:
+    """``episodes`` episodes of ``env.reset``, from the keys of ``PRNGKey(seed)`` split."""
+    if episodes < 1:
+        raise ValueError(f"an episode set needs at least one episode, got {episodes}")
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+    goals = jax.vmap(lambda k: env.reset(k).obs.desired_goal)(keys)
+    return EpisodeSet(int(seed), int(episodes), np.asarray(keys), np.asarray(goals, np.float64))
+
+
+class TuneResult(NamedTuple):
+    """``tune_run``'s answer: the grid searched on the tuning set and re-run on the validation set."""
+
+    tuning: st.SearchResult
+    validation: st.SearchResult
+    tuning_set: EpisodeSet
+    validation_set: EpisodeSet
+    model: st.ErrorModel
+    size: int
+    """Gain sets of the grid; the paper's evaluation gains follow them in both results."""
+    program: object
+    dims: list
+
+
 def tune_run(
     run_dir: str,
     kp,
@@ -83,14 +120,23 @@ def tune_run(
     batch_size: int = 64,
     seed: int = 0,
     devices=None,
-):
-    """Search the (kp x ki x kd) grid, plus the paper's evaluation gains, on one trained actor.
+    adviser=None,
+    tune_seed: int = 1,
+    tune_episodes: int = 10,
+    validation_seed: int = 2,
+    validation_episodes: int = 20,
+) -> TuneResult:
+    """Search the (kp x ki x kd) grid, plus the paper's evaluation gains, on one trained actor:
+    on a tuning set of episodes, then again on a disjoint validation set, both drawn from the
+    env's own reset distribution with their own seeds.  Choose on ``tuning``; quote ``validation``.
 
-    Uses the run's ``stability.json`` (and its judged ``dims`` when ``dims`` is None) when it
-    was identified for the same cell, else identifies (and saves) the model first.  Returns
-    ``(result, model, grid_size, program, dims)``: the grid's gain sets come first in
-    ``result``, the paper's last.
+    ``adviser`` is the spec whose kind every grid point keeps (a PID by default; an
+    ``AdaptiveGains`` keeps its rate and bound).  Uses the run's ``stability.json`` (and its
+    judged ``dims`` when ``dims`` is None) when it was identified for the same cell, else
+    identifies (and saves) the model first (``seed`` is the identification's probe seed).
     """
+    if tune_seed == validation_seed:
+        raise ValueError(f"the tuning and validation sets need different seeds, got {tune_seed} for both")
     path = os.path.join(run_dir, st.MODEL_FILE)
     model = None
     if os.path.isfile(path):
@@ -107,11 +153,28 @@ def tune_run(
     config = program.config
     horizon = int(horizon or config.eval_horizon)
     window = min(config.steady_state_window, horizon)
+    tuning_set = episode_set(program.env, tune_seed, tune_episodes)
+    validation_set = episode_set(program.env, validation_seed, validation_episodes)
+    shared = np.all(np.isclose(tuning_set.goals[:, None, :], validation_set.goals[None, :, :]), axis=-1)
+    if shared.any():
+        raise ValueError("the tuning and validation sets share a goal; choose other seeds")
     gkp, gki, gkd = st.gain_grid(kp, ki, kd)
     size = gkp.size
     gkp, gki, gkd = (np.append(g, p) for g, p in zip((gkp, gki, gkd), PAPER_EVAL[:3]))
     search = st.make_gain_search(
-        program.env, program.networks, horizon, window, batch_size, config.settle_band, devices=devices
+        program.env,
+        program.networks,
+        horizon,
+        window,
+        batch_size,
+        config.settle_band,
+        devices=devices,
+        adviser=adviser,
+        random_episodes=True,
     )
-    result = st.search_gains(search, params, model, gkp, gki, gkd, T, min_r2, dims)
-    return result, model, size, program, st.judged_dims(len(model.a0), dims)
+    results = [
+        st.search_gains(search, params, model, gkp, gki, gkd, T, min_r2, dims, episodes=s.keys)
+        for s in (tuning_set, validation_set)
+    ]
+    used_dims = st.judged_dims(len(model.a0), dims)
+    return TuneResult(results[0], results[1], tuning_set, validation_set, model, size, program, used_dims)

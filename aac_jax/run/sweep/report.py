@@ -16,21 +16,21 @@ import os
 import numpy as np
 
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import Gains
+from aac_jax.core.gains import spec_of
 
 ALGORITHMS = {"none": "SAC", "future": "SAC+HER"}
 CLAIM_REDUCTION = 0.5
 
 
 def strategy_name(train_gains, eval_gains) -> str:
-    trained, evaluated = not Gains.of(train_gains).is_identity, not Gains.of(eval_gains).is_identity
+    trained, evaluated = not spec_of(train_gains).is_identity, not spec_of(eval_gains).is_identity
     name = {
         (False, False): "no adviser",
         (False, True): "evaluate adviser",
         (True, False): "train adviser",
         (True, True): "train + evaluate adviser",
     }[(trained, evaluated)]
-    return f"{name} [train {Gains.of(train_gains).label}, eval {Gains.of(eval_gains).label}]"
+    return f"{name} [train {spec_of(train_gains).label}, eval {spec_of(eval_gains).label}]"
 
 
 def _stats(values) -> dict:
@@ -65,7 +65,7 @@ def table(spec, cells, arrays: dict) -> list[dict]:
                         "success_rate": _stats(last("success_rate")),
                         "episode_return": _stats(last("episode_return")),
                     }
-                    if Gains.of(train_gains).is_identity and Gains.of(eval_gains).is_identity:
+                    if spec_of(train_gains).is_identity and spec_of(eval_gains).is_identity:
                         baseline = row
                     rows.append(row)
             for row in rows:
@@ -199,7 +199,7 @@ def regenerate(directory: str) -> str:
     with open(os.path.join(directory, "config.json")) as f:
         meta = json.load(f)
     spec = sweep_lib.SweepSpec(**{k: config_lib.tuplify(v) for k, v in meta["spec"].items()})
-    cells = [sweep_lib.Cell(c["her"], Gains.of(c["train_adviser"]), c["seed"]) for c in meta["cells"]]
+    cells = [sweep_lib.Cell(c["her"], spec_of(c["train_adviser"]), c["seed"]) for c in meta["cells"]]
     arrays = {}
     for env in spec.envs:
         with open(os.path.join(directory, env, "metrics.json")) as f:

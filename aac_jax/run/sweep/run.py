@@ -30,7 +30,7 @@ import jax
 import numpy as np
 
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import Gains
+from aac_jax.core.gains import spec_of
 from aac_jax.core.train import make_train
 from aac_jax.run import checkpoint, outputs, results
 from aac_jax.run import driver as runner
@@ -228,10 +228,10 @@ def _fake_goal_figure(path, spec, program, cells, state):
     from aac_jax.core import adviser as adviser_lib
     from aac_jax.design import figures
 
-    advised = [g for g in spec.eval_advisers if not Gains.of(g).is_identity]
+    advised = [g for g in spec.eval_advisers if not spec_of(g).is_identity]
     if not advised:
         return None
-    plain = [i for i, c in enumerate(cells) if Gains.of(c.train_adviser).is_identity] or [0]
+    plain = [i for i, c in enumerate(cells) if spec_of(c.train_adviser).is_identity] or [0]
     index = next((i for i in plain if cells[i].her == "future"), plain[0])
     params = jax.tree.map(lambda x: x[index], state.sac.actor_params)
     return figures.fake_goal_picture(
@@ -239,7 +239,7 @@ def _fake_goal_figure(path, spec, program, cells, state):
         program.env,
         program.networks,
         params,
-        adviser_lib.PID(*Gains.of(advised[0])),
+        adviser_lib.build(advised[0]),
         adviser_lib.identity(),
     )
 
@@ -247,9 +247,9 @@ def _fake_goal_figure(path, spec, program, cells, state):
 def _write_env(directory, config, program, cells, state, arrays):
     os.makedirs(directory, exist_ok=True)
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
-    gains = [Gains.of(g) for g in config.hyper.eval_advisers]
+    gains = [spec_of(g) for g in config.hyper.eval_advisers]
     checkpoint.save(directory, state.sac, {"chunks_done": program.num_chunks, "cells": [c._asdict() for c in cells]})
-    labels = [f"{c.her}|{Gains.of(c.train_adviser).label}|seed{c.seed}" for c in cells]
+    labels = [f"{c.her}|{spec_of(c.train_adviser).label}|seed{c.seed}" for c in cells]
     results.write_metrics(directory, arrays, labels, steps, gains)
     results.write_tensorboard(directory, arrays, steps, gains)
     with open(os.path.join(directory, "config.json"), "w") as f:

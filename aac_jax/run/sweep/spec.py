@@ -31,7 +31,7 @@ import tomllib
 
 from aac_jax import envs as envs_lib
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import Gains
+from aac_jax.core.gains import Gains, spec_of
 
 SWEEP_HER = ("none", "future")
 
@@ -122,7 +122,7 @@ def validate(spec: SweepSpec) -> None:
 
 def cells(spec: SweepSpec) -> list[Cell]:
     """Every (HER, training adviser, seed) cell, in the order of the program's batch axis."""
-    return [Cell(h, Gains.of(g), int(s)) for h in spec.her for g in spec.train_advisers for s in spec.seeds]
+    return [Cell(h, spec_of(g), int(s)) for h in spec.her for g in spec.train_advisers for s in spec.seeds]
 
 
 def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
@@ -131,7 +131,7 @@ def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
     fields.update(dict(dict(spec.per_env).get(env, ())))
     hyper_fields = dict(fields.pop("hyper", ()))
     try:
-        hyper = config_lib.Hyperparameters(eval_advisers=tuple(Gains.of(g) for g in spec.eval_advisers), **hyper_fields)
+        hyper = config_lib.Hyperparameters(eval_advisers=tuple(spec_of(g) for g in spec.eval_advisers), **hyper_fields)
         config = config_lib.TrainConfig(env=env, her="future", hyper=hyper, **fields)
         config_lib.validate(config)
     except TypeError as err:

@@ -1,0 +1,311 @@
+"""Advisers compared on saved weights, tuned on one draw of episodes and quoted on another.
+
+For every env of a finished sweep (by default the GPU rerun of the paper sweep, committed
+under ``results/beyond/runs/paper``) and every trained actor in it (5 seeds x SAC / SAC+HER x
+both training advisers = 20 actors per env):
+
+1. A tuning set and a disjoint validation set of episodes are drawn from the env's own reset
+   distribution with their own seeds (``aac_jax.run.saved.episode_set``).
+2. Every candidate adviser runs on the tuning set, on every actor: a grid of fixed PIDs and a
+   grid of adaptive PIDs (``AdaptiveGains``: the MIT rule on the integral gain, started from
+   the paper's gains or from no adviser, over adaptation rates and bounds).  All candidates
+   are one stacked batch of one adviser kind, so each env compiles one program.
+3. The PID and the adaptive adviser with the lowest mean tuning-set steady-state error over
+   all actors are chosen.
+4. No adviser, the paper's PID (1.3, 0.1, 0.1), the chosen PID and the chosen adaptive adviser
+   are quoted on the validation set: steady-state error, ITAE, overshoot, settling.
+5. The error model of every actor is identified (``aac-jax stability``'s probe and fit), and
+   its Routh-Hurwitz verdict on each quoted PID is set against what the validation rollouts
+   did (settled, or not).
+
+Writes ``results/beyond/advisers.json`` and the markdown table ``results/beyond/ADVISERS.md``,
+and puts the table into the README between its ``advisers`` markers.
+
+    python experiments/beyond_advisers.py                      # all three envs (GPU: ~1 min)
+    python experiments/beyond_advisers.py --envs mass_spring_damper --tune-episodes 3 ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from aac_jax.xla import cpu_backend
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RUNS = os.path.join(ROOT, "results", "beyond", "runs", "paper")
+OUT = os.path.join(ROOT, "results", "beyond")
+README_BEGIN, README_END = "<!-- advisers:begin -->", "<!-- advisers:end -->"
+
+PID_KP = (0.5, 1.0, 1.3, 1.6, 2.0, 2.5, 3.0)
+PID_KI = (0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2)
+PID_KD = (0.0, 0.1, 0.3)
+ADAPTIVE_STARTS = ((1.3, 0.1, 0.1), (1.0, 0.0, 0.0))
+ADAPTIVE_RATES = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+ADAPTIVE_BOUNDS = (0.5, 2.0)
+METRICS = ("steady_state_error", "itae", "overshoot", "unsettled")
+
+
+def candidates():
+    """Every adviser tried on the tuning set: the PID grid, then the adaptive grid (specs)."""
+    from aac_jax.core.gains import ADAPTIVE, AdaptiveGains, Gains
+
+    pids = [Gains(kp, ki, kd) for kp in PID_KP for ki in PID_KI for kd in PID_KD]
+    adaptive = [
+        AdaptiveGains(ADAPTIVE, kp, ki, kd, 0.1, rate, bound)
+        for kp, ki, kd in ADAPTIVE_STARTS
+        for rate in ADAPTIVE_RATES
+        for bound in ADAPTIVE_BOUNDS
+    ]
+    return pids, adaptive
+
+
+def on_edge(gains) -> list[str]:
+    """Which axes of the PID grid the chosen gains lie on the upper edge of (a grid too narrow)."""
+    edges = []
+    for name, value, axis in (("Kp", gains.kp, PID_KP), ("Ki", gains.ki, PID_KI), ("Kd", gains.kd, PID_KD)):
+        if value == axis[-1]:
+            edges.append(name)
+    return edges
+
+
+def cell_label(cell: dict) -> str:
+    from aac_jax.core.gains import spec_of
+
+    algorithm = "SAC+HER" if cell["her"] == "future" else "SAC"
+    return f"{algorithm}, train {spec_of(cell['train_adviser']).label}, seed {cell['seed']}"
+
+
+def compare_env(run_dir: str, args) -> dict:
+    """Tune, validate and identify on every actor of one env folder of a sweep."""
+    import jax
+
+    from aac_jax.core import adviser as adviser_lib
+    from aac_jax.core.gains import PAPER_EVAL, Gains
+    from aac_jax.design import stability as st
+    from aac_jax.run import checkpoint, saved
+
+    program, cells, actors = checkpoint.load_actors(run_dir)
+    env, config = program.env, program.config
+    horizon = args.horizon or config.eval_horizon
+    window = min(config.steady_state_window, horizon)
+    count = len(cells)
+    tuning = saved.episode_set(env, args.tune_seed, args.tune_episodes)
+    validation = saved.episode_set(env, args.validation_seed, args.validation_episodes)
+    search = st.make_gain_search(
+        env, program.networks, horizon, window, args.batch, config.settle_band, random_episodes=True
+    )
+    pids, adaptive = candidates()
+    specs = pids + adaptive
+    batch = adviser_lib.stack(adviser_lib.build_all(specs))
+    per_cell = lambda c: jax.tree.map(lambda x: x[c], actors)  # noqa: E731
+
+    start = time.perf_counter()
+    tuned = []
+    for c in range(count):
+        metrics = search.advisers(per_cell(c), batch, tuning.keys)
+        tuned.append(np.asarray(metrics.steady_state_error, np.float64))
+        print(f"  {env.name}: tuning set, actor {c + 1}/{count} ({time.perf_counter() - start:.0f} s)", flush=True)
+    tuned = np.stack(tuned)  # (actors, candidates)
+    score = np.where(np.isfinite(tuned), tuned, np.inf).mean(0)
+    best_pid = int(np.argmin(score[: len(pids)]))
+    best_adaptive = len(pids) + int(np.argmin(score[len(pids) :]))
+
+    quoted = {
+        "none": Gains(1.0, 0.0, 0.0),
+        "paper PID": PAPER_EVAL,
+        "tuned PID": specs[best_pid],
+        "tuned adaptive": specs[best_adaptive],
+    }
+    quoted_batch = adviser_lib.stack(adviser_lib.build_all(list(quoted.values())))
+    val = {k: [] for k in METRICS}
+    for c in range(count):
+        metrics = search.advisers(per_cell(c), quoted_batch, validation.keys)
+        for k in METRICS:
+            val[k].append(np.asarray(getattr(metrics, k), np.float64))
+    val = {k: np.stack(v) for k, v in val.items()}  # (actors, quoted advisers)
+    print(f"  {env.name}: validation set done ({time.perf_counter() - start:.0f} s)", flush=True)
+
+    # every actor's error model, probed in one vmapped program, fitted per actor
+    probe = jax.jit(
+        jax.vmap(
+            lambda p: st.probe_rollouts(
+                st.trained_policy(program.networks, p), env, jax.random.PRNGKey(args.probe_seed)
+            )
+        )
+    )
+    errors, shown = (np.asarray(x) for x in probe(actors))
+    skip = 60
+    models = [st.fit_error_model(errors[c][:, skip:], shown[c][:, skip:], env.dt) for c in range(count)]
+    verdicts = {}
+    for name, spec in quoted.items():
+        gains = spec.pid
+        verdicts[name] = [
+            str(st.model_verdict(m, gains.kp, gains.ki, gains.kd, args.min_r2)[0]) if not spec.is_identity else "none"
+            for m in models
+        ]
+    print(f"  {env.name}: models identified ({time.perf_counter() - start:.0f} s)", flush=True)
+
+    return {
+        "run_dir": os.path.relpath(run_dir, ROOT),
+        "env": env.name,
+        "actors": [cell_label(c) for c in cells],
+        "horizon": horizon,
+        "window": window,
+        "tuning_set": tuning.record(),
+        "validation_set": validation.record(),
+        "candidates": [list(s) for s in specs],
+        "tuning_sse_mean": score.tolist(),
+        "tuning_sse": tuned.tolist(),
+        "chosen": {"tuned PID": list(specs[best_pid]), "tuned adaptive": list(specs[best_adaptive])},
+        "tuned_pid_on_grid_edge": on_edge(specs[best_pid]),
+        "quoted": {name: list(spec) for name, spec in quoted.items()},
+        "labels": {name: spec.label for name, spec in quoted.items()},
+        "validation": {k: v.tolist() for k, v in val.items()},
+        "models": [
+            {"a0": m.a0.tolist(), "a1": m.a1.tolist(), "B": np.diag(m.B).tolist(), "r2": m.r2.tolist()} for m in models
+        ],
+        "verdicts": verdicts,
+        "wall_s": time.perf_counter() - start,
+    }
+
+
+def _pm(values, digits=4) -> str:
+    values = np.asarray(values, np.float64)
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return "diverged"
+    text = f"{finite.mean():.{digits}f} ± {finite.std():.{digits}f}"
+    if finite.size < values.size:
+        text += f" ({values.size - finite.size} diverged)"
+    return text
+
+
+def table(report: dict) -> str:
+    """The markdown of the comparison: one row per env and quoted adviser, over all actors."""
+    lines = [
+        "| env | adviser | steady-state error | median | actors halved vs none | ITAE | overshoot | unsettled |",
+        "|---|---|---|---:|---:|---|---|---:|",
+    ]
+    for env in report["envs"]:
+        sse = np.asarray(env["validation"]["steady_state_error"])
+        for a, name in enumerate(env["quoted"]):
+            halved = int(np.sum(sse[:, a] <= 0.5 * sse[:, 0])) if a else "—"
+            lines.append(
+                f"| {env['env']} | {name}: {env['labels'][name]} | {_pm(sse[:, a])} | {np.median(sse[:, a]):.4f} | "
+                f"{halved} | {_pm(np.asarray(env['validation']['itae'])[:, a], 2)} | "
+                f"{_pm(np.asarray(env['validation']['overshoot'])[:, a], 3)} | "
+                f"{np.mean(np.asarray(env['validation']['unsettled'])[:, a]):.2f} |"
+            )
+    return "\n".join(lines)
+
+
+def markdown(report: dict) -> str:
+    first = report["envs"][0]
+    return "\n".join(
+        [
+            "# Advisers on saved weights: tuned on one draw of episodes, quoted on another",
+            "",
+            f"Command: `{report['command']}`",
+            "",
+            f"Weights: every actor of `{os.path.dirname(first['run_dir'])}` (the paper sweep rerun on "
+            f"{report['device']}), {len(first['actors'])} actors per env (5 seeds x SAC / SAC+HER x both training "
+            f"advisers). Tuning set: {first['tuning_set']['episodes']} episodes (seed {first['tuning_set']['seed']}); "
+            f"validation set: {first['validation_set']['episodes']} episodes (seed "
+            f"{first['validation_set']['seed']}), both from each env's reset distribution. Candidates: "
+            f"{len(PID_KP) * len(PID_KI) * len(PID_KD)} fixed PIDs (Kp {PID_KP}, Ki {PID_KI}, Kd {PID_KD}) and "
+            f"{len(ADAPTIVE_STARTS) * len(ADAPTIVE_RATES) * len(ADAPTIVE_BOUNDS)} adaptive PIDs (starts "
+            f"{ADAPTIVE_STARTS}, rates {ADAPTIVE_RATES}, Ki bounds {ADAPTIVE_BOUNDS}); the one of each with the "
+            "lowest mean tuning-set error over all actors is quoted. Figures: validation set, mean ± std over "
+            "actors; 'actors halved' counts the actors whose error the adviser at least halved against no adviser; "
+            "'unsettled' is the fraction of (actor, episode) runs not inside the settling band at the end.",
+            "",
+            table(report),
+            "",
+            "Tuned PID on the grid's upper edge: "
+            + "; ".join(f"{e['env']}: {', '.join(e['tuned_pid_on_grid_edge']) or 'no'}" for e in report["envs"])
+            + ".",
+            "",
+        ]
+    )
+
+
+def put_in_readme(text: str, readme: str) -> bool:
+    """Replace the README's table between its markers; False when the markers are missing."""
+    if not os.path.isfile(readme):
+        return False
+    with open(readme) as f:
+        content = f.read()
+    if README_BEGIN not in content or README_END not in content:
+        return False
+    head, rest = content.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    with open(readme + ".partial", "w") as f:
+        f.write(head + README_BEGIN + "\n" + text + "\n" + README_END + tail)
+    os.replace(readme + ".partial", readme)
+    return True
+
+
+def main(argv=None) -> int:
+    cpu_backend.configure()
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--runs", default=RUNS, help="a finished sweep folder (one subfolder per env)")
+    parser.add_argument("--envs", nargs="*", default=None, help="envs of the sweep to compare (default: all)")
+    parser.add_argument("--tune-seed", type=int, default=1)
+    parser.add_argument("--tune-episodes", type=int, default=5)
+    parser.add_argument("--validation-seed", type=int, default=2)
+    parser.add_argument("--validation-episodes", type=int, default=10)
+    parser.add_argument("--horizon", type=int, default=None, help="rollout steps (default: the runs' eval horizon)")
+    parser.add_argument("--probe-seed", type=int, default=0)
+    parser.add_argument("--min-r2", type=float, default=0.5)
+    parser.add_argument("--batch", type=int, default=64, help="advisers rolled out at once")
+    parser.add_argument("--out", default=OUT, help="folder of advisers.json and ADVISERS.md")
+    parser.add_argument("--readme", default=os.path.join(ROOT, "README.md"), help="README to put the table in ('')")
+    parser.add_argument("--from-json", default=None, help="only rewrite the markdown from a saved advisers.json")
+    args = parser.parse_args(argv)
+    if args.tune_seed == args.validation_seed:
+        parser.error("--tune-seed and --validation-seed must differ")
+    if args.from_json:
+        with open(args.from_json) as f:
+            report = json.load(f)
+    else:
+        import jax
+
+        with open(os.path.join(args.runs, "config.json")) as f:
+            envs = json.load(f)["spec"]["envs"]
+        chosen = args.envs or envs
+        unknown = [e for e in chosen if e not in envs]
+        if unknown:
+            parser.error(f"not in {args.runs}: {', '.join(unknown)} (it has {', '.join(envs)})")
+        report = {
+            "command": "python experiments/beyond_advisers.py " + " ".join(sys.argv[1:] if argv is None else argv),
+            "device": jax.devices()[0].device_kind,
+            "envs": [],
+        }
+        with open(os.path.join(args.runs, envs[0], "timing.json")) as f:
+            report["device"] = json.load(f).get("device", report["device"])
+        report["evaluated_on"] = jax.devices()[0].device_kind
+        for env in chosen:
+            print(f"{env}:", flush=True)
+            report["envs"].append(compare_env(os.path.join(args.runs, env), args))
+    os.makedirs(args.out, exist_ok=True)
+    text = markdown(report)
+    for name, content in (("advisers.json", json.dumps(report, indent=1)), ("ADVISERS.md", text)):
+        path = os.path.join(args.out, name)
+        with open(path + ".partial", "w") as f:
+            f.write(content)
+        os.replace(path + ".partial", path)
+        print(f"wrote {path}")
+    if args.readme and put_in_readme(table(report), args.readme):
+        print(f"updated the table in {args.readme}")
+    print(table(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
