@@ -9,7 +9,7 @@ TEST_WORKERS ?= 2
 STAMP := $(VENV)/.installed
 export PYTHONUNBUFFERED := 1
 
-.PHONY: help install test demo paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report clean
+.PHONY: help install test demo paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond compat clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
@@ -23,6 +23,8 @@ help:
 	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
 	@echo "make fly-report fly RUN (default runs/paper/quadcopter) over MAVLink vs the pure sim (results/deploy)"
+	@echo "make beyond     advisers tuned and validated on saved weights, robustness, REPORT (results/beyond/)"
+	@echo "make compat     SB3 SAC+HER policies on our adapter and on PointMaze, behind an adviser (results/compat/)"
 	@echo "make install    create .venv and install aac-jax with its dev extra"
 
 $(STAMP): pyproject.toml
@@ -76,6 +78,15 @@ RUN ?= runs/paper/quadcopter
 CELL ?= 17
 fly-report: $(STAMP)
 	$(PY) experiments/fly_report.py --run $(RUN) --cell $(CELL) --out results/deploy
+
+beyond: $(STAMP)
+	$(PY) experiments/beyond_advisers.py
+	$(PY) experiments/beyond_robustness.py
+	$(PY) experiments/beyond_report.py
+
+compat: $(STAMP)
+	$(PY) -m pip install --quiet -e ".[compat]"
+	$(PY) experiments/compat_advised.py
 
 clean:
 	rm -rf runs/demo .pytest_cache

@@ -1,7 +1,7 @@
 """Advisers compared on saved weights, tuned on one draw of episodes and quoted on another.
 
 For every env of a finished sweep (by default the GPU rerun of the paper sweep, committed
-under ``results/beyond/runs/paper``) and every trained actor in it (5 seeds x SAC / SAC+HER x
+under ``results/beyond/sweeps/paper``) and every trained actor in it (5 seeds x SAC / SAC+HER x
 both training advisers = 20 actors per env):
 
 1. A tuning set and a disjoint validation set of episodes are drawn from the env's own reset
@@ -14,9 +14,9 @@ both training advisers = 20 actors per env):
    all actors are chosen.
 4. No adviser, the paper's PID (1.3, 0.1, 0.1), the chosen PID and the chosen adaptive adviser
    are quoted on the validation set: steady-state error, ITAE, overshoot, settling.
-5. The error model of every actor is identified (``aac-jax stability``'s probe and fit), and
-   its Routh-Hurwitz verdict on each quoted PID is set against what the validation rollouts
-   did (settled, or not).
+5. The error model of every actor is identified (``aac-jax stability``'s probe and fit) and
+   saved; ``beyond_report.py`` judges each quoted PID on it (Routh-Hurwitz) against what the
+   validation rollouts did.
 
 Writes ``results/beyond/advisers.json`` and the markdown table ``results/beyond/ADVISERS.md``,
 and puts the table into the README between its ``advisers`` markers.
@@ -38,13 +38,13 @@ import numpy as np
 from aac_jax.xla import cpu_backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-RUNS = os.path.join(ROOT, "results", "beyond", "runs", "paper")
+RUNS = os.path.join(ROOT, "results", "beyond", "sweeps", "paper")
 OUT = os.path.join(ROOT, "results", "beyond")
 README_BEGIN, README_END = "<!-- advisers:begin -->", "<!-- advisers:end -->"
 
-PID_KP = (0.5, 1.0, 1.3, 1.6, 2.0, 2.5, 3.0)
+PID_KP = (0.25, 0.5, 1.0, 1.3, 1.6, 2.0, 2.5, 3.0)
 PID_KI = (0.0, 0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2)
-PID_KD = (0.0, 0.1, 0.3)
+PID_KD = (0.0, 0.1, 0.3, 0.6, 1.2)
 ADAPTIVE_STARTS = ((1.3, 0.1, 0.1), (1.0, 0.0, 0.0))
 ADAPTIVE_RATES = (0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
 ADAPTIVE_BOUNDS = (0.5, 2.0)
@@ -66,11 +66,14 @@ def candidates():
 
 
 def on_edge(gains) -> list[str]:
-    """Which axes of the PID grid the chosen gains lie on the upper edge of (a grid too narrow)."""
+    """Where the chosen gains lie on the PID grid's edge (a grid too narrow): an upper edge, or Kp's
+    lower one (Ki = 0 and Kd = 0 are the natural bounds of their axes, not edges of the grid)."""
     edges = []
     for name, value, axis in (("Kp", gains.kp, PID_KP), ("Ki", gains.ki, PID_KI), ("Kd", gains.kd, PID_KD)):
         if value == axis[-1]:
-            edges.append(name)
+            edges.append(f"{name} = {value:g} (top)")
+    if gains.kp == PID_KP[0]:
+        edges.append(f"Kp = {gains.kp:g} (bottom)")
     return edges
 
 
@@ -142,13 +145,6 @@ def compare_env(run_dir: str, args) -> dict:
     errors, shown = (np.asarray(x) for x in probe(actors))
     skip = 60
     models = [st.fit_error_model(errors[c][:, skip:], shown[c][:, skip:], env.dt) for c in range(count)]
-    verdicts = {}
-    for name, spec in quoted.items():
-        gains = spec.pid
-        verdicts[name] = [
-            str(st.model_verdict(m, gains.kp, gains.ki, gains.kd, args.min_r2)[0]) if not spec.is_identity else "none"
-            for m in models
-        ]
     print(f"  {env.name}: models identified ({time.perf_counter() - start:.0f} s)", flush=True)
 
     return {
@@ -170,12 +166,12 @@ def compare_env(run_dir: str, args) -> dict:
         "models": [
             {"a0": m.a0.tolist(), "a1": m.a1.tolist(), "B": np.diag(m.B).tolist(), "r2": m.r2.tolist()} for m in models
         ],
-        "verdicts": verdicts,
         "wall_s": time.perf_counter() - start,
     }
 
 
-def _pm(values, digits=4) -> str:
+def mean_pm_std(values, digits=4) -> str:
+    """``mean ± std`` of the finite values, with how many were not finite."""
     values = np.asarray(values, np.float64)
     finite = values[np.isfinite(values)]
     if finite.size == 0:
@@ -197,9 +193,9 @@ def table(report: dict) -> str:
         for a, name in enumerate(env["quoted"]):
             halved = int(np.sum(sse[:, a] <= 0.5 * sse[:, 0])) if a else "—"
             lines.append(
-                f"| {env['env']} | {name}: {env['labels'][name]} | {_pm(sse[:, a])} | {np.median(sse[:, a]):.4f} | "
-                f"{halved} | {_pm(np.asarray(env['validation']['itae'])[:, a], 2)} | "
-                f"{_pm(np.asarray(env['validation']['overshoot'])[:, a], 3)} | "
+                f"| {env['env']} | {name}: {env['labels'][name]} | {mean_pm_std(sse[:, a])} | {np.median(sse[:, a]):.4f} | "
+                f"{halved} | {mean_pm_std(np.asarray(env['validation']['itae'])[:, a], 2)} | "
+                f"{mean_pm_std(np.asarray(env['validation']['overshoot'])[:, a], 3)} | "
                 f"{np.mean(np.asarray(env['validation']['unsettled'])[:, a]):.2f} |"
             )
     return "\n".join(lines)
@@ -227,7 +223,7 @@ def markdown(report: dict) -> str:
             "",
             table(report),
             "",
-            "Tuned PID on the grid's upper edge: "
+            "Tuned PID on the grid's edge: "
             + "; ".join(f"{e['env']}: {', '.join(e['tuned_pid_on_grid_edge']) or 'no'}" for e in report["envs"])
             + ".",
             "",
@@ -235,18 +231,18 @@ def markdown(report: dict) -> str:
     )
 
 
-def put_in_readme(text: str, readme: str) -> bool:
-    """Replace the README's table between its markers; False when the markers are missing."""
+def put_in_readme(text: str, readme: str, begin: str = README_BEGIN, end: str = README_END) -> bool:
+    """Replace the README's text between the ``begin`` and ``end`` markers; False when they are missing."""
     if not os.path.isfile(readme):
         return False
     with open(readme) as f:
         content = f.read()
-    if README_BEGIN not in content or README_END not in content:
+    if begin not in content or end not in content:
         return False
-    head, rest = content.split(README_BEGIN, 1)
-    _, tail = rest.split(README_END, 1)
+    head, rest = content.split(begin, 1)
+    _, tail = rest.split(end, 1)
     with open(readme + ".partial", "w") as f:
-        f.write(head + README_BEGIN + "\n" + text + "\n" + README_END + tail)
+        f.write(head + begin + "\n" + text + "\n" + end + tail)
     os.replace(readme + ".partial", readme)
     return True
 

@@ -2,7 +2,7 @@
 and disturbances that training never saw.
 
 For every env of a finished sweep (default: the GPU rerun of the paper sweep under
-``results/beyond/runs/paper``), every actor (20 per env) is evaluated on the env's fixed
+``results/beyond/sweeps/paper``), every actor (20 per env) is evaluated on the env's fixed
 evaluation episodes by ``aac-jax eval``'s own code (``aac_jax.run.reevaluate.evaluate_dir``)
 under no adviser, the paper's PID (1.3, 0.1, 0.1), and the PID and adaptive adviser that
 ``experiments/beyond_advisers.py`` chose on its tuning set, in each cell:
@@ -16,7 +16,7 @@ under no adviser, the paper's PID (1.3, 0.1, 0.1), and the PID and adaptive advi
 Writes ``results/beyond/robustness.json``; ``experiments/beyond_report.py`` turns it into the
 table of ``results/beyond/REPORT.md``.  Each cell is what this command would print::
 
-    aac-jax eval --run results/beyond/runs/paper --eval-adviser 1,0,0 --eval-adviser 1.3,0.1,0.1 \\
+    aac-jax eval --run results/beyond/sweeps/paper --eval-adviser 1,0,0 --eval-adviser 1.3,0.1,0.1 \\
         --perturb input_disturbance=0.1
 """
 
@@ -33,7 +33,7 @@ import numpy as np
 from aac_jax.xla import cpu_backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-RUNS = os.path.join(ROOT, "results", "beyond", "runs", "paper")
+RUNS = os.path.join(ROOT, "results", "beyond", "sweeps", "paper")
 OUT = os.path.join(ROOT, "results", "beyond")
 
 MASS = {"mass_spring_damper": 0.5, "quadcopter": 0.5}

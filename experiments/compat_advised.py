@@ -11,9 +11,9 @@ the mean of ``|achieved_goal - real goal|`` over the last ``window`` steps.
   (the policy's inputs do not depend on them).
 * ``PointMaze_Open-v3`` from Gymnasium-Robotics, ``continuing_task=True, reset_target=False``:
   the episode goes on at the goal, so the policy has to hold it.  Gymnasium-Robotics'
-  ``FetchReach`` does not run with MuJoCo 4.0.1 (its ``set_joint_qpos`` compares a joint type
-  against ``mujoco.mjtJoint`` values, which MuJoCo 4's enums no longer equal), so this is the
-  third-party goal env here.
+  ``FetchReach`` does not run with MuJoCo 4.0.1 (its ``set_joint_qpos`` asserts
+  ``model.jnt_type[i] in (mjJNT_HINGE, mjJNT_SLIDE)``, and MuJoCo 4's ``mjJNT_HINGE == np.int32(3)``
+  is False), so this is the third-party goal env here.
 
 Writes ``results/compat/compat.json``, ``results/compat/COMPAT.md`` and the two policies
 (``sb3_<env>.zip``, small) that ``tests/test_gymnasium.py`` evaluates again.
@@ -113,6 +113,23 @@ def evaluate(model, name: str, episodes: int, horizon: int, window: int) -> dict
     return {"none": bare.tolist(), "PID(1.3,0.1,0.1)": advised.tolist()}
 
 
+README_BEGIN, README_END = "<!-- compat:begin -->", "<!-- compat:end -->"
+
+
+def table(report: dict) -> list[str]:
+    lines = [
+        "| env | library | training steps | no adviser | PID(1.3, 0.1, 0.1) | reduction |",
+        "|---|---|---:|---|---|---:|",
+    ]
+    for name, row in report["envs"].items():
+        bare, advised = np.asarray(row["none"]), np.asarray(row["PID(1.3,0.1,0.1)"])
+        lines.append(
+            f"| {name} | {row['library']} | {row['steps']} | {bare.mean():.4f} ± {bare.std():.4f} | "
+            f"{advised.mean():.4f} ± {advised.std():.4f} | {1 - advised.mean() / bare.mean():+.0%} |"
+        )
+    return lines
+
+
 def markdown(report: dict) -> str:
     lines = [
         "# SB3 policies behind an AAC adviser",
@@ -124,15 +141,8 @@ def markdown(report: dict) -> str:
         f"{report['horizon']} steps each; steady-state error = mean |achieved - real goal| over the last "
         f"{report['window']} steps, mean ± std over episodes.",
         "",
-        "| env | library | training steps | no adviser | PID(1.3, 0.1, 0.1) | reduction |",
-        "|---|---|---:|---|---|---:|",
+        *table(report),
     ]
-    for name, row in report["envs"].items():
-        bare, advised = np.asarray(row["none"]), np.asarray(row["PID(1.3,0.1,0.1)"])
-        lines.append(
-            f"| {name} | {row['library']} | {row['steps']} | {bare.mean():.4f} ± {bare.std():.4f} | "
-            f"{advised.mean():.4f} ± {advised.std():.4f} | {1 - advised.mean() / bare.mean():+.0%} |"
-        )
     return "\n".join(lines) + "\n"
 
 
@@ -146,6 +156,7 @@ def main(argv=None) -> int:
     parser.add_argument("--window", type=int, default=100)
     parser.add_argument("--reuse", action="store_true", help="load the saved policies instead of training")
     parser.add_argument("--out", default=OUT)
+    parser.add_argument("--readme", default=os.path.join(ROOT, "README.md"), help="README to put the table in ('')")
     args = parser.parse_args(argv)
     if len(args.steps) != len(args.envs):
         parser.error("give one --steps per env")
@@ -184,6 +195,10 @@ def main(argv=None) -> int:
             f.write(text)
         os.replace(path + ".partial", path)
         print(f"wrote {path}")
+    from beyond_advisers import put_in_readme
+
+    if args.readme and put_in_readme("\n".join(table(report)), args.readme, README_BEGIN, README_END):
+        print(f"updated the table in {args.readme}")
     print(markdown(report))
     return 0
 

@@ -626,3 +626,11 @@ def test_bridge_clips_actions_and_holds_on_nan(tmp_path, action, expect):
     assert thrust == pytest.approx(target.thrust)
     assert bridge.counts["clipped"] == (expect == "clipped")
     np.testing.assert_allclose([row[f"action_{i}"] for i in range(4)], clipped)
+
+
+def test_sim_vehicle_takes_env_settings_and_refuses_bad_ones(cli):
+    proc = cli("sim-vehicle", "--env-set", "mass=-1", "--duration", "1")
+    assert proc.returncode == 2 and "quadcopter: mass must be > 0, got -1" in proc.stderr
+    from aac_jax.deploy.commands import _env_of
+
+    assert _env_of(None, "paper", (("mass", 0.65),)).constants.mass == pytest.approx(0.65)

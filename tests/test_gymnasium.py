@@ -154,3 +154,25 @@ def test_advised_refuses_what_is_not_a_goal_env():
         gym_adapter.Advised(NoDt(inner), (1.3, 0.1, 0.1))
     with pytest.raises(ValueError, match="finite"):
         gym_adapter.Advised(gym_adapter.make("mass_spring_damper"), (1.3, float("nan"), 0.1))
+
+
+def test_an_sb3_policy_on_our_adapter_holds_a_lower_error_behind_the_paper_pid():
+    """The SB3 SAC+HER policy that experiments/compat_advised.py trained and committed, evaluated
+    again here on three fixed episodes: PID (1.3, 0.1, 0.1) in front of it lowers its error."""
+    import os
+    import sys
+
+    from stable_baselines3 import SAC
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    sys.path.insert(0, os.path.join(root, "experiments"))
+    try:
+        import compat_advised
+    finally:
+        sys.path.pop(0)
+    name = "mass_spring_damper"
+    path = os.path.join(root, "results", "compat", f"sb3_{name}.zip")
+    model = SAC.load(path, env=compat_advised.make_env(name), device="cpu")
+    bare = compat_advised.steady_state_errors(model, name, None, episodes=3, horizon=400, window=100)
+    advised = compat_advised.steady_state_errors(model, name, (1.3, 0.1, 0.1), episodes=3, horizon=400, window=100)
+    assert advised.mean() < 0.7 * bare.mean(), (bare, advised)

@@ -220,3 +220,34 @@ def test_committed_paper_results_regenerate_byte_for_byte(tmp_path):
     assert {(c["env"], c["algorithm"]) for c in claims} == {
         (e, a) for e in ("mass_spring_damper", "robot_arm", "quadcopter") for a in ("SAC", "SAC+HER")
     }
+
+
+def test_a_sweep_of_pid_and_adaptive_advisers_batches_as_one_kind_and_reports_each(tmp_path):
+    from aac_jax.core import adviser as adviser_lib
+    from aac_jax.core.gains import AdaptiveGains
+
+    path = tmp_path / "mixed.toml"
+    path.write_text(
+        'name = "mixed"\nenvs = ["mass_spring_damper"]\nseeds = [1, 2]\nher = ["none"]\n'
+        'train_advisers = [[1, 0, 0], ["adaptive", 1.3, 0.01, 0.01, 0.1, 3.0, 2.0]]\n'
+        'eval_advisers = [[1, 0, 0], ["adaptive", 1.3, 0.1, 0.1, 0.1, 1.0, 2.0]]\n'
+        "[train]\ntotal_steps = 400\neval_interval = 200\neval_horizon = 200\n"
+    )
+    spec = sweep.load_spec(str(path))
+    config = sweep.program_config(spec, "mass_spring_damper")
+    keys, hparams = sweep.batch(spec, config)
+    assert keys.shape == (4, 2) and isinstance(hparams.train_adviser, adviser_lib.AdaptivePIDAdviser)
+    np.testing.assert_array_equal(np.asarray(hparams.train_adviser.rate), [0.0, 0.0, 3.0, 3.0])
+    np.testing.assert_array_equal(np.asarray(hparams.eval_advisers.rate), [[0.0, 1.0]] * 4)
+    cells = sweep.cells(spec)
+    assert isinstance(cells[2].train_adviser, AdaptiveGains)
+    # (cells, chunks, eval advisers, episodes): the report groups the adaptive cells as their own strategy
+    arrays = {
+        "mass_spring_damper": {
+            "eval_" + k: np.arange(4 * 2 * 2 * 3, dtype=float).reshape(4, 2, 2, 3) + 1.0
+            for k in ("steady_state_error", "final_error", "success_rate", "episode_return")
+        }
+    }
+    rows = sweep_report.table(spec, cells, arrays)
+    assert [r["seeds"] for r in rows] == [[1, 2]] * 4
+    assert "adaptive(1.3,0.01,0.01,T=0.1,rate=3,max=2)" in rows[2]["strategy"]

@@ -154,9 +154,10 @@ def relabel_probability(config: TrainConfig, hyper: Optional[Hyperparameters] = 
     return config.her_k / (config.her_k + 1.0)
 
 
-def _advisers(hyper: Hyperparameters):
-    """(training adviser, stacked evaluation advisers), all built as one kind so they batch together."""
-    kind = adviser_lib.common_kind((hyper.train_adviser,) + tuple(hyper.eval_advisers))
+def _advisers(hyper: Hyperparameters, also=()):
+    """(training adviser, stacked evaluation advisers), all built as one kind so they batch together,
+    with every spec of ``also`` counted (the other runs of a batch of HParams)."""
+    kind = adviser_lib.common_kind((hyper.train_adviser,) + tuple(hyper.eval_advisers) + tuple(also))
     built = []
     for what, spec in [("train adviser", hyper.train_adviser)] + [("eval adviser", g) for g in hyper.eval_advisers]:
         try:
@@ -166,11 +167,15 @@ def _advisers(hyper: Hyperparameters):
     return built[0], adviser_lib.stack(built[1:])
 
 
-def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None) -> HParams:
-    """Turn (static config, Python hyperparameters) into the traced HParams pytree."""
+def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None, batch_with=()) -> HParams:
+    """Turn (static config, Python hyperparameters) into the traced HParams pytree.
+
+    ``batch_with``: the adviser specs of every run this one is stacked with (``stack_hparams``),
+    so that all of them are built as one adviser kind (a PID beside an adaptive adviser becomes
+    an adaptive adviser that does not adapt)."""
     hyper = hyper or config.hyper
     f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
-    train_adviser, eval_advisers = _advisers(hyper)
+    train_adviser, eval_advisers = _advisers(hyper, batch_with)
     return HParams(
         gamma=f32(hyper.gamma),
         tau=f32(hyper.tau),

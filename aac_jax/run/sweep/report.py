@@ -16,7 +16,7 @@ import os
 import numpy as np
 
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import spec_of
+from aac_jax.core.gains import Gains, spec_of
 
 ALGORITHMS = {"none": "SAC", "future": "SAC+HER"}
 CLAIM_REDUCTION = 0.5
@@ -33,9 +33,32 @@ def strategy_name(train_gains, eval_gains) -> str:
     return f"{name} [train {spec_of(train_gains).label}, eval {spec_of(eval_gains).label}]"
 
 
+HALVED = 0.5
+"""A seed counts as helped when a strategy leaves at most this fraction of no adviser's error."""
+
+
+def same_adviser(a, b) -> bool:
+    """One training strategy: PIDs of equal (Kp, Ki, Kd) (T aside), or equal specs of another kind."""
+    a, b = spec_of(a), spec_of(b)
+    if isinstance(a, Gains) and isinstance(b, Gains):
+        return tuple(a[:3]) == tuple(b[:3])
+    return a == b
+
+
 def _stats(values) -> dict:
     values = np.asarray(values, np.float64)
-    return {"mean": float(np.mean(values)), "std": float(np.std(values)), "per_seed": values.tolist()}
+    return {
+        "mean": float(np.mean(values)),
+        "std": float(np.std(values)),
+        "median": float(np.median(values)),
+        "per_seed": values.tolist(),
+    }
+
+
+def seeds_halved(row: dict, baseline: dict) -> int:
+    """Seeds on which ``row``'s steady-state error is at most half of ``baseline``'s on the same seed."""
+    base = dict(zip(baseline["seeds"], baseline["steady_state_error"]["per_seed"]))
+    return int(sum(v <= HALVED * base[s] for s, v in zip(row["seeds"], row["steady_state_error"]["per_seed"])))
 
 
 def table(spec, cells, arrays: dict) -> list[dict]:
@@ -46,11 +69,7 @@ def table(spec, cells, arrays: dict) -> list[dict]:
         for her in spec.her:
             baseline = None
             for train_gains in spec.train_advisers:
-                index = [
-                    i
-                    for i, c in enumerate(cells)
-                    if c.her == her and tuple(c.train_adviser[:3]) == tuple(train_gains[:3])
-                ]
+                index = [i for i, c in enumerate(cells) if c.her == her and same_adviser(c.train_adviser, train_gains)]
                 for e, eval_gains in enumerate(spec.eval_advisers):
                     last = lambda k: np.mean(a["eval_" + k][index, -1, e], axis=-1)  # noqa: E731  (seeds,)
                     row = {
@@ -72,6 +91,8 @@ def table(spec, cells, arrays: dict) -> list[dict]:
                 if row["env"] == env and row["algorithm"] == ALGORITHMS[her] and baseline is not None:
                     for k in ("steady_state_error", "final_error"):
                         row[k + "_reduction"] = 1.0 - row[k]["mean"] / max(baseline[k]["mean"], 1e-12)
+                    if row is not baseline:
+                        row["seeds_halved"] = seeds_halved(row, baseline)
     return rows
 
 
@@ -134,7 +155,8 @@ def markdown(spec, rows, verdicts, meta) -> str:
         _wall_time_line(meta),
         f"- Seeds {', '.join(map(str, spec.seeds))}; last evaluation of every run (fixed horizon, deterministic "
         "policy). Steady-state error, sound: mean error over the last N steps; authors': the error at the "
-        "step their episode would end.",
+        "step their episode would end. Median: over seeds; seeds halved: seeds on which the strategy left at "
+        "most half of no adviser's error on the same seed.",
         "",
         "## Did the paper's claim hold?",
         "",
@@ -152,14 +174,16 @@ def markdown(spec, rows, verdicts, meta) -> str:
         "",
         "## Final table",
         "",
-        "| env | algorithm | strategy | steady-state error (sound) | reduction vs no adviser | final error "
-        "(authors) | reduction vs no adviser | success | return |",
-        "|---|---|---|---|---:|---|---:|---|---|",
+        "| env | algorithm | strategy | steady-state error (sound) | median | seeds halved | reduction vs no "
+        "adviser | final error (authors) | reduction vs no adviser | success | return |",
+        "|---|---|---|---|---:|---:|---:|---|---:|---|---|",
     ]
     for r in rows:
         red = lambda k: f"{r[k + '_reduction']:+.0%}" if k + "_reduction" in r else ""  # noqa: E731
+        halved = f"{r['seeds_halved']}/{len(r['seeds'])}" if "seeds_halved" in r else ""
         lines.append(
             f"| {r['env']} | {r['algorithm']} | {r['strategy']} | {_pm(r['steady_state_error'])} | "
+            f"{r['steady_state_error']['median']:.4f} | {halved} | "
             f"{red('steady_state_error')} | {_pm(r['final_error'])} | {red('final_error')} | "
             f"{_pm(r['success_rate'], 2)} | {_pm(r['episode_return'], 1)} |"
         )

@@ -144,10 +144,11 @@ def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
 def batch(spec: SweepSpec, config: config_lib.TrainConfig):
     """(keys, stacked HParams) over :func:`cells`, for ``jax.vmap(program.init)``."""
     items, keys = [], []
+    every_adviser = tuple(spec.train_advisers) + tuple(spec.eval_advisers)
     for cell in cells(spec):
         relabel = 0.0 if cell.her == "none" else config_lib.relabel_probability(config)
         hyper = dataclasses.replace(config.hyper, train_adviser=cell.train_adviser, her_relabel_prob=relabel)
-        items.append(config_lib.traced_hparams(config, hyper))
+        items.append(config_lib.traced_hparams(config, hyper, batch_with=every_adviser))
         keys.append(jax.random.PRNGKey(cell.seed))
     return jnp.stack(keys), config_lib.stack_hparams(items)
 
