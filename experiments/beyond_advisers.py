@@ -163,9 +163,7 @@ def compare_env(run_dir: str, args) -> dict:
         "quoted": {name: list(spec) for name, spec in quoted.items()},
         "labels": {name: spec.label for name, spec in quoted.items()},
         "validation": {k: v.tolist() for k, v in val.items()},
-        "models": [
-            {"a0": m.a0.tolist(), "a1": m.a1.tolist(), "B": np.diag(m.B).tolist(), "r2": m.r2.tolist()} for m in models
-        ],
+        "models": [{"a0": m.a0.tolist(), "a1": m.a1.tolist(), "B": m.B.tolist(), "r2": m.r2.tolist()} for m in models],
         "wall_s": time.perf_counter() - start,
     }
 

@@ -77,12 +77,18 @@ def tuning_section(advisers: dict) -> list[str]:
                 f"{_pm(val['itae'][:, a], 2)} | {_pm(val['overshoot'][:, a], 3)} | "
                 f"{np.mean(val['unsettled'][:, a]):.2f} | {edge} |"
             )
-    lines += ["", "Identified error model per env (`e'' = a0 e + a1 e' + b eps + d`, median over the 20 actors):", ""]
+    lines += [
+        "",
+        "Identified error model per env (`e'' = a0 e + a1 e' + B eps + d`, median over the 20 actors; b: the "
+        "diagonal of B):",
+        "",
+    ]
     lines += ["| env | dim | a0 | a1 | b | R^2 |", "|---|---:|---:|---:|---:|---:|"]
     for env in advisers["envs"]:
         models = env["models"]
         for d in range(len(models[0]["a0"])):
-            med = {k: float(np.median([m[k][d] for m in models])) for k in ("a0", "a1", "B", "r2")}
+            med = {k: float(np.median([m[k][d] for m in models])) for k in ("a0", "a1", "r2")}
+            med["B"] = float(np.median([np.asarray(m["B"])[d, d] for m in models]))
             lines.append(
                 f"| {env['env']} | {d} | {med['a0']:.3f} | {med['a1']:.3f} | {med['B']:.3f} | {med['r2']:.2f} |"
             )
@@ -90,31 +96,30 @@ def tuning_section(advisers: dict) -> list[str]:
     return lines
 
 
-def verdicts_of(env: dict, spec, min_r2: float = MIN_R2) -> list:
-    """Routh-Hurwitz on every actor's saved error model for the PID ``spec``; None for no adviser or
-    an adviser that is not a fixed PID (the adaptive one has no fixed characteristic polynomial)."""
+def saved_model(m: dict):
+    """An ``ErrorModel`` of one saved actor model (a0, a1, the full B, r2), for the verdicts."""
+    from aac_jax.design import stability as st
+
+    B = np.asarray(m["B"], np.float64)
+    n = B.shape[0]
+    return st.ErrorModel(
+        np.asarray(m["a0"]), np.asarray(m["a1"]), B, np.zeros((1, n)), np.asarray(m["r2"]), np.zeros(n), 0, 0
+    )
+
+
+def verdicts_of(env: dict, spec, min_r2: float = MIN_R2, coupled: bool = False) -> list:
+    """Routh-Hurwitz per dimension (or, ``coupled``, the closed loop through the full B) on every
+    actor's saved error model for the PID ``spec``; None for no adviser or an adviser that is not
+    a fixed PID (the adaptive one has no fixed characteristic polynomial)."""
     from aac_jax.core.gains import Gains, spec_of
     from aac_jax.design import stability as st
 
     spec = spec_of(spec)
     if not isinstance(spec, Gains) or spec.is_identity:
         return None
-    out = []
-    for m in env["models"]:
-        b = np.asarray(m["B"], np.float64)
-        n = b.size
-        model = st.ErrorModel(
-            np.asarray(m["a0"]),
-            np.asarray(m["a1"]),
-            np.diag(b),
-            np.zeros((1, n)),
-            np.asarray(m["r2"]),
-            np.zeros(n),
-            0,
-            0,
-        )
-        out.append(str(st.model_verdict(model, spec.kp, spec.ki, spec.kd, min_r2, JUDGED_DIMS.get(env["env"]))[0]))
-    return out
+    dims = JUDGED_DIMS.get(env["env"])
+    judge = st.coupled_verdict if coupled else st.model_verdict
+    return [str(judge(saved_model(m), spec.kp, spec.ki, spec.kd, min_r2, dims)[0]) for m in env["models"]]
 
 
 def _observed(unsettled: float) -> str:
@@ -293,11 +298,13 @@ def confusion_lines(advisers: dict) -> list[str]:
         "Predicted against observed, per actor of the GPU rerun: `aac-jax stability`'s identification and "
         "Routh-Hurwitz verdict on PID(1.3, 0.1, 0.1), against whether that adviser made the actor's steady-state "
         f"error worse than no adviser (on the sweep's own evaluation episodes); at the default fit threshold "
-        f"(R^2 >= {MIN_R2:g}), and with every fit trusted (R^2 >= 0).",
+        f"(R^2 >= {MIN_R2:g}), and with every fit trusted (R^2 >= 0). 'Per dimension' is the paper's Routh-Hurwitz "
+        "on each dimension's b = B_ii; 'coupled' (new in `aac-jax stability`, `stability.coupled_verdict`) judges the "
+        "closed loop of all judged dimensions through the full fitted B, whose off-diagonal terms couple them.",
         "",
-        "| env | fit threshold | predicted stable: helped / made worse | predicted unstable or marginal: helped / "
-        "made worse | no verdict: helped / made worse |",
-        "|---|---|---|---|---|",
+        "| env | verdict | fit threshold | predicted stable: helped / made worse | predicted unstable or marginal: "
+        "helped / made worse | no verdict: helped / made worse |",
+        "|---|---|---|---|---|---|",
     ]
     runs = os.path.join(BEYOND, "sweeps", "paper")
     for env in advisers["envs"]:
@@ -305,22 +312,23 @@ def confusion_lines(advisers: dict) -> list[str]:
             os.path.join(runs, env["env"], "metrics.json"), os.path.join(runs, env["env"], "config.json")
         )
         worse = sse[:, -1, 1] > sse[:, -1, 0]
-        for min_r2 in (MIN_R2, 0.0):
-            table = {"stable": [0, 0], "unstable": [0, 0], "no verdict": [0, 0]}
-            for c, verdict in enumerate(verdicts_of(env, env["quoted"]["paper PID"], min_r2)):
-                key = (
-                    "stable"
-                    if verdict == "stable"
-                    else "unstable"
-                    if verdict in ("unstable", "marginal")
-                    else "no verdict"
+        for coupled in (False, True):
+            for min_r2 in (MIN_R2, 0.0):
+                table = {"stable": [0, 0], "unstable": [0, 0], "no verdict": [0, 0]}
+                for c, verdict in enumerate(verdicts_of(env, env["quoted"]["paper PID"], min_r2, coupled)):
+                    key = (
+                        "stable"
+                        if verdict == "stable"
+                        else "unstable"
+                        if verdict in ("unstable", "marginal")
+                        else "no verdict"
+                    )
+                    table[key][int(worse[c])] += 1
+                lines.append(
+                    f"| {env['env']} | {'coupled, full B' if coupled else 'per dimension'} | R^2 >= {min_r2:g} | "
+                    + " | ".join(f"{table[k][0]} / {table[k][1]}" for k in ("stable", "unstable", "no verdict"))
+                    + " |"
                 )
-                table[key][int(worse[c])] += 1
-            lines.append(
-                f"| {env['env']} | R^2 >= {min_r2:g} | "
-                + " | ".join(f"{table[k][0]} / {table[k][1]}" for k in ("stable", "unstable", "no verdict"))
-                + " |"
-            )
     return lines
 
 

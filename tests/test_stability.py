@@ -118,6 +118,51 @@ def test_fit_recovers_a_known_linear_system():
     np.testing.assert_allclose(dc, np.linalg.solve(B - np.diag(a0), B), atol=0.05)
 
 
+def _pid_loop_grows(a0, a1, B, kp, ki, kd, seconds=60.0, h=0.002):
+    """RK4 of e'' = a0 e + a1 e' + B eps, eps = -(Kp e + Ki int e + Kd e'): does |state| grow?"""
+    n = len(a0)
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=3 * n) * 1e-3  # [int e, e, e']
+
+    def f(x):
+        i, e, v = x[:n], x[n : 2 * n], x[2 * n :]
+        eps = -(kp * e + ki * i + kd * v)
+        return np.concatenate([e, v, a0 * e + a1 * v + B @ eps])
+
+    start = np.linalg.norm(x)
+    for _ in range(int(seconds / h)):
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return np.linalg.norm(x) > start
+
+
+def test_coupled_verdict_matches_a_simulated_loop_and_routh_hurwitz_when_decoupled():
+    def model(a0, a1, B):
+        n = len(a0)
+        return st.ErrorModel(
+            np.asarray(a0), np.asarray(a1), np.asarray(B), np.zeros((1, n)), np.ones(n), np.zeros(n), 0.1, 100
+        )
+
+    diagonal = model([-0.5, 0.2], [-1.0, -0.3], np.diag([1.0, 0.8]))
+    for gains in ((1.3, 0.1, 0.1), (1.3, 5.0, 0.1), (0.2, 0.1, 0.0)):
+        per_dim = st.model_verdict(diagonal, *gains)[0]
+        assert st.coupled_verdict(diagonal, *gains)[0] == per_dim
+    # stable dimension by dimension (B's diagonal), unstable coupled (B's off-diagonal terms)
+    a0, a1, B = np.array([-0.5, -0.5]), np.array([-1.0, -1.0]), np.array([[1.0, 1.6], [-1.6, 1.0]])
+    coupled = model(a0, a1, B)
+    assert st.model_verdict(coupled, 1.3, 0.1, 0.1)[0] == st.STABLE
+    verdict, growth = st.coupled_verdict(coupled, 1.3, 0.1, 0.1)
+    assert verdict == st.UNSTABLE and growth > 0
+    assert _pid_loop_grows(a0, a1, B, 1.3, 0.1, 0.1)
+    assert st.coupled_verdict(model(a0, a1, np.diag([1.0, 1.0])), 1.3, 0.1, 0.1)[0] == st.STABLE
+    assert not _pid_loop_grows(a0, a1, np.diag([1.0, 1.0]), 1.3, 0.1, 0.1)
+    assert st.coupled_verdict(coupled._replace(r2=np.array([0.9, 0.1])), 1.3, 0.1, 0.1)[0] == st.UNKNOWN
+    assert st.coupled_verdict(coupled, 1.3, 0.1, 0.1, dims=[0])[0] == st.STABLE  # one dimension alone
+
+
 def test_fit_rejects_bad_shapes_and_dt():
     with pytest.raises(ValueError, match="one shape"):
         st.fit_error_model(np.zeros((2, 10, 2)), np.zeros((2, 10, 3)), 0.1)

@@ -259,6 +259,30 @@ def model_verdict(model: ErrorModel, kp, ki, kd, min_r2: float = 0.5, dims=None)
     return overall, per_dim
 
 
+def coupled_verdict(model: ErrorModel, kp, ki, kd, min_r2: float = 0.5, dims=None, tol: float = 1e-9):
+    """The PID loop on the judged dimensions *with their full input matrix*: ``(verdict, growth)``.
+
+    :func:`model_verdict` judges each dimension alone on ``B_ii``; the fitted ``B`` also couples
+    dimensions (an arm's joints move every coordinate of its tip), and a loop stable per
+    dimension can be unstable coupled.  The state ``[int e, e, e']`` of the ``k`` judged dimensions
+    has the closed-loop matrix ``[[0, I, 0], [0, 0, I], [-Ki B, diag(a0) - Kp B, diag(a1) - Kd B]]``;
+    ``growth`` is its largest eigenvalue real part (1/s), stable when negative.  With a diagonal
+    ``B`` this is Routh-Hurwitz per dimension.  'no verdict' below ``min_r2`` in a judged dimension.
+    """
+    dims = judged_dims(len(model.a0), dims)
+    B = np.asarray(model.B, np.float64)[np.ix_(dims, dims)]
+    a0, a1 = np.asarray(model.a0, np.float64)[dims], np.asarray(model.a1, np.float64)[dims]
+    k = len(dims)
+    eye, zero = np.eye(k), np.zeros((k, k))
+    closed = np.block([[zero, eye, zero], [zero, zero, eye], [-ki * B, np.diag(a0) - kp * B, np.diag(a1) - kd * B]])
+    growth = float(np.max(np.linalg.eigvals(closed).real))
+    if np.any(np.asarray(model.r2)[dims] < min_r2):
+        return UNKNOWN, growth
+    scale = 1.0 + float(np.max(np.abs(closed)))
+    verdict = STABLE if growth < -tol * scale else UNSTABLE if growth > tol * scale else MARGINAL
+    return verdict, growth
+
+
 def stable_region(model: ErrorModel) -> list[str]:
     """The Routh-Hurwitz conditions on (Kp, Ki, Kd) of each dimension, in words."""
     lines = []

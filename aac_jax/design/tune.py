@@ -45,13 +45,18 @@ def format_model(model: st.ErrorModel, dims, min_r2: float) -> str:
 def verdict_lines(model: st.ErrorModel, gains: list, dims, min_r2: float) -> list[str]:
     lines = []
     for g in gains:
-        overall, per_dim = st.model_verdict(model, g[0], g[1], g[2], min_r2, dims)
+        kp, ki, kd, _ = spec_of(g).pid
+        overall, per_dim = st.model_verdict(model, kp, ki, kd, min_r2, dims)
+        coupled, growth = st.coupled_verdict(model, kp, ki, kd, min_r2, dims)
         detail = "; ".join(
             f"dim {i}: {per_dim.verdict[i]}" + (f" ({per_dim.violated[i]})" if per_dim.violated[i] else "")
             for i in dims
         )
         poles = ", ".join(f"{p:.3g}" for p in per_dim.poles[dims[0]])
-        lines.append(f"{spec_of(g).label}: {overall} [{detail}]; poles of dim {dims[0]}: {poles}")
+        lines.append(
+            f"{spec_of(g).label}: {overall} [{detail}]; poles of dim {dims[0]}: {poles}; "
+            f"coupled through the full B: {coupled} (growth rate {growth:.3g}/s)"
+        )
     return lines
 
 
