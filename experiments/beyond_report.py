@@ -382,7 +382,9 @@ def flights_section() -> tuple[list[str], dict]:
         "51), the seed with the lowest error under PID(1.3, 0.1, 0.1) on the sweep's own evaluation episodes (not "
         "on these goals); PID(0.5, 0.05, 0.1) is the quadcopter's validated gains of section 1. `_mass1.3`: the "
         "same flights with the simulated vehicle 30 % heavier (`sim-vehicle --env-set mass=0.65`), for both "
-        "controllers.",
+        "controllers. `_actor_gains`: gains chosen for this one actor, `aac-jax tune --run "
+        "results/beyond/sweeps/quad_longer/quadcopter --cell 3 --kp 0.5:1.25:0.25 --ki 0.2:1.2:0.2 --kd 0:0.2:0.1` "
+        f"({actor_tune_line()}; `results/beyond/tune_quad_longer_cell3.json`).",
         "",
         "| flights | controller | over MAVLink, mean of 3 goals (m/s) | pure sim (m/s) | x the vehicle loop |",
         "|---|---|---:|---:|---:|",
@@ -414,6 +416,19 @@ def flights_section() -> tuple[list[str], dict]:
             "",
         ]
     return lines, best
+
+
+def actor_tune_line() -> str:
+    """The chosen gains of the quadcopter actor's own tune run, on its tuning and validation sets."""
+    tuned = _load(os.path.join(BEYOND, "tune_quad_longer_cell3.json"))
+    b = tuned["best"]
+    sse, val = tuned["metrics"]["steady_state_error"], tuned["validation_metrics"]["steady_state_error"]
+    return (
+        f"chosen PID({tuned['kp'][b]:g}, {tuned['ki'][b]:g}, {tuned['kd'][b]:g}) on {tuned['tuning_set']['episodes']} "
+        f"tuning episodes (seed {tuned['tuning_set']['seed']}): {sse[b]:.4f}; on {tuned['validation_set']['episodes']} "
+        f"validation episodes (seed {tuned['validation_set']['seed']}): {val[b]:.4f}, against {val[-1]:.4f} for the "
+        "paper's gains"
+    )
 
 
 def perturbed_flights() -> list[tuple]:

@@ -46,7 +46,6 @@ def _trace(folder):
 
 
 def main(argv=None) -> int:
-    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", required=True, help="a quadcopter run directory")
     parser.add_argument("--cell", type=int, default=0)
@@ -168,6 +167,10 @@ def main(argv=None) -> int:
     finally:
         if vehicle is not None and vehicle.poll() is None:
             vehicle.kill()
+    # only now, after the flights: configuring this process's CPU backend earlier leaks its XLA
+    # flags and CPU affinity into the fly and sim-vehicle processes, whose compiles then stall the
+    # real-time link (seen as "no heartbeat from the vehicle"); they configure themselves
+    cpu_backend.configure()
     for goal in goals:
         goal_sim = frames.ned_to_sim(tuple(float(v) for v in goal.split(",")))
         for name in flights:
