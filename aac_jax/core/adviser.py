@@ -104,10 +104,6 @@ class PIDAdviser:
             eps = jnp.clip(eps, -self.output_limit, self.output_limit)
         return eps, PIDState(integral=integral, filtered=filtered)
 
-    def as_tuple(self) -> tuple[float, float, float, float]:
-        """Concrete ``(kp, ki, kd, T)`` for printing and config files (unbatched PIDs only)."""
-        return tuple(float(np.asarray(v)) for v in (self.kp, self.ki, self.kd, self.T))
-
 
 def _check_finite_limit(name: str, limit) -> None:
     if limit is not None and not (isinstance(limit, (int, float)) and math.isfinite(limit) and limit > 0):
