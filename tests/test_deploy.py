@@ -540,6 +540,21 @@ def test_bad_fly_input_fails_cleanly(cli, tmp_path, quad_run):
         str(tmp_path / "nobody"),
     )
     assert proc.returncode == 4 and "no heartbeat" in proc.stderr
+    nobody = tmp_path / "nobody"
+
+    def refuse(constant):
+        raise AssertionError(f"flight.json holds {constant}, which is not JSON")
+
+    summary = json.loads((nobody / "flight.json").read_text(), parse_constant=refuse)
+    assert summary["steady_state_error"] is None
+    listed = proc.stdout.split("wrote ", 1)[1]
+    for name in ("flight.csv", "flight.json", "flight.png"):
+        assert (name in listed) == (nobody / name).is_file(), (name, listed)
+    for bad in ("udpin:127.0.0.1:notaport", "udpin:127.0.0.1", "nonsense", "tcp::14540", "udpout:h:70000"):
+        out = tmp_path / "never"
+        proc = cli("fly", "--goal", "0,0,0", "--run", quad_run, "--connect", bad, "--out", str(out))
+        assert proc.returncode == 2 and "is not a MAVLink address" in proc.stderr, (bad, proc.stderr)
+        assert len(proc.stderr.strip().splitlines()) == 1 and not out.exists()
 
 
 def test_link_lost_exits_nonzero_and_the_vehicle_counted_what_it_refused(vehicle, quad_run, tmp_path):
@@ -629,6 +644,8 @@ def test_bridge_clips_actions_and_holds_on_nan(tmp_path, action, expect):
 
 
 def test_sim_vehicle_takes_env_settings_and_refuses_bad_ones(cli):
+    proc = cli("sim-vehicle", "--listen", "udpout:localhost", "--duration", "1")
+    assert proc.returncode == 2 and "is not a MAVLink address" in proc.stderr and "serial" not in proc.stderr
     proc = cli("sim-vehicle", "--env-set", "mass=-1", "--duration", "1")
     assert proc.returncode == 2 and "quadcopter: mass must be > 0, got -1" in proc.stderr
     from aac_jax.deploy.commands import _env_of

@@ -37,7 +37,7 @@ import numpy as np
 from . import frames
 from . import link as link_lib
 from . import policy as policy_lib
-from .flight_log import FlightLog
+from .flight_log import FlightLog, strict_json
 from .link import mavlink
 
 SYSTEM_ID, COMPONENT_ID = 255, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
@@ -528,7 +528,7 @@ def fly(
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        summary = bridge.summary(code, message)
+        summary = strict_json(bridge.summary(code, message))  # NaN -> None, as flight.json holds it
         log.close(summary)
         conn.close()
     return code, summary

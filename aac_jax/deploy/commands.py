@@ -12,6 +12,7 @@ from typing import Annotated, Literal, Optional
 
 import tyro
 
+from aac_jax.errors import BadInput
 from aac_jax.run import flags
 
 
@@ -21,7 +22,7 @@ def parse_velocity(text: str) -> tuple:
     except ValueError:
         values = ()
     if len(values) != 3 or not all(abs(v) < 1e6 for v in values):
-        raise ValueError(f"--goal must be three finite numbers like 0.5,0,-0.2 (north,east,down m/s), got {text!r}")
+        raise BadInput(f"--goal must be three finite numbers like 0.5,0,-0.2 (north,east,down m/s), got {text!r}")
     return values
 
 
@@ -45,7 +46,7 @@ class Fly:
     run_dir: Annotated[Optional[str], tyro.conf.arg(name="run")] = None
     """A quadcopter run directory (aac-jax train, or runs/<sweep>/quadcopter)."""
     cell: flags.Int = 0
-    """Which seed/cell of the run to fly."""
+    """Which seed/cell of the run to fly, in [0, runs in the folder)."""
     connect: str = "udpin:127.0.0.1:14540"
     """Pymavlink address."""
     eval_adviser: Optional[flags.GainsFlag] = None
@@ -58,7 +59,7 @@ class Fly:
     duration: Optional[flags.PositiveFloat] = None
     """Seconds of OFFBOARD flight before landing (default: until Ctrl-C)."""
     takeoff: flags.FiniteFloat = 0.0
-    """Metres to climb with the vehicle's own takeoff (MAV_CMD_NAV_TAKEOFF) before OFFBOARD; 0
+    """Metres to climb with the vehicle's own takeoff (MAV_CMD_NAV_TAKEOFF) before OFFBOARD, in [0, 100]; 0
     starts OFFBOARD on the ground."""
     signing_key: Optional[str] = None
     """Sign every message with this MAVLink 2 key FILE (32 bytes or 64 hex digits)."""
@@ -129,15 +130,18 @@ def _env_of(run_dir, variant, env_set=()):
     else:
         env = envs.make("quadcopter", variant=variant, **dict(env_set))
     if env.name != "quadcopter":
-        raise ValueError(f"the MAVLink tools fly the quadcopter; {run_dir!r} is a {env.name} run")
+        raise BadInput(f"the MAVLink tools fly the quadcopter; {run_dir!r} is a {env.name} run")
     return env
 
 
 def fly(args: Fly) -> int:
     from . import bridge, link, policy
 
+    if not 0 <= args.takeoff <= 100:
+        raise BadInput(f"--takeoff must be in [0, 100] m, got {args.takeoff:g}")
     if args.mode == "attitude" and args.run_dir is None:
-        raise ValueError("--mode attitude flies a policy: pass --run")
+        raise BadInput("--mode attitude flies a policy: pass --run")
+    link.check_address(args.connect, "--connect")  # before the flight folder is made
     key = link.read_signing_key(args.signing_key) if args.signing_key else None
     if args.run_dir is not None:
         flight_policy = policy.load_policy(args.run_dir, args.cell, args.eval_adviser)
@@ -162,14 +166,16 @@ def fly(args: Fly) -> int:
     )
     code, summary = bridge.fly(args.connect, options, env, flight_policy, out, key)
     sse = summary["steady_state_error"]
+    sse_text = "none (no flight)" if sse is None else f"{sse:.4g} m/s"
     print(
         f"flight {'ended' if code == 0 else 'stopped'}: {summary['message']}; {summary['flight_seconds']:.1f} s "
-        f"in OFFBOARD, steady-state |v - goal| {sse:.4g} m/s over the last {args.steady_window:g} s; "
+        f"in OFFBOARD, steady-state |v - goal| {sse_text} over the last {args.steady_window:g} s; "
         f"messages malformed {summary['messages']['malformed']}, unsigned rejected "
         f"{summary['messages']['rejected_unsigned']}; holds (stale {summary['counts']['hold_stale']}, "
         f"NaN {summary['counts']['hold_nan']}), clipped {summary['counts']['clipped']}"
     )
-    print(f"wrote {out}/flight.csv, flight.json, flight.png")
+    written = [name for name in ("flight.csv", "flight.json", "flight.png") if os.path.isfile(os.path.join(out, name))]
+    print(f"wrote {', '.join(os.path.join(out, name) for name in written)}")
     if code != 0:
         print(f"aac-jax fly: {summary['message']}", file=sys.stderr)
     return code
@@ -178,6 +184,7 @@ def fly(args: Fly) -> int:
 def sim_vehicle(args: SimVehicle) -> int:
     from . import link, vehicle
 
+    link.check_address(args.listen, "--listen")
     key = link.read_signing_key(args.signing_key) if args.signing_key else None
     env = _env_of(args.run_dir, args.variant, args.env_set)
     config = vehicle.VehicleConfig(

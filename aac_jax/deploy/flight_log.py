@@ -10,6 +10,9 @@ import os
 
 import numpy as np
 
+from aac_jax.errors import BadInput
+from aac_jax.run import outputs
+
 from .frames import FLIP
 
 COLUMNS = (
@@ -36,8 +39,9 @@ class FlightLog:
 
     def __init__(self, out_dir: str):
         if os.path.isdir(out_dir) and os.listdir(out_dir):
-            raise ValueError(f"flight log folder {out_dir!r} is not empty; pass another --out")
+            raise BadInput(f"flight log folder {out_dir!r} is not empty; pass another --out")
         os.makedirs(out_dir, exist_ok=True)
+        outputs.mark(out_dir)
         self.out_dir = out_dir
         self._file = open(os.path.join(out_dir, "flight.csv"), "w", newline="")
         self._csv = csv.writer(self._file)
@@ -55,10 +59,23 @@ class FlightLog:
     def close(self, summary: dict) -> None:
         self._file.close()
         with open(os.path.join(self.out_dir, "flight.json.tmp"), "w") as f:
-            json.dump(summary, f, indent=2)
+            json.dump(strict_json(summary), f, indent=2, allow_nan=False)
         os.replace(os.path.join(self.out_dir, "flight.json.tmp"), os.path.join(self.out_dir, "flight.json"))
         if self.rows:
             plot(self.out_dir, self.rows, summary)
+
+
+def strict_json(value):
+    """``value`` with every non-finite float (NaN, inf) as None, so it dumps as strict JSON (``null``)."""
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
 
 
 def column(rows, name) -> np.ndarray:

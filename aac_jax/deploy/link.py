@@ -11,6 +11,8 @@ import os
 from dataclasses import dataclass, field
 from typing import Optional
 
+from aac_jax.errors import BadInput
+
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
@@ -58,7 +60,7 @@ def read_signing_key(path: str) -> bytes:
         with open(path, "rb") as f:
             raw = f.read()
     except OSError as err:
-        raise ValueError(f"cannot read the signing key {path!r}: {err.strerror}") from None
+        raise BadInput(f"cannot read the signing key {path!r}: {err.strerror}") from None
     text = raw.strip()
     if len(text) == 64:
         try:
@@ -67,7 +69,7 @@ def read_signing_key(path: str) -> bytes:
             pass
     if len(raw) == 32:
         return raw
-    raise ValueError(f"the signing key {path!r} must hold 32 raw bytes or 64 hex digits, not {len(raw)} bytes")
+    raise BadInput(f"the signing key {path!r} must hold 32 raw bytes or 64 hex digits, not {len(raw)} bytes")
 
 
 @dataclass
@@ -102,6 +104,31 @@ class Counters:
         }
 
 
+NETWORK_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
+"""pymavlink's network address forms, each written ``SCHEME:HOST:PORT``."""
+
+
+def check_address(url: str, flag: str = "--connect") -> str:
+    """``url`` if it is a MAVLink address we can open: ``SCHEME:HOST:PORT`` (SCHEME one of
+    :data:`NETWORK_SCHEMES`, PORT in 1..65535) or a serial device ``/dev/NAME[,BAUD]`` or
+    ``COMn[,BAUD]``; BadInput naming the forms otherwise.  Checked before any file is written,
+    since pymavlink takes any other string for a serial port."""
+    forms = f"{'|'.join(NETWORK_SCHEMES)}:HOST:PORT or a serial device /dev/NAME[,BAUD]"
+    text = url.strip() if isinstance(url, str) else ""
+    scheme, _, rest = text.partition(":")
+    if scheme in NETWORK_SCHEMES:
+        host, _, port = rest.rpartition(":")
+        if host and port.isdigit() and 1 <= int(port) <= 65535 and not any(c.isspace() for c in host):
+            return text
+        raise BadInput(f"{flag} {url!r} is not a MAVLink address: {scheme} needs HOST:PORT with PORT in 1..65535")
+    device, _, baud = text.partition(",")
+    if (
+        device.startswith("/dev/") and len(device) > 5 or device.upper().startswith("COM") and device[3:].isdigit()
+    ) and (not baud or baud.isdigit() and int(baud) > 0):
+        return text
+    raise BadInput(f"{flag} {url!r} is not a MAVLink address; use {forms}")
+
+
 def connect(url: str, source_system: int, source_component: int, signing_key: Optional[bytes], counters: Counters):
     """A pymavlink connection; with a key, every message it sends is signed and every
     unsigned or wrongly signed message it receives is refused (and counted)."""
@@ -110,7 +137,7 @@ def connect(url: str, source_system: int, source_component: int, signing_key: Op
             url, source_system=source_system, source_component=source_component, autoreconnect=True
         )
     except Exception as err:  # pymavlink raises bare Exceptions and OSErrors for a bad address
-        raise ValueError(f"cannot open MAVLink connection {url!r}: {err}") from None
+        raise BadInput(f"cannot open MAVLink connection {url!r}: {err}") from None
     if signing_key is not None:
 
         def refuse_unsigned(_mav, _msg_id):

@@ -29,6 +29,7 @@ from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import observation as obs_lib
 from aac_jax.core.sac import networks as nets
 from aac_jax.envs import GoalObs
+from aac_jax.errors import BadInput
 
 from . import frames
 
@@ -87,7 +88,7 @@ class FlightPolicy:
 
     def __init__(self, program, actor_params, adviser: Optional[adviser_lib.Adviser], label: str = "", spec=None):
         if program.env.name != "quadcopter":
-            raise ValueError(f"aac-jax fly flies quadcopter runs; this run's env is {program.env.name!r}")
+            raise BadInput(f"aac-jax fly flies quadcopter runs; this run's env is {program.env.name!r}")
         self.program, self.env, self.adviser, self.label = program, program.env, adviser, label
         self.spec = spec
         """The adviser's spec (PID gains or another kind's), as flight logs record it."""

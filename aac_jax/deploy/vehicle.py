@@ -47,6 +47,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aac_jax.errors import BadInput
+
 from . import frames
 from . import link as link_lib
 from .link import mavlink
@@ -189,7 +191,7 @@ class SimVehicle:
     def on_attitude_target(self, msg) -> None:
         q = np.array(msg.q, np.float64)
         if not (np.all(np.isfinite(q)) and math.isfinite(msg.thrust) and np.linalg.norm(q) > 0.5):
-            raise ValueError("non-finite or zero attitude target")
+            raise BadInput("non-finite or zero attitude target")
         roll, pitch, yaw = frames.euler_from_rotation(frames.rotation_from_quaternion(q))
         collective = float(np.clip(msg.thrust, 0.0, 1.0)) * self.env.config.voltage_limits[1]
         self.setpoint = ("attitude", frames.euler_ned_to_sim(roll, pitch, yaw), collective)
@@ -202,10 +204,10 @@ class SimVehicle:
 
     def on_position_target(self, msg) -> None:
         if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED or msg.type_mask != link_lib.VELOCITY_TYPE_MASK:
-            raise ValueError(f"unsupported frame {msg.coordinate_frame} / type_mask {msg.type_mask}")
+            raise BadInput(f"unsupported frame {msg.coordinate_frame} / type_mask {msg.type_mask}")
         v = np.array([msg.vx, msg.vy, msg.vz], np.float64)
         if not np.all(np.isfinite(v)):
-            raise ValueError("non-finite velocity setpoint")
+            raise BadInput("non-finite velocity setpoint")
         if self.setpoint is None or self.setpoint[0] != "velocity":
             self.yaw_hold = None
         self.setpoint = ("velocity", frames.ned_to_sim(v))
