@@ -14,14 +14,17 @@ Seeding goes through ``reset(seed=...)``.  Each step runs the jitted JAX env.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Optional
 
 import gymnasium
+import gymnasium.utils
 import jax
 import numpy as np
 from gymnasium import spaces
 
 from aac_jax import envs as envs_lib
+from aac_jax.errors import BadInput
 
 MISSING_INFO = (
     "the info dicts lack '{key}': the reward needs the step's action and next observation. "
@@ -94,7 +97,7 @@ class GoalEnv(gymnasium.Env):
             raise RuntimeError("call reset() before step()")
         action = np.asarray(action, np.float32).reshape(self.env.action_size)
         if not np.all(np.isfinite(action)):
-            raise ValueError(f"action must be finite, got {action}")
+            raise BadInput(f"action must be finite, got {action}")
         self._state = self._step(self._state, np.clip(action, -1.0, 1.0))
         obs = self._obs(self._state)
         info = {
@@ -136,49 +139,129 @@ def make(name: str, variant: str = "paper", **overrides) -> GoalEnv:
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
 
 
-class Advised(gymnasium.Wrapper):
+ACTION_REPEAT_ATTRIBUTES = ("action_repeat", "frame_skip", "frameskip", "repeat", "n_repeat", "num_repeats")
+"""Attributes by which a wrapper says it repeats each action: behind one, the env's own dt is not the
+policy's control step, so Advised refuses to guess it."""
+
+
+def _real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def find_dt(env: gymnasium.Env, dt=None) -> tuple[float, str]:
+    """``(control step, where it was found)`` of a Gymnasium env, in this order: the explicit
+    ``dt``; a wrapper of the chain that declares ``dt``; ``env.unwrapped.dt``; a simulator's step
+    (MuJoCo's ``model.opt.timestep`` times ``frame_skip``, or ``sim.dt``).  BadInput, listing what
+    was tried, when none is found, when it is not a finite number > 0, or when a wrapper repeats
+    actions without declaring its dt."""
+    tried = []
+
+    def checked(value, where):
+        if not _real(value) or not np.isfinite(value) or value <= 0:
+            raise BadInput(f"Advised: the control step dt from {where} must be a finite number > 0, got {value!r}")
+        return float(value), where
+
+    if dt is not None:
+        return checked(dt, "the dt argument")
+    tried.append("the dt argument")
+    layer = env
+    while isinstance(layer, gymnasium.Wrapper) and layer is not layer.unwrapped:
+        name = type(layer).__name__
+        declared = vars(layer).get("dt", getattr(type(layer), "dt", None))
+        if declared is not None and not callable(declared):
+            return checked(layer.dt, f"wrapper {name}.dt")
+        repeats = [a for a in ACTION_REPEAT_ATTRIBUTES if _real(vars(layer).get(a)) and vars(layer)[a] != 1]
+        if repeats:
+            raise BadInput(
+                f"Advised: wrapper {name} repeats actions ({repeats[0]}={vars(layer)[repeats[0]]}) but declares no dt, "
+                "so the env's own step is not the policy's; pass dt= (the step between two policy actions)"
+            )
+        tried.append(f"wrapper {name}.dt")
+        layer = layer.env
+    base = env.unwrapped
+    value = getattr(base, "dt", None)
+    if value is not None:
+        return checked(value, "env.unwrapped.dt")
+    tried.append("env.unwrapped.dt")
+    model, frame_skip = getattr(base, "model", None), getattr(base, "frame_skip", 1)
+    timestep = getattr(getattr(model, "opt", None), "timestep", None)
+    if timestep is not None:
+        return checked(float(timestep) * float(frame_skip), "env.unwrapped.model.opt.timestep x frame_skip")
+    tried.append("env.unwrapped.model.opt.timestep x frame_skip")
+    sim = getattr(base, "sim", None)
+    if getattr(sim, "dt", None) is not None:
+        return checked(sim.dt, "env.unwrapped.sim.dt")
+    tried.append("env.unwrapped.sim.dt")
+    raise BadInput(f"Advised needs the env's control step: pass dt (> 0); tried {', '.join(tried)}")
+
+
+class Advised(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     """AAC for any Gymnasium goal env: an adviser between the env and its policy.
 
-    ``Advised(env, adviser, dt=None)`` wraps an env whose observation is the goal-env Dict
-    (``observation``, ``achieved_goal``, ``desired_goal``), ours or a third party's.  At every
-    reset and step the adviser (any :class:`aac_jax.core.adviser.Adviser`, or a spec: gains
-    ``(kp, ki, kd[, T])``, an ``AdaptiveGains``) takes the
-    goal error ``e = desired_goal - achieved_goal`` and returns the synthetic error ``eps``;
-    the policy is shown the fake goal ``achieved_goal - eps`` as its ``desired_goal``, so
-    ``achieved_goal - desired_goal`` is ``eps``, as in the envs' own advised step.  The
-    adviser's memory starts from zero with every episode.  Rewards, ``info`` and the env
-    itself are untouched: the real goal is ``real_goal``, the last synthetic error
-    ``synthetic_error``.  ``dt`` defaults to the env's own (``env.unwrapped.dt``).
+    ``Advised(env, adviser, dt=None, clip_goal=False)`` wraps an env whose observation is the
+    goal-env Dict (``observation``, ``achieved_goal``, ``desired_goal``), ours or a third
+    party's.  At every reset and step the adviser (any :class:`aac_jax.core.adviser.Adviser`,
+    or a spec: gains ``(kp, ki, kd[, T])``, an ``AdaptiveGains``) takes the goal error
+    ``e = desired_goal - achieved_goal`` and returns the synthetic error ``eps``; the policy is
+    shown the fake goal ``achieved_goal - eps`` as its ``desired_goal``, so ``achieved_goal -
+    desired_goal`` is ``eps``, as in the envs' own advised step.  The adviser's memory starts
+    from zero with every episode.  Rewards, ``info`` and the env itself are untouched: the real
+    goal is ``real_goal``, the last synthetic error ``synthetic_error``.
+
+    * ``dt``: see :func:`find_dt` for where it is looked for when not given (``dt_source`` says).
+    * ``clip_goal``: clip the shown goal into the env's ``desired_goal`` space; without it a
+      warning is given once when the shown goal leaves that space.
+    * The shown goal keeps the env's dtype.  The wrapper records its arguments, so
+      ``gymnasium.make(advised.spec)`` builds it again for a registered env.
+
+    **Not for HER training.**  A replay buffer filled through this wrapper stores the fake goal
+    as ``desired_goal`` while the rewards were computed by the env with the real goal, and HER
+    relabels with ``compute_reward`` on the stored goals: the two no longer agree.  Train on the
+    plain env (as the paper does: the adviser acts only at evaluation, or on the behaviour
+    policy's input inside AAC-JAX's own trainer), and put ``Advised`` in front of the trained policy.
     """
 
-    def __init__(self, env: gymnasium.Env, adviser, dt: Optional[float] = None):
-        super().__init__(env)
+    def __init__(self, env: gymnasium.Env, adviser, dt: Optional[float] = None, clip_goal: bool = False):
+        gymnasium.utils.RecordConstructorArgs.__init__(self, adviser=adviser, dt=dt, clip_goal=clip_goal)
+        gymnasium.Wrapper.__init__(self, env)
         space = env.observation_space
         if not isinstance(space, spaces.Dict) or any(k not in space.spaces for k in GOAL_KEYS):
-            raise ValueError(f"Advised needs a goal env with a Dict observation of {', '.join(GOAL_KEYS)}, got {space}")
+            raise BadInput(f"Advised needs a goal env with a Dict observation of {', '.join(GOAL_KEYS)}, got {space}")
         goal = space["desired_goal"]
         if goal.shape != space["achieved_goal"].shape or len(goal.shape) != 1:
-            raise ValueError(f"achieved_goal and desired_goal must be vectors of one shape, got {space}")
+            raise BadInput(f"achieved_goal and desired_goal must be vectors of one shape, got {space}")
         from aac_jax.core import adviser as adviser_lib
 
         if not isinstance(adviser, adviser_lib.Adviser):
             adviser = adviser_lib.build(adviser)
-        dt = dt if dt is not None else getattr(env.unwrapped, "dt", None)
-        if dt is None or not np.isfinite(dt) or dt <= 0:
-            raise ValueError(f"Advised needs the env's control step: pass dt (> 0), got {dt!r}")
-        self.adviser, self.dt, self.goal_size = adviser, float(dt), int(goal.shape[0])
+        self.dt, self.dt_source = find_dt(env, dt)
+        self.adviser, self.goal_size, self.clip_goal = adviser, int(goal.shape[0]), bool(clip_goal)
+        self._goal_space = goal
         self._apply = jax.jit(lambda memory, error: adviser.apply(memory, error, self.dt))
         self._memory = None
+        self._warned_space = False
         self.real_goal = None
         self.synthetic_error = None
 
     def _advise(self, obs: dict) -> dict:
-        achieved = np.asarray(obs["achieved_goal"], np.float32)
-        self.real_goal = np.asarray(obs["desired_goal"], np.float32)
-        synthetic, self._memory = self._apply(self._memory, self.real_goal - achieved)
-        self.synthetic_error = np.asarray(synthetic, np.float32)
-        dtype = self.observation_space["desired_goal"].dtype
-        return dict(obs, desired_goal=(achieved - self.synthetic_error).astype(dtype))
+        dtype = self._goal_space.dtype
+        achieved = np.asarray(obs["achieved_goal"], dtype)
+        self.real_goal = np.asarray(obs["desired_goal"], dtype)
+        synthetic, self._memory = self._apply(self._memory, np.asarray(self.real_goal - achieved, np.float32))
+        self.synthetic_error = np.asarray(synthetic, dtype)
+        shown = (achieved - self.synthetic_error).astype(dtype)
+        if isinstance(self._goal_space, spaces.Box) and not self._goal_space.contains(shown):
+            if self.clip_goal:
+                shown = np.clip(shown, self._goal_space.low, self._goal_space.high).astype(dtype)
+            elif not self._warned_space:
+                self._warned_space = True
+                warnings.warn(
+                    "Advised: the goal shown to the policy left the env's desired_goal space "
+                    f"[{self._goal_space.low}, {self._goal_space.high}]; pass clip_goal=True to clip it",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
+        return dict(obs, desired_goal=shown)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         obs, info = self.env.reset(seed=seed, options=options)

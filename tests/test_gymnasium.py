@@ -2,11 +2,13 @@
 
 import warnings
 
+import gymnasium
 import numpy as np
 import pytest
 
 from aac_jax import envs
 from aac_jax.envs import gymnasium as gym_adapter
+from aac_jax.errors import BadInput
 
 
 @pytest.fixture(scope="module", params=envs.names())
@@ -176,3 +178,96 @@ def test_an_sb3_policy_on_our_adapter_holds_a_lower_error_behind_the_paper_pid()
     bare = compat_advised.steady_state_errors(model, name, None, episodes=3, horizon=400, window=100)
     advised = compat_advised.steady_state_errors(model, name, (1.3, 0.1, 0.1), episodes=3, horizon=400, window=100)
     assert advised.mean() < 0.7 * bare.mean(), (bare, advised)
+
+
+# ---- Advised on goal envs other than ours: dt, spec, goal space, dtype --------------------------
+class PointGoal(gymnasium.Env):
+    """A float64 point mass goal env with a small goal space; dt where the test puts it."""
+
+    def __init__(self, bound=1.0):
+        box = gymnasium.spaces.Box(-bound, bound, (2,), np.float64)
+        self.observation_space = gymnasium.spaces.Dict(
+            observation=gymnasium.spaces.Box(-10, 10, (2,), np.float64), achieved_goal=box, desired_goal=box
+        )
+        self.action_space = gymnasium.spaces.Box(-1, 1, (2,), np.float32)
+        self.x = np.zeros(2)
+
+    def _obs(self):
+        return {"observation": self.x.copy(), "achieved_goal": self.x.copy(), "desired_goal": np.array([0.9, -0.9])}
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x = np.zeros(2)
+        return self._obs(), {}
+
+    def step(self, action):
+        self.x = np.clip(self.x + 0.05 * np.asarray(action, np.float64), -1, 1)
+        return self._obs(), 0.0, False, False, {}
+
+
+class Repeat(gymnasium.Wrapper):
+    def __init__(self, env, action_repeat=4, dt=None):
+        super().__init__(env)
+        self.action_repeat = action_repeat
+        if dt is not None:
+            self.dt = dt
+
+
+class Simulator:
+    dt = 0.02
+
+
+class Model:
+    class opt:
+        timestep = 0.002
+
+
+def test_advised_finds_dt_in_order_and_refuses_what_it_cannot_trust():
+    plain = PointGoal()
+    with pytest.raises(BadInput, match="tried the dt argument, env.unwrapped.dt, env.unwrapped.model"):
+        gym_adapter.Advised(plain, (1.3, 0.1, 0.1))
+    plain.sim = Simulator()
+    assert gym_adapter.Advised(plain, (1, 0, 0)).dt_source == "env.unwrapped.sim.dt"
+    plain.model, plain.frame_skip = Model(), 5
+    advised = gym_adapter.Advised(plain, (1, 0, 0))
+    assert advised.dt == pytest.approx(0.01) and "frame_skip" in advised.dt_source
+    plain.dt = 0.03
+    assert gym_adapter.Advised(plain, (1, 0, 0)).dt == pytest.approx(0.03)
+    with pytest.raises(BadInput, match="repeats actions"):  # the env's own dt is not the policy's step
+        gym_adapter.Advised(Repeat(plain), (1, 0, 0))
+    assert gym_adapter.Advised(Repeat(plain, dt=0.12), (1, 0, 0)).dt == pytest.approx(0.12)
+    assert gym_adapter.Advised(Repeat(plain), (1, 0, 0), dt=0.5).dt_source == "the dt argument"
+    for bad in ("0.05", 0.0, -1.0, float("inf"), True):
+        with pytest.raises(BadInput, match="must be a finite number > 0"):
+            gym_adapter.Advised(plain, (1, 0, 0), dt=bad)
+
+
+def test_advised_keeps_the_goal_dtype_and_warns_once_or_clips_when_the_goal_leaves_its_space():
+    env = PointGoal(bound=1.0)
+    env.dt = 0.1
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        advised = gym_adapter.Advised(env, (3.0, 0.5, 0.0))  # |eps| > |e|: the fake goal overshoots the space
+        obs, _ = advised.reset(seed=0)
+        for _ in range(3):
+            obs, *_ = advised.step(np.zeros(2, np.float32))
+    assert obs["desired_goal"].dtype == np.float64 and advised.real_goal.dtype == np.float64
+    assert not env.observation_space["desired_goal"].contains(obs["desired_goal"])
+    assert len([w for w in caught if "left the env's desired_goal space" in str(w.message)]) == 1
+    clipped = gym_adapter.Advised(env, (3.0, 0.5, 0.0), clip_goal=True)
+    obs, _ = clipped.reset(seed=0)
+    assert env.observation_space["desired_goal"].contains(obs["desired_goal"])
+
+
+def test_gymnasium_make_rebuilds_advised_from_its_spec():
+    gymnasium.register(
+        id="AACJaxTest/MassSpringDamper-v0",
+        entry_point="aac_jax.envs.gymnasium:GoalEnv",
+        kwargs={"name": "mass_spring_damper", "max_steps": 20},
+    )
+    advised = gym_adapter.Advised(gymnasium.make("AACJaxTest/MassSpringDamper-v0"), (1.3, 0.1, 0.1))
+    again = gymnasium.make(advised.spec)
+    assert isinstance(again, gym_adapter.Advised) and again.dt == advised.dt
+    first, _ = advised.reset(seed=3)
+    second, _ = again.reset(seed=3)
+    np.testing.assert_allclose(first["desired_goal"], second["desired_goal"])
