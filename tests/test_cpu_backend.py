@@ -41,6 +41,32 @@ def test_opt_out_leaves_jax_alone():
     assert "xla_cpu_use_xnnpack" not in seen["flags"]
 
 
+def api_probe(mode):
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "AAC_JAX_CPU_BACKEND")}
+    proc = subprocess.run(
+        [sys.executable, os.path.join(PROGRAMS, "api_probe.py"), mode],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores to tell one worker from the default")
+def test_the_first_training_call_configures_the_cpu_backend():
+    seen = api_probe("first")
+    assert seen["workers"] == 1 and "--xla_cpu_use_xnnpack=false" in seen["flags"]
+    assert seen["warnings"] == []
+
+
+def test_a_backend_started_unconfigured_gets_one_warning_naming_the_fix():
+    seen = api_probe("late")
+    hangs = [w for w in seen["warnings"] if "cpu_backend.configure()" in w]
+    assert len(hangs) == 1, seen["warnings"]
+
+
 @pytest.mark.parametrize("platforms, expected", [("cuda", True), ("cpu", False), ("cpu,cuda", True), ("tpu", True)])
 def test_requested_accelerator_is_left_alone(monkeypatch, platforms, expected):
     monkeypatch.setenv("JAX_PLATFORMS", platforms)

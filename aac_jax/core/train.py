@@ -49,6 +49,8 @@ from aac_jax.core import her, replay
 from aac_jax.core import observation as obs_lib
 from aac_jax.core.sac import losses
 from aac_jax.core.sac import networks as nets
+from aac_jax.errors import BadInput
+from aac_jax.xla import cpu_backend
 
 
 @struct.dataclass
@@ -172,11 +174,16 @@ def make_env(config: config_lib.TrainConfig):
 
 
 def make_train(config: config_lib.TrainConfig) -> TrainProgram:
-    """Build the training program for ``config`` (validated here; errors are ValueError)."""
+    """Build the training program for ``config`` (validated here; errors are BadInput).
+
+    On a CPU, the first call configures JAX's CPU backend if it has not started yet (one
+    intra-op worker and our XLA flags: README, "Notes on the CPU backend"), and warns if it has
+    started unconfigured; importing aac_jax still changes nothing."""
+    cpu_backend.ensure_configured()
     config_lib.validate(config)
     env = make_env(config)
     if config.buffer_size <= env.max_steps:
-        raise ValueError(f"buffer_size ({config.buffer_size}) must exceed the env's episode limit ({env.max_steps})")
+        raise BadInput(f"buffer_size ({config.buffer_size}) must exceed the env's episode limit ({env.max_steps})")
     networks = nets.make_networks(
         config.hidden_sizes,
         env.action_size,

@@ -13,8 +13,9 @@ The pool is sized from the process's CPU affinity when the backend starts, so
 every thread its full affinity back: one worker, free to run on any core.
 
 Nothing here runs at import.  Entry points (the CLI's ``main``, the experiments, the test
-suite's conftest) call :func:`configure` before JAX starts a backend; a script that uses
-the Python API on a CPU does the same.  It does nothing when an accelerator plugin is
+suite's conftest) call :func:`configure` before JAX starts a backend; so does the Python API's
+first training call (``make_train``, through :func:`ensure_configured`) when the backend has not
+started yet, and it warns when it has started unconfigured.  It does nothing when an accelerator plugin is
 installed or requested, when the backend is already running, or when
 ``AAC_JAX_CPU_BACKEND=default`` is set.
 """
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import warnings
 
 FLAGS = ("--xla_cpu_use_xnnpack=false", "--xla_cpu_multi_thread_eigen=false")
 OPT_OUT = "AAC_JAX_CPU_BACKEND"
@@ -103,6 +105,27 @@ def configure() -> bool:
         return False
     add_flags()
     return start()
+
+
+def ensure_configured() -> bool:
+    """What the Python API's first training call does: :func:`configure` if JAX's backend has
+    not started yet (True then), else a warning, once per process, when it
+    started without our flags (the fix: call :func:`configure` before any JAX work)."""
+    if _opted_out() or accelerator_expected():
+        return False
+    from jax._src import xla_bridge
+
+    if not xla_bridge.backends_are_initialized():
+        return configure()
+    if not all(flag in os.environ.get("XLA_FLAGS", "") for flag in FLAGS):
+        warnings.warn(
+            "JAX's CPU backend was started before aac_jax could configure it; training on it may hang "
+            "(README, 'Notes on the CPU backend'). Call aac_jax.xla.cpu_backend.configure() before any "
+            "JAX work, or set AAC_JAX_CPU_BACKEND=default to silence this.",
+            RuntimeWarning,
+            stacklevel=1,  # one place, so Python's default filter shows it once per process
+        )
+    return False
 
 
 def intra_op_workers() -> int:
