@@ -21,20 +21,27 @@ The protocol, checked at registration:
 * its config is a frozen dataclass whose every field has a default (the default env).
 
 And when it is built (``make``): ``observation_size``, ``goal_size``, ``action_size``,
-``max_steps`` and ``num_eval_episodes`` are positive integers and ``dt`` a positive number.
+``max_steps`` and ``num_eval_episodes`` are positive integers and ``dt`` a positive number;
+for an env from outside the package, the hooks are traced abstractly (``jax.eval_shape``) and
+their outputs checked against those sizes, so a goal of the wrong size is one line naming the
+hook rather than a traceback from deep inside training.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import importlib
 import importlib.util
 import inspect
 import math
 import os
 import sys
+import warnings
 from numbers import Integral, Real
 from typing import NamedTuple
+
+from aac_jax.errors import BadInput
 
 from .base import GoalEnv, Rules, config_with_overrides
 
@@ -86,17 +93,17 @@ def protocol_problems(env_cls, config_cls) -> list[str]:
 
 
 def register(name: str, env_cls, config_cls, variants: tuple = ("paper",), replace: bool = False) -> None:
-    """Add an env under ``name``; ValueError, naming what is missing, if it breaks the protocol."""
+    """Add an env under ``name``; BadInput, naming what is missing, if it breaks the protocol."""
     if not isinstance(name, str) or not name:
-        raise ValueError(f"an env name is a non-empty string, got {name!r}")
+        raise BadInput(f"an env name is a non-empty string, got {name!r}")
     problems = protocol_problems(env_cls, config_cls)
     variants = tuple(variants)
     if not variants or not all(isinstance(v, str) for v in variants):
         problems.append(f"variants must be a non-empty tuple of names, got {variants!r}")
     if problems:
-        raise ValueError(f"cannot register env {name!r}: " + "; ".join(problems))
+        raise BadInput(f"cannot register env {name!r}: " + "; ".join(problems))
     if name in _REGISTRY and not replace and _REGISTRY[name] != (env_cls, config_cls, variants):
-        raise ValueError(f"env {name!r} is already registered (pass replace=True to replace it)")
+        raise BadInput(f"env {name!r} is already registered (pass replace=True to replace it)")
     _REGISTRY[name] = EnvSpec(env_cls, config_cls, variants)
 
 
@@ -106,7 +113,7 @@ def _import_entry(name: str):
     if where.endswith(".py"):
         path = os.path.abspath(where)
         if not os.path.isfile(path):
-            raise ValueError(f"env {name!r}: no file {where!r}")
+            raise BadInput(f"env {name!r}: no file {where!r}")
         module_name = "aac_jax_user_env_" + os.path.splitext(os.path.basename(path))[0]
         module = sys.modules.get(module_name)
         if module is None or getattr(module, "__file__", None) != path:
@@ -118,10 +125,49 @@ def _import_entry(name: str):
         try:
             module = importlib.import_module(where)
         except ImportError as err:
-            raise ValueError(f"env {name!r}: cannot import module {where!r} ({err})") from None
+            raise BadInput(f"env {name!r}: cannot import module {where!r} ({err})") from None
     if not hasattr(module, attr):
-        raise ValueError(f"env {name!r}: module {where!r} has no {attr!r}")
+        raise BadInput(f"env {name!r}: module {where!r} has no {attr!r}")
     return getattr(module, attr)
+
+
+def _file_entry(name: str):
+    """``(absolute path, class name)`` of a ``path/file.py:ClassName`` env name, else None."""
+    where, _, attr = name.rpartition(":") if isinstance(name, str) else ("", "", "")
+    return (os.path.abspath(where), attr) if where.endswith(".py") else None
+
+
+def portable_name(name: str) -> str:
+    """``name`` as a saved run records it: a ``file.py:ClassName`` env by its file's absolute
+    path, so the run loads from any working directory; other names unchanged."""
+    entry = _file_entry(name)
+    return f"{entry[0]}:{entry[1]}" if entry else name
+
+
+def source_record(name: str):
+    """``{"path", "sha256"}`` of a ``file.py:ClassName`` env's file (None for other names), saved
+    beside a run so that loading it can tell when the file has changed since training."""
+    entry = _file_entry(name)
+    if entry is None or not os.path.isfile(entry[0]):
+        return None
+    return {"path": entry[0], "sha256": _sha256(entry[0])}
+
+
+def check_source(record, where: str) -> None:
+    """Warn (once per call) when the env file a run was trained with has changed since."""
+    if not record or not os.path.isfile(record.get("path", "")):
+        return
+    if _sha256(record["path"]) != record.get("sha256"):
+        warnings.warn(
+            f"{where}: the env file {record['path']} has changed since this run was trained "
+            "(its SHA-256 differs); the saved weights may not fit the env it now defines",
+            stacklevel=3,
+        )
+
+
+def _sha256(path: str) -> str:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
 
 
 def spec(name: str) -> EnvSpec:
@@ -130,10 +176,10 @@ def spec(name: str) -> EnvSpec:
         env_cls = _import_entry(name)
         config_cls = getattr(env_cls, "config_class", None)
         if config_cls is None:
-            raise ValueError(f"env {name!r}: the class names no config dataclass (class attribute config_class)")
+            raise BadInput(f"env {name!r}: the class names no config dataclass (class attribute config_class)")
         register(name, env_cls, config_cls, tuple(getattr(env_cls, "variants", ("paper",))))
     if name not in _REGISTRY:
-        raise ValueError(
+        raise BadInput(
             f"unknown env {name!r}; valid envs: {', '.join(names())} (or module:ClassName, path/file.py:ClassName)"
         )
     return _REGISTRY[name]
@@ -160,7 +206,74 @@ def check_built(env) -> None:
     if not (isinstance(dt, Real) and math.isfinite(dt) and dt > 0):
         problems.append(f"dt must be a positive number, got {dt!r}")
     if problems:
-        raise ValueError(f"env {env.name!r} does not follow the GoalEnv protocol: " + "; ".join(problems))
+        raise BadInput(f"env {env.name!r} does not follow the GoalEnv protocol: " + "; ".join(problems))
+
+
+def _shape_text(x) -> str:
+    return f"{getattr(x, 'dtype', type(x).__name__)}{list(getattr(x, 'shape', ()))}"
+
+
+def _vector_problem(hook: str, what: str, x, size: int) -> list[str]:
+    import jax.numpy as jnp
+
+    if not hasattr(x, "shape") or tuple(x.shape) != (size,) or not jnp.issubdtype(x.dtype, jnp.floating):
+        return [f"{hook} returns {what} of {_shape_text(x)}, but the env declares a float vector of {size}"]
+    return []
+
+
+def _pair(hook: str, out, names: tuple) -> tuple:
+    if not (isinstance(out, tuple) and len(out) == 2):
+        raise BadInput(f"{hook} must return a pair ({', '.join(names)}), got {type(out).__name__}")
+    return out
+
+
+def hook_problems(env) -> list[str]:
+    """What the env's physics hooks return that does not fit its declared sizes, found by
+    tracing them abstractly (``jax.eval_shape``: nothing runs); empty when nothing."""
+    import jax
+    import jax.numpy as jnp
+
+    problems = []
+    key = jax.ShapeDtypeStruct((2,), jnp.uint32)
+    sampled = jax.eval_shape(lambda k: _pair("_sample_initial(key)", env._sample_initial(k), ("data", "goal")), key)
+    evaluated = jax.eval_shape(lambda: _pair("_eval_initial(index)", env._eval_initial(jnp.int32(0)), ("data", "goal")))
+    data = sampled[0]
+    problems += _vector_problem("_sample_initial(key)", "a desired goal", sampled[1], env.goal_size)
+    problems += _vector_problem("_eval_initial(index)", "a desired goal", evaluated[1], env.goal_size)
+    if jax.tree.structure(evaluated[0]) != jax.tree.structure(data) or any(
+        a.shape != b.shape or a.dtype != b.dtype for a, b in zip(jax.tree.leaves(evaluated[0]), jax.tree.leaves(data))
+    ):
+        problems.append("_eval_initial(index) returns a physics state unlike _sample_initial(key)'s")
+    observed = jax.eval_shape(
+        lambda d: _pair("_observe(data)", env._observe(d), ("observation", "achieved_goal")), data
+    )
+    problems += _vector_problem("_observe(data)", "an observation", observed[0], env.observation_size)
+    problems += _vector_problem("_observe(data)", "an achieved goal", observed[1], env.goal_size)
+    action = jax.ShapeDtypeStruct((env.action_size,), jnp.float32)
+    stepped = jax.eval_shape(env._physics_step, data, action)
+    if jax.tree.structure(stepped) != jax.tree.structure(data) or any(
+        a.shape != b.shape or a.dtype != b.dtype for a, b in zip(jax.tree.leaves(stepped), jax.tree.leaves(data))
+    ):
+        problems.append("_physics_step(data, action) returns a physics state unlike the one it was given")
+    return problems
+
+
+def check_hooks(env) -> None:
+    """BadInput naming each hook whose outputs do not fit the env's declared sizes."""
+    try:
+        problems = hook_problems(env)
+    except BadInput as err:
+        problems = [str(err)]
+    except Exception as err:  # a hook that cannot even be traced: its own error, on one line
+        text = " ".join(str(err).split())[:300]
+        problems = [f"a physics hook fails when traced ({type(err).__name__}: {text})"]
+    if problems:
+        raise BadInput(f"env {env.name!r} does not follow the GoalEnv protocol: " + "; ".join(problems))
+
+
+def _shipped(env_cls) -> bool:
+    """The package's own envs, whose hooks their own tests check (tracing them at every make would cost seconds)."""
+    return env_cls.__module__.startswith("aac_jax.envs.")
 
 
 def make(name: str, variant: str | None = None, **overrides) -> GoalEnv:
@@ -168,9 +281,11 @@ def make(name: str, variant: str | None = None, **overrides) -> GoalEnv:
     env_cls, config_cls, valid = spec(name)
     variant = valid[0] if variant is None else variant
     if variant not in valid:
-        raise ValueError(f"unknown variant {variant!r} for env {name!r}; valid variants: {', '.join(valid)}")
+        raise BadInput(f"unknown variant {variant!r} for env {name!r}; valid variants: {', '.join(valid)}")
     if "variant" in {f.name for f in dataclasses.fields(config_cls)}:
         overrides = dict(overrides, variant=variant)
     env = env_cls(config_with_overrides(config_cls, name, overrides))
     check_built(env)
+    if not _shipped(env_cls):
+        check_hooks(env)
     return env

@@ -13,6 +13,7 @@ import pytest
 
 from aac_jax import envs
 from aac_jax.envs import GoalEnv, Rules
+from aac_jax.errors import BadInput
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PUCK = os.path.join(ROOT, "examples", "tilted_puck.py") + ":TiltedPuck"
@@ -132,12 +133,70 @@ def test_the_example_trains_from_the_python_api(capsys):
     assert "none (1,0,0)" in out and "PID(1.3,0.1,0.1,T=0.1)" in out
 
 
-def test_the_example_trains_and_evaluates_from_the_cli(tmp_path, cli, tiny_args):
+def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_path, cli, tiny_args):
+    import shutil
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    for name in ("tilted_puck.py", "tilted_puck.xml"):
+        shutil.copy(os.path.join(ROOT, "examples", name), mine / name)
     out = tmp_path / "puck"
-    proc = cli("train", "--env", "examples/tilted_puck.py:TiltedPuck", "--out", str(out), *tiny_args, cwd=ROOT)
+    proc = cli("train", "--env", "tilted_puck.py:TiltedPuck", "--out", str(out), *tiny_args, cwd=str(mine))
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert json.load(open(out / "config.json"))["train_config"]["env"] == "examples/tilted_puck.py:TiltedPuck"
+    saved = json.load(open(out / "config.json"))
+    assert saved["train_config"]["env"] == f"{mine / 'tilted_puck.py'}:TiltedPuck"  # absolute: loads anywhere
+    assert saved["env_source"]["path"] == str(mine / "tilted_puck.py") and len(saved["env_source"]["sha256"]) == 64
     rows = tmp_path / "rows.json"
     again = cli("eval", "--run", str(out), "--eval-adviser", "1.3,0.1,0.1", "--json", str(rows), cwd=ROOT)
     assert again.returncode == 0, again.stderr[-3000:]
+    assert "has changed since" not in again.stderr
     assert np.isfinite(json.load(open(rows))[0]["steady_state_error"]["mean"])
+    from aac_jax.run import checkpoint
+
+    with open(mine / "tilted_puck.py", "a") as f:
+        f.write("\n# edited after training\n")
+    with pytest.warns(UserWarning, match="has changed since this run was trained"):
+        assert checkpoint.load_config(str(out)).env == saved["train_config"]["env"]
+
+
+class WrongGoal(GoalEnv):
+    """A point mass whose _observe returns a 3-vector achieved goal against a declared goal_size of 2."""
+
+    name = "wrong_goal"
+    config_class = GoodConfig
+    rules = Rules(_rule, _rule, _rule)
+
+    def __init__(self, config, achieved=3):
+        self.config, self.dt, self.max_steps, self.achieved = config, config.dt, config.max_steps, achieved
+        self.observation_size, self.goal_size, self.action_size, self.num_eval_episodes = 4, 2, 2, 1
+
+    def _sample_initial(self, key):
+        return jnp.zeros(4), jax.random.uniform(key, (2,))
+
+    def _eval_initial(self, index):
+        return jnp.zeros(4), jnp.ones(2)
+
+    def _physics_step(self, data, action):
+        return data + jnp.concatenate([action, action]) * self.dt
+
+    def _observe(self, data):
+        return data, data[: self.achieved]
+
+
+class StepChangesTheState(WrongGoal):
+    name = "step_changes_the_state"
+
+    def __init__(self, config):
+        super().__init__(config, achieved=2)
+
+    def _physics_step(self, data, action):
+        return data[:2]
+
+
+def test_hooks_that_do_not_fit_the_declared_sizes_are_named_at_make():
+    envs.register("wrong_goal", WrongGoal, GoodConfig, replace=True)
+    with pytest.raises(BadInput, match=r"_observe\(data\) returns an achieved goal of float32\[3\], but the env "):
+        envs.make("wrong_goal")
+    envs.register("step_changes_the_state", StepChangesTheState, GoodConfig, replace=True)
+    with pytest.raises(BadInput, match=r"_physics_step\(data, action\) returns a physics state unlike"):
+        envs.make("step_changes_the_state")
