@@ -3,12 +3,23 @@
 Work happens in ``.<name>.partial`` beside ``<name>``; ``publish`` renames it into place at
 the end, so a failed or interrupted command never leaves a half-written ``<name>``.  The
 partial folder's name is fixed, so an interrupted sweep can be found again (``--resume``).
+
+Every folder we write starts with a marker file, :data:`MARKER`, written before anything
+else.  ``--overwrite`` replaces only a folder that holds the marker (one of our own runs) or
+an empty one, and never the working directory, one of its parents, the home directory, the
+file system's root or a repository root, whatever they hold: anything else is refused
+before any work, with nothing touched.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+
+from aac_jax.errors import BadInput
+
+MARKER = ".aac-jax-output"
+"""The file that says a folder was written by aac-jax (and so may be replaced by ``--overwrite``)."""
 
 
 def partial_dir(out_dir: str) -> str:
@@ -17,24 +28,77 @@ def partial_dir(out_dir: str) -> str:
     return os.path.join(os.path.dirname(out_dir), "." + os.path.basename(out_dir) + ".partial")
 
 
+def is_ours(folder: str) -> bool:
+    """True when ``folder`` holds the marker that aac-jax writes first into every output folder."""
+    return os.path.isfile(os.path.join(folder, MARKER))
+
+
+def protected_reason(folder: str) -> str | None:
+    """Why ``folder`` may never be replaced (the working directory, a parent of it, home, the
+    root, a repository root), or None."""
+    real = os.path.realpath(folder)
+    cwd = os.path.realpath(os.getcwd())
+    if real == cwd:
+        return "it is the working directory"
+    if cwd.startswith(real.rstrip(os.sep) + os.sep) or real == os.sep:
+        return "it holds the working directory"
+    if real == os.path.realpath(os.path.expanduser("~")):
+        return "it is the home directory"
+    if os.path.exists(os.path.join(real, ".git")):
+        return "it is a repository root"
+    return None
+
+
+def check_replaceable(folder: str, what: str = "output directory") -> None:
+    """Refuse to remove ``folder`` unless it is empty or one of our own outputs, and never a protected folder."""
+    folder = os.path.abspath(folder)
+    if not os.path.lexists(folder):
+        return
+    if os.path.islink(folder) or not os.path.isdir(folder):
+        raise BadInput(f"{what} {folder!r} exists and is not a directory; nothing was changed")
+    reason = protected_reason(folder)
+    if reason:
+        raise BadInput(f"refusing to replace {what} {folder!r}: {reason}; pass another --out")
+    if os.listdir(folder) and not is_ours(folder):
+        raise BadInput(
+            f"refusing to replace {what} {folder!r}: it is not empty and was not written by aac-jax "
+            f"(no {MARKER} in it); pass another --out, nothing was changed"
+        )
+
+
 def check_target(out_dir: str, overwrite: bool) -> None:
-    """Refuse, before any work, an ``out_dir`` that is a file or a non-empty folder (unless ``overwrite``)."""
+    """Refuse, before any work, an ``out_dir`` that is a file, a protected folder, or a non-empty
+    folder (unless ``overwrite`` and it may be replaced: see :func:`check_replaceable`)."""
     out_dir = os.path.abspath(out_dir)
-    if os.path.exists(out_dir):
-        if not os.path.isdir(out_dir):
-            raise ValueError(f"output path {out_dir!r} exists and is not a directory")
-        if os.listdir(out_dir) and not overwrite:
-            raise ValueError(f"output directory {out_dir!r} is not empty (pass --overwrite to replace it)")
+    reason = protected_reason(out_dir)
+    if reason:  # the output replaces the folder at the end, so even an empty one is refused
+        raise BadInput(f"refusing to write output directory {out_dir!r}: {reason}; pass another --out")
+    if os.path.lexists(out_dir):
+        if os.path.islink(out_dir) or not os.path.isdir(out_dir):
+            raise BadInput(f"output path {out_dir!r} exists and is not a directory")
+        if os.listdir(out_dir):
+            if not overwrite:
+                raise BadInput(f"output directory {out_dir!r} is not empty (pass --overwrite to replace it)")
+            check_replaceable(out_dir)
+
+
+def mark(folder: str) -> None:
+    """Create ``folder`` (if needed) and write the marker into it first."""
+    os.makedirs(folder, exist_ok=True)
+    with open(os.path.join(folder, MARKER), "w") as f:
+        f.write("written by aac-jax; --overwrite may replace this folder\n")
 
 
 def fresh_partial(out_dir: str) -> str:
-    """An empty partial folder for ``out_dir`` (any earlier one is removed)."""
+    """An empty, marked partial folder for ``out_dir`` (an earlier one of ours is removed)."""
     partial = partial_dir(out_dir)
+    check_replaceable(partial, "partial output folder")
     shutil.rmtree(partial, ignore_errors=True)
     try:
         os.makedirs(partial)
+        mark(partial)
     except OSError as err:
-        raise ValueError(f"cannot write output directory {os.path.abspath(out_dir)!r}: {err.strerror or err}") from None
+        raise BadInput(f"cannot write output directory {os.path.abspath(out_dir)!r}: {err.strerror or err}") from None
     return partial
 
 
@@ -45,14 +109,16 @@ def begin(out_dir: str, overwrite: bool = False) -> str:
 
 
 def publish(partial: str, out_dir: str) -> str:
-    """Rename the finished ``partial`` to ``out_dir`` (replacing what was there) and return its path."""
+    """Rename the finished ``partial`` to ``out_dir`` (replacing what was there, checked again) and return its path."""
     out_dir = os.path.abspath(out_dir)
     if os.path.isdir(out_dir):
+        check_replaceable(out_dir)  # something may have been put there while we worked
         shutil.rmtree(out_dir)
     os.replace(partial, out_dir)
     return out_dir
 
 
 def discard(partial: str) -> None:
-    """Remove the partial folder of a command that failed."""
-    shutil.rmtree(partial, ignore_errors=True)
+    """Remove the partial folder of a command that failed (only if it is ours)."""
+    if os.path.isdir(partial) and (is_ours(partial) or not os.listdir(partial)):
+        shutil.rmtree(partial, ignore_errors=True)

@@ -1,0 +1,98 @@
+"""aac_jax.run.outputs: --overwrite replaces only our own outputs, on real folders."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from aac_jax.errors import BadInput
+from aac_jax.run import outputs
+
+
+def _user_folder(path):
+    path.mkdir(parents=True)
+    (path / "notes.txt").write_text("a user's own notes")
+    return path
+
+
+def _finish(out, marker_first=True):
+    partial = outputs.begin(str(out), overwrite=True)
+    if marker_first:
+        assert sorted(os.listdir(partial)) == [outputs.MARKER]  # the marker is the first thing written
+    with open(os.path.join(partial, "result.txt"), "w") as f:
+        f.write("new")
+    return outputs.publish(partial, str(out))
+
+
+def test_overwrite_replaces_our_own_run_and_an_empty_folder(tmp_path):
+    run = tmp_path / "run"
+    _finish(run)
+    assert (run / outputs.MARKER).is_file() and outputs.is_ours(str(run))
+    (run / "result.txt").write_text("old")
+    _finish(run)
+    assert (run / "result.txt").read_text() == "new"
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    _finish(empty)
+    assert (empty / "result.txt").read_text() == "new"
+
+
+def test_overwrite_never_deletes_a_users_folder(tmp_path):
+    notes = _user_folder(tmp_path / "notes")
+    with pytest.raises(BadInput, match="not written by aac-jax"):
+        outputs.begin(str(notes), overwrite=True)
+    assert (notes / "notes.txt").read_text() == "a user's own notes"
+    assert not os.path.exists(outputs.partial_dir(str(notes)))  # nothing touched
+
+
+def test_a_marked_folder_filled_while_we_worked_is_still_checked(tmp_path):
+    run = tmp_path / "run"
+    _finish(run)
+    partial = outputs.begin(str(run), overwrite=True)
+    (run / outputs.MARKER).unlink()  # someone replaced our run with their own files meanwhile
+    (run / "theirs.txt").write_text("theirs")
+    with pytest.raises(BadInput):
+        outputs.publish(partial, str(run))
+    assert (run / "theirs.txt").is_file()
+
+
+@pytest.mark.parametrize("which", ["cwd", "parent", "home", "repository"])
+def test_protected_folders_are_refused_even_with_the_marker(tmp_path, monkeypatch, which):
+    work = tmp_path / "home" / "repo" / "work"
+    work.mkdir(parents=True)
+    (tmp_path / "home" / "repo" / ".git").mkdir()
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.chdir(work)
+    target = {
+        "cwd": work,
+        "parent": tmp_path / "home" / "repo" / "work" / "..",
+        "home": tmp_path / "home",
+        "repository": tmp_path / "home" / "repo",
+    }[which]
+    outputs.mark(str(target))
+    (work / "mine.txt").write_text("mine")
+    with pytest.raises(BadInput, match="refusing"):
+        outputs.begin(str(target) if which != "cwd" else ".", overwrite=True)
+    assert (work / "mine.txt").is_file()
+
+
+def test_a_partial_folder_that_is_not_ours_is_not_removed(tmp_path):
+    out = tmp_path / "run"
+    partial = _user_folder(tmp_path / ".run.partial")
+    with pytest.raises(BadInput, match="partial output folder"):
+        outputs.begin(str(out), overwrite=True)
+    outputs.discard(str(partial))
+    assert (partial / "notes.txt").is_file()
+
+
+def test_train_overwrite_refuses_a_users_folder_and_the_working_directory(cli, tiny_args, tmp_path):
+    notes = _user_folder(tmp_path / "notes")
+    proc = cli("train", "--out", str(notes), "--overwrite", *tiny_args)
+    assert proc.returncode == 2, proc.stderr
+    assert "not written by aac-jax" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert (notes / "notes.txt").is_file() and sorted(os.listdir(notes)) == ["notes.txt"]
+    proc = cli("train", "--out", ".", "--overwrite", *tiny_args, cwd=str(notes))
+    assert proc.returncode == 2 and "working directory" in proc.stderr, proc.stderr
+    assert sorted(os.listdir(notes)) == ["notes.txt"]
+    assert sorted(os.listdir(tmp_path)) == ["notes"]  # no partial folder left beside it
