@@ -17,8 +17,9 @@ The flags are built by tyro from the command dataclasses (:mod:`aac_jax.run.comm
 is the JAX RL field's convention for exactly this (typed flags from frozen config
 dataclasses and their docstrings), and it is kept up to date.
 
-Bad input ends with one line on stderr, exit status 2, and no output directory.  Any other
-error is a bug: its traceback is printed and the exit status is 1.
+Bad input (:class:`aac_jax.errors.BadInput`, raised by our own validation) ends with one line
+on stderr, exit status 2, and no output directory.  Any other error, a ValueError of JAX's or
+NumPy's included, is a bug: its traceback is printed and the exit status is 1.
 """
 
 from __future__ import annotations
@@ -29,7 +30,13 @@ import os
 import re
 import sys
 
+from aac_jax.errors import BadInput
+
 PROG = "aac-jax"
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split())
 
 
 def commands() -> dict:
@@ -129,8 +136,8 @@ def _train_default(rest: list):
         return run.Train()
     try:
         return run.Train(settings=run.base_config(path), config=path)
-    except ValueError as err:
-        print(f"{PROG} train: error: {err}", file=sys.stderr)
+    except BadInput as err:
+        print(f"{PROG} train: error: {_one_line(err)}", file=sys.stderr)
         raise SystemExit(2) from None
 
 
@@ -152,8 +159,8 @@ def main(argv=None) -> int:
             command.enable_cache()
         sharding.initialize_distributed()  # several hosts, when the coordinator variables say so
         return int(command.run())
-    except ValueError as err:  # bad input: one clear line, nothing written; anything else is a bug: traceback, exit 1
-        print(f"{PROG}: error: {err}", file=sys.stderr)
+    except BadInput as err:  # bad input: one clear line, nothing written; anything else is a bug: traceback, exit 1
+        print(f"{PROG}: error: {_one_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted; no output written", file=sys.stderr)

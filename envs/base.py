@@ -24,6 +24,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from aac_jax.core.adviser import Adviser, PIDState
+from aac_jax.errors import BadInput
 
 
 class Rules(NamedTuple):
@@ -75,7 +76,7 @@ def config_with_overrides(config_cls, name: str, overrides: dict):
     valid = {f.name for f in dataclasses.fields(config_cls)}
     unknown = sorted(set(overrides) - valid)
     if unknown:
-        raise ValueError(f"unknown setting(s) {unknown} for env {name!r}; valid settings: {sorted(valid)}")
+        raise BadInput(f"unknown setting(s) {unknown} for env {name!r}; valid settings: {sorted(valid)}")
     return config_cls(**overrides)
 
 

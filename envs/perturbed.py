@@ -23,6 +23,8 @@ from typing import Optional
 import jax
 import jax.numpy as jnp
 
+from aac_jax.errors import BadInput
+
 from .base import State
 
 NOISE_SALT = 0x5E115
@@ -46,11 +48,11 @@ class Perturbation:
         for name in ("actuator_gain", "input_disturbance", "observation_noise"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"perturbation {name} must be a finite number, got {value!r}")
+                raise BadInput(f"perturbation {name} must be a finite number, got {value!r}")
         if self.actuator_gain < 0:
-            raise ValueError(f"perturbation actuator_gain must be >= 0, got {self.actuator_gain}")
+            raise BadInput(f"perturbation actuator_gain must be >= 0, got {self.actuator_gain}")
         if self.observation_noise < 0:
-            raise ValueError(f"perturbation observation_noise must be >= 0, got {self.observation_noise}")
+            raise BadInput(f"perturbation observation_noise must be >= 0, got {self.observation_noise}")
 
     @property
     def is_identity(self) -> bool:
@@ -78,11 +80,11 @@ def parse(settings) -> Perturbation:
         name, sep, value = str(text).partition("=")
         name = name.strip()
         if not sep or name not in fields:
-            raise ValueError(f"--perturb takes NAME=VALUE with NAME one of {', '.join(fields)}, got {text!r}")
+            raise BadInput(f"--perturb takes NAME=VALUE with NAME one of {', '.join(fields)}, got {text!r}")
         try:
             values[name] = int(value) if name == "noise_seed" else float(value)
         except ValueError:
-            raise ValueError(f"--perturb {name} needs a number, got {value!r}") from None
+            raise BadInput(f"--perturb {name} needs a number, got {value!r}") from None
     return Perturbation(**values)
 
 

@@ -42,6 +42,8 @@ import mujoco
 import numpy as np
 from flax import struct
 
+from aac_jax.errors import BadInput
+
 from ._mjx import mjx
 from .base import GoalEnv, Rules
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
@@ -185,9 +187,9 @@ def hover_voltage(config: QuadcopterConfig, mass: float) -> float:
 
 def resolve(config: QuadcopterConfig) -> QuadConstants:
     if config.variant not in VARIANTS:
-        raise ValueError(f"unknown quadcopter variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
+        raise BadInput(f"unknown quadcopter variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
     if config.rigid_body not in ("closed_form", "mjx"):
-        raise ValueError(f"rigid_body must be 'closed_form' or 'mjx', not {config.rigid_body!r}")
+        raise BadInput(f"rigid_body must be 'closed_form' or 'mjx', not {config.rigid_body!r}")
     paper = config.variant == "paper"
     mass = config.mass if config.mass is not None else (0.5 if paper else 1.40)
     arm = config.arm_length if config.arm_length is not None else (0.18 if paper else 0.35 / 2 / math.sqrt(2))
@@ -331,10 +333,10 @@ class Quadcopter(GoalEnv):
 
     def __init__(self, config: QuadcopterConfig = DEFAULT_CONFIG):
         if config.variant not in VARIANTS:
-            raise ValueError(f"unknown quadcopter variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
+            raise BadInput(f"unknown quadcopter variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
         validate(self.name, config, RANGES, {"variant": VARIANTS, "rigid_body": ("closed_form", "mjx")})
         if config.voltage_limits[0] >= config.voltage_limits[1]:
-            raise ValueError(
+            raise BadInput(
                 f"quadcopter: voltage_limits must be (low, high) with low < high, got {config.voltage_limits}"
             )
         self.config = config
@@ -343,7 +345,7 @@ class Quadcopter(GoalEnv):
         self.max_steps = int(config.max_steps)
         self.substeps = int(round(config.dt / config.internal_dt))
         if self.substeps < 1 or abs(self.substeps * config.internal_dt - config.dt) > 1e-9:
-            raise ValueError(f"dt ({config.dt}) must be a positive multiple of internal_dt ({config.internal_dt})")
+            raise BadInput(f"dt ({config.dt}) must be a positive multiple of internal_dt ({config.internal_dt})")
         self.num_eval_episodes = int(config.num_eval_episodes)
         a = self.constants.arm_length
         self.rotors = np.array([[a, a, 0.0], [-a, a, 0.0], [-a, -a, 0.0], [a, -a, 0.0]], np.float32)

@@ -33,6 +33,8 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from aac_jax.errors import BadInput
+
 from ._mjx import mjx
 from .base import GoalEnv, Rules
 from .joints import PHYSICS, JointState, mjx_step, rk4
@@ -151,10 +153,10 @@ class RobotArm(GoalEnv):
 
     def __init__(self, config: RobotArmConfig = DEFAULT_CONFIG):
         if config.variant not in VARIANTS:
-            raise ValueError(f"unknown robot_arm variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
+            raise BadInput(f"unknown robot_arm variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
         validate(self.name, config, RANGES, {"physics": PHYSICS, "variant": VARIANTS})
         if any(lo > hi for lo, hi in zip(config.goal_low, config.goal_high)):
-            raise ValueError(
+            raise BadInput(
                 f"robot_arm: goal_low must be <= goal_high in every axis, got {config.goal_low} and {config.goal_high}"
             )
         self.config = config

@@ -12,6 +12,8 @@ import math
 from numbers import Integral, Real
 from typing import NamedTuple
 
+from aac_jax.errors import BadInput
+
 
 class Range(NamedTuple):
     """A closed or open interval; ``text`` is how the error message states it."""
@@ -46,38 +48,38 @@ def _shape(value):
 
 
 def validate(env: str, config, ranges: dict, choices: dict = {}) -> None:
-    """Raise ValueError naming the first field of ``config`` that is out of its type or range."""
+    """Raise BadInput naming the first field of ``config`` that is out of its type or range."""
     for field in dataclasses.fields(config):
         name, value, default = field.name, getattr(config, field.name), field.default
         where = f"{env}: {name}"
         if name in choices:
             if value not in choices[name]:
-                raise ValueError(f"{where} must be one of {', '.join(map(str, choices[name]))}, got {value!r}")
+                raise BadInput(f"{where} must be one of {', '.join(map(str, choices[name]))}, got {value!r}")
             continue
         if value is None and default is None:
             continue
         if isinstance(default, bool):
             if not isinstance(value, bool):
-                raise ValueError(f"{where} must be true or false, got {value!r}")
+                raise BadInput(f"{where} must be true or false, got {value!r}")
             continue
         if isinstance(default, str):
             if not isinstance(value, str):
-                raise ValueError(f"{where} must be a string, got {value!r}")
+                raise BadInput(f"{where} must be a string, got {value!r}")
             continue
         if isinstance(default, Integral):
             if isinstance(value, bool) or not isinstance(value, Integral):
-                raise ValueError(f"{where} must be a whole number, got {value!r}")
+                raise BadInput(f"{where} must be a whole number, got {value!r}")
         elif isinstance(default, (tuple, list)) or isinstance(value, (tuple, list)):
             if not isinstance(value, (tuple, list)) or not value:
-                raise ValueError(f"{where} must be a non-empty list of numbers, got {value!r}")
+                raise BadInput(f"{where} must be a non-empty list of numbers, got {value!r}")
             if isinstance(default, (tuple, list)):
                 want, got = _shape(default), _shape(value)
                 if got[1:] != want[1:] or (len(want) == 1 and got != want):
                     shape = "x".join(str(n) for n in want) if len(want) == 1 else "N x " + "x".join(map(str, want[1:]))
-                    raise ValueError(f"{where} must have shape {shape}, got {value!r}")
+                    raise BadInput(f"{where} must have shape {shape}, got {value!r}")
         for number in _numbers(value):
             if isinstance(number, bool) or not isinstance(number, Real) or not math.isfinite(number):
                 kind = "hold finite numbers" if isinstance(value, (tuple, list)) else "be a finite number"
-                raise ValueError(f"{where} must {kind}, got {value!r}")
+                raise BadInput(f"{where} must {kind}, got {value!r}")
             if name in ranges and not ranges[name].holds(number):
-                raise ValueError(f"{where} must be {ranges[name].text}, got {value!r}")
+                raise BadInput(f"{where} must be {ranges[name].text}, got {value!r}")

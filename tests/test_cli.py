@@ -9,6 +9,7 @@ import pytest
 
 from aac_jax.core import observation as obs_lib
 from aac_jax.core.sac import networks as nets
+from aac_jax.errors import BadInput
 from aac_jax.run import checkpoint
 
 
@@ -226,7 +227,8 @@ def test_typed_flags_reach_the_config():
 
 
 def test_an_internal_error_is_not_called_bad_input(monkeypatch):
-    """Anything but ValueError propagates (a traceback and exit status 1 from Python), never exit 2."""
+    """Anything but BadInput propagates (a traceback and exit status 1 from Python), never exit 2;
+    a ValueError of JAX's or NumPy's is a bug too."""
     from aac_jax import cli as cli_lib
     from aac_jax.run import commands
 
@@ -236,8 +238,90 @@ def test_an_internal_error_is_not_called_bad_input(monkeypatch):
     monkeypatch.setattr(commands.Envs, "run", broken)
     with pytest.raises(RuntimeError, match="INTERNAL"):
         cli_lib.main(["envs"])
-    monkeypatch.setattr(commands.Envs, "run", lambda self: (_ for _ in ()).throw(ValueError("bad value")))
+    monkeypatch.setattr(commands.Envs, "run", lambda self: (_ for _ in ()).throw(ValueError("jax: bad shape")))
+    with pytest.raises(ValueError, match="bad shape"):
+        cli_lib.main(["envs"])
+    monkeypatch.setattr(commands.Envs, "run", lambda self: (_ for _ in ()).throw(BadInput("bad value")))
     assert cli_lib.main(["envs"]) == 2
+
+
+def _copy_run(trained_run, tmp_path):
+    import shutil
+
+    out, _ = trained_run
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    return copy
+
+
+def _one_line_naming(err, path):
+    text = str(err.value)
+    assert "\n" not in text and len(text) < 400 and str(path) in text, text
+    assert "Traceback" not in text and "strict=False" not in text and "tensorstore" not in text.lower(), text
+    return text
+
+
+def test_a_truncated_checkpoint_is_one_line_naming_it(trained_run, tmp_path):
+    from aac_jax.run import checkpoint
+
+    copy = _copy_run(trained_run, tmp_path)
+    files = sorted((copy / "checkpoint").rglob("*"), key=lambda p: p.stat().st_size if p.is_file() else -1)
+    biggest = files[-1]
+    biggest.write_bytes(biggest.read_bytes()[: biggest.stat().st_size // 3])
+    with pytest.raises(BadInput) as err:
+        checkpoint.load_run(str(copy))
+    assert "damaged" in _one_line_naming(err, copy / "checkpoint")
+
+
+def test_a_checkpoint_of_another_env_is_one_line_without_orbax_advice(trained_run, tmp_path):
+    from aac_jax.run import checkpoint
+
+    copy = _copy_run(trained_run, tmp_path)
+    meta = json.loads((copy / "config.json").read_text())
+    meta["train_config"]["env"] = "robot_arm"
+    meta["train_config"]["env_overrides"] = []
+    (copy / "config.json").write_text(json.dumps(meta))
+    with pytest.raises(BadInput) as err:
+        checkpoint.load_run(str(copy))
+    assert "does not match" in _one_line_naming(err, copy / "checkpoint")
+
+
+@pytest.mark.parametrize("damage", ["truncated", "not a run's", "binary"])
+def test_a_damaged_config_json_is_one_line_naming_it(trained_run, tmp_path, damage):
+    from aac_jax.run import checkpoint, reevaluate
+
+    copy = _copy_run(trained_run, tmp_path)
+    text = (copy / "config.json").read_text()
+    (copy / "config.json").write_bytes(
+        {"truncated": text[: len(text) // 2].encode(), "not a run's": b'{"hello": 1}', "binary": b"\xff\xfe\x00"}[
+            damage
+        ]
+    )
+    for load in (checkpoint.load_config, checkpoint.load_actors, reevaluate.run_dirs):
+        with pytest.raises(BadInput) as err:
+            load(str(copy))
+        _one_line_naming(err, copy / "config.json")
+
+
+def test_train_config_takes_any_file_name(trained_run, tmp_path):
+    from aac_jax.run import checkpoint, commands
+
+    out, _ = trained_run
+    mine = tmp_path / "my settings.json"
+    mine.write_text((out / "config.json").read_text())
+    assert commands.base_config(str(mine)) == checkpoint.load_config(str(out))
+
+
+def test_damaged_stability_and_metrics_files_are_one_line(trained_run, tmp_path):
+    from aac_jax.design import stability
+    from aac_jax.files import read_json
+
+    bad = tmp_path / "stability.json"
+    bad.write_text('{"model": {"a0": [1, 2')
+    for load in (stability.load_model, read_json):
+        with pytest.raises(BadInput) as err:
+            load(str(bad))
+        _one_line_naming(err, bad)
 
 
 def test_an_adaptive_adviser_trains_and_evaluates_from_the_cli(cli, tiny_args, tmp_path):

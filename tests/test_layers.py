@@ -1,6 +1,6 @@
 """The package's layers: every import of aac_jax goes down, never up or sideways into a higher layer.
 
-    xla  <  core (+ envs)  <  design  <  run  <  deploy  <  cli
+    errors, xla  <  core (+ envs)  <  design  <  run  <  deploy  <  cli
 
 Read from the source (imports inside functions included), so a lazy import cannot hide an
 upward dependency.
@@ -12,7 +12,7 @@ import pathlib
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-LAYERS = {"xla": 0, "core": 1, "envs": 1, "design": 2, "run": 3, "deploy": 4, "cli": 5}
+LAYERS = {"errors": 0, "files": 0, "xla": 0, "core": 1, "envs": 1, "design": 2, "run": 3, "deploy": 4, "cli": 5}
 
 
 def layer_of(module: str) -> int | None:

@@ -251,3 +251,31 @@ def test_a_sweep_of_pid_and_adaptive_advisers_batches_as_one_kind_and_reports_ea
     rows = sweep_report.table(spec, cells, arrays)
     assert [r["seeds"] for r in rows] == [[1, 2]] * 4
     assert "adaptive(1.3,0.01,0.01,T=0.1,rate=3,max=2)" in rows[2]["strategy"]
+
+
+def test_resume_with_nothing_to_resume_is_refused_before_any_work(tmp_path):
+    from aac_jax.errors import BadInput
+    from aac_jax.run.sweep import run as sweep_run
+    from aac_jax.run.sweep import spec as sweep_spec
+
+    spec = sweep_spec.load_spec(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments", "smoke"))
+    with pytest.raises(BadInput, match="nothing to resume"):
+        sweep_run.run_sweep(spec, str(tmp_path / "never"), resume=True, show_progress=False)
+    assert os.listdir(tmp_path) == []
+
+
+def test_damaged_sweep_outputs_are_one_line_naming_the_file(smoke_run, tmp_path):
+    from aac_jax.errors import BadInput
+    from aac_jax.run.sweep import report
+
+    out, _ = smoke_run
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    metrics = copy / "mass_spring_damper" / "metrics.json"
+    metrics.write_text(metrics.read_text()[:1000])
+    with pytest.raises(BadInput, match="metrics.json: this metrics file is damaged") as err:
+        report.regenerate(str(copy))
+    assert "\n" not in str(err.value)
+    (copy / "config.json").write_text("{")
+    with pytest.raises(BadInput, match="config.json: this sweep config is damaged"):
+        report.regenerate(str(copy))

@@ -30,6 +30,7 @@ import numpy as np
 from flax import struct
 
 from aac_jax.core import gains as gains_lib
+from aac_jax.errors import BadInput
 
 
 @runtime_checkable
@@ -107,14 +108,14 @@ class PIDAdviser:
 
 def _check_finite_limit(name: str, limit) -> None:
     if limit is not None and not (isinstance(limit, (int, float)) and math.isfinite(limit) and limit > 0):
-        raise ValueError(f"PID {name} must be a positive finite number or None, got {limit!r}")
+        raise BadInput(f"PID {name} must be a positive finite number or None, got {limit!r}")
 
 
 def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None) -> "PIDAdviser":
     """Build a validated PID adviser with float32 leaves.
 
     Gains may be scalars or arrays of one shape (a batch of advisers).  A gain
-    that is not finite, or a filter constant ``T <= 0``, raises ``ValueError``.
+    that is not finite, or a filter constant ``T <= 0``, raises ``BadInput``.
     """
     values = {"kp": kp, "ki": ki, "kd": kd, "T": T}
     for name, value in values.items():
@@ -122,11 +123,11 @@ def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None) -> "PIDAdvise
             try:
                 arr = np.asarray(value, dtype=np.float64)
             except (TypeError, ValueError):
-                raise ValueError(f"PID gain {name} must be a number, got {value!r}") from None
+                raise BadInput(f"PID gain {name} must be a number, got {value!r}") from None
             if not np.all(np.isfinite(arr)):
-                raise ValueError(f"PID gain {name} must be finite, got {value!r}")
+                raise BadInput(f"PID gain {name} must be finite, got {value!r}")
             if name == "T" and np.any(arr <= 0):
-                raise ValueError(f"PID filter constant T must be > 0, got {value!r}")
+                raise BadInput(f"PID filter constant T must be > 0, got {value!r}")
     _check_finite_limit("integral_limit", integral_limit)
     _check_finite_limit("output_limit", output_limit)
     return PIDAdviser(
@@ -208,7 +209,7 @@ def common_kind(specs) -> type:
     kinds = {type(gains_lib.spec_of(s)) for s in specs} - {gains_lib.Gains}
     if len(kinds) > 1:
         names = ", ".join(sorted(k.__name__ for k in kinds))
-        raise ValueError(f"one program takes PIDs and at most one other adviser kind, got {names}")
+        raise BadInput(f"one program takes PIDs and at most one other adviser kind, got {names}")
     return kinds.pop() if kinds else gains_lib.Gains
 
 
@@ -227,9 +228,9 @@ def identity() -> PIDAdviser:
 def stack(advisers: list):
     """Stack advisers of one kind (see :func:`build_all`) along a new leading axis, for vmap."""
     if not advisers:
-        raise ValueError("stack needs at least one adviser")
+        raise BadInput("stack needs at least one adviser")
     if len({type(a) for a in advisers}) != 1:
-        raise ValueError("stacked advisers must be of one kind (build them with build_all)")
+        raise BadInput("stacked advisers must be of one kind (build them with build_all)")
     if isinstance(advisers[0], PIDAdviser) and len({(p.integral_limit, p.output_limit) for p in advisers}) != 1:
-        raise ValueError("stacked PIDs must share integral_limit and output_limit")
+        raise BadInput("stacked PIDs must share integral_limit and output_limit")
     return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, jnp.float32) for x in xs]), *advisers)

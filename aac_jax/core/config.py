@@ -24,6 +24,7 @@ from flax import struct
 from aac_jax.core import adviser as adviser_lib
 from aac_jax.core.evaluate import SETTLE_BAND
 from aac_jax.core.gains import IDENTITY, PAPER_EVAL, AdviserSpec, spec_of
+from aac_jax.errors import BadInput
 
 HER_STRATEGIES = ("none", "final", "future", "episode")
 ACTIVATIONS = ("selu", "silu", "relu", "elu", "tanh")
@@ -37,19 +38,19 @@ class Hyperparameters:
     """Traced settings: a batch of these runs in one compiled program."""
 
     gamma: float = 0.995
-    """Discount factor."""
+    """Discount factor; in [0, 1]."""
     tau: float = 0.005
-    """Polyak factor of the target critics' soft update."""
+    """Polyak factor of the target critics' soft update; in (0, 1]."""
     q_lr: float = 5e-4
-    """Adam learning rate of the twin critics."""
+    """Adam learning rate of the twin critics; > 0."""
     actor_lr: float = 3e-4
-    """Adam learning rate of the actor."""
+    """Adam learning rate of the actor; > 0."""
     alpha_lr: float = 3e-4
-    """Adam learning rate of the entropy temperature."""
+    """Adam learning rate of the entropy temperature; > 0."""
     initial_alpha: float = 0.2
-    """Initial entropy temperature (a raw parameter, as in the authors' code, not its log)."""
+    """Initial entropy temperature (a raw parameter, as in the authors' code, not its log); >= 0."""
     her_relabel_prob: Optional[float] = None
-    """Fraction of sampled transitions given a HER goal; None = k/(k+1) from her_k (0 when her='none')."""
+    """Fraction of sampled transitions given a HER goal, in [0, 1]; None = k/(k+1) from her_k (0 when her='none')."""
     train_adviser: AdviserSpec = IDENTITY
     """The adviser used by the behaviour policy while training: PID (Kp, Ki, Kd, T) or another kind's spec."""
     eval_advisers: tuple[AdviserSpec, ...] = (IDENTITY, PAPER_EVAL)
@@ -73,29 +74,29 @@ class TrainConfig:
     env_overrides: tuple = ()
     """Env config overrides as ((field, value), ...)."""
     total_steps: int = 52_000
-    """Environment steps per run (52 "episodes" of 1000 steps)."""
+    """Environment steps per run (52 "episodes" of 1000 steps); >= 1, a multiple of eval_interval."""
     learning_starts: int = 1000
-    """Transitions collected before the first gradient update."""
+    """Transitions collected before the first gradient update; >= 0."""
     random_warmup: bool = True
     """Act uniformly at random until learning starts."""
     batch_size: int = 64
-    """Minibatch size of every gradient update."""
+    """Minibatch size of every gradient update; >= 1."""
     buffer_size: int = 1_000_000
-    """Replay capacity in transitions, per run."""
+    """Replay capacity in transitions, per run; >= 1."""
     updates_per_step: int = 1
-    """Gradient updates per environment step (UTD ratio)."""
+    """Gradient updates per environment step (UTD ratio); >= 1."""
     hidden_sizes: tuple = (128, 128)
-    """Hidden layer widths of actor and critics (plus the output layer: 3 layers)."""
+    """Hidden layer widths of actor and critics (plus the output layer: 3 layers); each >= 1."""
     activation: str = "selu"
     """Hidden activation: selu (authors' code), silu (paper text), relu, elu, tanh."""
     critic_loss: str = "huber"
     """Critic regression loss: huber (smooth L1, authors' code) or mse."""
     initial_log_std: float = 0.0
-    """Initial value of the actor's state-independent log standard deviation."""
+    """Initial value of the actor's state-independent log standard deviation; in [-20, 2]."""
     her: str = "future"
     """HER strategy: none, final, future or episode."""
     her_k: int = 4
-    """Relabelled goals per real one (sets the relabel probability k/(k+1))."""
+    """Relabelled goals per real one (sets the relabel probability k/(k+1)); >= 1."""
     recompute_termination: bool = True
     """Recompute the done flag of relabelled transitions with the env's rule (the authors do not)."""
     shared_actor_pass: bool = True
@@ -103,17 +104,17 @@ class TrainConfig:
     advised_updates: bool = False
     """Feed the adviser's output, not the plain error, to the learning updates too."""
     eval_interval: int = 1000
-    """Steps between evaluations; also the chunk length of run_chunk.  Must divide total_steps."""
+    """Steps between evaluations; also the chunk length of run_chunk; >= 1, and it must divide total_steps."""
     eval_horizon: int = 1000
-    """Fixed length of every evaluation episode (they do not stop at success)."""
+    """Fixed length of every evaluation episode (they do not stop at success); >= 1."""
     steady_state_window: int = 200
-    """The sound steady-state error is the mean error over this many final steps."""
+    """The sound steady-state error is the mean error over this many final steps; in [1, eval_horizon]."""
     eval_mode: str = "auto"
     """lockstep (each chunk's end weights evaluated alongside the next chunk's training; needs eval_horizon <= eval_interval), separate (a rollout after each chunk), or auto: lockstep on an accelerator, separate on a CPU (faster on each)."""
     settle_band: float = SETTLE_BAND
-    """Settling band, as a fraction of the initial error."""
+    """Settling band, as a fraction of the initial error; in (0, 1]."""
     scan_unroll: int = 1
-    """Unroll factor of the training and evaluation scans."""
+    """Unroll factor of the training and evaluation scans; >= 1."""
     matmul_precision: str = "default"
     """Network matmuls: default (JAX's), float32 (full), tensorfloat32, or bfloat16 (bf16 inputs, f32 accumulation)."""
     hyper: Hyperparameters = Hyperparameters()
@@ -163,7 +164,7 @@ def _advisers(hyper: Hyperparameters, also=()):
         try:
             built.append(adviser_lib.build(spec, kind))
         except ValueError as err:
-            raise ValueError(f"{what}: {err}") from None
+            raise BadInput(f"{what}: {err}") from None
     return built[0], adviser_lib.stack(built[1:])
 
 
@@ -200,11 +201,11 @@ def target_entropy(action_size: int) -> float:
 
 
 def validate(config: TrainConfig) -> None:
-    """Raise ValueError with a clear message on any inconsistent setting."""
+    """Raise BadInput with a clear message on any inconsistent setting."""
 
     def need(cond, msg):
         if not cond:
-            raise ValueError(msg)
+            raise BadInput(msg)
 
     need(config.her in HER_STRATEGIES, f"unknown HER strategy {config.her!r}; valid: {', '.join(HER_STRATEGIES)}")
     need(config.activation in ACTIVATIONS, f"unknown activation {config.activation!r}; valid: {', '.join(ACTIVATIONS)}")
@@ -232,13 +233,24 @@ def validate(config: TrainConfig) -> None:
         "scan_unroll",
     ):
         value = getattr(config, name)
-        need(isinstance(value, int) and value >= 1, f"{name} must be a positive integer, got {value!r}")
+        need(
+            isinstance(value, int) and not isinstance(value, bool) and value >= 1,
+            f"{name} must be a positive integer, got {value!r}",
+        )
     need(
         "variant" not in dict(config.env_overrides),
         "choose the env variant with variant (--variant), not an env override",
     )
-    need(config.her_k >= 1, f"her_k must be >= 1, got {config.her_k}")
-    need(config.learning_starts >= 0, f"learning_starts must be >= 0, got {config.learning_starts}")
+    for name, low in (("her_k", 1), ("learning_starts", 0)):
+        value = getattr(config, name)
+        need(
+            isinstance(value, int) and not isinstance(value, bool) and value >= low,
+            f"{name} must be an integer >= {low}, got {value!r}",
+        )
+    need(
+        isinstance(config.initial_log_std, (int, float)) and -20.0 <= config.initial_log_std <= 2.0,
+        f"initial_log_std must be in [-20, 2], got {config.initial_log_std!r}",
+    )
     need(
         config.total_steps % config.eval_interval == 0,
         f"total_steps ({config.total_steps}) must be a multiple of eval_interval ({config.eval_interval})",
@@ -252,8 +264,8 @@ def validate(config: TrainConfig) -> None:
         f"hidden_sizes must be positive integers, got {config.hidden_sizes!r}",
     )
     need(
-        math.isfinite(config.settle_band) and config.settle_band > 0,
-        f"settle_band must be > 0, got {config.settle_band}",
+        isinstance(config.settle_band, (int, float)) and 0 < config.settle_band <= 1,
+        f"settle_band must be in (0, 1], got {config.settle_band!r}",
     )
     hyper = config.hyper
     for name in ("gamma", "tau", "q_lr", "actor_lr", "alpha_lr", "initial_alpha"):
@@ -261,8 +273,14 @@ def validate(config: TrainConfig) -> None:
         need(isinstance(value, (int, float)) and math.isfinite(value), f"{name} must be a finite number, got {value!r}")
     need(0.0 <= hyper.gamma <= 1.0, f"gamma must be in [0, 1], got {hyper.gamma}")
     need(0.0 < hyper.tau <= 1.0, f"tau must be in (0, 1], got {hyper.tau}")
+    for name in ("q_lr", "actor_lr", "alpha_lr"):
+        need(getattr(hyper, name) > 0, f"{name} must be > 0, got {getattr(hyper, name)}")
+    need(hyper.initial_alpha >= 0, f"initial_alpha must be >= 0, got {hyper.initial_alpha}")
     if hyper.her_relabel_prob is not None:
-        need(0.0 <= hyper.her_relabel_prob <= 1.0, f"her_relabel_prob must be in [0, 1], got {hyper.her_relabel_prob}")
+        need(
+            isinstance(hyper.her_relabel_prob, (int, float)) and 0.0 <= hyper.her_relabel_prob <= 1.0,
+            f"her_relabel_prob must be in [0, 1], got {hyper.her_relabel_prob!r}",
+        )
     need(len(hyper.eval_advisers) >= 1, "at least one evaluation adviser is needed")
     traced_hparams(config)  # validates every gain set
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple, Sequence, Union
 
+from aac_jax.errors import BadInput
+
 DEFAULT_T = 0.1
 """Filter constant of the derivative term when none is given (REFERENCE.md, the adviser)."""
 
@@ -32,26 +34,26 @@ class Gains(NamedTuple):
         """Gains from a 3- or 4-sequence of numbers (a tuple, a JSON list, a Gains)."""
         values = tuple(value)
         if len(values) not in (3, 4):
-            raise ValueError(f"adviser gains are (kp, ki, kd) or (kp, ki, kd, T), got {value!r}")
+            raise BadInput(f"adviser gains are (kp, ki, kd) or (kp, ki, kd, T), got {value!r}")
         try:
             return cls(*(float(v) for v in values))
         except (TypeError, ValueError):
-            raise ValueError(f"adviser gains must be numbers, got {value!r}") from None
+            raise BadInput(f"adviser gains must be numbers, got {value!r}") from None
 
     @classmethod
     def parse(cls, text: str) -> "Gains":
         """Parse ``"kp,ki,kd"`` or ``"kp,ki,kd,T"``, with a one-line error on bad input."""
         parts = [p.strip() for p in str(text).split(",")]
         if len(parts) not in (3, 4) or any(p == "" for p in parts):
-            raise ValueError(f"adviser gains must be 'kp,ki,kd' or 'kp,ki,kd,T', got {text!r}")
+            raise BadInput(f"adviser gains must be 'kp,ki,kd' or 'kp,ki,kd,T', got {text!r}")
         try:
             gains = cls(*(float(p) for p in parts))
         except ValueError:
-            raise ValueError(f"adviser gains must be numbers, got {text!r}") from None
+            raise BadInput(f"adviser gains must be numbers, got {text!r}") from None
         if not all(math.isfinite(v) for v in gains):
-            raise ValueError(f"adviser gains must be finite, got {text!r}")
+            raise BadInput(f"adviser gains must be finite, got {text!r}")
         if gains.T <= 0:
-            raise ValueError(f"adviser filter constant T must be > 0, got {text!r}")
+            raise BadInput(f"adviser filter constant T must be > 0, got {text!r}")
         return gains
 
     @property
@@ -113,15 +115,15 @@ class AdaptiveGains(NamedTuple):
         """From ``("adaptive", kp, ki, kd[, T[, rate[, ki_max]]])`` (a tuple or a JSON list), validated."""
         values = tuple(value)
         if not values or values[0] != ADAPTIVE or not 4 <= len(values) <= 7:
-            raise ValueError(f"an adaptive adviser is ('adaptive', kp, ki, kd[, T[, rate[, ki_max]]]), got {value!r}")
+            raise BadInput(f"an adaptive adviser is ('adaptive', kp, ki, kd[, T[, rate[, ki_max]]]), got {value!r}")
         try:
             spec = cls(ADAPTIVE, *(float(v) for v in values[1:]))
         except (TypeError, ValueError):
-            raise ValueError(f"adaptive adviser gains must be numbers, got {value!r}") from None
+            raise BadInput(f"adaptive adviser gains must be numbers, got {value!r}") from None
         if not all(math.isfinite(v) for v in spec[1:]):
-            raise ValueError(f"adaptive adviser gains must be finite, got {value!r}")
+            raise BadInput(f"adaptive adviser gains must be finite, got {value!r}")
         if spec.T <= 0 or spec.rate < 0 or spec.ki_max <= 0:
-            raise ValueError(f"adaptive adviser needs T > 0, rate >= 0 and ki_max > 0, got {value!r}")
+            raise BadInput(f"adaptive adviser needs T > 0, rate >= 0 and ki_max > 0, got {value!r}")
         return spec
 
     @classmethod
@@ -167,7 +169,7 @@ def spec_of(value) -> AdviserSpec:
     if values and isinstance(values[0], str):
         if values[0] == ADAPTIVE:
             return AdaptiveGains.of(values)
-        raise ValueError(f"unknown adviser kind {values[0]!r}; known: {', '.join(KINDS)}")
+        raise BadInput(f"unknown adviser kind {values[0]!r}; known: {', '.join(KINDS)}")
     return Gains.of(values)
 
 
@@ -178,10 +180,10 @@ def parse_spec(text: str) -> AdviserSpec:
     if not sep:
         return Gains.parse(text)
     if kind.strip() != ADAPTIVE:
-        raise ValueError(f"unknown adviser kind {kind.strip()!r} in {text!r}; known: pid (no prefix), {ADAPTIVE}")
+        raise BadInput(f"unknown adviser kind {kind.strip()!r} in {text!r}; known: pid (no prefix), {ADAPTIVE}")
     parts = [p.strip() for p in rest.split(",")]
     if any(p == "" for p in parts):
-        raise ValueError(f"adviser gains must be 'adaptive:kp,ki,kd[,T[,rate[,ki_max]]]', got {text!r}")
+        raise BadInput(f"adviser gains must be 'adaptive:kp,ki,kd[,T[,rate[,ki_max]]]', got {text!r}")
     return AdaptiveGains.of((ADAPTIVE, *parts))
 
 

@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from aac_jax.core import replay
+from aac_jax.errors import BadInput
 
 
 class Batch(NamedTuple):
@@ -49,7 +50,7 @@ def goal_step(strategy: str, uniform, step, start, end):
     elif strategy == "final":
         return end
     else:
-        raise ValueError(f"no goal step for HER strategy {strategy!r}")
+        raise BadInput(f"no goal step for HER strategy {strategy!r}")
     offset = jnp.minimum(jnp.floor(uniform * span).astype(jnp.int32), span - 1)
     return low + offset
 

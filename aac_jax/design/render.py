@@ -18,6 +18,7 @@ import jax
 import numpy as np
 
 from aac_jax.core import evaluate as eval_lib
+from aac_jax.errors import BadInput
 
 
 def _qpos(data):
@@ -51,7 +52,7 @@ def _save(frames: list, out_path: str, fps: int) -> None:
 
     if out_path.endswith(".mp4"):
         if shutil.which("ffmpeg") is None:
-            raise ValueError("writing MP4 needs ffmpeg on PATH; ask for a .gif instead")
+            raise BadInput("writing MP4 needs ffmpeg on PATH; ask for a .gif instead")
         import subprocess
 
         import matplotlib.animation as animation  # noqa: F401  (ffmpeg writer through matplotlib)
@@ -80,7 +81,7 @@ def _save(frames: list, out_path: str, fps: int) -> None:
             input=b"".join(f.tobytes() for f in frames),
         )
         if proc.returncode != 0:
-            raise ValueError("ffmpeg failed to write the MP4")
+            raise BadInput("ffmpeg failed to write the MP4")
         return
     images = [Image.fromarray(f) for f in frames]
     images[0].save(out_path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
@@ -163,9 +164,9 @@ def render(
 ) -> str:
     """Write a video of evaluation episode ``episode``; returns the backend used ("mujoco" or "matplotlib")."""
     if not (out_path.endswith(".gif") or out_path.endswith(".mp4")):
-        raise ValueError(f"output must end in .gif or .mp4, got {out_path!r}")
+        raise BadInput(f"output must end in .gif or .mp4, got {out_path!r}")
     if not 0 <= episode < env.num_eval_episodes:
-        raise ValueError(f"episode must be in [0, {env.num_eval_episodes}), got {episode}")
+        raise BadInput(f"episode must be in [0, {env.num_eval_episodes}), got {episode}")
     steps = steps or min(env.max_steps, 300)
     qpos, achieved, desired, fake = rollout(env, policy, adviser, episode, steps)
     stride = max(1, int(round(1.0 / (fps * env.dt))))
@@ -175,7 +176,7 @@ def render(
             frames, used = _mujoco_frames(env, qpos, desired, fake, width, height, stride), "mujoco"
         except Exception as err:  # no GL context on this machine
             if backend == "mujoco":
-                raise ValueError(f"MuJoCo rendering failed ({err}); try --backend matplotlib") from None
+                raise BadInput(f"MuJoCo rendering failed ({err}); try --backend matplotlib") from None
     if frames is None:
         frames, used = _matplotlib_frames(env, achieved, desired, fake, width, height, stride), "matplotlib"
     os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)

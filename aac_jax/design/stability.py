@@ -32,6 +32,7 @@ from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import observation as obs_lib
 from aac_jax.core.gains import Gains, spec_of
 from aac_jax.core.sac import networks as nets
+from aac_jax.errors import BadInput
 
 STABLE, MARGINAL, UNSTABLE, UNKNOWN = "stable", "marginal", "unstable", "no verdict"
 CONDITIONS = ("Kd' > 0", "Ki > 0", "Kd' Kp' > Ki")
@@ -95,7 +96,7 @@ def command_tracking(B) -> tuple[float, bool]:
     identified model, ``ErrorModel.tracking_gain()``)."""
     B = np.asarray(B, np.float64)
     if B.ndim != 2 or B.shape[0] != B.shape[1]:
-        raise ValueError(f"B must be a square matrix, got shape {B.shape}")
+        raise BadInput(f"B must be a square matrix, got shape {B.shape}")
     rho = float(np.max(np.abs(np.linalg.eigvals(np.eye(B.shape[0]) - B))))
     return rho, rho < 1.0
 
@@ -147,14 +148,14 @@ def fit_error_model(errors, synthetic, dt: float) -> ErrorModel:
     e = np.asarray(errors, np.float64)
     eps = np.asarray(synthetic, np.float64)
     if e.ndim != 3 or e.shape != eps.shape:
-        raise ValueError(
+        raise BadInput(
             f"errors and synthetic must be (episodes, steps, n) arrays of one shape, got {e.shape} and {eps.shape}"
         )
     if not dt > 0:
-        raise ValueError(f"dt must be > 0, got {dt}")
+        raise BadInput(f"dt must be > 0, got {dt}")
     episodes, steps, n = e.shape
     if steps < 3:
-        raise ValueError("need at least 3 steps per episode to form second differences")
+        raise BadInput("need at least 3 steps per episode to form second differences")
     rate = (e[:, 2:] - e[:, :-2]) / (2 * dt)
     accel = (e[:, 2:] - 2 * e[:, 1:-1] + e[:, :-2]) / dt**2
     # eps[t - 1] acts over (t - 1, t) and eps[t] over (t, t + 1): the second difference at t
@@ -189,9 +190,9 @@ def probe_rollouts(policy, env, key, episodes: int = 16, steps: int = 300, ampli
     over episodes.  Returns ``(errors, synthetic)``, each ``(episodes, steps, n)``.
     """
     if steps < 3 or episodes < 1 or hold < 1:
-        raise ValueError("probe_rollouts needs steps >= 3, episodes >= 1 and hold >= 1")
+        raise BadInput("probe_rollouts needs steps >= 3, episodes >= 1 and hold >= 1")
     if not amplitude >= 0:
-        raise ValueError(f"probe amplitude must be >= 0, got {amplitude}")
+        raise BadInput(f"probe amplitude must be >= 0, got {amplitude}")
     levels = -(-steps // hold)
 
     def one(k):
@@ -223,7 +224,7 @@ def identify(
     actor saturates and no linear model holds) are left out of the fit.
     """
     if not 0 <= skip <= steps - 3:
-        raise ValueError(f"skip must be in [0, steps - 3 = {steps - 3}], got {skip}")
+        raise BadInput(f"skip must be in [0, steps - 3 = {steps - 3}], got {skip}")
     errors, shown = probe_rollouts(policy, env, key, episodes, steps, amplitude, hold)
     return fit_error_model(np.asarray(errors)[:, skip:], np.asarray(shown)[:, skip:], env.dt)
 
@@ -237,7 +238,7 @@ def judged_dims(n: int, dims) -> list[int]:
     """The goal dimensions a verdict covers: ``dims`` checked against ``n`` (default all)."""
     dims = list(range(n)) if dims is None else [int(d) for d in dims]
     if not dims or any(d < 0 or d >= n for d in dims):
-        raise ValueError(f"dims must be goal dimensions in [0, {n}), got {dims}")
+        raise BadInput(f"dims must be goal dimensions in [0, {n}), got {dims}")
     return dims
 
 
@@ -313,7 +314,7 @@ def load_model(path: str) -> ErrorModel:
         with open(path) as f:
             return ErrorModel.from_dict(json.load(f)["model"])
     except (OSError, ValueError, KeyError, TypeError) as err:
-        raise ValueError(f"{path} is not a stability model written by aac-jax stability ({err})") from None
+        raise BadInput(f"{path} is not a stability model written by aac-jax stability ({err})") from None
 
 
 def unstable_warnings(model: ErrorModel, gains: list, min_r2: float = 0.5, dims=None) -> list[str]:
@@ -379,7 +380,7 @@ def make_gain_search(
     (shape ``(E, 2)``), so that gains can be tuned on one draw and validated on another.
     """
     if window < 1 or window > horizon:
-        raise ValueError(f"window must be in [1, horizon={horizon}], got {window}")
+        raise BadInput(f"window must be in [1, horizon={horizon}], got {window}")
     template = spec_of(adviser) if adviser is not None else Gains(1.0, 0.0, 0.0)
     default_episodes = None if random_episodes else jnp.arange(env.num_eval_episodes)
 
@@ -422,7 +423,7 @@ def make_gain_search(
     def chosen(episodes):
         if episodes is None:
             if default_episodes is None:
-                raise ValueError("a search over random episodes needs their PRNG keys (episodes=)")
+                raise BadInput("a search over random episodes needs their PRNG keys (episodes=)")
             return default_episodes
         return jnp.asarray(episodes)
 
@@ -499,11 +500,11 @@ def search_gains(
     on its default episodes or on ``episodes`` (indices, or PRNG keys for a random-episode search)."""
     kp, ki, kd = (np.asarray(v, np.float64).reshape(-1) for v in (kp, ki, kd))
     if not (kp.shape == ki.shape == kd.shape):
-        raise ValueError(f"kp, ki and kd must have one length, got {kp.shape}, {ki.shape}, {kd.shape}")
+        raise BadInput(f"kp, ki and kd must have one length, got {kp.shape}, {ki.shape}, {kd.shape}")
     if not T > 0:
-        raise ValueError(f"the derivative filter constant T must be > 0, got {T}")
+        raise BadInput(f"the derivative filter constant T must be > 0, got {T}")
     if kp.size == 0:
-        raise ValueError("no gain sets to search")
+        raise BadInput("no gain sets to search")
     out = search(actor_params, kp, ki, kd, np.full(kp.shape, T), episodes)
     metrics = {k: np.asarray(v, np.float64) for k, v in out._asdict().items()}
     verdict = model_verdict(model, kp, ki, kd, min_r2, dims)[0] if model is not None else np.full(kp.shape, UNKNOWN)
@@ -516,13 +517,13 @@ def parse_range(text: str, name: str) -> np.ndarray:
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise ValueError(f"--{name} must be a number or start:stop:step, got {text!r}") from None
+        raise BadInput(f"--{name} must be a number or start:stop:step, got {text!r}") from None
     if len(values) == 1:
         return np.asarray(values)
     if len(values) != 3:
-        raise ValueError(f"--{name} must be a number or start:stop:step, got {text!r}")
+        raise BadInput(f"--{name} must be a number or start:stop:step, got {text!r}")
     start, stop, step = values
     if not step > 0 or stop < start:
-        raise ValueError(f"--{name} {text!r}: need step > 0 and stop >= start")
+        raise BadInput(f"--{name} {text!r}: need step > 0 and stop >= start")
     count = int(np.floor((stop - start) / step + 1e-9)) + 1
     return start + step * np.arange(count)

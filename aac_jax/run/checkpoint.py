@@ -12,6 +12,8 @@ import orbax.checkpoint as ocp
 from flax import serialization
 
 from aac_jax.core import config as config_lib
+from aac_jax.errors import BadInput, first_line
+from aac_jax.files import field, read_json
 
 CONFIG_FILE = "config.json"
 CHECKPOINT_DIR = "checkpoint"
@@ -21,7 +23,7 @@ so that trained weights can travel and be committed without the critics, optimis
 and replay-sized checkpoint; :func:`load_actors` reads it where no checkpoint is."""
 
 
-class CheckpointError(ValueError):
+class CheckpointError(BadInput):
     """A checkpoint is missing or does not match the program."""
 
 
@@ -45,14 +47,36 @@ def _this_process_only():
     return ocp.options.MultiprocessingOptions(primary_host=index, active_processes={index})
 
 
+def config_record(config: config_lib.TrainConfig) -> dict:
+    """What a run's ``config.json`` holds of its config: ``train_config`` (a ``file.py:Class``
+    env by its absolute path) and ``env_source`` (that file's path and hash, else None)."""
+    from aac_jax.envs import registry
+
+    data = config_lib.to_dict(config)
+    data["env"] = registry.portable_name(config.env)
+    return {"train_config": data, "env_source": registry.source_record(config.env)}
+
+
 def load_config(run_dir: str) -> config_lib.TrainConfig:
-    """The TrainConfig a run was made with (its ``config.json``)."""
-    path = os.path.join(run_dir, CONFIG_FILE)
+    """The TrainConfig a run was made with (its ``config.json``); ``run_dir`` may also be the
+    path of such a file, whatever its name.  Warns when the run's env file has changed since."""
+    path = run_dir if os.path.isfile(run_dir) else os.path.join(run_dir, CONFIG_FILE)
     if not os.path.isfile(path):
         raise CheckpointError(f"no {CONFIG_FILE} in {run_dir!r}: not an aac-jax run directory")
-    with open(path) as f:
-        data = json.load(f)
-    return config_lib.from_dict(data["train_config"])
+    return config_from_record(read_json(path, "run config"), path)
+
+
+def config_from_record(data, path: str) -> config_lib.TrainConfig:
+    """The TrainConfig of a parsed ``config.json`` (``path`` names it in errors)."""
+    from aac_jax.envs import registry
+
+    saved = field(data, "train_config", path, "run config")
+    try:
+        config = config_lib.from_dict(saved)
+    except (TypeError, KeyError, AttributeError) as err:
+        raise CheckpointError(f"{path}: train_config is damaged or from another version ({first_line(err)})") from None
+    registry.check_source(data.get("env_source"), path)
+    return config
 
 
 def restore(run_dir: str, target: Any) -> Any:
@@ -66,8 +90,32 @@ def restore(run_dir: str, target: Any) -> Any:
     abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), target)
     try:
         return ocp.StandardCheckpointer(multiprocessing_options=_this_process_only()).restore(path, abstract)
-    except Exception as err:  # orbax raises several types for a mismatch
-        raise CheckpointError(f"checkpoint in {run_dir!r} does not match this program: {err}") from None
+    except Exception as err:  # orbax and tensorstore raise many types, with pages of text, for a bad checkpoint
+        raise CheckpointError(f"{path}: {_why_unrestorable(path, abstract, err)}") from None
+
+
+def _saved_shapes(path: str):
+    """The sorted leaf shapes the checkpoint's own metadata records (None when it cannot be read)."""
+    try:
+        meta = ocp.StandardCheckpointer().metadata(path)
+        tree = getattr(meta, "item_metadata", meta)
+        shapes = [tuple(leaf.shape) for leaf in jax.tree.leaves(tree) if hasattr(leaf, "shape")]
+    except Exception:  # the metadata itself is damaged
+        return None
+    return sorted(shapes) or None
+
+
+def _why_unrestorable(path: str, abstract, err: Exception) -> str:
+    """Mismatch (the checkpoint records other shapes than the run's config builds) or damage."""
+    saved = _saved_shapes(path)
+    wanted = sorted(tuple(x.shape) for x in jax.tree.leaves(abstract))
+    if saved is not None and saved != wanted:
+        return (
+            "this checkpoint does not match the run's config.json (it was saved by another env or other "
+            "settings, or the config was edited)"
+        )
+    # not the reader's own message: TensorStore's runs to pages and ends in advice that does not apply
+    return f"this checkpoint is damaged or incomplete (reading it failed with {type(err).__name__})"
 
 
 def load_run(run_dir: str):
@@ -87,10 +135,13 @@ def _program_and_runs(run_dir: str):
 
     if not os.path.isdir(run_dir):
         raise CheckpointError(f"run directory {run_dir!r} does not exist")
+    path = os.path.join(run_dir, CONFIG_FILE)
     config = load_config(run_dir)
-    with open(os.path.join(run_dir, CONFIG_FILE)) as f:
-        meta = json.load(f)
-    return make_train(config), meta["seeds"] if "seeds" in meta else meta["cells"]
+    meta = read_json(path, "run config")
+    runs = meta.get("seeds", meta.get("cells")) if isinstance(meta, dict) else None
+    if not isinstance(runs, list) or not runs:
+        raise CheckpointError(f"{path}: this run config lists no seeds or cells (damaged, or not a run's)")
+    return make_train(config), runs
 
 
 def _actor_target(program, count: int):
@@ -111,8 +162,11 @@ def load_actors(run_dir: str):
         data = f.read()
     try:
         params = serialization.from_bytes(target, data)
-    except (ValueError, KeyError) as err:
-        raise CheckpointError(f"{exported!r} does not match this program: {err}") from None
+    except Exception as err:  # msgpack and flax raise many types for a truncated or foreign file
+        raise CheckpointError(
+            f"{exported}: this actors file does not match the run's config.json, or is damaged "
+            f"({type(err).__name__}: {first_line(err, 160)})"
+        ) from None
     return program, runs, jax.tree.map(jax.numpy.asarray, params)
 
 
@@ -130,13 +184,12 @@ def export_actors(run_dir: str) -> str:
 def load_actor(run_dir: str, cell: int):
     """``(program, run label, actor params)`` of run ``cell`` of ``run_dir``."""
     if os.path.isfile(os.path.join(run_dir, CONFIG_FILE)):
-        with open(os.path.join(run_dir, CONFIG_FILE)) as f:
-            meta = json.load(f)
-        if "spec" in meta:
+        meta = read_json(os.path.join(run_dir, CONFIG_FILE), "run config")
+        if isinstance(meta, dict) and "spec" in meta:
             envs = ", ".join(os.path.join(run_dir, e) for e in meta["spec"]["envs"])
             raise CheckpointError(f"{run_dir!r} is a whole sweep: pass one env's folder ({envs})")
     program, runs, actors = load_actors(run_dir)
     if not 0 <= cell < len(runs):
-        raise ValueError(f"--cell must be in [0, {len(runs)}) for {run_dir!r}, got {cell}")
+        raise BadInput(f"--cell must be in [0, {len(runs)}) for {run_dir!r}, got {cell}")
     params = jax.tree.map(lambda x: x[cell], actors)
     return program, runs[cell], params

@@ -2,7 +2,7 @@
 
 Each command is a frozen dataclass: its fields are the flags (tyro builds them, with each
 field's docstring as the help) and ``run()`` does the work, returning the exit status.  Bad
-input raises ValueError, which the CLI prints as one line with exit status 2.  The MAVLink
+input raises BadInput (aac_jax.errors), which the CLI prints as one line with exit status 2.  The MAVLink
 commands are in :mod:`aac_jax.deploy.commands`.
 """
 
@@ -19,6 +19,8 @@ import tyro
 
 from aac_jax.core import config as config_lib
 from aac_jax.core.gains import PAPER_EVAL, spec_of
+from aac_jax.errors import BadInput
+from aac_jax.files import read_json
 from aac_jax.run import flags
 
 
@@ -47,10 +49,9 @@ def warn_unstable(model_path: Optional[str], gains) -> None:
     from aac_jax.design import stability
 
     if not os.path.isfile(model_path):
-        raise ValueError(f"stability model {model_path!r} does not exist (write one with aac-jax stability)")
+        raise BadInput(f"stability model {model_path!r} does not exist (write one with aac-jax stability)")
     model = stability.load_model(model_path)
-    with open(model_path) as f:
-        saved = json.load(f)
+    saved = read_json(model_path, "stability model")
     for line in stability.unstable_warnings(model, list(gains), saved.get("min_r2", 0.5), saved.get("dims")):
         print(f"{line} (model: {model_path})", file=sys.stderr)
 
@@ -72,13 +73,11 @@ class CompiledCommand:
 
 
 def base_config(path: Optional[str]) -> config_lib.TrainConfig:
-    """The config ``--config`` starts from (a run's config.json or folder), else the defaults."""
+    """The config ``--config`` starts from (a run's folder, or its config.json under any name), else the defaults."""
     if not path:
         return config_lib.TrainConfig()
     from aac_jax.run import checkpoint
 
-    if os.path.basename(path) == checkpoint.CONFIG_FILE:
-        path = os.path.dirname(os.path.abspath(path))
     return checkpoint.load_config(path)
 
 
@@ -89,9 +88,9 @@ class Train(CompiledCommand):
 
     settings: Annotated[config_lib.TrainConfig, tyro.conf.OmitArgPrefixes] = config_lib.TrainConfig()
     seeds: flags.PositiveInt = 1
-    """Number of seeds trained together."""
+    """Number of seeds trained together; >= 1."""
     seed: flags.Int = 1
-    """First seed number (seeds are seed..seed+N-1)."""
+    """First seed number (seeds are seed..seed+N-1); any integer."""
     out: Optional[str] = None
     """Run directory to write (default: runs/<env>-<her>)."""
     overwrite: bool = False
@@ -150,7 +149,7 @@ class Sweep(CompiledCommand):
     resume: bool = False
     """Continue an interrupted sweep from its last progress checkpoint (same spec)."""
     checkpoint_every: flags.PositiveInt = 10
-    """Episodes between progress checkpoints of the env in flight."""
+    """Episodes between progress checkpoints of the env in flight; >= 1."""
     devices: Optional[flags.Devices] = None
     """Split the cells over all or N devices (of every host); default: one device, unsharded."""
     stability_model: Optional[str] = None
@@ -206,7 +205,7 @@ class Eval(CompiledCommand):
         from aac_jax.run import reevaluate
 
         if not self.eval_adviser:
-            raise ValueError("give at least one --eval-adviser KP,KI,KD[,T]")
+            raise BadInput("give at least one --eval-adviser KP,KI,KD[,T]")
         perturbation = perturbed.parse(self.perturb) if self.perturb else None
         if self.env_set or perturbation is not None:
             what = [f"{k}={v}" for k, v in self.env_set] + ([perturbation.label] if perturbation else [])
@@ -230,13 +229,13 @@ class DesignCommand(CompiledCommand):
     run_dir: Annotated[str, tyro.conf.arg(name="run")]
     """A run directory of aac-jax train, or one env's folder of a sweep (runs/<sweep>/<env>)."""
     cell: flags.Int = 0
-    """Which trained actor: index of the seed or sweep cell."""
+    """Which trained actor: index of the seed or sweep cell, in [0, runs in the folder)."""
     dims: Optional[flags.Dims] = None
-    """Goal dimensions the verdict covers (default all)."""
+    """Goal dimensions the verdict covers, each in [0, goal size) (default all)."""
     min_r2: flags.FiniteFloat = 0.5
-    """Below this R^2 of any judged dimension, no verdict is given."""
+    """Below this R^2 of any judged dimension, no verdict is given; a finite number (R^2 <= 1)."""
     seed: flags.Int = 0
-    """Seed of the probing rollouts."""
+    """Seed of the probing rollouts; any integer."""
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -247,15 +246,15 @@ class Stability(DesignCommand):
     which aac-jax eval (and train/sweep --stability-model) warn from."""
 
     episodes: flags.PositiveInt = 16
-    """Probing rollouts."""
+    """Probing rollouts; >= 1."""
     steps: flags.PositiveInt = 300
-    """Steps per probing rollout."""
+    """Steps per probing rollout; >= 1."""
     amplitude: flags.FiniteFloat = 0.3
-    """Probe amplitude added to the synthetic error."""
+    """Probe amplitude added to the synthetic error; a finite number."""
     hold: flags.PositiveInt = 5
-    """Steps each probe level is held."""
+    """Steps each probe level is held; >= 1."""
     skip: flags.Int = 60
-    """Initial transient steps left out of the fit."""
+    """Initial transient steps left out of the fit; in [0, --steps - 3]."""
     json: Optional[str] = None
     """Also write the model and verdicts to this JSON file."""
 
@@ -264,7 +263,7 @@ class Stability(DesignCommand):
         from aac_jax.run import saved
 
         if not 0 <= self.skip <= self.steps - 3:
-            raise ValueError(f"--skip must be in [0, --steps - 3 = {self.steps - 3}], got {self.skip}")
+            raise BadInput(f"--skip must be in [0, --steps - 3 = {self.steps - 3}], got {self.skip}")
         program, run, _, model, dims = saved.identify_run(
             self.run_dir,
             self.cell,
@@ -316,22 +315,22 @@ class Tune(DesignCommand):
     kd: str = "0:0.5:0.05"
     """Kd values."""
     T: flags.FiniteFloat = 0.1
-    """Derivative filter constant."""
+    """Derivative filter constant; > 0."""
     adviser: Optional[flags.GainsFlag] = None
     """The adviser kind the grid varies the gains of, e.g. adaptive:1.3,0.1,0.1,0.1,1,2 keeps its rate
     and bound (its gains are replaced by the grid's); default: a PID."""
     tune_episodes: flags.PositiveInt = 10
     """Episodes of the tuning set (drawn from the env's reset distribution) that the gains are chosen on."""
     tune_seed: flags.Int = 1
-    """PRNG seed of the tuning set."""
+    """PRNG seed of the tuning set; any integer."""
     validation_episodes: flags.PositiveInt = 20
     """Episodes of the validation set, disjoint from the tuning set; the chosen gains are quoted on it."""
     validation_seed: flags.Int = 2
-    """PRNG seed of the validation set (must differ from --tune-seed)."""
+    """PRNG seed of the validation set; any integer but --tune-seed."""
     horizon: Optional[flags.PositiveInt] = None
-    """Rollout steps (default: the run's eval horizon)."""
+    """Rollout steps, >= 1 (default: the run's eval horizon)."""
     top: flags.PositiveInt = 5
-    """Rows of the printed ranking."""
+    """Rows of the printed ranking; >= 1."""
     out: Optional[str] = None
     """Heatmap PNG (default <run>/tune_heatmap.png)."""
     json: Optional[str] = None
@@ -347,12 +346,12 @@ class Tune(DesignCommand):
         devices = sharding.parse_devices(self.devices)
         kp, ki, kd = (stability.parse_range(getattr(self, n), n) for n in ("kp", "ki", "kd"))
         if not self.T > 0:
-            raise ValueError(f"--T must be > 0, got {self.T}")
+            raise BadInput(f"--T must be > 0, got {self.T}")
         if self.tune_seed == self.validation_seed:
-            raise ValueError(f"--tune-seed and --validation-seed must differ, got {self.tune_seed} for both")
+            raise BadInput(f"--tune-seed and --validation-seed must differ, got {self.tune_seed} for both")
         out = self.out or os.path.join(self.run_dir, "tune_heatmap.png")
         if not out.endswith(".png"):
-            raise ValueError(f"--out must be a .png file, got {out!r}")
+            raise BadInput(f"--out must be a .png file, got {out!r}")
         dims = list(self.dims) if self.dims is not None else None
         tuned = saved.tune_run(
             self.run_dir,
@@ -425,13 +424,13 @@ class Render(CompiledCommand):
     env: Optional[str] = None
     """Env name (default: the run's; required without --checkpoint)."""
     seed_index: flags.Int = 0
-    """Which of the run's seeds to show."""
+    """Which of the run's seeds to show, in [0, seeds)."""
     episode: flags.Int = 0
-    """Index in the env's fixed evaluation set."""
+    """Index in the env's fixed evaluation set, in [0, evaluation episodes)."""
     eval_adviser: Optional[flags.GainsFlag] = None
     """Adviser in front of the policy (default none)."""
     steps: Optional[flags.PositiveInt] = None
-    """Rollout length (default min(300, the episode limit))."""
+    """Rollout length, >= 1 (default min(300, the episode limit))."""
     backend: Literal["auto", "mujoco", "matplotlib"] = "auto"
     """Renderer: MuJoCo offscreen, matplotlib, or auto (MuJoCo when it can)."""
 
@@ -447,9 +446,9 @@ class Render(CompiledCommand):
         if self.checkpoint:
             program, seeds, actors = checkpoint.load_actors(self.checkpoint)
             if self.env and self.env != program.config.env:
-                raise ValueError(f"--env {self.env!r} does not match the run's env {program.config.env!r}")
+                raise BadInput(f"--env {self.env!r} does not match the run's env {program.config.env!r}")
             if not 0 <= self.seed_index < len(seeds):
-                raise ValueError(f"--seed-index must be in [0, {len(seeds)}), got {self.seed_index}")
+                raise BadInput(f"--seed-index must be in [0, {len(seeds)}), got {self.seed_index}")
             env = program.env
             params = jax.tree.map(lambda leaf: leaf[self.seed_index], actors)
             policy = lambda x, key: nets.deterministic_action(program.networks, params, x)  # noqa: E731
@@ -459,7 +458,7 @@ class Render(CompiledCommand):
             policy = lambda x, key: jax.random.uniform(key, (env.action_size,), minval=-1, maxval=1)  # noqa: E731
             what = "a random policy"
         else:
-            raise ValueError("render needs --checkpoint RUN_DIR or --env NAME")
+            raise BadInput("render needs --checkpoint RUN_DIR or --env NAME")
         pid = adviser_lib.build(self.eval_adviser) if self.eval_adviser else None
         used = render.render(
             env, policy, self.out, adviser=pid, episode=self.episode, steps=self.steps, backend=self.backend

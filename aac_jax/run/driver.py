@@ -27,6 +27,7 @@ import numpy as np
 from aac_jax.core import config as config_lib
 from aac_jax.core.gains import spec_of
 from aac_jax.core.train import align_chunks, make_train
+from aac_jax.errors import BadInput
 from aac_jax.run import checkpoint, outputs, plotting, results
 from aac_jax.xla import sharding
 
@@ -74,7 +75,7 @@ def check_memory(program, runs: int, what: str, unit: str, advice: str, limit: O
     limit = memory_limit() if limit is None else limit
     if limit and need > MEMORY_FRACTION * limit:
         fit = max(int(MEMORY_FRACTION * limit // (need / runs)), 0)
-        raise ValueError(
+        raise BadInput(
             f"{what}: {runs} {unit} need about {need / 2**30:.1f} GiB of state (replay buffers included), more "
             f"than {MEMORY_FRACTION:.0%} of the device's {limit / 2**30:.1f} GiB; about {fit} {unit} fit: {advice}"
         )
@@ -162,7 +163,7 @@ def time_chunks(driver: ChunkDriver, num_chunks: int, timed: int) -> tuple[Any, 
     """Wall seconds of each of the last ``timed`` chunks, after chunk 0 as a warm-up (learning
     starts at its end): the benchmarks' clock.  Returns ``(state, last chunk's metrics, seconds)``."""
     if not 1 <= timed < num_chunks:
-        raise ValueError(f"timed chunks must be in [1, {num_chunks - 1}], got {timed}")
+        raise BadInput(f"timed chunks must be in [1, {num_chunks - 1}], got {timed}")
     state, metrics = driver.step(driver.state, 0)
     jax.block_until_ready(state)
     times = []
@@ -237,7 +238,7 @@ def run(
     (by process 0 only).  ``devices``: split the seeds over that many devices."""
     seeds = list(seeds)
     if not seeds:
-        raise ValueError("at least one seed is needed")
+        raise BadInput("at least one seed is needed")
     program = make_train(config)  # validates the config
     per_device = -(-len(seeds) // (devices or 1))
     check_memory(
@@ -289,7 +290,7 @@ def _run(program, config, seeds, out, show_progress, command, devices=None) -> R
     table = results.format_table(summary)
     if out:
         meta = {
-            "train_config": config_lib.to_dict(config),
+            **checkpoint.config_record(config),
             "seeds": seeds,
             "command": command,
             "device": str(jax.devices()[0].device_kind),

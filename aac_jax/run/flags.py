@@ -4,7 +4,7 @@ tyro builds every command's flags from dataclasses and their field docstrings; t
 the values it cannot infer from a type alone: adviser gains ``KP,KI,KD[,T]``, numbers that
 must be positive or finite, ``all|N`` devices, ``I,J`` dimensions, ``W,W`` widths, env
 settings ``NAME=VALUE``, and booleans written ``true``/``false`` (config fields take a
-value, as they do in a config file).  A bad value raises ValueError with a message that
+value, as they do in a config file).  A bad value raises BadInput with a message that
 the CLI prints on one line.
 """
 
@@ -18,10 +18,11 @@ from tyro.constructors import PrimitiveConstructorSpec
 
 from aac_jax.core import config as config_lib
 from aac_jax.core.gains import AdaptiveGains, AdviserSpec, Gains, format_spec, parse_spec
+from aac_jax.errors import BadInput
 
 
 def value_spec(metavar: str, parse: Callable[[str], Any], kind, show: Callable[[Any], str] = str):
-    """A one-value flag: ``parse`` turns its text into the value (ValueError on bad text)."""
+    """A one-value flag: ``parse`` turns its text into the value (BadInput on bad text)."""
     return PrimitiveConstructorSpec(
         nargs=1,
         metavar=metavar,
@@ -37,23 +38,23 @@ def parse_bool(text: str) -> bool:
         return True
     if low in ("0", "false", "no", "off"):
         return False
-    raise ValueError(f"expected true/false, got {text!r}")
+    raise BadInput(f"expected true/false, got {text!r}")
 
 
 def parse_finite(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise ValueError(f"expected a number, got {text!r}") from None
+        raise BadInput(f"expected a number, got {text!r}") from None
     if not math.isfinite(value):
-        raise ValueError(f"expected a finite number, got {text!r}")
+        raise BadInput(f"expected a finite number, got {text!r}")
     return value
 
 
 def parse_positive_float(text: str) -> float:
     value = parse_finite(text)
     if value <= 0:
-        raise ValueError(f"must be > 0, got {value:g}")
+        raise BadInput(f"must be > 0, got {value:g}")
     return value
 
 
@@ -61,13 +62,13 @@ def parse_int(text: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise ValueError(f"expected an integer, got {text!r}") from None
+        raise BadInput(f"expected an integer, got {text!r}") from None
 
 
 def parse_positive_int(text: str) -> int:
     value = parse_int(text)
     if value < 1:
-        raise ValueError(f"must be >= 1, got {value}")
+        raise BadInput(f"must be >= 1, got {value}")
     return value
 
 
@@ -75,7 +76,7 @@ def parse_widths(text: str) -> tuple[int, ...]:
     try:
         widths = tuple(int(w) for w in str(text).split(","))
     except ValueError:
-        raise ValueError(f"hidden sizes must be integers like 128,128, got {text!r}") from None
+        raise BadInput(f"hidden sizes must be integers like 128,128, got {text!r}") from None
     return widths
 
 
@@ -83,13 +84,13 @@ def parse_dims(text: str) -> tuple[int, ...]:
     try:
         return tuple(int(d) for d in str(text).split(","))
     except ValueError:
-        raise ValueError(f"--dims must be integers like 0,1, got {text!r}") from None
+        raise BadInput(f"--dims must be integers like 0,1, got {text!r}") from None
 
 
 def parse_env_setting(text: str) -> tuple[str, Any]:
     """``NAME=VALUE``; the value is read as JSON when it parses (numbers, lists), else kept as text."""
     if "=" not in text:
-        raise ValueError(f"env settings are NAME=VALUE, got {text!r}")
+        raise BadInput(f"env settings are NAME=VALUE, got {text!r}")
     key, value = text.split("=", 1)
     try:
         parsed = json.loads(value)

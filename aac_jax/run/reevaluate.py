@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 
 import jax
@@ -12,6 +11,7 @@ import numpy as np
 from aac_jax.core import adviser as adviser_lib
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.core.gains import spec_of
+from aac_jax.files import field, read_json
 from aac_jax.run import checkpoint
 
 
@@ -20,12 +20,11 @@ def run_dirs(path: str) -> list[str]:
     config = os.path.join(path, checkpoint.CONFIG_FILE)
     if not os.path.isfile(config):
         raise checkpoint.CheckpointError(f"no {checkpoint.CONFIG_FILE} in {path!r}: not an aac-jax run directory")
-    with open(config) as f:
-        meta = json.load(f)
-    if "train_config" in meta:
+    meta = read_json(config, "run config")
+    if isinstance(meta, dict) and "train_config" in meta:
         return [path]
-    if "spec" in meta:
-        return [os.path.join(path, env) for env in meta["spec"]["envs"]]
+    if isinstance(meta, dict) and "spec" in meta:
+        return [os.path.join(path, env) for env in field(meta["spec"], "envs", config, "sweep config")]
     raise checkpoint.CheckpointError(f"{config} is neither a training run's nor a sweep's config")
 
 

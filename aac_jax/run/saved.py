@@ -8,7 +8,6 @@ the run directory; ``tune_run`` searches PID gains on the same weights.
 
 from __future__ import annotations
 
-import json
 import os
 from typing import NamedTuple
 
@@ -17,6 +16,8 @@ import numpy as np
 
 from aac_jax.core.gains import PAPER_EVAL
 from aac_jax.design import stability as st
+from aac_jax.errors import BadInput
+from aac_jax.files import read_json
 from aac_jax.run.checkpoint import load_actor
 
 
@@ -87,7 +88,7 @@ class EpisodeSet(NamedTuple):
 def episode_set(env, seed: int, episodes: int) -> EpisodeSet:
     """``episodes`` episodes of ``env.reset``, from the keys of ``PRNGKey(seed)`` split."""
     if episodes < 1:
-        raise ValueError(f"an episode set needs at least one episode, got {episodes}")
+        raise BadInput(f"an episode set needs at least one episode, got {episodes}")
     keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
     goals = jax.vmap(lambda k: env.reset(k).obs.desired_goal)(keys)
     return EpisodeSet(int(seed), int(episodes), np.asarray(keys), np.asarray(goals, np.float64))
@@ -136,13 +137,12 @@ def tune_run(
     identifies (and saves) the model first (``seed`` is the identification's probe seed).
     """
     if tune_seed == validation_seed:
-        raise ValueError(f"the tuning and validation sets need different seeds, got {tune_seed} for both")
+        raise BadInput(f"the tuning and validation sets need different seeds, got {tune_seed} for both")
     path = os.path.join(run_dir, st.MODEL_FILE)
     model = None
     if os.path.isfile(path):
-        with open(path) as f:
-            saved = json.load(f)
-        if saved.get("cell") == cell:
+        saved = read_json(path, "stability model")
+        if isinstance(saved, dict) and saved.get("cell") == cell:
             model = st.load_model(path)
             # the dimensions and fit threshold chosen with aac-jax stability, unless given here
             dims = saved.get("dims") if dims is None else dims
@@ -157,7 +157,7 @@ def tune_run(
     validation_set = episode_set(program.env, validation_seed, validation_episodes)
     shared = np.all(np.isclose(tuning_set.goals[:, None, :], validation_set.goals[None, :, :]), axis=-1)
     if shared.any():
-        raise ValueError("the tuning and validation sets share a goal; choose other seeds")
+        raise BadInput("the tuning and validation sets share a goal; choose other seeds")
     gkp, gki, gkd = st.gain_grid(kp, ki, kd)
     size = gkp.size
     gkp, gki, gkd = (np.append(g, p) for g, p in zip((gkp, gki, gkd), PAPER_EVAL[:3]))

@@ -13,6 +13,8 @@ from typing import Optional
 
 import jax
 
+from aac_jax.errors import BadInput
+
 
 def default_dir() -> str:
     """``$XDG_CACHE_HOME/aac-jax/xla`` (``~/.cache/aac-jax/xla`` without it)."""
@@ -26,7 +28,7 @@ def enable(directory: Optional[str] = None) -> str:
     try:
         os.makedirs(directory, exist_ok=True)
     except OSError as err:
-        raise ValueError(f"cannot use {directory!r} as the compilation cache: {err.strerror or err}") from None
+        raise BadInput(f"cannot use {directory!r} as the compilation cache: {err.strerror or err}") from None
     jax.config.update("jax_compilation_cache_dir", directory)
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

@@ -13,6 +13,8 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
+from aac_jax.errors import BadInput
+
 _HEAD = re.compile(r"^(?:ENTRY )?%(\S+) \(.*\{$")
 _OP = re.compile(r"= .*? ([a-z][a-z0-9\-_]*)\(")
 _FREE = {
@@ -107,7 +109,7 @@ def kernels_per_iteration(text: str, trip_count: int) -> KernelCount:
         for line in lines:
             if " while(" in line and f'"known_trip_count":{{"n":"{trip_count}"}}' in line:
                 return _count(comps, re.search(r"body=%([^\s,]+)", line).group(1))
-    raise ValueError(f"no while loop with a known trip count of {trip_count} in the program")
+    raise BadInput(f"no while loop with a known trip count of {trip_count} in the program")
 
 
 def kernels_of_program(text: str) -> KernelCount:

@@ -22,6 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from aac_jax.errors import BadInput
+
 AXIS = "runs"
 COORDINATOR_VARIABLES = ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")
 
@@ -32,7 +34,7 @@ def initialize_distributed() -> bool:
         return False
     missing = [v for v in COORDINATOR_VARIABLES if not os.environ.get(v)]
     if missing:
-        raise ValueError(
+        raise BadInput(
             f"JAX_COORDINATOR_ADDRESS is set but {', '.join(missing)} is not: set all of "
             f"{', '.join(COORDINATOR_VARIABLES)} for a multi-host run"
         )
@@ -56,11 +58,11 @@ def parse_devices(text: Optional[str]):
     try:
         count = int(text)
     except ValueError:
-        raise ValueError(f"--devices must be 'all' or a positive integer, got {text!r}") from None
+        raise BadInput(f"--devices must be 'all' or a positive integer, got {text!r}") from None
     if count < 1:
-        raise ValueError(f"--devices must be 'all' or a positive integer, got {text!r}")
+        raise BadInput(f"--devices must be 'all' or a positive integer, got {text!r}")
     if count > available:
-        raise ValueError(f"--devices {count}: only {available} device(s) are visible ({jax.devices()[0].platform})")
+        raise BadInput(f"--devices {count}: only {available} device(s) are visible ({jax.devices()[0].platform})")
     return count
 
 

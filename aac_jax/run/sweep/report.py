@@ -17,6 +17,8 @@ import numpy as np
 
 from aac_jax.core import config as config_lib
 from aac_jax.core.gains import Gains, spec_of
+from aac_jax.errors import BadInput
+from aac_jax.files import field, read_json
 
 ALGORITHMS = {"none": "SAC", "future": "SAC+HER"}
 CLAIM_REDUCTION = 0.5
@@ -220,15 +222,21 @@ def regenerate(directory: str) -> str:
     """Rewrite RESULTS.md, results.json and curves.png of a finished sweep from its saved files alone."""
     from aac_jax.run.sweep import spec as sweep_lib
 
-    with open(os.path.join(directory, "config.json")) as f:
-        meta = json.load(f)
-    spec = sweep_lib.SweepSpec(**{k: config_lib.tuplify(v) for k, v in meta["spec"].items()})
-    cells = [sweep_lib.Cell(c["her"], spec_of(c["train_adviser"]), c["seed"]) for c in meta["cells"]]
+    path = os.path.join(directory, "config.json")
+    meta = read_json(path, "sweep config")
+    try:
+        spec = sweep_lib.SweepSpec(**{k: config_lib.tuplify(v) for k, v in field(meta, "spec", path).items()})
+        cells = [sweep_lib.Cell(c["her"], spec_of(c["train_adviser"]), c["seed"]) for c in field(meta, "cells", path)]
+    except (TypeError, KeyError, AttributeError) as err:
+        raise BadInput(f"{path}: this sweep config is damaged ({type(err).__name__}: {err})") from None
     arrays = {}
     for env in spec.envs:
-        with open(os.path.join(directory, env, "metrics.json")) as f:
-            saved = json.load(f)
-        arrays[env] = {"eval_" + k: np.asarray(v, np.float64) for k, v in saved["eval_per_episode"].items()}
+        metrics_path = os.path.join(directory, env, "metrics.json")
+        per_episode = field(read_json(metrics_path, "metrics file"), "eval_per_episode", metrics_path, "metrics file")
+        try:
+            arrays[env] = {"eval_" + k: np.asarray(v, np.float64) for k, v in per_episode.items()}
+        except (TypeError, ValueError, AttributeError) as err:
+            raise BadInput(f"{metrics_path}: this metrics file is damaged ({type(err).__name__})") from None
     return write(directory, spec, cells, arrays, meta)
 
 

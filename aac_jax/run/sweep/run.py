@@ -29,9 +29,10 @@ import time
 import jax
 import numpy as np
 
-from aac_jax.core import config as config_lib
 from aac_jax.core.gains import spec_of
 from aac_jax.core.train import make_train
+from aac_jax.errors import BadInput
+from aac_jax.files import read_json
 from aac_jax.run import checkpoint, outputs, results
 from aac_jax.run import driver as runner
 from aac_jax.run.sweep import report as sweep_report
@@ -55,7 +56,7 @@ def check_fits(spec, env: str, program, n_cells: int, limit) -> int:
 def _identity(spec, configs) -> dict:
     return {
         "spec": sweep_lib.spec_to_dict(spec),
-        "train_configs": {env: config_lib.to_dict(c) for env, c in configs.items()},
+        "train_configs": {env: checkpoint.config_record(c)["train_config"] for env, c in configs.items()},
     }
 
 
@@ -65,22 +66,26 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
     partial = outputs.partial_dir(out_dir)
     marker = os.path.join(partial, "sweep_identity.json")
     identity = json.loads(json.dumps(_identity(spec, configs)))
-    if resume and os.path.isdir(partial):
+    if resume and not os.path.isdir(partial):
+        raise BadInput(
+            f"nothing to resume: no interrupted sweep in {partial} (for --out {out_dir}); run it without --resume"
+        )
+    if resume:
         try:
             with open(marker) as f:
                 started = json.load(f)
         except (OSError, ValueError):
-            raise ValueError(
+            raise BadInput(
                 f"{partial} is not a resumable sweep (no readable sweep_identity.json); start again without --resume"
             ) from None
         if started != identity:
-            raise ValueError(
+            raise BadInput(
                 f"the interrupted sweep in {partial} was started with another spec or config; "
                 f"resume it with the same spec, or start again without --resume"
             )
         return partial
     if os.path.isdir(partial) and not overwrite:
-        raise ValueError(
+        raise BadInput(
             f"an interrupted sweep is in {partial}: pass --resume to continue it, or --overwrite to start again"
         )
     partial = outputs.begin(out_dir, overwrite)
@@ -105,7 +110,7 @@ def run_sweep(
     writes ``out_dir``, the others work in a scratch folder that is removed.
     """
     if checkpoint_every < 1:
-        raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
+        raise BadInput(f"checkpoint_every must be >= 1, got {checkpoint_every}")
     if not sharding.is_writer():
         import tempfile
 
@@ -151,8 +156,7 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
             )
     per_env = {}
     for env in spec.envs:
-        with open(os.path.join(tmp, env, "timing.json")) as f:
-            per_env[env] = json.load(f)
+        per_env[env] = read_json(os.path.join(tmp, env, "timing.json"), "sweep timing record")
     meta = {
         **_identity(spec, configs),
         "cells": [c._asdict() for c in cells],
@@ -253,4 +257,4 @@ def _write_env(directory, config, program, cells, state, arrays):
     results.write_metrics(directory, arrays, labels, steps, gains)
     results.write_tensorboard(directory, arrays, steps, gains)
     with open(os.path.join(directory, "config.json"), "w") as f:
-        json.dump({"train_config": config_lib.to_dict(config), "cells": [c._asdict() for c in cells]}, f, indent=2)
+        json.dump({**checkpoint.config_record(config), "cells": [c._asdict() for c in cells]}, f, indent=2)

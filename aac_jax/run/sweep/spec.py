@@ -32,6 +32,7 @@ import tomllib
 from aac_jax import envs as envs_lib
 from aac_jax.core import config as config_lib
 from aac_jax.core.gains import Gains, spec_of
+from aac_jax.errors import BadInput
 
 SWEEP_HER = ("none", "future")
 
@@ -73,24 +74,28 @@ def resolve_path(path: str) -> str:
     for candidate in (path, path + ".toml"):
         if os.path.isfile(candidate):
             return candidate
-    raise ValueError(f"no sweep spec at {path!r} (nor {path + '.toml'!r})")
+    raise BadInput(f"no sweep spec at {path!r} (nor {path + '.toml'!r})")
 
 
 def load_spec(path: str) -> SweepSpec:
-    """Read and validate a spec file; errors are ValueError with the offending key named."""
+    """Read and validate a spec file; errors are BadInput with the offending key named."""
     path = resolve_path(path)
     try:
         with open(path, "rb") as f:
             raw = tomllib.load(f)
     except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"{path}: not valid TOML: {err}") from None
+        raise BadInput(f"{path}: not valid TOML: {err}") from None
+    except UnicodeDecodeError:
+        raise BadInput(f"{path}: not valid TOML (not UTF-8 text)") from None
+    except OSError as err:
+        raise BadInput(f"{path}: cannot read this sweep spec ({err.strerror or err})") from None
     known = {f.name for f in dataclasses.fields(SweepSpec)} | {"env"}
     unknown = sorted(set(raw) - known)
     if unknown:
-        raise ValueError(f"{path}: unknown keys {', '.join(unknown)}; valid: {', '.join(sorted(known))}")
+        raise BadInput(f"{path}: unknown keys {', '.join(unknown)}; valid: {', '.join(sorted(known))}")
     for key in ("name", "envs", "seeds"):
         if key not in raw:
-            raise ValueError(f"{path}: missing {key!r}")
+            raise BadInput(f"{path}: missing {key!r}")
     per_env = raw.pop("env", {})
     spec = SweepSpec(**{k: config_lib.tuplify(v) for k, v in raw.items()}, per_env=config_lib.tuplify(per_env))
     validate(spec)
@@ -100,7 +105,7 @@ def load_spec(path: str) -> SweepSpec:
 def validate(spec: SweepSpec) -> None:
     def need(cond, msg):
         if not cond:
-            raise ValueError(f"sweep {spec.name!r}: {msg}")
+            raise BadInput(f"sweep {spec.name!r}: {msg}")
 
     need(spec.envs, "envs must name at least one env")
     for env in spec.envs:
@@ -135,9 +140,9 @@ def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
         config = config_lib.TrainConfig(env=env, her="future", hyper=hyper, **fields)
         config_lib.validate(config)
     except TypeError as err:
-        raise ValueError(f"sweep {spec.name!r}, env {env}: {err}") from None
+        raise BadInput(f"sweep {spec.name!r}, env {env}: {err}") from None
     except ValueError as err:
-        raise ValueError(f"sweep {spec.name!r}, env {env}: {err}") from None
+        raise BadInput(f"sweep {spec.name!r}, env {env}: {err}") from None
     return config
 
 
