@@ -1,0 +1,44 @@
+"""Every Python block of the README runs as pasted, from the repository root, in a fresh
+interpreter (as a user would paste it), within about a minute on 2 cores."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BUDGET_S = 90  # "about 60 s on 2 cores", with room for a loaded CI machine
+
+
+def python_blocks(path: str) -> list[tuple[int, str]]:
+    """(line number, code) of every ```python block of a Markdown file."""
+    text = open(path, encoding="utf-8").read()
+    blocks = []
+    for match in re.finditer(r"^```python\n(.*?)^```$", text, flags=re.S | re.M):
+        blocks.append((text[: match.start()].count("\n") + 1, match.group(1)))
+    return blocks
+
+
+BLOCKS = python_blocks(os.path.join(ROOT, "README.md"))
+
+
+def test_the_readme_has_its_python_blocks():
+    assert len(BLOCKS) >= 6, [line for line, _ in BLOCKS]
+
+
+@pytest.mark.parametrize("line, code", BLOCKS, ids=[f"README.md:{line}" for line, _ in BLOCKS])
+def test_a_readme_block_runs_as_pasted(line, code, tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "AAC_JAX_CPU_BACKEND", "PYTHONPATH")}
+    start = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-"], input=code, capture_output=True, text=True, cwd=ROOT, env=env, timeout=300
+    )
+    took = time.perf_counter() - start
+    assert proc.returncode == 0, f"README.md:{line} failed:\n{proc.stderr[-3000:]}"
+    assert "started before aac_jax could configure it" not in proc.stderr
+    assert took < BUDGET_S, f"README.md:{line} took {took:.0f} s"
