@@ -120,7 +120,7 @@ def test_eval_of_saved_weights_gives_the_sweeps_own_numbers(smoke_run, cli, tmp_
     for row in table:
         algorithm_and_train = f"{row['algorithm']}, train {spec_of(row['train_adviser']).label}"
         key = (algorithm_and_train, spec_of(row["eval_adviser"]).label)
-        assert again[key] == pytest.approx(row["steady_state_error"]["mean"], rel=1e-4, abs=1e-6)
+        assert again[key] == pytest.approx(row["steady_state_error_snapshot"]["mean"], rel=1e-4, abs=1e-6)
 
 
 def test_eval_refuses_what_is_not_a_run(tmp_path, cli):
@@ -204,12 +204,14 @@ def test_killed_sweep_resumes_to_identical_results(tmp_path, cli):
     assert json.loads((out / "results.json").read_text()) == json.loads((reference / "results.json").read_text())
 
 
-def test_committed_paper_results_regenerate_byte_for_byte(tmp_path):
-    """results/paper (the GPU run of experiments/paper.toml) holds its saved metrics: its
-    RESULTS.md is what the report code makes of them, not an edited copy."""
+@pytest.mark.parametrize("where", ["paper", "beyond/sweeps/paper"])
+def test_committed_paper_results_regenerate_byte_for_byte(tmp_path, where):
+    """results/paper and results/beyond/sweeps/paper (two GPU runs of experiments/paper.toml)
+    hold their saved metrics: each RESULTS.md is what the report code makes of them, not an
+    edited copy."""
     from aac_jax.run.sweep import report as sweep_report
 
-    source = os.path.join(os.path.dirname(__file__), "..", "results", "paper")
+    source = os.path.join(os.path.dirname(__file__), "..", "results", *where.split("/"))
     copy = tmp_path / "paper"
     shutil.copytree(source, copy)
     sweep_report.regenerate(str(copy))

@@ -6,6 +6,19 @@ evaluate adviser.  The *algorithm* is SAC (HER none) or SAC+HER (future).  The c
 checked per env and algorithm is the paper's: some adviser strategy cuts the final
 steady-state error (the sound metric) by at least half against no adviser, without
 a lower return.
+
+The rule, fixed before the runs it judges (:mod:`aac_jax.run.stats`):
+
+* a run's final metric is the mean over its last ``FINAL_EVALUATIONS`` evaluations (the
+  last snapshot alone stays as a column);
+* per strategy, the paired bootstrap interval over seeds of the reduction ``1 - mean(advised)
+  / mean(no adviser)`` of the steady-state error, and of the mean per-seed return change, at
+  level ``1 - 0.05 / m`` for the ``m`` strategies judged against one baseline (Bonferroni);
+* the error half holds when that interval lies above ``CLAIM_REDUCTION``, fails below it, and
+  is inconclusive across it; the return half likewise against ``-RETURN_MARGIN`` x |the
+  baseline's mean return| (a lower return only by more than 5 % counts as lower);
+* a strategy holds when both halves hold, fails when either fails; the claim holds when some
+  strategy holds, fails when every one fails, and is inconclusive otherwise.
 """
 
 from __future__ import annotations
@@ -19,9 +32,15 @@ from aac_jax.core import config as config_lib
 from aac_jax.core.gains import Gains, spec_of
 from aac_jax.errors import BadInput
 from aac_jax.files import field, read_json
+from aac_jax.run import stats
 
 ALGORITHMS = {"none": "SAC", "future": "SAC+HER"}
 CLAIM_REDUCTION = 0.5
+"""The paper's claim: the steady-state error at least halved."""
+RETURN_MARGIN = 0.05
+"""The return half: no lower return than the baseline's by more than this fraction of its magnitude."""
+FINAL_EVALUATIONS = 5
+"""K: a run's final metric is the mean over its last K evaluations."""
 
 
 def strategy_name(train_gains, eval_gains) -> str:
@@ -49,12 +68,13 @@ def same_adviser(a, b) -> bool:
 
 def _stats(values) -> dict:
     values = np.asarray(values, np.float64)
-    return {
-        "mean": float(np.mean(values)),
-        "std": float(np.std(values)),
-        "median": float(np.median(values)),
-        "per_seed": values.tolist(),
-    }
+    out = {"mean": float(np.mean(values)), "std": float(np.std(values)), "median": float(np.median(values))}
+    for name, statistic in (("mean", stats.mean), ("median", stats.median), ("iqm", stats.iqm)):
+        interval = stats.bootstrap(statistic, values)
+        out[name + "_ci"] = [interval.low, interval.high]
+    out["iqm"] = float(stats.iqm(values))
+    out["per_seed"] = values.tolist()
+    return out
 
 
 def seeds_halved(row: dict, baseline: dict) -> int:
@@ -63,17 +83,36 @@ def seeds_halved(row: dict, baseline: dict) -> int:
     return int(sum(v <= HALVED * base[s] for s, v in zip(row["seeds"], row["steady_state_error"]["per_seed"])))
 
 
-def table(spec, cells, arrays: dict) -> list[dict]:
-    """One row per env x algorithm x strategy: last-episode metrics, mean and std over seeds."""
+def _judge(row: dict, baseline: dict, strategies: int) -> None:
+    """The row's paired intervals against ``baseline`` and its verdict (the module's rule)."""
+    if row["seeds"] != baseline["seeds"]:
+        raise BadInput(f"{row['strategy']}: its seeds {row['seeds']} are not the baseline's {baseline['seeds']}")
+    level = 1 - stats.ALPHA / max(strategies, 1)
+    base, advised = (np.asarray(r["steady_state_error"]["per_seed"]) for r in (baseline, row))
+    base_return, advised_return = (np.asarray(r["episode_return"]["per_seed"]) for r in (baseline, row))
+    cut = stats.bootstrap(stats.reduction, base, advised, level=level)
+    change = stats.bootstrap(stats.mean_difference, base_return, advised_return, level=level)
+    margin = -RETURN_MARGIN * abs(baseline["episode_return"]["mean"])
+    error_half, return_half = stats.verdict(cut, CLAIM_REDUCTION), stats.verdict(change, margin)
+    row["reduction_interval"] = cut.as_dict()
+    row["return_change_interval"] = change.as_dict()
+    row["return_margin"] = margin
+    row["probability_of_improvement"] = stats.probability_of_improvement(advised, base)
+    row["verdict"] = {"error": error_half, "return": return_half, "both": stats.combine(error_half, return_half)}
+
+
+def table(spec, cells, arrays: dict, k: int = FINAL_EVALUATIONS) -> list[dict]:
+    """One row per env x algorithm x strategy: the mean of the last ``k`` evaluations per seed
+    (and the last one alone), with intervals over seeds, reductions and verdicts."""
     rows = []
     for env in spec.envs:
         a = arrays[env]
         for her in spec.her:
-            baseline = None
+            group, baseline = [], None
             for train_gains in spec.train_advisers:
                 index = [i for i, c in enumerate(cells) if c.her == her and same_adviser(c.train_adviser, train_gains)]
                 for e, eval_gains in enumerate(spec.eval_advisers):
-                    last = lambda k: np.mean(a["eval_" + k][index, -1, e], axis=-1)  # noqa: E731  (seeds,)
+                    final = lambda m: np.mean(stats.last_k_mean(a["eval_" + m][index, :, e], k), axis=-1)  # noqa: E731
                     row = {
                         "env": env,
                         "algorithm": ALGORITHMS[her],
@@ -81,20 +120,27 @@ def table(spec, cells, arrays: dict) -> list[dict]:
                         "train_adviser": list(train_gains),
                         "eval_adviser": list(eval_gains),
                         "seeds": [cells[i].seed for i in index],
-                        "steady_state_error": _stats(last("steady_state_error")),
-                        "final_error": _stats(last("final_error")),
-                        "success_rate": _stats(last("success_rate")),
-                        "episode_return": _stats(last("episode_return")),
+                        "final_evaluations": int(min(k, a["eval_steady_state_error"].shape[1])),
+                        "steady_state_error": _stats(final("steady_state_error")),
+                        "steady_state_error_snapshot": _stats(
+                            np.mean(a["eval_steady_state_error"][index, -1, e], axis=-1)
+                        ),
+                        "final_error": _stats(final("final_error")),
+                        "success_rate": _stats(final("success_rate")),
+                        "episode_return": _stats(final("episode_return")),
                     }
                     if spec_of(train_gains).is_identity and spec_of(eval_gains).is_identity:
                         baseline = row
-                    rows.append(row)
-            for row in rows:
-                if row["env"] == env and row["algorithm"] == ALGORITHMS[her] and baseline is not None:
-                    for k in ("steady_state_error", "final_error"):
-                        row[k + "_reduction"] = 1.0 - row[k]["mean"] / max(baseline[k]["mean"], 1e-12)
-                    if row is not baseline:
-                        row["seeds_halved"] = seeds_halved(row, baseline)
+                    group.append(row)
+            if baseline is not None:
+                advised = [r for r in group if r is not baseline]
+                for row in group:
+                    for m in ("steady_state_error", "final_error", "steady_state_error_snapshot"):
+                        row[m + "_reduction"] = 1.0 - row[m]["mean"] / max(baseline[m]["mean"], 1e-12)
+                for row in advised:
+                    row["seeds_halved"] = seeds_halved(row, baseline)
+                    _judge(row, baseline, len(advised))
+            rows += group
     return rows
 
 
@@ -104,22 +150,27 @@ def claims(rows: list[dict]) -> list[dict]:
         for algorithm in dict.fromkeys(r["algorithm"] for r in rows if r["env"] == env):
             group = [r for r in rows if r["env"] == env and r["algorithm"] == algorithm]
             base = next((r for r in group if r["strategy"].startswith("no adviser")), None)
-            advised = [r for r in group if r is not base]
+            advised = [r for r in group if r is not base and "verdict" in r]
             if base is None or not advised:
                 continue
-            best = max(advised, key=lambda r: r["steady_state_error_reduction"])
-            held = (
-                best["steady_state_error_reduction"] >= CLAIM_REDUCTION
-                and best["episode_return"]["mean"] >= base["episode_return"]["mean"]
+            verdict = stats.any_held([r["verdict"]["both"] for r in advised])
+            # the strategy quoted: one that held, else the one whose reduction interval reaches highest
+            held = [r for r in advised if r["verdict"]["both"] == stats.HELD]
+            best = max(
+                held or advised, key=lambda r: (r["reduction_interval"]["low"], r["reduction_interval"]["point"])
             )
             verdicts.append(
                 {
                     "env": env,
                     "algorithm": algorithm,
-                    "held": bool(held),
+                    "verdict": verdict,
+                    "held": verdict == stats.HELD,
                     "best": best["strategy"],
                     "reduction": best["steady_state_error_reduction"],
+                    "reduction_interval": best["reduction_interval"],
                     "return_change": best["episode_return"]["mean"] - base["episode_return"]["mean"],
+                    "return_change_interval": best["return_change_interval"],
+                    "strategies_judged": len(advised),
                 }
             )
     return verdicts
@@ -145,7 +196,19 @@ def _wall_time_line(meta) -> str:
     return f"- Wall time: {wall:.1f} s in all, compile included; per env: {per_env}"
 
 
+def _ci(stat, name="mean", digits=4) -> str:
+    low, high = stat[name + "_ci"]
+    return f"{stat[name]:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def _interval(interval, percent=True) -> str:
+    if percent:
+        return f"{interval['point']:+.0%} [{interval['low']:+.0%}, {interval['high']:+.0%}]"
+    return f"{interval['point']:+.1f} [{interval['low']:+.1f}, {interval['high']:+.1f}]"
+
+
 def markdown(spec, rows, verdicts, meta) -> str:
+    k = rows[0]["final_evaluations"] if rows else FINAL_EVALUATIONS
     lines = [
         f"# Results of sweep `{spec.name}`",
         "",
@@ -155,40 +218,71 @@ def markdown(spec, rows, verdicts, meta) -> str:
         f"- Device{' of the invocation that finished it' if meta.get('resumed') else ''}: "
         f"{meta.get('device')} ({meta.get('platform')}), jax {meta.get('jax_version')}",
         _wall_time_line(meta),
-        f"- Seeds {', '.join(map(str, spec.seeds))}; last evaluation of every run (fixed horizon, deterministic "
-        "policy). Steady-state error, sound: mean error over the last N steps; authors': the error at the "
-        "step their episode would end. Median: over seeds; seeds halved: seeds on which the strategy left at "
-        "most half of no adviser's error on the same seed.",
+        f"- Seeds {', '.join(map(str, spec.seeds))} ({len(spec.seeds)} per cell). A run's final metric is the mean "
+        f"over its **last {k} evaluations** (fixed horizon, deterministic policy); the last evaluation alone is the "
+        "snapshot column. Steady-state error, sound: mean error over the last N steps of an evaluation episode; "
+        "authors': the error at the step their episode would end. Brackets: 95 % percentile-bootstrap intervals "
+        f"over seeds ({stats.REPS} resamples, seed {stats.SEED}); mean, median and IQM (interquartile mean) over "
+        "seeds. P(better): the probability that a random seed of the strategy leaves less error than a random seed "
+        "of no adviser. Seeds halved: seeds on which it left at most half of no adviser's error on the same seed. "
+        "With few seeds (under about 20) a percentile bootstrap is too narrow rather than too wide: read such "
+        "intervals and verdicts as provisional.",
         "",
         "## Did the paper's claim hold?",
         "",
-        f"Claim: some adviser strategy cuts the sound steady-state error by at least "
-        f"{CLAIM_REDUCTION:.0%} against no adviser, without a lower return.",
+        f"Claim: some adviser strategy cuts the sound steady-state error by at least {CLAIM_REDUCTION:.0%} "
+        "against no adviser, without a lower return. The rule, fixed before the runs: per strategy, the paired "
+        "bootstrap interval over seeds of the reduction (1 - mean error / no adviser's) and of the mean per-seed "
+        "return change, at 1 - 0.05/m for the m strategies judged against one baseline (Bonferroni). The error "
+        f"half is **held** when the whole interval lies above {CLAIM_REDUCTION:.0%}, **did not hold** when below, "
+        f"**inconclusive** when it straddles it; the return half likewise against a fall of {RETURN_MARGIN:.0%} of "
+        "no adviser's mean return. A strategy holds when both halves hold and fails when either fails; the claim "
+        "holds when some strategy holds, fails when every one fails, and is inconclusive otherwise.",
         "",
     ]
     for v in verdicts:
+        level = v["reduction_interval"]["level"]
         lines.append(
-            f"- **{v['env']}, {v['algorithm']}: {'held' if v['held'] else 'did not hold'}.** Best: "
-            f"{v['best']}: sound steady-state error {1 - v['reduction']:.2f}x that of no adviser, "
-            f"return {v['return_change']:+.1f}."
+            f"- **{v['env']}, {v['algorithm']}: {v['verdict']}.** {'Held by' if v['held'] else 'Closest'}: "
+            f"{v['best']}: reduction {_interval(v['reduction_interval'])}, return change "
+            f"{_interval(v['return_change_interval'], percent=False)} ({level:.1%} intervals, "
+            f"{v['strategies_judged']} strategies judged)."
         )
     lines += [
         "",
         "## Final table",
         "",
-        "| env | algorithm | strategy | steady-state error (sound) | median | seeds halved | reduction vs no "
-        "adviser | final error (authors) | reduction vs no adviser | success | return |",
-        "|---|---|---|---|---:|---:|---:|---|---:|---|---|",
+        "| env | algorithm | strategy | steady-state error (sound), mean [95 %] | median [95 %] | IQM [95 %] | "
+        "snapshot (last evaluation) | reduction vs no adviser [Bonferroni] | P(better) | seeds halved | "
+        "return change [Bonferroni] | verdict (error, return) | final error (authors) | success | return |",
+        "|---|---|---|---|---|---|---|---|---:|---:|---|---|---|---|---|",
     ]
     for r in rows:
-        red = lambda k: f"{r[k + '_reduction']:+.0%}" if k + "_reduction" in r else ""  # noqa: E731
-        halved = f"{r['seeds_halved']}/{len(r['seeds'])}" if "seeds_halved" in r else ""
-        lines.append(
-            f"| {r['env']} | {r['algorithm']} | {r['strategy']} | {_pm(r['steady_state_error'])} | "
-            f"{r['steady_state_error']['median']:.4f} | {halved} | "
-            f"{red('steady_state_error')} | {_pm(r['final_error'])} | {red('final_error')} | "
-            f"{_pm(r['success_rate'], 2)} | {_pm(r['episode_return'], 1)} |"
-        )
+        if "verdict" in r:
+            v = r["verdict"]
+            judged = [
+                _interval(r["reduction_interval"]),
+                f"{r['probability_of_improvement']:.2f}",
+                f"{r['seeds_halved']}/{len(r['seeds'])}",
+                _interval(r["return_change_interval"], percent=False),
+                f"{v['both']} ({v['error']}, {v['return']})",
+            ]
+        else:
+            judged = ["", "", "", "", "baseline"]
+        cells = [
+            r["env"],
+            r["algorithm"],
+            r["strategy"],
+            _ci(r["steady_state_error"]),
+            _ci(r["steady_state_error"], "median"),
+            _ci(r["steady_state_error"], "iqm"),
+            _pm(r["steady_state_error_snapshot"]),
+            *judged,
+            _pm(r["final_error"]),
+            _pm(r["success_rate"], 2),
+            _pm(r["episode_return"], 1),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
     lines += [
         "",
         "Figures: `curves.png` (error and return against episode, per env and algorithm), "

@@ -1,0 +1,125 @@
+"""Interval estimates over seeds, and the three-valued verdict rule of the sweep reports.
+
+Percentile bootstrap over seeds (the runs of one cell are the strata's one stratum, as in
+rliable's stratified bootstrap with one task), vectorised in NumPy and seeded, so a report
+regenerated from the same metrics gives the same bytes.  Samples passed together are
+resampled with the same indices: that is the paired bootstrap for runs that share seeds.
+
+Why not rliable itself: its interval code is this same percentile bootstrap, but it reaches
+it through ``arch`` (pinned below 8 by rliable), which fails at import under pandas 3; a
+core dependency must install cleanly, so rliable is the test suite's oracle instead
+(``tests/test_stats.py`` checks IQM and intervals against it, and the interval's coverage
+against a known mean).
+
+The verdict rule (fixed before the runs it judges, and stated in every RESULTS.md):
+
+* an interval at level ``1 - ALPHA / m`` (Bonferroni over the ``m`` strategies judged together);
+* **held** when the whole interval lies above the threshold, **did not hold** when it lies
+  below, **inconclusive** when it straddles it.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+ALPHA = 0.05
+"""Family-wise error rate of a verdict; an interval alone is at 1 - ALPHA = 95 %."""
+REPS = 4000
+"""Bootstrap resamples per interval."""
+SEED = 2025
+"""Seed of the bootstrap's resampling (fixed: a regenerated report gives the same bytes)."""
+HELD, NOT_HELD, INCONCLUSIVE = "held", "did not hold", "inconclusive"
+
+
+class Interval(NamedTuple):
+    """A point estimate and its bootstrap interval."""
+
+    point: float
+    low: float
+    high: float
+    level: float
+
+    def as_dict(self) -> dict:
+        return {"point": self.point, "low": self.low, "high": self.high, "level": self.level}
+
+
+def mean(x: np.ndarray) -> np.ndarray:
+    return np.mean(x, axis=-1)
+
+
+def median(x: np.ndarray) -> np.ndarray:
+    return np.median(x, axis=-1)
+
+
+def iqm(x: np.ndarray) -> np.ndarray:
+    """Interquartile mean: the mean of the middle 50 % (scipy's trim_mean at 0.25, as rliable)."""
+    from scipy import stats
+
+    return stats.trim_mean(x, 0.25, axis=-1)
+
+
+def bootstrap(statistic: Callable, *samples, level: float = 1 - ALPHA, reps: int = REPS, seed: int = SEED) -> Interval:
+    """``statistic(*samples)`` and its percentile interval at ``level``.
+
+    ``samples`` are arrays of one length n (one value per seed), resampled together (paired);
+    ``statistic`` maps arrays of shape (..., n) to (...), so all resamples go in one call.
+    """
+    arrays = [np.asarray(s, np.float64) for s in samples]
+    n = arrays[0].shape[-1]
+    if n < 1 or any(a.shape != arrays[0].shape for a in arrays):
+        raise ValueError(f"samples must be non-empty and of one length, got {[a.shape for a in arrays]}")
+    point = float(statistic(*arrays))
+    index = np.random.default_rng(seed).integers(0, n, size=(reps, n))
+    values = np.asarray(statistic(*[a[..., index] for a in arrays]), np.float64)
+    tail = 100 * (1 - level) / 2
+    low, high = np.nanpercentile(values, [tail, 100 - tail])
+    return Interval(point, float(low), float(high), float(level))
+
+
+def reduction(baseline: np.ndarray, advised: np.ndarray) -> np.ndarray:
+    """The fraction of the baseline's mean error an adviser removes: 1 - mean(advised) / mean(baseline)."""
+    return 1.0 - np.mean(advised, axis=-1) / np.maximum(np.mean(baseline, axis=-1), 1e-12)
+
+
+def mean_difference(baseline: np.ndarray, advised: np.ndarray) -> np.ndarray:
+    """Mean of the per-seed differences advised - baseline (paired)."""
+    return np.mean(advised - baseline, axis=-1)
+
+
+def probability_of_improvement(errors_x, errors_y) -> float:
+    """P(X < Y) + P(X = Y) / 2 for a random run of each: how often X leaves the lower error
+    (the Mann-Whitney statistic over n m pairs, as rliable's probability of improvement on
+    scores, with lower errors as higher scores)."""
+    x, y = np.asarray(errors_x, np.float64)[:, None], np.asarray(errors_y, np.float64)[None, :]
+    return float(np.mean((x < y) + 0.5 * (x == y)))
+
+
+def verdict(interval: Interval, threshold: float) -> str:
+    """held: the interval lies above ``threshold``; did not hold: below; else inconclusive."""
+    if interval.low > threshold:
+        return HELD
+    if interval.high < threshold:
+        return NOT_HELD
+    return INCONCLUSIVE
+
+
+def combine(*verdicts: str) -> str:
+    """Both halves of a claim: held only if all held, did not hold if any did not, else inconclusive."""
+    if any(v == NOT_HELD for v in verdicts):
+        return NOT_HELD
+    return HELD if all(v == HELD for v in verdicts) else INCONCLUSIVE
+
+
+def any_held(verdicts: list[str]) -> str:
+    """Claims about "some strategy": held if one held, did not hold if every one did not, else inconclusive."""
+    if any(v == HELD for v in verdicts):
+        return HELD
+    return NOT_HELD if verdicts and all(v == NOT_HELD for v in verdicts) else INCONCLUSIVE
+
+
+def last_k_mean(per_evaluation: np.ndarray, k: int) -> np.ndarray:
+    """The mean over the last ``k`` evaluations (axis 1 of (runs, evaluations, ...)), so a
+    verdict does not hang on which snapshot is read; all of them if there are fewer."""
+    return np.mean(np.asarray(per_evaluation)[:, -k:], axis=1)

@@ -1,0 +1,73 @@
+"""aac_jax.run.stats against known answers: interval coverage in a seeded simulation, rliable's
+IQM and intervals as the oracle, the paired bootstrap, and the three-valued verdict rule."""
+
+import numpy as np
+import pytest
+
+from aac_jax.run import stats
+
+
+def test_the_interval_of_the_mean_covers_a_known_mean_at_about_its_nominal_rate():
+    rng = np.random.default_rng(7)
+    trials, covered = 200, 0
+    for trial in range(trials):
+        sample = rng.lognormal(0.0, 0.5, 32)  # skewed, like errors; the true mean is exp(0.125)
+        interval = stats.bootstrap(stats.mean, sample, reps=1000, seed=trial)
+        covered += interval.low <= np.exp(0.125) <= interval.high
+    assert 0.89 <= covered / trials <= 0.99, covered / trials
+
+
+def test_iqm_and_intervals_match_rliable():
+    from rliable import library as rly
+    from rliable import metrics
+
+    scores = np.random.default_rng(3).gamma(2.0, 1.0, (32, 1))
+    assert stats.iqm(scores[:, 0]) == pytest.approx(metrics.aggregate_iqm(scores))
+    ours = stats.bootstrap(stats.iqm, scores[:, 0], reps=4000)
+    _, theirs = rly.get_interval_estimates({"x": scores}, metrics.aggregate_iqm, reps=4000)
+    low, high = theirs["x"][:, 0] if theirs["x"].ndim == 2 else theirs["x"]
+    width = high - low
+    assert abs(ours.low - low) < 0.15 * width and abs(ours.high - high) < 0.15 * width
+
+
+def test_the_paired_bootstrap_keeps_seeds_together():
+    rng = np.random.default_rng(0)
+    seed_effect = rng.normal(0.0, 1.0, 20)  # shared by both arms: pairing removes it
+    baseline = 5.0 + seed_effect + rng.normal(0, 0.05, 20)
+    advised = 4.0 + seed_effect + rng.normal(0, 0.05, 20)
+    paired = stats.bootstrap(stats.mean_difference, baseline, advised)
+    unpaired_low = stats.bootstrap(stats.mean, advised, seed=1).low - stats.bootstrap(stats.mean, baseline).high
+    assert paired.high < 0 and paired.high - paired.low < 0.1  # tight around -1
+    assert paired.point == pytest.approx(-1.0, abs=0.05) and unpaired_low < -1.5
+    cut = stats.bootstrap(stats.reduction, baseline, advised)
+    assert cut.point == pytest.approx(1 - advised.mean() / baseline.mean())
+
+
+def test_probability_of_improvement_known_answers():
+    assert stats.probability_of_improvement([0.1, 0.2], [0.3, 0.4]) == 1.0
+    assert stats.probability_of_improvement([0.5, 0.5], [0.5, 0.5]) == 0.5
+    assert stats.probability_of_improvement([0.1, 0.9], [0.5]) == 0.5
+
+
+def test_the_verdict_rule_has_three_values():
+    rule = stats.verdict
+    assert rule(stats.Interval(0.7, 0.6, 0.8, 0.95), 0.5) == stats.HELD
+    assert rule(stats.Interval(0.3, 0.2, 0.4, 0.95), 0.5) == stats.NOT_HELD
+    assert rule(stats.Interval(0.5, 0.4, 0.6, 0.95), 0.5) == stats.INCONCLUSIVE
+    assert stats.combine(stats.HELD, stats.HELD) == stats.HELD
+    assert stats.combine(stats.HELD, stats.INCONCLUSIVE) == stats.INCONCLUSIVE
+    assert stats.combine(stats.INCONCLUSIVE, stats.NOT_HELD) == stats.NOT_HELD
+    assert stats.any_held([stats.NOT_HELD, stats.HELD]) == stats.HELD
+    assert stats.any_held([stats.NOT_HELD, stats.NOT_HELD]) == stats.NOT_HELD
+    assert stats.any_held([stats.NOT_HELD, stats.INCONCLUSIVE]) == stats.INCONCLUSIVE
+
+
+def test_the_final_metric_is_the_mean_of_the_last_k_evaluations():
+    per_eval = np.arange(2 * 10 * 3, dtype=float).reshape(2, 10, 3)  # (runs, evaluations, episodes)
+    np.testing.assert_allclose(stats.last_k_mean(per_eval, 5), per_eval[:, 5:].mean(axis=1))
+    np.testing.assert_allclose(stats.last_k_mean(per_eval, 50), per_eval.mean(axis=1))  # fewer than K: all
+
+
+def test_a_bootstrap_is_reproducible():
+    sample = np.random.default_rng(1).normal(size=16)
+    assert stats.bootstrap(stats.median, sample) == stats.bootstrap(stats.median, sample)
