@@ -8,10 +8,10 @@ import pytest
 from aac_jax.core import adviser as adv
 
 
-def numpy_pid(errors, kp, ki, kd, T, dt):
-    """The authors' discretisation, written out sample by sample."""
+def numpy_pid(errors, kp, ki, kd, T, dt, bumpless=False):
+    """The authors' discretisation, written out sample by sample (bumpless: the filter starts at the first error)."""
     integral = np.zeros(errors.shape[1])
-    filtered = np.zeros(errors.shape[1])
+    filtered = np.array(errors[0], np.float64) if bumpless else np.zeros(errors.shape[1])
     out = []
     for e in errors:
         integral = integral + e * dt
@@ -222,3 +222,28 @@ def test_mixed_specs_build_as_one_kind_and_vmap():
     assert adv.common_kind([(1, 0, 0), (2, 0, 0)]).__name__ == "Gains"
     with pytest.raises(ValueError, match="one kind"):
         adv.stack([adv.PID(1, 0, 0), adv.build(parse_spec("adaptive:1,0,0"))])
+
+
+@pytest.mark.parametrize("gains", GAIN_SETS[2:])
+def test_a_bumpless_start_matches_numpy_and_removes_the_first_kick(gains):
+    errors = np.random.default_rng(4).normal(size=(100, 3)).astype(np.float32)
+    expected = numpy_pid(errors.astype(np.float64), *gains, 0.05, bumpless=True)
+    got = run_shipped(adv.PID(*gains, bumpless=True), errors, 0.05)
+    np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-4)
+    kp, ki, kd, T = gains
+    e0 = errors[0]
+    paper = run_shipped(adv.PID(*gains), errors[:1], 0.05)[0]
+    np.testing.assert_allclose(
+        paper, -(kp + ki * 0.05 + kd / T) * e0, rtol=1e-5
+    )  # the kick: g_a + 2.3 e at (1.3, 0.1, 0.1)
+    np.testing.assert_allclose(got[0], -(kp + ki * 0.05) * e0, rtol=1e-5)  # no derivative on the first step
+    batched = jax.vmap(lambda e: run_shipped_jit(adv.PID(*gains, bumpless=True), e))(jnp.stack([errors, -errors]))
+    np.testing.assert_allclose(np.asarray(batched[0]), got, rtol=1e-5, atol=1e-6)
+
+
+def run_shipped_jit(pid, errors):
+    def body(state, e):
+        eps, state = pid.apply(state, e, 0.05)
+        return state, eps
+
+    return jax.lax.scan(body, pid.init(errors.shape[1]), errors)[1]

@@ -86,11 +86,15 @@ class PIDAdviser:
     """Clamp the integral to +-this value (anti-windup); None = off (faithful)."""
     output_limit: Optional[float] = struct.field(pytree_node=False, default=None)
     """Clip the synthetic error to +-this value; None = off (faithful)."""
+    bumpless: bool = struct.field(pytree_node=False, default=False)
+    """Start the derivative's filter at the first error instead of zero, so the first step has no
+    derivative kick (the paper's start, False, shows the goal g_a + 2.3 e at PID(1.3, 0.1, 0.1))."""
 
     def init(self, goal_dim: int) -> PIDState:
-        """The zero state for a goal of ``goal_dim`` dimensions."""
+        """The zero state for a goal of ``goal_dim`` dimensions (a bumpless filter starts as NaN:
+        "no error seen yet", replaced by the first error)."""
         zeros = jnp.zeros((goal_dim,), jnp.float32)
-        return PIDState(integral=zeros, filtered=zeros)
+        return PIDState(integral=zeros, filtered=zeros + jnp.nan if self.bumpless else zeros)
 
     def apply(self, state: PIDState, e: jax.Array, dt) -> tuple[jax.Array, PIDState]:
         """One adviser step on goal error ``e = g_d - g_a``; returns ``(eps, new_state)``."""
@@ -98,8 +102,9 @@ class PIDAdviser:
         integral = state.integral + e * dt
         if self.integral_limit is not None:
             integral = jnp.clip(integral, -self.integral_limit, self.integral_limit)
-        derivative = (e - state.filtered) / self.T
-        filtered = state.filtered + (e - state.filtered) * dt / self.T
+        previous = jnp.where(jnp.isnan(state.filtered), e, state.filtered) if self.bumpless else state.filtered
+        derivative = (e - previous) / self.T
+        filtered = previous + (e - previous) * dt / self.T
         eps = -(self.kp * e) - self.ki * integral - self.kd * derivative
         if self.output_limit is not None:
             eps = jnp.clip(eps, -self.output_limit, self.output_limit)
@@ -111,7 +116,7 @@ def _check_finite_limit(name: str, limit) -> None:
         raise BadInput(f"PID {name} must be a positive finite number or None, got {limit!r}")
 
 
-def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None) -> "PIDAdviser":
+def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None, bumpless=False) -> "PIDAdviser":
     """Build a validated PID adviser with float32 leaves.
 
     Gains may be scalars or arrays of one shape (a batch of advisers).  A gain
@@ -137,6 +142,7 @@ def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None) -> "PIDAdvise
         T=jnp.asarray(T, jnp.float32),
         integral_limit=integral_limit,
         output_limit=output_limit,
+        bumpless=bool(bumpless),
     )
 
 
@@ -231,6 +237,9 @@ def stack(advisers: list):
         raise BadInput("stack needs at least one adviser")
     if len({type(a) for a in advisers}) != 1:
         raise BadInput("stacked advisers must be of one kind (build them with build_all)")
-    if isinstance(advisers[0], PIDAdviser) and len({(p.integral_limit, p.output_limit) for p in advisers}) != 1:
-        raise BadInput("stacked PIDs must share integral_limit and output_limit")
+    if (
+        isinstance(advisers[0], PIDAdviser)
+        and len({(p.integral_limit, p.output_limit, p.bumpless) for p in advisers}) != 1
+    ):
+        raise BadInput("stacked PIDs must share integral_limit, output_limit and bumpless")
     return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, jnp.float32) for x in xs]), *advisers)
