@@ -15,8 +15,13 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SPECS = os.path.join(ROOT, "experiments")
 
 
-@pytest.mark.parametrize("name, cells", [("paper", 20), ("authors_grid", 30), ("smoke", 8)])
+@pytest.mark.parametrize(
+    "name, cells", [("paper", 20), ("paper32_a", 128), ("paper32_b", 128), ("authors_grid", 30), ("smoke", 8)]
+)
 def test_shipped_specs_load_and_name_every_cell(name, cells):
+    if name.startswith("paper32"):  # the two seed sets of issue 23 are disjoint
+        a, b = (set(sweep.load_spec(os.path.join(SPECS, f"paper32_{s}")).seeds) for s in "ab")
+        assert len(a) == len(b) == 32 and not a & b
     spec = sweep.load_spec(os.path.join(SPECS, name))
     grid = sweep.cells(spec)
     assert len(grid) == cells == len(set(grid))  # no cell twice
