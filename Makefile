@@ -9,11 +9,12 @@ TEST_WORKERS ?= 2
 STAMP := $(VENV)/.installed
 export PYTHONUNBUFFERED := 1
 
-.PHONY: help install test demo paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond compat clean
+.PHONY: help install test demo demo-record paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond compat clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
 	@echo "make test       lint and format check (ruff), then the CPU test suite"
+	@echo "make demo-record run make demo and record its table and time (results/demo/) in the README"
 	@echo "make paper      the paper's sweep on all three envs (experiments/paper.toml -> runs/paper; GPU-sized)"
 	@echo "make paper-msd  / paper-arm / paper-quad: the paper's sweep on one env (runs/paper-<env>)"
 	@echo "make paper-smoke the CPU-sized sweep of CI (experiments/smoke.toml -> runs/smoke)"
@@ -45,6 +46,9 @@ demo: $(STAMP)
 	$(VENV)/bin/aac-jax train --env mass_spring_damper --her future \
 	  --train-adviser 1,0,0 --eval-adviser 1,0,0 --eval-adviser 1.3,0.1,0.1 \
 	  --seeds 3 --out runs/demo --overwrite
+
+demo-record: demo
+	$(PY) experiments/demo_report.py --run runs/demo
 
 paper: $(STAMP)
 	$(VENV)/bin/aac-jax sweep experiments/paper --out runs/paper --overwrite

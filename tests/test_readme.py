@@ -42,3 +42,14 @@ def test_a_readme_block_runs_as_pasted(line, code, tmp_path):
     assert proc.returncode == 0, f"README.md:{line} failed:\n{proc.stderr[-3000:]}"
     assert "started before aac_jax could configure it" not in proc.stderr
     assert took < BUDGET_S, f"README.md:{line} took {took:.0f} s"
+
+
+def test_the_demo_table_and_time_come_from_the_committed_record():
+    """README's demo block is what experiments/demo_report.py renders from results/demo/ (make demo-record)."""
+    proc = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "experiments", "demo_report.py"), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr

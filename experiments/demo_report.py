@@ -1,0 +1,76 @@
+"""The README's demo table and time, from a committed record of a `make demo` run (issue 23, point 9).
+
+    make demo-record                                   # runs make demo, then this script
+    python experiments/demo_report.py --run runs/demo  # record a finished demo run and rewrite the README
+    python experiments/demo_report.py --check          # exit 1 if the README is not what the record gives
+
+``--run`` copies the run's ``summary.json`` and ``summary.txt`` and the command, device and
+versions from its ``config.json`` into ``results/demo/``; the README's block between the
+``demo`` markers is then rendered from ``results/demo/`` alone, so ``tests/test_readme.py``
+can check it against the committed record.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+
+from beyond_advisers import put_in_readme
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RECORD = os.path.join(ROOT, "results", "demo")
+README = os.path.join(ROOT, "README.md")
+BEGIN, END = "<!-- demo:begin -->", "<!-- demo:end -->"
+
+
+def record(run_dir: str, where: str = RECORD) -> None:
+    """Copy what the README quotes of a finished demo run into ``where``."""
+    os.makedirs(where, exist_ok=True)
+    for name in ("summary.json", "summary.txt"):
+        shutil.copy(os.path.join(run_dir, name), os.path.join(where, name))
+    with open(os.path.join(run_dir, "config.json")) as f:
+        meta = json.load(f)
+    keep = {
+        k: meta[k] for k in ("command", "device", "platform", "jax_version", "seeds", "wall_time_s", "compile_time_s")
+    }
+    with open(os.path.join(where, "run.json"), "w") as f:
+        json.dump(keep, f, indent=2)
+
+
+def block(where: str = RECORD) -> str:
+    """The README's demo paragraph and table, from the record alone."""
+    with open(os.path.join(where, "run.json")) as f:
+        run = json.load(f)
+    with open(os.path.join(where, "summary.txt")) as f:
+        table = f.read().rstrip("\n")
+    return (
+        f"One run on the 2-core CPU machine ({run['wall_time_s']:.0f} s, {run['compile_time_s']:.0f} s of it "
+        f"compiling; jax {run['jax_version']}; recorded in `results/demo/`) printed:\n\n```\n{table}\n```"
+    )
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--run", help="a finished demo run folder to record (runs/demo)")
+    parser.add_argument("--check", action="store_true", help="only check that the README matches the record")
+    args = parser.parse_args(argv)
+    if args.check:
+        with open(README) as f:
+            text = f.read()
+        if f"{BEGIN}\n{block()}\n{END}" not in text:
+            print("README.md's demo block is not what results/demo/ gives; run experiments/demo_report.py")
+            return 1
+        return 0
+    if args.run:
+        record(args.run)
+    if not put_in_readme(block(), README, BEGIN, END):
+        raise SystemExit(f"README.md has no {BEGIN} ... {END} block")
+    print(f"rewrote the demo block of {README} from {RECORD}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
