@@ -6,6 +6,13 @@ import gymnasium
 import numpy as np
 import pytest
 
+# Stable-Baselines3 imports torch; do it here, at collection, before any test has started a
+# thread. Imported first inside a test, torch was once imported by a second, non-main thread
+# at the same time (on a fresh clone; etils' array checks, used by Orbax and Flax, import torch
+# as soon as it is in sys.modules), Python 3.11's module lock failed with a KeyError, and
+# every later import of torch in that worker failed on the half-initialised module.
+import stable_baselines3  # noqa: F401
+
 from aac_jax import envs
 from aac_jax.envs import gymnasium as gym_adapter
 from aac_jax.errors import BadInput
