@@ -5,7 +5,7 @@ is e / T and the first goal shown is g_a + (Kp + Ki dt + Kd / T) e: g_a + 2.3 e 
 PID(1.3, 0.1, 0.1).  ``PID(..., bumpless=True)`` starts the filter at the first error instead.
 Every committed actor of the GPU rerun of the paper sweep (``results/beyond/sweeps/paper``, 20
 per env) is evaluated under both on the env's fixed evaluation episodes, by the same
-``aac_jax.core.evaluate.evaluate`` that ``aac-jax eval`` uses.  Writes
+``aac_jax.run.reevaluate.evaluate_actors`` that ``aac-jax eval`` uses.  Writes
 ``results/beyond/bumpless.json`` and ``results/beyond/bumpless.md`` and prints the table::
 
     python experiments/bumpless.py
@@ -31,28 +31,12 @@ METRICS = ("steady_state_error", "itae", "settling_time", "final_error")
 
 def measure(run_dir: str, bumpless: bool) -> dict:
     """Per-actor means over the evaluation episodes under PID ``GAINS`` started either way."""
-    import jax
-
     from aac_jax.core import adviser as adviser_lib
-    from aac_jax.core import evaluate as eval_lib
-    from aac_jax.run import checkpoint
+    from aac_jax.run import checkpoint, reevaluate
 
-    program, runs, actors = checkpoint.load_actors(run_dir)
-    config = program.config
+    program, _, actors = checkpoint.load_actors(run_dir)
     advisers = adviser_lib.stack([adviser_lib.PID(*GAINS, bumpless=bumpless)])
-
-    def one(params):
-        return eval_lib.evaluate(
-            program.env,
-            program.networks,
-            params,
-            advisers,
-            config.eval_horizon,
-            config.steady_state_window,
-            config.settle_band,
-        )
-
-    metrics = jax.jit(jax.vmap(one))(actors)  # (actors, 1 adviser, episodes)
+    metrics = reevaluate.evaluate_actors(program, actors, advisers)  # (actors, 1 adviser, episodes)
     return {k: np.asarray(getattr(metrics, k))[:, 0].mean(-1).tolist() for k in METRICS}
 
 

@@ -47,18 +47,14 @@ def evaluation_env(program, env_set=(), perturbation=None):
     return perturbed.perturbed(env, perturbation)
 
 
-def evaluate_dir(run_dir: str, gains: list, env_set=(), perturbation=None) -> list[dict]:
-    """Every saved run x adviser on the env's evaluation episodes; rows grouped over seeds.
-
-    ``env_set`` and ``perturbation`` change the env at evaluation time only (robustness)."""
-    program, runs, actors = checkpoint.load_actors(run_dir)
+def evaluate_actors(program, actors, advisers, env=None):
+    """EvalMetrics of (runs, advisers, episodes): every actor of a run axis under the stacked
+    ``advisers``, on ``env`` (default the program's) with the run's evaluation settings."""
     config = program.config
-    env = evaluation_env(program, env_set, perturbation)
-    advisers = adviser_lib.stack(adviser_lib.build_all(gains))
 
     def one(params):
         return eval_lib.evaluate(
-            env,
+            env or program.env,
             program.networks,
             params,
             advisers,
@@ -67,7 +63,17 @@ def evaluate_dir(run_dir: str, gains: list, env_set=(), perturbation=None) -> li
             config.settle_band,
         )
 
-    metrics = jax.jit(jax.vmap(one))(actors)  # (runs, advisers, episodes)
+    return jax.jit(jax.vmap(one))(actors)
+
+
+def evaluate_dir(run_dir: str, gains: list, env_set=(), perturbation=None) -> list[dict]:
+    """Every saved run x adviser on the env's evaluation episodes; rows grouped over seeds.
+
+    ``env_set`` and ``perturbation`` change the env at evaluation time only (robustness)."""
+    program, runs, actors = checkpoint.load_actors(run_dir)
+    config = program.config
+    env = evaluation_env(program, env_set, perturbation)
+    metrics = evaluate_actors(program, actors, adviser_lib.stack(adviser_lib.build_all(gains)), env)
     per_run = {k: np.asarray(getattr(metrics, k)).mean(-1) for k in eval_lib.METRICS}
     rows = []
     labels = [_label(r) for r in runs]
