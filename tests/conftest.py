@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import os
+import pathlib
 import pickle
+import shutil
 import subprocess
 import sys
 from typing import NamedTuple
@@ -148,15 +151,50 @@ def isolated():
     return run_script
 
 
+def once_per_run(tmp_path_factory, name: str, make) -> pathlib.Path:
+    """The folder ``name``, filled by ``make(folder)`` once per test run and shared by every
+    xdist worker (session fixtures are per worker, so each worker would otherwise train the
+    same run again).  A lock file serialises the workers; a ``.done`` mark says it is whole."""
+    import fcntl
+
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base  # one run's, never older runs'
+    folder = shared / f"shared-{name}"
+    with open(shared / f"shared-{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / ".done").exists():
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir()
+            make(folder)
+            (folder / ".done").touch()
+    return folder
+
+
+def _cli_once(tmp_path_factory, name: str, run) -> tuple:
+    """``(output folder, CompletedProcess)`` of a CLI run made once per test run (see once_per_run)."""
+
+    def make(folder):
+        proc = run(folder / "out")
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        (folder / "proc.json").write_text(json.dumps([proc.args, proc.returncode, proc.stdout, proc.stderr]))
+
+    folder = once_per_run(tmp_path_factory, name, make)
+    args, code, stdout, stderr = json.loads((folder / "proc.json").read_text())
+    return folder / "out", subprocess.CompletedProcess(args, code, stdout, stderr)
+
+
 @pytest.fixture(scope="session")
 def small_run(tmp_path_factory):
     """SMALL_CONFIG trained once on 3 seeds (7, 8, 9), as the CLI runs it, for every test that needs a policy.
 
-    It trains in a subprocess with a deadline (see run_with_deadline).
+    It trains in a subprocess with a deadline (see run_with_deadline), once per test run.
     """
-    out = tmp_path_factory.mktemp("small_run") / "run.pkl"
-    run_script("small_run.py", [str(out)], "trained", timeout=420)
-    with open(out, "rb") as f:
+    folder = once_per_run(
+        tmp_path_factory,
+        "small_run",
+        lambda f: run_script("small_run.py", [str(f / "run.pkl")], "trained", timeout=420),
+    )
+    with open(folder / "run.pkl", "rb") as f:
         return TrainedRun(*pickle.load(f))
 
 
@@ -202,24 +240,27 @@ def tiny_args():
 
 @pytest.fixture(scope="session")
 def trained_run(tmp_path_factory):
-    """A tiny 2-seed run written by the CLI, shared by the CLI and render tests."""
-    out = tmp_path_factory.mktemp("cli") / "run"
-    args = ["train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
-            "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2", "--out", str(out),
-            "--overwrite", *TINY_CLI]  # fmt: skip
-    proc = run_with_deadline([sys.executable, "-m", "aac_jax.cli", *args], timeout=240)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return out, proc
+    """A tiny 2-seed run written by the CLI, shared by the CLI and render tests (once per test
+    run; tests copy it before writing into it)."""
+
+    def run(out):
+        args = ["train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
+                "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2", "--out", str(out),
+                "--overwrite", *TINY_CLI]  # fmt: skip
+        return run_with_deadline([sys.executable, "-m", "aac_jax.cli", *args], timeout=240)
+
+    return _cli_once(tmp_path_factory, "trained_run", run)
 
 
 @pytest.fixture(scope="session")
-def smoke_run(tmp_path_factory, cli):
-    """experiments/smoke.toml swept once by the CLI (one device): ``(out_dir, process)``."""
-    out = tmp_path_factory.mktemp("sweep") / "smoke"
+def smoke_run(tmp_path_factory):
+    """experiments/smoke.toml swept once by the CLI (one device): ``(out_dir, process)``, once per test run."""
     specs = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments")
-    proc = cli("sweep", os.path.join(specs, "smoke"), "--out", str(out), "--no-progress", timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    return out, proc
+    return _cli_once(
+        tmp_path_factory,
+        "smoke_run",
+        lambda out: _cli("sweep", os.path.join(specs, "smoke"), "--out", str(out), "--no-progress", timeout=600),
+    )
 
 
 def pytest_collection_modifyitems(config, items):

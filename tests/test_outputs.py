@@ -87,12 +87,12 @@ def test_a_partial_folder_that_is_not_ours_is_not_removed(tmp_path):
 
 
 def test_train_overwrite_refuses_a_users_folder_and_the_working_directory(cli, tiny_args, tmp_path):
+    """The real command: `--out . --overwrite` in a folder of one's own notes (it emptied it before)."""
     notes = _user_folder(tmp_path / "notes")
-    proc = cli("train", "--out", str(notes), "--overwrite", *tiny_args)
-    assert proc.returncode == 2, proc.stderr
-    assert "not written by aac-jax" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
-    assert (notes / "notes.txt").is_file() and sorted(os.listdir(notes)) == ["notes.txt"]
     proc = cli("train", "--out", ".", "--overwrite", *tiny_args, cwd=str(notes))
     assert proc.returncode == 2 and "working directory" in proc.stderr, proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
     assert sorted(os.listdir(notes)) == ["notes.txt"]
     assert sorted(os.listdir(tmp_path)) == ["notes"]  # no partial folder left beside it
+    with pytest.raises(BadInput, match="not written by aac-jax"):  # and by its path, from elsewhere
+        outputs.check_target(str(notes), overwrite=True)

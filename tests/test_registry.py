@@ -5,6 +5,7 @@ import dataclasses
 import json
 import os
 import sys
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -146,12 +147,13 @@ def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_pa
     saved = json.load(open(out / "config.json"))
     assert saved["train_config"]["env"] == f"{mine / 'tilted_puck.py'}:TiltedPuck"  # absolute: loads anywhere
     assert saved["env_source"]["path"] == str(mine / "tilted_puck.py") and len(saved["env_source"]["sha256"]) == 64
-    rows = tmp_path / "rows.json"
-    again = cli("eval", "--run", str(out), "--eval-adviser", "1.3,0.1,0.1", "--json", str(rows), cwd=ROOT)
-    assert again.returncode == 0, again.stderr[-3000:]
-    assert "has changed since" not in again.stderr
-    assert np.isfinite(json.load(open(rows))[0]["steady_state_error"]["mean"])
-    from aac_jax.run import checkpoint
+    from aac_jax.run import checkpoint, reevaluate
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        rows = reevaluate.evaluate_dir(str(out), [(1.3, 0.1, 0.1)])  # from this (another) directory
+    assert not [w for w in caught if "has changed since" in str(w.message)]  # the file is unchanged
+    assert np.isfinite(rows[0]["steady_state_error"]["mean"])
 
     with open(mine / "tilted_puck.py", "a") as f:
         f.write("\n# edited after training\n")

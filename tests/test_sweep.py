@@ -83,11 +83,11 @@ def test_every_cell_evaluates_its_advisers_on_the_same_weights(smoke_run):
     assert not np.allclose(sse[:, :, 0], sse[:, :, 1])  # the advisers act on the same policy differently
 
 
-def test_results_regenerate_deterministically(smoke_run):
-    out, _ = smoke_run
-    before = (out / "RESULTS.md").read_text()
-    sweep_report.regenerate(str(out))
-    assert (out / "RESULTS.md").read_text() == before
+def test_results_regenerate_deterministically(smoke_run, tmp_path):
+    copy = tmp_path / "copy"  # the sweep is shared by every worker: regenerate a copy
+    shutil.copytree(smoke_run[0], copy)
+    sweep_report.regenerate(str(copy))
+    assert (copy / "RESULTS.md").read_text() == (smoke_run[0] / "RESULTS.md").read_text()
 
 
 def test_sweep_that_cannot_fit_is_refused_before_it_starts(tmp_path, cli):
