@@ -170,6 +170,41 @@ def once_per_run(tmp_path_factory, name: str, make) -> pathlib.Path:
     return folder
 
 
+def source_digest() -> str:
+    """SHA-256 of the package's source (aac_jax/ and envs/, Python and MJCF): a key that changes with the code."""
+    import hashlib
+
+    root = pathlib.Path(__file__).resolve().parent.parent
+    digest = hashlib.sha256()
+    for path in sorted([*root.glob("aac_jax/**/*.py"), *root.glob("envs/*.py"), *root.glob("envs/*.xml")]):
+        digest.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def once_per_source(pytestconfig, name: str, key: list, make) -> pathlib.Path:
+    """A folder filled by ``make(folder)`` once for this source tree and ``key``, kept in pytest's
+    cache so that the realtime pass of ``make test`` reuses what the first pass made."""
+    import fcntl
+    import hashlib
+
+    tag = hashlib.sha256(json.dumps([source_digest(), key]).encode()).hexdigest()[:16]
+    folder = pathlib.Path(pytestconfig.cache.mkdir(f"aac-jax-{name}-{tag}"))
+    with open(folder.parent / f"aac-jax-{name}-{tag}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / ".done").exists():
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir()
+            make(folder)
+            (folder / ".done").touch()
+    return folder
+
+
+@pytest.fixture(scope="session")
+def across_passes(pytestconfig):
+    """``make(name, key, make)``: :func:`once_per_source` for this session's config."""
+    return lambda name, key, make: once_per_source(pytestconfig, name, key, make)
+
+
 def _cli_once(tmp_path_factory, name: str, run) -> tuple:
     """``(output folder, CompletedProcess)`` of a CLI run made once per test run (see once_per_run)."""
 

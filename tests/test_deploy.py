@@ -140,40 +140,23 @@ def _cli(*args):
     return [sys.executable, "-m", "aac_jax.cli", *args]
 
 
+QUAD_TRAIN = ["train", "--env", "quadcopter", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
+              "--total-steps", "3000", "--eval-interval", "1500", "--eval-horizon", "50", "--steady-state-window",
+              "10", "--learning-starts", "500", "--buffer-size", "5000", "--hidden-sizes", "32,32",
+              "--env-set", "max_steps=200", "--no-progress"]  # fmt: skip
+
+
 @pytest.fixture(scope="module")
-def quad_run(tmp_path_factory, cli):
-    """A quadcopter policy trained briefly by the CLI (its flying is poor; the plumbing is what is tested)."""
-    out = tmp_path_factory.mktemp("deploy") / "quad"
-    proc = cli(
-        "train",
-        "--env",
-        "quadcopter",
-        "--her",
-        "future",
-        "--train-adviser",
-        "1.3,0.01,0.01",
-        "--total-steps",
-        "3000",
-        "--eval-interval",
-        "1500",
-        "--eval-horizon",
-        "50",
-        "--steady-state-window",
-        "10",
-        "--learning-starts",
-        "500",
-        "--buffer-size",
-        "5000",
-        "--hidden-sizes",
-        "32,32",
-        "--env-set",
-        "max_steps=200",
-        "--no-progress",
-        "--out",
-        str(out),
-    )
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return str(out)
+def quad_run(across_passes, cli):
+    """A quadcopter policy trained briefly by the CLI (its flying is poor; the plumbing is what is
+    tested), once per source tree: the realtime pass reuses the first pass's (tests copy nothing
+    into it; flights write under --out or their own tmp folders)."""
+
+    def make(folder):
+        proc = cli(*QUAD_TRAIN, "--out", str(folder / "quad"))
+        assert proc.returncode == 0, proc.stderr[-2000:]
+
+    return str(across_passes("quad-run", QUAD_TRAIN, make) / "quad")
 
 
 class Vehicle:

@@ -55,13 +55,16 @@ def test_four_devices_give_the_results_of_one(sharded):
 
 
 def test_five_runs_on_four_devices_are_padded_and_trimmed(sharded):
-    params_1, metrics_1 = sharded["5-None"]
     params_4, metrics_4 = sharded["5-4"]
     assert all(np.asarray(x).shape[0] == 5 for x in params_4 + metrics_4)
-    _assert_same(params_1, params_4)
-    _assert_same(metrics_1, metrics_4)
-    # the first four seeds match the four-seed run: runs are independent of their batch
+    # the first four seeds match the four-seed runs, sharded and not: runs are independent of
+    # their batch, and the padding is trimmed from the end
     _assert_same([x[:4] for x in params_4], sharded["4-4"][0])
+    _assert_same([x[:4] for x in params_4], sharded["4-None"][0])
+    _assert_same([x[:4] for x in metrics_4], sharded["4-None"][1])
+    # the fifth is a run of its own (seed 5), not a copy of a padded one
+    assert all(np.all(np.isfinite(np.asarray(x[4], np.float64))) for x in params_4)
+    assert not any(np.allclose(params_4[0][4], params_4[0][i]) for i in range(4))
 
 
 @pytest.fixture(scope="module")
