@@ -151,16 +151,12 @@ def isolated():
     return run_script
 
 
-def once_per_run(tmp_path_factory, name: str, make) -> pathlib.Path:
-    """The folder ``name``, filled by ``make(folder)`` once per test run and shared by every
-    xdist worker (session fixtures are per worker, so each worker would otherwise train the
-    same run again).  A lock file serialises the workers; a ``.done`` mark says it is whole."""
+def fill_once(folder: pathlib.Path, make) -> pathlib.Path:
+    """``folder``, filled by ``make(folder)`` unless a ``.done`` mark says it already is; a lock
+    file beside it serialises the processes that want it (xdist workers, the two passes)."""
     import fcntl
 
-    base = tmp_path_factory.getbasetemp()
-    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base  # one run's, never older runs'
-    folder = shared / f"shared-{name}"
-    with open(shared / f"shared-{name}.lock", "w") as lock:
+    with open(folder.parent / f"{folder.name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (folder / ".done").exists():
             shutil.rmtree(folder, ignore_errors=True)
@@ -168,6 +164,14 @@ def once_per_run(tmp_path_factory, name: str, make) -> pathlib.Path:
             make(folder)
             (folder / ".done").touch()
     return folder
+
+
+def once_per_run(tmp_path_factory, name: str, make) -> pathlib.Path:
+    """The folder ``name``, filled once per test run and shared by every xdist worker (session
+    fixtures are per worker, so each worker would otherwise train the same run again)."""
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base  # one run's, never older runs'
+    return fill_once(shared / f"shared-{name}", make)
 
 
 def source_digest() -> str:
@@ -182,21 +186,12 @@ def source_digest() -> str:
 
 
 def once_per_source(pytestconfig, name: str, key: list, make) -> pathlib.Path:
-    """A folder filled by ``make(folder)`` once for this source tree and ``key``, kept in pytest's
-    cache so that the realtime pass of ``make test`` reuses what the first pass made."""
-    import fcntl
+    """A folder filled once for this source tree and ``key``, kept in pytest's cache so that the
+    realtime pass of ``make test`` reuses what the first pass made."""
     import hashlib
 
     tag = hashlib.sha256(json.dumps([source_digest(), key]).encode()).hexdigest()[:16]
-    folder = pathlib.Path(pytestconfig.cache.mkdir(f"aac-jax-{name}-{tag}"))
-    with open(folder.parent / f"aac-jax-{name}-{tag}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not (folder / ".done").exists():
-            shutil.rmtree(folder, ignore_errors=True)
-            folder.mkdir()
-            make(folder)
-            (folder / ".done").touch()
-    return folder
+    return fill_once(pathlib.Path(pytestconfig.cache.mkdir(f"aac-jax-{name}-{tag}")), make)
 
 
 @pytest.fixture(scope="session")
