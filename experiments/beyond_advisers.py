@@ -135,16 +135,7 @@ def compare_env(run_dir: str, args) -> dict:
     print(f"  {env.name}: validation set done ({time.perf_counter() - start:.0f} s)", flush=True)
 
     # every actor's error model, probed in one vmapped program, fitted per actor
-    probe = jax.jit(
-        jax.vmap(
-            lambda p: st.probe_rollouts(
-                st.trained_policy(program.networks, p), env, jax.random.PRNGKey(args.probe_seed)
-            )
-        )
-    )
-    errors, shown = (np.asarray(x) for x in probe(actors))
-    skip = 60
-    models = [st.fit_error_model(errors[c][:, skip:], shown[c][:, skip:], env.dt) for c in range(count)]
+    models = st.identify_actors(program.networks, actors, env, jax.random.PRNGKey(args.probe_seed))
     print(f"  {env.name}: models identified ({time.perf_counter() - start:.0f} s)", flush=True)
 
     return {

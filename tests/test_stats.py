@@ -71,3 +71,20 @@ def test_the_final_metric_is_the_mean_of_the_last_k_evaluations():
 def test_a_bootstrap_is_reproducible():
     sample = np.random.default_rng(1).normal(size=16)
     assert stats.bootstrap(stats.median, sample) == stats.bootstrap(stats.median, sample)
+
+
+def test_wilson_intervals_match_known_answers_and_cover_at_about_their_rate():
+    # Known answers (Wilson 1927; e.g. Newcombe 1998, table I, and R's prop.test(correct=FALSE)):
+    # 0/10 -> [0, 0.2775], 5/10 -> [0.2366, 0.7634], 81/263 -> [0.2553, 0.3662]
+    for (k, n), (low, high) in {(0, 10): (0.0, 0.2775), (5, 10): (0.2366, 0.7634), (81, 263): (0.2553, 0.3662)}.items():
+        interval = stats.wilson(k, n)
+        assert interval.point == k / n
+        assert abs(interval.low - low) < 5e-4 and abs(interval.high - high) < 5e-4
+    assert np.isnan(stats.wilson(0, 0).point)
+    with pytest.raises(ValueError):
+        stats.wilson(3, 2)
+    # coverage: at p = 0.2, n = 30 the 95 % interval covers p in about 95 % of draws (Wilson's
+    # actual coverage there is 0.94-0.96; a normal interval's falls to about 0.93)
+    draws = np.random.default_rng(0).binomial(30, 0.2, size=4000)
+    covered = np.mean([stats.wilson(int(k), 30).low <= 0.2 <= stats.wilson(int(k), 30).high for k in draws])
+    assert 0.93 <= covered <= 0.97

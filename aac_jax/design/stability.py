@@ -215,6 +215,28 @@ def probe_rollouts(policy, env, key, episodes: int = 16, steps: int = 300, ampli
     return jax.jit(jax.vmap(one))(jax.random.split(key, episodes))
 
 
+def identify_actors(
+    networks,
+    actors,
+    env,
+    key,
+    episodes: int = 16,
+    steps: int = 300,
+    amplitude: float = 0.3,
+    hold: int = 5,
+    skip: int = 60,
+) -> list:
+    """:func:`identify` for every actor of ``actors`` (parameters with a leading run axis), all
+    probed in one vmapped program on the same probe episodes; one ErrorModel per actor."""
+    if not 0 <= skip <= steps - 3:
+        raise BadInput(f"skip must be in [0, steps - 3 = {steps - 3}], got {skip}")
+    probe = jax.jit(
+        jax.vmap(lambda p: probe_rollouts(trained_policy(networks, p), env, key, episodes, steps, amplitude, hold))
+    )
+    errors, shown = (np.asarray(x) for x in probe(actors))
+    return [fit_error_model(e[:, skip:], s[:, skip:], env.dt) for e, s in zip(errors, shown)]
+
+
 def identify(
     policy, env, key, episodes: int = 16, steps: int = 300, amplitude: float = 0.3, hold: int = 5, skip: int = 60
 ) -> ErrorModel:

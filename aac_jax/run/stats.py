@@ -123,3 +123,20 @@ def last_k_mean(per_evaluation: np.ndarray, k: int) -> np.ndarray:
     """The mean over the last ``k`` evaluations (axis 1 of (runs, evaluations, ...)), so a
     verdict does not hang on which snapshot is read; all of them if there are fewer."""
     return np.mean(np.asarray(per_evaluation)[:, -k:], axis=1)
+
+
+def wilson(successes: int, trials: int, level: float = 1 - ALPHA) -> Interval:
+    """The Wilson score interval of a binomial proportion (NaN for no trials): unlike the
+    normal approximation it stays inside [0, 1] and keeps its coverage at 0 or n successes,
+    which small confusion-matrix cells often are."""
+    from scipy import stats as scipy_stats
+
+    if trials < 0 or not 0 <= successes <= max(trials, 0):
+        raise ValueError(f"need 0 <= successes <= trials, got {successes} of {trials}")
+    if trials == 0:
+        return Interval(float("nan"), float("nan"), float("nan"), float(level))
+    z = float(scipy_stats.norm.ppf(0.5 + level / 2))
+    p = successes / trials
+    centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
+    half = z / (1 + z * z / trials) * np.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials))
+    return Interval(float(p), float(max(centre - half, 0.0)), float(min(centre + half, 1.0)), float(level))

@@ -23,11 +23,11 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import tomllib
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import tomllib
 
 from aac_jax import envs as envs_lib
 from aac_jax.core import config as config_lib

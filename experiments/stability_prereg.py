@@ -1,0 +1,256 @@
+"""Score the pre-registered stability test (``experiments/stability_rule.toml``) on sweeps trained
+after it was committed: per env and seed set, the identified model's verdict on the rule's
+adviser against whether that adviser made the actor's steady-state error worse.
+
+    python experiments/stability_prereg.py --sweep results/paper32/paper32_a \\
+        --sweep results/paper32/paper32_b --out results/beyond/stability_prereg
+
+The rule's SHA-256 must equal the one registered beside it (``stability_rule.sha256``): a rule
+edited after the outcomes were seen is refused, not scored. Writes ``<out>/prereg.json`` and
+``<out>/PREREG.md`` (confusion matrices, sensitivity, specificity, PPV and NPV with Wilson 95 %
+intervals, coverage, and the rule's own informativeness verdict per env).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sys
+import time
+import tomllib
+
+import numpy as np
+
+from aac_jax.xla import cpu_backend
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RULE = os.path.join(HERE, "stability_rule.toml")
+VERDICTS = ("per dimension", "coupled")
+
+
+class RuleError(ValueError):
+    pass
+
+
+def load_rule(path: str, registered: str | None = None) -> tuple[dict, str]:
+    """The rule and its SHA-256, refused when the hash differs from the registered one."""
+    data = open(path, "rb").read()
+    digest = hashlib.sha256(data).hexdigest()
+    registered = registered or os.path.splitext(path)[0] + ".sha256"
+    expected = open(registered).read().split()[0] if os.path.isfile(registered) else None
+    if expected != digest:
+        raise RuleError(
+            f"{path} has SHA-256 {digest}, but {registered} registers {expected}: the rule changed after "
+            "registration; register a new rule (new file and hash) instead of editing this one"
+        )
+    return tomllib.loads(data.decode()), digest
+
+
+def classify(verdicts: list[str], positive: list[str]) -> np.ndarray:
+    """+1 predicted made worse, 0 predicted not, -1 no verdict."""
+    return np.array([1 if v in positive else (0 if v == "stable" else -1) for v in verdicts])
+
+
+def confusion(predicted: np.ndarray, worse: np.ndarray, level: float) -> dict:
+    """Counts and the four rates with Wilson intervals; abstentions counted apart."""
+    from aac_jax.run import stats
+
+    judged = predicted >= 0
+    tp = int(np.sum(judged & (predicted == 1) & worse))
+    fp = int(np.sum(judged & (predicted == 1) & ~worse))
+    tn = int(np.sum(judged & (predicted == 0) & ~worse))
+    fn = int(np.sum(judged & (predicted == 0) & worse))
+    rate = lambda k, n: stats.wilson(k, n, level).as_dict()  # noqa: E731
+    return {
+        "tp": tp,
+        "fp": fp,
+        "tn": tn,
+        "fn": fn,
+        "no_verdict_worse": int(np.sum(~judged & worse)),
+        "no_verdict_not_worse": int(np.sum(~judged & ~worse)),
+        "actors": int(len(predicted)),
+        "made_worse": int(np.sum(worse)),
+        "coverage": rate(int(np.sum(judged)), int(len(predicted))),
+        "sensitivity": rate(tp, tp + fn),
+        "specificity": rate(tn, tn + fp),
+        "ppv": rate(tp, tp + fp),
+        "npv": rate(tn, tn + fn),
+    }
+
+
+def informative(c: dict, above: float) -> bool:
+    return bool(c["sensitivity"]["low"] > above and c["specificity"]["low"] > above)
+
+
+def score_env(env_dir: str, rule: dict) -> dict:
+    """Every actor of one sweep env: its verdicts (both kinds, both thresholds) and outcome."""
+    import jax
+
+    from aac_jax.core.gains import spec_of
+    from aac_jax.design import stability as st
+    from aac_jax.files import read_json
+    from aac_jax.run import checkpoint, stats
+
+    program, runs, actors = checkpoint.load_actors(env_dir)
+    env = program.env
+    probe = rule["probe"]
+    models = st.identify_actors(
+        program.networks,
+        actors,
+        env,
+        jax.random.PRNGKey(probe["seed"]),
+        episodes=probe["episodes"],
+        steps=probe["steps"],
+        amplitude=probe["amplitude"],
+        hold=probe["hold"],
+        skip=probe["skip"],
+    )
+    adviser = spec_of(rule["adviser"])
+    metrics = read_json(os.path.join(env_dir, "metrics.json"), "sweep metrics")
+    advisers = [spec_of(g) for g in metrics["eval_advisers"]]
+    if adviser not in advisers or not any(a.is_identity for a in advisers):
+        raise RuleError(f"{env_dir} was not evaluated with both no adviser and the rule's {adviser.label}")
+    sse = stats.last_k_mean(np.asarray(metrics["eval"]["steady_state_error"], np.float64), rule["outcome"]["last_k"])
+    none = next(i for i, a in enumerate(advisers) if a.is_identity)
+    worse = sse[:, advisers.index(adviser)] > sse[:, none]
+    dims = rule["verdict"]["judged_dims"].get(env.name)
+    verdicts = {}
+    for kind in VERDICTS:
+        judge = st.coupled_verdict if kind == "coupled" else st.model_verdict
+        for min_r2 in (rule["verdict"]["min_r2"], rule["verdict"]["secondary_min_r2"]):
+            verdicts[f"{kind}, R^2 >= {min_r2:g}"] = [
+                str(judge(m, adviser.kp, adviser.ki, adviser.kd, min_r2, dims)[0]) for m in models
+            ]
+    return {
+        "env": env.name,
+        "actors": [str(r) for r in runs],
+        "made_worse": worse.tolist(),
+        "sse_none": sse[:, none].round(6).tolist(),
+        "sse_advised": sse[:, advisers.index(adviser)].round(6).tolist(),
+        "r2": [m.r2.round(4).tolist() for m in models],
+        "verdicts": verdicts,
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sweep", action="append", required=True, help="a finished sweep folder (repeatable)")
+    parser.add_argument("--rule", default=RULE, help="the registered rule (TOML); its .sha256 beside it")
+    parser.add_argument("--out", default="results/beyond/stability_prereg")
+    args = parser.parse_args(argv)
+    try:
+        rule, digest = load_rule(args.rule)
+    except (RuleError, OSError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    cpu_backend.configure()
+    start = time.perf_counter()
+    scored = {}
+    for sweep in args.sweep:
+        name = os.path.basename(os.path.normpath(sweep))
+        envs = sorted(e for e in os.listdir(sweep) if os.path.isfile(os.path.join(sweep, e, "metrics.json")))
+        if not envs:
+            print(f"error: {sweep} holds no finished sweep env (no <env>/metrics.json)", file=sys.stderr)
+            return 2
+        for env in envs:
+            try:
+                scored[(name, env)] = score_env(os.path.join(sweep, env), rule)
+            except RuleError as err:
+                print(f"error: {err}", file=sys.stderr)
+                return 2
+            print(f"{name}/{env}: {len(scored[(name, env)]['actors'])} actors scored", flush=True)
+    report = summarise(scored, rule, digest, args, argv if argv is not None else sys.argv[1:])
+    report["wall_s"] = round(time.perf_counter() - start, 1)
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "prereg.json"), "w") as f:
+        json.dump(report, f, indent=1)
+    with open(os.path.join(args.out, "PREREG.md"), "w") as f:
+        f.write(markdown(report) + "\n")
+    print(f"wrote {args.out}/prereg.json, PREREG.md")
+    return 0
+
+
+def summarise(scored: dict, rule: dict, digest: str, args, argv: list) -> dict:
+    """Confusion matrices per (seed set, env, verdict) and pooled over the sets."""
+    level, positive = rule["score"]["level"], rule["verdict"]["positive"]
+    primary = f"{rule['verdict']['primary']}, R^2 >= {rule['verdict']['min_r2']:g}"
+    sets = sorted({s for s, _ in scored})
+    envs = sorted({e for _, e in scored})
+    tables = []
+    for env in envs:
+        for group in [*sets, "pooled"]:
+            members = [scored[(s, env)] for s in sets if (s, env) in scored and group in (s, "pooled")]
+            if not members:
+                continue
+            worse = np.concatenate([np.asarray(m["made_worse"], bool) for m in members])
+            for verdict in members[0]["verdicts"]:
+                predicted = np.concatenate([classify(m["verdicts"][verdict], positive) for m in members])
+                c = confusion(predicted, worse, level)
+                tables.append(
+                    {
+                        "env": env,
+                        "seed_set": group,
+                        "verdict": verdict,
+                        "primary": verdict == primary,
+                        **c,
+                        "informative": informative(c, rule["score"]["informative_above"]),
+                    }
+                )
+    return {
+        "rule": os.path.relpath(args.rule),
+        "rule_sha256": digest,
+        "rule_content": rule,
+        "sweeps": args.sweep,
+        "primary": primary,
+        "tables": tables,
+        "actors": {f"{s}/{e}": v for (s, e), v in scored.items()},
+        "command": "python experiments/stability_prereg.py " + " ".join(argv),
+    }
+
+
+def _rate(r: dict) -> str:
+    if np.isnan(r["point"]):
+        return "n/a"
+    return f"{r['point']:.2f} [{r['low']:.2f}, {r['high']:.2f}]"
+
+
+def markdown(report: dict) -> str:
+    rule = report["rule_content"]
+    a = rule["adviser"]
+    lines = [
+        "# The pre-registered stability test, scored\n",
+        f"Rule: `{report['rule']}`, SHA-256 `{report['rule_sha256']}` (registered in `experiments/stability_rule.sha256`, "
+        "committed before the actors below were trained). Prediction: the identified model's verdict on "
+        f"PID({a[0]:g}, {a[1]:g}, {a[2]:g}, T={a[3]:g}); outcome: that adviser's mean steady-state error over the last "
+        f"{rule['outcome']['last_k']} evaluations above no adviser's on the same weights ('made worse'). Positive = "
+        f"predicted {' or '.join(rule['verdict']['positive'])}. Primary verdict: **{report['primary']}**. Intervals: "
+        f"Wilson {rule['score']['level']:.0%}. Informative (the rule's own criterion): sensitivity and specificity "
+        f"both above {rule['score']['informative_above']:g} with their whole intervals.\n",
+        f"Sweeps: {', '.join(f'`{s}`' for s in report['sweeps'])}. Command: `{report['command']}`\n",
+        "| env | seed set | verdict | actors | made worse | TP / FP / TN / FN | no verdict (worse / not) | coverage | "
+        "sensitivity | specificity | PPV | NPV | informative |",
+        "|---|---|---|---:|---:|---|---|---|---|---|---|---|---|",
+    ]
+    for t in report["tables"]:
+        name = f"**{t['verdict']}**" if t["primary"] else t["verdict"]
+        lines.append(
+            f"| {t['env']} | {t['seed_set']} | {name} | {t['actors']} | {t['made_worse']} | "
+            f"{t['tp']} / {t['fp']} / {t['tn']} / {t['fn']} | {t['no_verdict_worse']} / {t['no_verdict_not_worse']} | "
+            f"{_rate(t['coverage'])} | {_rate(t['sensitivity'])} | {_rate(t['specificity'])} | {_rate(t['ppv'])} | "
+            f"{_rate(t['npv'])} | {'yes' if t['informative'] else 'no'} |"
+        )
+    lines += [
+        "",
+        "What the test can tell: a verdict is a statement about the identified linear error model, so it can only "
+        "be as right as the fit (coverage says how often the fit was good enough to judge). What it cannot tell: "
+        "'made worse' here also counts actors a stable adviser slows down or leaves with a larger residual for "
+        "reasons a linear model does not hold (saturation, the transient the fit skips), so a false negative is "
+        "not always a wrong stability call.",
+    ]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
