@@ -23,7 +23,7 @@ help:
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
 	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
-	@echo "make fly-report fly RUN (default runs/paper/quadcopter) over MAVLink vs the pure sim (results/deploy)"
+	@echo "make fly-report fly the committed quadcopter actor over MAVLink: 10 goals x 3 repeats against both vehicle loops (results/beyond/flights/like_for_like; ~50 min real time)"
 	@echo "make beyond     advisers tuned and validated on saved weights, robustness, REPORT (results/beyond/)"
 	@echo "make compat     SB3 SAC+HER policies on our adapter and on PointMaze, behind an adviser (results/compat/)"
 	@echo "make install    create .venv and install aac-jax with its dev extra"
@@ -78,10 +78,13 @@ bench-envs: $(STAMP)
 short-runs: $(STAMP)
 	$(PY) experiments/short_runs.py --out results/short_runs.json
 
-RUN ?= runs/paper/quadcopter
-CELL ?= 17
+# the committed actor (seed 4 of experiments/beyond/quad_longer) and its validated gains
+RUN ?= results/beyond/sweeps/quad_longer/quadcopter
+CELL ?= 3
+ADVISER ?= 0.5,0.05,0.1
+FLIGHTS ?= results/beyond/flights/like_for_like
 fly-report: $(STAMP)
-	$(PY) experiments/fly_report.py --run $(RUN) --cell $(CELL) --out results/deploy
+	$(PY) experiments/fly_report.py --run $(RUN) --cell $(CELL) --adviser $(ADVISER) --jobs 3 --out $(FLIGHTS)
 
 beyond: $(STAMP)
 	$(PY) experiments/beyond_advisers.py

@@ -521,8 +521,15 @@ class Quadcopter(GoalEnv):
         return self._run(phys, voltage, steps)
 
     def physics_at_rest(self) -> QuadPhysics:
-        """Level, still, rotors stopped, at the origin: where a flight starts."""
+        """Level, still, rotors stopped, at the origin: a vehicle on the pad."""
         return self._physics(jnp.zeros((3,)), jnp.zeros((3,)))
+
+    def physics_in_hover(self) -> QuadPhysics:
+        """Level, still, each rotor at the speed whose thrust carries a quarter of the weight:
+        where an OFFBOARD flight starts after a takeoff."""
+        phys = self.physics_at_rest()
+        speed = math.sqrt(self.constants.mass * self.config.gravity / 4.0 / self.config.thrust_coeffs[0])
+        return phys.replace(rotor_speed=jnp.full((4,), speed, jnp.float32))
 
     def start_episode(self, phys: QuadPhysics, goal, adviser=None):
         """An episode State from a given physics state and goal (adviser memory zeroed)."""

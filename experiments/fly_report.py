@@ -1,16 +1,21 @@
 """Fly a trained quadcopter policy over MAVLink against the loopback vehicle, with and without
-an adviser, and the vehicle's own velocity loop as a baseline; compare each with the same
-policy in the pure simulator. Writes <out>/flight_report.json, FLIGHTS.md and flights.png.
+an adviser, against two baselines: the vehicle's own velocity loop as PX4 runs it, and the same
+loop at the policy's rate on the telemetry the policy gets. Compare each with the same policy
+in the pure simulator. Writes <out>/flight_report.json, FLIGHTS.md and flights.png.
 
-    python experiments/fly_report.py --run runs/paper/quadcopter --cell 17
+    python experiments/fly_report.py --run results/beyond/sweeps/quad_longer/quadcopter --cell 3 \
+        --adviser 0.5,0.05,0.1 --out results/beyond/flights/like_for_like
 
 Each flight is a real `aac-jax sim-vehicle` process and a real `aac-jax fly` process talking
-MAVLink 2 (signed) over UDP on 127.0.0.1, in real time.
+MAVLink 2 (signed) over UDP on 127.0.0.1, in real time; --jobs flights run at once. Both the
+flights and the pure sim start in a hover. The defaults fly 10 seeded goals x 3 repeats per
+controller and give every mean a 95 % interval over the goals.
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import csv
 import json
 import os
@@ -45,13 +50,200 @@ def _trace(folder):
     return t - t[0], v
 
 
+VEHICLE_LOOP = "vehicle velocity loop (type_mask 3527)"
+MATCHED_LOOP = "vehicle velocity loop at the policy's rate, on telemetry"
+DOWN_GOALS = (-0.5, 0.0)
+"""Range of drawn down-velocity goals, m/s: climbing or level only, so that 30 s of flight
+from the 3 m takeoff never reaches the ground."""
+
+
+def draw_goals(count: int, seed: int, horizontal: float) -> list[str]:
+    """``count`` NED velocity goals "n,e,d", north and east uniform in +-``horizontal``, down in
+    DOWN_GOALS, from a seeded generator (the same goals on every rerun)."""
+    rng = np.random.default_rng(seed)
+    north_east = rng.uniform(-horizontal, horizontal, size=(count, 2))
+    down = rng.uniform(*DOWN_GOALS, size=(count, 1))
+    return [",".join(f"{x:.3f}" for x in row) for row in np.concatenate([north_east, down], axis=1)]
+
+
+STARTUP_NICENESS = 10
+
+
+def _start_niced() -> None:
+    os.nice(STARTUP_NICENESS)
+
+
+def _renice(pid: int) -> None:
+    """Back to the normal priority; where that is not allowed (not root), the flight keeps the
+    lower one, as every other flight does."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, 0)
+    except (PermissionError, ProcessLookupError):
+        pass
+
+
+def _fly(job, run, key, work, duration, window, takeoff, vehicle_env):
+    """One flight: a fresh ``sim-vehicle`` process (on the pad, level, facing north, as in
+    training) and an ``aac-jax fly`` process; returns the flight's record."""
+    number, name, goal, repeat, fly_extra, vehicle_extra = job
+    folder = os.path.join(work, f"flight{number}")
+    port = _port()
+    log = os.path.join(work, f"vehicle{number}.jsonl")
+    # Both processes start at a lower priority and get the normal one back once they are in
+    # their real-time loops (the vehicle's first event, the fly process's arming): a starting
+    # pair compiles for seconds on every core it gets, and would starve flights in the air.
+    vehicle = subprocess.Popen(
+        _cli(
+            "sim-vehicle",
+            "--listen",
+            f"udpout:127.0.0.1:{port}",
+            "--signing-key",
+            key,
+            "--run",
+            run,
+            "--land-speed",
+            "2.0",
+            "--log",
+            log,
+            *vehicle_env,
+            *vehicle_extra,
+        ),
+        stderr=open(os.path.join(work, f"vehicle{number}.stderr"), "w"),
+        stdout=subprocess.PIPE,
+        text=True,
+        preexec_fn=_start_niced,
+    )
+    try:
+        started = time.time()
+        fly = subprocess.Popen(
+            _cli(
+                "fly",
+                "--connect",
+                f"udpin:127.0.0.1:{port}",
+                "--signing-key",
+                key,
+                f"--goal={goal}",
+                "--duration",
+                str(duration),
+                "--takeoff",
+                str(takeoff),
+                "--steady-window",
+                str(window),
+                "--out",
+                folder,
+                *fly_extra,
+            ),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=_start_niced,
+        )
+        waiting = {'"event": "start"': vehicle.pid, '"event": "armed"': fly.pid}
+        while waiting and fly.poll() is None:
+            text = open(log).read() if os.path.isfile(log) else ""
+            for mark in [m for m in waiting if m in text]:
+                _renice(waiting.pop(mark))
+            time.sleep(0.1)
+        _, fly_err = fly.communicate()
+        vehicle.send_signal(signal.SIGTERM)
+        out, _ = vehicle.communicate(timeout=30)
+    finally:
+        for p in (vehicle, locals().get("fly")):
+            if p is not None and p.poll() is None:
+                p.kill()
+    proc = subprocess.CompletedProcess(fly.args, fly.returncode, "", fly_err)
+    if proc.returncode != 0:
+        raise SystemExit(
+            f"{name}, goal {goal}: fly exited {proc.returncode}: {proc.stderr[-2000:]}\n"
+            f"vehicle: {open(os.path.join(work, f'vehicle{number}.stderr')).read()[-2000:]}"
+        )
+    summary = json.load(open(os.path.join(folder, "flight.json")))
+    vehicle_summary = json.loads(out.strip().splitlines()[-1])
+    t, v = _trace(folder)
+    goal_sim = frames.ned_to_sim(tuple(float(x) for x in goal.split(",")))
+    return {
+        "controller": name,
+        "goal": goal,
+        "repeat": repeat,
+        "mavlink_steady_state_error": summary["steady_state_error"],
+        "start_speed": float(np.linalg.norm(v[0])),
+        "flight_seconds": summary["flight_seconds"],
+        "wall_seconds": round(time.time() - started, 1),
+        "messages": summary["messages"],
+        "counts": summary["counts"],
+        "vehicle_overruns": vehicle_summary["overruns"],
+        "trace": {"t": t[::4].round(3).tolist(), "v": v[::4].round(4).tolist()},
+        "error_trace_max": float(np.max(np.linalg.norm(v - goal_sim, axis=1))),
+    }
+
+
+def summarise(flights: dict, records: list, goals: list, sims: dict) -> dict:
+    """Per controller: the mean over goals of each goal's mean over repeats, its 95 % bootstrap
+    interval over goals, the spread between repeats, and paired ratios to both vehicle loops."""
+    from aac_jax.run import stats
+
+    per_goal = {
+        name: np.array(
+            [
+                np.mean(
+                    [r["mavlink_steady_state_error"] for r in records if r["controller"] == name and r["goal"] == g]
+                )
+                for g in goals
+            ]
+        )
+        for name in flights
+    }
+    spread = {
+        name: float(
+            np.mean(
+                [
+                    np.std(
+                        [
+                            r["mavlink_steady_state_error"]
+                            for r in records
+                            if r["controller"] == name and r["goal"] == g
+                        ],
+                        ddof=1,
+                    )
+                    for g in goals
+                ]
+            )
+        )
+        if sum(r["controller"] == name and r["goal"] == goals[0] for r in records) > 1
+        else None
+        for name in flights
+    }
+    ratio = lambda a, b: np.mean(a, axis=-1) / np.mean(b, axis=-1)  # noqa: E731
+    out = {}
+    for name in flights:
+        entry = {
+            "per_goal": per_goal[name].round(5).tolist(),
+            "mavlink_steady_state_error": float(np.mean(per_goal[name])),
+            "interval": stats.bootstrap(stats.mean, per_goal[name]).as_dict(),
+            "repeat_std": spread[name],
+        }
+        if name in sims:
+            entry["pure_sim_steady_state_error"] = float(np.mean(sims[name]))
+            entry["pure_sim_interval"] = stats.bootstrap(stats.mean, sims[name]).as_dict()
+        for loop, key in ((VEHICLE_LOOP, "x_vehicle_loop"), (MATCHED_LOOP, "x_matched_loop")):
+            if loop in per_goal and name != loop:
+                entry[key] = stats.bootstrap(ratio, per_goal[name], per_goal[loop]).as_dict()
+        out[name] = entry
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", required=True, help="a quadcopter run directory")
     parser.add_argument("--cell", type=int, default=0)
     parser.add_argument(
-        "--goal", action="append", default=None, help="north,east,down m/s (repeatable; default three goals)"
+        "--goal", action="append", default=None, help="north,east,down m/s (repeatable; default: --goals drawn)"
     )
+    parser.add_argument("--goals", type=int, default=10, help="goals drawn when no --goal is given")
+    parser.add_argument("--goal-seed", type=int, default=2026, help="seed of the drawn goals")
+    parser.add_argument("--goal-range", type=float, default=0.6, help="drawn north and east goals lie in +-this, m/s")
+    parser.add_argument("--repeats", type=int, default=3, help="flights per goal and controller")
+    parser.add_argument("--jobs", type=int, default=3, help="flights at once (each is two real-time processes)")
     parser.add_argument(
         "--adviser",
         action="append",
@@ -65,6 +257,11 @@ def main(argv=None) -> int:
         help="NAME=VALUE: a quadcopter config field of the simulated vehicle only (e.g. mass=0.65), repeatable",
     )
     parser.add_argument("--no-vehicle-loop", action="store_true", help="skip the vehicle's own velocity loop")
+    parser.add_argument(
+        "--no-matched-loop",
+        action="store_true",
+        help="skip the vehicle's velocity loop at the policy's rate on the telemetry the policy gets",
+    )
     parser.add_argument("--no-plain-policy", action="store_true", help="skip the policy without an adviser")
     parser.add_argument("--duration", type=float, default=30.0, help="seconds of OFFBOARD flight per flight")
     parser.add_argument("--window", type=float, default=10.0, help="steady-state window, s")
@@ -73,174 +270,192 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--out", default="results/deploy")
     args = parser.parse_args(argv)
-    goals = args.goal or ["0.5,-0.3,-0.2", "-0.4,0.4,0.0", "0.0,0.3,-0.4"]
+    if args.repeats < 1 or args.jobs < 1 or args.goals < 1:
+        parser.error("--repeats, --jobs and --goals must be >= 1")
+    goals = args.goal or draw_goals(args.goals, args.goal_seed, args.goal_range)
     from aac_jax.core.gains import format_spec, parse_spec
 
     try:
         specs = [parse_spec(a) for a in (args.adviser or ["1.3,0.1,0.1"])]
     except ValueError as err:
         parser.error(str(err))
+    from aac_jax.deploy import bridge
+
+    policy_rate = bridge.FlyOptions.rate  # the bridge's control rate: one policy step per tick
     work = tempfile.mkdtemp(prefix="fly_report_")
     key = os.path.join(work, "key")
     with open(key, "wb") as f:
         f.write(os.urandom(32))
     flights, advisers = {}, {"policy, no adviser": None}
     if not args.no_plain_policy:
-        flights["policy, no adviser"] = ["--run", args.run, "--cell", str(args.cell)]
+        flights["policy, no adviser"] = (["--run", args.run, "--cell", str(args.cell)], [])
     for spec in specs:
         name = f"policy + adviser {spec.label}"
-        flights[name] = ["--run", args.run, "--cell", str(args.cell), "--eval-adviser", format_spec(spec)]
+        flights[name] = (["--run", args.run, "--cell", str(args.cell), "--eval-adviser", format_spec(spec)], [])
         advisers[name] = spec
     if not args.no_vehicle_loop:
-        flights["vehicle velocity loop (type_mask 3527)"] = ["--mode", "velocity", "--run", args.run]
+        flights[VEHICLE_LOOP] = (["--mode", "velocity", "--run", args.run], [])
+    if not args.no_matched_loop:
+        flights[MATCHED_LOOP] = (
+            ["--mode", "velocity", "--run", args.run],
+            ["--velocity-loop-rate", f"{policy_rate:g}", "--velocity-from-telemetry"],
+        )
     vehicle_env = [f"--env-set={kv}" for kv in args.vehicle_env_set]
-    results = {}
-    vehicle = None
-    try:
-        for goal in goals:
-            results[goal] = {}
-            for name, extra in flights.items():
-                number = sum(len(r) for r in results.values())
-                folder = os.path.join(work, f"flight{number}")
-                # a fresh vehicle for every flight: on the pad, level, facing north (yaw 0, as in training)
-                port = _port()
-                vehicle = subprocess.Popen(
-                    _cli(
-                        "sim-vehicle",
-                        "--listen",
-                        f"udpout:127.0.0.1:{port}",
-                        "--signing-key",
-                        key,
-                        "--run",
-                        args.run,
-                        "--land-speed",
-                        "2.0",
-                        "--log",
-                        os.path.join(work, f"vehicle{number}.jsonl"),
-                        *vehicle_env,
-                    ),
-                    stderr=subprocess.DEVNULL,
-                    stdout=subprocess.PIPE,
-                    text=True,
-                )
-                started = time.time()
-                proc = subprocess.run(
-                    _cli(
-                        "fly",
-                        "--connect",
-                        f"udpin:127.0.0.1:{port}",
-                        "--signing-key",
-                        key,
-                        f"--goal={goal}",
-                        "--duration",
-                        str(args.duration),
-                        "--takeoff",
-                        str(args.takeoff),
-                        "--steady-window",
-                        str(args.window),
-                        "--out",
-                        folder,
-                        *extra,
-                    ),
-                    capture_output=True,
-                    text=True,
-                )
-                if proc.returncode != 0:
-                    raise SystemExit(f"{name}, goal {goal}: fly exited {proc.returncode}: {proc.stderr[-2000:]}")
-                summary = json.load(open(os.path.join(folder, "flight.json")))
-                t, v = _trace(folder)
-                results[goal][name] = {
-                    "mavlink_steady_state_error": summary["steady_state_error"],
-                    "mavlink_final_velocity_sim": summary["final_velocity_sim"],
-                    "flight_seconds": summary["flight_seconds"],
-                    "wall_seconds": round(time.time() - started, 1),
-                    "messages": summary["messages"],
-                    "counts": summary["counts"],
-                    "trace": {"t": t[::4].round(3).tolist(), "v": v[::4].round(4).tolist()},
-                }
-                print(
-                    f"goal {goal}, {name}: MAVLink steady-state |v - g| {summary['steady_state_error']:.4f} m/s",
-                    flush=True,
-                )
-                vehicle.send_signal(signal.SIGTERM)
-                vehicle.wait(timeout=30)
-    finally:
-        if vehicle is not None and vehicle.poll() is None:
-            vehicle.kill()
+    # goal-major order with the controllers interleaved, so that a drift of the machine's load
+    # during the run falls on every controller alike
+    jobs = [
+        (number, name, goal, repeat, *flights[name])
+        for number, (goal, repeat, name) in enumerate(
+            (g, r, n) for g in goals for r in range(args.repeats) for n in flights
+        )
+    ]
+    records = []
+    with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
+        futures = [
+            pool.submit(_fly, job, args.run, key, work, args.duration, args.window, args.takeoff, vehicle_env)
+            for job in jobs
+        ]
+        for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
+            r = future.result()
+            records.append(r)
+            print(
+                f"[{done}/{len(jobs)}] goal {r['goal']} #{r['repeat']}, {r['controller']}: MAVLink steady-state "
+                f"|v - g| {r['mavlink_steady_state_error']:.4f} m/s (overruns {r['vehicle_overruns']})",
+                flush=True,
+            )
+    records.sort(key=lambda r: (goals.index(r["goal"]), r["repeat"], list(flights).index(r["controller"])))
+    for r in records[len(flights) :]:  # traces only for the first goal's first repeat (the figure)
+        r.pop("trace")
     # only now, after the flights: configuring this process's CPU backend earlier leaks its XLA
     # flags and CPU affinity into the fly and sim-vehicle processes, whose compiles then stall the
     # real-time link (seen as "no heartbeat from the vehicle"); they configure themselves
     cpu_backend.configure()
-    for goal in goals:
-        goal_sim = frames.ned_to_sim(tuple(float(v) for v in goal.split(",")))
-        for name in flights:
-            if name not in advisers:
-                continue
-            gains_used = advisers[name]
-            flight_policy = policy_lib.load_policy(args.run, args.cell, gains_used)
-            v = flight_policy.simulate(goal_sim, args.duration)
+    sims, sim_traces = {}, {}
+    for name, spec in advisers.items():
+        if name not in flights:
+            continue
+        flight_policy = policy_lib.load_policy(args.run, args.cell, spec)
+        errors = []
+        for i, goal in enumerate(goals):
+            goal_sim = frames.ned_to_sim(tuple(float(v) for v in goal.split(",")))
+            v = flight_policy.simulate(goal_sim, args.duration, start="hover")
             t = np.arange(1, len(v) + 1) * flight_policy.env.dt
-            r = results[goal][name]
-            r["pure_sim_steady_state_error"] = policy_lib.steady_state_error(t, v, goal_sim, args.window)
-            r["pure_sim_trace"] = {"t": t[::4].round(3).tolist(), "v": v[::4].round(4).tolist()}
-            print(f"goal {goal}, {name}: pure sim steady-state |v - g| {r['pure_sim_steady_state_error']:.4f} m/s")
-    os.makedirs(args.out, exist_ok=True)
-    mean = {
-        name: {
-            k: float(np.mean([results[g][name][k] for g in goals]))
-            for k in ("mavlink_steady_state_error", "pure_sim_steady_state_error")
-            if k in results[goals[0]][name]
-        }
-        for name in flights
-    }
+            errors.append(policy_lib.steady_state_error(t, v, goal_sim, args.window))
+            if i == 0:
+                sim_traces[name] = {"t": t[::4].round(3).tolist(), "v": v[::4].round(4).tolist()}
+        sims[name] = np.array(errors)
+        print(f"{name}: pure sim steady-state |v - g| {np.mean(errors):.4f} m/s (mean of {len(goals)} goals)")
+    summary = summarise(flights, records, goals, sims)
+    start_speeds = np.array([r["start_speed"] for r in records])
     report = {
         "run": args.run,
         "cell": args.cell,
         "goals_ned": goals,
+        "goal_draw": None
+        if args.goal
+        else {
+            "count": args.goals,
+            "seed": args.goal_seed,
+            "north_east_range": args.goal_range,
+            "down_range": list(DOWN_GOALS),
+        },
+        "repeats": args.repeats,
         "duration_s": args.duration,
         "window_s": args.window,
         "takeoff_m": args.takeoff,
+        "policy_rate_hz": policy_rate,
+        "pure_sim_start": "hover",
+        "flight_start_speed": {"mean": float(start_speeds.mean()), "max": float(start_speeds.max())},
         "vehicle_env_set": args.vehicle_env_set,
-        "flights": results,
-        "mean_over_goals": mean,
+        "records": records,
+        "pure_sim": {name: e.round(5).tolist() for name, e in sims.items()},
+        "summary": summary,
+        "mean_over_goals": {
+            name: {k: m[k] for k in m if k.endswith("steady_state_error")} for name, m in summary.items()
+        },
         "command": "python experiments/fly_report.py " + " ".join(argv if argv is not None else sys.argv[1:]),
     }
+    os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "flight_report.json"), "w") as f:
         json.dump(report, f, indent=1)
-    lines = [
-        "# Flights over MAVLink against the loopback vehicle\n",
-        f"Run `{args.run}`, cell {args.cell}. Each flight: `aac-jax fly` and `aac-jax sim-vehicle` as separate "
-        f"processes, MAVLink 2 signed, over UDP on 127.0.0.1, in real time, a fresh vehicle per flight (level, facing north); {args.duration:g} s of OFFBOARD flight "
-        f"starting in a hover at {args.takeoff:g} m (0: on the ground). The pure sim flies the same policy from rest. "
-        f"Steady-state error = mean |v - g| over the last {args.window:g} s. Simulated vehicle: "
-        f"{', '.join(args.vehicle_env_set) or 'the constants the policy was trained on'}.\n",
-        f"Command: `{report['command']}`\n",
-        "| goal (N, E, D) m/s | flight | over MAVLink (m/s) | pure sim, same policy (m/s) | malformed / rejected msgs |",
-        "|---|---|---:|---:|---:|",
-    ]
-    for goal in goals:
-        for name, r in results[goal].items():
-            sim = r.get("pure_sim_steady_state_error")
-            lines.append(
-                f"| {goal} | {name} | {r['mavlink_steady_state_error']:.4f} | "
-                f"{'' if sim is None else f'{sim:.4f}'} | "
-                f"{r['messages']['malformed']} / {r['messages']['rejected_unsigned']} |"
-            )
-    for name, m in mean.items():
-        sim = m.get("pure_sim_steady_state_error")
-        lines.append(
-            f"| **mean of {len(goals)}** | {name} | **{m['mavlink_steady_state_error']:.4f}** | "
-            f"{'' if sim is None else f'**{sim:.4f}**'} | |"
-        )
     with open(os.path.join(args.out, "FLIGHTS.md"), "w") as f:
-        f.write("\n".join(lines) + "\n")
+        f.write(markdown(report, flights) + "\n")
+    first = [r for r in records if r["goal"] == goals[0] and r["repeat"] == 0]
     _plot(
         os.path.join(args.out, "flights.png"),
-        results[goals[0]],
+        {
+            r["controller"]: {
+                **r,
+                **({"pure_sim_trace": sim_traces[r["controller"]]} if r["controller"] in sim_traces else {}),
+            }
+            for r in first
+        },
         frames.ned_to_sim(tuple(float(v) for v in goals[0].split(","))),
     )
     print(f"wrote {args.out}/flight_report.json, FLIGHTS.md, flights.png")
     return 0
+
+
+def _interval(i: dict, digits: int = 4) -> str:
+    return f"{i['point']:.{digits}f} [{i['low']:.{digits}f}, {i['high']:.{digits}f}]"
+
+
+def markdown(report: dict, flights) -> str:
+    goals, summary = report["goals_ned"], report["summary"]
+    draw = report["goal_draw"]
+    where = (
+        f"{len(goals)} goals drawn with seed {draw['seed']} (north and east uniform in +-{draw['north_east_range']:g} m/s, "
+        f"down in [{draw['down_range'][0]:g}, {draw['down_range'][1]:g}])"
+        if draw
+        else f"{len(goals)} given goals"
+    )
+    lines = [
+        "# Flights over MAVLink against the loopback vehicle\n",
+        f"Run `{report['run']}`, cell {report['cell']}. Each flight: `aac-jax fly` and `aac-jax sim-vehicle` as separate "
+        f"processes, MAVLink 2 signed, over UDP on 127.0.0.1, in real time, a fresh vehicle per flight; {where}, "
+        f"{report['repeats']} flights of each controller per goal; {report['duration_s']:g} s of OFFBOARD flight "
+        f"starting in a hover at {report['takeoff_m']:g} m (measured speed at the start of OFFBOARD: mean "
+        f"{report['flight_start_speed']['mean']:.3f} m/s, at most {report['flight_start_speed']['max']:.3f} m/s). "
+        f"The pure sim flies the same policy from a hover too (level, still, rotors carrying the weight). "
+        f"Steady-state error = mean |v - g| over the last {report['window_s']:g} s. Simulated vehicle: "
+        f"{', '.join(report['vehicle_env_set']) or 'the constants the policy was trained on'}.\n",
+        f"The two baselines: `{VEHICLE_LOOP}` is PX4's velocity loop as the vehicle runs it, every 5 ms physics "
+        f"chunk on the true velocity; `{MATCHED_LOOP}` is the same loop and gains at the policy's "
+        f"{report['policy_rate_hz']:g} Hz, its output held between updates as the policy's setpoints are, reading the "
+        "velocity from the LOCAL_POSITION_NED the vehicle sends (`sim-vehicle --velocity-loop-rate "
+        f"{report['policy_rate_hz']:g} --velocity-from-telemetry`): like for like with the policy.\n",
+        f"Intervals: 95 % percentile bootstrap over the {len(goals)} goals of each goal's mean over its repeats "
+        "(`aac_jax.run.stats`); the ratios are paired by goal (ratio of the means).\n",
+        f"Command: `{report['command']}`\n",
+        "| controller | over MAVLink, mean [95 % CI] (m/s) | spread between repeats (std, m/s) | pure sim, same policy [95 % CI] (m/s) | x the vehicle loop [95 % CI] | x the loop at the policy's rate [95 % CI] |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, m in summary.items():
+        cells = [
+            _interval(m["interval"]),
+            "" if m["repeat_std"] is None else f"{m['repeat_std']:.4f}",
+            _interval(m["pure_sim_interval"]) if "pure_sim_interval" in m else "",
+            _interval(m["x_vehicle_loop"], 2) if "x_vehicle_loop" in m else "",
+            _interval(m["x_matched_loop"], 2) if "x_matched_loop" in m else "",
+        ]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "Per goal, mean over repeats (m/s):",
+        "",
+        "| goal (N, E, D) m/s | " + " | ".join(flights) + " |",
+        "|---|" + "---:|" * len(flights),
+    ]
+    for i, goal in enumerate(goals):
+        lines.append(f"| {goal} | " + " | ".join(f"{summary[n]['per_goal'][i]:.4f}" for n in flights) + " |")
+    records = report["records"]
+    lines += [
+        "",
+        f"Link health over all {len(records)} flights: malformed messages {sum(r['messages']['malformed'] for r in records)}, "
+        f"unsigned rejected {sum(r['messages']['rejected_unsigned'] for r in records)}, stale holds "
+        f"{sum(r['counts']['hold_stale'] for r in records)}, vehicle real-time overruns {sum(r['vehicle_overruns'] for r in records)}.",
+    ]
+    return "\n".join(lines)
 
 
 def _plot(path, results, goal_sim):

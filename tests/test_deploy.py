@@ -634,3 +634,61 @@ def test_sim_vehicle_takes_env_settings_and_refuses_bad_ones(cli):
     from aac_jax.deploy.commands import _env_of
 
     assert _env_of(None, "paper", (("mass", 0.65),)).constants.mass == pytest.approx(0.65)
+
+
+# ---- the vehicle's loops, in process ----------------------------------------------------------------
+def _offboard_vehicle(config=None):
+    from aac_jax.deploy import vehicle as vehicle_lib
+
+    v = vehicle_lib.SimVehicle(envs.make("quadcopter"), _Conn(), link.Counters(), config or vehicle_lib.VehicleConfig())
+    v.warm_up()
+    v.armed, v.on_ground = True, False
+    v.phys = v._put(v.env.physics_in_hover())
+    v.main_mode, v.sub_mode = link.MAIN_OFFBOARD, 0
+    v.last_setpoint = v.time = 0.0
+    v.setpoint = ("velocity", np.array([0.4, -0.2, 0.1]))
+    return v
+
+
+def test_the_vehicle_compiles_its_loop_once_before_it_runs():
+    # a compile inside the real-time loop stalls the heartbeat (3 s under load: "link lost")
+    v = _offboard_vehicle()
+    compiled = (v._advance._cache_size(), v._inner._cache_size())
+    for chunk in range(120):
+        v.last_setpoint = v.time
+        if chunk == 60:  # a policy's attitude setpoint: the other mixer
+            v.setpoint = ("attitude", (0.05, 0.0, 0.0), 5.0)
+        v.advance()
+    assert (v._advance._cache_size(), v._inner._cache_size()) == compiled == (1, 2)
+
+
+def test_the_matched_velocity_loop_acts_at_the_policy_rate_on_the_telemetry_it_sent():
+    from aac_jax.deploy import vehicle as vehicle_lib
+
+    held = _offboard_vehicle(vehicle_lib.VehicleConfig(velocity_loop_period=0.05, velocity_from_telemetry=True))
+    fast = _offboard_vehicle()
+    changes = {"held": 0, "fast": 0}
+    for name, v in (("held", held), ("fast", fast)):
+        last = None
+        for _ in range(40):  # 0.2 s of 5 ms chunks
+            v.last_setpoint = v.time
+            v.advance()
+            changes[name] += last is not None and not np.array_equal(last, v.volts)
+            last = v.volts.copy()
+    # output held 0.05 s (10 chunks): it changes 3 times in 0.2 s; the fast loop every chunk
+    assert changes["held"] == 3 and changes["fast"] >= 35
+    # it reads what LOCAL_POSITION_NED carried (float32 NED), not the true state
+    sent = frames.ned_to_sim(np.asarray(frames.sim_to_ned(np.asarray(held.phys.data.qvel[:3])), np.float32))
+    np.testing.assert_allclose(held.sent_velocity, sent, atol=0.05)  # sent at most one telemetry period ago
+    held.sent_velocity = held.sent_velocity + np.array([0.3, 0.0, 0.0])
+    fast.phys, fast.velocity_integral = held.phys, held.velocity_integral.copy()
+    fast.time, fast.last_velocity_update = held.time, held.last_velocity_update
+    assert held.velocity_loop(held.setpoint[1]) != fast.velocity_loop(fast.setpoint[1])
+
+
+def test_physics_in_hover_carries_the_weight():
+    env = envs.make("quadcopter")
+    phys = env.physics_in_hover()
+    thrust = 4 * env.config.thrust_coeffs[0] * float(phys.rotor_speed[0]) ** 2
+    assert thrust == pytest.approx(env.constants.mass * env.config.gravity, rel=1e-5)
+    np.testing.assert_array_equal(np.asarray(phys.data.qvel), 0.0)

@@ -347,6 +347,8 @@ class Bridge:
 
     def fly(self) -> int:
         o = self.options
+        if self.policy is not None:
+            self.policy.warm_up()
         self.connect()
         if o.takeoff > 0:
             self.take_off()

@@ -110,6 +110,12 @@ class SimVehicle:
     """AUTO.LAND descent speed, m/s."""
     offboard_loss_timeout: flags.PositiveFloat = 1.0
     """No setpoint for this many s in OFFBOARD: failsafe landing (PX4's COM_OF_LOSS_T)."""
+    velocity_loop_rate: Optional[flags.PositiveFloat] = None
+    """Run the OFFBOARD velocity loop at this many Hz, its output held in between, as a policy's
+    setpoints are (default: every 5 ms physics chunk, as PX4's fast loop)."""
+    velocity_from_telemetry: bool = False
+    """The velocity loop reads the LOCAL_POSITION_NED velocity it sends (what an offboard policy
+    sees), not the true state. With --velocity-loop-rate 20: the like-for-like baseline."""
     log: Optional[str] = None
     """Write the vehicle's events as JSON lines to this file."""
     env_set: Annotated[tuple[flags.EnvSetting, ...], tyro.conf.UseAppendAction] = ()
@@ -188,7 +194,11 @@ def sim_vehicle(args: SimVehicle) -> int:
     key = link.read_signing_key(args.signing_key) if args.signing_key else None
     env = _env_of(args.run_dir, args.variant, args.env_set)
     config = vehicle.VehicleConfig(
-        speed=args.speed, land_speed=args.land_speed, offboard_loss_timeout=args.offboard_loss_timeout
+        speed=args.speed,
+        land_speed=args.land_speed,
+        offboard_loss_timeout=args.offboard_loss_timeout,
+        velocity_loop_period=None if args.velocity_loop_rate is None else 1.0 / args.velocity_loop_rate,
+        velocity_from_telemetry=args.velocity_from_telemetry,
     )
     summary = vehicle.run_vehicle(args.listen, env, config, key, args.duration, args.log)
     print(json.dumps(summary))

@@ -103,6 +103,11 @@ class FlightPolicy:
         self._act = jax.jit(act)
         self._params = actor_params
 
+    def warm_up(self) -> None:
+        """Compile the control tick now, so that the first tick in the air does not wait for it."""
+        goal = np.zeros(self.env.goal_size, np.float32)
+        self.act(self.initial_memory(), np.zeros(self.env.observation_size, np.float32), goal, goal)
+
     def initial_memory(self):
         """The adviser's memory at the start of a flight (zeros, as at an episode start)."""
         return self.env.initial_adviser_memory(self.adviser)
@@ -117,14 +122,18 @@ class FlightPolicy:
         )
         return np.asarray(action), np.asarray(synthetic), memory
 
-    def simulate(self, goal_sim, seconds: float):
-        """The same policy flown in the pure simulator from rest for ``seconds``: the world
-        velocity (sim frame) after every control step, shape (steps, 3)."""
+    def simulate(self, goal_sim, seconds: float, start: str = "rest"):
+        """The same policy flown in the pure simulator for ``seconds`` from ``start``: "rest"
+        (rotors stopped) or "hover" (rotors carrying the weight, as after a takeoff); the
+        world velocity (sim frame) after every control step, shape (steps, 3)."""
         env, networks, params, adviser = self.env, self.program.networks, self._params, self.adviser
         steps = int(round(seconds / env.dt))
+        starts = {"rest": env.physics_at_rest, "hover": env.physics_in_hover}
+        if start not in starts:
+            raise BadInput(f"start must be one of {', '.join(starts)}, not {start!r}")
 
         def rollout(goal):
-            state = env.start_episode(env.physics_at_rest(), goal, adviser)
+            state = env.start_episode(starts[start](), goal, adviser)
 
             _, velocities = eval_lib.run_steps(
                 env,

@@ -97,6 +97,13 @@ class VehicleConfig:
     """Tilt limit of the velocity loop, rad."""
     velocity_gains: tuple = (1.8, 0.4, 4.0, 2.0)
     """(xy P, xy I, z P, z I) of the velocity loop, acceleration per m/s (PX4's defaults)."""
+    velocity_loop_period: Optional[float] = None
+    """Seconds between the OFFBOARD velocity loop's updates, its output (through the inner loop)
+    held between them, as a policy's attitude setpoints are (None: every physics chunk, as
+    PX4's fast loop runs; the policy's 0.05 makes the loop act at the policy's 20 Hz)."""
+    velocity_from_telemetry: bool = False
+    """The velocity loop reads the velocity this vehicle last sent in LOCAL_POSITION_NED
+    (float32, at the telemetry rate: what an offboard policy sees), not the true state."""
 
 
 class SimVehicle:
@@ -110,7 +117,12 @@ class SimVehicle:
         self.physics_period = self.chunk_steps * env.config.internal_dt
         self._advance = jax.jit(lambda phys, volts: env.run_internal(phys, volts, self.chunk_steps))
         self._inner = jax.jit(env.attitude_controller, static_argnames="standard_mixer")
-        self.phys = env.physics_at_rest()
+        # every physics state and voltage vector committed to one device, so that the jitted
+        # chunk and inner loop see one input signature and compile once (an uncommitted array
+        # from a replace() would make a second one inside the real-time loop)
+        device = jax.devices()[0]
+        self._put = lambda tree: jax.device_put(tree, device)
+        self.phys = self._put(env.physics_at_rest())
         self.time = 0.0
         self.armed = False
         self.main_mode, self.sub_mode = link_lib.MAIN_POSCTL, 0
@@ -124,6 +136,7 @@ class SimVehicle:
         self.next_inner = 0.0
         self.velocity_integral = np.zeros(3)
         self.last_velocity_update = 0.0
+        self.sent_velocity = None  # sim-frame velocity of the last LOCAL_POSITION_NED sent
         self.takeoff_altitude = 0.0
         self.yaw_hold = None  # the heading the vehicle's own velocity loop holds
         self.rates = dict(STREAMS)
@@ -275,8 +288,10 @@ class SimVehicle:
         c, env = self.config, self.env
         kp_xy, ki_xy, kp_z, ki_z = c.velocity_gains
         v = np.asarray(self.phys.data.qvel[:3], np.float64)
+        if c.velocity_from_telemetry and self.sent_velocity is not None:
+            v = self.sent_velocity
         error = v_sp_sim - v
-        dt = min(self.time - self.last_velocity_update, self.inner_period)
+        dt = min(self.time - self.last_velocity_update, max(self.inner_period, c.velocity_loop_period or 0.0))
         self.last_velocity_update = self.time
         self.velocity_integral = np.clip(self.velocity_integral + error * dt, -2.0, 2.0)
         accel = np.array([kp_xy, kp_xy, kp_z]) * error + np.array([ki_xy, ki_xy, ki_z]) * self.velocity_integral
@@ -301,6 +316,14 @@ class SimVehicle:
         volts = k.motor_phi * math.sqrt(thrust / 4.0 / k.thrust_coeffs[0]) + k.motor_mm * k.motor_ra / k.motor_phi
         return (roll, pitch, self.yaw_hold), volts
 
+    def warm_up(self) -> None:
+        """Compile the physics chunk and both mixers' inner loops before the real-time loop: a
+        compile inside it (the first takeoff, the first policy setpoint) stalls the heartbeat."""
+        jax.block_until_ready(self._advance(self.phys, self._put(np.asarray(self.volts, np.float32))))
+        for standard in (True, False):
+            zero = np.float32(0.0)
+            jax.block_until_ready(self._inner(self.phys, zero, zero, zero, zero, standard_mixer=standard))
+
     def attitude_setpoint_active(self) -> bool:
         return (
             self.armed
@@ -308,6 +331,18 @@ class SimVehicle:
             and self.setpoint is not None
             and self.setpoint[0] == "attitude"
         )
+
+    def held_period(self) -> Optional[float]:
+        """Seconds the inner loop's output is held in the current mode (None: updated every chunk)."""
+        if self.attitude_setpoint_active():
+            return self.inner_period
+        velocity_setpoint = (
+            self.armed
+            and self.main_mode == link_lib.MAIN_OFFBOARD
+            and self.setpoint is not None
+            and self.setpoint[0] == "velocity"
+        )
+        return self.config.velocity_loop_period if velocity_setpoint else None
 
     def update_inner(self) -> None:
         if not self.armed:
@@ -334,12 +369,12 @@ class SimVehicle:
             (roll, pitch, yaw), collective = self.velocity_loop(np.zeros(3))
         # the policy's setpoints meet the inner loop it was trained with; the vehicle's own
         # velocity loop (velocity setpoints, landing, hold) flies with the standard X mixer
-        self.volts = np.asarray(
-            self._inner(self.phys, pitch, roll, yaw, collective, standard_mixer=not attitude_setpoint)
-        )
+        # float32 scalars in every mode: one compiled inner loop per mixer (see warm_up)
+        angles = [np.float32(x) for x in (pitch, roll, yaw, collective)]
+        self.volts = np.asarray(self._inner(self.phys, *angles, standard_mixer=not attitude_setpoint))
 
     def step_physics(self) -> None:
-        phys = self._advance(self.phys, jnp.asarray(self.volts))
+        phys = self._advance(self.phys, self._put(np.asarray(self.volts, np.float32)))
         qpos, qvel = np.asarray(phys.data.qpos), np.asarray(phys.data.qvel)
         if not self.armed:  # motors off: the rotors stop
             phys = phys.replace(rotor_speed=jnp.zeros((4,), jnp.float32))
@@ -361,7 +396,7 @@ class SimVehicle:
                 self.event("takeoff")
             self.on_ground = False
         self.max_altitude = max(self.max_altitude, float(qpos[2]))
-        self.phys = phys
+        self.phys = self._put(phys)
         self.time += self.physics_period
         landing = self.main_mode == link_lib.MAIN_AUTO and self.sub_mode == link_lib.SUB_AUTO_LAND
         if (
@@ -407,6 +442,7 @@ class SimVehicle:
                 mav.attitude_send(ms, *t.euler_ned, *t.gyro_frd)
             elif name == "LOCAL_POSITION_NED":
                 mav.local_position_ned_send(ms, *t.position_ned, *t.velocity_ned)
+                self.sent_velocity = frames.ned_to_sim(np.asarray(t.velocity_ned, np.float32))
             elif name == "HIGHRES_IMU":
                 altitude = float(-t.position_ned[2])
                 mav.highres_imu_send(
@@ -419,11 +455,17 @@ class SimVehicle:
     def tick(self) -> None:
         for msg in link_lib.receive(self.conn, self.counters):
             self.handle(msg)
+        self.advance()
+
+    def advance(self) -> None:
+        """One physics chunk: the controllers when due, the rigid body, the telemetry."""
         # the policy's attitude setpoints get the training's zero-order hold; the vehicle's own
-        # loops run at every physics chunk, as PX4's fast attitude control does
-        if self.time >= self.next_inner - 1e-9 or not self.attitude_setpoint_active():
+        # loops run at every physics chunk, as PX4's fast attitude control does, unless
+        # velocity_loop_period holds them too (the like-for-like baseline)
+        held = self.held_period()
+        if held is None or self.time >= self.next_inner - 1e-9:
             self.update_inner()
-            self.next_inner = self.time + self.inner_period
+            self.next_inner = self.time + (held or self.inner_period)
         self.step_physics()
         self.send_telemetry()
 
@@ -484,6 +526,7 @@ def run_vehicle(
     events = open(log_path, "w") if log_path else None
     try:
         vehicle = SimVehicle(env, conn, counters, config, events)
+        vehicle.warm_up()
         local_port = None
         if listen.startswith("udpout:"):  # bind now, so the event log can say where it listens
             conn.port.bind(("", 0))

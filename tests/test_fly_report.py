@@ -1,0 +1,46 @@
+"""experiments/fly_report.py's goals and statistics (the flights themselves: tests/test_deploy.py)."""
+
+import importlib.util
+import os
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def load():
+    spec = importlib.util.spec_from_file_location("fly_report", os.path.join(ROOT, "experiments", "fly_report.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_goals_are_seeded_and_never_descend():
+    fly_report = load()
+    goals = fly_report.draw_goals(10, 2026, 0.6)
+    assert goals == fly_report.draw_goals(10, 2026, 0.6) != fly_report.draw_goals(10, 2027, 0.6)
+    ned = np.array([[float(x) for x in g.split(",")] for g in goals])
+    assert ned.shape == (10, 3) and np.all(np.abs(ned[:, :2]) <= 0.6)
+    assert np.all((ned[:, 2] >= -0.5) & (ned[:, 2] <= 0.0))  # climb or level: 30 s from 3 m never lands
+
+
+def test_the_summary_averages_repeats_per_goal_then_bootstraps_over_goals():
+    fly_report = load()
+    goals = ["0,0,0", "1,0,0", "0,1,0"]
+    policy, loop = "policy + adviser", fly_report.VEHICLE_LOOP
+    per_goal = {policy: [0.2, 0.4, 0.3], loop: [0.1, 0.1, 0.2]}
+    records = [
+        {"controller": name, "goal": g, "mavlink_steady_state_error": per_goal[name][i] + d}
+        for name in per_goal
+        for i, g in enumerate(goals)
+        for d in (-0.01, 0.01)  # two repeats, symmetric about the goal's mean
+    ]
+    summary = fly_report.summarise(per_goal, records, goals, {policy: np.array([0.1, 0.2, 0.3])})
+    np.testing.assert_allclose(summary[policy]["per_goal"], per_goal[policy])
+    assert summary[policy]["mavlink_steady_state_error"] == np.mean(per_goal[policy])
+    assert abs(summary[policy]["repeat_std"] - np.std([-0.01, 0.01], ddof=1)) < 1e-12
+    i = summary[policy]["interval"]
+    assert min(per_goal[policy]) - 1e-12 <= i["low"] <= i["point"] <= i["high"] <= max(per_goal[policy]) + 1e-12
+    ratio = summary[policy]["x_vehicle_loop"]
+    assert abs(ratio["point"] - 0.3 / (0.4 / 3)) < 1e-12  # ratio of the means, paired by goal
+    assert abs(summary[policy]["pure_sim_steady_state_error"] - 0.2) < 1e-12 and "x_vehicle_loop" not in summary[loop]
