@@ -84,8 +84,10 @@ def cell_label(cell: dict) -> str:
     return f"{algorithm}, train {spec_of(cell['train_adviser']).label}, seed {cell['seed']}"
 
 
-def compare_env(run_dir: str, args) -> dict:
-    """Tune, validate and identify on every actor of one env folder of a sweep."""
+def compare_env(run_dir: str, args, validate_dir: str | None = None) -> dict:
+    """Tune on every actor of one env folder of a sweep; validate and identify on the actors of
+    ``validate_dir`` (the same env of a sweep of other seeds: held-out actors), or on the same
+    actors' validation episodes when it is None."""
     import jax
 
     from aac_jax.core import adviser as adviser_lib
@@ -95,6 +97,14 @@ def compare_env(run_dir: str, args) -> dict:
 
     program, cells, actors = checkpoint.load_actors(run_dir)
     env, config = program.env, program.config
+    held_out_cells = None
+    if validate_dir is not None:  # checked before any work
+        held_program, held_out_cells, held_actors = checkpoint.load_actors(validate_dir)
+        if held_program.config.env != config.env or held_program.config.hidden_sizes != config.hidden_sizes:
+            raise SystemExit(f"{validate_dir} is not a sweep of the same env and networks as {run_dir}")
+        overlap = {c["seed"] for c in cells} & {c["seed"] for c in held_out_cells}
+        if overlap:
+            raise SystemExit(f"{validate_dir} shares seeds {sorted(overlap)} with {run_dir}: not held out")
     horizon = args.horizon or config.eval_horizon
     window = min(config.steady_state_window, horizon)
     count = len(cells)
@@ -126,12 +136,22 @@ def compare_env(run_dir: str, args) -> dict:
         "tuned adaptive": specs[best_adaptive],
     }
     quoted_batch = adviser_lib.stack(adviser_lib.build_all(list(quoted.values())))
-    val = {k: [] for k in METRICS}
-    for c in range(count):
-        metrics = search.advisers(per_cell(c), quoted_batch, validation.keys)
-        for k in METRICS:
-            val[k].append(np.asarray(getattr(metrics, k), np.float64))
-    val = {k: np.stack(v) for k, v in val.items()}  # (actors, quoted advisers)
+
+    def validate(actor_params, actor_count):
+        val = {k: [] for k in METRICS}
+        for c in range(actor_count):
+            one = jax.tree.map(lambda x: x[c], actor_params)  # noqa: B023
+            metrics = search.advisers(one, quoted_batch, validation.keys)
+            for k in METRICS:
+                val[k].append(np.asarray(getattr(metrics, k), np.float64))
+        return {k: np.stack(v) for k, v in val.items()}  # (actors, quoted advisers)
+
+    val_tuning_actors = validate(actors, count)
+    if validate_dir is not None:
+        val = validate(held_actors, len(held_out_cells))
+        actors = held_actors
+    else:
+        val = val_tuning_actors
     print(f"  {env.name}: validation set done ({time.perf_counter() - start:.0f} s)", flush=True)
 
     # every actor's error model, probed in one vmapped program, fitted per actor
@@ -140,8 +160,10 @@ def compare_env(run_dir: str, args) -> dict:
 
     return {
         "run_dir": os.path.relpath(run_dir, ROOT),
+        "validated_on": os.path.relpath(validate_dir or run_dir, ROOT),
         "env": env.name,
-        "actors": [cell_label(c) for c in cells],
+        "tuning_actors": [cell_label(c) for c in cells],
+        "actors": [cell_label(c) for c in (held_out_cells or cells)],
         "horizon": horizon,
         "window": window,
         "tuning_set": tuning.record(),
@@ -154,6 +176,7 @@ def compare_env(run_dir: str, args) -> dict:
         "quoted": {name: list(spec) for name, spec in quoted.items()},
         "labels": {name: spec.label for name, spec in quoted.items()},
         "validation": {k: v.tolist() for k, v in val.items()},
+        "validation_on_tuning_actors": {k: v.tolist() for k, v in val_tuning_actors.items()},
         "models": [{"a0": m.a0.tolist(), "a1": m.a1.tolist(), "B": m.B.tolist(), "r2": m.r2.tolist()} for m in models],
         "wall_s": time.perf_counter() - start,
     }
@@ -171,21 +194,23 @@ def mean_pm_std(values, digits=4) -> str:
     return text
 
 
-def table(report: dict) -> str:
-    """The markdown of the comparison: one row per env and quoted adviser, over all actors."""
+def table(report: dict, key: str = "validation") -> str:
+    """The markdown of the comparison: one row per env and quoted adviser, over all actors
+    (``key``: the validation figures, or ``validation_on_tuning_actors``)."""
     lines = [
         "| env | adviser | steady-state error | median | actors halved vs none | ITAE | overshoot | unsettled |",
         "|---|---|---|---:|---:|---|---|---:|",
     ]
     for env in report["envs"]:
-        sse = np.asarray(env["validation"]["steady_state_error"])
+        figures = env.get(key, env["validation"])
+        sse = np.asarray(figures["steady_state_error"])
         for a, name in enumerate(env["quoted"]):
             halved = int(np.sum(sse[:, a] <= 0.5 * sse[:, 0])) if a else "—"
             lines.append(
                 f"| {env['env']} | {name}: {env['labels'][name]} | {mean_pm_std(sse[:, a])} | {np.median(sse[:, a]):.4f} | "
-                f"{halved} | {mean_pm_std(np.asarray(env['validation']['itae'])[:, a], 2)} | "
-                f"{mean_pm_std(np.asarray(env['validation']['overshoot'])[:, a], 3)} | "
-                f"{np.mean(np.asarray(env['validation']['unsettled'])[:, a]):.2f} |"
+                f"{halved} | {mean_pm_std(np.asarray(figures['itae'])[:, a], 2)} | "
+                f"{mean_pm_std(np.asarray(figures['overshoot'])[:, a], 3)} | "
+                f"{np.mean(np.asarray(figures['unsettled'])[:, a]):.2f} |"
             )
     return "\n".join(lines)
 
@@ -198,8 +223,8 @@ def markdown(report: dict) -> str:
             "",
             f"Command: `{report['command']}`",
             "",
-            f"Weights: every actor of `{os.path.dirname(first['run_dir'])}` (the paper sweep rerun on "
-            f"{report['device']}), {len(first['actors'])} actors per env (5 seeds x SAC / SAC+HER x both training "
+            f"Weights: every actor of `{os.path.dirname(first['run_dir'])}` (trained on "
+            f"{report['device']}), {len(first['actors'])} actors per env (its seeds x SAC / SAC+HER x both training "
             f"advisers). Tuning set: {first['tuning_set']['episodes']} episodes (seed {first['tuning_set']['seed']}); "
             f"validation set: {first['validation_set']['episodes']} episodes (seed "
             f"{first['validation_set']['seed']}), both from each env's reset distribution. Candidates: "
@@ -210,6 +235,7 @@ def markdown(report: dict) -> str:
             "actors; 'actors halved' counts the actors whose error the adviser at least halved against no adviser; "
             "'unsettled' is the fraction of (actor, episode) runs not inside the settling band at the end.",
             "",
+            *held_out_lines(report),
             table(report),
             "",
             "Tuned PID on the grid's edge: "
@@ -218,6 +244,25 @@ def markdown(report: dict) -> str:
             "",
         ]
     )
+
+
+def held_out_lines(report: dict) -> list[str]:
+    """Where the quoted actors are not the tuning actors: which is which, and the tuning actors'
+    own validation figures, to show how much choosing on the same actors flatters the gains."""
+    first = report["envs"][0]
+    if first.get("validated_on", first["run_dir"]) == first["run_dir"]:
+        return []
+    return [
+        f"**Held-out actors.** Gains are chosen on the actors of `{os.path.dirname(first['run_dir'])}` "
+        f"({len(first['tuning_actors'])} per env) and quoted below on the actors of "
+        f"`{os.path.dirname(first['validated_on'])}` ({len(first['actors'])} per env, other seeds), on the "
+        "validation episodes. The same advisers on the tuning actors' validation episodes:",
+        "",
+        table(report, "validation_on_tuning_actors"),
+        "",
+        "On the held-out actors:",
+        "",
+    ]
 
 
 def put_in_readme(text: str, readme: str, begin: str = README_BEGIN, end: str = README_END) -> bool:
@@ -240,6 +285,11 @@ def main(argv=None) -> int:
     cpu_backend.configure()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--runs", default=RUNS, help="a finished sweep folder (one subfolder per env)")
+    parser.add_argument(
+        "--validate-runs",
+        default=None,
+        help="a sweep of the same spec on other seeds: gains are quoted on its actors (held out), not --runs'",
+    )
     parser.add_argument("--envs", nargs="*", default=None, help="envs of the sweep to compare (default: all)")
     parser.add_argument("--tune-seed", type=int, default=1)
     parser.add_argument("--tune-episodes", type=int, default=5)
@@ -277,7 +327,8 @@ def main(argv=None) -> int:
         report["evaluated_on"] = jax.devices()[0].device_kind
         for env in chosen:
             print(f"{env}:", flush=True)
-            report["envs"].append(compare_env(os.path.join(args.runs, env), args))
+            held_out = os.path.join(args.validate_runs, env) if args.validate_runs else None
+            report["envs"].append(compare_env(os.path.join(args.runs, env), args, held_out))
     os.makedirs(args.out, exist_ok=True)
     text = markdown(report)
     for name, content in (("advisers.json", json.dumps(report, indent=1)), ("ADVISERS.md", text)):
