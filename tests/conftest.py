@@ -293,6 +293,17 @@ def smoke_run(tmp_path_factory):
     )
 
 
+@pytest.fixture(scope="session")
+def smoke_b_run(tmp_path_factory):
+    """experiments/smoke_b.toml (the CI sweep on seeds 3, 4) swept once: ``(out_dir, process)``."""
+    specs = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments")
+    return _cli_once(
+        tmp_path_factory,
+        "smoke_b_run",
+        lambda out: _cli("sweep", os.path.join(specs, "smoke_b"), "--out", str(out), "--no-progress", timeout=600),
+    )
+
+
 def pytest_collection_modifyitems(config, items):
     """Flights against the real-time sim vehicle are marked ``realtime``: `make test` runs them in
     a pass of their own, after the parallel one, so no other test's compile starves their clock."""
