@@ -135,6 +135,11 @@ class GoalEnv:
         """``(synthetic_error, new memory)`` of one adviser step on ``obs`` (``g_a - g_d`` without an adviser)."""
         if adviser is None:
             return obs.achieved_goal - obs.desired_goal, memory
+        if not hasattr(adviser, "apply"):
+            raise BadInput(
+                f"{type(adviser).__name__} shows goals on the rotation group; {self.name}'s {self.goal_size}-D goal is "
+                "Euclidean: use a PID, adaptive or antiwindup adviser"
+            )
         error = obs.desired_goal - obs.achieved_goal
         return adviser.apply(memory, error, self.dt)
 

@@ -201,12 +201,15 @@ class Advised(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     ``Advised(env, adviser, dt=None, clip_goal=False)`` wraps an env whose observation is the
     goal-env Dict (``observation``, ``achieved_goal``, ``desired_goal``), ours or a third
     party's.  At every reset and step the adviser (any :class:`aac_jax.core.adviser.Adviser`,
-    or a spec: gains ``(kp, ki, kd[, T])``, an ``AdaptiveGains``) takes the goal error
+    or a spec of any kind: gains ``(kp, ki, kd[, T])``, ``adaptive:...``, ``antiwindup:...``) takes the goal error
     ``e = desired_goal - achieved_goal`` and returns the synthetic error ``eps``; the policy is
     shown the fake goal ``achieved_goal - eps`` as its ``desired_goal``, so ``achieved_goal -
     desired_goal`` is ``eps``, as in the envs' own advised step.  The adviser's memory starts
     from zero with every episode.  Rewards, ``info`` and the env itself are untouched: the real
-    goal is ``real_goal``, the last synthetic error ``synthetic_error``.
+    goal is ``real_goal``, the last synthetic error ``synthetic_error``.  An attitude or pose
+    adviser (``attitude:KP,KI,SIGMA`` for unit-quaternion goals, ``pose:.../...`` for 7-D ones)
+    shows its goal directly (:class:`aac_jax.core.adviser.GoalAdviser`); ``synthetic_error`` is then
+    ``achieved_goal - shown``.
 
     * ``dt``: see :func:`find_dt` for where it is looked for when not given (``dt_source`` says).
     * ``clip_goal``: clip the shown goal into the env's ``desired_goal`` space; without it a
@@ -232,12 +235,17 @@ class Advised(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             raise BadInput(f"achieved_goal and desired_goal must be vectors of one shape, got {space}")
         from aac_jax.core import adviser as adviser_lib
 
-        if not isinstance(adviser, adviser_lib.Adviser):
+        if not adviser_lib.is_adviser(adviser):
             adviser = adviser_lib.build(adviser)
         self.dt, self.dt_source = find_dt(env, dt)
         self.adviser, self.goal_size, self.clip_goal = adviser, int(goal.shape[0]), bool(clip_goal)
         self._goal_space = goal
-        self._apply = jax.jit(lambda memory, error: adviser.apply(memory, error, self.dt))
+        self.adviser.init(self.goal_size)  # an attitude or pose adviser checks the goal's size here
+        self._euclidean = adviser_lib.is_euclidean(adviser)
+        if self._euclidean:
+            self._apply = jax.jit(lambda memory, error: adviser.apply(memory, error, self.dt))
+        else:
+            self._show = jax.jit(lambda memory, achieved, desired: adviser.show(memory, achieved, desired, self.dt))
         self._memory = None
         self._warned_space = False
         self.real_goal = None
@@ -247,9 +255,16 @@ class Advised(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         dtype = self._goal_space.dtype
         achieved = np.asarray(obs["achieved_goal"], dtype)
         self.real_goal = np.asarray(obs["desired_goal"], dtype)
-        synthetic, self._memory = self._apply(self._memory, np.asarray(self.real_goal - achieved, np.float32))
-        self.synthetic_error = np.asarray(synthetic, dtype)
-        shown = (achieved - self.synthetic_error).astype(dtype)
+        if self._euclidean:
+            synthetic, self._memory = self._apply(self._memory, np.asarray(self.real_goal - achieved, np.float32))
+            self.synthetic_error = np.asarray(synthetic, dtype)
+            shown = (achieved - self.synthetic_error).astype(dtype)
+        else:  # a goal on the rotation group: shown as the adviser makes it
+            shown, self._memory = self._show(
+                self._memory, achieved.astype(np.float32), self.real_goal.astype(np.float32)
+            )
+            shown = np.asarray(shown, dtype)
+            self.synthetic_error = achieved - shown
         if isinstance(self._goal_space, spaces.Box) and not self._goal_space.contains(shown):
             if self.clip_goal:
                 shown = np.clip(shown, self._goal_space.low, self._goal_space.high).astype(dtype)

@@ -1,4 +1,5 @@
-"""The advisers of Adviser-Actor-Critic: the protocol, the PID, and an adaptive PID.
+"""The advisers of Adviser-Actor-Critic: the protocol, the PID, an adaptive PID, an anti-windup
+PI, and PIs on the rotation group (attitude) and on a pose.
 
 The adviser turns the goal error ``e = g_d - g_a`` into a synthetic error ``eps``
 that replaces the ``g_a - g_d`` block of the actor's extended observation, so the
@@ -16,7 +17,11 @@ default, which is faithful to the authors' code.
 
 :class:`AdaptivePIDAdviser` is a second implementation of the :class:`Adviser` protocol:
 the same law with its integral gain adapted online (``aac_jax.core.gains.AdaptiveGains``).
-:func:`build` turns any adviser spec into its adviser.
+:class:`AntiWindupAdviser`, :class:`AttitudeAdviser` and :class:`PoseAdviser` are the advisers
+the authors' 2025 code puts in front of pretrained Fetch and Shadow-Hand policies.  The
+attitude and pose advisers act on goals that are not Euclidean (unit quaternions), so they
+have no synthetic error: they ``show`` a goal.  :func:`show_goal` is the goal any adviser shows
+(a Euclidean one shows ``g_a - eps``).  :func:`build` turns any adviser spec into its adviser.
 """
 
 from __future__ import annotations
@@ -49,6 +54,25 @@ class Adviser(Protocol):
     def apply(self, state: Any, e: jax.Array, dt) -> tuple[jax.Array, Any]:
         """One step on the goal error ``e = g_d - g_a``: ``(synthetic error eps, new memory)``."""
         ...
+
+
+@runtime_checkable
+class GoalAdviser(Protocol):
+    """An adviser for goals that are not Euclidean (unit quaternions): it shows a goal instead of
+    returning a synthetic error.  :class:`AttitudeAdviser` and :class:`PoseAdviser` are two."""
+
+    def init(self, goal_dim: int) -> Any:
+        """The memory at an episode start."""
+        ...
+
+    def show(self, state: Any, achieved: jax.Array, desired: jax.Array, dt) -> tuple[jax.Array, Any]:
+        """One step: ``(the goal shown to the policy, new memory)``."""
+        ...
+
+
+def is_adviser(value) -> bool:
+    """An adviser of either protocol (not a spec)."""
+    return isinstance(value, (Adviser, GoalAdviser))
 
 
 @struct.dataclass
@@ -197,21 +221,164 @@ class AdaptivePIDAdviser:
         return eps, AdaptivePIDState(integral=integral, filtered=filtered, ki=ki)
 
 
+@struct.dataclass
+class AntiWindupState:
+    """The anti-windup adviser's memory: the bounded integral."""
+
+    integral: jax.Array
+    """Integral of the goal error while it was small, one entry per goal dimension."""
+
+
+@struct.dataclass
+class AntiWindupAdviser:
+    """The PI of :class:`aac_jax.core.gains.AntiWindupGains`: the integral runs only while
+    ``|e| < sigma`` (the norm over the goal's dimensions) and stays within ``+-sigma``."""
+
+    kp: jax.Array
+    """Proportional gain."""
+    ki: jax.Array
+    """Integral gain."""
+    sigma: jax.Array
+    """Integrating region and integral bound."""
+
+    def init(self, goal_dim: int) -> AntiWindupState:
+        return AntiWindupState(integral=jnp.zeros((goal_dim,), jnp.float32))
+
+    def apply(self, state: AntiWindupState, e: jax.Array, dt) -> tuple[jax.Array, AntiWindupState]:
+        """One step on the goal error ``e = g_d - g_a``; returns ``(eps, new_state)``."""
+        e = jnp.asarray(e, jnp.float32)
+        inside = jnp.linalg.norm(e) < self.sigma
+        integral = jnp.where(inside, jnp.clip(state.integral + e * dt, -self.sigma, self.sigma), state.integral)
+        return -(self.kp * e) - self.ki * integral, AntiWindupState(integral=integral)
+
+
+def quaternion_product(p: jax.Array, q: jax.Array) -> jax.Array:
+    """The Hamilton product ``p q`` of quaternions ``(w, x, y, z)``."""
+    pw, pv, qw, qv = p[0], p[1:], q[0], q[1:]
+    return jnp.concatenate([(pw * qw - pv @ qv)[None], pw * qv + qw * pv + jnp.cross(pv, qv)])
+
+
+def quaternion_conjugate(q: jax.Array) -> jax.Array:
+    """The inverse of a unit quaternion."""
+    return q * jnp.array([1.0, -1.0, -1.0, -1.0], q.dtype)
+
+
+@struct.dataclass
+class AttitudeAdviser:
+    """The PI on the rotation group of :class:`aac_jax.core.gains.AttitudeGains`.
+
+    It has no Euclidean error, so no ``apply``: it shows a goal.  Its integral has three entries,
+    the vector part of the error rotation's.
+    """
+
+    kp: jax.Array
+    """Proportional gain."""
+    ki: jax.Array
+    """Integral gain."""
+    sigma: jax.Array
+    """Twice the vector-part norm below which the integral runs (and twice its bound)."""
+
+    goal_size = 4
+
+    def init(self, goal_dim: int) -> AntiWindupState:
+        if goal_dim != 4:
+            raise BadInput(f"an attitude adviser needs a unit-quaternion goal (4 entries), got a goal of {goal_dim}")
+        return AntiWindupState(integral=jnp.zeros((3,), jnp.float32))
+
+    def show(self, state: AntiWindupState, achieved, desired, dt) -> tuple[jax.Array, AntiWindupState]:
+        """``(the unit quaternion shown as the goal, new state)`` for goals ``(w, x, y, z)``."""
+        achieved, desired = jnp.asarray(achieved, jnp.float32), jnp.asarray(desired, jnp.float32)
+        error = quaternion_product(achieved, quaternion_conjugate(desired))
+        error = jnp.where(error[0] < 0, -error, error)  # the short way: q and -q are one attitude
+        v = error[1:]
+        bound = self.sigma / 2
+        inside = jnp.linalg.norm(v) < bound
+        integral = jnp.where(inside, jnp.clip(state.integral + v * dt, -bound, bound), state.integral)
+        d = -(self.kp * v) - self.ki * integral
+        # a rotation of vector part d: beyond a half-turn (|d| > 1) the largest one, along d
+        norm = jnp.linalg.norm(d)
+        d = jnp.where(norm > 1.0, d / jnp.maximum(norm, 1e-12), d)
+        u = jnp.concatenate([jnp.sqrt(jnp.maximum(1.0 - d @ d, 0.0))[None], d])
+        shown = quaternion_product(u, achieved)
+        return shown / jnp.linalg.norm(shown), AntiWindupState(integral=integral)
+
+
+@struct.dataclass
+class PoseState:
+    """The pose adviser's memory: its position and attitude parts'."""
+
+    position: AntiWindupState
+    attitude: AntiWindupState
+
+
+@struct.dataclass
+class PoseAdviser:
+    """An anti-windup PI on the position (entries 0-2) and an attitude PI on the quaternion
+    (entries 3-6) of a 7-D goal."""
+
+    position: AntiWindupAdviser
+    attitude: AttitudeAdviser
+
+    goal_size = 7
+
+    def init(self, goal_dim: int) -> PoseState:
+        if goal_dim != 7:
+            raise BadInput(f"a pose adviser needs a 7-D goal (position, then a unit quaternion), got {goal_dim}")
+        return PoseState(position=self.position.init(3), attitude=self.attitude.init(4))
+
+    def show(self, state: PoseState, achieved, desired, dt) -> tuple[jax.Array, PoseState]:
+        achieved, desired = jnp.asarray(achieved, jnp.float32), jnp.asarray(desired, jnp.float32)
+        position, position_state = show_goal(self.position, state.position, achieved[:3], desired[:3], dt)
+        attitude, attitude_state = self.attitude.show(state.attitude, achieved[3:], desired[3:], dt)
+        return jnp.concatenate([position, attitude]), PoseState(position=position_state, attitude=attitude_state)
+
+
+def show_goal(adviser, state, achieved, desired, dt):
+    """``(the goal shown to the policy, new memory)``: an adviser's own ``show``, or for a
+    Euclidean one (``apply``) the fake goal ``g_a - eps`` of its synthetic error."""
+    if hasattr(adviser, "show"):
+        return adviser.show(state, achieved, desired, dt)
+    achieved = jnp.asarray(achieved, jnp.float32)
+    eps, state = adviser.apply(state, jnp.asarray(desired, jnp.float32) - achieved, dt)
+    return achieved - eps, state
+
+
+def is_euclidean(adviser) -> bool:
+    """True for advisers with a synthetic error (``apply``): all but the rotation-group kinds."""
+    return hasattr(adviser, "apply")
+
+
+def _f32(*values):
+    return [jnp.asarray(v, jnp.float32) for v in values]
+
+
+BUILDERS = {
+    gains_lib.Gains: lambda spec: PID(*spec),
+    gains_lib.AdaptiveGains: lambda spec: AdaptivePIDAdviser(*_f32(*spec[1:])),
+    gains_lib.AntiWindupGains: lambda spec: AntiWindupAdviser(*_f32(*spec[1:])),
+    gains_lib.AttitudeGains: lambda spec: AttitudeAdviser(*_f32(*spec[1:])),
+    gains_lib.PoseGains: lambda spec: PoseAdviser(
+        AntiWindupAdviser(*_f32(*spec.position[1:])), AttitudeAdviser(*_f32(*spec.attitude[1:]))
+    ),
+}
+"""The adviser of each spec kind (the registry :func:`build` reads; a new kind adds a line)."""
+
+
 def build(spec, kind: Optional[type] = None):
-    """The adviser (a pytree) of an adviser spec: PID gains, an ``AdaptiveGains``, or their
-    JSON lists.  ``kind`` (a spec class) converts a PID spec to that kind's equivalent, so
-    that advisers of mixed specs share one pytree and stack."""
+    """The adviser (a pytree) of an adviser spec (any kind of :mod:`aac_jax.core.gains`, or its
+    JSON list).  ``kind`` (a spec class with ``from_gains``) converts a PID spec to that kind's
+    equivalent, so that advisers of mixed specs share one pytree and stack."""
     spec = gains_lib.spec_of(spec)
-    if kind is gains_lib.AdaptiveGains and isinstance(spec, gains_lib.Gains):
-        spec = gains_lib.AdaptiveGains.from_gains(spec)
-    if isinstance(spec, gains_lib.AdaptiveGains):
-        f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
-        return AdaptivePIDAdviser(*(f32(v) for v in spec[1:]))
-    return PID(*spec)
+    if kind is not None and kind is not type(spec) and isinstance(spec, gains_lib.Gains):
+        if not hasattr(kind, "from_gains"):
+            raise BadInput(f"a PID cannot join {kind.__name__} advisers in one program")
+        spec = kind.from_gains(spec)
+    return BUILDERS[type(spec)](spec)
 
 
 def common_kind(specs) -> type:
-    """The one spec class that every adviser of ``specs`` can be built as (PIDs join any kind)."""
+    """The one spec class that every adviser of ``specs`` can be built as (PIDs join any kind
+    that can express them)."""
     kinds = {type(gains_lib.spec_of(s)) for s in specs} - {gains_lib.Gains}
     if len(kinds) > 1:
         names = ", ".join(sorted(k.__name__ for k in kinds))

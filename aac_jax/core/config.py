@@ -164,7 +164,9 @@ def _advisers(hyper: Hyperparameters, also=()):
         try:
             built.append(adviser_lib.build(spec, kind))
         except ValueError as err:
-            raise BadInput(f"{what}: {err}") from None
+            raise BadInput(
+                f"{what}: {err} (the training and evaluation advisers of one program are built as one kind)"
+            ) from None
     return built[0], adviser_lib.stack(built[1:])
 
 

@@ -17,7 +17,7 @@ from typing import Annotated, Any, Callable, Optional
 from tyro.constructors import PrimitiveConstructorSpec
 
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import AdaptiveGains, AdviserSpec, Gains, format_spec, parse_spec
+from aac_jax.core.gains import SPEC_TYPES, AdviserSpec, format_spec, parse_spec
 from aac_jax.errors import BadInput
 
 
@@ -162,7 +162,7 @@ def _help(field, repeated: dict):
 def _show(values) -> str:
     if not values:
         return "none"
-    return ", ".join(v.label if isinstance(v, (Gains, AdaptiveGains)) else f"{v[0]}={json.dumps(v[1])}" for v in values)
+    return ", ".join(v.label if isinstance(v, SPEC_TYPES) else f"{v[0]}={json.dumps(v[1])}" for v in values)
 
 
 def config_registry():
