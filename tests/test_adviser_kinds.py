@@ -108,8 +108,11 @@ def test_attitude_matches_scipy_rotations_and_takes_the_short_way():
     np.testing.assert_allclose(np.linalg.norm(shown, axis=-1), 1.0, atol=1e-6)  # unit quaternions
     for i, (kp, ki, sigma) in enumerate(specs):
         _same_attitude(shown[i], attitude_reference(kp, ki, sigma, achieved, desired), atol=2e-5)
-    # no adviser (1, 0): the goal itself, also where the achieved quaternion's sign is flipped
-    _same_attitude(shown[2], desired, atol=2e-5)
+    # no adviser (1, 0): the goal itself, its own numbers (not -q), also where the achieved
+    # quaternion's sign is flipped
+    np.testing.assert_allclose(shown[2], desired, atol=2e-5)
+    # every shown quaternion is on the real goal's side
+    assert np.all(np.sum(shown * desired, axis=-1) >= 0)
 
 
 def test_pose_is_antiwindup_on_position_and_attitude_on_the_quaternion():

@@ -300,6 +300,9 @@ class AttitudeAdviser:
         d = jnp.where(norm > 1.0, d / jnp.maximum(norm, 1e-12), d)
         u = jnp.concatenate([jnp.sqrt(jnp.maximum(1.0 - d @ d, 0.0))[None], d])
         shown = quaternion_product(u, achieved)
+        # of the two quaternions of the shown attitude, the one on the real goal's side: the
+        # policy then sees the goal's own numbers where the adviser shows the goal itself
+        shown = jnp.where(shown @ desired < 0, -shown, shown)
         return shown / jnp.linalg.norm(shown), AntiWindupState(integral=integral)
 
 
