@@ -290,6 +290,41 @@ def per_seed_section(advisers: dict) -> tuple[list[str], dict]:
     return lines + [""], headline
 
 
+def prereg_lines() -> list[str]:
+    """The pre-registered stability test: its scored tables where they exist, else what is registered."""
+    import hashlib
+
+    rule = os.path.join(ROOT, "experiments", "stability_rule.toml")
+    digest = hashlib.sha256(open(rule, "rb").read()).hexdigest()
+    scored = os.path.join(BEYOND, "stability_prereg", "PREREG.md")
+    lines = [
+        "### The pre-registered stability test",
+        "",
+        f"The rule (`experiments/stability_rule.toml`, SHA-256 `{digest}`, registered in "
+        "`experiments/stability_rule.sha256`) was committed before the actors it judges were trained: every actor "
+        "of the 32-seed sweeps `experiments/paper32_a` and `paper32_b`. Primary verdict: the coupled one at "
+        "R^2 >= 0.5 on PID(1.3, 0.1, 0.1); outcome: that adviser's error over the last 5 evaluations above no "
+        "adviser's. `experiments/stability_prereg.py` scores it and refuses an edited rule.",
+        "",
+    ]
+    if os.path.isfile(scored):
+        body = open(scored).read().split("\n", 2)[2]  # without its title
+        return lines + [
+            body.strip(),
+            "",
+            "### Post hoc, on the 5-seed rerun (the rule was chosen after seeing these)",
+            "",
+        ]
+    return lines + [
+        "Not scored yet: the 32-seed sweeps run on a GPU (`bash experiments/device_sweep.sh experiments/paper32_a`, "
+        "then `paper32_b`), then `python experiments/stability_prereg.py --sweep results/paper32/paper32_a --sweep "
+        "results/paper32/paper32_b`. Until then, what follows is post hoc.",
+        "",
+        "### Post hoc, on the 5-seed rerun (the rule was chosen after seeing these)",
+        "",
+    ]
+
+
 def confusion_lines(advisers: dict) -> list[str]:
     """Routh-Hurwitz on each rerun actor's identified model, for PID(1.3, 0.1, 0.1), against whether that
     adviser made the actor's error worse on the sweep's own evaluation episodes; at the default fit
@@ -306,6 +341,7 @@ def confusion_lines(advisers: dict) -> list[str]:
         "helped / made worse | no verdict: helped / made worse |",
         "|---|---|---|---|---|---|",
     ]
+    lines = prereg_lines() + lines
     runs = os.path.join(BEYOND, "sweeps", "paper")
     for env in advisers["envs"]:
         cells, sse, _ = _per_seed(
@@ -360,6 +396,70 @@ def budget_section() -> list[str]:
 
 
 # ---- 4. the quadcopter against the vehicle's own loop ------------------------------------------
+def like_for_like_lines(report) -> list[str]:
+    """The flights with both vehicle loops, many goals and repeats, intervals (fly_report.py's summary)."""
+    if report is None or "summary" not in report:
+        return []
+    summary = report["summary"]
+    aac = next((n for n in summary if n.startswith("policy + adviser")), None)
+    lines = [
+        "### Like for like: both loops, 10 goals x 3 repeats, intervals",
+        "",
+        f"`results/beyond/flights/like_for_like/` (`{report['command']}`): the committed actor "
+        "(`results/beyond/sweeps/quad_longer/quadcopter`, cell 3, whose weights `make fly-report` flies again; chosen "
+        "before these flights as the seed of its sweep with the lowest error under PID(1.3, 0.1, 0.1) on the sweep's "
+        "own evaluation episodes: a selection that favours AAC), "
+        f"{len(report['goals_ned'])} seeded goals x {report['repeats']} flights per controller, every flight and the "
+        "pure sim starting in a hover. Besides PX4's velocity loop as the vehicle runs it (every 5 ms on the true "
+        f"velocity), the same loop runs at the policy's {report['policy_rate_hz']:g} Hz on the velocity the vehicle "
+        "sends in LOCAL_POSITION_NED, its output held between updates as the policy's setpoints are: the baseline "
+        "like for like. Intervals: 95 % bootstrap over goals; ratios paired by goal.",
+        "",
+        "| controller | over MAVLink, mean [95 % CI] (m/s) | spread between repeats (m/s) | pure sim [95 % CI] (m/s) | x PX4's loop [95 % CI] | x the loop at the policy's rate [95 % CI] |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    ci = lambda i, d=4: f"{i['point']:.{d}f} [{i['low']:.{d}f}, {i['high']:.{d}f}]"  # noqa: E731
+    for name, m in summary.items():
+        spread = "" if m["repeat_std"] is None else f"{m['repeat_std']:.4f}"
+        cells = [
+            ci(m["interval"]),
+            spread,
+            ci(m["pure_sim_interval"]) if "pure_sim_interval" in m else "",
+            ci(m["x_vehicle_loop"], 2) if "x_vehicle_loop" in m else "",
+            ci(m["x_matched_loop"], 2) if "x_matched_loop" in m else "",
+        ]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    if aac and "x_matched_loop" in summary[aac]:
+        r = summary[aac]["x_matched_loop"]
+        verdict = "lower than" if r["high"] < 1 else ("higher than" if r["low"] > 1 else "not told apart from")
+        lines += [
+            "",
+            f"Like for like, AAC ({aac}) leaves an error {verdict} the vehicle's loop at the policy's rate: "
+            f"{r['point']:.2f}x [{r['low']:.2f}, {r['high']:.2f}]; against PX4's loop at its own rate, "
+            f"{summary[aac]['x_vehicle_loop']['point']:.2f}x.",
+        ]
+    return lines + [""]
+
+
+def like_for_like_headline() -> str:
+    path = os.path.join(BEYOND, "flights", "like_for_like", "flight_report.json")
+    if not os.path.isfile(path):
+        return ""
+    report = _load(path)
+    summary = report["summary"]
+    aac = next((n for n in summary if n.startswith("policy + adviser")), None)
+    if aac is None or "x_matched_loop" not in summary[aac]:
+        return ""
+    a, r = summary[aac], summary[aac]["x_matched_loop"]
+    matched = next(n for n in summary if "policy's rate" in n)
+    return (
+        f"- Quadcopter over MAVLink, like for like ({len(report['goals_ned'])} goals x {report['repeats']} flights): "
+        f"{aac} {a['interval']['point']:.4f} m/s [{a['interval']['low']:.4f}, {a['interval']['high']:.4f}] against "
+        f"{summary[matched]['interval']['point']:.4f} m/s for the vehicle's loop at the policy's rate on telemetry "
+        f"(x{r['point']:.2f} [{r['low']:.2f}, {r['high']:.2f}]) and x{a['x_vehicle_loop']['point']:.2f} PX4's loop at its own rate."
+    )
+
+
 def flights_section() -> tuple[list[str], dict]:
     folder = os.path.join(BEYOND, "flights")
     reports = []
@@ -374,7 +474,11 @@ def flights_section() -> tuple[list[str], dict]:
     lines = ["## 4. The quadcopter against the vehicle's own velocity loop, over MAVLink", ""]
     if not reports:
         return lines + ["No flight reports under `results/beyond/flights/` yet.", ""], {}
+    lines += like_for_like_lines(dict(reports).get("like_for_like"))
+    reports = [(name, r) for name, r in reports if name != "like_for_like"]
     lines += [
+        "### The earlier flights: 3 goals, one flight each, the pure sim from rest",
+        "",
         "Each flight: real `aac-jax fly` and `aac-jax sim-vehicle` processes, MAVLink 2 signed over UDP, real time, "
         "the three goals of `experiments/fly_report.py`; steady-state error = mean |v - g| over the last 10 s. "
         "The pure sim flies the same policy and adviser without the bridge. `quad_longer_cell3`: seed 4 of "
@@ -543,6 +647,9 @@ def report_text(with_figures: bool = True) -> str:
             f"{flight_best['flights']}) against the vehicle loop's {loop:.4f} m/s in the same flights "
             f"(x{flight_best['sse'] / loop:.2f}; the goal was at most 0.095 m/s and 1.5x)."
         )
+    like = like_for_like_headline()
+    if like:
+        head.append(like)
     for name, controller, sse, loop in flight_perturbed:
         head.append(
             f"- Quadcopter over MAVLink, {name}: {controller} {sse:.4f} m/s against the vehicle loop's {loop:.4f} m/s."

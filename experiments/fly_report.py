@@ -453,7 +453,9 @@ def markdown(report: dict, flights) -> str:
         "",
         f"Link health over all {len(records)} flights: malformed messages {sum(r['messages']['malformed'] for r in records)}, "
         f"unsigned rejected {sum(r['messages']['rejected_unsigned'] for r in records)}, stale holds "
-        f"{sum(r['counts']['hold_stale'] for r in records)}, vehicle real-time overruns {sum(r['vehicle_overruns'] for r in records)}.",
+        f"{sum(r['counts']['hold_stale'] for r in records)}, vehicle real-time overruns {sum(r['vehicle_overruns'] for r in records)} "
+        "(lags of the vehicle's clock over 0.25 s, which it then lets slip; a lone vehicle counts 2 to 3 while its "
+        "process starts, before any flight).",
     ]
     return "\n".join(lines)
 
