@@ -9,7 +9,7 @@ TEST_WORKERS ?= 2
 STAMP := $(VENV)/.installed
 export PYTHONUNBUFFERED := 1
 
-.PHONY: help install test demo demo-record paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond compat clean
+.PHONY: help install test demo demo-record paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond paper32-report pretrained compat clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
@@ -25,6 +25,9 @@ help:
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
 	@echo "make fly-report fly the committed quadcopter actor over MAVLink: 10 goals x 3 repeats against both vehicle loops (results/beyond/flights/like_for_like; ~50 min real time)"
 	@echo "make beyond     advisers tuned and validated on saved weights, robustness, REPORT (results/beyond/)"
+	@echo "make paper32-report the 32-seed sweeps on two seed sets (results/paper32, made on a GPU): side by side,"
+	@echo "                the pre-registered stability test, gains chosen on set a and validated on set b's actors"
+	@echo "make pretrained the authors' protocol on their pretrained Fetch and Hand actors (results/pretrained; ~15 min)"
 	@echo "make compat     SB3 SAC+HER policies on our adapter and on PointMaze, behind an adviser (results/compat/)"
 	@echo "make install    create .venv and install aac-jax with its dev extra"
 
@@ -90,6 +93,18 @@ beyond: $(STAMP)
 	$(PY) experiments/beyond_advisers.py
 	$(PY) experiments/beyond_robustness.py
 	$(PY) experiments/beyond_report.py
+
+P32 := results/paper32
+paper32-report: $(STAMP)
+	$(PY) experiments/seed_sets_report.py --set a=$(P32)/paper32_a --set b=$(P32)/paper32_b \
+	  --baseline results/beyond/sweeps/paper --out $(P32)
+	$(PY) experiments/stability_prereg.py --sweep $(P32)/paper32_a --sweep $(P32)/paper32_b --out results/beyond/stability_prereg
+	$(PY) experiments/beyond_advisers.py --runs $(P32)/paper32_a --validate-runs $(P32)/paper32_b \
+	  --out results/beyond/held_out --readme ''
+	$(PY) experiments/beyond_report.py
+
+pretrained: $(STAMP)
+	$(PY) experiments/authors_protocol.py --episodes 50 --out results/pretrained
 
 compat: $(STAMP)
 	$(PY) -m pip install --quiet -e ".[compat]"

@@ -7,6 +7,8 @@ import shutil
 import subprocess
 import sys
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = os.path.join(ROOT, "experiments", "seed_sets_report.py")
 
@@ -54,3 +56,15 @@ def test_sets_that_share_seeds_or_differ_in_spec_are_refused(smoke_run, smoke_b_
     json.dump(config, open(changed / "config.json", "w"))
     proc = _report("--set", f"a={a}", "--set", f"b={changed}", "--out", str(tmp_path / "y"))
     assert proc.returncode == 2 and "is not the spec of set a on other seeds" in proc.stderr
+
+
+def test_the_committed_32_seed_results_regenerate_from_their_metrics():
+    """results/paper32/RESULTS.md is what the committed sweeps of both seed sets give."""
+    folder = os.path.join(ROOT, "results", "paper32")
+    if not os.path.isfile(os.path.join(folder, "RESULTS.md")):
+        pytest.skip("results/paper32 is made on a GPU (experiments/device_sweep.sh); not committed yet")
+    sets = ["--set", f"a={folder}/paper32_a", "--set", f"b={folder}/paper32_b"]
+    proc = _report(
+        *sets, "--baseline", os.path.join(ROOT, "results", "beyond", "sweeps", "paper"), "--out", folder, "--check"
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
