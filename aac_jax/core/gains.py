@@ -360,6 +360,14 @@ KINDS = {
 
 SPEC_TYPES = tuple(KINDS.values())
 
+SPEC_FORMS = {
+    ADAPTIVE: "adaptive:kp,ki,kd[,T[,rate[,ki_max]]]",
+    ANTIWINDUP: "antiwindup:kp,ki,sigma",
+    ATTITUDE: "attitude:kp,ki,sigma",
+    POSE: "pose:kp,ki,sigma/kp,ki,sigma",
+}
+"""How each kind is written on a command line."""
+
 
 def spec_of(value) -> AdviserSpec:
     """The adviser spec of a value: a spec, a 3- or 4-sequence of numbers (PID gains), or a
@@ -392,7 +400,7 @@ def parse_spec(text: str) -> AdviserSpec:
     if kind == POSE and rest.count("/") != 1:
         raise BadInput(f"a pose adviser is 'pose:kp,ki,sigma/kp,ki,sigma', got {text!r}")
     if any(p == "" for p in parts):
-        raise BadInput(f"adviser gains must be numbers separated by commas, got {text!r}")
+        raise BadInput(f"adviser gains must be '{SPEC_FORMS[kind]}', got {text!r}")
     return KINDS[kind].of((kind, *parts))
 
 
