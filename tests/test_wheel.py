@@ -53,8 +53,12 @@ def test_the_wheel_installs_into_a_fresh_venv_and_trains(tmp_path, tiny_args):
     cli = str(env / "bin" / "aac-jax")
     envs = subprocess.run([cli, "envs"], capture_output=True, text=True, cwd=work, timeout=120)
     assert envs.returncode == 0 and all(n in envs.stdout for n in ("mass_spring_damper", "robot_arm", "quadcopter"))
+    # the arguments of conftest's trained_run: the program the persistent compilation cache holds
+    # by now (its key leaves out source locations, so the wheel's copy of the code hits it)
+    args = ["--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01", "--eval-adviser", "1,0,0",
+            "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2"]  # fmt: skip
     train = subprocess.run(
-        [cli, "train", "--env", "mass_spring_damper", "--seeds", "1", "--out", "run", "--no-progress", *tiny_args],
+        [cli, "train", *args, "--out", "run", *tiny_args],
         capture_output=True,
         text=True,
         cwd=work,
