@@ -304,29 +304,9 @@ def smoke_b_run(tmp_path_factory):
     )
 
 
-HEAVY_FIRST = (
-    "test_sharding.py",
-    "test_registry.py",
-    "test_readme.py",
-    "test_sweep.py",
-    "test_stability.py",
-    "test_cli.py",
-    "test_deploy.py",
-    "test_train.py",
-    "test_wheel.py",
-    "test_render.py",
-)
-"""The slowest test files (a fresh clone's --durations), handed out first: with --dist loadfile
-the two workers then end on short files, not one of them on a minute-long one."""
-
-
 def pytest_collection_modifyitems(config, items):
     """Flights against the real-time sim vehicle are marked ``realtime``: `make test` runs them in
-    a pass of their own, after the parallel one, so no other test's compile starves their clock.
-    The slowest files go first (HEAVY_FIRST), the rest keep their order."""
+    a pass of their own, after the parallel one, so no other test's compile starves their clock."""
     for item in items:
         if "vehicle" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.realtime)
-    rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
-    order = {id(item): i for i, item in enumerate(items)}
-    items.sort(key=lambda item: (rank.get(item.path.name, len(rank)), order[id(item)]))

@@ -5,7 +5,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 
 import pytest
 
@@ -14,7 +13,18 @@ SCRIPT = os.path.join(ROOT, "experiments", "seed_sets_report.py")
 
 
 def _report(*args):
-    return subprocess.run([sys.executable, SCRIPT, *args], capture_output=True, text=True, timeout=300)
+    """The script's main in this process (its exit code, stdout and stderr as a CompletedProcess)."""
+    import contextlib
+    import importlib.util
+    import io
+
+    spec = importlib.util.spec_from_file_location("seed_sets_report", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = module.main(list(args))
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
 def test_two_seed_sets_side_by_side_with_intervals_verdicts_and_agreement(smoke_run, smoke_b_run, tmp_path):

@@ -6,8 +6,6 @@ import importlib.util
 import json
 import os
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -56,20 +54,7 @@ def test_the_confusion_matrix_counts_and_abstains():
 
 def test_the_script_scores_a_real_sweep(smoke_run, tmp_path):
     out_dir, _ = smoke_run
-    proc = subprocess.run(
-        [
-            sys.executable,
-            os.path.join(ROOT, "experiments", "stability_prereg.py"),
-            "--sweep",
-            str(out_dir),
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert load().main(["--sweep", str(out_dir), "--out", str(tmp_path)]) == 0
     report = json.load(open(tmp_path / "prereg.json"))
     actors = report["actors"][f"{os.path.basename(out_dir)}/mass_spring_damper"]
     assert len(actors["actors"]) == 8 and len(actors["verdicts"]) == 4
