@@ -30,20 +30,20 @@ def enum_compare_broken() -> bool:
     return not (hinge == np.int32(int(hinge)))
 
 
-def _set_qpos(model, data, name, value):
-    joint = data.joint(name)
-    value = np.asarray(value, np.float64).reshape(-1)
-    if value.shape != joint.qpos.shape:
-        raise ValueError(f"joint {name!r} has {joint.qpos.size} positions, got {value.size}")
-    joint.qpos[:] = value
+def _setter(field: str, what: str):
+    """A joint helper that writes ``data.joint(name).<field>``, its size checked."""
+
+    def set_joint(model, data, name, value):
+        target = getattr(data.joint(name), field)
+        value = np.asarray(value, np.float64).reshape(-1)
+        if value.shape != target.shape:
+            raise ValueError(f"joint {name!r} has {target.size} {what}, got {value.size}")
+        target[:] = value
+
+    return set_joint
 
 
-def _set_qvel(model, data, name, value):
-    joint = data.joint(name)
-    value = np.asarray(value, np.float64).reshape(-1)
-    if value.shape != joint.qvel.shape:
-        raise ValueError(f"joint {name!r} has {joint.qvel.size} velocities, got {value.size}")
-    joint.qvel[:] = value
+_set_qpos, _set_qvel = _setter("qpos", "positions"), _setter("qvel", "velocities")
 
 
 def _get_qpos(model, data, name):

@@ -282,26 +282,26 @@ def trained_run(tmp_path_factory):
     return _cli_once(tmp_path_factory, "trained_run", run)
 
 
-@pytest.fixture(scope="session")
-def smoke_run(tmp_path_factory):
-    """experiments/smoke.toml swept once by the CLI (one device): ``(out_dir, process)``, once per test run."""
+def _sweep_once(tmp_path_factory, spec: str) -> tuple:
+    """experiments/<spec>.toml swept once per test run by the CLI (one device): ``(out_dir, process)``."""
     specs = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments")
     return _cli_once(
         tmp_path_factory,
-        "smoke_run",
-        lambda out: _cli("sweep", os.path.join(specs, "smoke"), "--out", str(out), "--no-progress", timeout=600),
+        f"{spec}_run",
+        lambda out: _cli("sweep", os.path.join(specs, spec), "--out", str(out), "--no-progress", timeout=600),
     )
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory):
+    """experiments/smoke.toml (the CI sweep), swept once: ``(out_dir, process)``."""
+    return _sweep_once(tmp_path_factory, "smoke")
 
 
 @pytest.fixture(scope="session")
 def smoke_b_run(tmp_path_factory):
-    """experiments/smoke_b.toml (the CI sweep on seeds 3, 4) swept once: ``(out_dir, process)``."""
-    specs = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments")
-    return _cli_once(
-        tmp_path_factory,
-        "smoke_b_run",
-        lambda out: _cli("sweep", os.path.join(specs, "smoke_b"), "--out", str(out), "--no-progress", timeout=600),
-    )
+    """experiments/smoke_b.toml (the CI sweep on seeds 3, 4), swept once: ``(out_dir, process)``."""
+    return _sweep_once(tmp_path_factory, "smoke_b")
 
 
 def pytest_collection_modifyitems(config, items):
