@@ -102,10 +102,13 @@ def test_our_runs_load_by_cell(smoke_run):
 
 
 def test_what_is_not_a_policy_is_refused_in_one_line(tmp_path):
+    # random bytes, a truncated pickle and an empty file: torch's errors for the last two have
+    # no message at all (EOFError), which once broke the one-line report
     junk = tmp_path / "junk.pt"
-    junk.write_bytes(os.urandom(64))
-    with pytest.raises(BadInput, match="not a checkpoint of the authors' actors"):
-        policies.load_policy(str(junk))
+    for content in (bytes(range(7, 71)), b"\x80\x02}q\x00(X", b""):
+        junk.write_bytes(content)
+        with pytest.raises(BadInput, match="not a checkpoint of the authors' actors: .+"):
+            policies.load_policy(str(junk))
     partial = tmp_path / "partial.pt"
     torch.save({"actor": {}}, partial)
     with pytest.raises(BadInput, match="no args, s_mean"):

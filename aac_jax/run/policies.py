@@ -22,7 +22,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from aac_jax.errors import BadInput
+from aac_jax.errors import BadInput, first_line
 
 
 @runtime_checkable
@@ -82,7 +82,7 @@ def _torch_load(path: str) -> dict:
         with torch.serialization.safe_globals(allowed):
             return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several kinds; each means "not a checkpoint we read"
-        raise BadInput(f"{path} is not a checkpoint of the authors' actors: {str(err).splitlines()[0]}") from None
+        raise BadInput(f"{path} is not a checkpoint of the authors' actors: {first_line(err)}") from None
 
 
 def load_mrn(path: str) -> MLPPolicy:
