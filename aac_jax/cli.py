@@ -6,6 +6,8 @@ Commands (aac-jax COMMAND --help documents every flag):
   eval         evaluate saved weights with any advisers, without training
   stability    identify a trained actor's error model and its stable adviser gains
   tune         search PID adviser gains on a trained actor (one jitted, vmapped program)
+  eval-policy  advisers in front of an outside policy (.pt, SB3 zip, run) on a Gymnasium goal env
+  tune-policy  choose an adviser for an outside policy on tuning episodes, quote it on held-out ones
   render       write a GIF/MP4 of an evaluation rollout (MuJoCo offscreen, or matplotlib)
   fly          fly a trained quadcopter policy over MAVLink (PX4 OFFBOARD)
   sim-vehicle  a PX4-like vehicle on MAVLink to fly against
@@ -43,6 +45,7 @@ def commands() -> dict:
     """Command name -> its dataclass, in the order ``--help`` lists them."""
     from aac_jax.deploy import commands as deploy
     from aac_jax.run import commands as run
+    from aac_jax.run import policy_commands
 
     return {
         "train": run.Train,
@@ -50,6 +53,8 @@ def commands() -> dict:
         "eval": run.Eval,
         "stability": run.Stability,
         "tune": run.Tune,
+        "eval-policy": policy_commands.EvalPolicy,
+        "tune-policy": policy_commands.TunePolicy,
         "render": run.Render,
         "fly": deploy.Fly,
         "sim-vehicle": deploy.SimVehicle,

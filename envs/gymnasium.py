@@ -233,21 +233,28 @@ class Advised(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         goal = space["desired_goal"]
         if goal.shape != space["achieved_goal"].shape or len(goal.shape) != 1:
             raise BadInput(f"achieved_goal and desired_goal must be vectors of one shape, got {space}")
+        self.dt, self.dt_source = find_dt(env, dt)
+        self.goal_size, self.clip_goal = int(goal.shape[0]), bool(clip_goal)
+        self._goal_space = goal
+        self._warned_space = False
+        self.set_adviser(adviser)
+
+    def set_adviser(self, adviser) -> None:
+        """Put another adviser (or spec) in front; it takes effect at the next ``reset``.  A vector
+        env's workers switch with ``vector_env.call("set_adviser", spec)``, so one set of worker
+        processes can evaluate a whole grid."""
         from aac_jax.core import adviser as adviser_lib
 
         if not adviser_lib.is_adviser(adviser):
             adviser = adviser_lib.build(adviser)
-        self.dt, self.dt_source = find_dt(env, dt)
-        self.adviser, self.goal_size, self.clip_goal = adviser, int(goal.shape[0]), bool(clip_goal)
-        self._goal_space = goal
-        self.adviser.init(self.goal_size)  # an attitude or pose adviser checks the goal's size here
+        adviser.init(self.goal_size)  # an attitude or pose adviser checks the goal's size here
+        self.adviser = adviser
         self._euclidean = adviser_lib.is_euclidean(adviser)
         if self._euclidean:
             self._apply = jax.jit(lambda memory, error: adviser.apply(memory, error, self.dt))
         else:
             self._show = jax.jit(lambda memory, achieved, desired: adviser.show(memory, achieved, desired, self.dt))
         self._memory = None
-        self._warned_space = False
         self.real_goal = None
         self.synthetic_error = None
 

@@ -43,15 +43,6 @@ def advisers_of(task: str) -> list[str]:
     return ["pose:1,0,0.1/1,0,0.1"] + [f"pose:1,0,0.1/1,{ki:g},{s:g}" for ki in KI for s in SIGMA]
 
 
-def _distance(env, achieved, desired) -> float:
-    """The task's own distance: the Hand's rotation angle, the Fetch's position distance."""
-    base = env.unwrapped
-    if hasattr(base, "_goal_distance"):
-        d_pos, d_rot = base._goal_distance(achieved, desired)
-        return float(d_rot if "Rotate" in base.spec.id else d_pos)
-    return float(np.linalg.norm(achieved - desired))
-
-
 def run_chunk(job) -> list[dict]:
     """Episodes ``first..first+count`` of one task with every adviser (one process)."""
     task, specs, first, count, steps, window = job
@@ -59,6 +50,7 @@ def run_chunk(job) -> list[dict]:
     from aac_jax.envs import robotics
     from aac_jax.envs.gymnasium import Advised
     from aac_jax.run import policies
+    from aac_jax.run.pretrained import task_distance
     from aac_jax.xla import cpu_backend
 
     cpu_backend.configure()
@@ -71,7 +63,7 @@ def run_chunk(job) -> list[dict]:
             distances = []
             for _ in range(steps):
                 obs, _, _, _, info = env.step(policy(obs))
-                distances.append(_distance(env, obs["achieved_goal"], env.real_goal))
+                distances.append(task_distance(env, obs["achieved_goal"], env.real_goal))
             rows.append(
                 {
                     "task": task,

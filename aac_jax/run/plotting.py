@@ -54,3 +54,36 @@ def training_curves(path: str, arrays: dict, steps, eval_gains, title: str = "")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def adviser_errors(path: str, panels: list, title: str = "") -> str:
+    """One horizontal bar chart per panel ``(name, summaries, highlight)``: each adviser's mean
+    steady-state error with its 95 % interval (``pretrained.Summary`` rows), the highlighted
+    adviser in another colour."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 0.45 * max(len(p[1]) for p in panels) + 1.6))
+    for ax, (name, summaries, highlight) in zip(np.atleast_1d(axes), panels):
+        y = np.arange(len(summaries))
+        point = np.array([s.steady_state_error["point"] for s in summaries])
+        low = np.array([s.steady_state_error["low"] for s in summaries])
+        high = np.array([s.steady_state_error["high"] for s in summaries])
+        colours = ["tab:orange" if s.adviser == highlight else "tab:blue" for s in summaries]
+        ax.barh(y, point, xerr=[point - low, high - point], color=colours, capsize=3)
+        ax.set_yticks(y, [spec_of_label(s.adviser) for s in summaries], fontsize=8)
+        ax.invert_yaxis()
+        ax.set_xscale("log" if np.all(low > 0) and high.max() / max(low.min(), 1e-300) > 30 else "linear")
+        ax.set_xlabel("steady-state error (mean over episodes, 95 % CI)")
+        ax.set_title(name, fontsize=10)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def spec_of_label(spec: str) -> str:
+    """The short label of an adviser given as its spec string."""
+    from aac_jax.core.gains import parse_spec
+
+    return spec_of(parse_spec(spec)).label

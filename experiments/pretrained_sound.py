@@ -1,0 +1,206 @@
+"""The authors' pretrained actors under a sound protocol: advisers chosen on tuning episodes and
+quoted on held-out ones, at the horizon each policy was trained on and at a longer one.
+
+    python experiments/pretrained_sound.py --out results/pretrained
+
+Against the authors' protocol (``authors_protocol.py``: one 1,000-step horizon, the final step,
+the same episodes for choosing and reporting), per task and horizon:
+
+* the horizons: the one the policy was trained on (its checkpoint's ``max_episode_steps``: 50
+  for Fetch, 100 for the Hand) and ``--longer`` times it;
+* the steady-state error: the mean distance to the real goal over the last 10 % of the steps,
+  beside the final step's distance;
+* held-out tuning: the authors' (ki, sigma) grid is ranked on ``--tune-episodes`` episodes
+  (reset seeds 1000..), and only the chosen adviser is quoted, on ``--validation-episodes``
+  others (seeds 2000..; neither set meets the authors' 100..);
+* the adviser is reset with every episode (``Advised`` does it at each reset);
+* 95 % intervals: bootstrap over episodes, reductions paired by episode against no adviser,
+  Wilson intervals for success; the verdict of "the chosen adviser lowers the steady-state
+  error" is held (interval above 0), did not hold (below) or inconclusive (straddles 0);
+* beside it, on the same validation episodes, the adviser the authors' protocol would pick
+  (the lowest final distance in ``authors_protocol.json``, chosen on its own test episodes).
+
+Writes ``<out>/sound_protocol.json``, ``<out>/SOUND_PROTOCOL.md`` and one figure per task,
+``<out>/sound_<task>.png``.  All runs go through :mod:`aac_jax.run.pretrained`, as
+``aac-jax tune-policy`` does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CHECKPOINTS = {
+    "FetchReach-v4": "FetchReach",
+    "FetchPush-v4": "FetchPush",
+    "FetchPickAndPlace-v4": "FetchPick",
+    "HandManipulateBlockRotateXYZ-v1": "HandManipulateBlockRotateXYZ",
+}
+
+
+def verdict(interval: dict, threshold: float = 0.0) -> str:
+    """held / did not hold / inconclusive for "the reduction exceeds ``threshold``"."""
+    if interval["low"] > threshold:
+        return "held"
+    if interval["high"] < threshold:
+        return "did not hold"
+    return "inconclusive"
+
+
+def authors_pick(task: str, path: str):
+    """The adviser the authors' protocol picks for ``task``: its lowest mean final distance."""
+    from aac_jax.core.gains import parse_spec
+
+    with open(path) as f:
+        summary = json.load(f)["summary"][task]
+    candidates = {spec: e for spec, e in summary.items() if "final_reduction" in e}
+    return parse_spec(min(candidates, key=lambda spec: candidates[spec]["final_distance"]["point"]))
+
+
+def run_task(task: str, args) -> list[dict]:
+    from aac_jax.core.gains import format_spec
+    from aac_jax.run import plotting, policies, pretrained
+
+    policy = policies.load_policy(
+        os.path.join(ROOT, "examples", "authors_policies", f"{CHECKPOINTS[task]}_pqe_sd100.pt")
+    )
+    trained = int(policy.info["max_episode_steps"])
+    reference = authors_pick(task, args.authors)
+    tune_seeds = list(range(1000, 1000 + args.tune_episodes))
+    validation_seeds = list(range(2000, 2000 + args.validation_episodes))
+    baseline = format_spec(pretrained.NO_ADVISER)
+    results, panels = [], []
+    for horizon in (trained, args.longer * trained):
+        window = max(1, horizon // 10)
+        start = time.perf_counter()
+        tuned = pretrained.tune(
+            task,
+            policy,
+            pretrained.authors_grid(task),
+            tune_seeds,
+            validation_seeds,
+            horizon,
+            window,
+            jobs=args.jobs,
+            references=[reference],
+            progress=not args.no_progress,
+        )
+        validation = pretrained.summarise(tuned.validation, baseline)
+        chosen = next(s for s in validation if s.adviser == tuned.chosen)
+        results.append(
+            {
+                "task": task,
+                "horizon": horizon,
+                "trained_horizon": trained,
+                "window": window,
+                "chosen": tuned.chosen,
+                "authors_pick": format_spec(reference),
+                "verdict": verdict(chosen.steady_state_reduction),
+                "tuning": [s._asdict() for s in pretrained.summarise(tuned.tuning, baseline)],
+                "validation": [s._asdict() for s in validation],
+                "episodes": {
+                    "tuning": [r._asdict() for r in tuned.tuning],
+                    "validation": [r._asdict() for r in tuned.validation],
+                },
+                "wall_s": time.perf_counter() - start,
+            }
+        )
+        panels.append(
+            (
+                f"{horizon} steps ({'trained' if horizon == trained else f'{args.longer}x trained'}), validation",
+                validation,
+                tuned.chosen,
+            )
+        )
+        print(
+            f"{task}, {horizon} steps: chosen {tuned.chosen}, {results[-1]['verdict']} ({results[-1]['wall_s']:.0f} s)",
+            flush=True,
+        )
+    plotting.adviser_errors(os.path.join(args.out, f"sound_{task}.png"), panels, title=f"{task}: held-out episodes")
+    return results
+
+
+def markdown(report: dict) -> str:
+    from aac_jax.core.gains import parse_spec
+    from aac_jax.run import pretrained
+
+    lines = [
+        "# The authors' pretrained actors, soundly\n",
+        f"Command: `{report['command']}`. Per task and horizon: the authors' grid (kp 1, ki 0.3/0.5/1 x sigma "
+        f"0.1/0.2/0.3) ranked by mean steady-state error (the last 10 % of the steps) on {report['tune_episodes']} "
+        f"tuning episodes (reset seeds 1000..), the chosen adviser quoted on {report['validation_episodes']} held-out "
+        "ones (seeds 2000..) against no adviser and against the adviser the authors' protocol picks "
+        "(lowest final distance at 1,000 steps on its own test episodes). Intervals: 95 % bootstrap over "
+        'episodes, reductions paired by episode; success at the last step, Wilson 95 %. Verdict of "the '
+        'chosen adviser lowers the steady-state error": held (interval above 0), did not hold (below), '
+        f"inconclusive (straddles 0). Wall time {report['wall_s']:.0f} s on {report['jobs']} worker processes.\n",
+        "| task | steps | chosen on tuning episodes | held-out steady-state error, no adviser | chosen | reduction [95 % CI] | verdict | the authors' pick | its reduction [95 % CI] | success: none / chosen / authors' pick |",
+        "|---|---:|---|---:|---:|---:|---|---|---:|---|",
+    ]
+    for r in report["results"]:
+        v = {s["adviser"]: s for s in r["validation"]}
+        none = v[r["validation"][0]["adviser"]]
+        chosen, pick = v[r["chosen"]], v.get(r["authors_pick"], v[r["chosen"]])
+        ci = lambda i: f"{i['point']:.4g} [{i['low']:.4g}, {i['high']:.4g}]"  # noqa: E731
+        pct = lambda i: f"{i['point']:+.0%} [{i['low']:+.0%}, {i['high']:+.0%}]"  # noqa: E731
+        lines.append(
+            f"| {r['task']} | {r['horizon']}{' (trained)' if r['horizon'] == r['trained_horizon'] else ''} | "
+            f"{pretrained.label(parse_spec(r['chosen']))} | {ci(none['steady_state_error'])} | "
+            f"{ci(chosen['steady_state_error'])} | {pct(chosen['steady_state_reduction'])} | {r['verdict']} | "
+            f"{pretrained.label(parse_spec(r['authors_pick']))} | {pct(pick['steady_state_reduction'])} | "
+            f"{none['success']['point']:.2f} / {chosen['success']['point']:.2f} / {pick['success']['point']:.2f} |"
+        )
+    lines.append(
+        "\nEvery row's tuning and validation tables, and every episode, are in `sound_protocol.json`; "
+        "the figures `sound_<task>.png` show each held-out adviser's steady-state error."
+    )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="*", default=list(CHECKPOINTS), choices=list(CHECKPOINTS))
+    parser.add_argument("--tune-episodes", type=int, default=30)
+    parser.add_argument("--validation-episodes", type=int, default=50)
+    parser.add_argument("--longer", type=int, default=5, help="the longer horizon, in trained horizons")
+    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    parser.add_argument("--authors", default=os.path.join(ROOT, "results", "pretrained", "authors_protocol.json"))
+    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--out", default=os.path.join(ROOT, "results", "pretrained"))
+    args = parser.parse_args(argv)
+    if args.tune_episodes < 2 or args.validation_episodes < 2 or args.longer < 2:
+        parser.error("need --tune-episodes and --validation-episodes >= 2 and --longer >= 2")
+    if not os.path.isfile(args.authors):
+        parser.error(f"{args.authors} is missing: run experiments/authors_protocol.py first")
+    from aac_jax.run import pretrained
+    from aac_jax.xla import cpu_backend
+
+    cpu_backend.configure()
+    args.jobs = args.jobs or pretrained.cpu_jobs()
+    os.makedirs(args.out, exist_ok=True)
+    start = time.perf_counter()
+    results = [r for task in args.tasks for r in run_task(task, args)]
+    report = {
+        "command": "python experiments/pretrained_sound.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "source": "github.com/PaoShou-China/Adviser-Actor-Critic@1f5048b (the checkpoints)",
+        "tune_episodes": args.tune_episodes,
+        "validation_episodes": args.validation_episodes,
+        "jobs": args.jobs,
+        "wall_s": time.perf_counter() - start,
+        "results": results,
+    }
+    with open(os.path.join(args.out, "sound_protocol.json"), "w") as f:
+        json.dump(report, f, indent=1)
+    with open(os.path.join(args.out, "SOUND_PROTOCOL.md"), "w") as f:
+        f.write(markdown(report))
+    print(markdown(report))
+    print(f"wrote {args.out}/sound_protocol.json, SOUND_PROTOCOL.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

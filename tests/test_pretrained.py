@@ -1,0 +1,166 @@
+"""aac_jax.run.pretrained and the eval-policy / tune-policy commands: the vector-env evaluation
+against a plain one-env loop (one and two worker processes, early termination included), the
+paired summary, held-out tuning, and the commands as real subprocesses."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from aac_jax.core.gains import format_spec, parse_spec
+from aac_jax.errors import BadInput
+from aac_jax.run import policy_commands, pretrained
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REACH = os.path.join(ROOT, "examples", "authors_policies", "FetchReach_pqe_sd100.pt")
+ENV = "mass_spring_damper"
+ADVISERS = [pretrained.NO_ADVISER, parse_spec("1.5,0.5,0")]
+
+
+def away_from_the_goal(obs):
+    """A fixed policy for our env that drives each mass away from its (shown) goal, so that some
+    episodes leave the failure bound and end early, at steps that depend on the seed."""
+    error = np.asarray(obs["desired_goal"]) - np.asarray(obs["achieved_goal"])
+    return np.clip(-3.0 * error[..., :2], -1.0, 1.0).astype(np.float32)
+
+
+def plain_loop(seeds, steps, window):
+    """One env, one episode at a time, as a user would write it: the reference."""
+    from aac_jax.envs import gymnasium as gym_lib
+
+    rows = []
+    for adviser in ADVISERS:
+        env = gym_lib.Advised(gym_lib.make(ENV), adviser)
+        for seed in seeds:
+            obs, _ = env.reset(seed=seed)
+            distances, success = [], False
+            for _ in range(steps):
+                obs, _, terminated, _, info = env.step(away_from_the_goal(obs))
+                distances.append(float(np.linalg.norm(obs["achieved_goal"] - env.real_goal)))
+                success = info["is_success"]
+                if terminated:
+                    break
+            rows.append(
+                (format_spec(adviser), seed, distances[-1], np.mean(distances[-window:]), success, len(distances))
+            )
+    return rows
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return plain_loop([0, 1, 2], 100, 7)
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_the_vector_env_gives_the_plain_loop_episodes(reference, jobs):
+    rows = pretrained.evaluate(ENV, away_from_the_goal, ADVISERS, [0, 1, 2], 100, 7, jobs=jobs, progress=False)
+    assert len(rows) == len(reference)  # the spare worker of the last batch adds no episode
+    for row, ref in zip(rows, reference):
+        assert (row.adviser, row.seed, row.success, row.steps) == (ref[0], ref[1], ref[4], ref[5])
+        np.testing.assert_allclose([row.final_distance, row.steady_state_error], ref[2:4], rtol=1e-5, atol=1e-7)
+    assert len({r.steps for r in rows}) > 1, "some episodes should end early (failure terminates ours)"
+    assert rows[3].steady_state_error != rows[0].steady_state_error  # the adviser changed between the two
+
+
+def test_the_summary_pairs_episodes_against_no_adviser():
+    base, other = format_spec(pretrained.NO_ADVISER), "antiwindup:1,2,0.5"
+    rows = [pretrained.Episode(base, s, d, d, d < 0.05, 10) for s, d in enumerate([0.02, 0.04, 0.06, 0.08])]
+    rows += [pretrained.Episode(other, r.seed, r.final_distance / 2, r.steady_state_error / 4, True, 10) for r in rows]
+    none, advised = pretrained.summarise(rows, base)
+    assert none.final_reduction is None and none.success["point"] == 0.5
+    assert (
+        abs(advised.final_reduction["point"] - 0.5) < 1e-12
+        and abs(advised.steady_state_reduction["point"] - 0.75) < 1e-12
+    )
+    with pytest.raises(BadInput, match="paired by episode"):
+        pretrained.summarise(rows + [pretrained.Episode(other, 99, 0.1, 0.1, True, 10)], base)
+    assert "antiwindup(1,2,sigma=0.5)" in pretrained.format_summaries([none, advised], other)
+
+
+def test_tuning_chooses_on_its_own_episodes_and_quotes_the_held_out_ones():
+    candidates = [
+        parse_spec("antiwindup:1,0.5,0.5"),
+        parse_spec("antiwindup:1,3,0.5"),
+        parse_spec("antiwindup:0.5,0,0.1"),
+    ]
+    reference = parse_spec("antiwindup:1,1,0.5")
+    tuned = pretrained.tune(
+        ENV, away_from_the_goal, candidates, [0, 1], [10, 11], 40, 5, references=[reference], progress=False
+    )
+    means = {}
+    for r in tuned.tuning:
+        means.setdefault(r.adviser, []).append(r.steady_state_error)
+    assert tuned.chosen == min((format_spec(c) for c in candidates), key=lambda a: np.mean(means[a]))
+    assert [r.adviser for r in tuned.validation[::2]] == [
+        format_spec(pretrained.NO_ADVISER),
+        tuned.chosen,
+        format_spec(reference),
+    ]
+    assert {r.seed for r in tuned.tuning} == {0, 1} and {r.seed for r in tuned.validation} == {10, 11}
+    with pytest.raises(BadInput, match="share seeds"):
+        pretrained.tune(ENV, away_from_the_goal, candidates, [0, 1], [1, 2], 40, 5, progress=False)
+
+
+def test_the_authors_grid_and_bad_input():
+    assert (
+        len(pretrained.authors_grid("FetchPush-v4")) == 9
+        and pretrained.authors_grid("HandManipulateBlockRotateXYZ-v1")[0].kind == "pose"
+    )
+    with pytest.raises(BadInput, match="no default advisers"):
+        pretrained.authors_grid(ENV)
+    with pytest.raises(BadInput, match="no Gymnasium env"):
+        pretrained.check_env("NoSuchEnv-v9", 10, [])
+    with pytest.raises(BadInput, match="quaternion|7-D|goal"):  # a pose adviser on a 1-D goal
+        pretrained.check_env(ENV, 10, [parse_spec("pose:1,0,0.1/1,0.3,0.1")])
+    with pytest.raises(BadInput, match="window"):
+        pretrained.evaluate(ENV, away_from_the_goal, ADVISERS, [0], 10, 11)
+    assert pretrained.default_steps(ENV) > 0 and pretrained.default_steps("FetchReach-v4") == 50
+
+
+def test_a_refused_command_writes_nothing(tmp_path):
+    out = tmp_path / "tuned"
+    bad = policy_commands.TunePolicy(
+        env=ENV, policy=REACH, adviser=(ADVISERS[1],), tune_seed=0, tune_episodes=5, validation_seed=3, out=str(out)
+    )
+    with pytest.raises(BadInput, match="overlap"):
+        bad.run()
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("a user's file")
+    taken = policy_commands.EvalPolicy(env=ENV, policy=REACH, adviser=(ADVISERS[1],), out=str(tmp_path / "mine"))
+    with pytest.raises(BadInput, match="not empty"):
+        taken.run()
+    with pytest.raises(BadInput, match="NoSuchEnv-v9"):
+        policy_commands.EvalPolicy(env="NoSuchEnv-v9", policy=REACH, out=str(out)).run()
+    assert not out.exists() and (tmp_path / "mine" / "notes.txt").read_text() == "a user's file"
+
+
+def test_eval_policy_and_tune_policy_from_the_command_line(cli, tmp_path):
+    out = tmp_path / "reach"
+    done = cli("eval-policy", "--env", "FetchReach-v4", "--policy", REACH, "--episodes", "3", "--adviser",
+               "antiwindup:1,1,0.3", "--jobs", "1", "--out", str(out), "--no-progress")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert sorted(os.listdir(out)) == sorted(
+        [".aac-jax-output", "SUMMARY.md", "config.json", "episodes.json", "errors.png", "summary.json"]
+    )
+    episodes = json.loads((out / "episodes.json").read_text())
+    assert (
+        len(episodes) == 6
+        and {e["seed"] for e in episodes} == {100, 101, 102}
+        and all(e["steps"] == 50 for e in episodes)
+    )
+    none, advised = json.loads((out / "summary.json").read_text())[0]
+    assert (
+        advised["steady_state_error"]["point"] < none["steady_state_error"]["point"]
+    )  # the authors' finding, at 50 steps
+    tuned = tmp_path / "tuned"
+    done = cli("tune-policy", "--env", ENV, "--policy", os.path.join(ROOT, "results", "compat", "sb3_mass_spring_damper.zip"),
+               "--adviser", "antiwindup:1,0.5,0.5", "--adviser", "antiwindup:1,2,0.5", "--tune-episodes", "2",
+               "--validation-episodes", "2", "--steps", "40", "--jobs", "1", "--out", str(tuned), "--no-progress")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    config, episodes = (json.loads((tuned / n).read_text()) for n in ("config.json", "episodes.json"))
+    means = {}
+    for e in episodes["tuning"]:
+        means.setdefault(e["adviser"], []).append(e["steady_state_error"])
+    assert config["chosen"] == min(config["candidates"], key=lambda a: np.mean(means[a]))
+    assert {e["seed"] for e in episodes["validation"]}.isdisjoint({e["seed"] for e in episodes["tuning"]})
