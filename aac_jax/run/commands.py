@@ -72,6 +72,31 @@ class CompiledCommand:
             compile_cache.enable(self.compile_cache)
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class WandbFlags:
+    """Flags of the commands that train: optional Weights & Biases logging (aac_jax.run.tracking)."""
+
+    wandb: bool = False
+    """Also log to Weights & Biases (pip install -e '.[tracking]'): one run per seed, with the config and
+    the curves, grouped by setting (a sweep: by cell)."""
+    wandb_project: str = "aac-jax"
+    """The W&B project."""
+    wandb_entity: Optional[str] = None
+    """The W&B entity (user or team); default: W&B's own default."""
+    wandb_name: Optional[str] = None
+    """Prefix of the W&B run names (default: the output folder's name)."""
+    wandb_mode: Optional[Literal["online", "offline", "disabled"]] = None
+    """online, offline (no network: the runs are written under <out>/wandb, for wandb sync) or disabled;
+    default: W&B's own setting (WANDB_MODE)."""
+
+    def wandb_settings(self):
+        from aac_jax.run import tracking
+
+        if not self.wandb:
+            return None
+        return tracking.Settings(self.wandb_project, self.wandb_entity, self.wandb_name, self.wandb_mode)
+
+
 def base_config(path: Optional[str]) -> config_lib.TrainConfig:
     """The config ``--config`` starts from (a run's folder, or its config.json under any name), else the defaults."""
     if not path:
@@ -82,7 +107,7 @@ def base_config(path: Optional[str]) -> config_lib.TrainConfig:
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Train(CompiledCommand):
+class Train(CompiledCommand, WandbFlags):
     """Train SAC/SAC+HER with a PID training adviser on an env, vmapped over seeds, and evaluate
     every evaluation adviser on the same weights; writes a run directory."""
 
@@ -121,6 +146,7 @@ class Train(CompiledCommand):
             show_progress=not self.no_progress,
             command=_command_line(),
             devices=devices,
+            wandb=self.wandb_settings(),
         )
         print(
             f"\n{config.env}, HER={config.her}, training adviser {config.hyper.train_adviser.label}, "
@@ -133,7 +159,7 @@ class Train(CompiledCommand):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Sweep(CompiledCommand):
+class Sweep(CompiledCommand, WandbFlags):
     """Run every (HER, training adviser, seed) cell of a sweep spec, one vmapped program per env,
     evaluating every evaluation adviser on the same weights.  Writes runs/<name>/ with
     RESULTS.md, results.json, curves.png and per-env checkpoints and metrics."""
@@ -173,6 +199,7 @@ class Sweep(CompiledCommand):
             resume=self.resume,
             checkpoint_every=self.checkpoint_every,
             devices=devices,
+            wandb=self.wandb_settings(),
         )
         if not sharding.is_writer():
             print(_not_the_writer())

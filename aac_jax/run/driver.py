@@ -28,7 +28,7 @@ from aac_jax.core import config as config_lib
 from aac_jax.core.gains import spec_of
 from aac_jax.core.train import align_chunks, make_train
 from aac_jax.errors import BadInput
-from aac_jax.run import checkpoint, outputs, plotting, results
+from aac_jax.run import checkpoint, outputs, plotting, results, tracking
 from aac_jax.xla import sharding
 
 
@@ -233,12 +233,15 @@ def run(
     show_progress: bool = True,
     command: str = "",
     devices: Optional[int] = None,
+    wandb: Optional[tracking.Settings] = None,
 ) -> RunResult:
     """Train ``len(seeds)`` runs of ``config`` together; write outputs if ``out_dir`` is given
-    (by process 0 only).  ``devices``: split the seeds over that many devices."""
+    (by process 0 only).  ``devices``: split the seeds over that many devices.  ``wandb``: also
+    log each seed to Weights & Biases (:mod:`aac_jax.run.tracking`) when outputs are written."""
     seeds = list(seeds)
     if not seeds:
         raise BadInput("at least one seed is needed")
+    tracking.check(wandb)
     program = make_train(config)  # validates the config
     per_device = -(-len(seeds) // (devices or 1))
     check_memory(
@@ -252,7 +255,8 @@ def run(
         out_dir = None
     partial = outputs.begin(out_dir, overwrite) if out_dir else None
     try:
-        result = _run(program, config, seeds, partial, show_progress, command, devices)
+        name = os.path.basename(os.path.abspath(out_dir)) if out_dir else ""
+        result = _run(program, config, seeds, partial, show_progress, command, devices, wandb, name)
         return result._replace(out_dir=outputs.publish(partial, out_dir) if out_dir else None)
     except BaseException:
         if partial:
@@ -260,7 +264,7 @@ def run(
         raise
 
 
-def _run(program, config, seeds, out, show_progress, command, devices=None) -> RunResult:
+def _run(program, config, seeds, out, show_progress, command, devices=None, wandb=None, name="") -> RunResult:
     from tqdm import tqdm
 
     keys = seed_keys(seeds)
@@ -305,6 +309,12 @@ def _run(program, config, seeds, out, show_progress, command, devices=None) -> R
         checkpoint.save(out, state.sac, {"chunks_done": program.num_chunks, "seeds": seeds})
         results.write_metrics(out, arrays, seeds, steps, eval_gains)
         results.write_tensorboard(out, arrays, steps, eval_gains)
+        if wandb is not None:
+            labels = [f"seed{s}" for s in seeds]
+            record = {**checkpoint.config_record(config), "command": command}
+            tracking.log_runs(
+                wandb, out, name, record, labels, [name] * len(seeds), arrays, steps, eval_gains, results.TRAIN_FIELDS
+            )
         plotting.training_curves(
             os.path.join(out, "curves.png"),
             arrays,

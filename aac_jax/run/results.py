@@ -72,6 +72,20 @@ def write_metrics(
                     w.writerow(row)
 
 
+def read_arrays(directory: str) -> tuple[dict, list]:
+    """The arrays (as :func:`to_numpy` gives them) and steps of a ``metrics.json`` that
+    :func:`write_metrics` wrote (NaN where it wrote null)."""
+    from aac_jax.files import field, read_json
+
+    path = os.path.join(directory, "metrics.json")
+    saved = read_json(path, "metrics file")
+    as_array = lambda v: np.array(v, dtype=np.float64)  # noqa: E731  (None -> NaN)
+    arrays = {k: as_array(v) for k, v in field(saved, "train", path, "metrics file").items()}
+    for k, v in field(saved, "eval_per_episode", path, "metrics file").items():
+        arrays["eval_" + k] = as_array(v)
+    return arrays, list(field(saved, "steps", path, "metrics file"))
+
+
 def write_tensorboard(directory: str, arrays: dict, steps: Sequence[int], eval_gains) -> None:
     """Scalars averaged over seeds, one series per metric and evaluation adviser."""
     from tensorboardX import SummaryWriter

@@ -33,7 +33,7 @@ from aac_jax.core.gains import spec_of
 from aac_jax.core.train import make_train
 from aac_jax.errors import BadInput
 from aac_jax.files import read_json
-from aac_jax.run import checkpoint, outputs, results
+from aac_jax.run import checkpoint, outputs, results, tracking
 from aac_jax.run import driver as runner
 from aac_jax.run.sweep import report as sweep_report
 from aac_jax.run.sweep import spec as sweep_lib
@@ -103,6 +103,7 @@ def run_sweep(
     resume: bool = False,
     checkpoint_every: int = 10,
     devices=None,
+    wandb=None,
 ) -> dict:
     """Run (or, with ``resume``, continue) a sweep; progress checkpoints every ``checkpoint_every`` episodes.
 
@@ -111,20 +112,21 @@ def run_sweep(
     """
     if checkpoint_every < 1:
         raise BadInput(f"checkpoint_every must be >= 1, got {checkpoint_every}")
+    tracking.check(wandb)
     if not sharding.is_writer():
         import tempfile
 
         scratch = tempfile.mkdtemp(prefix="aac-jax-sweep-")
         try:
             return _run_sweep(
-                spec, os.path.join(scratch, "out"), True, False, command, False, checkpoint_every, devices
+                spec, os.path.join(scratch, "out"), True, False, command, False, checkpoint_every, devices, None
             )
         finally:
             shutil.rmtree(scratch, ignore_errors=True)
-    return _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpoint_every, devices)
+    return _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpoint_every, devices, wandb)
 
 
-def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpoint_every, devices) -> dict:
+def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpoint_every, devices, wandb) -> dict:
     from tqdm import tqdm
 
     cells = sweep_lib.cells(spec)
@@ -154,6 +156,8 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
             _train_env(
                 spec, env, configs[env], programs[env], cells, env_dir, needs[env], bar, checkpoint_every, devices
             )
+            if wandb is not None:  # logged as each env finishes (one finished before a --resume was logged then)
+                _log_env(wandb, env_dir, os.path.basename(os.path.abspath(out_dir)), env, configs[env], cells, command)
     per_env = {}
     for env in spec.envs:
         per_env[env] = read_json(os.path.join(tmp, env, "timing.json"), "sweep timing record")
@@ -225,6 +229,16 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
             f,
             indent=2,
         )
+
+
+def _log_env(wandb, env_dir, name, env, config, cells, command):
+    """One W&B run per cell of ``env``, grouped by (env, HER, training adviser), from its saved metrics."""
+    arrays, steps = results.read_arrays(env_dir)
+    gains = [spec_of(g) for g in config.hyper.eval_advisers]
+    settings = [f"{env}|{c.her}|{spec_of(c.train_adviser).label}" for c in cells]
+    labels = [f"{s}|seed{c.seed}" for s, c in zip(settings, cells)]
+    record = {**checkpoint.config_record(config), "command": command}
+    tracking.log_runs(wandb, env_dir, name, record, labels, settings, arrays, steps, gains, results.TRAIN_FIELDS)
 
 
 def _fake_goal_figure(path, spec, program, cells, state):

@@ -1,0 +1,96 @@
+"""Optional Weights & Biases logging, beside TensorBoard, in the field's convention (CleanRL,
+JaxGCRL): one W&B run per trained seed, with its config, its training and evaluation curves,
+and a group that gathers the seeds of one setting.
+
+``train`` groups its seeds under the run's name; ``sweep`` groups each (env, HER, training
+adviser) cell's seeds, so W&B's grouped view shows a cell's mean and spread.  The curves are
+logged when a run's outputs are written (the training is one compiled program; its metrics
+come back at the end, as TensorBoard's do), at the env step of each evaluation.  Nothing is
+imported or contacted unless ``--wandb`` is given; ``--wandb-mode offline`` (or
+``WANDB_MODE=offline``) writes the runs under ``<out>/wandb`` for ``wandb sync`` later.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal, Optional, Sequence
+
+import numpy as np
+
+from aac_jax.core import evaluate as eval_lib
+from aac_jax.core.gains import spec_of
+from aac_jax.errors import BadInput
+
+
+@dataclasses.dataclass(frozen=True)
+class Settings:
+    """Where the runs go."""
+
+    project: str = "aac-jax"
+    """The W&B project."""
+    entity: Optional[str] = None
+    """The W&B entity (user or team); default: W&B's own default."""
+    name: Optional[str] = None
+    """The prefix of the runs' names (default: the output folder's name); each seed's run adds its label."""
+    mode: Optional[Literal["online", "offline", "disabled"]] = None
+    """online, offline (no network; sync later) or disabled; default: W&B's own (WANDB_MODE)."""
+
+
+def _wandb():
+    try:
+        import wandb
+    except ImportError:
+        raise BadInput("--wandb needs the wandb package: pip install -e '.[tracking]'") from None
+    return wandb
+
+
+def check(settings: Optional[Settings]) -> None:
+    """Fail before any work when W&B logging is asked for and cannot be done."""
+    if settings is not None:
+        _wandb()
+        if not settings.project.strip():
+            raise BadInput("--wandb-project must not be empty")
+
+
+def log_runs(
+    settings: Settings,
+    directory: str,
+    name: str,
+    config: dict,
+    labels: Sequence[str],
+    groups: Sequence[str],
+    arrays: dict,
+    steps: Sequence[int],
+    eval_gains,
+    train_fields: Sequence[str],
+) -> list[str]:
+    """One W&B run per row of ``arrays`` (a seed or a sweep cell), named ``<name>-<label>`` and
+    grouped by ``groups``; returns the runs' ids."""
+    wandb = _wandb()
+    ids = []
+    advisers = [spec_of(g).label.replace(" ", "") for g in eval_gains]
+    for i, (label, group) in enumerate(zip(labels, groups)):
+        run = wandb.init(
+            project=settings.project,
+            entity=settings.entity,
+            name=f"{settings.name or name}-{label}",
+            group=group,
+            job_type="train",
+            config={**config, "run_label": label},
+            dir=directory,
+            mode=settings.mode,
+            reinit="create_new",
+        )
+        try:
+            for c, step in enumerate(steps):
+                row = {f"train/{k}": float(arrays[k][i, c]) for k in train_fields if np.isfinite(arrays[k][i, c])}
+                for a, adviser in enumerate(advisers):
+                    for k in eval_lib.METRICS:
+                        row[f"eval/{adviser}/{k}"] = float(np.mean(arrays["eval_" + k][i, c, a]))
+                run.log(row, step=int(step))
+            run.summary.update({f"final/{a}/{k}": float(np.mean(arrays["eval_" + k][i, -1, j]))
+                                for j, a in enumerate(advisers) for k in eval_lib.METRICS})  # fmt: skip
+            ids.append(run.id)
+        finally:
+            run.finish()
+    return ids
