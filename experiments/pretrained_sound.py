@@ -63,7 +63,7 @@ def authors_pick(task: str, path: str):
 
 def run_task(task: str, args) -> list[dict]:
     from aac_jax.core.gains import format_spec
-    from aac_jax.run import plotting, policies, pretrained
+    from aac_jax.run import policies, pretrained
 
     policy = policies.load_policy(
         os.path.join(ROOT, "examples", "authors_policies", f"{CHECKPOINTS[task]}_pqe_sd100.pt")
@@ -73,7 +73,7 @@ def run_task(task: str, args) -> list[dict]:
     tune_seeds = list(range(1000, 1000 + args.tune_episodes))
     validation_seeds = list(range(2000, 2000 + args.validation_episodes))
     baseline = format_spec(pretrained.NO_ADVISER)
-    results, panels = [], []
+    results = []
     for horizon in (trained, args.longer * trained):
         window = max(1, horizon // 10)
         start = time.perf_counter()
@@ -109,19 +109,30 @@ def run_task(task: str, args) -> list[dict]:
                 "wall_s": time.perf_counter() - start,
             }
         )
-        panels.append(
-            (
-                f"{horizon} steps ({'trained' if horizon == trained else f'{args.longer}x trained'}), validation",
-                validation,
-                tuned.chosen,
-            )
-        )
         print(
             f"{task}, {horizon} steps: chosen {tuned.chosen}, {results[-1]['verdict']} ({results[-1]['wall_s']:.0f} s)",
             flush=True,
         )
-    plotting.adviser_errors(os.path.join(args.out, f"sound_{task}.png"), panels, title=f"{task}: held-out episodes")
     return results
+
+
+def figures(report: dict, out: str) -> list[str]:
+    """One figure per task: each horizon's held-out advisers, the chosen one highlighted."""
+    from aac_jax.run import plotting, pretrained
+
+    paths = []
+    for task in dict.fromkeys(r["task"] for r in report["results"]):
+        panels = []
+        for r in (r for r in report["results"] if r["task"] == task):
+            what = (
+                "trained"
+                if r["horizon"] == r["trained_horizon"]
+                else f"{r['horizon'] // r['trained_horizon']}x trained"
+            )
+            summaries = [pretrained.Summary(**s) for s in r["validation"]]
+            panels.append((f"{r['horizon']} steps ({what}), held-out episodes", summaries, r["chosen"]))
+        paths.append(plotting.adviser_errors(os.path.join(out, f"sound_{task}.png"), panels, title=task))
+    return paths
 
 
 def markdown(report: dict) -> str:
@@ -170,8 +181,16 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
     parser.add_argument("--authors", default=os.path.join(ROOT, "results", "pretrained", "authors_protocol.json"))
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument(
+        "--redraw", action="store_true", help="only rewrite the table and figures from <out>/sound_protocol.json"
+    )
     parser.add_argument("--out", default=os.path.join(ROOT, "results", "pretrained"))
     args = parser.parse_args(argv)
+    if args.redraw:
+        with open(os.path.join(args.out, "sound_protocol.json")) as f:
+            report = json.load(f)
+        write(report, args.out)
+        return 0
     if args.tune_episodes < 2 or args.validation_episodes < 2 or args.longer < 2:
         parser.error("need --tune-episodes and --validation-episodes >= 2 and --longer >= 2")
     if not os.path.isfile(args.authors):
@@ -195,11 +214,16 @@ def main(argv=None) -> int:
     }
     with open(os.path.join(args.out, "sound_protocol.json"), "w") as f:
         json.dump(report, f, indent=1)
-    with open(os.path.join(args.out, "SOUND_PROTOCOL.md"), "w") as f:
-        f.write(markdown(report))
-    print(markdown(report))
-    print(f"wrote {args.out}/sound_protocol.json, SOUND_PROTOCOL.md")
+    write(report, args.out)
     return 0
+
+
+def write(report: dict, out: str) -> None:
+    with open(os.path.join(out, "SOUND_PROTOCOL.md"), "w") as f:
+        f.write(markdown(report))
+    figures(report, out)
+    print(markdown(report))
+    print(f"wrote {out}/SOUND_PROTOCOL.md and the figures")
 
 
 if __name__ == "__main__":

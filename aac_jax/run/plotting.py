@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 import matplotlib
+import matplotlib.ticker
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -70,7 +71,9 @@ def adviser_errors(path: str, panels: list, title: str = "") -> str:
         ax.barh(y, point, xerr=[point - low, high - point], color=colours, capsize=3)
         ax.set_yticks(y, [spec_of_label(s.adviser) for s in summaries], fontsize=8)
         ax.invert_yaxis()
-        ax.set_xscale("log" if np.all(low > 0) and high.max() / max(low.min(), 1e-300) > 30 else "linear")
+        if np.all(low > 0) and high.max() / max(low.min(), 1e-300) > 30:
+            ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # decades only: no crowded labels
         ax.set_xlabel("steady-state error (mean over episodes, 95 % CI)")
         ax.set_title(name, fontsize=10)
     if title:

@@ -1,0 +1,59 @@
+"""experiments/pretrained_sound.py: the verdict rule, and the committed table and intervals as
+they follow from the committed episodes (results/pretrained/sound_protocol.json)."""
+
+import importlib.util
+import json
+import os
+
+import pytest
+
+from aac_jax.run import pretrained
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+RESULTS = os.path.join(ROOT, "results", "pretrained")
+
+
+def load():
+    spec = importlib.util.spec_from_file_location(
+        "pretrained_sound", os.path.join(ROOT, "experiments", "pretrained_sound.py")
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_verdict_has_three_values():
+    verdict = load().verdict
+    assert verdict({"low": 0.01, "high": 0.5}) == "held"
+    assert verdict({"low": -0.5, "high": -0.01}) == "did not hold"
+    assert verdict({"low": -0.1, "high": 0.3}) == "inconclusive"
+
+
+@pytest.fixture(scope="module")
+def report():
+    with open(os.path.join(RESULTS, "sound_protocol.json")) as f:
+        return json.load(f)
+
+
+def test_the_committed_table_is_what_the_committed_report_gives(report):
+    with open(os.path.join(RESULTS, "SOUND_PROTOCOL.md")) as f:
+        assert f.read() == load().markdown(report)
+
+
+def test_the_committed_intervals_follow_from_the_committed_episodes(report):
+    sound = load()
+    assert len(report["results"]) == 8  # 4 tasks x (the trained horizon, 5x it)
+    for r in report["results"]:
+        tuning = [pretrained.Episode(**e) for e in r["episodes"]["tuning"]]
+        validation = [pretrained.Episode(**e) for e in r["episodes"]["validation"]]
+        assert {e.seed for e in tuning}.isdisjoint({e.seed for e in validation})  # held out
+        assert all(e.steps == r["horizon"] for e in tuning + validation)
+        baseline = validation[0].adviser
+        assert [s._asdict() for s in pretrained.summarise(validation, baseline)] == r["validation"]
+        means = {}
+        for e in tuning:
+            if e.adviser != baseline:
+                means.setdefault(e.adviser, []).append(e.steady_state_error)
+        assert r["chosen"] == min(means, key=lambda a: sum(means[a]) / len(means[a]))  # chosen on tuning only
+        chosen = next(s for s in r["validation"] if s["adviser"] == r["chosen"])
+        assert r["verdict"] == sound.verdict(chosen["steady_state_reduction"])
