@@ -7,9 +7,15 @@ PY := $(VENV)/bin/python
 # after, alone (a compile beside them would starve their clock).
 TEST_WORKERS ?= 2
 STAMP := $(VENV)/.installed
+# Every install takes its versions from the lock (a pip constraints file of the whole tree, made by
+# `make lock`); pyproject.toml keeps loose ranges for library users.
+LOCK := requirements.lock
+EXTRAS := dev,docs,tracking
 export PYTHONUNBUFFERED := 1
+# mkdocs-material's banner about its successor, printed on every build
+export NO_MKDOCS_2_WARNING := 1
 
-.PHONY: help install test demo demo-record paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond paper32-report pretrained compat clean
+.PHONY: help install lock docs test demo demo-record paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond paper32-report pretrained compat clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
@@ -27,21 +33,37 @@ help:
 	@echo "make beyond     advisers tuned and validated on saved weights, robustness, REPORT (results/beyond/)"
 	@echo "make paper32-report the 32-seed sweeps on two seed sets (results/paper32, made on a GPU): side by side,"
 	@echo "                the pre-registered stability test, gains chosen on set a and validated on set b's actors"
-	@echo "make pretrained the authors' protocol on their pretrained Fetch and Hand actors (results/pretrained; ~15 min)"
+	@echo "make pretrained the authors' protocol on their pretrained Fetch and Hand actors, then the sound one"
+	@echo "                (held-out tuning, trained and 5x horizons, steady state, intervals; results/pretrained; ~35 min)"
 	@echo "make compat     SB3 SAC+HER policies on our adapter and on PointMaze, behind an adviser (results/compat/)"
-	@echo "make install    create .venv and install aac-jax with its dev extra"
+	@echo "make install    create .venv and install aac-jax with its dev, docs and tracking extras, at the lock's versions"
+	@echo "make lock       re-resolve the whole dependency tree into requirements.lock (pip-tools)"
+	@echo "make docs       build the documentation site into site/ (mkdocs --strict)"
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e ".[dev]"
+	$(PY) -m pip install --quiet -c $(LOCK) -e ".[$(EXTRAS)]"
 	touch $(STAMP)
 
 install: $(STAMP)
 
+# pip-tools, not uv: it resolves with pip itself, so it reads pip's configured indexes and wheel
+# folders (uv reads neither, and on a machine whose CPU-only torch is a local wheel it resolves
+# PyPI's CUDA build, several GB); it runs in a venv of its own so the tool stays out of the tree
+lock:
+	test -x $(VENV)-lock/bin/python || $(PYTHON) -m venv $(VENV)-lock
+	$(VENV)-lock/bin/python -m pip install --quiet --upgrade pip "pip-tools>=7.4"
+	$(VENV)-lock/bin/pip-compile --quiet --extra dev --extra docs --extra tracking --strip-extras --allow-unsafe \
+	  --no-emit-index-url --no-emit-find-links --output-file $(LOCK) pyproject.toml
+
+docs: $(STAMP)
+	$(VENV)/bin/mkdocs build --strict --site-dir site
+
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mkdocs build --strict --quiet --site-dir site
 	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime" --durations=15
 	$(VENV)/bin/pytest tests -m realtime --durations=5
 
@@ -105,10 +127,11 @@ paper32-report: $(STAMP)
 
 pretrained: $(STAMP)
 	$(PY) experiments/authors_protocol.py --episodes 50 --out results/pretrained
+	$(PY) experiments/pretrained_sound.py --out results/pretrained
 
 compat: $(STAMP)
-	$(PY) -m pip install --quiet -e ".[compat]"
+	$(PY) -m pip install --quiet -c $(LOCK) -e ".[compat]"
 	$(PY) experiments/compat_advised.py
 
 clean:
-	rm -rf runs/demo .pytest_cache
+	rm -rf runs/demo .pytest_cache site

@@ -7,7 +7,7 @@ Public surface for scripts::
 
 Importing changes nothing in the process: no environment variables, no CPU affinity, no
 backend start-up.  Entry points configure what they need explicitly; a script on a CPU
-calls ``aac_jax.xla.cpu_backend.configure()`` first (README, "Notes on the CPU backend").
+calls ``aac_jax.xla.cpu_backend.configure()`` first (docs/cpu-backend.md).
 ``make_train`` and the learner load on first use, so ``import aac_jax.envs`` stays light.
 
 Layers (imports only go down): ``xla`` < ``core`` (and ``envs``) < ``design`` < ``run`` <

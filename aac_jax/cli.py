@@ -149,7 +149,7 @@ def _train_default(rest: list):
 def main(argv=None) -> int:
     from aac_jax.xla import cpu_backend
 
-    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
+    cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         command = parse(argv)

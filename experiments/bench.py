@@ -438,7 +438,7 @@ def sweep_runs(spec: str, out_dir: str, warm: bool = True) -> list:
 
 
 def main(argv=None):
-    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
+    cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="*", default=[1, 8, 64, 256, 1024])
     parser.add_argument("--chunks", type=int, default=3, help="timed 1000-step chunks per seed count")

@@ -55,7 +55,7 @@ def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
 
 
 def main():
-    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
+    cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seeds", type=int, nargs="+", default=[1, 8])
     parser.add_argument("--chunks", type=int, default=3, help="timed 1000-step chunks per seed count")

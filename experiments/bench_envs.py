@@ -52,7 +52,7 @@ def measure(name: str, n: int, steps: int) -> dict:
 
 
 def main():
-    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
+    cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--envs", type=int, default=1024)
     parser.add_argument("--steps", type=int, default=200)

@@ -53,7 +53,7 @@ def time_rollout(rigid_body: str, batch: int, steps: int) -> dict:
 
 
 def main(argv=None) -> int:
-    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
+    cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="results/bench_quad_step.json", help="JSON file to write")
     parser.add_argument("--batch", type=int, default=20, help="quadcopters stepped together (vmapped)")

@@ -300,7 +300,11 @@ def main(argv=None) -> int:
     parser.add_argument("--min-r2", type=float, default=0.5)
     parser.add_argument("--batch", type=int, default=64, help="advisers rolled out at once")
     parser.add_argument("--out", default=OUT, help="folder of advisers.json and ADVISERS.md")
-    parser.add_argument("--readme", default=os.path.join(ROOT, "README.md"), help="README to put the table in ('')")
+    parser.add_argument(
+        "--readme",
+        default=os.path.join(ROOT, "docs", "tutorials", "adviser.md"),
+        help="the page to put the table in ('')",
+    )
     parser.add_argument("--from-json", default=None, help="only rewrite the markdown from a saved advisers.json")
     args = parser.parse_args(argv)
     if args.tune_seed == args.validation_seed:

@@ -156,7 +156,11 @@ def main(argv=None) -> int:
     parser.add_argument("--window", type=int, default=100)
     parser.add_argument("--reuse", action="store_true", help="load the saved policies instead of training")
     parser.add_argument("--out", default=OUT)
-    parser.add_argument("--readme", default=os.path.join(ROOT, "README.md"), help="README to put the table in ('')")
+    parser.add_argument(
+        "--readme",
+        default=os.path.join(ROOT, "docs", "tutorials", "pretrained.md"),
+        help="the page to put the table in ('')",
+    )
     args = parser.parse_args(argv)
     if len(args.steps) != len(args.envs):
         parser.error("give one --steps per env")

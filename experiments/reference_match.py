@@ -116,7 +116,7 @@ def quadcopter(seeds=(0, 1, 2)) -> dict:
 
 
 def main(argv=None):
-    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
+    cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", default="results/reference_match.json")
     args = parser.parse_args(argv)

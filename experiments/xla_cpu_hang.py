@@ -1,4 +1,4 @@
-"""Reproducer of the XLA:CPU execution hang (README, "Notes on the CPU backend").
+"""Reproducer of the XLA:CPU execution hang (docs/cpu-backend.md).
 
 Runs the test suite's small training config for 3 runs with vmapped hyperparameters,
 chunk after chunk, for ``--seconds``; a watchdog reports a hang when no chunk has
@@ -33,7 +33,7 @@ from aac_jax.xla import cpu_backend  # noqa: E402
 
 
 def main(argv=None):
-    cpu_backend.configure()  # before JAX starts its CPU backend (README, "Notes on the CPU backend")
+    cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=540.0)
     parser.add_argument("--watchdog", type=float, default=45.0)

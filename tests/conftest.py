@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pathlib
@@ -114,7 +115,7 @@ def run_with_deadline(argv: list, timeout: int = 300, attempts: int = 3, **kwarg
     """Run ``argv`` as a subprocess, again (and said, see note_retry) when it does not finish in ``timeout`` s.
 
     XLA:CPU (jaxlib 0.10.x) now and then never completes an execution of the training
-    program (README, "Notes on the CPU backend"); a fresh process does.  Any other
+    program (docs/cpu-backend.md); a fresh process does.  Any other
     outcome is returned at once for the test to judge.
     """
     test = os.environ.get("PYTEST_CURRENT_TEST", "a fixture").split(" (")[0]
@@ -249,6 +250,31 @@ TINY_CLI = [
     "max_steps=200",
     "--no-progress",
 ]
+
+
+@contextlib.contextmanager
+def _persistent_compile_cache():
+    """JAX's persistent compilation cache in this process, at the CLI's default folder, for the
+    block only: a program compiled here is then loaded, not compiled, by a CLI subprocess that
+    builds the same one (the cache key leaves out source locations)."""
+    import jax
+    from jax._src import compilation_cache  # its reset is the one way to switch the cache off again
+
+    from aac_jax.xla import compile_cache
+
+    compile_cache.enable()
+    compilation_cache.reset_cache()  # this process may have checked (and found no) cache already
+    try:
+        yield
+    finally:
+        jax.config.update("jax_compilation_cache_dir", None)
+        compilation_cache.reset_cache()
+
+
+@pytest.fixture(scope="session")
+def persistent_compile_cache():
+    """A context manager: see _persistent_compile_cache."""
+    return _persistent_compile_cache
 
 
 def _cli(*args, cwd=None, timeout=600):

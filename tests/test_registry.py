@@ -122,19 +122,28 @@ def test_the_example_env_follows_the_protocol_and_shares_its_rules_with_her():
     assert float(rewards[0]) > float(rewards[1])
 
 
-def test_the_example_trains_from_the_python_api(capsys):
+def test_the_example_trains_from_the_python_api(capsys, persistent_compile_cache):
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("tilted_puck_example", PUCK.rsplit(":", 1)[0])
     example = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = example  # dataclasses look their module up
     spec.loader.exec_module(example)
-    example.main(["--total-steps", "400", "--eval-interval", "200", "--seeds", "1", "--hidden", "16"])
+    # the persistent cache keeps this program for the CLI test below, which trains the same one
+    with persistent_compile_cache():
+        example.main(["--total-steps", "400", "--eval-interval", "200", "--seeds", "1", "--hidden", "16"])
     out = capsys.readouterr().out
     assert "none (1,0,0)" in out and "PID(1.3,0.1,0.1,T=0.1)" in out
 
 
-def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_path, cli, tiny_args):
+# the example's own TrainConfig (main above, with its flags), so the compiled program is the one
+# the Python API test just cached
+EXAMPLE_AS_CLI = ["--total-steps", "400", "--eval-interval", "200", "--learning-starts", "200", "--hidden-sizes", "16,16",
+                  "--eval-horizon", "200", "--steady-state-window", "50", "--eval-adviser", "1,0,0",
+                  "--eval-adviser", "1.3,0.1,0.1", "--no-progress"]  # fmt: skip
+
+
+def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_path, cli):
     import shutil
 
     mine = tmp_path / "mine"
@@ -142,7 +151,7 @@ def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_pa
     for name in ("tilted_puck.py", "tilted_puck.xml"):
         shutil.copy(os.path.join(ROOT, "examples", name), mine / name)
     out = tmp_path / "puck"
-    proc = cli("train", "--env", "tilted_puck.py:TiltedPuck", "--out", str(out), *tiny_args, cwd=str(mine))
+    proc = cli("train", "--env", "tilted_puck.py:TiltedPuck", "--out", str(out), *EXAMPLE_AS_CLI, cwd=str(mine))
     assert proc.returncode == 0, proc.stderr[-3000:]
     saved = json.load(open(out / "config.json"))
     assert saved["train_config"]["env"] == f"{mine / 'tilted_puck.py'}:TiltedPuck"  # absolute: loads anywhere

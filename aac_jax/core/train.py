@@ -177,7 +177,7 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
     """Build the training program for ``config`` (validated here; errors are BadInput).
 
     On a CPU, the first call configures JAX's CPU backend if it has not started yet (one
-    intra-op worker and our XLA flags: README, "Notes on the CPU backend"), and warns if it has
+    intra-op worker and our XLA flags: docs/cpu-backend.md), and warns if it has
     started unconfigured; importing aac_jax still changes nothing."""
     cpu_backend.ensure_configured()
     config_lib.validate(config)

@@ -105,10 +105,9 @@ FiniteFloat = Annotated[float, value_spec("FLOAT", parse_finite, (int, float))]
 PositiveFloat = Annotated[float, value_spec("FLOAT", parse_positive_float, (int, float))]
 Int = Annotated[int, value_spec("INT", parse_int, int)]
 PositiveInt = Annotated[int, value_spec("N", parse_positive_int, int)]
-GainsFlag = Annotated[
-    AdviserSpec, value_spec("KP,KI,KD[,T]|adaptive:KP,KI,KD[,T,RATE,KI_MAX]", parse_spec, tuple, format_spec)
-]
-"""An adviser: PID gains, or ``adaptive:`` and the adaptive adviser's (see ``aac_jax.core.gains``)."""
+GainsFlag = Annotated[AdviserSpec, value_spec("KP,KI,KD[,T]|KIND:GAINS", parse_spec, tuple, format_spec)]
+"""An adviser: PID gains, or a kind and its gains (``adaptive:``, ``antiwindup:``, ``attitude:``, ``pose:``;
+see ``aac_jax.core.gains``)."""
 Widths = Annotated[tuple, value_spec("W,W", parse_widths, tuple, lambda w: ",".join(map(str, w)))]
 Dims = Annotated[tuple, value_spec("I,J", parse_dims, tuple, lambda d: ",".join(map(str, d)))]
 EnvSetting = Annotated[

@@ -1,6 +1,6 @@
 """How aac_jax starts JAX's CPU backend: tuned XLA flags and one intra-op worker thread.
 
-Two measured reasons (README, "Notes on the CPU backend"):
+Two measured reasons (docs/cpu-backend.md):
 
 * XNNPACK and multi-threaded Eigen slow our many small matmuls down;
 * with the default intra-op pool (one worker per core), XLA:CPU (jaxlib 0.10.1 and
@@ -120,7 +120,7 @@ def ensure_configured() -> bool:
     if not all(flag in os.environ.get("XLA_FLAGS", "") for flag in FLAGS):
         warnings.warn(
             "JAX's CPU backend was started before aac_jax could configure it; training on it may hang "
-            "(README, 'Notes on the CPU backend'). Call aac_jax.xla.cpu_backend.configure() before any "
+            "(docs/cpu-backend.md). Call aac_jax.xla.cpu_backend.configure() before any "
             "JAX work, or set AAC_JAX_CPU_BACKEND=default to silence this.",
             RuntimeWarning,
             stacklevel=1,  # one place, so Python's default filter shows it once per process

@@ -1,0 +1,59 @@
+site_name: AAC-JAX
+site_description: Adviser-Actor-Critic in JAX, with PID advisers, SAC+HER and MJX goal environments compiled into one program
+docs_dir: docs
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+hooks:
+  - docs/hooks.py
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            docstring_style: null
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+exclude_docs: |
+  hooks.py
+nav:
+  - Getting started: index.md
+  - The command line: cli.md
+  - Tutorials:
+      - Your own env: tutorials/own-env.md
+      - Your own adviser: tutorials/adviser.md
+      - AAC on a pretrained policy: tutorials/pretrained.md
+      - A sweep: tutorials/sweep.md
+      - Choosing gains: tutorials/gains.md
+      - Flying over MAVLink: tutorials/mavlink.md
+  - Python API: python-api.md
+  - Reference:
+      - Commands: reference/cli.md
+      - API: reference/api.md
+  - Results:
+      - The paper's sweep: results/paper.md
+      - Benchmarks: results/benchmarks.md
+      - Beyond the paper: results/beyond.md
+      - Advisers tuned and validated: results/advisers.md
+      - Flights like for like: results/flights.md
+      - Pretrained, the authors' protocol: results/pretrained-authors.md
+      - Pretrained, soundly: results/pretrained-sound.md
+      - Stable-Baselines3 behind an adviser: results/compat.md
+  - Layout: layout.md
+  - Notes on the CPU backend: cpu-backend.md
