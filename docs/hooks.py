@@ -83,11 +83,15 @@ def on_files(files, config):
 
 
 def _site_target(target: str, page_uri: str, docs: set) -> str | None:
-    """The site page a repository path (as the README writes it) stands for, relative to the page."""
+    """The site page a repository path stands for, relative to the page: paths as the README
+    writes them (from the repository root), or, on a results page, from its report's folder."""
     path, _, anchor = target.partition("#")
     here = posixpath.dirname(page_uri)
     if posixpath.normpath(posixpath.join(here, path)) in docs:
         return target  # a link between pages of the site
+    source = dict(RESULTS).get(page_uri)
+    if source and not path.startswith("/"):
+        path = posixpath.normpath(posixpath.join(posixpath.dirname(source), path))
     repo = posixpath.normpath(path.lstrip("./")) if not path.startswith("../") else None
     for site, source in RESULTS:
         if repo == source:

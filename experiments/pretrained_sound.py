@@ -135,12 +135,39 @@ def figures(report: dict, out: str) -> list[str]:
     return paths
 
 
-def markdown(report: dict) -> str:
+def authors_section(authors: dict) -> list[str]:
+    """The authors' protocol beside the sound one: per task, the verdict of each grid point's
+    final-distance reduction (the same three-valued rule) and the point it picks."""
     from aac_jax.core.gains import parse_spec
     from aac_jax.run import pretrained
 
     lines = [
-        "# The authors' pretrained actors, soundly\n",
+        "\n## Beside the authors' protocol\n",
+        f"Command: `{authors['command']}` ([AUTHORS_PROTOCOL.md](AUTHORS_PROTOCOL.md)): {authors['episodes']} episodes "
+        f"of {authors['steps']} steps per adviser (reset seeds 100..), the distance at the last step, the same "
+        "episodes to choose and to report. Each grid point's final-distance reduction against no adviser, "
+        "judged by the rule above:\n",
+        "| task | grid points held / did not hold / inconclusive | the pick (lowest final distance) | its reduction [95 % CI] |",
+        "|---|---|---|---:|",
+    ]
+    for task, entries in authors["summary"].items():
+        grid = {spec: e for spec, e in entries.items() if "final_reduction" in e}
+        verdicts = [verdict(e["final_reduction"]) for e in grid.values()]
+        pick = min(grid, key=lambda spec: grid[spec]["final_distance"]["point"])
+        r = grid[pick]["final_reduction"]
+        lines.append(
+            f"| {task} | {verdicts.count('held')} / {verdicts.count('did not hold')} / {verdicts.count('inconclusive')} | "
+            f"{pretrained.label(parse_spec(pick))} | {r['point']:+.0%} [{r['low']:+.0%}, {r['high']:+.0%}] |"
+        )
+    return lines
+
+
+def markdown(report: dict, authors: dict) -> str:
+    from aac_jax.core.gains import parse_spec
+    from aac_jax.run import pretrained
+
+    lines = [
+        "# The authors' pretrained actors: their protocol and a sound one\n",
         f"Command: `{report['command']}`. Per task and horizon: the authors' grid (kp 1, ki 0.3/0.5/1 x sigma "
         f"0.1/0.2/0.3) ranked by mean steady-state error (the last 10 % of the steps) on {report['tune_episodes']} "
         f"tuning episodes (reset seeds 1000..), the chosen adviser quoted on {report['validation_episodes']} held-out "
@@ -169,6 +196,7 @@ def markdown(report: dict) -> str:
         "\nEvery row's tuning and validation tables, and every episode, are in `sound_protocol.json`; "
         "the figures `sound_<task>.png` show each held-out adviser's steady-state error."
     )
+    lines += authors_section(authors)
     return "\n".join(lines) + "\n"
 
 
@@ -189,7 +217,7 @@ def main(argv=None) -> int:
     if args.redraw:
         with open(os.path.join(args.out, "sound_protocol.json")) as f:
             report = json.load(f)
-        write(report, args.out)
+        write(report, args.out, args.authors)
         return 0
     if args.tune_episodes < 2 or args.validation_episodes < 2 or args.longer < 2:
         parser.error("need --tune-episodes and --validation-episodes >= 2 and --longer >= 2")
@@ -214,15 +242,18 @@ def main(argv=None) -> int:
     }
     with open(os.path.join(args.out, "sound_protocol.json"), "w") as f:
         json.dump(report, f, indent=1)
-    write(report, args.out)
+    write(report, args.out, args.authors)
     return 0
 
 
-def write(report: dict, out: str) -> None:
+def write(report: dict, out: str, authors_path: str) -> None:
+    with open(authors_path) as f:
+        authors = json.load(f)
+    text = markdown(report, authors)
     with open(os.path.join(out, "SOUND_PROTOCOL.md"), "w") as f:
-        f.write(markdown(report))
+        f.write(text)
     figures(report, out)
-    print(markdown(report))
+    print(text)
     print(f"wrote {out}/SOUND_PROTOCOL.md and the figures")
 
 

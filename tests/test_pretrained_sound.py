@@ -35,9 +35,14 @@ def report():
         return json.load(f)
 
 
-def test_the_committed_table_is_what_the_committed_report_gives(report):
+def test_the_committed_table_is_what_the_committed_reports_give(report):
+    with open(os.path.join(RESULTS, "authors_protocol.json")) as f:
+        authors = json.load(f)
     with open(os.path.join(RESULTS, "SOUND_PROTOCOL.md")) as f:
-        assert f.read() == load().markdown(report)
+        text = f.read()
+    assert text == load().markdown(report, authors)
+    assert f"`{report['command']}`" in text and f"`{authors['command']}`" in text  # both protocols, with their commands
+    assert "| FetchPush-v4 | 1 / 6 / 2 |" in text  # the authors' grid on FetchPush: 6 of 9 points surely worse
 
 
 def test_the_committed_intervals_follow_from_the_committed_episodes(report):
