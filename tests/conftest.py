@@ -289,6 +289,31 @@ def cli():
     return _cli
 
 
+def _cli_in_process(*args) -> subprocess.CompletedProcess:
+    """``aac-jax ARGS`` through the CLI's own ``main`` in this process, its output captured: for
+    input refused before any work, where a real process would only add an interpreter and JAX
+    start per case (each command keeps real-subprocess tests too).  A command that compiles gets
+    ``--no-compile-cache``, so this process's JAX keeps no persistent cache from it."""
+    import contextlib
+    import io
+
+    from aac_jax import cli as cli_lib
+
+    argv = list(args)
+    if argv and argv[0] in cli_lib.commands() and hasattr(cli_lib.commands()[argv[0]], "enable_cache"):
+        argv.append("--no-compile-cache")
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = cli_lib.main(argv)
+    return subprocess.CompletedProcess(["aac-jax", *argv], code, out.getvalue(), err.getvalue())
+
+
+@pytest.fixture(scope="session")
+def cli_in_process():
+    """Run the aac-jax command line in this process: see _cli_in_process."""
+    return _cli_in_process
+
+
 @pytest.fixture(scope="session")
 def tiny_args():
     return list(TINY_CLI)

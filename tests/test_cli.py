@@ -102,9 +102,9 @@ def test_missing_checkpoint_is_a_clear_error(tmp_path):
         (["--env-set", "variant=physical"], "not an env override"),
     ],
 )
-def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message, cli, tiny_args):
+def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message, cli_in_process, tiny_args):
     out = tmp_path / "run"
-    proc = cli("train", "--out", str(out), *tiny_args, *args)
+    proc = cli_in_process("train", "--out", str(out), *tiny_args, *args)
     assert proc.returncode == 2
     assert message in proc.stderr
     assert "Traceback" not in proc.stderr

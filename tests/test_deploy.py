@@ -502,11 +502,21 @@ def test_stale_telemetry_holds_then_stops(vehicle, quad_run, tmp_path):
         ground.close()
 
 
-def test_bad_fly_input_fails_cleanly(cli, tmp_path, quad_run):
-    proc = cli("fly", "--goal", "1,2", "--run", quad_run)
-    assert proc.returncode == 2 and "--goal must be three" in proc.stderr
-    proc = cli("fly", "--goal", "0,0,0", "--out", str(tmp_path / "x"))
-    assert proc.returncode == 2 and "pass --run" in proc.stderr
+def _cli_in_process(capsys, *argv) -> tuple[int, str]:
+    """The exit status and stderr of ``aac-jax ARGV`` run through the CLI's own main in this
+    process (for input refused before any flight: no interpreter and JAX start per case)."""
+    from aac_jax import cli
+
+    capsys.readouterr()
+    code = cli.main(list(argv))
+    return code, capsys.readouterr().err
+
+
+def test_bad_fly_input_fails_cleanly(cli, tmp_path, quad_run, capsys):
+    code, err = _cli_in_process(capsys, "fly", "--goal", "1,2", "--run", quad_run)
+    assert code == 2 and "--goal must be three" in err
+    code, err = _cli_in_process(capsys, "fly", "--goal", "0,0,0", "--out", str(tmp_path / "x"))
+    assert code == 2 and "pass --run" in err
     assert not (tmp_path / "x").exists()
     port = _free_udp_port()
     proc = cli(
@@ -533,11 +543,18 @@ def test_bad_fly_input_fails_cleanly(cli, tmp_path, quad_run):
     listed = proc.stdout.split("wrote ", 1)[1]
     for name in ("flight.csv", "flight.json", "flight.png"):
         assert (name in listed) == (nobody / name).is_file(), (name, listed)
-    for bad in ("udpin:127.0.0.1:notaport", "udpin:127.0.0.1", "nonsense", "tcp::14540", "udpout:h:70000"):
-        out = tmp_path / "never"
-        proc = cli("fly", "--goal", "0,0,0", "--run", quad_run, "--connect", bad, "--out", str(out))
-        assert proc.returncode == 2 and "is not a MAVLink address" in proc.stderr, (bad, proc.stderr)
-        assert len(proc.stderr.strip().splitlines()) == 1 and not out.exists()
+    out = tmp_path / "never"
+    proc = cli(
+        "fly", "--goal", "0,0,0", "--run", quad_run, "--connect", "nonsense", "--out", str(out)
+    )  # a real process
+    assert proc.returncode == 2 and "is not a MAVLink address" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and not out.exists()
+    for bad in ("udpin:127.0.0.1:notaport", "udpin:127.0.0.1", "tcp::14540", "udpout:h:70000"):
+        code, err = _cli_in_process(
+            capsys, "fly", "--goal", "0,0,0", "--run", quad_run, "--connect", bad, "--out", str(out)
+        )
+        assert code == 2 and "is not a MAVLink address" in err, (bad, err)
+        assert len(err.strip().splitlines()) == 1 and not out.exists()
 
 
 def test_link_lost_exits_nonzero_and_the_vehicle_counted_what_it_refused(vehicle, quad_run, tmp_path):

@@ -156,13 +156,28 @@ def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_pa
     saved = json.load(open(out / "config.json"))
     assert saved["train_config"]["env"] == f"{mine / 'tilted_puck.py'}:TiltedPuck"  # absolute: loads anywhere
     assert saved["env_source"]["path"] == str(mine / "tilted_puck.py") and len(saved["env_source"]["sha256"]) == 64
-    from aac_jax.run import checkpoint, reevaluate
+    from aac_jax.core import observation as obs_lib
+    from aac_jax.core.adviser import PID
+    from aac_jax.core.sac import networks as nets
+    from aac_jax.run import checkpoint
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        rows = reevaluate.evaluate_dir(str(out), [(1.3, 0.1, 0.1)])  # from this (another) directory
+        program, _, params = checkpoint.load_actor(str(out), 0)  # from this (another) directory
     assert not [w for w in caught if "has changed since" in str(w.message)]  # the file is unchanged
-    assert np.isfinite(rows[0]["steady_state_error"]["mean"])
+    assert type(program.env).__name__ == "TiltedPuck"
+
+    # the reloaded actor acts on the reloaded env (one step; the evaluation itself is tested in test_cli)
+    def act_and_step(state, pid):
+        o = state.obs
+        action = nets.deterministic_action(
+            program.networks, params, obs_lib.extended(o.observation, o.achieved_goal, state.synthetic_error)
+        )
+        return program.env.step(state, action, pid)
+
+    pid = PID(1.3, 0.1, 0.1)
+    state = jax.jit(act_and_step)(program.env.reset(jax.random.PRNGKey(0), pid), pid)
+    assert np.all(np.isfinite(state.obs.achieved_goal))
 
     with open(mine / "tilted_puck.py", "a") as f:
         f.write("\n# edited after training\n")

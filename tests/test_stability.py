@@ -231,7 +231,7 @@ def test_predicted_unstable_gains_fail_and_stable_ones_converge(actor, small_con
 
 
 # ---- the commands ------------------------------------------------------------------------
-def test_stability_and_tune_commands(cli, trained_run, tmp_path):
+def test_stability_and_tune_commands(cli, cli_in_process, trained_run, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
     proc = cli(
@@ -311,7 +311,7 @@ def test_stability_and_tune_commands(cli, trained_run, tmp_path):
         errors.append(np.mean(trace[-window:]))
     np.testing.assert_allclose(tuned["validation_metrics"]["steady_state_error"][-1], np.mean(errors), rtol=2e-3)
     assert tuned["metrics"]["steady_state_error"][-1] != tuned["validation_metrics"]["steady_state_error"][-1]
-    proc = cli("tune", "--run", str(run), "--tune-seed", "3", "--validation-seed", "3")
+    proc = cli_in_process("tune", "--run", str(run), "--tune-seed", "3", "--validation-seed", "3")
     assert proc.returncode == 2 and "must differ" in proc.stderr
     proc = cli(
         "tune",
@@ -370,22 +370,22 @@ def test_eval_warns_about_unstable_advisers_and_changes_nothing(cli, trained_run
         (["stability", "--skip", "500"], "--skip must be in"),
     ],
 )
-def test_bad_input_gives_a_clear_error(cli, trained_run, tmp_path, args, message):
+def test_bad_input_gives_a_clear_error(cli_in_process, trained_run, tmp_path, args, message):
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
-    proc = cli(args[0], "--run", str(run), *args[1:])
+    proc = cli_in_process(args[0], "--run", str(run), *args[1:])
     assert proc.returncode == 2, proc.stdout[-2000:]
     assert message in proc.stderr
     assert not os.path.exists(run / "tune_heatmap.png")
 
 
-def test_a_run_without_a_checkpoint_is_refused(cli, trained_run, tmp_path):
+def test_a_run_without_a_checkpoint_is_refused(cli, cli_in_process, trained_run, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
     shutil.rmtree(run / "checkpoint")
-    proc = cli("stability", "--run", str(run))
+    proc = cli("stability", "--run", str(run))  # a real process
     assert proc.returncode == 2 and "no checkpoint" in proc.stderr
-    proc = cli("tune", "--run", str(tmp_path / "nowhere"))
+    proc = cli_in_process("tune", "--run", str(tmp_path / "nowhere"))
     assert proc.returncode == 2 and "does not exist" in proc.stderr
 
 

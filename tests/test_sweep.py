@@ -143,7 +143,7 @@ def _long_smoke(tmp_path, name="long", seeds="[1, 2]", filename="long.toml"):
     return str(path)
 
 
-def test_killed_sweep_resumes_to_identical_results(tmp_path, cli):
+def test_killed_sweep_resumes_to_identical_results(tmp_path, cli, cli_in_process):
     """SIGKILL mid-run, refuse a mismatched or corrupt resume, then --resume: bit-identical results."""
     import glob
     import shutil
@@ -185,10 +185,10 @@ def test_killed_sweep_resumes_to_identical_results(tmp_path, cli):
 
     # another spec into the same output is refused, and the interrupted sweep is kept
     other = _long_smoke(tmp_path, name="long", seeds="[1, 3]", filename="other.toml")
-    refused = cli("sweep", other, "--out", str(out), "--resume", timeout=300)
+    refused = cli_in_process("sweep", other, "--out", str(out), "--resume")
     assert refused.returncode == 2 and "another spec or config" in refused.stderr
     # starting again without --resume or --overwrite is refused too
-    refused = cli("sweep", spec, "--out", str(out), timeout=300)
+    refused = cli_in_process("sweep", spec, "--out", str(out))
     assert refused.returncode == 2 and "--resume" in refused.stderr
 
     # a corrupt progress checkpoint is refused with a clear message
