@@ -1,5 +1,5 @@
 site_name: AAC-JAX
-site_description: Adviser-Actor-Critic in JAX, with PID advisers, SAC+HER and MJX goal environments compiled into one program
+site_description: Adviser-Actor-Critic in JAX, with PID advisers, SAC+HER and pure JAX goal environments (closed-form or MJX physics) compiled into one program
 docs_dir: docs
 strict: true
 theme:

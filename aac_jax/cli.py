@@ -140,7 +140,7 @@ def _train_default(rest: list):
     if path is None or any(a in ("-h", "--help") for a in rest):
         return run.Train()
     try:
-        return run.Train(settings=run.base_config(path), config=path)
+        return run.Train(config=run.base_config(path), config_file=path)
     except BadInput as err:
         print(f"{PROG} train: error: {_one_line(err)}", file=sys.stderr)
         raise SystemExit(2) from None

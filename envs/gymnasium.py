@@ -44,7 +44,7 @@ def _stack(info, key: str, size: int, batch_shape) -> np.ndarray:
     return value.reshape(tuple(batch_shape) + (size,))
 
 
-class GoalEnv(gymnasium.Env):
+class GymnasiumGoalEnv(gymnasium.Env):
     """One AAC-JAX env behind the Gymnasium API."""
 
     metadata = {"render_modes": []}
@@ -131,9 +131,9 @@ class GoalEnv(gymnasium.Env):
         return np.zeros(shape, bool) if shape else False
 
 
-def make(name: str, variant: str = "paper", **overrides) -> GoalEnv:
+def make(name: str, variant: str = "paper", **overrides) -> GymnasiumGoalEnv:
     """A Gymnasium env for the registered AAC-JAX env ``name``."""
-    return GoalEnv(name, variant=variant, **overrides)
+    return GymnasiumGoalEnv(name, variant=variant, **overrides)
 
 
 GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")

@@ -1,4 +1,4 @@
-"""The 2-D mass-spring-damper of the AAC paper, as a pure-functional MJX env.
+"""The 2-D mass-spring-damper of the AAC paper, as a pure-functional JAX env (closed-form RK4 by default, MJX on request).
 
 Per axis ``m x'' = f - c x' - k x`` with m = 0.5, c = 0.25, k = 0.25, integrated by
 RK4 at the 0.05 s control step (REFERENCE.md section 3): by default that equation of the

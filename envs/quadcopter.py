@@ -1,4 +1,4 @@
-"""Velocity control of a quadcopter (AAC paper), as a pure-functional MJX env.
+"""Velocity control of a quadcopter (AAC paper), as a pure-functional JAX env (closed-form RK4 by default, MJX on request).
 
 The rigid body is an MJX free body integrated at 1 ms; at every internal step
 this module computes, from rlschool's ``QuadrotorSim`` model (REFERENCE.md

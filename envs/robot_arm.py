@@ -1,4 +1,4 @@
-"""The 3-DoF robot arm of the AAC paper, as a pure-functional MJX env.
+"""The 3-DoF robot arm of the AAC paper, as a pure-functional JAX env (closed-form RK4 by default, MJX on request).
 
 Variants:
 

@@ -9,7 +9,7 @@ evaluation).  Four parts, all in one process so they share one device:
   1000-step chunks (the last ones of the 52-chunk schedule), env steps/s and
   gradient updates/s per seed and in aggregate, and peak device memory;
 * ``brax``: ``brax.training.agents.sac.train`` on the same env (an adapter exposes
-  our MJX env through Brax's ``Env`` API), 1 env, UTD 1, batch 64, the same
+  our env through Brax's ``Env`` API), 1 env, UTD 1, batch 64, the same
   network widths and discount; steady-state env steps/s from its later epochs;
 * ``grid``: the paper's whole mass-spring-damper grid (HER none/future x the
   naive/PID1/PID2 training advisers x 5 seeds, 52 episodes, 3 evaluation advisers
@@ -217,7 +217,7 @@ def _shim_device_put_replicated():
 
 
 def brax_env(name: str = "mass_spring_damper"):
-    """Our MJX goal env through Brax's ``Env`` API: obs = [s, g_a, g_a - g_d], the env's own reward."""
+    """Our goal env through Brax's ``Env`` API: obs = [s, g_a, g_a - g_d], the env's own reward."""
     from brax.envs.base import Env, State
 
     goal_env = envs_lib.make(name)

@@ -206,11 +206,11 @@ def test_config_sets_the_defaults_that_flags_override(trained_run):
 
     out, _ = trained_run
     command = cli_lib.parse(["train", "--config", str(out / "config.json"), "--q-lr", "0.002"])
-    assert command.settings.hyper.train_adviser == Gains(1.3, 0.01, 0.01)  # from the run
-    assert command.settings.hyper.eval_advisers == (Gains(1, 0, 0), Gains(1.3, 0.1, 0.1))
-    assert command.settings.hyper.q_lr == 0.002  # the flag wins
+    assert command.config.hyper.train_adviser == Gains(1.3, 0.01, 0.01)  # from the run
+    assert command.config.hyper.eval_advisers == (Gains(1, 0, 0), Gains(1.3, 0.1, 0.1))
+    assert command.config.hyper.q_lr == 0.002  # the flag wins
     again = cli_lib.parse(["train", "--config", str(out), "--eval-adviser", "2,0,0"])
-    assert again.settings.hyper.eval_advisers == (Gains(2, 0, 0),)  # a repeated flag replaces, not extends
+    assert again.config.hyper.eval_advisers == (Gains(2, 0, 0),)  # a repeated flag replaces, not extends
 
 
 def test_typed_flags_reach_the_config():
@@ -220,7 +220,7 @@ def test_typed_flags_reach_the_config():
         ["train", "--random-warmup", "no", "--hidden-sizes", "32,16", "--env-set", "max_steps=300",
          "--env-set", "physics=mjx", "--her", "none", "--seeds", "3", "--overwrite"]
     )  # fmt: skip
-    settings = command.settings
+    settings = command.config
     assert settings.random_warmup is False and settings.hidden_sizes == (32, 16) and settings.her == "none"
     assert settings.env_overrides == (("max_steps", 300), ("physics", "mjx"))
     assert command.seeds == 3 and command.overwrite is True

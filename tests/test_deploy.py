@@ -502,21 +502,15 @@ def test_stale_telemetry_holds_then_stops(vehicle, quad_run, tmp_path):
         ground.close()
 
 
-def _cli_in_process(capsys, *argv) -> tuple[int, str]:
-    """The exit status and stderr of ``aac-jax ARGV`` run through the CLI's own main in this
-    process (for input refused before any flight: no interpreter and JAX start per case)."""
-    from aac_jax import cli
-
-    capsys.readouterr()
-    code = cli.main(list(argv))
-    return code, capsys.readouterr().err
-
-
-def test_bad_fly_input_fails_cleanly(cli, tmp_path, quad_run, capsys):
-    code, err = _cli_in_process(capsys, "fly", "--goal", "1,2", "--run", quad_run)
-    assert code == 2 and "--goal must be three" in err
-    code, err = _cli_in_process(capsys, "fly", "--goal", "0,0,0", "--out", str(tmp_path / "x"))
-    assert code == 2 and "pass --run" in err
+def test_bad_fly_input_fails_cleanly(cli, cli_in_process, tmp_path, quad_run):
+    refused = cli_in_process("fly", "--goal", "1,2", "--run", quad_run)
+    assert refused.returncode == 2 and "--goal must be three" in refused.stderr
+    refused = cli_in_process("fly", "--goal", "0,0,0", "--out", str(tmp_path / "x"))
+    assert refused.returncode == 2 and "pass --run" in refused.stderr
+    refused = cli_in_process(
+        "fly", "--goal", "0,0,0", "--mode", "velocity", "--cell", "1", "--out", str(tmp_path / "x")
+    )
+    assert refused.returncode == 2 and "--cell must be in" in refused.stderr and "without --run" in refused.stderr
     assert not (tmp_path / "x").exists()
     port = _free_udp_port()
     proc = cli(
@@ -550,11 +544,9 @@ def test_bad_fly_input_fails_cleanly(cli, tmp_path, quad_run, capsys):
     assert proc.returncode == 2 and "is not a MAVLink address" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and not out.exists()
     for bad in ("udpin:127.0.0.1:notaport", "udpin:127.0.0.1", "tcp::14540", "udpout:h:70000"):
-        code, err = _cli_in_process(
-            capsys, "fly", "--goal", "0,0,0", "--run", quad_run, "--connect", bad, "--out", str(out)
-        )
-        assert code == 2 and "is not a MAVLink address" in err, (bad, err)
-        assert len(err.strip().splitlines()) == 1 and not out.exists()
+        refused = cli_in_process("fly", "--goal", "0,0,0", "--run", quad_run, "--connect", bad, "--out", str(out))
+        assert refused.returncode == 2 and "is not a MAVLink address" in refused.stderr, (bad, refused.stderr)
+        assert len(refused.stderr.strip().splitlines()) == 1 and not out.exists()
 
 
 def test_link_lost_exits_nonzero_and_the_vehicle_counted_what_it_refused(vehicle, quad_run, tmp_path):

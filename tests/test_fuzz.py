@@ -115,7 +115,7 @@ def test_bad_train_flags_end_in_one_line_and_exit_2_with_nothing_written(empty, 
     command=st.sampled_from(["eval", "stability", "tune", "render", "fly", "sim-vehicle"]),
     junk=st.sampled_from(["--cell=-1", "--cell=x", "--steps=0", "--episodes=-2", "--min-r2=nan", "--T=0", "--top=0",
                           "--kp=a:b", "--speed=0", "--duration=-1", "--takeoff=-3", "--takeoff=1e9", "--goal=1,2",
-                          "--connect=nowhere", "--listen=udp:host", "--steps=-5", "--seed-index=q", "--hold=0"]),
+                          "--connect=nowhere", "--listen=udp:host", "--steps=-5", "--cell=q", "--hold=0"]),
 )  # fmt: skip
 def test_bad_flags_of_the_other_commands_are_refused(empty, command, junk):
     argv = [command, junk]
@@ -124,11 +124,16 @@ def test_bad_flags_of_the_other_commands_are_refused(empty, command, junk):
     if command == "render":
         argv += ["--out", "video.gif", "--env", "mass_spring_damper"]
     if command == "fly":
-        argv += ["--goal=0,0,0", "--mode", "velocity", "--duration", "1"] if "goal" not in junk else []
+        # the command's own valid flags, none that would override the junk (a later flag wins)
+        argv += (
+            []
+            if "goal" in junk
+            else ["--goal=0,0,0", "--mode", "velocity"] + ([] if "duration" in junk else ["--duration", "1"])
+        )
     if command == "sim-vehicle":
         argv += ["--duration", "0.1"] if "duration" not in junk else []
     if command == "sim-vehicle" and junk.startswith(("--cell", "--steps", "--episodes", "--min-r2", "--T", "--top", "--kp",
-                                                     "--goal", "--connect", "--takeoff", "--seed-index", "--hold")):  # fmt: skip
+                                                     "--goal", "--connect", "--takeoff", "--hold")):  # fmt: skip
         argv = ["sim-vehicle", "--listen=udp:host"]  # a flag sim-vehicle does not have is refused by the parser too
     assert_refused(*run_cli(argv, empty), empty, argv)
 

@@ -269,7 +269,7 @@ def test_advised_keeps_the_goal_dtype_and_warns_once_or_clips_when_the_goal_leav
 def test_gymnasium_make_rebuilds_advised_from_its_spec():
     gymnasium.register(
         id="AACJaxTest/MassSpringDamper-v0",
-        entry_point="aac_jax.envs.gymnasium:GoalEnv",
+        entry_point="aac_jax.envs.gymnasium:GymnasiumGoalEnv",
         kwargs={"name": "mass_spring_damper", "max_steps": 20},
     )
     advised = gym_adapter.Advised(gymnasium.make("AACJaxTest/MassSpringDamper-v0"), (1.3, 0.1, 0.1))

@@ -11,9 +11,7 @@ def frames_of(path):
 def test_render_trained_run_with_mujoco(trained_run, cli, tmp_path):
     run_dir, _ = trained_run
     out = tmp_path / "rollout.gif"
-    proc = cli(
-        "render", "--checkpoint", str(run_dir), "--eval-adviser", "1.3,0.1,0.1", "--steps", "40", "--out", str(out)
-    )
+    proc = cli("render", "--run", str(run_dir), "--eval-adviser", "1.3,0.1,0.1", "--steps", "40", "--out", str(out))
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "rendered with" in proc.stdout
     n, size = frames_of(out)
@@ -29,13 +27,20 @@ def test_render_matplotlib_fallback_for_every_env(cli, tmp_path):
         assert frames_of(out)[0] >= 10
 
 
-def test_render_bad_input(cli, tmp_path, trained_run):
+def test_render_bad_input(cli, cli_in_process, tmp_path, trained_run):
     run_dir, _ = trained_run
+    # refused before any rendering: checked in process (one real process for the rest below)
+    for args, message in (
+        (["--env", "mass_spring_damper", "--cell", "2", "--out", str(tmp_path / "x.gif")], "without --run"),
+        (["--env", "mass_spring_damper", "--cell", "-1", "--out", str(tmp_path / "x.gif")], "--cell must be in"),
+    ):
+        proc = cli_in_process("render", *args)
+        assert proc.returncode == 2 and message in proc.stderr, (args, proc.stderr)
     for args, message in (
         (["--env", "mass_spring_damper", "--out", str(tmp_path / "x.avi")], ".gif or .mp4"),
-        (["--out", str(tmp_path / "x.gif")], "--checkpoint RUN_DIR or --env NAME"),
-        (["--checkpoint", str(tmp_path / "nope"), "--out", str(tmp_path / "x.gif")], "does not exist"),
-        (["--checkpoint", str(run_dir), "--seed-index", "5", "--out", str(tmp_path / "x.gif")], "--seed-index"),
+        (["--out", str(tmp_path / "x.gif")], "--run RUN_DIR or --env NAME"),
+        (["--run", str(tmp_path / "nope"), "--out", str(tmp_path / "x.gif")], "does not exist"),
+        (["--run", str(run_dir), "--cell", "5", "--out", str(tmp_path / "x.gif")], "--cell must be in"),
         (["--env", "robot_arm", "--episode", "10", "--out", str(tmp_path / "x.gif")], "episode"),
     ):
         proc = cli("render", *args)

@@ -147,6 +147,10 @@ def fly(args: Fly) -> int:
         raise BadInput(f"--takeoff must be in [0, 100] m, got {args.takeoff:g}")
     if args.mode == "attitude" and args.run_dir is None:
         raise BadInput("--mode attitude flies a policy: pass --run")
+    if args.cell < 0 or (args.cell and args.run_dir is None):
+        raise BadInput(
+            f"--cell must be in [0, runs in --run), got {args.cell}" + ("" if args.run_dir else " without --run")
+        )
     link.check_address(args.connect, "--connect")  # before the flight folder is made
     key = link.read_signing_key(args.signing_key) if args.signing_key else None
     if args.run_dir is not None:

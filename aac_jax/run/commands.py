@@ -111,7 +111,7 @@ class Train(CompiledCommand, WandbFlags):
     """Train SAC/SAC+HER with a PID training adviser on an env, vmapped over seeds, and evaluate
     every evaluation adviser on the same weights; writes a run directory."""
 
-    settings: Annotated[config_lib.TrainConfig, tyro.conf.OmitArgPrefixes] = config_lib.TrainConfig()
+    config: Annotated[config_lib.TrainConfig, tyro.conf.OmitArgPrefixes] = config_lib.TrainConfig()
     seeds: flags.PositiveInt = 1
     """Number of seeds trained together; >= 1."""
     seed: flags.Int = 1
@@ -122,7 +122,7 @@ class Train(CompiledCommand, WandbFlags):
     """Replace a non-empty --out."""
     no_progress: bool = False
     """No progress bar."""
-    config: Optional[str] = None
+    config_file: Annotated[Optional[str], tyro.conf.arg(name="config")] = None
     """Start from the config.json of an earlier run (the other flags override it)."""
     devices: Optional[flags.Devices] = None
     """Split the seeds over all or N devices (of every host); default: one device, unsharded."""
@@ -133,7 +133,7 @@ class Train(CompiledCommand, WandbFlags):
         from aac_jax.run import driver
         from aac_jax.xla import sharding
 
-        config = self.settings
+        config = self.config
         devices = sharding.parse_devices(self.devices)
         warn_unstable(self.stability_model, config.hyper.eval_advisers)
         seeds = list(range(self.seed, self.seed + self.seeds))
@@ -446,12 +446,12 @@ class Render(CompiledCommand):
 
     out: str
     """Output .gif or .mp4."""
-    checkpoint: Optional[str] = None
-    """A run directory written by aac-jax train."""
+    run_dir: Annotated[Optional[str], tyro.conf.arg(name="run")] = None
+    """A run directory of aac-jax train, or one env's folder of a sweep (runs/<sweep>/<env>)."""
     env: Optional[str] = None
-    """Env name (default: the run's; required without --checkpoint)."""
-    seed_index: flags.Int = 0
-    """Which of the run's seeds to show, in [0, seeds)."""
+    """Env name (default: the run's; required without --run)."""
+    cell: flags.Int = 0
+    """Which of the run's seeds or cells to show, in [0, runs in the folder)."""
     episode: flags.Int = 0
     """Index in the env's fixed evaluation set, in [0, evaluation episodes)."""
     eval_adviser: Optional[flags.GainsFlag] = None
@@ -470,22 +470,26 @@ class Render(CompiledCommand):
         from aac_jax.design import render
         from aac_jax.run import checkpoint
 
-        if self.checkpoint:
-            program, seeds, actors = checkpoint.load_actors(self.checkpoint)
+        if self.cell < 0 or (self.cell and not self.run_dir):
+            raise BadInput(
+                f"--cell must be in [0, runs in --run), got {self.cell}" + ("" if self.run_dir else " without --run")
+            )
+        if self.run_dir:
+            program, seeds, actors = checkpoint.load_actors(self.run_dir)
             if self.env and self.env != program.config.env:
                 raise BadInput(f"--env {self.env!r} does not match the run's env {program.config.env!r}")
-            if not 0 <= self.seed_index < len(seeds):
-                raise BadInput(f"--seed-index must be in [0, {len(seeds)}), got {self.seed_index}")
+            if not 0 <= self.cell < len(seeds):
+                raise BadInput(f"--cell must be in [0, {len(seeds)}), got {self.cell}")
             env = program.env
-            params = jax.tree.map(lambda leaf: leaf[self.seed_index], actors)
+            params = jax.tree.map(lambda leaf: leaf[self.cell], actors)
             policy = lambda x, key: nets.deterministic_action(program.networks, params, x)  # noqa: E731
-            what = f"seed {seeds[self.seed_index]} of {self.checkpoint}"
+            what = f"run {seeds[self.cell]} of {self.run_dir}"
         elif self.env:
             env = envs.make(self.env)
             policy = lambda x, key: jax.random.uniform(key, (env.action_size,), minval=-1, maxval=1)  # noqa: E731
             what = "a random policy"
         else:
-            raise BadInput("render needs --checkpoint RUN_DIR or --env NAME")
+            raise BadInput("render needs --run RUN_DIR or --env NAME")
         pid = adviser_lib.build(self.eval_adviser) if self.eval_adviser else None
         used = render.render(
             env, policy, self.out, adviser=pid, episode=self.episode, steps=self.steps, backend=self.backend

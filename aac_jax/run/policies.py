@@ -11,7 +11,7 @@ sees.  :func:`load_policy` reads the three kinds there are:
   globals those files hold allowed; the actor then runs in NumPy;
 * ``FILE.zip``: a Stable-Baselines3 model (``compat`` extra), acting deterministically;
 * ``DIR`` or ``DIR:CELL``: one of our runs (a train run or a sweep env folder), its actor on
-  our envs' Gymnasium adapter (``aac_jax.envs.gymnasium.GoalEnv``).
+  our envs' Gymnasium adapter (``aac_jax.envs.gymnasium.GymnasiumGoalEnv``).
 """
 
 from __future__ import annotations
