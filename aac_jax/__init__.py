@@ -14,9 +14,9 @@ Layers (imports only go down): ``xla`` < ``core`` (and ``envs``) < ``design`` < 
 ``deploy`` < ``cli``.
 """
 
-from aac_jax.core.adviser import PID, PIDAdviser, PIDState
+from aac_jax.advising.adviser import PID, PIDAdviser, PIDState
+from aac_jax.advising.gains import Gains
 from aac_jax.core.config import Hyperparameters, TrainConfig, stack_hparams, traced_hparams
-from aac_jax.core.gains import Gains
 
 __all__ = [
     "Gains",

@@ -8,7 +8,7 @@ its methods are pure functions of their arguments, so they jit and vmap.
 * ``auto_reset(state, key, adviser=None) -> State``  (new goal, adviser state zeroed)
 * ``eval_reset(index, adviser=None) -> State``  (the env's fixed evaluation set)
 
-The adviser (any :class:`aac_jax.core.adviser.Adviser`, e.g. a ``PIDAdviser``) is an
+The adviser (any :class:`aac_jax.advising.adviser.Adviser`, e.g. a ``PIDAdviser``) is an
 argument rather than a field of the env so that its gains stay traced and can be vmapped; its memory
 lives in ``State.adviser``.  ``State.synthetic_error`` is the adviser's output for
 the current observation, i.e. the last block of the actor's extended observation.
@@ -23,7 +23,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from aac_jax.core.adviser import Adviser, PIDState
+from aac_jax.advising.adviser import Adviser, PIDState
 from aac_jax.errors import BadInput
 
 

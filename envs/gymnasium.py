@@ -200,7 +200,7 @@ class Advised(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
 
     ``Advised(env, adviser, dt=None, clip_goal=False)`` wraps an env whose observation is the
     goal-env Dict (``observation``, ``achieved_goal``, ``desired_goal``), ours or a third
-    party's.  At every reset and step the adviser (any :class:`aac_jax.core.adviser.Adviser`,
+    party's.  At every reset and step the adviser (any :class:`aac_jax.advising.adviser.Adviser`,
     or a spec of any kind: gains ``(kp, ki, kd[, T])``, ``adaptive:...``, ``antiwindup:...``) takes the goal error
     ``e = desired_goal - achieved_goal`` and returns the synthetic error ``eps``; the policy is
     shown the fake goal ``achieved_goal - eps`` as its ``desired_goal``, so ``achieved_goal -
@@ -208,7 +208,7 @@ class Advised(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     from zero with every episode.  Rewards, ``info`` and the env itself are untouched: the real
     goal is ``real_goal``, the last synthetic error ``synthetic_error``.  An attitude or pose
     adviser (``attitude:KP,KI,SIGMA`` for unit-quaternion goals, ``pose:.../...`` for 7-D ones)
-    shows its goal directly (:class:`aac_jax.core.adviser.GoalAdviser`); ``synthetic_error`` is then
+    shows its goal directly (:class:`aac_jax.advising.adviser.GoalAdviser`); ``synthetic_error`` is then
     ``achieved_goal - shown``.
 
     * ``dt``: see :func:`find_dt` for where it is looked for when not given (``dt_source`` says).
@@ -243,7 +243,7 @@ class Advised(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         """Put another adviser (or spec) in front; it takes effect at the next ``reset``.  A vector
         env's workers switch with ``vector_env.call("set_adviser", spec)``, so one set of worker
         processes can evaluate a whole grid."""
-        from aac_jax.core import adviser as adviser_lib
+        from aac_jax.advising import adviser as adviser_lib
 
         if not adviser_lib.is_adviser(adviser):
             adviser = adviser_lib.build(adviser)

@@ -46,7 +46,7 @@ def advisers_of(task: str) -> list[str]:
 def run_chunk(job) -> list[dict]:
     """Episodes ``first..first+count`` of one task with every adviser (one process)."""
     task, specs, first, count, steps, window = job
-    from aac_jax.core.gains import parse_spec
+    from aac_jax.advising.gains import parse_spec
     from aac_jax.envs import robotics
     from aac_jax.envs.gymnasium import Advised
     from aac_jax.run import policies

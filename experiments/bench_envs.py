@@ -13,7 +13,7 @@ import time
 import jax
 
 from aac_jax import envs
-from aac_jax.core import adviser
+from aac_jax.advising import adviser
 from aac_jax.xla import cpu_backend
 
 

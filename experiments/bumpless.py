@@ -31,7 +31,7 @@ METRICS = ("steady_state_error", "itae", "settling_time", "final_error")
 
 def measure(run_dir: str, bumpless: bool) -> dict:
     """Per-actor means over the evaluation episodes under PID ``GAINS`` started either way."""
-    from aac_jax.core import adviser as adviser_lib
+    from aac_jax.advising import adviser as adviser_lib
     from aac_jax.run import checkpoint, reevaluate
 
     program, _, actors = checkpoint.load_actors(run_dir)

@@ -53,7 +53,7 @@ def verdict(interval: dict, threshold: float = 0.0) -> str:
 
 def authors_pick(task: str, path: str):
     """The adviser the authors' protocol picks for ``task``: its lowest mean final distance."""
-    from aac_jax.core.gains import parse_spec
+    from aac_jax.advising.gains import parse_spec
 
     with open(path) as f:
         summary = json.load(f)["summary"][task]
@@ -62,7 +62,7 @@ def authors_pick(task: str, path: str):
 
 
 def run_task(task: str, args) -> list[dict]:
-    from aac_jax.core.gains import format_spec
+    from aac_jax.advising.gains import format_spec
     from aac_jax.run import policies, pretrained
 
     policy = policies.load_policy(
@@ -138,7 +138,7 @@ def figures(report: dict, out: str) -> list[str]:
 def authors_section(authors: dict) -> list[str]:
     """The authors' protocol beside the sound one: per task, the verdict of each grid point's
     final-distance reduction (the same three-valued rule) and the point it picks."""
-    from aac_jax.core.gains import parse_spec
+    from aac_jax.advising.gains import parse_spec
     from aac_jax.run import pretrained
 
     lines = [
@@ -163,7 +163,7 @@ def authors_section(authors: dict) -> list[str]:
 
 
 def markdown(report: dict, authors: dict) -> str:
-    from aac_jax.core.gains import parse_spec
+    from aac_jax.advising.gains import parse_spec
     from aac_jax.run import pretrained
 
     lines = [

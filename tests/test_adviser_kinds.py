@@ -10,8 +10,8 @@ from gymnasium import spaces
 from scipy.spatial.transform import Rotation
 
 from aac_jax import envs
-from aac_jax.core import adviser as adviser_lib
-from aac_jax.core import gains as gains_lib
+from aac_jax.advising import adviser as adviser_lib
+from aac_jax.advising import gains as gains_lib
 from aac_jax.envs.gymnasium import Advised
 from aac_jax.errors import BadInput
 

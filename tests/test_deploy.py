@@ -26,7 +26,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from aac_jax import envs  # noqa: E402
-from aac_jax.core import adviser as adviser_lib  # noqa: E402
+from aac_jax.advising import adviser as adviser_lib  # noqa: E402
 from aac_jax.deploy import frames, link  # noqa: E402
 from aac_jax.deploy import policy as policy_lib
 
@@ -347,7 +347,7 @@ def test_an_adaptive_adviser_flies_and_its_ticks_replay(vehicle, quad_run, tmp_p
     what the shipped policy with that adviser computes from the logged telemetry."""
     import csv
 
-    from aac_jax.core.gains import parse_spec
+    from aac_jax.advising.gains import parse_spec
 
     spec = "adaptive:1.3,0.1,0.1,0.1,3,2"
     out = tmp_path / "adaptive"

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from aac_jax import envs
-from aac_jax.core import adviser
+from aac_jax.advising import adviser
 
 
 @pytest.mark.parametrize("name", envs.names())

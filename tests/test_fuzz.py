@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from aac_jax import cli
-from aac_jax.core.gains import parse_spec
+from aac_jax.advising.gains import parse_spec
 from aac_jax.errors import BadInput
 
 FUZZ = settings(

@@ -111,7 +111,7 @@ def test_advised_passes_gymnasiums_checker():
 def test_advised_shows_the_synthetic_error_of_the_envs_own_advised_step():
     """Through the wrapper, achieved_goal - desired_goal is the synthetic error the JAX env's own
     advise() computes on the same observations; the reward, info and real goal are untouched."""
-    from aac_jax.core.adviser import PID
+    from aac_jax.advising.adviser import PID
 
     inner = gym_adapter.make("mass_spring_damper", max_steps=40)
     wrapped = gym_adapter.Advised(inner, (1.3, 0.1, 0.1))

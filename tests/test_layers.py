@@ -1,6 +1,7 @@
-"""The package's layers: every import of aac_jax goes down, never up or sideways into a higher layer.
+"""The package's layers: every import of aac_jax goes down, never up or sideways into a higher
+layer, and no two packages import each other (a cycle), whatever their layers.
 
-    errors, xla  <  core (+ envs)  <  design  <  run  <  deploy  <  cli
+    errors, files, xla  <  advising  <  envs  <  core  <  design  <  run  <  deploy  <  cli
 
 Read from the source (imports inside functions included), so a lazy import cannot hide an
 upward dependency.
@@ -12,7 +13,9 @@ import pathlib
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-LAYERS = {"errors": 0, "files": 0, "xla": 0, "core": 1, "envs": 1, "design": 2, "run": 3, "deploy": 4, "cli": 5}
+LAYERS = {
+    "errors": 0, "files": 0, "xla": 0, "advising": 1, "envs": 2, "core": 3, "design": 4, "run": 5, "deploy": 6, "cli": 7,
+}  # fmt: skip
 
 
 def layer_of(module: str) -> int | None:
@@ -72,3 +75,43 @@ def test_the_checker_sees_an_upward_import(tmp_path):
     bad.write_text("def f():\n    from aac_jax.run import driver\n")
     assert "aac_jax.run" in imported(bad, "aac_jax.core.bad")
     assert layer_of("aac_jax.run.driver") > layer_of("aac_jax.core.bad")
+
+
+def package_of(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if parts[0] == "aac_jax" and len(parts) > 1 else None
+
+
+def package_cycles(edges: dict) -> list:
+    """Every cycle of the package graph ``{package: {packages it imports}}``, as a path."""
+    cycles, state = [], {}
+
+    def visit(node, path):
+        state[node] = "open"
+        for nxt in sorted(edges.get(node, ())):
+            if state.get(nxt) == "open":
+                cycles.append(path[path.index(nxt) :] + [nxt])
+            elif nxt not in state:
+                visit(nxt, path + [nxt])
+        state[node] = "done"
+
+    for node in sorted(edges):
+        if node not in state:
+            visit(node, [node])
+    return cycles
+
+
+def test_no_two_packages_import_each_other():
+    edges = {}
+    for module, path in ALL:
+        own = package_of(module)
+        for name in imported(path, module):
+            other = package_of(name)
+            if own and other and other != own:
+                edges.setdefault(own, set()).add(other)
+    assert not package_cycles(edges), package_cycles(edges)
+
+
+def test_the_cycle_check_sees_a_cycle():
+    assert package_cycles({"core": {"envs"}, "envs": {"core"}}) == [["core", "envs", "core"]]
+    assert package_cycles({"core": {"envs", "advising"}, "envs": {"advising"}}) == []

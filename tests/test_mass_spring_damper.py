@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aac_jax import envs
-from aac_jax.core import adviser as adv
+from aac_jax.advising import adviser as adv
 from aac_jax.envs import mass_spring_damper as msd
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from aac_jax import envs
-from aac_jax.core import adviser as adviser_lib
+from aac_jax.advising import adviser as adviser_lib
 from aac_jax.envs import perturbed
 
 

@@ -156,8 +156,8 @@ def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_pa
     saved = json.load(open(out / "config.json"))
     assert saved["train_config"]["env"] == f"{mine / 'tilted_puck.py'}:TiltedPuck"  # absolute: loads anywhere
     assert saved["env_source"]["path"] == str(mine / "tilted_puck.py") and len(saved["env_source"]["sha256"]) == 64
+    from aac_jax.advising.adviser import PID
     from aac_jax.core import observation as obs_lib
-    from aac_jax.core.adviser import PID
     from aac_jax.core.sac import networks as nets
     from aac_jax.run import checkpoint
 

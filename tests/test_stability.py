@@ -10,7 +10,7 @@ import jax
 import numpy as np
 import pytest
 
-from aac_jax.core import adviser as adviser_lib
+from aac_jax.advising import adviser as adviser_lib
 from aac_jax.core import observation as obs_lib
 from aac_jax.core.sac import networks as nets
 from aac_jax.core.train import make_train

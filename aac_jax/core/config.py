@@ -21,9 +21,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from aac_jax.core import adviser as adviser_lib
+from aac_jax.advising import adviser as adviser_lib
+from aac_jax.advising.gains import IDENTITY, PAPER_EVAL, AdviserSpec, spec_of
 from aac_jax.core.evaluate import SETTLE_BAND
-from aac_jax.core.gains import IDENTITY, PAPER_EVAL, AdviserSpec, spec_of
 from aac_jax.errors import BadInput
 
 HER_STRATEGIES = ("none", "final", "future", "episode")

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax.core import adviser as adviser_lib
+from aac_jax.advising import adviser as adviser_lib
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import observation as obs_lib
 from aac_jax.core.sac import networks as nets
@@ -151,7 +151,7 @@ class FlightPolicy:
 def load_policy(run_dir: str, cell: int = 0, adviser_gains=None) -> FlightPolicy:
     """The FlightPolicy of run ``cell`` of a quadcopter run directory (train or one sweep env);
     ``adviser_gains`` is any adviser spec (PID gains, an ``AdaptiveGains``), or None for none."""
-    from aac_jax.core.gains import spec_of
+    from aac_jax.advising.gains import spec_of
     from aac_jax.run.checkpoint import load_actor
 
     program, run, params = load_actor(run_dir, cell)

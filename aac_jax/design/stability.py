@@ -27,10 +27,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax.core import adviser as adviser_lib
+from aac_jax.advising import adviser as adviser_lib
+from aac_jax.advising.gains import Gains, spec_of
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import observation as obs_lib
-from aac_jax.core.gains import Gains, spec_of
 from aac_jax.core.sac import networks as nets
 from aac_jax.errors import BadInput
 

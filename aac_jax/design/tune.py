@@ -10,7 +10,7 @@ import os
 
 import numpy as np
 
-from aac_jax.core.gains import spec_of
+from aac_jax.advising.gains import spec_of
 from aac_jax.design import stability as st
 
 

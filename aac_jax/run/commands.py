@@ -17,8 +17,8 @@ from typing import Annotated, Literal, Optional
 
 import tyro
 
+from aac_jax.advising.gains import PAPER_EVAL, spec_of
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import PAPER_EVAL, spec_of
 from aac_jax.errors import BadInput
 from aac_jax.files import read_json
 from aac_jax.run import flags
@@ -465,7 +465,7 @@ class Render(CompiledCommand):
         import jax
 
         from aac_jax import envs
-        from aac_jax.core import adviser as adviser_lib
+        from aac_jax.advising import adviser as adviser_lib
         from aac_jax.core.sac import networks as nets
         from aac_jax.design import render
         from aac_jax.run import checkpoint

@@ -24,8 +24,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aac_jax.advising.gains import spec_of
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import spec_of
 from aac_jax.core.train import align_chunks, make_train
 from aac_jax.errors import BadInput
 from aac_jax.run import checkpoint, outputs, plotting, results, tracking

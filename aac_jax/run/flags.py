@@ -16,8 +16,8 @@ from typing import Annotated, Any, Callable, Optional
 
 from tyro.constructors import PrimitiveConstructorSpec
 
+from aac_jax.advising.gains import SPEC_TYPES, AdviserSpec, format_spec, parse_spec
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import SPEC_TYPES, AdviserSpec, format_spec, parse_spec
 from aac_jax.errors import BadInput
 
 
@@ -107,7 +107,7 @@ Int = Annotated[int, value_spec("INT", parse_int, int)]
 PositiveInt = Annotated[int, value_spec("N", parse_positive_int, int)]
 GainsFlag = Annotated[AdviserSpec, value_spec("KP,KI,KD[,T]|KIND:GAINS", parse_spec, tuple, format_spec)]
 """An adviser: PID gains, or a kind and its gains (``adaptive:``, ``antiwindup:``, ``attitude:``, ``pose:``;
-see ``aac_jax.core.gains``)."""
+see ``aac_jax.advising.gains``)."""
 Widths = Annotated[tuple, value_spec("W,W", parse_widths, tuple, lambda w: ",".join(map(str, w)))]
 Dims = Annotated[tuple, value_spec("I,J", parse_dims, tuple, lambda d: ",".join(map(str, d)))]
 EnvSetting = Annotated[

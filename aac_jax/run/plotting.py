@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from aac_jax.core.gains import spec_of  # noqa: E402
+from aac_jax.advising.gains import spec_of  # noqa: E402
 
 
 def _band(ax, x, per_seed, label, log=False):
@@ -87,6 +87,6 @@ def adviser_errors(path: str, panels: list, title: str = "") -> str:
 
 def spec_of_label(spec: str) -> str:
     """The short label of an adviser given as its spec string."""
-    from aac_jax.core.gains import parse_spec
+    from aac_jax.advising.gains import parse_spec
 
     return spec_of(parse_spec(spec)).label

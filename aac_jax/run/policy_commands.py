@@ -100,7 +100,7 @@ class EvalPolicy(PolicyCommand):
     """Reset seed of the first episode (the authors' protocol: 100 + i)."""
 
     def run(self) -> int:
-        from aac_jax.core.gains import format_spec
+        from aac_jax.advising.gains import format_spec
         from aac_jax.run import outputs, policies, pretrained
 
         steps, window, advisers, jobs, out = self.settings("eval-policy")
@@ -159,7 +159,7 @@ class TunePolicy(PolicyCommand):
     """An adviser to quote beside the chosen one on the validation set (e.g. a published default)."""
 
     def run(self) -> int:
-        from aac_jax.core.gains import format_spec, parse_spec
+        from aac_jax.advising.gains import format_spec, parse_spec
         from aac_jax.run import outputs, policies, pretrained
 
         steps, window, advisers, jobs, out = self.settings("tune-policy")

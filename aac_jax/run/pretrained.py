@@ -22,7 +22,7 @@ from typing import Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from aac_jax.core.gains import format_spec, parse_spec, spec_of
+from aac_jax.advising.gains import format_spec, parse_spec, spec_of
 from aac_jax.errors import BadInput
 
 NO_ADVISER = parse_spec("1,0,0")
@@ -36,7 +36,7 @@ class Episode(NamedTuple):
     """One episode of one adviser."""
 
     adviser: str
-    """The adviser's spec (``aac_jax.core.gains.format_spec``)."""
+    """The adviser's spec (``aac_jax.advising.gains.format_spec``)."""
     seed: int
     """The episode's reset seed."""
     final_distance: float

@@ -10,8 +10,8 @@ from typing import Sequence
 
 import numpy as np
 
+from aac_jax.advising.gains import spec_of
 from aac_jax.core import evaluate as eval_lib
-from aac_jax.core.gains import spec_of
 
 TRAIN_FIELDS = (
     "train_return",

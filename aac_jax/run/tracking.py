@@ -17,8 +17,8 @@ from typing import Literal, Optional, Sequence
 
 import numpy as np
 
+from aac_jax.advising.gains import spec_of
 from aac_jax.core import evaluate as eval_lib
-from aac_jax.core.gains import spec_of
 from aac_jax.errors import BadInput
 
 

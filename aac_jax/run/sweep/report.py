@@ -28,8 +28,8 @@ import os
 
 import numpy as np
 
+from aac_jax.advising.gains import Gains, spec_of
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import Gains, spec_of
 from aac_jax.errors import BadInput
 from aac_jax.files import field, read_json
 from aac_jax.run import stats

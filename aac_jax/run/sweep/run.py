@@ -29,7 +29,7 @@ import time
 import jax
 import numpy as np
 
-from aac_jax.core.gains import spec_of
+from aac_jax.advising.gains import spec_of
 from aac_jax.core.train import make_train
 from aac_jax.errors import BadInput
 from aac_jax.files import read_json
@@ -243,7 +243,7 @@ def _log_env(wandb, env_dir, name, env, config, cells, command):
 
 def _fake_goal_figure(path, spec, program, cells, state):
     """Figure (b), from a SAC+HER cell trained without an adviser when there is one, else the first cell."""
-    from aac_jax.core import adviser as adviser_lib
+    from aac_jax.advising import adviser as adviser_lib
     from aac_jax.design import figures
 
     advised = [g for g in spec.eval_advisers if not spec_of(g).is_identity]

@@ -30,8 +30,8 @@ import jax
 import jax.numpy as jnp
 
 from aac_jax import envs as envs_lib
+from aac_jax.advising.gains import Gains, spec_of
 from aac_jax.core import config as config_lib
-from aac_jax.core.gains import Gains, spec_of
 from aac_jax.errors import BadInput
 
 SWEEP_HER = ("none", "future")

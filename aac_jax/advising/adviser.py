@@ -16,7 +16,7 @@ Anti-windup (``integral_limit``) and an output limit are optional and off by
 default, which is faithful to the authors' code.
 
 :class:`AdaptivePIDAdviser` is a second implementation of the :class:`Adviser` protocol:
-the same law with its integral gain adapted online (``aac_jax.core.gains.AdaptiveGains``).
+the same law with its integral gain adapted online (``aac_jax.advising.gains.AdaptiveGains``).
 :class:`AntiWindupAdviser`, :class:`AttitudeAdviser` and :class:`PoseAdviser` are the advisers
 the authors' 2025 code puts in front of pretrained Fetch and Shadow-Hand policies.  The
 attitude and pose advisers act on goals that are not Euclidean (unit quaternions), so they
@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from aac_jax.core import gains as gains_lib
+from aac_jax.advising import gains as gains_lib
 from aac_jax.errors import BadInput
 
 
@@ -184,7 +184,7 @@ class AdaptivePIDState:
 
 @struct.dataclass
 class AdaptivePIDAdviser:
-    """A PID whose integral gain adapts online by the MIT rule (:class:`aac_jax.core.gains.AdaptiveGains`).
+    """A PID whose integral gain adapts online by the MIT rule (:class:`aac_jax.advising.gains.AdaptiveGains`).
 
     The PID part is the authors' discretisation, step for step; after the integral update,
     ``Ki <- clip(Ki + rate * e * I * dt, 0, ki_max)`` per goal dimension, and the new ``Ki``
@@ -231,7 +231,7 @@ class AntiWindupState:
 
 @struct.dataclass
 class AntiWindupAdviser:
-    """The PI of :class:`aac_jax.core.gains.AntiWindupGains`: the integral runs only while
+    """The PI of :class:`aac_jax.advising.gains.AntiWindupGains`: the integral runs only while
     ``|e| < sigma`` (the norm over the goal's dimensions) and stays within ``+-sigma``."""
 
     kp: jax.Array
@@ -265,7 +265,7 @@ def quaternion_conjugate(q: jax.Array) -> jax.Array:
 
 @struct.dataclass
 class AttitudeAdviser:
-    """The PI on the rotation group of :class:`aac_jax.core.gains.AttitudeGains`.
+    """The PI on the rotation group of :class:`aac_jax.advising.gains.AttitudeGains`.
 
     It has no Euclidean error, so no ``apply``: it shows a goal.  Its integral has three entries,
     the vector part of the error rotation's.
@@ -368,7 +368,7 @@ BUILDERS = {
 
 
 def build(spec, kind: Optional[type] = None):
-    """The adviser (a pytree) of an adviser spec (any kind of :mod:`aac_jax.core.gains`, or its
+    """The adviser (a pytree) of an adviser spec (any kind of :mod:`aac_jax.advising.gains`, or its
     JSON list).  ``kind`` (a spec class with ``from_gains``) converts a PID spec to that kind's
     equivalent, so that advisers of mixed specs share one pytree and stack."""
     spec = gains_lib.spec_of(spec)
