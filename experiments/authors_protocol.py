@@ -32,15 +32,15 @@ TASKS = {
     "FetchPickAndPlace-v4": "FetchPick",
     "HandManipulateBlockRotateXYZ-v1": "HandManipulateBlockRotateXYZ",
 }
-KI = (0.3, 0.5, 1.0)
-SIGMA = (0.1, 0.2, 0.3)
 
 
 def advisers_of(task: str) -> list[str]:
-    """No adviser first, then the authors' grid, as specs."""
-    if task.startswith("Fetch"):
-        return ["antiwindup:1,0,0.1"] + [f"antiwindup:1,{ki:g},{s:g}" for ki in KI for s in SIGMA]
-    return ["pose:1,0,0.1/1,0,0.1"] + [f"pose:1,0,0.1/1,{ki:g},{s:g}" for ki in KI for s in SIGMA]
+    """No adviser of the task's kind first (ki 0), then the authors' grid, as specs."""
+    from aac_jax.advising.gains import format_spec
+    from aac_jax.run.pretrained import authors_grid
+
+    baseline = "antiwindup:1,0,0.1" if task.startswith("Fetch") else "pose:1,0,0.1/1,0,0.1"
+    return [baseline] + [format_spec(g) for g in authors_grid(task)]
 
 
 def run_chunk(job) -> list[dict]:

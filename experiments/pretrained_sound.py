@@ -43,12 +43,14 @@ CHECKPOINTS = {
 
 
 def verdict(interval: dict, threshold: float = 0.0) -> str:
-    """held / did not hold / inconclusive for "the reduction exceeds ``threshold``"."""
-    if interval["low"] > threshold:
-        return "held"
-    if interval["high"] < threshold:
-        return "did not hold"
-    return "inconclusive"
+    """held / did not hold / inconclusive for "the reduction exceeds ``threshold``" (the project's
+    one rule, ``aac_jax.run.stats.verdict``, on an interval as the JSON stores it)."""
+    from aac_jax.run import stats
+
+    point = interval.get("point", (interval["low"] + interval["high"]) / 2)
+    return stats.verdict(
+        stats.Interval(point, interval["low"], interval["high"], interval.get("level", 1 - stats.ALPHA)), threshold
+    )
 
 
 def authors_pick(task: str, path: str):
@@ -138,8 +140,7 @@ def figures(report: dict, out: str) -> list[str]:
 def authors_section(authors: dict) -> list[str]:
     """The authors' protocol beside the sound one: per task, the verdict of each grid point's
     final-distance reduction (the same three-valued rule) and the point it picks."""
-    from aac_jax.advising.gains import parse_spec
-    from aac_jax.run import pretrained
+    from aac_jax.advising.gains import label_of
 
     lines = [
         "\n## Beside the authors' protocol\n",
@@ -157,14 +158,13 @@ def authors_section(authors: dict) -> list[str]:
         r = grid[pick]["final_reduction"]
         lines.append(
             f"| {task} | {verdicts.count('held')} / {verdicts.count('did not hold')} / {verdicts.count('inconclusive')} | "
-            f"{pretrained.label(parse_spec(pick))} | {r['point']:+.0%} [{r['low']:+.0%}, {r['high']:+.0%}] |"
+            f"{label_of(pick)} | {r['point']:+.0%} [{r['low']:+.0%}, {r['high']:+.0%}] |"
         )
     return lines
 
 
 def markdown(report: dict, authors: dict) -> str:
-    from aac_jax.advising.gains import parse_spec
-    from aac_jax.run import pretrained
+    from aac_jax.advising.gains import label_of
 
     lines = [
         "# The authors' pretrained actors: their protocol and a sound one\n",
@@ -187,9 +187,9 @@ def markdown(report: dict, authors: dict) -> str:
         pct = lambda i: f"{i['point']:+.0%} [{i['low']:+.0%}, {i['high']:+.0%}]"  # noqa: E731
         lines.append(
             f"| {r['task']} | {r['horizon']}{' (trained)' if r['horizon'] == r['trained_horizon'] else ''} | "
-            f"{pretrained.label(parse_spec(r['chosen']))} | {ci(none['steady_state_error'])} | "
+            f"{label_of(r['chosen'])} | {ci(none['steady_state_error'])} | "
             f"{ci(chosen['steady_state_error'])} | {pct(chosen['steady_state_reduction'])} | {r['verdict']} | "
-            f"{pretrained.label(parse_spec(r['authors_pick']))} | {pct(pick['steady_state_reduction'])} | "
+            f"{label_of(r['authors_pick'])} | {pct(pick['steady_state_reduction'])} | "
             f"{none['success']['point']:.2f} / {chosen['success']['point']:.2f} / {pick['success']['point']:.2f} |"
         )
     lines.append(

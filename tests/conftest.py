@@ -283,6 +283,23 @@ def _cli(*args, cwd=None, timeout=600):
     )
 
 
+def _experiment(name: str):
+    """``experiments/<name>.py`` loaded as a module (the scripts are not a package)."""
+    import importlib.util
+
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments", f"{name}.py")
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def experiment():
+    """Load an experiment script by name: see _experiment."""
+    return _experiment
+
+
 @pytest.fixture(scope="session")
 def cli():
     """Run the aac-jax command line as a real subprocess."""
@@ -294,7 +311,6 @@ def _cli_in_process(*args) -> subprocess.CompletedProcess:
     input refused before any work, where a real process would only add an interpreter and JAX
     start per case (each command keeps real-subprocess tests too).  A command that compiles gets
     ``--no-compile-cache``, so this process's JAX keeps no persistent cache from it."""
-    import contextlib
     import io
 
     from aac_jax import cli as cli_lib

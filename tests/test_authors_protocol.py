@@ -1,6 +1,5 @@
 """experiments/authors_protocol.py: the authors' grid per task, and its summary statistics."""
 
-import importlib.util
 import os
 
 import numpy as np
@@ -8,24 +7,15 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def load():
-    spec = importlib.util.spec_from_file_location(
-        "authors_protocol", os.path.join(ROOT, "experiments", "authors_protocol.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_grid_is_theirs_with_no_adviser_first():
-    protocol = load()
+def test_the_grid_is_theirs_with_no_adviser_first(experiment):
+    protocol = experiment("authors_protocol")
     fetch, hand = protocol.advisers_of("FetchPush-v4"), protocol.advisers_of("HandManipulateBlockRotateXYZ-v1")
     assert len(fetch) == len(hand) == 10 and fetch[0] == "antiwindup:1,0,0.1" and hand[0] == "pose:1,0,0.1/1,0,0.1"
     assert "antiwindup:1,0.5,0.2" in fetch and "pose:1,0,0.1/1,1,0.3" in hand  # kp = 1, position left alone
 
 
-def test_the_summary_pairs_episodes_against_no_adviser():
-    protocol = load()
+def test_the_summary_pairs_episodes_against_no_adviser(experiment):
+    protocol = experiment("authors_protocol")
     task = "FetchReach-v4"
     specs = protocol.advisers_of(task)
     rows = [

@@ -1,6 +1,5 @@
 """experiments/bench.py measures and writes JSON; bench_report.py renders BENCHMARKS.md tables from it."""
 
-import importlib.util
 import json
 import os
 import shutil
@@ -14,15 +13,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def load(name):
-    spec = importlib.util.spec_from_file_location(name, os.path.join(ROOT, "experiments", f"{name}.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_brax_adapter_steps_our_env():
-    bench = load("bench")
+def test_brax_adapter_steps_our_env(experiment):
+    bench = experiment("bench")
     env, episode_length = bench.brax_env()
     assert episode_length == 1000 and env.observation_size == 12 and env.action_size == 2
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))

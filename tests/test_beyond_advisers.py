@@ -1,7 +1,6 @@
 """experiments/beyond_advisers.py refuses a "held-out" sweep that shares seeds with the tuning one."""
 
 import argparse
-import importlib.util
 import os
 
 import pytest
@@ -9,12 +8,8 @@ import pytest
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def test_held_out_actors_must_come_from_other_seeds(smoke_run):
-    spec = importlib.util.spec_from_file_location(
-        "beyond_advisers", os.path.join(ROOT, "experiments", "beyond_advisers.py")
-    )
-    beyond_advisers = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(beyond_advisers)
+def test_held_out_actors_must_come_from_other_seeds(smoke_run, experiment):
+    beyond_advisers = experiment("beyond_advisers")
     env_dir = str(smoke_run[0] / "mass_spring_damper")
     with pytest.raises(SystemExit, match=r"shares seeds \[1, 2\] with .*: not held out"):
         beyond_advisers.compare_env(env_dir, argparse.Namespace(), validate_dir=env_dir)  # before any work

@@ -1,6 +1,5 @@
 """experiments/fly_report.py's goals and statistics (the flights themselves: tests/test_deploy.py)."""
 
-import importlib.util
 import os
 
 import numpy as np
@@ -8,15 +7,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def load():
-    spec = importlib.util.spec_from_file_location("fly_report", os.path.join(ROOT, "experiments", "fly_report.py"))
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_goals_are_seeded_and_never_descend():
-    fly_report = load()
+def test_goals_are_seeded_and_never_descend(experiment):
+    fly_report = experiment("fly_report")
     goals = fly_report.draw_goals(10, 2026, 0.6)
     assert goals == fly_report.draw_goals(10, 2026, 0.6) != fly_report.draw_goals(10, 2027, 0.6)
     ned = np.array([[float(x) for x in g.split(",")] for g in goals])
@@ -24,8 +16,8 @@ def test_goals_are_seeded_and_never_descend():
     assert np.all((ned[:, 2] >= -0.5) & (ned[:, 2] <= 0.0))  # climb or level: 30 s from 3 m never lands
 
 
-def test_the_summary_averages_repeats_per_goal_then_bootstraps_over_goals():
-    fly_report = load()
+def test_the_summary_averages_repeats_per_goal_then_bootstraps_over_goals(experiment):
+    fly_report = experiment("fly_report")
     goals = ["0,0,0", "1,0,0", "0,1,0"]
     policy, loop = "policy + adviser", fly_report.VEHICLE_LOOP
     per_goal = {policy: [0.2, 0.4, 0.3], loop: [0.1, 0.1, 0.2]}

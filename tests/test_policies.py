@@ -67,16 +67,11 @@ def test_four_of_the_authors_checkpoints_are_committed_with_their_licence():
     assert "1f5048b5ff3a769ce406565a8d61ba78bda83387" in open(os.path.join(folder, "README.md")).read()
 
 
-def test_sb3_zips_act_as_sb3_predicts():
-    import importlib.util
+def test_sb3_zips_act_as_sb3_predicts(experiment):
 
     from stable_baselines3 import SAC
 
-    spec = importlib.util.spec_from_file_location(
-        "compat_advised", os.path.join(ROOT, "experiments", "compat_advised.py")
-    )
-    compat_advised = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(compat_advised)
+    compat_advised = experiment("compat_advised")
     path = os.path.join(ROOT, "results", "compat", "sb3_mass_spring_damper.zip")
     policy = policies.load_policy(path)  # a SAC+HER model, loaded without its env
     model = SAC.load(path, env=compat_advised.make_env("mass_spring_damper"), device="cpu")

@@ -1,7 +1,6 @@
 """experiments/pretrained_sound.py: the verdict rule, and the committed table and intervals as
 they follow from the committed episodes (results/pretrained/sound_protocol.json)."""
 
-import importlib.util
 import json
 import os
 
@@ -13,17 +12,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULTS = os.path.join(ROOT, "results", "pretrained")
 
 
-def load():
-    spec = importlib.util.spec_from_file_location(
-        "pretrained_sound", os.path.join(ROOT, "experiments", "pretrained_sound.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_verdict_has_three_values():
-    verdict = load().verdict
+def test_the_verdict_has_three_values(experiment):
+    verdict = experiment("pretrained_sound").verdict
     assert verdict({"low": 0.01, "high": 0.5}) == "held"
     assert verdict({"low": -0.5, "high": -0.01}) == "did not hold"
     assert verdict({"low": -0.1, "high": 0.3}) == "inconclusive"
@@ -35,18 +25,18 @@ def report():
         return json.load(f)
 
 
-def test_the_committed_table_is_what_the_committed_reports_give(report):
+def test_the_committed_table_is_what_the_committed_reports_give(report, experiment):
     with open(os.path.join(RESULTS, "authors_protocol.json")) as f:
         authors = json.load(f)
     with open(os.path.join(RESULTS, "SOUND_PROTOCOL.md")) as f:
         text = f.read()
-    assert text == load().markdown(report, authors)
+    assert text == experiment("pretrained_sound").markdown(report, authors)
     assert f"`{report['command']}`" in text and f"`{authors['command']}`" in text  # both protocols, with their commands
     assert "| FetchPush-v4 | 1 / 6 / 2 |" in text  # the authors' grid on FetchPush: 6 of 9 points surely worse
 
 
-def test_the_committed_intervals_follow_from_the_committed_episodes(report):
-    sound = load()
+def test_the_committed_intervals_follow_from_the_committed_episodes(report, experiment):
+    sound = experiment("pretrained_sound")
     assert len(report["results"]) == 8  # 4 tasks x (the trained horizon, 5x it)
     for r in report["results"]:
         tuning = [pretrained.Episode(**e) for e in r["episodes"]["tuning"]]

@@ -2,7 +2,6 @@
 refused, the confusion matrix counts what it should, and the script scores a real sweep."""
 
 import hashlib
-import importlib.util
 import json
 import os
 import shutil
@@ -14,17 +13,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RULE = os.path.join(ROOT, "experiments", "stability_rule.toml")
 
 
-def load():
-    spec = importlib.util.spec_from_file_location(
-        "stability_prereg", os.path.join(ROOT, "experiments", "stability_prereg.py")
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_the_committed_rule_is_the_registered_one_and_an_edited_copy_is_refused(tmp_path):
-    prereg = load()
+def test_the_committed_rule_is_the_registered_one_and_an_edited_copy_is_refused(tmp_path, experiment):
+    prereg = experiment("stability_prereg")
     rule, digest = prereg.load_rule(RULE)
     assert digest == hashlib.sha256(open(RULE, "rb").read()).hexdigest()
     assert rule["verdict"]["primary"] == "coupled" and rule["verdict"]["min_r2"] == 0.5
@@ -35,8 +25,8 @@ def test_the_committed_rule_is_the_registered_one_and_an_edited_copy_is_refused(
         prereg.load_rule(str(edited))
 
 
-def test_the_confusion_matrix_counts_and_abstains():
-    prereg = load()
+def test_the_confusion_matrix_counts_and_abstains(experiment):
+    prereg = experiment("stability_prereg")
     # predicted: +1 made worse, 0 not, -1 no verdict
     predicted = prereg.classify(
         ["unstable", "marginal", "stable", "stable", "no verdict", "stable"], ["unstable", "marginal"]
@@ -52,9 +42,9 @@ def test_the_confusion_matrix_counts_and_abstains():
     assert prereg.informative(sure, 0.5)
 
 
-def test_the_script_scores_a_real_sweep(smoke_run, tmp_path):
+def test_the_script_scores_a_real_sweep(smoke_run, tmp_path, experiment):
     out_dir, _ = smoke_run
-    assert load().main(["--sweep", str(out_dir), "--out", str(tmp_path)]) == 0
+    assert experiment("stability_prereg").main(["--sweep", str(out_dir), "--out", str(tmp_path)]) == 0
     report = json.load(open(tmp_path / "prereg.json"))
     actors = report["actors"][f"{os.path.basename(out_dir)}/mass_spring_damper"]
     assert len(actors["actors"]) == 8 and len(actors["verdicts"]) == 4

@@ -415,6 +415,11 @@ def format_spec(spec) -> str:
     return f"{spec[0]}:{','.join(numbers)}"
 
 
+def label_of(text: str) -> str:
+    """The label of an adviser given as the text :func:`format_spec` writes."""
+    return spec_of(parse_spec(text)).label
+
+
 IDENTITY = Gains(1.0, 0.0, 0.0)
 """The "no adviser" gains: the synthetic error is ``-e`` exactly."""
 

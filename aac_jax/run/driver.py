@@ -312,9 +312,7 @@ def _run(program, config, seeds, out, show_progress, command, devices=None, wand
         if wandb is not None:
             labels = [f"seed{s}" for s in seeds]
             record = {**checkpoint.config_record(config), "command": command}
-            tracking.log_runs(
-                wandb, out, name, record, labels, [name] * len(seeds), arrays, steps, eval_gains, results.TRAIN_FIELDS
-            )
+            tracking.log_runs(wandb, out, name, record, labels, [name] * len(seeds), arrays, steps, eval_gains)
         plotting.training_curves(
             os.path.join(out, "curves.png"),
             arrays,

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from aac_jax.advising.gains import spec_of  # noqa: E402
+from aac_jax.advising.gains import label_of, spec_of  # noqa: E402
 
 
 def _band(ax, x, per_seed, label, log=False):
@@ -69,7 +69,7 @@ def adviser_errors(path: str, panels: list, title: str = "") -> str:
         high = np.array([s.steady_state_error["high"] for s in summaries])
         colours = ["tab:orange" if s.adviser == highlight else "tab:blue" for s in summaries]
         ax.barh(y, point, xerr=[point - low, high - point], color=colours, capsize=3)
-        ax.set_yticks(y, [spec_of_label(s.adviser) for s in summaries], fontsize=8)
+        ax.set_yticks(y, [label_of(s.adviser) for s in summaries], fontsize=8)
         ax.invert_yaxis()
         if np.all(low > 0) and high.max() / max(low.min(), 1e-300) > 30:
             ax.set_xscale("log")
@@ -83,10 +83,3 @@ def adviser_errors(path: str, panels: list, title: str = "") -> str:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-
-def spec_of_label(spec: str) -> str:
-    """The short label of an adviser given as its spec string."""
-    from aac_jax.advising.gains import parse_spec
-
-    return spec_of(parse_spec(spec)).label

@@ -57,6 +57,11 @@ class PolicyCommand:
         out = self.out or os.path.join("runs", f"{name}-{self.env}")
         return steps, window, advisers, self.jobs or pretrained.cpu_jobs(), out
 
+    def record(self, steps: int, window: int, jobs: int, **more) -> dict:
+        """config.json: the command line and the settings it ran with."""
+        return {"command": _command_line(), "env": self.env, "policy": self.policy, "steps": steps, "window": window,
+                "jobs": jobs, **more}  # fmt: skip
+
     def write(self, out: str, config: dict, episodes, panels: list, markdown: str) -> str:
         from aac_jax.run import outputs, plotting
 
@@ -120,16 +125,7 @@ class EvalPolicy(PolicyCommand):
         )
         table = pretrained.format_summaries(summaries, best)
         print(f"{head}\n\n{table}")
-        config = {
-            "command": _command_line(),
-            "env": self.env,
-            "policy": self.policy,
-            "steps": steps,
-            "window": window,
-            "seeds": seeds,
-            "advisers": [format_spec(a) for a in everyone],
-            "jobs": jobs,
-        }
+        config = self.record(steps, window, jobs, seeds=seeds, advisers=[format_spec(a) for a in everyone])
         path = self.write(
             out,
             config,
@@ -159,7 +155,7 @@ class TunePolicy(PolicyCommand):
     """An adviser to quote beside the chosen one on the validation set (e.g. a published default)."""
 
     def run(self) -> int:
-        from aac_jax.advising.gains import format_spec, parse_spec
+        from aac_jax.advising.gains import format_spec, label_of
         from aac_jax.run import outputs, policies, pretrained
 
         steps, window, advisers, jobs, out = self.settings("tune-policy")
@@ -196,26 +192,23 @@ class TunePolicy(PolicyCommand):
         text = (
             f"{head}\n\n## tuning set\n\n{pretrained.format_summaries(tuning, tuned.chosen)}\n\n"
             f"## validation set\n\n{pretrained.format_summaries(validation, tuned.chosen)}\n\n"
-            f"chosen: {pretrained.label(parse_spec(tuned.chosen))}; on the "
+            f"chosen: {label_of(tuned.chosen)}; on the "
             f"validation set its steady-state error is {chosen.steady_state_error['point']:.4g} "
             f"[{chosen.steady_state_error['low']:.4g}, {chosen.steady_state_error['high']:.4g}], "
             f"a reduction of {chosen.steady_state_reduction['point']:+.0%} [{chosen.steady_state_reduction['low']:+.0%}, "
             f"{chosen.steady_state_reduction['high']:+.0%}] against no adviser"
         )
         print(text)
-        config = {
-            "command": _command_line(),
-            "env": self.env,
-            "policy": self.policy,
-            "steps": steps,
-            "window": window,
-            "tune_seeds": tune_seeds,
-            "validation_seeds": validation_seeds,
-            "jobs": jobs,
-            "candidates": [format_spec(a) for a in advisers],
-            "references": [format_spec(a) for a in self.reference],
-            "chosen": tuned.chosen,
-        }
+        config = self.record(
+            steps,
+            window,
+            jobs,
+            tune_seeds=tune_seeds,
+            validation_seeds=validation_seeds,
+            candidates=[format_spec(a) for a in advisers],
+            references=[format_spec(a) for a in self.reference],
+            chosen=tuned.chosen,
+        )
         panels = [("tuning set", tuning, tuned.chosen), ("validation set (held out)", validation, tuned.chosen)]
         episodes = {
             "tuning": [r._asdict() for r in tuned.tuning],

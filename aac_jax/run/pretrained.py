@@ -22,7 +22,7 @@ from typing import Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from aac_jax.advising.gains import format_spec, parse_spec, spec_of
+from aac_jax.advising.gains import format_spec, label_of, parse_spec
 from aac_jax.errors import BadInput
 
 NO_ADVISER = parse_spec("1,0,0")
@@ -334,11 +334,6 @@ def default_steps(env_id: str) -> int:
     return int(spec.max_episode_steps)
 
 
-def label(adviser) -> str:
-    """A short human label of an adviser."""
-    return spec_of(adviser).label
-
-
 def cpu_jobs() -> int:
     """One worker per core this process may use."""
     try:
@@ -364,7 +359,7 @@ def format_summaries(summaries: Sequence[Summary], highlight: str = "") -> str:
     for s in summaries:
         star = " *" if s.adviser == highlight else ""
         lines.append(
-            f"| {label(parse_spec(s.adviser))}{star} | {s.episodes} | {_ci(s.final_distance)} | {_pct(s.final_reduction)} | "
+            f"| {label_of(s.adviser)}{star} | {s.episodes} | {_ci(s.final_distance)} | {_pct(s.final_reduction)} | "
             f"{_ci(s.steady_state_error)} | {_pct(s.steady_state_reduction)} | {_ci(s.success, 2)} |"
         )
     return "\n".join(lines)

@@ -20,6 +20,7 @@ import numpy as np
 from aac_jax.advising.gains import spec_of
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.errors import BadInput
+from aac_jax.run import results
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,7 +63,6 @@ def log_runs(
     arrays: dict,
     steps: Sequence[int],
     eval_gains,
-    train_fields: Sequence[str],
 ) -> list[str]:
     """One W&B run per row of ``arrays`` (a seed or a sweep cell), named ``<name>-<label>`` and
     grouped by ``groups``; returns the runs' ids."""
@@ -83,7 +83,9 @@ def log_runs(
         )
         try:
             for c, step in enumerate(steps):
-                row = {f"train/{k}": float(arrays[k][i, c]) for k in train_fields if np.isfinite(arrays[k][i, c])}
+                row = {
+                    f"train/{k}": float(arrays[k][i, c]) for k in results.TRAIN_FIELDS if np.isfinite(arrays[k][i, c])
+                }
                 for a, adviser in enumerate(advisers):
                     for k in eval_lib.METRICS:
                         row[f"eval/{adviser}/{k}"] = float(np.mean(arrays["eval_" + k][i, c, a]))
