@@ -1,4 +1,4 @@
-"""AAC-JAX: the Adviser-Actor-Critic method (PID adviser + SAC/HER) as pure, jitted JAX.
+"""AAC-JAX: the Adviser-Actor-Critic method (PID adviser + SAC/HER, or TD3/HER) as pure, jitted JAX.
 
 Public surface for scripts::
 
@@ -10,8 +10,8 @@ backend start-up.  Entry points configure what they need explicitly; a script on
 calls ``aac_jax.xla.cpu_backend.configure()`` first (docs/cpu-backend.md).
 ``make_train`` and the learner load on first use, so ``import aac_jax.envs`` stays light.
 
-Layers (imports only go down): ``xla`` < ``advising`` < ``envs`` < ``core`` < ``design`` <
-``run`` < ``deploy`` < ``cli``.
+Layers (imports only go down): ``xla`` < ``advising`` < ``envs`` < ``agents`` < ``core`` <
+``design`` < ``run`` < ``deploy`` < ``cli``.
 """
 
 from aac_jax.advising.adviser import PID, PIDAdviser, PIDState

@@ -344,15 +344,13 @@ def bench_grid(seeds: int = 5, total_steps: int = 52_000, changes: tuple = ()) -
 
 # ---- the changes tried, each against the default -------------------------------------------------
 
-BEFORE = (("env_overrides", (("physics", "mjx"),)), ("eval_mode", "separate"), ("shared_actor_pass", False))
+# The separate actor pass per loss is no longer a setting (one update path: issue 25); its
+# rows stay in the committed JSON of the runs that measured it.
+BEFORE = (("env_overrides", (("physics", "mjx"),)), ("eval_mode", "separate"))
 CHANGES = (
     ("before: mjx.step, separate evaluation", BEFORE),
-    (
-        "lockstep evaluation only",
-        (("env_overrides", (("physics", "mjx"),)), ("shared_actor_pass", False), ("eval_mode", "lockstep")),
-    ),
-    ("closed-form env step only", (("eval_mode", "separate"), ("shared_actor_pass", False))),
-    ("both, but a separate actor pass per loss", (("shared_actor_pass", False), ("eval_mode", "lockstep"))),
+    ("lockstep evaluation only", (("env_overrides", (("physics", "mjx"),)), ("eval_mode", "lockstep"))),
+    ("closed-form env step only", (("eval_mode", "separate"),)),
 )
 PRECISIONS = ("float32", "tensorfloat32", "bfloat16")
 

@@ -111,7 +111,7 @@ def compare_env(run_dir: str, args, validate_dir: str | None = None) -> dict:
     tuning = saved.episode_set(env, args.tune_seed, args.tune_episodes)
     validation = saved.episode_set(env, args.validation_seed, args.validation_episodes)
     search = st.make_gain_search(
-        env, program.networks, horizon, window, args.batch, config.settle_band, random_episodes=True
+        env, program.agent.policy, horizon, window, args.batch, config.settle_band, random_episodes=True
     )
     pids, adaptive = candidates()
     specs = pids + adaptive
@@ -155,7 +155,7 @@ def compare_env(run_dir: str, args, validate_dir: str | None = None) -> dict:
     print(f"  {env.name}: validation set done ({time.perf_counter() - start:.0f} s)", flush=True)
 
     # every actor's error model, probed in one vmapped program, fitted per actor
-    models = st.identify_actors(program.networks, actors, env, jax.random.PRNGKey(args.probe_seed))
+    models = st.identify_actors(program.agent.policy, actors, env, jax.random.PRNGKey(args.probe_seed))
     print(f"  {env.name}: models identified ({time.perf_counter() - start:.0f} s)", flush=True)
 
     return {

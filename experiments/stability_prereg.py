@@ -97,7 +97,7 @@ def score_env(env_dir: str, rule: dict) -> dict:
     env = program.env
     probe = rule["probe"]
     models = st.identify_actors(
-        program.networks,
+        program.agent.policy,
         actors,
         env,
         jax.random.PRNGKey(probe["seed"]),

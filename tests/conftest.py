@@ -79,7 +79,7 @@ class TracedProgram:
         from aac_jax.run import driver
 
         state, metrics, _ = driver.train_in_chunks(self._counted, keys, hparams)
-        return state.sac, metrics
+        return state.agent, metrics
 
 
 @pytest.fixture(scope="session")
@@ -93,8 +93,8 @@ def small_program():
 
 
 class TrainedRun(NamedTuple):
-    sac: object
-    """The final SAC states, leading axis = the 3 seeds (NumPy arrays)."""
+    agent: object
+    """The final agent (SAC) states, leading axis = the 3 seeds (NumPy arrays)."""
     metrics: object
     """ChunkMetrics, axes (seeds, chunks, ...)."""
     traces: int

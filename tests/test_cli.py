@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from aac_jax.core import observation as obs_lib
-from aac_jax.core.sac import networks as nets
 from aac_jax.errors import BadInput
 from aac_jax.run import checkpoint
 
@@ -45,7 +44,7 @@ def test_checkpoint_restores_into_a_working_policy(trained_run):
     env = program.env
     x = np.zeros((1, obs_lib.input_size(env)), np.float32)
     params = jax.tree.map(lambda leaf: leaf[0], sac.actor_params)
-    action = nets.deterministic_action(program.networks, params, x)
+    action = program.agent.policy(params)(x)
     assert action.shape == (1, env.action_size) and np.all(np.isfinite(np.asarray(action)))
     seed0, seed1 = (np.asarray(leaf) for leaf in jax.tree.leaves(sac.actor_params)[-1:] * 2)
     assert not np.allclose(
@@ -100,6 +99,10 @@ def test_missing_checkpoint_is_a_clear_error(tmp_path):
         (["--seeds", "4096", "--buffer-size", "1000000"], "GiB of state (replay buffers included)"),
         (["--env", "robot_arm", "--variant", "heavy"], "valid variants: paper, physical"),
         (["--env-set", "variant=physical"], "not an env override"),
+        (["--algo", "ppo"], "unknown algo 'ppo'; valid: sac, td3"),
+        (["--algo", "td3", "--agent-set", "policy_dealy=2"], "td3 has no setting 'policy_dealy'"),
+        (["--algo", "td3", "--agent-set", "target_noise=-1"], "target_noise must be a finite number >= 0"),
+        (["--agent-set", "policy_delay=2"], "sac has no setting 'policy_delay'"),
     ],
 )
 def test_bad_input_one_clear_message_and_no_output(tmp_path, args, message, cli_in_process, tiny_args):
@@ -373,3 +376,26 @@ def test_an_adaptive_adviser_trains_and_evaluates_from_the_cli(cli, tiny_args, t
     assert rows[0]["perturbation"]["input_disturbance"] == 0.1 and rows[0]["env_set"] == [["mass", 0.65]]
     proc = cli("eval", "--run", str(out), "--eval-adviser", "1,0,0", "--perturb", "gain=2")
     assert proc.returncode == 2 and "NAME one of" in proc.stderr
+
+
+def test_td3_trains_from_the_cli_and_its_run_reloads(cli, tiny_args, tmp_path):
+    """``--algo td3`` with a setting of its own: the run records both, reports no temperature, and
+    its checkpoint (keyed on TD3's state) reloads into the saved actor for ``aac-jax eval``."""
+    out = tmp_path / "td3"
+    proc = cli(
+        "train", "--env", "mass_spring_damper", "--her", "future", "--algo", "td3", "--agent-set", "policy_delay=3",
+        "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "1", "--out", str(out), *tiny_args,
+        timeout=240,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    config = json.loads((out / "config.json").read_text())["train_config"]
+    assert config["algo"] == "td3" and config["agent_settings"] == [["policy_delay", 3]]
+    train = json.loads((out / "metrics.json").read_text())["train"]
+    assert np.all(np.asarray(train["alpha"]) == 0.0)  # TD3 has no temperature
+    assert np.all(np.isfinite(np.asarray(train["critic_loss"])))
+    summary = json.loads((out / "summary.json").read_text())["summary"]
+    rows = tmp_path / "rows.json"
+    proc = cli("eval", "--run", str(out), "--eval-adviser", "1.3,0.1,0.1", "--json", str(rows), timeout=240)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    again = json.loads(rows.read_text())[0]["steady_state_error"]["mean"]
+    assert again == pytest.approx(summary[1]["steady_state_error"]["mean"], rel=1e-5)

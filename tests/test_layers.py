@@ -1,7 +1,7 @@
 """The package's layers: every import of aac_jax goes down, never up or sideways into a higher
 layer, and no two packages import each other (a cycle), whatever their layers.
 
-    errors, files, xla  <  advising  <  envs  <  core  <  design  <  run  <  deploy  <  cli
+    errors, files, xla  <  advising  <  envs  <  agents  <  core  <  design  <  run  <  deploy  <  cli
 
 Read from the source (imports inside functions included), so a lazy import cannot hide an
 upward dependency.
@@ -14,7 +14,8 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 LAYERS = {
-    "errors": 0, "files": 0, "xla": 0, "advising": 1, "envs": 2, "core": 3, "design": 4, "run": 5, "deploy": 6, "cli": 7,
+    "errors": 0, "files": 0, "xla": 0, "advising": 1, "envs": 2, "agents": 3, "core": 4, "design": 5, "run": 6,
+    "deploy": 7, "cli": 8,
 }  # fmt: skip
 
 
@@ -115,3 +116,19 @@ def test_no_two_packages_import_each_other():
 def test_the_cycle_check_sees_a_cycle():
     assert package_cycles({"core": {"envs"}, "envs": {"core"}}) == [["core", "envs", "core"]]
     assert package_cycles({"core": {"envs", "advising"}, "envs": {"advising"}}) == []
+
+
+LONGEST_FUNCTION = 120
+
+
+def test_no_function_is_longer_than_the_limit():
+    """Every function of the package (envs included) fits in LONGEST_FUNCTION lines: a longer
+    one is several jobs in one closure."""
+    long = []
+    for module, path in ALL:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > LONGEST_FUNCTION:
+                    long.append(f"{module}.{node.name}: {lines} lines")
+    assert not long, long

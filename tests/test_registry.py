@@ -158,7 +158,6 @@ def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_pa
     assert saved["env_source"]["path"] == str(mine / "tilted_puck.py") and len(saved["env_source"]["sha256"]) == 64
     from aac_jax.advising.adviser import PID
     from aac_jax.core import observation as obs_lib
-    from aac_jax.core.sac import networks as nets
     from aac_jax.run import checkpoint
 
     with warnings.catch_warnings(record=True) as caught:
@@ -170,9 +169,7 @@ def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_pa
     # the reloaded actor acts on the reloaded env (one step; the evaluation itself is tested in test_cli)
     def act_and_step(state, pid):
         o = state.obs
-        action = nets.deterministic_action(
-            program.networks, params, obs_lib.extended(o.observation, o.achieved_goal, state.synthetic_error)
-        )
+        action = program.agent.policy(params)(obs_lib.extended(o.observation, o.achieved_goal, state.synthetic_error))
         return program.env.step(state, action, pid)
 
     pid = PID(1.3, 0.1, 0.1)

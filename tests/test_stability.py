@@ -12,7 +12,6 @@ import pytest
 
 from aac_jax.advising import adviser as adviser_lib
 from aac_jax.core import observation as obs_lib
-from aac_jax.core.sac import networks as nets
 from aac_jax.core.train import make_train
 from aac_jax.design import stability as st
 from aac_jax.run import checkpoint
@@ -187,14 +186,14 @@ def actor(small_run, small_config):
     program = make_train(small_config)
     # seed 8 of the three: for seed 7 the fit finds negative damping (a1 > 0) in x and predicts
     # every gain unstable while its rollouts converge, a false alarm the closing note reports
-    params = jax.tree.map(lambda x: x[1], small_run.sac.actor_params)
-    model = st.identify(st.trained_policy(program.networks, params), program.env, jax.random.PRNGKey(0))
+    params = jax.tree.map(lambda x: x[1], small_run.agent.actor_params)
+    model = st.identify(program.agent.policy(params), program.env, jax.random.PRNGKey(0))
     return program, params, model
 
 
 def test_search_compiles_once_for_the_whole_grid(actor):
     program, params, model = actor
-    search = st.make_gain_search(program.env, program.networks, horizon=60, window=20, batch_size=8)
+    search = st.make_gain_search(program.env, program.agent.policy, horizon=60, window=20, batch_size=8)
     kp, ki, kd = st.gain_grid([1.0, 1.3, 1.6], [0.0, 0.1, 0.2, 0.4], [0.0, 0.1])
     first = st.search_gains(search, params, model, kp, ki, kd, dims=[0, 1])
     assert first.metrics["steady_state_error"].shape == (24,)
@@ -221,7 +220,7 @@ def test_predicted_unstable_gains_fail_and_stable_ones_converge(actor, small_con
     verdict, _ = st.model_verdict(model, 1.3, ki, 0.1, dims=dims)
     assert verdict.tolist() == [st.STABLE, st.UNSTABLE]
     search = st.make_gain_search(
-        program.env, program.networks, horizon=small_config.eval_horizon, window=small_config.steady_state_window
+        program.env, program.agent.policy, horizon=small_config.eval_horizon, window=small_config.steady_state_window
     )
     result = st.search_gains(search, params, model, np.full(2, 1.3), ki, np.full(2, 0.1), dims=dims)
     sse, unsettled = result.metrics["steady_state_error"], result.metrics["unsettled"]
@@ -292,10 +291,8 @@ def test_stability_and_tune_commands(cli, cli_in_process, trained_run, tmp_path)
     step = jax.jit(
         lambda state: env.step(
             state,
-            nets.deterministic_action(
-                program.networks,
-                params,
-                obs_lib.extended(state.obs.observation, state.obs.achieved_goal, state.synthetic_error)[None],
+            program.agent.policy(params)(
+                obs_lib.extended(state.obs.observation, state.obs.achieved_goal, state.synthetic_error)[None]
             )[0],
             pid,
         )

@@ -44,7 +44,7 @@ def test_learning_beats_random_policy(small_program, small_run, small_config):
 
 
 def test_vmapped_seeds_give_different_parameters(small_run):
-    sac = small_run.sac
+    sac = small_run.agent
     for leaf in jax.tree.leaves(sac.actor_params):
         leaf = np.asarray(leaf)
         assert leaf.shape[0] == 3
@@ -102,22 +102,3 @@ def test_bad_config_is_rejected(changes, message):
 
     with pytest.raises(ValueError, match=message):
         make_train(dataclasses.replace(TrainConfig(), **changes))
-
-
-def test_shared_actor_pass_is_the_same_update(tiny_config):
-    """The update with one actor pass over [s'; s] equals the one with a pass each (same maths)."""
-    import dataclasses
-
-    base = tiny_config(eval_horizon=20, hidden_sizes=(16, 16), hyper=Hyperparameters())
-    states = []
-    for shared in (False, True):
-        program = make_train(dataclasses.replace(base, shared_actor_pass=shared))
-        state, _ = jax.jit(program.run_chunk)(jax.jit(program.init)(jax.random.PRNGKey(0)), 0)
-        states.append(jax.jit(lambda s, k: program.update(s, k, 200))(state, jax.random.PRNGKey(5)).sac)
-    before = jax.jit(program.init)(jax.random.PRNGKey(0)).sac
-    for got, want, start in zip(jax.tree.leaves(states[1]), jax.tree.leaves(states[0]), jax.tree.leaves(before)):
-        np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-5, atol=1e-6)
-    assert any(
-        not np.allclose(a, b)
-        for a, b in zip(jax.tree.leaves(states[1].actor_params), jax.tree.leaves(before.actor_params))
-    )

@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from aac_jax import agents as agents_lib
 from aac_jax.advising import adviser as adviser_lib
 from aac_jax.advising.gains import IDENTITY, PAPER_EVAL, AdviserSpec, spec_of
 from aac_jax.core.evaluate import SETTLE_BAND
@@ -46,9 +47,9 @@ class Hyperparameters:
     actor_lr: float = 3e-4
     """Adam learning rate of the actor; > 0."""
     alpha_lr: float = 3e-4
-    """Adam learning rate of the entropy temperature; > 0."""
+    """Adam learning rate of SAC's entropy temperature; > 0 (other agents ignore it)."""
     initial_alpha: float = 0.2
-    """Initial entropy temperature (a raw parameter, as in the authors' code, not its log); >= 0."""
+    """SAC's initial entropy temperature (a raw parameter, as in the authors' code, not its log); >= 0."""
     her_relabel_prob: Optional[float] = None
     """Fraction of sampled transitions given a HER goal, in [0, 1]; None = k/(k+1) from her_k (0 when her='none')."""
     train_adviser: AdviserSpec = IDENTITY
@@ -73,6 +74,10 @@ class TrainConfig:
     """Env variant: "paper" (the authors' constants) or another listed by `aac-jax envs`."""
     env_overrides: tuple = ()
     """Env config overrides as ((field, value), ...)."""
+    algo: str = "sac"
+    """The off-policy agent: sac (the paper's) or td3 (TD3; DDPG as its special case)."""
+    agent_settings: tuple = ()
+    """The agent's own settings as ((field, value), ...): see `aac-jax train --help` under --agent-set."""
     total_steps: int = 52_000
     """Environment steps per run (52 "episodes" of 1000 steps); >= 1, a multiple of eval_interval."""
     learning_starts: int = 1000
@@ -91,16 +96,12 @@ class TrainConfig:
     """Hidden activation: selu (authors' code), silu (paper text), relu, elu, tanh."""
     critic_loss: str = "huber"
     """Critic regression loss: huber (smooth L1, authors' code) or mse."""
-    initial_log_std: float = 0.0
-    """Initial value of the actor's state-independent log standard deviation; in [-20, 2]."""
     her: str = "future"
     """HER strategy: none, final, future or episode."""
     her_k: int = 4
     """Relabelled goals per real one (sets the relabel probability k/(k+1)); >= 1."""
     recompute_termination: bool = True
     """Recompute the done flag of relabelled transitions with the env's rule (the authors do not)."""
-    shared_actor_pass: bool = True
-    """One actor forward pass over [s'; s] serves the critic target and the actor loss (fewer kernels; same maths)."""
     advised_updates: bool = False
     """Feed the adviser's output, not the plain error, to the learning updates too."""
     eval_interval: int = 1000
@@ -197,11 +198,6 @@ def stack_hparams(items: list[HParams]) -> HParams:
     return jax.tree.map(lambda *xs: jnp.stack(xs), *items)
 
 
-def target_entropy(action_size: int) -> float:
-    """SAC's target entropy: minus the action dimension."""
-    return -float(action_size)
-
-
 def validate(config: TrainConfig) -> None:
     """Raise BadInput with a clear message on any inconsistent setting."""
 
@@ -249,10 +245,7 @@ def validate(config: TrainConfig) -> None:
             isinstance(value, int) and not isinstance(value, bool) and value >= low,
             f"{name} must be an integer >= {low}, got {value!r}",
         )
-    need(
-        isinstance(config.initial_log_std, (int, float)) and -20.0 <= config.initial_log_std <= 2.0,
-        f"initial_log_std must be in [-20, 2], got {config.initial_log_std!r}",
-    )
+    agents_lib.settings(config.algo, config.agent_settings)  # a known agent with valid settings
     need(
         config.total_steps % config.eval_interval == 0,
         f"total_steps ({config.total_steps}) must be a multiple of eval_interval ({config.eval_interval})",
@@ -302,8 +295,16 @@ def tuplify(value):
 
 
 def from_dict(data: dict) -> TrainConfig:
-    """Inverse of :func:`to_dict` (JSON lists become tuples)."""
+    """Inverse of :func:`to_dict` (JSON lists become tuples).
+
+    Configs saved before the agent protocol load too: their update path is the one that is left
+    (one whose shared_actor_pass was false is refused), and initial_log_std becomes a SAC setting."""
     data = dict(data)
+    if data.pop("shared_actor_pass", True) is not True:
+        raise BadInput("this config trained with shared_actor_pass false, an update path no longer offered")
+    log_std = data.pop("initial_log_std", 0.0)
+    if log_std != 0.0:
+        data["agent_settings"] = list(data.get("agent_settings", [])) + [["initial_log_std", log_std]]
     hyper = Hyperparameters(**{k: tuplify(v) for k, v in data.pop("hyper", {}).items()})
     fields = {k: tuplify(v) for k, v in data.items()}
     return TrainConfig(hyper=hyper, **fields)

@@ -12,17 +12,24 @@ horizon without stopping at success.  From each rollout come (REFERENCE.md secti
   ``settle_band`` x its initial value (the horizon if it never does);
 * ``itae``: integral of time x absolute error;
 * ``episode_return``: the return up to the authors' episode end.
+
+A policy here is a function of the extended observation, ``policy(x) -> action``: what
+an agent's ``policy(actor_params)`` gives (:mod:`aac_jax.agents.base`).
+
+The same metrics come from an evaluation in lockstep with training (:class:`LockstepEval`):
+the grid of (adviser x episode) env states advances one step with each training step, in
+the training env's own batched step, so it adds no sequential chain of its own.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+from flax import struct
 
 from aac_jax.core import observation as obs_lib
-from aac_jax.core.sac import networks as nets
 
 SETTLE_BAND = 0.05
 """The settling band every metric uses unless told otherwise: a fraction of the initial error."""
@@ -88,18 +95,18 @@ def run_steps(env, act, adviser, first, record, length=None, xs=None, unroll: in
     return jax.lax.scan(body, first, xs, length=length, unroll=unroll)
 
 
-def deterministic_policy(networks: nets.Networks, actor_params):
-    """``act(state, _)`` of run_steps: the actor's mode on the state's extended observation."""
-    return lambda state, _: nets.deterministic_action(networks, actor_params, policy_input(state))
+def deterministic_policy(policy):
+    """``act(state, _)`` of run_steps: ``policy`` on the state's extended observation."""
+    return lambda state, _: policy(policy_input(state))
 
 
-def rollout(env, networks: nets.Networks, actor_params, adviser, episode_index, horizon: int, unroll: int = 1):
+def rollout(env, policy, adviser, episode_index, horizon: int, unroll: int = 1):
     """A deterministic fixed-horizon rollout of evaluation episode ``episode_index``;
     returns (initial_state, Trace with a leading time axis)."""
     first = env.eval_reset(episode_index, adviser)
     _, trace = run_steps(
         env,
-        deterministic_policy(networks, actor_params),
+        deterministic_policy(policy),
         adviser,
         first,
         lambda state, x, nxt: record(env, nxt),
@@ -171,15 +178,72 @@ def grid_metrics(env, advisers, trace: MetricTrace, window: int, settle_band: fl
     return jax.tree.map(lambda m: m.reshape((count, env.num_eval_episodes)), metrics)
 
 
-def evaluate(
-    env, networks: nets.Networks, actor_params, advisers, horizon: int, window: int, settle_band: float, unroll: int = 1
-) -> EvalMetrics:
-    """Metrics of every (adviser, evaluation episode): arrays of shape (n_advisers, n_episodes)."""
+def evaluate(env, policy, advisers, horizon: int, window: int, settle_band: float, unroll: int = 1) -> EvalMetrics:
+    """Metrics of every (adviser, evaluation episode) of ``policy``: arrays of shape (n_advisers, n_episodes)."""
     episodes = jnp.arange(env.num_eval_episodes)
 
     def one(adviser, index):
-        first, trace = rollout(env, networks, actor_params, adviser, index, horizon, unroll)
+        first, trace = rollout(env, policy, adviser, index, horizon, unroll)
         return episode_metrics(env, first, trace, window, settle_band)
 
     per_episode = jax.vmap(one, in_axes=(None, 0))
     return jax.vmap(per_episode, in_axes=(0, None))(advisers, episodes)
+
+
+# ---- the evaluation in lockstep with training ------------------------------------------------
+
+
+@struct.dataclass
+class LockstepEval:
+    """An evaluation that runs alongside training: the flat (adviser x episode) grid of env states."""
+
+    actor_params: Any
+    """The snapshot of the actor being evaluated (the weights at the end of the last chunk)."""
+    advisers: Any
+    """The evaluation adviser of every grid entry (A x E)."""
+    env_state: Any
+    """The grid's env states, leading axis A x E."""
+    trace: MetricTrace
+    """Per-step scalars so far, fields (eval_horizon, A x E)."""
+
+
+def _with_first(one, many):
+    """Prepend one unbatched pytree to a batched one of the same structure."""
+    return jax.tree.map(lambda a, b: jnp.concatenate([jnp.asarray(a)[None], b], axis=0), one, many)
+
+
+def start_lockstep(env, actor_params, eval_advisers, horizon: int) -> LockstepEval:
+    """The grid at the start of its episodes, evaluating ``actor_params``."""
+    advisers, episodes = evaluation_grid(env, eval_advisers)
+    grid = jax.vmap(env.eval_reset)(episodes, advisers)
+    row = metric_trace(record(env, grid))
+    trace = jax.tree.map(lambda r: jnp.zeros((horizon,) + r.shape, r.dtype), row)
+    return LockstepEval(actor_params=actor_params, advisers=advisers, env_state=grid, trace=trace)
+
+
+def lockstep_step(
+    env, policy_of, evaluation: LockstepEval, current, action, train_adviser, t, horizon: int, interval: int
+):
+    """One env step of the training env (``current``, ``action``) and of the whole evaluation grid,
+    as one batch; ``t`` is the step's index within its chunk of ``interval`` steps.  Returns
+    (next training state, grid).
+
+    ``policy_of(actor_params)`` is the agent's deterministic policy.  Past ``horizon`` the grid
+    runs on unrecorded; its last row stays as written."""
+    grid = evaluation.env_state
+    eval_action = policy_of(evaluation.actor_params)(policy_input(grid))
+    stepped = jax.vmap(env.step)(
+        _with_first(current, grid),
+        _with_first(action, eval_action),
+        _with_first(train_adviser, evaluation.advisers),
+    )
+    nxt = jax.tree.map(lambda x: x[0], stepped)
+    grid = jax.tree.map(lambda x: x[1:], stepped)
+    row = metric_trace(record(env, grid))
+    if horizon == interval:
+        index = t
+    else:
+        index = jnp.minimum(t, horizon - 1)
+        row = jax.tree.map(lambda new, buf: jnp.where(t < horizon, new, buf[index]), row, evaluation.trace)
+    trace = jax.tree.map(lambda buf, r: jax.lax.dynamic_update_index_in_dim(buf, r, index, 0), evaluation.trace, row)
+    return nxt, evaluation.replace(env_state=grid, trace=trace)

@@ -27,7 +27,6 @@ import numpy as np
 from aac_jax.advising import adviser as adviser_lib
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import observation as obs_lib
-from aac_jax.core.sac import networks as nets
 from aac_jax.envs import GoalObs
 from aac_jax.errors import BadInput
 
@@ -92,13 +91,13 @@ class FlightPolicy:
         self.program, self.env, self.adviser, self.label = program, program.env, adviser, label
         self.spec = spec
         """The adviser's spec (PID gains or another kind's), as flight logs record it."""
-        networks, env = program.networks, program.env
+        policy, env = program.agent.policy(actor_params), program.env
 
         def act(memory, observation, achieved, goal):
             obs = GoalObs(observation, achieved, goal)
             synthetic_error, memory = env.advise(adviser, memory, obs)
             x = obs_lib.extended(obs.observation, obs.achieved_goal, synthetic_error)
-            return nets.deterministic_action(networks, actor_params, x), synthetic_error, memory
+            return policy(x), synthetic_error, memory
 
         self._act = jax.jit(act)
         self._params = actor_params
@@ -126,7 +125,7 @@ class FlightPolicy:
         """The same policy flown in the pure simulator for ``seconds`` from ``start``: "rest"
         (rotors stopped) or "hover" (rotors carrying the weight, as after a takeoff); the
         world velocity (sim frame) after every control step, shape (steps, 3)."""
-        env, networks, params, adviser = self.env, self.program.networks, self._params, self.adviser
+        env, policy, adviser = self.env, self.program.agent.policy(self._params), self.adviser
         steps = int(round(seconds / env.dt))
         starts = {"rest": env.physics_at_rest, "hover": env.physics_in_hover}
         if start not in starts:
@@ -137,7 +136,7 @@ class FlightPolicy:
 
             _, velocities = eval_lib.run_steps(
                 env,
-                eval_lib.deterministic_policy(networks, params),
+                eval_lib.deterministic_policy(policy),
                 adviser,
                 state,
                 lambda state, _, nxt: nxt.obs.achieved_goal,

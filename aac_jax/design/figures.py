@@ -23,9 +23,10 @@ from aac_jax.advising.gains import spec_of  # noqa: E402
 
 
 def fake_goal_picture(
-    path: str, env, networks, actor_params, adviser, no_adviser, episode: int = 0, horizon: int = 400
+    path: str, env, policy_of, actor_params, adviser, no_adviser, episode: int = 0, horizon: int = 400
 ) -> str:
-    """Real trajectory and fake goals of one evaluation episode, without and with ``adviser``."""
+    """Real trajectory and fake goals of one evaluation episode, without and with ``adviser``
+    (``policy_of``: the agent's policy, actor parameters -> policy)."""
     import jax
 
     from aac_jax.core import evaluate
@@ -33,7 +34,7 @@ def fake_goal_picture(
     fig, (ax_plane, ax_time) = plt.subplots(1, 2, figsize=(11, 4.5))
     goal = np.asarray(env.eval_reset(episode).obs.desired_goal)[:2]
     for gains_adviser, style in ((no_adviser, "--"), (adviser, "-")):
-        first, trace = jax.jit(lambda p, a: evaluate.rollout(env, networks, p, a, episode, horizon))(
+        first, trace = jax.jit(lambda p, a: evaluate.rollout(env, policy_of(p), a, episode, horizon))(
             actor_params, gains_adviser
         )
         position = np.concatenate(

@@ -31,7 +31,6 @@ from aac_jax.advising import adviser as adviser_lib
 from aac_jax.advising.gains import Gains, spec_of
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import observation as obs_lib
-from aac_jax.core.sac import networks as nets
 from aac_jax.errors import BadInput
 
 STABLE, MARGINAL, UNSTABLE, UNKNOWN = "stable", "marginal", "unstable", "no verdict"
@@ -216,7 +215,7 @@ def probe_rollouts(policy, env, key, episodes: int = 16, steps: int = 300, ampli
 
 
 def identify_actors(
-    networks,
+    policy_of,
     actors,
     env,
     key,
@@ -226,13 +225,12 @@ def identify_actors(
     hold: int = 5,
     skip: int = 60,
 ) -> list:
-    """:func:`identify` for every actor of ``actors`` (parameters with a leading run axis), all
+    """:func:`identify` for every actor of ``actors`` (parameters with a leading run axis; ``policy_of``
+    is the agent's ``policy``, actor parameters -> policy), all
     probed in one vmapped program on the same probe episodes; one ErrorModel per actor."""
     if not 0 <= skip <= steps - 3:
         raise BadInput(f"skip must be in [0, steps - 3 = {steps - 3}], got {skip}")
-    probe = jax.jit(
-        jax.vmap(lambda p: probe_rollouts(trained_policy(networks, p), env, key, episodes, steps, amplitude, hold))
-    )
+    probe = jax.jit(jax.vmap(lambda p: probe_rollouts(policy_of(p), env, key, episodes, steps, amplitude, hold)))
     errors, shown = (np.asarray(x) for x in probe(actors))
     return [fit_error_model(e[:, skip:], s[:, skip:], env.dt) for e, s in zip(errors, shown)]
 
@@ -249,11 +247,6 @@ def identify(
         raise BadInput(f"skip must be in [0, steps - 3 = {steps - 3}], got {skip}")
     errors, shown = probe_rollouts(policy, env, key, episodes, steps, amplitude, hold)
     return fit_error_model(np.asarray(errors)[:, skip:], np.asarray(shown)[:, skip:], env.dt)
-
-
-def trained_policy(networks: nets.Networks, actor_params):
-    """The deterministic policy of one set of actor parameters."""
-    return lambda x: nets.deterministic_action(networks, actor_params, x)
 
 
 def judged_dims(n: int, dims) -> list[int]:
@@ -381,7 +374,7 @@ def gain_grid(kp, ki, kd):
 
 def make_gain_search(
     env,
-    networks: nets.Networks,
+    policy_of,
     horizon: int,
     window: int,
     batch_size: int = 64,
@@ -391,7 +384,7 @@ def make_gain_search(
     random_episodes: bool = False,
 ):
     """A jitted ``search(actor_params, kp, ki, kd, T, episodes=None) -> GainMetrics`` over a flat
-    batch of gains.
+    batch of gains, for the agent policy ``policy_of`` (actor parameters -> policy).
 
     One program for any number of gain sets of one shape: the gains are traced, and
     ``lax.map`` walks them ``batch_size`` at a time so memory stays bounded.  ``devices=N``
@@ -414,7 +407,7 @@ def make_gain_search(
             return env.steady_state_error(ag, g), g - ag
 
         _, (sse, error) = eval_lib.run_steps(
-            env, eval_lib.deterministic_policy(networks, actor_params), adviser, first, kept, length=horizon
+            env, eval_lib.deterministic_policy(policy_of(actor_params)), adviser, first, kept, length=horizon
         )
         e0 = first.obs.desired_goal - first.obs.achieved_goal
         size0 = jnp.maximum(jnp.linalg.norm(e0), 1e-6)

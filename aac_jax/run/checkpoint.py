@@ -126,7 +126,7 @@ def load_run(run_dir: str):
     """
     program, runs = _program_and_runs(run_dir)
     keys = jax.ShapeDtypeStruct((len(runs), 2), jax.numpy.uint32)
-    target = jax.eval_shape(jax.vmap(program.init), keys).sac
+    target = jax.eval_shape(jax.vmap(program.init), keys).agent
     return program, runs, restore(run_dir, target)
 
 
@@ -146,7 +146,7 @@ def _program_and_runs(run_dir: str):
 
 def _actor_target(program, count: int):
     keys = jax.ShapeDtypeStruct((count, 2), jax.numpy.uint32)
-    return jax.eval_shape(jax.vmap(program.init), keys).sac.actor_params
+    return jax.eval_shape(jax.vmap(program.init), keys).agent.actor_params
 
 
 def load_actors(run_dir: str):

@@ -466,7 +466,6 @@ class Render(CompiledCommand):
 
         from aac_jax import envs
         from aac_jax.advising import adviser as adviser_lib
-        from aac_jax.core.sac import networks as nets
         from aac_jax.design import render
         from aac_jax.run import checkpoint
 
@@ -482,7 +481,8 @@ class Render(CompiledCommand):
                 raise BadInput(f"--cell must be in [0, {len(seeds)}), got {self.cell}")
             env = program.env
             params = jax.tree.map(lambda leaf: leaf[self.cell], actors)
-            policy = lambda x, key: nets.deterministic_action(program.networks, params, x)  # noqa: E731
+            act = program.agent.policy(params)
+            policy = lambda x, key: act(x)  # noqa: E731
             what = f"run {seeds[self.cell]} of {self.run_dir}"
         elif self.env:
             env = envs.make(self.env)

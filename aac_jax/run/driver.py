@@ -306,7 +306,7 @@ def _run(program, config, seeds, out, show_progress, command, devices=None, wand
         }
         with open(os.path.join(out, checkpoint.CONFIG_FILE), "w") as f:
             json.dump(meta, f, indent=2)
-        checkpoint.save(out, state.sac, {"chunks_done": program.num_chunks, "seeds": seeds})
+        checkpoint.save(out, state.agent, {"chunks_done": program.num_chunks, "seeds": seeds})
         results.write_metrics(out, arrays, seeds, steps, eval_gains)
         results.write_tensorboard(out, arrays, steps, eval_gains)
         if wandb is not None:

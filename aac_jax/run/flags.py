@@ -122,6 +122,7 @@ Devices = Annotated[str, value_spec("all|N", str.strip, str)]
 _FIELD_FLAGS = {
     # field: (flag type, flag name if not the field's) where the field's own annotation is not what the CLI takes
     "env_overrides": (tuple[EnvSetting, ...], "env-set"),
+    "agent_settings": (tuple[EnvSetting, ...], "agent-set"),
     "hidden_sizes": (Widths, None),
     "eval_advisers": (tuple[GainsFlag, ...], "eval-adviser"),
     "train_adviser": (GainsFlag, None),
@@ -149,13 +150,27 @@ def _field_type(name: str, annotation):
 _REPEATED_HELP = {
     "env_overrides": "Override an env constant, e.g. --env-set max_steps=500 (`aac-jax envs` lists the envs).",
     "eval_advisers": "An adviser evaluated on the same weights.",
+    "agent_settings": "A setting of the --algo agent, e.g. --agent-set policy_delay=3 ({settings}).",
 }
 
 
 def _help(field, repeated: dict):
     if field.name not in repeated:
         return field.helptext
-    return f"{_REPEATED_HELP[field.name]} (default: {_show(repeated[field.name])})"
+    text = _REPEATED_HELP[field.name].format(settings=_agent_settings())
+    return f"{text} (default: {_show(repeated[field.name])})"
+
+
+def _agent_settings() -> str:
+    """Every agent's settings, as the registry defines them."""
+    import dataclasses
+
+    from aac_jax import agents
+
+    return "; ".join(
+        f"{algo}: " + ", ".join(f.name for f in dataclasses.fields(agents.settings(algo).__class__))
+        for algo in agents.names()
+    )
 
 
 def _show(values) -> str:

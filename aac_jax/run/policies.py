@@ -159,13 +159,13 @@ class RunPolicy:
         import jax
 
         from aac_jax.core import observation as obs_lib
-        from aac_jax.core.sac import networks as nets
 
         self.program, self.label = program, label
 
+        policy = program.agent.policy(params)
+
         def act(observation, achieved, desired):
-            x = obs_lib.extended(observation, achieved, achieved - desired)
-            return nets.deterministic_action(program.networks, params, x)
+            return policy(obs_lib.extended(observation, achieved, achieved - desired))
 
         self._act = jax.jit(act)
 

@@ -55,8 +55,7 @@ def evaluate_actors(program, actors, advisers, env=None):
     def one(params):
         return eval_lib.evaluate(
             env or program.env,
-            program.networks,
-            params,
+            program.agent.policy(params),
             advisers,
             config.eval_horizon,
             config.steady_state_window,

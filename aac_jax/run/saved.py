@@ -41,7 +41,7 @@ def identify_run(
     program, run, params = load_actor(run_dir, cell)
     dims = st.judged_dims(program.env.goal_size, dims)
     model = st.identify(
-        st.trained_policy(program.networks, params),
+        program.agent.policy(params),
         program.env,
         jax.random.PRNGKey(seed),
         episodes=episodes,
@@ -163,7 +163,7 @@ def tune_run(
     gkp, gki, gkd = (np.append(g, p) for g, p in zip((gkp, gki, gkd), PAPER_EVAL[:3]))
     search = st.make_gain_search(
         program.env,
-        program.networks,
+        program.agent.policy,
         horizon,
         window,
         batch_size,

@@ -19,7 +19,9 @@ import aac_jax.envs  # noqa: E402, F401  (the imports this program measures)
 
 after_envs = seen()
 learner = sorted(
-    m for m in sys.modules if m in ("aac_jax.core.train", "aac_jax.core.sac.losses", "aac_jax.core.her", "optax")
+    m
+    for m in sys.modules
+    if m in ("aac_jax.core.train", "aac_jax.core.her", "optax") or m.startswith("aac_jax.agents.")
 )
 import aac_jax  # noqa: E402, F401
 from aac_jax import PID, TrainConfig  # noqa: E402, F401

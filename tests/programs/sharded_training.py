@@ -32,7 +32,7 @@ for seeds, devices in ((4, None), (4, 4), (5, 4)):
     keys = runner.seed_keys(range(1, seeds + 1))
     state, metrics, _ = runner.train_in_chunks(program, keys, devices=devices)
     state, metrics = jax.device_get((state, metrics))
-    out[f"{seeds}-{devices}"] = (jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(metrics))
+    out[f"{seeds}-{devices}"] = (jax.tree.leaves(state.agent.actor_params), jax.tree.leaves(metrics))
 with open(sys.argv[1], "wb") as f:
     pickle.dump(out, f)
 print("sharded-ok")

@@ -1,4 +1,4 @@
-"""SMALL_CONFIG trained on seeds 7, 8, 9 as the CLI runs it; pickles (sac, metrics, traces) to argv[1].
+"""SMALL_CONFIG trained on seeds 7, 8, 9 as the CLI runs it; pickles (agent state, metrics, traces) to argv[1].
 
 A program of the test suite, run in a fresh interpreter with a deadline
 (tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.

@@ -34,6 +34,6 @@ for c, m in enumerate(rows):
     np.testing.assert_allclose(
         np.asarray(m.eval.steady_state_error), np.asarray(metrics.eval.steady_state_error[c]), rtol=1e-4, atol=1e-5
     )
-for a, b in zip(jax.tree.leaves(state.sac.actor_params), jax.tree.leaves(sac.actor_params)):
+for a, b in zip(jax.tree.leaves(state.agent.actor_params), jax.tree.leaves(sac.actor_params)):
     np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-4, atol=1e-5)
 print("equal")

@@ -2,7 +2,8 @@
 
 A *strategy* is a (training adviser, evaluation adviser) pair; with the paper's two
 advisers they are its four: no adviser, evaluate adviser, train adviser, train +
-evaluate adviser.  The *algorithm* is SAC (HER none) or SAC+HER (future).  The claim
+evaluate adviser.  The *algorithm* is the agent without HER (SAC, TD3) or with it (SAC+HER,
+TD3+HER).  The claim
 checked per env and algorithm is the paper's: some adviser strategy cuts the final
 steady-state error (the sound metric) by at least half against no adviser, without
 a lower return.
@@ -33,8 +34,16 @@ from aac_jax.core import config as config_lib
 from aac_jax.errors import BadInput
 from aac_jax.files import field, read_json
 from aac_jax.run import stats
+from aac_jax.run.sweep import spec as sweep_lib
 
-ALGORITHMS = {"none": "SAC", "future": "SAC+HER"}
+AGENT_NAMES = {"sac": "SAC", "td3": "TD3"}
+
+
+def algorithm(algo: str, her: str) -> str:
+    """The table's name of an agent with a HER setting: SAC, SAC+HER, TD3, TD3+HER."""
+    return AGENT_NAMES[algo] + ("+HER" if her == "future" else "")
+
+
 CLAIM_REDUCTION = 0.5
 """The paper's claim: the steady-state error at least halved."""
 RETURN_MARGIN = 0.05
@@ -105,8 +114,8 @@ def table(spec, cells, arrays: dict, k: int = FINAL_EVALUATIONS) -> list[dict]:
     """One row per env x algorithm x strategy: the mean of the last ``k`` evaluations per seed
     (and the last one alone), with intervals over seeds, reductions and verdicts."""
     rows = []
-    for env in spec.envs:
-        a = arrays[env]
+    for program in sweep_lib.groups(spec):
+        a, env = arrays[program.name], program.env
         for her in spec.her:
             group, baseline = [], None
             for train_gains in spec.train_advisers:
@@ -115,7 +124,7 @@ def table(spec, cells, arrays: dict, k: int = FINAL_EVALUATIONS) -> list[dict]:
                     final = lambda m: np.mean(stats.last_k_mean(a["eval_" + m][index, :, e], k), axis=-1)  # noqa: E731
                     row = {
                         "env": env,
-                        "algorithm": ALGORITHMS[her],
+                        "algorithm": algorithm(program.algo, her),
                         "strategy": strategy_name(train_gains, eval_gains),
                         "train_adviser": list(train_gains),
                         "eval_adviser": list(eval_gains),
@@ -314,8 +323,6 @@ def write(directory: str, spec, cells, arrays: dict, meta: dict) -> str:
 
 def regenerate(directory: str) -> str:
     """Rewrite RESULTS.md, results.json and curves.png of a finished sweep from its saved files alone."""
-    from aac_jax.run.sweep import spec as sweep_lib
-
     path = os.path.join(directory, "config.json")
     meta = read_json(path, "sweep config")
     try:
@@ -324,11 +331,11 @@ def regenerate(directory: str) -> str:
     except (TypeError, KeyError, AttributeError) as err:
         raise BadInput(f"{path}: this sweep config is damaged ({type(err).__name__}: {err})") from None
     arrays = {}
-    for env in spec.envs:
-        metrics_path = os.path.join(directory, env, "metrics.json")
+    for group in sweep_lib.groups(spec):
+        metrics_path = os.path.join(directory, group.name, "metrics.json")
         per_episode = field(read_json(metrics_path, "metrics file"), "eval_per_episode", metrics_path, "metrics file")
         try:
-            arrays[env] = {"eval_" + k: np.asarray(v, np.float64) for k, v in per_episode.items()}
+            arrays[group.name] = {"eval_" + k: np.asarray(v, np.float64) for k, v in per_episode.items()}
         except (TypeError, ValueError, AttributeError) as err:
             raise BadInput(f"{metrics_path}: this metrics file is damaged ({type(err).__name__})") from None
     return write(directory, spec, cells, arrays, meta)
@@ -341,10 +348,10 @@ def curves(path: str, spec, cells, arrays: dict) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    panels = [(env, her) for env in spec.envs for her in spec.her]
+    panels = [(group, her) for group in sweep_lib.groups(spec) for her in spec.her]
     fig, axes = plt.subplots(2, len(panels), figsize=(4.2 * len(panels), 7), squeeze=False)
-    for p, (env, her) in enumerate(panels):
-        a = arrays[env]
+    for p, (group, her) in enumerate(panels):
+        a = arrays[group.name]
         episodes = np.arange(1, a["eval_steady_state_error"].shape[1] + 1)
         for train_gains in spec.train_advisers:
             index = [
@@ -358,7 +365,7 @@ def curves(path: str, spec, cells, arrays: dict) -> str:
                     (line,) = axes[row, p].plot(episodes, mean, label=label)
                     low = np.maximum(mean - std, mean * 0.1) if row == 0 else mean - std
                     axes[row, p].fill_between(episodes, low, mean + std, color=line.get_color(), alpha=0.15)
-        axes[0, p].set_title(f"{env}, {ALGORITHMS[her]}", fontsize=10)
+        axes[0, p].set_title(f"{group.env}, {algorithm(group.algo, her)}", fontsize=10)
         if np.any(np.asarray(a["eval_steady_state_error"]) > 0):
             axes[0, p].set_yscale("log")
         axes[0, p].set_ylabel("steady-state error")

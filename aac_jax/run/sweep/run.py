@@ -1,4 +1,4 @@
-"""Running a sweep: one compiled program per env, a progress bar over the whole sweep, outputs.
+"""Running a sweep: one compiled program per env and agent, a progress bar over the whole sweep, outputs.
 
 ``run_sweep(spec, out_dir)`` works in ``.<out_dir>.partial`` beside ``out_dir`` and renames it
 at the end, so ``out_dir`` only ever holds a finished sweep.  Every ``checkpoint_every``
@@ -6,8 +6,9 @@ episodes the env in flight is checkpointed whole (:mod:`aac_jax.run.sweep.state`
 was killed continues from there with ``resume=True`` (``aac-jax sweep ... --resume``) and
 ends with the same numbers as an uninterrupted one.  Outputs:
 
-* ``config.json``: the spec, every env's TrainConfig, the cells, device and times;
-* ``<env>/``: the Orbax checkpoint of every cell's final SAC state, ``metrics.json``
+* ``config.json``: the spec, every group's TrainConfig, the cells, device and times;
+* ``<env>/`` (``<env>-<algo>/`` when the spec names several agents): the Orbax checkpoint of
+  every cell's final agent state, ``metrics.json``
   and the CSVs (one row per cell x episode [x evaluation adviser]), TensorBoard files;
 * ``fake_goals.png`` (with the mass-spring-damper): a trained actor's trajectory and the
   adviser's fake goals from (0, 0) to (1.2, 1.2); ``pid_response.png``: the paper's error
@@ -41,12 +42,12 @@ from aac_jax.run.sweep import state as sweep_state
 from aac_jax.xla import sharding
 
 
-def check_fits(spec, env: str, program, n_cells: int, limit) -> int:
-    """Refuse, before anything runs, an env whose cells' state would not fit; suggest a split."""
+def check_fits(spec, group: str, program, n_cells: int, limit) -> int:
+    """Refuse, before anything runs, a group whose cells' state would not fit; suggest a split."""
     return runner.check_memory(
         program,
         n_cells,
-        f"sweep {spec.name!r}, env {env}",
+        f"sweep {spec.name!r}, env {group}",
         "cells",
         "split the seeds over several specs, or lower buffer_size in [train]",
         limit,
@@ -56,7 +57,7 @@ def check_fits(spec, env: str, program, n_cells: int, limit) -> int:
 def _identity(spec, configs) -> dict:
     return {
         "spec": sweep_lib.spec_to_dict(spec),
-        "train_configs": {env: checkpoint.config_record(c)["train_config"] for env, c in configs.items()},
+        "train_configs": {name: checkpoint.config_record(c)["train_config"] for name, c in configs.items()},
     }
 
 
@@ -130,37 +131,39 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     from tqdm import tqdm
 
     cells = sweep_lib.cells(spec)
-    configs = {env: sweep_lib.program_config(spec, env) for env in spec.envs}
-    programs = {env: make_train(configs[env]) for env in spec.envs}
+    groups = sweep_lib.groups(spec)
+    configs = {g.name: sweep_lib.program_config(spec, g.env, g.algo) for g in groups}
+    programs = {name: make_train(config) for name, config in configs.items()}
     limit = runner.memory_limit()
     per_device = -(-len(cells) // (devices or 1))
-    needs = {env: check_fits(spec, env, programs[env], per_device, limit) for env in spec.envs}
+    needs = {name: check_fits(spec, name, programs[name], per_device, limit) for name in configs}
     tmp = _prepare(spec, configs, out_dir, overwrite, resume)
     start = time.perf_counter()
-    total = sum(configs[e].total_steps for e in spec.envs) * len(cells)
+    total = sum(c.total_steps for c in configs.values()) * len(cells)
     bar = tqdm(
         total=total,
         unit="step",
         unit_scale=True,
         disable=not show_progress,
         file=sys.stderr,
-        desc=f"sweep {spec.name}: {len(spec.envs)} envs x {len(cells)} cells",
+        desc=f"sweep {spec.name}: {len(groups)} programs x {len(cells)} cells",
         mininterval=0.5,
     )
     with bar:
-        for env in spec.envs:
-            env_dir = os.path.join(tmp, env)
+        for g in groups:
+            env_dir = os.path.join(tmp, g.name)
             if os.path.isfile(os.path.join(env_dir, "timing.json")):  # finished before an interruption
-                bar.update(configs[env].total_steps * len(cells))
+                bar.update(configs[g.name].total_steps * len(cells))
                 continue
-            _train_env(
-                spec, env, configs[env], programs[env], cells, env_dir, needs[env], bar, checkpoint_every, devices
-            )
+            figure = g.env == "mass_spring_damper" and g.algo == spec.algos[0]
+            config, program, need = configs[g.name], programs[g.name], needs[g.name]
+            _train_env(spec, g.name, config, program, cells, env_dir, need, bar, checkpoint_every, devices, figure)
             if wandb is not None:  # logged as each env finishes (one finished before a --resume was logged then)
-                _log_env(wandb, env_dir, os.path.basename(os.path.abspath(out_dir)), env, configs[env], cells, command)
+                name = os.path.basename(os.path.abspath(out_dir))
+                _log_env(wandb, env_dir, name, g.name, configs[g.name], cells, command)
     per_env = {}
-    for env in spec.envs:
-        per_env[env] = read_json(os.path.join(tmp, env, "timing.json"), "sweep timing record")
+    for g in groups:
+        per_env[g.name] = read_json(os.path.join(tmp, g.name, "timing.json"), "sweep timing record")
     meta = {
         **_identity(spec, configs),
         "cells": [c._asdict() for c in cells],
@@ -181,8 +184,9 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     return meta
 
 
-def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint_every, devices=None):
-    """Train every cell of one env, from its newest progress checkpoint if there is one."""
+def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint_every, devices=None, figure=False):
+    """Train every cell of one group (``env``: its name), from its newest progress checkpoint if there
+    is one; ``figure``: also draw the fake-goal figure from it."""
     keys, hparams = sweep_lib.batch(spec, config)
     t_env = time.perf_counter()
     bar.set_postfix_str(f"{env}: compiling")
@@ -214,7 +218,7 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
     state = jax.device_get(state)
     arrays = results.to_numpy(stacked)
     _write_env(env_dir, config, program, cells, state, arrays)
-    if env == "mass_spring_damper":
+    if figure:
         _fake_goal_figure(os.path.join(os.path.dirname(env_dir), "fake_goals.png"), spec, program, cells, state)
     sweep_state.clear(env_dir)
     with open(os.path.join(env_dir, "timing.json"), "w") as f:  # written last: marks the env finished
@@ -251,11 +255,11 @@ def _fake_goal_figure(path, spec, program, cells, state):
         return None
     plain = [i for i, c in enumerate(cells) if spec_of(c.train_adviser).is_identity] or [0]
     index = next((i for i in plain if cells[i].her == "future"), plain[0])
-    params = jax.tree.map(lambda x: x[index], state.sac.actor_params)
+    params = jax.tree.map(lambda x: x[index], state.agent.actor_params)
     return figures.fake_goal_picture(
         path,
         program.env,
-        program.networks,
+        program.agent.policy,
         params,
         adviser_lib.build(advised[0]),
         adviser_lib.identity(),
@@ -266,7 +270,7 @@ def _write_env(directory, config, program, cells, state, arrays):
     os.makedirs(directory, exist_ok=True)
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
     gains = [spec_of(g) for g in config.hyper.eval_advisers]
-    checkpoint.save(directory, state.sac, {"chunks_done": program.num_chunks, "cells": [c._asdict() for c in cells]})
+    checkpoint.save(directory, state.agent, {"chunks_done": program.num_chunks, "cells": [c._asdict() for c in cells]})
     labels = [f"{c.her}|{spec_of(c.train_adviser).label}|seed{c.seed}" for c in cells]
     results.write_metrics(directory, arrays, labels, steps, gains)
     results.write_tensorboard(directory, arrays, steps, gains)

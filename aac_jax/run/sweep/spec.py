@@ -4,6 +4,7 @@ A spec (TOML, in ``experiments/``) names every setting::
 
     name = "paper"
     envs = ["mass_spring_damper", "robot_arm", "quadcopter"]
+    algos = ["sac"]                               # the agents (default: SAC alone)
     seeds = [1, 2, 3, 4, 5]
     her = ["none", "future"]                      # SAC and SAC+HER
     train_advisers = [[1, 0, 0, 0.1], [1.3, 0.01, 0.01, 0.1]]
@@ -13,10 +14,11 @@ A spec (TOML, in ``experiments/``) names every setting::
     [env.quadcopter]                              # per-env TrainConfig fields
     eval_horizon = 1000
 
-Per env, every (HER setting, training adviser, seed) cell trains in one jitted,
-vmapped program: HER on/off is the traced relabel probability (0 for "none"),
-the training adviser a traced PID; every evaluation adviser is evaluated on the
-same weights after every episode.  No cell is trained twice.
+Per env and agent (a *group*), every (HER setting, training adviser, seed) cell trains in
+one jitted, vmapped program: HER on/off is the traced relabel probability (0 for "none"),
+the training adviser a traced PID; every evaluation adviser is evaluated on the same
+weights after every episode.  No cell is trained twice.  A group's folder is named after
+its env, or ``<env>-<algo>`` when the spec names several agents.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from aac_jax import agents as agents_lib
 from aac_jax import envs as envs_lib
 from aac_jax.advising.gains import Gains, spec_of
 from aac_jax.core import config as config_lib
@@ -47,6 +50,8 @@ class SweepSpec:
     """Registered env names, each trained as its own program."""
     seeds: tuple
     """Seed numbers of every cell."""
+    algos: tuple = ("sac",)
+    """The agents (``TrainConfig.algo``), each trained as its own program per env."""
     her: tuple = SWEEP_HER
     """HER settings: "none" (SAC) and/or "future" (SAC+HER, k = her_k)."""
     train_advisers: tuple = ((1.0, 0.0, 0.0, 0.1),)
@@ -59,6 +64,21 @@ class SweepSpec:
     """Per-env TrainConfig fields, as ((env, ((field, value), ...)), ...)."""
     description: str = ""
     """What the sweep is for."""
+
+
+class Group(NamedTuple):
+    """One compiled program of a sweep: an env and an agent."""
+
+    name: str
+    """Its folder and key: the env, or ``<env>-<algo>`` when the spec names several agents."""
+    env: str
+    algo: str
+
+
+def groups(spec: SweepSpec) -> list[Group]:
+    """Every (env, agent) program, env-major."""
+    several = len(spec.algos) > 1
+    return [Group(f"{env}-{algo}" if several else env, env, algo) for env in spec.envs for algo in spec.algos]
 
 
 class Cell(NamedTuple):
@@ -108,6 +128,11 @@ def validate(spec: SweepSpec) -> None:
             raise BadInput(f"sweep {spec.name!r}: {msg}")
 
     need(spec.envs, "envs must name at least one env")
+    need(
+        spec.algos and len(set(spec.algos)) == len(spec.algos) and set(spec.algos) <= set(agents_lib.names()),
+        f"algos must be distinct agents among {', '.join(agents_lib.names())}, got {list(spec.algos)}",
+    )
+    need("algo" not in dict(spec.train), "choose the agents with algos = [...], not algo in [train]")
     for env in spec.envs:
         try:
             envs_lib.spec(env)  # a registered name, or a module:ClassName imported and registered now
@@ -121,8 +146,8 @@ def validate(spec: SweepSpec) -> None:
     need(spec.train_advisers and spec.eval_advisers, "needs at least one training and one evaluation adviser")
     for env, _ in spec.per_env:
         need(env in spec.envs, f"[env.{env}] names an env that is not in envs")
-    for env in spec.envs:
-        program_config(spec, env)  # TrainConfig's own validation, with the sweep's name in front
+    for group in groups(spec):
+        program_config(spec, group.env, group.algo)  # TrainConfig's own validation, with the sweep's name in front
 
 
 def cells(spec: SweepSpec) -> list[Cell]:
@@ -130,9 +155,11 @@ def cells(spec: SweepSpec) -> list[Cell]:
     return [Cell(h, spec_of(g), int(s)) for h in spec.her for g in spec.train_advisers for s in spec.seeds]
 
 
-def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
-    """The static config shared by every cell of ``env``: HER "future" (a relabel probability of 0 is SAC)."""
-    fields = dict(spec.train)
+def program_config(spec: SweepSpec, env: str, algo: str = "sac") -> config_lib.TrainConfig:
+    """The static config shared by every cell of ``env`` and agent ``algo``: HER "future" (a relabel
+    probability of 0 is the agent without HER)."""
+    where = env if len(spec.algos) == 1 else f"{env}, {algo}"
+    fields = dict(spec.train, algo=algo)
     fields.update(dict(dict(spec.per_env).get(env, ())))
     hyper_fields = dict(fields.pop("hyper", ()))
     try:
@@ -140,9 +167,9 @@ def program_config(spec: SweepSpec, env: str) -> config_lib.TrainConfig:
         config = config_lib.TrainConfig(env=env, her="future", hyper=hyper, **fields)
         config_lib.validate(config)
     except TypeError as err:
-        raise BadInput(f"sweep {spec.name!r}, env {env}: {err}") from None
+        raise BadInput(f"sweep {spec.name!r}, env {where}: {err}") from None
     except ValueError as err:
-        raise BadInput(f"sweep {spec.name!r}, env {env}: {err}") from None
+        raise BadInput(f"sweep {spec.name!r}, env {where}: {err}") from None
     return config
 
 

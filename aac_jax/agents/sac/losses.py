@@ -7,16 +7,9 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import optax
 
-from aac_jax.core.sac import networks as nets
-
-
-def regression(pred, target, kind: str):
-    """Huber (= PyTorch's smooth L1 with beta 1, the authors' choice) or squared error."""
-    if kind == "huber":
-        return optax.huber_loss(pred, target, delta=1.0)
-    return jnp.square(pred - target)
+from aac_jax.agents import networks as nets
+from aac_jax.agents.losses import critic_regression, regression  # noqa: F401  (SAC's critic loss; re-exported)
 
 
 def bellman_target(
@@ -29,13 +22,6 @@ def bellman_target(
     next_q = jnp.min(nets.twin_q(networks, target_critic_params, next_x, next_action), axis=0)
     target = reward + gamma * (1.0 - terminated.astype(jnp.float32)) * (next_q - alpha * next_log_prob)
     return jax.lax.stop_gradient(target)
-
-
-def critic_regression(critic_params, x, action, target, networks: nets.Networks, kind: str = "huber"):
-    """The batch mean of the loss summed over both critics, and the mean Q."""
-    q = nets.twin_q(networks, critic_params, x, action)
-    loss = jnp.sum(jnp.mean(regression(q, target[None], kind), axis=-1))
-    return loss, jnp.mean(q)
 
 
 def critic_loss(

@@ -1,10 +1,10 @@
-"""Actor and twin critics of the paper's SAC, in Flax.
+"""The agents' networks, in Flax: SAC's Gaussian actor, TD3's deterministic one, twin critics.
 
 Two hidden layers plus the output layer, width 128, SELU by default, orthogonal
-weights and zero biases (the authors' code).  The actor is a tanh-squashed
-Gaussian with a state-independent trainable log-std.  The twin critics are one
-critic module with its parameters stacked on a leading axis of 2 and applied
-with ``jax.vmap``, so both run as one fused computation.
+weights and zero biases (the authors' code).  SAC's actor is a tanh-squashed
+Gaussian with a state-independent trainable log-std; TD3's is ``tanh(MLP(x))``.
+The twin critics are one critic module with its parameters stacked on a leading
+axis of 2 and applied with ``jax.vmap``, so both run as one fused computation.
 """
 
 from __future__ import annotations
@@ -54,6 +54,19 @@ class Actor(nn.Module):
         return mean, jnp.broadcast_to(log_std, mean.shape)
 
 
+class DeterministicActor(nn.Module):
+    """TD3's policy: ``tanh(MLP(x))``, an action in [-1, 1]."""
+
+    hidden_sizes: Sequence[int]
+    action_size: int
+    activation: str = "selu"
+    dtype: Any = None
+
+    @nn.compact
+    def __call__(self, x):
+        return jnp.tanh(MLP(self.hidden_sizes, self.action_size, self.activation, self.dtype)(x))
+
+
 class Critic(nn.Module):
     """Q(x, a) -> scalar."""
 
@@ -67,14 +80,21 @@ class Critic(nn.Module):
 
 
 class Networks(NamedTuple):
-    actor: Actor
+    actor: nn.Module
+    """SAC's :class:`Actor` or TD3's :class:`DeterministicActor`."""
     critic: Critic
 
 
 def make_networks(hidden_sizes, action_size: int, activation: str, initial_log_std: float, dtype=None) -> Networks:
-    """``dtype``: the layers' computation dtype (None = float32; jnp.bfloat16 for bf16 matmuls)."""
+    """SAC's networks.  ``dtype``: the layers' computation dtype (None = float32; jnp.bfloat16 for bf16 matmuls)."""
     hidden = tuple(hidden_sizes)
     return Networks(Actor(hidden, action_size, activation, initial_log_std, dtype), Critic(hidden, activation, dtype))
+
+
+def make_deterministic_networks(hidden_sizes, action_size: int, activation: str, dtype=None) -> Networks:
+    """TD3's networks: a deterministic actor and the same twin critics."""
+    hidden = tuple(hidden_sizes)
+    return Networks(DeterministicActor(hidden, action_size, activation, dtype), Critic(hidden, activation, dtype))
 
 
 def init_params(networks: Networks, key, input_size: int, action_size: int):
@@ -110,6 +130,6 @@ def sample_action(networks: Networks, actor_params, x, key):
 
 
 def deterministic_action(networks: Networks, actor_params, x):
-    """The policy's mode, tanh(mean): used in evaluation."""
+    """SAC's policy mode, tanh(mean): what it is evaluated and deployed with."""
     mean, _ = networks.actor.apply(actor_params, x)
     return jnp.tanh(mean)
