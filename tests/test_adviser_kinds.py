@@ -213,3 +213,67 @@ def test_advised_puts_an_attitude_adviser_in_front_of_a_quaternion_goal_policy()
     assert plain == pytest.approx(0.05, abs=5e-3)  # the policy's own steady-state error
     assert angle < 0.2 * plain  # the integral on the rotation group removes most of it
     np.testing.assert_allclose(np.linalg.norm(advised._advise(advised.env._obs())["desired_goal"]), 1.0, atol=1e-6)
+
+
+def test_a_kind_of_ones_own_is_one_module_and_one_registration(monkeypatch):
+    """A proportional-only kind, ``p:KP``, defined here as a kind module would be: once registered,
+    the text, JSON, label, build, config and flag paths all take it, and nothing else changed."""
+    from typing import NamedTuple
+
+    from flax import struct
+
+    from aac_jax.advising import kinds
+    from aac_jax.advising.kind import Kind, f32, format_tagged, numbers_of, tagged
+    from aac_jax.core import config as config_lib
+    from aac_jax.run import flags
+
+    class PGains(NamedTuple):
+        kind: str
+        kp: float
+
+        @classmethod
+        def of(cls, value):
+            return cls("p", *numbers_of("p", value, 1, "('p', kp)"))
+
+        @classmethod
+        def from_gains(cls, gains):
+            return cls("p", float(gains[0]))
+
+        is_identity = property(lambda self: self.kp == 1.0)
+        label = property(lambda self: "none (1,0,0)" if self.is_identity else f"P({self.kp:g})")
+        pid = property(lambda self: gains_lib.Gains(self.kp, 0.0, 0.0))
+
+        def with_gains(self, kp, ki, kd, T):
+            return self._replace(kp=kp)
+
+    @struct.dataclass
+    class PAdviser:
+        kp: jax.Array
+
+        def init(self, goal_dim):
+            return ()
+
+        def apply(self, state, e, dt):
+            return -self.kp * e, state
+
+    monkeypatch.setattr(kinds, "_KINDS", dict(kinds._KINDS))  # registered for this test only
+    kinds.register(
+        Kind("p", PGains, "p:kp", tagged(PGains, "p", "p:kp"), format_tagged, lambda s: PAdviser(*f32(*s[1:])))
+    )
+    spec = gains_lib.parse_spec("p:2.5")
+    assert spec == PGains("p", 2.5) and spec.label == "P(2.5)" and gains_lib.format_spec(spec) == "p:2.5"
+    assert gains_lib.spec_of(["p", 2.5]) == spec  # as JSON saves it
+    assert flags.parse_spec("p:2.5") == spec  # the CLI's --train-adviser / --eval-adviser value
+    adviser = adviser_lib.build(spec)
+    eps, _ = adviser.apply(adviser.init(2), jnp.array([0.2, -0.4]), DT)
+    np.testing.assert_allclose(eps, [-0.5, 1.0])
+    hyper = config_lib.Hyperparameters(train_adviser=spec, eval_advisers=((1, 0, 0), spec))
+    hp = config_lib.traced_hparams(config_lib.TrainConfig(hyper=hyper))
+    np.testing.assert_allclose(hp.eval_advisers.kp, [1.0, 2.5])  # the PID joined the P kind to batch
+    env = envs.make("mass_spring_damper")
+    state = env.reset(jax.random.PRNGKey(0), hp.train_adviser)
+    stepped = jax.jit(env.step)(state, jnp.zeros(env.action_size), hp.train_adviser)
+    error = np.asarray(stepped.obs.desired_goal - stepped.obs.achieved_goal)
+    np.testing.assert_allclose(stepped.synthetic_error, -2.5 * error, rtol=1e-5)
+    with pytest.raises(BadInput, match="registered already"):
+        kinds.register(kinds.get("p"))

@@ -1,5 +1,6 @@
-"""The adviser primitives, below both the envs and the core: adviser specs (``gains``: parsing,
-labels, the kind registry) and the advisers themselves (``adviser``: the PID, adaptive,
-anti-windup, attitude and pose advisers and ``build``).  The envs carry an adviser's memory in
+"""The adviser primitives, below both the envs and the core: one module per adviser kind (``pid``,
+``adaptive``, ``antiwindup``, ``attitude``, ``pose``: each its spec, its adviser and its registry
+record), the registry (``kinds``), and ``gains`` / ``adviser``, which gather the specs and the
+advisers with the functions that read any of them.  The envs carry an adviser's memory in
 their state and the trainer builds advisers from specs, so both import this layer and neither
 imports the other's way back."""

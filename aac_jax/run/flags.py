@@ -16,7 +16,7 @@ from typing import Annotated, Any, Callable, Optional
 
 from tyro.constructors import PrimitiveConstructorSpec
 
-from aac_jax.advising.gains import SPEC_TYPES, AdviserSpec, format_spec, parse_spec
+from aac_jax.advising.gains import AdviserSpec, format_spec, parse_spec, spec_types
 from aac_jax.core import config as config_lib
 from aac_jax.errors import BadInput
 
@@ -176,7 +176,7 @@ def _agent_settings() -> str:
 def _show(values) -> str:
     if not values:
         return "none"
-    return ", ".join(v.label if isinstance(v, SPEC_TYPES) else f"{v[0]}={json.dumps(v[1])}" for v in values)
+    return ", ".join(v.label if isinstance(v, spec_types()) else f"{v[0]}={json.dumps(v[1])}" for v in values)
 
 
 def config_registry():

@@ -1,0 +1,135 @@
+"""The pose kind: a 7-D goal (position, then a unit quaternion) advised by an anti-windup PI on
+the position and an attitude PI on the quaternion: spec :class:`PoseGains`
+(``pose:kp,ki,sigma/kp,ki,sigma``), adviser :class:`PoseAdviser`."""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from aac_jax.advising.antiwindup import ANTIWINDUP, AntiWindupAdviser, AntiWindupGains, AntiWindupState
+from aac_jax.advising.attitude import ATTITUDE, AttitudeAdviser, AttitudeGains
+from aac_jax.advising.kind import Kind, comma_parts, f32, numbers_of, value_text
+from aac_jax.advising.pid import Gains
+from aac_jax.advising.protocol import show_goal
+from aac_jax.errors import BadInput
+
+POSE = "pose"
+"""The kind tag of :class:`PoseGains`."""
+
+
+class PoseGains(NamedTuple):
+    """A 7-D goal (position, then a unit quaternion): an :class:`AntiWindupGains` on the first
+    three entries and an :class:`AttitudeGains` on the last four.  Serialised as
+    ``("pose", kp, ki, sigma, kp_rot, ki_rot, sigma_rot)``; written ``pose:KP,KI,SIGMA/KP,KI,SIGMA``."""
+
+    kind: str
+    """Always ``"pose"``."""
+    kp: float
+    """Position proportional gain."""
+    ki: float
+    """Position integral gain."""
+    sigma: float
+    """Position anti-windup threshold (> 0)."""
+    kp_rot: float
+    """Attitude proportional gain."""
+    ki_rot: float
+    """Attitude integral gain."""
+    sigma_rot: float
+    """Attitude anti-windup threshold (> 0)."""
+
+    FORM = "('pose', kp, ki, sigma, kp_rot, ki_rot, sigma_rot)"
+    GOAL_SIZE = 7
+
+    @classmethod
+    def of(cls, value: Sequence) -> "PoseGains":
+        numbers = numbers_of(POSE, value, 6, cls.FORM)
+        if numbers[2] <= 0 or numbers[5] <= 0:
+            raise BadInput(f"pose adviser needs both sigmas > 0, got {value_text(value)}")
+        return cls(POSE, *numbers)
+
+    @property
+    def position(self) -> AntiWindupGains:
+        return AntiWindupGains(ANTIWINDUP, self.kp, self.ki, self.sigma)
+
+    @property
+    def attitude(self) -> AttitudeGains:
+        return AttitudeGains(ATTITUDE, self.kp_rot, self.ki_rot, self.sigma_rot)
+
+    @property
+    def is_identity(self) -> bool:
+        return self.position.is_identity and self.attitude.is_identity
+
+    @property
+    def label(self) -> str:
+        if self.is_identity:
+            return "none (1,0,0)"
+        p, a = self.position, self.attitude
+        return f"pose({p.kp:g},{p.ki:g},sigma={p.sigma:g}/{a.kp:g},{a.ki:g},sigma={a.sigma:g})"
+
+    @property
+    def pid(self) -> Gains:
+        """The position part's PI."""
+        return self.position.pid
+
+    def with_gains(self, kp, ki, kd, T) -> "PoseGains":
+        return self._replace(kp=kp, ki=ki)
+
+
+@struct.dataclass
+class PoseState:
+    """The pose adviser's memory: its position and attitude parts'."""
+
+    position: AntiWindupState
+    attitude: AntiWindupState
+
+
+@struct.dataclass
+class PoseAdviser:
+    """An anti-windup PI on the position (entries 0-2) and an attitude PI on the quaternion
+    (entries 3-6) of a 7-D goal."""
+
+    position: AntiWindupAdviser
+    attitude: AttitudeAdviser
+
+    goal_size = 7
+
+    def init(self, goal_dim: int) -> PoseState:
+        if goal_dim != 7:
+            raise BadInput(f"a pose adviser needs a 7-D goal (position, then a unit quaternion), got {goal_dim}")
+        return PoseState(position=self.position.init(3), attitude=self.attitude.init(4))
+
+    def show(self, state: PoseState, achieved, desired, dt) -> tuple[jax.Array, PoseState]:
+        achieved, desired = jnp.asarray(achieved, jnp.float32), jnp.asarray(desired, jnp.float32)
+        position, position_state = show_goal(self.position, state.position, achieved[:3], desired[:3], dt)
+        attitude, attitude_state = self.attitude.show(state.attitude, achieved[3:], desired[3:], dt)
+        return jnp.concatenate([position, attitude]), PoseState(position=position_state, attitude=attitude_state)
+
+
+FORM = "pose:kp,ki,sigma/kp,ki,sigma"
+
+
+def _parse(rest: str) -> PoseGains:
+    if rest.count("/") != 1:
+        raise BadInput(f"a pose adviser is '{FORM}', got {POSE + ':' + rest!r}")
+    return PoseGains.of((POSE, *comma_parts(POSE, FORM, rest.replace("/", ","))))
+
+
+def _format(spec: PoseGains) -> str:
+    numbers = [f"{v:g}" for v in spec[1:]]
+    return f"{POSE}:{','.join(numbers[:3])}/{','.join(numbers[3:])}"
+
+
+KIND = Kind(
+    name=POSE,
+    spec=PoseGains,
+    form=FORM,
+    parse=_parse,
+    format=_format,
+    build=lambda spec: PoseAdviser(
+        AntiWindupAdviser(*f32(*spec.position[1:])), AttitudeAdviser(*f32(*spec.attitude[1:]))
+    ),
+)
