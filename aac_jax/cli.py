@@ -20,17 +20,19 @@ is the JAX RL field's convention for exactly this (typed flags from frozen confi
 dataclasses and their docstrings), and it is kept up to date.
 
 Bad input (:class:`aac_jax.errors.BadInput`, raised by our own validation) ends with one line
-on stderr, exit status 2, and no output directory.  Any other error, a ValueError of JAX's or
+on stderr, exit status 2, and no output directory.  A command line tyro rejects (an unknown
+flag, a missing value, a value our parsers refuse) reaches us as tyro's structured parse-error
+event, which becomes that one line; no text of tyro's is parsed.  ``train --config FILE`` is
+read by tyro first, and sets the defaults the other flags override.  Any other error, a ValueError of JAX's or
 NumPy's included, is a bug: its traceback is printed and the exit status is 1.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
+import dataclasses
 import os
-import re
 import sys
+from typing import Annotated, Optional
 
 from aac_jax.errors import BadInput
 
@@ -62,28 +64,59 @@ def commands() -> dict:
     }
 
 
-def one_line(report: str) -> str:
-    """The message of tyro's boxed error report, on one line."""
-    lines = [re.sub(r"^[\s│╭╮╰╯─|+-]*|[\s│╭╮╰╯─|+-]*$", "", line) for line in report.splitlines()]
-    lines = [line for line in lines if line]
-    if not lines:
-        return "bad command line"
-    # a title line, then the message up to the first separator or "Argument helptext"
-    body = []
-    for line in lines[1:]:
-        if line.startswith(("Argument helptext", "For full helptext", "usage:")):
-            break
-        body.append(line)
-    message = " ".join(body or lines).strip()
-    # an optional flag's value fails as "no type matching {None}|T ...]: <our message>": keep ours
-    optional = re.match(r"^(Error parsing [^:]+): no type matching .*\]: (.+)$", message)
-    return f"{optional.group(1)}: {optional.group(2)}" if optional else message
+class _Refused(Exception):
+    """A command line tyro rejected, as one line (raised by :func:`_refusal` to take over tyro's report)."""
+
+
+def _flag(argument) -> str:
+    names = getattr(getattr(argument, "lowered", None), "name_or_flags", None) or ()
+    return names[0] if names else "the command line"
+
+
+def _refusal_line(event) -> str:
+    """One line for a rejected command line, from tyro's structured parse-error event (its hook is
+    experimental, so an event of a kind not known here gets a general line)."""
+    from tyro import _errors as events
+
+    if isinstance(event, events.InstantiationFailure):  # our value parsers' BadInput, with its flag
+        return f"{_flag(event.argument)}: {event.message}" if event.argument is not None else event.message
+    if isinstance(event, events.BadValue):
+        given = f" {event.offending_value!r}" if event.offending_value is not None else ""
+        return f"{_flag(event.argument)}{given}: {event.reason.replace('_', ' ')}"
+    if isinstance(event, events.InvalidChoice):
+        return f"{_flag(event.argument)}: {event.value!r} is not one of {', '.join(event.choices)}"
+    if isinstance(event, events.UnrecognizedArgs):
+        return f"unrecognized arguments: {' '.join(event.tokens)}"
+    if isinstance(event, events.MissingArgs):
+        return "missing " + ", ".join(_flag(getattr(a, "arg", None)) for a in event.missing_arguments)
+    if isinstance(event, events.MutexConflict):
+        return f"{event.first_token} and {event.second_token} cannot be given together"
+    return f"the command line was rejected ({type(event).__name__})"
+
+
+def _refusal(event) -> None:
+    raise _Refused(_refusal_line(event))
+
+
+def _tyro_cli(cls, prog: str, args: list, **kwargs):
+    """``tyro.cli`` with bad input ending as :class:`_Refused` (one line) rather than tyro's box."""
+    import tyro
+    from tyro import _errors as events
+
+    with events.on_parse_error(_refusal):
+        return tyro.cli(cls, prog=prog, args=args, config=(tyro.conf.FlagCreatePairsOff,), **kwargs)
+
+
+def _config_file_flag() -> type:
+    """What ``train`` reads first: the ``--config`` whose run sets the defaults of every other flag."""
+    import tyro
+
+    field = ("config_file", Annotated[Optional[str], tyro.conf.arg(name="config")], dataclasses.field(default=None))
+    return dataclasses.make_dataclass("ConfigFile", [field], frozen=True)
 
 
 def parse(argv: list) -> object:
     """The command dataclass instance for ``argv``; bad input raises ``SystemExit(2)`` after one line."""
-    import tyro
-
     from aac_jax.run import flags
 
     table = commands()
@@ -95,55 +128,27 @@ def parse(argv: list) -> object:
         print((__doc__ or "").split("\n\n")[1])
         raise SystemExit(0 if argv else 2)
     name, rest = argv[0], list(argv[1:])
-    cls = table[name]
-    default = tyro.MISSING_NONPROP
-    if name == "train":
-        default = _train_default(rest)
-    report = io.StringIO()
-    columns = os.environ.get("COLUMNS")
+    prog = f"{PROG} {name}"
     try:
-        # a wide, captured error report, so its message comes out whole on one line
-        if not any(a in ("-h", "--help") for a in rest):
-            os.environ["COLUMNS"] = "100000"
-        with contextlib.redirect_stderr(report):
-            return tyro.cli(
-                cls,
-                prog=f"{PROG} {name}",
-                args=rest,
-                default=default,
-                registry=flags.config_registry(),
-                config=(tyro.conf.FlagCreatePairsOff,),
-            )
-    except SystemExit as done:
-        if done.code not in (0, None):
-            print(f"{PROG} {name}: error: {one_line(report.getvalue())}", file=sys.stderr)
-            raise SystemExit(2) from None
-        sys.stderr.write(report.getvalue())
-        raise
-    finally:
-        if columns is None:
-            os.environ.pop("COLUMNS", None)
-        else:
-            os.environ["COLUMNS"] = columns
+        default = _train_default(prog, rest) if name == "train" else None
+        extra = {} if default is None else {"default": default}
+        return _tyro_cli(table[name], prog, rest, registry=flags.config_registry(), **extra)
+    except (_Refused, BadInput) as err:
+        print(f"{prog}: error: {_one_line(err)}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
-def _train_default(rest: list):
-    """``--config FILE`` sets the defaults the other train flags override."""
+def _train_default(prog: str, rest: list):
+    """``--config FILE`` (read by tyro first, the other flags left for the second pass) sets the
+    defaults that the other train flags override."""
     from aac_jax.run import commands as run
 
-    path = None
-    for i, arg in enumerate(rest):
-        if arg == "--config" and i + 1 < len(rest):
-            path = rest[i + 1]
-        elif arg.startswith("--config="):
-            path = arg.split("=", 1)[1]
-    if path is None or any(a in ("-h", "--help") for a in rest):
+    if any(a in ("-h", "--help") for a in rest):
         return run.Train()
-    try:
-        return run.Train(config=run.base_config(path), config_file=path)
-    except BadInput as err:
-        print(f"{PROG} train: error: {_one_line(err)}", file=sys.stderr)
-        raise SystemExit(2) from None
+    first, _ = _tyro_cli(_config_file_flag(), prog, rest, return_unknown_args=True, add_help=False)
+    if first.config_file is None:
+        return run.Train()
+    return run.Train(config=run.base_config(first.config_file), config_file=first.config_file)
 
 
 def main(argv=None) -> int:

@@ -13,73 +13,11 @@ import sys
 from typing import NamedTuple
 
 import pytest
+from helpers import SMALL_CONFIG, TINY_CLI, TracedProgram
 
-from aac_jax import TrainConfig, make_train
-from aac_jax.core.config import Hyperparameters
 from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it (imports start nothing)
-
-# A CPU-sized run that still learns the mass-spring-damper.
-SMALL_CONFIG = TrainConfig(
-    total_steps=6000,
-    eval_interval=1000,
-    eval_horizon=300,
-    steady_state_window=50,
-    learning_starts=500,
-    buffer_size=20_000,
-    hidden_sizes=(64, 64),
-    env_overrides=(("max_steps", 300),),
-    hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
-)
-
-
-def tiny_config(**changes) -> TrainConfig:
-    """The smallest run that still passes through every part of the program (warm-up, updates, HER,
-    evaluation), so it compiles fast; ``changes`` are TrainConfig fields."""
-    base = dict(
-        total_steps=400,
-        eval_interval=200,
-        eval_horizon=40,
-        steady_state_window=10,
-        learning_starts=100,
-        buffer_size=2000,
-        hidden_sizes=(16,),
-        batch_size=16,
-        env_overrides=(("max_steps", 150),),
-        hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)),
-    )
-    return TrainConfig(**{**base, **changes})
-
-
-@pytest.fixture(scope="session", name="tiny_config")
-def tiny_config_fixture():
-    """:func:`tiny_config`, for the tests (the test programs import it)."""
-    return tiny_config
-
-
-class TracedProgram:
-    """A make_train program run through the CLI's one chunk loop (``run.driver.train_in_chunks``),
-    with the traces of its chunk step counted.
-
-    The whole-run ``train`` is exercised separately, in a subprocess, by test_train.py.
-    """
-
-    def __init__(self, config):
-        self.traces = 0
-        self.program = make_train(config)
-
-        def counted(state, chunk):
-            self.traces += 1
-            return self.program.run_chunk(state, chunk)
-
-        self._counted = self.program._replace(run_chunk=counted)
-
-    def train(self, keys, hparams=None):
-        from aac_jax.run import driver
-
-        state, metrics, _ = driver.train_in_chunks(self._counted, keys, hparams)
-        return state.agent, metrics
 
 
 @pytest.fixture(scope="session")
@@ -133,8 +71,12 @@ PROGRAMS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "programs")
 
 
 def run_script(program: str, args: list, marker: str, timeout: int = 300, **kwargs) -> str:
-    """Run ``tests/programs/<program>`` in a fresh interpreter with a deadline; assert it printed ``marker``."""
-    proc = run_with_deadline([sys.executable, os.path.join(PROGRAMS, program), *args], timeout=timeout, **kwargs)
+    """Run ``tests/programs/<program>`` in a fresh interpreter with a deadline, with tests/ on its
+    PYTHONPATH (for ``helpers``); assert it printed ``marker``."""
+    env = dict(kwargs.pop("env", None) or os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (os.path.dirname(PROGRAMS), env.get("PYTHONPATH")) if p)
+    argv = [sys.executable, os.path.join(PROGRAMS, program), *args]
+    proc = run_with_deadline(argv, timeout=timeout, env=env, **kwargs)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert marker in proc.stdout, proc.stdout[-2000:]
     return proc.stdout
@@ -227,29 +169,6 @@ def small_run(tmp_path_factory):
     )
     with open(folder / "run.pkl", "rb") as f:
         return TrainedRun(*pickle.load(f))
-
-
-TINY_CLI = [
-    "--total-steps",
-    "400",
-    "--eval-interval",
-    "200",
-    "--eval-horizon",
-    "60",
-    "--steady-state-window",
-    "20",
-    "--learning-starts",
-    "100",
-    "--buffer-size",
-    "3000",
-    "--hidden-sizes",
-    "16,16",
-    "--batch-size",
-    "16",
-    "--env-set",
-    "max_steps=200",
-    "--no-progress",
-]
 
 
 @contextlib.contextmanager

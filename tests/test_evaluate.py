@@ -5,6 +5,7 @@ import dataclasses
 import jax
 import numpy as np
 import pytest
+from helpers import tiny_config
 
 from aac_jax import make_train
 from aac_jax.core import evaluate as eval_lib
@@ -14,17 +15,17 @@ from aac_jax.core.train import align_chunks
 ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))
 
 
-def _config(tiny_config, horizon: int):
+def _config(horizon: int):
     return tiny_config(
         total_steps=600, eval_horizon=horizon, hyper=Hyperparameters(eval_advisers=ADVISERS), eval_mode="lockstep"
     )
 
 
 @pytest.mark.parametrize("horizon", [200, 70])
-def test_lockstep_metrics_equal_the_separate_rollout(horizon, tiny_config):
+def test_lockstep_metrics_equal_the_separate_rollout(horizon):
     """Each chunk's evaluation, run in lockstep with the next chunk's training, gives the metrics
     that evaluate.evaluate (the separate rollout) gives for the weights at that chunk's end."""
-    program = make_train(_config(tiny_config, horizon))
+    program = make_train(_config(horizon))
     state = jax.jit(program.init)(jax.random.PRNGKey(3))
     assert state.evaluation is not None  # horizon <= interval: lockstep is on
     chunk, finish = jax.jit(program.run_chunk), jax.jit(program.finish)
@@ -47,8 +48,8 @@ def test_lockstep_metrics_equal_the_separate_rollout(horizon, tiny_config):
     assert not np.allclose(np.asarray(separate[0].itae), np.asarray(separate[-1].itae))
 
 
-def test_separate_evaluation_reports_the_weights_each_chunk_started_with(tiny_config):
-    program = make_train(dataclasses.replace(_config(tiny_config, 200), eval_mode="separate"))
+def test_separate_evaluation_reports_the_weights_each_chunk_started_with():
+    program = make_train(dataclasses.replace(_config(200), eval_mode="separate"))
     state = jax.jit(program.init)(jax.random.PRNGKey(3))
     assert state.evaluation is None
     state, metrics = jax.jit(program.run_chunk)(state, 0)
@@ -56,10 +57,10 @@ def test_separate_evaluation_reports_the_weights_each_chunk_started_with(tiny_co
     np.testing.assert_array_equal(np.asarray(metrics.eval.itae), np.asarray(initial.itae))
 
 
-def test_auto_mode_and_a_lockstep_that_cannot_be(tiny_config):
+def test_auto_mode_and_a_lockstep_that_cannot_be():
     from aac_jax.core import config as config_lib
 
     # this suite runs on a CPU, where auto means separate rollouts (faster there: BENCHMARKS.md)
-    assert not config_lib.lockstep_evaluation(dataclasses.replace(_config(tiny_config, 200), eval_mode="auto"))
+    assert not config_lib.lockstep_evaluation(dataclasses.replace(_config(200), eval_mode="auto"))
     with pytest.raises(ValueError, match="eval_horizon"):
-        make_train(dataclasses.replace(_config(tiny_config, 200), eval_horizon=300))
+        make_train(dataclasses.replace(_config(200), eval_horizon=300))

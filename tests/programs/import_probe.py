@@ -15,7 +15,7 @@ def seen():
 
 
 before = seen()
-import aac_jax.envs  # noqa: E402, F401  (the imports this program measures)
+import aac_jax.envs  # noqa: E402  (the imports this program measures)
 
 after_envs = seen()
 learner = sorted(

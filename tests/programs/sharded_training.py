@@ -1,22 +1,20 @@
 """4 seeds trained unsharded and over 4 simulated devices, and 5 over 4 (padded); pickles the results to argv[1].
 
 A program of the test suite, run in a fresh interpreter with a deadline
-(tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.
+(tests/conftest.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
+so it configures XLA:CPU itself.
 """
 
-import os
 import pickle
 import sys
 
 import jax
+from helpers import tiny_config
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from conftest import tiny_config  # noqa: E402
-
-from aac_jax.core.config import Hyperparameters  # noqa: E402
-from aac_jax.core.train import make_train  # noqa: E402
-from aac_jax.run import driver as runner  # noqa: E402
-from aac_jax.xla import cpu_backend  # noqa: E402
+from aac_jax.core.config import Hyperparameters
+from aac_jax.core.train import make_train
+from aac_jax.run import driver as runner
+from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 

@@ -1,20 +1,18 @@
 """SMALL_CONFIG trained on seeds 7, 8, 9 as the CLI runs it; pickles (agent state, metrics, traces) to argv[1].
 
 A program of the test suite, run in a fresh interpreter with a deadline
-(tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.
+(tests/conftest.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
+so it configures XLA:CPU itself.
 """
 
-import os
 import pickle
 import sys
 
 import jax
 import jax.numpy as jnp
+from helpers import SMALL_CONFIG, TracedProgram
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from conftest import SMALL_CONFIG, TracedProgram  # noqa: E402
-
-from aac_jax.xla import cpu_backend  # noqa: E402
+from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 

@@ -1,22 +1,19 @@
 """A training adviser and a learning rate are traced settings: two runs of one program differ.
 
 A program of the test suite, run in a fresh interpreter with a deadline
-(tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.
+(tests/conftest.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
+so it configures XLA:CPU itself.
 """
 
 import dataclasses
-import os
-import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from helpers import tiny_config
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from conftest import tiny_config  # noqa: E402
-
-from aac_jax import make_train, stack_hparams, traced_hparams  # noqa: E402
-from aac_jax.xla import cpu_backend  # noqa: E402
+from aac_jax import make_train, stack_hparams, traced_hparams
+from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 

@@ -1,21 +1,17 @@
 """init + run_chunk + finish (the CLI path) compute what the one-program train(key) computes.
 
 A program of the test suite, run in a fresh interpreter with a deadline
-(tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.
+(tests/conftest.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
+so it configures XLA:CPU itself.
 """
-
-import os
-import sys
 
 import jax
 import numpy as np
+from helpers import tiny_config
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from conftest import tiny_config  # noqa: E402
-
-from aac_jax import make_train  # noqa: E402
-from aac_jax.core.train import align_chunks  # noqa: E402
-from aac_jax.xla import cpu_backend  # noqa: E402
+from aac_jax import make_train
+from aac_jax.core.train import align_chunks
+from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # before any JAX work: this program is an entry point
 

@@ -1,0 +1,88 @@
+"""The test suite's shared helpers: its one tiny config and the small one, as a module that the
+fixtures (conftest.py) and the test programs (tests/programs/, run with tests/ on PYTHONPATH) import.
+
+:data:`TINY` is the smallest run that still passes through every part of the program (warm-up,
+updates, HER, evaluation), so it compiles fast; :func:`tiny_config` is it as a TrainConfig and
+:data:`TINY_CLI` as ``aac-jax train`` flags, the same values both ways.
+"""
+
+from __future__ import annotations
+
+import json
+
+from aac_jax import TrainConfig, make_train
+from aac_jax.core.config import Hyperparameters
+
+TINY = {
+    "total_steps": 400,
+    "eval_interval": 200,
+    "eval_horizon": 60,
+    "steady_state_window": 20,
+    "learning_starts": 100,
+    "buffer_size": 3000,
+    "hidden_sizes": (16, 16),
+    "batch_size": 16,
+    "env_overrides": (("max_steps", 200),),
+}
+"""The tiny run's TrainConfig fields."""
+
+
+def tiny_config(**changes) -> TrainConfig:
+    """:data:`TINY` as a TrainConfig (one evaluation adviser: none), with ``changes`` (TrainConfig fields)."""
+    base = dict(TINY, hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1),)))
+    return TrainConfig(**{**base, **changes})
+
+
+def _flags(fields: dict) -> list[str]:
+    out = []
+    for name, value in fields.items():
+        flag = "--" + name.replace("_", "-")
+        if name == "env_overrides":
+            for key, setting in value:
+                out += ["--env-set", f"{key}={json.dumps(setting)}"]
+        elif isinstance(value, tuple):
+            out += [flag, ",".join(map(str, value))]
+        else:
+            out += [flag, str(value)]
+    return out
+
+
+TINY_CLI = _flags(TINY) + ["--no-progress"]
+"""The same tiny run as ``aac-jax train`` flags."""
+
+# A CPU-sized run that still learns the mass-spring-damper.
+SMALL_CONFIG = TrainConfig(
+    total_steps=6000,
+    eval_interval=1000,
+    eval_horizon=300,
+    steady_state_window=50,
+    learning_starts=500,
+    buffer_size=20_000,
+    hidden_sizes=(64, 64),
+    env_overrides=(("max_steps", 300),),
+    hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
+)
+
+
+class TracedProgram:
+    """A make_train program run through the CLI's one chunk loop (``run.driver.train_in_chunks``),
+    with the traces of its chunk step counted.
+
+    The whole-run ``train`` is exercised separately, in a subprocess, by test_train.py.
+    """
+
+    def __init__(self, config):
+        self.traces = 0
+        self.program = make_train(config)
+
+        def counted(state, chunk):
+            self.traces += 1
+            return self.program.run_chunk(state, chunk)
+
+        self._counted = self.program._replace(run_chunk=counted)
+
+    def train(self, keys, hparams=None):
+        from aac_jax.run import driver
+
+        state, metrics, _ = driver.train_in_chunks(self._counted, keys, hparams)
+        return state.agent, metrics
