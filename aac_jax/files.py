@@ -1,4 +1,5 @@
-"""Reading the files a command is given, with one clear line when one is damaged.
+"""Reading the files a command is given, with one clear line when one is damaged; and rewriting
+the generated part of a document.
 
 Every JSON file a command reads (a run's ``config.json``, metrics, stability models, a sweep's
 own records) goes through :func:`read_json`, so a truncated or foreign file gives one
@@ -37,3 +38,22 @@ def field(data: Any, key: str, path: str, what: str = "file") -> Any:
     if not isinstance(data, dict) or key not in data:
         raise BadInput(f"{path}: this {what} has no {key!r} (damaged, or not written by aac-jax)")
     return data[key]
+
+
+def replace_between(path: str, begin: str, end: str, text: str) -> bool:
+    """Replace what lies between the ``begin`` and ``end`` markers of the document ``path`` with
+    ``text`` (atomically: written beside it, then renamed); False when it or a marker is missing."""
+    import os
+
+    if not os.path.isfile(path):
+        return False
+    with open(path) as f:
+        content = f.read()
+    if begin not in content or end not in content:
+        return False
+    head, rest = content.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    with open(path + ".partial", "w") as f:
+        f.write(head + begin + "\n" + text + "\n" + end + tail)
+    os.replace(path + ".partial", path)
+    return True

@@ -109,6 +109,10 @@ class GoalEnv:
         """The authors' error: the full norm of ``g_a - g_d``."""
         return jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
 
+    steady_state_dims: Optional[tuple] = None
+    """The goal dimensions the steady-state error measures (None: all of them); what a verdict on
+    an actor's error model judges by default."""
+
     def steady_state_error(self, achieved_goal, desired_goal):
         """The error the sound steady-state metric averages (defaults to the goal error)."""
         return self.goal_error(achieved_goal, desired_goal)

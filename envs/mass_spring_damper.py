@@ -167,6 +167,9 @@ class MassSpringDamper(GoalEnv):
         """The fixed evaluation goals, shape (num_eval_episodes, 4)."""
         return self._eval_goals.copy()
 
+    steady_state_dims = (0, 1)
+    """The positions: the velocity goal is always zero."""
+
     def steady_state_error(self, achieved_goal, desired_goal):
         """Position error only: the velocity goal is always zero."""
         return jnp.linalg.norm(achieved_goal[..., :2] - desired_goal[..., :2], axis=-1)

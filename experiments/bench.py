@@ -46,7 +46,6 @@ BRAX_H100_ENV_STEPS_PER_S = 841.0  # REFERENCE.md section 6, for the record; the
 AUTHORS_STEPS_PER_S = 188.0
 EVAL_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))  # naive, PID1, PID2-eval
 TRAIN_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.01, 0.01, 0.1))  # naive, PID1, PID2
-MEMORY_FRACTION = 0.6  # of the device limit, for the per-seed state (the rest: activations, XLA scratch)
 
 
 def device_info() -> dict:
@@ -69,20 +68,15 @@ def _memory_stats() -> dict:
         return {}
 
 
-def state_bytes(program, seeds: int) -> int:
-    keys = jnp.zeros((seeds, 2), jnp.uint32)
-    shapes = jax.eval_shape(jax.vmap(program.init), keys)
-    return int(sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(shapes)))
-
-
 def fitting_buffer(config: TrainConfig, seeds: int, limit) -> tuple[int, bool]:
-    """The largest buffer <= config.buffer_size (a multiple of 1000) whose state fits MEMORY_FRACTION of ``limit``."""
+    """The largest buffer <= config.buffer_size (a multiple of 1000) whose state the driver lets fit
+    (``runner.MEMORY_FRACTION`` of ``limit``, by the driver's own estimate ``runner.state_bytes``)."""
     if not limit:
         return config.buffer_size, False
-    small = state_bytes(make_train(dataclasses.replace(config, buffer_size=2000)), 1)
-    per_row = (state_bytes(make_train(dataclasses.replace(config, buffer_size=3000)), 1) - small) / 1000.0
+    small = runner.state_bytes(make_train(dataclasses.replace(config, buffer_size=2000)), 1)
+    per_row = (runner.state_bytes(make_train(dataclasses.replace(config, buffer_size=3000)), 1) - small) / 1000.0
     fixed = small - 2000 * per_row
-    budget = MEMORY_FRACTION * limit / seeds - fixed
+    budget = runner.MEMORY_FRACTION * limit / seeds - fixed
     size = min(config.buffer_size, int(budget // per_row) // 1000 * 1000)
     if size <= config.total_steps:
         size = max(size, 0)
@@ -128,7 +122,7 @@ def bench_ours(
         return {
             "seeds": seeds,
             "skipped": f"does not fit: even a 2000-row buffer per seed exceeds "
-            f"{MEMORY_FRACTION:.0%} of {limit / 2**30:.1f} GiB",
+            f"{runner.MEMORY_FRACTION:.0%} of {limit / 2**30:.1f} GiB",
         }
     config = dataclasses.replace(base, buffer_size=buffer_size)
     program = make_train(config)
@@ -150,7 +144,7 @@ def bench_ours(
         "hlo": kernels,
         "buffer_size_per_seed": buffer_size,
         "buffer_reduced": reduced,
-        "state_bytes": state_bytes(program, seeds),
+        "state_bytes": runner.state_bytes(program, seeds),
         "compile_s": compile_s,
         "chunk_s": times,
         "env_steps_per_s_per_seed": rate,

@@ -35,6 +35,8 @@ import time
 
 import numpy as np
 
+from aac_jax.files import replace_between
+from aac_jax.run.stats import mean_pm_std
 from aac_jax.xla import cpu_backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -182,18 +184,6 @@ def compare_env(run_dir: str, args, validate_dir: str | None = None) -> dict:
     }
 
 
-def mean_pm_std(values, digits=4) -> str:
-    """``mean ± std`` of the finite values, with how many were not finite."""
-    values = np.asarray(values, np.float64)
-    finite = values[np.isfinite(values)]
-    if finite.size == 0:
-        return "diverged"
-    text = f"{finite.mean():.{digits}f} ± {finite.std():.{digits}f}"
-    if finite.size < values.size:
-        text += f" ({values.size - finite.size} diverged)"
-    return text
-
-
 def table(report: dict, key: str = "validation") -> str:
     """The markdown of the comparison: one row per env and quoted adviser, over all actors
     (``key``: the validation figures, or ``validation_on_tuning_actors``)."""
@@ -265,22 +255,6 @@ def held_out_lines(report: dict) -> list[str]:
     ]
 
 
-def put_in_readme(text: str, readme: str, begin: str = README_BEGIN, end: str = README_END) -> bool:
-    """Replace the README's text between the ``begin`` and ``end`` markers; False when they are missing."""
-    if not os.path.isfile(readme):
-        return False
-    with open(readme) as f:
-        content = f.read()
-    if begin not in content or end not in content:
-        return False
-    head, rest = content.split(begin, 1)
-    _, tail = rest.split(end, 1)
-    with open(readme + ".partial", "w") as f:
-        f.write(head + begin + "\n" + text + "\n" + end + tail)
-    os.replace(readme + ".partial", readme)
-    return True
-
-
 def main(argv=None) -> int:
     cpu_backend.configure()
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -297,7 +271,6 @@ def main(argv=None) -> int:
     parser.add_argument("--validation-episodes", type=int, default=10)
     parser.add_argument("--horizon", type=int, default=None, help="rollout steps (default: the runs' eval horizon)")
     parser.add_argument("--probe-seed", type=int, default=0)
-    parser.add_argument("--min-r2", type=float, default=0.5)
     parser.add_argument("--batch", type=int, default=64, help="advisers rolled out at once")
     parser.add_argument("--out", default=OUT, help="folder of advisers.json and ADVISERS.md")
     parser.add_argument(
@@ -341,7 +314,7 @@ def main(argv=None) -> int:
             f.write(content)
         os.replace(path + ".partial", path)
         print(f"wrote {path}")
-    if args.readme and put_in_readme(table(report), args.readme):
+    if args.readme and replace_between(args.readme, README_BEGIN, README_END, table(report)):
         print(f"updated the table in {args.readme}")
     print(table(report))
     return 0

@@ -24,16 +24,26 @@ import os
 import sys
 
 import numpy as np
-from beyond_advisers import mean_pm_std as _pm
+
+from aac_jax.design.stability import PROBE
+from aac_jax.run.stats import mean_pm_std as _pm
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BEYOND = os.path.join(ROOT, "results", "beyond")
 PAPER = os.path.join(ROOT, "results", "paper")
 HALVED = 0.5
-JUDGED_DIMS = {"mass_spring_damper": [0, 1]}
-"""Goal dimensions a verdict covers (the mass-spring-damper's steady-state error is its position); others: all."""
-MIN_R2 = 0.5
+MIN_R2 = PROBE.min_r2
 """Below this R^2 in a judged dimension, no verdict (``aac-jax stability``'s default)."""
+
+
+def judged_dims(env_name: str):
+    """The goal dimensions a verdict covers: those the env's steady-state error measures (None: all)."""
+    from aac_jax import envs
+
+    dims = envs.make(env_name).steady_state_dims
+    return None if dims is None else list(dims)
+
+
 VEHICLE_LOOP = "vehicle velocity loop (type_mask 3527)"
 
 
@@ -117,7 +127,7 @@ def verdicts_of(env: dict, spec, min_r2: float = MIN_R2, coupled: bool = False) 
     spec = spec_of(spec)
     if not isinstance(spec, Gains) or spec.is_identity:
         return None
-    dims = JUDGED_DIMS.get(env["env"])
+    dims = judged_dims(env["env"])
     judge = st.coupled_verdict if coupled else st.model_verdict
     return [str(judge(saved_model(m), spec.kp, spec.ki, spec.kd, min_r2, dims)[0]) for m in env["models"]]
 

@@ -199,9 +199,9 @@ def main(argv=None) -> int:
             f.write(text)
         os.replace(path + ".partial", path)
         print(f"wrote {path}")
-    from beyond_advisers import put_in_readme
+    from aac_jax.files import replace_between
 
-    if args.readme and put_in_readme("\n".join(table(report)), args.readme, README_BEGIN, README_END):
+    if args.readme and replace_between(args.readme, README_BEGIN, README_END, "\n".join(table(report))):
         print(f"updated the table in {args.readme}")
     print(markdown(report))
     return 0

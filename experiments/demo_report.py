@@ -18,7 +18,7 @@ import os
 import shutil
 import sys
 
-from beyond_advisers import put_in_readme
+from aac_jax.files import replace_between
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RECORD = os.path.join(ROOT, "results", "demo")
@@ -66,7 +66,7 @@ def main(argv=None) -> int:
         return 0
     if args.run:
         record(args.run)
-    if not put_in_readme(block(), README, BEGIN, END):
+    if not replace_between(README, BEGIN, END, block()):
         raise SystemExit(f"README.md has no {BEGIN} ... {END} block")
     print(f"rewrote the demo block of {README} from {RECORD}")
     return 0

@@ -17,19 +17,28 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 import threading
 import time
 
 import jax
 import jax.numpy as jnp
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests"))
-from conftest import SMALL_CONFIG  # noqa: E402
+from aac_jax import Hyperparameters, TrainConfig, make_train, stack_hparams, traced_hparams
+from aac_jax.run import driver as runner
+from aac_jax.xla import cpu_backend
 
-from aac_jax import make_train, stack_hparams, traced_hparams  # noqa: E402
-from aac_jax.run import driver as runner  # noqa: E402
-from aac_jax.xla import cpu_backend  # noqa: E402
+# the test suite's small run (tests/helpers.py), the one the hang was first seen in
+SMALL_CONFIG = TrainConfig(
+    total_steps=6000,
+    eval_interval=1000,
+    eval_horizon=300,
+    steady_state_window=50,
+    learning_starts=500,
+    buffer_size=20_000,
+    hidden_sizes=(64, 64),
+    env_overrides=(("max_steps", 300),),
+    hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
+)
 
 
 def main(argv=None):

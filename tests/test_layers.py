@@ -132,3 +132,18 @@ def test_no_function_is_longer_than_the_limit():
                 if lines > LONGEST_FUNCTION:
                     long.append(f"{module}.{node.name}: {lines} lines")
     assert not long, long
+
+
+def test_no_experiment_script_imports_another_or_the_tests():
+    """experiments/*.py use the library: none imports a sibling script, and none reaches into tests/."""
+    scripts = {p.stem for p in (ROOT / "experiments").glob("*.py")}
+    found = []
+    for path in sorted((ROOT / "experiments").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name.split(".")[0] for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and not node.level:
+                names = [(node.module or "").split(".")[0]]
+            found += [f"{path.name}: {n}" for n in names if n in scripts | {"conftest", "helpers"}]
+    assert not found, found

@@ -88,3 +88,11 @@ def test_wilson_intervals_match_known_answers_and_cover_at_about_their_rate():
     draws = np.random.default_rng(0).binomial(30, 0.2, size=4000)
     covered = np.mean([stats.wilson(int(k), 30).low <= 0.2 <= stats.wilson(int(k), 30).high for k in draws])
     assert 0.93 <= covered <= 0.97
+
+
+def test_mean_pm_std_counts_what_diverged():
+    from aac_jax.run.stats import mean_pm_std
+
+    values = np.array([1.0, 2.0, 3.0, np.nan, np.inf])
+    assert mean_pm_std(values, 2) == f"2.00 ± {np.std([1.0, 2.0, 3.0]):.2f} (2 diverged)"
+    assert mean_pm_std([np.nan]) == "diverged"

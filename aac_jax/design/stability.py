@@ -19,6 +19,7 @@ condition for command tracking is ``rho(I - B) < 1``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from typing import NamedTuple, Optional
@@ -181,7 +182,38 @@ def fit_error_model(errors, synthetic, dt: float) -> ErrorModel:
     return ErrorModel(a0, a1, B, disturbance, r2, rms, float(dt), int(samples))
 
 
-def probe_rollouts(policy, env, key, episodes: int = 16, steps: int = 300, amplitude: float = 0.3, hold: int = 5):
+@dataclasses.dataclass(frozen=True)
+class ProbeSettings:
+    """How a trained actor's error model is identified and when it is trusted: the one set of
+    defaults that the commands, the saved-run tools and the experiments read."""
+
+    episodes: int = 16
+    """Probing rollouts."""
+    steps: int = 300
+    """Steps per probing rollout."""
+    amplitude: float = 0.3
+    """Probe amplitude added to the synthetic error."""
+    hold: int = 5
+    """Steps each probe level is held."""
+    skip: int = 60
+    """Initial transient steps left out of the fit (where the actor saturates and no linear model holds)."""
+    min_r2: float = 0.5
+    """Below this R^2 of any judged dimension, no verdict is given."""
+
+
+PROBE = ProbeSettings()
+"""The default probe settings."""
+
+
+def probe_rollouts(
+    policy,
+    env,
+    key,
+    episodes: int = PROBE.episodes,
+    steps: int = PROBE.steps,
+    amplitude: float = PROBE.amplitude,
+    hold: int = PROBE.hold,
+):
     """Rollouts of ``policy`` shown ``eps = -e + u``, with ``u`` a small random staircase.
 
     ``u`` is uniform in ``+-amplitude`` per dimension, held for ``hold`` steps; without it
@@ -219,11 +251,11 @@ def identify_actors(
     actors,
     env,
     key,
-    episodes: int = 16,
-    steps: int = 300,
-    amplitude: float = 0.3,
-    hold: int = 5,
-    skip: int = 60,
+    episodes: int = PROBE.episodes,
+    steps: int = PROBE.steps,
+    amplitude: float = PROBE.amplitude,
+    hold: int = PROBE.hold,
+    skip: int = PROBE.skip,
 ) -> list:
     """:func:`identify` for every actor of ``actors`` (parameters with a leading run axis; ``policy_of``
     is the agent's ``policy``, actor parameters -> policy), all
@@ -236,7 +268,14 @@ def identify_actors(
 
 
 def identify(
-    policy, env, key, episodes: int = 16, steps: int = 300, amplitude: float = 0.3, hold: int = 5, skip: int = 60
+    policy,
+    env,
+    key,
+    episodes: int = PROBE.episodes,
+    steps: int = PROBE.steps,
+    amplitude: float = PROBE.amplitude,
+    hold: int = PROBE.hold,
+    skip: int = PROBE.skip,
 ) -> ErrorModel:
     """Fit the error model of ``policy`` (a function of the extended observation) on ``env``.
 
@@ -257,7 +296,7 @@ def judged_dims(n: int, dims) -> list[int]:
     return dims
 
 
-def model_verdict(model: ErrorModel, kp, ki, kd, min_r2: float = 0.5, dims=None):
+def model_verdict(model: ErrorModel, kp, ki, kd, min_r2: float = PROBE.min_r2, dims=None):
     """Routh-Hurwitz per dimension under ``model``, and the overall verdict of each gain set.
 
     Returns ``(overall, per_dim)``: ``overall`` has the gains' broadcast shape (the worst of
@@ -275,7 +314,7 @@ def model_verdict(model: ErrorModel, kp, ki, kd, min_r2: float = 0.5, dims=None)
     return overall, per_dim
 
 
-def coupled_verdict(model: ErrorModel, kp, ki, kd, min_r2: float = 0.5, dims=None, tol: float = 1e-9):
+def coupled_verdict(model: ErrorModel, kp, ki, kd, min_r2: float = PROBE.min_r2, dims=None, tol: float = 1e-9):
     """The PID loop on the judged dimensions *with their full input matrix*: ``(verdict, growth)``.
 
     :func:`model_verdict` judges each dimension alone on ``B_ii``; the fitted ``B`` also couples
@@ -332,7 +371,7 @@ def load_model(path: str) -> ErrorModel:
         raise BadInput(f"{path} is not a stability model written by aac-jax stability ({err})") from None
 
 
-def unstable_warnings(model: ErrorModel, gains: list, min_r2: float = 0.5, dims=None) -> list[str]:
+def unstable_warnings(model: ErrorModel, gains: list, min_r2: float = PROBE.min_r2, dims=None) -> list[str]:
     """A warning line for every adviser (Kp, Ki, Kd[, T]) that ``model`` predicts unstable or marginal."""
     dims = judged_dims(len(model.a0), dims)
     lines = []
@@ -507,7 +546,7 @@ def search_gains(
     ki,
     kd,
     T: float = 0.1,
-    min_r2: float = 0.5,
+    min_r2: float = PROBE.min_r2,
     dims=None,
     episodes=None,
 ) -> SearchResult:

@@ -19,6 +19,7 @@ import tyro
 
 from aac_jax.advising.gains import PAPER_EVAL, spec_of
 from aac_jax.core import config as config_lib
+from aac_jax.design.stability import PROBE
 from aac_jax.errors import BadInput
 from aac_jax.files import read_json
 from aac_jax.run import flags
@@ -52,7 +53,7 @@ def warn_unstable(model_path: Optional[str], gains) -> None:
         raise BadInput(f"stability model {model_path!r} does not exist (write one with aac-jax stability)")
     model = stability.load_model(model_path)
     saved = read_json(model_path, "stability model")
-    for line in stability.unstable_warnings(model, list(gains), saved.get("min_r2", 0.5), saved.get("dims")):
+    for line in stability.unstable_warnings(model, list(gains), saved.get("min_r2", PROBE.min_r2), saved.get("dims")):
         print(f"{line} (model: {model_path})", file=sys.stderr)
 
 
@@ -259,7 +260,7 @@ class DesignCommand(CompiledCommand):
     """Which trained actor: index of the seed or sweep cell, in [0, runs in the folder)."""
     dims: Optional[flags.Dims] = None
     """Goal dimensions the verdict covers, each in [0, goal size) (default all)."""
-    min_r2: flags.FiniteFloat = 0.5
+    min_r2: flags.FiniteFloat = PROBE.min_r2
     """Below this R^2 of any judged dimension, no verdict is given; a finite number (R^2 <= 1)."""
     seed: flags.Int = 0
     """Seed of the probing rollouts; any integer."""
@@ -272,15 +273,15 @@ class Stability(DesignCommand):
     squares, and print it with the Routh-Hurwitz stable region.  Saves <run>/stability.json,
     which aac-jax eval (and train/sweep --stability-model) warn from."""
 
-    episodes: flags.PositiveInt = 16
+    episodes: flags.PositiveInt = PROBE.episodes
     """Probing rollouts; >= 1."""
-    steps: flags.PositiveInt = 300
+    steps: flags.PositiveInt = PROBE.steps
     """Steps per probing rollout; >= 1."""
-    amplitude: flags.FiniteFloat = 0.3
+    amplitude: flags.FiniteFloat = PROBE.amplitude
     """Probe amplitude added to the synthetic error; a finite number."""
-    hold: flags.PositiveInt = 5
+    hold: flags.PositiveInt = PROBE.hold
     """Steps each probe level is held; >= 1."""
-    skip: flags.Int = 60
+    skip: flags.Int = PROBE.skip
     """Initial transient steps left out of the fit; in [0, --steps - 3]."""
     json: Optional[str] = None
     """Also write the model and verdicts to this JSON file."""

@@ -25,13 +25,13 @@ def identify_run(
     run_dir: str,
     cell: int = 0,
     seed: int = 0,
-    episodes: int = 16,
-    steps: int = 300,
-    amplitude: float = 0.3,
-    hold: int = 5,
-    skip: int = 60,
+    episodes: int = st.PROBE.episodes,
+    steps: int = st.PROBE.steps,
+    amplitude: float = st.PROBE.amplitude,
+    hold: int = st.PROBE.hold,
+    skip: int = st.PROBE.skip,
     dims=None,
-    min_r2: float = 0.5,
+    min_r2: float = st.PROBE.min_r2,
 ):
     """Identify the error model of one trained actor and save it as ``stability.json`` beside its
     checkpoint, with the dimensions judged (checked first) and the fit threshold.
@@ -116,7 +116,7 @@ def tune_run(
     T: float = 0.1,
     cell: int = 0,
     dims=None,
-    min_r2: float = 0.5,
+    min_r2: float = st.PROBE.min_r2,
     horizon=None,
     batch_size: int = 64,
     seed: int = 0,

@@ -140,3 +140,15 @@ def wilson(successes: int, trials: int, level: float = 1 - ALPHA) -> Interval:
     centre = (p + z * z / (2 * trials)) / (1 + z * z / trials)
     half = z / (1 + z * z / trials) * np.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials))
     return Interval(float(p), float(max(centre - half, 0.0)), float(min(centre + half, 1.0)), float(level))
+
+
+def mean_pm_std(values, digits: int = 4) -> str:
+    """``mean ± std`` of the finite values, with how many were not finite ("diverged")."""
+    values = np.asarray(values, np.float64)
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return "diverged"
+    text = f"{finite.mean():.{digits}f} ± {finite.std():.{digits}f}"
+    if finite.size < values.size:
+        text += f" ({values.size - finite.size} diverged)"
+    return text
