@@ -138,6 +138,19 @@ def parse(argv: list) -> object:
         raise SystemExit(2) from None
 
 
+def parse_script(cls, argv=None, description: Optional[str] = None, prog: Optional[str] = None):
+    """The command line of an experiment script (``experiments/*.py``), by the CLI's convention: a
+    frozen dataclass ``cls`` whose fields and their docstrings are the flags and their help, parsed
+    by tyro; bad input ends in one line and exit status 2, as for ``aac-jax``."""
+    prog = prog or os.path.basename(sys.argv[0])
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        return _tyro_cli(cls, prog, argv, description=description)
+    except (_Refused, BadInput) as err:
+        print(f"{prog}: error: {_one_line(err)}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
 def _train_default(prog: str, rest: list):
     """``--config FILE`` (read by tyro first, the other flags left for the second pass) sets the
     defaults that the other train flags override."""

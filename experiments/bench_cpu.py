@@ -13,7 +13,7 @@ minibatches are drawn from a buffer of ~50k transitions, as at the end of a run.
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aac_jax import TrainConfig, make_train
+from aac_jax.cli import parse_script
 from aac_jax.run import driver as runner
 from aac_jax.xla import cpu_backend
 
@@ -54,14 +55,23 @@ def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
     }
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """CPU throughput of one and several seeds."""
+
+    seeds: tuple[int, ...] = (1, 8)
+    """Seed counts timed."""
+    chunks: int = 3
+    """Timed 1000-step chunks per seed count."""
+    buffer_size: int = 1_000_000
+    """Replay capacity per seed."""
+    out: str = "results/bench_cpu.json"
+    """JSON file to write."""
+
+
 def main():
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 8])
-    parser.add_argument("--chunks", type=int, default=3, help="timed 1000-step chunks per seed count")
-    parser.add_argument("--buffer-size", type=int, default=1_000_000)
-    parser.add_argument("--out", default="results/bench_cpu.json")
-    args = parser.parse_args()
+    args = parse_script(Args, None, __doc__)
     rows = []
     for n in args.seeds:
         row = bench_training(n, args.chunks, args.buffer_size)

@@ -5,7 +5,7 @@ python experiments/bench_envs.py --envs 1024 --steps 200 --out results/bench_env
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import time
@@ -14,6 +14,7 @@ import jax
 
 from aac_jax import envs
 from aac_jax.advising import adviser
+from aac_jax.cli import parse_script
 from aac_jax.xla import cpu_backend
 
 
@@ -51,16 +52,25 @@ def measure(name: str, n: int, steps: int) -> dict:
     }
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Env steps/s of many parallel envs."""
+
+    envs: int = 1024
+    """Parallel envs."""
+    steps: int = 200
+    """Steps timed."""
+    names: tuple[str, ...] = ()
+    """Envs to time (default: every registered one)."""
+    out: str = "results/bench_envs.json"
+    """JSON file to write."""
+
+
 def main():
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--envs", type=int, default=1024)
-    parser.add_argument("--steps", type=int, default=200)
-    parser.add_argument("--names", nargs="+", default=envs.names())
-    parser.add_argument("--out", default="results/bench_envs.json")
-    args = parser.parse_args()
+    args = parse_script(Args, None, __doc__)
     rows = []
-    for name in args.names:
+    for name in args.names or envs.names():
         row = measure(name, args.envs, args.steps)
         rows.append(row)
         print(

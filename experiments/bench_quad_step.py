@@ -7,7 +7,7 @@ closed-form free-body step (the default) and for mjx.step, and writes both to JS
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import time
@@ -17,6 +17,7 @@ import jax.numpy as jnp
 
 import aac_jax  # noqa: F401  (sets up the CPU backend before JAX starts)
 from aac_jax import envs
+from aac_jax.cli import parse_script
 from aac_jax.xla import cpu_backend
 
 
@@ -52,13 +53,21 @@ def time_rollout(rigid_body: str, batch: int, steps: int) -> dict:
     }
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """The quadcopter's control step, timed."""
+
+    out: str = "results/bench_quad_step.json"
+    """JSON file to write."""
+    batch: int = 20
+    """Quadcopters stepped together (vmapped)."""
+    steps: int = 200
+    """Control steps timed."""
+
+
 def main(argv=None) -> int:
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="results/bench_quad_step.json", help="JSON file to write")
-    parser.add_argument("--batch", type=int, default=20, help="quadcopters stepped together (vmapped)")
-    parser.add_argument("--steps", type=int, default=200, help="control steps timed")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     rows = [time_rollout(rb, args.batch, args.steps) for rb in ("closed_form", "mjx")]
     report = {"device": str(jax.devices()[0].device_kind), "jax_version": jax.__version__, "rows": rows}
     for r in rows:

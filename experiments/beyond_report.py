@@ -18,13 +18,14 @@ Reads what the other ``experiments/beyond_*.py`` scripts and the GPU runs wrote:
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import sys
 
 import numpy as np
 
+from aac_jax.cli import parse_script
 from aac_jax.design.stability import PROBE
 from aac_jax.run.stats import mean_pm_std as _pm
 
@@ -674,11 +675,18 @@ def report_text(with_figures: bool = True) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Write results/beyond/REPORT.md from the committed files."""
+
+    check: bool = False
+    """Exit 1 when REPORT.md differs from what the files give."""
+    out: str = os.path.join(BEYOND, "REPORT.md")
+    """Where REPORT.md goes."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--check", action="store_true", help="exit 1 when REPORT.md differs from what the files give")
-    parser.add_argument("--out", default=os.path.join(BEYOND, "REPORT.md"))
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     text = report_text(with_figures=not args.check)
     if args.check:
         with open(args.out) as f:

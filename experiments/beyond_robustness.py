@@ -22,14 +22,16 @@ table of ``results/beyond/REPORT.md``.  Each cell is what this command would pri
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import sys
 import time
+from typing import Optional
 
 import numpy as np
 
+from aac_jax.cli import parse_script
 from aac_jax.xla import cpu_backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -57,14 +59,23 @@ def cells(env: str) -> list[tuple[str, tuple, dict]]:
     return rows
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """The quoted advisers under model error and disturbances."""
+
+    runs: str = RUNS
+    """A finished sweep folder (one subfolder per env)."""
+    advisers: str = os.path.join(OUT, "advisers.json")
+    """beyond_advisers.py output."""
+    envs: Optional[tuple[str, ...]] = None
+    """Envs to measure (default: all)."""
+    out: str = os.path.join(OUT, "robustness.json")
+    """JSON file to write."""
+
+
 def main(argv=None) -> int:
     cpu_backend.configure()
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", default=RUNS, help="a finished sweep folder (one subfolder per env)")
-    parser.add_argument("--advisers", default=os.path.join(OUT, "advisers.json"), help="beyond_advisers.py output")
-    parser.add_argument("--envs", nargs="*", default=None)
-    parser.add_argument("--out", default=os.path.join(OUT, "robustness.json"))
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
 
     import jax
 
@@ -86,7 +97,7 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     for env in envs:
         if env not in chosen:
-            parser.error(f"{args.advisers} has no chosen advisers for {env}; run beyond_advisers.py first")
+            raise SystemExit(f"{args.advisers} has no chosen advisers for {env}; run beyond_advisers.py first")
         advisers = {
             "none": (1.0, 0.0, 0.0),
             "paper PID": PAPER_EVAL,

@@ -13,7 +13,7 @@ per env) is evaluated under both on the env's fixed evaluation episodes, by the 
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from aac_jax.cli import parse_script
 from aac_jax.xla import cpu_backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -40,12 +41,19 @@ def measure(run_dir: str, bumpless: bool) -> dict:
     return {k: np.asarray(getattr(metrics, k))[:, 0].mean(-1).tolist() for k in METRICS}
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """The paper's start against the bumpless one, on committed actors."""
+
+    runs: str = RUNS
+    """A sweep folder with one actors file per env."""
+    out: str = os.path.join(ROOT, "results", "beyond", "bumpless.json")
+    """JSON file to write."""
+
+
 def main(argv=None) -> int:
     cpu_backend.configure()
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", default=RUNS, help="a sweep folder with one actors file per env")
-    parser.add_argument("--out", default=os.path.join(ROOT, "results", "beyond", "bumpless.json"))
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     from aac_jax.run import reevaluate
 
     result = {"gains": list(GAINS), "runs": os.path.relpath(args.runs, ROOT), "envs": {}}

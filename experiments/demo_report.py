@@ -12,12 +12,14 @@ can check it against the committed record.
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import shutil
 import sys
+from typing import Optional
 
+from aac_jax.cli import parse_script
 from aac_jax.files import replace_between
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -52,11 +54,18 @@ def block(where: str = RECORD) -> str:
     )
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Record a demo run into results/demo/ and rewrite README.md's demo block from it."""
+
+    run: Optional[str] = None
+    """A finished demo run folder to record (runs/demo)."""
+    check: bool = False
+    """Only check that the README matches the record."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--run", help="a finished demo run folder to record (runs/demo)")
-    parser.add_argument("--check", action="store_true", help="only check that the README matches the record")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     if args.check:
         with open(README) as f:
             text = f.read()

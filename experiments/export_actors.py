@@ -10,17 +10,27 @@ where no checkpoint is (``aac_jax.run.checkpoint.load_actors``).
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import os
 import sys
+from typing import Annotated
 
+import tyro
+
+from aac_jax.cli import parse_script
 from aac_jax.run import checkpoint
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Write actors.msgpack beside each run's checkpoint."""
+
+    run_dirs: Annotated[tuple[str, ...], tyro.conf.Positional]
+    """Finished run folders (one env of a sweep, or a train run)."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("run_dirs", nargs="+", help="finished run folders (one env of a sweep, or a train run)")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     for run_dir in args.run_dirs:
         try:
             path = checkpoint.export_actors(run_dir)

@@ -12,13 +12,15 @@ writes the wall times, compile times and the scaling efficiency
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
+
+from aac_jax.cli import parse_script
 
 
 def _sweep(spec: str, devices: str, out: str) -> dict:
@@ -46,12 +48,20 @@ def _sweep(spec: str, devices: str, out: str) -> dict:
     }
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Args:
+    """One sweep on one device and on all of them."""
+
+    spec: str = "experiments/paper_msd_x4"
+    """The sweep spec."""
+    no_bench: bool = False
+    """Only the two sweeps."""
+    out: str
+    """JSON file to write."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--spec", default="experiments/paper_msd_x4")
-    parser.add_argument("--no-bench", action="store_true", help="only the two sweeps")
-    parser.add_argument("--out", required=True, help="JSON file to write")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     import jax
 
     count = jax.device_count()

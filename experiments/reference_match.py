@@ -13,7 +13,7 @@ All with random actions / voltages; writes the worst absolute deviation of each 
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import importlib.util
 import json
 import os
@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aac_jax import envs
+from aac_jax.cli import parse_script
 from aac_jax.envs import quadcopter as quad
 from aac_jax.xla import cpu_backend
 
@@ -115,11 +116,17 @@ def quadcopter(seeds=(0, 1, 2)) -> dict:
     }
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Match the envs against their references."""
+
+    out: str = "results/reference_match.json"
+    """JSON file to write."""
+
+
 def main(argv=None):
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", default="results/reference_match.json")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     result = {"mass_spring_damper": mass_spring_damper(), "robot_arm": robot_arm(), "quadcopter": quadcopter()}
     for name, row in result.items():
         print(name, {k: (f"{v:.2e}" if isinstance(v, float) else v) for k, v in row.items()})

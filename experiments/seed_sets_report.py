@@ -12,10 +12,15 @@ seed or differ in anything but their seeds. Writes ``<out>/RESULTS.md`` and
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import sys
+from typing import Annotated, Optional
+
+import tyro
+
+from aac_jax.cli import parse_script
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -176,13 +181,22 @@ def markdown(r: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Args:
+    """Two seed sets of one sweep side by side."""
+
+    set: Annotated[tuple[str, ...], tyro.conf.UseAppendAction, tyro.conf.arg(metavar="NAME=DIR")]
+    """A finished sweep, NAME=DIR (repeat)."""
+    out: str
+    """Folder of RESULTS.md and seed_sets.json."""
+    baseline: Optional[str] = None
+    """A smaller sweep of the spec, to compare the cost with."""
+    check: bool = False
+    """Only check that RESULTS.md is current."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--set", action="append", required=True, metavar="NAME=DIR", help="a finished sweep (repeat)")
-    parser.add_argument("--out", required=True, help="folder of RESULTS.md and seed_sets.json")
-    parser.add_argument("--baseline", default=None, help="a smaller sweep of the spec, to compare the cost with")
-    parser.add_argument("--check", action="store_true", help="only check that RESULTS.md is current")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     try:
         pairs = [s.split("=", 1) for s in args.set]
         if any(len(p) != 2 or not p[0] for p in pairs) or len(pairs) < 2:

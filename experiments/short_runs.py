@@ -10,7 +10,7 @@ evaluation episodes.  Writes a JSON table.
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import time
@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aac_jax import Hyperparameters, TrainConfig, make_train
+from aac_jax.cli import parse_script
 from aac_jax.run.driver import train_in_chunks
 from aac_jax.xla import cpu_backend
 
@@ -42,14 +43,23 @@ def random_policy(env, horizon, window, key):
     return float(jnp.mean(errs)), float(jnp.mean(rets))
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Short training runs per env."""
+
+    seeds: int = 2
+    """Seeds per env."""
+    horizon: int = 300
+    """Episode limit and evaluation horizon."""
+    names: tuple[str, ...] = tuple(BUDGETS)
+    """Envs to train."""
+    out: str = "results/short_runs.json"
+    """JSON file to write."""
+
+
 def main():
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, default=2)
-    parser.add_argument("--horizon", type=int, default=300, help="episode limit and evaluation horizon")
-    parser.add_argument("--names", nargs="+", default=list(BUDGETS))
-    parser.add_argument("--out", default="results/short_runs.json")
-    args = parser.parse_args()
+    args = parse_script(Args, None, __doc__)
     rows = []
     for name in args.names:
         config = TrainConfig(

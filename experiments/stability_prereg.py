@@ -13,16 +13,19 @@ intervals, coverage, and the rule's own informativeness verdict per env).
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import hashlib
 import json
 import os
 import sys
 import time
 import tomllib
+from typing import Annotated
 
 import numpy as np
+import tyro
 
+from aac_jax.cli import parse_script
 from aac_jax.xla import cpu_backend
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -134,12 +137,22 @@ def score_env(env_dir: str, rule: dict) -> dict:
     }
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Args:
+    """Score the pre-registered stability test."""
+
+    sweep: Annotated[tuple[str, ...], tyro.conf.UseAppendAction]
+    """A finished sweep folder (repeatable)."""
+    rule: str = RULE
+    """The registered rule (TOML); its .sha256 beside it."""
+    out: str = "results/beyond/stability_prereg"
+    """Output folder."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sweep", action="append", required=True, help="a finished sweep folder (repeatable)")
-    parser.add_argument("--rule", default=RULE, help="the registered rule (TOML); its .sha256 beside it")
-    parser.add_argument("--out", default="results/beyond/stability_prereg")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
+    if not args.sweep:
+        raise SystemExit("give at least one --sweep")
     try:
         rule, digest = load_rule(args.rule)
     except (RuleError, OSError) as err:

@@ -11,7 +11,6 @@ gdb (when gdb is installed) before exiting with status 3.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import os
@@ -19,11 +18,13 @@ import shutil
 import subprocess
 import threading
 import time
+from typing import Optional
 
 import jax
 import jax.numpy as jnp
 
 from aac_jax import Hyperparameters, TrainConfig, make_train, stack_hparams, traced_hparams
+from aac_jax.cli import parse_script
 from aac_jax.run import driver as runner
 from aac_jax.xla import cpu_backend
 
@@ -41,14 +42,23 @@ SMALL_CONFIG = TrainConfig(
 )
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Watch the training program for the XLA:CPU hang."""
+
+    seconds: float = 540.0
+    """How long to keep training."""
+    watchdog: float = 45.0
+    """A chunk slower than this counts as hung."""
+    stacks: str = "xla_cpu_hang_stacks.txt"
+    """Where gdb's stacks go on a hang."""
+    out: Optional[str] = None
+    """Optional JSON with the outcome."""
+
+
 def main(argv=None):
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seconds", type=float, default=540.0)
-    parser.add_argument("--watchdog", type=float, default=45.0)
-    parser.add_argument("--stacks", default="xla_cpu_hang_stacks.txt", help="where gdb's stacks go on a hang")
-    parser.add_argument("--out", default=None, help="optional JSON with the outcome")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
 
     program = make_train(SMALL_CONFIG)
     plain = traced_hparams(SMALL_CONFIG)

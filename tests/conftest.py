@@ -203,12 +203,15 @@ def _cli(*args, cwd=None, timeout=600):
 
 
 def _experiment(name: str):
-    """``experiments/<name>.py`` loaded as a module (the scripts are not a package)."""
+    """``experiments/<name>.py`` loaded as a module (the scripts are not a package), registered as
+    ``experiments.<name>`` so that its dataclasses (its command line) resolve their annotations."""
     import importlib.util
 
+    qualified = f"experiments.{name}"
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments", f"{name}.py")
-    spec = importlib.util.spec_from_file_location(name, path)
+    spec = importlib.util.spec_from_file_location(qualified, path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[qualified] = module
     spec.loader.exec_module(module)
     return module
 

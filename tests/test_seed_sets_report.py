@@ -17,9 +17,11 @@ def _report(*args):
     import contextlib
     import importlib.util
     import io
+    import sys
 
-    spec = importlib.util.spec_from_file_location("seed_sets_report", SCRIPT)
+    spec = importlib.util.spec_from_file_location("experiments.seed_sets_report", SCRIPT)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its command line is a dataclass: it resolves its annotations there
     spec.loader.exec_module(module)
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
