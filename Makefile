@@ -15,7 +15,7 @@ export PYTHONUNBUFFERED := 1
 # mkdocs-material's banner about its successor, printed on every build
 export NO_MKDOCS_2_WARNING := 1
 
-.PHONY: help install lock docs test demo demo-record paper paper-msd paper-arm paper-quad paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond paper32-report pretrained compat clean
+.PHONY: help install lock docs test demo demo-record paper paper-msd paper-arm paper-quad td3-msd paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond paper32-report pretrained compat clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
@@ -23,6 +23,7 @@ help:
 	@echo "make demo-record run make demo and record its table and time (results/demo/) in the README"
 	@echo "make paper      the paper's sweep on all three envs (experiments/paper.toml -> runs/paper; GPU-sized)"
 	@echo "make paper-msd  / paper-arm / paper-quad: the paper's sweep on one env (runs/paper-<env>)"
+	@echo "make td3-msd    the mass-spring-damper grid for SAC and TD3 on the same seeds (experiments/td3_msd.toml -> runs/td3_msd)"
 	@echo "make paper-smoke the CPU-sized sweep of CI (experiments/smoke.toml -> runs/smoke)"
 	@echo "make bench      ours vs Brax SAC, 1..1024 seeds, changes tried, matmul precision, the paper grid and"
 	@echo "                the whole paper sweep cold and warm (results/bench_gpu.json; run it on a GPU)"
@@ -86,6 +87,9 @@ paper-arm: $(STAMP)
 
 paper-quad: $(STAMP)
 	$(VENV)/bin/aac-jax sweep experiments/paper_quad --out runs/paper-quad --overwrite
+
+td3-msd: $(STAMP)
+	$(VENV)/bin/aac-jax sweep experiments/td3_msd --out runs/td3_msd --overwrite
 
 paper-smoke: $(STAMP)
 	$(VENV)/bin/aac-jax sweep experiments/smoke --out runs/smoke --overwrite

@@ -48,6 +48,7 @@ nav:
       - API: reference/api.md
   - Results:
       - The paper's sweep: results/paper.md
+      - SAC and TD3 behind advisers: results/td3.md
       - Benchmarks: results/benchmarks.md
       - Beyond the paper: results/beyond.md
       - Advisers tuned and validated: results/advisers.md

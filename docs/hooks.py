@@ -21,6 +21,7 @@ from mkdocs.structure.files import File
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULTS = (  # (site page, committed report); the report's folder's figures come with it
     ("results/paper.md", "results/paper/RESULTS.md"),
+    ("results/td3.md", "results/td3_msd/RESULTS.md"),
     ("results/benchmarks.md", "BENCHMARKS.md"),
     ("results/beyond.md", "results/beyond/REPORT.md"),
     ("results/advisers.md", "results/beyond/ADVISERS.md"),

@@ -210,24 +210,29 @@ def test_killed_sweep_resumes_to_identical_results(tmp_path, cli, cli_in_process
     assert json.loads((out / "results.json").read_text()) == json.loads((reference / "results.json").read_text())
 
 
-@pytest.mark.parametrize("where", ["paper", "beyond/sweeps/paper"])
-def test_committed_paper_results_regenerate_byte_for_byte(tmp_path, where):
-    """results/paper and results/beyond/sweeps/paper (two GPU runs of experiments/paper.toml)
-    hold their saved metrics: each RESULTS.md is what the report code makes of them, not an
-    edited copy."""
+PAPER_CLAIMS = {(e, a) for e in ("mass_spring_damper", "robot_arm", "quadcopter") for a in ("SAC", "SAC+HER")}
+TD3_CLAIMS = {("mass_spring_damper", a) for a in ("SAC", "SAC+HER", "TD3", "TD3+HER")}
+
+
+@pytest.mark.parametrize(
+    "where, claimed",
+    [("paper", PAPER_CLAIMS), ("beyond/sweeps/paper", PAPER_CLAIMS), ("td3_msd", TD3_CLAIMS)],
+)
+def test_committed_sweep_results_regenerate_byte_for_byte(tmp_path, where, claimed):
+    """results/paper and results/beyond/sweeps/paper (two GPU runs of experiments/paper.toml) and
+    results/td3_msd (SAC and TD3 on the mass-spring-damper grid) hold their saved metrics: each
+    RESULTS.md is what the report code makes of them, not an edited copy."""
     from aac_jax.run.sweep import report as sweep_report
 
     source = os.path.join(os.path.dirname(__file__), "..", "results", *where.split("/"))
-    copy = tmp_path / "paper"
+    copy = tmp_path / "sweep"
     shutil.copytree(source, copy)
     sweep_report.regenerate(str(copy))
     with open(os.path.join(source, "RESULTS.md")) as a, open(copy / "RESULTS.md") as b:
         assert a.read() == b.read()
     with open(copy / "results.json") as f:
         claims = json.load(f)["claims"]
-    assert {(c["env"], c["algorithm"]) for c in claims} == {
-        (e, a) for e in ("mass_spring_damper", "robot_arm", "quadcopter") for a in ("SAC", "SAC+HER")
-    }
+    assert {(c["env"], c["algorithm"]) for c in claims} == claimed
 
 
 def test_a_sweep_of_pid_and_adaptive_advisers_batches_as_one_kind_and_reports_each(tmp_path):
