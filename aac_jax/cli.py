@@ -151,6 +151,12 @@ def parse_script(cls, argv=None, description: Optional[str] = None, prog: Option
         raise SystemExit(2) from None
 
 
+def script_error(message: str, prog: Optional[str] = None):
+    """End an experiment script on bad input as :func:`parse_script` does: one line, exit status 2."""
+    print(f"{prog or os.path.basename(sys.argv[0])}: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
 def _train_default(prog: str, rest: list):
     """``--config FILE`` (read by tyro first, the other flags left for the second pass) sets the
     defaults that the other train flags override."""

@@ -16,7 +16,7 @@ reduction against no adviser paired by episode, success rates with Wilson interv
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import multiprocessing
 import os
@@ -24,6 +24,8 @@ import sys
 import time
 
 import numpy as np
+
+from aac_jax.cli import parse_script, script_error
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TASKS = {
@@ -139,17 +141,30 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """The authors' protocol on their pretrained Fetch and Hand actors."""
+
+    tasks: tuple[str, ...] = tuple(TASKS)
+    """Tasks to run (default: all)."""
+    episodes: int = 50
+    """Episodes per grid point; >= 1."""
+    steps: int = 1000
+    """Steps per episode (theirs: 1,000)."""
+    window: int = 100
+    """Steady-state window; in [1, --steps]."""
+    jobs: int = os.cpu_count() or 1
+    """Worker processes; >= 1."""
+    out: str = os.path.join(ROOT, "results", "pretrained")
+    """Output folder."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", nargs="*", default=list(TASKS), choices=list(TASKS))
-    parser.add_argument("--episodes", type=int, default=50)
-    parser.add_argument("--steps", type=int, default=1000, help="steps per episode (theirs: 1,000)")
-    parser.add_argument("--window", type=int, default=100)
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
-    parser.add_argument("--out", default=os.path.join(ROOT, "results", "pretrained"))
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
+    if any(t not in TASKS for t in args.tasks):
+        script_error(f"--tasks: choose from {', '.join(TASKS)}")
     if args.episodes < 1 or args.steps < args.window or args.window < 1 or args.jobs < 1:
-        parser.error("need --episodes >= 1, --jobs >= 1 and 1 <= --window <= --steps")
+        script_error("need --episodes >= 1, --jobs >= 1 and 1 <= --window <= --steps")
     chunk = max(1, -(-args.episodes // max(1, 2 * args.jobs // len(args.tasks) or 1)))
     jobs = [
         (task, advisers_of(task), first, min(chunk, args.episodes - first), args.steps, args.window)

@@ -23,7 +23,6 @@ evaluation).  Four parts, all in one process so they share one device:
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
 import json
@@ -32,13 +31,16 @@ import platform
 import re
 import sys
 import time
+from typing import Annotated, Optional
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import tyro
 
 from aac_jax import Hyperparameters, TrainConfig, make_train, stack_hparams, traced_hparams
 from aac_jax import envs as envs_lib
+from aac_jax.cli import parse_script, script_error
 from aac_jax.run import driver as runner
 from aac_jax.xla import compile_cache, cpu_backend, hlo_count, sharding
 
@@ -429,73 +431,68 @@ def sweep_runs(spec: str, out_dir: str, warm: bool = True) -> list:
     return rows
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Ours against Brax's SAC, the bare-update floor, the changes tried, the grid and the sweep, timed."""
+
+    seeds: tuple[int, ...] = (1, 8, 64, 256, 1024)
+    """Seed counts timed (none: skip)."""
+    chunks: int = 3
+    """Timed 1000-step chunks per seed count."""
+    brax_steps: int = 41_000
+    """Brax SAC env steps (0: skip Brax)."""
+    brax_epochs: int = 4
+    """Brax's training epochs (its progress points)."""
+    no_grid: bool = False
+    """Skip the paper-grid timing."""
+    floor_seeds: tuple[int, ...] = (1, 256)
+    """Seed counts of the bare-update floor."""
+    grid_steps: int = 52_000
+    """Steps of the paper grid's runs."""
+    unroll: int = 1
+    """Scan unroll of training and evaluation."""
+    tag: str = ""
+    """A label stored in the JSON (e.g. the XLA flags tried)."""
+    memory_limit_gib: Optional[float] = None
+    """Device memory to plan buffers for (default: what the device reports)."""
+    devices: Optional[str] = None
+    """all|N: also time each seed count sharded over N devices, beside the unsharded path through the
+    same driver (the sharding's no-slowdown check)."""
+    changes: bool = False
+    """Also time the changes tried (before/after rows) at --changes-seeds."""
+    changes_seeds: tuple[int, ...] = (1, 256)
+    """Seed counts of the changes tried."""
+    precision_seeds: tuple[int, ...] = ()
+    """Time each matmul precision at these seed counts (e.g. 256 1024)."""
+    precision_grid: bool = False
+    """Train the paper grid under each matmul precision (the learning check)."""
+    cache_grid: bool = False
+    """The paper grid in two fresh processes sharing a new compilation cache (cold, warm)."""
+    sweep: Annotated[Optional[str], tyro.conf.arg(metavar="SPEC")] = None
+    """Time `aac-jax sweep SPEC` cold and warm (fresh processes, one new cache)."""
+    sweep_cold_only: bool = False
+    """Time the sweep cold only."""
+    work: Optional[str] = None
+    """Folder for the sweep outputs and subprocess JSON."""
+    grid_only: bool = False
+    """(Internal: the grid alone, in a subprocess of --cache-grid.)"""
+    compile_cache: Optional[str] = None
+    """(Internal: the compilation cache of that subprocess.)"""
+    out: str = "results/bench_gpu.json"
+    """JSON file to write."""
+
+
 def main(argv=None):
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, nargs="*", default=[1, 8, 64, 256, 1024])
-    parser.add_argument("--chunks", type=int, default=3, help="timed 1000-step chunks per seed count")
-    parser.add_argument("--brax-steps", type=int, default=41_000, help="Brax SAC env steps (0: skip Brax)")
-    parser.add_argument("--brax-epochs", type=int, default=4)
-    parser.add_argument("--no-grid", action="store_true", help="skip the paper-grid timing")
-    parser.add_argument(
-        "--floor-seeds", type=int, nargs="*", default=[1, 256], help="seed counts of the bare-update floor"
-    )
-    parser.add_argument("--grid-steps", type=int, default=52_000)
-    parser.add_argument("--unroll", type=int, default=1, help="scan unroll of training and evaluation")
-    parser.add_argument("--tag", default="", help="a label stored in the JSON (e.g. the XLA flags tried)")
-    parser.add_argument(
-        "--memory-limit-gib",
-        type=float,
-        default=None,
-        help="device memory to plan buffers for (default: what the device reports)",
-    )
-    parser.add_argument(
-        "--devices",
-        default=None,
-        help="all|N: also time each seed count sharded over N devices, beside the unsharded "
-        "path through the same driver (the sharding's no-slowdown check)",
-    )
-    parser.add_argument(
-        "--changes", action="store_true", help="also time the changes tried (before/after rows) at --changes-seeds"
-    )
-    parser.add_argument("--changes-seeds", type=int, nargs="*", default=[1, 256])
-    parser.add_argument(
-        "--precision-seeds",
-        type=int,
-        nargs="*",
-        default=[],
-        help="time each matmul precision at these seed counts (e.g. 256 1024)",
-    )
-    parser.add_argument(
-        "--precision-grid",
-        action="store_true",
-        help="train the paper grid under each matmul precision (the learning check)",
-    )
-    parser.add_argument(
-        "--cache-grid",
-        action="store_true",
-        help="the paper grid in two fresh processes sharing a new compilation cache (cold, warm)",
-    )
-    parser.add_argument(
-        "--sweep",
-        default=None,
-        metavar="SPEC",
-        help="time `aac-jax sweep SPEC` cold and warm (fresh processes, one new cache)",
-    )
-    parser.add_argument("--sweep-cold-only", action="store_true", help="time the sweep cold only")
-    parser.add_argument("--work", default=None, help="folder for the sweep outputs and subprocess JSON")
-    parser.add_argument("--grid-only", action="store_true", help=argparse.SUPPRESS)
-    parser.add_argument("--compile-cache", default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--out", default="results/bench_gpu.json")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     if args.compile_cache:
         compile_cache.enable(args.compile_cache)
     try:
         devices = sharding.parse_devices(args.devices)
     except ValueError as err:
-        parser.error(str(err))
+        script_error(str(err))
     if any(s < 1 for s in args.seeds) or args.chunks < 1 or args.chunks > 50:
-        parser.error("--seeds must be positive and --chunks in 1..50")
+        script_error("--seeds must be positive and --chunks in 1..50")
     info = device_info()
     if args.memory_limit_gib:
         info["memory_limit_bytes"] = int(args.memory_limit_gib * 2**30)

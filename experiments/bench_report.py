@@ -8,9 +8,14 @@ prose around them is kept.  Nothing in a table is typed by hand.
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import re
+from typing import Annotated, Optional
+
+import tyro
+
+from aac_jax.cli import parse_script
 
 AUTHORS_STEPS_PER_S = 188.0
 
@@ -374,22 +379,28 @@ def replace_block(doc: str, name: str, body: str) -> str:
     return pattern.sub(lambda m: m.group(1) + body + "\n" + m.group(2), doc)
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Render BENCHMARKS.md's measured tables from bench.py's JSON."""
+
+    gpu_json: Annotated[tuple[str, ...], tyro.conf.Positional]
+    """bench.py JSON; several (parts of one session on one machine) are merged, later keys win."""
+    merged_out: Optional[str] = None
+    """Write the merged GPU JSON here (e.g. results/bench_gpu.json)."""
+    cpu: Optional[str] = None
+    """results/bench_cpu.json."""
+    variants: tuple[str, ...] = ()
+    """JSON files of A/B runs (one table)."""
+    quad_step: Optional[str] = None
+    """results/bench_quad_step_gpu.json (experiments/bench_quad_step.py)."""
+    sharding: Optional[str] = None
+    """results/bench_sharding_gpu.json (bench.py --devices 1)."""
+    doc: str = "BENCHMARKS.md"
+    """The document whose marked blocks are rewritten."""
+
+
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument(
-        "gpu_json",
-        nargs="+",
-        help="bench.py JSON; several (parts of one session on one machine) are merged, later keys win",
-    )
-    parser.add_argument(
-        "--merged-out", default=None, help="write the merged GPU JSON here (e.g. results/bench_gpu.json)"
-    )
-    parser.add_argument("--cpu", help="results/bench_cpu.json")
-    parser.add_argument("--variants", nargs="*", default=[], help="JSON files of A/B runs (one table)")
-    parser.add_argument("--quad-step", help="results/bench_quad_step_gpu.json (experiments/bench_quad_step.py)")
-    parser.add_argument("--sharding", help="results/bench_sharding_gpu.json (bench.py --devices 1)")
-    parser.add_argument("--doc", default="BENCHMARKS.md")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     gpu = {}
     for path in args.gpu_json:
         with open(path) as f:

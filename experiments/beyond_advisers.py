@@ -27,14 +27,16 @@ and puts the table into the README between its ``advisers`` markers.
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import sys
 import time
+from typing import Optional
 
 import numpy as np
 
+from aac_jax.cli import parse_script, script_error
 from aac_jax.files import replace_between
 from aac_jax.run.stats import mean_pm_std
 from aac_jax.xla import cpu_backend
@@ -255,33 +257,43 @@ def held_out_lines(report: dict) -> list[str]:
     ]
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Advisers tuned on one draw of episodes (or one seed set's actors) and quoted on another."""
+
+    runs: str = RUNS
+    """A finished sweep folder (one subfolder per env)."""
+    validate_runs: Optional[str] = None
+    """A sweep of the same spec on other seeds: gains are quoted on its actors (held out), not --runs'."""
+    envs: Optional[tuple[str, ...]] = None
+    """Envs of the sweep to compare (default: all)."""
+    tune_seed: int = 1
+    """Seed of the tuning episodes."""
+    tune_episodes: int = 5
+    """Tuning episodes."""
+    validation_seed: int = 2
+    """Seed of the validation episodes (not --tune-seed)."""
+    validation_episodes: int = 10
+    """Validation episodes."""
+    horizon: Optional[int] = None
+    """Rollout steps (default: the runs' eval horizon)."""
+    probe_seed: int = 0
+    """Seed of the probing rollouts of the error models."""
+    batch: int = 64
+    """Advisers rolled out at once."""
+    out: str = OUT
+    """Folder of advisers.json and ADVISERS.md."""
+    readme: str = os.path.join(ROOT, "docs", "tutorials", "adviser.md")
+    """The page to put the table in ('' for none)."""
+    from_json: Optional[str] = None
+    """Only rewrite the markdown from a saved advisers.json."""
+
+
 def main(argv=None) -> int:
     cpu_backend.configure()
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--runs", default=RUNS, help="a finished sweep folder (one subfolder per env)")
-    parser.add_argument(
-        "--validate-runs",
-        default=None,
-        help="a sweep of the same spec on other seeds: gains are quoted on its actors (held out), not --runs'",
-    )
-    parser.add_argument("--envs", nargs="*", default=None, help="envs of the sweep to compare (default: all)")
-    parser.add_argument("--tune-seed", type=int, default=1)
-    parser.add_argument("--tune-episodes", type=int, default=5)
-    parser.add_argument("--validation-seed", type=int, default=2)
-    parser.add_argument("--validation-episodes", type=int, default=10)
-    parser.add_argument("--horizon", type=int, default=None, help="rollout steps (default: the runs' eval horizon)")
-    parser.add_argument("--probe-seed", type=int, default=0)
-    parser.add_argument("--batch", type=int, default=64, help="advisers rolled out at once")
-    parser.add_argument("--out", default=OUT, help="folder of advisers.json and ADVISERS.md")
-    parser.add_argument(
-        "--readme",
-        default=os.path.join(ROOT, "docs", "tutorials", "adviser.md"),
-        help="the page to put the table in ('')",
-    )
-    parser.add_argument("--from-json", default=None, help="only rewrite the markdown from a saved advisers.json")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     if args.tune_seed == args.validation_seed:
-        parser.error("--tune-seed and --validation-seed must differ")
+        script_error("--tune-seed and --validation-seed must differ")
     if args.from_json:
         with open(args.from_json) as f:
             report = json.load(f)
@@ -293,7 +305,7 @@ def main(argv=None) -> int:
         chosen = args.envs or envs
         unknown = [e for e in chosen if e not in envs]
         if unknown:
-            parser.error(f"not in {args.runs}: {', '.join(unknown)} (it has {', '.join(envs)})")
+            script_error(f"not in {args.runs}: {', '.join(unknown)} (it has {', '.join(envs)})")
         report = {
             "command": "python experiments/beyond_advisers.py " + " ".join(sys.argv[1:] if argv is None else argv),
             "device": jax.devices()[0].device_kind,

@@ -24,7 +24,7 @@ Writes ``results/compat/compat.json``, ``results/compat/COMPAT.md`` and the two 
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -32,6 +32,8 @@ import time
 import warnings
 
 import numpy as np
+
+from aac_jax.cli import parse_script, script_error
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "results", "compat")
@@ -146,24 +148,34 @@ def markdown(report: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """SB3 SAC+HER policies on our adapter and on PointMaze, behind an adviser."""
+
+    envs: tuple[str, ...] = ("mass_spring_damper", "PointMaze_Open-v3")
+    """Envs to train and measure on."""
+    steps: tuple[int, ...] = (20_000, 30_000)
+    """Training steps per env (one per env)."""
+    seed: int = 0
+    """Training seed."""
+    episodes: int = 10
+    """Evaluation episodes."""
+    horizon: int = 400
+    """Evaluation horizon."""
+    window: int = 100
+    """Steady-state window."""
+    reuse: bool = False
+    """Load the saved policies instead of training."""
+    out: str = OUT
+    """Output folder."""
+    readme: str = os.path.join(ROOT, "docs", "tutorials", "pretrained.md")
+    """The page to put the table in ('' for none)."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--envs", nargs="*", default=["mass_spring_damper", "PointMaze_Open-v3"])
-    parser.add_argument("--steps", type=int, nargs="*", default=[20_000, 30_000], help="training steps per env")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--horizon", type=int, default=400)
-    parser.add_argument("--window", type=int, default=100)
-    parser.add_argument("--reuse", action="store_true", help="load the saved policies instead of training")
-    parser.add_argument("--out", default=OUT)
-    parser.add_argument(
-        "--readme",
-        default=os.path.join(ROOT, "docs", "tutorials", "pretrained.md"),
-        help="the page to put the table in ('')",
-    )
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     if len(args.steps) != len(args.envs):
-        parser.error("give one --steps per env")
+        script_error("give one --steps per env")
     from stable_baselines3 import SAC
 
     os.makedirs(args.out, exist_ok=True)

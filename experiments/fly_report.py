@@ -14,9 +14,9 @@ controller and give every mean a 95 % interval over the goals.
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures
 import csv
+import dataclasses
 import json
 import os
 import signal
@@ -25,9 +25,12 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Annotated, Optional
 
 import numpy as np
+import tyro
 
+from aac_jax.cli import parse_script, script_error
 from aac_jax.deploy import frames
 from aac_jax.deploy import policy as policy_lib
 from aac_jax.xla import cpu_backend
@@ -232,53 +235,57 @@ def summarise(flights: dict, records: list, goals: list, sims: dict) -> dict:
     return out
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Args:
+    """Fly a committed quadcopter actor over MAVLink, with and without advisers, against the vehicle's loops."""
+
+    run: str
+    """A quadcopter run directory."""
+    cell: int = 0
+    """Which actor of the run."""
+    goal: Annotated[Optional[tuple[str, ...]], tyro.conf.UseAppendAction] = None
+    """north,east,down m/s (repeatable; default: --goals drawn)."""
+    goals: int = 10
+    """Goals drawn when no --goal is given."""
+    goal_seed: int = 2026
+    """Seed of the drawn goals."""
+    goal_range: float = 0.6
+    """Drawn north and east goals lie in +-this, m/s."""
+    repeats: int = 3
+    """Flights per goal and controller."""
+    jobs: int = 3
+    """Flights at once (each is two real-time processes)."""
+    adviser: Annotated[Optional[tuple[str, ...]], tyro.conf.UseAppendAction] = None
+    """An evaluation adviser flown: KP,KI,KD[,T] or adaptive:... (repeatable; default 1.3,0.1,0.1)."""
+    vehicle_env_set: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
+    """NAME=VALUE: a quadcopter config field of the simulated vehicle only (e.g. mass=0.65), repeatable."""
+    no_vehicle_loop: bool = False
+    """Skip the vehicle's own velocity loop."""
+    no_matched_loop: bool = False
+    """Skip the vehicle's velocity loop at the policy's rate on the telemetry the policy gets."""
+    no_plain_policy: bool = False
+    """Skip the policy without an adviser."""
+    duration: float = 30.0
+    """Seconds of OFFBOARD flight per flight."""
+    window: float = 10.0
+    """Steady-state window, s."""
+    takeoff: float = 3.0
+    """Climb this high before OFFBOARD (0: start on the ground)."""
+    out: str = "results/deploy"
+    """Output folder."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--run", required=True, help="a quadcopter run directory")
-    parser.add_argument("--cell", type=int, default=0)
-    parser.add_argument(
-        "--goal", action="append", default=None, help="north,east,down m/s (repeatable; default: --goals drawn)"
-    )
-    parser.add_argument("--goals", type=int, default=10, help="goals drawn when no --goal is given")
-    parser.add_argument("--goal-seed", type=int, default=2026, help="seed of the drawn goals")
-    parser.add_argument("--goal-range", type=float, default=0.6, help="drawn north and east goals lie in +-this, m/s")
-    parser.add_argument("--repeats", type=int, default=3, help="flights per goal and controller")
-    parser.add_argument("--jobs", type=int, default=3, help="flights at once (each is two real-time processes)")
-    parser.add_argument(
-        "--adviser",
-        action="append",
-        default=None,
-        help="an evaluation adviser flown: KP,KI,KD[,T] or adaptive:... (repeatable; default 1.3,0.1,0.1)",
-    )
-    parser.add_argument(
-        "--vehicle-env-set",
-        action="append",
-        default=[],
-        help="NAME=VALUE: a quadcopter config field of the simulated vehicle only (e.g. mass=0.65), repeatable",
-    )
-    parser.add_argument("--no-vehicle-loop", action="store_true", help="skip the vehicle's own velocity loop")
-    parser.add_argument(
-        "--no-matched-loop",
-        action="store_true",
-        help="skip the vehicle's velocity loop at the policy's rate on the telemetry the policy gets",
-    )
-    parser.add_argument("--no-plain-policy", action="store_true", help="skip the policy without an adviser")
-    parser.add_argument("--duration", type=float, default=30.0, help="seconds of OFFBOARD flight per flight")
-    parser.add_argument("--window", type=float, default=10.0, help="steady-state window, s")
-    parser.add_argument(
-        "--takeoff", type=float, default=3.0, help="climb this high before OFFBOARD (0: start on the ground)"
-    )
-    parser.add_argument("--out", default="results/deploy")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     if args.repeats < 1 or args.jobs < 1 or args.goals < 1:
-        parser.error("--repeats, --jobs and --goals must be >= 1")
+        script_error("--repeats, --jobs and --goals must be >= 1")
     goals = args.goal or draw_goals(args.goals, args.goal_seed, args.goal_range)
     from aac_jax.advising.gains import format_spec, parse_spec
 
     try:
         specs = [parse_spec(a) for a in (args.adviser or ["1.3,0.1,0.1"])]
     except ValueError as err:
-        parser.error(str(err))
+        script_error(str(err))
     from aac_jax.deploy import bridge
 
     policy_rate = bridge.FlyOptions.rate  # the bridge's control rate: one policy step per tick

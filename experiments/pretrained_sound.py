@@ -27,11 +27,14 @@ Writes ``<out>/sound_protocol.json``, ``<out>/SOUND_PROTOCOL.md`` and one figure
 
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 import os
 import sys
 import time
+from typing import Optional
+
+from aac_jax.cli import parse_script, script_error
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CHECKPOINTS = {
@@ -200,29 +203,43 @@ def markdown(report: dict, authors: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """The sound protocol on the authors' pretrained actors."""
+
+    tasks: tuple[str, ...] = tuple(CHECKPOINTS)
+    """Tasks to run (default: all)."""
+    tune_episodes: int = 30
+    """Tuning episodes; >= 2."""
+    validation_episodes: int = 50
+    """Held-out episodes; >= 2."""
+    longer: int = 5
+    """The longer horizon, in trained horizons; >= 2."""
+    jobs: Optional[int] = None
+    """Worker processes (default: one per core)."""
+    authors: str = os.path.join(ROOT, "results", "pretrained", "authors_protocol.json")
+    """The authors' protocol's results (experiments/authors_protocol.py)."""
+    no_progress: bool = False
+    """No progress bar."""
+    redraw: bool = False
+    """Only rewrite the table and figures from <out>/sound_protocol.json."""
+    out: str = os.path.join(ROOT, "results", "pretrained")
+    """Output folder."""
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tasks", nargs="*", default=list(CHECKPOINTS), choices=list(CHECKPOINTS))
-    parser.add_argument("--tune-episodes", type=int, default=30)
-    parser.add_argument("--validation-episodes", type=int, default=50)
-    parser.add_argument("--longer", type=int, default=5, help="the longer horizon, in trained horizons")
-    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
-    parser.add_argument("--authors", default=os.path.join(ROOT, "results", "pretrained", "authors_protocol.json"))
-    parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument(
-        "--redraw", action="store_true", help="only rewrite the table and figures from <out>/sound_protocol.json"
-    )
-    parser.add_argument("--out", default=os.path.join(ROOT, "results", "pretrained"))
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
+    if any(t not in CHECKPOINTS for t in args.tasks):
+        script_error(f"--tasks: choose from {', '.join(CHECKPOINTS)}")
     if args.redraw:
         with open(os.path.join(args.out, "sound_protocol.json")) as f:
             report = json.load(f)
         write(report, args.out, args.authors)
         return 0
     if args.tune_episodes < 2 or args.validation_episodes < 2 or args.longer < 2:
-        parser.error("need --tune-episodes and --validation-episodes >= 2 and --longer >= 2")
+        script_error("need --tune-episodes and --validation-episodes >= 2 and --longer >= 2")
     if not os.path.isfile(args.authors):
-        parser.error(f"{args.authors} is missing: run experiments/authors_protocol.py first")
+        script_error(f"{args.authors} is missing: run experiments/authors_protocol.py first")
     from aac_jax.run import pretrained
     from aac_jax.xla import cpu_backend
 
