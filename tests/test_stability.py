@@ -198,7 +198,7 @@ def test_search_compiles_once_for_the_whole_grid(actor):
     first = st.search_gains(search, params, model, kp, ki, kd, dims=[0, 1])
     assert first.metrics["steady_state_error"].shape == (24,)
     second = st.search_gains(search, params, model, kp + 0.05, ki, kd, T=0.2, dims=[0, 1])
-    assert search._cache_size() == 1
+    assert search.compiled() == 1
     assert not np.allclose(first.metrics["itae"], second.metrics["itae"])
     with pytest.raises(ValueError, match="one length"):
         st.search_gains(search, params, model, kp, ki[:3], kd)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-from typing import NamedTuple, Optional
+from typing import Callable, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
@@ -411,6 +411,21 @@ def gain_grid(kp, ki, kd):
     return tuple(g.reshape(-1) for g in grids)
 
 
+class GainSearch(NamedTuple):
+    """What :func:`make_gain_search` builds: a gain search and its companions, as one record."""
+
+    search: Callable
+    """``search(actor_params, kp, ki, kd, T, episodes=None) -> GainMetrics`` over flat arrays of gains."""
+    advisers: Callable
+    """``advisers(actor_params, batch, episodes=None) -> GainMetrics`` for a stacked batch of advisers
+    of any one kind (``adviser.stack``); the unsharded program."""
+    compiled: Callable
+    """``compiled() -> int``: how many programs the search has compiled (one per shape of gains)."""
+
+    def __call__(self, actor_params, kp, ki, kd, T, episodes=None):
+        return self.search(actor_params, kp, ki, kd, T, episodes)
+
+
 def make_gain_search(
     env,
     policy_of,
@@ -422,8 +437,9 @@ def make_gain_search(
     adviser=None,
     random_episodes: bool = False,
 ):
-    """A jitted ``search(actor_params, kp, ki, kd, T, episodes=None) -> GainMetrics`` over a flat
-    batch of gains, for the agent policy ``policy_of`` (actor parameters -> policy).
+    """A jitted gain search (:class:`GainSearch`: ``search(actor_params, kp, ki, kd, T, episodes=None)
+    -> GainMetrics`` over a flat batch of gains), for the agent policy ``policy_of`` (actor
+    parameters -> policy).
 
     One program for any number of gain sets of one shape: the gains are traced, and
     ``lax.map`` walks them ``batch_size`` at a time so memory stays bounded.  ``devices=N``
@@ -491,14 +507,10 @@ def make_gain_search(
         return run(actor_params, kp, ki, kd, T, chosen(episodes))
 
     def advisers(actor_params, batch, episodes=None):
-        """The same metrics for a stacked batch of advisers of any one kind (``adviser.stack``)."""
         return run_advisers(actor_params, batch, chosen(episodes))
 
-    search._cache_size = run._cache_size  # how many programs were compiled (tests: one per shape)
-    search.advisers = advisers
-
     if devices is None:
-        return search
+        return GainSearch(search, advisers, run._cache_size)
     from aac_jax.xla import sharding
 
     per_device = jax.jit(jax.vmap(walk, in_axes=(None, 0, None)))
@@ -515,7 +527,7 @@ def make_gain_search(
         )
         return jax.tree.map(lambda x: np.asarray(sharding.to_host(x)).reshape(-1)[:count], out)
 
-    return sharded_search
+    return GainSearch(sharded_search, advisers, per_device._cache_size)
 
 
 class SearchResult(NamedTuple):
