@@ -156,7 +156,7 @@ def spec(hidden=(16, 16), critic_loss="huber"):
 
 def test_sac_update_equals_the_update_with_an_actor_pass_per_loss():
     """SAC's one update path (one actor pass over [s'; s]) against the oracle with a pass per loss."""
-    agent = agents.make("sac", (), spec(), 2)
+    agent = agents.make("sac", (), spec((8,)), 2)
     hp = HP()
     state = agent.init(jax.random.PRNGKey(0), 3, hp)
     batch = learn_batch(jax.random.PRNGKey(1))

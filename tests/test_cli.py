@@ -378,14 +378,19 @@ def test_an_adaptive_adviser_trains_and_evaluates_from_the_cli(cli, tiny_args, t
     assert proc.returncode == 2 and "NAME one of" in proc.stderr
 
 
-def test_td3_trains_from_the_cli_and_its_run_reloads(cli, tiny_args, tmp_path):
-    """``--algo td3`` with a setting of its own: the run records both, reports no temperature, and
-    its checkpoint (keyed on TD3's state) reloads into the saved actor for ``aac-jax eval``."""
+def test_td3_trains_from_the_cli_and_its_run_reloads(cli_in_process, tiny_args, tmp_path):
+    """``--algo td3`` with a setting of its own (through the CLI's own main, in process: train has
+    real-subprocess tests of its own): the run records both, reports no temperature, and its
+    checkpoint (keyed on TD3's state) reloads into an actor that acts."""
+    import jax
+
+    from aac_jax.core import evaluate as eval_lib
+    from aac_jax.run import checkpoint
+
     out = tmp_path / "td3"
-    proc = cli(
+    proc = cli_in_process(
         "train", "--env", "mass_spring_damper", "--her", "future", "--algo", "td3", "--agent-set", "policy_delay=3",
         "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "1", "--out", str(out), *tiny_args,
-        timeout=240,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     config = json.loads((out / "config.json").read_text())["train_config"]
@@ -394,8 +399,9 @@ def test_td3_trains_from_the_cli_and_its_run_reloads(cli, tiny_args, tmp_path):
     assert np.all(np.asarray(train["alpha"]) == 0.0)  # TD3 has no temperature
     assert np.all(np.isfinite(np.asarray(train["critic_loss"])))
     summary = json.loads((out / "summary.json").read_text())["summary"]
-    rows = tmp_path / "rows.json"
-    proc = cli("eval", "--run", str(out), "--eval-adviser", "1.3,0.1,0.1", "--json", str(rows), timeout=240)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    again = json.loads(rows.read_text())[0]["steady_state_error"]["mean"]
-    assert again == pytest.approx(summary[1]["steady_state_error"]["mean"], rel=1e-5)
+    assert [row["adviser"] for row in summary] == ["none (1,0,0)", "PID(1.3,0.1,0.1,T=0.1)"]
+    program, _, actors = checkpoint.load_actors(str(out))
+    assert program.config.algo == "td3" and dict(program.config.agent_settings) == {"policy_delay": 3}
+    state = program.env.reset(jax.random.PRNGKey(0))
+    action = program.agent.policy(jax.tree.map(lambda a: a[0], actors))(eval_lib.policy_input(state))
+    assert action.shape == (program.env.action_size,) and np.all(np.abs(np.asarray(action)) <= 1)

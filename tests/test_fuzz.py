@@ -14,6 +14,7 @@ import math
 import os
 
 import pytest
+from helpers import TINY_CLI
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -25,9 +26,7 @@ FUZZ = settings(
     max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture], derandomize=True
 )
 
-TINY = ["--total-steps", "400", "--eval-interval", "200", "--eval-horizon", "60", "--steady-state-window", "20",
-        "--learning-starts", "100", "--buffer-size", "3000", "--hidden-sizes", "16,16", "--batch-size", "16",
-        "--no-progress"]  # fmt: skip
+TINY = TINY_CLI  # the test suite's one tiny run (tests/helpers.py)
 
 not_a_number = st.sampled_from(["", "abc", "1e", "--", "0x", "one", "1,2", "[]", "None"])
 non_finite = st.sampled_from(["nan", "inf", "-inf", "NaN", "1e999"])
