@@ -264,6 +264,7 @@ def test_a_kind_of_ones_own_is_one_module_and_one_registration(monkeypatch):
     assert spec == PGains("p", 2.5) and spec.label == "P(2.5)" and gains_lib.format_spec(spec) == "p:2.5"
     assert gains_lib.spec_of(["p", 2.5]) == spec  # as JSON saves it
     assert flags.parse_spec("p:2.5") == spec  # the CLI's --train-adviser / --eval-adviser value
+    assert kinds.forms()["p"] == "p:kp"  # and the flags' help lists it
     adviser = adviser_lib.build(spec)
     eps, _ = adviser.apply(adviser.init(2), jnp.array([0.2, -0.4]), DT)
     np.testing.assert_allclose(eps, [-0.5, 1.0])

@@ -43,10 +43,6 @@ for _module in (pid, adaptive, antiwindup, attitude, pose):
     register(_module.KIND)
 
 
-def names() -> tuple[str, ...]:
-    return tuple(_KINDS)
-
-
 def get(name: str) -> Kind:
     if name not in _KINDS or name == "pid":
         known = ", ".join(k for k in _KINDS if k != "pid")

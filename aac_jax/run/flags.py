@@ -149,7 +149,7 @@ def _field_type(name: str, annotation):
 
 _REPEATED_HELP = {
     "env_overrides": "Override an env constant, e.g. --env-set max_steps=500 (`aac-jax envs` lists the envs).",
-    "eval_advisers": "An adviser evaluated on the same weights.",
+    "eval_advisers": "An adviser evaluated on the same weights ({adviser_forms}).",
     "agent_settings": "A setting of the --algo agent, e.g. --agent-set policy_delay=3 ({settings}).",
 }
 
@@ -157,8 +157,15 @@ _REPEATED_HELP = {
 def _help(field, repeated: dict):
     if field.name not in repeated:
         return field.helptext
-    text = _REPEATED_HELP[field.name].format(settings=_agent_settings())
+    text = _REPEATED_HELP[field.name].format(settings=_agent_settings(), adviser_forms=_adviser_forms())
     return f"{text} (default: {_show(repeated[field.name])})"
+
+
+def _adviser_forms() -> str:
+    """How every registered adviser kind is written, as the registry has it."""
+    from aac_jax.advising import kinds
+
+    return ", ".join(kinds.forms().values())
 
 
 def _agent_settings() -> str:
