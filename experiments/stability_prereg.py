@@ -1,40 +1,127 @@
-"""Score the pre-registered stability test (``experiments/stability_rule.toml``) on sweeps trained
+"""Score the pre-registered stability test (``experiments/stability_rule_v2.toml``) on sweeps trained
 after it was committed: per env and seed set, the identified model's verdict on the rule's
 adviser against whether that adviser made the actor's steady-state error worse.
 
     python experiments/stability_prereg.py --sweep results/paper32/paper32_a \\
         --sweep results/paper32/paper32_b --out results/beyond/stability_prereg
 
-The rule's SHA-256 must equal the one registered beside it (``stability_rule.sha256``): a rule
-edited after the outcomes were seen is refused, not scored. Writes ``<out>/prereg.json`` and
-``<out>/PREREG.md`` (confusion matrices, sensitivity, specificity, PPV and NPV with Wilson 95 %
-intervals, coverage, and the rule's own informativeness verdict per env).
+Two things are checked before anything is scored, and either refuses the run:
+
+- the rule's SHA-256 must equal the one registered beside it (``<rule>.sha256``): a rule edited
+  after the outcomes were seen is refused, not scored;
+- the code that scores must be the registered code: the rule's ``[code]`` table holds the SHA-256
+  of this script, of every module of ``aac_jax`` (a superset of what it imports) and of the envs'
+  model files, and each one is compared with the file Python actually imports. After the package has
+  moved on, score from the registered commit (``git worktree add DIR COMMIT``), as
+  ``make paper32-report`` does.
+
+``--print-code-pins`` prints the ``[code]`` table of the code as it is now (what a new
+registration records). Writes ``<out>/prereg.json`` and ``<out>/PREREG.md``: per env, the rule's
+one primary result (informative, not informative, or no verdict), then the confusion matrices,
+sensitivity, specificity, PPV and NPV with Wilson 95 % intervals and coverage behind it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib.util
 import json
 import os
 import sys
 import time
 import tomllib
-from typing import Annotated
+from typing import Annotated, Optional
 
 import numpy as np
 import tyro
 
-from aac_jax.cli import parse_script
+from aac_jax.cli import parse_script, script_error
 from aac_jax.xla import cpu_backend
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-RULE = os.path.join(HERE, "stability_rule.toml")
+RULE = os.path.join(HERE, "stability_rule_v2.toml")
 VERDICTS = ("per dimension", "coupled")
+SCORER = os.path.abspath(__file__)
+# The package data the envs read at run time (their MuJoCo models), pinned beside the modules.
+DATA_PACKAGES = ("aac_jax.envs",)
 
 
 class RuleError(ValueError):
     pass
+
+
+def sha256_of(path: str) -> str:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+def package_modules() -> dict[str, str]:
+    """Module name -> source file of every module of the aac_jax package (aac_jax.envs, which
+    lives in its own folder, included). All of them, not only what the scorer imports by name: the
+    agent and env registries import modules by string, which no reading of the source can follow."""
+    import pkgutil
+
+    files = {}
+    for package in ("aac_jax", "aac_jax.envs"):
+        spec = importlib.util.find_spec(package)
+        files[package] = spec.origin
+        for info in pkgutil.walk_packages(spec.submodule_search_locations, package + "."):
+            files[info.name] = importlib.util.find_spec(info.name).origin
+    return dict(sorted(files.items()))
+
+
+def data_files() -> dict[str, str]:
+    """``package/file`` -> path of each pinned package's data files (the envs' models)."""
+    out = {}
+    for package in DATA_PACKAGES:
+        folder = os.path.dirname(importlib.util.find_spec(package).origin)
+        for name in sorted(os.listdir(folder)):
+            if not name.endswith((".py", ".pyc")) and os.path.isfile(os.path.join(folder, name)):
+                out[f"{package}/{name}"] = os.path.join(folder, name)
+    return out
+
+
+def code_pins(script: str = SCORER) -> dict:
+    """The ``[code]`` table a registration records: the SHA-256 of the scorer, of every module of
+    the package and of the envs' data files, as they are now."""
+    return {
+        "scorer": sha256_of(script),
+        "modules": {name: sha256_of(path) for name, path in package_modules().items()},
+        "data": {name: sha256_of(path) for name, path in data_files().items()},
+    }
+
+
+def check_code(rule: dict, script: str = SCORER) -> None:
+    """Refuse to score unless this script and every module and data file the rule pins hash as
+    registered. A rule that pins no code (the first registration) is refused too."""
+    code = rule.get("code")
+    if not code or "modules" not in code or "scorer" not in code:
+        raise RuleError(
+            "this rule pins no code (no [code] table with scorer and modules): its scorer could have changed "
+            "after registration; score a registration that pins its code (experiments/stability_rule_v2.toml)"
+        )
+    now = code_pins(script)
+    differ = ["the scorer"] if now["scorer"] != code["scorer"] else []
+    for table in ("modules", "data"):
+        for name, digest in code.get(table, {}).items():
+            if now[table].get(name) != digest:
+                differ.append(name)
+    added = sorted(set(now["modules"]) - set(code["modules"]))
+    if differ or added:
+        where = f" (registered at commit {code['commit']}: score from `git worktree add DIR {code['commit']}`)"
+        raise RuleError(
+            f"the code that would score differs from the registered code{where if 'commit' in code else ''}: "
+            + ", ".join(differ + [f"{n} (not registered)" for n in added])
+        )
+
+
+def pins_toml(pins: dict, commit: str) -> str:
+    """The ``[code]`` table as TOML text, for a new registration."""
+    lines = ["[code]", f'commit = "{commit}"', f'scorer = "{pins["scorer"]}"', "", "[code.modules]"]
+    lines += [f'"{n}" = "{d}"' for n, d in pins["modules"].items()]
+    lines += ["", "[code.data]"] + [f'"{n}" = "{d}"' for n, d in pins["data"].items()]
+    return "\n".join(lines) + "\n"
 
 
 def load_rule(path: str, registered: str | None = None) -> tuple[dict, str]:
@@ -85,6 +172,26 @@ def confusion(predicted: np.ndarray, worse: np.ndarray, level: float) -> dict:
 
 def informative(c: dict, above: float) -> bool:
     return bool(c["sensitivity"]["low"] > above and c["specificity"]["low"] > above)
+
+
+def decide(c: dict, score: dict) -> tuple[str, str]:
+    """The rule's three-valued result for one confusion matrix, and why: "no verdict" below the
+    registered coverage or with too few judged actors of either outcome, else "informative" or
+    "not informative" by the Wilson criterion."""
+    judged = c["tp"] + c["fp"] + c["tn"] + c["fn"]
+    coverage = judged / c["actors"] if c["actors"] else 0.0
+    if coverage < score["min_coverage"]:
+        return "no verdict", f"coverage {judged}/{c['actors']} below {score['min_coverage']:g}"
+    worse, not_worse = c["tp"] + c["fn"], c["tn"] + c["fp"]
+    if min(worse, not_worse) < score["min_judged_per_class"]:
+        return "no verdict", (
+            f"{worse} made-worse and {not_worse} not-made-worse actors judged; "
+            f"needs {score['min_judged_per_class']} of each"
+        )
+    above = score["informative_above"]
+    sens, spec = c["sensitivity"]["low"], c["specificity"]["low"]
+    why = f"lower bounds: sensitivity {sens:.2f}, specificity {spec:.2f} (both must exceed {above:g})"
+    return ("informative" if informative(c, above) else "not informative"), why
 
 
 def score_env(env_dir: str, rule: dict) -> dict:
@@ -141,20 +248,26 @@ def score_env(env_dir: str, rule: dict) -> dict:
 class Args:
     """Score the pre-registered stability test."""
 
-    sweep: Annotated[tuple[str, ...], tyro.conf.UseAppendAction]
-    """A finished sweep folder (repeatable)."""
+    sweep: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
+    """A finished sweep folder (repeatable; at least one unless --print-code-pins)."""
     rule: str = RULE
     """The registered rule (TOML); its .sha256 beside it."""
     out: str = "results/beyond/stability_prereg"
     """Output folder."""
+    print_code_pins: Optional[str] = None
+    """Print the [code] table of the code as it is now, naming this COMMIT, and exit (for a new registration)."""
 
 
 def main(argv=None) -> int:
     args = parse_script(Args, argv, __doc__)
+    if args.print_code_pins is not None:
+        print(pins_toml(code_pins(), args.print_code_pins), end="")
+        return 0
     if not args.sweep:
-        raise SystemExit("give at least one --sweep")
+        script_error("give at least one --sweep")
     try:
         rule, digest = load_rule(args.rule)
+        check_code(rule)
     except (RuleError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -217,10 +330,34 @@ def summarise(scored: dict, rule: dict, digest: str, args, argv: list) -> dict:
         "rule_content": rule,
         "sweeps": args.sweep,
         "primary": primary,
+        "results": results(tables, rule["score"]),
         "tables": tables,
         "actors": {f"{s}/{e}": v for (s, e), v in scored.items()},
         "command": "python experiments/stability_prereg.py " + " ".join(argv),
     }
+
+
+def results(tables: list[dict], score: dict) -> list[dict]:
+    """Per env: the rule's result on the primary verdict for the primary group (the pooled sets),
+    each set's own result, and whether every set alone reached the primary result (replicated)."""
+    out = []
+    for env in dict.fromkeys(t["env"] for t in tables):
+        rows = {t["seed_set"]: t for t in tables if t["env"] == env and t["primary"]}
+        decided = {group: decide(t, score) for group, t in rows.items()}
+        primary = score["primary_group"]
+        per_set = {g: {"result": r, "why": w} for g, (r, w) in decided.items() if g != primary}
+        result, why = decided[primary]
+        out.append(
+            {
+                "env": env,
+                "group": primary,
+                "result": result,
+                "why": why,
+                "per_set": per_set,
+                "replicated": bool(per_set) and all(s["result"] == result for s in per_set.values()),
+            }
+        )
+    return out
 
 
 def _rate(r: dict) -> str:
@@ -232,10 +369,33 @@ def _rate(r: dict) -> str:
 def markdown(report: dict) -> str:
     rule = report["rule_content"]
     a = rule["adviser"]
+    score = rule["score"]
+    sets = sorted({g for r in report["results"] for g in r["per_set"]})
     lines = [
         "# The pre-registered stability test, scored\n",
-        f"Rule: `{report['rule']}`, SHA-256 `{report['rule_sha256']}` (registered in `experiments/stability_rule.sha256`, "
-        "committed before the actors below were trained). Prediction: the identified model's verdict on "
+        f"Rule: `{report['rule']}`, SHA-256 `{report['rule_sha256']}` (registered in "
+        f"`{os.path.splitext(report['rule'])[0]}.sha256`, committed before the actors below were trained). "
+        f"Scored by code registered at commit `{rule['code'].get('commit', '?')}` (scorer SHA-256 "
+        f"`{rule['code']['scorer']}`; every one of the {len(rule['code']['modules'])} pinned modules and "
+        f"{len(rule['code'].get('data', {}))} data files checked before scoring).\n",
+        f"## The rule's result (primary verdict **{report['primary']}**, on the {score['primary_group']} sets)\n",
+        "An env's result is **no verdict** when under "
+        f"{score['min_coverage']:.0%} of its actors get a verdict, or fewer than {score['min_judged_per_class']} "
+        "judged actors were made worse or not; otherwise **informative** when the Wilson intervals of sensitivity "
+        f"and specificity both lie wholly above {score['informative_above']:g}, else **not informative**. "
+        "Each set alone is scored by the same rule; 'replicated' says whether both reached the pooled result.\n",
+        "| env | result (pooled) | why | " + " | ".join(f"{s} alone" for s in sets) + " | replicated |",
+        "|---|---|---|" + "---|" * len(sets) + "---|",
+    ]
+    for r in report["results"]:
+        alone = " | ".join(r["per_set"][s]["result"] if s in r["per_set"] else "-" for s in sets)
+        lines.append(
+            f"| {r['env']} | **{r['result']}** | {r['why']} | {alone} | {'yes' if r['replicated'] else 'no'} |"
+        )
+    lines += [
+        "",
+        "## Every verdict behind it\n",
+        "Prediction: the identified model's verdict on "
         f"PID({a[0]:g}, {a[1]:g}, {a[2]:g}, T={a[3]:g}); outcome: that adviser's mean steady-state error over the last "
         f"{rule['outcome']['last_k']} evaluations above no adviser's on the same weights ('made worse'). Positive = "
         f"predicted {' or '.join(rule['verdict']['positive'])}. Primary verdict: **{report['primary']}**. Intervals: "
