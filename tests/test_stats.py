@@ -96,3 +96,30 @@ def test_mean_pm_std_counts_what_diverged():
     values = np.array([1.0, 2.0, 3.0, np.nan, np.inf])
     assert mean_pm_std(values, 2) == f"2.00 ± {np.std([1.0, 2.0, 3.0]):.2f} (2 diverged)"
     assert mean_pm_std([np.nan]) == "diverged"
+
+
+def test_a_diverged_seed_is_counted_and_never_leaves_a_held_verdict():
+    """The audit's case: one NaN seed among five. Resamples that miss it must not make an interval."""
+    from aac_jax.run import stats
+
+    base = np.array([0.5, 0.6, 0.55, 0.52, 0.58])
+    advised = np.array([0.018, 0.084, 0.058, 0.017, np.nan])
+    cut = stats.bootstrap(stats.reduction, base, advised)
+    assert np.isnan(cut.low) and np.isnan(cut.high)
+    assert stats.verdict(cut, 0.5) == stats.INCONCLUSIVE
+    assert stats.diverged(base, advised) == 1
+    # an infinite baseline seed would make the reduction look perfect: no interval either
+    assert np.isnan(stats.bootstrap(stats.reduction, np.r_[base[:4], np.inf], advised[:5].clip(0, 1)).low)
+    # the same seed finite and bad: a finite interval, and the rule decides on it
+    finite = stats.bootstrap(stats.reduction, base, np.r_[advised[:4], 0.9])
+    assert np.isfinite(finite.low) and stats.verdict(finite, 0.5) != stats.HELD
+
+
+def test_the_median_per_seed_reduction_is_the_median_of_each_seeds_own_ratio():
+    from aac_jax.run import stats
+
+    base = np.array([1.0, 2.0, 4.0])
+    advised = np.array([0.5, 3.0, 1.0])
+    # per seed: 1 - 0.5, 1 - 1.5, 1 - 0.25 -> 0.5, -0.5, 0.75; median 0.5; ratio of means 1 - 4.5/7
+    assert stats.median_reduction(base, advised) == 0.5
+    assert np.isclose(stats.reduction(base, advised), 1 - 4.5 / 7)

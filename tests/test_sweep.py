@@ -292,3 +292,29 @@ def test_damaged_sweep_outputs_are_one_line_naming_the_file(smoke_run, tmp_path)
     (copy / "config.json").write_text("{")
     with pytest.raises(BadInput, match="config.json: this sweep config is damaged"):
         report.regenerate(str(copy))
+
+
+def test_a_diverged_seed_shows_in_the_table_and_its_strategy_cannot_hold(smoke_run, tmp_path):
+    """One seed of an advised strategy blown up to NaN: the table says '1 diverged', the strategy
+    gets no interval and is inconclusive, though its other seed is 99 % better than no adviser."""
+    from aac_jax.run.sweep import report
+
+    out, _ = smoke_run
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    path = copy / "mass_spring_damper" / "metrics.json"
+    metrics = json.loads(path.read_text())
+    sse = np.asarray(metrics["eval_per_episode"]["steady_state_error"], np.float64)
+    # (cells, evaluations, eval advisers, episodes): make the evaluate adviser's seeds far better, one diverged
+    sse[:, :, 1] = sse[:, :, 0] * 0.01
+    sse[0, :, 1] = np.nan
+    metrics["eval_per_episode"]["steady_state_error"] = sse.tolist()
+    path.write_text(json.dumps(metrics))
+    report.regenerate(str(copy))
+    rows = json.loads((copy / "results.json").read_text())["rows"]
+    hit = next(r for r in rows if r["strategy"].startswith("evaluate adviser") and r["seeds"][0] == 1)
+    assert hit["steady_state_error"]["diverged"] == 1
+    assert np.isnan(hit["reduction_interval"]["low"]) and hit["verdict"]["error"] == "inconclusive"
+    text = (copy / "RESULTS.md").read_text()
+    assert "(1 diverged)" in text and "no interval (diverged seeds)" in text
+    assert "When the rule was fixed" in text

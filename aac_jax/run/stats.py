@@ -11,11 +11,17 @@ core dependency must install cleanly, so rliable is the test suite's oracle inst
 (``tests/test_stats.py`` checks IQM and intervals against it, and the interval's coverage
 against a known mean).
 
-The verdict rule (fixed before the runs it judges, and stated in every RESULTS.md):
+The verdict rule (stated in every RESULTS.md, with whether it was fixed before or after the runs
+that report judges: it was committed on 2026-12-16, after the 5-seed paper sweeps):
 
 * an interval at level ``1 - ALPHA / m`` (Bonferroni over the ``m`` strategies judged together);
 * **held** when the whole interval lies above the threshold, **did not hold** when it lies
   below, **inconclusive** when it straddles it.
+
+Diverged runs are counted, never dropped: a non-finite value (NaN or inf: a run whose error
+blew up) in any sample makes the statistic's interval NaN, whatever its point says, so a
+verdict over it is **inconclusive**, never held; :func:`diverged` counts such seeds for the
+tables, which show them as "k diverged".
 """
 
 from __future__ import annotations
@@ -70,17 +76,36 @@ def bootstrap(statistic: Callable, *samples, level: float = 1 - ALPHA, reps: int
     n = arrays[0].shape[-1]
     if n < 1 or any(a.shape != arrays[0].shape for a in arrays):
         raise ValueError(f"samples must be non-empty and of one length, got {[a.shape for a in arrays]}")
-    point = float(statistic(*arrays))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        point = float(statistic(*arrays))
+    if diverged(*arrays):
+        # a resample that happens to miss the diverged seed says nothing about it: no interval
+        return Interval(point, float("nan"), float("nan"), float(level))
     index = np.random.default_rng(seed).integers(0, n, size=(reps, n))
     values = np.asarray(statistic(*[a[..., index] for a in arrays]), np.float64)
     tail = 100 * (1 - level) / 2
-    low, high = np.nanpercentile(values, [tail, 100 - tail])
+    low, high = np.percentile(values, [tail, 100 - tail])
     return Interval(point, float(low), float(high), float(level))
+
+
+def diverged(*samples) -> int:
+    """Seeds (positions along the last axis) holding a non-finite value in any of ``samples``."""
+    bad = np.zeros(np.shape(samples[0])[-1], bool)
+    for s in samples:
+        s = np.asarray(s, np.float64)
+        bad |= ~np.isfinite(s).reshape(-1, s.shape[-1]).all(axis=0)
+    return int(bad.sum())
 
 
 def reduction(baseline: np.ndarray, advised: np.ndarray) -> np.ndarray:
     """The fraction of the baseline's mean error an adviser removes: 1 - mean(advised) / mean(baseline)."""
     return 1.0 - np.mean(advised, axis=-1) / np.maximum(np.mean(baseline, axis=-1), 1e-12)
+
+
+def median_reduction(baseline: np.ndarray, advised: np.ndarray) -> np.ndarray:
+    """The per-seed picture: the median over seeds of 1 - advised / baseline on the same seed (a
+    ratio of means is moved by the seeds of largest error, this by none)."""
+    return np.median(1.0 - advised / np.maximum(baseline, 1e-12), axis=-1)
 
 
 def mean_difference(baseline: np.ndarray, advised: np.ndarray) -> np.ndarray:
@@ -97,7 +122,10 @@ def probability_of_improvement(errors_x, errors_y) -> float:
 
 
 def verdict(interval: Interval, threshold: float) -> str:
-    """held: the interval lies above ``threshold``; did not hold: below; else inconclusive."""
+    """held: the interval lies above ``threshold``; did not hold: below; else inconclusive (a NaN
+    interval, over a diverged seed, too)."""
+    if not (np.isfinite(interval.low) and np.isfinite(interval.high)):
+        return INCONCLUSIVE
     if interval.low > threshold:
         return HELD
     if interval.high < threshold:

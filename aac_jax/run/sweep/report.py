@@ -8,7 +8,8 @@ checked per env and algorithm is the paper's: some adviser strategy cuts the fin
 steady-state error (the sound metric) by at least half against no adviser, without
 a lower return.
 
-The rule, fixed before the runs it judges (:mod:`aac_jax.run.stats`):
+The rule (:mod:`aac_jax.run.stats`; each RESULTS.md says whether it was fixed before or after
+the runs it judges, from the sweep's ``finished_at``):
 
 * a run's final metric is the mean over its last ``FINAL_EVALUATIONS`` evaluations (the
   last snapshot alone stays as a column);
@@ -19,7 +20,12 @@ The rule, fixed before the runs it judges (:mod:`aac_jax.run.stats`):
   is inconclusive across it; the return half likewise against ``-RETURN_MARGIN`` x |the
   baseline's mean return| (a lower return only by more than 5 % counts as lower);
 * a strategy holds when both halves hold, fails when either fails; the claim holds when some
-  strategy holds, fails when every one fails, and is inconclusive otherwise.
+  strategy holds, fails when every one fails, and is inconclusive otherwise;
+* a diverged seed (a non-finite metric) is counted, shown as "k diverged", and leaves its
+  strategy's intervals NaN, so its verdict is inconclusive, never held.
+
+Beside the ratio of means that the verdict uses, each row gives the per-seed picture: the
+median over seeds of the per-seed reduction, with its 95 % interval.
 """
 
 from __future__ import annotations
@@ -50,6 +56,9 @@ RETURN_MARGIN = 0.05
 """The return half: no lower return than the baseline's by more than this fraction of its magnitude."""
 FINAL_EVALUATIONS = 5
 """K: a run's final metric is the mean over its last K evaluations."""
+RULE_COMMITTED = "2026-12-16T14:38:27Z"
+"""When the verdict rule above was committed (7e99f3e): a sweep that finished earlier was judged
+by a rule written after its outcomes were seen, and its RESULTS.md says so."""
 
 
 def strategy_name(train_gains, eval_gains) -> str:
@@ -83,6 +92,7 @@ def _stats(values) -> dict:
         out[name + "_ci"] = [interval.low, interval.high]
     out["iqm"] = float(stats.iqm(values))
     out["per_seed"] = values.tolist()
+    out["diverged"] = stats.diverged(values)
     return out
 
 
@@ -101,6 +111,7 @@ def _judge(row: dict, baseline: dict, strategies: int) -> None:
     base_return, advised_return = (np.asarray(r["episode_return"]["per_seed"]) for r in (baseline, row))
     cut = stats.bootstrap(stats.reduction, base, advised, level=level)
     change = stats.bootstrap(stats.mean_difference, base_return, advised_return, level=level)
+    row["median_reduction_interval"] = stats.bootstrap(stats.median_reduction, base, advised).as_dict()
     margin = -RETURN_MARGIN * abs(baseline["episode_return"]["mean"])
     error_half, return_half = stats.verdict(cut, CLAIM_REDUCTION), stats.verdict(change, margin)
     row["reduction_interval"] = cut.as_dict()
@@ -165,9 +176,7 @@ def claims(rows: list[dict]) -> list[dict]:
             verdict = stats.any_held([r["verdict"]["both"] for r in advised])
             # the strategy quoted: one that held, else the one whose reduction interval reaches highest
             held = [r for r in advised if r["verdict"]["both"] == stats.HELD]
-            best = max(
-                held or advised, key=lambda r: (r["reduction_interval"]["low"], r["reduction_interval"]["point"])
-            )
+            best = max(held or advised, key=lambda r: _finite_or_lowest(r["reduction_interval"]))
             verdicts.append(
                 {
                     "env": env,
@@ -183,6 +192,26 @@ def claims(rows: list[dict]) -> list[dict]:
                 }
             )
     return verdicts
+
+
+def _finite_or_lowest(interval: dict) -> tuple:
+    """Order intervals by their lower end then point; a NaN one (diverged seeds) comes last."""
+    return tuple(v if np.isfinite(v) else -np.inf for v in (interval["low"], interval["point"]))
+
+
+def rule_timing(meta: dict) -> str:
+    """Whether the verdict rule was fixed before or after this sweep's runs, from its ``finished_at``."""
+    finished = meta.get("finished_at")
+    if not finished:
+        return "When the rule was fixed: not recorded for these runs (their config.json has no finished_at)."
+    source = f" ({meta['finished_at_source']})" if meta.get("finished_at_source") else ""
+    if finished < RULE_COMMITTED:
+        return (
+            f"When the rule was fixed: **after these runs**. It was committed on {RULE_COMMITTED[:10]}; the runs "
+            f"had finished by {finished[:10]}{source}. Their outcomes were known when it was written: read its "
+            "verdicts as post hoc."
+        )
+    return f"When the rule was fixed: before these runs (committed {RULE_COMMITTED[:10]}; the runs finished {finished[:10]})."
 
 
 def _pm(stat, digits=4) -> str:
@@ -207,10 +236,13 @@ def _wall_time_line(meta) -> str:
 
 def _ci(stat, name="mean", digits=4) -> str:
     low, high = stat[name + "_ci"]
-    return f"{stat[name]:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+    text = f"{stat[name]:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+    return text + (f" ({stat['diverged']} diverged)" if stat.get("diverged") else "")
 
 
 def _interval(interval, percent=True) -> str:
+    if not (np.isfinite(interval["low"]) and np.isfinite(interval["high"])):
+        return "no interval (diverged seeds)"
     if percent:
         return f"{interval['point']:+.0%} [{interval['low']:+.0%}, {interval['high']:+.0%}]"
     return f"{interval['point']:+.1f} [{interval['low']:+.1f}, {interval['high']:+.1f}]"
@@ -240,13 +272,19 @@ def markdown(spec, rows, verdicts, meta) -> str:
         "## Did the paper's claim hold?",
         "",
         f"Claim: some adviser strategy cuts the sound steady-state error by at least {CLAIM_REDUCTION:.0%} "
-        "against no adviser, without a lower return. The rule, fixed before the runs: per strategy, the paired "
-        "bootstrap interval over seeds of the reduction (1 - mean error / no adviser's) and of the mean per-seed "
+        "against no adviser, without a lower return. The rule: per strategy, the paired "
+        "bootstrap interval over seeds of the reduction (1 - mean error / no adviser's: a ratio of means, the "
+        "figure the verdict uses) and of the mean per-seed "
         "return change, at 1 - 0.05/m for the m strategies judged against one baseline (Bonferroni). The error "
         f"half is **held** when the whole interval lies above {CLAIM_REDUCTION:.0%}, **did not hold** when below, "
         f"**inconclusive** when it straddles it; the return half likewise against a fall of {RETURN_MARGIN:.0%} of "
         "no adviser's mean return. A strategy holds when both halves hold and fails when either fails; the claim "
-        "holds when some strategy holds, fails when every one fails, and is inconclusive otherwise.",
+        "holds when some strategy holds, fails when every one fails, and is inconclusive otherwise. A diverged seed "
+        "(a non-finite metric) is counted and shown as 'k diverged'; it leaves its strategy without an interval, "
+        "so inconclusive, never held. Beside the ratio of means, the per-seed picture: the median over seeds of "
+        "each seed's own reduction (1 - its error / no adviser's on that seed), 95 % interval; it decides nothing.",
+        "",
+        rule_timing(meta),
         "",
     ]
     for v in verdicts:
@@ -262,22 +300,24 @@ def markdown(spec, rows, verdicts, meta) -> str:
         "## Final table",
         "",
         "| env | algorithm | strategy | steady-state error (sound), mean [95 %] | median [95 %] | IQM [95 %] | "
-        "snapshot (last evaluation) | reduction vs no adviser [Bonferroni] | P(better) | seeds halved | "
-        "return change [Bonferroni] | verdict (error, return) | final error (authors) | success | return |",
-        "|---|---|---|---|---|---|---|---|---:|---:|---|---|---|---|---|",
+        "snapshot (last evaluation) | reduction vs no adviser [Bonferroni] | median per-seed reduction [95 %] | "
+        "P(better) | seeds halved | return change [Bonferroni] | verdict (error, return) | final error (authors) | "
+        "success | return |",
+        "|---|---|---|---|---|---|---|---|---|---:|---:|---|---|---|---|---|",
     ]
     for r in rows:
         if "verdict" in r:
             v = r["verdict"]
             judged = [
                 _interval(r["reduction_interval"]),
+                _interval(r["median_reduction_interval"]),
                 f"{r['probability_of_improvement']:.2f}",
                 f"{r['seeds_halved']}/{len(r['seeds'])}",
                 _interval(r["return_change_interval"], percent=False),
                 f"{v['both']} ({v['error']}, {v['return']})",
             ]
         else:
-            judged = ["", "", "", "", "baseline"]
+            judged = ["", "", "", "", "", "baseline"]
         cells = [
             r["env"],
             r["algorithm"],

@@ -172,6 +172,7 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
         "platform": platform.platform(),
         "jax_version": jax.__version__,
         "wall_time_s": time.perf_counter() - start,
+        "finished_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "resumed": bool(resume),
         "devices": devices or 1,
         "per_env": per_env,
