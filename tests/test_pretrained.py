@@ -1,6 +1,7 @@
 """aac_jax.run.pretrained and the eval-policy / tune-policy commands: the vector-env evaluation
-against a plain one-env loop (one and two worker processes, early termination included), the
-paired summary, held-out tuning, and the commands as real subprocesses."""
+against a plain one-env loop (one and two worker processes; episodes held past ``terminated`` by
+default, stopped there on request), numbers independent of the worker count, the paired summary,
+the ranking against no adviser, held-out tuning, and the commands as real subprocesses."""
 
 import json
 import os
@@ -25,42 +26,117 @@ def away_from_the_goal(obs):
     return np.clip(-3.0 * error[..., :2], -1.0, 1.0).astype(np.float32)
 
 
-def plain_loop(seeds, steps, window):
-    """One env, one episode at a time, as a user would write it: the reference."""
+def plain_loop(seeds, steps, window, stop, env_id=ENV, policy=away_from_the_goal, advisers=ADVISERS):
+    """One env, one episode at a time, as a user would write it: the reference. ``stop``: end the
+    episode at ``terminated``; else step on and note where it first said so."""
+    import gymnasium
+
     from aac_jax.envs import gymnasium as gym_lib
 
     rows = []
-    for adviser in ADVISERS:
-        env = gym_lib.Advised(gym_lib.make(ENV), adviser)
+    for adviser in advisers:
+        env = gym_lib.Advised(gym_lib.make(env_id) if env_id == ENV else gymnasium.make(env_id), adviser)
         for seed in seeds:
             obs, _ = env.reset(seed=seed)
-            distances, success = [], False
-            for _ in range(steps):
-                obs, _, terminated, _, info = env.step(away_from_the_goal(obs))
+            distances, success, first = [], False, None
+            for t in range(steps):
+                obs, _, terminated, _, info = env.step(policy(obs))
                 distances.append(float(np.linalg.norm(obs["achieved_goal"] - env.real_goal)))
                 success = info["is_success"]
-                if terminated:
+                if terminated and first is None:
+                    first = t + 1
+                if terminated and stop:
                     break
             rows.append(
-                (format_spec(adviser), seed, distances[-1], np.mean(distances[-window:]), success, len(distances))
+                (
+                    format_spec(adviser),
+                    seed,
+                    distances[-1],
+                    np.mean(distances[-window:]),
+                    success,
+                    len(distances),
+                    first,
+                )
             )
     return rows
 
 
-@pytest.fixture(scope="module")
-def reference():
-    return plain_loop([0, 1, 2], 100, 7)
-
-
-@pytest.mark.parametrize("jobs", [1, 2])
-def test_the_vector_env_gives_the_plain_loop_episodes(reference, jobs):
-    rows = pretrained.evaluate(ENV, away_from_the_goal, ADVISERS, [0, 1, 2], 100, 7, jobs=jobs, progress=False)
+@pytest.mark.parametrize("jobs, stop", [(1, False), (2, False), (1, True)])
+def test_the_vector_env_gives_the_plain_loop_episodes(jobs, stop):
+    reference = plain_loop([0, 1, 2], 100, 7, stop)
+    rows = pretrained.evaluate(
+        ENV, away_from_the_goal, ADVISERS, [0, 1, 2], 100, 7, jobs=jobs, progress=False, stop_at_terminated=stop
+    )
     assert len(rows) == len(reference)  # the spare worker of the last batch adds no episode
     for row, ref in zip(rows, reference):
-        assert (row.adviser, row.seed, row.success, row.steps) == (ref[0], ref[1], ref[4], ref[5])
+        assert (row.adviser, row.seed, row.success, row.steps, row.terminated_at) == (*ref[:2], *ref[4:])
         np.testing.assert_allclose([row.final_distance, row.steady_state_error], ref[2:4], rtol=1e-5, atol=1e-7)
-    assert len({r.steps for r in rows}) > 1, "some episodes should end early (failure terminates ours)"
+    assert any(r.terminated_at for r in rows), "failure terminates ours: some episodes should say terminated"
+    if stop:
+        assert len({r.steps for r in rows}) > 1
+    else:
+        assert {r.steps for r in rows} == {100}
     assert rows[3].steady_state_error != rows[0].steady_state_error  # the adviser changed between the two
+
+
+def test_a_steady_state_holds_the_goal_past_an_env_that_terminates_on_success():
+    """The audit's PandaReach case, on a toy env of our own that ends an episode on success: stopped
+    at terminated, the 'steady-state error' is the approach; held, it is the offset the policy keeps."""
+    import goal_toy
+
+    env_id, seeds, advisers = "goal_toy:GoalToy-v0", list(range(6)), [pretrained.NO_ADVISER]
+    held = pretrained.evaluate(env_id, goal_toy.biased_policy, advisers, seeds, 60, 6, progress=False)
+    stopped = pretrained.evaluate(
+        env_id, goal_toy.biased_policy, advisers, seeds, 60, 6, progress=False, stop_at_terminated=True
+    )
+    reference = plain_loop(seeds, 60, 6, False, "GoalToy-v0", goal_toy.biased_policy, advisers)
+    for row, ref in zip(held, reference):
+        assert (row.steps, row.terminated_at) == (60, ref[6])
+        np.testing.assert_allclose(row.steady_state_error, ref[3], rtol=1e-6)
+        np.testing.assert_allclose(row.steady_state_error, goal_toy.OFFSET, rtol=1e-3)
+    ended = [r for r in stopped if r.terminated_at]
+    assert ended and all(r.steps == r.terminated_at < 60 for r in ended)
+    assert all(
+        r.final_distance < goal_toy.SUCCESS_DISTANCE < goal_toy.OFFSET for r in ended
+    )  # the approach, not the hold
+    summary = pretrained.summarise(held, format_spec(pretrained.NO_ADVISER))
+    line = pretrained.episode_lengths(summary, 60)
+    assert f"every episode ran 60 steps; in {len(ended)} of 6 episodes the env said terminated" in line
+    assert "ended before 60" in pretrained.episode_lengths(
+        pretrained.summarise(stopped, format_spec(pretrained.NO_ADVISER)), 60
+    )
+
+
+def test_the_policy_sees_one_observation_at_a_time_so_the_worker_count_changes_no_number():
+    seen = []
+
+    def recording(obs):
+        seen.append(np.shape(obs["observation"]))
+        return away_from_the_goal(obs)
+
+    one = pretrained.evaluate(ENV, recording, ADVISERS, [0, 1, 2], 30, 5, jobs=1, progress=False)
+    two = pretrained.evaluate(ENV, recording, ADVISERS, [0, 1, 2], 30, 5, jobs=2, progress=False)
+    assert one == two
+    assert set(seen) == {(pretrained.make_env(ENV, 30).observation_space["observation"].shape[0],)}
+
+
+def _episodes(adviser, values):
+    return [pretrained.Episode(adviser, s, v, v, False, 10) for s, v in enumerate(values)]
+
+
+def test_the_star_goes_to_the_adviser_that_surely_beats_no_adviser_or_to_none():
+    base = format_spec(pretrained.NO_ADVISER)
+    rng = np.random.default_rng(0)
+    none = rng.uniform(0.9, 1.1, 40)
+    erratic = none * np.where(np.arange(40) % 2 == 0, 0.05, 1.4)  # lower mean error, but half the episodes worse
+    steady = none * 0.8  # a smaller cut, on every episode
+    rows = _episodes(base, none) + _episodes("1,2,0", erratic) + _episodes("1,1,0", steady)
+    summaries = pretrained.summarise(rows, base)
+    lowest = min(summaries[1:], key=lambda s: s.steady_state_error["point"]).adviser
+    assert lowest == "1,2,0" and pretrained.best_against_baseline(summaries) == "1,1,0"
+    worse = pretrained.summarise(_episodes(base, none) + _episodes("1,2,0", none * 1.2), base)
+    assert pretrained.best_against_baseline(worse) is None
+    assert " *" not in pretrained.format_summaries(worse, None)
 
 
 def test_the_summary_pairs_episodes_against_no_adviser():
@@ -88,15 +164,10 @@ def test_tuning_chooses_on_its_own_episodes_and_quotes_the_held_out_ones():
     tuned = pretrained.tune(
         ENV, away_from_the_goal, candidates, [0, 1], [10, 11], 40, 5, references=[reference], progress=False
     )
-    means = {}
-    for r in tuned.tuning:
-        means.setdefault(r.adviser, []).append(r.steady_state_error)
-    assert tuned.chosen == min((format_spec(c) for c in candidates), key=lambda a: np.mean(means[a]))
-    assert [r.adviser for r in tuned.validation[::2]] == [
-        format_spec(pretrained.NO_ADVISER),
-        tuned.chosen,
-        format_spec(reference),
-    ]
+    chosen = pretrained.best_against_baseline(pretrained.summarise(tuned.tuning, format_spec(pretrained.NO_ADVISER)))
+    assert tuned.chosen == chosen
+    quoted = [format_spec(pretrained.NO_ADVISER), *([chosen] if chosen else []), format_spec(reference)]
+    assert list(dict.fromkeys(r.adviser for r in tuned.validation)) == quoted
     assert {r.seed for r in tuned.tuning} == {0, 1} and {r.seed for r in tuned.validation} == {10, 11}
     with pytest.raises(BadInput, match="share seeds"):
         pretrained.tune(ENV, away_from_the_goal, candidates, [0, 1], [1, 2], 40, 5, progress=False)
@@ -159,8 +230,8 @@ def test_eval_policy_and_tune_policy_from_the_command_line(cli, tmp_path):
                "--validation-episodes", "2", "--steps", "40", "--jobs", "1", "--out", str(tuned), "--no-progress")  # fmt: skip
     assert done.returncode == 0, done.stderr
     config, episodes = (json.loads((tuned / n).read_text()) for n in ("config.json", "episodes.json"))
-    means = {}
-    for e in episodes["tuning"]:
-        means.setdefault(e["adviser"], []).append(e["steady_state_error"])
-    assert config["chosen"] == min(config["candidates"], key=lambda a: np.mean(means[a]))
+    rows = [pretrained.Episode(**e) for e in episodes["tuning"]]
+    assert config["chosen"] == pretrained.best_against_baseline(
+        pretrained.summarise(rows, format_spec(pretrained.NO_ADVISER))
+    )
     assert {e["seed"] for e in episodes["validation"]}.isdisjoint({e["seed"] for e in episodes["tuning"]})

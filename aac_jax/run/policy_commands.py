@@ -45,6 +45,9 @@ class PolicyCommand:
     """Replace a non-empty --out (only one aac-jax wrote)."""
     no_progress: bool = False
     """No progress bar."""
+    stop_at_terminated: bool = False
+    """End an episode when the env says terminated (default: step on to --steps, so the steady state is the
+    goal held, not the approach; for envs whose state after termination means nothing)."""
 
     def settings(self, name: str):
         from aac_jax.run import pretrained
@@ -60,7 +63,23 @@ class PolicyCommand:
     def record(self, steps: int, window: int, jobs: int, **more) -> dict:
         """config.json: the command line and the settings it ran with."""
         return {"command": _command_line(), "env": self.env, "policy": self.policy, "steps": steps, "window": window,
-                "jobs": jobs, **more}  # fmt: skip
+                "jobs": jobs, "stop_at_terminated": self.stop_at_terminated, **more}  # fmt: skip
+
+    def lengths(self, summaries, steps: int) -> str:
+        """The episode-length line; a one-line warning on stderr when episodes ended before --steps."""
+        import sys
+
+        from aac_jax.run import pretrained
+
+        shortest = min(s.shortest for s in summaries)
+        if shortest < steps:
+            cause = "at terminated (--stop-at-terminated)" if self.stop_at_terminated else "at the env's own time limit"
+            print(
+                f"warning: episodes ended before --steps {steps} (the shortest ran {shortest} steps, {cause}); "
+                "the steady-state error is then over fewer steps than asked",
+                file=sys.stderr,
+            )
+        return pretrained.episode_lengths(summaries, steps)
 
     def write(self, out: str, config: dict, episodes, panels: list, markdown: str) -> str:
         from aac_jax.run import outputs, plotting
@@ -116,12 +135,24 @@ class EvalPolicy(PolicyCommand):
             pretrained.NO_ADVISER,
             *(a for a in advisers if format_spec(a) != format_spec(pretrained.NO_ADVISER)),
         ]
-        rows = pretrained.evaluate(self.env, policy, everyone, seeds, steps, window, jobs, not self.no_progress)
+        rows = pretrained.evaluate(
+            self.env,
+            policy,
+            everyone,
+            seeds,
+            steps,
+            window,
+            jobs,
+            not self.no_progress,
+            stop_at_terminated=self.stop_at_terminated,
+        )
         summaries = pretrained.summarise(rows, format_spec(pretrained.NO_ADVISER))
-        best = min(summaries[1:] or summaries, key=lambda s: s.steady_state_error["point"]).adviser
+        best = pretrained.best_against_baseline(summaries)
         head = (
             f"{self.env}, policy {self.policy}: {len(everyone)} advisers x {self.episodes} episodes (seeds "
-            f"{seeds[0]}..{seeds[-1]}), {steps} steps, steady-state error over the last {window}; * lowest"
+            f"{seeds[0]}..{seeds[-1]}), up to {steps} steps, steady-state error = mean distance over the last "
+            f"{window} steps run; {pretrained.RANKING if best else pretrained.NO_WINNER}.\n\n"
+            f"{self.lengths(summaries, steps)}"
         )
         table = pretrained.format_summaries(summaries, best)
         print(f"{head}\n\n{table}")
@@ -139,9 +170,9 @@ class EvalPolicy(PolicyCommand):
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class TunePolicy(PolicyCommand):
-    """Choose an adviser for an outside policy on tuning episodes, by mean steady-state error, and
-    quote it on held-out validation episodes (other reset seeds) against no adviser, as aac-jax tune
-    does for our envs."""
+    """Choose an adviser for an outside policy on tuning episodes (the candidate whose paired interval of
+    steady-state reduction against no adviser lies highest, of those wholly above 0; none if none is),
+    and quote it on held-out validation episodes (other reset seeds) against no adviser."""
 
     tune_episodes: flags.PositiveInt = 30
     """Episodes of the tuning set, which the adviser is chosen on."""
@@ -179,24 +210,34 @@ class TunePolicy(PolicyCommand):
             jobs,
             references=self.reference,
             progress=not self.no_progress,
+            stop_at_terminated=self.stop_at_terminated,
         )
         baseline = format_spec(pretrained.NO_ADVISER)
         tuning = pretrained.summarise(tuned.tuning, baseline)
         validation = pretrained.summarise(tuned.validation, baseline)
-        chosen = next(s for s in validation if s.adviser == tuned.chosen)
         head = (
-            f"{self.env}, policy {self.policy}: {len(advisers)} candidates, {steps} steps, steady-state error "
-            f"over the last {window}; chosen on {self.tune_episodes} tuning episodes (seeds {tune_seeds[0]}..), "
-            f"quoted on {self.validation_episodes} held-out ones (seeds {validation_seeds[0]}..); * chosen"
+            f"{self.env}, policy {self.policy}: {len(advisers)} candidates, up to {steps} steps, steady-state error = "
+            f"mean distance over the last {window} steps run; chosen on {self.tune_episodes} tuning episodes (seeds "
+            f"{tune_seeds[0]}..), quoted on {self.validation_episodes} held-out ones (seeds {validation_seeds[0]}..); "
+            f"{pretrained.RANKING.replace('* the adviser', '* chosen: the candidate')} on the tuning set.\n\n"
+            f"{self.lengths(tuning + validation, steps)}"
         )
+        if tuned.chosen is None:
+            verdict = (
+                "chosen: none. No candidate beat no adviser on the tuning episodes (no paired interval of "
+                "steady-state reduction lies wholly above 0), so none is quoted on the validation set"
+            )
+        else:
+            chosen = next(s for s in validation if s.adviser == tuned.chosen)
+            sse, cut = chosen.steady_state_error, chosen.steady_state_reduction
+            verdict = (
+                f"chosen: {label_of(tuned.chosen)}; on the validation set its steady-state error is "
+                f"{pretrained.interval_text(sse)}, a reduction of {pretrained.reduction_text(cut)} against no adviser (median per "
+                f"episode {pretrained.reduction_text(chosen.steady_state_median_reduction)})"
+            )
         text = (
             f"{head}\n\n## tuning set\n\n{pretrained.format_summaries(tuning, tuned.chosen)}\n\n"
-            f"## validation set\n\n{pretrained.format_summaries(validation, tuned.chosen)}\n\n"
-            f"chosen: {label_of(tuned.chosen)}; on the "
-            f"validation set its steady-state error is {chosen.steady_state_error['point']:.4g} "
-            f"[{chosen.steady_state_error['low']:.4g}, {chosen.steady_state_error['high']:.4g}], "
-            f"a reduction of {chosen.steady_state_reduction['point']:+.0%} [{chosen.steady_state_reduction['low']:+.0%}, "
-            f"{chosen.steady_state_reduction['high']:+.0%}] against no adviser"
+            f"## validation set\n\n{pretrained.format_summaries(validation, tuned.chosen)}\n\n{verdict}"
         )
         print(text)
         config = self.record(

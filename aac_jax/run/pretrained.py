@@ -8,10 +8,18 @@ own runs).  The env is one of ours (``mass_spring_damper``, ...), a Gymnasium-Ro
 env.  Each worker holds ``Advised(GoalDistance(env))``: the adviser is reset with every episode,
 and the distance is measured to the real goal, never the shown one.
 
-The policy runs in this process on the whole batch; the workers step the envs.  An episode is
-``steps`` steps from ``reset(seed=s)``; one that terminates earlier keeps its values at the
-step it ended.  Per episode: the final distance, the steady-state error (the mean distance over
-the last ``window`` steps) and success at the last step.
+The policy runs in this process, on one observation at a time in the workers' fixed order, so an
+episode's numbers do not depend on how many workers there are (a policy on a batch of two can
+differ in the last bits from the same policy on one, and the closed loop amplifies that); the
+workers step the envs.
+
+An episode is ``steps`` steps from ``reset(seed=s)``.  A steady state means holding the goal, so
+by default an env's ``terminated`` (an env that ends an episode on success, say) does not end
+it: the goal env's reward and success are functions of its state, so stepping on is well
+defined, and the step it first said ``terminated`` is recorded (``terminated_at``).  With
+``stop_at_terminated`` an episode ends there instead and keeps its values at the step it ended.
+Per episode: the final distance, the steady-state error (the mean distance over the last
+``window`` steps of those run) and success at the last step.
 """
 
 from __future__ import annotations
@@ -46,7 +54,9 @@ class Episode(NamedTuple):
     success: bool
     """The env's ``is_success`` at the last step."""
     steps: int
-    """Steps run (fewer than asked when the env terminated)."""
+    """Steps run: the steps asked, unless the episode stopped at ``terminated`` (or the env's own time limit)."""
+    terminated_at: Optional[int] = None
+    """The first step (1-based) at which the env said ``terminated``; None if it never did."""
 
 
 def authors_grid(env_id: str) -> list:
@@ -89,8 +99,23 @@ def _goal_distance_wrapper():
     return GoalDistance
 
 
-def make_env(env_id: str, steps: int):
-    """``Advised(GoalDistance(env))`` with the identity adviser, truncated at ``steps``."""
+def _hold_past_termination_wrapper():
+    import gymnasium
+
+    class HoldPastTermination(gymnasium.Wrapper):
+        """Steps on past the env's ``terminated``: reports ``terminated=False`` and the env's own
+        flag as ``info["env_terminated"]``, so a vector env does not reset the episode."""
+
+        def step(self, action):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            return obs, reward, False, truncated, dict(info, env_terminated=bool(terminated))
+
+    return HoldPastTermination
+
+
+def make_env(env_id: str, steps: int, stop_at_terminated: bool = False):
+    """``Advised(GoalDistance(env))`` with the identity adviser, truncated at ``steps``; unless
+    ``stop_at_terminated``, the env's ``terminated`` is held back (``HoldPastTermination``)."""
     import gymnasium
 
     from aac_jax import envs as envs_lib
@@ -106,25 +131,42 @@ def make_env(env_id: str, steps: int):
             env = gymnasium.make(env_id, max_episode_steps=steps)
         except gymnasium.error.Error as err:
             raise BadInput(f"no Gymnasium env {env_id!r} ({err}); ours are {', '.join(envs_lib.names())}") from None
+    if not stop_at_terminated:
+        env = _hold_past_termination_wrapper()(env)
     return gym_lib.Advised(_goal_distance_wrapper()(env), NO_ADVISER)
 
 
-def _worker_env(env_id: str, steps: int):
+def _worker_env(env_id: str, steps: int, stop_at_terminated: bool):
     from aac_jax.xla import cpu_backend
 
     cpu_backend.configure()  # the worker's adviser runs on JAX's CPU backend, one thread of it
-    return make_env(env_id, steps)
+    return make_env(env_id, steps, stop_at_terminated)
 
 
-def vector_env(env_id: str, steps: int, jobs: int):
+def vector_env(env_id: str, steps: int, jobs: int, stop_at_terminated: bool = False):
     """``jobs`` envs stepped together: in one worker process each (spawned, so the JAX state of
     this process is not forked), or in this process for ``jobs == 1``."""
     import gymnasium
 
-    make = functools.partial(_worker_env, env_id, steps)
     if jobs == 1:
-        return gymnasium.vector.SyncVectorEnv([functools.partial(make_env, env_id, steps)])
+        return gymnasium.vector.SyncVectorEnv([functools.partial(make_env, env_id, steps, stop_at_terminated)])
+    make = functools.partial(_worker_env, env_id, steps, stop_at_terminated)
     return gymnasium.vector.AsyncVectorEnv([make] * jobs, context="spawn")
+
+
+def act_one_at_a_time(policy: Callable, obs: dict, live: Sequence[bool]) -> np.ndarray:
+    """The policy's action for each live env's observation, one observation per call, in the
+    envs' order (the others get zeros: their steps are not counted)."""
+    n = len(live)
+    actions = None
+    for i in range(n):
+        if not live[i]:
+            continue
+        action = np.asarray(policy({k: np.asarray(v[i]) for k, v in obs.items()}), np.float32)
+        if actions is None:
+            actions = np.zeros((n, *action.shape), np.float32)
+        actions[i] = action
+    return actions
 
 
 def check_env(env_id: str, steps: int, advisers: Sequence) -> dict:
@@ -150,9 +192,10 @@ def evaluate(
     jobs: int = 1,
     progress: bool = True,
     vec=None,
+    stop_at_terminated: bool = False,
 ) -> list[Episode]:
     """Every adviser on every seed's episode; see the module docstring.  ``vec`` reuses an
-    open :func:`vector_env` (its size sets the batch)."""
+    open :func:`vector_env` (its size sets how many episodes run side by side)."""
     if not 1 <= window <= steps:
         raise BadInput(f"the window must be in [1, steps = {steps}], got {window}")
     if not seeds:
@@ -160,7 +203,7 @@ def evaluate(
     own = vec is None
     if own:
         check_env(env_id, steps, advisers)
-        vec = vector_env(env_id, steps, max(1, min(jobs, len(seeds))))
+        vec = vector_env(env_id, steps, max(1, min(jobs, len(seeds))), stop_at_terminated)
     from tqdm import tqdm
 
     n = vec.num_envs
@@ -175,14 +218,18 @@ def evaluate(
                 padded = batch + [batch[-1]] * (n - len(batch))  # spare workers repeat the last seed
                 obs, _ = vec.reset(seed=padded)
                 distance = np.zeros((steps, n))
-                success, length, done = np.zeros(n, bool), np.zeros(n, int), np.zeros(n, bool)
+                success, length = np.zeros(n, bool), np.zeros(n, int)
+                done = np.arange(n) >= len(batch)  # the spare workers' episodes are not run
+                first_terminated = np.zeros(n, int)
                 for t in range(steps):
-                    obs, _, terminated, _, info = vec.step(np.asarray(policy(obs), np.float32))
                     live = ~done
+                    obs, _, terminated, truncated, info = vec.step(act_one_at_a_time(policy, obs, live))
                     distance[t, live] = np.asarray(info["goal_distance"])[live]
                     success[live] = np.asarray(info["is_success"], bool)[live]
                     length[live] += 1
-                    done |= np.asarray(terminated, bool)
+                    said = np.asarray(info.get("env_terminated", terminated), bool) & live & (first_terminated == 0)
+                    first_terminated[said] = t + 1
+                    done |= np.asarray(terminated, bool) | np.asarray(truncated, bool)
                     if done.all():
                         break
                 for i, seed in enumerate(batch):
@@ -195,6 +242,7 @@ def evaluate(
                             float(np.mean(run[-window:])),
                             bool(success[i]),
                             int(length[i]),
+                            int(first_terminated[i]) or None,
                         )
                     )
                 bar.update(len(batch))
@@ -216,6 +264,17 @@ class Summary(NamedTuple):
     final_reduction: Optional[dict]
     """1 - mean(adviser) / mean(baseline) of the final distance, paired by episode; None for the baseline."""
     steady_state_reduction: Optional[dict]
+    """The same ratio of means of the steady-state error: the figure the ranking and choice use."""
+    steady_state_median_reduction: Optional[dict] = None
+    """The per-episode picture: the median over episodes of 1 - adviser / baseline on the same episode."""
+    diverged: int = 0
+    """Episodes whose distance was not finite (they leave the intervals NaN)."""
+    terminated: int = 0
+    """Episodes in which the env said ``terminated`` at some step."""
+    steps_past_termination: int = 0
+    """Steps measured after the env first said ``terminated``, summed over the episodes."""
+    shortest: int = 0
+    """The fewest steps any episode ran (below the steps asked when episodes stopped early)."""
 
 
 def summarise(rows: Sequence[Episode], baseline: str) -> list[Summary]:
@@ -230,10 +289,11 @@ def summarise(rows: Sequence[Episode], baseline: str) -> list[Summary]:
     out = []
     for a in order:
         seeds = sorted(per[a])
-        final = np.array([per[a][s].final_distance for s in seeds])
-        steady = np.array([per[a][s].steady_state_error for s in seeds])
-        wins = sum(per[a][s].success for s in seeds)
-        reductions = (None, None)
+        episodes = [per[a][s] for s in seeds]
+        final = np.array([e.final_distance for e in episodes])
+        steady = np.array([e.steady_state_error for e in episodes])
+        wins = sum(e.success for e in episodes)
+        reductions = (None, None, None)
         if a != baseline:
             shared = [s for s in seeds if s in per[baseline]]
             if len(shared) != len(seeds):
@@ -243,7 +303,9 @@ def summarise(rows: Sequence[Episode], baseline: str) -> list[Summary]:
             reductions = (
                 stats.bootstrap(stats.reduction, base_final, final).as_dict(),
                 stats.bootstrap(stats.reduction, base_steady, steady).as_dict(),
+                stats.bootstrap(stats.median_reduction, base_steady, steady).as_dict(),
             )
+        ended = [e for e in episodes if e.terminated_at is not None]
         out.append(
             Summary(
                 a,
@@ -252,20 +314,72 @@ def summarise(rows: Sequence[Episode], baseline: str) -> list[Summary]:
                 stats.bootstrap(stats.mean, steady).as_dict(),
                 stats.wilson(wins, len(seeds)).as_dict(),
                 *reductions,
+                diverged=stats.diverged(final, steady),
+                terminated=len(ended),
+                steps_past_termination=int(sum(e.steps - e.terminated_at for e in ended)),
+                shortest=int(min(e.steps for e in episodes)),
             )
         )
     return out
 
 
+def best_against_baseline(summaries: Sequence[Summary]) -> Optional[str]:
+    """The adviser that beats the baseline most surely: of those whose paired interval of
+    steady-state reduction lies wholly above 0, the one whose interval's lower end is highest
+    (then its point); None when none beats the baseline."""
+    beating = [
+        s
+        for s in summaries
+        if s.steady_state_reduction is not None
+        and np.isfinite(s.steady_state_reduction["low"])
+        and s.steady_state_reduction["low"] > 0
+    ]
+    if not beating:
+        return None
+    return max(beating, key=lambda s: (s.steady_state_reduction["low"], s.steady_state_reduction["point"])).adviser
+
+
+RANKING = (
+    "* the adviser whose paired 95 % interval of steady-state reduction against no adviser lies highest, "
+    "of those wholly above 0 (the ratio of means; the per-episode median beside it decides nothing)"
+)
+NO_WINNER = (
+    "no adviser beat no adviser (no paired interval of steady-state reduction lies wholly above 0): none starred"
+)
+
+
+def episode_lengths(summaries: Sequence[Summary], steps: int) -> str:
+    """One line on how long the episodes ran and what was measured past termination."""
+    ended = sum(s.terminated for s in summaries)
+    total = sum(s.episodes for s in summaries)
+    shortest = min(s.shortest for s in summaries)
+    past = sum(s.steps_past_termination for s in summaries)
+    text = (
+        f"Episode lengths: every episode ran {steps} steps"
+        if shortest == steps
+        else (f"Episode lengths: **some episodes ended before {steps} steps** (the shortest ran {shortest})")
+    )
+    if ended:
+        text += (
+            f"; in {ended} of {total} episodes the env said terminated, and {past} steps in all were measured "
+            "past that point (holding the goal, not approaching it)"
+        )
+    else:
+        text += "; no env said terminated"
+    diverged = sum(s.diverged for s in summaries)
+    return text + (f"; **{diverged} diverged**" if diverged else "") + "."
+
+
 class Tuned(NamedTuple):
     """The result of :func:`tune`."""
 
-    chosen: str
-    """The candidate with the lowest mean steady-state error on the tuning episodes."""
+    chosen: Optional[str]
+    """The candidate that beats no adviser most surely on the tuning episodes
+    (:func:`best_against_baseline`); None when none beats it."""
     tuning: list
     """Every candidate and the baseline on the tuning episodes (Episode rows)."""
     validation: list
-    """The baseline, the chosen adviser and any references on the validation episodes."""
+    """The baseline, the chosen adviser (if any) and any references on the validation episodes."""
 
 
 def tune(
@@ -279,31 +393,29 @@ def tune(
     jobs: int = 1,
     references: Sequence = (),
     progress: bool = True,
+    stop_at_terminated: bool = False,
 ) -> Tuned:
-    """Choose among ``candidates`` on the tuning episodes by mean steady-state error, then run the
-    baseline (no adviser), the chosen one and ``references`` on the validation episodes, which
-    share no seed with the tuning ones.  One set of workers serves both."""
+    """Choose among ``candidates`` on the tuning episodes by the paired interval of steady-state
+    reduction against no adviser (:func:`best_against_baseline`), then run the baseline, the
+    chosen one and ``references`` on the validation episodes, which share no seed with the tuning
+    ones.  One set of workers serves both."""
     shared = sorted(set(tune_seeds) & set(validation_seeds))
     if shared:
         raise BadInput(f"the tuning and validation episodes share seeds {shared[:5]}; held-out means disjoint")
+    baseline = format_spec(NO_ADVISER)
+    candidates = [c for c in candidates if format_spec(c) != baseline]
     if not candidates:
-        raise BadInput("no candidate advisers to tune")
+        raise BadInput("no candidate advisers to tune (other than no adviser)")
     check_env(env_id, steps, [*candidates, *references])
-    vec = vector_env(env_id, steps, max(1, min(jobs, max(len(tune_seeds), len(validation_seeds)))))
+    jobs = max(1, min(jobs, max(len(tune_seeds), len(validation_seeds))))
+    vec = vector_env(env_id, steps, jobs, stop_at_terminated)
     try:
-        tuning = evaluate(
-            env_id, policy, [NO_ADVISER, *candidates], tune_seeds, steps, window, progress=progress, vec=vec
-        )
-        means = {}
-        for row in tuning:
-            means.setdefault(row.adviser, []).append(row.steady_state_error)
-        labels = [format_spec(c) for c in candidates]
-        chosen = min(labels, key=lambda a: float(np.mean(means[a])))
-        picked = candidates[labels.index(chosen)]
-        others = [r for r in references if format_spec(r) not in (chosen, format_spec(NO_ADVISER))]
-        validation = evaluate(
-            env_id, policy, [NO_ADVISER, picked, *others], validation_seeds, steps, window, progress=progress, vec=vec
-        )
+        run = functools.partial(evaluate, env_id, policy, steps=steps, window=window, progress=progress, vec=vec)
+        tuning = run([NO_ADVISER, *candidates], tune_seeds)
+        chosen = best_against_baseline(summarise(tuning, baseline))
+        picked = [c for c in candidates if format_spec(c) == chosen]
+        others = [r for r in references if format_spec(r) not in (chosen, baseline)]
+        validation = run([NO_ADVISER, *picked, *others], validation_seeds)
     finally:
         vec.close()
     return Tuned(chosen, tuning, validation)
@@ -342,24 +454,33 @@ def cpu_jobs() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _ci(i: dict, digits: int = 4) -> str:
+def interval_text(i: dict, digits: int = 4) -> str:
+    if not (np.isfinite(i["low"]) and np.isfinite(i["high"])):
+        return f"{i['point']:.{digits}g} [no interval: diverged]"
     return f"{i['point']:.{digits}g} [{i['low']:.{digits}g}, {i['high']:.{digits}g}]"
 
 
-def _pct(i: Optional[dict]) -> str:
-    return "baseline" if i is None else f"{i['point']:+.0%} [{i['low']:+.0%}, {i['high']:+.0%}]"
+def reduction_text(i: Optional[dict]) -> str:
+    if i is None:
+        return "baseline"
+    if not (np.isfinite(i["low"]) and np.isfinite(i["high"])):
+        return "no interval (diverged)"
+    return f"{i['point']:+.0%} [{i['low']:+.0%}, {i['high']:+.0%}]"
 
 
-def format_summaries(summaries: Sequence[Summary], highlight: str = "") -> str:
+def format_summaries(summaries: Sequence[Summary], highlight: Optional[str] = None) -> str:
     """A Markdown table of :func:`summarise`'s rows; ``highlight`` is marked with a star."""
     lines = [
-        "| adviser | episodes | final distance [95 % CI] | reduction | steady-state error [95 % CI] | reduction | success [95 % CI] |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| adviser | episodes | final distance [95 % CI] | reduction | steady-state error [95 % CI] | "
+        "reduction (ratio of means) | median per-episode reduction | success [95 % CI] |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for s in summaries:
         star = " *" if s.adviser == highlight else ""
+        count = f"{s.episodes}" + (f" ({s.diverged} diverged)" if s.diverged else "")
+        median = "" if s.steady_state_reduction is None else reduction_text(s.steady_state_median_reduction)
         lines.append(
-            f"| {label_of(s.adviser)}{star} | {s.episodes} | {_ci(s.final_distance)} | {_pct(s.final_reduction)} | "
-            f"{_ci(s.steady_state_error)} | {_pct(s.steady_state_reduction)} | {_ci(s.success, 2)} |"
+            f"| {label_of(s.adviser)}{star} | {count} | {interval_text(s.final_distance)} | {reduction_text(s.final_reduction)} | "
+            f"{interval_text(s.steady_state_error)} | {reduction_text(s.steady_state_reduction)} | {median} | {interval_text(s.success, 2)} |"
         )
     return "\n".join(lines)
