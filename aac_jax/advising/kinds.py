@@ -3,7 +3,9 @@ and tables read.
 
 Each kind is one module (:mod:`~aac_jax.advising.pid`, :mod:`~aac_jax.advising.adaptive`,
 :mod:`~aac_jax.advising.antiwindup`, :mod:`~aac_jax.advising.attitude`,
-:mod:`~aac_jax.advising.pose`) with a :class:`~aac_jax.advising.kind.Kind` record: its spec,
+:mod:`~aac_jax.advising.pose`, and the authors' own attitude and pose advisers,
+:mod:`~aac_jax.advising.authors_attitude` and :mod:`~aac_jax.advising.authors_pose`, kept to
+reproduce their protocol) with a :class:`~aac_jax.advising.kind.Kind` record: its spec,
 how it is parsed from and formatted to text, its label (the spec's) and its adviser.
 :func:`register` adds a kind of one's own; nothing else changes for it.
 
@@ -20,7 +22,7 @@ from typing import Optional
 import jax
 import jax.numpy as jnp
 
-from aac_jax.advising import adaptive, antiwindup, attitude, pid, pose
+from aac_jax.advising import adaptive, antiwindup, attitude, authors_attitude, authors_pose, pid, pose
 from aac_jax.advising.kind import Kind
 from aac_jax.errors import BadInput
 
@@ -39,7 +41,7 @@ def register(kind: Kind) -> Kind:
     return kind
 
 
-for _module in (pid, adaptive, antiwindup, attitude, pose):
+for _module in (pid, adaptive, antiwindup, attitude, pose, authors_attitude, authors_pose):
     register(_module.KIND)
 
 
