@@ -278,3 +278,18 @@ def test_a_kind_of_ones_own_is_one_module_and_one_registration(monkeypatch):
     np.testing.assert_allclose(stepped.synthetic_error, -2.5 * error, rtol=1e-5)
     with pytest.raises(BadInput, match="registered already"):
         kinds.register(kinds.get("p"))
+
+
+def test_advised_and_build_take_the_same_spec_text_as_the_cli():
+    """Advised(env, "1.3,0.1,0.1") once iterated the string ("unknown adviser kind '1'")."""
+    from aac_jax.envs.gymnasium import make
+
+    for text, kind in [("1.3,0.1,0.1", gains_lib.Gains), ("pid:1.3,0.1,0.1", gains_lib.Gains),
+                       ("antiwindup:1,0.3,0.1", gains_lib.AntiWindupGains)]:  # fmt: skip
+        assert isinstance(gains_lib.spec_of(text), kind)
+        env = Advised(make("mass_spring_damper"), text)
+        env.reset(seed=0)
+        assert adviser_lib.is_adviser(env.adviser)
+        env.set_adviser(text)
+        assert adviser_lib.is_adviser(adviser_lib.build(text))
+    assert gains_lib.parse_spec("pid:1.3,0.1,0.1") == gains_lib.parse_spec("1.3,0.1,0.1")

@@ -48,7 +48,7 @@ for _module in (pid, adaptive, antiwindup, attitude, pose, authors_attitude, aut
 def get(name: str) -> Kind:
     if name not in _KINDS or name == "pid":
         known = ", ".join(k for k in _KINDS if k != "pid")
-        raise BadInput(f"unknown adviser kind {name!r}; known: pid (no prefix), {known}")
+        raise BadInput(f"unknown adviser kind {name!r}; known: pid (no prefix, or pid:), {known}")
     return _KINDS[name]
 
 
@@ -66,10 +66,13 @@ def of_spec(spec) -> Kind:
 
 
 def spec_of(value):
-    """The adviser spec of a value: a spec, a 3- or 4-sequence of numbers (PID gains), or a
-    sequence that starts with its kind (``["adaptive", kp, ki, kd, ...]``, as JSON saves it)."""
+    """The adviser spec of a value: a spec, its command-line text (``"1.3,0.1,0.1"``,
+    ``"antiwindup:1,0.3,0.1"``: :func:`parse_spec`), a 3- or 4-sequence of numbers (PID gains), or
+    a sequence that starts with its kind (``["adaptive", kp, ki, kd, ...]``, as JSON saves it)."""
     if isinstance(value, spec_types()):
         return value
+    if isinstance(value, str):
+        return parse_spec(value)
     values = tuple(value)
     if values and isinstance(values[0], str):
         if values[0] not in _KINDS or values[0] == "pid":
@@ -85,9 +88,11 @@ def parse_spec(text: str):
     if not sep:
         return pid.KIND.parse(text)
     name = name.strip()
-    if name not in _KINDS or name == "pid":
+    if name == "pid":  # the explicit form of the default kind
+        return pid.KIND.parse(rest)
+    if name not in _KINDS:
         known = ", ".join(k for k in _KINDS if k != "pid")
-        raise BadInput(f"unknown adviser kind {name!r} in {text!r}; known: pid (no prefix), {known}")
+        raise BadInput(f"unknown adviser kind {name!r} in {text!r}; known: pid (no prefix, or pid:), {known}")
     return _KINDS[name].parse(rest)
 
 
