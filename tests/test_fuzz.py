@@ -68,7 +68,7 @@ BAD_TRAIN_FLAGS = {
     "--activation": st.sampled_from(["sigmoid", "", "ReLU"]),
     "--env": st.sampled_from(["cartpole", "nope.py:Env", "no_module_xyz:Env", ""]),
     "--env-set": st.sampled_from(["mass=-1", "no_such_field=3", "max_steps", "max_steps=0", "dt=abc"]),
-    "--train-adviser": st.sampled_from(["1,2", "a,b,c", "1,0,0,-1", "nan,0,0", "pid:1,0,0", "adaptive:1,0"]),
+    "--train-adviser": st.sampled_from(["1,2", "a,b,c", "1,0,0,-1", "nan,0,0", "pid:1,0", "adaptive:1,0"]),
     "--eval-adviser": st.sampled_from(["", "1,0,0,0", "inf,0,0", "adaptive:1,0,0,0.1,-1", "1;0;0"]),
 }
 
