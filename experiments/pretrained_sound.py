@@ -41,8 +41,9 @@ CHECKPOINTS = {
     "FetchReach-v4": "FetchReach",
     "FetchPush-v4": "FetchPush",
     "FetchPickAndPlace-v4": "FetchPick",
-    "HandManipulateBlockRotateXYZ-v1": "HandManipulateBlockRotateXYZ",
+    "HandManipulateBlockRotateParallel-v1": "HandManipulateBlockRotateParallel",
 }
+THEIRS, SOUND = "theirs", "sound adviser"  # the arms of authors_protocol.json
 
 
 def verdict(interval: dict, threshold: float = 0.0) -> str:
@@ -56,14 +57,24 @@ def verdict(interval: dict, threshold: float = 0.0) -> str:
     )
 
 
+def _arm(summary: dict, task: str, arm: str) -> dict:
+    """One arm's grid of ``authors_protocol.json`` (Fetch has only theirs, which is also the sound one)."""
+    return summary.get(f"{task} | {arm}") or summary[f"{task} | {THEIRS}"]
+
+
+def _pick(entries: dict) -> str:
+    grid = {spec: e for spec, e in entries.items() if "final_distance_reduction" in e}
+    return min(grid, key=lambda spec: grid[spec]["final_distance"]["point"])
+
+
 def authors_pick(task: str, path: str):
-    """The adviser the authors' protocol picks for ``task``: its lowest mean final distance."""
+    """The adviser the authors' protocol picks for ``task`` with the sound adviser (the grid point
+    of lowest mean final distance): the reference quoted beside the held-out choice."""
     from aac_jax.advising.gains import parse_spec
 
     with open(path) as f:
-        summary = json.load(f)["summary"][task]
-    candidates = {spec: e for spec, e in summary.items() if "final_reduction" in e}
-    return parse_spec(min(candidates, key=lambda spec: candidates[spec]["final_distance"]["point"]))
+        summary = json.load(f)["summary"]
+    return parse_spec(_pick(_arm(summary, task, SOUND)))
 
 
 def run_task(task: str, args) -> list[dict]:
@@ -95,7 +106,7 @@ def run_task(task: str, args) -> list[dict]:
             progress=not args.no_progress,
         )
         validation = pretrained.summarise(tuned.validation, baseline)
-        chosen = next(s for s in validation if s.adviser == tuned.chosen)
+        chosen = next((s for s in validation if s.adviser == tuned.chosen), None)
         results.append(
             {
                 "task": task,
@@ -104,7 +115,7 @@ def run_task(task: str, args) -> list[dict]:
                 "window": window,
                 "chosen": tuned.chosen,
                 "authors_pick": format_spec(reference),
-                "verdict": verdict(chosen.steady_state_reduction),
+                "verdict": verdict(chosen.steady_state_reduction) if chosen else "no candidate beat no adviser",
                 "tuning": [s._asdict() for s in pretrained.summarise(tuned.tuning, baseline)],
                 "validation": [s._asdict() for s in validation],
                 "episodes": {
@@ -140,66 +151,101 @@ def figures(report: dict, out: str) -> list[str]:
     return paths
 
 
-def authors_section(authors: dict) -> list[str]:
-    """The authors' protocol beside the sound one: per task, the verdict of each grid point's
-    final-distance reduction (the same three-valued rule) and the point it picks."""
+def authors_section(report: dict, authors: dict) -> list[str]:
+    """Three things side by side per task: the authors' protocol as they ran it, the same with our
+    sound adviser, and the sound protocol; then each grid point's verdict under their protocol."""
     from aac_jax.advising.gains import label_of
+    from aac_jax.run.pretrained import reduction_text
 
     lines = [
-        "\n## Beside the authors' protocol\n",
-        f"Command: `{authors['command']}` ([AUTHORS_PROTOCOL.md](AUTHORS_PROTOCOL.md)): {authors['episodes']} episodes "
-        f"of {authors['steps']} steps per adviser (reset seeds 100..), the distance at the last step, the same "
-        "episodes to choose and to report. Each grid point's final-distance reduction against no adviser, "
-        "judged by the rule above:\n",
-        "| task | grid points held / did not hold / inconclusive | the pick (lowest final distance) | its reduction [95 % CI] |",
-        "|---|---|---|---:|",
+        "\n## Their protocol, the same with our sound adviser, and the sound protocol\n",
+        f"Their protocol: `{authors['command']}` ([AUTHORS_PROTOCOL.md](AUTHORS_PROTOCOL.md), where a table lists "
+        f"every way that run differs from theirs): {authors['episodes']} episodes of {authors['steps']} steps per "
+        "adviser (reset seeds 100..), the distance before the last step, the same episodes to choose and to "
+        "report; its pick is the grid point of lowest mean final distance, quoted with its paired final-distance "
+        "reduction on those same episodes. On Fetch their adviser and the sound one are one law. The sound "
+        "protocol: the table above (chosen on tuning episodes, quoted on held-out ones, steady state over the "
+        "last 10 % of the steps).\n",
+        "| task | their protocol, their adviser: pick, reduction | their protocol, sound adviser: pick, reduction | "
+        "sound protocol, trained horizon: chosen, held-out reduction, verdict | sound protocol, longer horizon |",
+        "|---|---|---|---|---|",
     ]
-    for task, entries in authors["summary"].items():
-        grid = {spec: e for spec, e in entries.items() if "final_reduction" in e}
-        verdicts = [verdict(e["final_reduction"]) for e in grid.values()]
-        pick = min(grid, key=lambda spec: grid[spec]["final_distance"]["point"])
-        r = grid[pick]["final_reduction"]
-        lines.append(
-            f"| {task} | {verdicts.count('held')} / {verdicts.count('did not hold')} / {verdicts.count('inconclusive')} | "
-            f"{label_of(pick)} | {r['point']:+.0%} [{r['low']:+.0%}, {r['high']:+.0%}] |"
-        )
+
+    def quoted(r: dict) -> str:
+        if r["chosen"] is None:
+            return "none chosen (no candidate beat no adviser on the tuning episodes)"
+        chosen = next(s for s in r["validation"] if s["adviser"] == r["chosen"])
+        return f"{label_of(r['chosen'])}, {reduction_text(chosen['steady_state_reduction'])}, {r['verdict']}"
+
+    for task in dict.fromkeys(r["task"] for r in report["results"]):
+        cells = []
+        for arm in (THEIRS, SOUND):
+            entries = _arm(authors["summary"], task, arm)
+            pick = _pick(entries)
+            cells.append(f"{label_of(pick)}, {reduction_text(entries[pick]['final_distance_reduction'])}")
+        trained, longer = [r for r in report["results"] if r["task"] == task][:2]
+        lines.append(f"| {task} | {cells[0]} | {cells[1]} | {quoted(trained)} | {quoted(longer)} |")
+    lines += [
+        "\nUnder their protocol, each grid point's final-distance reduction against no adviser judged by the "
+        "same three-valued rule (interval above 0: held; below: did not hold; else inconclusive):\n",
+        "| task | arm | held / did not hold / inconclusive |",
+        "|---|---|---|",
+    ]
+    for key, entries in authors["summary"].items():
+        task, arm = key.split(" | ")
+        verdicts = [verdict(e["final_distance_reduction"]) for e in entries.values() if "final_distance_reduction" in e]
+        counts = f"{verdicts.count('held')} / {verdicts.count('did not hold')} / {verdicts.count('inconclusive')}"
+        lines.append(f"| {task} | {arm} | {counts} |")
     return lines
 
 
 def markdown(report: dict, authors: dict) -> str:
     from aac_jax.advising.gains import label_of
+    from aac_jax.run.pretrained import interval_text, reduction_text
 
     lines = [
         "# The authors' pretrained actors: their protocol and a sound one\n",
-        f"Command: `{report['command']}`. Per task and horizon: the authors' grid (kp 1, ki 0.3/0.5/1 x sigma "
-        f"0.1/0.2/0.3) ranked by mean steady-state error (the last 10 % of the steps) on {report['tune_episodes']} "
-        f"tuning episodes (reset seeds 1000..), the chosen adviser quoted on {report['validation_episodes']} held-out "
-        "ones (seeds 2000..) against no adviser and against the adviser the authors' protocol picks "
-        "(lowest final distance at 1,000 steps on its own test episodes). Intervals: 95 % bootstrap over "
+        f"Command: `{report['command']}`. Per task and horizon: of the authors' grid (kp 1, ki 0.3/0.5/1 x sigma "
+        "0.1/0.2/0.3, with our sound advisers), the candidate whose paired 95 % interval of steady-state reduction "
+        "(the mean distance over the last 10 % of the steps, episodes held to the end) against no adviser lies "
+        f"highest of those wholly above 0 on {report['tune_episodes']} tuning episodes (reset seeds 1000..); none if "
+        f"none is. It is quoted on {report['validation_episodes']} held-out episodes (seeds 2000..) against no "
+        "adviser and against the adviser the authors' protocol picks (lowest final distance at 1,000 steps on its "
+        "own test episodes). Intervals: 95 % bootstrap over "
         'episodes, reductions paired by episode; success at the last step, Wilson 95 %. Verdict of "the '
         'chosen adviser lowers the steady-state error": held (interval above 0), did not hold (below), '
         f"inconclusive (straddles 0). Wall time {report['wall_s']:.0f} s on {report['jobs']} worker processes.\n",
-        "| task | steps | chosen on tuning episodes | held-out steady-state error, no adviser | chosen | reduction [95 % CI] | verdict | the authors' pick | its reduction [95 % CI] | success: none / chosen / authors' pick |",
-        "|---|---:|---|---:|---:|---:|---|---|---:|---|",
+        "| task | steps | chosen on tuning episodes | held-out steady-state error, no adviser | chosen | "
+        "reduction (ratio of means) [95 % CI] | median per-episode reduction | verdict | the authors' pick | "
+        "its reduction [95 % CI] | success: none / chosen / authors' pick |",
+        "|---|---:|---|---:|---:|---:|---:|---|---|---:|---|",
     ]
     for r in report["results"]:
         v = {s["adviser"]: s for s in r["validation"]}
         none = v[r["validation"][0]["adviser"]]
-        chosen, pick = v[r["chosen"]], v.get(r["authors_pick"], v[r["chosen"]])
-        ci = lambda i: f"{i['point']:.4g} [{i['low']:.4g}, {i['high']:.4g}]"  # noqa: E731
-        pct = lambda i: f"{i['point']:+.0%} [{i['low']:+.0%}, {i['high']:+.0%}]"  # noqa: E731
+        pick = v[r["authors_pick"]]
+        chosen = v.get(r["chosen"]) if r["chosen"] else None
+        quoted = (
+            [label_of(r["chosen"]), interval_text(chosen["steady_state_error"])]
+            + [
+                reduction_text(chosen["steady_state_reduction"]),
+                reduction_text(chosen["steady_state_median_reduction"]),
+            ]
+            if chosen
+            else ["none beat no adviser", "", "", ""]
+        )
+        success = f"{none['success']['point']:.2f} / {chosen['success']['point']:.2f}" if chosen else "-"
         lines.append(
             f"| {r['task']} | {r['horizon']}{' (trained)' if r['horizon'] == r['trained_horizon'] else ''} | "
-            f"{label_of(r['chosen'])} | {ci(none['steady_state_error'])} | "
-            f"{ci(chosen['steady_state_error'])} | {pct(chosen['steady_state_reduction'])} | {r['verdict']} | "
-            f"{label_of(r['authors_pick'])} | {pct(pick['steady_state_reduction'])} | "
-            f"{none['success']['point']:.2f} / {chosen['success']['point']:.2f} / {pick['success']['point']:.2f} |"
+            f"{quoted[0]} | {interval_text(none['steady_state_error'])} | {quoted[1]} | {quoted[2]} | {quoted[3]} | "
+            f"{r['verdict']} | {label_of(r['authors_pick'])} | {reduction_text(pick['steady_state_reduction'])} | "
+            f"{success} / {pick['success']['point']:.2f} |"
         )
     lines.append(
         "\nEvery row's tuning and validation tables, and every episode, are in `sound_protocol.json`; "
         "the figures `sound_<task>.png` show each held-out adviser's steady-state error."
     )
-    lines += authors_section(authors)
+    lines += authors_section(report, authors)
     return "\n".join(lines) + "\n"
 
 
@@ -244,7 +290,7 @@ def main(argv=None) -> int:
     from aac_jax.xla import cpu_backend
 
     cpu_backend.configure()
-    args.jobs = args.jobs or pretrained.cpu_jobs()
+    args = dataclasses.replace(args, jobs=args.jobs or pretrained.cpu_jobs())
     os.makedirs(args.out, exist_ok=True)
     start = time.perf_counter()
     results = [r for task in args.tasks for r in run_task(task, args)]
