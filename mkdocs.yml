@@ -34,6 +34,7 @@ exclude_docs: |
   hooks.py
 nav:
   - Getting started: index.md
+  - The method: method.md
   - The command line: cli.md
   - Tutorials:
       - Your own env: tutorials/own-env.md

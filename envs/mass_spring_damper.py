@@ -1,7 +1,7 @@
 """The 2-D mass-spring-damper of the AAC paper, as a pure-functional JAX env (closed-form RK4 by default, MJX on request).
 
 Per axis ``m x'' = f - c x' - k x`` with m = 0.5, c = 0.25, k = 0.25, integrated by
-RK4 at the 0.05 s control step (REFERENCE.md section 3): by default that equation of the
+RK4 at the 0.05 s control step (docs/method.md, the three environments): by default that equation of the
 MJCF model written out (``physics="closed_form"``, a few fused kernels), or MuJoCo's own
 RK4 through ``mjx.step`` (``physics="mjx"``); the two agree to float32 rounding (tested).  Observation and
 achieved goal are both ``(x, y, vx, vy)``; the desired goal is ``(gx, gy, 0, 0)``.

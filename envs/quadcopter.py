@@ -1,15 +1,15 @@
 """Velocity control of a quadcopter (AAC paper), as a pure-functional JAX env (closed-form RK4 by default, MJX on request).
 
 The rigid body is an MJX free body integrated at 1 ms; at every internal step
-this module computes, from rlschool's ``QuadrotorSim`` model (REFERENCE.md
-section 3), the motor dynamics, rotor thrust and torque, and quadratic force and
+this module computes, from rlschool's ``QuadrotorSim`` model (docs/method.md,
+the three environments), the motor dynamics, rotor thrust and torque, and quadratic force and
 moment drag, and applies them as a body wrench.  The inner controller (attitude
 P, rate P, vertical-speed P and the mixer) turns the policy's
 ``(vz, pitch, roll, yaw)`` setpoints into four motor voltages once per 0.05 s
 control step; the voltages are held for the 50 internal steps, as
 ``QuadrotorSim.step(voltages, 0.05)`` holds them.
 
-The mixer is implemented as REFERENCE.md states it, with ``(p, q, r)`` the rate-loop
+The mixer is implemented as docs/method.md states it, with ``(p, q, r)`` the rate-loop
 outputs about body x, y, z.  With rlschool's rotor layout (1: +x+y, 2: -x+y,
 3: -x-y, 4: +x-y) its ``p`` column is the roll pattern, its ``r`` column the pitch
 pattern and its ``q`` column the diagonal (yaw-torque) pattern; so, as specified,

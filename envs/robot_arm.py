@@ -19,7 +19,7 @@ own constants; its links' 1e-6 kg are left out) with RK4 written out so that it 
 variant, whose mass matrix depends on the pose, always steps with ``mjx.step``.
 
 Observation ``(cos th, sin th, th')`` (9), achieved goal = end-effector position
-from the forward kinematics of REFERENCE.md section 3, goal x, y ~ U(0.5, 1),
+from the forward kinematics of docs/method.md, the three environments, goal x, y ~ U(0.5, 1),
 z ~ U(0, 0.3).
 """
 

@@ -44,8 +44,6 @@ from aac_jax.cli import parse_script, script_error
 from aac_jax.run import driver as runner
 from aac_jax.xla import compile_cache, cpu_backend, hlo_count, sharding
 
-BRAX_H100_ENV_STEPS_PER_S = 841.0  # REFERENCE.md section 6, for the record; the live figure is measured below
-AUTHORS_STEPS_PER_S = 188.0
 EVAL_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))  # naive, PID1, PID2-eval
 TRAIN_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.01, 0.01, 0.1))  # naive, PID1, PID2
 

@@ -28,8 +28,6 @@ from aac_jax.cli import parse_script
 from aac_jax.run import driver as runner
 from aac_jax.xla import cpu_backend
 
-AUTHORS_STEPS_PER_S = 188.0  # REFERENCE.md section 6: the authors' PyTorch SAC+HER on one core of this machine
-
 
 def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
     config = TrainConfig(total_steps=52_000, buffer_size=buffer_size)
@@ -50,7 +48,6 @@ def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
         "env_steps_per_s_aggregate": steps_per_s * seeds,
         "updates_per_s_per_seed": steps_per_s * config.updates_per_step,
         "updates_per_s_aggregate": steps_per_s * seeds * config.updates_per_step,
-        "speedup_vs_authors_aggregate": steps_per_s * seeds / AUTHORS_STEPS_PER_S,
         "note": "each chunk = 1000 env steps + 1000 updates + evaluation of 2 advisers x 3 goals x 1000 steps",
     }
 
@@ -78,8 +75,7 @@ def main():
         rows.append(row)
         print(
             f"{n:>5} seeds: compile {row['compile_s']:.1f} s, {row['env_steps_per_s_per_seed']:.0f} env steps/s "
-            f"per seed, {row['env_steps_per_s_aggregate']:.0f} aggregate "
-            f"({row['speedup_vs_authors_aggregate']:.1f}x the authors' {AUTHORS_STEPS_PER_S:.0f}/s), "
+            f"per seed, {row['env_steps_per_s_aggregate']:.0f} aggregate, "
             f"{row['updates_per_s_aggregate']:.0f} updates/s",
             flush=True,
         )
@@ -89,7 +85,6 @@ def main():
         "platform": platform.platform(),
         "cpu_count": os.cpu_count(),
         "jax_version": jax.__version__,
-        "authors_env_steps_per_s": AUTHORS_STEPS_PER_S,
         "runs": rows,
     }
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)

@@ -17,8 +17,6 @@ import tyro
 
 from aac_jax.cli import parse_script
 
-AUTHORS_STEPS_PER_S = 188.0
-
 
 def gpu_table(result: dict) -> str:
     device = result["device"]
@@ -109,13 +107,13 @@ def cpu_table(result: dict) -> str:
         + "; ".join(notes)
         + ".",
         "",
-        "| seeds | compile (s) | env steps/s per seed | aggregate | vs the authors' 188/s |",
-        "|---:|---:|---:|---:|---:|",
+        "| seeds | compile (s) | env steps/s per seed | aggregate |",
+        "|---:|---:|---:|---:|",
     ]
     for row in result["runs"]:
         lines.append(
             f"| {row['seeds']} | {row['compile_s']:.1f} | {row['env_steps_per_s_per_seed']:,.0f} | "
-            f"{row['env_steps_per_s_aggregate']:,.0f} | {row['env_steps_per_s_aggregate'] / AUTHORS_STEPS_PER_S:.1f}x |"
+            f"{row['env_steps_per_s_aggregate']:,.0f} |"
         )
     return "\n".join(lines)
 
@@ -383,8 +381,9 @@ def replace_block(doc: str, name: str, body: str) -> str:
 class Args:
     """Render BENCHMARKS.md's measured tables from bench.py's JSON."""
 
-    gpu_json: Annotated[tuple[str, ...], tyro.conf.Positional]
-    """bench.py JSON; several (parts of one session on one machine) are merged, later keys win."""
+    gpu_json: Annotated[tuple[str, ...], tyro.conf.Positional] = ()
+    """bench.py JSON; several (parts of one session on one machine) are merged, later keys win (none: only
+    the other tables given are rewritten)."""
     merged_out: Optional[str] = None
     """Write the merged GPU JSON here (e.g. results/bench_gpu.json)."""
     cpu: Optional[str] = None
@@ -418,7 +417,8 @@ def main(argv=None):
             json.dump(gpu, f, indent=2)
     with open(args.doc) as f:
         doc = f.read()
-    doc = replace_block(doc, "gpu", gpu_table(gpu))
+    if gpu:
+        doc = replace_block(doc, "gpu", gpu_table(gpu))
     for name, render, key in (
         ("changes", changes_table, "changes"),
         ("precision", precision_table, "precision"),

@@ -1,4 +1,4 @@
-"""The PID adviser against a plain NumPy loop of REFERENCE.md section 1."""
+"""The PID adviser against a plain NumPy loop of docs/method.md, the adviser."""
 
 import jax
 import jax.numpy as jnp

@@ -1,7 +1,7 @@
 """The PID kind: the paper's adviser, spec ``Gains(kp, ki, kd, T=0.1)`` and its :class:`PIDAdviser`.
 
-The discretisation is the authors' one, in this order per control step (REFERENCE.md
-section 1)::
+The discretisation is the authors' one, in this order per control step (docs/method.md,
+the adviser)::
 
     I   += e * dt                 # forward Euler, current sample included
     D    = (e - f) / T            # f: first-order low-pass of e
@@ -28,7 +28,7 @@ from aac_jax.advising.kind import Kind
 from aac_jax.errors import BadInput
 
 DEFAULT_T = 0.1
-"""Filter constant of the derivative term when none is given (REFERENCE.md, the adviser)."""
+"""Filter constant of the derivative term when none is given (docs/method.md, the adviser)."""
 
 
 class Gains(NamedTuple):

@@ -66,7 +66,7 @@ class Hyperparameters:
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    """Static settings of one training program (paper defaults, REFERENCE.md section 2)."""
+    """Static settings of one training program (paper defaults, docs/method.md, training)."""
 
     env: str = "mass_spring_damper"
     """Registered env name (see `aac-jax envs`)."""

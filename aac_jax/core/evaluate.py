@@ -1,7 +1,7 @@
 """Evaluation of a policy under many advisers, on the env's fixed episode set.
 
 Every evaluation episode is deterministic (the policy's mode) and runs a fixed
-horizon without stopping at success.  From each rollout come (REFERENCE.md section 4):
+horizon without stopping at success.  From each rollout come (docs/method.md, evaluation):
 
 * ``final_error``: the authors' metric, ``|g_a - g_d|`` at the step where their
   episode would have ended (the first success/failure, else the horizon);

@@ -1,7 +1,7 @@
 """``aac-jax sim-vehicle``: a loopback vehicle that speaks MAVLink as PX4 does, flown by the
 project's quadcopter model and its inner controller.
 
-No PX4 or ArduPilot simulator can be installed here (REFERENCE.md section 5), so the bridge
+No PX4 or ArduPilot simulator can be installed here (docs/method.md, MAVLink and PX4), so the bridge
 is tested against this process over real UDP. What it copies from PX4:
 
 * HEARTBEAT at 1 Hz as ``MAV_TYPE_QUADROTOR`` / ``MAV_AUTOPILOT_PX4``, custom mode packed

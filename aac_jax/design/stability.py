@@ -1,7 +1,7 @@
 """Adviser design: Routh-Hurwitz on the paper's error model, identification of a trained
 actor's error dynamics, and a vmapped search over PID gains.
 
-The model (paper section 4, REFERENCE.md section 1), per goal dimension ``i``::
+The model (paper section 4, docs/method.md, the adviser), per goal dimension ``i``::
 
     e_i'' = a0_i e_i + a1_i e_i' + sum_j B_ij eps_j + d_i
 

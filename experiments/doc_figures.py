@@ -1,0 +1,184 @@
+"""The measured figures quoted in the README and the docs, rendered from committed files.
+
+A quoted figure sits in a span ``<!-- fig:NAME -->...<!-- /fig -->`` (inline or over several
+lines); :data:`FIGURES` maps each NAME to the function that renders it from the files under
+``results/``.  Nothing inside a span is typed by hand.
+
+    python experiments/doc_figures.py           # rewrite every span of README.md and docs/
+    python experiments/doc_figures.py --check   # exit 1, naming each span that is not what its files give
+
+``tests/test_doc_figures.py`` runs the check, refuses a span of an unknown name, and looks
+for measured-looking figures (times, percentages, ratios) outside spans and marked blocks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import json
+import os
+import re
+import sys
+from typing import Callable
+
+import numpy as np
+
+from aac_jax.cli import parse_script
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SPAN = re.compile(r"<!-- fig:([a-z0-9_]+) -->(.*?)<!-- /fig -->", re.S)
+
+
+def _json(*parts: str) -> dict:
+    with open(os.path.join(ROOT, "results", *parts)) as f:
+        return json.load(f)
+
+
+def _pct(x: float, digits: int = 0) -> str:
+    return f"{x:+.{digits}%}".replace("%", " %")
+
+
+def _interval(i: dict) -> str:
+    return f"{_pct(i['point'])} [{_pct(i['low'])}, {_pct(i['high'])}]"
+
+
+def _minutes(seconds: float) -> str:
+    return f"about {seconds / 60:.0f} min"
+
+
+def td3_msd_time() -> str:
+    """The TD3 grid's wall time, from its sweep record."""
+    meta = _json("td3_msd", "config.json")
+    where = "the 2-core CPU machine" if meta["device"] == "cpu" else meta["device"]
+    return f"{_minutes(meta['wall_time_s'])} on {where}"
+
+
+def flights() -> str:
+    """What make fly-report flies, from its report."""
+    r = _json("beyond", "flights", "like_for_like", "flight_report.json")
+    goals = len(r["goals_ned"])
+    return f"{goals} goals x {r['repeats']} repeats of {r['duration_s']:g} s each"
+
+
+def _verdict(i: dict) -> str:
+    from aac_jax.run import stats
+
+    return stats.verdict(stats.Interval(i["point"], i["low"], i["high"], i.get("level", 0.95)), 0.0)
+
+
+def sound_protocol_time() -> str:
+    r = _json("pretrained", "sound_protocol.json")
+    return f"{r['wall_s']:.0f} s on {r['jobs']} processes"
+
+
+def sound_protocol_findings() -> str:
+    """The held-out verdict per task and horizon, from the sound protocol's record."""
+    report = _json("pretrained", "sound_protocol.json")
+    parts = []
+    for r in report["results"]:
+        horizon = "trained horizon" if r["horizon"] == r["trained_horizon"] else f"{r['horizon']} steps"
+        if r["chosen"] is None:
+            parts.append(f"{r['task']} at the {horizon}: no candidate beat no adviser on the tuning episodes")
+            continue
+        chosen = next(s for s in r["validation"] if s["adviser"] == r["chosen"])
+        parts.append(f"{r['task']} at the {horizon}: {_interval(chosen['steady_state_reduction'])}, {r['verdict']}")
+    return "; ".join(parts)
+
+
+def authors_push_grid() -> str:
+    """How their protocol judges FetchPush's grid points, from its record."""
+    entries = _json("pretrained", "authors_protocol.json")["summary"]["FetchPush-v4 | theirs"]
+    verdicts = [_verdict(e["final_distance_reduction"]) for e in entries.values() if "final_distance_reduction" in e]
+    worse = sum(e["final_distance_reduction"]["point"] < 0 for e in entries.values() if "final_distance_reduction" in e)
+    return (
+        f"makes FetchPush worse at {worse} of its {len(verdicts)} grid points "
+        f"({verdicts.count('did not hold')} of them with the whole interval below zero)"
+    )
+
+
+def pointmaze() -> str:
+    """The PointMaze policy behind the paper's PID, paired over the committed episodes."""
+    from aac_jax.run import stats
+
+    env = _json("compat", "compat.json")["envs"]["PointMaze_Open-v3"]
+    none, advised = np.asarray(env["none"]), np.asarray(env["PID(1.3,0.1,0.1)"])
+    cut = stats.bootstrap(stats.reduction, none, advised).as_dict()
+    return (
+        f"changes its error by {_interval(cut)} (paired 95 % interval over {len(none)} episodes: "
+        f"{'inconclusive' if _verdict(cut) == stats.INCONCLUSIVE else _verdict(cut)})"
+    )
+
+
+def bumpless() -> str:
+    """The bumpless start against the paper's, per env, from its record."""
+    envs = _json("beyond", "bumpless.json")["envs"]
+    parts = []
+    for env, e in envs.items():
+        paper = np.asarray(e["paper_start"]["steady_state_error"])
+        smooth = np.asarray(e["bumpless"]["steady_state_error"])
+        change = float(np.mean(smooth) / np.mean(paper) - 1)
+        better = int(np.sum(smooth < paper))
+        parts.append(f"{env} {_pct(change, 1)} ({better} of {len(paper)} actors better)")
+    return "the mean steady-state error changes by " + ", ".join(parts)
+
+
+FIGURES: dict[str, Callable[[], str]] = {
+    "td3_msd_time": td3_msd_time,
+    "flights": flights,
+    "sound_protocol_time": sound_protocol_time,
+    "sound_protocol_findings": sound_protocol_findings,
+    "authors_push_grid": authors_push_grid,
+    "pointmaze": pointmaze,
+    "bumpless": bumpless,
+}
+
+
+def pages() -> list[str]:
+    """README.md and every hand-written page of docs/ (docs/reference is generated)."""
+    found = glob.glob(os.path.join(ROOT, "docs", "**", "*.md"), recursive=True)
+    return [os.path.join(ROOT, "README.md")] + sorted(p for p in found if os.sep + "reference" + os.sep not in p)
+
+
+def render(text: str) -> str:
+    """``text`` with every span re-rendered; KeyError names an unknown span."""
+
+    def one(match):
+        name = match.group(1)
+        if name not in FIGURES:
+            raise KeyError(f"unknown figure {name!r}; known: {', '.join(FIGURES)}")
+        return f"<!-- fig:{name} -->{FIGURES[name]()}<!-- /fig -->"
+
+    return SPAN.sub(one, text)
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Render the figures the README and the docs quote from committed files."""
+
+    check: bool = False
+    """Change nothing; exit 1 naming every page whose spans are stale."""
+
+
+def main(argv=None) -> int:
+    args = parse_script(Args, argv, __doc__)
+    stale = []
+    for path in pages():
+        with open(path) as f:
+            text = f.read()
+        fresh = render(text)
+        if fresh == text:
+            continue
+        stale.append(os.path.relpath(path, ROOT))
+        if not args.check:
+            with open(path + ".partial", "w") as f:
+                f.write(fresh)
+            os.replace(path + ".partial", path)
+    if args.check and stale:
+        print(f"stale figures in {', '.join(stale)}: run python experiments/doc_figures.py", file=sys.stderr)
+        return 1
+    print(("rewrote " + ", ".join(stale)) if stale and not args.check else "every figure is what its files give")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""The figures the README and the docs quote come from committed files: every span
+``<!-- fig:NAME -->`` is what experiments/doc_figures.py renders, an unknown span is refused, and
+no measured-looking figure (a time, a percentage, a ratio) stands outside a span or a rendered
+block unless it is a setting listed below with its reason."""
+
+import os
+import re
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MEASURED = re.compile(
+    r"(?<![\w.])\d[\d,]*(?:\.\d+)?\s?(?:%|x\b|s\b|ms\b|min\b|minutes\b|h\b|hours\b|env steps/s)"
+    r"|\b(?:under|about|within|in) (?:a|one) (?:minute|hour)\b"
+)
+# (page, the figure with a little context): settings and definitions, not measurements
+SETTINGS = [
+    ("README.md", r"a 5x horizon"),  # the longer horizon, a setting of the protocol
+    ("docs/cli.md", r"4x the seeds"),  # the spec's seed count
+    ("docs/method.md", r"\b(0\.05|0\.1) s\b|\b1 ms\b|\b1 s\b"),  # control steps, filter constant, PX4's rule
+    ("docs/python-api.md", r"5 % of the initial error|\(, 90 s"),  # the settling band; the test's budget
+    ("docs/tutorials/mavlink.md", r"\b(1\.5|0\.5|1|2|3) s\b|\b5 ms\b|95 %"),  # timeouts, rates, the CI level
+    ("docs/tutorials/own-env.md", r"\b(0\.05|0\.1) s\b|\b1 ms\b|50 x 1 ms"),  # control steps
+    ("docs/tutorials/pretrained.md", r"1 x sigma|10 % of the steps|95 %|5x it"),  # the grid, the window, the level
+    ("docs/tutorials/sweep.md", r"3 x 3 grid|95 %"),  # the grid's shape, the level
+]
+
+
+def _stripped(text: str) -> str:
+    """The prose: code, rendered spans and marked blocks removed."""
+    text = re.sub(r"^```.*?^```", "", text, flags=re.S | re.M)
+    text = re.sub(r"<!-- fig:[a-z0-9_]+ -->.*?<!-- /fig -->", "", text, flags=re.S)
+    text = re.sub(r"<!-- ([a-z0-9_]+):begin -->.*?<!-- \1:end -->", "", text, flags=re.S)
+    text = re.sub(r"<!-- bench:([a-z0-9_]+) -->.*?<!-- /bench:\1 -->", "", text, flags=re.S)
+    return re.sub(r"`[^`\n]*`", "", text)
+
+
+def unbacked(page: str, text: str) -> list[str]:
+    allowed = [re.compile(p) for where, p in SETTINGS if where == page]
+    found = []
+    for line in _stripped(text).splitlines():
+        for m in MEASURED.finditer(line):
+            context = line[max(0, m.start() - 25) : m.end() + 25]
+            if not any(a.search(context) for a in allowed):
+                found.append(context)
+    return found
+
+
+def test_every_figure_span_is_what_its_committed_files_give(experiment):
+    figures = experiment("doc_figures")
+    stale = []
+    for path in figures.pages():
+        text = open(path).read()
+        if figures.render(text) != text:
+            stale.append(os.path.relpath(path, ROOT))
+    assert not stale, f"run python experiments/doc_figures.py: {stale}"
+    assert sum(len(figures.SPAN.findall(open(p).read())) for p in figures.pages()) >= 8
+
+
+def test_an_unknown_span_is_refused(experiment):
+    with pytest.raises(KeyError, match="unknown figure 'made_up'"):
+        experiment("doc_figures").render("a <!-- fig:made_up -->12 %<!-- /fig --> b")
+
+
+def test_no_measured_figure_outside_a_span(experiment):
+    pages = experiment("doc_figures").pages()
+    found = {os.path.relpath(p, ROOT): unbacked(os.path.relpath(p, ROOT), open(p).read()) for p in pages}
+    assert not {p: f for p, f in found.items() if f}
+    # and the checker sees one: a timing typed into prose
+    assert unbacked("README.md", "The sweep takes about 15 min on the CPU.") == [
+        "The sweep takes about 15 min on the CPU."
+    ]
+    assert unbacked("docs/python-api.md", "runs in under a minute") != []
