@@ -71,3 +71,13 @@ def test_no_measured_figure_outside_a_span(experiment):
         "The sweep takes about 15 min on the CPU."
     ]
     assert unbacked("docs/python-api.md", "runs in under a minute") != []
+
+
+def test_no_page_or_docstring_cites_a_reference_file_the_repository_does_not_have():
+    import glob
+
+    for folder in ("aac_jax", "envs", "docs"):
+        for path in glob.glob(os.path.join(ROOT, folder, "**", "*.*"), recursive=True):
+            if path.endswith((".py", ".md")):
+                assert "REFERENCE.md" not in open(path).read(), path
+    assert "REFERENCE.md" not in open(os.path.join(ROOT, "README.md")).read()

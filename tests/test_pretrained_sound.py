@@ -32,7 +32,9 @@ def test_the_committed_table_is_what_the_committed_reports_give(report, experime
         text = f.read()
     assert text == experiment("pretrained_sound").markdown(report, authors)
     assert f"`{report['command']}`" in text and f"`{authors['command']}`" in text  # both protocols, with their commands
-    assert "| FetchPush-v4 | 1 / 6 / 2 |" in text  # the authors' grid on FetchPush: 6 of 9 points surely worse
+    # the three side by side, per task: theirs, theirs with the sound adviser, the sound protocol
+    assert "| task | their protocol, their adviser: pick, reduction | their protocol, sound adviser:" in text
+    assert "| HandManipulateBlockRotateParallel-v1 | sound adviser |" in text
 
 
 def test_the_committed_intervals_follow_from_the_committed_episodes(report, experiment):
@@ -45,10 +47,8 @@ def test_the_committed_intervals_follow_from_the_committed_episodes(report, expe
         assert all(e.steps == r["horizon"] for e in tuning + validation)
         baseline = validation[0].adviser
         assert [s._asdict() for s in pretrained.summarise(validation, baseline)] == r["validation"]
-        means = {}
-        for e in tuning:
-            if e.adviser != baseline:
-                means.setdefault(e.adviser, []).append(e.steady_state_error)
-        assert r["chosen"] == min(means, key=lambda a: sum(means[a]) / len(means[a]))  # chosen on tuning only
-        chosen = next(s for s in r["validation"] if s["adviser"] == r["chosen"])
-        assert r["verdict"] == sound.verdict(chosen["steady_state_reduction"])
+        # chosen on the tuning episodes only, by the ranking against no adviser
+        assert r["chosen"] == pretrained.best_against_baseline(pretrained.summarise(tuning, baseline))
+        if r["chosen"] is not None:
+            chosen = next(s for s in r["validation"] if s["adviser"] == r["chosen"])
+            assert r["verdict"] == sound.verdict(chosen["steady_state_reduction"])
