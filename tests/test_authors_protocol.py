@@ -18,7 +18,10 @@ def test_the_grid_is_theirs_with_no_adviser_first_and_their_hand_task(experiment
     assert len(fetch) == len(theirs) == len(sound) == 10 and fetch[0] == "antiwindup:1,0,0.1"
     assert theirs[0] == "authors_pose:1,0,0.1/1,0,0.1" and sound[0] == "pose:1,0,0.1/1,0,0.1"
     assert "antiwindup:1,0.5,0.2" in fetch and "authors_pose:1,0,0.1/1,1,0.3" in theirs  # kp = 1, position left alone
-    assert protocol.arms_of("FetchPush-v4") == (protocol.THEIRS,) and protocol.arms_of(HAND) == (protocol.THEIRS, protocol.SOUND)
+    assert protocol.arms_of("FetchPush-v4") == (protocol.THEIRS,) and protocol.arms_of(HAND) == (
+        protocol.THEIRS,
+        protocol.SOUND,
+    )
 
 
 def test_the_summary_pairs_episodes_against_no_adviser(experiment):

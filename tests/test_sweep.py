@@ -120,7 +120,9 @@ def test_eval_of_saved_weights_gives_the_sweeps_own_numbers(smoke_run, cli, tmp_
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    again = {(r["runs"], r["eval_label"]): r["steady_state_error"]["mean"] for r in json.loads(rows_file.read_text())}
+    again = {
+        (r["runs"], r["eval_label"]): r["steady_state_error"]["mean"] for r in json.loads(rows_file.read_text())["rows"]
+    }
     table = json.loads((out / "results.json").read_text())["rows"]
     assert len(again) == len(table) == 8
     for row in table:

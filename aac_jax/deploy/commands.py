@@ -117,7 +117,9 @@ class SimVehicle:
     """The velocity loop reads the LOCAL_POSITION_NED velocity it sends (what an offboard policy
     sees), not the true state. With --velocity-loop-rate 20: the like-for-like baseline."""
     log: Optional[str] = None
-    """Write the vehicle's events as JSON lines to this file."""
+    """Write the vehicle's events as JSON lines to this file (streamed as they happen)."""
+    overwrite: bool = False
+    """Replace an existing --log file that aac-jax did not write."""
     env_set: Annotated[tuple[flags.EnvSetting, ...], tyro.conf.UseAppendAction] = ()
     """Change a quadcopter config field of the simulated vehicle only, e.g. mass=0.65 (a vehicle
     heavier than the policy was trained on); repeat for more."""
@@ -192,9 +194,12 @@ def fly(args: Fly) -> int:
 
 
 def sim_vehicle(args: SimVehicle) -> int:
+    from aac_jax import files
+
     from . import link, vehicle
 
     link.check_address(args.listen, "--listen")
+    log = files.file_target(args.log, args.overwrite, "--log") if args.log else None
     key = link.read_signing_key(args.signing_key) if args.signing_key else None
     env = _env_of(args.run_dir, args.variant, args.env_set)
     config = vehicle.VehicleConfig(
@@ -204,6 +209,6 @@ def sim_vehicle(args: SimVehicle) -> int:
         velocity_loop_period=None if args.velocity_loop_rate is None else 1.0 / args.velocity_loop_rate,
         velocity_from_telemetry=args.velocity_from_telemetry,
     )
-    summary = vehicle.run_vehicle(args.listen, env, config, key, args.duration, args.log)
+    summary = vehicle.run_vehicle(args.listen, env, config, key, args.duration, log)
     print(json.dumps(summary))
     return 0

@@ -524,6 +524,10 @@ def run_vehicle(
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stopping.append(True))
     events = open(log_path, "w") if log_path else None
+    if events is not None:  # the first line says who wrote the log (files.is_our_file reads it)
+        from aac_jax.files import FILE_SIGNATURE
+
+        events.write(json.dumps({"t": 0.0, "event": "log", FILE_SIGNATURE: "aac-jax sim-vehicle events"}) + "\n")
     try:
         vehicle = SimVehicle(env, conn, counters, config, events)
         vehicle.warm_up()

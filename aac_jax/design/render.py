@@ -10,7 +10,6 @@ It returns which backend was used.
 
 from __future__ import annotations
 
-import os
 import shutil
 from typing import Callable, Optional
 
@@ -50,6 +49,8 @@ def rollout(env, policy: Callable, adviser, episode: int, steps: int, key=None):
 def _save(frames: list, out_path: str, fps: int) -> None:
     from PIL import Image
 
+    from aac_jax.files import FILE_SIGNATURE
+
     if out_path.endswith(".mp4"):
         if shutil.which("ffmpeg") is None:
             raise BadInput("writing MP4 needs ffmpeg on PATH; ask for a .gif instead")
@@ -76,6 +77,8 @@ def _save(frames: list, out_path: str, fps: int) -> None:
                 "-",
                 "-pix_fmt",
                 "yuv420p",
+                "-metadata",
+                f"comment={FILE_SIGNATURE}",
                 out_path,
             ],
             input=b"".join(f.tobytes() for f in frames),
@@ -84,7 +87,14 @@ def _save(frames: list, out_path: str, fps: int) -> None:
             raise BadInput("ffmpeg failed to write the MP4")
         return
     images = [Image.fromarray(f) for f in frames]
-    images[0].save(out_path, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    images[0].save(
+        out_path,
+        save_all=True,
+        append_images=images[1:],
+        duration=int(1000 / fps),
+        loop=0,
+        comment=FILE_SIGNATURE.encode(),
+    )
 
 
 def _mujoco_frames(env, qpos, desired, fake, width, height, stride):
@@ -179,6 +189,7 @@ def render(
                 raise BadInput(f"MuJoCo rendering failed ({err}); try --backend matplotlib") from None
     if frames is None:
         frames, used = _matplotlib_frames(env, achieved, desired, fake, width, height, stride), "matplotlib"
-    os.makedirs(os.path.dirname(os.path.abspath(out_path)), exist_ok=True)
-    _save(frames, out_path, fps)
+    from aac_jax.files import write_file
+
+    write_file(out_path, lambda tmp: _save(frames, tmp, fps))
     return used

@@ -6,8 +6,6 @@ The runs they are computed on are loaded by :mod:`aac_jax.run.saved`.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
 from aac_jax.advising.gains import spec_of
@@ -110,10 +108,10 @@ def heatmap(
     ax.set_title(f"steady-state error at Kd = {kd[k]:g}, T = {result.T:g}{fit}")
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    tmp = path + ".tmp.png"
-    fig.savefig(tmp, dpi=110)
+    from aac_jax.files import FILE_SIGNATURE, write_file
+
+    write_file(path, lambda tmp: fig.savefig(tmp, dpi=110, metadata={"Software": FILE_SIGNATURE}))
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 

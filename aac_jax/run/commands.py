@@ -29,11 +29,17 @@ def _command_line() -> str:
     return "aac-jax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
-def _write_json(path: str, payload) -> None:
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(payload, f, indent=2)
-    os.replace(tmp, path)
+def _json_target(path: Optional[str], overwrite: bool) -> Optional[str]:
+    """A --json file checked before any work (see outputs.file_target)."""
+    from aac_jax import files
+
+    return files.file_target(path, overwrite, "--json") if path else None
+
+
+def _write_json(path: str, payload: dict, what: str) -> None:
+    from aac_jax import files
+
+    files.write_json_file(path, payload, what)
     print(f"wrote {path}")
 
 
@@ -226,7 +232,9 @@ class Eval(CompiledCommand):
     """An evaluation-time perturbation NAME=VALUE: actuator_gain, input_disturbance, observation_noise,
     noise_seed (envs/perturbed.py); repeat for more."""
     json: Optional[str] = None
-    """Also write the rows to this JSON file."""
+    """Also write the rows to this JSON file (an object with "rows")."""
+    overwrite: bool = False
+    """Replace an existing --json file that aac-jax did not write."""
 
     def run(self) -> int:
         from aac_jax.envs import perturbed
@@ -234,6 +242,7 @@ class Eval(CompiledCommand):
 
         if not self.eval_adviser:
             raise BadInput("give at least one --eval-adviser KP,KI,KD[,T]")
+        json_path = _json_target(self.json, self.overwrite)
         perturbation = perturbed.parse(self.perturb) if self.perturb else None
         if self.env_set or perturbation is not None:
             what = [f"{k}={v}" for k, v in self.env_set] + ([perturbation.label] if perturbation else [])
@@ -245,8 +254,8 @@ class Eval(CompiledCommand):
                 warn_unstable(model_path, self.eval_adviser)
             rows += reevaluate.evaluate_dir(run_dir, list(self.eval_adviser), self.env_set, perturbation)
         print(reevaluate.format_rows(rows))
-        if self.json:
-            _write_json(self.json, rows)
+        if json_path:
+            _write_json(json_path, {"rows": rows}, "aac-jax eval rows")
         return 0
 
 
@@ -285,11 +294,14 @@ class Stability(DesignCommand):
     """Initial transient steps left out of the fit; in [0, --steps - 3]."""
     json: Optional[str] = None
     """Also write the model and verdicts to this JSON file."""
+    overwrite: bool = False
+    """Replace an existing --json file that aac-jax did not write."""
 
     def run(self) -> int:
         from aac_jax.design import stability, tune
         from aac_jax.run import saved
 
+        json_path = _json_target(self.json, self.overwrite)
         if not 0 <= self.skip <= self.steps - 3:
             raise BadInput(f"--skip must be in [0, --steps - 3 = {self.steps - 3}], got {self.skip}")
         program, run, _, model, dims = saved.identify_run(
@@ -315,16 +327,17 @@ class Stability(DesignCommand):
         print(f"\nverdicts (dims {','.join(map(str, dims))}):")
         print("\n".join("  " + line for line in tune.verdict_lines(model, gains, dims, self.min_r2)))
         print(f"\nwrote {path}")
-        if self.json:
+        if json_path:
             verdicts = {g.label: str(stability.model_verdict(model, *g[:3], self.min_r2, dims)[0]) for g in gains}
             _write_json(
-                self.json,
+                json_path,
                 {
                     "model": model.to_dict(),
                     "dims": dims,
                     "verdicts": verdicts,
                     "tracking_rho": stability.command_tracking(model.tracking_gain())[0],
                 },
+                "aac-jax stability",
             )
         return 0
 
@@ -363,10 +376,13 @@ class Tune(DesignCommand):
     """Heatmap PNG (default <run>/tune_heatmap.png)."""
     json: Optional[str] = None
     """Also write every gain set's metrics, on both sets, and the sets themselves to this JSON file."""
+    overwrite: bool = False
+    """Replace an existing --out or --json file that aac-jax did not write."""
     devices: Optional[flags.Devices] = None
     """Split the gain sets over all or N devices; default: one device, unsharded."""
 
     def run(self) -> int:
+        from aac_jax import files
         from aac_jax.design import stability, tune
         from aac_jax.run import saved
         from aac_jax.xla import sharding
@@ -380,6 +396,8 @@ class Tune(DesignCommand):
         out = self.out or os.path.join(self.run_dir, "tune_heatmap.png")
         if not out.endswith(".png"):
             raise BadInput(f"--out must be a .png file, got {out!r}")
+        out = files.file_target(out, self.overwrite, "--out")
+        json_path = _json_target(self.json, self.overwrite)
         dims = list(self.dims) if self.dims is not None else None
         tuned = saved.tune_run(
             self.run_dir,
@@ -420,9 +438,9 @@ class Tune(DesignCommand):
         )
         tune.heatmap(out, result, size, kp, ki, kd, tuned.model, tuned.dims, self.min_r2)
         print(f"wrote {out}")
-        if self.json:
+        if json_path:
             _write_json(
-                self.json,
+                json_path,
                 {
                     "kp": result.kp.tolist(),
                     "ki": result.ki.tolist(),
@@ -436,6 +454,7 @@ class Tune(DesignCommand):
                     "metrics": {k: v.tolist() for k, v in result.metrics.items()},
                     "validation_metrics": {k: v.tolist() for k, v in validation.metrics.items()},
                 },
+                "aac-jax tune",
             )
         return 0
 
@@ -451,6 +470,8 @@ class Render(CompiledCommand):
     """A run directory of aac-jax train, or one env's folder of a sweep (runs/<sweep>/<env>)."""
     env: Optional[str] = None
     """Env name (default: the run's; required without --run)."""
+    overwrite: bool = False
+    """Replace an existing --out file that aac-jax did not write."""
     cell: flags.Int = 0
     """Which of the run's seeds or cells to show, in [0, runs in the folder)."""
     episode: flags.Int = 0
@@ -465,11 +486,14 @@ class Render(CompiledCommand):
     def run(self) -> int:
         import jax
 
-        from aac_jax import envs
+        from aac_jax import envs, files
         from aac_jax.advising import adviser as adviser_lib
         from aac_jax.design import render
         from aac_jax.run import checkpoint
 
+        if not self.out.endswith((".gif", ".mp4")):
+            raise BadInput(f"--out must end in .gif or .mp4, got {self.out!r}")
+        out = files.file_target(self.out, self.overwrite, "--out")
         if self.cell < 0 or (self.cell and not self.run_dir):
             raise BadInput(
                 f"--cell must be in [0, runs in --run), got {self.cell}" + ("" if self.run_dir else " without --run")
@@ -493,9 +517,9 @@ class Render(CompiledCommand):
             raise BadInput("render needs --run RUN_DIR or --env NAME")
         pid = adviser_lib.build(self.eval_adviser) if self.eval_adviser else None
         used = render.render(
-            env, policy, self.out, adviser=pid, episode=self.episode, steps=self.steps, backend=self.backend
+            env, policy, out, adviser=pid, episode=self.episode, steps=self.steps, backend=self.backend
         )
-        print(f"wrote {self.out}: {env.name}, {what}, evaluation episode {self.episode}, rendered with {used}")
+        print(f"wrote {out}: {env.name}, {what}, evaluation episode {self.episode}, rendered with {used}")
         return 0
 
 
