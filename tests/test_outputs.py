@@ -96,3 +96,30 @@ def test_train_overwrite_refuses_a_users_folder_and_the_working_directory(cli, t
     assert sorted(os.listdir(tmp_path)) == ["notes"]  # no partial folder left beside it
     with pytest.raises(BadInput, match="not written by aac-jax"):  # and by its path, from elsewhere
         outputs.check_target(str(notes), overwrite=True)
+
+
+def test_overwrite_refuses_our_run_when_a_user_added_a_file_and_names_it(tmp_path):
+    """The audit's case: cp -r runs/msd r; echo work > r/my_analysis.ipynb; train --out r --overwrite."""
+    import json
+    import shutil
+
+    from aac_jax import files
+
+    run = tmp_path / "run"
+    _finish(run)
+    assert outputs.manifest(str(run)) == ["result.txt"]
+    copy = tmp_path / "r"
+    shutil.copytree(run, copy)
+    (copy / "my_analysis.ipynb").write_text(json.dumps({"cells": []}))
+    with pytest.raises(BadInput, match=r"holds files aac-jax did not write \(my_analysis.ipynb\)"):
+        outputs.begin(str(copy), overwrite=True)
+    assert (copy / "my_analysis.ipynb").is_file() and not os.path.exists(outputs.partial_dir(str(copy)))
+    # what aac-jax adds to a run later is its own: a signed file, a recorded one, a marked sub-folder
+    files.write_json_file(str(run / "stability.json"), {"model": {}}, "test")
+    (run / "actors.msgpack").write_bytes(b"\x00")
+    outputs.add_to_manifest(str(run / "actors.msgpack"))
+    outputs.mark(str(run / "flights" / "now"))
+    (run / "flights" / "now" / "flight.csv").write_text("t\n")
+    assert outputs.foreign_files(str(run)) == []
+    _finish(run)
+    assert sorted(os.listdir(run)) == sorted([outputs.MARKER, "result.txt"])

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from typing import Callable, NamedTuple, Optional
 
 import jax
@@ -355,12 +354,10 @@ def stable_region(model: ErrorModel) -> list[str]:
 
 
 def save_model(path: str, model: ErrorModel, extra: Optional[dict] = None) -> str:
-    """Write the model as JSON (atomically); ``extra`` is stored beside it."""
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump({"model": model.to_dict(), **(extra or {})}, f, indent=2)
-    os.replace(tmp, path)
-    return path
+    """Write the model as JSON (atomically, signed as aac-jax's); ``extra`` is stored beside it."""
+    from aac_jax.files import write_json_file
+
+    return write_json_file(path, {"model": model.to_dict(), **(extra or {})}, "aac-jax stability model")
 
 
 def load_model(path: str) -> ErrorModel:

@@ -178,6 +178,9 @@ def export_actors(run_dir: str) -> str:
     with open(tmp, "wb") as f:
         f.write(serialization.to_bytes(jax.device_get(sac.actor_params)))
     os.replace(tmp, path)
+    from aac_jax.run import outputs
+
+    outputs.add_to_manifest(path)  # ours: --overwrite may replace it with its folder
     return path
 
 

@@ -5,14 +5,20 @@ the end, so a failed or interrupted command never leaves a half-written ``<name>
 partial folder's name is fixed, so an interrupted sweep can be found again (``--resume``).
 
 Every folder we write starts with a marker file, :data:`MARKER`, written before anything
-else.  ``--overwrite`` replaces only a folder that holds the marker (one of our own runs) or
-an empty one, and never the working directory, one of its parents, the home directory, the
-file system's root or a repository root, whatever they hold: anything else is refused
-before any work, with nothing touched.
+else; when the folder is published the marker records every file in it (its manifest).
+``--overwrite`` replaces only a folder that holds the marker (one of our own runs) or an empty
+one, and never the working directory, one of its parents, the home directory, the file
+system's root or a repository root, whatever they hold.  Nor does it replace one of our folders
+that holds a file aac-jax did not write: a file outside the manifest, without the signature of
+our single files (:func:`aac_jax.files.is_our_file`, which files aac-jax adds to a run later,
+such as ``stability.json`` or a heatmap, carry) and outside a marked sub-folder (a flight log's)
+is a user's, and the folder is refused, naming it.  Anything refused is refused before any work,
+with nothing touched.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 
@@ -20,6 +26,69 @@ from aac_jax.errors import BadInput
 
 MARKER = ".aac-jax-output"
 """The file that says a folder was written by aac-jax (and so may be replaced by ``--overwrite``)."""
+MARKER_TEXT = "written by aac-jax; --overwrite may replace this folder\n"
+
+
+def manifest(folder: str) -> list[str] | None:
+    """The files the marker of ``folder`` records (relative paths), or None: no marker, a folder
+    still in flight, or a marker from before manifests (its files are all taken as ours)."""
+    try:
+        with open(os.path.join(folder, MARKER)) as f:
+            text = f.read()
+        return list(json.loads(text.split("\n", 1)[1])["files"])
+    except (OSError, IndexError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _files_under(folder: str) -> list[str]:
+    found = []
+    for where, dirs, names in os.walk(folder):
+        dirs.sort()
+        found += [os.path.relpath(os.path.join(where, n), folder) for n in sorted(names)]
+    return found
+
+
+def foreign_files(folder: str) -> list[str]:
+    """Files in one of our folders that aac-jax did not write (see the module docstring)."""
+    from aac_jax.files import is_our_file
+
+    listed = manifest(folder)
+    if listed is None:
+        return []
+    listed = set(listed) | {MARKER}
+    foreign = []
+    for rel in _files_under(folder):
+        parts = rel.split(os.sep)
+        marked = any(
+            os.path.isfile(os.path.join(folder, *parts[:i], MARKER)) for i in range(1, len(parts))
+        )  # inside a marked sub-folder (a flight log of ours)
+        if rel not in listed and not marked and not is_our_file(os.path.join(folder, rel)):
+            foreign.append(rel)
+    return foreign
+
+
+def add_to_manifest(path: str) -> None:
+    """Record a file aac-jax adds to a published folder of ours later (``actors.msgpack``, say) in
+    the manifest of the nearest marked folder above it; nothing when there is none."""
+    path = os.path.abspath(path)
+    folder = os.path.dirname(path)
+    while not os.path.isfile(os.path.join(folder, MARKER)):
+        if os.path.dirname(folder) == folder:
+            return
+        folder = os.path.dirname(folder)
+    listed = manifest(folder)
+    if listed is None:
+        return
+    rel = os.path.relpath(path, folder)
+    with open(os.path.join(folder, MARKER), "w") as f:
+        f.write(MARKER_TEXT + json.dumps({"files": sorted(set(listed) | {rel})}, indent=0) + "\n")
+
+
+def record_manifest(folder: str) -> None:
+    """Rewrite the marker of ``folder`` with the list of every file now in it."""
+    files = [f for f in _files_under(folder) if f != MARKER]
+    with open(os.path.join(folder, MARKER), "w") as f:
+        f.write(MARKER_TEXT + json.dumps({"files": files}, indent=0) + "\n")
 
 
 def partial_dir(out_dir: str) -> str:
@@ -64,6 +133,13 @@ def check_replaceable(folder: str, what: str = "output directory") -> None:
             f"refusing to replace {what} {folder!r}: it is not empty and was not written by aac-jax "
             f"(no {MARKER} in it); pass another --out, nothing was changed"
         )
+    foreign = foreign_files(folder)
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        raise BadInput(
+            f"refusing to replace {what} {folder!r}: it holds files aac-jax did not write ({shown}); "
+            "move them out or pass another --out, nothing was changed"
+        )
 
 
 def check_target(out_dir: str, overwrite: bool) -> None:
@@ -86,7 +162,7 @@ def mark(folder: str) -> None:
     """Create ``folder`` (if needed) and write the marker into it first."""
     os.makedirs(folder, exist_ok=True)
     with open(os.path.join(folder, MARKER), "w") as f:
-        f.write("written by aac-jax; --overwrite may replace this folder\n")
+        f.write(MARKER_TEXT)
 
 
 def fresh_partial(out_dir: str) -> str:
@@ -111,6 +187,7 @@ def begin(out_dir: str, overwrite: bool = False) -> str:
 def publish(partial: str, out_dir: str) -> str:
     """Rename the finished ``partial`` to ``out_dir`` (replacing what was there, checked again) and return its path."""
     out_dir = os.path.abspath(out_dir)
+    record_manifest(partial)
     if os.path.isdir(out_dir):
         check_replaceable(out_dir)  # something may have been put there while we worked
         shutil.rmtree(out_dir)
