@@ -162,6 +162,15 @@ class Train(CompiledCommand, WandbFlags):
         )
         print(result.table)
         print(f"\nwrote {result.out_dir}" if result.out_dir else f"\n{_not_the_writer()}")
+        if result.diverged:
+            from aac_jax.run import results
+
+            print(
+                f"warning: {len(result.diverged)} of {len(seeds)} runs diverged (see above); "
+                f"exit status {results.DIVERGED_EXIT}",
+                file=sys.stderr,
+            )
+            return results.DIVERGED_EXIT
         return 0
 
 
@@ -214,6 +223,11 @@ class Sweep(CompiledCommand, WandbFlags):
         with open(os.path.join(out, "RESULTS.md")) as f:
             print(f.read())
         print(f"wrote {os.path.abspath(out)} ({meta['wall_time_s']:.0f} s)")
+        from aac_jax.run.sweep import report
+
+        diverged = sum(len(runs) for runs in report.diverged_cells(meta).values())
+        if diverged:  # a result of the sweep, in its tables; the exit stays 0 so the grid's other cells count
+            print(f"warning: {diverged} of the sweep's runs diverged (RESULTS.md lists them)", file=sys.stderr)
         return 0
 
 

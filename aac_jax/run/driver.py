@@ -39,6 +39,8 @@ class RunResult(NamedTuple):
     table: str
     wall_time: float
     compile_time: float
+    diverged: list = []
+    """Each run whose metrics became non-finite (``results.diverged_runs``); empty when none did."""
 
 
 MEMORY_FRACTION = 0.8
@@ -188,6 +190,18 @@ class ChunkDone(NamedTuple):
     """``() -> the RunnerState as NumPy without padding`` (fetched only when called)."""
 
 
+def warn_diverged(done: ChunkDone, labels, interval: int, warned: set, bar=None) -> None:
+    """One warning line, at the chunk where it happens, for each run whose metrics turned non-finite."""
+    for run, fields in enumerate(results.nonfinite_fields(done.metrics)[: len(labels)]):  # not the padding
+        if fields and run not in warned:
+            warned.add(run)
+            line = (
+                f"warning: run {labels[run]} diverged in the chunk ending at step {(done.index + 1) * interval:,} "
+                f"(non-finite {', '.join(fields)}); training goes on, and the outputs will say so"
+            )
+            (bar.write if bar is not None else print)(line, file=sys.stderr)
+
+
 def train_in_chunks(
     program,
     keys,
@@ -279,10 +293,13 @@ def _run(program, config, seeds, out, show_progress, command, devices=None, wand
         mininterval=0.5,
     )
 
+    warned = set()
+
     def on_chunk(done: ChunkDone):
         bar.update(config.eval_interval)
         sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str("sse " + " ".join(f"{v:.3g}" for v in sse))
+        warn_diverged(done, seeds, config.eval_interval, warned, bar)
 
     with bar:
         state, stacked, compile_time = train_in_chunks(program, keys, on_chunk=on_chunk, devices=devices)
@@ -291,7 +308,8 @@ def _run(program, config, seeds, out, show_progress, command, devices=None, wand
     eval_gains = [spec_of(g) for g in config.hyper.eval_advisers]
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
     summary = results.final_summary(arrays, eval_gains)
-    table = results.format_table(summary)
+    diverged = results.diverged_runs(arrays, seeds, steps)
+    table = results.format_table(summary) + ("\n" + results.diverged_text(diverged) if diverged else "")
     if out:
         meta = {
             **checkpoint.config_record(config),
@@ -321,7 +339,11 @@ def _run(program, config, seeds, out, show_progress, command, devices=None, wand
             title=f"{config.env}, HER={config.her}, train adviser {spec_of(config.hyper.train_adviser).label}, {len(seeds)} seeds",
         )
         with open(os.path.join(out, "summary.json"), "w") as f:
-            json.dump({"summary": summary, "wall_time_s": wall_time, "compile_time_s": compile_time}, f, indent=2)
+            json.dump(
+                {"summary": summary, "diverged": diverged, "wall_time_s": wall_time, "compile_time_s": compile_time},
+                f,
+                indent=2,
+            )
         with open(os.path.join(out, "summary.txt"), "w") as f:
             f.write(table + "\n")
-    return RunResult(out, summary, arrays, table, wall_time, compile_time)
+    return RunResult(out, summary, arrays, table, wall_time, compile_time, diverged)

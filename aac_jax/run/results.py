@@ -23,6 +23,47 @@ TRAIN_FIELDS = (
     "alpha",
     "entropy",
 )
+DIVERGENCE_FIELDS = ("critic_loss", "actor_loss", "q_value", "alpha")
+"""Training metrics that are finite in every healthy chunk (``train_return`` is NaN by design
+when no training episode ended in a chunk, so it is left out); every evaluation metric is too."""
+DIVERGED_EXIT = 3
+"""``aac-jax train``'s exit status when it finished and wrote its outputs, but a run diverged."""
+
+
+def nonfinite_fields(chunk) -> list[list[str]]:
+    """Per run, the metrics of one chunk's ChunkMetrics (as NumPy, runs first) that are not finite."""
+    checks = {k: np.asarray(getattr(chunk, k)) for k in DIVERGENCE_FIELDS}
+    checks.update({"eval " + k: np.asarray(getattr(chunk.eval, k)) for k in eval_lib.METRICS})
+    runs = next(iter(checks.values())).shape[0]
+    bad = [[] for _ in range(runs)]
+    for name, values in checks.items():
+        for r in np.flatnonzero(~np.isfinite(values.reshape(runs, -1)).all(axis=1)):
+            bad[r].append(name)
+    return bad
+
+
+def diverged_runs(arrays: dict, labels: Sequence, steps: Sequence[int]) -> list[dict]:
+    """Every run whose metrics became non-finite: its label, the first step at which they did, and which."""
+    out = []
+    names = list(DIVERGENCE_FIELDS) + ["eval_" + k for k in eval_lib.METRICS]
+    for r, label in enumerate(labels):
+        first, fields = None, []
+        for name in names:
+            values = np.asarray(arrays[name][r]).reshape(len(steps), -1)
+            bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+            if bad.size:
+                fields.append(name)
+                first = int(bad[0]) if first is None else min(first, int(bad[0]))
+        if fields:
+            out.append({"run": label, "step": int(steps[first]), "fields": fields})
+    return out
+
+
+def diverged_text(diverged: list[dict]) -> str:
+    """One line per diverged run, for summaries and warnings."""
+    return "\n".join(
+        f"diverged: run {d['run']} (non-finite {', '.join(d['fields'])} from step {d['step']:,})" for d in diverged
+    )
 
 
 def to_numpy(metrics) -> dict:
@@ -47,6 +88,7 @@ def write_metrics(
     payload = {
         "seeds": list(seeds),
         "steps": list(map(int, steps)),
+        "diverged": diverged_runs(arrays, list(seeds), steps),
         "eval_advisers": [list(spec_of(g)) for g in eval_gains],
         "train": {k: np.where(np.isfinite(arrays[k]), arrays[k], np.nan).tolist() for k in TRAIN_FIELDS},
         "eval": {k: np.mean(arrays["eval_" + k], axis=-1).tolist() for k in eval_lib.METRICS},

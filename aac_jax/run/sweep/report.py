@@ -194,6 +194,19 @@ def claims(rows: list[dict]) -> list[dict]:
     return verdicts
 
 
+def diverged_cells(meta: dict) -> dict:
+    """Per env (group) of a sweep, the runs its timing record says diverged; envs without the record left out."""
+    return {e: d["diverged"] for e, d in meta.get("per_env", {}).items() if "diverged" in d}
+
+
+def _diverged_lines(meta: dict) -> list[str]:
+    recorded = diverged_cells(meta)
+    if not recorded:
+        return []
+    runs = [f"{e}: {r['run']} (from step {r['step']:,})" for e, rs in recorded.items() for r in rs]
+    return [f"- Diverged runs (non-finite losses or metrics): {len(runs)}" + (f": {'; '.join(runs)}" if runs else "")]
+
+
 def _finite_or_lowest(interval: dict) -> tuple:
     """Order intervals by their lower end then point; a NaN one (diverged seeds) comes last."""
     return tuple(v if np.isfinite(v) else -np.inf for v in (interval["low"], interval["point"]))
@@ -259,6 +272,7 @@ def markdown(spec, rows, verdicts, meta) -> str:
         f"- Device{' of the invocation that finished it' if meta.get('resumed') else ''}: "
         f"{meta.get('device')} ({meta.get('platform')}), jax {meta.get('jax_version')}",
         _wall_time_line(meta),
+        *_diverged_lines(meta),
         f"- Seeds {', '.join(map(str, spec.seeds))} ({len(spec.seeds)} per cell). A run's final metric is the mean "
         f"over its **last {k} evaluations** (fixed horizon, deterministic policy); the last evaluation alone is the "
         "snapshot column. Steady-state error, sound: mean error over the last N steps of an evaluation episode; "

@@ -205,8 +205,12 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
         bar.update(first * config.eval_interval * len(cells))
         return driver.adopt(host_state), rows, first
 
+    warned = set()
+    labels = [f"{c.her}|{spec_of(c.train_adviser).label}|seed {c.seed}" for c in cells]
+
     def on_chunk(done: runner.ChunkDone):
         c = done.index
+        runner.warn_diverged(done, labels, config.eval_interval, warned, bar)
         bar.update(config.eval_interval * len(cells))
         sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str(f"{env} ep {c + 1}: sse " + " ".join(f"{v:.3g}" for v in sse))
@@ -222,9 +226,12 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
     if figure:
         _fake_goal_figure(os.path.join(os.path.dirname(env_dir), "fake_goals.png"), spec, program, cells, state)
     sweep_state.clear(env_dir)
+    steps = [(i + 1) * config.eval_interval for i in range(program.num_chunks)]
+    diverged = results.diverged_runs(arrays, labels, steps)
     with open(os.path.join(env_dir, "timing.json"), "w") as f:  # written last: marks the env finished
         json.dump(
             {
+                "diverged": diverged,
                 "compile_s": compile_time,
                 "wall_s": time.perf_counter() - t_env,
                 "state_bytes": need,
