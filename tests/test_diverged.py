@@ -5,7 +5,6 @@ results.diverged_runs against a hand-made case."""
 import json
 
 import numpy as np
-
 from helpers import TINY_CLI
 
 

@@ -122,7 +122,7 @@ class Train(CompiledCommand, WandbFlags):
     seeds: flags.PositiveInt = 1
     """Number of seeds trained together; >= 1."""
     seed: flags.Int = 1
-    """First seed number (seeds are seed..seed+N-1); any integer."""
+    """First seed number (seeds are seed..seed+N-1, all in [0, 2^32))."""
     out: Optional[str] = None
     """Run directory to write (default: runs/<env>-<her>)."""
     overwrite: bool = False
@@ -143,7 +143,12 @@ class Train(CompiledCommand, WandbFlags):
         config = self.config
         devices = sharding.parse_devices(self.devices)
         warn_unstable(self.stability_model, config.hyper.eval_advisers)
-        seeds = list(range(self.seed, self.seed + self.seeds))
+        if not (0 <= self.seed and self.seed + self.seeds <= 2**32):
+            raise BadInput(
+                f"--seed {self.seed} with --seeds {self.seeds}: seed numbers must lie in [0, 2^32) (a key holds 32 "
+                "bits; a larger one would wrap onto a smaller one's run)"
+            )
+        seeds = range(self.seed, self.seed + self.seeds)  # a range: a huge --seeds is refused before it is listed
         out = self.out or os.path.join("runs", f"{config.env}-{config.her}")
         result = driver.run(
             config,

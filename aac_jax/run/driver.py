@@ -84,8 +84,40 @@ def check_memory(program, runs: int, what: str, unit: str, advice: str, limit: O
     return need
 
 
+SEED_LIMIT = 2**32
+"""Seed numbers lie in [0, SEED_LIMIT): a PRNG key holds 32 bits of one, so larger ones would wrap onto others."""
+FASTEST_PER_SEED_RATE = 2_000
+"""Env steps per second per seed that no device has reached (the fastest measured is 1,649, on an H100:
+results/gpu_variants; tests/test_driver_limits.py checks that every committed benchmark is below it):
+a lower bound on any run's time."""
+MAX_RUN_DAYS = 30
+"""Runs whose lower-bound time exceeds this are refused before anything compiles."""
+
+
+def check_seeds(seeds: Sequence[int], what: str = "seeds") -> None:
+    """Refuse seed numbers outside [0, 2^32) or repeated (a repeated seed is the same run twice)."""
+    bad = [s for s in seeds if not (isinstance(s, (int, np.integer)) and 0 <= int(s) < SEED_LIMIT)]
+    if bad:
+        raise BadInput(f"{what} must be integers in [0, 2^32) (a key holds 32 bits), got {bad[:3]}")
+    if len(set(int(s) for s in seeds)) != len(seeds):
+        raise BadInput(f"{what} must be distinct (a repeated seed trains the same run twice), got {list(seeds)[:10]}")
+
+
+def check_duration(total_steps: int, what: str) -> None:
+    """Refuse, before anything compiles, a run that could not finish within MAX_RUN_DAYS even at
+    FASTEST_PER_SEED_RATE."""
+    days = total_steps / FASTEST_PER_SEED_RATE / 86_400
+    if days > MAX_RUN_DAYS:
+        raise BadInput(
+            f"{what}: {total_steps:,} steps per run take at least {days:,.0f} days even at {FASTEST_PER_SEED_RATE:,} "
+            f"env steps/s per seed (faster than any device measured), more than the {MAX_RUN_DAYS} days accepted; "
+            "lower --total-steps"
+        )
+
+
 def seed_keys(seeds: Sequence[int]) -> jax.Array:
     """One key per seed number, independent of how many seeds run together."""
+    check_seeds(seeds)
     return jnp.stack([jax.random.PRNGKey(int(s)) for s in seeds])
 
 
@@ -252,11 +284,11 @@ def run(
     """Train ``len(seeds)`` runs of ``config`` together; write outputs if ``out_dir`` is given
     (by process 0 only).  ``devices``: split the seeds over that many devices.  ``wandb``: also
     log each seed to Weights & Biases (:mod:`aac_jax.run.tracking`) when outputs are written."""
-    seeds = list(seeds)
-    if not seeds:
+    if not len(seeds):
         raise BadInput("at least one seed is needed")
     tracking.check(wandb)
     program = make_train(config)  # validates the config
+    check_duration(config.total_steps, f"train {config.env}")
     per_device = -(-len(seeds) // (devices or 1))
     check_memory(
         program,
@@ -265,6 +297,8 @@ def run(
         "seeds" if devices is None else "seeds per device",
         "train fewer seeds at a time (--seeds), spread them over devices (--devices), or lower --buffer-size",
     )
+    seeds = list(seeds)  # only now: a range of 10^9 seeds is refused above, not listed
+    check_seeds(seeds)
     if not sharding.is_writer():
         out_dir = None
     partial = outputs.begin(out_dir, overwrite) if out_dir else None

@@ -93,7 +93,7 @@ def record_manifest(folder: str) -> None:
 
 def partial_dir(out_dir: str) -> str:
     """Where the output in flight lives until it is renamed to ``out_dir``."""
-    out_dir = os.path.abspath(out_dir)
+    out_dir = os.path.abspath(os.path.expanduser(out_dir))
     return os.path.join(os.path.dirname(out_dir), "." + os.path.basename(out_dir) + ".partial")
 
 
@@ -144,8 +144,9 @@ def check_replaceable(folder: str, what: str = "output directory") -> None:
 
 def check_target(out_dir: str, overwrite: bool) -> None:
     """Refuse, before any work, an ``out_dir`` that is a file, a protected folder, or a non-empty
-    folder (unless ``overwrite`` and it may be replaced: see :func:`check_replaceable`)."""
-    out_dir = os.path.abspath(out_dir)
+    folder (unless ``overwrite`` and it may be replaced: see :func:`check_replaceable`).  ``~`` is
+    expanded, as a shell would (a quoted ``'~'`` otherwise becomes a folder named ``~``)."""
+    out_dir = os.path.abspath(os.path.expanduser(out_dir))
     reason = protected_reason(out_dir)
     if reason:  # the output replaces the folder at the end, so even an empty one is refused
         raise BadInput(f"refusing to write output directory {out_dir!r}: {reason}; pass another --out")
@@ -186,7 +187,7 @@ def begin(out_dir: str, overwrite: bool = False) -> str:
 
 def publish(partial: str, out_dir: str) -> str:
     """Rename the finished ``partial`` to ``out_dir`` (replacing what was there, checked again) and return its path."""
-    out_dir = os.path.abspath(out_dir)
+    out_dir = os.path.abspath(os.path.expanduser(out_dir))
     record_manifest(partial)
     if os.path.isdir(out_dir):
         check_replaceable(out_dir)  # something may have been put there while we worked

@@ -133,6 +133,8 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     cells = sweep_lib.cells(spec)
     groups = sweep_lib.groups(spec)
     configs = {g.name: sweep_lib.program_config(spec, g.env, g.algo) for g in groups}
+    for name, config in configs.items():
+        runner.check_duration(config.total_steps, f"sweep {spec.name}, {name}")
     programs = {name: make_train(config) for name, config in configs.items()}
     limit = runner.memory_limit()
     per_device = -(-len(cells) // (devices or 1))

@@ -139,8 +139,10 @@ def validate(spec: SweepSpec) -> None:
         except ValueError as err:
             need(False, str(err))
     need(
-        spec.seeds and len(set(spec.seeds)) == len(spec.seeds) and all(isinstance(s, int) for s in spec.seeds),
-        f"seeds must be distinct integers, got {list(spec.seeds)}",
+        spec.seeds
+        and len(set(spec.seeds)) == len(spec.seeds)
+        and all(isinstance(s, int) and 0 <= s < 2**32 for s in spec.seeds),
+        f"seeds must be distinct integers in [0, 2^32), got {list(spec.seeds)}",
     )
     need(spec.her and set(spec.her) <= set(SWEEP_HER), f"her must be among {SWEEP_HER}, got {list(spec.her)}")
     need(spec.train_advisers and spec.eval_advisers, "needs at least one training and one evaluation adviser")
