@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import signal
 import sys
+import threading
 from typing import Annotated, Optional
 
 from aac_jax.errors import BadInput
@@ -79,7 +81,10 @@ def _refusal_line(event) -> str:
     from tyro import _errors as events
 
     if isinstance(event, events.InstantiationFailure):  # our value parsers' BadInput, with its flag
-        return f"{_flag(event.argument)}: {event.message}" if event.argument is not None else event.message
+        message = event.message
+        if "no type matching" in message and "]: " in message:  # an Optional flag: the value's own error
+            message = message.rsplit("]: ", 1)[1]
+        return f"{_flag(event.argument)}: {message}" if event.argument is not None else message
     if isinstance(event, events.BadValue):
         given = f" {event.offending_value!r}" if event.offending_value is not None else ""
         return f"{_flag(event.argument)}{given}: {event.reason.replace('_', ' ')}"
@@ -181,6 +186,7 @@ def main(argv=None) -> int:
         return int(done.code or 0)
     if argv[0] == "render":  # MuJoCo reads MUJOCO_GL once, when it is first imported
         os.environ.setdefault("MUJOCO_GL", "egl")
+    previous = _terminate_as_interrupt()
     try:
         from aac_jax.xla import sharding
 
@@ -192,8 +198,25 @@ def main(argv=None) -> int:
         print(f"{PROG}: error: {_one_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; no output written", file=sys.stderr)
+        what = command.interrupted() if hasattr(command, "interrupted") else "no output written"
+        print(f"{PROG}: interrupted; {what}", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate_as_interrupt():
+    """SIGTERM ends a command as Ctrl-C does (partial outputs removed, or kept to resume, and a
+    line saying which), not silently with a stale partial folder; returns the previous handler.
+    Commands that handle it themselves (fly, sim-vehicle) install their own while they run."""
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is not threading.main_thread():
+        return signal.getsignal(signal.SIGTERM)
+    return signal.signal(signal.SIGTERM, interrupt)
 
 
 if __name__ == "__main__":

@@ -120,12 +120,22 @@ def _import_entry(name: str):
             spec = importlib.util.spec_from_file_location(module_name, path)
             module = importlib.util.module_from_spec(spec)
             sys.modules[module_name] = module  # dataclasses look their module up while the class is made
-            spec.loader.exec_module(module)
+            try:
+                spec.loader.exec_module(module)
+            except Exception as err:  # the user's file: a syntax error, or anything it raises at import
+                del sys.modules[module_name]
+                where_line = f" (line {err.lineno})" if isinstance(err, SyntaxError) and err.lineno else ""
+                raise BadInput(
+                    f"env {name!r}: {where} failed to import{where_line}: {type(err).__name__}: "
+                    f"{str(err).splitlines()[0] if str(err) else ''}"
+                ) from None
     else:
         try:
             module = importlib.import_module(where)
         except ImportError as err:
             raise BadInput(f"env {name!r}: cannot import module {where!r} ({err})") from None
+        except Exception as err:  # the module raised while importing
+            raise BadInput(f"env {name!r}: module {where!r} failed to import: {type(err).__name__}: {err}") from None
     if not hasattr(module, attr):
         raise BadInput(f"env {name!r}: module {where!r} has no {attr!r}")
     return getattr(module, attr)

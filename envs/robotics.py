@@ -71,9 +71,15 @@ def fix_joint_helpers() -> bool:
 def make(env_id: str, max_episode_steps: Optional[int] = None, **kwargs):
     """``gymnasium.make`` of a Gymnasium-Robotics env (``FetchReach-v4``, ``HandManipulateBlockRotateXYZ-v1``,
     ...), its joint helpers fixed first where needed; the ``compat`` (or ``dev``) extra installs it."""
+    import contextlib
+    import io
+
     try:
         import gymnasium
-        import gymnasium_robotics
+
+        # its import prints a notice about Adroit envs' rewards (no env of ours) on stderr
+        with contextlib.redirect_stderr(io.StringIO()):
+            import gymnasium_robotics
     except ImportError:
         raise BadInput("the Fetch and Hand envs need gymnasium-robotics: pip install -e '.[compat]'") from None
     fix_joint_helpers()

@@ -512,8 +512,12 @@ def fly(
 ) -> tuple[int, dict]:
     """Fly; returns (exit code, summary). The log is in ``out_dir`` whatever happens."""
     counters = link_lib.Counters()
-    log = FlightLog(out_dir)
-    conn = link_lib.connect(connect, SYSTEM_ID, COMPONENT_ID, signing_key, counters)
+    conn = link_lib.connect(connect, SYSTEM_ID, COMPONENT_ID, signing_key, counters)  # before any folder is made
+    try:
+        log = FlightLog(out_dir)
+    except BaseException:
+        conn.close()
+        raise
     bridge = Bridge(conn, counters, options, env, flight_policy, log)
     previous = {}
 

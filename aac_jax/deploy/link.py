@@ -125,6 +125,12 @@ def check_address(url: str, flag: str = "--connect") -> str:
     if (
         device.startswith("/dev/") and len(device) > 5 or device.upper().startswith("COM") and device[3:].isdigit()
     ) and (not baud or baud.isdigit() and int(baud) > 0):
+        if device.startswith("/dev/") and not os.path.exists(device):
+            raise BadInput(f"{flag} {url!r}: no serial device {device} on this machine")
+        try:
+            import serial  # noqa: F401  (pymavlink opens serial ports through pyserial)
+        except ImportError:
+            raise BadInput(f"{flag} {url!r} is a serial port, which needs pyserial: pip install pyserial") from None
         return text
     raise BadInput(f"{flag} {url!r} is not a MAVLink address; use {forms}")
 

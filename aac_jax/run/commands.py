@@ -43,6 +43,14 @@ def _write_json(path: str, payload: dict, what: str) -> None:
     print(f"wrote {path}")
 
 
+def _print_sync_hint(settings, out_dir) -> None:
+    from aac_jax.run import tracking
+
+    hint = tracking.sync_hint(settings, out_dir)
+    if hint:
+        print(hint)
+
+
 def _not_the_writer() -> str:
     import jax
 
@@ -167,6 +175,7 @@ class Train(CompiledCommand, WandbFlags):
         )
         print(result.table)
         print(f"\nwrote {result.out_dir}" if result.out_dir else f"\n{_not_the_writer()}")
+        _print_sync_hint(self.wandb_settings(), result.out_dir)
         if result.diverged:
             from aac_jax.run import results
 
@@ -202,6 +211,20 @@ class Sweep(CompiledCommand, WandbFlags):
     stability_model: Optional[str] = None
     """Warn when an evaluation adviser is unstable under this model (STABILITY_JSON from aac-jax stability)."""
 
+    def interrupted(self) -> str:
+        """What Ctrl-C or SIGTERM leaves: the interrupted sweep, kept to be resumed."""
+        from aac_jax.run import outputs
+        from aac_jax.run.sweep import spec as sweep_spec
+
+        out = self.out or os.path.join("runs", sweep_spec.load_spec(self.spec).name)
+        partial = outputs.partial_dir(out)
+        if not os.path.isdir(partial):
+            return "no output written"
+        return (
+            f"the sweep's progress is kept in {partial}; continue it with: aac-jax sweep {self.spec} --out {out} "
+            "--resume (or start again with --overwrite)"
+        )
+
     def run(self) -> int:
         from aac_jax.run.sweep import run as sweep_run
         from aac_jax.run.sweep import spec as sweep_spec
@@ -228,6 +251,7 @@ class Sweep(CompiledCommand, WandbFlags):
         with open(os.path.join(out, "RESULTS.md")) as f:
             print(f.read())
         print(f"wrote {os.path.abspath(out)} ({meta['wall_time_s']:.0f} s)")
+        _print_sync_hint(self.wandb_settings(), out)
         from aac_jax.run.sweep import report
 
         diverged = sum(len(runs) for runs in report.diverged_cells(meta).values())

@@ -151,8 +151,13 @@ def check_target(out_dir: str, overwrite: bool) -> None:
     if reason:  # the output replaces the folder at the end, so even an empty one is refused
         raise BadInput(f"refusing to write output directory {out_dir!r}: {reason}; pass another --out")
     if os.path.lexists(out_dir):
-        if os.path.islink(out_dir) or not os.path.isdir(out_dir):
-            raise BadInput(f"output path {out_dir!r} exists and is not a directory")
+        if os.path.islink(out_dir):
+            raise BadInput(
+                f"output path {out_dir!r} is a symbolic link (to {os.path.realpath(out_dir)!r}); an output folder "
+                "is replaced as a whole, so pass the folder itself, not a link to it"
+            )
+        if not os.path.isdir(out_dir):
+            raise BadInput(f"output path {out_dir!r} exists and is a file, not a folder")
         if os.listdir(out_dir):
             if not overwrite:
                 raise BadInput(f"output directory {out_dir!r} is not empty (pass --overwrite to replace it)")

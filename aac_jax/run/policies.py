@@ -44,6 +44,10 @@ class MLPPolicy:
         self.info = info or {}
         """What the checkpoint says of itself (env, seed, the horizon it was trained on)."""
 
+    def observation_sizes(self) -> dict:
+        """What the actor was trained on: the sizes of the observation and the goal it reads."""
+        return {"observation": int(self.s_mean.size), "desired_goal": int(self.g_mean.size)}
+
     def _normalise(self, v, mean, std):
         v = np.clip(np.asarray(v, np.float32), -self.clip_obs, self.clip_obs)
         return np.clip((v - mean) / (std + 1e-8), -self.clip_range, self.clip_range)
@@ -82,7 +86,10 @@ def _torch_load(path: str) -> dict:
         with torch.serialization.safe_globals(allowed):
             return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several kinds; each means "not a checkpoint we read"
-        raise BadInput(f"{path} is not a checkpoint of the authors' actors: {first_line(err)}") from None
+        raise BadInput(
+            f"{path} is not a checkpoint of the authors' actors: torch cannot read it as one "
+            f"({type(err).__name__}: {first_line(err)})"
+        ) from None
 
 
 def load_mrn(path: str) -> MLPPolicy:
@@ -118,6 +125,13 @@ class SB3Policy:
     def __init__(self, model):
         self.model = model
 
+    def observation_sizes(self) -> dict | None:
+        """The sizes of the goal-env Dict the model was trained on (None for another space)."""
+        spaces = getattr(self.model.observation_space, "spaces", None)
+        if not spaces:
+            return None
+        return {k: int(np.prod(s.shape)) for k, s in spaces.items()}
+
     def __call__(self, obs: dict) -> np.ndarray:
         action, _ = self.model.predict(obs, deterministic=True)
         return np.asarray(action, np.float32)
@@ -128,10 +142,20 @@ SB3_ALGORITHMS = ("SAC", "TD3", "DDPG", "PPO", "A2C")
 
 def load_sb3(path: str) -> SB3Policy:
     """A Stable-Baselines3 zip, of whichever off- or on-policy algorithm saved it."""
+    import contextlib
+    import io
     import zipfile
 
     try:
-        import stable_baselines3 as sb3
+        # SB3 imports the old gym where it is installed (rlschool needs it), whose import prints a
+        # deprecation banner on stderr that is not about anything the user did: import both quietly
+        with contextlib.redirect_stderr(io.StringIO()):
+            import stable_baselines3 as sb3
+
+            try:
+                import gym  # noqa: F401
+            except ImportError:
+                pass
     except ImportError:
         raise BadInput(f"reading {path} needs stable-baselines3: pip install -e '.[compat]'") from None
     if not zipfile.is_zipfile(path):
@@ -168,6 +192,13 @@ class RunPolicy:
             return policy(obs_lib.extended(observation, achieved, achieved - desired))
 
         self._act = jax.jit(act)
+
+    def observation_sizes(self) -> dict:
+        """The sizes of its env's observation and goals."""
+        env = self.program.env
+        spaces = env.spaces()
+        return {"observation": int(spaces["observation"]), "achieved_goal": int(spaces["goal"]),
+                "desired_goal": int(spaces["goal"])}  # fmt: skip
 
     def __call__(self, obs: dict) -> np.ndarray:
         parts = (np.asarray(obs[k], np.float32) for k in ("observation", "achieved_goal", "desired_goal"))

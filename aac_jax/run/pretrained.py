@@ -169,17 +169,46 @@ def act_one_at_a_time(policy: Callable, obs: dict, live: Sequence[bool]) -> np.n
     return actions
 
 
-def check_env(env_id: str, steps: int, advisers: Sequence) -> dict:
-    """Build the env here once, so a bad id, a policy-free mistake or an adviser that does not fit
-    the goal fails with one line before any worker starts; returns its spaces."""
+def check_env(env_id: str, steps: int, advisers: Sequence, policy: Optional[Callable] = None) -> dict:
+    """Build the env here once, so a bad id, an adviser that does not fit the goal, or a policy made
+    for another env fails with one line before any worker starts; returns its spaces."""
     env = make_env(env_id, steps)
     try:
         for adviser in advisers:
             env.set_adviser(adviser)
         space = env.observation_space
+        if policy is not None:
+            check_policy(policy, env, env_id)
         return {"goal_size": int(space["desired_goal"].shape[0]), "action": env.action_space}
     finally:
         env.close()
+
+
+def check_policy(policy: Callable, env, env_id: str) -> None:
+    """The policy acts on one of the env's observations and returns an action of the env's shape,
+    or BadInput says in one line what does not fit (its own error, or the two shapes)."""
+    from aac_jax.errors import first_line
+
+    obs, _ = env.reset(seed=0)
+    declared = getattr(policy, "observation_sizes", lambda: None)()
+    if declared is not None:
+        have = {k: int(np.prod(space.shape)) for k, space in env.observation_space.spaces.items()}
+        wrong = {k: (n, have.get(k)) for k, n in declared.items() if have.get(k) != n}
+        if wrong:
+            parts = ", ".join(f"{k} {n} (the env's: {m})" for k, (n, m) in wrong.items())
+            raise BadInput(f"the policy does not fit {env_id}: it takes {parts}")
+    try:
+        action = np.asarray(policy({k: np.asarray(v) for k, v in obs.items()}), np.float32)
+    except Exception as err:  # the policy's own library raises its own kinds for a wrong input
+        raise BadInput(
+            f"the policy does not fit {env_id}: acting on its observation failed ({type(err).__name__}: "
+            f"{first_line(err)})"
+        ) from None
+    want = tuple(env.action_space.shape)
+    if action.shape != want:
+        raise BadInput(
+            f"the policy does not fit {env_id}: it returns actions of shape {action.shape}, the env takes {want}"
+        )
 
 
 def evaluate(
@@ -202,7 +231,7 @@ def evaluate(
         raise BadInput("no episodes to run")
     own = vec is None
     if own:
-        check_env(env_id, steps, advisers)
+        check_env(env_id, steps, advisers, policy)
         vec = vector_env(env_id, steps, max(1, min(jobs, len(seeds))), stop_at_terminated)
     from tqdm import tqdm
 
@@ -406,7 +435,7 @@ def tune(
     candidates = [c for c in candidates if format_spec(c) != baseline]
     if not candidates:
         raise BadInput("no candidate advisers to tune (other than no adviser)")
-    check_env(env_id, steps, [*candidates, *references])
+    check_env(env_id, steps, [*candidates, *references], policy)
     jobs = max(1, min(jobs, max(len(tune_seeds), len(validation_seeds))))
     vec = vector_env(env_id, steps, jobs, stop_at_terminated)
     try:

@@ -45,6 +45,20 @@ def _wandb():
     return wandb
 
 
+def sync_hint(settings: Optional[Settings], out_dir: Optional[str]) -> Optional[str]:
+    """The line that says where offline runs are and how to upload them, with the final folder's
+    path (W&B's own hint would name the folder in flight); None when nothing is offline."""
+    import os
+
+    if settings is None or out_dir is None:
+        return None
+    offline = settings.mode == "offline" or (settings.mode is None and os.environ.get("WANDB_MODE") == "offline")
+    if not offline:
+        return None
+    folder = os.path.join(os.path.abspath(out_dir), "wandb")
+    return f"W&B runs written offline under {folder}; upload them with: wandb sync {folder}/offline-run-*"
+
+
 def check(settings: Optional[Settings]) -> None:
     """Fail before any work when W&B logging is asked for and cannot be done."""
     if settings is not None:
@@ -80,6 +94,8 @@ def log_runs(
             dir=directory,
             mode=settings.mode,
             reinit="create_new",
+            # its own closing lines name the folder in flight (.partial), which is renamed: see sync_hint
+            settings=wandb.Settings(silent=True),
         )
         try:
             for c, step in enumerate(steps):

@@ -77,12 +77,13 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
                 started = json.load(f)
         except (OSError, ValueError):
             raise BadInput(
-                f"{partial} is not a resumable sweep (no readable sweep_identity.json); start again without --resume"
+                f"{partial} is not a resumable sweep (no readable sweep_identity.json); start again with --overwrite "
+                "instead of --resume"
             ) from None
         if started != identity:
             raise BadInput(
                 f"the interrupted sweep in {partial} was started with another spec or config; "
-                f"resume it with the same spec, or start again without --resume"
+                "resume it with the same spec, or start again with --overwrite instead of --resume"
             )
         return partial
     if os.path.isdir(partial) and not overwrite:

@@ -65,7 +65,7 @@ def restore(env_dir: str, chunk: int, state_template, row_template):
     except Exception as err:  # orbax, tensorstore and numpy raise many types for a damaged file
         raise CheckpointError(
             f"the progress checkpoint {path} cannot be read ({type(err).__name__}: "
-            f"{str(err)[:200]}); start the sweep again without --resume"
+            f"{str(err)[:200]}); start the sweep again with --overwrite instead of --resume"
         ) from None
     template = jax.tree.leaves(state_template)
     if len(state_leaves) != len(template) or any(

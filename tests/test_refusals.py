@@ -1,0 +1,146 @@
+"""The remaining tracebacks and unclear lines, each now one line and exit 2 with nothing written:
+a policy for another env, a damaged env file, a bad serial port, a link for an output folder, an
+Optional flag out of range, a text file given as a checkpoint; and the hints that name commands
+that work (a sweep's resume and restart, W&B's sync), SIGTERM handled like Ctrl-C."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REACH = os.path.join(ROOT, "examples", "authors_policies", "FetchReach_pqe_sd100.pt")
+SB3_MSD = os.path.join(ROOT, "results", "compat", "sb3_mass_spring_damper.zip")
+
+
+def _one_line(done):
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert done.returncode == 2 and len(lines) == 1 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    return lines[0]
+
+
+@pytest.mark.parametrize(
+    "env, policy, says",
+    [
+        ("FetchPush-v4", REACH, "it takes observation 10 (the env's: 25)"),  # a FetchReach actor on FetchPush
+        ("mass_spring_damper", REACH, "observation 10 (the env's: 4)"),  # a Fetch actor on our env
+        ("FetchReach-v4", SB3_MSD, "observation 4 (the env's: 10)"),  # an SB3 policy of our env on Fetch
+    ],
+)
+def test_a_policy_for_another_env_is_refused_before_any_worker_starts(tmp_path, cli_in_process, env, policy, says):
+    out = tmp_path / "out"
+    line = _one_line(cli_in_process("eval-policy", "--env", env, "--policy", policy, "--adviser", "1,0,0",
+                                    "--episodes", "1", "--out", str(out), "--no-progress"))  # fmt: skip
+    assert f"the policy does not fit {env}" in line and says in line and not out.exists()
+
+
+def test_a_policy_that_returns_the_wrong_action_shape_is_refused():
+    from aac_jax.errors import BadInput
+    from aac_jax.run import pretrained
+
+    env = pretrained.make_env("mass_spring_damper", 10)
+    with pytest.raises(BadInput, match=r"returns actions of shape \(7,\), the env takes \(2,\)"):
+        pretrained.check_policy(lambda obs: [0.0] * 7, env, "mass_spring_damper")
+    with pytest.raises(BadInput, match="acting on its observation failed \\(KeyError"):
+        pretrained.check_policy(lambda obs: obs["no such key"], env, "mass_spring_damper")
+
+
+def test_a_damaged_env_file_is_one_line(tmp_path, cli_in_process):
+    broken = tmp_path / "broken.py"
+    broken.write_text("def f(:\n")
+    raising = tmp_path / "raising.py"
+    raising.write_text("raise RuntimeError('boom at import')\n")
+    for path, says in ((broken, "SyntaxError"), (raising, "RuntimeError: boom at import")):
+        out = tmp_path / "run"
+        line = _one_line(cli_in_process("train", "--env", f"{path}:Env", "--out", str(out), "--no-progress"))
+        assert "failed to import" in line and says in line and not out.exists()
+
+
+def test_a_serial_port_that_is_not_there_writes_no_flight_folder(tmp_path, cli_in_process):
+    out = tmp_path / "flight"
+    argv = ["fly", "--mode", "velocity", "--goal", "0,0,0", "--connect", "/dev/nonexistent", "--out", str(out)]
+    line = _one_line(cli_in_process(*argv))
+    assert "no serial device /dev/nonexistent" in line and not out.exists()
+
+
+def test_a_link_to_a_folder_is_named_as_a_link(tmp_path, cli_in_process, tiny_args):
+    target = tmp_path / "real"
+    target.mkdir()
+    (tmp_path / "link").symlink_to(target)
+    line = _one_line(cli_in_process("train", *tiny_args, "--out", str(tmp_path / "link")))
+    assert "is a symbolic link" in line and "pass the folder itself" in line
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (
+            ["eval-policy", "--env", "mass_spring_damper", "--policy", SB3_MSD, "--steps", "0"],
+            "--steps: must be >= 1, got 0",
+        ),
+        (["sim-vehicle", "--duration", "-1"], "--duration: must be > 0, got -1"),
+    ],
+)
+def test_an_optional_flag_out_of_range_says_its_range(cli_in_process, argv, says):
+    line = _one_line(cli_in_process(*argv))
+    assert says in line and "no type matching" not in line
+
+
+def test_a_text_file_given_as_a_checkpoint_says_torch_cannot_read_it(tmp_path, cli_in_process):
+    text = tmp_path / "notes.pt"
+    text.write_text("not a checkpoint\n")
+    line = _one_line(cli_in_process("eval-policy", "--env", "mass_spring_damper", "--policy", str(text),
+                                    "--adviser", "1,0,0", "--out", str(tmp_path / "o")))  # fmt: skip
+    assert "is not a checkpoint of the authors' actors: torch cannot read it" in line
+
+
+def test_the_sweeps_hints_name_commands_that_work(tmp_path):
+    from aac_jax.errors import BadInput
+    from aac_jax.run import commands, outputs
+    from aac_jax.run.sweep import run as sweep_run
+    from aac_jax.run.sweep import spec as sweep_spec
+
+    spec_path = os.path.join(ROOT, "experiments", "smoke.toml")
+    out = tmp_path / "sweep"
+    partial = outputs.partial_dir(str(out))
+    os.makedirs(partial)
+    outputs.mark(partial)  # an interrupted sweep, of ours, without its identity file
+    with pytest.raises(BadInput, match="start again with --overwrite instead of --resume"):
+        sweep_run.run_sweep(sweep_spec.load_spec(spec_path), str(out), resume=True, show_progress=False)
+    said = commands.Sweep(spec=spec_path, out=str(out)).interrupted()
+    assert f"--out {out} --resume" in said and partial in said
+
+
+def test_the_wandb_hint_names_the_final_folder(tmp_path, monkeypatch):
+    from aac_jax.run import tracking
+
+    settings = tracking.Settings(mode="offline")
+    hint = tracking.sync_hint(settings, str(tmp_path / "run"))
+    assert f"wandb sync {tmp_path / 'run'}/wandb/offline-run-*" in hint and ".partial" not in hint
+    monkeypatch.delenv("WANDB_MODE", raising=False)
+    assert tracking.sync_hint(tracking.Settings(), str(tmp_path)) is None
+
+
+def test_sigterm_during_train_is_handled_like_ctrl_c(tmp_path, tiny_args):
+    """A real process: SIGTERM while it trains ends it with the interrupted line and no partial folder."""
+    out = tmp_path / "run"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "aac_jax.cli", "train", *tiny_args, "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)  # fmt: skip
+    partial = outputs_partial(out)
+    deadline = time.time() + 120
+    while not os.path.isdir(partial) and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted; no output written" in err, err[-2000:]
+    assert not os.path.exists(partial) and not out.exists()
+
+
+def outputs_partial(out):
+    from aac_jax.run import outputs
+
+    return outputs.partial_dir(str(out))
