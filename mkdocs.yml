@@ -2,6 +2,8 @@ site_name: AAC-JAX
 site_description: Adviser-Actor-Critic in JAX, with PID advisers, SAC+HER and pure JAX goal environments (closed-form or MJX physics) compiled into one program
 docs_dir: docs
 strict: true
+extra_css:
+  - stylesheets/extra.css
 theme:
   name: material
   features:

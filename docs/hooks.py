@@ -43,7 +43,7 @@ def cli_reference() -> str:
         "when the site is built). [The command line](../cli.md) explains the flags they share.\n",
     ]
     columns = os.environ.get("COLUMNS")
-    os.environ["COLUMNS"] = "100"
+    os.environ["COLUMNS"] = "76"  # the width of the page's content column, so no line is cut
     try:
         for name in cli.commands():
             text = io.StringIO()
