@@ -15,6 +15,7 @@ from aac_jax.run import policy_commands, pretrained
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REACH = os.path.join(ROOT, "examples", "authors_policies", "FetchReach_pqe_sd100.pt")
+GOAL_LINE = os.path.join(ROOT, "examples", "goal_line.py")
 ENV = "mass_spring_damper"
 ADVISERS = [pretrained.NO_ADVISER, parse_spec("1.5,0.5,0")]
 
@@ -82,22 +83,23 @@ def test_the_vector_env_gives_the_plain_loop_episodes(jobs, stop):
 def test_a_steady_state_holds_the_goal_past_an_env_that_terminates_on_success():
     """The audit's PandaReach case, on a toy env of our own that ends an episode on success: stopped
     at terminated, the 'steady-state error' is the approach; held, it is the offset the policy keeps."""
-    import goal_toy
+    pretrained.import_modules([GOAL_LINE])
+    import goal_line
 
-    env_id, seeds, advisers = "goal_toy:GoalToy-v0", list(range(6)), [pretrained.NO_ADVISER]
-    held = pretrained.evaluate(env_id, goal_toy.biased_policy, advisers, seeds, 60, 6, progress=False)
+    env_id, seeds, advisers = "GoalLine-v0", list(range(6)), [pretrained.NO_ADVISER]
+    held = pretrained.evaluate(env_id, goal_line.biased_policy, advisers, seeds, 60, 6, progress=False)
     stopped = pretrained.evaluate(
-        env_id, goal_toy.biased_policy, advisers, seeds, 60, 6, progress=False, stop_at_terminated=True
+        env_id, goal_line.biased_policy, advisers, seeds, 60, 6, progress=False, stop_at_terminated=True
     )
-    reference = plain_loop(seeds, 60, 6, False, "GoalToy-v0", goal_toy.biased_policy, advisers)
+    reference = plain_loop(seeds, 60, 6, False, "GoalLine-v0", goal_line.biased_policy, advisers)
     for row, ref in zip(held, reference):
         assert (row.steps, row.terminated_at) == (60, ref[6])
         np.testing.assert_allclose(row.steady_state_error, ref[3], rtol=1e-6)
-        np.testing.assert_allclose(row.steady_state_error, goal_toy.OFFSET, rtol=1e-3)
+        np.testing.assert_allclose(row.steady_state_error, goal_line.OFFSET, rtol=1e-3)
     ended = [r for r in stopped if r.terminated_at]
     assert ended and all(r.steps == r.terminated_at < 60 for r in ended)
     assert all(
-        r.final_distance < goal_toy.SUCCESS_DISTANCE < goal_toy.OFFSET for r in ended
+        r.final_distance < goal_line.SUCCESS_DISTANCE < goal_line.OFFSET for r in ended
     )  # the approach, not the hold
     summary = pretrained.summarise(held, format_spec(pretrained.NO_ADVISER))
     line = pretrained.episode_lengths(summary, 60)
@@ -192,17 +194,17 @@ def test_the_authors_grid_and_bad_input():
 def test_a_refused_command_writes_nothing(tmp_path):
     out = tmp_path / "tuned"
     bad = policy_commands.TunePolicy(
-        env=ENV, policy=REACH, adviser=(ADVISERS[1],), tune_seed=0, tune_episodes=5, validation_seed=3, out=str(out)
+        env=ENV, policy=(REACH,), adviser=(ADVISERS[1],), tune_seed=0, tune_episodes=5, validation_seed=3, out=str(out)
     )
     with pytest.raises(BadInput, match="overlap"):
         bad.run()
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("a user's file")
-    taken = policy_commands.EvalPolicy(env=ENV, policy=REACH, adviser=(ADVISERS[1],), out=str(tmp_path / "mine"))
+    taken = policy_commands.EvalPolicy(env=ENV, policy=(REACH,), adviser=(ADVISERS[1],), out=str(tmp_path / "mine"))
     with pytest.raises(BadInput, match="not empty"):
         taken.run()
     with pytest.raises(BadInput, match="NoSuchEnv-v9"):
-        policy_commands.EvalPolicy(env="NoSuchEnv-v9", policy=REACH, out=str(out)).run()
+        policy_commands.EvalPolicy(env="NoSuchEnv-v9", policy=(REACH,), out=str(out)).run()
     assert not out.exists() and (tmp_path / "mine" / "notes.txt").read_text() == "a user's file"
 
 
@@ -212,7 +214,7 @@ def test_eval_policy_and_tune_policy_from_the_command_line(cli, tmp_path):
                "antiwindup:1,1,0.3", "--jobs", "1", "--out", str(out), "--no-progress")  # fmt: skip
     assert done.returncode == 0, done.stderr
     assert sorted(os.listdir(out)) == sorted(
-        [".aac-jax-output", "SUMMARY.md", "config.json", "episodes.json", "errors.png", "summary.json"]
+        [".aac-jax-output", "SUMMARY.md", "config.json", "episodes.json", "errors.png", "summary.json", "traces.npz"]
     )
     episodes = json.loads((out / "episodes.json").read_text())
     assert (
@@ -220,7 +222,7 @@ def test_eval_policy_and_tune_policy_from_the_command_line(cli, tmp_path):
         and {e["seed"] for e in episodes} == {100, 101, 102}
         and all(e["steps"] == 50 for e in episodes)
     )
-    none, advised = json.loads((out / "summary.json").read_text())[0]
+    none, advised = json.loads((out / "summary.json").read_text())["over episodes"]
     assert (
         advised["steady_state_error"]["point"] < none["steady_state_error"]["point"]
     )  # the authors' finding, at 50 steps

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 
 import matplotlib
 import matplotlib.ticker
@@ -57,12 +58,38 @@ def training_curves(path: str, arrays: dict, steps, eval_gains, title: str = "")
     return path
 
 
-def adviser_errors(path: str, panels: list, title: str = "") -> str:
+def _distance_traces(ax, traces: dict) -> None:
+    positive = True
+    for adviser, distance in traces.items():
+        with np.errstate(invalid="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a step no episode reached: all NaN
+            mean, spread = np.nanmean(distance, axis=0), np.nanstd(distance, axis=0)
+        steps = np.arange(1, distance.shape[1] + 1)
+        (line,) = ax.plot(steps, mean, label=label_of(adviser), linewidth=1.2)
+        ax.fill_between(steps, np.maximum(mean - spread, mean * 0.1), mean + spread, color=line.get_color(), alpha=0.15)
+        positive &= bool(np.nanmin(mean) > 0) if np.isfinite(mean).any() else False
+    if positive:
+        ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.set_ylabel("distance to the real goal (mean over episodes, ±1 sd)")
+    ax.set_title("distance traces", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def adviser_errors(path: str, panels: list, title: str = "", traces: dict | None = None) -> str:
     """One horizontal bar chart per panel ``(name, summaries, highlight)``: each adviser's mean
     steady-state error with its 95 % interval (``pretrained.Summary`` rows), the highlighted
-    adviser in another colour."""
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 0.45 * max(len(p[1]) for p in panels) + 1.6))
-    for ax, (name, summaries, highlight) in zip(np.atleast_1d(axes), panels):
+    adviser in another colour; with ``traces`` ({adviser: (episodes, steps) distances, NaN past an
+    episode's end}), a last panel of each adviser's mean distance against the step, shaded over
+    its spread (one standard deviation over episodes)."""
+    count = len(panels) + (1 if traces else 0)
+    height = max(0.45 * max(len(p[1]) for p in panels) + 1.6, 4.0 if traces else 0.0)
+    fig, axes = plt.subplots(1, count, figsize=(5.5 * count, height))
+    axes = np.atleast_1d(axes)
+    if traces:
+        _distance_traces(axes[-1], traces)
+    for ax, (name, summaries, highlight) in zip(axes, panels):
         y = np.arange(len(summaries))
         point = np.array([s.steady_state_error["point"] for s in summaries])
         low = np.array([s.steady_state_error["low"] for s in summaries])

@@ -212,9 +212,34 @@ def load_run(run_dir: str, cell: int = 0) -> RunPolicy:
     return RunPolicy(program, params, str(run))
 
 
+def load_function(source: str) -> Policy:
+    """``FILE.py:NAME``: the function NAME of a Python file, called on one observation dict."""
+    import importlib.util
+    import sys
+
+    path, _, name = source.rpartition(":")
+    path = os.path.abspath(path)
+    if not os.path.isfile(path):
+        raise BadInput(f"no policy file {path!r}")
+    module_name = "aac_jax_user_policy_" + os.path.splitext(os.path.basename(path))[0]
+    spec = importlib.util.spec_from_file_location(module_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[module_name] = module
+    try:
+        spec.loader.exec_module(module)
+    except Exception as err:
+        raise BadInput(f"{path} failed to import: {type(err).__name__}: {first_line(err)}") from None
+    policy = getattr(module, name, None)
+    if not callable(policy):
+        raise BadInput(f"{path} has no function {name!r}")
+    return policy
+
+
 def load_policy(source: str) -> Policy:
-    """A policy from ``FILE.pt`` (the authors'), ``FILE.zip`` (Stable-Baselines3), or one of our
-    runs ``DIR[:CELL]``."""
+    """A policy from ``FILE.pt`` (the authors'), ``FILE.zip`` (Stable-Baselines3), ``FILE.py:NAME``
+    (a Python function of one observation dict), or one of our runs ``DIR[:CELL]``."""
+    if ".py:" in str(source) and not os.path.exists(source):
+        return load_function(str(source))
     path, _, cell = str(source).partition(":") if not os.path.exists(source) else (source, "", "")
     if path.endswith(".pt") and os.path.isfile(path):
         return load_mrn(path)
@@ -226,4 +251,6 @@ def load_policy(source: str) -> Policy:
         except ValueError:
             raise BadInput(f"a run's cell is a number: {source!r}") from None
         return load_run(path, index)
-    raise BadInput(f"no policy at {source!r}: give FILE.pt (the authors'), FILE.zip (Stable-Baselines3) or DIR[:CELL]")
+    raise BadInput(
+        f"no policy at {source!r}: give FILE.pt (the authors'), FILE.zip (Stable-Baselines3), FILE.py:FUNCTION or DIR[:CELL]"
+    )

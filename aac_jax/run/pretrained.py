@@ -57,6 +57,8 @@ class Episode(NamedTuple):
     """Steps run: the steps asked, unless the episode stopped at ``terminated`` (or the env's own time limit)."""
     terminated_at: Optional[int] = None
     """The first step (1-based) at which the env said ``terminated``; None if it never did."""
+    policy: str = ""
+    """Which policy acted (its source, as given), when several were evaluated."""
 
 
 def authors_grid(env_id: str) -> list:
@@ -113,9 +115,77 @@ def _hold_past_termination_wrapper():
     return HoldPastTermination
 
 
+def import_modules(imports: Sequence[str]) -> None:
+    """Import each ``MODULE`` (or ``path/file.py``) that registers Gymnasium envs, as ``--import``
+    asks; the working directory is searched first, as ``python -m`` would.  BadInput names a
+    module that cannot be imported, and what it raised."""
+    import importlib
+    import importlib.util
+    import sys
+
+    for name in imports:
+        try:
+            if name.endswith(".py"):
+                path = os.path.abspath(name)
+                if not os.path.isfile(path):
+                    raise BadInput(f"--import {name}: no such file")
+                module_name = os.path.splitext(os.path.basename(path))[0]
+                if getattr(sys.modules.get(module_name), "__file__", None) != path:
+                    spec = importlib.util.spec_from_file_location(module_name, path)
+                    module = importlib.util.module_from_spec(spec)
+                    sys.modules[module_name] = module
+                    spec.loader.exec_module(module)
+            else:
+                if os.getcwd() not in sys.path:
+                    sys.path.insert(0, os.getcwd())
+                importlib.import_module(name)
+        except BadInput:
+            raise
+        except Exception as err:  # ModuleNotFoundError, or whatever the module raises at import
+            raise BadInput(f"--import {name}: cannot import it ({type(err).__name__}: {err})") from None
+
+
+def _gymnasium_id(env_id: str) -> str:
+    """The registered id of ``MODULE:ID`` (Gymnasium's own form), its module imported first; other ids unchanged."""
+    module, sep, rest = env_id.partition(":")
+    if not sep:
+        return env_id
+    try:
+        import_modules([module])
+    except BadInput as err:
+        raise BadInput(f"--env {env_id!r}: {str(err).split(': ', 1)[1]}") from None
+    return rest
+
+
+def _not_found(env_id: str, err) -> BadInput:
+    from aac_jax import envs as envs_lib
+
+    return BadInput(
+        f"no Gymnasium env {env_id!r} ({err}); if a package registers it, import it first with --import PACKAGE, "
+        f"or name it as PACKAGE:{env_id.split(':')[-1]}; ours are {', '.join(envs_lib.names())}"
+    )
+
+
+def check_env_id(env_id: str) -> None:
+    """Refuse, cheaply and first, an env id that names nothing (the env is not built)."""
+    import gymnasium
+
+    from aac_jax import envs as envs_lib
+
+    if env_id in envs_lib.names() or env_id.startswith(ROBOTICS_PREFIXES):
+        return
+    registered = _gymnasium_id(env_id)
+    try:
+        gymnasium.spec(registered)
+    except gymnasium.error.Error as err:
+        raise _not_found(env_id, err) from None
+
+
 def make_env(env_id: str, steps: int, stop_at_terminated: bool = False):
     """``Advised(GoalDistance(env))`` with the identity adviser, truncated at ``steps``; unless
-    ``stop_at_terminated``, the env's ``terminated`` is held back (``HoldPastTermination``)."""
+    ``stop_at_terminated``, the env's ``terminated`` is held back (``HoldPastTermination``).
+    ``env_id`` is one of ours, a Gymnasium-Robotics task, or any registered id (``MODULE:ID``
+    imports MODULE first)."""
     import gymnasium
 
     from aac_jax import envs as envs_lib
@@ -127,30 +197,33 @@ def make_env(env_id: str, steps: int, stop_at_terminated: bool = False):
     elif env_id.startswith(ROBOTICS_PREFIXES):
         env = robotics.make(env_id, max_episode_steps=steps)
     else:
+        registered = _gymnasium_id(env_id)
         try:
-            env = gymnasium.make(env_id, max_episode_steps=steps)
+            env = gymnasium.make(registered, max_episode_steps=steps)
         except gymnasium.error.Error as err:
-            raise BadInput(f"no Gymnasium env {env_id!r} ({err}); ours are {', '.join(envs_lib.names())}") from None
+            raise _not_found(env_id, err) from None
     if not stop_at_terminated:
         env = _hold_past_termination_wrapper()(env)
     return gym_lib.Advised(_goal_distance_wrapper()(env), NO_ADVISER)
 
 
-def _worker_env(env_id: str, steps: int, stop_at_terminated: bool):
+def _worker_env(env_id: str, steps: int, stop_at_terminated: bool, imports: tuple, cwd: str):
     from aac_jax.xla import cpu_backend
 
     cpu_backend.configure()  # the worker's adviser runs on JAX's CPU backend, one thread of it
+    os.chdir(cwd)
+    import_modules(imports)  # a spawned worker starts with none of this process's registrations
     return make_env(env_id, steps, stop_at_terminated)
 
 
-def vector_env(env_id: str, steps: int, jobs: int, stop_at_terminated: bool = False):
+def vector_env(env_id: str, steps: int, jobs: int, stop_at_terminated: bool = False, imports: Sequence[str] = ()):
     """``jobs`` envs stepped together: in one worker process each (spawned, so the JAX state of
-    this process is not forked), or in this process for ``jobs == 1``."""
+    this process is not forked, each importing ``imports`` first), or in this process for ``jobs == 1``."""
     import gymnasium
 
     if jobs == 1:
         return gymnasium.vector.SyncVectorEnv([functools.partial(make_env, env_id, steps, stop_at_terminated)])
-    make = functools.partial(_worker_env, env_id, steps, stop_at_terminated)
+    make = functools.partial(_worker_env, env_id, steps, stop_at_terminated, tuple(imports), os.getcwd())
     return gymnasium.vector.AsyncVectorEnv([make] * jobs, context="spawn")
 
 
@@ -222,9 +295,12 @@ def evaluate(
     progress: bool = True,
     vec=None,
     stop_at_terminated: bool = False,
+    imports: Sequence[str] = (),
+    traces: Optional[list] = None,
 ) -> list[Episode]:
     """Every adviser on every seed's episode; see the module docstring.  ``vec`` reuses an
-    open :func:`vector_env` (its size sets how many episodes run side by side)."""
+    open :func:`vector_env` (its size sets how many episodes run side by side).  ``traces``, a
+    list, receives each episode's per-step distance (an array), in the order of the rows."""
     if not 1 <= window <= steps:
         raise BadInput(f"the window must be in [1, steps = {steps}], got {window}")
     if not seeds:
@@ -232,7 +308,7 @@ def evaluate(
     own = vec is None
     if own:
         check_env(env_id, steps, advisers, policy)
-        vec = vector_env(env_id, steps, max(1, min(jobs, len(seeds))), stop_at_terminated)
+        vec = vector_env(env_id, steps, max(1, min(jobs, len(seeds))), stop_at_terminated, imports)
     from tqdm import tqdm
 
     n = vec.num_envs
@@ -263,6 +339,8 @@ def evaluate(
                         break
                 for i, seed in enumerate(batch):
                     run = distance[: length[i], i]
+                    if traces is not None:
+                        traces.append(run.astype(np.float32))
                     rows.append(
                         Episode(
                             label,
@@ -352,6 +430,51 @@ def summarise(rows: Sequence[Episode], baseline: str) -> list[Summary]:
     return out
 
 
+def summarise_over_policies(rows: Sequence[Episode], baseline: str) -> list[Summary]:
+    """Per adviser, with each *policy* (a training seed, say) as one sample: its mean over its own
+    episodes.  Intervals are over policies, reductions paired by policy; ``episodes`` counts the
+    policies, and the success rate is the mean of the policies' rates."""
+    from aac_jax.run import stats
+
+    policies = list(dict.fromkeys(r.policy for r in rows))
+    order = list(dict.fromkeys(r.adviser for r in rows))
+
+    def per_policy(adviser, field):
+        return np.array(
+            [np.mean([getattr(r, field) for r in rows if r.adviser == adviser and r.policy == p]) for p in policies]
+        )
+
+    out = []
+    for a in order:
+        final, steady = per_policy(a, "final_distance"), per_policy(a, "steady_state_error")
+        success = per_policy(a, "success")
+        reductions = (None, None, None)
+        if a != baseline:
+            base_final, base_steady = per_policy(baseline, "final_distance"), per_policy(baseline, "steady_state_error")
+            reductions = (
+                stats.bootstrap(stats.reduction, base_final, final).as_dict(),
+                stats.bootstrap(stats.reduction, base_steady, steady).as_dict(),
+                stats.bootstrap(stats.median_reduction, base_steady, steady).as_dict(),
+            )
+        episodes = [r for r in rows if r.adviser == a]
+        ended = [e for e in episodes if e.terminated_at is not None]
+        out.append(
+            Summary(
+                a,
+                len(policies),
+                stats.bootstrap(stats.mean, final).as_dict(),
+                stats.bootstrap(stats.mean, steady).as_dict(),
+                stats.bootstrap(stats.mean, success).as_dict(),
+                *reductions,
+                diverged=stats.diverged(final, steady),
+                terminated=len(ended),
+                steps_past_termination=int(sum(e.steps - e.terminated_at for e in ended)),
+                shortest=int(min(e.steps for e in episodes)),
+            )
+        )
+    return out
+
+
 def best_against_baseline(summaries: Sequence[Summary]) -> Optional[str]:
     """The adviser that beats the baseline most surely: of those whose paired interval of
     steady-state reduction lies wholly above 0, the one whose interval's lower end is highest
@@ -423,6 +546,7 @@ def tune(
     references: Sequence = (),
     progress: bool = True,
     stop_at_terminated: bool = False,
+    imports: Sequence[str] = (),
 ) -> Tuned:
     """Choose among ``candidates`` on the tuning episodes by the paired interval of steady-state
     reduction against no adviser (:func:`best_against_baseline`), then run the baseline, the
@@ -437,7 +561,7 @@ def tune(
         raise BadInput("no candidate advisers to tune (other than no adviser)")
     check_env(env_id, steps, [*candidates, *references], policy)
     jobs = max(1, min(jobs, max(len(tune_seeds), len(validation_seeds))))
-    vec = vector_env(env_id, steps, jobs, stop_at_terminated)
+    vec = vector_env(env_id, steps, jobs, stop_at_terminated, imports)
     try:
         run = functools.partial(evaluate, env_id, policy, steps=steps, window=window, progress=progress, vec=vec)
         tuning = run([NO_ADVISER, *candidates], tune_seeds)
@@ -448,6 +572,115 @@ def tune(
     finally:
         vec.close()
     return Tuned(chosen, tuning, validation)
+
+
+SEARCH_BOX = {"kp": (0.25, 3.0), "ki": (0.0, 2.0), "kd": (0.0, 1.0)}
+"""The gain box ``tune-policy --search`` explores (per searched gain)."""
+SEARCH_GRID = 4
+"""Points per gain of the search's first, coarse grid."""
+
+
+def searched_gains(base) -> tuple[str, ...]:
+    """Which gains a search varies for the kind of ``base``: (kp, ki, kd) for the PID kinds, (kp, ki)
+    for the others (their third number, sigma, is a setting of the kind, kept from ``base``)."""
+    from aac_jax.advising.gains import AdaptiveGains, Gains
+
+    return ("kp", "ki", "kd") if isinstance(base, (Gains, AdaptiveGains)) else ("kp", "ki")
+
+
+def _with(base, point: dict):
+    pid = base.pid
+    return base.with_gains(
+        point.get("kp", pid.kp), point.get("ki", pid.ki), point.get("kd", pid.kd), getattr(pid, "T", 0.1)
+    )
+
+
+class Searched(NamedTuple):
+    """The result of :func:`search`."""
+
+    chosen: Optional[str]
+    """The candidate that beats no adviser most surely on the tuning episodes; None if none does."""
+    tuning: list
+    """No adviser and every candidate tried, on the tuning episodes (Episode rows)."""
+    validation: list
+    """No adviser, the chosen one and any references on the held-out episodes."""
+    rounds: list
+    """Per round: the candidates tried, and the centre the next round refines around."""
+    episodes_run: int
+    """The search's cost: tuning and validation episodes run, no adviser's included."""
+    traces: list
+    """Every episode's per-step distance, tuning rows then validation rows."""
+
+
+def search(
+    env_id: str,
+    policy: Callable,
+    base,
+    tune_seeds: Sequence[int],
+    validation_seeds: Sequence[int],
+    steps: int,
+    window: int,
+    jobs: int = 1,
+    rounds: int = 2,
+    references: Sequence = (),
+    progress: bool = True,
+    stop_at_terminated: bool = False,
+    imports: Sequence[str] = (),
+) -> Searched:
+    """A gain search for an outside policy: a coarse grid of :data:`SEARCH_GRID` points per searched
+    gain over :data:`SEARCH_BOX`, then ``rounds`` refinements, each trying the neighbours of the
+    lowest mean steady-state error so far at half the previous spacing (clipped to the box), all on
+    the tuning episodes; the choice among everything tried follows :func:`best_against_baseline`,
+    and only it is quoted on the held-out episodes."""
+    import itertools
+
+    shared = sorted(set(tune_seeds) & set(validation_seeds))
+    if shared:
+        raise BadInput(f"the tuning and validation episodes share seeds {shared[:5]}; held-out means disjoint")
+    if rounds < 0:
+        raise BadInput(f"--search-rounds must be >= 0, got {rounds}")
+    names = searched_gains(base)
+    grids = {g: np.linspace(*SEARCH_BOX[g], SEARCH_GRID) for g in names}
+    spacing = {g: float(grids[g][1] - grids[g][0]) for g in names}
+    points = [dict(zip(names, p)) for p in itertools.product(*(grids[g] for g in names))]
+    baseline = format_spec(NO_ADVISER)
+    check_env(env_id, steps, [_with(base, points[0]), *references], policy)
+    jobs = max(1, min(jobs, max(len(tune_seeds), len(validation_seeds))))
+    vec = vector_env(env_id, steps, jobs, stop_at_terminated, imports)
+    tried, tuning, record, traces = {}, [], [], []
+    try:
+        run = functools.partial(
+            evaluate, env_id, policy, steps=steps, window=window, progress=progress, vec=vec, traces=traces
+        )
+        tuning += run([NO_ADVISER], tune_seeds)
+        for r in range(rounds + 1):
+            fresh = []
+            for p in points:
+                spec = _with(base, {g: float(np.round(v, 6)) for g, v in p.items()})
+                if format_spec(spec) not in tried and format_spec(spec) != baseline:
+                    tried[format_spec(spec)] = p
+                    fresh.append(spec)
+            if fresh:
+                tuning += run(fresh, tune_seeds)
+            means = {}
+            for row in tuning:
+                if row.adviser != baseline:
+                    means.setdefault(row.adviser, []).append(row.steady_state_error)
+            centre = min(means, key=lambda a: float(np.mean(means[a])))
+            record.append({"round": r, "tried": [format_spec(s) for s in fresh], "centre": centre})
+            spacing = {g: s / 2 for g, s in spacing.items()}
+            around = tried[centre]
+            points = [
+                {g: float(np.clip(around[g] + d * spacing[g], *SEARCH_BOX[g])) for g, d in zip(names, offsets)}
+                for offsets in itertools.product((-1, 0, 1), repeat=len(names))
+            ]
+        chosen = best_against_baseline(summarise(tuning, baseline))
+        picked = [parse_spec(chosen)] if chosen else []
+        others = [s for s in references if format_spec(s) not in (chosen, baseline)]
+        validation = run([NO_ADVISER, *picked, *others], validation_seeds)
+    finally:
+        vec.close()
+    return Searched(chosen, tuning, validation, record, len(tuning) + len(validation), traces)
 
 
 def default_steps(env_id: str) -> int:
@@ -466,10 +699,11 @@ def default_steps(env_id: str) -> int:
             return int(env.spec.max_episode_steps)
         finally:
             env.close()
+    registered = _gymnasium_id(env_id)  # MODULE:ID: gymnasium.spec does not import MODULE itself
     try:
-        spec = gymnasium.spec(env_id)
+        spec = gymnasium.spec(registered)
     except gymnasium.error.Error as err:
-        raise BadInput(f"no Gymnasium env {env_id!r} ({err})") from None
+        raise _not_found(env_id, err) from None
     if spec.max_episode_steps is None:
         raise BadInput(f"{env_id} has no episode length of its own: give --steps")
     return int(spec.max_episode_steps)

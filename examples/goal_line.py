@@ -1,6 +1,10 @@
-"""A third-party goal env of the tests' own, which ends its episode on success, as panda-gym's
-PandaReach does: a point on a line, moved by the action, ``terminated`` within 5 cm of the goal.
-Importing this module registers it as ``GoalToy-v0`` (so ``goal_toy:GoalToy-v0`` works too)."""
+"""A small third-party-style goal env that ends its episode on success, as panda-gym's PandaReach
+does: a point on a line, moved by the action, ``terminated`` within 5 cm of the goal. Importing
+this module registers it as ``GoalLine-v0``; ``aac-jax eval-policy --import examples/goal_line.py
+--env GoalLine-v0`` finds it, as ``--import panda_gym --env PandaReach-v3`` would find panda-gym's.
+
+``biased_policy`` stands for a trained policy that stops short of its goal: it aims 8 cm below
+the goal it is shown (see docs/tutorials/pretrained.md, "A third-party env")."""
 
 import gymnasium
 import numpy as np
@@ -9,7 +13,7 @@ from gymnasium import spaces
 SUCCESS_DISTANCE = 0.05
 
 
-class GoalToy(gymnasium.Env):
+class GoalLine(gymnasium.Env):
     """x' = x + 0.1 * a, a in [-1, 1]; goal g in [-1, 1]; success |x - g| < 0.05, which terminates."""
 
     metadata = {"render_modes": []}
@@ -58,5 +62,5 @@ def biased_policy(obs):
     return np.array([np.clip(5.0 * (g - OFFSET - x), -1.0, 1.0)], np.float32)
 
 
-if "GoalToy-v0" not in gymnasium.registry:
-    gymnasium.register("GoalToy-v0", entry_point=GoalToy, max_episode_steps=100)
+if "GoalLine-v0" not in gymnasium.registry:
+    gymnasium.register("GoalLine-v0", entry_point=GoalLine, max_episode_steps=100)
