@@ -30,12 +30,12 @@ help:
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
 	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
-	@echo "make fly-report fly the committed quadcopter actor over MAVLink: 10 goals x 3 repeats against both vehicle loops (results/beyond/flights/like_for_like; ~50 min real time)"
+	@echo "make fly-report fly the committed quadcopter actor over MAVLink: 10 goals x 3 repeats against both vehicle loops (results/beyond/flights/like_for_like; in real time)"
 	@echo "make beyond     advisers tuned and validated on saved weights, robustness, REPORT (results/beyond/)"
 	@echo "make paper32-report the 32-seed sweeps on two seed sets (results/paper32, made on a GPU): side by side,"
 	@echo "                the pre-registered stability test, gains chosen on set a and validated on set b's actors"
 	@echo "make pretrained the authors' protocol on their pretrained Fetch and Hand actors, then the sound one"
-	@echo "                (held-out tuning, trained and 5x horizons, steady state, intervals; results/pretrained; ~35 min)"
+	@echo "                (held-out tuning, trained and 5x horizons, steady state, intervals; results/pretrained)"
 	@echo "make compat     SB3 SAC+HER policies on our adapter and on PointMaze, behind an adviser (results/compat/)"
 	@echo "make install    create .venv and install aac-jax with its dev, docs and tracking extras, at the lock's versions"
 	@echo "make lock       re-resolve the whole dependency tree into requirements.lock (pip-tools)"
@@ -124,7 +124,8 @@ P32 := results/paper32
 paper32-report: $(STAMP)
 	$(PY) experiments/seed_sets_report.py --set a=$(P32)/paper32_a --set b=$(P32)/paper32_b \
 	  --baseline results/beyond/sweeps/paper --out $(P32)
-	$(PY) experiments/stability_prereg.py --sweep $(P32)/paper32_a --sweep $(P32)/paper32_b --out results/beyond/stability_prereg
+	PY=$(PY) bash experiments/score_registered.sh --sweep $(P32)/paper32_a --sweep $(P32)/paper32_b \
+	  --out results/beyond/stability_prereg
 	$(PY) experiments/beyond_advisers.py --runs $(P32)/paper32_a --validate-runs $(P32)/paper32_b \
 	  --out results/beyond/held_out --readme ''
 	$(PY) experiments/beyond_report.py
