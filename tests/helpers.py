@@ -86,3 +86,27 @@ class TracedProgram:
 
         state, metrics, _ = driver.train_in_chunks(self._counted, keys, hparams)
         return state.agent, metrics
+
+
+def cpu_load(processes=None, seconds: float = 900.0):
+    """A context manager: as many CPU-bound processes as there are cores (or ``processes``), each
+    ending itself after ``seconds`` and ended by its pid on exit; yields their pids."""
+    import contextlib
+    import os
+    import subprocess
+    import sys
+
+    @contextlib.contextmanager
+    def load():
+        count = processes or os.cpu_count() or 1
+        spin = f"import time\nend = time.monotonic() + {float(seconds)}\nwhile time.monotonic() < end:\n    pass\n"
+        procs = [subprocess.Popen([sys.executable, "-c", spin]) for _ in range(count)]
+        try:
+            yield [p.pid for p in procs]
+        finally:
+            for p in procs:
+                p.kill()
+            for p in procs:
+                p.wait()
+
+    return load()

@@ -201,7 +201,19 @@ class Vehicle:
 
 
 @pytest.fixture(scope="module")
-def vehicle(tmp_path_factory):
+def realtime_load():
+    """With AAC_JAX_TEST_LOAD=1, every core is kept busy (tests/helpers.cpu_load) while this
+    module's flights run: the realtime pass under load (docs/tutorials/mavlink.md)."""
+    import contextlib
+
+    from helpers import cpu_load
+
+    with cpu_load() if os.environ.get("AAC_JAX_TEST_LOAD") == "1" else contextlib.nullcontext() as pids:
+        yield pids
+
+
+@pytest.fixture(scope="module")
+def vehicle(tmp_path_factory, realtime_load):
     v = Vehicle(tmp_path_factory.mktemp("vehicle"), _free_udp_port())
     yield v
     if v.proc.poll() is None:
@@ -701,3 +713,31 @@ def test_physics_in_hover_carries_the_weight():
     thrust = 4 * env.config.thrust_coeffs[0] * float(phys.rotor_speed[0]) ** 2
     assert thrust == pytest.approx(env.constants.mass * env.config.gravity, rel=1e-5)
     np.testing.assert_array_equal(np.asarray(phys.data.qvel), 0.0)
+
+
+@pytest.mark.realtime
+def test_with_every_core_busy_the_vehicle_keeps_the_wall_clock(tmp_path):
+    """A 20 s velocity flight beside one CPU-bound process per core: the vehicle's simulated time
+    stays within 50 ms of the wall clock (it integrates the chunks a late tick missed), so its
+    offboard-loss timer runs on real time; and the bridge's stream kept the vehicle in OFFBOARD."""
+    from helpers import cpu_load
+
+    with cpu_load(seconds=180):
+        v = Vehicle(tmp_path, _free_udp_port())
+        try:
+            proc = _bridge(v, tmp_path / "flight", "--mode", "velocity", "--goal", "0.3,0,-0.2", "--duration", "20")
+            _, err = proc.communicate(timeout=180)
+            summary = v.stop()
+        finally:
+            if v.proc.poll() is None:
+                v.proc.kill()
+    print(
+        f"\nunder load: {summary['sim_time_s']:.1f} s simulated; the simulated time at most "
+        f"{1e3 * summary['worst_lag_offboard_s']:.1f} ms behind the wall clock during the flight "
+        f"({1e3 * summary['worst_lag_s']:.1f} ms over the vehicle's whole run, start-up included); "
+        f"{summary['overruns']} late iterations caught up, {summary['failsafes']} failsafes, {summary['priority']}"
+    )
+    assert proc.returncode == 0, err[-3000:]
+    assert summary["worst_lag_offboard_s"] <= 0.05 and summary["failsafes"] == 0
+    flight = _flight(tmp_path / "flight")
+    assert flight["flight_seconds"] > 19 and flight["exit_code"] == 0

@@ -21,6 +21,14 @@ Safety, as the exit codes say:
 
 A NaN in the policy's output sends a hold setpoint for that tick; an output outside [-1, 1]
 is clipped; both are counted. Malformed and unexpected messages are counted and dropped.
+
+**The link streams on its own.** A :class:`LinkThread` receives every message (so the
+link-loss timer never waits for the policy), sends a heartbeat at 1 Hz and the latest setpoint
+at the control rate, whatever the policy is doing. The control loop hands it each new setpoint;
+while the policy is late, the stream repeats the last one; a setpoint older than
+``late_hold`` s is replaced by a hover, and one older than ``late_land`` s asks the vehicle to
+land (exit 3, said in the log). The policy's latency is measured on every tick and reported
+per flight (p50, p99, max). Every clock is ``time.monotonic()`` (times ``speed``).
 """
 
 from __future__ import annotations
@@ -29,6 +37,7 @@ import dataclasses
 import math
 import signal
 import sys
+import threading
 import time
 from typing import Optional
 
@@ -86,6 +95,82 @@ class FlyOptions:
     """Simulated seconds per wall second, to match a sim-vehicle run with --speed."""
     steady_window: float = 3.0
     """The steady-state error is the mean |v - goal| over the flight's last this many seconds."""
+    late_hold: float = 0.25
+    """The policy's setpoint older than this (s; five control periods at 20 Hz): the stream hovers."""
+    late_land: float = 1.0
+    """... older than this (s): the stream asks the vehicle to land, and the flight ends (exit 3)."""
+    heartbeat_rate: float = 1.0
+    """Heartbeats sent to the vehicle per second (MAVLink's 1 Hz)."""
+
+
+class LinkThread(threading.Thread):
+    """The bridge's link, on its own thread: every message received and handled (the bridge's
+    state and its link-loss timer), a heartbeat at ``heartbeat_rate`` and the latest setpoint at
+    the control rate, sent whatever the control loop is doing (see the module docstring)."""
+
+    PERIOD = 0.002
+    """Seconds between the thread's rounds (its receive and send checks)."""
+
+    def __init__(self, bridge: "Bridge"):
+        super().__init__(name="aac-jax-link", daemon=True)
+        self.bridge = bridge
+        self.stop_event = threading.Event()
+        self.setpoint = None  # (send function, arguments, handed over at)
+        self.hover = None  # the hover setpoint to send while the policy is late
+        self.late_held = 0
+        self.land_asked = False
+        self.error: Optional[BaseException] = None
+
+    def offer(self, send, args: tuple, hover=None) -> None:
+        """The control loop's newest setpoint (``send(*args)``), and the hover to fall back to."""
+        self.setpoint, self.hover = (send, args, self.bridge.now()), hover or self.hover
+
+    def end_stream(self) -> None:
+        """No more setpoints (landing: the vehicle flies its own descent); heartbeats go on."""
+        self.setpoint = None
+
+    def run(self) -> None:
+        b, o = self.bridge, self.bridge.options
+        next_heartbeat = next_setpoint = b.now()
+        try:
+            while not self.stop_event.is_set():
+                b.poll()
+                now = b.now()
+                if now >= next_heartbeat:
+                    with b.send_lock:
+                        link_lib.send_heartbeat(
+                            b.conn, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                            mavlink.MAV_STATE_ACTIVE,
+                        )  # fmt: skip
+                    next_heartbeat = max(next_heartbeat + 1.0 / o.heartbeat_rate, now)
+                if self.setpoint is not None and now >= next_setpoint:
+                    self._send_setpoint(now)
+                    next_setpoint = max(next_setpoint + 1.0 / o.rate, now)
+                time.sleep(self.PERIOD / o.speed)
+        except BaseException as err:  # noqa: BLE001 - handed to the control loop, which raises it
+            self.error = err
+
+    def _send_setpoint(self, now: float) -> None:
+        b, o = self.bridge, self.bridge.options
+        send, args, at = self.setpoint
+        age = now - at
+        if age > o.late_land and not self.land_asked and b.vehicle is not None:
+            self.land_asked = True
+            b.event("policy_late", seconds=round(age, 2), action="asked to land")
+            b.requested[mavlink.MAV_CMD_NAV_LAND] = (link_lib.MAIN_AUTO, link_lib.SUB_AUTO_LAND)
+            b.command(mavlink.MAV_CMD_NAV_LAND)
+        if age > o.late_hold and self.hover is not None:
+            if self.late_held == 0:
+                b.event("policy_late", seconds=round(age, 2), action="hover")
+            self.late_held += 1
+            send, args = self.hover
+        with b.send_lock:
+            send(*args)
+
+    def stop(self) -> None:
+        self.stop_event.set()
+        if self.is_alive():
+            self.join(timeout=2.0)
 
 
 class Bridge:
@@ -115,6 +200,10 @@ class Bridge:
         self.counts = {"ticks": 0, "hold_stale": 0, "hold_nan": 0, "clipped": 0}
         self.events = []
         self.memory = flight_policy.initial_memory() if flight_policy is not None else None
+        self.landing_late = False
+        self.send_lock = threading.Lock()  # pymavlink's sender (sequence, signing) is one per link
+        self.latency = []  # seconds of each policy step
+        self.link = LinkThread(self)
 
     # ---- time and messages ---------------------------------------------------------------
     def now(self) -> float:
@@ -181,12 +270,23 @@ class Bridge:
 
     def command(self, command: int, *params) -> None:
         p = list(params) + [0.0] * (7 - len(params))
-        self.conn.mav.command_long_send(self.vehicle[0], self.vehicle[1], command, 0, *p)
+        with self.send_lock:
+            self.conn.mav.command_long_send(self.vehicle[0], self.vehicle[1], command, 0, *p)
 
     def begin_tick(self) -> float:
-        """Read what has arrived, fail on a lost link, and return the time."""
-        self.poll()
+        """Read what has arrived (the link thread does, once it runs), fail on a lost link or a
+        policy late past ``late_land``, and return the time."""
+        if not self.link.is_alive():
+            self.poll()
+        if self.link.error is not None:
+            raise self.link.error
         self.check_link()
+        if self.link.land_asked and not self.landing_late:
+            self.landing_late = True  # land (its loop comes back here), then end the flight
+            self.land()
+            raise FlightError(
+                EXIT_STALE, f"the policy was late by more than {self.options.late_land:g} s: hovered, then landed"
+            )
         return self.now()
 
     def check_link(self) -> None:
@@ -217,6 +317,23 @@ class Bridge:
 
     # ---- setpoints --------------------------------------------------------------------------
     def send_attitude(self, target: policy_lib.AttitudeTarget) -> None:
+        """Hand the target to the link thread's stream (sent at once while it is not running)."""
+        self._stream(self._emit_attitude, (target,))
+
+    def send_velocity(self, v_ned) -> None:
+        self._stream(self._emit_velocity, (tuple(float(v) for v in v_ned),))
+
+    def _stream(self, emit, args) -> None:
+        hover = (self._emit_velocity, ((0.0, 0.0, 0.0),)) if self.options.mode == "velocity" else None
+        if hover is None and self.env is not None:
+            hover = (self._emit_attitude, (policy_lib.hold_target(self.env, self.options.hover_thrust),))
+        if self.link.is_alive():
+            self.link.offer(emit, args, hover)
+        else:
+            with self.send_lock:
+                emit(*args)
+
+    def _emit_attitude(self, target: policy_lib.AttitudeTarget) -> None:
         ms = int(self.now() * 1e3) & 0xFFFFFFFF
         self.conn.mav.set_attitude_target_send(
             ms,
@@ -230,7 +347,7 @@ class Bridge:
             target.thrust,
         )
 
-    def send_velocity(self, v_ned) -> None:
+    def _emit_velocity(self, v_ned) -> None:
         ms = int(self.now() * 1e3) & 0xFFFFFFFF
         self.conn.mav.set_position_target_local_ned_send(
             ms,
@@ -267,7 +384,9 @@ class Bridge:
         observation, achieved = frames.observation_from_telemetry(
             telemetry, self.env.constants.true_accelerometer, self.env.config.gravity
         )
+        started = time.monotonic()
         action, synthetic, self.memory = self.policy.act(self.memory, observation, achieved, self.goal_sim)
+        self.latency.append(time.monotonic() - started)
         row = {
             **_vector("obs_", range(12), observation),
             **_vector("synthetic_", "xyz", synthetic),
@@ -304,6 +423,7 @@ class Bridge:
                 )
             self.poll()
             self.wait(0.02)
+        self.link.start()  # from here on the link thread receives, and streams heartbeats and setpoints
         interval = 1e6 / o.telemetry_rate
         for name in ("ATTITUDE", "LOCAL_POSITION_NED", "HIGHRES_IMU"):
             self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, getattr(mavlink, f"MAVLINK_MSG_ID_{name}"), interval)
@@ -417,6 +537,7 @@ class Bridge:
 
     def land(self) -> int:
         """Ask to land, wait for the ground, disarm."""
+        self.link.end_stream()
         o = self.options
         start, last_request = self.now(), -math.inf
         while True:
@@ -482,13 +603,27 @@ class Bridge:
             "steady_state_window_s": self.options.steady_window,
             "steady_state_error": sse,
             "final_velocity_sim": v[-1].tolist() if len(v) else None,
-            "counts": self.counts,
+            "counts": {**self.counts, "late_hover": self.link.late_held},
+            "policy_latency_s": _percentiles(self.latency),
             "messages": self.counters.as_dict(),
             "acks": self.acks,
             "vehicle_texts": self.texts,
             "events": self.events,
             "options": dataclasses.asdict(self.options),
         }
+
+
+def _percentiles(seconds: list) -> Optional[dict]:
+    """p50, p99 and max of the policy's step times (None when it never acted)."""
+    if not seconds:
+        return None
+    x = np.asarray(seconds)
+    return {
+        "p50": float(np.percentile(x, 50)),
+        "p99": float(np.percentile(x, 99)),
+        "max": float(x.max()),
+        "steps": len(x),
+    }
 
 
 def _finite_fields(msg) -> bool:
@@ -532,6 +667,7 @@ def fly(
     except FlightError as err:
         code, message = err.code, str(err)
     finally:
+        bridge.link.stop()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         summary = strict_json(bridge.summary(code, message))  # NaN -> None, as flight.json holds it

@@ -37,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import signal
 import sys
 import time
@@ -106,8 +107,18 @@ class VehicleConfig:
     (float32, at the telemetry rate: what an offboard policy sees), not the true state."""
 
 
+BATCHES = (1, 2, 4, 8, 16)
+"""Physics chunks one compiled call integrates when the vehicle has fallen behind the wall clock."""
+OWN_LOOP_BATCH = 4
+"""The most chunks a batch takes while the vehicle's own loops (velocity, hold, land) fly it: when
+late, they run once per batch, at worst every 20 ms instead of every 5 ms chunk."""
+
+
 class SimVehicle:
-    """The vehicle's state machine and physics; ``run`` is its real-time loop."""
+    """The vehicle's state machine and physics; ``run`` is its real-time loop, whose simulated
+    time follows ``time.monotonic()`` (times ``speed``): a late iteration integrates the physics
+    chunks it missed, so the offboard-loss, arming and telemetry timers, which all run on the
+    simulated time, keep the wall clock's time as a real autopilot does."""
 
     def __init__(self, env, conn, counters: link_lib.Counters, config: VehicleConfig = VehicleConfig(), events=None):
         self.env, self.conn, self.counters, self.config = env, conn, counters, config
@@ -115,7 +126,11 @@ class SimVehicle:
         self.inner_period = config.inner_period or env.dt
         self.chunk_steps = max(1, int(round(config.physics_period / env.config.internal_dt)))
         self.physics_period = self.chunk_steps * env.config.internal_dt
-        self._advance = jax.jit(lambda phys, volts: env.run_internal(phys, volts, self.chunk_steps))
+        # one compiled physics step per batch size: a late tick integrates the chunks it missed in
+        # one call (up to the next controller update), so that simulated time keeps to the wall clock
+        self._advance = {
+            n: jax.jit(lambda phys, volts, n=n: env.run_internal(phys, volts, n * self.chunk_steps)) for n in BATCHES
+        }
         self._inner = jax.jit(env.attitude_controller, static_argnames="standard_mixer")
         # every physics state and voltage vector committed to one device, so that the jitted
         # chunk and inner loop see one input signature and compile once (an uncommitted array
@@ -143,6 +158,11 @@ class SimVehicle:
         self.next_due = {name: 0.0 for name in STREAMS}
         self.failsafes = 0
         self.overruns = 0
+        """Iterations that found the vehicle more than one physics chunk behind the wall clock."""
+        self.worst_lag = 0.0
+        """The most the simulated time was behind the wall clock's (times speed), seconds."""
+        self.worst_lag_offboard = 0.0
+        """The same while armed in OFFBOARD: during the flight itself."""
         self.max_altitude = 0.0
 
     # ---- bookkeeping -----------------------------------------------------------------
@@ -287,7 +307,7 @@ class SimVehicle:
         """(roll, pitch, yaw) sim and collective volts of a world-velocity setpoint (PX4-like P + I)."""
         c, env = self.config, self.env
         kp_xy, ki_xy, kp_z, ki_z = c.velocity_gains
-        v = np.asarray(self.phys.data.qvel[:3], np.float64)
+        v = np.asarray(self.phys.data.qvel, np.float64)[:3]  # one transfer, then NumPy (a jax slice dispatches)
         if c.velocity_from_telemetry and self.sent_velocity is not None:
             v = self.sent_velocity
         error = v_sp_sim - v
@@ -319,7 +339,8 @@ class SimVehicle:
     def warm_up(self) -> None:
         """Compile the physics chunk and both mixers' inner loops before the real-time loop: a
         compile inside it (the first takeoff, the first policy setpoint) stalls the heartbeat."""
-        jax.block_until_ready(self._advance(self.phys, self._put(np.asarray(self.volts, np.float32))))
+        for advance in self._advance.values():
+            jax.block_until_ready(advance(self.phys, self._put(np.asarray(self.volts, np.float32))))
         for standard in (True, False):
             zero = np.float32(0.0)
             jax.block_until_ready(self._inner(self.phys, zero, zero, zero, zero, standard_mixer=standard))
@@ -360,7 +381,7 @@ class SimVehicle:
         elif offboard and self.setpoint is not None:
             (roll, pitch, yaw), collective = self.velocity_loop(self.setpoint[1])
         elif self.main_mode == link_lib.MAIN_AUTO and self.sub_mode == link_lib.SUB_AUTO_TAKEOFF:
-            if float(self.phys.data.qpos[2]) >= self.takeoff_altitude - 0.05:
+            if float(np.asarray(self.phys.data.qpos)[2]) >= self.takeoff_altitude - 0.05:
                 self.set_mode(link_lib.MAIN_AUTO, link_lib.SUB_AUTO_LOITER, "takeoff altitude reached")
             (roll, pitch, yaw), collective = self.velocity_loop(np.array([0.0, 0.0, self.config.takeoff_speed]))
         elif self.main_mode == link_lib.MAIN_AUTO and self.sub_mode == link_lib.SUB_AUTO_LAND:
@@ -373,12 +394,17 @@ class SimVehicle:
         angles = [np.float32(x) for x in (pitch, roll, yaw, collective)]
         self.volts = np.asarray(self._inner(self.phys, *angles, standard_mixer=not attitude_setpoint))
 
-    def step_physics(self) -> None:
-        phys = self._advance(self.phys, self._put(np.asarray(self.volts, np.float32)))
+    def step_physics(self, chunks: int = 1) -> None:
+        phys = self._advance[chunks](self.phys, self._put(np.asarray(self.volts, np.float32)))
         qpos, qvel = np.asarray(phys.data.qpos), np.asarray(phys.data.qvel)
+        # the compiled step's output is on the device already: only a state changed here on the
+        # host goes back through device_put (of every leaf, the bulk of a chunk's cost otherwise)
+        changed = False
         if not self.armed:  # motors off: the rotors stop
             phys = phys.replace(rotor_speed=jnp.zeros((4,), jnp.float32))
+            changed = True
         if qpos[2] <= 0.0:  # flat ground: no sinking, no sliding, level
+            changed = True
             yaw = _yaw(qpos)
             qpos = np.concatenate([[qpos[0], qpos[1], 0.0], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]])
             descending = qvel[2] <= 0.0
@@ -396,8 +422,8 @@ class SimVehicle:
                 self.event("takeoff")
             self.on_ground = False
         self.max_altitude = max(self.max_altitude, float(qpos[2]))
-        self.phys = self._put(phys)
-        self.time += self.physics_period
+        self.phys = self._put(phys) if changed else phys
+        self.time += chunks * self.physics_period
         landing = self.main_mode == link_lib.MAIN_AUTO and self.sub_mode == link_lib.SUB_AUTO_LAND
         if (
             self.armed
@@ -452,37 +478,50 @@ class SimVehicle:
                 mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, self.landed_state())
 
     # ---- the loop --------------------------------------------------------------------------
-    def tick(self) -> None:
-        for msg in link_lib.receive(self.conn, self.counters):
-            self.handle(msg)
-        self.advance()
+    def tick(self, due: int = 1) -> None:
+        """Integrate the ``due`` physics chunks the wall clock asks for, reading what arrived
+        before each batch (so that catching up never bunches the setpoints it stamps)."""
+        while due > 0:
+            for msg in link_lib.receive(self.conn, self.counters):
+                self.handle(msg)
+            due -= self.advance(due)
 
-    def advance(self) -> None:
-        """One physics chunk: the controllers when due, the rigid body, the telemetry."""
+    def advance(self, most: int = 1) -> int:
+        """Up to ``most`` physics chunks: the controllers when due, the rigid body, the telemetry;
+        returns how many it integrated (a batch never passes a controller update)."""
         # the policy's attitude setpoints get the training's zero-order hold; the vehicle's own
-        # loops run at every physics chunk, as PX4's fast attitude control does, unless
-        # velocity_loop_period holds them too (the like-for-like baseline)
+        # loops run at every physics chunk, as PX4's fast attitude control does (at every batch
+        # when the vehicle is late), unless velocity_loop_period holds them too (the like-for-like
+        # baseline)
         held = self.held_period()
         if held is None or self.time >= self.next_inner - 1e-9:
             self.update_inner()
             self.next_inner = self.time + (held or self.inner_period)
-        self.step_physics()
+        if held is None:  # the vehicle's own loops: every chunk on time, every batch when late
+            room = OWN_LOOP_BATCH
+        else:  # a held setpoint: a batch never passes its next update
+            room = max(1, int(math.floor((self.next_inner - self.time) / self.physics_period + 1e-6)))
+        chunks = max(n for n in BATCHES if n <= min(most, room))
+        self.step_physics(chunks)
         self.send_telemetry()
+        return chunks
 
     def run(self, duration: Optional[float] = None, stop=lambda: False) -> None:
-        """Run in real time (times ``speed``) until ``stop()`` or ``duration`` wall seconds."""
+        """Run until ``stop()`` or ``duration`` wall seconds, the simulated time kept to the wall
+        clock's (times ``speed``): each iteration integrates every chunk due by now."""
         start = time.monotonic()
-        wall_period = self.physics_period / self.config.speed
-        ticks = 0
         while not stop() and (duration is None or time.monotonic() - start < duration):
-            self.tick()
-            ticks += 1
-            lag = start + ticks * wall_period - time.monotonic()
-            if lag > 0:
-                time.sleep(lag)
-            elif lag < -0.25:  # too far behind to catch up: let simulated time slip
+            lag = (time.monotonic() - start) * self.config.speed - self.time
+            due = int(lag / self.physics_period)
+            if due < 1:
+                time.sleep((self.physics_period - lag) / self.config.speed)
+                continue
+            if due > 1:
                 self.overruns += 1
-                start -= lag
+            self.worst_lag = max(self.worst_lag, lag)
+            if self.armed and self.main_mode == link_lib.MAIN_OFFBOARD:
+                self.worst_lag_offboard = max(self.worst_lag_offboard, lag)
+            self.tick(due)
 
     def summary(self) -> dict:
         return {
@@ -492,6 +531,8 @@ class SimVehicle:
             "failsafes": self.failsafes,
             "max_altitude_m": round(self.max_altitude, 3),
             "overruns": self.overruns,
+            "worst_lag_s": round(self.worst_lag, 4),
+            "worst_lag_offboard_s": round(self.worst_lag_offboard, 4),
             "messages": self.counters.as_dict(),
         }
 
@@ -509,6 +550,31 @@ HANDLERS = {
 }
 
 
+VEHICLE_NICE = -20
+"""The scheduling priority the vehicle asks for: a real autopilot runs on its own processor, so a
+busy companion computer never slows its clock; on a shared machine a higher priority stands in."""
+
+
+def raise_priority() -> str:
+    """Ask the OS to run every thread of this process (XLA computes on threads of its own) before
+    ordinary work: the real-time round-robin class at the lowest real-time priority where that is
+    allowed (root, or CAP_SYS_NICE), else :data:`VEHICLE_NICE`, else nothing. Says what was
+    granted. The loop sleeps between its chunks, so it never holds a core it does not need."""
+    tasks = [int(t) for t in os.listdir("/proc/self/task")] if os.path.isdir("/proc/self/task") else [0]
+    try:
+        for tid in tasks:
+            os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(1))
+        return "real-time round-robin, priority 1"
+    except (OSError, AttributeError):
+        pass
+    try:
+        for tid in tasks:
+            os.setpriority(os.PRIO_PROCESS, tid, VEHICLE_NICE)
+        return f"nice {os.getpriority(os.PRIO_PROCESS, 0)}"
+    except (OSError, AttributeError):
+        return "ordinary priority (a higher one was not granted)"
+
+
 def run_vehicle(
     listen: str,
     env,
@@ -518,6 +584,7 @@ def run_vehicle(
     log_path: Optional[str] = None,
 ) -> dict:
     """Open ``listen``, fly until SIGINT/SIGTERM (or ``duration`` s), return the summary."""
+    priority = raise_priority()
     counters = link_lib.Counters()
     conn = link_lib.connect(listen, SYSTEM_ID, COMPONENT_ID, signing_key, counters)
     stopping = []
@@ -540,14 +607,18 @@ def run_vehicle(
         )
         print(
             f"sim-vehicle: {env.name} ({env.config.variant}) on {listen}, signing "
-            f"{'on' if signing_key else 'off'}, speed x{config.speed:g}",
+            f"{'on' if signing_key else 'off'}, speed x{config.speed:g}, {priority}",
             file=sys.stderr,
             flush=True,
         )
+        import gc
+
+        gc.collect()
+        gc.freeze()  # the compiled programs and the env stay alive: no collection walks them mid-flight
         vehicle.run(duration, stop=lambda: bool(stopping))
-        vehicle.event("stop", **vehicle.summary())
+        vehicle.event("stop", **vehicle.summary(), priority=priority)
     finally:
         if events is not None:
             events.close()
         conn.close()
-    return vehicle.summary()
+    return {**vehicle.summary(), "priority": priority}
