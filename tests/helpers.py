@@ -50,6 +50,21 @@ def _flags(fields: dict) -> list[str]:
 TINY_CLI = _flags(TINY) + ["--no-progress"]
 """The same tiny run as ``aac-jax train`` flags."""
 
+
+def _toml(fields: dict) -> str:
+    def value(v):
+        return (
+            json.dumps([list(p) for p in v] if v and isinstance(v[0], tuple) else list(v))
+            if isinstance(v, tuple)
+            else json.dumps(v)
+        )
+
+    return "\n".join(f"{k} = {value(v)}" for k, v in fields.items())
+
+
+TINY_TOML = _toml(TINY)
+"""The same tiny run as the ``[train]`` table of a sweep spec."""
+
 # A CPU-sized run that still learns the mass-spring-damper.
 SMALL_CONFIG = TrainConfig(
     total_steps=6000,

@@ -75,7 +75,7 @@ class TrainConfig:
     env_overrides: tuple = ()
     """Env config overrides as ((field, value), ...)."""
     algo: str = "sac"
-    """The off-policy agent: sac (the paper's) or td3 (TD3; DDPG as its special case)."""
+    """The off-policy agent, a name registered in :mod:`aac_jax.agents` (sac, the paper's, by default)."""
     agent_settings: tuple = ()
     """The agent's own settings as ((field, value), ...): see `aac-jax train --help` under --agent-set."""
     total_steps: int = 52_000

@@ -556,17 +556,11 @@ busy companion computer never slows its clock; on a shared machine a higher prio
 
 
 def raise_priority() -> str:
-    """Ask the OS to run every thread of this process (XLA computes on threads of its own) before
-    ordinary work: the real-time round-robin class at the lowest real-time priority where that is
-    allowed (root, or CAP_SYS_NICE), else :data:`VEHICLE_NICE`, else nothing. Says what was
-    granted. The loop sleeps between its chunks, so it never holds a core it does not need."""
+    """Ask the OS for :data:`VEHICLE_NICE` for every thread of this process (Linux keeps a nice
+    value per thread, and XLA computes on threads of its own), where that is allowed (root, or
+    CAP_SYS_NICE); says what was granted. Not a real-time class: a spinning worker thread of
+    XLA's at a real-time priority could starve the very bridge it serves."""
     tasks = [int(t) for t in os.listdir("/proc/self/task")] if os.path.isdir("/proc/self/task") else [0]
-    try:
-        for tid in tasks:
-            os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(1))
-        return "real-time round-robin, priority 1"
-    except (OSError, AttributeError):
-        pass
     try:
         for tid in tasks:
             os.setpriority(os.PRIO_PROCESS, tid, VEHICLE_NICE)

@@ -155,6 +155,10 @@ _REPEATED_HELP = {
 
 
 def _help(field, repeated: dict):
+    if field.name == "algo":  # the registry's agents, not a list typed here
+        from aac_jax import agents
+
+        return f"The off-policy agent: one of {', '.join(agents.names())} (sac is the paper's)."
     if field.name not in repeated:
         return field.helptext
     text = _REPEATED_HELP[field.name].format(settings=_agent_settings(), adviser_forms=_adviser_forms())

@@ -24,13 +24,17 @@ def run_dirs(path: str) -> list[str]:
     if isinstance(meta, dict) and "train_config" in meta:
         return [path]
     if isinstance(meta, dict) and "spec" in meta:
+        if isinstance(meta.get("train_configs"), dict):  # one folder per (env, agent) program
+            return [os.path.join(path, group) for group in meta["train_configs"]]
         return [os.path.join(path, env) for env in field(meta["spec"], "envs", config, "sweep config")]
     raise checkpoint.CheckpointError(f"{config} is neither a training run's nor a sweep's config")
 
 
-def _label(run) -> str:
+def _label(run, algo: str) -> str:
     if isinstance(run, dict):  # a sweep cell
-        return f"{'SAC+HER' if run['her'] == 'future' else 'SAC'}, train {spec_of(run['train_adviser']).label}"
+        from aac_jax.run.sweep.report import algorithm
+
+        return f"{algorithm(algo, run['her'])}, train {spec_of(run['train_adviser']).label}"
     return "train run"
 
 
@@ -75,7 +79,7 @@ def evaluate_dir(run_dir: str, gains: list, env_set=(), perturbation=None) -> li
     metrics = evaluate_actors(program, actors, adviser_lib.stack(adviser_lib.build_all(gains)), env)
     per_run = {k: np.asarray(getattr(metrics, k)).mean(-1) for k in eval_lib.METRICS}
     rows = []
-    labels = [_label(r) for r in runs]
+    labels = [_label(r, config.algo) for r in runs]
     for label in dict.fromkeys(labels):
         index = [i for i, lab in enumerate(labels) if lab == label]
         for a, g in enumerate(gains):

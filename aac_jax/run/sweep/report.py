@@ -42,12 +42,13 @@ from aac_jax.files import field, read_json
 from aac_jax.run import stats
 from aac_jax.run.sweep import spec as sweep_lib
 
-AGENT_NAMES = {"sac": "SAC", "td3": "TD3"}
-
 
 def algorithm(algo: str, her: str) -> str:
-    """The table's name of an agent with a HER setting: SAC, SAC+HER, TD3, TD3+HER."""
-    return AGENT_NAMES[algo] + ("+HER" if her == "future" else "")
+    """The table's name of an agent with a HER setting: SAC, SAC+HER, TD3, TD3+HER, ... (the
+    agent's registered label)."""
+    from aac_jax import agents
+
+    return agents.label(algo) + ("+HER" if her == "future" else "")
 
 
 CLAIM_REDUCTION = 0.5
