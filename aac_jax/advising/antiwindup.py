@@ -5,13 +5,12 @@
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Sequence
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
-from aac_jax.advising.kind import Kind, f32, format_tagged, numbers_of, tagged, value_text
+from aac_jax.advising.kind import BandedPI, Kind, f32, format_tagged, tagged
 from aac_jax.advising.pid import Gains
 from aac_jax.errors import BadInput
 
@@ -19,7 +18,7 @@ ANTIWINDUP = "antiwindup"
 """The kind tag of :class:`AntiWindupGains`."""
 
 
-class AntiWindupGains(NamedTuple):
+class AntiWindupGains(BandedPI):
     """A PI adviser whose integral runs only while the error is small (the authors' 2025 position
     adviser for pretrained policies): per step, with ``e = g_d - g_a``::
 
@@ -28,26 +27,13 @@ class AntiWindupGains(NamedTuple):
 
     Far from the goal it is a P adviser (no windup while the policy is still travelling); near
     it, the bounded integral removes the steady-state error.  ``antiwindup:1,0,SIGMA`` is no
-    adviser.  Serialised as ``("antiwindup", kp, ki, sigma)``.
+    adviser.  Serialised as ``("antiwindup", kp, ki, sigma)``; ``sigma`` is the error norm below
+    which the integral runs, and its bound per dimension.
     """
 
-    kind: str
-    """Always ``"antiwindup"``."""
-    kp: float
-    """Proportional gain."""
-    ki: float
-    """Integral gain."""
-    sigma: float
-    """Error norm below which the integral runs, and its bound per dimension (> 0)."""
-
+    TAG = ANTIWINDUP
     FORM = "('antiwindup', kp, ki, sigma)"
-
-    @classmethod
-    def of(cls, value: Sequence) -> "AntiWindupGains":
-        kp, ki, sigma = numbers_of(ANTIWINDUP, value, 3, cls.FORM)
-        if sigma <= 0:
-            raise BadInput(f"antiwindup adviser needs sigma > 0, got {value_text(value)}")
-        return cls(ANTIWINDUP, kp, ki, sigma)
+    NAME = "antiwindup"
 
     @classmethod
     def from_gains(cls, gains: Gains) -> "AntiWindupGains":
@@ -56,24 +42,6 @@ class AntiWindupGains(NamedTuple):
         if gains.kd != 0:
             raise BadInput(f"{gains.label} has a derivative term; an antiwindup adviser has none")
         return cls(ANTIWINDUP, gains.kp, gains.ki, math.inf)
-
-    @property
-    def is_identity(self) -> bool:
-        return (float(self.kp), float(self.ki)) == (1.0, 0.0)
-
-    @property
-    def label(self) -> str:
-        if self.is_identity:
-            return "none (1,0,0)"
-        return f"antiwindup({self.kp:g},{self.ki:g},sigma={self.sigma:g})"
-
-    @property
-    def pid(self) -> Gains:
-        """The PI inside the integrating region (what Routh-Hurwitz judges)."""
-        return Gains(self.kp, self.ki, 0.0)
-
-    def with_gains(self, kp, ki, kd, T) -> "AntiWindupGains":
-        return self._replace(kp=kp, ki=ki)
 
 
 @struct.dataclass

@@ -4,22 +4,19 @@ a goal: there is no Euclidean error)."""
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
-
 import jax
 import jax.numpy as jnp
 from flax import struct
 
 from aac_jax.advising.antiwindup import AntiWindupState
-from aac_jax.advising.kind import Kind, f32, format_tagged, numbers_of, tagged, value_text
-from aac_jax.advising.pid import Gains
+from aac_jax.advising.kind import BandedPI, Kind, f32, format_tagged, tagged
 from aac_jax.errors import BadInput
 
 ATTITUDE = "attitude"
 """The kind tag of :class:`AttitudeGains`."""
 
 
-class AttitudeGains(NamedTuple):
+class AttitudeGains(BandedPI):
     """A PI adviser on the rotation group, for unit-quaternion goals ``(w, x, y, z)``.
 
     The error rotation ``q_e = g_a * g_d^-1`` is taken the short way (``q`` and ``-q`` are one
@@ -29,42 +26,10 @@ class AttitudeGains(NamedTuple):
     quaternion.  ``attitude:1,0,SIGMA`` shows the real goal.  Serialised as ``("attitude", kp, ki, sigma)``.
     """
 
-    kind: str
-    """Always ``"attitude"``."""
-    kp: float
-    """Proportional gain."""
-    ki: float
-    """Integral gain."""
-    sigma: float
-    """Twice the error rotation's vector-part norm below which the integral runs (> 0)."""
-
+    TAG = ATTITUDE
     FORM = "('attitude', kp, ki, sigma)"
+    NAME = "attitude"
     GOAL_SIZE = 4
-
-    @classmethod
-    def of(cls, value: Sequence) -> "AttitudeGains":
-        kp, ki, sigma = numbers_of(ATTITUDE, value, 3, cls.FORM)
-        if sigma <= 0:
-            raise BadInput(f"attitude adviser needs sigma > 0, got {value_text(value)}")
-        return cls(ATTITUDE, kp, ki, sigma)
-
-    @property
-    def is_identity(self) -> bool:
-        return (float(self.kp), float(self.ki)) == (1.0, 0.0)
-
-    @property
-    def label(self) -> str:
-        if self.is_identity:
-            return "none (1,0,0)"
-        return f"attitude({self.kp:g},{self.ki:g},sigma={self.sigma:g})"
-
-    @property
-    def pid(self) -> Gains:
-        """The small-angle PI of the vector part."""
-        return Gains(self.kp, self.ki, 0.0)
-
-    def with_gains(self, kp, ki, kd, T) -> "AttitudeGains":
-        return self._replace(kp=kp, ki=ki)
 
 
 def quaternion_product(p: jax.Array, q: jax.Array) -> jax.Array:

@@ -2,7 +2,8 @@
 :class:`AuthorsAttitudeGains` (``authors_attitude:kp,ki,sigma``), adviser
 :class:`AuthorsAttitudeAdviser`.  It exists to reproduce their protocol, not to be used.
 
-It differs from :mod:`~aac_jax.advising.attitude` (the sound one) in three ways, each theirs:
+It differs from :mod:`~aac_jax.advising.attitude` (the sound one, whose spec and memory it
+shares) in three ways, each theirs:
 
 * the error rotation ``q_e = g_a g_d^-1`` is not taken the short way: when its real part is
   negative (``q_e`` and ``-q_e`` are one attitude), its vector part points the long way round;
@@ -17,44 +18,25 @@ shows a goal ``(|w|, -v) g_a``, a rotation other than the real goal's.  Hence
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
-
 import jax
 import jax.numpy as jnp
 from flax import struct
 
 from aac_jax.advising.antiwindup import AntiWindupState
-from aac_jax.advising.attitude import quaternion_conjugate, quaternion_product
-from aac_jax.advising.kind import Kind, f32, format_tagged, numbers_of, tagged, value_text
-from aac_jax.advising.pid import Gains
-from aac_jax.errors import BadInput
+from aac_jax.advising.attitude import AttitudeAdviser, AttitudeGains, quaternion_conjugate, quaternion_product
+from aac_jax.advising.kind import Kind, f32, format_tagged, tagged
 
 AUTHORS_ATTITUDE = "authors_attitude"
 """The kind tag of :class:`AuthorsAttitudeGains`."""
 
 
-class AuthorsAttitudeGains(NamedTuple):
+class AuthorsAttitudeGains(AttitudeGains):
     """The authors' quaternion PI (see the module docstring); serialised as
     ``("authors_attitude", kp, ki, sigma)``."""
 
-    kind: str
-    """Always ``"authors_attitude"``."""
-    kp: float
-    """Proportional gain."""
-    ki: float
-    """Integral gain."""
-    sigma: float
-    """Twice the vector-part norm below which the integral runs, and twice its bound (> 0)."""
-
+    TAG = AUTHORS_ATTITUDE
     FORM = "('authors_attitude', kp, ki, sigma)"
-    GOAL_SIZE = 4
-
-    @classmethod
-    def of(cls, value: Sequence) -> "AuthorsAttitudeGains":
-        kp, ki, sigma = numbers_of(AUTHORS_ATTITUDE, value, 3, cls.FORM)
-        if sigma <= 0:
-            raise BadInput(f"authors_attitude adviser needs sigma > 0, got {value_text(value)}")
-        return cls(AUTHORS_ATTITUDE, kp, ki, sigma)
+    NAME = "authors' attitude"
 
     @property
     def is_identity(self) -> bool:
@@ -62,34 +44,13 @@ class AuthorsAttitudeGains(NamedTuple):
 
     @property
     def label(self) -> str:
-        return f"authors' attitude({self.kp:g},{self.ki:g},sigma={self.sigma:g})"
-
-    @property
-    def pid(self) -> Gains:
-        """The small-angle PI of the vector part."""
-        return Gains(self.kp, self.ki, 0.0)
-
-    def with_gains(self, kp, ki, kd, T) -> "AuthorsAttitudeGains":
-        return self._replace(kp=kp, ki=ki)
+        return f"{self.NAME}({self.kp:g},{self.ki:g},sigma={self.sigma:g})"
 
 
 @struct.dataclass
-class AuthorsAttitudeAdviser:
-    """The PI of :class:`AuthorsAttitudeGains`, step for step as the authors' code."""
-
-    kp: jax.Array
-    """Proportional gain."""
-    ki: jax.Array
-    """Integral gain."""
-    sigma: jax.Array
-    """Twice the vector-part norm below which the integral runs (and twice its bound)."""
-
-    goal_size = 4
-
-    def init(self, goal_dim: int) -> AntiWindupState:
-        if goal_dim != 4:
-            raise BadInput(f"an attitude adviser needs a unit-quaternion goal (4 entries), got a goal of {goal_dim}")
-        return AntiWindupState(integral=jnp.zeros((3,), jnp.float32))
+class AuthorsAttitudeAdviser(AttitudeAdviser):
+    """The PI of :class:`AuthorsAttitudeGains`, step for step as the authors' code (the memory and
+    its checks are the sound adviser's)."""
 
     def show(self, state: AntiWindupState, achieved, desired, dt) -> tuple[jax.Array, AntiWindupState]:
         achieved, desired = jnp.asarray(achieved, jnp.float32), jnp.asarray(desired, jnp.float32)

@@ -32,6 +32,52 @@ class Kind(NamedTuple):
     """Its spec -> its adviser."""
 
 
+class BandedPI(NamedTuple):
+    """The fields and shared methods of the PI kinds with a windup band (anti-windup, attitude):
+    ``(kind, kp, ki, sigma)``. A kind subclasses it with its ``TAG``, ``FORM``, ``NAME`` (its
+    label's word) and, where its band must be positive, nothing more: ``of`` checks it."""
+
+    kind: str
+    """The kind's tag."""
+    kp: float
+    """Proportional gain."""
+    ki: float
+    """Integral gain."""
+    sigma: float
+    """The windup band (> 0): what it bounds is the kind's (see its docstring)."""
+
+    TAG = ""
+    FORM = ""
+    NAME = ""
+
+    @classmethod
+    def of(cls, value):
+        kp, ki, sigma = numbers_of(cls.TAG, value, 3, cls.FORM)
+        if sigma <= 0:
+            raise BadInput(f"{cls.TAG} adviser needs sigma > 0, got {value_text(value)}")
+        return cls(cls.TAG, kp, ki, sigma)
+
+    @property
+    def is_identity(self) -> bool:
+        return (float(self.kp), float(self.ki)) == (1.0, 0.0)
+
+    @property
+    def label(self) -> str:
+        if self.is_identity:
+            return "none (1,0,0)"
+        return f"{self.NAME}({self.kp:g},{self.ki:g},sigma={self.sigma:g})"
+
+    @property
+    def pid(self):
+        """The PI inside the band (what Routh-Hurwitz judges)."""
+        from aac_jax.advising.pid import Gains
+
+        return Gains(self.kp, self.ki, 0.0)
+
+    def with_gains(self, kp, ki, kd, T):
+        return self._replace(kp=kp, ki=ki)
+
+
 def value_text(values) -> str:
     return repr(list(values))
 

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from aac_jax.advising.antiwindup import ANTIWINDUP, AntiWindupAdviser, AntiWindupGains, AntiWindupState
-from aac_jax.advising.attitude import ATTITUDE, AttitudeAdviser, AttitudeGains
+from aac_jax.advising.attitude import AttitudeAdviser, AttitudeGains
 from aac_jax.advising.kind import Kind, comma_parts, f32, numbers_of, value_text
 from aac_jax.advising.pid import Gains
 from aac_jax.advising.protocol import show_goal
@@ -41,15 +41,18 @@ class PoseGains(NamedTuple):
     sigma_rot: float
     """Attitude anti-windup threshold (> 0)."""
 
+    TAG = POSE
     FORM = "('pose', kp, ki, sigma, kp_rot, ki_rot, sigma_rot)"
+    ATTITUDE = AttitudeGains
+    """The attitude kind of the quaternion part."""
     GOAL_SIZE = 7
 
     @classmethod
-    def of(cls, value: Sequence) -> "PoseGains":
-        numbers = numbers_of(POSE, value, 6, cls.FORM)
+    def of(cls, value: Sequence):
+        numbers = numbers_of(cls.TAG, value, 6, cls.FORM)
         if numbers[2] <= 0 or numbers[5] <= 0:
-            raise BadInput(f"pose adviser needs both sigmas > 0, got {value_text(value)}")
-        return cls(POSE, *numbers)
+            raise BadInput(f"{cls.TAG} adviser needs both sigmas > 0, got {value_text(value)}")
+        return cls(cls.TAG, *numbers)
 
     @property
     def position(self) -> AntiWindupGains:
@@ -57,7 +60,7 @@ class PoseGains(NamedTuple):
 
     @property
     def attitude(self) -> AttitudeGains:
-        return AttitudeGains(ATTITUDE, self.kp_rot, self.ki_rot, self.sigma_rot)
+        return self.ATTITUDE(self.ATTITUDE.TAG, self.kp_rot, self.ki_rot, self.sigma_rot)
 
     @property
     def is_identity(self) -> bool:
@@ -68,14 +71,14 @@ class PoseGains(NamedTuple):
         if self.is_identity:
             return "none (1,0,0)"
         p, a = self.position, self.attitude
-        return f"pose({p.kp:g},{p.ki:g},sigma={p.sigma:g}/{a.kp:g},{a.ki:g},sigma={a.sigma:g})"
+        return f"{self.TAG.replace('_', ' ')}({p.kp:g},{p.ki:g},sigma={p.sigma:g}/{a.kp:g},{a.ki:g},sigma={a.sigma:g})"
 
     @property
     def pid(self) -> Gains:
         """The position part's PI."""
         return self.position.pid
 
-    def with_gains(self, kp, ki, kd, T) -> "PoseGains":
+    def with_gains(self, kp, ki, kd, T):
         return self._replace(kp=kp, ki=ki)
 
 
@@ -109,27 +112,35 @@ class PoseAdviser:
         return jnp.concatenate([position, attitude]), PoseState(position=position_state, attitude=attitude_state)
 
 
-FORM = "pose:kp,ki,sigma/kp,ki,sigma"
+def parser(spec_cls):
+    """``rest`` of ``TAG:KP,KI,SIGMA/KP,KI,SIGMA`` -> the spec of ``spec_cls`` (a PoseGains class)."""
+    form = f"{spec_cls.TAG}:kp,ki,sigma/kp,ki,sigma"
+
+    def parse(rest: str):
+        if rest.count("/") != 1:
+            raise BadInput(f"a {spec_cls.TAG} adviser is '{form}', got {spec_cls.TAG + ':' + rest!r}")
+        return spec_cls.of((spec_cls.TAG, *comma_parts(spec_cls.TAG, form, rest.replace("/", ","))))
+
+    return parse
 
 
-def _parse(rest: str) -> PoseGains:
-    if rest.count("/") != 1:
-        raise BadInput(f"a pose adviser is '{FORM}', got {POSE + ':' + rest!r}")
-    return PoseGains.of((POSE, *comma_parts(POSE, FORM, rest.replace("/", ","))))
-
-
-def _format(spec: PoseGains) -> str:
+def format_pose(spec) -> str:
     numbers = [f"{v:g}" for v in spec[1:]]
-    return f"{POSE}:{','.join(numbers[:3])}/{','.join(numbers[3:])}"
+    return f"{spec.TAG}:{','.join(numbers[:3])}/{','.join(numbers[3:])}"
+
+
+def builder(attitude_adviser):
+    """The adviser of a PoseGains spec, its quaternion part an ``attitude_adviser``."""
+    return lambda spec: PoseAdviser(
+        AntiWindupAdviser(*f32(*spec.position[1:])), attitude_adviser(*f32(*spec.attitude[1:]))
+    )
 
 
 KIND = Kind(
     name=POSE,
     spec=PoseGains,
-    form=FORM,
-    parse=_parse,
-    format=_format,
-    build=lambda spec: PoseAdviser(
-        AntiWindupAdviser(*f32(*spec.position[1:])), AttitudeAdviser(*f32(*spec.attitude[1:]))
-    ),
+    form="pose:kp,ki,sigma/kp,ki,sigma",
+    parse=parser(PoseGains),
+    format=format_pose,
+    build=builder(AttitudeAdviser),
 )
