@@ -741,3 +741,16 @@ def test_with_every_core_busy_the_vehicle_keeps_the_wall_clock(tmp_path):
     assert summary["worst_lag_offboard_s"] <= 0.05 and summary["failsafes"] == 0
     flight = _flight(tmp_path / "flight")
     assert flight["flight_seconds"] > 19 and flight["exit_code"] == 0
+
+
+def test_the_signing_clock_keeps_up_with_the_wall_clock():
+    """pymavlink adds one 10-us tick per signed message, so a vehicle that waited a minute before a
+    bridge connected sent timestamps a minute old, and the bridge refused them all as replays."""
+    conn = link.connect("udpout:127.0.0.1:9", 1, 1, KEY, link.Counters())
+    try:
+        conn.mav.signing.timestamp -= 100_000 * 120  # two minutes behind, as after a long quiet spell
+        link.keep_signing_clock(conn)
+        now = int((time.time() - link.SIGNING_EPOCH) * 100_000)
+        assert abs(conn.mav.signing.timestamp - now) < 100_000
+    finally:
+        conn.close()

@@ -136,6 +136,8 @@ class LinkThread(threading.Thread):
             while not self.stop_event.is_set():
                 b.poll()
                 now = b.now()
+                with b.send_lock:
+                    link_lib.keep_signing_clock(b.conn)
                 if now >= next_heartbeat:
                     with b.send_lock:
                         link_lib.send_heartbeat(

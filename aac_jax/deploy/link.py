@@ -8,6 +8,7 @@ pymavlink is imported, which is how pymavlink chooses its protocol version.
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -52,6 +53,22 @@ def unpack_custom_mode(custom_mode: int) -> tuple[int, int]:
 
 def mode_name(main: int, sub: int = 0) -> str:
     return MODE_NAMES.get((main, sub if main == MAIN_AUTO else 0), f"main {main} sub {sub}")
+
+
+SIGNING_EPOCH = 1420070400
+"""MAVLink 2 signing timestamps count 10 us units from 2015-01-01 (Unix time of it)."""
+
+
+def keep_signing_clock(conn) -> None:
+    """Bring the link's signing timestamp up to the wall clock. pymavlink starts it at the wall
+    clock and then only adds one per message sent, so a link that sends 400 messages a second
+    falls behind real time by almost a second every second, and a peer that starts a minute later
+    refuses all it sends as a replay ("bad new stream"). Called before each batch of sends."""
+    signing = getattr(conn.mav, "signing", None)
+    if signing is not None and getattr(signing, "sign_outgoing", False):
+        now = int((time.time() - SIGNING_EPOCH) * 100_000)
+        if signing.timestamp < now:
+            signing.timestamp = now
 
 
 def read_signing_key(path: str) -> bytes:

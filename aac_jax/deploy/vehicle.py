@@ -446,6 +446,7 @@ class SimVehicle:
         due = [name for name, hz in self.rates.items() if hz > 0 and self.time >= self.next_due[name]]
         if not due:
             return
+        link_lib.keep_signing_clock(self.conn)
         t = frames.telemetry_from_sim(
             np.asarray(self.phys.data.qpos), np.asarray(self.phys.data.qvel), np.asarray(self.phys.specific_force)
         )

@@ -423,33 +423,9 @@ class GainSearch(NamedTuple):
         return self.search(actor_params, kp, ki, kd, T, episodes)
 
 
-def make_gain_search(
-    env,
-    policy_of,
-    horizon: int,
-    window: int,
-    batch_size: int = 64,
-    settle_band: float = eval_lib.SETTLE_BAND,
-    devices=None,
-    adviser=None,
-    random_episodes: bool = False,
-):
-    """A jitted gain search (:class:`GainSearch`: ``search(actor_params, kp, ki, kd, T, episodes=None)
-    -> GainMetrics`` over a flat batch of gains), for the agent policy ``policy_of`` (actor
-    parameters -> policy).
-
-    One program for any number of gain sets of one shape: the gains are traced, and
-    ``lax.map`` walks them ``batch_size`` at a time so memory stays bounded.  ``devices=N``
-    splits the gain sets over N devices (padded to a multiple of N, the padding dropped).
-    ``adviser`` is the spec whose kind (and non-PID settings) every grid point keeps, a PID
-    by default.  The episodes are the env's fixed evaluation episodes (indices, all of them
-    by default) or, with ``random_episodes``, episodes drawn by ``env.reset`` from PRNG keys
-    (shape ``(E, 2)``), so that gains can be tuned on one draw and validated on another.
-    """
-    if window < 1 or window > horizon:
-        raise BadInput(f"window must be in [1, horizon={horizon}], got {window}")
-    template = spec_of(adviser) if adviser is not None else Gains(1.0, 0.0, 0.0)
-    default_episodes = None if random_episodes else jnp.arange(env.num_eval_episodes)
+def _episode_metrics(env, policy_of, horizon: int, window: int, settle_band: float, random_episodes: bool):
+    """``(actor_params, adviser, episode) -> (steady-state error, ITAE, overshoot, unsettled)`` of one
+    episode under one adviser (``episode``: an evaluation index, or a PRNG key with ``random_episodes``)."""
 
     def one_episode(actor_params, adviser, episode):
         first = env.reset(episode, adviser) if random_episodes else env.eval_reset(episode, adviser)
@@ -477,6 +453,79 @@ def make_gain_search(
             unsettled.astype(jnp.float32),
         )
 
+    return one_episode
+
+
+class _Compiles:
+    """Counts the traces of the functions it wraps: each is one compiled program (public JAX
+    only: a Python side effect runs once per trace, never in the compiled program)."""
+
+    def __init__(self):
+        self.count = 0
+
+    def counted(self, fn):
+        def traced(*args):
+            self.count += 1
+            return fn(*args)
+
+        return traced
+
+    def __call__(self) -> int:
+        return self.count
+
+
+def _sharded_search(walk, stacked, chosen, devices: int, compiles: _Compiles):
+    """The gain search with its gain sets split over ``devices`` (padded to a multiple, the
+    padding dropped from the results)."""
+    from aac_jax.xla import sharding
+
+    per_device = jax.jit(compiles.counted(jax.vmap(walk, in_axes=(None, 0, None))))
+
+    def sharded_search(actor_params, kp, ki, kd, T, episodes=None):
+        count = int(np.asarray(kp).shape[0])
+        where = sharding.placement(count, devices)
+        gains = tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T))
+        split = stacked(tuple(sharding.pad(g, where.padded).reshape(devices, -1) for g in gains))
+        out = per_device(
+            jax.device_put(actor_params, where.replicated),
+            jax.device_put(split, where.sharding),
+            jax.device_put(chosen(episodes), where.replicated),
+        )
+        return jax.tree.map(lambda x: np.asarray(sharding.to_host(x)).reshape(-1)[:count], out)
+
+    return sharded_search
+
+
+def make_gain_search(
+    env,
+    policy_of,
+    horizon: int,
+    window: int,
+    batch_size: int = 64,
+    settle_band: float = eval_lib.SETTLE_BAND,
+    devices=None,
+    adviser=None,
+    random_episodes: bool = False,
+):
+    """A jitted gain search (:class:`GainSearch`: ``search(actor_params, kp, ki, kd, T, episodes=None)
+    -> GainMetrics`` over a flat batch of gains), for the agent policy ``policy_of`` (actor
+    parameters -> policy).
+
+    One program for any number of gain sets of one shape: the gains are traced, and
+    ``lax.map`` walks them ``batch_size`` at a time so memory stays bounded.  ``devices=N``
+    splits the gain sets over N devices (padded to a multiple of N, the padding dropped).
+    ``adviser`` is the spec whose kind (and non-PID settings) every grid point keeps, a PID
+    by default.  The episodes are the env's fixed evaluation episodes (indices, all of them
+    by default) or, with ``random_episodes``, episodes drawn by ``env.reset`` from PRNG keys
+    (shape ``(E, 2)``), so that gains can be tuned on one draw and validated on another.
+    """
+    if window < 1 or window > horizon:
+        raise BadInput(f"window must be in [1, horizon={horizon}], got {window}")
+    template = spec_of(adviser) if adviser is not None else Gains(1.0, 0.0, 0.0)
+    default_episodes = None if random_episodes else jnp.arange(env.num_eval_episodes)
+    one_episode = _episode_metrics(env, policy_of, horizon, window, settle_band, random_episodes)
+    compiles = _Compiles()
+
     def one_adviser(actor_params, adviser, episodes):
         per_episode = jax.vmap(one_episode, in_axes=(None, None, 0))(actor_params, adviser, episodes)
         return GainMetrics(*[jnp.mean(m) for m in per_episode])
@@ -494,37 +543,23 @@ def make_gain_search(
             return default_episodes
         return jnp.asarray(episodes)
 
-    @jax.jit
-    def run(actor_params, kp, ki, kd, T, episodes):
-        return walk(actor_params, stacked(tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T))), episodes)
-
+    run = jax.jit(
+        compiles.counted(
+            lambda actor_params, kp, ki, kd, T, episodes: walk(
+                actor_params, stacked(tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T))), episodes
+            )
+        )
+    )
     run_advisers = jax.jit(walk)
-
-    def search(actor_params, kp, ki, kd, T, episodes=None):
-        return run(actor_params, kp, ki, kd, T, chosen(episodes))
 
     def advisers(actor_params, batch, episodes=None):
         return run_advisers(actor_params, batch, chosen(episodes))
 
     if devices is None:
-        return GainSearch(search, advisers, run._cache_size)
-    from aac_jax.xla import sharding
-
-    per_device = jax.jit(jax.vmap(walk, in_axes=(None, 0, None)))
-
-    def sharded_search(actor_params, kp, ki, kd, T, episodes=None):
-        count = int(np.asarray(kp).shape[0])
-        where = sharding.placement(count, devices)
-        gains = tuple(jnp.asarray(v, jnp.float32) for v in (kp, ki, kd, T))
-        split = stacked(tuple(sharding.pad(g, where.padded).reshape(devices, -1) for g in gains))
-        out = per_device(
-            jax.device_put(actor_params, where.replicated),
-            jax.device_put(split, where.sharding),
-            jax.device_put(chosen(episodes), where.replicated),
+        return GainSearch(
+            lambda p, kp, ki, kd, T, episodes=None: run(p, kp, ki, kd, T, chosen(episodes)), advisers, compiles
         )
-        return jax.tree.map(lambda x: np.asarray(sharding.to_host(x)).reshape(-1)[:count], out)
-
-    return GainSearch(sharded_search, advisers, per_device._cache_size)
+    return GainSearch(_sharded_search(walk, stacked, chosen, devices, compiles), advisers, compiles)
 
 
 class SearchResult(NamedTuple):
