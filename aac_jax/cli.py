@@ -1,7 +1,7 @@
 """The ``aac-jax`` command line: parse, configure the process, dispatch.
 
 Commands (aac-jax COMMAND --help documents every flag):
-  train        train SAC / SAC+HER with a training adviser, evaluate every evaluation adviser
+  train        train an agent (SAC, TD3, DDPG; +HER) with a training adviser, evaluate every evaluation adviser
   sweep        run a sweep spec (experiments/<name>.toml): every cell of an env in one program
   eval         evaluate saved weights with any advisers, without training
   stability    identify a trained actor's error model and its stable adviser gains

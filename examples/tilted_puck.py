@@ -13,9 +13,9 @@ the same weights without and with the PID adviser.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import os
+from typing import Optional
 
 import jax
 import jax.numpy as jnp
@@ -114,25 +114,36 @@ class TiltedPuck(GoalEnv):
         return state, state
 
 
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Train SAC+HER on the tilted puck and evaluate it without and with the paper's adviser."""
+
+    total_steps: int = 40_000
+    """Env steps per seed."""
+    seeds: int = 3
+    """Seeds trained together."""
+    eval_interval: int = 1000
+    """Steps between evaluations."""
+    hidden_sizes: tuple[int, ...] = (128, 128)
+    """Widths of the hidden layers."""
+    out: Optional[str] = None
+    """Also write a run directory here."""
+
+
 def main(argv=None) -> None:
     from aac_jax import Hyperparameters, TrainConfig
+    from aac_jax.cli import parse_script
     from aac_jax.run import driver
     from aac_jax.xla import cpu_backend
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--total-steps", type=int, default=40_000, help="env steps per seed")
-    parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--eval-interval", type=int, default=1000, help="steps between evaluations")
-    parser.add_argument("--hidden", type=int, default=128, help="width of the two hidden layers")
-    parser.add_argument("--out", default=None, help="also write a run directory here")
-    args = parser.parse_args(argv)
+    args = parse_script(Args, argv, __doc__)
     cpu_backend.configure()
     config = TrainConfig(
         env=f"{os.path.abspath(__file__)}:TiltedPuck",
         total_steps=args.total_steps,
         eval_interval=args.eval_interval,
         learning_starts=min(1000, args.eval_interval),
-        hidden_sizes=(args.hidden, args.hidden),
+        hidden_sizes=tuple(args.hidden_sizes),
         eval_horizon=200,
         steady_state_window=50,
         hyper=Hyperparameters(eval_advisers=((1, 0, 0), (1.3, 0.1, 0.1))),

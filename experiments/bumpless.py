@@ -1,4 +1,4 @@
-"""The paper's PID start against a bumpless one (issue 23, point 8), on the three envs.
+"""The paper's PID start against a bumpless one , on the three envs.
 
 At reset the paper's PID starts its derivative filter at zero, so the first step's derivative
 is e / T and the first goal shown is g_a + (Kp + Ki dt + Kd / T) e: g_a + 2.3 e at

@@ -1,4 +1,4 @@
-"""The README's demo table and time, from a committed record of a `make demo` run (issue 23, point 9).
+"""The README's demo table and time, from a committed record of a `make demo` run.
 
     make demo-record                                   # runs make demo, then this script
     python experiments/demo_report.py --run runs/demo  # record a finished demo run and rewrite the README

@@ -32,7 +32,7 @@ def small_program():
 
 class TrainedRun(NamedTuple):
     agent: object
-    """The final agent (SAC) states, leading axis = the 3 seeds (NumPy arrays)."""
+    """The final agent states (SMALL_CONFIG's agent, SAC), leading axis = the 3 seeds (NumPy arrays)."""
     metrics: object
     """ChunkMetrics, axes (seeds, chunks, ...)."""
     traces: int

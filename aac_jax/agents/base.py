@@ -19,7 +19,7 @@ fields it uses (``gamma``, ``tau``, ``q_lr``, ``actor_lr``, and SAC's ``alpha_lr
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple, Protocol
+from typing import Any, NamedTuple
 
 
 class LearnBatch(NamedTuple):
@@ -50,18 +50,3 @@ class NetworkSpec(NamedTuple):
     critic_loss: str
     dtype: Any
     """Layer computation dtype: None (float32) or jnp.bfloat16."""
-
-
-class Agent(Protocol):
-    name: str
-    action_size: int
-
-    def init(self, key, input_size: int, hp) -> Any: ...
-
-    def act(self, state, x, key) -> Any: ...
-
-    def policy(self, actor_params) -> Callable[[Any], Any]: ...
-
-    def update(self, state, batch: LearnBatch, key, hp) -> tuple[Any, UpdateInfo]: ...
-
-    def temperature(self, state) -> Any: ...

@@ -1,4 +1,4 @@
-"""Orbax checkpoints of trained SAC states, with the config saved beside them."""
+"""Orbax checkpoints of trained agents' states (any registered agent's), with the config saved beside them."""
 
 from __future__ import annotations
 
@@ -119,7 +119,7 @@ def _why_unrestorable(path: str, abstract, err: Exception) -> str:
 
 
 def load_run(run_dir: str):
-    """``(program, runs, sac_state)`` of a finished run directory; the SAC leaves have a run axis.
+    """``(program, runs, agent_state)`` of a finished run directory; the state's leaves have a run axis.
 
     ``runs`` are the seeds of a ``aac-jax train`` directory, or the cells (dicts) of one env
     of a sweep (``runs/<sweep>/<env>/``).

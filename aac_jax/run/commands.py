@@ -123,7 +123,7 @@ def base_config(path: Optional[str]) -> config_lib.TrainConfig:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Train(CompiledCommand, WandbFlags):
-    """Train SAC/SAC+HER with a PID training adviser on an env, vmapped over seeds, and evaluate
+    """Train an off-policy agent (SAC by default; --algo), with or without HER and a training adviser, on an env, vmapped over seeds, and evaluate
     every evaluation adviser on the same weights; writes a run directory."""
 
     config: Annotated[config_lib.TrainConfig, tyro.conf.OmitArgPrefixes] = config_lib.TrainConfig()

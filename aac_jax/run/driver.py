@@ -3,7 +3,7 @@
 ``run(config, seeds, out_dir)`` compiles the vmapped chunk once, runs it with a
 progress bar (ETA included), then writes, into ``out_dir``:
 
-* ``config.json``, the Orbax ``checkpoint/`` of the final SAC states,
+* ``config.json``, the Orbax ``checkpoint/`` of the final agent states,
 * ``metrics.json``, ``train_metrics.csv``, ``eval_metrics.csv``, ``tensorboard/``,
 * ``curves.png`` and ``summary.json`` (the final table).
 
