@@ -118,7 +118,7 @@ def test_the_cycle_check_sees_a_cycle():
     assert package_cycles({"core": {"envs", "advising"}, "envs": {"advising"}}) == []
 
 
-LONGEST_FUNCTION = 120
+LONGEST_FUNCTION = 80
 
 
 def test_no_function_is_longer_than_the_limit():

@@ -262,9 +262,10 @@ def _interval(interval, percent=True) -> str:
     return f"{interval['point']:+.1f} [{interval['low']:+.1f}, {interval['high']:+.1f}]"
 
 
-def markdown(spec, rows, verdicts, meta) -> str:
+def _header(spec, rows, meta) -> list[str]:
+    """The report's title, its run's record, and how its figures were made."""
     k = rows[0]["final_evaluations"] if rows else FINAL_EVALUATIONS
-    lines = [
+    return [
         f"# Results of sweep `{spec.name}`",
         "",
         spec.description.strip(),
@@ -284,6 +285,12 @@ def markdown(spec, rows, verdicts, meta) -> str:
         "With few seeds (under about 20) a percentile bootstrap is too narrow rather than too wide: read such "
         "intervals and verdicts as provisional.",
         "",
+    ]
+
+
+def _claims(verdicts, meta) -> list[str]:
+    """The claim, the rule that judges it, and each env and algorithm's verdict."""
+    lines = [
         "## Did the paper's claim hold?",
         "",
         f"Claim: some adviser strategy cuts the sound steady-state error by at least {CLAIM_REDUCTION:.0%} "
@@ -310,6 +317,40 @@ def markdown(spec, rows, verdicts, meta) -> str:
             f"{_interval(v['return_change_interval'], percent=False)} ({level:.1%} intervals, "
             f"{v['strategies_judged']} strategies judged)."
         )
+    return lines
+
+
+def _row_cells(r) -> list[str]:
+    """One strategy's cells of the final table."""
+    if "verdict" in r:
+        v = r["verdict"]
+        judged = [
+            _interval(r["reduction_interval"]),
+            _interval(r["median_reduction_interval"]),
+            f"{r['probability_of_improvement']:.2f}",
+            f"{r['seeds_halved']}/{len(r['seeds'])}",
+            _interval(r["return_change_interval"], percent=False),
+            f"{v['both']} ({v['error']}, {v['return']})",
+        ]
+    else:
+        judged = ["", "", "", "", "", "baseline"]
+    return [
+        r["env"],
+        r["algorithm"],
+        r["strategy"],
+        _ci(r["steady_state_error"]),
+        _ci(r["steady_state_error"], "median"),
+        _ci(r["steady_state_error"], "iqm"),
+        _pm(r["steady_state_error_snapshot"]),
+        *judged,
+        _pm(r["final_error"]),
+        _pm(r["success_rate"], 2),
+        _pm(r["episode_return"], 1),
+    ]
+
+
+def markdown(spec, rows, verdicts, meta) -> str:
+    lines = _header(spec, rows, meta) + _claims(verdicts, meta)
     lines += [
         "",
         "## Final table",
@@ -321,31 +362,7 @@ def markdown(spec, rows, verdicts, meta) -> str:
         "|---|---|---|---|---|---|---|---|---|---:|---:|---|---|---|---|---|",
     ]
     for r in rows:
-        if "verdict" in r:
-            v = r["verdict"]
-            judged = [
-                _interval(r["reduction_interval"]),
-                _interval(r["median_reduction_interval"]),
-                f"{r['probability_of_improvement']:.2f}",
-                f"{r['seeds_halved']}/{len(r['seeds'])}",
-                _interval(r["return_change_interval"], percent=False),
-                f"{v['both']} ({v['error']}, {v['return']})",
-            ]
-        else:
-            judged = ["", "", "", "", "", "baseline"]
-        cells = [
-            r["env"],
-            r["algorithm"],
-            r["strategy"],
-            _ci(r["steady_state_error"]),
-            _ci(r["steady_state_error"], "median"),
-            _ci(r["steady_state_error"], "iqm"),
-            _pm(r["steady_state_error_snapshot"]),
-            *judged,
-            _pm(r["final_error"]),
-            _pm(r["success_rate"], 2),
-            _pm(r["episode_return"], 1),
-        ]
+        cells = _row_cells(r)
         lines.append("| " + " | ".join(cells) + " |")
     lines += [
         "",
