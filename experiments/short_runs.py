@@ -16,31 +16,18 @@ import os
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from aac_jax import Hyperparameters, TrainConfig, make_train
 from aac_jax.cli import parse_script
+from aac_jax.core import presets
 from aac_jax.run.driver import train_in_chunks
 from aac_jax.xla import cpu_backend
 
 BUDGETS = {"mass_spring_damper": 10_000, "robot_arm": 20_000, "quadcopter": 20_000}
 
 
-def random_policy(env, horizon, window, key):
-    def episode(index, k):
-        state = env.eval_reset(index)
-
-        def body(s, kk):
-            nxt = env.step(s, jax.random.uniform(kk, (env.action_size,), minval=-1, maxval=1))
-            return nxt, (env.steady_state_error(nxt.obs.achieved_goal, nxt.obs.desired_goal), nxt.reward)
-
-        _, (err, reward) = jax.lax.scan(body, state, jax.random.split(k, horizon))
-        return jnp.mean(err[-window:]), jnp.sum(reward)
-
-    idx = jnp.arange(env.num_eval_episodes)
-    errs, rets = jax.jit(jax.vmap(episode))(idx, jax.random.split(key, env.num_eval_episodes))
-    return float(jnp.mean(errs)), float(jnp.mean(rets))
+random_policy = presets.random_policy_metrics
 
 
 @dataclasses.dataclass(frozen=True)

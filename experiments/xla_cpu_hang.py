@@ -23,23 +23,11 @@ from typing import Optional
 import jax
 import jax.numpy as jnp
 
-from aac_jax import Hyperparameters, TrainConfig, make_train, stack_hparams, traced_hparams
+from aac_jax import make_train, stack_hparams, traced_hparams
 from aac_jax.cli import parse_script
+from aac_jax.core.presets import SMALL_CONFIG  # noqa: E402  (the test suite's small run, the one the hang was first seen in)
 from aac_jax.run import driver as runner
 from aac_jax.xla import cpu_backend
-
-# the test suite's small run (tests/helpers.py), the one the hang was first seen in
-SMALL_CONFIG = TrainConfig(
-    total_steps=6000,
-    eval_interval=1000,
-    eval_horizon=300,
-    steady_state_window=50,
-    learning_starts=500,
-    buffer_size=20_000,
-    hidden_sizes=(64, 64),
-    env_overrides=(("max_steps", 300),),
-    hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
-)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -65,19 +65,6 @@ def _toml(fields: dict) -> str:
 TINY_TOML = _toml(TINY)
 """The same tiny run as the ``[train]`` table of a sweep spec."""
 
-# A CPU-sized run that still learns the mass-spring-damper.
-SMALL_CONFIG = TrainConfig(
-    total_steps=6000,
-    eval_interval=1000,
-    eval_horizon=300,
-    steady_state_window=50,
-    learning_starts=500,
-    buffer_size=20_000,
-    hidden_sizes=(64, 64),
-    env_overrides=(("max_steps", 300),),
-    hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
-)
-
 
 class TracedProgram:
     """A make_train program run through the CLI's one chunk loop (``run.driver.train_in_chunks``),

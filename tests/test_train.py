@@ -1,30 +1,12 @@
 """The whole training program: it learns, seeds differ, it compiles once."""
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from aac_jax import TrainConfig, make_train
 from aac_jax.core.config import Hyperparameters
-
-
-def random_policy_metrics(env, horizon, window, key):
-    """Mean steady-state error and return of uniform random actions on the env's evaluation episodes."""
-
-    def episode(index, k):
-        state = env.eval_reset(index)
-
-        def body(s, kk):
-            nxt = env.step(s, jax.random.uniform(kk, (env.action_size,), minval=-1, maxval=1))
-            return nxt, (env.steady_state_error(nxt.obs.achieved_goal, nxt.obs.desired_goal), nxt.reward)
-
-        _, (err, reward) = jax.lax.scan(body, state, jax.random.split(k, horizon))
-        return jnp.mean(err[-window:]), jnp.sum(reward)
-
-    indices = jnp.arange(env.num_eval_episodes)
-    errs, rets = jax.jit(jax.vmap(episode))(indices, jax.random.split(key, env.num_eval_episodes))
-    return float(jnp.mean(errs)), float(jnp.mean(rets))
+from aac_jax.core.presets import random_policy_metrics  # noqa: E402
 
 
 def test_learning_beats_random_policy(small_program, small_run, small_config):

@@ -1,0 +1,47 @@
+"""Small runs and a random policy that the test suite and the experiments share, so that each
+is defined once (``tests/helpers.py`` and the scripts import them from here).
+
+* :data:`SMALL_CONFIG`: a CPU-sized run that still learns the mass-spring-damper (the suite's
+  trained policy, and the run the XLA:CPU hang was first seen in);
+* :func:`random_policy_metrics`: uniform random actions on an env's evaluation episodes, the
+  floor a trained policy must beat.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from aac_jax.core.config import Hyperparameters, TrainConfig
+
+SMALL_CONFIG = TrainConfig(
+    total_steps=6000,
+    eval_interval=1000,
+    eval_horizon=300,
+    steady_state_window=50,
+    learning_starts=500,
+    buffer_size=20_000,
+    hidden_sizes=(64, 64),
+    env_overrides=(("max_steps", 300),),
+    hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
+)
+"""A CPU-sized run that still learns the mass-spring-damper."""
+
+
+def random_policy_metrics(env, horizon: int, window: int, key) -> tuple[float, float]:
+    """Mean steady-state error (over the last ``window`` steps) and mean return of uniform random
+    actions on the env's evaluation episodes."""
+
+    def episode(index, k):
+        state = env.eval_reset(index)
+
+        def body(s, kk):
+            nxt = env.step(s, jax.random.uniform(kk, (env.action_size,), minval=-1, maxval=1))
+            return nxt, (env.steady_state_error(nxt.obs.achieved_goal, nxt.obs.desired_goal), nxt.reward)
+
+        _, (err, reward) = jax.lax.scan(body, state, jax.random.split(k, horizon))
+        return jnp.mean(err[-window:]), jnp.sum(reward)
+
+    indices = jnp.arange(env.num_eval_episodes)
+    errs, rets = jax.jit(jax.vmap(episode))(indices, jax.random.split(key, env.num_eval_episodes))
+    return float(jnp.mean(errs)), float(jnp.mean(rets))
