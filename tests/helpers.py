@@ -65,6 +65,8 @@ def _toml(fields: dict) -> str:
 TINY_TOML = _toml(TINY)
 """The same tiny run as the ``[train]`` table of a sweep spec."""
 
+from aac_jax.core.presets import SMALL_CONFIG  # noqa: E402, F401  (shared with the experiments)
+
 
 class TracedProgram:
     """A make_train program run through the CLI's one chunk loop (``run.driver.train_in_chunks``),
