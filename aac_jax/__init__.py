@@ -15,7 +15,7 @@ Layers (imports only go down): ``xla`` < ``advising`` < ``envs`` < ``agents`` < 
 """
 
 from aac_jax.advising.adviser import PID, PIDAdviser, PIDState
-from aac_jax.advising.gains import Gains
+from aac_jax.advising.specs import Gains
 from aac_jax.core.config import Hyperparameters, TrainConfig, stack_hparams, traced_hparams
 
 __all__ = [

@@ -71,7 +71,7 @@ def advisers_of(task: str, arm: str = THEIRS) -> list[str]:
 def run_chunk(job) -> list[dict]:
     """Episodes ``first..first+count`` of one task and arm with every adviser (one process)."""
     task, arm, specs, first, count, steps, window = job
-    from aac_jax.advising.gains import parse_spec
+    from aac_jax.advising.specs import parse_spec
     from aac_jax.envs import robotics
     from aac_jax.envs.gymnasium import Advised
     from aac_jax.run import policies
@@ -183,7 +183,7 @@ def differences(versions: dict) -> list[str]:
 
 
 def markdown(report: dict) -> str:
-    from aac_jax.advising.gains import label_of
+    from aac_jax.advising.specs import label_of
     from aac_jax.run.pretrained import interval_text, reduction_text
 
     lines = [

@@ -57,7 +57,7 @@ METRICS = ("steady_state_error", "itae", "overshoot", "unsettled")
 
 def candidates():
     """Every adviser tried on the tuning set: the PID grid, then the adaptive grid (specs)."""
-    from aac_jax.advising.gains import ADAPTIVE, AdaptiveGains, Gains
+    from aac_jax.advising.specs import ADAPTIVE, AdaptiveGains, Gains
 
     pids = [Gains(kp, ki, kd) for kp in PID_KP for ki in PID_KI for kd in PID_KD]
     adaptive = [
@@ -82,7 +82,7 @@ def on_edge(gains) -> list[str]:
 
 
 def cell_label(cell: dict) -> str:
-    from aac_jax.advising.gains import spec_of
+    from aac_jax.advising.specs import spec_of
 
     algorithm = "SAC+HER" if cell["her"] == "future" else "SAC"
     return f"{algorithm}, train {spec_of(cell['train_adviser']).label}, seed {cell['seed']}"
@@ -95,7 +95,7 @@ def compare_env(run_dir: str, args, validate_dir: str | None = None) -> dict:
     import jax
 
     from aac_jax.advising import adviser as adviser_lib
-    from aac_jax.advising.gains import PAPER_EVAL, Gains
+    from aac_jax.advising.specs import PAPER_EVAL, Gains
     from aac_jax.design import stability as st
     from aac_jax.run import checkpoint, saved
 

@@ -54,7 +54,7 @@ def _load(path):
 
 
 def _gains_text(spec) -> str:
-    from aac_jax.advising.gains import spec_of
+    from aac_jax.advising.specs import spec_of
 
     return spec_of(spec).label
 
@@ -122,7 +122,7 @@ def verdicts_of(env: dict, spec, min_r2: float = MIN_R2, coupled: bool = False) 
     """Routh-Hurwitz per dimension (or, ``coupled``, the closed loop through the full B) on every
     actor's saved error model for the PID ``spec``; None for no adviser or an adviser that is not
     a fixed PID (the adaptive one has no fixed characteristic polynomial)."""
-    from aac_jax.advising.gains import Gains, spec_of
+    from aac_jax.advising.specs import Gains, spec_of
     from aac_jax.design import stability as st
 
     spec = spec_of(spec)
@@ -233,7 +233,7 @@ def _per_seed(metrics_path: str, config_path: str):
 
 def per_seed_rows(cells, sse, chunk: int = -1) -> list[dict]:
     """Per (algorithm, training adviser): per-seed error without and with the evaluation adviser."""
-    from aac_jax.advising.gains import spec_of
+    from aac_jax.advising.specs import spec_of
 
     groups = {}
     for c, cell in enumerate(cells):

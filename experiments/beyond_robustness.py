@@ -79,7 +79,7 @@ def main(argv=None) -> int:
 
     import jax
 
-    from aac_jax.advising.gains import PAPER_EVAL, spec_of
+    from aac_jax.advising.specs import PAPER_EVAL, spec_of
     from aac_jax.envs import perturbed
     from aac_jax.run import reevaluate
 

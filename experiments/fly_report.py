@@ -280,7 +280,7 @@ def main(argv=None) -> int:
     if args.repeats < 1 or args.jobs < 1 or args.goals < 1:
         script_error("--repeats, --jobs and --goals must be >= 1")
     goals = args.goal or draw_goals(args.goals, args.goal_seed, args.goal_range)
-    from aac_jax.advising.gains import format_spec, parse_spec
+    from aac_jax.advising.specs import format_spec, parse_spec
 
     try:
         specs = [parse_spec(a) for a in (args.adviser or ["1.3,0.1,0.1"])]

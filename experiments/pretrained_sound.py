@@ -70,7 +70,7 @@ def _pick(entries: dict) -> str:
 def authors_pick(task: str, path: str):
     """The adviser the authors' protocol picks for ``task`` with the sound adviser (the grid point
     of lowest mean final distance): the reference quoted beside the held-out choice."""
-    from aac_jax.advising.gains import parse_spec
+    from aac_jax.advising.specs import parse_spec
 
     with open(path) as f:
         summary = json.load(f)["summary"]
@@ -78,7 +78,7 @@ def authors_pick(task: str, path: str):
 
 
 def run_task(task: str, args) -> list[dict]:
-    from aac_jax.advising.gains import format_spec
+    from aac_jax.advising.specs import format_spec
     from aac_jax.run import policies, pretrained
 
     policy = policies.load_policy(
@@ -154,7 +154,7 @@ def figures(report: dict, out: str) -> list[str]:
 def authors_section(report: dict, authors: dict) -> list[str]:
     """Three things side by side per task: the authors' protocol as they ran it, the same with our
     sound adviser, and the sound protocol; then each grid point's verdict under their protocol."""
-    from aac_jax.advising.gains import label_of
+    from aac_jax.advising.specs import label_of
     from aac_jax.run.pretrained import reduction_text
 
     lines = [
@@ -200,7 +200,7 @@ def authors_section(report: dict, authors: dict) -> list[str]:
 
 
 def markdown(report: dict, authors: dict) -> str:
-    from aac_jax.advising.gains import label_of
+    from aac_jax.advising.specs import label_of
     from aac_jax.run.pretrained import interval_text, reduction_text
 
     lines = [

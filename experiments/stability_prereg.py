@@ -198,7 +198,7 @@ def score_env(env_dir: str, rule: dict) -> dict:
     """Every actor of one sweep env: its verdicts (both kinds, both thresholds) and outcome."""
     import jax
 
-    from aac_jax.advising.gains import spec_of
+    from aac_jax.advising.specs import spec_of
     from aac_jax.design import stability as st
     from aac_jax.files import read_json
     from aac_jax.run import checkpoint, stats

@@ -181,7 +181,7 @@ def numpy_adaptive(errors, kp, ki, kd, T, rate, ki_max, dt):
 
 @pytest.mark.parametrize("rate, ki_max", [(0.0, 2.0), (3.0, 2.0), (50.0, 0.4)])
 def test_adaptive_matches_numpy_loop_and_rate_zero_is_the_pid(rate, ki_max):
-    from aac_jax.advising.gains import ADAPTIVE, AdaptiveGains
+    from aac_jax.advising.specs import ADAPTIVE, AdaptiveGains
 
     rng = np.random.default_rng(3)
     errors = 0.2 + rng.normal(0, 0.05, (300, 3))  # a persistent positive error
@@ -209,7 +209,7 @@ def test_adaptive_matches_numpy_loop_and_rate_zero_is_the_pid(rate, ki_max):
 
 
 def test_mixed_specs_build_as_one_kind_and_vmap():
-    from aac_jax.advising.gains import parse_spec
+    from aac_jax.advising.specs import parse_spec
 
     specs = [(1, 0, 0), (1.3, 0.1, 0.1), parse_spec("adaptive:1.3,0.1,0.1,0.1,5,1")]
     assert adv.common_kind(specs).__name__ == "AdaptiveGains"

@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 
 from aac_jax import envs
 from aac_jax.advising import adviser as adviser_lib
-from aac_jax.advising import gains as gains_lib
+from aac_jax.advising import specs as gains_lib
 from aac_jax.envs.gymnasium import Advised
 from aac_jax.errors import BadInput
 
@@ -222,7 +222,7 @@ def test_a_kind_of_ones_own_is_one_module_and_one_registration(monkeypatch):
 
     from flax import struct
 
-    from aac_jax.advising import kinds
+    from aac_jax.advising import registry as kinds
     from aac_jax.advising.kind import Kind, f32, format_tagged, numbers_of, tagged
     from aac_jax.core import config as config_lib
     from aac_jax.run import flags

@@ -8,7 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from aac_jax.advising import adviser as adviser_lib
-from aac_jax.advising import gains as gains_lib
+from aac_jax.advising import specs as gains_lib
 from aac_jax.errors import BadInput
 
 DT = 0.04

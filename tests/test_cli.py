@@ -205,7 +205,7 @@ def test_every_command_has_help(cli, capsys):
 
 def test_config_sets_the_defaults_that_flags_override(trained_run):
     from aac_jax import cli as cli_lib
-    from aac_jax.advising.gains import Gains
+    from aac_jax.advising.specs import Gains
 
     out, _ = trained_run
     command = cli_lib.parse(["train", "--config", str(out / "config.json"), "--q-lr", "0.002"])

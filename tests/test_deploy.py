@@ -359,7 +359,7 @@ def test_an_adaptive_adviser_flies_and_its_ticks_replay(vehicle, quad_run, tmp_p
     what the shipped policy with that adviser computes from the logged telemetry."""
     import csv
 
-    from aac_jax.advising.gains import parse_spec
+    from aac_jax.advising.specs import parse_spec
 
     spec = "adaptive:1.3,0.1,0.1,0.1,3,2"
     out = tmp_path / "adaptive"

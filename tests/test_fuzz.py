@@ -19,7 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from aac_jax import cli
-from aac_jax.advising.gains import parse_spec
+from aac_jax.advising.specs import parse_spec
 from aac_jax.errors import BadInput
 
 FUZZ = settings(

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from aac_jax.advising.gains import DEFAULT_T, IDENTITY, Gains
+from aac_jax.advising.specs import DEFAULT_T, IDENTITY, Gains
 from aac_jax.core.config import Hyperparameters, TrainConfig, from_dict, to_dict
 
 
@@ -58,7 +58,7 @@ def test_configs_hold_gains_and_round_trip_through_json():
 
 # ---- adviser specs beyond PID gains ---------------------------------------------------------------
 def test_adaptive_specs_parse_round_trip_and_refuse_bad_text():
-    from aac_jax.advising.gains import ADAPTIVE, AdaptiveGains, format_spec, parse_spec, spec_of
+    from aac_jax.advising.specs import ADAPTIVE, AdaptiveGains, format_spec, parse_spec, spec_of
 
     spec = parse_spec("adaptive:1.3,0.1,0.1")
     assert spec == AdaptiveGains(ADAPTIVE, 1.3, 0.1, 0.1, 0.1, 1.0, 2.0)
@@ -81,7 +81,7 @@ def test_adaptive_specs_parse_round_trip_and_refuse_bad_text():
 
 
 def test_a_config_with_an_adaptive_adviser_survives_json():
-    from aac_jax.advising.gains import parse_spec
+    from aac_jax.advising.specs import parse_spec
 
     spec = parse_spec("adaptive:1.3,0.1,0.1,0.1,3,1")
     config = TrainConfig(hyper=Hyperparameters(train_adviser=spec, eval_advisers=((1, 0, 0), spec)))

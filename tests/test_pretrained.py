@@ -9,7 +9,7 @@ import os
 import numpy as np
 import pytest
 
-from aac_jax.advising.gains import format_spec, parse_spec
+from aac_jax.advising.specs import format_spec, parse_spec
 from aac_jax.errors import BadInput
 from aac_jax.run import policy_commands, pretrained
 

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from aac_jax.advising import gains
+from aac_jax.advising import specs as gains
 from aac_jax.envs import robotics
 from aac_jax.envs.gymnasium import Advised
 from aac_jax.errors import BadInput

@@ -7,7 +7,7 @@ import shutil
 import numpy as np
 import pytest
 
-from aac_jax.advising.gains import spec_of
+from aac_jax.advising.specs import spec_of
 from aac_jax.run.sweep import report as sweep_report
 from aac_jax.run.sweep import spec as sweep
 
@@ -239,7 +239,7 @@ def test_committed_sweep_results_regenerate_byte_for_byte(tmp_path, where, claim
 
 def test_a_sweep_of_pid_and_adaptive_advisers_batches_as_one_kind_and_reports_each(tmp_path):
     from aac_jax.advising import adviser as adviser_lib
-    from aac_jax.advising.gains import AdaptiveGains
+    from aac_jax.advising.specs import AdaptiveGains
 
     path = tmp_path / "mixed.toml"
     path.write_text(

@@ -55,7 +55,7 @@ def test_the_tutorials_third_party_example_runs_as_pasted_and_holds_the_goal(pas
 
 
 def test_the_search_reports_its_cost_and_chooses_by_the_rule(pasted):
-    from aac_jax.advising.gains import format_spec
+    from aac_jax.advising.specs import format_spec
     from aac_jax.run import pretrained
 
     where, _ = pasted

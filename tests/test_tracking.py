@@ -116,7 +116,7 @@ def test_a_sweep_logs_one_run_per_cell_grouped_by_setting(smoke_run, tmp_path):
 
 
 def sweep_run_label(cell) -> str:
-    from aac_jax.advising.gains import spec_of
+    from aac_jax.advising.specs import spec_of
 
     return f"mass_spring_damper|{cell.her}|{spec_of(cell.train_adviser).label}|seed{cell.seed}"
 

@@ -2,7 +2,7 @@
 
 Its spec is :class:`AdaptiveGains` (``adaptive:kp,ki,kd[,T[,rate[,ki_max]]]``), its adviser
 :class:`AdaptivePIDAdviser`.  The whole kind is this module: adding a kind like it means a
-module like this one and its line in :mod:`aac_jax.advising.kinds`.
+module like this one and its line in :mod:`aac_jax.advising.registry`.
 """
 
 from __future__ import annotations

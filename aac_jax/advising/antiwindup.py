@@ -54,7 +54,7 @@ class AntiWindupState:
 
 @struct.dataclass
 class AntiWindupAdviser:
-    """The PI of :class:`aac_jax.advising.gains.AntiWindupGains`: the integral runs only while
+    """The PI of :class:`aac_jax.advising.specs.AntiWindupGains`: the integral runs only while
     ``|e| < sigma`` (the norm over the goal's dimensions) and stays within ``+-sigma``."""
 
     kp: jax.Array

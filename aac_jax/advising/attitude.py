@@ -45,7 +45,7 @@ def quaternion_conjugate(q: jax.Array) -> jax.Array:
 
 @struct.dataclass
 class AttitudeAdviser:
-    """The PI on the rotation group of :class:`aac_jax.advising.gains.AttitudeGains`.
+    """The PI on the rotation group of :class:`aac_jax.advising.specs.AttitudeGains`.
 
     It has no Euclidean error, so no ``apply``: it shows a goal.  Its integral has three entries,
     the vector part of the error rotation's.

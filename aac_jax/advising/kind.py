@@ -1,4 +1,4 @@
-"""What one adviser kind is, for the registry (:mod:`aac_jax.advising.kinds`).
+"""What one adviser kind is, for the registry (:mod:`aac_jax.advising.registry`).
 
 A kind is one module (``pid``, ``adaptive``, ``antiwindup``, ``attitude``, ``pose``) holding its
 spec (a NamedTuple: what configs, sweep specs, CLIs and tables carry), its adviser (a pytree the

@@ -23,7 +23,7 @@ from flax import struct
 
 from aac_jax import agents as agents_lib
 from aac_jax.advising import adviser as adviser_lib
-from aac_jax.advising.gains import IDENTITY, PAPER_EVAL, AdviserSpec, spec_of
+from aac_jax.advising.specs import IDENTITY, PAPER_EVAL, AdviserSpec, spec_of
 from aac_jax.core.evaluate import SETTLE_BAND
 from aac_jax.errors import BadInput
 

@@ -120,7 +120,7 @@ class SimVehicle:
     """Write the vehicle's events as JSON lines to this file (streamed as they happen)."""
     overwrite: bool = False
     """Replace an existing --log file that aac-jax did not write."""
-    env_set: Annotated[tuple[flags.EnvSetting, ...], tyro.conf.UseAppendAction] = ()
+    env_set: Annotated[tuple[flags.NameValue, ...], tyro.conf.UseAppendAction] = ()
     """Change a quadcopter config field of the simulated vehicle only, e.g. mass=0.65 (a vehicle
     heavier than the policy was trained on); repeat for more."""
 

@@ -150,7 +150,7 @@ class FlightPolicy:
 def load_policy(run_dir: str, cell: int = 0, adviser_gains=None) -> FlightPolicy:
     """The FlightPolicy of run ``cell`` of a quadcopter run directory (train or one sweep env);
     ``adviser_gains`` is any adviser spec (PID gains, an ``AdaptiveGains``), or None for none."""
-    from aac_jax.advising.gains import spec_of
+    from aac_jax.advising.specs import spec_of
     from aac_jax.run.checkpoint import load_actor
 
     program, run, params = load_actor(run_dir, cell)

@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from aac_jax.advising.gains import spec_of  # noqa: E402
+from aac_jax.advising.specs import spec_of  # noqa: E402
 
 
 def fake_goal_picture(

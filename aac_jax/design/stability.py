@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aac_jax.advising import adviser as adviser_lib
-from aac_jax.advising.gains import Gains, spec_of
+from aac_jax.advising.specs import Gains, spec_of
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import observation as obs_lib
 from aac_jax.errors import BadInput

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from aac_jax.advising.gains import spec_of
+from aac_jax.advising.specs import spec_of
 from aac_jax.design import stability as st
 
 

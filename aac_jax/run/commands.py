@@ -17,7 +17,7 @@ from typing import Annotated, Literal, Optional
 
 import tyro
 
-from aac_jax.advising.gains import PAPER_EVAL, spec_of
+from aac_jax.advising.specs import PAPER_EVAL, spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.design.stability import PROBE
 from aac_jax.errors import BadInput
@@ -269,7 +269,7 @@ class Eval(CompiledCommand):
     """A run directory of aac-jax train or aac-jax sweep."""
     eval_adviser: Annotated[tuple[flags.GainsFlag, ...], tyro.conf.UseAppendAction]
     """An adviser to evaluate."""
-    env_set: Annotated[tuple[flags.EnvSetting, ...], tyro.conf.UseAppendAction] = ()
+    env_set: Annotated[tuple[flags.NameValue, ...], tyro.conf.UseAppendAction] = ()
     """Change an env config field at evaluation only (model mismatch), e.g. mass=0.65; repeat for more."""
     perturb: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
     """An evaluation-time perturbation NAME=VALUE: actuator_gain, input_disturbance, observation_noise,

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aac_jax.advising.gains import spec_of
+from aac_jax.advising.specs import spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.core.train import align_chunks, make_train
 from aac_jax.errors import BadInput

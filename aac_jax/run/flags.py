@@ -16,7 +16,7 @@ from typing import Annotated, Any, Callable, Optional
 
 from tyro.constructors import PrimitiveConstructorSpec
 
-from aac_jax.advising.gains import AdviserSpec, format_spec, parse_spec, spec_types
+from aac_jax.advising.specs import AdviserSpec, format_spec, parse_spec, spec_types
 from aac_jax.core import config as config_lib
 from aac_jax.errors import BadInput
 
@@ -107,10 +107,10 @@ Int = Annotated[int, value_spec("INT", parse_int, int)]
 PositiveInt = Annotated[int, value_spec("N", parse_positive_int, int)]
 GainsFlag = Annotated[AdviserSpec, value_spec("KP,KI,KD[,T]|KIND:GAINS", parse_spec, tuple, format_spec)]
 """An adviser: PID gains, or a kind and its gains (``adaptive:``, ``antiwindup:``, ``attitude:``, ``pose:``;
-see ``aac_jax.advising.gains``)."""
+see ``aac_jax.advising.specs``)."""
 Widths = Annotated[tuple, value_spec("W,W", parse_widths, tuple, lambda w: ",".join(map(str, w)))]
 Dims = Annotated[tuple, value_spec("I,J", parse_dims, tuple, lambda d: ",".join(map(str, d)))]
-EnvSetting = Annotated[
+NameValue = Annotated[
     tuple, value_spec("NAME=VALUE", parse_env_setting, tuple, lambda kv: f"{kv[0]}={json.dumps(kv[1])}")
 ]
 Devices = Annotated[str, value_spec("all|N", str.strip, str)]
@@ -121,8 +121,8 @@ Devices = Annotated[str, value_spec("all|N", str.strip, str)]
 
 _FIELD_FLAGS = {
     # field: (flag type, flag name if not the field's) where the field's own annotation is not what the CLI takes
-    "env_overrides": (tuple[EnvSetting, ...], "env-set"),
-    "agent_settings": (tuple[EnvSetting, ...], "agent-set"),
+    "env_overrides": (tuple[NameValue, ...], "env-set"),
+    "agent_settings": (tuple[NameValue, ...], "agent-set"),
     "hidden_sizes": (Widths, None),
     "eval_advisers": (tuple[GainsFlag, ...], "eval-adviser"),
     "train_adviser": (GainsFlag, None),
@@ -167,7 +167,7 @@ def _help(field, repeated: dict):
 
 def _adviser_forms() -> str:
     """How every registered adviser kind is written, as the registry has it."""
-    from aac_jax.advising import kinds
+    from aac_jax.advising import registry as kinds
 
     return ", ".join(kinds.forms().values())
 

@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from aac_jax.advising.gains import label_of, spec_of  # noqa: E402
+from aac_jax.advising.specs import label_of, spec_of  # noqa: E402
 
 
 def _band(ax, x, per_seed, label, log=False):

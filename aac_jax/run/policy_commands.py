@@ -183,7 +183,7 @@ def _evaluate_all(command: PolicyCommand, env_vec, sources, advisers, seeds, ste
 def summaries_of(rows, several: bool):
     """The panels of a set of episodes: over policies first when there are several, then per policy
     (or, with one, over its episodes); the second item of each is what the star is chosen on."""
-    from aac_jax.advising.gains import format_spec
+    from aac_jax.advising.specs import format_spec
     from aac_jax.run import pretrained
 
     baseline = format_spec(pretrained.NO_ADVISER)
@@ -213,7 +213,7 @@ class EvalPolicy(PolicyCommand):
     """Reset seed of the first episode (the authors' protocol: 100 + i)."""
 
     def run(self) -> int:
-        from aac_jax.advising.gains import format_spec
+        from aac_jax.advising.specs import format_spec
         from aac_jax.run import outputs, pretrained
 
         steps, window, advisers, jobs, out, sources = self.settings("eval-policy")
@@ -282,7 +282,7 @@ class TunePolicy(PolicyCommand):
     """Refinements after the coarse grid; >= 0."""
 
     def run(self) -> int:
-        from aac_jax.advising.gains import format_spec, spec_of
+        from aac_jax.advising.specs import format_spec, spec_of
         from aac_jax.run import outputs, pretrained
 
         steps, window, advisers, jobs, out, sources = self.settings("tune-policy")
@@ -356,7 +356,7 @@ class TunePolicy(PolicyCommand):
     def _listed(self, sources, advisers, tune_seeds, validation_seeds, steps, window, jobs):
         """The listed candidates on every policy: the choice on the tuning set (over policies when
         several), the baseline, the choice and the references on the validation set."""
-        from aac_jax.advising.gains import format_spec
+        from aac_jax.advising.specs import format_spec
         from aac_jax.run import pretrained
 
         baseline = format_spec(pretrained.NO_ADVISER)
@@ -381,7 +381,7 @@ class TunePolicy(PolicyCommand):
         return _Tuned(chosen, tuning, validation, traces), [], len(tuning) + len(validation)  # fmt: skip
 
     def _search(self, source, tune_seeds, validation_seeds, steps, window, jobs):
-        from aac_jax.advising.gains import spec_of
+        from aac_jax.advising.specs import spec_of
         from aac_jax.run import policies, pretrained
 
         policy = policies.load_policy(source)
@@ -406,7 +406,7 @@ class _Tuned(NamedTuple):
 
 
 def _chosen_line(chosen, validation) -> str:
-    from aac_jax.advising.gains import label_of
+    from aac_jax.advising.specs import label_of
     from aac_jax.run import pretrained
 
     if chosen is None:
@@ -424,7 +424,7 @@ def _chosen_line(chosen, validation) -> str:
 
 
 def _rounds_table(rounds: list) -> str:
-    from aac_jax.advising.gains import label_of
+    from aac_jax.advising.specs import label_of
 
     lines = [
         "## the search, round by round\n",

@@ -30,7 +30,7 @@ from typing import Callable, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from aac_jax.advising.gains import format_spec, label_of, parse_spec
+from aac_jax.advising.specs import format_spec, label_of, parse_spec
 from aac_jax.errors import BadInput
 
 NO_ADVISER = parse_spec("1,0,0")
@@ -44,7 +44,7 @@ class Episode(NamedTuple):
     """One episode of one adviser."""
 
     adviser: str
-    """The adviser's spec (``aac_jax.advising.gains.format_spec``)."""
+    """The adviser's spec (``aac_jax.advising.specs.format_spec``)."""
     seed: int
     """The episode's reset seed."""
     final_distance: float
@@ -583,7 +583,7 @@ SEARCH_GRID = 4
 def searched_gains(base) -> tuple[str, ...]:
     """Which gains a search varies for the kind of ``base``: (kp, ki, kd) for the PID kinds, (kp, ki)
     for the others (their third number, sigma, is a setting of the kind, kept from ``base``)."""
-    from aac_jax.advising.gains import AdaptiveGains, Gains
+    from aac_jax.advising.specs import AdaptiveGains, Gains
 
     return ("kp", "ki", "kd") if isinstance(base, (Gains, AdaptiveGains)) else ("kp", "ki")
 

@@ -9,7 +9,7 @@ import jax
 import numpy as np
 
 from aac_jax.advising import adviser as adviser_lib
-from aac_jax.advising.gains import spec_of
+from aac_jax.advising.specs import spec_of
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.files import field, read_json
 from aac_jax.run import checkpoint

@@ -10,7 +10,7 @@ from typing import Sequence
 
 import numpy as np
 
-from aac_jax.advising.gains import spec_of
+from aac_jax.advising.specs import spec_of
 from aac_jax.core import evaluate as eval_lib
 
 TRAIN_FIELDS = (

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 
-from aac_jax.advising.gains import PAPER_EVAL
+from aac_jax.advising.specs import PAPER_EVAL
 from aac_jax.design import stability as st
 from aac_jax.errors import BadInput
 from aac_jax.files import read_json

@@ -17,7 +17,7 @@ from typing import Literal, Optional, Sequence
 
 import numpy as np
 
-from aac_jax.advising.gains import spec_of
+from aac_jax.advising.specs import spec_of
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.errors import BadInput
 from aac_jax.run import results

@@ -35,7 +35,7 @@ import os
 
 import numpy as np
 
-from aac_jax.advising.gains import Gains, spec_of
+from aac_jax.advising.specs import Gains, spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.errors import BadInput
 from aac_jax.files import field, read_json

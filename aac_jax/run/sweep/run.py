@@ -30,7 +30,7 @@ import time
 import jax
 import numpy as np
 
-from aac_jax.advising.gains import spec_of
+from aac_jax.advising.specs import spec_of
 from aac_jax.core.train import make_train
 from aac_jax.errors import BadInput
 from aac_jax.files import read_json

@@ -33,7 +33,7 @@ import jax.numpy as jnp
 
 from aac_jax import agents as agents_lib
 from aac_jax import envs as envs_lib
-from aac_jax.advising.gains import Gains, spec_of
+from aac_jax.advising.specs import Gains, spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.errors import BadInput
 

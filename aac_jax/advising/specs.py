@@ -2,7 +2,7 @@
 
 PID gains are one type, ``Gains(kp, ki, kd, T=0.1)``; every other kind's spec serialises as
 ``(kind, *numbers)``.  Each kind lives in its own module with its adviser
-(:mod:`aac_jax.advising.kinds` is their registry); this module gathers the specs and the
+(:mod:`aac_jax.advising.registry` is their registry); this module gathers the specs and the
 functions that read any of them: :func:`spec_of`, :func:`parse_spec`, :func:`format_spec`,
 :func:`label_of`, and the identity (``Kp=1, Ki=Kd=0``: no adviser).
 """
@@ -14,9 +14,9 @@ from typing import Union
 from aac_jax.advising.adaptive import ADAPTIVE, AdaptiveGains
 from aac_jax.advising.antiwindup import ANTIWINDUP, AntiWindupGains
 from aac_jax.advising.attitude import ATTITUDE, AttitudeGains
-from aac_jax.advising.kinds import format_spec, parse_spec, spec_of, spec_types
 from aac_jax.advising.pid import DEFAULT_T, Gains
 from aac_jax.advising.pose import POSE, PoseGains
+from aac_jax.advising.registry import format_spec, parse_spec, spec_of, spec_types
 
 __all__ = [
     "ADAPTIVE", "ANTIWINDUP", "ATTITUDE", "POSE", "DEFAULT_T", "IDENTITY", "PAPER_EVAL",
