@@ -30,7 +30,7 @@ help:
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
 	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
-	@echo "make fly-report fly the committed quadcopter actor over MAVLink: 10 goals x 3 repeats against both vehicle loops (results/beyond/flights/like_for_like; in real time)"
+	@echo "make fly-report fly the committed quadcopter actor over MAVLink: 20 goals x 2 repeats against both vehicle loops (results/beyond/flights/like_for_like; in real time)"
 	@echo "make beyond     advisers tuned and validated on saved weights, robustness, REPORT (results/beyond/)"
 	@echo "make paper32-report the 32-seed sweeps on two seed sets (results/paper32, made on a GPU): side by side,"
 	@echo "                the pre-registered stability test, gains chosen on set a and validated on set b's actors"
@@ -113,7 +113,8 @@ CELL ?= 3
 ADVISER ?= 0.5,0.05,0.1
 FLIGHTS ?= results/beyond/flights/like_for_like
 fly-report: $(STAMP)
-	$(PY) experiments/fly_report.py --run $(RUN) --cell $(CELL) --adviser $(ADVISER) --jobs 3 --out $(FLIGHTS)
+	$(PY) experiments/fly_report.py --run $(RUN) --cell $(CELL) --adviser $(ADVISER) --goals 20 --repeats 2 --jobs 3 \
+	  --out $(FLIGHTS)
 
 beyond: $(STAMP)
 	$(PY) experiments/beyond_advisers.py

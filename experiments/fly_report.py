@@ -245,13 +245,13 @@ class Args:
     """Which actor of the run."""
     goal: Annotated[Optional[tuple[str, ...]], tyro.conf.UseAppendAction] = None
     """north,east,down m/s (repeatable; default: --goals drawn)."""
-    goals: int = 10
+    goals: int = 20
     """Goals drawn when no --goal is given."""
     goal_seed: int = 2026
     """Seed of the drawn goals."""
     goal_range: float = 0.6
     """Drawn north and east goals lie in +-this, m/s."""
-    repeats: int = 3
+    repeats: int = 2
     """Flights per goal and controller."""
     jobs: int = 3
     """Flights at once (each is two real-time processes)."""
