@@ -3,7 +3,7 @@
 The tables sit between ``<!-- bench:NAME -->`` and ``<!-- /bench:NAME -->`` markers; the
 prose around them is kept.  Nothing in a table is typed by hand.
 
-    python experiments/bench_report.py results/bench_gpu.json --cpu results/bench_cpu.json --doc BENCHMARKS.md
+    python experiments/bench_report.py results/bench_gpu.json --before results/bench_gpu_before_issue14.json --cpu results/bench_cpu.json --doc BENCHMARKS.md
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import re
+import statistics
 from typing import Annotated, Optional
 
 import tyro
@@ -42,7 +43,7 @@ def gpu_table(result: dict) -> str:
         if "skipped" in row:
             lines.append(f"| {row['seeds']} | skipped: {row['skipped']} | | | | | | |")
             continue
-        chunk = sorted(row["chunk_s"])[len(row["chunk_s"]) // 2]
+        chunk = statistics.median(row["chunk_s"])
         ratio = f"{row['updates_per_s_aggregate'] / brax_rate:,.1f}x" if brax_rate else "n/a"
         buffer = f"{row['buffer_size_per_seed']:,}" + (" (reduced to fit)" if row["buffer_reduced"] else "")
         peak = row.get("peak_bytes_in_use")
@@ -54,10 +55,13 @@ def gpu_table(result: dict) -> str:
         )
     lockstep = any("variant" in r for r in result["ours"])  # runs since issue 14 evaluate in lockstep on a GPU
     how = "in lockstep with the training steps" if lockstep else "a separate 1,000-step rollout after the chunk"
+    timed = {len(row["chunk_s"]) for row in result["ours"] if "chunk_s" in row}
+    timed_s = " or ".join(str(n) for n in sorted(timed)) or "no"
     lines += [
         "",
         "Each chunk: 1,000 env steps + 1,000 SAC+HER updates per seed + the evaluation of 3 advisers x "
-        f"3 goals x 1,000 steps ({how}); timed chunks are the last of the 52-chunk schedule.",
+        f"3 goals x 1,000 steps ({how}); the {timed_s} timed chunks are the last of the 52-chunk schedule, "
+        "and the chunk column is their median.",
     ]
     per_step = [row for row in result["ours"] if "hlo" in row and row["hlo"] and "per_step" in row["hlo"]]
     if per_step:
@@ -65,7 +69,7 @@ def gpu_table(result: dict) -> str:
             "",
             "Kernel launches per training step (static count of the optimised HLO: fusions + library "
             "calls + other kernels in one iteration of the training loop): "
-            + ", ".join(f"{r['seeds']:,} seeds {_kernels(r['hlo']['per_step'])}" for r in per_step)
+            + ", ".join(f"{r['seeds']:,} seed{'' if r['seeds'] == 1 else 's'} {_kernels(r['hlo']['per_step'])}" for r in per_step)
             + ".",
         ]
     if result.get("floor"):
@@ -79,7 +83,7 @@ def gpu_table(result: dict) -> str:
             lines += [
                 "",
                 "Kernel launches per bare update: "
-                + ", ".join(f"{r['seeds']:,} seeds {_kernels(r['kernels_per_update'])}" for r in kernels)
+                + ", ".join(f"{r['seeds']:,} seed{'' if r['seeds'] == 1 else 's'} {_kernels(r['kernels_per_update'])}" for r in kernels)
                 + ".",
             ]
     grid = result.get("grid")
@@ -270,8 +274,6 @@ def _strategy_names(grid: dict) -> list:
 
 
 def _strategy_sse(grid: dict) -> list:
-    import statistics
-
     seeds = grid.get("seeds_per_strategy", 5)
     sse = [cell[-1] for cell in grid["final_sse_by_cell"]]  # the last evaluation adviser: PID2-eval
     groups = [sse[i : i + seeds] for i in range(0, len(sse), seeds)]
@@ -334,6 +336,10 @@ def goals_table(result: dict) -> str:
             f"(warm: {sweep.get('warm', {}).get('process_wall_s', float('nan')):.1f} s)",
             sweep["cold"]["process_wall_s"] <= 120,
         )
+    if not cache and not result.get("grid"):
+        rows.append("| MSD grid <= 40 s cold, <= 20 s warm | not measured in this run | not known |")
+    if not sweep:
+        rows.append("| whole paper sweep <= 120 s cold | not measured in this run | not known |")
     if ours:
         worst = max(r["compile_s"] for r in ours.values())
         add(
@@ -350,6 +356,26 @@ def goals_table(result: dict) -> str:
         ]
         + rows
     )
+
+
+def bounds_text(result: dict) -> str:
+    """Where the time of a training step goes, computed from the run: the step against the bare update."""
+    ours = {r["seeds"]: r for r in result["ours"] if "skipped" not in r}
+    floor = {r["seeds"]: r for r in result.get("floor", [])}
+    lines = [f"Device: **{result['device']['device_kind']}**; computed from `results/bench_gpu.json`.", ""]
+    for seeds in sorted(set(ours) & set(floor)):
+        row, bare = ours[seeds], floor[seeds]
+        step_us = 1e6 / row["env_steps_per_s_per_seed"]
+        update_us = 1e6 / bare["updates_per_s_per_seed"]
+        kernels = row.get("hlo", {}).get("per_step", {}).get("total")
+        launches = f", {kernels} kernel launches" if kernels else ""
+        lines.append(
+            f"- {seeds:,} seed{'' if seeds == 1 else 's'}: one training step of {'the seed' if seeds == 1 else 'all seeds at once'} "
+            f"(env step, update and the lockstep evaluation) takes {step_us:,.0f} us of wall time{launches}; "
+            f"the bare update alone {update_us:,.0f} us ({bare['kernels_per_update'].get('total', 'n/a')} launches), "
+            f"{100 * update_us / step_us:.0f} % of the step."
+        )
+    return "\n".join(lines)
 
 
 def sweep_table(result: dict) -> str:
@@ -394,6 +420,8 @@ class Args:
     """results/bench_quad_step_gpu.json (experiments/bench_quad_step.py)."""
     sharding: Optional[str] = None
     """results/bench_sharding_gpu.json (bench.py --devices 1)."""
+    before: Optional[str] = None
+    """bench.py JSON of the starting point before the speed changes (its own table, block ``gpu_before``)."""
     doc: str = "BENCHMARKS.md"
     """The document whose marked blocks are rewritten."""
 
@@ -424,6 +452,7 @@ def main(argv=None):
         ("precision", precision_table, "precision"),
         ("compile", sweep_table, "grid_cache"),
         ("goals", goals_table, "brax"),
+        ("bounds", bounds_text, "floor"),
     ):
         if gpu.get(key):
             doc = replace_block(doc, name, render(gpu))
@@ -442,6 +471,9 @@ def main(argv=None):
     if args.sharding:
         with open(args.sharding) as f:
             doc = replace_block(doc, "sharding", sharding_table(json.load(f)))
+    if args.before:
+        with open(args.before) as f:
+            doc = replace_block(doc, "gpu_before", gpu_table(json.load(f)))
     with open(args.doc, "w") as f:
         f.write(doc)
     print(f"updated {args.doc}")

@@ -46,7 +46,9 @@ def test_report_renders_tables_from_json(tmp_path):
     doc = tmp_path / "BENCHMARKS.md"
     shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
     gpu = os.path.join(ROOT, "results", "bench_gpu.json")
-    args = [sys.executable, os.path.join(ROOT, "experiments", "bench_report.py"), gpu, "--doc", str(doc)]
+    before = os.path.join(ROOT, "results", "bench_gpu_before_issue14.json")
+    args = [sys.executable, os.path.join(ROOT, "experiments", "bench_report.py"), gpu, "--before", before,
+            "--doc", str(doc)]  # fmt: skip
     first = subprocess.run(args, capture_output=True, text=True, timeout=60)
     assert first.returncode == 0, first.stderr
     once = doc.read_text()
@@ -56,3 +58,8 @@ def test_report_renders_tables_from_json(tmp_path):
         result = json.load(f)
     assert f"{result['brax']['env_steps_per_s']:,.0f} env steps/s" in once
     assert f"{result['ours'][0]['env_steps_per_s_per_seed']:,.0f}" in once
+    with open(before) as f:
+        start = json.load(f)
+    assert f"{start['brax']['env_steps_per_s']:,.0f} env steps/s" in once  # the starting point, its own table
+    step_us = 1e6 / result["ours"][0]["env_steps_per_s_per_seed"]
+    assert f"takes {step_us:,.0f} us of wall time" in once  # the bounds, computed from the same run
