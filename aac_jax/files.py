@@ -42,22 +42,27 @@ def field(data: Any, key: str, path: str, what: str = "file") -> Any:
     return data[key]
 
 
-def replace_between(path: str, begin: str, end: str, text: str) -> bool:
-    """Replace what lies between the ``begin`` and ``end`` markers of the document ``path`` with
-    ``text`` (atomically: written beside it, then renamed); False when it or a marker is missing."""
-    import os
+def splice(content: str, begin: str, end: str, text: str) -> str | None:
+    """``content`` with what lies between its first ``begin`` marker and the next ``end`` marker
+    replaced by ``text`` (on lines of its own); None when a marker is missing."""
+    if begin not in content:
+        return None
+    head, rest = content.split(begin, 1)
+    if end not in rest:
+        return None
+    _, tail = rest.split(end, 1)
+    return head + begin + "\n" + text + "\n" + end + tail
 
+
+def replace_between(path: str, begin: str, end: str, text: str) -> bool:
+    """:func:`splice` the document ``path`` in place (atomically); False when it or a marker is missing."""
     if not os.path.isfile(path):
         return False
     with open(path) as f:
-        content = f.read()
-    if begin not in content or end not in content:
+        fresh = splice(f.read(), begin, end, text)
+    if fresh is None:
         return False
-    head, rest = content.split(begin, 1)
-    _, tail = rest.split(end, 1)
-    with open(path + ".partial", "w") as f:
-        f.write(head + begin + "\n" + text + "\n" + end + tail)
-    os.replace(path + ".partial", path)
+    write_text(path, fresh)
     return True
 
 
@@ -117,11 +122,22 @@ def write_file(path: str, write) -> str:
     return path
 
 
-def write_json_file(path: str, payload: dict, what: str) -> str:
-    """A JSON object written atomically, signed as ours (``"aac-jax-output": what`` first)."""
+def write_text(path: str, text: str) -> str:
+    """``text`` written to ``path`` atomically (:func:`write_file`)."""
 
     def write(tmp):
         with open(tmp, "w") as f:
-            json.dump({FILE_SIGNATURE: what, **payload}, f, indent=2)
+            f.write(text)
 
     return write_file(path, write)
+
+
+def write_json(path: str, payload: Any, indent: int = 2, allow_nan: bool = True) -> str:
+    """``payload`` as JSON, written atomically as it is (a result file: no signature added)."""
+    return write_text(path, json.dumps(payload, indent=indent, allow_nan=allow_nan))
+
+
+def write_json_file(path: str, payload: dict, what: str) -> str:
+    """A JSON object written atomically, signed as ours (``"aac-jax-output": what`` first)."""
+
+    return write_json(path, {FILE_SIGNATURE: what, **payload})

@@ -31,7 +31,6 @@ every way this run differs from theirs).
 from __future__ import annotations
 
 import dataclasses
-import json
 import multiprocessing
 import os
 import sys
@@ -40,6 +39,7 @@ import time
 import numpy as np
 
 from aac_jax.cli import parse_script, script_error
+from aac_jax.files import write_json, write_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SOURCE = "github.com/PaoShou-China/Adviser-Actor-Critic@1f5048b"
@@ -287,10 +287,8 @@ def main(argv=None) -> int:
         "rows": rows,
     }
     os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "authors_protocol.json"), "w") as f:
-        json.dump(report, f, indent=1)
-    with open(os.path.join(args.out, "AUTHORS_PROTOCOL.md"), "w") as f:
-        f.write(markdown(report))
+    write_json(os.path.join(args.out, "authors_protocol.json"), report, indent=1)
+    write_text(os.path.join(args.out, "AUTHORS_PROTOCOL.md"), markdown(report))
     print(markdown(report))
     print(f"wrote {args.out}/authors_protocol.json, AUTHORS_PROTOCOL.md")
     return 0

@@ -41,6 +41,7 @@ import tyro
 from aac_jax import Hyperparameters, TrainConfig, make_train, stack_hparams, traced_hparams
 from aac_jax import envs as envs_lib
 from aac_jax.cli import parse_script, script_error
+from aac_jax.files import write_json
 from aac_jax.run import driver as runner
 from aac_jax.xla import compile_cache, cpu_backend, hlo_count, sharding
 
@@ -508,10 +509,7 @@ def main(argv=None):
 
     def save():
         os.makedirs(os.path.dirname(os.path.abspath(args.out)) or ".", exist_ok=True)
-        tmp = args.out + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(result, f, indent=2)
-        os.replace(tmp, args.out)
+        write_json(args.out, result)
 
     if args.grid_only:
         result["grid"] = bench_grid(total_steps=args.grid_steps)

@@ -14,7 +14,6 @@ minibatches are drawn from a buffer of ~50k transitions, as at the end of a run.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import platform
 import time
@@ -25,6 +24,7 @@ import numpy as np
 
 from aac_jax import TrainConfig, make_train
 from aac_jax.cli import parse_script
+from aac_jax.files import write_json
 from aac_jax.run import driver as runner
 from aac_jax.xla import cpu_backend
 
@@ -88,8 +88,7 @@ def main():
         "runs": rows,
     }
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=2)
+    write_json(args.out, result)
     print(f"wrote {args.out}")
 
 

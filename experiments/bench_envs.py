@@ -6,7 +6,6 @@ python experiments/bench_envs.py --envs 1024 --steps 200 --out results/bench_env
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import time
 
@@ -15,6 +14,7 @@ import jax
 from aac_jax import envs
 from aac_jax.advising import adviser
 from aac_jax.cli import parse_script
+from aac_jax.files import write_json
 from aac_jax.xla import cpu_backend
 
 
@@ -79,8 +79,7 @@ def main():
             flush=True,
         )
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump({"device": jax.devices()[0].device_kind, "runs": rows}, f, indent=2)
+    write_json(args.out, {"device": jax.devices()[0].device_kind, "runs": rows})
     print(f"wrote {args.out}")
 
 

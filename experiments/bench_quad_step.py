@@ -8,7 +8,6 @@ closed-form free-body step (the default) and for mjx.step, and writes both to JS
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import time
 
@@ -18,6 +17,7 @@ import jax.numpy as jnp
 import aac_jax  # noqa: F401  (sets up the CPU backend before JAX starts)
 from aac_jax import envs
 from aac_jax.cli import parse_script
+from aac_jax.files import write_json
 from aac_jax.xla import cpu_backend
 
 
@@ -76,10 +76,7 @@ def main(argv=None) -> int:
             f"(compile {r['compile_s']:.1f} s)"
         )
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(report, f, indent=2)
-    os.replace(tmp, args.out)
+    write_json(args.out, report)
     return 0
 
 

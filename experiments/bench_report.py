@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import re
 import statistics
 from typing import Annotated, Optional
 
 import tyro
 
 from aac_jax.cli import parse_script
+from aac_jax.files import splice, write_json, write_text
 
 
 def gpu_table(result: dict) -> str:
@@ -69,7 +69,10 @@ def gpu_table(result: dict) -> str:
             "",
             "Kernel launches per training step (static count of the optimised HLO: fusions + library "
             "calls + other kernels in one iteration of the training loop): "
-            + ", ".join(f"{r['seeds']:,} seed{'' if r['seeds'] == 1 else 's'} {_kernels(r['hlo']['per_step'])}" for r in per_step)
+            + ", ".join(
+                f"{r['seeds']:,} seed{'' if r['seeds'] == 1 else 's'} {_kernels(r['hlo']['per_step'])}"
+                for r in per_step
+            )
             + ".",
         ]
     if result.get("floor"):
@@ -83,7 +86,10 @@ def gpu_table(result: dict) -> str:
             lines += [
                 "",
                 "Kernel launches per bare update: "
-                + ", ".join(f"{r['seeds']:,} seed{'' if r['seeds'] == 1 else 's'} {_kernels(r['kernels_per_update'])}" for r in kernels)
+                + ", ".join(
+                    f"{r['seeds']:,} seed{'' if r['seeds'] == 1 else 's'} {_kernels(r['kernels_per_update'])}"
+                    for r in kernels
+                )
                 + ".",
             ]
     grid = result.get("grid")
@@ -397,10 +403,10 @@ def sweep_table(result: dict) -> str:
 
 
 def replace_block(doc: str, name: str, body: str) -> str:
-    pattern = re.compile(rf"(<!-- bench:{name} -->\n)(?:.*?\n)?(<!-- /bench:{name} -->)", re.S)
-    if not pattern.search(doc):
+    fresh = splice(doc, f"<!-- bench:{name} -->", f"<!-- /bench:{name} -->", body)
+    if fresh is None:
         raise SystemExit(f"BENCHMARKS.md has no <!-- bench:{name} --> ... <!-- /bench:{name} --> block")
-    return pattern.sub(lambda m: m.group(1) + body + "\n" + m.group(2), doc)
+    return fresh
 
 
 @dataclasses.dataclass(frozen=True)
@@ -441,8 +447,7 @@ def main(argv=None):
         gpu.update({k: v for k, v in part.items() if v not in (None, [], {}) or k not in gpu})
         gpu["parts"] = parts
     if args.merged_out:
-        with open(args.merged_out, "w") as f:
-            json.dump(gpu, f, indent=2)
+        write_json(args.merged_out, gpu)
     with open(args.doc) as f:
         doc = f.read()
     if gpu:
@@ -474,8 +479,7 @@ def main(argv=None):
     if args.before:
         with open(args.before) as f:
             doc = replace_block(doc, "gpu_before", gpu_table(json.load(f)))
-    with open(args.doc, "w") as f:
-        f.write(doc)
+    write_text(args.doc, doc)
     print(f"updated {args.doc}")
 
 

@@ -37,7 +37,7 @@ from typing import Optional
 import numpy as np
 
 from aac_jax.cli import parse_script, script_error
-from aac_jax.files import replace_between
+from aac_jax.files import replace_between, write_text
 from aac_jax.run.stats import mean_pm_std
 from aac_jax.xla import cpu_backend
 
@@ -322,9 +322,7 @@ def main(argv=None) -> int:
     text = markdown(report)
     for name, content in (("advisers.json", json.dumps(report, indent=1)), ("ADVISERS.md", text)):
         path = os.path.join(args.out, name)
-        with open(path + ".partial", "w") as f:
-            f.write(content)
-        os.replace(path + ".partial", path)
+        write_text(path, content)
         print(f"wrote {path}")
     if args.readme and replace_between(args.readme, README_BEGIN, README_END, table(report)):
         print(f"updated the table in {args.readme}")

@@ -27,6 +27,8 @@ import numpy as np
 
 from aac_jax.cli import parse_script
 from aac_jax.design.stability import PROBE
+from aac_jax.files import write_text
+from aac_jax.run.stats import interval_text
 from aac_jax.run.stats import mean_pm_std as _pm
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -429,7 +431,7 @@ def like_for_like_lines(report) -> list[str]:
         "| controller | over MAVLink, mean [95 % CI] (m/s) | spread between repeats (m/s) | pure sim [95 % CI] (m/s) | x PX4's loop [95 % CI] | x the loop at the policy's rate [95 % CI] |",
         "|---|---:|---:|---:|---:|---:|",
     ]
-    ci = lambda i, d=4: f"{i['point']:.{d}f} [{i['low']:.{d}f}, {i['high']:.{d}f}]"  # noqa: E731
+    ci = lambda i, d=4: interval_text(i, f".{d}f")  # noqa: E731
     for name, m in summary.items():
         spread = "" if m["repeat_std"] is None else f"{m['repeat_std']:.4f}"
         cells = [
@@ -467,7 +469,7 @@ def like_for_like_headline() -> str:
         f"- Quadcopter over MAVLink, like for like ({len(report['goals_ned'])} goals x {report['repeats']} flights): "
         f"{aac} {a['interval']['point']:.4f} m/s [{a['interval']['low']:.4f}, {a['interval']['high']:.4f}] against "
         f"{summary[matched]['interval']['point']:.4f} m/s for the vehicle's loop at the policy's rate on telemetry "
-        f"(x{r['point']:.2f} [{r['low']:.2f}, {r['high']:.2f}]) and x{a['x_vehicle_loop']['point']:.2f} PX4's loop at its own rate."
+        f"(x{interval_text(r, '.2f')}) and x{a['x_vehicle_loop']['point']:.2f} PX4's loop at its own rate."
     )
 
 
@@ -693,9 +695,7 @@ def main(argv=None) -> int:
             same = f.read() == text
         print("REPORT.md is current" if same else "REPORT.md differs from the saved metrics", flush=True)
         return 0 if same else 1
-    with open(args.out + ".partial", "w") as f:
-        f.write(text)
-    os.replace(args.out + ".partial", args.out)
+    write_text(args.out, text)
     print(f"wrote {args.out}")
     return 0
 

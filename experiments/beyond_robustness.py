@@ -32,6 +32,7 @@ from typing import Optional
 import numpy as np
 
 from aac_jax.cli import parse_script
+from aac_jax.files import write_json
 from aac_jax.xla import cpu_backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -124,9 +125,7 @@ def main(argv=None) -> int:
             )
         report["envs"].append(entry)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out + ".partial", "w") as f:
-        json.dump(report, f, indent=1)
-    os.replace(args.out + ".partial", args.out)
+    write_json(args.out, report, indent=1)
     print(f"wrote {args.out}")
     return 0
 

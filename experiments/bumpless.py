@@ -14,7 +14,6 @@ per env) is evaluated under both on the env's fixed evaluation episodes, by the 
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -22,6 +21,7 @@ import time
 import numpy as np
 
 from aac_jax.cli import parse_script
+from aac_jax.files import write_json
 from aac_jax.xla import cpu_backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -63,10 +63,7 @@ def main(argv=None) -> int:
         paper, bumpless = measure(run_dir, False), measure(run_dir, True)
         result["envs"][env] = {"paper_start": paper, "bumpless": bumpless, "wall_s": time.perf_counter() - start}
         print(f"{env} ({time.perf_counter() - start:.0f} s):", file=sys.stderr)
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(result, f, indent=2)
-    os.replace(tmp, args.out)
+    write_json(args.out, result)
     report = os.path.splitext(args.out)[0] + ".md"
     with open(report, "w") as f:
         f.write(

@@ -34,6 +34,7 @@ import warnings
 import numpy as np
 
 from aac_jax.cli import parse_script, script_error
+from aac_jax.files import write_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "results", "compat")
@@ -207,9 +208,7 @@ def main(argv=None) -> int:
         )
     for file, text in (("compat.json", json.dumps(report, indent=1)), ("COMPAT.md", markdown(report))):
         path = os.path.join(args.out, file)
-        with open(path + ".partial", "w") as f:
-            f.write(text)
-        os.replace(path + ".partial", path)
+        write_text(path, text)
         print(f"wrote {path}")
     from aac_jax.files import replace_between
 

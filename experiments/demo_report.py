@@ -20,7 +20,7 @@ import sys
 from typing import Optional
 
 from aac_jax.cli import parse_script
-from aac_jax.files import replace_between
+from aac_jax.files import replace_between, write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RECORD = os.path.join(ROOT, "results", "demo")
@@ -38,8 +38,7 @@ def record(run_dir: str, where: str = RECORD) -> None:
     keep = {
         k: meta[k] for k in ("command", "device", "platform", "jax_version", "seeds", "wall_time_s", "compile_time_s")
     }
-    with open(os.path.join(where, "run.json"), "w") as f:
-        json.dump(keep, f, indent=2)
+    write_json(os.path.join(where, "run.json"), keep)
 
 
 def block(where: str = RECORD) -> str:

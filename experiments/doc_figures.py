@@ -24,6 +24,8 @@ from typing import Callable
 import numpy as np
 
 from aac_jax.cli import parse_script
+from aac_jax.files import write_text
+from aac_jax.run import stats
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SPAN = re.compile(r"<!-- fig:([a-z0-9_]+) -->(.*?)<!-- /fig -->", re.S)
@@ -39,7 +41,7 @@ def _pct(x: float, digits: int = 0) -> str:
 
 
 def _interval(i: dict) -> str:
-    return f"{_pct(i['point'])} [{_pct(i['low'])}, {_pct(i['high'])}]"
+    return stats.interval_text(i).replace("%", " %")
 
 
 def _minutes(seconds: float) -> str:
@@ -61,9 +63,7 @@ def flights() -> str:
 
 
 def _verdict(i: dict) -> str:
-    from aac_jax.run import stats
-
-    return stats.verdict(stats.Interval(i["point"], i["low"], i["high"], i.get("level", 0.95)), 0.0)
+    return stats.verdict(stats.Interval.of(i), 0.0)
 
 
 def sound_protocol_time() -> str:
@@ -170,9 +170,7 @@ def main(argv=None) -> int:
             continue
         stale.append(os.path.relpath(path, ROOT))
         if not args.check:
-            with open(path + ".partial", "w") as f:
-                f.write(fresh)
-            os.replace(path + ".partial", path)
+            write_text(path, fresh)
     if args.check and stale:
         print(f"stale figures in {', '.join(stale)}: run python experiments/doc_figures.py", file=sys.stderr)
         return 1

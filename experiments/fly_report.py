@@ -33,6 +33,8 @@ import tyro
 from aac_jax.cli import parse_script, script_error
 from aac_jax.deploy import frames
 from aac_jax.deploy import policy as policy_lib
+from aac_jax.files import write_json, write_text
+from aac_jax.run.stats import interval_text
 from aac_jax.xla import cpu_backend
 
 
@@ -383,10 +385,8 @@ def main(argv=None) -> int:
         "command": "python experiments/fly_report.py " + " ".join(argv if argv is not None else sys.argv[1:]),
     }
     os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "flight_report.json"), "w") as f:
-        json.dump(report, f, indent=1)
-    with open(os.path.join(args.out, "FLIGHTS.md"), "w") as f:
-        f.write(markdown(report, flights) + "\n")
+    write_json(os.path.join(args.out, "flight_report.json"), report, indent=1)
+    write_text(os.path.join(args.out, "FLIGHTS.md"), markdown(report, flights) + "\n")
     first = [r for r in records if r["goal"] == goals[0] and r["repeat"] == 0]
     _plot(
         os.path.join(args.out, "flights.png"),
@@ -404,7 +404,7 @@ def main(argv=None) -> int:
 
 
 def _interval(i: dict, digits: int = 4) -> str:
-    return f"{i['point']:.{digits}f} [{i['low']:.{digits}f}, {i['high']:.{digits}f}]"
+    return interval_text(i, f".{digits}f")
 
 
 def markdown(report: dict, flights) -> str:

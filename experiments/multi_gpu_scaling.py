@@ -21,6 +21,7 @@ import tempfile
 import time
 
 from aac_jax.cli import parse_script
+from aac_jax.files import write_json
 
 
 def _sweep(spec: str, devices: str, out: str) -> dict:
@@ -113,10 +114,7 @@ def main(argv=None) -> int:
             raise SystemExit(f"bench.py --devices all failed: {proc.stderr[-3000:]}")
         with open(bench_out) as f:
             report["bench_sharding"] = json.load(f)["sharding"]
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(report, f, indent=1)
-    os.replace(tmp, args.out)
+    write_json(args.out, report, indent=1)
     print(f"speed-up {speedup:.2f}x on {count} devices, efficiency {speedup / count:.0%}; wrote {args.out}")
     return 0
 

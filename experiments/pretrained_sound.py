@@ -35,6 +35,7 @@ import time
 from typing import Optional
 
 from aac_jax.cli import parse_script, script_error
+from aac_jax.files import write_json, write_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CHECKPOINTS = {
@@ -303,8 +304,7 @@ def main(argv=None) -> int:
         "wall_s": time.perf_counter() - start,
         "results": results,
     }
-    with open(os.path.join(args.out, "sound_protocol.json"), "w") as f:
-        json.dump(report, f, indent=1)
+    write_json(os.path.join(args.out, "sound_protocol.json"), report, indent=1)
     write(report, args.out, args.authors)
     return 0
 
@@ -313,8 +313,7 @@ def write(report: dict, out: str, authors_path: str) -> None:
     with open(authors_path) as f:
         authors = json.load(f)
     text = markdown(report, authors)
-    with open(os.path.join(out, "SOUND_PROTOCOL.md"), "w") as f:
-        f.write(text)
+    write_text(os.path.join(out, "SOUND_PROTOCOL.md"), text)
     figures(report, out)
     print(text)
     print(f"wrote {out}/SOUND_PROTOCOL.md and the figures")

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
-import json
 import os
 
 import jax
@@ -25,6 +24,7 @@ import numpy as np
 from aac_jax import envs
 from aac_jax.cli import parse_script
 from aac_jax.envs import quadcopter as quad
+from aac_jax.files import write_json
 from aac_jax.xla import cpu_backend
 
 TESTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests")
@@ -131,8 +131,7 @@ def main(argv=None):
     for name, row in result.items():
         print(name, {k: (f"{v:.2e}" if isinstance(v, float) else v) for k, v in row.items()})
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=2)
+    write_json(args.out, result)
     print(f"wrote {args.out}")
 
 

@@ -21,6 +21,8 @@ from typing import Annotated, Optional
 import tyro
 
 from aac_jax.cli import parse_script
+from aac_jax.files import write_text
+from aac_jax.run.stats import interval_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -61,14 +63,12 @@ def check_sets(sets: dict) -> None:
 
 def _ci(row: dict, key: str = "steady_state_error") -> str:
     m = row[key]
-    return f"{m['mean']:.4f} [{m['mean_ci'][0]:.4f}, {m['mean_ci'][1]:.4f}]"
+    return interval_text((m["mean"], *m["mean_ci"]), ".4f")
 
 
 def _reduction(row: dict) -> str:
     i = row.get("reduction_interval")
-    if not i:
-        return "baseline"
-    return f"{i['point']:+.0%} [{i['low']:+.0%}, {i['high']:+.0%}]"
+    return interval_text(i) if i else "baseline"
 
 
 def _key(row: dict) -> tuple:
@@ -157,7 +157,7 @@ def markdown(r: dict) -> str:
             s = c["sets"][n]
             i = s["reduction_interval"]
             best = s["best"].split(" [")[0]
-            cells.append(f"{s['verdict']} ({best}, {i['point']:+.0%} [{i['low']:+.0%}, {i['high']:+.0%}])")
+            cells.append(f"{s['verdict']} ({best}, {interval_text(i)})")
         lines.append(
             f"| {c['key'][0]} | {c['key'][1]} | " + " | ".join(cells) + f" | {'yes' if c['agree'] else '**no**'} |"
         )
@@ -216,9 +216,7 @@ def main(argv=None) -> int:
         return 0 if current else 1
     os.makedirs(args.out, exist_ok=True)
     for name, content in (("seed_sets.json", json.dumps(r, indent=1)), ("RESULTS.md", text)):
-        with open(os.path.join(args.out, name + ".partial"), "w") as f:
-            f.write(content)
-        os.replace(os.path.join(args.out, name + ".partial"), os.path.join(args.out, name))
+        write_text(os.path.join(args.out, name), content)
     print(text)
     print(f"wrote {args.out}/RESULTS.md, seed_sets.json")
     return 0

@@ -11,7 +11,6 @@ evaluation episodes.  Writes a JSON table.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import time
 
@@ -21,6 +20,7 @@ import numpy as np
 from aac_jax import Hyperparameters, TrainConfig, make_train
 from aac_jax.cli import parse_script
 from aac_jax.core import presets
+from aac_jax.files import write_json
 from aac_jax.run.driver import train_in_chunks
 from aac_jax.xla import cpu_backend
 
@@ -85,8 +85,7 @@ def main():
             flush=True,
         )
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump({"device": jax.devices()[0].device_kind, "runs": rows}, f, indent=2)
+    write_json(args.out, {"device": jax.devices()[0].device_kind, "runs": rows})
     print(f"wrote {args.out}")
 
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib.util
-import json
 import os
 import sys
 import time
@@ -37,6 +36,8 @@ import numpy as np
 import tyro
 
 from aac_jax.cli import parse_script, script_error
+from aac_jax.files import write_json, write_text
+from aac_jax.run.stats import interval_text
 from aac_jax.xla import cpu_backend
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -206,17 +207,8 @@ def score_env(env_dir: str, rule: dict) -> dict:
     program, runs, actors = checkpoint.load_actors(env_dir)
     env = program.env
     probe = rule["probe"]
-    models = st.identify_actors(
-        program.agent.policy,
-        actors,
-        env,
-        jax.random.PRNGKey(probe["seed"]),
-        episodes=probe["episodes"],
-        steps=probe["steps"],
-        amplitude=probe["amplitude"],
-        hold=probe["hold"],
-        skip=probe["skip"],
-    )
+    settings = st.ProbeSettings(**{k: probe[k] for k in ("episodes", "steps", "amplitude", "hold", "skip")})
+    models = st.identify_actors(program.agent.policy, actors, env, jax.random.PRNGKey(probe["seed"]), settings)
     adviser = spec_of(rule["adviser"])
     metrics = read_json(os.path.join(env_dir, "metrics.json"), "sweep metrics")
     advisers = [spec_of(g) for g in metrics["eval_advisers"]]
@@ -290,10 +282,8 @@ def main(argv=None) -> int:
     report = summarise(scored, rule, digest, args, argv if argv is not None else sys.argv[1:])
     report["wall_s"] = round(time.perf_counter() - start, 1)
     os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "prereg.json"), "w") as f:
-        json.dump(report, f, indent=1)
-    with open(os.path.join(args.out, "PREREG.md"), "w") as f:
-        f.write(markdown(report) + "\n")
+    write_json(os.path.join(args.out, "prereg.json"), report, indent=1)
+    write_text(os.path.join(args.out, "PREREG.md"), markdown(report) + "\n")
     print(f"wrote {args.out}/prereg.json, PREREG.md")
     return 0
 
@@ -363,7 +353,7 @@ def results(tables: list[dict], score: dict) -> list[dict]:
 def _rate(r: dict) -> str:
     if np.isnan(r["point"]):
         return "n/a"
-    return f"{r['point']:.2f} [{r['low']:.2f}, {r['high']:.2f}]"
+    return interval_text(r, ".2f")
 
 
 def markdown(report: dict) -> str:

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 from aac_jax import make_train, stack_hparams, traced_hparams
 from aac_jax.cli import parse_script
 from aac_jax.core.presets import SMALL_CONFIG  # noqa: E402  (the test suite's small run, the one the hang was first seen in)
+from aac_jax.files import write_json
 from aac_jax.run import driver as runner
 from aac_jax.xla import cpu_backend
 
@@ -70,8 +71,7 @@ def main(argv=None):
         }
         print(json.dumps(line), flush=True)
         if args.out:
-            with open(args.out, "w") as f:
-                json.dump(line, f, indent=2)
+            write_json(args.out, line)
 
     start = time.time()
 

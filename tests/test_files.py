@@ -11,7 +11,30 @@ def test_a_block_between_markers_is_replaced_and_the_rest_kept(tmp_path):
     doc.write_text("intro\n<!-- x:begin -->\nold\n<!-- x:end -->\noutro\n")
     assert replace_between(str(doc), "<!-- x:begin -->", "<!-- x:end -->", "new | table")
     assert doc.read_text() == "intro\n<!-- x:begin -->\nnew | table\n<!-- x:end -->\noutro\n"
-    assert not (tmp_path / "doc.md.partial").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["doc.md"]  # no partial file left beside it
+
+
+def test_splice_replaces_only_the_first_block_and_needs_both_markers_in_order():
+    from aac_jax.files import splice
+
+    doc = "a <B>\nold\n<E> b <B>\nkept\n<E>"
+    assert splice(doc, "<B>", "<E>", "new") == "a <B>\nnew\n<E> b <B>\nkept\n<E>"
+    assert splice("<E> then <B>", "<B>", "<E>", "x") is None  # the end marker must follow the begin
+    assert splice("only <B>", "<B>", "<E>", "x") is None
+
+
+def test_result_files_are_written_atomically_as_given(tmp_path):
+    import json
+
+    from aac_jax.files import write_json, write_text
+
+    path = write_json(str(tmp_path / "r.json"), {"nan": float("nan"), "v": [1, 2]}, indent=1)
+    assert json.loads(open(path).read().replace("NaN", "null")) == {"nan": None, "v": [1, 2]}  # no signature
+    with pytest.raises(ValueError):
+        write_json(str(tmp_path / "r.json"), {"nan": float("nan")}, allow_nan=False)
+    assert "NaN" in open(path).read()  # the failed write left the old file
+    write_text(str(tmp_path / "t.md"), "text\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json", "t.md"]
 
 
 def test_a_document_without_its_markers_is_left_alone(tmp_path):

@@ -138,12 +138,16 @@ def _pid_loop_grows(a0, a1, B, kp, ki, kd, seconds=60.0, h=0.002):
     return np.linalg.norm(x) > start
 
 
+def well_fitted_model(n: int, a0=-0.5, a1=-1.0, B=None, dt: float = 0.05) -> st.ErrorModel:
+    """An error model as if fitted perfectly (R^2 = 1, no residual) from 100 samples."""
+    a0, a1 = np.broadcast_to(np.asarray(a0, float), (n,)), np.broadcast_to(np.asarray(a1, float), (n,))
+    B = np.eye(n) if B is None else np.asarray(B)
+    return st.ErrorModel(a0, a1, B, np.zeros((1, n)), np.ones(n), np.zeros(n), dt, 100)
+
+
 def test_coupled_verdict_matches_a_simulated_loop_and_routh_hurwitz_when_decoupled():
     def model(a0, a1, B):
-        n = len(a0)
-        return st.ErrorModel(
-            np.asarray(a0), np.asarray(a1), np.asarray(B), np.zeros((1, n)), np.ones(n), np.zeros(n), 0.1, 100
-        )
+        return well_fitted_model(len(a0), a0, a1, B, dt=0.1)
 
     diagonal = model([-0.5, 0.2], [-1.0, -0.3], np.diag([1.0, 0.8]))
     for gains in ((1.3, 0.1, 0.1), (1.3, 5.0, 0.1), (0.2, 0.1, 0.0)):
@@ -339,16 +343,7 @@ def test_stability_and_tune_commands(cli, cli_in_process, trained_run, tmp_path)
 def test_eval_warns_about_unstable_advisers_and_changes_nothing(cli, trained_run, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
-    model = st.ErrorModel(
-        a0=np.full(4, -0.5),
-        a1=np.full(4, -1.0),
-        B=np.eye(4),
-        disturbance=np.zeros((1, 4)),
-        r2=np.ones(4),
-        residual_rms=np.zeros(4),
-        dt=0.05,
-        samples=100,
-    )
+    model = well_fitted_model(4)
     st.save_model(str(run / "stability.json"), model, {"cell": 0})
     proc = cli("eval", "--run", str(run), "--eval-adviser", "1.3,50,0.1", "--eval-adviser", "1.3,0.1,0.1")
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -390,16 +385,7 @@ def test_train_and_sweep_warning_hook(tmp_path, capsys):
     """train and sweep call this with --stability-model before they start; it only prints."""
     from aac_jax.run import commands
 
-    model = st.ErrorModel(
-        a0=np.full(2, -0.5),
-        a1=np.full(2, -1.0),
-        B=np.eye(2),
-        disturbance=np.zeros((1, 2)),
-        r2=np.ones(2),
-        residual_rms=np.zeros(2),
-        dt=0.05,
-        samples=100,
-    )
+    model = well_fitted_model(2)
     path = st.save_model(str(tmp_path / "stability.json"), model, {"dims": [0, 1], "min_r2": 0.5})
     gains = [(1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1), (0.2, 5.0, 0.0, 0.1)]
     commands.warn_unstable(path, gains)

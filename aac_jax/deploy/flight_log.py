@@ -4,13 +4,13 @@ flown), a JSON summary at the end, and a plot."""
 from __future__ import annotations
 
 import csv
-import json
 import math
 import os
 
 import numpy as np
 
 from aac_jax.errors import BadInput
+from aac_jax.files import write_json
 from aac_jax.run import outputs
 
 from .frames import FLIP
@@ -58,9 +58,7 @@ class FlightLog:
 
     def close(self, summary: dict) -> None:
         self._file.close()
-        with open(os.path.join(self.out_dir, "flight.json.tmp"), "w") as f:
-            json.dump(strict_json(summary), f, indent=2, allow_nan=False)
-        os.replace(os.path.join(self.out_dir, "flight.json.tmp"), os.path.join(self.out_dir, "flight.json"))
+        write_json(os.path.join(self.out_dir, "flight.json"), strict_json(summary), allow_nan=False)
         if self.rows:
             plot(self.out_dir, self.rows, summary)
 

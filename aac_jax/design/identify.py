@@ -123,36 +123,38 @@ class ProbeSettings:
     min_r2: float = 0.5
     """Below this R^2 of any judged dimension, no verdict is given."""
 
+    def check(self) -> None:
+        """Raise :class:`BadInput` naming every setting out of its range."""
+        problems = []
+        if self.steps < 3 or self.episodes < 1 or self.hold < 1:
+            problems.append("probing needs steps >= 3, episodes >= 1 and hold >= 1")
+        if not self.amplitude >= 0:
+            problems.append(f"probe amplitude must be >= 0, got {self.amplitude}")
+        if not 0 <= self.skip <= self.steps - 3:
+            problems.append(f"skip must be in [0, steps - 3 = {self.steps - 3}], got {self.skip}")
+        if problems:
+            raise BadInput("; ".join(problems))
+
 
 PROBE = ProbeSettings()
 """The default probe settings."""
 
 
-def probe_rollouts(
-    policy,
-    env,
-    key,
-    episodes: int = PROBE.episodes,
-    steps: int = PROBE.steps,
-    amplitude: float = PROBE.amplitude,
-    hold: int = PROBE.hold,
-):
+def probe_rollouts(policy, env, key, probe: ProbeSettings = PROBE):
     """Rollouts of ``policy`` shown ``eps = -e + u``, with ``u`` a small random staircase.
 
     ``u`` is uniform in ``+-amplitude`` per dimension, held for ``hold`` steps; without it
     ``eps = -e`` exactly and ``B`` could not be told apart from ``a0``.  Jitted and vmapped
     over episodes.  Returns ``(errors, synthetic)``, each ``(episodes, steps, n)``.
     """
-    if steps < 3 or episodes < 1 or hold < 1:
-        raise BadInput("probe_rollouts needs steps >= 3, episodes >= 1 and hold >= 1")
-    if not amplitude >= 0:
-        raise BadInput(f"probe amplitude must be >= 0, got {amplitude}")
+    probe.check()
+    steps, hold, amplitude = probe.steps, probe.hold, probe.amplitude
     levels = -(-steps // hold)
 
     def one(k):
         k_reset, k_probe = jax.random.split(k)
-        probe = jax.random.uniform(k_probe, (levels, env.goal_size), minval=-amplitude, maxval=amplitude)
-        probe = jnp.repeat(probe, hold, axis=0)[:steps]
+        shifts = jax.random.uniform(k_probe, (levels, env.goal_size), minval=-amplitude, maxval=amplitude)
+        shifts = jnp.repeat(shifts, hold, axis=0)[:steps]
 
         def shown(state, u):  # the env's block is g_a - g_d = -e without an adviser
             return state.synthetic_error + u
@@ -163,52 +165,30 @@ def probe_rollouts(
         def kept(state, u, nxt):
             return state.obs.desired_goal - state.obs.achieved_goal, shown(state, u)
 
-        _, (errors, shown_errors) = eval_lib.run_steps(env, act, None, env.reset(k_reset), kept, xs=probe)
+        _, (errors, shown_errors) = eval_lib.run_steps(env, act, None, env.reset(k_reset), kept, xs=shifts)
         return errors, shown_errors
 
-    return jax.jit(jax.vmap(one))(jax.random.split(key, episodes))
+    return jax.jit(jax.vmap(one))(jax.random.split(key, probe.episodes))
 
 
-def identify_actors(
-    policy_of,
-    actors,
-    env,
-    key,
-    episodes: int = PROBE.episodes,
-    steps: int = PROBE.steps,
-    amplitude: float = PROBE.amplitude,
-    hold: int = PROBE.hold,
-    skip: int = PROBE.skip,
-) -> list:
+def identify_actors(policy_of, actors, env, key, probe: ProbeSettings = PROBE) -> list:
     """:func:`identify` for every actor of ``actors`` (parameters with a leading run axis; ``policy_of``
     is the agent's ``policy``, actor parameters -> policy), all
     probed in one vmapped program on the same probe episodes; one ErrorModel per actor."""
-    if not 0 <= skip <= steps - 3:
-        raise BadInput(f"skip must be in [0, steps - 3 = {steps - 3}], got {skip}")
-    probe = jax.jit(jax.vmap(lambda p: probe_rollouts(policy_of(p), env, key, episodes, steps, amplitude, hold)))
-    errors, shown = (np.asarray(x) for x in probe(actors))
-    return [fit_error_model(e[:, skip:], s[:, skip:], env.dt) for e, s in zip(errors, shown)]
+    probe.check()
+    rollouts = jax.jit(jax.vmap(lambda p: probe_rollouts(policy_of(p), env, key, probe)))
+    errors, shown = (np.asarray(x) for x in rollouts(actors))
+    return [fit_error_model(e[:, probe.skip :], s[:, probe.skip :], env.dt) for e, s in zip(errors, shown)]
 
 
-def identify(
-    policy,
-    env,
-    key,
-    episodes: int = PROBE.episodes,
-    steps: int = PROBE.steps,
-    amplitude: float = PROBE.amplitude,
-    hold: int = PROBE.hold,
-    skip: int = PROBE.skip,
-) -> ErrorModel:
+def identify(policy, env, key, probe: ProbeSettings = PROBE) -> ErrorModel:
     """Fit the error model of ``policy`` (a function of the extended observation) on ``env``.
 
-    The first ``skip`` steps of each probing rollout (the large-error transient, where the
+    The first ``probe.skip`` steps of each probing rollout (the large-error transient, where the
     actor saturates and no linear model holds) are left out of the fit.
     """
-    if not 0 <= skip <= steps - 3:
-        raise BadInput(f"skip must be in [0, steps - 3 = {steps - 3}], got {skip}")
-    errors, shown = probe_rollouts(policy, env, key, episodes, steps, amplitude, hold)
-    return fit_error_model(np.asarray(errors)[:, skip:], np.asarray(shown)[:, skip:], env.dt)
+    errors, shown = probe_rollouts(policy, env, key, probe)
+    return fit_error_model(np.asarray(errors)[:, probe.skip :], np.asarray(shown)[:, probe.skip :], env.dt)
 
 
 def judged_dims(n: int, dims) -> list[int]:

@@ -13,7 +13,7 @@ from flax import serialization
 
 from aac_jax.core import config as config_lib
 from aac_jax.errors import BadInput, first_line
-from aac_jax.files import field, read_json
+from aac_jax.files import field, read_json, write_file
 
 CONFIG_FILE = "config.json"
 CHECKPOINT_DIR = "checkpoint"
@@ -174,10 +174,13 @@ def export_actors(run_dir: str) -> str:
     """Write ``actors.msgpack`` (every run's actor weights) beside the checkpoint of ``run_dir``."""
     _, _, sac = load_run(run_dir)
     path = os.path.join(run_dir, ACTORS_FILE)
-    tmp = path + ".partial"
-    with open(tmp, "wb") as f:
-        f.write(serialization.to_bytes(jax.device_get(sac.actor_params)))
-    os.replace(tmp, path)
+    weights = serialization.to_bytes(jax.device_get(sac.actor_params))
+
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            f.write(weights)
+
+    write_file(path, write)
     from aac_jax.run import outputs
 
     outputs.add_to_manifest(path)  # ours: --overwrite may replace it with its folder

@@ -347,18 +347,9 @@ class Stability(DesignCommand):
         json_path = _json_target(self.json, self.overwrite)
         if not 0 <= self.skip <= self.steps - 3:
             raise BadInput(f"--skip must be in [0, --steps - 3 = {self.steps - 3}], got {self.skip}")
-        program, run, _, model, dims = saved.identify_run(
-            self.run_dir,
-            self.cell,
-            self.seed,
-            self.episodes,
-            self.steps,
-            self.amplitude,
-            self.hold,
-            self.skip,
-            list(self.dims) if self.dims is not None else None,
-            self.min_r2,
-        )
+        probe = stability.ProbeSettings(self.episodes, self.steps, self.amplitude, self.hold, self.skip, self.min_r2)
+        dims = list(self.dims) if self.dims is not None else None
+        program, run, _, model, dims = saved.identify_run(self.run_dir, self.cell, self.seed, probe, dims)
         path = os.path.join(self.run_dir, stability.MODEL_FILE)
         print(f"{program.config.env}, run {self.cell} ({run}): identified error model e'' = a0 e + a1 e' + B eps + d\n")
         print(tune.format_model(model, dims, self.min_r2))

@@ -32,6 +32,7 @@ import numpy as np
 
 from aac_jax.advising.specs import format_spec, label_of, parse_spec
 from aac_jax.errors import BadInput
+from aac_jax.run import stats
 
 NO_ADVISER = parse_spec("1,0,0")
 """The identity adviser: the policy sees the real goal (every kind's baseline)."""
@@ -387,8 +388,6 @@ class Summary(NamedTuple):
 def summarise(rows: Sequence[Episode], baseline: str) -> list[Summary]:
     """Per adviser (in the order first met): bootstrap intervals over episodes, Wilson intervals of
     success, and the reductions against ``baseline`` paired on the episodes both ran."""
-    from aac_jax.run import stats
-
     order = list(dict.fromkeys(r.adviser for r in rows))
     per = {a: {r.seed: r for r in rows if r.adviser == a} for a in order}
     if baseline not in per:
@@ -434,8 +433,6 @@ def summarise_over_policies(rows: Sequence[Episode], baseline: str) -> list[Summ
     """Per adviser, with each *policy* (a training seed, say) as one sample: its mean over its own
     episodes.  Intervals are over policies, reductions paired by policy; ``episodes`` counts the
     policies, and the success rate is the mean of the policies' rates."""
-    from aac_jax.run import stats
-
     policies = list(dict.fromkeys(r.policy for r in rows))
     order = list(dict.fromkeys(r.adviser for r in rows))
 
@@ -718,17 +715,13 @@ def cpu_jobs() -> int:
 
 
 def interval_text(i: dict, digits: int = 4) -> str:
-    if not (np.isfinite(i["low"]) and np.isfinite(i["high"])):
-        return f"{i['point']:.{digits}g} [no interval: diverged]"
-    return f"{i['point']:.{digits}g} [{i['low']:.{digits}g}, {i['high']:.{digits}g}]"
+    """A measured quantity's interval, in ``digits`` significant digits."""
+    return stats.interval_text(i, f".{digits}g", "{point} [no interval: diverged]")
 
 
 def reduction_text(i: Optional[dict]) -> str:
-    if i is None:
-        return "baseline"
-    if not (np.isfinite(i["low"]) and np.isfinite(i["high"])):
-        return "no interval (diverged)"
-    return f"{i['point']:+.0%} [{i['low']:+.0%}, {i['high']:+.0%}]"
+    """A reduction against the baseline, in per cent; the baseline's own row says so."""
+    return "baseline" if i is None else stats.interval_text(i)
 
 
 def format_summaries(summaries: Sequence[Summary], highlight: Optional[str] = None) -> str:

@@ -8,6 +8,7 @@ the run directory; ``tune_run`` searches PID gains on the same weights.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from typing import NamedTuple
 
@@ -21,35 +22,18 @@ from aac_jax.files import read_json
 from aac_jax.run.checkpoint import load_actor
 
 
-def identify_run(
-    run_dir: str,
-    cell: int = 0,
-    seed: int = 0,
-    episodes: int = st.PROBE.episodes,
-    steps: int = st.PROBE.steps,
-    amplitude: float = st.PROBE.amplitude,
-    hold: int = st.PROBE.hold,
-    skip: int = st.PROBE.skip,
-    dims=None,
-    min_r2: float = st.PROBE.min_r2,
-):
+def identify_run(run_dir: str, cell: int = 0, seed: int = 0, probe: st.ProbeSettings = st.PROBE, dims=None):
     """Identify the error model of one trained actor and save it as ``stability.json`` beside its
-    checkpoint, with the dimensions judged (checked first) and the fit threshold.
+    checkpoint, with the dimensions judged (checked first), the fit threshold ``probe.min_r2`` and the
+    probe's settings.
 
     Returns ``(program, run, actor params, model, judged dims)``.
     """
     program, run, params = load_actor(run_dir, cell)
     dims = st.judged_dims(program.env.goal_size, dims)
-    model = st.identify(
-        program.agent.policy(params),
-        program.env,
-        jax.random.PRNGKey(seed),
-        episodes=episodes,
-        steps=steps,
-        amplitude=amplitude,
-        hold=hold,
-        skip=skip,
-    )
+    model = st.identify(program.agent.policy(params), program.env, jax.random.PRNGKey(seed), probe)
+    settings = dataclasses.asdict(probe)
+    min_r2 = settings.pop("min_r2")
     st.save_model(
         os.path.join(run_dir, st.MODEL_FILE),
         model,
@@ -59,15 +43,8 @@ def identify_run(
             "env": program.config.env,
             "dims": dims,
             "min_r2": min_r2,
-            "probe": {
-                "seed": seed,
-                "episodes": episodes,
-                "steps": steps,
-                "amplitude": amplitude,
-                "hold": hold,
-                "skip": skip,
-            },
-        },
+            "probe": {"seed": seed, **settings},
+        },  # fmt: skip
     )
     return program, run, params, model, dims
 
@@ -147,7 +124,9 @@ def tune_run(
             # the dimensions and fit threshold chosen with aac-jax stability, unless given here
             dims = saved.get("dims") if dims is None else dims
     if model is None:
-        program, _, params, model, _ = identify_run(run_dir, cell, seed=seed, dims=dims, min_r2=min_r2)
+        program, _, params, model, _ = identify_run(
+            run_dir, cell, seed=seed, probe=dataclasses.replace(st.PROBE, min_r2=min_r2), dims=dims
+        )
     else:
         program, _, params = load_actor(run_dir, cell)
     config = program.config

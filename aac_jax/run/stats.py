@@ -50,6 +50,31 @@ class Interval(NamedTuple):
     def as_dict(self) -> dict:
         return {"point": self.point, "low": self.low, "high": self.high, "level": self.level}
 
+    @classmethod
+    def of(cls, record: dict) -> "Interval":
+        """The interval a report stored with :meth:`as_dict` (``level`` defaults to the reports' level)."""
+        return cls(record["point"], record["low"], record["high"], record.get("level", 1 - ALPHA))
+
+    def __format__(self, spec: str) -> str:
+        """``f"{interval:+.0%}"`` is ``point [low, high]``, each in that format (see :func:`interval_text`)."""
+        return interval_text(self, spec or "+.0%")
+
+
+NO_INTERVAL = "no interval (diverged)"
+
+
+def interval_text(interval, spec: str = "+.0%", unknown: str = NO_INTERVAL) -> str:
+    """``point [low, high]``, each in the format ``spec``, of an :class:`Interval`, a ``(point, low,
+    high)`` sequence or a stored dict; ``unknown`` (which may name ``{point}``) when a bound is not
+    finite, as when a diverged seed leaves no interval."""
+    if isinstance(interval, dict):
+        point, low, high = interval["point"], interval["low"], interval["high"]
+    else:
+        point, low, high = tuple(interval)[:3]
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return unknown.format(point=format(point, spec))
+    return f"{point:{spec}} [{low:{spec}}, {high:{spec}}]"
+
 
 def mean(x: np.ndarray) -> np.ndarray:
     return np.mean(x, axis=-1)

@@ -249,17 +249,12 @@ def _wall_time_line(meta) -> str:
 
 
 def _ci(stat, name="mean", digits=4) -> str:
-    low, high = stat[name + "_ci"]
-    text = f"{stat[name]:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+    text = stats.interval_text((stat[name], *stat[name + "_ci"]), f".{digits}f", "{point} [no interval]")
     return text + (f" ({stat['diverged']} diverged)" if stat.get("diverged") else "")
 
 
 def _interval(interval, percent=True) -> str:
-    if not (np.isfinite(interval["low"]) and np.isfinite(interval["high"])):
-        return "no interval (diverged seeds)"
-    if percent:
-        return f"{interval['point']:+.0%} [{interval['low']:+.0%}, {interval['high']:+.0%}]"
-    return f"{interval['point']:+.1f} [{interval['low']:+.1f}, {interval['high']:+.1f}]"
+    return stats.interval_text(interval, "+.0%" if percent else "+.1f", "no interval (diverged seeds)")
 
 
 def _header(spec, rows, meta) -> list[str]:
