@@ -65,7 +65,7 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mkdocs build --strict --quiet --site-dir site
-	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime" --durations=15
+	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime" --durations=40
 	$(VENV)/bin/pytest tests -m realtime --durations=5
 
 demo: $(STAMP)

@@ -107,9 +107,11 @@ def file_target(path: str, overwrite: bool, flag: str) -> str:
 
 
 def write_file(path: str, write) -> str:
-    """Write one file atomically: ``write(tmp)`` fills a hidden file beside ``path``, which is then
-    renamed onto it; on any failure the hidden file is removed and ``path`` is untouched."""
+    """Write one file atomically: ``write(tmp)`` fills a hidden file beside ``path`` (its folder
+    made if needed), which is then renamed onto it; on any failure the hidden file is removed and
+    ``path`` is untouched."""
     path = os.path.abspath(path)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
     root, ext = os.path.splitext(os.path.basename(path))
     tmp = os.path.join(os.path.dirname(path), f".{root}.partial{ext}")  # keeps the extension writers look at
     try:
@@ -130,6 +132,21 @@ def write_text(path: str, text: str) -> str:
             f.write(text)
 
     return write_file(path, write)
+
+
+def save_figure(fig, path: str, dpi: int = 110, signed: bool = False) -> str:
+    """A Matplotlib figure laid out (``tight_layout``), saved to ``path`` atomically (:func:`write_file`;
+    ``signed``: with :data:`FILE_SIGNATURE` in its metadata, for a single-file
+    output a rerun may replace) and closed; returns ``path``."""
+    import matplotlib.pyplot as plt  # only where a figure is drawn: importing aac_jax stays light
+
+    fig.tight_layout()
+    metadata = {"Software": FILE_SIGNATURE} if signed else None
+    try:
+        write_file(path, lambda tmp: fig.savefig(tmp, dpi=dpi, metadata=metadata))
+    finally:
+        plt.close(fig)
+    return path
 
 
 def write_json(path: str, payload: Any, indent: int = 2, allow_nan: bool = True) -> str:

@@ -24,6 +24,7 @@ import numpy as np
 from mujoco import mjx
 
 from aac_jax.envs import GoalEnv, Rules
+from aac_jax.run.flags import Widths
 
 XML = os.path.join(os.path.dirname(os.path.abspath(__file__)), "tilted_puck.xml")
 
@@ -124,8 +125,8 @@ class Args:
     """Seeds trained together."""
     eval_interval: int = 1000
     """Steps between evaluations."""
-    hidden_sizes: tuple[int, ...] = (128, 128)
-    """Widths of the hidden layers."""
+    hidden_sizes: Widths = (128, 128)
+    """Widths of the hidden layers, as the CLI takes them (``--hidden-sizes 64,64``)."""
     out: Optional[str] = None
     """Also write a run directory here."""
 

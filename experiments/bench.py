@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import os
 import platform
 import re
@@ -41,7 +40,7 @@ import tyro
 from aac_jax import Hyperparameters, TrainConfig, make_train, stack_hparams, traced_hparams
 from aac_jax import envs as envs_lib
 from aac_jax.cli import parse_script, script_error
-from aac_jax.files import write_json
+from aac_jax.files import read_json, write_json
 from aac_jax.run import driver as runner
 from aac_jax.xla import compile_cache, cpu_backend, hlo_count, sharding
 
@@ -133,8 +132,6 @@ def bench_ours(
     kernels = kernel_count(chunks.compiled, config.eval_interval)
     compile_s = time.perf_counter() - t0
     state, metrics, times = runner.time_chunks(chunks, program.num_chunks, timed_chunks)
-    per_chunk = float(np.median(times))
-    rate = config.eval_interval / per_chunk
     peak = _memory_stats().get("peak_bytes_in_use")
     return {
         "seeds": seeds,
@@ -147,11 +144,7 @@ def bench_ours(
         "buffer_reduced": reduced,
         "state_bytes": runner.state_bytes(program, seeds),
         "compile_s": compile_s,
-        "chunk_s": times,
-        "env_steps_per_s_per_seed": rate,
-        "env_steps_per_s_aggregate": rate * seeds,
-        "updates_per_s_per_seed": rate * config.updates_per_step,
-        "updates_per_s_aggregate": rate * seeds * config.updates_per_step,
+        **runner.chunk_rates(times, config, seeds),
         "peak_bytes_in_use": peak,
         "final_sse_no_adviser": float(np.mean(np.asarray(metrics.eval.steady_state_error)[:, 0])),
     }
@@ -385,8 +378,7 @@ def cached_grid_runs(out_dir: str, grid_steps: int) -> list:
             ],
             {},
         )
-        with open(out) as f:
-            grid = json.load(f)["grid"]
+        grid = read_json(out)["grid"]
         rows.append({"cache": label, "process_wall_s": run["wall_s"], **grid})
     return rows
 
@@ -399,24 +391,11 @@ def sweep_runs(spec: str, out_dir: str, warm: bool = True) -> list:
     rows = []
     for label in ("cold", "warm") if warm else ("cold",):
         out = os.path.join(out_dir, f"sweep_{label}")
+        aac_jax = [sys.executable, "-m", "aac_jax.cli"]
         run = run_subprocess(
-            [
-                sys.executable,
-                "-m",
-                "aac_jax.cli",
-                "sweep",
-                spec,
-                "--out",
-                out,
-                "--overwrite",
-                "--no-progress",
-                "--compile-cache",
-                cache,
-            ],
-            {},
+            [*aac_jax, "sweep", spec, "--out", out, "--overwrite", "--no-progress", "--compile-cache", cache], {}
         )
-        with open(os.path.join(out, "config.json")) as f:
-            meta = json.load(f)
+        meta = read_json(os.path.join(out, "config.json"))
         rows.append(
             {
                 "cache": label,
@@ -508,7 +487,6 @@ def main(argv=None):
     }
 
     def save():
-        os.makedirs(os.path.dirname(os.path.abspath(args.out)) or ".", exist_ok=True)
         write_json(args.out, result)
 
     if args.grid_only:

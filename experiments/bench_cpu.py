@@ -20,7 +20,6 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from aac_jax import TrainConfig, make_train
 from aac_jax.cli import parse_script
@@ -37,17 +36,11 @@ def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
     driver = runner.start_chunks(program, keys)  # the one driver, as the CLI runs it
     compile_s = time.perf_counter() - t0
     state, metrics, times = runner.time_chunks(driver, program.num_chunks, chunks)
-    per_chunk = float(np.median(times))
-    steps_per_s = config.eval_interval / per_chunk
     return {
         "seeds": seeds,
         "buffer_size_per_seed": buffer_size,
         "compile_s": compile_s,
-        "chunk_s": times,
-        "env_steps_per_s_per_seed": steps_per_s,
-        "env_steps_per_s_aggregate": steps_per_s * seeds,
-        "updates_per_s_per_seed": steps_per_s * config.updates_per_step,
-        "updates_per_s_aggregate": steps_per_s * seeds * config.updates_per_step,
+        **runner.chunk_rates(times, config, seeds),
         "note": "each chunk = 1000 env steps + 1000 updates + evaluation of 2 advisers x 3 goals x 1000 steps",
     }
 
@@ -87,7 +80,6 @@ def main():
         "jax_version": jax.__version__,
         "runs": rows,
     }
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     write_json(args.out, result)
     print(f"wrote {args.out}")
 

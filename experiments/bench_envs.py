@@ -6,15 +6,15 @@ python experiments/bench_envs.py --envs 1024 --steps 200 --out results/bench_env
 from __future__ import annotations
 
 import dataclasses
-import os
-import time
 
 import jax
 
 from aac_jax import envs
 from aac_jax.advising import adviser
 from aac_jax.cli import parse_script
+from aac_jax.core.presets import random_batch_rollout
 from aac_jax.files import write_json
+from aac_jax.run.driver import time_compiled
 from aac_jax.xla import cpu_backend
 
 
@@ -22,26 +22,8 @@ def measure(name: str, n: int, steps: int) -> dict:
     env = envs.make(name)
     pid = adviser.PID(1.3, 0.1, 0.1)
 
-    def rollout(key):
-        k_reset, k_steps = jax.random.split(key)
-        state = jax.vmap(lambda k: env.reset(k, pid))(jax.random.split(k_reset, n))
-
-        def body(s, k):
-            k_act, k_auto = jax.random.split(k)
-            action = jax.random.uniform(k_act, (n, env.action_size), minval=-1, maxval=1)
-            nxt = jax.vmap(lambda st, a: env.step(st, a, pid))(s, action)
-            return jax.vmap(lambda st, kk: env.auto_reset(st, kk, pid))(nxt, jax.random.split(k_auto, n)), None
-
-        final, _ = jax.lax.scan(body, state, jax.random.split(k_steps, steps))
-        return final.obs.observation
-
-    run = jax.jit(rollout)
-    t = time.perf_counter()
-    jax.block_until_ready(run(jax.random.PRNGKey(0)))
-    compile_s = time.perf_counter() - t
-    t = time.perf_counter()
-    jax.block_until_ready(run(jax.random.PRNGKey(1)))
-    elapsed = time.perf_counter() - t
+    run = jax.jit(random_batch_rollout(env, pid, n, steps))
+    _, compile_s, elapsed = time_compiled(run, jax.random.PRNGKey(0))
     return {
         "env": name,
         "parallel_envs": n,
@@ -78,7 +60,6 @@ def main():
             f"(compile {row['compile_s']:.1f} s)",
             flush=True,
         )
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     write_json(args.out, {"device": jax.devices()[0].device_kind, "runs": rows})
     print(f"wrote {args.out}")
 

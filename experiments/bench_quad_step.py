@@ -8,8 +8,6 @@ closed-form free-body step (the default) and for mjx.step, and writes both to JS
 from __future__ import annotations
 
 import dataclasses
-import os
-import time
 
 import jax
 import jax.numpy as jnp
@@ -18,6 +16,7 @@ import aac_jax  # noqa: F401  (sets up the CPU backend before JAX starts)
 from aac_jax import envs
 from aac_jax.cli import parse_script
 from aac_jax.files import write_json
+from aac_jax.run.driver import time_compiled
 from aac_jax.xla import cpu_backend
 
 
@@ -36,13 +35,7 @@ def time_rollout(rigid_body: str, batch: int, steps: int) -> dict:
 
         return jax.lax.scan(body, state, actions)[1]
 
-    t0 = time.perf_counter()
-    compiled = rollout.lower(keys, actions).compile()
-    compile_s = time.perf_counter() - t0
-    jax.block_until_ready(compiled(keys, actions))
-    t0 = time.perf_counter()
-    out = jax.block_until_ready(compiled(keys, actions))
-    run_s = time.perf_counter() - t0
+    out, compile_s, run_s = time_compiled(rollout, keys, actions)
     return {
         "rigid_body": rigid_body,
         "batch": batch,
@@ -75,7 +68,6 @@ def main(argv=None) -> int:
             f"{r['rigid_body']:12s} batch {r['batch']}: {r['ms_per_control_step']:.3f} ms per control step "
             f"(compile {r['compile_s']:.1f} s)"
         )
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     write_json(args.out, report)
     return 0
 

@@ -9,14 +9,13 @@ prose around them is kept.  Nothing in a table is typed by hand.
 from __future__ import annotations
 
 import dataclasses
-import json
 import statistics
 from typing import Annotated, Optional
 
 import tyro
 
 from aac_jax.cli import parse_script
-from aac_jax.files import splice, write_json, write_text
+from aac_jax.files import read_json, splice, write_json, write_text
 
 
 def gpu_table(result: dict) -> str:
@@ -436,8 +435,7 @@ def main(argv=None):
     args = parse_script(Args, argv, __doc__)
     gpu = {}
     for path in args.gpu_json:
-        with open(path) as f:
-            part = json.load(f)
+        part = read_json(path)
         if gpu and part["device"]["device_kind"] != gpu["device"]["device_kind"]:
             raise SystemExit(
                 f"{path} was measured on {part['device']['device_kind']}, not "
@@ -462,23 +460,16 @@ def main(argv=None):
         if gpu.get(key):
             doc = replace_block(doc, name, render(gpu))
     if args.cpu:
-        with open(args.cpu) as f:
-            doc = replace_block(doc, "cpu", cpu_table(json.load(f)))
+        doc = replace_block(doc, "cpu", cpu_table(read_json(args.cpu)))
     if args.variants:
-        runs = []
-        for path in args.variants:
-            with open(path) as f:
-                runs.append(json.load(f))
+        runs = [read_json(path) for path in args.variants]
         doc = replace_block(doc, "variants", variants_table(runs))
     if args.quad_step:
-        with open(args.quad_step) as f:
-            doc = replace_block(doc, "quad", quad_step_table(json.load(f)))
+        doc = replace_block(doc, "quad", quad_step_table(read_json(args.quad_step)))
     if args.sharding:
-        with open(args.sharding) as f:
-            doc = replace_block(doc, "sharding", sharding_table(json.load(f)))
+        doc = replace_block(doc, "sharding", sharding_table(read_json(args.sharding)))
     if args.before:
-        with open(args.before) as f:
-            doc = replace_block(doc, "gpu_before", gpu_table(json.load(f)))
+        doc = replace_block(doc, "gpu_before", gpu_table(read_json(args.before)))
     write_text(args.doc, doc)
     print(f"updated {args.doc}")
 

@@ -37,7 +37,7 @@ from typing import Optional
 import numpy as np
 
 from aac_jax.cli import parse_script, script_error
-from aac_jax.files import replace_between, write_text
+from aac_jax.files import read_json, replace_between, write_text
 from aac_jax.run.stats import mean_pm_std
 from aac_jax.xla import cpu_backend
 
@@ -295,13 +295,11 @@ def main(argv=None) -> int:
     if args.tune_seed == args.validation_seed:
         script_error("--tune-seed and --validation-seed must differ")
     if args.from_json:
-        with open(args.from_json) as f:
-            report = json.load(f)
+        report = read_json(args.from_json)
     else:
         import jax
 
-        with open(os.path.join(args.runs, "config.json")) as f:
-            envs = json.load(f)["spec"]["envs"]
+        envs = read_json(os.path.join(args.runs, "config.json"))["spec"]["envs"]
         chosen = args.envs or envs
         unknown = [e for e in chosen if e not in envs]
         if unknown:
@@ -311,8 +309,7 @@ def main(argv=None) -> int:
             "device": jax.devices()[0].device_kind,
             "envs": [],
         }
-        with open(os.path.join(args.runs, envs[0], "timing.json")) as f:
-            report["device"] = json.load(f).get("device", report["device"])
+        report["device"] = read_json(os.path.join(args.runs, envs[0], "timing.json")).get("device", report["device"])
         report["evaluated_on"] = jax.devices()[0].device_kind
         for env in chosen:
             print(f"{env}:", flush=True)

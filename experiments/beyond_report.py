@@ -19,7 +19,6 @@ Reads what the other ``experiments/beyond_*.py`` scripts and the GPU runs wrote:
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import sys
 
@@ -27,7 +26,7 @@ import numpy as np
 
 from aac_jax.cli import parse_script
 from aac_jax.design.stability import PROBE
-from aac_jax.files import write_text
+from aac_jax.files import read_json, save_figure, write_text
 from aac_jax.run.stats import interval_text
 from aac_jax.run.stats import mean_pm_std as _pm
 
@@ -51,8 +50,7 @@ VEHICLE_LOOP = "vehicle velocity loop (type_mask 3527)"
 
 
 def _load(path):
-    with open(path) as f:
-        return json.load(f)
+    return read_json(path)
 
 
 def _gains_text(spec) -> str:
@@ -586,11 +584,7 @@ def figures(robust: dict, out: str) -> list[str]:
         ax.set_title(env["env"], fontsize=10)
         ax.set_ylabel("steady-state error (mean over actors)")
     axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    path = os.path.join(out, "robustness.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_figure(fig, os.path.join(out, "robustness.png")))
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.5))
     for ax, env in zip(axes, ("robot_arm", "quadcopter")):
@@ -611,11 +605,7 @@ def figures(robust: dict, out: str) -> list[str]:
         ax.set_ylabel("PID(1.3, 0.1, 0.1): steady-state error")
         ax.set_title(f"{env}: every actor (seed x strategy)", fontsize=10)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = os.path.join(out, "per_seed.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    written.append(path)
+    written.append(save_figure(fig, os.path.join(out, "per_seed.png")))
     return written
 
 

@@ -23,7 +23,6 @@ table of ``results/beyond/REPORT.md``.  Each cell is what this command would pri
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -32,7 +31,7 @@ from typing import Optional
 import numpy as np
 
 from aac_jax.cli import parse_script
-from aac_jax.files import write_json
+from aac_jax.files import read_json, write_json
 from aac_jax.xla import cpu_backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -84,10 +83,8 @@ def main(argv=None) -> int:
     from aac_jax.envs import perturbed
     from aac_jax.run import reevaluate
 
-    with open(args.advisers) as f:
-        chosen = {e["env"]: e["chosen"] for e in json.load(f)["envs"]}
-    with open(os.path.join(args.runs, "config.json")) as f:
-        envs = args.envs or json.load(f)["spec"]["envs"]
+    chosen = {e["env"]: e["chosen"] for e in read_json(args.advisers)["envs"]}
+    envs = args.envs or read_json(os.path.join(args.runs, "config.json"))["spec"]["envs"]
     report = {
         "command": "python experiments/beyond_robustness.py " + " ".join(sys.argv[1:] if argv is None else argv),
         "device": jax.devices()[0].device_kind,
@@ -124,7 +121,6 @@ def main(argv=None) -> int:
                 flush=True,
             )
         report["envs"].append(entry)
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     write_json(args.out, report, indent=1)
     print(f"wrote {args.out}")
     return 0

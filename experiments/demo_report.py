@@ -13,14 +13,13 @@ can check it against the committed record.
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import shutil
 import sys
 from typing import Optional
 
 from aac_jax.cli import parse_script
-from aac_jax.files import replace_between, write_json
+from aac_jax.files import read_json, replace_between, write_json
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RECORD = os.path.join(ROOT, "results", "demo")
@@ -33,8 +32,7 @@ def record(run_dir: str, where: str = RECORD) -> None:
     os.makedirs(where, exist_ok=True)
     for name in ("summary.json", "summary.txt"):
         shutil.copy(os.path.join(run_dir, name), os.path.join(where, name))
-    with open(os.path.join(run_dir, "config.json")) as f:
-        meta = json.load(f)
+    meta = read_json(os.path.join(run_dir, "config.json"))
     keep = {
         k: meta[k] for k in ("command", "device", "platform", "jax_version", "seeds", "wall_time_s", "compile_time_s")
     }
@@ -43,8 +41,7 @@ def record(run_dir: str, where: str = RECORD) -> None:
 
 def block(where: str = RECORD) -> str:
     """The README's demo paragraph and table, from the record alone."""
-    with open(os.path.join(where, "run.json")) as f:
-        run = json.load(f)
+    run = read_json(os.path.join(where, "run.json"))
     with open(os.path.join(where, "summary.txt")) as f:
         table = f.read().rstrip("\n")
     return (

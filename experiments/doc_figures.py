@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import glob
-import json
 import os
 import re
 import sys
@@ -24,7 +23,7 @@ from typing import Callable
 import numpy as np
 
 from aac_jax.cli import parse_script
-from aac_jax.files import write_text
+from aac_jax.files import read_json, write_text
 from aac_jax.run import stats
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -32,8 +31,7 @@ SPAN = re.compile(r"<!-- fig:([a-z0-9_]+) -->(.*?)<!-- /fig -->", re.S)
 
 
 def _json(*parts: str) -> dict:
-    with open(os.path.join(ROOT, "results", *parts)) as f:
-        return json.load(f)
+    return read_json(os.path.join(ROOT, "results", *parts))
 
 
 def _pct(x: float, digits: int = 0) -> str:

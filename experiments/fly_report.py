@@ -33,7 +33,7 @@ import tyro
 from aac_jax.cli import parse_script, script_error
 from aac_jax.deploy import frames
 from aac_jax.deploy import policy as policy_lib
-from aac_jax.files import write_json, write_text
+from aac_jax.files import read_json, save_figure, write_json, write_text
 from aac_jax.run.stats import interval_text
 from aac_jax.xla import cpu_backend
 
@@ -162,7 +162,7 @@ def _fly(job, run, key, work, duration, window, takeoff, vehicle_env):
             f"{name}, goal {goal}: fly exited {proc.returncode}: {proc.stderr[-2000:]}\n"
             f"vehicle: {open(os.path.join(work, f'vehicle{number}.stderr')).read()[-2000:]}"
         )
-    summary = json.load(open(os.path.join(folder, "flight.json")))
+    summary = read_json(os.path.join(folder, "flight.json"))
     vehicle_summary = json.loads(out.strip().splitlines()[-1])
     t, v = _trace(folder)
     goal_sim = frames.ned_to_sim(tuple(float(x) for x in goal.split(",")))
@@ -486,9 +486,7 @@ def _plot(path, results, goal_sim):
         ax.set_title(f"{name} (first goal)", fontsize=10)
         ax.legend(fontsize=8)
     axes[-1].set_xlabel("time in OFFBOARD (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 if __name__ == "__main__":

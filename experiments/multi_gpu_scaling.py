@@ -13,7 +13,6 @@ writes the wall times, compile times and the scaling efficiency
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import subprocess
 import sys
@@ -21,7 +20,7 @@ import tempfile
 import time
 
 from aac_jax.cli import parse_script
-from aac_jax.files import write_json
+from aac_jax.files import read_json, write_json
 
 
 def _sweep(spec: str, devices: str, out: str) -> dict:
@@ -38,8 +37,7 @@ def _sweep(spec: str, devices: str, out: str) -> dict:
     for env in sorted(os.listdir(out)):
         timing = os.path.join(out, env, "timing.json")
         if os.path.isfile(timing):
-            with open(timing) as f:
-                envs[env] = json.load(f)
+            envs[env] = read_json(timing)
     return {
         "devices": devices,
         "wall_s_process": wall,
@@ -112,8 +110,7 @@ def main(argv=None) -> int:
         )
         if proc.returncode != 0:
             raise SystemExit(f"bench.py --devices all failed: {proc.stderr[-3000:]}")
-        with open(bench_out) as f:
-            report["bench_sharding"] = json.load(f)["sharding"]
+        report["bench_sharding"] = read_json(bench_out)["sharding"]
     write_json(args.out, report, indent=1)
     print(f"speed-up {speedup:.2f}x on {count} devices, efficiency {speedup / count:.0%}; wrote {args.out}")
     return 0

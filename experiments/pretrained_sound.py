@@ -28,14 +28,13 @@ Writes ``<out>/sound_protocol.json``, ``<out>/SOUND_PROTOCOL.md`` and one figure
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import sys
 import time
 from typing import Optional
 
 from aac_jax.cli import parse_script, script_error
-from aac_jax.files import write_json, write_text
+from aac_jax.files import read_json, write_json, write_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CHECKPOINTS = {
@@ -73,8 +72,7 @@ def authors_pick(task: str, path: str):
     of lowest mean final distance): the reference quoted beside the held-out choice."""
     from aac_jax.advising.specs import parse_spec
 
-    with open(path) as f:
-        summary = json.load(f)["summary"]
+    summary = read_json(path)["summary"]
     return parse_spec(_pick(_arm(summary, task, SOUND)))
 
 
@@ -279,8 +277,7 @@ def main(argv=None) -> int:
     if any(t not in CHECKPOINTS for t in args.tasks):
         script_error(f"--tasks: choose from {', '.join(CHECKPOINTS)}")
     if args.redraw:
-        with open(os.path.join(args.out, "sound_protocol.json")) as f:
-            report = json.load(f)
+        report = read_json(os.path.join(args.out, "sound_protocol.json"))
         write(report, args.out, args.authors)
         return 0
     if args.tune_episodes < 2 or args.validation_episodes < 2 or args.longer < 2:
@@ -310,8 +307,7 @@ def main(argv=None) -> int:
 
 
 def write(report: dict, out: str, authors_path: str) -> None:
-    with open(authors_path) as f:
-        authors = json.load(f)
+    authors = read_json(authors_path)
     text = markdown(report, authors)
     write_text(os.path.join(out, "SOUND_PROTOCOL.md"), text)
     figures(report, out)

@@ -80,26 +80,12 @@ def robot_arm(steps=50) -> dict:
 
 def quadcopter(seeds=(0, 1, 2)) -> dict:
     ref = _test_module("test_quadcopter")
-    module, config_path = ref.load_rlschool()
     env = envs.make("quadcopter")
     run_voltages = jax.jit(env.run_voltages)
     rotation = jax.jit(quad._rotation)
     worst = {"rotor_speed": 0.0, "body_rates": 0.0, "rotation_matrix": 0.0, "world_velocity": 0.0}
     for seed in seeds:
-        sim = module.QuadrotorSim()
-        sim.get_config(config_path)
-        rng = np.random.default_rng(seed)
-        v0 = rng.uniform(-2, 2, 3).astype(np.float32)
-        w0 = rng.uniform(-5, 5, 3).astype(np.float32)
-        sim._zero_state()
-        sim.global_velocity = v0.copy()
-        sim.body_angular_velocity = w0.copy()
-        sim._restore_state(sim._save_state())
-        phys = env._physics(jnp.asarray(v0), jnp.asarray(w0))
-        for _ in range(20):
-            volts = rng.uniform(3.0, 7.0, 4).astype(np.float32)
-            sim.step(volts, env.dt)
-            phys = run_voltages(phys, jnp.asarray(volts))
+        phys, sim = ref.fly_both(env, run_voltages, seed)
         pairs = {
             "rotor_speed": (phys.rotor_speed, sim.propeller_angular_velocity),
             "body_rates": (phys.data.qvel[3:6], sim.body_angular_velocity),
@@ -130,7 +116,6 @@ def main(argv=None):
     result = {"mass_spring_damper": mass_spring_damper(), "robot_arm": robot_arm(), "quadcopter": quadcopter()}
     for name, row in result.items():
         print(name, {k: (f"{v:.2e}" if isinstance(v, float) else v) for k, v in row.items()})
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     write_json(args.out, result)
     print(f"wrote {args.out}")
 

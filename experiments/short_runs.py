@@ -11,7 +11,6 @@ evaluation episodes.  Writes a JSON table.
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 
 import jax
@@ -84,7 +83,6 @@ def main():
             f"({wall:.0f} s)",
             flush=True,
         )
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     write_json(args.out, {"device": jax.devices()[0].device_kind, "runs": rows})
     print(f"wrote {args.out}")
 

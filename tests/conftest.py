@@ -13,7 +13,7 @@ import sys
 from typing import NamedTuple
 
 import pytest
-from helpers import SMALL_CONFIG, TINY_CLI, TracedProgram
+from helpers import SMALL_CONFIG, TINY_CLI, TracedProgram, load_experiment
 
 from aac_jax.xla import cpu_backend
 
@@ -202,24 +202,10 @@ def _cli(*args, cwd=None, timeout=600):
     )
 
 
-def _experiment(name: str):
-    """``experiments/<name>.py`` loaded as a module (the scripts are not a package), registered as
-    ``experiments.<name>`` so that its dataclasses (its command line) resolve their annotations."""
-    import importlib.util
-
-    qualified = f"experiments.{name}"
-    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "experiments", f"{name}.py")
-    spec = importlib.util.spec_from_file_location(qualified, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[qualified] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="session")
 def experiment():
-    """Load an experiment script by name: see _experiment."""
-    return _experiment
+    """Load an experiment script by name: see helpers.load_experiment."""
+    return load_experiment
 
 
 @pytest.fixture(scope="session")

@@ -9,6 +9,9 @@ updates, HER, evaluation), so it compiles fast; :func:`tiny_config` is it as a T
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 
 from aac_jax import TrainConfig, make_train
 from aac_jax.core.config import Hyperparameters
@@ -114,3 +117,38 @@ def cpu_load(processes=None, seconds: float = 900.0):
                 p.wait()
 
     return load()
+
+
+EXPERIMENTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "experiments")
+
+
+def load_experiment(name: str):
+    """``experiments/<name>.py`` loaded as a module (the scripts are not a package), registered as
+    ``experiments.<name>`` so that its dataclasses (its command line) resolve their annotations."""
+    import importlib.util
+
+    qualified = f"experiments.{name}"
+    spec = importlib.util.spec_from_file_location(qualified, os.path.join(EXPERIMENTS, f"{name}.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[qualified] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def experiment_main(name: str, *args) -> subprocess.CompletedProcess:
+    """``experiments/<name>.py ARGS`` through its ``main`` in this process, its exit code and
+    output captured as a CompletedProcess."""
+    import contextlib
+    import io
+
+    module = load_experiment(name)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = module.main(list(args))
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
+
+
+def run_experiment(name: str, *args, timeout: float = 300) -> subprocess.CompletedProcess:
+    """``python experiments/<name>.py ARGS`` as a real subprocess, its output captured."""
+    script = os.path.join(EXPERIMENTS, f"{name}.py")
+    return subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=timeout)

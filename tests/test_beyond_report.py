@@ -1,21 +1,16 @@
 """results/beyond/REPORT.md is what the committed metrics give, and its per-seed counts are right."""
 
 import os
-import subprocess
 import sys
 
 import numpy as np
+from helpers import run_experiment
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_the_report_regenerates_from_the_committed_metrics():
-    proc = subprocess.run(
-        [sys.executable, os.path.join(ROOT, "experiments", "beyond_report.py"), "--check"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = run_experiment("beyond_report", "--check")
     assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
     assert "REPORT.md is current" in proc.stdout
 

@@ -371,7 +371,7 @@ def test_an_adaptive_adviser_trains_and_evaluates_from_the_cli(cli, tiny_args, t
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "evaluated under: mass=0.65, input disturbance +0.1" in proc.stdout
-    rows = json.loads(rows_file.read_text())
+    rows = json.loads(rows_file.read_text())["rows"]
     assert [r["eval_label"] for r in rows] == ["PID(1.3,0.1,0.1,T=0.1)", "adaptive(1.3,0.1,0.1,T=0.1,rate=3,max=2)"]
     assert rows[0]["perturbation"]["input_disturbance"] == 0.1 and rows[0]["env_set"] == [["mass", 0.65]]
     proc = cli("eval", "--run", str(out), "--eval-adviser", "1,0,0", "--perturb", "gain=2")

@@ -673,14 +673,23 @@ def _offboard_vehicle(config=None):
 
 def test_the_vehicle_compiles_its_loop_once_before_it_runs():
     # a compile inside the real-time loop stalls the heartbeat (3 s under load: "link lost")
+    import io
+    import logging
+
     v = _offboard_vehicle()
-    compiled = (v._advance._cache_size(), v._inner._cache_size())
-    for chunk in range(120):
-        v.last_setpoint = v.time
-        if chunk == 60:  # a policy's attitude setpoint: the other mixer
-            v.setpoint = ("attitude", (0.05, 0.0, 0.0), 5.0)
-        v.advance()
-    assert (v._advance._cache_size(), v._inner._cache_size()) == compiled == (1, 2)
+    log = io.StringIO()
+    handler = logging.StreamHandler(log)
+    logging.getLogger("jax").addHandler(handler)
+    try:
+        with jax.log_compiles():
+            for chunk in range(120):
+                v.last_setpoint = v.time
+                if chunk == 60:  # a policy's attitude setpoint: the other mixer
+                    v.setpoint = ("attitude", (0.05, 0.0, 0.0), 5.0)
+                v.advance()
+    finally:
+        logging.getLogger("jax").removeHandler(handler)
+    assert "Compiling" not in log.getvalue(), log.getvalue()[-2000:]
 
 
 def test_the_matched_velocity_loop_acts_at_the_policy_rate_on_the_telemetry_it_sent():

@@ -18,7 +18,7 @@ SETTINGS = [
     ("README.md", r"a 5x horizon"),  # the longer horizon, a setting of the protocol
     ("docs/cli.md", r"4x the seeds"),  # the spec's seed count
     ("docs/method.md", r"\b(0\.05|0\.1) s\b|\b1 ms\b|\b1 s\b"),  # control steps, filter constant, PX4's rule
-    ("docs/python-api.md", r"5 % of the initial error|\(, 90 s"),  # the settling band; the test's budget
+    ("docs/python-api.md", r"5 % of the initial error|\(, 120 s"),  # the settling band; the test's budget
     # timeouts, rates, the CI level; the load test's flight length and its clock bound
     ("docs/tutorials/mavlink.md", r"\b(0\.25|1\.5|0\.5|1|2|3) s\b|\b5 ms\b|95 %|20 s flight|50 ms of the"),
     ("docs/tutorials/own-env.md", r"\b(0\.05|0\.1) s\b|\b1 ms\b|50 x 1 ms"),  # control steps

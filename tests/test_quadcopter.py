@@ -54,13 +54,10 @@ def test_authors_constants_are_rlschools():
     assert c.internal_dt == cfg["precision"]
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_matches_rlschool_under_the_same_voltages(env, run_voltages, seed):
-    """Same start and voltage sequence for 1 s (20 control steps, 1,000 internal steps).
-
-    Tolerances: body rates and rotor speeds 1e-3; orientation 1e-2 and world velocity
-    3e-2 (rlschool integrates an unnormalised rotation matrix, MuJoCo a unit quaternion).
-    """
+def fly_both(env, run_voltages, seed: int, steps: int = 20):
+    """Our quadcopter and rlschool's QuadrotorSim from the same start (velocities drawn with
+    ``seed``) under the same random voltages for ``steps`` control steps: (our physics, the sim).
+    experiments/reference_match.py reports the same comparison."""
     module, config_path = load_rlschool()
     sim = module.QuadrotorSim()
     sim.get_config(config_path)
@@ -72,11 +69,22 @@ def test_matches_rlschool_under_the_same_voltages(env, run_voltages, seed):
     sim.body_angular_velocity = w0.copy()
     sim._restore_state(sim._save_state())
     phys = env._physics(jnp.asarray(v0), jnp.asarray(w0))
-    rotation = jax.jit(quad._rotation)
-    for _ in range(20):
+    for _ in range(steps):
         volts = rng.uniform(3.0, 7.0, 4).astype(np.float32)
         sim.step(volts, env.dt)
         phys = run_voltages(phys, jnp.asarray(volts))
+    return phys, sim
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_matches_rlschool_under_the_same_voltages(env, run_voltages, seed):
+    """Same start and voltage sequence for 1 s (20 control steps, 1,000 internal steps).
+
+    Tolerances: body rates and rotor speeds 1e-3; orientation 1e-2 and world velocity
+    3e-2 (rlschool integrates an unnormalised rotation matrix, MuJoCo a unit quaternion).
+    """
+    phys, sim = fly_both(env, run_voltages, seed)
+    rotation = jax.jit(quad._rotation)
     np.testing.assert_allclose(phys.rotor_speed, sim.propeller_angular_velocity, rtol=1e-4, atol=1e-3)
     np.testing.assert_allclose(phys.data.qvel[3:6], sim.body_angular_velocity, atol=1e-3)
     np.testing.assert_allclose(rotation(phys.data.qpos[3:7]), sim.rotation_matrix, atol=1e-2)

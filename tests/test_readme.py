@@ -12,9 +12,10 @@ import sys
 import time
 
 import pytest
+from helpers import run_experiment
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BUDGET_S = 90  # "about 60 s on 2 cores", with room for a loaded CI machine
+BUDGET_S = 120  # the slowest block: 74 s alone on 2 cores, 99 s beside the other CI worker's tests
 
 
 def python_blocks(path: str) -> list[tuple[int, str]]:
@@ -53,10 +54,5 @@ def test_a_readme_block_runs_as_pasted(page, line, code, tmp_path):
 
 def test_the_demo_table_and_time_come_from_the_committed_record():
     """README's demo block is what experiments/demo_report.py renders from results/demo/ (make demo-record)."""
-    proc = subprocess.run(
-        [sys.executable, os.path.join(ROOT, "experiments", "demo_report.py"), "--check"],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    proc = run_experiment("demo_report", "--check", timeout=60)
     assert proc.returncode == 0, proc.stdout + proc.stderr

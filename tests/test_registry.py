@@ -131,7 +131,7 @@ def test_the_example_trains_from_the_python_api(capsys, persistent_compile_cache
     spec.loader.exec_module(example)
     # the persistent cache keeps this program for the CLI test below, which trains the same one
     with persistent_compile_cache():
-        example.main(["--total-steps", "400", "--eval-interval", "200", "--seeds", "1", "--hidden", "16"])
+        example.main(["--total-steps", "400", "--eval-interval", "200", "--seeds", "1", "--hidden-sizes", "16,16"])
     out = capsys.readouterr().out
     assert "none (1,0,0)" in out and "PID(1.3,0.1,0.1,T=0.1)" in out
 

@@ -4,29 +4,15 @@ the pipeline the 32-seed GPU sweeps go through, with real sweeps."""
 import json
 import os
 import shutil
-import subprocess
 
 import pytest
+from helpers import experiment_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SCRIPT = os.path.join(ROOT, "experiments", "seed_sets_report.py")
 
 
 def _report(*args):
-    """The script's main in this process (its exit code, stdout and stderr as a CompletedProcess)."""
-    import contextlib
-    import importlib.util
-    import io
-    import sys
-
-    spec = importlib.util.spec_from_file_location("experiments.seed_sets_report", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its command line is a dataclass: it resolves its annotations there
-    spec.loader.exec_module(module)
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = module.main(list(args))
-    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
+    return experiment_main("seed_sets_report", *args)
 
 
 def test_two_seed_sets_side_by_side_with_intervals_verdicts_and_agreement(smoke_run, smoke_b_run, tmp_path):

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from aac_jax.advising.kind import BandedPI, Kind, f32, format_tagged, tagged
+from aac_jax.advising.kind import BandedPI, banded_kind
 from aac_jax.advising.pid import Gains
 from aac_jax.errors import BadInput
 
@@ -75,11 +75,4 @@ class AntiWindupAdviser:
         return -(self.kp * e) - self.ki * integral, AntiWindupState(integral=integral)
 
 
-KIND = Kind(
-    name=ANTIWINDUP,
-    spec=AntiWindupGains,
-    form="antiwindup:kp,ki,sigma",
-    parse=tagged(AntiWindupGains, ANTIWINDUP, "antiwindup:kp,ki,sigma"),
-    format=format_tagged,
-    build=lambda spec: AntiWindupAdviser(*f32(*spec[1:])),
-)
+KIND = banded_kind(AntiWindupGains, AntiWindupAdviser)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from aac_jax.advising.antiwindup import AntiWindupState
-from aac_jax.advising.kind import BandedPI, Kind, f32, format_tagged, tagged
+from aac_jax.advising.kind import BandedPI, banded_kind
 from aac_jax.errors import BadInput
 
 ATTITUDE = "attitude"
@@ -86,11 +86,4 @@ class AttitudeAdviser:
         return shown / jnp.linalg.norm(shown), AntiWindupState(integral=integral)
 
 
-KIND = Kind(
-    name=ATTITUDE,
-    spec=AttitudeGains,
-    form="attitude:kp,ki,sigma",
-    parse=tagged(AttitudeGains, ATTITUDE, "attitude:kp,ki,sigma"),
-    format=format_tagged,
-    build=lambda spec: AttitudeAdviser(*f32(*spec[1:])),
-)
+KIND = banded_kind(AttitudeGains, AttitudeAdviser)

@@ -24,7 +24,7 @@ from flax import struct
 
 from aac_jax.advising.antiwindup import AntiWindupState
 from aac_jax.advising.attitude import AttitudeAdviser, AttitudeGains, quaternion_conjugate, quaternion_product
-from aac_jax.advising.kind import Kind, f32, format_tagged, tagged
+from aac_jax.advising.kind import banded_kind
 
 AUTHORS_ATTITUDE = "authors_attitude"
 """The kind tag of :class:`AuthorsAttitudeGains`."""
@@ -63,11 +63,4 @@ class AuthorsAttitudeAdviser(AttitudeAdviser):
         return quaternion_product(u, achieved), AntiWindupState(integral=integral)
 
 
-KIND = Kind(
-    name=AUTHORS_ATTITUDE,
-    spec=AuthorsAttitudeGains,
-    form="authors_attitude:kp,ki,sigma",
-    parse=tagged(AuthorsAttitudeGains, AUTHORS_ATTITUDE, "authors_attitude:kp,ki,sigma"),
-    format=format_tagged,
-    build=lambda spec: AuthorsAttitudeAdviser(*f32(*spec[1:])),
-)
+KIND = banded_kind(AuthorsAttitudeGains, AuthorsAttitudeAdviser)

@@ -7,8 +7,7 @@ adviser with the authors' attitude part.  For reproducing their protocol only.""
 from __future__ import annotations
 
 from aac_jax.advising.authors_attitude import AuthorsAttitudeAdviser, AuthorsAttitudeGains
-from aac_jax.advising.kind import Kind
-from aac_jax.advising.pose import PoseGains, builder, format_pose, parser
+from aac_jax.advising.pose import PoseGains, pose_kind
 
 AUTHORS_POSE = "authors_pose"
 """The kind tag of :class:`AuthorsPoseGains`."""
@@ -29,11 +28,4 @@ class AuthorsPoseGains(PoseGains):
         return f"authors' pose({p.kp:g},{p.ki:g},sigma={p.sigma:g}/{a.kp:g},{a.ki:g},sigma={a.sigma:g})"
 
 
-KIND = Kind(
-    name=AUTHORS_POSE,
-    spec=AuthorsPoseGains,
-    form="authors_pose:kp,ki,sigma/kp,ki,sigma",
-    parse=parser(AuthorsPoseGains),
-    format=format_pose,
-    build=builder(AuthorsAttitudeAdviser),
-)
+KIND = pose_kind(AuthorsPoseGains, AuthorsAttitudeAdviser)

@@ -114,6 +114,20 @@ def format_tagged(spec) -> str:
     return f"{spec[0]}:{','.join(f'{v:g}' for v in spec[1:])}"
 
 
+def banded_kind(spec_class, adviser_class) -> Kind:
+    """The :class:`Kind` of a :class:`BandedPI` spec class, written ``TAG:kp,ki,sigma``, whose
+    adviser is ``adviser_class(kp, ki, sigma)``."""
+    form = f"{spec_class.TAG}:kp,ki,sigma"
+    return Kind(
+        name=spec_class.TAG,
+        spec=spec_class,
+        form=form,
+        parse=tagged(spec_class, spec_class.TAG, form),
+        format=format_tagged,
+        build=lambda spec: adviser_class(*f32(*spec[1:])),
+    )
+
+
 def f32(*values):
     import jax.numpy as jnp
 

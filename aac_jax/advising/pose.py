@@ -136,11 +136,16 @@ def builder(attitude_adviser):
     )
 
 
-KIND = Kind(
-    name=POSE,
-    spec=PoseGains,
-    form="pose:kp,ki,sigma/kp,ki,sigma",
-    parse=parser(PoseGains),
-    format=format_pose,
-    build=builder(AttitudeAdviser),
-)
+def pose_kind(spec_class, attitude_adviser) -> Kind:
+    """The :class:`Kind` of a PoseGains spec class, its quaternion part an ``attitude_adviser``."""
+    return Kind(
+        name=spec_class.TAG,
+        spec=spec_class,
+        form=f"{spec_class.TAG}:kp,ki,sigma/kp,ki,sigma",
+        parse=parser(spec_class),
+        format=format_pose,
+        build=builder(attitude_adviser),
+    )
+
+
+KIND = pose_kind(PoseGains, AttitudeAdviser)

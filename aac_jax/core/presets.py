@@ -4,7 +4,9 @@ is defined once (``tests/helpers.py`` and the scripts import them from here).
 * :data:`SMALL_CONFIG`: a CPU-sized run that still learns the mass-spring-damper (the suite's
   trained policy, and the run the XLA:CPU hang was first seen in);
 * :func:`random_policy_metrics`: uniform random actions on an env's evaluation episodes, the
-  floor a trained policy must beat.
+  floor a trained policy must beat;
+* :func:`random_batch_rollout`: many envs stepped with random actions under jit and vmap (the
+  batching test and ``experiments/bench_envs.py``).
 """
 
 from __future__ import annotations
@@ -45,3 +47,26 @@ def random_policy_metrics(env, horizon: int, window: int, key) -> tuple[float, f
     indices = jnp.arange(env.num_eval_episodes)
     errs, rets = jax.jit(jax.vmap(episode))(indices, jax.random.split(key, env.num_eval_episodes))
     return float(jnp.mean(errs)), float(jnp.mean(rets))
+
+
+def random_batch_rollout(env, adviser, n: int, steps: int):
+    """A function of a key: ``n`` envs reset and stepped ``steps`` times with uniform random
+    actions under ``adviser``, finished episodes auto-reset inside the scan. It returns the final
+    batched state and, per step, whether every observation and reward was finite and how many
+    episodes ended."""
+
+    def run(key):
+        k_reset, k_steps = jax.random.split(key)
+        state = jax.vmap(lambda k: env.reset(k, adviser))(jax.random.split(k_reset, n))
+
+        def body(s, k):
+            k_act, k_auto = jax.random.split(k)
+            action = jax.random.uniform(k_act, (n, env.action_size), minval=-1, maxval=1)
+            nxt = jax.vmap(lambda st, a: env.step(st, a, adviser))(s, action)
+            finite = jnp.all(jnp.isfinite(nxt.obs.observation)) & jnp.all(jnp.isfinite(nxt.reward))
+            fresh = jax.vmap(lambda st, kk: env.auto_reset(st, kk, adviser))(nxt, jax.random.split(k_auto, n))
+            return fresh, (finite, jnp.sum(nxt.done))
+
+        return jax.lax.scan(body, state, jax.random.split(k_steps, steps))
+
+    return run

@@ -10,7 +10,7 @@ import os
 import numpy as np
 
 from aac_jax.errors import BadInput
-from aac_jax.files import write_json
+from aac_jax.files import save_figure, write_json
 from aac_jax.run import outputs
 
 from .frames import FLIP
@@ -116,6 +116,4 @@ def plot(out_dir: str, rows, summary: dict) -> None:
         if isinstance(sse, float)
         else "flight"
     )
-    fig.tight_layout()
-    fig.savefig(os.path.join(out_dir, "flight.png"), dpi=110)
-    plt.close(fig)
+    save_figure(fig, os.path.join(out_dir, "flight.png"))

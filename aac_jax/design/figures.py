@@ -11,8 +11,6 @@
 
 from __future__ import annotations
 
-import os
-
 import matplotlib
 
 matplotlib.use("Agg")
@@ -20,6 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from aac_jax.advising.specs import spec_of  # noqa: E402
+from aac_jax.files import save_figure
 
 
 def fake_goal_picture(
@@ -71,11 +70,7 @@ def fake_goal_picture(
     for ax in (ax_plane, ax_time):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)) or ".", exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def routh_verdict(kp, ki, kd, a0, a1) -> str:
@@ -122,8 +117,4 @@ def pid_error_response(path: str, a0: float = -0.5, a1: float = -1.0, kp: float 
     ax.set_title(f"Second-order error model a0={a0:g}, a1={a1:g} under PID gains (Routh-Hurwitz)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)) or ".", exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)

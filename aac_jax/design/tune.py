@@ -10,6 +10,7 @@ import numpy as np
 
 from aac_jax.advising.specs import spec_of
 from aac_jax.design import stability as st
+from aac_jax.files import save_figure
 
 
 def format_model(model: st.ErrorModel, dims, min_r2: float) -> str:
@@ -107,12 +108,7 @@ def heatmap(
     fit = "" if np.all(model.r2[dims] >= min_r2) else " (poor fit: boundary not trusted)"
     ax.set_title(f"steady-state error at Kd = {kd[k]:g}, T = {result.T:g}{fit}")
     ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    from aac_jax.files import FILE_SIGNATURE, write_file
-
-    write_file(path, lambda tmp: fig.savefig(tmp, dpi=110, metadata={"Software": FILE_SIGNATURE}))
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, signed=True)
 
 
 def _step(values: np.ndarray) -> float:

@@ -86,10 +86,10 @@ def check_memory(program, runs: int, what: str, unit: str, advice: str, limit: O
 
 SEED_LIMIT = 2**32
 """Seed numbers lie in [0, SEED_LIMIT): a PRNG key holds 32 bits of one, so larger ones would wrap onto others."""
-FASTEST_PER_SEED_RATE = 2_000
-"""Env steps per second per seed that no device has reached (the fastest measured is 1,649, on an H100:
-results/gpu_variants; tests/test_driver_limits.py checks that every committed benchmark is below it):
-a lower bound on any run's time."""
+FASTEST_PER_SEED_RATE = 20_000
+"""Env steps per second per seed that no device has reached (the fastest measured is 5,176, one seed
+on an H100: results/bench_gpu.json; tests/test_driver_limits.py checks that every committed benchmark
+is below it): a lower bound on any run's time."""
 MAX_RUN_DAYS = 30
 """Runs whose lower-bound time exceeds this are refused before anything compiles."""
 
@@ -207,6 +207,31 @@ def time_chunks(driver: ChunkDriver, num_chunks: int, timed: int) -> tuple[Any, 
         jax.block_until_ready(state)
         times.append(time.perf_counter() - start)
     return state, metrics, times
+
+
+def time_compiled(fn, *args) -> tuple[Any, float, float]:
+    """The jitted ``fn`` on ``args``, timed as the env benchmarks do: ``(output, seconds to
+    compile, seconds of one call after a warm-up call)``."""
+    start = time.perf_counter()
+    compiled = fn.lower(*args).compile()
+    compile_s = time.perf_counter() - start
+    jax.block_until_ready(compiled(*args))
+    start = time.perf_counter()
+    out = jax.block_until_ready(compiled(*args))
+    return out, compile_s, time.perf_counter() - start
+
+
+def chunk_rates(times: list, config, seeds: int) -> dict:
+    """The benchmarks' rates from :func:`time_chunks`'s seconds: env steps and updates per second,
+    per seed and over all ``seeds``, at the median chunk time."""
+    per_seed = config.eval_interval / float(np.median(times))
+    return {
+        "chunk_s": times,
+        "env_steps_per_s_per_seed": per_seed,
+        "env_steps_per_s_aggregate": per_seed * seeds,
+        "updates_per_s_per_seed": per_seed * config.updates_per_step,
+        "updates_per_s_aggregate": per_seed * seeds * config.updates_per_step,
+    }
 
 
 class ChunkDone(NamedTuple):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import warnings
 
 import matplotlib
@@ -13,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from aac_jax.advising.specs import label_of, spec_of  # noqa: E402
+from aac_jax.files import save_figure
 
 
 def _band(ax, x, per_seed, label, log=False):
@@ -51,11 +51,7 @@ def training_curves(path: str, arrays: dict, steps, eval_gains, title: str = "")
         ax.legend(fontsize=8)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _distance_traces(ax, traces: dict) -> None:
@@ -105,8 +101,4 @@ def adviser_errors(path: str, panels: list, title: str = "", traces: dict | None
         ax.set_title(name, fontsize=10)
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

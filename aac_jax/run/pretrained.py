@@ -406,27 +406,36 @@ def summarise(rows: Sequence[Episode], baseline: str) -> list[Summary]:
                 raise BadInput(f"{a} ran episodes the baseline did not; the reductions are paired by episode")
             base_final = np.array([per[baseline][s].final_distance for s in shared])
             base_steady = np.array([per[baseline][s].steady_state_error for s in shared])
-            reductions = (
-                stats.bootstrap(stats.reduction, base_final, final).as_dict(),
-                stats.bootstrap(stats.reduction, base_steady, steady).as_dict(),
-                stats.bootstrap(stats.median_reduction, base_steady, steady).as_dict(),
-            )
-        ended = [e for e in episodes if e.terminated_at is not None]
-        out.append(
-            Summary(
-                a,
-                len(seeds),
-                stats.bootstrap(stats.mean, final).as_dict(),
-                stats.bootstrap(stats.mean, steady).as_dict(),
-                stats.wilson(wins, len(seeds)).as_dict(),
-                *reductions,
-                diverged=stats.diverged(final, steady),
-                terminated=len(ended),
-                steps_past_termination=int(sum(e.steps - e.terminated_at for e in ended)),
-                shortest=int(min(e.steps for e in episodes)),
-            )
-        )
+            reductions = _reductions(base_final, base_steady, final, steady)
+        out.append(_summary(a, len(seeds), final, steady, stats.wilson(wins, len(seeds)), reductions, episodes))
     return out
+
+
+def _reductions(base_final, base_steady, final, steady) -> tuple:
+    """Against the baseline, paired: final-distance and steady-state reductions (means), and the
+    median steady-state reduction."""
+    return (
+        stats.bootstrap(stats.reduction, base_final, final).as_dict(),
+        stats.bootstrap(stats.reduction, base_steady, steady).as_dict(),
+        stats.bootstrap(stats.median_reduction, base_steady, steady).as_dict(),
+    )
+
+
+def _summary(adviser, samples, final, steady, success, reductions, episodes) -> "Summary":
+    """One adviser's :class:`Summary` from its samples (episodes or policies) and its episodes."""
+    ended = [e for e in episodes if e.terminated_at is not None]
+    return Summary(
+        adviser,
+        samples,
+        stats.bootstrap(stats.mean, final).as_dict(),
+        stats.bootstrap(stats.mean, steady).as_dict(),
+        success.as_dict(),
+        *reductions,
+        diverged=stats.diverged(final, steady),
+        terminated=len(ended),
+        steps_past_termination=int(sum(e.steps - e.terminated_at for e in ended)),
+        shortest=int(min(e.steps for e in episodes)),
+    )
 
 
 def summarise_over_policies(rows: Sequence[Episode], baseline: str) -> list[Summary]:
@@ -448,26 +457,10 @@ def summarise_over_policies(rows: Sequence[Episode], baseline: str) -> list[Summ
         reductions = (None, None, None)
         if a != baseline:
             base_final, base_steady = per_policy(baseline, "final_distance"), per_policy(baseline, "steady_state_error")
-            reductions = (
-                stats.bootstrap(stats.reduction, base_final, final).as_dict(),
-                stats.bootstrap(stats.reduction, base_steady, steady).as_dict(),
-                stats.bootstrap(stats.median_reduction, base_steady, steady).as_dict(),
-            )
+            reductions = _reductions(base_final, base_steady, final, steady)
         episodes = [r for r in rows if r.adviser == a]
-        ended = [e for e in episodes if e.terminated_at is not None]
         out.append(
-            Summary(
-                a,
-                len(policies),
-                stats.bootstrap(stats.mean, final).as_dict(),
-                stats.bootstrap(stats.mean, steady).as_dict(),
-                stats.bootstrap(stats.mean, success).as_dict(),
-                *reductions,
-                diverged=stats.diverged(final, steady),
-                terminated=len(ended),
-                steps_past_termination=int(sum(e.steps - e.terminated_at for e in ended)),
-                shortest=int(min(e.steps for e in episodes)),
-            )
+            _summary(a, len(policies), final, steady, stats.bootstrap(stats.mean, success), reductions, episodes)
         )
     return out
 

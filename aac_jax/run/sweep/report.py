@@ -38,7 +38,7 @@ import numpy as np
 from aac_jax.advising.specs import Gains, spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.errors import BadInput
-from aac_jax.files import field, read_json
+from aac_jax.files import field, read_json, save_figure
 from aac_jax.run import stats
 from aac_jax.run.sweep import spec as sweep_lib
 
@@ -441,7 +441,4 @@ def curves(path: str, spec, cells, arrays: dict) -> str:
         for ax in axes[:, p]:
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=90)
