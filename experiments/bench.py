@@ -489,6 +489,17 @@ def main(argv=None):
     def save():
         write_json(args.out, result)
 
+    def record(key: str, row, text: str = "") -> None:
+        """Keep a measured row (appended where ``result[key]`` is a list), say it, and save: a
+        command cut off by its time limit keeps every row measured so far."""
+        if isinstance(result.get(key), list):
+            result[key].append(row)
+        else:
+            result[key] = row
+        if text:
+            print(text, flush=True)
+        save()
+
     if args.grid_only:
         result["grid"] = bench_grid(total_steps=args.grid_steps)
         save()
@@ -497,61 +508,41 @@ def main(argv=None):
     os.makedirs(work, exist_ok=True)
     if args.brax_steps:
         row = bench_brax(args.brax_steps, args.brax_epochs)
-        result["brax"] = row
-        print(f"brax sac, 1 env: {row['env_steps_per_s']:.0f} env steps/s ({row['wall_s']:.1f} s in all)", flush=True)
-        save()
+        record("brax", row, f"brax sac, 1 env: {row['env_steps_per_s']:.0f} env steps/s ({row['wall_s']:.1f} s in all)")
     if devices is not None:
         result["sharding"] = []
         for n in args.seeds:
             for d in (None, devices):
                 row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, devices=d)
-                result["sharding"].append(row)
-                if "skipped" not in row:
-                    print(
-                        f"{n:>5} seeds, {row['path']}: compile {row['compile_s']:.1f} s, "
-                        f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed",
-                        flush=True,
-                    )
-                save()
+                said = "" if "skipped" in row else f"{n:>5} seeds, {row['path']}: compile {row['compile_s']:.1f} s, "
+                record("sharding", row, said and said + f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed")
     for n in args.seeds:
         row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll)
-        result["ours"].append(row)
         if "skipped" in row:
-            print(f"{n:>5} seeds: skipped, {row['skipped']}", flush=True)
+            said = f"{n:>5} seeds: skipped, {row['skipped']}"
         else:
             brax = result["brax"]["env_steps_per_s"] if result["brax"] else float("nan")
-            print(
+            said = (
                 f"{n:>5} seeds: compile {row['compile_s']:.1f} s, {row['env_steps_per_s_per_seed']:.0f} env steps/s "
                 f"per seed, {row['updates_per_s_aggregate']:.0f} updates/s aggregate "
                 f"({row['updates_per_s_aggregate'] / brax:.1f}x Brax), buffer {row['buffer_size_per_seed']}"
                 f"{' (reduced to fit)' if row['buffer_reduced'] else ''}, peak "
-                f"{(row['peak_bytes_in_use'] or 0) / 2**30:.2f} GiB",
-                flush=True,
+                f"{(row['peak_bytes_in_use'] or 0) / 2**30:.2f} GiB"
             )
-        save()
+        record("ours", row, said)
     result["floor"] = []
     for n in args.floor_seeds:
         row = bench_floor(n)
-        result["floor"].append(row)
-        print(
-            f"{n:>5} seeds: bare learner update alone {row['updates_per_s_per_seed']:.0f}/s per seed, "
-            f"{row['updates_per_s_aggregate']:.0f}/s aggregate",
-            flush=True,
-        )
-        save()
+        said = f"{n:>5} seeds: bare learner update alone {row['updates_per_s_per_seed']:.0f}/s per seed, "
+        record("floor", row, said + f"{row['updates_per_s_aggregate']:.0f}/s aggregate")
     if args.changes:
         result["changes"] = []
         for name, changes in CHANGES:
             for n in args.changes_seeds:
                 row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, changes=changes, variant=name)
-                result["changes"].append(row)
-                print(
-                    f"{name}, {n} seeds: compile {row['compile_s']:.1f} s, "
-                    f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
-                    f"{row['hlo']['per_step']['total']} kernels per step",
-                    flush=True,
-                )
-                save()
+                said = f"{name}, {n} seeds: compile {row['compile_s']:.1f} s, "
+                said += f"{row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
+                record("changes", row, said + f"{row['hlo']['per_step']['total']} kernels per step")
     if args.precision_seeds:
         result["precision"] = []
         for precision in PRECISIONS:
@@ -564,29 +555,17 @@ def main(argv=None):
                     changes=(("matmul_precision", precision),),
                     variant=precision,
                 )
-                result["precision"].append(row)
-                print(
-                    f"{precision}, {n} seeds: {row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
-                    f"{row['updates_per_s_aggregate']:.0f} updates/s aggregate",
-                    flush=True,
-                )
-                save()
+                said = f"{precision}, {n} seeds: {row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
+                record("precision", row, said + f"{row['updates_per_s_aggregate']:.0f} updates/s aggregate")
     if not args.no_grid:
         row = bench_grid(total_steps=args.grid_steps)
-        result["grid"] = row
-        print(
-            f"paper grid ({row['cells']} runs, {row['episodes']} episodes): {row['wall_s_end_to_end']:.1f} s end to "
-            f"end, compile {row['compile_s']:.1f} s",
-            flush=True,
-        )
-        save()
+        said = f"paper grid ({row['cells']} runs, {row['episodes']} episodes): {row['wall_s_end_to_end']:.1f} s end to "
+        record("grid", row, said + f"end, compile {row['compile_s']:.1f} s")
     if args.precision_grid:
         result["precision_grid"] = []
         for precision in PRECISIONS:
             row = bench_grid(total_steps=args.grid_steps, changes=(("matmul_precision", precision),))
-            result["precision_grid"].append(row)
-            print(f"paper grid under {precision}: {row['wall_s_end_to_end']:.1f} s", flush=True)
-            save()
+            record("precision_grid", row, f"paper grid under {precision}: {row['wall_s_end_to_end']:.1f} s")
     if args.cache_grid:
         result["grid_cache"] = cached_grid_runs(work, args.grid_steps)
         for row in result["grid_cache"]:

@@ -45,7 +45,10 @@ def wandb_records(path: str) -> list:
 
 def read_run(folder: str) -> dict:
     """Name, group, config and history (step -> {key: value}) of one offline run folder."""
-    (path,) = [os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".wandb")]
+    logs = [os.path.join(folder, f) for f in os.listdir(folder) if f.endswith(".wandb")]
+    if len(logs) != 1:
+        raise _NotWritten(f"{folder} holds {len(logs)} .wandb logs")
+    (path,) = logs
     run, history = None, {}
     for record in wandb_records(path):
         kind = record.WhichOneof("record_type")
@@ -57,14 +60,31 @@ def read_run(folder: str) -> dict:
                 key = item.key or "/".join(item.nested_key)
                 row[key] = json.loads(item.value_json) if item.value_json else item.number
             history[int(row.pop("_step"))] = row
+    if run is None:
+        raise _NotWritten(f"{path} holds no run record")
     config = {u.key: json.loads(u.value_json) for u in run.config.update}
     return {"name": run.display_name, "group": run.run_group, "config": config, "history": history}
 
 
-def offline_runs(directory: str) -> list:
+def offline_runs(directory: str, wait_s: float = 30.0) -> list:
+    """Every offline run under ``directory``, by name. W&B's service process writes a run's log
+    after ``finish`` returns; a log that lacks its run record yet is read again, up to ``wait_s``."""
+    import time
+
     base = os.path.join(directory, "wandb")
-    return sorted((read_run(os.path.join(base, d)) for d in os.listdir(base) if d.startswith("offline-run-")),
-                  key=lambda r: r["name"])  # fmt: skip
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            runs = [read_run(os.path.join(base, d)) for d in os.listdir(base) if d.startswith("offline-run-")]
+            return sorted(runs, key=lambda r: r["name"])
+        except _NotWritten:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)
+
+
+class _NotWritten(AssertionError):
+    """A run's log does not hold its run record (yet)."""
 
 
 def test_train_logs_each_seed_offline_with_its_curves_and_config(cli, tmp_path, trained_run, tiny_args):

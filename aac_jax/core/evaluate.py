@@ -116,6 +116,19 @@ def rollout(env, policy, adviser, episode_index, horizon: int, unroll: int = 1):
     return first, trace
 
 
+def itae(error: jax.Array, dt: float) -> jax.Array:
+    """Integral of time-weighted absolute error over an episode's per-step error (leading time
+    axis; step k at time (k + 1) dt): evaluation's and the gain search's one ITAE."""
+    time = (jnp.arange(error.shape[0]) + 1.0) * dt
+    return jnp.sum(time * error) * dt
+
+
+def settling_threshold(initial_error: jax.Array, settle_band: float) -> jax.Array:
+    """The band an episode settles into: ``settle_band`` of its initial error (floored at 1e-6, so
+    that an episode starting on its goal has a band at all)."""
+    return settle_band * jnp.maximum(initial_error, 1e-6)
+
+
 def episode_metrics(env, first, trace, window: int, settle_band: float) -> EvalMetrics:
     """Reduce one rollout's trace (a Trace or a MetricTrace, leading time axis) to its metrics."""
     horizon = trace.goal_error.shape[0]
@@ -128,18 +141,16 @@ def episode_metrics(env, first, trace, window: int, settle_band: float) -> EvalM
     episode_return = jnp.sum(jnp.where(before_end, trace.reward, 0.0))
     steady = jnp.mean(trace.steady_state_error[horizon - window :])
     initial = env.steady_state_error(first.obs.achieved_goal, first.obs.desired_goal)
-    band = settle_band * jnp.maximum(initial, 1e-6)
+    band = settling_threshold(initial, settle_band)
     outside = trace.steady_state_error > band
     last_outside = jnp.max(jnp.where(outside, t, -1))
     settling_time = (last_outside + 1).astype(jnp.float32) * env.dt
-    time = (t + 1).astype(jnp.float32) * env.dt
-    itae = jnp.sum(time * trace.steady_state_error) * env.dt
     return EvalMetrics(
         final_error=final_error,
         steady_state_error=steady,
         success_rate=success.astype(jnp.float32),
         settling_time=settling_time,
-        itae=itae,
+        itae=itae(trace.steady_state_error, env.dt),
         episode_return=episode_return,
     )
 

@@ -162,20 +162,9 @@ def fly(args: Fly) -> int:
         flight_policy, env = None, _env_of(None, args.variant)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     out = args.out or os.path.join(args.run_dir or "flights", "flights" if args.run_dir else "", stamp)
-    options = bridge.FlyOptions(
-        goal_ned=args.goal,
-        mode=args.mode,
-        duration=args.duration,
-        hover_thrust=args.hover_thrust,
-        speed=args.speed,
-        takeoff=args.takeoff,
-        stale_limit=args.stale_limit,
-        hold_limit=args.hold_limit,
-        link_timeout=args.link_timeout,
-        heartbeat_timeout=args.heartbeat_timeout,
-        land_timeout=args.land_timeout,
-        steady_window=args.steady_window,
-    )
+    same_name = ("mode", "duration", "hover_thrust", "speed", "takeoff", "stale_limit", "hold_limit", "link_timeout")
+    same_name += ("heartbeat_timeout", "land_timeout", "steady_window")
+    options = bridge.FlyOptions(goal_ned=args.goal, **{name: getattr(args, name) for name in same_name})
     code, summary = bridge.fly(args.connect, options, env, flight_policy, out, key)
     sse = summary["steady_state_error"]
     sse_text = "none (no flight)" if sse is None else f"{sse:.4g} m/s"

@@ -71,14 +71,15 @@ def _episode_metrics(env, policy_of, horizon: int, window: int, settle_band: flo
         size0 = jnp.maximum(jnp.linalg.norm(e0), 1e-6)
         along = error @ e0 / size0  # > 0: short of the goal; < 0: past it
         overshoot = jnp.maximum(0.0, -jnp.min(along)) / size0
-        time = (jnp.arange(horizon) + 1.0) * env.dt
         initial_sse = env.steady_state_error(first.obs.achieved_goal, first.obs.desired_goal)
         finite = jnp.all(jnp.isfinite(sse))
         clean = jnp.where(jnp.isfinite(sse), sse, jnp.inf)
-        unsettled = jnp.logical_or(~finite, jnp.mean(clean[horizon - window :]) > settle_band * initial_sse)
+        band = eval_lib.settling_threshold(initial_sse, settle_band)
+        # unsettled: the final window's mean error is outside the band evaluation's settling time uses
+        unsettled = jnp.logical_or(~finite, jnp.mean(clean[horizon - window :]) > band)
         return (
             jnp.mean(clean[horizon - window :]),
-            jnp.sum(time * clean) * env.dt,
+            eval_lib.itae(clean, env.dt),
             overshoot,
             unsettled.astype(jnp.float32),
         )
