@@ -186,37 +186,71 @@ def main(argv=None) -> int:
         return int(done.code or 0)
     if argv[0] == "render":  # MuJoCo reads MUJOCO_GL once, when it is first imported
         os.environ.setdefault("MUJOCO_GL", "egl")
-    previous = _terminate_as_interrupt()
+    termination = _Termination()
+    previous = termination.install()
     try:
         from aac_jax.xla import sharding
 
         if hasattr(command, "enable_cache"):
             command.enable_cache()
         sharding.initialize_distributed()  # several hosts, when the coordinator variables say so
-        return int(command.run())
+        code = int(command.run())
+        termination.taken()
+        return code
     except BadInput as err:  # bad input: one clear line, nothing written; anything else is a bug: traceback, exit 1
         print(f"{PROG}: error: {_one_line(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        termination.taken()
         what = command.interrupted() if hasattr(command, "interrupted") else "no output written"
         print(f"{PROG}: interrupted; {what}", file=sys.stderr)
         return 130
     finally:
+        termination.taken()
         if previous is not None and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, previous)
 
 
-def _terminate_as_interrupt():
+class _Termination:
     """SIGTERM ends a command as Ctrl-C does (partial outputs removed, or kept to resume, and a
-    line saying which), not silently with a stale partial folder; returns the previous handler.
-    Commands that handle it themselves (fly, sim-vehicle) install their own while they run."""
+    line saying which), not silently with a stale partial folder. Commands that handle it
+    themselves (fly, sim-vehicle) install their own while they run.
 
-    def interrupt(signum, frame):
+    The KeyboardInterrupt it raises is lost where Python ignores exceptions (a garbage-collection
+    callback, as XLA registers, or a ``__del__``): the signal is then sent again every second until
+    the command has taken it (``taken``)."""
+
+    RESEND_S = 1.0
+
+    def __init__(self):
+        self.pending = False
+        self.resender: Optional[threading.Thread] = None
+
+    def install(self):
+        """Handle SIGTERM from now on (main thread only); returns the previous handler."""
+        if threading.current_thread() is not threading.main_thread():
+            return signal.getsignal(signal.SIGTERM)
+        return signal.signal(signal.SIGTERM, self.interrupt)
+
+    def interrupt(self, signum, frame):
+        self.pending = True
+        if self.resender is None:
+            self.resender = threading.Thread(target=self._resend, daemon=True)
+            self.resender.start()
         raise KeyboardInterrupt
 
-    if threading.current_thread() is not threading.main_thread():
-        return signal.getsignal(signal.SIGTERM)
-    return signal.signal(signal.SIGTERM, interrupt)
+    def _resend(self):
+        import time
+
+        while True:
+            time.sleep(self.RESEND_S)
+            if not self.pending:
+                return
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    def taken(self):
+        """The command ended or has the interrupt in hand: no more resending."""
+        self.pending = False
 
 
 if __name__ == "__main__":

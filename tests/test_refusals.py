@@ -144,3 +144,26 @@ def outputs_partial(out):
     from aac_jax.run import outputs
 
     return outputs.partial_dir(str(out))
+
+
+def test_a_sigterm_whose_interrupt_was_swallowed_is_sent_again():
+    """The interrupt SIGTERM raises can land where Python ignores exceptions (XLA's gc callback
+    did, in CI): the handler sends the signal again until the command takes it."""
+    script = (
+        "import time\n"
+        "from aac_jax.cli import _Termination\n"
+        "t = _Termination(); t.install()\n"
+        "try:\n"
+        "    t.interrupt(None, None)  # as if raised inside a gc callback, which drops it\n"
+        "except KeyboardInterrupt:\n"
+        "    pass\n"
+        "start = time.monotonic()\n"
+        "try:\n"
+        "    while time.monotonic() - start < 10: time.sleep(0.01)\n"
+        "    print('not interrupted')\n"
+        "except KeyboardInterrupt:\n"
+        "    t.taken(); print(f'interrupted again after {time.monotonic() - start:.1f} s')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "interrupted again after" in done.stdout, done.stdout
