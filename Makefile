@@ -15,11 +15,12 @@ export PYTHONUNBUFFERED := 1
 # mkdocs-material's banner about its successor, printed on every build
 export NO_MKDOCS_2_WARNING := 1
 
-.PHONY: help install lock docs test demo demo-record paper paper-msd paper-arm paper-quad td3-msd paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond paper32-report pretrained compat clean
+.PHONY: help install lock docs test test-fetch demo demo-record paper paper-msd paper-arm paper-quad td3-msd paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond paper32-report pretrained compat clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
 	@echo "make test       lint and format check (ruff), then the CPU test suite"
+	@echo "make test-fetch the MJX Fetch envs against Gymnasium-Robotics, and a CPU FetchReach training run"
 	@echo "make demo-record run make demo and record its table and time (results/demo/) in the README"
 	@echo "make paper      the paper's sweep on all three envs (experiments/paper.toml -> runs/paper; GPU-sized)"
 	@echo "make paper-msd  / paper-arm / paper-quad: the paper's sweep on one env (runs/paper-<env>)"
@@ -65,8 +66,12 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mkdocs build --strict --quiet --site-dir site
-	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime" --durations=40
+	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime and not fetch" --durations=40
 	$(VENV)/bin/pytest tests -m realtime --durations=5
+
+# the MJX Fetch envs against Gymnasium-Robotics, and a FetchReach training run: minutes of CPU each
+test-fetch: $(STAMP)
+	XLA_FLAGS="--xla_cpu_use_fusion_emitters=false $$XLA_FLAGS" $(VENV)/bin/pytest tests -m fetch --durations=10
 
 demo: $(STAMP)
 	$(VENV)/bin/aac-jax train --env mass_spring_damper --her future \

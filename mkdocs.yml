@@ -45,6 +45,7 @@ nav:
       - A sweep: tutorials/sweep.md
       - Choosing gains: tutorials/gains.md
       - Flying over MAVLink: tutorials/mavlink.md
+      - Fetch as MJX envs: tutorials/fetch.md
   - Python API: python-api.md
   - Reference:
       - Commands: reference/cli.md

@@ -9,6 +9,7 @@ env of your own, checked against the GoalEnv protocol (:mod:`aac_jax.envs.regist
 from __future__ import annotations
 
 from .base import GoalEnv, GoalObs, Rules, State, config_with_overrides
+from .fetch import FetchConfig, FetchPickAndPlace, FetchPush, FetchReach
 from .mass_spring_damper import MassSpringDamper, MassSpringDamperConfig
 from .quadcopter import Quadcopter, QuadcopterConfig
 from .registry import check_built, make, names, protocol_problems, register, spec, variants
@@ -18,6 +19,9 @@ for _name, _env, _config in (
     ("mass_spring_damper", MassSpringDamper, MassSpringDamperConfig),
     ("robot_arm", RobotArm, RobotArmConfig),
     ("quadcopter", Quadcopter, QuadcopterConfig),
+    ("fetch_reach", FetchReach, FetchConfig),
+    ("fetch_push", FetchPush, FetchConfig),
+    ("fetch_pick_and_place", FetchPickAndPlace, FetchConfig),
 ):
     register(_name, _env, _config, tuple(getattr(_env, "variants", ("paper",))))
 
@@ -40,4 +44,8 @@ __all__ = [
     "RobotArmConfig",
     "Quadcopter",
     "QuadcopterConfig",
+    "FetchConfig",
+    "FetchReach",
+    "FetchPush",
+    "FetchPickAndPlace",
 ]

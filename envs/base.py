@@ -105,6 +105,17 @@ class GoalEnv:
     def is_failure(self, observation):
         return self.rules.is_failure(observation, self.config)
 
+    terminates_on_success: bool = True
+    """Whether reaching the goal ends the episode (the paper's envs); False for envs that, like
+    Gymnasium-Robotics' Fetch tasks, run every episode to its step limit."""
+
+    def is_terminal(self, achieved_goal, desired_goal, observation):
+        """The one termination rule, shared by ``step`` and HER: failure, or success where it ends episodes."""
+        failure = self.is_failure(observation)
+        if not self.terminates_on_success:
+            return failure
+        return jnp.logical_or(self.is_success(achieved_goal, desired_goal), failure)
+
     def goal_error(self, achieved_goal, desired_goal):
         """The authors' error: the full norm of ``g_a - g_d``."""
         return jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
@@ -186,7 +197,7 @@ class GoalEnv:
         goal = state.obs.desired_goal
         obs = GoalObs(observation, achieved, goal)
         success = self.is_success(achieved, goal)
-        terminated = jnp.logical_or(success, self.is_failure(observation))
+        terminated = self.is_terminal(achieved, goal, observation)
         steps = state.steps + 1
         truncated = jnp.logical_and(steps >= self.max_steps, jnp.logical_not(terminated))
         synthetic_error, memory = self.advise(adviser, state.adviser, obs)

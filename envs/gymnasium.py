@@ -119,10 +119,7 @@ class GymnasiumGoalEnv(gymnasium.Env):
     def compute_terminated(self, achieved_goal, desired_goal, info: Any):
         ag = np.asarray(achieved_goal, np.float32)
         observation = _stack(info, "next_observation", self.env.observation_size, ag.shape[:-1])
-        done = np.logical_or(
-            np.asarray(self.env.is_success(ag, np.asarray(desired_goal, np.float32))),
-            np.asarray(self.env.is_failure(observation)),
-        )
+        done = np.asarray(self.env.is_terminal(ag, np.asarray(desired_goal, np.float32), observation))
         return done if ag.shape[:-1] else bool(done)
 
     def compute_truncated(self, achieved_goal, desired_goal, info: Any):

@@ -12,8 +12,11 @@ from aac_jax import envs
 from aac_jax.advising import adviser
 from aac_jax.core.presets import random_batch_rollout
 
+# the MJX Fetch envs have their own tests (test_fetch.py; test_fetch_validation.py under make test-fetch)
+CLOSED_FORM_ENVS = [name for name in envs.names() if not name.startswith("fetch_")]
 
-@pytest.mark.parametrize("name", envs.names())
+
+@pytest.mark.parametrize("name", CLOSED_FORM_ENVS)
 def test_1024_envs_1000_random_steps(name):
     env = envs.make(name)
     pid = adviser.PID(1.3, 0.1, 0.1)

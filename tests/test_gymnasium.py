@@ -17,8 +17,11 @@ from aac_jax import envs
 from aac_jax.envs import gymnasium as gym_adapter
 from aac_jax.errors import BadInput
 
+# the MJX Fetch envs have their own tests (test_fetch.py; test_fetch_validation.py under make test-fetch)
+CLOSED_FORM_ENVS = [name for name in envs.names() if not name.startswith("fetch_")]
 
-@pytest.fixture(scope="module", params=envs.names())
+
+@pytest.fixture(scope="module", params=CLOSED_FORM_ENVS)
 def adapter(request):
     return gym_adapter.make(request.param, max_steps=50)
 

@@ -136,7 +136,9 @@ def episode_metrics(env, first, trace, window: int, settle_band: float) -> EvalM
     ended = jnp.logical_or(trace.terminated, t == horizon - 1)
     end = jnp.argmax(ended)  # first step at which the authors' episode stops
     final_error = trace.goal_error[end]
-    success = trace.success[end] & trace.terminated[end]
+    success = trace.success[end]
+    if env.terminates_on_success:  # the authors' rule: success is an episode that ended on it
+        success = success & trace.terminated[end]
     before_end = t <= end
     episode_return = jnp.sum(jnp.where(before_end, trace.reward, 0.0))
     steady = jnp.mean(trace.steady_state_error[horizon - window :])

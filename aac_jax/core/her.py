@@ -81,7 +81,7 @@ def sample(
         goal = jnp.where(relabelled[:, None], buffer.field(buffer.rows[source], "next_achieved_goal"), goal)
     reward = env.compute_reward(tr.next_achieved_goal, goal, tr.action, tr.next_observation)
     if recompute_termination:
-        terminated = jnp.logical_or(env.is_success(tr.next_achieved_goal, goal), env.is_failure(tr.next_observation))
+        terminated = env.is_terminal(tr.next_achieved_goal, goal, tr.next_observation)
     else:
         terminated = tr.terminated
     # A relabelled goal has no adviser history: its synthetic error is the plain one.

@@ -1,0 +1,274 @@
+"""Fetch reach, push and pick-and-place (Gymnasium-Robotics' ``-v4`` tasks) as pure MJX goal envs.
+
+The task definitions are Gymnasium-Robotics' (``gymnasium_robotics/envs/fetch``):
+
+* **control**: a 4-D action in [-1, 1]; each step moves the mocap body welded to the gripper to
+  the gripper's pose plus ``0.05 * action[:3]`` m (its quaternion plus ``(1, 0, 1, 0)``), sets the
+  finger actuators (pick-and-place only) to the finger positions plus ``action[3]``, then runs
+  ``n_substeps`` = 20 MuJoCo steps of 0.002 s: dt = 0.04 s.  Reach and push block the
+  gripper: its fingers are put back to 0 after every step, and the physics re-evaluated;
+* **observation** ``(grip_pos, object_pos, object_rel_pos, gripper_state, object_rot,
+  object_velp, object_velr, grip_velp, gripper_vel)``, velocities times dt: 10 values for
+  reach, 25 with the block;
+* **achieved goal**: the grip site (reach) or the block;
+* **goals**: the settled grip position plus U(-0.15, 0.15) per axis; with the block, at the
+  table's height, and for pick-and-place lifted by U(0, 0.45) half the time;
+* **block**: U(-0.15, 0.15) around the gripper in x and y, at least 0.1 m from it;
+* **reward** sparse, ``-(d > 0.05)`` (dense: ``-d``); **success** ``d < 0.05``; episodes never
+  terminate (``terminates_on_success = False``) and truncate at 50 steps.
+
+The model is Gymnasium-Robotics' own, with the collision changes of :mod:`.fetch_model`.
+How close the trajectories are to Gymnasium-Robotics' is measured by
+``tests/test_fetch_validation.py`` and stated in docs/fetch.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import fetch_model
+from ._mjx import mjx
+from .base import GoalEnv, Rules
+from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
+
+REWARD_TYPES = ("sparse", "dense")
+EPS4 = float(np.finfo(float).eps * 4.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class FetchConfig:
+    """Constants of a Fetch task; the defaults are Gymnasium-Robotics' FetchReach-v4."""
+
+    reward_type: str = "sparse"
+    """sparse (-1 until within distance_threshold, then 0) or dense (minus the distance)."""
+    distance_threshold: float = 0.05
+    """Success when the achieved goal is closer than this to the goal, in metres."""
+    target_range: float = 0.15
+    """Goals ~ settled grip position + U(-r, r) per axis."""
+    obj_range: float = 0.15
+    """The block starts at the gripper + U(-r, r) in x and y (tasks with a block)."""
+    n_substeps: int = 20
+    """MuJoCo steps of 0.002 s per control step."""
+    max_steps: int = 50
+    """Episodes truncate (never terminate) after this many steps."""
+    num_eval_episodes: int = 10
+    """Size of the fixed evaluation set, drawn once from the env's own distribution."""
+    eval_seed: int = 2025
+    """Seed of that draw (the set is the same on every machine)."""
+
+
+RANGES = {
+    **dict.fromkeys(("distance_threshold",), POSITIVE),
+    **dict.fromkeys(("target_range", "obj_range"), NONNEGATIVE),
+    **dict.fromkeys(("n_substeps", "max_steps", "num_eval_episodes"), COUNT),
+}
+
+
+def goal_distance(achieved_goal, desired_goal):
+    return jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
+
+
+def compute_reward(achieved_goal, desired_goal, action, observation, config: FetchConfig = FetchConfig()):
+    """Gymnasium-Robotics' reward: ``-(d > threshold)`` (sparse) or ``-d`` (dense)."""
+    d = goal_distance(achieved_goal, desired_goal)
+    if config.reward_type == "dense":
+        return -d
+    return -(d > config.distance_threshold).astype(jnp.float32)
+
+
+def is_success(achieved_goal, desired_goal, config: FetchConfig = FetchConfig()):
+    """The achieved goal within distance_threshold of the goal."""
+    return goal_distance(achieved_goal, desired_goal) < config.distance_threshold
+
+
+def is_failure(observation, config: FetchConfig = FetchConfig()):
+    """Fetch episodes never fail."""
+    return jnp.zeros(observation.shape[:-1], bool)
+
+
+def mat2euler(mat):
+    """Gymnasium-Robotics' ``rotations.mat2euler`` of a (3, 3) rotation matrix."""
+    cy = jnp.sqrt(mat[2, 2] * mat[2, 2] + mat[1, 2] * mat[1, 2])
+    regular = cy > EPS4
+    z = jnp.where(regular, -jnp.arctan2(mat[0, 1], mat[0, 0]), -jnp.arctan2(-mat[1, 0], mat[1, 1]))
+    y = -jnp.arctan2(-mat[0, 2], cy)
+    x = jnp.where(regular, -jnp.arctan2(mat[1, 2], mat[2, 2]), 0.0)
+    return jnp.stack([x, y, z])
+
+
+class FetchEnv(GoalEnv):
+    """A Fetch task on MJX; subclasses set the task's Gymnasium-Robotics constants."""
+
+    rules = Rules(compute_reward, is_success, is_failure)
+    terminates_on_success = False
+    goal_size = 3
+    action_size = 4
+    task: str
+    has_object: bool
+    block_gripper: bool
+    gripper_extra_height: float
+    target_in_the_air: bool
+    base_qpos: dict = fetch_model.BASE_QPOS
+
+    def __init__(self, config: FetchConfig = FetchConfig()):
+        validate(self.name, config, RANGES, {"reward_type": REWARD_TYPES})
+        self.config = config
+        self.max_steps = int(config.max_steps)
+        self.num_eval_episodes = int(config.num_eval_episodes)
+        self.observation_size = 25 if self.has_object else 10
+        self.mj_model = fetch_model.build_model(self.task, self.base_qpos)
+        self.dt = float(self.mj_model.opt.timestep * config.n_substeps)
+        settled = fetch_model.settle(self.mj_model, self.has_object, self.gripper_extra_height, config.n_substeps)
+        self.settled = settled
+        m = self.mj_model
+        self._grip_site = m.site(fetch_model.GRIP_SITE).id
+        self._gripper_body = m.body(fetch_model.GRIPPER_BODY).id
+        self._finger_qpos = np.array([fetch_model.joint_slices(m, j)[0].start for j in fetch_model.FINGER_JOINTS])
+        self._finger_qvel = np.array([fetch_model.joint_slices(m, j)[1].start for j in fetch_model.FINGER_JOINTS])
+        self._finger_actuators = np.array(
+            [i for i in range(m.nu) if m.actuator_trnid[i, 0] in [m.joint(j).id for j in fetch_model.FINGER_JOINTS]]
+        )
+        if self.has_object:
+            self._object_site = m.site(fetch_model.OBJECT_SITE).id
+            self._object_qpos = fetch_model.joint_slices(m, fetch_model.OBJECT_JOINT)[0].start
+        with jax.ensure_compile_time_eval():
+            # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
+            self.mjx_model = mjx.put_model(m, device=jax.local_devices()[0])
+            keys = jax.random.split(jax.random.PRNGKey(config.eval_seed), self.num_eval_episodes)
+            object_xy, goal = jax.vmap(self._sample)(keys)
+        self._eval_object_xy, self._eval_goal = np.asarray(object_xy), np.asarray(goal)
+
+    @property
+    def eval_goals(self) -> np.ndarray:
+        return self._eval_goal.copy()
+
+    def goal_marker(self, goal):
+        return np.asarray(goal[:3])
+
+    # ---- episode starts --------------------------------------------------------
+    def _sample(self, key):
+        """(block x, y, goal) of one episode start, as Gymnasium-Robotics draws them."""
+        c, start = self.config, jnp.asarray(self.settled.gripper_xpos, jnp.float32)
+        k_obj, k_goal, k_air, k_lift = jax.random.split(key, 4)
+        # Gymnasium-Robotics redraws the block until it is 0.1 m from the gripper; the first
+        # of 32 draws that is, the same distribution (all 32 fail with probability 2e-15)
+        tries = start[:2] + jax.random.uniform(k_obj, (32, 2), minval=-c.obj_range, maxval=c.obj_range)
+        far = jnp.linalg.norm(tries - start[:2], axis=-1) >= 0.1
+        object_xy = tries[jnp.argmax(far)]
+        goal = start + jax.random.uniform(k_goal, (3,), minval=-c.target_range, maxval=c.target_range)
+        if self.has_object:
+            lift = jax.random.uniform(k_lift, (), minval=0.0, maxval=0.45)
+            in_air = jax.random.uniform(k_air, ()) < 0.5 if self.target_in_the_air else False
+            goal = goal.at[2].set(self.settled.height_offset + jnp.where(in_air, lift, 0.0))
+        return object_xy, goal
+
+    def _start_data(self, object_xy):
+        data = mjx.make_data(self.mjx_model)
+        qpos = jnp.asarray(self.settled.qpos, data.qpos.dtype)
+        if self.has_object:
+            qpos = qpos.at[self._object_qpos : self._object_qpos + 2].set(object_xy)
+        data = data.replace(qpos=qpos, qvel=jnp.asarray(self.settled.qvel, data.qvel.dtype))
+        return mjx.forward(self.mjx_model, data)
+
+    def _sample_initial(self, key):
+        object_xy, goal = self._sample(key)
+        return self._start_data(object_xy), goal
+
+    def _eval_initial(self, index):
+        return self._start_data(jnp.asarray(self._eval_object_xy)[index]), jnp.asarray(self._eval_goal)[index]
+
+    # ---- physics -----------------------------------------------------------------
+    def _physics_step(self, data, action):
+        m = self.mjx_model
+        pos = data.xpos[self._gripper_body] + 0.05 * action[:3].astype(data.xpos.dtype)
+        quat = data.xquat[self._gripper_body] + jnp.asarray(fetch_model.GRIPPER_ROTATION, data.xquat.dtype)
+        data = data.replace(mocap_pos=pos[None], mocap_quat=quat[None])
+        if len(self._finger_actuators) and not self.block_gripper:
+            # position actuators: the target is the finger's position plus the command
+            data = data.replace(
+                ctrl=data.ctrl.at[self._finger_actuators].set(
+                    data.qpos[self._finger_qpos] + action[3].astype(data.qpos.dtype)
+                )
+            )
+        data = jax.lax.fori_loop(0, self.config.n_substeps, lambda _, d: mjx.step(m, d), data)
+        if self.block_gripper:
+            data = mjx.forward(m, data.replace(qpos=data.qpos.at[self._finger_qpos].set(0.0)))
+        return data
+
+    def _site_velocity(self, data, site):
+        """(linear, angular) world velocity of a site: its Jacobian times qvel."""
+        jacp, jacr = mjx.jac(self.mjx_model, data, data.site_xpos[site], self.mj_model.site_bodyid[site])
+        return data.qvel @ jacp, data.qvel @ jacr
+
+    def _observe(self, data):
+        dt = self.dt
+        grip_pos = data.site_xpos[self._grip_site]
+        grip_velp = self._site_velocity(data, self._grip_site)[0] * dt
+        gripper_state = data.qpos[self._finger_qpos]
+        gripper_vel = data.qvel[self._finger_qvel] * dt
+        if self.has_object:
+            object_pos = data.site_xpos[self._object_site]
+            object_rot = mat2euler(data.site_xmat[self._object_site])
+            velp, velr = self._site_velocity(data, self._object_site)
+            parts = [
+                grip_pos,
+                object_pos,
+                object_pos - grip_pos,
+                gripper_state,
+                object_rot,
+                velp * dt - grip_velp,
+                velr * dt,
+                grip_velp,
+                gripper_vel,
+            ]
+            achieved = object_pos
+        else:
+            parts = [grip_pos, gripper_state, grip_velp, gripper_vel]
+            achieved = grip_pos
+        return jnp.concatenate(parts).astype(jnp.float32), achieved.astype(jnp.float32)
+
+
+class FetchReach(FetchEnv):
+    """Move the gripper to a goal in the air (FetchReach-v4)."""
+
+    name = "fetch_reach"
+    task = "reach"
+    has_object = False
+    block_gripper = True
+    gripper_extra_height = 0.2
+    target_in_the_air = True
+    base_qpos = {**fetch_model.BASE_QPOS, "robot0:slide0": 0.4049}
+
+
+class FetchPush(FetchEnv):
+    """Push a block to a goal on the table (FetchPush-v4)."""
+
+    name = "fetch_push"
+    task = "push"
+    has_object = True
+    block_gripper = True
+    gripper_extra_height = 0.0
+    target_in_the_air = False
+
+
+class FetchPickAndPlace(FetchEnv):
+    """Grasp a block and carry it to a goal on the table or in the air (FetchPickAndPlace-v4)."""
+
+    name = "fetch_pick_and_place"
+    task = "pick_and_place"
+    has_object = True
+    block_gripper = False
+    gripper_extra_height = 0.2
+    target_in_the_air = True
+
+
+GYMNASIUM_IDS = {
+    "fetch_reach": "FetchReach-v4",
+    "fetch_push": "FetchPush-v4",
+    "fetch_pick_and_place": "FetchPickAndPlace-v4",
+}
+"""Each env's Gymnasium-Robotics counterpart, the reference its validation compares against."""
