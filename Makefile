@@ -29,7 +29,7 @@ help:
 	@echo "make bench      ours vs Brax SAC, 1..1024 seeds, changes tried, matmul precision, the paper grid and"
 	@echo "                the whole paper sweep cold and warm (results/bench_gpu.json; run it on a GPU)"
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
-	@echo "make bench-envs env steps/s at 1,024 parallel envs (writes results/bench_envs.json)"
+	@echo "make bench-envs env steps/s at 1,024 parallel envs, and the MJX Fetch envs at 1 and 1,024 (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
 	@echo "make fly-report fly the committed quadcopter actor over MAVLink: 20 goals x 2 repeats against both vehicle loops (results/beyond/flights/like_for_like; in real time)"
 	@echo "make beyond     advisers tuned and validated on saved weights, robustness, REPORT (results/beyond/)"
@@ -107,7 +107,9 @@ bench-cpu: $(STAMP)
 	$(PY) experiments/bench_cpu.py --out results/bench_cpu.json
 
 bench-envs: $(STAMP)
-	$(PY) experiments/bench_envs.py --envs 1024 --steps 100 --out results/bench_envs.json
+	$(PY) experiments/bench_envs.py --names mass_spring_damper robot_arm quadcopter --envs 1024 --steps 100 --out results/bench_envs.json
+	XLA_FLAGS="--xla_cpu_use_fusion_emitters=false $$XLA_FLAGS" $(PY) experiments/bench_envs.py \
+		--names fetch_reach fetch_push fetch_pick_and_place --envs 1 1024 --steps 10 --merge --out results/bench_envs.json
 
 short-runs: $(STAMP)
 	$(PY) experiments/short_runs.py --out results/short_runs.json

@@ -19,7 +19,7 @@ The task definitions are Gymnasium-Robotics' (``gymnasium_robotics/envs/fetch``)
 
 The model is Gymnasium-Robotics' own, with the collision changes of :mod:`.fetch_model`.
 How close the trajectories are to Gymnasium-Robotics' is measured by
-``tests/test_fetch_validation.py`` and stated in docs/fetch.md.
+``tests/test_fetch_validation.py`` and stated in docs/tutorials/fetch.md.
 """
 
 from __future__ import annotations

@@ -1,11 +1,18 @@
 """CPU (or GPU) env steps/s of every env at N parallel envs, with the PID adviser, under jit + vmap.
 
 python experiments/bench_envs.py --envs 1024 --steps 200 --out results/bench_envs.json
+XLA_FLAGS=--xla_cpu_use_fusion_emitters=false python experiments/bench_envs.py \
+    --names fetch_reach fetch_push fetch_pick_and_place --envs 1 1024 --steps 10 --merge
+
+With ``--merge`` the rows of other (env, parallel envs) pairs already in ``--out`` are kept.
+Every row records the XLA flags it ran under: batched MJX Fetch on XLA:CPU needs the older
+fusion emitters (docs/tutorials/fetch.md).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import jax
 
@@ -13,7 +20,7 @@ from aac_jax import envs
 from aac_jax.advising import adviser
 from aac_jax.cli import parse_script
 from aac_jax.core.presets import random_batch_rollout
-from aac_jax.files import write_json
+from aac_jax.files import read_json, write_json
 from aac_jax.run.driver import time_compiled
 from aac_jax.xla import cpu_backend
 
@@ -31,6 +38,7 @@ def measure(name: str, n: int, steps: int) -> dict:
         "compile_s": compile_s,
         "run_s": elapsed,
         "env_steps_per_s": n * steps / elapsed,
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
     }
 
 
@@ -38,14 +46,16 @@ def measure(name: str, n: int, steps: int) -> dict:
 class Args:
     """Env steps/s of many parallel envs."""
 
-    envs: int = 1024
-    """Parallel envs."""
+    envs: tuple[int, ...] = (1024,)
+    """Parallel envs (each count timed in turn)."""
     steps: int = 200
     """Steps timed."""
     names: tuple[str, ...] = ()
     """Envs to time (default: every registered one)."""
     out: str = "results/bench_envs.json"
     """JSON file to write."""
+    merge: bool = False
+    """Keep the rows of ``--out`` for (env, parallel envs) pairs not timed now."""
 
 
 def main():
@@ -53,13 +63,17 @@ def main():
     args = parse_script(Args, None, __doc__)
     rows = []
     for name in args.names or envs.names():
-        row = measure(name, args.envs, args.steps)
-        rows.append(row)
-        print(
-            f"{name:>20}: {row['env_steps_per_s']:,.0f} env steps/s at {args.envs} envs "
-            f"(compile {row['compile_s']:.1f} s)",
-            flush=True,
-        )
+        for n in args.envs:
+            row = measure(name, n, args.steps)
+            rows.append(row)
+            print(
+                f"{name:>20}: {row['env_steps_per_s']:,.0f} env steps/s at {n} envs (compile {row['compile_s']:.1f} s)",
+                flush=True,
+            )
+    if args.merge and os.path.exists(args.out):
+        timed = {(row["env"], row["parallel_envs"]) for row in rows}
+        kept = [row for row in read_json(args.out)["runs"] if (row["env"], row["parallel_envs"]) not in timed]
+        rows = kept + rows
     write_json(args.out, {"device": jax.devices()[0].device_kind, "runs": rows})
     print(f"wrote {args.out}")
 

@@ -120,7 +120,42 @@ def bumpless() -> str:
     return "the mean steady-state error changes by " + ", ".join(parts)
 
 
+def fetch_validation() -> str:
+    """The paired Fetch episodes against Gymnasium-Robotics, from experiments/fetch_validation.py."""
+    runs = {(r["env"], r["policy"]): r for r in _json("fetch", "validation.json")["runs"]}
+    reach = runs["fetch_reach", "random"]
+    parts = [
+        f"reach under the same random actions stays within {reach['gap_after_one_step_m'] * 1e3:.1f} mm of "
+        f"Gymnasium-Robotics' gripper after one step and {reach['gap_max_m'] * 100:.1f} cm over 50 "
+        f"({reach['episodes']} episodes)"
+    ]
+    for (env, policy), r in runs.items():
+        if env == "fetch_reach":
+            continue
+        parts.append(
+            f"{env.removeprefix('fetch_').replace('_', '-')} under {policy} actions succeeds in "
+            f"{r['success_ours']:.0%} of {r['episodes']} episodes here and {r['success_theirs']:.0%} there, "
+            f"mean return {r['return_ours']:.1f} here and {r['return_theirs']:.1f} there"
+        )
+    return "; ".join(parts).replace("%", " %")
+
+
+def fetch_speed() -> str:
+    """One and 1,024 MJX Fetch envs stepping on CPU, from results/bench_envs.json."""
+    rows = [r for r in _json("bench_envs.json")["runs"] if r["env"].startswith("fetch_")]
+    return (
+        ", ".join(
+            f"{r['env']} {r['env_steps_per_s']:,.0f} env steps/s at {r['parallel_envs']:,} env"
+            f"{'' if r['parallel_envs'] == 1 else 's'}"
+            for r in rows
+        )
+        + f" ({_json('bench_envs.json')['device']})"
+    )
+
+
 FIGURES: dict[str, Callable[[], str]] = {
+    "fetch_validation": fetch_validation,
+    "fetch_speed": fetch_speed,
     "td3_msd_time": td3_msd_time,
     "flights": flights,
     "sound_protocol_time": sound_protocol_time,

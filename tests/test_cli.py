@@ -89,7 +89,7 @@ def test_missing_checkpoint_is_a_clear_error(tmp_path):
         (["--eval-adviser", "1,nan,0"], "finite"),
         (["--eval-adviser", "1,0,0,0"], "T must be > 0"),
         (["--eval-adviser", "1,0,0,-1"], "T must be > 0"),
-        (["--env", "cartpole"], "valid envs: mass_spring_damper"),
+        (["--env", "cartpole"], "mass_spring_damper, quadcopter, robot_arm (or module:ClassName"),
         (["--her", "sometimes"], "HER strategy"),
         (["--seeds", "0"], "must be >= 1"),
         (["--seeds", "-3"], "must be >= 1"),
