@@ -24,7 +24,10 @@ SETTINGS = [
     ("docs/tutorials/own-env.md", r"\b(0\.05|0\.1) s\b|\b1 ms\b|50 x 1 ms"),  # control steps
     ("docs/tutorials/pretrained.md", r"1 x sigma|10 % of the steps|95 %|5x it"),  # the grid, the window, the level
     ("docs/tutorials/sweep.md", r"3 x 3 grid|95 %"),  # the grid's shape, the level
-    ("docs/tutorials/fetch.md", r"\b0\.002 s\b|\b0\.04 s\b"),  # Gymnasium-Robotics' physics and control steps
+    (
+        "docs/tutorials/fetch.md",
+        r"\b0\.002 s\b|\b0\.04 s\b|90 %",
+    ),  # Gymnasium-Robotics' physics and control steps; the test's bar
 ]
 
 
