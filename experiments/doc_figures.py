@@ -135,7 +135,8 @@ def fetch_validation() -> str:
         parts.append(
             f"{env.removeprefix('fetch_').replace('_', '-')} under {policy} actions succeeds in "
             f"{r['success_ours']:.0%} of {r['episodes']} episodes here and {r['success_theirs']:.0%} there, "
-            f"mean return {r['return_ours']:.1f} here and {r['return_theirs']:.1f} there"
+            f"mean return {r['return_ours']:.1f} here and {r['return_theirs']:.1f} there, the blocks at most "
+            f"{r['gap_max_m'] * 100:.0f} cm apart"
         )
     return "; ".join(parts).replace("%", " %")
 
