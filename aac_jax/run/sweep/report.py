@@ -11,8 +11,8 @@ a lower return.
 The rule (:mod:`aac_jax.run.stats`; each RESULTS.md says whether it was fixed before or after
 the runs it judges, from the sweep's ``finished_at``):
 
-* a run's final metric is the mean over its last ``FINAL_EVALUATIONS`` evaluations (the
-  last snapshot alone stays as a column);
+* a run's final metric is the mean over its last K evaluations (the spec's ``final_evaluations``,
+  by default ``FINAL_EVALUATIONS``; the last snapshot alone stays as a column);
 * per strategy, the paired bootstrap interval over seeds of the reduction ``1 - mean(advised)
   / mean(no adviser)`` of the steady-state error, and of the mean per-seed return change, at
   level ``1 - 0.05 / m`` for the ``m`` strategies judged against one baseline (Bonferroni);
@@ -55,8 +55,7 @@ CLAIM_REDUCTION = 0.5
 """The paper's claim: the steady-state error at least halved."""
 RETURN_MARGIN = 0.05
 """The return half: no lower return than the baseline's by more than this fraction of its magnitude."""
-FINAL_EVALUATIONS = 5
-"""K: a run's final metric is the mean over its last K evaluations."""
+FINAL_EVALUATIONS = sweep_lib.FINAL_EVALUATIONS
 RULE_COMMITTED = "2026-12-16T14:38:27Z"
 """When the verdict rule above was committed (7e99f3e): a sweep that finished earlier was judged
 by a rule written after its outcomes were seen, and its RESULTS.md says so."""
@@ -374,7 +373,7 @@ def markdown(spec, rows, verdicts, meta) -> str:
 
 
 def write(directory: str, spec, cells, arrays: dict, meta: dict) -> str:
-    rows = table(spec, cells, arrays)
+    rows = table(spec, cells, arrays, spec.final_evaluations)
     verdicts = claims(rows)
     with open(os.path.join(directory, "results.json"), "w") as f:
         json.dump({"rows": rows, "claims": verdicts}, f, indent=2)

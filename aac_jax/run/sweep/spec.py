@@ -40,6 +40,10 @@ from aac_jax.errors import BadInput
 SWEEP_HER = ("none", "future")
 
 
+FINAL_EVALUATIONS = 5
+"""The default K: a run's final metric is the mean over its last K evaluations."""
+
+
 @dataclasses.dataclass(frozen=True)
 class SweepSpec:
     """One sweep, as read from its spec file."""
@@ -64,6 +68,9 @@ class SweepSpec:
     """Per-env TrainConfig fields, as ((env, ((field, value), ...)), ...)."""
     description: str = ""
     """What the sweep is for."""
+    final_evaluations: int = FINAL_EVALUATIONS
+    """A run's final metric is the mean over its last this many evaluations (>= 1; fewer when the run
+    has fewer). Short runs whose first evaluations come before any learning want 1."""
 
 
 class Group(NamedTuple):
@@ -146,6 +153,11 @@ def validate(spec: SweepSpec) -> None:
     )
     need(spec.her and set(spec.her) <= set(SWEEP_HER), f"her must be among {SWEEP_HER}, got {list(spec.her)}")
     need(spec.train_advisers and spec.eval_advisers, "needs at least one training and one evaluation adviser")
+    need(
+        isinstance(spec.final_evaluations, int) and not isinstance(spec.final_evaluations, bool)
+        and spec.final_evaluations >= 1,
+        f"final_evaluations must be an integer >= 1, got {spec.final_evaluations!r}",
+    )
     for env, _ in spec.per_env:
         need(env in spec.envs, f"[env.{env}] names an env that is not in envs")
     for group in groups(spec):
