@@ -15,7 +15,7 @@ export PYTHONUNBUFFERED := 1
 # mkdocs-material's banner about its successor, printed on every build
 export NO_MKDOCS_2_WARNING := 1
 
-.PHONY: help install lock docs test test-fetch demo demo-record paper paper-msd paper-arm paper-quad td3-msd paper-smoke bench bench-cpu bench-envs short-runs fly-report beyond paper32-report pretrained compat clean
+.PHONY: help install lock docs test test-fetch demo demo-record paper paper-msd paper-arm paper-quad td3-msd paper-smoke bench bench-cpu bench-envs fetch-cpu short-runs fly-report beyond paper32-report pretrained compat clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
@@ -110,6 +110,19 @@ bench-envs: $(STAMP)
 	$(PY) experiments/bench_envs.py --names mass_spring_damper robot_arm quadcopter --envs 1024 --steps 100 --out results/bench_envs.json
 	XLA_FLAGS="--xla_cpu_use_fusion_emitters=false $$XLA_FLAGS" $(PY) experiments/bench_envs.py \
 		--names fetch_reach fetch_push fetch_pick_and_place --envs 1 1024 --steps 10 --merge --out results/bench_envs.json
+
+# The CPU-sized Fetch sweeps (issue 38 without a GPU), each copied into results/fetch/ without its
+# checkpoints, then the Fetch results page results/fetch/FETCH.md.
+FETCH_XLA := XLA_FLAGS="--xla_cpu_use_fusion_emitters=false $$XLA_FLAGS"
+fetch-cpu: $(STAMP)
+	set -e; for t in reach push; do \
+	  $(FETCH_XLA) $(VENV)/bin/aac-jax sweep experiments/fetch_$${t}_cpu --out runs/fetch_$${t}_cpu --overwrite; \
+	  rm -rf results/fetch/$${t}_cpu; mkdir -p results/fetch/$${t}_cpu/fetch_$$t; \
+	  cp runs/fetch_$${t}_cpu/*.json runs/fetch_$${t}_cpu/*.md runs/fetch_$${t}_cpu/*.png results/fetch/$${t}_cpu/; \
+	  cp runs/fetch_$${t}_cpu/fetch_$$t/config.json runs/fetch_$${t}_cpu/fetch_$$t/metrics.json \
+	    runs/fetch_$${t}_cpu/fetch_$$t/timing.json results/fetch/$${t}_cpu/fetch_$$t/; \
+	done
+	$(PY) experiments/fetch_report.py
 
 short-runs: $(STAMP)
 	$(PY) experiments/short_runs.py --out results/short_runs.json

@@ -60,5 +60,8 @@ nav:
       - Pretrained, the authors' protocol: results/pretrained-authors.md
       - Pretrained, soundly: results/pretrained-sound.md
       - Stable-Baselines3 behind an adviser: results/compat.md
+      - Fetch, trained here: results/fetch.md
+      - "Fetch sweep: reach on CPU": results/fetch-reach-cpu.md
+      - "Fetch sweep: push on CPU": results/fetch-push-cpu.md
   - Layout: layout.md
   - Notes on the CPU backend: cpu-backend.md

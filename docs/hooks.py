@@ -29,6 +29,9 @@ RESULTS = (  # (site page, committed report); the report's folder's figures come
     ("results/pretrained-authors.md", "results/pretrained/AUTHORS_PROTOCOL.md"),
     ("results/pretrained-sound.md", "results/pretrained/SOUND_PROTOCOL.md"),
     ("results/compat.md", "results/compat/COMPAT.md"),
+    ("results/fetch.md", "results/fetch/FETCH.md"),
+    ("results/fetch-reach-cpu.md", "results/fetch/reach_cpu/RESULTS.md"),
+    ("results/fetch-push-cpu.md", "results/fetch/push_cpu/RESULTS.md"),
 )
 LINK = re.compile(r"(!?)\[([^\]]*)\]\(([^)\s]+)\)")
 

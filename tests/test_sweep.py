@@ -43,6 +43,7 @@ def test_shipped_specs_load_and_name_every_cell(name, cells):
         ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\n[train]\ntotal_steps = 1001\n', "multiple of eval_interval"),
         ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\n[train]\ntotal_stepz = 1000\n', "total_stepz"),
         ('name = "x"\nenvs = [\n', "not valid TOML"),
+        ('name = "x"\nenvs = ["robot_arm"]\nseeds = [1]\nfinal_evaluations = 0\n', "final_evaluations must be"),
     ],
 )
 def test_bad_spec_is_refused_with_its_reason(tmp_path, text, message):
@@ -218,7 +219,13 @@ TD3_CLAIMS = {("mass_spring_damper", a) for a in ("SAC", "SAC+HER", "TD3", "TD3+
 
 @pytest.mark.parametrize(
     "where, claimed",
-    [("paper", PAPER_CLAIMS), ("beyond/sweeps/paper", PAPER_CLAIMS), ("td3_msd", TD3_CLAIMS)],
+    [
+        ("paper", PAPER_CLAIMS),
+        ("beyond/sweeps/paper", PAPER_CLAIMS),
+        ("td3_msd", TD3_CLAIMS),
+        ("fetch/reach_cpu", {("fetch_reach", "SAC+HER")}),
+        ("fetch/push_cpu", {("fetch_push", "SAC+HER")}),
+    ],
 )
 def test_committed_sweep_results_regenerate_byte_for_byte(tmp_path, where, claimed):
     """results/paper and results/beyond/sweeps/paper (two GPU runs of experiments/paper.toml) and
@@ -233,8 +240,10 @@ def test_committed_sweep_results_regenerate_byte_for_byte(tmp_path, where, claim
     with open(os.path.join(source, "RESULTS.md")) as a, open(copy / "RESULTS.md") as b:
         assert a.read() == b.read()
     with open(copy / "results.json") as f:
-        claims = json.load(f)["claims"]
-    assert {(c["env"], c["algorithm"]) for c in claims} == claimed
+        results = json.load(f)
+    assert {(c["env"], c["algorithm"]) for c in results["claims"]} == claimed
+    k = json.loads((copy / "config.json").read_text())["spec"].get("final_evaluations", sweep.FINAL_EVALUATIONS)
+    assert {r["final_evaluations"] for r in results["rows"]} == {k}  # the spec's window is the table's
 
 
 def test_a_sweep_of_pid_and_adaptive_advisers_batches_as_one_kind_and_reports_each(tmp_path):

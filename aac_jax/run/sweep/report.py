@@ -269,9 +269,14 @@ def _header(spec, rows, meta) -> list[str]:
         f"{meta.get('device')} ({meta.get('platform')}), jax {meta.get('jax_version')}",
         _wall_time_line(meta),
         *_diverged_lines(meta),
-        f"- Seeds {', '.join(map(str, spec.seeds))} ({len(spec.seeds)} per cell). A run's final metric is the mean "
-        f"over its **last {k} evaluations** (fixed horizon, deterministic policy); the last evaluation alone is the "
-        "snapshot column. Steady-state error, sound: mean error over the last N steps of an evaluation episode; "
+        f"- Seeds {', '.join(map(str, spec.seeds))} ({len(spec.seeds)} per cell). A run's final metric is "
+        + (
+            f"the mean over its **last {k} evaluations** (fixed horizon, deterministic policy); the last evaluation "
+            "alone is the snapshot column. "
+            if k > 1
+            else "its **last evaluation** (fixed horizon, deterministic policy), as the snapshot column is. "
+        )
+        + "Steady-state error, sound: mean error over the last N steps of an evaluation episode; "
         "authors': the error at the step their episode would end. Brackets: 95 % percentile-bootstrap intervals "
         f"over seeds ({stats.REPS} resamples, seed {stats.SEED}); mean, median and IQM (interquartile mean) over "
         "seeds. P(better): the probability that a random seed of the strategy leaves less error than a random seed "

@@ -154,7 +154,8 @@ def validate(spec: SweepSpec) -> None:
     need(spec.her and set(spec.her) <= set(SWEEP_HER), f"her must be among {SWEEP_HER}, got {list(spec.her)}")
     need(spec.train_advisers and spec.eval_advisers, "needs at least one training and one evaluation adviser")
     need(
-        isinstance(spec.final_evaluations, int) and not isinstance(spec.final_evaluations, bool)
+        isinstance(spec.final_evaluations, int)
+        and not isinstance(spec.final_evaluations, bool)
         and spec.final_evaluations >= 1,
         f"final_evaluations must be an integer >= 1, got {spec.final_evaluations!r}",
     )

@@ -1,0 +1,175 @@
+"""The Fetch results page: the MJX envs against Gymnasium-Robotics, their speed, and the authors'
+question (does an adviser help a Fetch actor trained here?) as far as the committed sweeps answer it.
+
+    python experiments/fetch_report.py            # writes results/fetch/FETCH.md
+    python experiments/fetch_report.py --check    # only says whether it is current
+
+Reads only committed files: ``results/fetch/validation.json`` (experiments/fetch_validation.py),
+the Fetch rows of ``results/bench_envs.json`` (experiments/bench_envs.py) and every finished sweep
+folder under ``results/fetch/`` (``config.json`` and ``results.json``, as ``aac-jax sweep`` wrote
+them). The docs site shows the page as "Fetch, trained here".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import os
+import sys
+
+from aac_jax.cli import parse_script
+from aac_jax.files import read_json, write_text
+from aac_jax.run.stats import interval_text
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+LEARNT = 0.5
+"""No adviser's success at the last evaluation below this: the actors have not learnt the task."""
+GPU_SPECS = ("experiments/fetch_reach.toml", "experiments/fetch_push.toml", "experiments/fetch_pick_and_place.toml")
+
+
+def validation_table(validation: dict) -> list[str]:
+    lines = [
+        "| env | policy | episodes | gripper gap after 1 step (m) | largest gap (m) | median final gap (m) "
+        "| success ours / theirs | return ours / theirs |",
+        "|---|---|---:|---:|---:|---:|---|---|",
+    ]
+    for r in validation["runs"]:
+        lines.append(
+            f"| {r['env']} | {r['policy']} | {r['episodes']} | {r['gap_after_one_step_m']:.2g} | {r['gap_max_m']:.3f} "
+            f"| {r['gap_final_median_m']:.2g} | {r['success_ours']:.0%} / {r['success_theirs']:.0%} "
+            f"| {r['return_ours']:.1f} / {r['return_theirs']:.1f} |"
+        )
+    return lines
+
+
+def speed_table(bench: dict) -> list[str]:
+    lines = [
+        "| env | parallel envs | env steps/s (all envs together) | compile (s) |",
+        "|---|---:|---:|---:|",
+    ]
+    for r in bench["runs"]:
+        if r["env"].startswith("fetch_"):
+            lines.append(
+                f"| {r['env']} | {r['parallel_envs']:,} | {r['env_steps_per_s']:,.0f} | {r['compile_s']:.0f} |"
+            )
+    return lines
+
+
+def sweep_section(directory: str) -> list[str]:
+    config = read_json(os.path.join(directory, "config.json"), "sweep config")
+    results = read_json(os.path.join(directory, "results.json"), "sweep results")
+    spec, rows = config["spec"], results["rows"]
+    rel = os.path.relpath(directory, os.path.join(ROOT, "results", "fetch"))  # links from the page's folder
+    k = rows[0]["final_evaluations"]
+    lines = [
+        f"### `{spec['name']}`",
+        "",
+        " ".join(spec["description"].split()),
+        "",
+        f"- Command: `{config['command']}`; the sweep's own report, with its curves: [{rel}/RESULTS.md]({rel}/RESULTS.md).",
+        f"- Device: {config['device']}, wall time {config['wall_time_s']:.0f} s, compile included; "
+        f"seeds {', '.join(map(str, spec['seeds']))}.",
+        f"- Each run's figure is the mean over its last {k} evaluation{'s' if k > 1 else ''} "
+        f"({spec['train'] and dict(spec['train']).get('total_steps')} steps per run); brackets: 95 % bootstrap "
+        "intervals over seeds; the reduction's bracket is Bonferroni-corrected, as the verdict uses it.",
+        "",
+        "| algorithm | strategy | success | steady-state error (m), mean [95 %] | reduction vs no adviser | verdict |",
+        "|---|---|---:|---|---|---|",
+    ]
+    for r in rows:
+        sse = r["steady_state_error"]
+        reduction = interval_text(r["reduction_interval"]) if "reduction_interval" in r else ""
+        verdict = r["verdict"]["both"] if "verdict" in r else "baseline"
+        lines.append(
+            f"| {r['algorithm']} | {r['strategy']} | {r['success_rate']['mean']:.0%} | {sse['mean']:.4f} "
+            f"[{sse['mean_ci'][0]:.4f}, {sse['mean_ci'][1]:.4f}] | {reduction} | {verdict} |"
+        )
+    lines += ["", "What it shows:", ""]
+    for claim in results["claims"]:
+        base = next(r for r in rows if r["algorithm"] == claim["algorithm"] and "verdict" not in r)
+        success = base["success_rate"]["mean"]
+        if success < LEARNT:
+            lines.append(
+                f"- {claim['env']}, {claim['algorithm']}: without an adviser the actors succeed in {success:.0%} of the "
+                f"evaluation episodes at the end, under {LEARNT:.0%}: they have not learnt the task in this budget, so "
+                "the advisers are compared on actors that do not solve it. This says nothing yet about AAC on the task."
+            )
+        else:
+            lines.append(
+                f"- {claim['env']}, {claim['algorithm']}: without an adviser the actors succeed in {success:.0%} and leave "
+                f"{base['steady_state_error']['mean']:.4f} m; the claim (error at least halved, return kept) "
+                f"**{claim['verdict']}**; closest strategy: {claim['best']}, reduction "
+                f"{interval_text(claim['reduction_interval'])}."
+            )
+    return lines
+
+
+def markdown() -> str:
+    validation = read_json(os.path.join(ROOT, "results", "fetch", "validation.json"), "Fetch validation")
+    bench = read_json(os.path.join(ROOT, "results", "bench_envs.json"), "env benchmark")
+    sweeps = sorted(os.path.dirname(p) for p in glob.glob(os.path.join(ROOT, "results", "fetch", "*", "results.json")))
+    lines = [
+        "# Fetch, trained here",
+        "",
+        "Gymnasium-Robotics' Fetch reach, push and pick-and-place as pure MJX goal envs (`envs/fetch.py`; what was "
+        "changed so that MJX runs them is in [the tutorial](../../docs/tutorials/fetch.md)), trained with this package's "
+        "own trainer. Made by `python experiments/fetch_report.py` from the committed files it names.",
+        "",
+        "## Against Gymnasium-Robotics",
+        "",
+        "The same actions from the same initial state in both simulators (`results/fetch/validation.json`, "
+        f"`python experiments/fetch_validation.py`, XLA flags `{validation['xla_flags']}`). Gap: the distance between "
+        "the two grippers (reach) or the two objects (push, pick-and-place).",
+        "",
+        *validation_table(validation),
+        "",
+        "## Speed",
+        "",
+        f"`results/bench_envs.json` (`make bench-envs`), device {bench['device']}: one jitted step of random "
+        "actions, batched with `vmap`.",
+        "",
+        *speed_table(bench),
+        "",
+        "## Does an adviser help a Fetch actor trained here?",
+        "",
+        "The authors' question, asked with the sound protocol: no adviser, evaluation-only advisers (as the "
+        "authors do, on pretrained actors; see [the pretrained results](../pretrained/AUTHORS_PROTOCOL.md)), and "
+        "training plus evaluation advisers (as the paper does), on the same seeds.",
+        "",
+    ]
+    for directory in sweeps:
+        lines += sweep_section(directory) + [""]
+    lines += [
+        "## Not run yet",
+        "",
+        "The GPU-sized sweeps, SAC+HER and TD3+HER at 8 seeds and 10^5 steps per run, wait for a GPU: "
+        + ", ".join(f"`aac-jax sweep {s}`" for s in GPU_SPECS)
+        + ".",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+@dataclasses.dataclass(frozen=True)
+class Args:
+    """Write (or check) results/fetch/FETCH.md from the committed Fetch results."""
+
+    out: str = "results/fetch/FETCH.md"
+    """The page to write."""
+    check: bool = False
+    """Only check that the page is current."""
+
+
+def main(argv=None) -> int:
+    args = parse_script(Args, argv, __doc__)
+    text = markdown()
+    if args.check:
+        current = os.path.isfile(args.out) and open(args.out).read() == text
+        print(f"{args.out} is current" if current else f"{args.out} differs from what the committed results give")
+        return 0 if current else 1
+    write_text(args.out, text)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
