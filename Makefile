@@ -15,7 +15,7 @@ export PYTHONUNBUFFERED := 1
 # mkdocs-material's banner about its successor, printed on every build
 export NO_MKDOCS_2_WARNING := 1
 
-.PHONY: help install lock docs test test-fetch demo demo-record paper paper-msd paper-arm paper-quad td3-msd paper-smoke bench bench-cpu bench-envs fetch-cpu short-runs fly-report beyond paper32-report pretrained compat clean
+.PHONY: help install lock docs test test-fetch demo demo-record paper paper-msd paper-arm paper-quad td3-msd paper-smoke bench bench-cpu bench-envs fetch-cpu realtime-load short-runs fly-report beyond paper32-report pretrained compat clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
@@ -123,6 +123,11 @@ fetch-cpu: $(STAMP)
 	    runs/fetch_$${t}_cpu/fetch_$$t/timing.json results/fetch/$${t}_cpu/fetch_$$t/; \
 	done
 	$(PY) experiments/fetch_report.py
+
+# The realtime pass under load, PASSES times, into results/deploy/realtime_under_load.json.
+PASSES ?= 10
+realtime-load: $(STAMP)
+	$(PY) experiments/realtime_under_load.py --passes $(PASSES) --out results/deploy/realtime_under_load.json
 
 short-runs: $(STAMP)
 	$(PY) experiments/short_runs.py --out results/short_runs.json

@@ -154,7 +154,16 @@ def fetch_speed() -> str:
     )
 
 
+def realtime_load() -> str:
+    """The realtime pass under load, from results/deploy/realtime_under_load.json."""
+    r = _json("deploy", "realtime_under_load.json")
+    lags = [p["worst_lag_offboard_ms"] for p in r["passes"] if p["worst_lag_offboard_ms"] is not None]
+    worst = f"; the load test's vehicle at most {max(lags):.1f} ms behind the wall clock" if lags else ""
+    return f"{r['green']} of {r['of']} passes green on {r['cpu_count']} cores at commit {r['commit'][:7]}{worst}"
+
+
 FIGURES: dict[str, Callable[[], str]] = {
+    "realtime_load": realtime_load,
     "fetch_validation": fetch_validation,
     "fetch_speed": fetch_speed,
     "td3_msd_time": td3_msd_time,
