@@ -69,9 +69,15 @@ def sweep_section(directory: str) -> list[str]:
         f"- Command: `{config['command']}`; the sweep's own report, with its curves: [{rel}/RESULTS.md]({rel}/RESULTS.md).",
         f"- Device: {config['device']}, wall time {config['wall_time_s']:.0f} s, compile included; "
         f"seeds {', '.join(map(str, spec['seeds']))}.",
-        f"- Each run's figure is the mean over its last {k} evaluation{'s' if k > 1 else ''} "
-        f"({spec['train'] and dict(spec['train']).get('total_steps')} steps per run); brackets: 95 % bootstrap "
-        "intervals over seeds; the reduction's bracket is Bonferroni-corrected, as the verdict uses it.",
+        f"- Each run's figure is {f'the mean over its last {k} evaluations' if k > 1 else 'its last evaluation'} "
+        f"({dict(spec['train'])['total_steps']:,} steps per run); brackets: 95 % bootstrap "
+        "intervals over seeds; the reduction's bracket is Bonferroni-corrected, as the verdict uses it"
+        + (
+            f". With {len(spec['seeds'])} seeds a percentile bootstrap is too narrow rather than too wide: the "
+            "intervals and verdicts are provisional."
+            if len(spec["seeds"]) < 20
+            else "."
+        ),
         "",
         "| algorithm | strategy | success | steady-state error (m), mean [95 %] | reduction vs no adviser | verdict |",
         "|---|---|---:|---|---|---|",
@@ -97,8 +103,8 @@ def sweep_section(directory: str) -> list[str]:
         else:
             lines.append(
                 f"- {claim['env']}, {claim['algorithm']}: without an adviser the actors succeed in {success:.0%} and leave "
-                f"{base['steady_state_error']['mean']:.4f} m; the claim (error at least halved, return kept) "
-                f"**{claim['verdict']}**; closest strategy: {claim['best']}, reduction "
+                f"{base['steady_state_error']['mean']:.4f} m; the verdict on the claim (error at least halved, return "
+                f"kept): **{claim['verdict']}**; closest strategy: {claim['best']}, reduction "
                 f"{interval_text(claim['reduction_interval'])}."
             )
     return lines

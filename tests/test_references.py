@@ -12,7 +12,8 @@ PATH = re.compile(r"(?<![\w/.<-])((?:aac_jax|envs|experiments|tests|docs|results
 GENERATED = {
     # the site's results pages, made from the committed reports when the site is built (docs/hooks.py)
     *(f"results/{page}.md" for page in ("advisers", "benchmarks", "beyond", "compat", "flights", "paper",
-                                         "pretrained-authors", "pretrained-sound", "td3")),
+                                         "pretrained-authors", "pretrained-sound", "td3", "fetch",
+                                         "fetch-reach-cpu", "fetch-push-cpu")),
     # make paper32-report's outputs, which wait for the 32-seed GPU sweeps (the README says so)
     "results/paper32", "results/paper32/RESULTS.md", "results/beyond/held_out", "results/beyond/stability_prereg",
 }  # fmt: skip
