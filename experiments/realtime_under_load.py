@@ -55,13 +55,13 @@ def dirty() -> bool:
 
 def one_pass(timeout: float) -> dict:
     env = dict(os.environ, AAC_JAX_TEST_LOAD="1")
-    cmd = [sys.executable, "-m", "pytest", "tests", "-m", "realtime", "-q", "-s", "-p", "no:cacheprovider"]
+    cmd = [sys.executable, "-m", "pytest", "tests", "-m", "realtime", "-q", "-s"]
     start = time.monotonic()
     try:
         proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout)
-        out, rc = proc.stdout + proc.stderr, proc.returncode
+        out, rc = proc.stdout, proc.returncode  # pytest's report and the tests' prints; warnings go to stderr
     except subprocess.TimeoutExpired as err:
-        out, rc = (err.stdout or b"").decode() if isinstance(err.stdout, bytes) else (err.stdout or ""), None
+        out, rc = err.stdout.decode() if isinstance(err.stdout, bytes) else (err.stdout or ""), None
     return summarise(out, rc, time.monotonic() - start, timeout)
 
 
