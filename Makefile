@@ -31,7 +31,7 @@ help:
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
 	@echo "make bench-envs env steps/s at 1,024 parallel envs, and the MJX Fetch envs at 1 and 1,024 (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
-	@echo "make fly-report fly the committed quadcopter actor over MAVLink: 20 goals x 2 repeats against both vehicle loops (results/beyond/flights/like_for_like; in real time)"
+	@echo "make fly-report fly the committed quadcopter actor over MAVLink: 20 goals, one flight each per controller, against both vehicle loops (results/beyond/flights/like_for_like; in real time)"
 	@echo "make beyond     advisers tuned and validated on saved weights, robustness, REPORT (results/beyond/)"
 	@echo "make paper32-report the 32-seed sweeps on two seed sets (results/paper32, made on a GPU): side by side,"
 	@echo "                the pre-registered stability test, gains chosen on set a and validated on set b's actors"
@@ -138,7 +138,7 @@ CELL ?= 3
 ADVISER ?= 0.5,0.05,0.1
 FLIGHTS ?= results/beyond/flights/like_for_like
 fly-report: $(STAMP)
-	$(PY) experiments/fly_report.py --run $(RUN) --cell $(CELL) --adviser $(ADVISER) --goals 20 --repeats 2 --jobs 3 \
+	$(PY) experiments/fly_report.py --run $(RUN) --cell $(CELL) --adviser $(ADVISER) --goals 20 --repeats 1 --jobs 3 \
 	  --out $(FLIGHTS)
 
 beyond: $(STAMP)
@@ -154,6 +154,8 @@ paper32-report: $(STAMP)
 	  --out results/beyond/stability_prereg
 	$(PY) experiments/beyond_advisers.py --runs $(P32)/paper32_a --validate-runs $(P32)/paper32_b \
 	  --out results/beyond/held_out --readme ''
+	$(PY) experiments/beyond_advisers.py --runs $(P32)/paper32_b --validate-runs $(P32)/paper32_a \
+	  --out results/beyond/held_out_reverse --readme ''
 	$(PY) experiments/beyond_report.py
 
 pretrained: $(STAMP)

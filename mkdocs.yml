@@ -52,6 +52,10 @@ nav:
       - API: reference/api.md
   - Results:
       - The paper's sweep: results/paper.md
+      - "The paper at 32 seeds, two sets": results/paper32.md
+      - The stability test, pre-registered: results/stability-prereg.md
+      - "Advisers tuned on set a, quoted on set b": results/held-out.md
+      - "Advisers tuned on set b, quoted on set a": results/held-out-reverse.md
       - SAC and TD3 behind advisers: results/td3.md
       - Benchmarks: results/benchmarks.md
       - Beyond the paper: results/beyond.md

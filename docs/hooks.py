@@ -21,6 +21,10 @@ from mkdocs.structure.files import File
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULTS = (  # (site page, committed report); the report's folder's figures come with it
     ("results/paper.md", "results/paper/RESULTS.md"),
+    ("results/paper32.md", "results/paper32/RESULTS.md"),
+    ("results/stability-prereg.md", "results/beyond/stability_prereg/PREREG.md"),
+    ("results/held-out.md", "results/beyond/held_out/ADVISERS.md"),
+    ("results/held-out-reverse.md", "results/beyond/held_out_reverse/ADVISERS.md"),
     ("results/td3.md", "results/td3_msd/RESULTS.md"),
     ("results/benchmarks.md", "BENCHMARKS.md"),
     ("results/beyond.md", "results/beyond/REPORT.md"),

@@ -207,8 +207,36 @@ def table(report: dict, key: str = "validation") -> str:
     return "\n".join(lines)
 
 
+def intervals_table(report: dict) -> str:
+    """Per env and quoted adviser, on the quoted actors' validation episodes: the mean error with its
+    95 % bootstrap interval over actors, and its reduction against no adviser and against the
+    paper's PID, paired by actor."""
+    from aac_jax.run import stats
+
+    lines = [
+        "| env | adviser | steady-state error, mean [95 % CI] | reduction vs none [95 % CI] | reduction vs the paper's PID [95 % CI] |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for env in report["envs"]:
+        sse = np.asarray(env["validation"]["steady_state_error"], np.float64)
+        names = list(env["quoted"])
+        paper = names.index("paper PID") if "paper PID" in names else None
+        for a, name in enumerate(env["quoted"]):
+            mean = stats.bootstrap(stats.mean, sse[:, a])
+            cells = [stats.interval_text(mean, ".4f")]
+            for base in (0, paper):
+                cells.append(
+                    ""
+                    if base is None or a <= base
+                    else stats.interval_text(stats.bootstrap(stats.reduction, sse[:, base], sse[:, a]))
+                )
+            lines.append(f"| {env['env']} | {name}: {env['labels'][name]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def markdown(report: dict) -> str:
     first = report["envs"][0]
+    held_out = first.get("validated_on", first["run_dir"]) != first["run_dir"]
     return "\n".join(
         [
             "# Advisers on saved weights: tuned on one draw of episodes, quoted on another",
@@ -230,6 +258,17 @@ def markdown(report: dict) -> str:
             *held_out_lines(report),
             table(report),
             "",
+            *(
+                [
+                    "With intervals, on the held-out actors (percentile bootstrap over actors, the reductions "
+                    "paired by actor: 1 - mean error / the other's mean error):",
+                    "",
+                    intervals_table(report),
+                    "",
+                ]
+                if held_out
+                else []
+            ),
             "Tuned PID on the grid's edge: "
             + "; ".join(f"{e['env']}: {', '.join(e['tuned_pid_on_grid_edge']) or 'no'}" for e in report["envs"])
             + ".",

@@ -56,8 +56,10 @@ def td3_msd_time() -> str:
 def flights() -> str:
     """What make fly-report flies, from its report."""
     r = _json("beyond", "flights", "like_for_like", "flight_report.json")
-    goals = len(r["goals_ned"])
-    return f"{goals} goals x {r['repeats']} repeats of {r['duration_s']:g} s each"
+    goals, n = len(r["goals_ned"]), r["repeats"]
+    each = "one flight" if n == 1 else f"{n} flights"
+    took = f", {_minutes(r['flights_wall_s'])} of flying on {r['jobs']} at once" if "flights_wall_s" in r else ""
+    return f"{goals} goals, {each} of {r['duration_s']:g} s per goal and controller{took}"
 
 
 def _verdict(i: dict) -> str:
@@ -162,7 +164,27 @@ def realtime_load() -> str:
     return f"{r['green']} of {r['of']} passes green on {r['cpu_count']} cores at commit {r['commit'][:7]}{worst}"
 
 
+def paper32_claims() -> str:
+    """The paper's claim per env and algorithm on both 32-seed sets pooled, from results/paper32/seed_sets.json."""
+    r = _json("paper32", "seed_sets.json")
+    by_verdict: dict[str, list[str]] = {}
+    for c in r["claims"]:
+        p = c["pooled"]
+        best = p["best"].split(" [")[0]
+        by_verdict.setdefault(p["verdict"], []).append(
+            f"{c['key'][0]} under {c['key'][1]} ({best}, {_interval(p['reduction_interval'])})"
+        )
+    said = {stats.INCONCLUSIVE: "was inconclusive"}
+    parts = [f"**{said.get(verdict, verdict)}** on {'; '.join(which)}" for verdict, which in by_verdict.items()]
+    return (
+        f"On {r['pooled_seeds']} seeds (two disjoint sets of {len(next(iter(r['sets'].values()))['seeds'])}, "
+        f"pooled) the claim {'. It '.join(parts)}. The two sets alone agree on {r['claims_agree']} of "
+        f"{r['claims_judged']} claims (trained on {' and '.join(sorted(set(map(str, r['devices'].values()))))})"
+    )
+
+
 FIGURES: dict[str, Callable[[], str]] = {
+    "paper32_claims": paper32_claims,
     "realtime_load": realtime_load,
     "fetch_validation": fetch_validation,
     "fetch_speed": fetch_speed,

@@ -8,8 +8,13 @@ in the pure simulator. Writes <out>/flight_report.json, FLIGHTS.md and flights.p
 
 Each flight is a real `aac-jax sim-vehicle` process and a real `aac-jax fly` process talking
 MAVLink 2 (signed) over UDP on 127.0.0.1, in real time; --jobs flights run at once. Both the
-flights and the pure sim start in a hover. The defaults fly 10 seeded goals x 3 repeats per
+flights and the pure sim start in a hover. The defaults fly 20 seeded goals x 2 repeats per
 controller and give every mean a 95 % interval over the goals.
+
+    python experiments/fly_report.py --run ... --out results/beyond/flights/like_for_like --check
+
+flies nothing: it recomputes the summary and FLIGHTS.md from the report's own per-flight records
+and pure-sim errors and exits 1 when they differ from what is committed.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Annotated, Optional
+from typing import Annotated
 
 import numpy as np
 import tyro
@@ -184,7 +189,8 @@ def _fly(job, run, key, work, duration, window, takeoff, vehicle_env):
 
 def summarise(flights: dict, records: list, goals: list, sims: dict) -> dict:
     """Per controller: the mean over goals of each goal's mean over repeats, its 95 % bootstrap
-    interval over goals, the spread between repeats, and paired ratios to both vehicle loops."""
+    interval over goals, the spread between repeats and between goals, and paired ratios to both
+    vehicle loops."""
     from aac_jax.run import stats
 
     per_goal = {
@@ -226,6 +232,7 @@ def summarise(flights: dict, records: list, goals: list, sims: dict) -> dict:
             "mavlink_steady_state_error": float(np.mean(per_goal[name])),
             "interval": stats.bootstrap(stats.mean, per_goal[name]).as_dict(),
             "repeat_std": spread[name],
+            "goal_std": float(np.std(per_goal[name], ddof=1)) if len(goals) > 1 else None,
         }
         if name in sims:
             entry["pure_sim_steady_state_error"] = float(np.mean(sims[name]))
@@ -245,7 +252,7 @@ class Args:
     """A quadcopter run directory."""
     cell: int = 0
     """Which actor of the run."""
-    goal: Annotated[Optional[tuple[str, ...]], tyro.conf.UseAppendAction] = None
+    goal: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
     """north,east,down m/s (repeatable; default: --goals drawn)."""
     goals: int = 20
     """Goals drawn when no --goal is given."""
@@ -257,7 +264,7 @@ class Args:
     """Flights per goal and controller."""
     jobs: int = 3
     """Flights at once (each is two real-time processes)."""
-    adviser: Annotated[Optional[tuple[str, ...]], tyro.conf.UseAppendAction] = None
+    adviser: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
     """An evaluation adviser flown: KP,KI,KD[,T] or adaptive:... (repeatable; default 1.3,0.1,0.1)."""
     vehicle_env_set: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
     """NAME=VALUE: a quadcopter config field of the simulated vehicle only (e.g. mass=0.65), repeatable."""
@@ -275,10 +282,31 @@ class Args:
     """Climb this high before OFFBOARD (0: start on the ground)."""
     out: str = "results/deploy"
     """Output folder."""
+    check: bool = False
+    """Fly nothing: exit 1 unless <out>'s summary and FLIGHTS.md are what its records give."""
+
+
+def regenerate(report: dict) -> tuple[dict, str]:
+    """The summary and FLIGHTS.md a report's per-flight records and pure-sim errors give."""
+    names = list(report["summary"])
+    sims = {name: np.asarray(e, np.float64) for name, e in report["pure_sim"].items()}
+    summary = summarise(names, report["records"], report["goals_ned"], sims)
+    return summary, markdown({**report, "summary": summary}) + "\n"
+
+
+def check(out: str) -> int:
+    report = read_json(os.path.join(out, "flight_report.json"), "flight report")
+    summary, text = regenerate(report)
+    path = os.path.join(out, "FLIGHTS.md")
+    same = json.loads(json.dumps(summary)) == report["summary"] and os.path.isfile(path) and open(path).read() == text
+    print(f"{path} is current" if same else f"{path} or its summary differs from what its records give")
+    return 0 if same else 1
 
 
 def main(argv=None) -> int:
     args = parse_script(Args, argv, __doc__)
+    if args.check:
+        return check(args.out)
     if args.repeats < 1 or args.jobs < 1 or args.goals < 1:
         script_error("--repeats, --jobs and --goals must be >= 1")
     goals = args.goal or draw_goals(args.goals, args.goal_seed, args.goal_range)
@@ -319,6 +347,7 @@ def main(argv=None) -> int:
         )
     ]
     records = []
+    started = time.perf_counter()
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
         futures = [
             pool.submit(_fly, job, args.run, key, work, args.duration, args.window, args.takeoff, vehicle_env)
@@ -332,6 +361,7 @@ def main(argv=None) -> int:
                 f"|v - g| {r['mavlink_steady_state_error']:.4f} m/s (overruns {r['vehicle_overruns']})",
                 flush=True,
             )
+    flights_wall_s = time.perf_counter() - started
     records.sort(key=lambda r: (goals.index(r["goal"]), r["repeat"], list(flights).index(r["controller"])))
     for r in records[len(flights) :]:  # traces only for the first goal's first repeat (the figure)
         r.pop("trace")
@@ -376,8 +406,10 @@ def main(argv=None) -> int:
         "pure_sim_start": "hover",
         "flight_start_speed": {"mean": float(start_speeds.mean()), "max": float(start_speeds.max())},
         "vehicle_env_set": args.vehicle_env_set,
+        "jobs": args.jobs,
+        "flights_wall_s": round(flights_wall_s, 1),
         "records": records,
-        "pure_sim": {name: e.round(5).tolist() for name, e in sims.items()},
+        "pure_sim": {name: e.tolist() for name, e in sims.items()},
         "summary": summary,
         "mean_over_goals": {
             name: {k: m[k] for k in m if k.endswith("steady_state_error")} for name, m in summary.items()
@@ -386,7 +418,7 @@ def main(argv=None) -> int:
     }
     os.makedirs(args.out, exist_ok=True)
     write_json(os.path.join(args.out, "flight_report.json"), report, indent=1)
-    write_text(os.path.join(args.out, "FLIGHTS.md"), markdown(report, flights) + "\n")
+    write_text(os.path.join(args.out, "FLIGHTS.md"), markdown(report) + "\n")
     first = [r for r in records if r["goal"] == goals[0] and r["repeat"] == 0]
     _plot(
         os.path.join(args.out, "flights.png"),
@@ -407,8 +439,9 @@ def _interval(i: dict, digits: int = 4) -> str:
     return interval_text(i, f".{digits}f")
 
 
-def markdown(report: dict, flights) -> str:
+def markdown(report: dict) -> str:
     goals, summary = report["goals_ned"], report["summary"]
+    flights = list(summary)
     draw = report["goal_draw"]
     where = (
         f"{len(goals)} goals drawn with seed {draw['seed']} (north and east uniform in +-{draw['north_east_range']:g} m/s, "
@@ -434,13 +467,14 @@ def markdown(report: dict, flights) -> str:
         f"Intervals: 95 % percentile bootstrap over the {len(goals)} goals of each goal's mean over its repeats "
         "(`aac_jax.run.stats`); the ratios are paired by goal (ratio of the means).\n",
         f"Command: `{report['command']}`\n",
-        "| controller | over MAVLink, mean [95 % CI] (m/s) | spread between repeats (std, m/s) | pure sim, same policy [95 % CI] (m/s) | x the vehicle loop [95 % CI] | x the loop at the policy's rate [95 % CI] |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| controller | over MAVLink, mean [95 % CI] (m/s) | spread between repeats (std, m/s) | spread between goals (std, m/s) | pure sim, same policy [95 % CI] (m/s) | x the vehicle loop [95 % CI] | x the loop at the policy's rate [95 % CI] |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for name, m in summary.items():
         cells = [
             _interval(m["interval"]),
-            "" if m["repeat_std"] is None else f"{m['repeat_std']:.4f}",
+            "one flight per goal" if m["repeat_std"] is None else f"{m['repeat_std']:.4f}",
+            "" if m.get("goal_std") is None else f"{m['goal_std']:.4f}",
             _interval(m["pure_sim_interval"]) if "pure_sim_interval" in m else "",
             _interval(m["x_vehicle_loop"], 2) if "x_vehicle_loop" in m else "",
             _interval(m["x_matched_loop"], 2) if "x_matched_loop" in m else "",

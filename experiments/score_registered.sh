@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Score the second registration of the stability test with the code it pins: a worktree of the
 # commit its [code] table names, aac_jax laid out from it as pip would (envs/ as aac_jax.envs),
-# run by this checkout's Python. The scorer checks every pinned hash itself before scoring.
+# run by this checkout's Python. The scorer checks every pinned hash itself before scoring. The rule
+# comes from this checkout (with its .sha256 beside it): it names the commit, so that commit
+# cannot hold it.
 #   PY=.venv/bin/python bash experiments/score_registered.sh --sweep results/paper32/paper32_a \
 #       --sweep results/paper32/paper32_b --out results/beyond/stability_prereg
 set -euo pipefail
@@ -15,4 +17,4 @@ git worktree add --quiet --detach "$work/src" "$commit"
 mkdir "$work/pkg"
 cp -r "$work/src/aac_jax" "$work/pkg/" && cp -r "$work/src/envs" "$work/pkg/aac_jax/envs"
 echo "scoring with the code of $commit (the registration's)" >&2
-PYTHONSAFEPATH=1 PYTHONPATH="$work/pkg" "$PY" "$work/src/experiments/stability_prereg.py" --rule "$work/src/$rule" "$@"
+PYTHONSAFEPATH=1 PYTHONPATH="$work/pkg" "$PY" "$work/src/experiments/stability_prereg.py" --rule "$rule" "$@"

@@ -36,3 +36,25 @@ def test_the_summary_averages_repeats_per_goal_then_bootstraps_over_goals(experi
     ratio = summary[policy]["x_vehicle_loop"]
     assert abs(ratio["point"] - 0.3 / (0.4 / 3)) < 1e-12  # ratio of the means, paired by goal
     assert abs(summary[policy]["pure_sim_steady_state_error"] - 0.2) < 1e-12 and "x_vehicle_loop" not in summary[loop]
+
+
+def test_the_committed_flights_regenerate_from_their_records(experiment):
+    """FLIGHTS.md and the report's summary are what its per-flight records and pure-sim errors give."""
+    fly_report = experiment("fly_report")
+    out = os.path.join(ROOT, "results", "beyond", "flights", "like_for_like")
+    assert fly_report.main(["--run", "unused", "--out", out, "--check"]) == 0
+    report = fly_report.read_json(os.path.join(out, "flight_report.json"))
+    assert len(report["goals_ned"]) >= 20  # the issue's bar for a like-for-like comparison
+    records = [dict(r) for r in report["records"]]
+    records[0]["mavlink_steady_state_error"] += 0.1
+    summary, _ = fly_report.regenerate({**report, "records": records})
+    assert summary != report["summary"]  # the check reads the records: one flight changed changes it
+
+
+def test_advisers_and_goals_are_repeatable_flags(experiment):
+    fly_report = experiment("fly_report")
+    from aac_jax.cli import parse_script
+
+    args = parse_script(fly_report.Args, ["--run", "r", "--adviser", "0.5,0.05,0.1", "--adviser", "1,0,0"], "")
+    assert args.adviser == ("0.5,0.05,0.1", "1,0,0") and args.goal == ()
+    assert parse_script(fly_report.Args, ["--run", "r", "--goal", "0.1,0,0"], "").goal == ("0.1,0,0",)

@@ -1,7 +1,7 @@
 """No docstring or page names a file the repository does not have: every path under one of the
 repository's own folders that a module of aac_jax or envs, a docs page, the README or
-BENCHMARKS names exists (a glob's prefix, a generated site page or a pending GPU output excepted,
-each listed with its reason)."""
+BENCHMARKS names exists (a glob's prefix or a generated site page excepted, each listed with its
+reason)."""
 
 import glob
 import os
@@ -13,9 +13,8 @@ GENERATED = {
     # the site's results pages, made from the committed reports when the site is built (docs/hooks.py)
     *(f"results/{page}.md" for page in ("advisers", "benchmarks", "beyond", "compat", "flights", "paper",
                                          "pretrained-authors", "pretrained-sound", "td3", "fetch",
-                                         "fetch-reach-cpu", "fetch-push-cpu")),
-    # make paper32-report's outputs, which wait for the 32-seed GPU sweeps (the README says so)
-    "results/paper32", "results/paper32/RESULTS.md", "results/beyond/held_out", "results/beyond/stability_prereg",
+                                         "fetch-reach-cpu", "fetch-push-cpu", "paper32", "stability-prereg",
+                                         "held-out", "held-out-reverse")),
 }  # fmt: skip
 
 

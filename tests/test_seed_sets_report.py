@@ -37,9 +37,38 @@ def test_two_seed_sets_side_by_side_with_intervals_verdicts_and_agreement(smoke_
         if verdicts:
             assert row["agree"] == (len(verdicts) == 1)
     assert r["rows_agree"] == sum(row["agree"] for row in r["rows"] if "verdict" in row["sets"]["a"])
+    # pooled: the sweep rule on both sets' seeds together, checked against the sets' own per-seed values
+    assert r["pooled_seeds"] == 4
+    for row in r["rows"]:
+        p, sa, sb = row["pooled"], row["sets"]["a"], row["sets"]["b"]
+        assert p["seeds"] == sa["seeds"] + sb["seeds"]
+        both = sa["steady_state_error"]["per_seed"] + sb["steady_state_error"]["per_seed"]
+        assert p["steady_state_error"]["per_seed"] == pytest.approx(both, rel=1e-12)
+        assert p["steady_state_error"]["mean"] == pytest.approx(sum(both) / 4, rel=1e-12)
+        if "verdict" in p:
+            cut = p["reduction_interval"]
+            if p["verdict"]["error"] == "held":
+                assert cut["low"] > 0.5
+            if p["verdict"]["both"] == "held":
+                assert p["verdict"]["error"] == p["verdict"]["return"] == "held"
+            if not row["agree"]:  # no vote between the sets: only the pooled interval decides
+                assert p["verdict"]["both"] != "held" or cut["low"] > 0.5
+    for c in r["claims"]:
+        assert c["pooled"]["verdict"] in ("held", "did not hold", "inconclusive") and c["baseline_verdict"] is None
     text = open(tmp_path / "RESULTS.md").read()
     assert f"{r['claims_agree']} of 2 claims" in text and "set a: verdict" in text and "set b: verdict" in text
+    assert "pooled (4 seeds): verdict" in text and "Against the paper" in text
     assert _report("--set", f"a={a}", "--set", f"b={smoke_b}", "--out", str(tmp_path), "--check").returncode == 0
+    # a smaller sweep of the spec beside them: its verdicts are quoted row by row
+    base = tmp_path / "base"
+    proc = _report("--set", f"a={a}", "--set", f"b={smoke_b}", "--baseline", str(a), "--out", str(base))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r = json.load(open(base / "seed_sets.json"))
+    for row in r["rows"]:
+        assert row["baseline_verdict"] == row["sets"]["a"].get("verdict", {}).get("both", "baseline")
+    for c in r["claims"]:
+        assert c["baseline_verdict"] == c["sets"]["a"]["verdict"]
+    assert "Against the 2-seed sweep" in open(base / "RESULTS.md").read()
 
 
 def test_sets_that_share_seeds_or_differ_in_spec_are_refused(smoke_run, smoke_b_run, tmp_path):

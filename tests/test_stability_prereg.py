@@ -8,6 +8,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import tomllib
 
 import numpy as np
@@ -190,3 +191,36 @@ def test_the_script_scores_a_real_sweep(smoke_run, tmp_path, experiment):
     assert result["env"] == "mass_spring_damper" and result["result"] in ("no verdict", "not informative")
     text = open(tmp_path / "out" / "PREREG.md").read()
     assert "SHA-256" in text and "no verdict" in text
+
+
+def test_the_committed_score_is_what_the_registered_code_gives_on_the_committed_actors(tmp_path):
+    """Rescoring the mass-spring-damper actors of set a with experiments/score_registered.sh (the
+    registered commit's scorer and modules, on the committed weights) gives the committed verdicts."""
+    committed = os.path.join(ROOT, "results", "beyond", "stability_prereg", "prereg.json")
+    report = json.load(open(committed))
+    assert report["rule_sha256"] == open(RULE_V2.replace(".toml", ".sha256")).read().split()[0]
+    assert report["rule_content"]["code"] == tomllib.load(open(RULE_V2, "rb"))["code"]
+    assert {tuple(k.split("/")) for k in report["actors"]} == {
+        (s, e) for s in ("paper32_a", "paper32_b") for e in ("mass_spring_damper", "quadcopter", "robot_arm")
+    }
+    sweep = tmp_path / "paper32_a"
+    sweep.mkdir()
+    os.symlink(
+        os.path.join(ROOT, "results", "paper32", "paper32_a", "mass_spring_damper"), sweep / "mass_spring_damper"
+    )
+    proc = subprocess.run(
+        [
+            "bash",
+            os.path.join(ROOT, "experiments", "score_registered.sh"),
+            "--sweep",
+            str(sweep),
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PY": sys.executable},
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    again = json.load(open(tmp_path / "out" / "prereg.json"))["actors"]["paper32_a/mass_spring_damper"]
+    assert again == report["actors"]["paper32_a/mass_spring_damper"]

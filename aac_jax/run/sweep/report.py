@@ -394,6 +394,11 @@ def write(directory: str, spec, cells, arrays: dict, meta: dict) -> str:
 
 def regenerate(directory: str) -> str:
     """Rewrite RESULTS.md, results.json and curves.png of a finished sweep from its saved files alone."""
+    return write(directory, *load(directory))
+
+
+def load(directory: str) -> tuple:
+    """A finished sweep's spec, cells, per-group evaluation arrays and config, from its saved files."""
     path = os.path.join(directory, "config.json")
     meta = read_json(path, "sweep config")
     try:
@@ -409,7 +414,7 @@ def regenerate(directory: str) -> str:
             arrays[group.name] = {"eval_" + k: np.asarray(v, np.float64) for k, v in per_episode.items()}
         except (TypeError, ValueError, AttributeError) as err:
             raise BadInput(f"{metrics_path}: this metrics file is damaged ({type(err).__name__})") from None
-    return write(directory, spec, cells, arrays, meta)
+    return spec, cells, arrays, meta
 
 
 def curves(path: str, spec, cells, arrays: dict) -> str:
