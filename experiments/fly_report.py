@@ -182,6 +182,7 @@ def _fly(job, run, key, work, duration, window, takeoff, vehicle_env):
         "messages": summary["messages"],
         "counts": summary["counts"],
         "vehicle_overruns": vehicle_summary["overruns"],
+        "vehicle_worst_lag_offboard_s": vehicle_summary["worst_lag_offboard_s"],
         "trace": {"t": t[::4].round(3).tolist(), "v": v[::4].round(4).tolist()},
         "error_trace_max": float(np.max(np.linalg.norm(v - goal_sim, axis=1))),
     }
@@ -358,7 +359,7 @@ def main(argv=None) -> int:
             records.append(r)
             print(
                 f"[{done}/{len(jobs)}] goal {r['goal']} #{r['repeat']}, {r['controller']}: MAVLink steady-state "
-                f"|v - g| {r['mavlink_steady_state_error']:.4f} m/s (overruns {r['vehicle_overruns']})",
+                f"|v - g| {r['mavlink_steady_state_error']:.4f} m/s (late iterations {r['vehicle_overruns']})",
                 flush=True,
             )
     flights_wall_s = time.perf_counter() - started
@@ -453,7 +454,7 @@ def markdown(report: dict) -> str:
         "# Flights over MAVLink against the loopback vehicle\n",
         f"Run `{report['run']}`, cell {report['cell']}. Each flight: `aac-jax fly` and `aac-jax sim-vehicle` as separate "
         f"processes, MAVLink 2 signed, over UDP on 127.0.0.1, in real time, a fresh vehicle per flight; {where}, "
-        f"{report['repeats']} flights of each controller per goal; {report['duration_s']:g} s of OFFBOARD flight "
+        f"{'one flight' if report['repeats'] == 1 else str(report['repeats']) + ' flights'} of each controller per goal; {report['duration_s']:g} s of OFFBOARD flight "
         f"starting in a hover at {report['takeoff_m']:g} m (measured speed at the start of OFFBOARD: mean "
         f"{report['flight_start_speed']['mean']:.3f} m/s, at most {report['flight_start_speed']['max']:.3f} m/s). "
         f"The pure sim flies the same policy from a hover too (level, still, rotors carrying the weight). "
@@ -494,9 +495,15 @@ def markdown(report: dict) -> str:
         "",
         f"Link health over all {len(records)} flights: malformed messages {sum(r['messages']['malformed'] for r in records)}, "
         f"unsigned rejected {sum(r['messages']['rejected_unsigned'] for r in records)}, stale holds "
-        f"{sum(r['counts']['hold_stale'] for r in records)}, vehicle real-time overruns {sum(r['vehicle_overruns'] for r in records)} "
-        "(lags of the vehicle's clock over 0.25 s, which it then lets slip; a lone vehicle counts 2 to 3 while its "
-        "process starts, before any flight).",
+        f"{sum(r['counts']['hold_stale'] for r in records)}, vehicle late iterations "
+        f"{sum(r['vehicle_overruns'] for r in records)} (iterations of the vehicle's loop that found more than one "
+        "physics chunk due and integrated them at once: its simulated time follows the wall clock, so a late "
+        "iteration delays telemetry, it does not slow the simulated flight)"
+        + (
+            f"; the vehicle at most {1000 * max(lags):.1f} ms behind the wall clock in OFFBOARD."
+            if (lags := [r["vehicle_worst_lag_offboard_s"] for r in records if "vehicle_worst_lag_offboard_s" in r])
+            else "."
+        ),
     ]
     return "\n".join(lines)
 
