@@ -15,7 +15,7 @@ export PYTHONUNBUFFERED := 1
 # mkdocs-material's banner about its successor, printed on every build
 export NO_MKDOCS_2_WARNING := 1
 
-.PHONY: help install lock docs test test-fetch demo demo-record paper paper-msd paper-arm paper-quad td3-msd paper-smoke bench bench-cpu bench-envs fetch-cpu realtime-load short-runs fly-report beyond paper32-report pretrained compat clean
+.PHONY: help install lock docs test test-fetch demo demo-record paper paper-msd paper-arm paper-quad td3-msd paper-smoke bench profile-gpu bench-cpu bench-envs fetch-cpu realtime-load short-runs fly-report beyond paper32-report pretrained compat clean
 
 help:
 	@echo "make demo       CPU-sized main job: mass-spring-damper, SAC+HER, no adviser vs PID2, 3 seeds"
@@ -28,6 +28,7 @@ help:
 	@echo "make paper-smoke the CPU-sized sweep of CI (experiments/smoke.toml -> runs/smoke)"
 	@echo "make bench      ours vs Brax SAC, 1..1024 seeds, changes tried, matmul precision, the paper grid and"
 	@echo "                the whole paper sweep cold and warm (results/bench_gpu.json; run it on a GPU)"
+	@echo "make profile-gpu  a profiler trace of training chunks: kernels, time per kernel, busy (results/profile_gpu.json)"
 	@echo "make bench-cpu  one-seed and 8-seed CPU throughput (writes results/bench_cpu.json)"
 	@echo "make bench-envs env steps/s at 1,024 parallel envs, and the MJX Fetch envs at 1 and 1,024 (writes results/bench_envs.json)"
 	@echo "make short-runs a short training run per env vs a random policy (results/short_runs.json)"
@@ -102,6 +103,9 @@ paper-smoke: $(STAMP)
 bench: $(STAMP)
 	$(PY) experiments/bench.py --changes --precision-seeds 256 1024 --precision-grid --cache-grid \
 	  --sweep experiments/paper --out results/bench_gpu.json
+
+profile-gpu: $(STAMP)
+	$(PY) experiments/profile_gpu.py --out results/profile_gpu.json
 
 bench-cpu: $(STAMP)
 	$(PY) experiments/bench_cpu.py --out results/bench_cpu.json

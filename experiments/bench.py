@@ -40,6 +40,7 @@ import tyro
 from aac_jax import Hyperparameters, TrainConfig, make_train, stack_hparams, traced_hparams
 from aac_jax import envs as envs_lib
 from aac_jax.cli import parse_script, script_error
+from aac_jax.core import config as config_lib
 from aac_jax.files import read_json, write_json
 from aac_jax.run import driver as runner
 from aac_jax.xla import compile_cache, cpu_backend, hlo_count, sharding
@@ -139,6 +140,7 @@ def bench_ours(
         "changes": dict(changes),
         "path": "driver, unsharded" if devices is None else f"driver, sharded over {devices} device(s)",
         "scan_unroll": unroll,
+        "lockstep": config_lib.lockstep_evaluation(config),
         "hlo": kernels,
         "buffer_size_per_seed": buffer_size,
         "buffer_reduced": reduced,
@@ -339,6 +341,7 @@ CHANGES = (
     ("before: mjx.step, separate evaluation", BEFORE),
     ("lockstep evaluation only", (("env_overrides", (("physics", "mjx"),)), ("eval_mode", "lockstep"))),
     ("closed-form env step only", (("eval_mode", "separate"),)),
+    ("closed-form step and lockstep evaluation", (("eval_mode", "lockstep"),)),
 )
 PRECISIONS = ("float32", "tensorfloat32", "bfloat16")
 

@@ -17,13 +17,39 @@ import tyro
 from aac_jax.cli import parse_script
 from aac_jax.files import read_json, splice, write_json, write_text
 
+CHUNK_STEPS = 1000  # env steps per timed chunk (bench.py's eval_interval)
+
+
+def evaluation_of(row: dict, device: dict) -> str:
+    """How a row's chunk evaluated: ``lockstep`` or ``separate``.  Rows written before bench.py
+    recorded it are read from their changes, or else from what ``auto`` meant then: lockstep on an
+    accelerator for the rows of runs since issue 14 (they carry a variant), separate before."""
+    if "lockstep" in row:
+        return "lockstep" if row["lockstep"] else "separate"
+    mode = row.get("changes", {}).get("eval_mode")
+    if mode in ("lockstep", "separate"):
+        return mode
+    return "lockstep" if "variant" in row and device.get("platform") != "cpu" else "separate"
+
+
+def launches_per_step(row: dict) -> str:
+    """Kernel launches per env step, the evaluation included: the static count of the whole chunk
+    program (loops times their trip counts) over its 1,000 steps."""
+    chunk = (row.get("hlo") or {}).get("per_chunk")
+    return f"{chunk['total'] / CHUNK_STEPS:,.0f}" if chunk else "n/a"
+
 
 def gpu_table(result: dict) -> str:
     device = result["device"]
     brax = result.get("brax") or {}
     brax_rate = brax.get("env_steps_per_s")
     lines = [
-        f"Device: **{device['device_kind']}**, jax {device['jax']}. Command: `{' '.join(result.get('argv', []))}`.",
+        f"Device: **{device['device_kind']}**, jax {device['jax']}. "
+        + (
+            "Commands (parts merged, later keys win): " + "; ".join(f"`{p}`" for p in result["parts"]) + "."
+            if len(result.get("parts", [])) > 1
+            else f"Command: `{' '.join(result.get('argv', []))}`."
+        ),
         "",
     ]
     if brax_rate:
@@ -52,8 +78,14 @@ def gpu_table(result: dict) -> str:
             f"{row['env_steps_per_s_per_seed']:,.0f} | {row['updates_per_s_aggregate']:,.0f} | {ratio} | "
             f"{peak_s} |"
         )
-    lockstep = any("variant" in r for r in result["ours"])  # runs since issue 14 evaluate in lockstep on a GPU
-    how = "in lockstep with the training steps" if lockstep else "a separate 1,000-step rollout after the chunk"
+    modes = sorted({evaluation_of(r, device) for r in result["ours"] if "skipped" not in r})
+    how = " / ".join(
+        {
+            "lockstep": "in lockstep with the training steps",
+            "separate": "a separate 1,000-step rollout after the chunk",
+        }[m]
+        for m in modes
+    )
     timed = {len(row["chunk_s"]) for row in result["ours"] if "chunk_s" in row}
     timed_s = " or ".join(str(n) for n in sorted(timed)) or "no"
     lines += [
@@ -62,16 +94,13 @@ def gpu_table(result: dict) -> str:
         f"3 goals x 1,000 steps ({how}); the {timed_s} timed chunks are the last of the 52-chunk schedule, "
         "and the chunk column is their median.",
     ]
-    per_step = [row for row in result["ours"] if "hlo" in row and row["hlo"] and "per_step" in row["hlo"]]
-    if per_step:
+    counted = [row for row in result["ours"] if (row.get("hlo") or {}).get("per_chunk")]
+    if counted:
         lines += [
             "",
-            "Kernel launches per training step (static count of the optimised HLO: fusions + library "
-            "calls + other kernels in one iteration of the training loop): "
-            + ", ".join(
-                f"{r['seeds']:,} seed{'' if r['seeds'] == 1 else 's'} {_kernels(r['hlo']['per_step'])}"
-                for r in per_step
-            )
+            "Kernel launches per env step, evaluation included (static count of the optimised HLO of the "
+            "whole chunk, loops times their trip counts, over its 1,000 steps): "
+            + ", ".join(f"{r['seeds']:,} seed{'' if r['seeds'] == 1 else 's'} {launches_per_step(r)}" for r in counted)
             + ".",
         ]
     if result.get("floor"):
@@ -200,6 +229,15 @@ PREDICTIONS = {
     "both, but a separate actor pass per loss": "the update without the shared actor pass over [s'; s]: "
     "3 matmuls and their fusions more per update, so 5-10 % slower",
     "default": "all three together: 1 seed at about 1/(update + a few us), 3-4x the start",
+    "closed-form step and lockstep evaluation": "the default before this run, kept as a row",
+}
+
+
+ADOPTED = {
+    "lockstep evaluation only": "no: lockstep is opt-in since this run",
+    "closed-form env step only": "yes: the default since this run (closed-form step, separate rollouts)",
+    "closed-form step and lockstep evaluation": "no: opt-in (`eval_mode=lockstep`)",
+    "both, but a separate actor pass per loss": "no (the shared pass is)",
 }
 
 
@@ -213,22 +251,24 @@ def changes_table(result: dict) -> str:
         f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; same run as the table "
         "above (`results/bench_gpu.json`, key `changes`).",
         "",
-        "| change | prediction | seeds | compile (s) | env steps/s per seed | vs before | kernels per step | adopted |",
+        "| change | prediction | seeds | compile (s) | env steps/s per seed | vs before | kernel launches per env "
+        "step, evaluation included | adopted |",
         "|---|---|---:|---:|---:|---:|---:|---|",
     ]
     for row in rows + [dict(r, variant="default") for r in default]:
         name = row["variant"]
         rate = row["env_steps_per_s_per_seed"]
         change = f"{rate / before[row['seeds']]:.2f}x" if row["seeds"] in before else ""
-        adopted = {
-            "default": "yes: the default",
-            "both, but a separate actor pass per loss": "no (the shared pass is)",
-        }.get(name, "start" if name.startswith("before") else "yes")
-        label = "default: all three" if name == "default" else name
+        if name == "default":
+            mode = evaluation_of(row, result["device"])
+            label = f"the default of this run: all three ({mode} evaluation)"
+            adopted = "yes: the default" if mode == "separate" else "replaced: `auto` means separate since this run"
+        else:
+            label = name
+            adopted = "start" if name.startswith("before") else ADOPTED.get(name, "yes")
         lines.append(
             f"| {label} | {PREDICTIONS.get(name, '')} | {row['seeds']:,} | {row['compile_s']:.1f} | "
-            f"{rate:,.0f} | {change} | {_kernels(row['hlo']['per_step']) if row.get('hlo') else 'n/a'} "
-            f"| {adopted} |"
+            f"{rate:,.0f} | {change} | {launches_per_step(row)} | {adopted} |"
         )
     return "\n".join(lines)
 
@@ -237,8 +277,8 @@ def precision_table(result: dict) -> str:
     """Matmul precision: speed at each seed count, and what the paper grid learnt under each."""
     default = {r["seeds"]: r for r in result["ours"] if "skipped" not in r}
     lines = [
-        f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; same run "
-        "(`results/bench_gpu.json`, keys `precision`, `precision_grid`).",
+        f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; "
+        "`results/bench_gpu.json`, keys `precision` and `precision_grid` (its `parts` key lists the commands).",
         "",
         "| matmul precision | seeds | env steps/s per seed | updates/s aggregate | vs default |",
         "|---|---:|---:|---:|---:|",
@@ -286,99 +326,185 @@ def _strategy_sse(grid: dict) -> list:
 
 
 def goals_table(result: dict) -> str:
-    """The issue's goals, met or not, computed from the run."""
+    """The issue's goals, met or by how much missed, computed from the run: for the run's default and
+    for the change adopted in it (``closed-form env step only``: closed-form step, separate rollouts)."""
+    device = result["device"]
     brax = (result.get("brax") or {}).get("env_steps_per_s")
     ours = {r["seeds"]: r for r in result["ours"] if "skipped" not in r}
+    adopted = {r["seeds"]: r for r in result.get("changes", []) if r["variant"] == "closed-form env step only"}
     floor = {r["seeds"]: r for r in result.get("floor", [])}
     cache = {r["cache"]: r for r in result.get("grid_cache", [])}
     sweep = {r["cache"]: r for r in result.get("sweep", [])}
+    unmeasured = "not measured", None
     rows = []
 
-    def add(goal, measured, met):
-        rows.append(f"| {goal} | {measured} | {'yes' if met else 'no'} |")
+    def verdict(value, goal, higher_is_better=True):
+        if value is None:
+            return "not known"
+        met = value >= goal if higher_is_better else value <= goal
+        if met:
+            return "yes"
+        return f"no: missed by {goal / value if higher_is_better else value / goal:.2f}x"
 
-    if brax and 1 in ours:
-        ratio = ours[1]["updates_per_s_aggregate"] / brax
-        add(
-            "one seed >= 3x Brax's 1-env rate",
-            f"{ratio:.2f}x ({ours[1]['updates_per_s_aggregate']:,.0f} against {brax:,.0f}/s)",
-            ratio >= 3,
+    def add(goal, target, higher, default, change, why=""):
+        (text_d, value_d), (text_c, value_c) = default, change
+        rows.append(
+            f"| {goal} | {text_d} | {verdict(value_d, target, higher)} | {text_c} | "
+            f"{verdict(value_c, target, higher)} | {why} |"
         )
-    if brax and 256 in ours:
-        ratio = ours[256]["updates_per_s_aggregate"] / brax
-        add("256 seeds >= 300x Brax's 1-env rate", f"{ratio:.0f}x", ratio >= 300)
-        if 256 in floor:
-            share = ours[256]["updates_per_s_aggregate"] / floor[256]["updates_per_s_aggregate"]
-            add(
-                "256 seeds >= 80 % of the bare-update floor",
-                f"{100 * share:.0f} % "
-                f"({ours[256]['updates_per_s_aggregate']:,.0f} of {floor[256]['updates_per_s_aggregate']:,.0f}/s)",
-                share >= 0.8,
+
+    def vs_brax(table, seeds):
+        row = table.get(seeds)
+        if not (brax and row):
+            return unmeasured
+        ratio = row["updates_per_s_aggregate"] / brax
+        return f"{ratio:,.2f}x ({row['updates_per_s_aggregate']:,.0f} against {brax:,.0f}/s)", ratio
+
+    def of_floor(table, seeds):
+        row, bare = table.get(seeds), floor.get(seeds)
+        if not (row and bare):
+            return unmeasured
+        share = row["updates_per_s_aggregate"] / bare["updates_per_s_aggregate"]
+        return (
+            f"{100 * share:.0f} % ({row['updates_per_s_aggregate']:,.0f} of {bare['updates_per_s_aggregate']:,.0f}/s)",
+            share,
+        )
+
+    def bare_vs_brax(seeds):
+        bare = floor.get(seeds)
+        if not (brax and bare):
+            return ""
+        where = "one seed" if seeds == 1 else f"{seeds:,} seeds"
+        return f"the bare update alone runs at {bare['updates_per_s_aggregate'] / brax:,.1f}x Brax at {where}"
+
+    add("one seed >= 3x Brax's 1-env rate", 3, True, vs_brax(ours, 1), vs_brax(adopted, 1), bare_vs_brax(1))
+    add("256 seeds >= 300x Brax's 1-env rate", 300, True, vs_brax(ours, 256), vs_brax(adopted, 256), bare_vs_brax(256))
+    add("256 seeds >= 80 % of the bare-update floor", 0.8, True, of_floor(ours, 256), of_floor(adopted, 256))
+    for label, key, goal in (("MSD grid <= 40 s cold", "cold", 40), ("MSD grid <= 20 s, warm cache", "warm", 20)):
+        row = cache.get(key)
+        measured = (
+            (
+                f"{row['process_wall_s']:.1f} s, process start to end ({row['wall_s_end_to_end']:.1f} s in the "
+                f"process, {row['compile_s']:.1f} s of it building and compiling)",
+                row["process_wall_s"],
             )
-    if "cold" in cache:
-        add(
-            "MSD grid <= 40 s cold",
-            f"{cache['cold']['process_wall_s']:.1f} s (process start to end; "
-            f"{cache['cold']['compile_s']:.1f} s of it building and compiling)",
-            cache["cold"]["process_wall_s"] <= 40,
+            if row
+            else unmeasured
         )
-    elif result.get("grid"):
-        add(
-            "MSD grid <= 40 s cold",
-            f"{result['grid']['wall_s_end_to_end']:.1f} s",
-            result["grid"]["wall_s_end_to_end"] <= 40,
+        add(label, goal, False, measured, unmeasured)
+    row = sweep.get("cold")
+    measured = (
+        (
+            f"{row['process_wall_s']:.1f} s (warm: {sweep.get('warm', {}).get('process_wall_s', float('nan')):.1f} s)",
+            row["process_wall_s"],
         )
-    if "warm" in cache:
-        add(
-            "MSD grid <= 20 s, warm cache",
-            f"{cache['warm']['process_wall_s']:.1f} s ({cache['warm']['compile_s']:.1f} s building and loading)",
-            cache["warm"]["process_wall_s"] <= 20,
+        if row
+        else unmeasured
+    )
+    slowest = (
+        "envs run one after another: " + ", ".join(f"{env} {t['wall_s']:.0f} s" for env, t in row["per_env"].items())
+        if row
+        else ""
+    )
+    add("whole paper sweep <= 120 s cold", 120, False, measured, unmeasured, slowest)
+
+    def compile_range(table):
+        if not table:
+            return unmeasured
+        worst = max(r["compile_s"] for r in table.values())
+        return (
+            f"{min(r['compile_s'] for r in table.values()):.1f}-{worst:.1f} s ({', '.join(f'{n:,}' for n in sorted(table))} seeds)",
+            worst,
         )
-    if "cold" in sweep:
-        add(
-            "whole paper sweep <= 120 s cold",
-            f"{sweep['cold']['process_wall_s']:.1f} s "
-            f"(warm: {sweep.get('warm', {}).get('process_wall_s', float('nan')):.1f} s)",
-            sweep["cold"]["process_wall_s"] <= 120,
-        )
-    if not cache and not result.get("grid"):
-        rows.append("| MSD grid <= 40 s cold, <= 20 s warm | not measured in this run | not known |")
-    if not sweep:
-        rows.append("| whole paper sweep <= 120 s cold | not measured in this run | not known |")
-    if ours:
-        worst = max(r["compile_s"] for r in ours.values())
-        add(
-            "compile of one training program <= 15 s",
-            f"{min(r['compile_s'] for r in ours.values()):.1f}-{worst:.1f} s (1 to {max(ours):,} seeds)",
-            worst <= 15,
-        )
+
+    add("compile of one training program <= 15 s", 15, False, compile_range(ours), compile_range(adopted))
+    modes = sorted({evaluation_of(r, device) for r in ours.values()})
     return "\n".join(
         [
-            f"Device: **{result['device']['device_kind']}**; computed from `results/bench_gpu.json`.",
+            f"Device: **{device['device_kind']}**; computed from `results/bench_gpu.json`.",
             "",
-            "| goal | measured | met? |",
-            "|---|---|---|",
+            f"| goal | the run's default ({'/'.join(modes)} evaluation) | met? | closed-form step, separate "
+            "rollouts (the default since) | met? | where the bound is |",
+            "|---|---|---|---|---|---|",
         ]
         + rows
     )
 
 
 def bounds_text(result: dict) -> str:
-    """Where the time of a training step goes, computed from the run: the step against the bare update."""
-    ours = {r["seeds"]: r for r in result["ours"] if "skipped" not in r}
+    """Where the time of a training step goes, computed from the run: the step against the bare update,
+    for the run's default and for the change adopted in it (``closed-form env step only``)."""
+    device = result["device"]
     floor = {r["seeds"]: r for r in result.get("floor", [])}
-    lines = [f"Device: **{result['device']['device_kind']}**; computed from `results/bench_gpu.json`.", ""]
-    for seeds in sorted(set(ours) & set(floor)):
-        row, bare = ours[seeds], floor[seeds]
+    rows = [r for r in result["ours"] if "skipped" not in r and r["seeds"] in floor]
+    rows += [
+        r for r in result.get("changes", []) if r["variant"] == "closed-form env step only" and r["seeds"] in floor
+    ]
+    lines = [f"Device: **{device['device_kind']}**; computed from `results/bench_gpu.json`.", ""]
+    for row in rows:
+        seeds, bare = row["seeds"], floor[row["seeds"]]
         step_us = 1e6 / row["env_steps_per_s_per_seed"]
         update_us = 1e6 / bare["updates_per_s_per_seed"]
-        kernels = row.get("hlo", {}).get("per_step", {}).get("total")
-        launches = f", {kernels} kernel launches" if kernels else ""
         lines.append(
-            f"- {seeds:,} seed{'' if seeds == 1 else 's'}: one training step of {'the seed' if seeds == 1 else 'all seeds at once'} "
-            f"(env step, update and the lockstep evaluation) takes {step_us:,.0f} us of wall time{launches}; "
+            f"- {seeds:,} seed{'' if seeds == 1 else 's'}, {evaluation_of(row, device)} evaluation: one training step of "
+            f"{'the seed' if seeds == 1 else 'all seeds at once'} (env step, update and its share of the evaluation) "
+            f"takes {step_us:,.0f} us of wall time, {launches_per_step(row)} kernel launches; "
             f"the bare update alone {update_us:,.0f} us ({bare['kernels_per_update'].get('total', 'n/a')} launches), "
             f"{100 * update_us / step_us:.0f} % of the step."
+        )
+    return "\n".join(lines)
+
+
+def adopted_text(result: dict, profile: Optional[dict]) -> str:
+    """The change this run made, in numbers from the run: separate rollouts against the lockstep
+    default at each seed count measured both ways, and the profiled launches of each mode."""
+    device = result["device"]
+    lockstep = {r["seeds"]: r for r in result["ours"] if "skipped" not in r and evaluation_of(r, device) == "lockstep"}
+    separate = {r["seeds"]: r for r in result.get("changes", []) if r["variant"] == "closed-form env step only"}
+    both = sorted(set(lockstep) & set(separate))
+    if not both:
+        return "This run has no lockstep default beside separate rollouts at the same seed count."
+    parts = [
+        f"{n:,} seed{'' if n == 1 else 's'}: {separate[n]['env_steps_per_s_per_seed']:,.0f} against "
+        f"{lockstep[n]['env_steps_per_s_per_seed']:,.0f} env steps/s per seed "
+        f"({separate[n]['env_steps_per_s_per_seed'] / lockstep[n]['env_steps_per_s_per_seed'] - 1:+.0%}), "
+        f"compile {separate[n]['compile_s']:.1f} s against {lockstep[n]['compile_s']:.1f} s"
+        for n in both
+    ]
+    text = (
+        f"Device: **{device['device_kind']}**. Separate rollouts against lockstep, closed-form step: "
+        + "; ".join(parts)
+        + "."
+    )
+    if profile:
+        one = {r["changes"].get("eval_mode", "lockstep"): r for r in profile["runs"] if r["seeds"] == 1}
+        if {"lockstep", "separate"} <= set(one):
+            text += (
+                f" Profiled at one seed: {one['lockstep']['kernels_per_chunk']:,.0f} launches a chunk in lockstep, "
+                f"{one['separate']['kernels_per_chunk']:,.0f} in separate rollouts, "
+                f"{one['lockstep']['mean_kernel_us']:.1f} and {one['separate']['mean_kernel_us']:.1f} us each on average."
+            )
+    return text
+
+
+def profile_table(profile: dict) -> str:
+    """The device trace of whole chunks (experiments/profile_gpu.py): launches, their mean length,
+    how busy the device was, and the kernels that take the most of its time."""
+    lines = [
+        f"Device: **{profile['device']}**, jax {profile['jax']}; `results/profile_gpu.json` "
+        "(`experiments/profile_gpu.py`, a `jax.profiler` trace of whole 1,000-step chunks).",
+        "",
+        "| evaluation | seeds | chunk under the profiler (s) | kernels a chunk | mean kernel (us) | device busy "
+        "| the kernels with the most device time |",
+        "|---|---:|---:|---:|---:|---:|---|",
+    ]
+    for row in sorted(profile["runs"], key=lambda r: (r["seeds"], r["variant"])):
+        mode = row["changes"].get("eval_mode") or ("lockstep" if profile.get("platform") != "cpu" else "separate")
+        label = mode if row["changes"] else f"{mode} (`auto` when profiled)"
+        top = ", ".join(f"`{t['name'][:32]}` {100 * t['share']:.0f} %" for t in row["top"][:3])
+        lines.append(
+            f"| {label} | {row['seeds']:,} | {row['chunk_s']:.3f} | {row['kernels_per_chunk']:,.0f} | "
+            f"{row['mean_kernel_us']:.1f} | {100 * row['busy_fraction']:.0f} % | {top} |"
         )
     return "\n".join(lines)
 
@@ -425,6 +551,8 @@ class Args:
     """results/bench_quad_step_gpu.json (experiments/bench_quad_step.py)."""
     sharding: Optional[str] = None
     """results/bench_sharding_gpu.json (bench.py --devices 1)."""
+    profile: Optional[str] = None
+    """results/profile_gpu.json (experiments/profile_gpu.py): block ``profile``."""
     before: Optional[str] = None
     """bench.py JSON of the starting point before the speed changes (its own table, block ``gpu_before``)."""
     doc: str = "BENCHMARKS.md"
@@ -468,6 +596,11 @@ def main(argv=None):
         doc = replace_block(doc, "quad", quad_step_table(read_json(args.quad_step)))
     if args.sharding:
         doc = replace_block(doc, "sharding", sharding_table(read_json(args.sharding)))
+    profile = read_json(args.profile) if args.profile else None
+    if profile:
+        doc = replace_block(doc, "profile", profile_table(profile))
+    if gpu.get("changes"):
+        doc = replace_block(doc, "adopted", adopted_text(gpu, profile))
     if args.before:
         doc = replace_block(doc, "gpu_before", gpu_table(read_json(args.before)))
     write_text(args.doc, doc)

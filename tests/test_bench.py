@@ -47,8 +47,9 @@ def test_report_renders_tables_from_json(tmp_path):
     shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
     gpu = os.path.join(ROOT, "results", "bench_gpu.json")
     before = os.path.join(ROOT, "results", "bench_gpu_before_issue14.json")
+    profile = os.path.join(ROOT, "results", "profile_gpu.json")
     args = [sys.executable, os.path.join(ROOT, "experiments", "bench_report.py"), gpu, "--before", before,
-            "--doc", str(doc)]  # fmt: skip
+            "--profile", profile, "--doc", str(doc)]  # fmt: skip
     first = subprocess.run(args, capture_output=True, text=True, timeout=60)
     assert first.returncode == 0, first.stderr
     once = doc.read_text()
@@ -63,3 +64,27 @@ def test_report_renders_tables_from_json(tmp_path):
     assert f"{start['brax']['env_steps_per_s']:,.0f} env steps/s" in once  # the starting point, its own table
     step_us = 1e6 / result["ours"][0]["env_steps_per_s_per_seed"]
     assert f"takes {step_us:,.0f} us of wall time" in once  # the bounds, computed from the same run
+    with open(profile) as f:
+        traced = json.load(f)
+    assert f"| {traced['runs'][0]['kernels_per_chunk']:,.0f} |" in once  # the profile, its own table
+
+
+def test_profile_summary_counts_device_stream_kernels(experiment):
+    """The profile's reduction of a trace: only kernels on device streams count, summed per name."""
+    profile = experiment("profile_gpu")
+    processes = {1: "/device:GPU:0 (pid 1)", 2: "/host:CPU"}
+    threads = {(1, 7): "Stream #7(Compute)", (1, 8): "XLA Ops", (2, 3): "python"}
+    events = [
+        {"pid": 1, "tid": 7, "name": "gemm", "dur": 30.0},
+        {"pid": 1, "tid": 7, "name": "gemm", "dur": 10.0},
+        {"pid": 1, "tid": 7, "name": "add_fusion", "dur": 20.0},
+        {"pid": 1, "tid": 8, "name": "gemm", "dur": 500.0},  # the op view of the same kernel: not counted
+        {"pid": 2, "tid": 3, "name": "PjitFunction", "dur": 900.0},  # host time: not counted
+    ]
+    row = profile.summarise(events, processes, threads, chunks=2, wall_s=120e-6, top=5)
+    assert row["source"] == "device streams" and row["kernels_per_chunk"] == 1.5
+    assert abs(row["device_busy_s"] - 60e-6) < 1e-12 and abs(row["busy_fraction"] - 0.5) < 1e-9
+    assert [t["name"] for t in row["top"]] == ["gemm", "add_fusion"] and row["top"][0]["count_per_chunk"] == 1.0
+    assert abs(row["top"][0]["mean_us"] - 20.0) < 1e-9
+    cpu = profile.summarise(events[-1:], {2: "/host:CPU"}, {(2, 3): "python"}, chunks=1, wall_s=1e-3, top=5)
+    assert cpu["kernels_per_chunk"] == 0 and cpu["source"].startswith("none")

@@ -60,7 +60,7 @@ def test_separate_evaluation_reports_the_weights_each_chunk_started_with():
 def test_auto_mode_and_a_lockstep_that_cannot_be():
     from aac_jax.core import config as config_lib
 
-    # this suite runs on a CPU, where auto means separate rollouts (faster there: BENCHMARKS.md)
+    # auto means separate rollouts on every backend (faster on the CPU and on an H100: BENCHMARKS.md)
     assert not config_lib.lockstep_evaluation(dataclasses.replace(_config(200), eval_mode="auto"))
     with pytest.raises(ValueError, match="eval_horizon"):
         make_train(dataclasses.replace(_config(200), eval_horizon=300))
