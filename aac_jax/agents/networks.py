@@ -15,6 +15,8 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from aac_jax.xla.batching import map_under_vmap
+
 ACTIVATION_FNS = {"selu": nn.selu, "silu": nn.silu, "relu": nn.relu, "elu": nn.elu, "tanh": nn.tanh}
 LOG_STD_BOUNDS = (-20.0, 2.0)
 LOG_PROB_EPS = 1e-3
@@ -99,12 +101,16 @@ def make_deterministic_networks(hidden_sizes, action_size: int, activation: str,
 
 def init_params(networks: Networks, key, input_size: int, action_size: int):
     """``(actor_params, twin_critic_params)``; the critics' leaves have a leading axis of 2."""
-    k_actor, k_critic = jax.random.split(key)
     x = jnp.zeros((1, input_size), jnp.float32)
     a = jnp.zeros((1, action_size), jnp.float32)
-    actor_params = networks.actor.init(k_actor, x)
-    critic_params = jax.vmap(lambda k: networks.critic.init(k, x, a))(jax.random.split(k_critic, 2))
-    return actor_params, critic_params
+
+    @map_under_vmap  # loops over a batch of runs: batched draws compile slowly on XLA:CPU
+    def draw(key):
+        k_actor, k_critic = jax.random.split(key)
+        critic_params = jax.lax.map(lambda k: networks.critic.init(k, x, a), jax.random.split(k_critic, 2))
+        return networks.actor.init(k_actor, x), critic_params
+
+    return draw(key)
 
 
 def twin_q(networks: Networks, critic_params, x, action):
