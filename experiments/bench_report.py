@@ -391,7 +391,13 @@ def goals_table(result: dict) -> str:
             if row
             else unmeasured
         )
-        add(label, goal, False, measured, unmeasured)
+        why = (
+            f"{row['process_wall_s'] - row['wall_s_end_to_end']:.1f} s of the process is outside the grid's own clock "
+            f"(interpreter start, imports, device start-up, exit), {row['compile_s']:.1f} s building and compiling"
+            if row
+            else ""
+        )
+        add(label, goal, False, measured, unmeasured, why)
     row = sweep.get("cold")
     measured = (
         (
@@ -402,7 +408,10 @@ def goals_table(result: dict) -> str:
         else unmeasured
     )
     slowest = (
-        "envs run one after another: " + ", ".join(f"{env} {t['wall_s']:.0f} s" for env, t in row["per_env"].items())
+        "envs run one after another: "
+        + ", ".join(
+            f"{env} {t['wall_s']:.0f} s ({t['compile_s']:.0f} s compiling)" for env, t in row["per_env"].items()
+        )
         if row
         else ""
     )
