@@ -135,14 +135,14 @@ def test_non_empty_output_needs_overwrite(tmp_path, cli, tiny_args):
     assert (out / "keep").exists()
 
 
-def test_envs_lists_the_registry(cli):
+def test_envs_lists_the_registry(cli, cli_in_process):
     proc = cli("envs", "--json")
     assert proc.returncode == 0
     listing = json.loads(proc.stdout)
     assert listing["mass_spring_damper"]["goal"] == 4
     assert listing["robot_arm"]["variants"] == ["paper", "physical"]
     assert listing["quadcopter"]["variants"] == ["paper", "px4_1400g"]
-    text = cli("envs")
+    text = cli_in_process("envs")
     assert "quadcopter:" in text.stdout and "variants: paper, px4_1400g" in text.stdout
 
 

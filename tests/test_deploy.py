@@ -647,10 +647,10 @@ def test_bridge_clips_actions_and_holds_on_nan(tmp_path, action, expect):
     np.testing.assert_allclose([row[f"action_{i}"] for i in range(4)], clipped)
 
 
-def test_sim_vehicle_takes_env_settings_and_refuses_bad_ones(cli):
+def test_sim_vehicle_takes_env_settings_and_refuses_bad_ones(cli, cli_in_process):
     proc = cli("sim-vehicle", "--listen", "udpout:localhost", "--duration", "1")
     assert proc.returncode == 2 and "is not a MAVLink address" in proc.stderr and "serial" not in proc.stderr
-    proc = cli("sim-vehicle", "--env-set", "mass=-1", "--duration", "1")
+    proc = cli_in_process("sim-vehicle", "--env-set", "mass=-1", "--duration", "1")
     assert proc.returncode == 2 and "quadcopter: mass must be > 0, got -1" in proc.stderr
     from aac_jax.deploy.commands import _env_of
 

@@ -258,7 +258,9 @@ def test_stability_and_tune_commands(cli, cli_in_process, trained_run, tmp_path)
     saved = json.load(open(run / "stability.json"))
     assert len(saved["model"]["a0"]) == 4 and saved["cell"] == 0
     assert json.load(open(tmp_path / "model.json"))["verdicts"]
-    proc = cli("tune", "--run", str(run), "--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0,", "--horizon", "60")
+    proc = cli_in_process(
+        "tune", "--run", str(run), "--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0,", "--horizon", "60"
+    )
     assert proc.returncode == 2 and "--kd" in proc.stderr
     proc = cli(
         "tune",
