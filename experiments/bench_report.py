@@ -421,10 +421,9 @@ def goals_table(result: dict) -> str:
         if not table:
             return unmeasured
         worst = max(r["compile_s"] for r in table.values())
-        return (
-            f"{min(r['compile_s'] for r in table.values()):.1f}-{worst:.1f} s ({', '.join(f'{n:,}' for n in sorted(table))} seeds)",
-            worst,
-        )
+        best = min(r["compile_s"] for r in table.values())
+        span = f"{worst:.1f}" if f"{best:.1f}" == f"{worst:.1f}" else f"{best:.1f}-{worst:.1f}"
+        return f"{span} s ({', '.join(f'{n:,}' for n in sorted(table))} seeds)", worst
 
     add("compile of one training program <= 15 s", 15, False, compile_range(ours), compile_range(adopted))
     modes = sorted({evaluation_of(r, device) for r in ours.values()})
