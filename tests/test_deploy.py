@@ -763,3 +763,34 @@ def test_the_signing_clock_keeps_up_with_the_wall_clock():
         assert abs(conn.mav.signing.timestamp - now) < 100_000
     finally:
         conn.close()
+
+
+def test_a_garbage_datagram_cannot_swallow_the_real_ones_after_it():
+    """Real UDP sockets: signed heartbeats, each right behind a garbage datagram (the flights'
+    garbage: random bytes, some behind a plausible MAVLink 2 header).  Every heartbeat is received
+    and every garbage datagram is counted; pymavlink's own loop, one byte stream across
+    datagrams, lost about half of them (and a flight its link)."""
+    port = _free_udp_port()
+    counters = link.Counters()
+    rx = link.connect(f"udpin:127.0.0.1:{port}", 255, 190, KEY, counters)
+    tx = link.connect(f"udpout:127.0.0.1:{port}", 1, 1, KEY, link.Counters())
+    rng = np.random.default_rng(1)
+    got, sent = 0, 60
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as junk_socket:
+            for _ in range(sent):
+                junk = bytes(rng.integers(0, 256, int(rng.integers(1, 300)), dtype=np.uint8))
+                if rng.random() < 0.5:
+                    junk = bytes([0xFD, 9, 0, 0, 7, 1, 1, 0, 0, 0]) + junk
+                junk_socket.sendto(junk, ("127.0.0.1", port))
+                link.send_heartbeat(tx, 2, 12, 0, 0, 4)
+                time.sleep(0.002)
+                messages = link.receive(rx, counters)
+                got += sum(m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1 for m in messages)
+            time.sleep(0.05)
+            got += sum(m.get_type() == "HEARTBEAT" for m in link.receive(rx, counters))
+    finally:
+        rx.close()
+        tx.close()
+    assert got == sent, (got, counters.by_reason)
+    assert counters.malformed >= sent  # each garbage datagram was seen and counted

@@ -175,8 +175,10 @@ def receive(conn, counters: Counters):
 
     pymavlink's robust parser turns a bad packet into a BAD_DATA message, an invalid
     signature included; anything it raises on is counted too, so a hostile or broken sender
-    cannot stop the loop.
+    cannot stop the loop.  Over UDP each datagram is parsed on its own (see _receive_datagrams).
     """
+    if isinstance(conn, mavutil.mavudp):
+        return _receive_datagrams(conn, counters)
     messages = []
     while True:
         try:
@@ -191,6 +193,44 @@ def receive(conn, counters: Counters):
             counters.bad(getattr(msg, "reason", "bad data"))
             continue
         messages.append(msg)
+    return messages
+
+
+def _receive_datagrams(conn, counters: Counters) -> list:
+    """Every message in the datagrams waiting on a UDP ``conn``, each datagram parsed on its own.
+
+    pymavlink's parser keeps one byte stream across datagrams, so a garbage datagram that ends
+    inside what looks like a frame swallowed the real datagrams after it: fed the realtime
+    test's garbage, it lost about half the heartbeats behind it, and a flight lost its link.
+    A MAVLink frame never spans UDP datagrams, so what a datagram leaves unparsed is dropped
+    (and counted) before the next one is read.
+    """
+    messages = []
+    while True:
+        try:
+            data = conn.recv()
+        except Exception as err:  # noqa: BLE001 - a socket error is a lost packet, never a crash
+            counters.bad(f"receive error: {type(err).__name__}")
+            break
+        if not data:
+            break
+        if conn.first_byte:
+            conn.auto_mavlink_version(data)
+        try:
+            parsed = conn.mav.parse_buffer(data) or []
+        except Exception as err:  # noqa: BLE001 - a parser exception is a malformed packet
+            counters.bad(f"parser error: {type(err).__name__}")
+            parsed = []
+        if conn.mav.buf_len() > 0:
+            counters.bad("a datagram ended inside a frame")
+        conn.mav.buf, conn.mav.buf_index, conn.mav.have_prefix_error = bytearray(), 0, False
+        conn.mav.expected_length = mavutil.mavlink.HEADER_LEN_V1 + 2
+        for msg in parsed:
+            if msg.get_type() == "BAD_DATA":
+                counters.bad(getattr(msg, "reason", "bad data"))
+                continue
+            conn.post_message(msg)  # pymavlink's own bookkeeping, as its recv_msg does
+            messages.append(msg)
     return messages
 
 
