@@ -31,12 +31,13 @@ import time
 import jax
 
 from aac_jax import Hyperparameters, TrainConfig, make_train
-from aac_jax.cli import parse_script
+from aac_jax.cli import parse_script, script_error
+from aac_jax.core.presets import BENCH_EVAL_ADVISERS
 from aac_jax.files import write_json
 from aac_jax.run import driver as runner
 from aac_jax.xla import cpu_backend
 
-EVAL_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))  # as bench.py
+EVAL_ADVISERS = BENCH_EVAL_ADVISERS
 VARIANTS = {
     "default": (),
     "lockstep evaluation": (("eval_mode", "lockstep"),),
@@ -146,8 +147,6 @@ def main(argv=None):
     args = parse_script(Args, argv, __doc__)
     unknown = sorted(set(args.variants) - set(VARIANTS))
     if unknown:
-        from aac_jax.cli import script_error
-
         script_error(f"unknown variant(s) {unknown}; known: {sorted(VARIANTS)}")
     device = jax.devices()[0]
     result = {"device": device.device_kind, "platform": device.platform, "jax": jax.__version__, "runs": []}

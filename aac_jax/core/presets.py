@@ -3,6 +3,7 @@ is defined once (``tests/helpers.py`` and the scripts import them from here).
 
 * :data:`SMALL_CONFIG`: a CPU-sized run that still learns the mass-spring-damper (the suite's
   trained policy, and the run the XLA:CPU hang was first seen in);
+* :data:`BENCH_EVAL_ADVISERS`: the evaluation advisers the GPU benchmark and profile time;
 * :func:`random_policy_metrics`: uniform random actions on an env's evaluation episodes, the
   floor a trained policy must beat;
 * :func:`random_batch_rollout`: many envs stepped with random actions under jit and vmap (the
@@ -28,6 +29,9 @@ SMALL_CONFIG = TrainConfig(
     hyper=Hyperparameters(eval_advisers=((1.0, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))),
 )
 """A CPU-sized run that still learns the mass-spring-damper."""
+
+BENCH_EVAL_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.1, 0.1, 0.1))
+"""The benchmarks' evaluation advisers (naive, PID1, PID2-eval): the paper's per-episode evaluation."""
 
 
 def random_policy_metrics(env, horizon: int, window: int, key) -> tuple[float, float]:

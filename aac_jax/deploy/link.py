@@ -188,12 +188,17 @@ def receive(conn, counters: Counters):
             break
         if msg is None:
             break
-        kind = msg.get_type()
-        if kind == "BAD_DATA":
-            counters.bad(getattr(msg, "reason", "bad data"))
-            continue
-        messages.append(msg)
+        _keep_well_formed(msg, counters, messages)
     return messages
+
+
+def _keep_well_formed(msg, counters: Counters, messages: list) -> bool:
+    """Append ``msg`` to ``messages``, or count it when the parser marked it BAD_DATA."""
+    if msg.get_type() == "BAD_DATA":
+        counters.bad(getattr(msg, "reason", "bad data"))
+        return False
+    messages.append(msg)
+    return True
 
 
 def _receive_datagrams(conn, counters: Counters) -> list:
@@ -226,11 +231,8 @@ def _receive_datagrams(conn, counters: Counters) -> list:
         conn.mav.buf, conn.mav.buf_index, conn.mav.have_prefix_error = bytearray(), 0, False
         conn.mav.expected_length = mavutil.mavlink.HEADER_LEN_V1 + 2
         for msg in parsed:
-            if msg.get_type() == "BAD_DATA":
-                counters.bad(getattr(msg, "reason", "bad data"))
-                continue
-            conn.post_message(msg)  # pymavlink's own bookkeeping, as its recv_msg does
-            messages.append(msg)
+            if _keep_well_formed(msg, counters, messages):
+                conn.post_message(msg)  # pymavlink's own bookkeeping, as its recv_msg does
     return messages
 
 
