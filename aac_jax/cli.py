@@ -200,15 +200,36 @@ def main(argv=None) -> int:
     except BadInput as err:  # bad input: one clear line, nothing written; anything else is a bug: traceback, exit 1
         print(f"{PROG}: error: {_one_line(err)}", file=sys.stderr)
         return 2
+    except Exception as err:
+        if not (termination.pending or _raised_by_interrupt(err)):
+            raise
+        return _interrupted(command, termination)
     except KeyboardInterrupt:
-        termination.taken()
-        what = command.interrupted() if hasattr(command, "interrupted") else "no output written"
-        print(f"{PROG}: interrupted; {what}", file=sys.stderr)
-        return 130
+        return _interrupted(command, termination)
     finally:
         termination.taken()
         if previous is not None and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, previous)
+
+
+def _interrupted(command, termination) -> int:
+    termination.taken()
+    what = command.interrupted() if hasattr(command, "interrupted") else "no output written"
+    print(f"{PROG}: interrupted; {what}", file=sys.stderr)
+    return 130
+
+
+def _raised_by_interrupt(err: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is in ``err``'s chain. Ctrl-C or SIGTERM can land inside a
+    Python function that C code called (NumPy's dtype hook did, in CI); C then reports a
+    SystemError whose cause is the interrupt, and the interrupt must still win."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
 
 
 class _Termination:

@@ -167,3 +167,37 @@ def test_a_sigterm_whose_interrupt_was_swallowed_is_sent_again():
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "interrupted again after" in done.stdout, done.stdout
+
+
+class _CommandHitByAnInterruptInsideC:
+    """What CI saw: SIGTERM landed in a Python hook that NumPy's C code called, and C reported a
+    SystemError caused by the KeyboardInterrupt, which must still end the command as an interrupt."""
+
+    def run(self):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as interrupt:
+            raise SystemError("returned a result with an exception set") from interrupt
+
+    def interrupted(self):
+        return "nothing kept"
+
+
+def test_an_interrupt_reported_as_another_error_still_ends_as_interrupted(monkeypatch, capsys):
+    from aac_jax import cli
+
+    monkeypatch.setattr(cli, "parse", lambda argv: _CommandHitByAnInterruptInsideC())
+    assert cli.main(["train"]) == 130
+    assert capsys.readouterr().err.strip() == "aac-jax: interrupted; nothing kept"
+
+
+def test_an_error_not_caused_by_an_interrupt_is_still_a_traceback(monkeypatch):
+    from aac_jax import cli
+
+    class Broken:
+        def run(self):
+            raise SystemError("a real bug")
+
+    monkeypatch.setattr(cli, "parse", lambda argv: Broken())
+    with pytest.raises(SystemError, match="a real bug"):
+        cli.main(["train"])
