@@ -25,6 +25,7 @@ How close the trajectories are to Gymnasium-Robotics' is measured by
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -138,13 +139,19 @@ class FetchEnv(GoalEnv):
         with jax.ensure_compile_time_eval():
             # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
             self.mjx_model = mjx.put_model(m, device=jax.local_devices()[0])
-            keys = jax.random.split(jax.random.PRNGKey(config.eval_seed), self.num_eval_episodes)
+
+    @functools.cached_property
+    def _eval_starts(self) -> tuple:
+        """(block x, y; goal) of each evaluation episode, drawn on first use: the draw runs op by
+        op (about 3 s on CPU), which listing the envs or checking their settings need not pay."""
+        with jax.ensure_compile_time_eval():
+            keys = jax.random.split(jax.random.PRNGKey(self.config.eval_seed), self.num_eval_episodes)
             object_xy, goal = jax.vmap(self._sample)(keys)
-        self._eval_object_xy, self._eval_goal = np.asarray(object_xy), np.asarray(goal)
+        return np.asarray(object_xy), np.asarray(goal)
 
     @property
     def eval_goals(self) -> np.ndarray:
-        return self._eval_goal.copy()
+        return self._eval_starts[1].copy()
 
     def goal_marker(self, goal):
         return np.asarray(goal[:3])
@@ -179,7 +186,8 @@ class FetchEnv(GoalEnv):
         return self._start_data(object_xy), goal
 
     def _eval_initial(self, index):
-        return self._start_data(jnp.asarray(self._eval_object_xy)[index]), jnp.asarray(self._eval_goal)[index]
+        object_xy, goal = self._eval_starts
+        return self._start_data(jnp.asarray(object_xy)[index]), jnp.asarray(goal)[index]
 
     # ---- physics -----------------------------------------------------------------
     def _physics_step(self, data, action):

@@ -130,7 +130,7 @@ def source_digest() -> str:
 
 def once_per_source(pytestconfig, name: str, key: list, make) -> pathlib.Path:
     """A folder filled once for this source tree and ``key``, kept in pytest's cache so that the
-    realtime pass of ``make test`` reuses what the first pass made."""
+    realtime pass of ``make test``, which runs beside the main pass, shares what either made first."""
     import hashlib
 
     tag = hashlib.sha256(json.dumps([source_digest(), key]).encode()).hexdigest()[:16]

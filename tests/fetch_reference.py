@@ -36,6 +36,13 @@ def _joint_width(model, jid):
 
 def copied_data(env, gym_env):
     """An mjx.Data of ``env`` holding gym_env's joint state, joint by joint (our model has no base slides)."""
+    qpos, qvel = copied_state(env, gym_env)
+    data = mjx.make_data(env.mjx_model)
+    return data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype), qvel=jnp.asarray(qvel, data.qvel.dtype))
+
+
+def copied_state(env, gym_env):
+    """(qpos, qvel) of ``env``'s model holding gym_env's joint state (see copied_data)."""
     m, gm, gd = env.mj_model, gym_env.model, gym_env.data
     qpos, qvel = np.zeros(m.nq), np.zeros(m.nv)
     for j in range(m.njnt):
@@ -43,8 +50,7 @@ def copied_data(env, gym_env):
         nq, nv = _joint_width(m, j)
         qpos[m.jnt_qposadr[j] : m.jnt_qposadr[j] + nq] = gd.qpos[gm.jnt_qposadr[g] : gm.jnt_qposadr[g] + nq]
         qvel[m.jnt_dofadr[j] : m.jnt_dofadr[j] + nv] = gd.qvel[gm.jnt_dofadr[g] : gm.jnt_dofadr[g] + nv]
-    data = mjx.make_data(env.mjx_model)
-    return data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype), qvel=jnp.asarray(qvel, data.qvel.dtype))
+    return qpos, qvel
 
 
 def scripted_action(observation, goal, task: str) -> np.ndarray:

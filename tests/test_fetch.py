@@ -42,15 +42,20 @@ def test_sizes_and_dt_are_the_v4_tasks(reach):
 
 
 def test_the_first_observation_is_gymnasium_robotics_at_the_same_state(reach):
-    from fetch_reference import copied_data
+    import mujoco
+    from fetch_reference import copied_state
 
     from aac_jax.envs import robotics
     from aac_jax.envs._mjx import mjx
 
     theirs = robotics.make("FetchReach-v4").unwrapped
     obs, _ = theirs.reset(seed=3)
-    data = jax.jit(lambda d: mjx.forward(reach.mjx_model, d))(copied_data(reach, theirs))
-    observation, achieved = jax.jit(reach._observe)(data)
+    # the kinematics from MuJoCo's C forward on our model (mjx.forward is MuJoCo's own, and
+    # compiling it for Fetch on XLA:CPU takes most of a minute; test_fetch_validation steps MJX)
+    ours = mujoco.MjData(reach.mj_model)
+    ours.qpos[:], ours.qvel[:] = copied_state(reach, theirs)
+    mujoco.mj_forward(reach.mj_model, ours)
+    observation, achieved = jax.jit(reach._observe)(mjx.put_data(reach.mj_model, ours))
     np.testing.assert_allclose(np.asarray(observation), obs["observation"], atol=1e-5)
     np.testing.assert_allclose(np.asarray(achieved), obs["achieved_goal"], atol=1e-5)
     # the settled start is Gymnasium-Robotics' to 0.2 mm (its base slides and mesh contacts are gone)

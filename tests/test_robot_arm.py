@@ -68,32 +68,39 @@ def test_end_effector_site_is_the_forward_kinematics(env):
             np.testing.assert_allclose(data.site_xpos[model.site("end_effector").id], numpy_fk(q), atol=1e-6)
 
 
-def test_physical_variant_has_gravity_and_coupling():
+@pytest.fixture(scope="module")
+def physical_rollouts():
+    """The physical variant, 1000 control steps from 64 eval-like starts, compiled once for both
+    tests below: start 0 is the arm held straight out at rest under zero torque, the other 63
+    get random full +-1 torques (bang-bang).  Returns (observations, achieved goals), (64, 1000, ...)."""
     env = envs.make("robot_arm", variant="physical")
-    state = env.eval_reset(0)
-    state = state.replace(data=state.data.replace(qpos=jnp.array([0.0, 0.0, 0.0]), qvel=jnp.zeros(3)))
-    state = jax.jit(env.step)(state, jnp.zeros(3))
-    assert float(state.obs.observation[7]) < -0.1  # the shoulder falls under gravity
-    assert abs(float(state.obs.observation[6])) < 1e-6  # the yaw joint feels no gravity
+    k_reset, k_act = jax.random.split(jax.random.PRNGKey(3))
+    starts = jax.vmap(env.reset)(jax.random.split(k_reset, 64))
+    data = starts.data.replace(qpos=starts.data.qpos.at[0].set(0.0), qvel=starts.data.qvel.at[0].set(0.0))
+    torques = jnp.sign(jax.random.uniform(k_act, (64, 1000, 3), minval=-1, maxval=1)).at[0].set(0.0)
 
-
-def test_physical_variant_stays_finite_under_bang_bang_torques():
-    """Full random +-1 torques for 1000 control steps from 64 eval-like starts: no NaN, no blow-up."""
-    env = envs.make("robot_arm", variant="physical")
-
-    def rollout(key):
-        k_reset, k_act = jax.random.split(key)
-        state = env.reset(k_reset)
-
-        def body(s, k):
-            nxt = env.step(s, jnp.sign(jax.random.uniform(k, (3,), minval=-1, maxval=1)))
+    def rollout(state, actions):
+        def body(s, action):
+            nxt = env.step(s, action)
             return nxt, (nxt.obs.observation, nxt.obs.achieved_goal)
 
-        return jax.lax.scan(body, state, jax.random.split(k_act, 1000))[1]
+        return jax.lax.scan(body, state, actions)[1]
 
-    obs, achieved = jax.jit(jax.vmap(rollout))(jax.random.split(jax.random.PRNGKey(3), 64))
-    assert np.all(np.isfinite(np.asarray(obs))) and np.all(np.isfinite(np.asarray(achieved)))
-    assert np.max(np.abs(np.asarray(achieved))) <= 2.5 + 1e-4  # the end effector stays within the arm's reach
+    obs, achieved = jax.jit(jax.vmap(rollout))(starts.replace(data=data), torques)
+    return np.asarray(obs), np.asarray(achieved)
+
+
+def test_physical_variant_has_gravity_and_coupling(physical_rollouts):
+    first = physical_rollouts[0][0, 0]  # start 0, after one step at rest under zero torque
+    assert float(first[7]) < -0.1  # the shoulder falls under gravity
+    assert abs(float(first[6])) < 1e-6  # the yaw joint feels no gravity
+
+
+def test_physical_variant_stays_finite_under_bang_bang_torques(physical_rollouts):
+    """Full random +-1 torques for 1000 control steps from 63 eval-like starts: no NaN, no blow-up."""
+    obs, achieved = (x[1:] for x in physical_rollouts)
+    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(achieved))
+    assert np.max(np.abs(achieved)) <= 2.5 + 1e-4  # the end effector stays within the arm's reach
 
 
 def test_reset_distribution_and_goal_box(env):
