@@ -67,17 +67,8 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mkdocs build --strict --quiet --site-dir site
-	@# the realtime pass (flights on the wall clock, mostly waiting) runs beside the main pass: its
-	@# flights hold with every core busy (results/deploy/realtime_under_load.json); its output
-	@# waits in a file and is printed after the main pass's, and either pass failing fails the target
-	@rt_dir=$$(mktemp -d); \
-	$(VENV)/bin/pytest tests -m realtime --durations=5 --basetemp "$$rt_dir/tmp" >"$$rt_dir/log" 2>&1 & rt_pid=$$!; \
-	trap 'kill $$rt_pid 2>/dev/null; rm -rf "$$rt_dir"; exit 130' INT TERM; \
-	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime and not fetch" --durations=40; main=$$?; \
-	wait $$rt_pid; realtime=$$?; \
-	echo "======================== the realtime pass (pytest tests -m realtime) ========================"; \
-	cat "$$rt_dir/log"; rm -rf "$$rt_dir"; \
-	test $$main = 0 && test $$realtime = 0
+	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime and not fetch" --durations=40
+	$(VENV)/bin/pytest tests -m realtime --durations=5
 
 # the MJX Fetch envs against Gymnasium-Robotics, and a FetchReach training run: minutes of CPU each
 test-fetch: $(STAMP)

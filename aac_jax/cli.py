@@ -41,6 +41,11 @@ from aac_jax.errors import BadInput
 PROG = "aac-jax"
 
 
+def subprocess_argv(*args: str) -> list:
+    """The argv that runs ``aac-jax ARGS`` in a new process of this interpreter."""
+    return [sys.executable, "-m", "aac_jax.cli", *args]
+
+
 def _one_line(err: BaseException) -> str:
     return " ".join(str(err).split())
 

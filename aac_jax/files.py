@@ -134,6 +134,23 @@ def write_text(path: str, text: str) -> str:
     return write_file(path, write)
 
 
+def check_page(path: str, text: str, source: str) -> int:
+    """A report's ``--check``: 0 and "PATH is current" when ``path`` holds exactly ``text``, else 1
+    and "PATH differs from what SOURCE give"."""
+    current = os.path.isfile(path) and open(path).read() == text
+    print(f"{path} is current" if current else f"{path} differs from what {source} give", flush=True)
+    return 0 if current else 1
+
+
+def write_or_check_page(path: str, text: str, check: bool, source: str) -> int:
+    """A report's page: with ``check``, :func:`check_page`; else ``text`` written (atomically) and said."""
+    if check:
+        return check_page(path, text, source)
+    write_text(path, text)
+    print(f"wrote {path}")
+    return 0
+
+
 def save_figure(fig, path: str, dpi: int = 110, signed: bool = False) -> str:
     """A Matplotlib figure laid out (``tight_layout``), saved to ``path`` atomically (:func:`write_file`;
     ``signed``: with :data:`FILE_SIGNATURE` in its metadata, for a single-file

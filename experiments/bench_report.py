@@ -138,34 +138,27 @@ def _kernels(count: dict) -> str:
     return f"{count['total']} ({count['fusions']} + {count['library_calls']} + {count['other_kernels']})"
 
 
+def _table(caption: str, head: str, align: str, rows) -> str:
+    """``caption``, a blank line, then a markdown table: the ``head`` row, the ``align`` row, ``rows``."""
+    return "\n".join([caption, "", head, align, *rows])
+
+
 def cpu_table(result: dict) -> str:
     notes = sorted({row.get("note", "") for row in result["runs"]} - {""})
-    lines = [
-        f"Device: {result['device']} ({result['cpu_count']} cores), jax {result['jax_version']}; "
-        + "; ".join(notes)
-        + ".",
-        "",
-        "| seeds | compile (s) | env steps/s per seed | aggregate |",
-        "|---:|---:|---:|---:|",
-    ]
-    for row in result["runs"]:
-        lines.append(
-            f"| {row['seeds']} | {row['compile_s']:.1f} | {row['env_steps_per_s_per_seed']:,.0f} | "
-            f"{row['env_steps_per_s_aggregate']:,.0f} |"
-        )
-    return "\n".join(lines)
+    caption = f"Device: {result['device']} ({result['cpu_count']} cores), jax {result['jax_version']}; "
+    rows = [f"| {row['seeds']} | {row['compile_s']:.1f} | {row['env_steps_per_s_per_seed']:,.0f} | "
+            f"{row['env_steps_per_s_aggregate']:,.0f} |" for row in result["runs"]]  # fmt: skip
+    head = "| seeds | compile (s) | env steps/s per seed | aggregate |"
+    return _table(caption + "; ".join(notes) + ".", head, "|---:|---:|---:|---:|", rows)
 
 
 def variants_table(results: list) -> str:
     """One row per (run, seed count): A/B runs of XLA flags and scan unrolling, all from one command."""
-    lines = [
-        f"Device: **{results[0]['device']['device_kind']}**, jax {results[0]['device']['jax']}; all rows from one "
-        "device command, one process per row group.",
-        "",
-        "| variant | XLA_FLAGS (GPU part) | scan unroll | seeds | compile (s) | env steps/s per seed "
-        "| updates/s aggregate | fusions + library calls in the chunk program |",
-        "|---|---|---:|---:|---:|---:|---:|---:|",
-    ]
+    caption = (f"Device: **{results[0]['device']['device_kind']}**, jax {results[0]['device']['jax']}; all rows "
+               "from one device command, one process per row group.")  # fmt: skip
+    head = ("| variant | XLA_FLAGS (GPU part) | scan unroll | seeds | compile (s) | env steps/s per seed "
+            "| updates/s aggregate | fusions + library calls in the chunk program |")  # fmt: skip
+    lines = []
     for result in results:
         gpu_flags = " ".join(f for f in result.get("xla_flags", "").split() if "xla_gpu" in f) or "(none)"
         for row in result["ours"]:
@@ -181,34 +174,23 @@ def variants_table(results: list) -> str:
                 f"| {result.get('tag')}: paper grid | `{gpu_flags}` | 1 | {grid['cells']} | {grid['compile_s']:.1f} "
                 f"| end to end {grid['wall_s_end_to_end']:.1f} s | | |"
             )
-    return "\n".join(lines)
+    return _table(caption, head, "|---|---|---:|---:|---:|---:|---:|---:|", lines)
 
 
 def quad_step_table(result: dict) -> str:
-    lines = [
-        f"Device: **{result['device']}**, jax {result['jax_version']} "
-        "(`experiments/bench_quad_step.py`: a jitted rollout of random actions).",
-        "",
-        "| rigid body | quadcopters (vmapped) | ms per control step (50 internal steps) | compile (s) |",
-        "|---|---:|---:|---:|",
-    ]
-    for row in result["rows"]:
-        lines.append(
-            f"| {row['rigid_body']} | {row['batch']} | {row['ms_per_control_step']:.3f} | {row['compile_s']:.1f} |"
-        )
-    return "\n".join(lines)
+    caption = (f"Device: **{result['device']}**, jax {result['jax_version']} "
+               "(`experiments/bench_quad_step.py`: a jitted rollout of random actions).")  # fmt: skip
+    rows = [f"| {row['rigid_body']} | {row['batch']} | {row['ms_per_control_step']:.3f} | {row['compile_s']:.1f} |"
+            for row in result["rows"]]  # fmt: skip
+    head = "| rigid body | quadcopters (vmapped) | ms per control step (50 internal steps) | compile (s) |"
+    return _table(caption, head, "|---|---:|---:|---:|", rows)
 
 
 def sharding_table(result: dict) -> str:
     """The same driver unsharded and sharded over one device, pairwise (experiments/bench.py --devices 1)."""
-    lines = [
-        f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; one command "
-        f"(`python {' '.join(result['argv'])}`).",
-        "",
-        "| seeds | path | compile (s) | env steps/s per seed | change vs unsharded |",
-        "|---:|---|---:|---:|---:|",
-    ]
-    base = {}
+    caption = (f"Device: **{result['device']['device_kind']}**, jax {result['device']['jax']}; one command "
+               f"(`python {' '.join(result['argv'])}`).")  # fmt: skip
+    lines, base = [], {}
     for row in result["sharding"]:
         rate = row["env_steps_per_s_per_seed"]
         if row["path"].endswith("unsharded"):
@@ -217,7 +199,8 @@ def sharding_table(result: dict) -> str:
         else:
             change = f"{100 * (rate / base[row['seeds']] - 1):+.1f}%"
         lines.append(f"| {row['seeds']} | {row['path']} | {row['compile_s']:.1f} | {rate:,.0f} | {change} |")
-    return "\n".join(lines)
+    head = "| seeds | path | compile (s) | env steps/s per seed | change vs unsharded |"
+    return _table(caption, head, "|---:|---|---:|---:|---:|", lines)
 
 
 PREDICTIONS = {

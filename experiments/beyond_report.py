@@ -26,7 +26,7 @@ import numpy as np
 
 from aac_jax.cli import parse_script
 from aac_jax.design.stability import PROBE
-from aac_jax.files import read_json, save_figure, write_text
+from aac_jax.files import read_json, save_figure, write_or_check_page
 from aac_jax.run.stats import interval_text
 from aac_jax.run.stats import mean_pm_std as _pm
 
@@ -680,14 +680,7 @@ class Args:
 def main(argv=None) -> int:
     args = parse_script(Args, argv, __doc__)
     text = report_text(with_figures=not args.check)
-    if args.check:
-        with open(args.out) as f:
-            same = f.read() == text
-        print("REPORT.md is current" if same else "REPORT.md differs from the saved metrics", flush=True)
-        return 0 if same else 1
-    write_text(args.out, text)
-    print(f"wrote {args.out}")
-    return 0
+    return write_or_check_page(args.out, text, args.check, "the saved metrics")
 
 
 if __name__ == "__main__":

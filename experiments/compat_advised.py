@@ -67,22 +67,19 @@ def control_dt(name: str, env) -> float:
     return float(env.unwrapped.dt)
 
 
-def train(name: str, steps: int, seed: int, path: str):
+def her_sac(env, seed: int, learning_starts: int = 1000, batch_size: int = 256, width: int = 64, gamma: float = 0.99):
+    """SB3's SAC with HER (4 future goals per transition) on a Gymnasium goal env, two hidden
+    layers of ``width``: how this comparison trains, and the test suite's SB3 check builds it."""
     from stable_baselines3 import SAC, HerReplayBuffer
 
-    env = make_env(name)
-    model = SAC(
-        "MultiInputPolicy",
-        env,
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future", copy_info_dict=True),
-        learning_starts=1000,
-        batch_size=256,
-        gamma=0.98 if name != "mass_spring_damper" else 0.99,
-        policy_kwargs=dict(net_arch=[64, 64]),
-        seed=seed,
-        verbose=0,
-    )
+    her = dict(n_sampled_goal=4, goal_selection_strategy="future", copy_info_dict=True)
+    return SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer, replay_buffer_kwargs=her,
+               learning_starts=learning_starts, batch_size=batch_size, gamma=gamma,
+               policy_kwargs=dict(net_arch=[width, width]), seed=seed, verbose=0)  # fmt: skip
+
+
+def train(name: str, steps: int, seed: int, path: str):
+    model = her_sac(make_env(name), seed, gamma=0.98 if name != "mass_spring_damper" else 0.99)
     model.learn(total_timesteps=steps, progress_bar=False)
     model.save(path)
     return model

@@ -18,7 +18,7 @@ import os
 import sys
 
 from aac_jax.cli import parse_script
-from aac_jax.files import read_json, write_text
+from aac_jax.files import read_json, write_or_check_page
 from aac_jax.run.stats import interval_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -168,13 +168,7 @@ class Args:
 def main(argv=None) -> int:
     args = parse_script(Args, argv, __doc__)
     text = markdown()
-    if args.check:
-        current = os.path.isfile(args.out) and open(args.out).read() == text
-        print(f"{args.out} is current" if current else f"{args.out} differs from what the committed results give")
-        return 0 if current else 1
-    write_text(args.out, text)
-    print(f"wrote {args.out}")
-    return 0
+    return write_or_check_page(args.out, text, args.check, "the committed results")
 
 
 if __name__ == "__main__":

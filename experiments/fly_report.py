@@ -25,7 +25,6 @@ import dataclasses
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -35,22 +34,13 @@ from typing import Annotated
 import numpy as np
 import tyro
 
-from aac_jax.cli import parse_script, script_error
+from aac_jax.cli import parse_script, script_error, subprocess_argv
 from aac_jax.deploy import frames
 from aac_jax.deploy import policy as policy_lib
+from aac_jax.deploy.link import free_port
 from aac_jax.files import read_json, save_figure, write_json, write_text
 from aac_jax.run.stats import interval_text
 from aac_jax.xla import cpu_backend
-
-
-def _port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _cli(*args):
-    return [sys.executable, "-m", "aac_jax.cli", *args]
 
 
 def _trace(folder):
@@ -97,13 +87,13 @@ def _fly(job, run, key, work, duration, window, takeoff, vehicle_env):
     training) and an ``aac-jax fly`` process; returns the flight's record."""
     number, name, goal, repeat, fly_extra, vehicle_extra = job
     folder = os.path.join(work, f"flight{number}")
-    port = _port()
+    port = free_port()
     log = os.path.join(work, f"vehicle{number}.jsonl")
     # Both processes start at a lower priority and get the normal one back once they are in
     # their real-time loops (the vehicle's first event, the fly process's arming): a starting
     # pair compiles for seconds on every core it gets, and would starve flights in the air.
     vehicle = subprocess.Popen(
-        _cli(
+        subprocess_argv(
             "sim-vehicle",
             "--listen",
             f"udpout:127.0.0.1:{port}",
@@ -126,7 +116,7 @@ def _fly(job, run, key, work, duration, window, takeoff, vehicle_env):
     try:
         started = time.time()
         fly = subprocess.Popen(
-            _cli(
+            subprocess_argv(
                 "fly",
                 "--connect",
                 f"udpin:127.0.0.1:{port}",

@@ -26,7 +26,7 @@ import numpy as np
 import tyro
 
 from aac_jax.cli import parse_script
-from aac_jax.files import write_text
+from aac_jax.files import check_page, write_text
 from aac_jax.run.stats import interval_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -299,9 +299,7 @@ def main(argv=None) -> int:
     text = markdown(r)
     path = os.path.join(args.out, "RESULTS.md")
     if args.check:
-        current = os.path.isfile(path) and open(path).read() == text
-        print(f"{path} is current" if current else f"{path} differs from what the committed sweeps give")
-        return 0 if current else 1
+        return check_page(path, text, "the committed sweeps")
     os.makedirs(args.out, exist_ok=True)
     for name, content in (("seed_sets.json", json.dumps(r, indent=1)), ("RESULTS.md", text)):
         write_text(os.path.join(args.out, name), content)

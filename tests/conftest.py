@@ -13,16 +13,11 @@ import sys
 from typing import NamedTuple
 
 import pytest
-from helpers import SMALL_CONFIG, TINY_CLI, TracedProgram, load_experiment
+from helpers import SMALL_CONFIG, TINY_CLI, TracedProgram, load_experiment, run_script, run_with_deadline
 
 from aac_jax.xla import cpu_backend
 
 cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it (imports start nothing)
-
-
-@pytest.fixture(scope="session")
-def small_config():
-    return SMALL_CONFIG
 
 
 @pytest.fixture(scope="session")
@@ -37,61 +32,6 @@ class TrainedRun(NamedTuple):
     """ChunkMetrics, axes (seeds, chunks, ...)."""
     traces: int
     """How many times the chunk step was traced over the whole run."""
-
-
-def note_retry(what: str) -> None:
-    """Say so, in the CI log and in $AAC_JAX_RETRY_LOG (which .ci/run counts), whenever a test retries."""
-    line = f"RETRIED {what}"
-    print(line, file=sys.__stderr__, flush=True)  # past pytest's capture
-    log = os.environ.get("AAC_JAX_RETRY_LOG")
-    if log:
-        with open(log, "a") as f:
-            f.write(line + "\n")
-
-
-def run_with_deadline(argv: list, timeout: int = 300, attempts: int = 3, **kwargs) -> subprocess.CompletedProcess:
-    """Run ``argv`` as a subprocess, again (and said, see note_retry) when it does not finish in ``timeout`` s.
-
-    XLA:CPU (jaxlib 0.10.x) now and then never completes an execution of the training
-    program (docs/cpu-backend.md); a fresh process does.  Any other
-    outcome is returned at once for the test to judge.
-    """
-    test = os.environ.get("PYTEST_CURRENT_TEST", "a fixture").split(" (")[0]
-    for attempt in range(attempts):
-        if attempt:
-            note_retry(f"{test}: attempt {attempt + 1} of {attempts}, the last did not finish in {timeout} s")
-        try:
-            return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, **kwargs)
-        except subprocess.TimeoutExpired:
-            continue
-    pytest.fail(f"{' '.join(argv[:3])} ... did not finish in {timeout} s, {attempts} times (the XLA:CPU hang)")
-
-
-PROGRAMS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "programs")
-
-
-def run_script(program: str, args: list, marker: str, timeout: int = 300, **kwargs) -> str:
-    """Run ``tests/programs/<program>`` in a fresh interpreter with a deadline, with tests/ on its
-    PYTHONPATH (for ``helpers``); assert it printed ``marker``."""
-    env = dict(kwargs.pop("env", None) or os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (os.path.dirname(PROGRAMS), env.get("PYTHONPATH")) if p)
-    argv = [sys.executable, os.path.join(PROGRAMS, program), *args]
-    proc = run_with_deadline(argv, timeout=timeout, env=env, **kwargs)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert marker in proc.stdout, proc.stdout[-2000:]
-    return proc.stdout
-
-
-@pytest.fixture(scope="session")
-def deadline():
-    """run_with_deadline: a subprocess retried (and said) when it does not finish in time."""
-    return run_with_deadline
-
-
-@pytest.fixture(scope="session")
-def isolated():
-    """run_script, for tests whose programs are big enough to meet the XLA:CPU hang."""
-    return run_script
 
 
 def fill_once(folder: pathlib.Path, make) -> pathlib.Path:
@@ -130,7 +70,7 @@ def source_digest() -> str:
 
 def once_per_source(pytestconfig, name: str, key: list, make) -> pathlib.Path:
     """A folder filled once for this source tree and ``key``, kept in pytest's cache so that the
-    realtime pass of ``make test``, which runs beside the main pass, shares what either made first."""
+    realtime pass of ``make test`` reuses what the first pass made."""
     import hashlib
 
     tag = hashlib.sha256(json.dumps([source_digest(), key]).encode()).hexdigest()[:16]

@@ -152,3 +152,55 @@ def run_experiment(name: str, *args, timeout: float = 300) -> subprocess.Complet
     """``python experiments/<name>.py ARGS`` as a real subprocess, its output captured."""
     script = os.path.join(EXPERIMENTS, f"{name}.py")
     return subprocess.run([sys.executable, script, *args], capture_output=True, text=True, timeout=timeout)
+
+
+def assert_page_current(name: str, page: str) -> None:
+    """``experiments/<name>.py --check``, a real process, says its committed ``page`` is what it writes."""
+    proc = run_experiment(name, "--check")
+    assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
+    assert f"{page} is current" in proc.stdout
+
+
+def note_retry(what: str) -> None:
+    """Say so, in the CI log and in $AAC_JAX_RETRY_LOG (which .ci/run counts), whenever a test retries."""
+    line = f"RETRIED {what}"
+    print(line, file=sys.__stderr__, flush=True)  # past pytest's capture
+    log = os.environ.get("AAC_JAX_RETRY_LOG")
+    if log:
+        with open(log, "a") as f:
+            f.write(line + "\n")
+
+
+def run_with_deadline(argv: list, timeout: int = 300, attempts: int = 3, **kwargs) -> subprocess.CompletedProcess:
+    """Run ``argv`` as a subprocess, again (and said, see note_retry) when it does not finish in ``timeout`` s.
+
+    XLA:CPU (jaxlib 0.10.x) now and then never completes an execution of the training
+    program (docs/cpu-backend.md); a fresh process does.  Any other
+    outcome is returned at once for the test to judge.
+    """
+    test = os.environ.get("PYTEST_CURRENT_TEST", "a fixture").split(" (")[0]
+    for attempt in range(attempts):
+        if attempt:
+            note_retry(f"{test}: attempt {attempt + 1} of {attempts}, the last did not finish in {timeout} s")
+        try:
+            return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, **kwargs)
+        except subprocess.TimeoutExpired:
+            continue
+    import pytest
+
+    pytest.fail(f"{' '.join(argv[:3])} ... did not finish in {timeout} s, {attempts} times (the XLA:CPU hang)")
+
+
+PROGRAMS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "programs")
+
+
+def run_script(program: str, args: list, marker: str, timeout: int = 300, **kwargs) -> str:
+    """Run ``tests/programs/<program>`` in a fresh interpreter with a deadline, with tests/ on its
+    PYTHONPATH (for ``helpers``); assert it printed ``marker``."""
+    env = dict(kwargs.pop("env", None) or os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (os.path.dirname(PROGRAMS), env.get("PYTHONPATH")) if p)
+    argv = [sys.executable, os.path.join(PROGRAMS, program), *args]
+    proc = run_with_deadline(argv, timeout=timeout, env=env, **kwargs)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert marker in proc.stdout, proc.stdout[-2000:]
+    return proc.stdout

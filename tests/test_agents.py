@@ -1,8 +1,6 @@
 """The agents: SAC on probe problems with known answers, its one update path against an oracle,
 TD3 (and DDPG) against a NumPy known answer, and the registry's refusals."""
 
-from typing import NamedTuple
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -13,6 +11,7 @@ from aac_jax import agents
 from aac_jax.agents import networks as nets
 from aac_jax.agents.base import LearnBatch, NetworkSpec
 from aac_jax.agents.sac import losses
+from aac_jax.core.config import Hyperparameters
 from aac_jax.errors import BadInput
 
 
@@ -130,13 +129,9 @@ def test_twin_critics_are_different_networks():
 # ---- the agent protocol: SAC's one update path, TD3 against NumPy, the registry -----------------
 
 
-class HP(NamedTuple):
-    gamma: float = 0.9
-    tau: float = 0.05
-    q_lr: float = 1e-2
-    actor_lr: float = 2e-2
-    alpha_lr: float = 3e-3
-    initial_alpha: float = 0.2
+def HP():
+    """The update tests' settings: larger steps than the defaults, so that one update shows."""
+    return Hyperparameters(gamma=0.9, tau=0.05, q_lr=1e-2, actor_lr=2e-2, alpha_lr=3e-3, initial_alpha=0.2)
 
 
 def learn_batch(key, batch=6, input_size=3, action_size=2):

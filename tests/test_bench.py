@@ -9,6 +9,7 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
+from helpers import run_with_deadline
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -26,12 +27,12 @@ def test_brax_adapter_steps_our_env(experiment):
     assert float(nxt.reward) == float(nxt.pipeline_state.reward)
 
 
-def test_bench_writes_its_measurements(tmp_path, deadline):
+def test_bench_writes_its_measurements(tmp_path):
     out = tmp_path / "bench.json"
     bench = os.path.join(ROOT, "experiments", "bench.py")
     args = ["--seeds", "1", "--chunks", "1", "--brax-steps", "0", "--no-grid", "--floor-seeds",
             "--memory-limit-gib", "0.05", "--out", str(out)]  # fmt: skip
-    proc = deadline([sys.executable, bench, *args], timeout=400)
+    proc = run_with_deadline([sys.executable, bench, *args], timeout=400)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "wrote" in proc.stdout, proc.stdout[-2000:]
     result = json.loads(out.read_text())

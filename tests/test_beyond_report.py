@@ -1,26 +1,15 @@
 """results/beyond/REPORT.md is what the committed metrics give, and its per-seed counts are right."""
 
-import os
-import sys
-
 import numpy as np
-from helpers import run_experiment
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from helpers import assert_page_current, load_experiment
 
 
 def test_the_report_regenerates_from_the_committed_metrics():
-    proc = run_experiment("beyond_report", "--check")
-    assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
-    assert "REPORT.md is current" in proc.stdout
+    assert_page_current("beyond_report", "REPORT.md")
 
 
 def test_per_seed_rows_count_halved_and_worse_seeds():
-    sys.path.insert(0, os.path.join(ROOT, "experiments"))
-    try:
-        import beyond_report
-    finally:
-        sys.path.pop(0)
+    beyond_report = load_experiment("beyond_report")
     cells = [{"her": "none", "train_adviser": [1, 0, 0, 0.1], "seed": s} for s in (1, 2, 3, 4)]
     # (cells, chunks, eval advisers): none, PID at the last chunk
     sse = np.ones((4, 2, 2))

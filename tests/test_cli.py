@@ -329,46 +329,17 @@ def test_damaged_stability_and_metrics_files_are_one_line(trained_run, tmp_path)
 
 def test_an_adaptive_adviser_trains_and_evaluates_from_the_cli(cli, tiny_args, tmp_path):
     out = tmp_path / "adaptive"
-    proc = cli(
-        "train",
-        "--env",
-        "mass_spring_damper",
-        "--her",
-        "none",
-        "--train-adviser",
-        "adaptive:1.3,0.01,0.01,0.1,1,2",
-        "--eval-adviser",
-        "1,0,0",
-        "--eval-adviser",
-        "adaptive:1.3,0.1,0.1,0.1,3,2",
-        "--seeds",
-        "1",
-        "--out",
-        str(out),
-        *tiny_args,
-        timeout=240,
-    )
+    proc = cli("train", "--env", "mass_spring_damper", "--her", "none", "--train-adviser", "adaptive:1.3,0.01,0.01,0.1,1,2",
+               "--eval-adviser", "1,0,0", "--eval-adviser", "adaptive:1.3,0.1,0.1,0.1,3,2", "--seeds", "1",
+               "--out", str(out), *tiny_args, timeout=240)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "adaptive(1.3,0.1,0.1,T=0.1,rate=3,max=2)" in proc.stdout
     saved = json.loads((out / "config.json").read_text())["train_config"]["hyper"]
     assert saved["train_adviser"] == ["adaptive", 1.3, 0.01, 0.01, 0.1, 1.0, 2.0]
     rows_file = tmp_path / "rows.json"
-    proc = cli(
-        "eval",
-        "--run",
-        str(out),
-        "--eval-adviser",
-        "1.3,0.1,0.1",
-        "--eval-adviser",
-        "adaptive:1.3,0.1,0.1,0.1,3,2",
-        "--perturb",
-        "input_disturbance=0.1",
-        "--env-set",
-        "mass=0.65",
-        "--json",
-        str(rows_file),
-        timeout=240,
-    )
+    proc = cli("eval", "--run", str(out), "--eval-adviser", "1.3,0.1,0.1", "--eval-adviser", "adaptive:1.3,0.1,0.1,0.1,3,2",
+               "--perturb", "input_disturbance=0.1", "--env-set", "mass=0.65", "--json", str(rows_file),
+               timeout=240)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "evaluated under: mass=0.65, input disturbance +0.1" in proc.stdout
     rows = json.loads(rows_file.read_text())["rows"]

@@ -13,7 +13,6 @@ import os
 import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 
@@ -27,6 +26,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from aac_jax import envs  # noqa: E402
 from aac_jax.advising import adviser as adviser_lib  # noqa: E402
+from aac_jax.cli import subprocess_argv  # noqa: E402
 from aac_jax.deploy import frames, link  # noqa: E402
 from aac_jax.deploy import policy as policy_lib
 
@@ -130,16 +130,6 @@ def test_mode_packing_and_bad_keys(tmp_path):
 
 
 # ---- processes -------------------------------------------------------------------------------------
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _cli(*args):
-    return [sys.executable, "-m", "aac_jax.cli", *args]
-
-
 QUAD_TRAIN = ["train", "--env", "quadcopter", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
               "--total-steps", "3000", "--eval-interval", "1500", "--eval-horizon", "50", "--steady-state-window",
               "10", "--learning-starts", "500", "--buffer-size", "5000", "--hidden-sizes", "32,32",
@@ -149,7 +139,7 @@ QUAD_TRAIN = ["train", "--env", "quadcopter", "--her", "future", "--train-advise
 @pytest.fixture(scope="module")
 def quad_run(across_passes, cli):
     """A quadcopter policy trained briefly by the CLI (its flying is poor; the plumbing is what is
-    tested), once per source tree: the realtime pass and the main pass share it (tests copy nothing
+    tested), once per source tree: the realtime pass reuses the first pass's (tests copy nothing
     into it; flights write under --out or their own tmp folders)."""
 
     def make(folder):
@@ -165,7 +155,7 @@ class Vehicle:
         (tmp / "key").write_bytes(KEY)
         self.key_file = str(tmp / "key")
         self.proc = subprocess.Popen(
-            _cli(
+            subprocess_argv(
                 "sim-vehicle",
                 "--listen",
                 f"udpout:127.0.0.1:{port}",
@@ -214,7 +204,7 @@ def realtime_load():
 
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory, realtime_load):
-    v = Vehicle(tmp_path_factory.mktemp("vehicle"), _free_udp_port())
+    v = Vehicle(tmp_path_factory.mktemp("vehicle"), link.free_port())
     yield v
     if v.proc.poll() is None:
         v.proc.kill()
@@ -223,7 +213,7 @@ def vehicle(tmp_path_factory, realtime_load):
 
 def _bridge(vehicle, out, *args):
     return subprocess.Popen(
-        _cli(
+        subprocess_argv(
             "fly",
             "--connect",
             f"udpin:127.0.0.1:{vehicle.port}",
@@ -473,7 +463,7 @@ def test_stale_telemetry_holds_then_stops(vehicle, quad_run, tmp_path):
     try:
         _wait_for(proc, "flight_start", 90)
         time.sleep(1.0)
-        ground = GroundStation(_free_udp_port(), KEY)  # its own port: it reaches the vehicle directly
+        ground = GroundStation(link.free_port(), KEY)  # its own port: it reaches the vehicle directly
         for name in ("ATTITUDE", "LOCAL_POSITION_NED", "HIGHRES_IMU"):  # the vehicle stops reporting
             msg = ground.conn.mav.command_long_encode(
                 1,
@@ -524,7 +514,7 @@ def test_bad_fly_input_fails_cleanly(cli, cli_in_process, tmp_path, quad_run):
     )
     assert refused.returncode == 2 and "--cell must be in" in refused.stderr and "without --run" in refused.stderr
     assert not (tmp_path / "x").exists()
-    port = _free_udp_port()
+    port = link.free_port()
     proc = cli(
         "fly",
         "--goal",
@@ -732,7 +722,7 @@ def test_with_every_core_busy_the_vehicle_keeps_the_wall_clock(tmp_path):
     from helpers import cpu_load
 
     with cpu_load(seconds=180):
-        v = Vehicle(tmp_path, _free_udp_port())
+        v = Vehicle(tmp_path, link.free_port())
         try:
             proc = _bridge(v, tmp_path / "flight", "--mode", "velocity", "--goal", "0.3,0,-0.2", "--duration", "20")
             _, err = proc.communicate(timeout=180)
@@ -770,7 +760,7 @@ def test_a_garbage_datagram_cannot_swallow_the_real_ones_after_it():
     garbage: random bytes, some behind a plausible MAVLink 2 header).  Every heartbeat is received
     and every garbage datagram is counted; pymavlink's own loop, one byte stream across
     datagrams, lost about half of them (and a flight its link)."""
-    port = _free_udp_port()
+    port = link.free_port()
     counters = link.Counters()
     rx = link.connect(f"udpin:127.0.0.1:{port}", 255, 190, KEY, counters)
     tx = link.connect(f"udpout:127.0.0.1:{port}", 1, 1, KEY, link.Counters())

@@ -3,26 +3,18 @@
 import json
 import os
 import shutil
-import sys
 
-from helpers import run_experiment
+from helpers import assert_page_current, load_experiment
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def test_the_page_regenerates_from_the_committed_results():
-    proc = run_experiment("fetch_report", "--check")
-    assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
-    assert "FETCH.md is current" in proc.stdout
+    assert_page_current("fetch_report", "FETCH.md")
 
 
 def _report():
-    sys.path.insert(0, os.path.join(ROOT, "experiments"))
-    try:
-        import fetch_report
-    finally:
-        sys.path.pop(0)
-    return fetch_report
+    return load_experiment("fetch_report")
 
 
 def test_a_sweep_whose_baseline_did_not_learn_is_said_to_say_nothing(tmp_path):

@@ -69,21 +69,9 @@ def test_seeding_is_reproducible(adapter):
     assert not np.array_equal(a["desired_goal"], c["desired_goal"])
 
 
-def test_sb3_sac_with_her_runs_on_the_adapter():
-    from stable_baselines3 import SAC, HerReplayBuffer
-
+def test_sb3_sac_with_her_runs_on_the_adapter(experiment):
     env = gym_adapter.make("mass_spring_damper", max_steps=100)
-    model = SAC(
-        "MultiInputPolicy",
-        env,
-        replay_buffer_class=HerReplayBuffer,
-        replay_buffer_kwargs=dict(n_sampled_goal=4, goal_selection_strategy="future", copy_info_dict=True),
-        learning_starts=100,
-        batch_size=32,
-        policy_kwargs=dict(net_arch=[32, 32]),
-        seed=0,
-        verbose=0,
-    )
+    model = experiment("compat_advised").her_sac(env, 0, learning_starts=100, batch_size=32, width=32)
     model.learn(total_timesteps=300)
     sample = model.replay_buffer.sample(16)
     assert sample.rewards.shape == (16, 1) and np.all(np.isfinite(sample.rewards.numpy()))

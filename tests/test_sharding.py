@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import run_script
 
 TESTS = os.path.dirname(os.path.abspath(__file__))
 SPECS = os.path.join(TESTS, "..", "experiments")
@@ -24,11 +25,11 @@ def _run(args, env, timeout=600):
 
 
 @pytest.fixture(scope="module")
-def sharded(tmp_path_factory, isolated):
+def sharded(tmp_path_factory):
     import pickle
 
     path = tmp_path_factory.mktemp("sharded") / "out.pkl"
-    isolated("sharded_training.py", [str(path)], "sharded-ok", timeout=300, env=_env())
+    run_script("sharded_training.py", [str(path)], "sharded-ok", timeout=300, env=_env())
     with open(path, "rb") as f:
         return pickle.load(f)
 

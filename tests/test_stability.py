@@ -12,6 +12,7 @@ import pytest
 
 from aac_jax.advising import adviser as adviser_lib
 from aac_jax.core import observation as obs_lib
+from aac_jax.core.presets import SMALL_CONFIG
 from aac_jax.core.train import make_train
 from aac_jax.design import stability as st
 from aac_jax.run import checkpoint
@@ -186,8 +187,8 @@ def test_poor_fit_gives_no_verdict():
 
 # ---- the gain search and the predictions on a trained actor -----------------------------------
 @pytest.fixture(scope="module")
-def actor(small_run, small_config):
-    program = make_train(small_config)
+def actor(small_run):
+    program = make_train(SMALL_CONFIG)
     # seed 8 of the three: for seed 7 the fit finds negative damping (a1 > 0) in x and predicts
     # every gain unstable while its rollouts converge, a false alarm the closing note reports
     params = jax.tree.map(lambda x: x[1], small_run.agent.actor_params)
@@ -210,7 +211,7 @@ def test_search_compiles_once_for_the_whole_grid(actor):
         st.search_gains(search, params, model, kp, ki, kd, T=-0.1)
 
 
-def test_predicted_unstable_gains_fail_and_stable_ones_converge(actor, small_config):
+def test_predicted_unstable_gains_fail_and_stable_ones_converge(actor):
     """Along Ki at Kp = 1.3, Kd = 0.1 the model puts a boundary; a quarter of it must converge
     in simulation, ten times it must not settle (it diverges or oscillates) and ends farther off.  The boundary is
     conservative: the simulated one lies at about 1.5-5x the predicted Ki."""
@@ -224,7 +225,7 @@ def test_predicted_unstable_gains_fail_and_stable_ones_converge(actor, small_con
     verdict, _ = st.model_verdict(model, 1.3, ki, 0.1, dims=dims)
     assert verdict.tolist() == [st.STABLE, st.UNSTABLE]
     search = st.make_gain_search(
-        program.env, program.agent.policy, horizon=small_config.eval_horizon, window=small_config.steady_state_window
+        program.env, program.agent.policy, horizon=SMALL_CONFIG.eval_horizon, window=SMALL_CONFIG.steady_state_window
     )
     result = st.search_gains(search, params, model, np.full(2, 1.3), ki, np.full(2, 0.1), dims=dims)
     sse, unsettled = result.metrics["steady_state_error"], result.metrics["unsettled"]
@@ -239,19 +240,8 @@ def test_predicted_unstable_gains_fail_and_stable_ones_converge(actor, small_con
 def test_stability_and_tune_commands(cli, cli_in_process, trained_run, tmp_path):
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
-    proc = cli(
-        "stability",
-        "--run",
-        str(run),
-        "--episodes",
-        "4",
-        "--steps",
-        "120",
-        "--skip",
-        "20",
-        "--json",
-        str(tmp_path / "model.json"),
-    )
+    proc = cli("stability", "--run", str(run), "--episodes", "4", "--steps", "120", "--skip", "20",
+               "--json", str(tmp_path / "model.json"))  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "identified error model" in proc.stdout and "stable region" in proc.stdout
     assert "PID(1.3,0.1,0.1,T=0.1)" in proc.stdout
@@ -262,25 +252,9 @@ def test_stability_and_tune_commands(cli, cli_in_process, trained_run, tmp_path)
         "tune", "--run", str(run), "--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0,", "--horizon", "60"
     )
     assert proc.returncode == 2 and "--kd" in proc.stderr
-    proc = cli(
-        "tune",
-        "--run",
-        str(run),
-        "--kp",
-        "1:1.5:0.25",
-        "--ki",
-        "0:0.2:0.1",
-        "--kd",
-        "0:0.1:0.1",
-        "--horizon",
-        "60",
-        "--tune-episodes",
-        "3",
-        "--validation-episodes",
-        "4",
-        "--json",
-        str(tmp_path / "tune.json"),
-    )
+    proc = cli("tune", "--run", str(run), "--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0:0.1:0.1",
+               "--horizon", "60", "--tune-episodes", "3", "--validation-episodes", "4",
+               "--json", str(tmp_path / "tune.json"))  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "best" in proc.stdout and "the paper's evaluation gains" in proc.stdout
     assert "tuning set:" in proc.stdout and "validation set:" in proc.stdout
@@ -318,27 +292,9 @@ def test_stability_and_tune_commands(cli, cli_in_process, trained_run, tmp_path)
     assert tuned["metrics"]["steady_state_error"][-1] != tuned["validation_metrics"]["steady_state_error"][-1]
     proc = cli_in_process("tune", "--run", str(run), "--tune-seed", "3", "--validation-seed", "3")
     assert proc.returncode == 2 and "must differ" in proc.stderr
-    proc = cli(
-        "tune",
-        "--run",
-        str(run),
-        "--kp",
-        "1",
-        "--ki",
-        "0:0.2:0.1",
-        "--kd",
-        "0",
-        "--horizon",
-        "60",
-        "--tune-episodes",
-        "2",
-        "--validation-episodes",
-        "2",
-        "--adviser",
-        "adaptive:1,0,0,0.1,5,1",
-        "--json",
-        str(tmp_path / "adaptive.json"),
-    )
+    proc = cli("tune", "--run", str(run), "--kp", "1", "--ki", "0:0.2:0.1", "--kd", "0", "--horizon", "60",
+               "--tune-episodes", "2", "--validation-episodes", "2", "--adviser", "adaptive:1,0,0,0.1,5,1",
+               "--json", str(tmp_path / "adaptive.json"))  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "adaptive(1,0,0,T=0.1,rate=5,max=1)" in proc.stdout
     assert json.load(open(tmp_path / "adaptive.json"))["adviser"] == ["adaptive", 1.0, 0.0, 0.0, 0.1, 5.0, 1.0]

@@ -108,18 +108,8 @@ def test_eval_of_saved_weights_gives_the_sweeps_own_numbers(smoke_run, cli, tmp_
     """aac-jax eval restores every cell's checkpoint and re-evaluates: the sweep's final table comes back."""
     out, _ = smoke_run
     rows_file = tmp_path / "eval.json"
-    proc = cli(
-        "eval",
-        "--run",
-        str(out),
-        "--eval-adviser",
-        "1,0,0",
-        "--eval-adviser",
-        "1.3,0.1,0.1",
-        "--json",
-        str(rows_file),
-        timeout=300,
-    )
+    proc = cli("eval", "--run", str(out), "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1",
+               "--json", str(rows_file), timeout=300)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     again = {
         (r["runs"], r["eval_label"]): r["steady_state_error"]["mean"] for r in json.loads(rows_file.read_text())["rows"]

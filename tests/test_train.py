@@ -3,17 +3,18 @@
 import jax
 import numpy as np
 import pytest
+from helpers import run_script
 
 from aac_jax import TrainConfig, make_train
 from aac_jax.core.config import Hyperparameters
-from aac_jax.core.presets import random_policy_metrics  # noqa: E402
+from aac_jax.core.presets import SMALL_CONFIG, random_policy_metrics  # noqa: E402
 
 
-def test_learning_beats_random_policy(small_program, small_run, small_config):
+def test_learning_beats_random_policy(small_program, small_run):
     metrics = small_run.metrics
     env = small_program.program.env
     random_err, random_ret = random_policy_metrics(
-        env, small_config.eval_horizon, small_config.steady_state_window, jax.random.PRNGKey(0)
+        env, SMALL_CONFIG.eval_horizon, SMALL_CONFIG.steady_state_window, jax.random.PRNGKey(0)
     )
     # every run, last evaluation, evaluated without an adviser
     trained_err = float(np.mean(np.asarray(metrics.eval.steady_state_error)[:, -1, 0]))
@@ -34,33 +35,33 @@ def test_vmapped_seeds_give_different_parameters(small_run):
             assert not np.allclose(leaf[0], leaf[1]) and not np.allclose(leaf[1], leaf[2])
 
 
-def test_training_adviser_and_learning_rate_are_traced_settings(isolated):
+def test_training_adviser_and_learning_rate_are_traced_settings():
     """One program, vmapped over (seed, hyperparameters): same seed, different adviser -> different weights."""
-    isolated("traced_adviser.py", [], "traced")
+    run_script("traced_adviser.py", [], "traced")
 
 
-def test_metric_shapes_and_values(small_run, small_config):
+def test_metric_shapes_and_values(small_run):
     metrics = small_run.metrics
-    n_chunks = small_config.total_steps // small_config.eval_interval
+    n_chunks = SMALL_CONFIG.total_steps // SMALL_CONFIG.eval_interval
     assert metrics.eval.steady_state_error.shape == (3, n_chunks, 2, 3)
     for field in metrics.eval:
         assert np.all(np.isfinite(np.asarray(field)))
     assert np.all(np.asarray(metrics.eval.success_rate) >= 0) and np.all(np.asarray(metrics.eval.success_rate) <= 1)
-    assert np.all(np.asarray(metrics.eval.settling_time) <= small_config.eval_horizon * 0.05 + 1e-6)
+    assert np.all(np.asarray(metrics.eval.settling_time) <= SMALL_CONFIG.eval_horizon * 0.05 + 1e-6)
     # no updates in the first chunk's first 500 steps, then losses are finite
     assert np.all(np.isfinite(np.asarray(metrics.critic_loss)))
 
 
-def test_compiles_exactly_once(small_run, small_config):
+def test_compiles_exactly_once(small_run):
     """All chunks of the fixture's runs reused one compiled step: no retrace across chunks."""
     assert small_run.traces == 1
-    n_chunks = small_config.total_steps // small_config.eval_interval
+    n_chunks = SMALL_CONFIG.total_steps // SMALL_CONFIG.eval_interval
     assert np.asarray(small_run.metrics.train_return).shape[1] == n_chunks > 1
 
 
-def test_chunks_equal_the_whole_program(isolated):
+def test_chunks_equal_the_whole_program():
     """init + run_chunk (the CLI path) computes what the one-program train(key) computes."""
-    isolated("whole_vs_chunks.py", [], "equal")
+    run_script("whole_vs_chunks.py", [], "equal")
 
 
 @pytest.mark.parametrize(

@@ -39,14 +39,19 @@ class MLP(nn.Module):
         return nn.Dense(self.out_size, **init)(x).astype(jnp.float32)
 
 
-class Actor(nn.Module):
-    """Gaussian policy head: returns (mean, log_std) of the pre-tanh action."""
+class _PolicyHead(nn.Module):
+    """What both actors are built of: an :class:`MLP` from the input to ``action_size`` outputs."""
 
     hidden_sizes: Sequence[int]
     action_size: int
     activation: str = "selu"
-    initial_log_std: float = 0.0
     dtype: Any = None
+
+
+class Actor(_PolicyHead):
+    """Gaussian policy head: returns (mean, log_std) of the pre-tanh action."""
+
+    initial_log_std: float = 0.0
 
     @nn.compact
     def __call__(self, x):
@@ -56,13 +61,8 @@ class Actor(nn.Module):
         return mean, jnp.broadcast_to(log_std, mean.shape)
 
 
-class DeterministicActor(nn.Module):
+class DeterministicActor(_PolicyHead):
     """TD3's policy: ``tanh(MLP(x))``, an action in [-1, 1]."""
-
-    hidden_sizes: Sequence[int]
-    action_size: int
-    activation: str = "selu"
-    dtype: Any = None
 
     @nn.compact
     def __call__(self, x):
@@ -90,7 +90,10 @@ class Networks(NamedTuple):
 def make_networks(hidden_sizes, action_size: int, activation: str, initial_log_std: float, dtype=None) -> Networks:
     """SAC's networks.  ``dtype``: the layers' computation dtype (None = float32; jnp.bfloat16 for bf16 matmuls)."""
     hidden = tuple(hidden_sizes)
-    return Networks(Actor(hidden, action_size, activation, initial_log_std, dtype), Critic(hidden, activation, dtype))
+    return Networks(
+        Actor(hidden, action_size, activation, dtype, initial_log_std=initial_log_std),
+        Critic(hidden, activation, dtype),
+    )
 
 
 def make_deterministic_networks(hidden_sizes, action_size: int, activation: str, dtype=None) -> Networks:
@@ -111,6 +114,25 @@ def init_params(networks: Networks, key, input_size: int, action_size: int):
         return networks.actor.init(k_actor, x), critic_params
 
     return draw(key)
+
+
+class Learner(NamedTuple):
+    """A fresh actor and twin critics, each with its Adam state: what every agent starts from."""
+
+    actor_params: Any
+    critic_params: Any
+    actor_opt_state: Any
+    critic_opt_state: Any
+
+
+def init_learner(networks: Networks, key, input_size: int, action_size: int, hp) -> Learner:
+    """:func:`init_params`, with Adam states at ``hp.actor_lr`` and ``hp.q_lr``."""
+    import optax
+
+    actor_params, critic_params = init_params(networks, key, input_size, action_size)
+    return Learner(
+        actor_params, critic_params, optax.adam(hp.actor_lr).init(actor_params), optax.adam(hp.q_lr).init(critic_params)
+    )
 
 
 def twin_q(networks: Networks, critic_params, x, action):

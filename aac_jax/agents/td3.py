@@ -88,16 +88,9 @@ class TD3:
         return cls(networks, action_size, spec.critic_loss, settings)
 
     def init(self, key, input_size: int, hp) -> TD3State:
-        actor_params, critic_params = nets.init_params(self.networks, key, input_size, self.action_size)
-        return TD3State(
-            actor_params=actor_params,
-            target_actor_params=actor_params,
-            critic_params=critic_params,
-            target_critic_params=critic_params,
-            actor_opt_state=optax.adam(hp.actor_lr).init(actor_params),
-            critic_opt_state=optax.adam(hp.q_lr).init(critic_params),
-            updates=jnp.zeros((), jnp.int32),
-        )
+        start = nets.init_learner(self.networks, key, input_size, self.action_size, hp)
+        return TD3State(**start._asdict(), target_actor_params=start.actor_params,
+                        target_critic_params=start.critic_params, updates=jnp.zeros((), jnp.int32))  # fmt: skip
 
     def act(self, state: TD3State, x, key):
         action = self.networks.actor.apply(state.actor_params, x)

@@ -420,18 +420,8 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
     functions = [functools.partial(f, p) for f in (_train, _init, _run_chunk, _update, _finish)]
     if config.matmul_precision in ("float32", "tensorfloat32"):
         functions = [_with_precision(f, config.matmul_precision) for f in functions]
-    train, init, run_chunk, update, finish = functions
-    return TrainProgram(
-        train=train,
-        init=init,
-        run_chunk=run_chunk,
-        update=update,
-        finish=finish,
-        config=config,
-        env=env,
-        agent=p.agent,
-        num_chunks=p.num_chunks,
-    )
+    # TrainProgram's first five fields, in order
+    return TrainProgram(*functions, config=config, env=env, agent=p.agent, num_chunks=p.num_chunks)
 
 
 def _with_precision(fn, precision: str):

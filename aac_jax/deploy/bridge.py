@@ -335,38 +335,23 @@ class Bridge:
             with self.send_lock:
                 emit(*args)
 
+    def _boot_ms(self) -> int:
+        """time_boot_ms of a setpoint: milliseconds on the bridge's clock, wrapped to uint32."""
+        return int(self.now() * 1e3) & 0xFFFFFFFF
+
     def _emit_attitude(self, target: policy_lib.AttitudeTarget) -> None:
-        ms = int(self.now() * 1e3) & 0xFFFFFFFF
+        q, no_rates = [float(x) for x in target.q], (0.0, 0.0, 0.0)
         self.conn.mav.set_attitude_target_send(
-            ms,
-            self.vehicle[0],
-            self.vehicle[1],
-            link_lib.ATTITUDE_TYPE_MASK,
-            [float(x) for x in target.q],
-            0.0,
-            0.0,
-            0.0,
-            target.thrust,
+            self._boot_ms(), *self.vehicle, link_lib.ATTITUDE_TYPE_MASK, q, *no_rates, target.thrust
         )
 
     def _emit_velocity(self, v_ned) -> None:
-        ms = int(self.now() * 1e3) & 0xFFFFFFFF
+        # position, then velocity, acceleration, yaw and yaw rate: only the velocity is used (the mask)
+        position, velocity, rest = (0, 0, 0), [float(v) for v in v_ned], (0, 0, 0, 0, 0)
         self.conn.mav.set_position_target_local_ned_send(
-            ms,
-            self.vehicle[0],
-            self.vehicle[1],
-            mavlink.MAV_FRAME_LOCAL_NED,
-            link_lib.VELOCITY_TYPE_MASK,
-            0,
-            0,
-            0,
-            *[float(v) for v in v_ned],
-            0,
-            0,
-            0,
-            0,
-            0,
-        )
+            self._boot_ms(), *self.vehicle, mavlink.MAV_FRAME_LOCAL_NED, link_lib.VELOCITY_TYPE_MASK,
+            *position, *velocity, *rest,
+        )  # fmt: skip
 
     def hold(self) -> dict:
         if self.options.mode == "velocity":

@@ -125,6 +125,16 @@ NETWORK_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
 """pymavlink's network address forms, each written ``SCHEME:HOST:PORT``."""
 
 
+def free_port(host: str = "127.0.0.1") -> int:
+    """A UDP port that nothing holds on ``host`` now: for a loopback vehicle and the bridge that
+    flies it, started side by side."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
 def check_address(url: str, flag: str = "--connect") -> str:
     """``url`` if it is a MAVLink address we can open: ``SCHEME:HOST:PORT`` (SCHEME one of
     :data:`NETWORK_SCHEMES`, PORT in 1..65535) or a serial device ``/dev/NAME[,BAUD]`` or
@@ -175,34 +185,36 @@ def receive(conn, counters: Counters):
 
     pymavlink's robust parser turns a bad packet into a BAD_DATA message, an invalid
     signature included; anything it raises on is counted too, so a hostile or broken sender
-    cannot stop the loop.  Over UDP each datagram is parsed on its own (see _receive_datagrams).
+    cannot stop the loop.  Over UDP each datagram is parsed on its own (see _parse_datagram).
     """
-    if isinstance(conn, mavutil.mavudp):
-        return _receive_datagrams(conn, counters)
+    udp = isinstance(conn, mavutil.mavudp)
     messages = []
     while True:
         try:
-            msg = conn.recv_msg()
-        except Exception as err:  # noqa: BLE001 - a parser exception is a malformed packet, never a crash
-            counters.bad(f"parser error: {type(err).__name__}")
+            batch = _parse_datagram(conn, counters) if udp else _next_message(conn)
+        except Exception as err:  # noqa: BLE001 - a socket or parser error is a lost packet, never a crash
+            counters.bad(f"{'receive' if udp else 'parser'} error: {type(err).__name__}")
             break
-        if msg is None:
+        if batch is None:
             break
-        _keep_well_formed(msg, counters, messages)
+        for msg in batch:
+            if msg.get_type() == "BAD_DATA":
+                counters.bad(getattr(msg, "reason", "bad data"))
+                continue
+            messages.append(msg)
+            if udp:
+                conn.post_message(msg)  # pymavlink's own bookkeeping, which its recv_msg does
     return messages
 
 
-def _keep_well_formed(msg, counters: Counters, messages: list) -> bool:
-    """Append ``msg`` to ``messages``, or count it when the parser marked it BAD_DATA."""
-    if msg.get_type() == "BAD_DATA":
-        counters.bad(getattr(msg, "reason", "bad data"))
-        return False
-    messages.append(msg)
-    return True
+def _next_message(conn) -> Optional[list]:
+    """[the next message pymavlink's stream parser gives], or None when none is waiting."""
+    msg = conn.recv_msg()
+    return None if msg is None else [msg]
 
 
-def _receive_datagrams(conn, counters: Counters) -> list:
-    """Every message in the datagrams waiting on a UDP ``conn``, each datagram parsed on its own.
+def _parse_datagram(conn, counters: Counters) -> Optional[list]:
+    """The messages of the next datagram waiting on a UDP ``conn`` (None: none is waiting).
 
     pymavlink's parser keeps one byte stream across datagrams, so a garbage datagram that ends
     inside what looks like a frame swallowed the real datagrams after it: fed the realtime
@@ -210,30 +222,21 @@ def _receive_datagrams(conn, counters: Counters) -> list:
     A MAVLink frame never spans UDP datagrams, so what a datagram leaves unparsed is dropped
     (and counted) before the next one is read.
     """
-    messages = []
-    while True:
-        try:
-            data = conn.recv()
-        except Exception as err:  # noqa: BLE001 - a socket error is a lost packet, never a crash
-            counters.bad(f"receive error: {type(err).__name__}")
-            break
-        if not data:
-            break
-        if conn.first_byte:
-            conn.auto_mavlink_version(data)
-        try:
-            parsed = conn.mav.parse_buffer(data) or []
-        except Exception as err:  # noqa: BLE001 - a parser exception is a malformed packet
-            counters.bad(f"parser error: {type(err).__name__}")
-            parsed = []
-        if conn.mav.buf_len() > 0:
-            counters.bad("a datagram ended inside a frame")
-        conn.mav.buf, conn.mav.buf_index, conn.mav.have_prefix_error = bytearray(), 0, False
-        conn.mav.expected_length = mavutil.mavlink.HEADER_LEN_V1 + 2
-        for msg in parsed:
-            if _keep_well_formed(msg, counters, messages):
-                conn.post_message(msg)  # pymavlink's own bookkeeping, as its recv_msg does
-    return messages
+    data = conn.recv()
+    if not data:
+        return None
+    if conn.first_byte:
+        conn.auto_mavlink_version(data)
+    try:
+        parsed = conn.mav.parse_buffer(data) or []
+    except Exception as err:  # noqa: BLE001 - a parser exception is a malformed packet
+        counters.bad(f"parser error: {type(err).__name__}")
+        parsed = []
+    if conn.mav.buf_len() > 0:
+        counters.bad("a datagram ended inside a frame")
+    conn.mav.buf, conn.mav.buf_index, conn.mav.have_prefix_error = bytearray(), 0, False
+    conn.mav.expected_length = mavutil.mavlink.HEADER_LEN_V1 + 2
+    return parsed
 
 
 def send_heartbeat(conn, mav_type, autopilot, base_mode, custom_mode, system_status) -> None:

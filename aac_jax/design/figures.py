@@ -81,20 +81,16 @@ def routh_verdict(kp, ki, kd, a0, a1) -> str:
 
 
 def error_response(kp, ki, kd, a0, a1, e0=1.0, dt=0.01, seconds=40.0) -> np.ndarray:
-    """e(t) of the closed loop from e(0) = e0, e'(0) = 0, with RK4 on (int e, e, e')."""
+    """e(t) of the closed loop from e(0) = e0, e'(0) = 0, sampled every ``dt``: the loop is linear
+    in (int e, e, e'), so each sample is the last one times the exact transition matrix expm(A dt)."""
+    from scipy.linalg import expm
 
-    def deriv(s):
-        integral, e, de = s
-        return np.array([e, de, a1 * de + a0 * e - (kp * e + ki * integral + kd * de)])
-
+    loop = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-ki, a0 - kp, a1 - kd]])
+    transition = expm(loop * dt)
     s = np.array([0.0, e0, 0.0])
     out = [s[1]]
     for _ in range(int(seconds / dt)):
-        k1 = deriv(s)
-        k2 = deriv(s + dt / 2 * k1)
-        k3 = deriv(s + dt / 2 * k2)
-        k4 = deriv(s + dt * k3)
-        s = s + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        s = transition @ s
         out.append(s[1])
     return np.asarray(out)
 

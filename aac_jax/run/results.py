@@ -130,10 +130,9 @@ def read_arrays(directory: str) -> tuple[dict, list]:
 
 def write_tensorboard(directory: str, arrays: dict, steps: Sequence[int], eval_gains) -> None:
     """Scalars averaged over seeds, one series per metric and evaluation adviser."""
-    from tensorboardX import SummaryWriter
+    from aac_jax.run.tfevents import ScalarWriter
 
-    writer = SummaryWriter(os.path.join(directory, "tensorboard"))
-    try:
+    with ScalarWriter(os.path.join(directory, "tensorboard")) as writer:
         for c, step in enumerate(steps):
             for k in TRAIN_FIELDS:
                 value = np.nanmean(arrays[k][:, c]) if np.any(np.isfinite(arrays[k][:, c])) else float("nan")
@@ -142,8 +141,6 @@ def write_tensorboard(directory: str, arrays: dict, steps: Sequence[int], eval_g
                 label = spec_of(gains).label.replace(" ", "")
                 for k in eval_lib.METRICS:
                     writer.add_scalar(f"eval/{label}/{k}", float(np.mean(arrays["eval_" + k][:, c, a])), int(step))
-    finally:
-        writer.close()
 
 
 def final_summary(arrays: dict, eval_gains) -> list[dict]:

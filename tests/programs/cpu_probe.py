@@ -1,7 +1,7 @@
 """What cpu_backend.configure() leaves: intra-op workers, every thread's affinity, XLA_FLAGS (JSON).
 
 A program of the test suite, run in a fresh interpreter with a deadline
-(tests/conftest.py: run_script); it is an entry point, so it configures XLA:CPU itself.
+(tests/helpers.py: run_script); it is an entry point, so it configures XLA:CPU itself.
 """
 
 import json

@@ -1,7 +1,7 @@
 """4 seeds trained unsharded and over 4 simulated devices, and 5 over 4 (padded); pickles the results to argv[1].
 
 A program of the test suite, run in a fresh interpreter with a deadline
-(tests/conftest.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
+(tests/helpers.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
 so it configures XLA:CPU itself.
 """
 

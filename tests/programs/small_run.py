@@ -1,7 +1,7 @@
 """SMALL_CONFIG trained on seeds 7, 8, 9 as the CLI runs it; pickles (agent state, metrics, traces) to argv[1].
 
 A program of the test suite, run in a fresh interpreter with a deadline
-(tests/conftest.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
+(tests/helpers.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
 so it configures XLA:CPU itself.
 """
 

@@ -1,7 +1,7 @@
 """A training adviser and a learning rate are traced settings: two runs of one program differ.
 
 A program of the test suite, run in a fresh interpreter with a deadline
-(tests/conftest.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
+(tests/helpers.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
 so it configures XLA:CPU itself.
 """
 

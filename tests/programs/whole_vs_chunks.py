@@ -1,7 +1,7 @@
 """init + run_chunk + finish (the CLI path) compute what the one-program train(key) computes.
 
 A program of the test suite, run in a fresh interpreter with a deadline
-(tests/conftest.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
+(tests/helpers.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
 so it configures XLA:CPU itself.
 """
 

@@ -69,17 +69,10 @@ class SAC:
         return cls(networks, action_size, spec.critic_loss)
 
     def init(self, key, input_size: int, hp) -> SACState:
-        actor_params, critic_params = nets.init_params(self.networks, key, input_size, self.action_size)
+        start = nets.init_learner(self.networks, key, input_size, self.action_size, hp)
         alpha = jnp.asarray(hp.initial_alpha, jnp.float32)
-        return SACState(
-            actor_params=actor_params,
-            critic_params=critic_params,
-            target_critic_params=critic_params,
-            alpha=alpha,
-            actor_opt_state=optax.adam(hp.actor_lr).init(actor_params),
-            critic_opt_state=optax.adam(hp.q_lr).init(critic_params),
-            alpha_opt_state=optax.adam(hp.alpha_lr).init(alpha),
-        )
+        return SACState(**start._asdict(), target_critic_params=start.critic_params, alpha=alpha,
+                        alpha_opt_state=optax.adam(hp.alpha_lr).init(alpha))  # fmt: skip
 
     def act(self, state: SACState, x, key):
         action, _ = nets.sample_action(self.networks, state.actor_params, x, key)
