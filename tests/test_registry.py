@@ -166,15 +166,11 @@ def test_the_example_trains_and_evaluates_from_the_cli_from_any_directory(tmp_pa
     assert not [w for w in caught if "has changed since" in str(w.message)]  # the file is unchanged
     assert type(program.env).__name__ == "TiltedPuck"
 
-    # the reloaded actor acts on the reloaded env (one step; the evaluation itself is tested in test_cli)
-    def act_and_step(state, pid):
-        o = state.obs
-        action = program.agent.policy(params)(obs_lib.extended(o.observation, o.achieved_goal, state.synthetic_error))
-        return program.env.step(state, action, pid)
-
-    pid = PID(1.3, 0.1, 0.1)
-    state = jax.jit(act_and_step)(program.env.reset(jax.random.PRNGKey(0), pid), pid)
-    assert np.all(np.isfinite(state.obs.achieved_goal))
+    # the reloaded actor acts on the reloaded env's observation (stepping it is the example's own
+    # test, test_the_example_trains_from_the_python_api; the evaluation of a run is tested in test_cli)
+    o = program.env.eval_reset(0, PID(1.3, 0.1, 0.1))
+    action = program.agent.policy(params)(obs_lib.extended(o.obs.observation, o.obs.achieved_goal, o.synthetic_error))
+    assert action.shape == (program.env.action_size,) and np.all(np.abs(np.asarray(action)) <= 1)
 
     with open(mine / "tilted_puck.py", "a") as f:
         f.write("\n# edited after training\n")

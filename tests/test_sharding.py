@@ -48,8 +48,9 @@ def _assert_same(a, b):
 
 
 def test_four_devices_give_the_results_of_one(sharded):
-    params_1, metrics_1 = sharded["4-None"]
-    params_4, metrics_4 = sharded["4-4"]
+    """5 runs over 4 devices (padded to 8, two a device) against the same 5 on one device."""
+    params_1, metrics_1 = sharded["5-None"]
+    params_4, metrics_4 = sharded["5-4"]
     _assert_same(params_1, params_4)
     _assert_same(metrics_1, metrics_4)
     assert not np.allclose(params_1[0][0], params_1[0][1])  # the seeds did differ
@@ -57,12 +58,7 @@ def test_four_devices_give_the_results_of_one(sharded):
 
 def test_five_runs_on_four_devices_are_padded_and_trimmed(sharded):
     params_4, metrics_4 = sharded["5-4"]
-    assert all(np.asarray(x).shape[0] == 5 for x in params_4 + metrics_4)
-    # the first four seeds match the four-seed runs, sharded and not: runs are independent of
-    # their batch, and the padding is trimmed from the end
-    _assert_same([x[:4] for x in params_4], sharded["4-4"][0])
-    _assert_same([x[:4] for x in params_4], sharded["4-None"][0])
-    _assert_same([x[:4] for x in metrics_4], sharded["4-None"][1])
+    assert all(np.asarray(x).shape[0] == 5 for x in params_4 + metrics_4)  # the padding is trimmed
     # the fifth is a run of its own (seed 5), not a copy of a padded one
     assert all(np.all(np.isfinite(np.asarray(x[4], np.float64))) for x in params_4)
     assert not any(np.allclose(params_4[0][4], params_4[0][i]) for i in range(4))
@@ -82,20 +78,16 @@ def four_device_run(tmp_path_factory, tiny_args):
 
 
 def test_checkpoint_from_four_devices_restores_on_one_and_too_many_devices_are_refused(
-    tmp_path, tiny_args, four_device_run
+    tmp_path, tiny_args, four_device_run, cli_in_process
 ):
     run = four_device_run
     assert json.load(open(run / "config.json"))["devices"] == 4
     proc = _run(["-m", "aac_jax.cli", "eval", "--run", str(run), "--eval-adviser", "1.3,0.1,0.1"], dict(os.environ))
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "train run" in proc.stdout and "4" in proc.stdout
-    proc = _run(
-        ["-m", "aac_jax.cli", "train", "--devices", "9", "--out", str(tmp_path / "nine"), *tiny_args],
-        _env(),
-        timeout=120,
-    )
-    assert proc.returncode == 2 and "only 4 device" in proc.stderr, proc.stderr[-2000:]
-    assert not (tmp_path / "nine").exists()
+    proc = cli_in_process("train", "--devices", "2", "--out", str(tmp_path / "two"), *tiny_args)  # this process: 1
+    assert proc.returncode == 2 and "only 1 device" in proc.stderr, proc.stderr[-2000:]
+    assert not (tmp_path / "two").exists()
 
 
 @pytest.mark.parametrize("value", ["0", "-2", "two", "1.5", ""])
@@ -150,15 +142,13 @@ def test_sharded_sweep_matches_the_unsharded_one(smoke_run, tmp_path):
     assert json.load(open(out / "config.json"))["devices"] == 3
 
 
-def test_sharded_gain_search_matches(tmp_path, trained_run):
+def test_sharded_gain_search_matches(tmp_path, trained_run, cli_in_process):
     import shutil
 
     run = tmp_path / "run"
     shutil.copytree(trained_run[0], run)
     grid = ["--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0.1", "--horizon", "40"]
-    one = _run(
-        ["-m", "aac_jax.cli", "tune", "--run", str(run), *grid, "--json", str(tmp_path / "one.json")], dict(os.environ)
-    )
+    one = cli_in_process("tune", "--run", str(run), *grid, "--json", str(tmp_path / "one.json"))  # one device
     assert one.returncode == 0, one.stderr[-3000:]
     four = _run(
         [

@@ -190,7 +190,7 @@ def test_killed_sweep_resumes_to_identical_results(tmp_path, cli, cli_in_process
     for path in glob.glob(str(damaged / "mass_spring_damper" / "progress" / "chunk-*" / "state.npz")):
         with open(path, "r+b") as f:
             f.truncate(100)
-    refused = cli("sweep", spec, "--out", str(tmp_path / "damaged"), "--resume", timeout=300)
+    refused = cli_in_process("sweep", spec, "--out", str(tmp_path / "damaged"), "--resume")
     assert refused.returncode == 2 and "cannot be read" in refused.stderr and "Traceback" not in refused.stderr
 
     resumed = cli("sweep", spec, "--out", str(out), "--resume", "--no-progress", "--checkpoint-every", "1", timeout=600)

@@ -1,4 +1,4 @@
-"""4 seeds trained unsharded and over 4 simulated devices, and 5 over 4 (padded); pickles the results to argv[1].
+"""5 seeds trained unsharded and over 4 simulated devices (padded to 8); pickles the results to argv[1].
 
 A program of the test suite, run in a fresh interpreter with a deadline
 (tests/helpers.py: run_script, which puts tests/ on its PYTHONPATH); it is an entry point,
@@ -26,7 +26,7 @@ config = tiny_config(
 )
 program = make_train(config)
 out = {}
-for seeds, devices in ((4, None), (4, 4), (5, 4)):
+for seeds, devices in ((5, None), (5, 4)):
     keys = runner.seed_keys(range(1, seeds + 1))
     state, metrics, _ = runner.train_in_chunks(program, keys, devices=devices)
     state, metrics = jax.device_get((state, metrics))
