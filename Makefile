@@ -67,7 +67,8 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mkdocs build --strict --quiet --site-dir site
-	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not fetch" --durations=40
+	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime and not fetch" --durations=40
+	$(VENV)/bin/pytest tests -m realtime --durations=10
 
 # the MJX Fetch envs against Gymnasium-Robotics, and a FetchReach training run: minutes of CPU each
 test-fetch: $(STAMP)

@@ -70,7 +70,7 @@ def source_digest() -> str:
 
 def once_per_source(pytestconfig, name: str, key: list, make) -> pathlib.Path:
     """A folder filled once for this source tree and ``key``, kept in pytest's cache so that the
-    realtime passes of ``make realtime-load`` reuse what an earlier run made."""
+    realtime pass of ``make test`` reuses what the first pass made."""
     import hashlib
 
     tag = hashlib.sha256(json.dumps([source_digest(), key]).encode()).hexdigest()[:16]
@@ -220,10 +220,10 @@ def smoke_b_run(tmp_path_factory):
 
 
 def pytest_collection_modifyitems(config, items):
-    """Flights against the real-time sim vehicle are marked ``realtime``. `make test` runs them
-    beside the other tests (with the vehicle on the wall clock and the bridge's stream on a thread
-    of its own, they hold with every core busy: results/deploy/realtime_under_load.json);
-    `pytest -m realtime` runs them alone, as `make realtime-load` does under load."""
+    """Flights against the real-time sim vehicle are marked ``realtime``: `make test` runs them in
+    a pass of their own, after the parallel one. They hold with every core busy (the load test,
+    and results/deploy/realtime_under_load.json), but beside the parallel pass the load test's
+    busy processes slowed it by more than the pass they would save (907 s against 681 + 170)."""
     for item in items:
         if "vehicle" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.realtime)

@@ -139,7 +139,7 @@ QUAD_TRAIN = ["train", "--env", "quadcopter", "--her", "future", "--train-advise
 @pytest.fixture(scope="module")
 def quad_run(across_passes, cli):
     """A quadcopter policy trained briefly by the CLI (its flying is poor; the plumbing is what is
-    tested), once per source tree: a rerun of the realtime tests reuses it (tests copy nothing
+    tested), once per source tree: the realtime pass reuses the first pass's (tests copy nothing
     into it; flights write under --out or their own tmp folders)."""
 
     def make(folder):
