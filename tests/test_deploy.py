@@ -718,18 +718,20 @@ def test_physics_in_hover_carries_the_weight():
 def test_with_every_core_busy_the_vehicle_keeps_the_wall_clock(tmp_path):
     """A 20 s velocity flight beside one CPU-bound process per core: the vehicle's simulated time
     stays within 50 ms of the wall clock (it integrates the chunks a late tick missed), so its
-    offboard-loss timer runs on real time; and the bridge's stream kept the vehicle in OFFBOARD."""
+    offboard-loss timer runs on real time; and the bridge's stream kept the vehicle in OFFBOARD.
+    The load starts once the vehicle is up (its start-up compiles; no MAVLink peer waits on it
+    yet), before the bridge starts: the bridge's start, its prestream and the flight run under it."""
     from helpers import cpu_load
 
-    with cpu_load(seconds=180):
-        v = Vehicle(tmp_path, link.free_port())
-        try:
+    v = Vehicle(tmp_path, link.free_port())
+    try:
+        with cpu_load(seconds=120):
             proc = _bridge(v, tmp_path / "flight", "--mode", "velocity", "--goal", "0.3,0,-0.2", "--duration", "20")
-            _, err = proc.communicate(timeout=180)
+            _, err = proc.communicate(timeout=120)
             summary = v.stop()
-        finally:
-            if v.proc.poll() is None:
-                v.proc.kill()
+    finally:
+        if v.proc.poll() is None:
+            v.proc.kill()
     print(
         f"\nunder load: {summary['sim_time_s']:.1f} s simulated; the simulated time at most "
         f"{1e3 * summary['worst_lag_offboard_s']:.1f} ms behind the wall clock during the flight "

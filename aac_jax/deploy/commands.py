@@ -14,6 +14,7 @@ import tyro
 
 from aac_jax.errors import BadInput
 from aac_jax.run import flags
+from aac_jax.run.commands import CompiledCommand
 
 
 def parse_velocity(text: str) -> tuple:
@@ -32,7 +33,7 @@ Velocity = Annotated[
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Fly:
+class Fly(CompiledCommand):
     """Connect to a PX4 vehicle (or aac-jax sim-vehicle), stream setpoints, switch to OFFBOARD,
     arm, and fly the run's policy (with an optional evaluation adviser) to a commanded velocity;
     lands and disarms at the end or on Ctrl-C.  Writes flight.csv (every tick), flight.json
@@ -87,7 +88,7 @@ class Fly:
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class SimVehicle:
+class SimVehicle(CompiledCommand):
     """A PX4-like vehicle on MAVLink, to test aac-jax fly against (no PX4 simulator can be
     installed here).  It behaves as PX4 does towards an offboard computer (heartbeat,
     COMMAND_ACK, OFFBOARD rules, arming, offboard-loss failsafe, telemetry at PX4's onboard
