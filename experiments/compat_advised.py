@@ -71,11 +71,15 @@ def her_sac(env, seed: int, learning_starts: int = 1000, batch_size: int = 256, 
     """SB3's SAC with HER (4 future goals per transition) on a Gymnasium goal env, two hidden
     layers of ``width``: how this comparison trains, and the test suite's SB3 check builds it."""
     from stable_baselines3 import SAC, HerReplayBuffer
+    from stable_baselines3.common.logger import Logger
 
     her = dict(n_sampled_goal=4, goal_selection_strategy="future", copy_info_dict=True)
-    return SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer, replay_buffer_kwargs=her,
-               learning_starts=learning_starts, batch_size=batch_size, gamma=gamma,
-               policy_kwargs=dict(net_arch=[width, width]), seed=seed, verbose=0)  # fmt: skip
+    model = SAC("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer, replay_buffer_kwargs=her,
+                learning_starts=learning_starts, batch_size=batch_size, gamma=gamma,
+                policy_kwargs=dict(net_arch=[width, width]), seed=seed, verbose=0)  # fmt: skip
+    # SB3's default logger makes an empty SB3-<time> folder in the temp dir on every learn()
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 def train(name: str, steps: int, seed: int, path: str):

@@ -1,5 +1,6 @@
 """The Gymnasium adapter under the real checkers of Gymnasium and Stable-Baselines3."""
 
+import tempfile
 import warnings
 
 import gymnasium
@@ -69,10 +70,12 @@ def test_seeding_is_reproducible(adapter):
     assert not np.array_equal(a["desired_goal"], c["desired_goal"])
 
 
-def test_sb3_sac_with_her_runs_on_the_adapter(experiment):
+def test_sb3_sac_with_her_runs_on_the_adapter(experiment, tmp_path, monkeypatch):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where SB3's default logger would write
     env = gym_adapter.make("mass_spring_damper", max_steps=100)
     model = experiment("compat_advised").her_sac(env, 0, learning_starts=100, batch_size=32, width=32)
     model.learn(total_timesteps=300)
+    assert not list(tmp_path.glob("SB3-*"))  # learn() made no log folder in the temp dir
     sample = model.replay_buffer.sample(16)
     assert sample.rewards.shape == (16, 1) and np.all(np.isfinite(sample.rewards.numpy()))
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
