@@ -9,7 +9,9 @@ prose around them is kept.  Nothing in a table is typed by hand.
 from __future__ import annotations
 
 import dataclasses
+import os
 import statistics
+import tomllib
 from typing import Annotated, Optional
 
 import tyro
@@ -217,9 +219,9 @@ PREDICTIONS = {
 
 
 ADOPTED = {
-    "lockstep evaluation only": "no: lockstep is opt-in since this run",
-    "closed-form env step only": "yes: the default since this run (closed-form step, separate rollouts)",
-    "closed-form step and lockstep evaluation": "no: opt-in (`eval_mode=lockstep`)",
+    "lockstep evaluation only": "no, at this run; `auto` on an accelerator again since the second lease",
+    "closed-form env step only": "yes: closed-form step; separate rollouts the default until the second lease",
+    "closed-form step and lockstep evaluation": "no, at this run; `auto` on an accelerator since the second lease",
     "both, but a separate actor pass per loss": "no (the shared pass is)",
 }
 
@@ -245,7 +247,11 @@ def changes_table(result: dict) -> str:
         if name == "default":
             mode = evaluation_of(row, result["device"])
             label = f"the default of this run: all three ({mode} evaluation)"
-            adopted = "yes: the default" if mode == "separate" else "replaced: `auto` means separate since this run"
+            adopted = (
+                "yes: the default"
+                if mode == "separate"
+                else "replaced at this run; `auto` on an accelerator again since the second lease"
+            )
         else:
             label = name
             adopted = "start" if name.startswith("before") else ADOPTED.get(name, "yes")
@@ -415,7 +421,7 @@ def goals_table(result: dict) -> str:
             f"Device: **{device['device_kind']}**; computed from `results/bench_gpu.json`.",
             "",
             f"| goal | the run's default ({'/'.join(modes)} evaluation) | met? | closed-form step, separate "
-            "rollouts (the default since) | met? | where the bound is |",
+            "rollouts (the default from this lease to the second) | met? | where the bound is |",
             "|---|---|---|---|---|---|",
         ]
         + rows
@@ -500,22 +506,102 @@ def profile_table(profile: dict) -> str:
     return "\n".join(lines)
 
 
+def spec_eval_mode(spec: str) -> str:
+    """The ``eval_mode`` a sweep spec sets in its ``[train]`` table (``auto`` when it sets none)."""
+    path = spec if spec.endswith(".toml") else spec + ".toml"
+    if not os.path.exists(path):
+        return "auto"
+    with open(path, "rb") as f:
+        return tomllib.load(f).get("train", {}).get("eval_mode", "auto")
+
+
 def sweep_table(result: dict) -> str:
+    """The grid and the sweeps in fresh processes, each with its spec's eval_mode (``auto``: what it
+    resolved to in that run, read from the run's own rows)."""
+    ours = [r for r in result.get("ours", []) if "skipped" not in r]
+    meant = f"auto ({evaluation_of(ours[0], result['device'])} then)" if ours else "auto"
+
+    def mode(spec):
+        setting = spec_eval_mode(spec)
+        return meant if setting == "auto" else setting
+
     lines = [
         f"Device: **{result['device']['device_kind']}**; fresh processes sharing one new compilation cache.",
         "",
-        "| run | cache | wall, process start to end (s) | per env: compile / total (s) |",
-        "|---|---|---:|---|",
+        "| run | spec's eval_mode | cache | wall, process start to end (s) | per env: compile / total (s) |",
+        "|---|---|---|---:|---|",
     ]
     for row in result.get("grid_cache", []):
         lines.append(
-            f"| MSD grid ({row['cells']} runs x {row['episodes']} episodes) | {row['cache']} | "
+            f"| MSD grid ({row['cells']} runs x {row['episodes']} episodes) | {meant} | {row['cache']} | "
             f"{row['process_wall_s']:.1f} | {row['compile_s']:.1f} / {row['wall_s_end_to_end']:.1f} |"
         )
     for row in result.get("sweep", []):
         per_env = ", ".join(f"{env} {t['compile_s']:.1f} / {t['wall_s']:.1f}" for env, t in row["per_env"].items())
-        lines.append(f"| `aac-jax sweep {row['spec']}` | {row['cache']} | {row['process_wall_s']:.1f} | {per_env} |")
+        lines.append(
+            f"| `aac-jax sweep {row['spec']}` | {mode(row['spec'])} | {row['cache']} | "
+            f"{row['process_wall_s']:.1f} | {per_env} |"
+        )
     return "\n".join(lines)
+
+
+def lease_goals_table(result: dict) -> str:
+    """The goals against one lease without the changes-tried rows: its default's rows, its grid in
+    fresh processes, and each sweep it timed cold (by the eval_mode its spec sets)."""
+    brax = (result.get("brax") or {}).get("env_steps_per_s")
+    ours = {r["seeds"]: r for r in result["ours"] if "skipped" not in r}
+    floor = {r["seeds"]: r for r in result.get("floor", [])}
+    meant = evaluation_of(next(iter(ours.values())), result["device"]) if ours else "unknown"
+    rows = []
+
+    def add(goal, text, value, target, higher=True, why=""):
+        met = value >= target if higher else value <= target
+        missed = target / value if higher else value / target
+        rows.append(f"| {goal} | {text} | {'yes' if met else f'no: missed by {missed:.2f}x'} | {why} |")
+
+    for seeds, target in ((1, 3), (256, 300)):
+        row, bare = ours.get(seeds), floor.get(seeds)
+        if brax and row:
+            ratio = row["updates_per_s_aggregate"] / brax
+            why = f"the bare update alone: {bare['updates_per_s_aggregate'] / brax:,.1f}x Brax" if bare else ""
+            text = f"{ratio:,.2f}x ({row['updates_per_s_aggregate']:,.0f} against {brax:,.0f}/s, {meant} evaluation)"
+            add(f"{'one seed' if seeds == 1 else '256 seeds'} >= {target}x Brax's 1-env rate", text, ratio, target,
+                why=why)  # fmt: skip
+    row, bare = ours.get(256), floor.get(256)
+    if row and bare:
+        share = row["updates_per_s_aggregate"] / bare["updates_per_s_aggregate"]
+        text = (
+            f"{100 * share:.0f} % ({row['updates_per_s_aggregate']:,.0f} of {bare['updates_per_s_aggregate']:,.0f}/s)"
+        )
+        add("256 seeds >= 80 % of the bare-update floor", text, share, 0.8)
+    for row in result.get("grid_cache", []):
+        target = 40 if row["cache"] == "cold" else 20
+        text = (
+            f"{row['process_wall_s']:.1f} s, process start to end ({row['compile_s']:.1f} s building and compiling; "
+            f"{meant} evaluation)"
+        )
+        add(f"MSD grid <= {target} s, {row['cache']} cache", text, row["process_wall_s"], target, higher=False)
+    for row in result.get("sweep", []):
+        if row["cache"] == "cold":
+            per_env = ", ".join(f"{env} {t['wall_s']:.0f} s" for env, t in row["per_env"].items())
+            mode = spec_eval_mode(row["spec"])
+            mode = f"auto, {meant} then" if mode == "auto" else mode
+            text = f"{row['process_wall_s']:.1f} s (`{row['spec']}`, eval_mode {mode})"
+            add("whole paper sweep <= 120 s cold", text, row["process_wall_s"], 120, higher=False,
+                why=f"envs one after another: {per_env}")  # fmt: skip
+    if ours:
+        worst = max(r["compile_s"] for r in ours.values())
+        span = f"{min(r['compile_s'] for r in ours.values()):.1f}-{worst:.1f} s ({', '.join(f'{n:,}' for n in sorted(ours))} seeds)"
+        add("compile of one training program <= 15 s", span, worst, 15, higher=False)
+    return "\n".join(
+        [
+            f"Device: **{result['device']['device_kind']}**; computed from `results/bench_gpu_lease2.json`.",
+            "",
+            "| goal | measured | met? | where the bound is |",
+            "|---|---|---|---|",
+        ]
+        + rows
+    )
 
 
 def replace_block(doc: str, name: str, body: str) -> str:
@@ -546,25 +632,44 @@ class Args:
     """results/profile_gpu.json (experiments/profile_gpu.py): block ``profile``."""
     before: Optional[str] = None
     """bench.py JSON of the starting point before the speed changes (its own table, block ``gpu_before``)."""
+    second: tuple[str, ...] = ()
+    """bench.py JSON of a later lease of the same card type, merged (its sweep rows appended): blocks
+    ``second_gpu``, ``second_compile`` and ``second_goals``."""
+    second_out: Optional[str] = None
+    """Write the merged later lease here (e.g. results/bench_gpu_lease2.json)."""
     doc: str = "BENCHMARKS.md"
     """The document whose marked blocks are rewritten."""
 
 
-def main(argv=None):
-    args = parse_script(Args, argv, __doc__)
+def merge_parts(paths, concatenate=()) -> dict:
+    """bench.py JSON of several commands on one card, merged: later keys win, except the keys in
+    ``concatenate`` (lists of rows), whose rows are appended; ``parts`` lists the commands."""
     gpu = {}
-    for path in args.gpu_json:
+    for path in paths:
         part = read_json(path)
         if gpu and part["device"]["device_kind"] != gpu["device"]["device_kind"]:
             raise SystemExit(
                 f"{path} was measured on {part['device']['device_kind']}, not "
                 f"{gpu['device']['device_kind']}: parts of one table must share a card"
             )
-        parts = gpu.get("parts", []) + [" ".join(part.get("argv", []))]
+        parts = gpu.get("parts", []) + (
+            part.get("parts") or [" ".join(part.get("argv", []))]
+        )  # a merged file keeps its list
+        joined = {k: gpu.get(k, []) + part[k] for k in concatenate if part.get(k)}
         gpu.update({k: v for k, v in part.items() if v not in (None, [], {}) or k not in gpu})
+        gpu.update(joined)
         gpu["parts"] = parts
+    return gpu
+
+
+def main(argv=None):
+    args = parse_script(Args, argv, __doc__)
+    gpu = merge_parts(args.gpu_json)
     if args.merged_out:
         write_json(args.merged_out, gpu)
+    second = merge_parts(args.second, concatenate=("sweep",))
+    if args.second_out:
+        write_json(args.second_out, second)
     with open(args.doc) as f:
         doc = f.read()
     if gpu:
@@ -594,6 +699,10 @@ def main(argv=None):
         doc = replace_block(doc, "adopted", adopted_text(gpu, profile))
     if args.before:
         doc = replace_block(doc, "gpu_before", gpu_table(read_json(args.before)))
+    if second:
+        doc = replace_block(doc, "second_gpu", gpu_table(second))
+        doc = replace_block(doc, "second_compile", sweep_table(second))
+        doc = replace_block(doc, "second_goals", lease_goals_table(second))
     write_text(args.doc, doc)
     print(f"updated {args.doc}")
 

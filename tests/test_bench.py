@@ -9,6 +9,7 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from helpers import run_with_deadline
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -49,8 +50,9 @@ def test_report_renders_tables_from_json(tmp_path):
     gpu = os.path.join(ROOT, "results", "bench_gpu.json")
     before = os.path.join(ROOT, "results", "bench_gpu_before_issue14.json")
     profile = os.path.join(ROOT, "results", "profile_gpu.json")
+    second = os.path.join(ROOT, "results", "bench_gpu_lease2.json")
     args = [sys.executable, os.path.join(ROOT, "experiments", "bench_report.py"), gpu, "--before", before,
-            "--profile", profile, "--doc", str(doc)]  # fmt: skip
+            "--profile", profile, "--second", second, "--doc", str(doc)]  # fmt: skip
     first = subprocess.run(args, capture_output=True, text=True, timeout=60)
     assert first.returncode == 0, first.stderr
     once = doc.read_text()
@@ -68,6 +70,35 @@ def test_report_renders_tables_from_json(tmp_path):
     with open(profile) as f:
         traced = json.load(f)
     assert f"| {traced['runs'][0]['kernels_per_chunk']:,.0f} |" in once  # the profile, its own table
+    with open(second) as f:
+        lease = json.load(f)
+    goals = once.split("<!-- bench:second_goals -->")[1].split("<!-- /bench:second_goals -->")[0]
+    for row in lease["sweep"]:  # each sweep of the later lease; each cold one a goal, with its spec's eval mode
+        assert f"| `aac-jax sweep {row['spec']}` |" in once
+        assert (f"{row['process_wall_s']:.1f} s (`{row['spec']}`" in goals) == (row["cache"] == "cold")
+    assert "eval_mode lockstep" in goals and "eval_mode auto, separate then" in goals
+    assert len(lease["parts"]) == 3  # the merged lease lists its three commands
+
+
+def test_merged_parts_keep_their_commands_and_append_sweeps(tmp_path, experiment):
+    report = experiment("bench_report")
+    device = {"device_kind": "card", "platform": "gpu"}
+    a = {"device": device, "argv": ["bench.py", "a"], "ours": [{"seeds": 1}], "sweep": [{"spec": "x"}]}
+    b = {"device": device, "argv": ["bench.py", "b"], "ours": [], "sweep": [{"spec": "y"}]}
+    paths = []
+    for name, part in (("a", a), ("b", b)):
+        paths.append(tmp_path / f"{name}.json")
+        paths[-1].write_text(json.dumps(part))
+    merged = report.merge_parts(paths, concatenate=("sweep",))
+    assert merged["parts"] == ["bench.py a", "bench.py b"] and merged["ours"] == [{"seeds": 1}]
+    assert [r["spec"] for r in merged["sweep"]] == ["x", "y"]
+    (tmp_path / "m.json").write_text(json.dumps(merged))
+    assert report.merge_parts([tmp_path / "m.json"])["parts"] == merged["parts"]  # a merged file keeps its list
+    assert [r["spec"] for r in report.merge_parts(paths)["sweep"]] == ["y"]  # otherwise later keys win
+    other = tmp_path / "c.json"
+    other.write_text(json.dumps(dict(b, device={"device_kind": "another card"})))
+    with pytest.raises(SystemExit, match="must share a card"):
+        report.merge_parts([paths[0], other])
 
 
 def test_profile_summary_counts_device_stream_kernels(experiment):

@@ -57,10 +57,16 @@ def test_separate_evaluation_reports_the_weights_each_chunk_started_with():
     np.testing.assert_array_equal(np.asarray(metrics.eval.itae), np.asarray(initial.itae))
 
 
-def test_auto_mode_and_a_lockstep_that_cannot_be():
+def test_auto_mode_and_a_lockstep_that_cannot_be(monkeypatch):
     from aac_jax.core import config as config_lib
 
-    # auto means separate rollouts on every backend (faster on the CPU and on an H100: BENCHMARKS.md)
-    assert not config_lib.lockstep_evaluation(dataclasses.replace(_config(200), eval_mode="auto"))
+    # auto: separate rollouts on a CPU, lockstep on an accelerator where the horizon fits the chunk
+    auto = dataclasses.replace(_config(200), eval_mode="auto")
+    assert not config_lib.lockstep_evaluation(auto)
+    monkeypatch.setattr(config_lib.jax, "default_backend", lambda: "gpu")
+    assert config_lib.lockstep_evaluation(auto)
+    assert not config_lib.lockstep_evaluation(dataclasses.replace(auto, eval_horizon=auto.eval_interval + 1))
+    assert not config_lib.lockstep_evaluation(dataclasses.replace(auto, eval_mode="separate"))
+    monkeypatch.undo()
     with pytest.raises(ValueError, match="eval_horizon"):
         make_train(dataclasses.replace(_config(200), eval_horizon=300))

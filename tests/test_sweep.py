@@ -17,7 +17,15 @@ SPECS = os.path.join(ROOT, "experiments")
 
 @pytest.mark.parametrize(
     "name, cells",
-    [("paper", 20), ("paper32_a", 128), ("paper32_b", 128), ("authors_grid", 30), ("smoke", 8), ("smoke_b", 8)],
+    [
+        ("paper", 20),
+        ("paper_lockstep", 20),
+        ("paper32_a", 128),
+        ("paper32_b", 128),
+        ("authors_grid", 30),
+        ("smoke", 8),
+        ("smoke_b", 8),
+    ],
 )
 def test_shipped_specs_load_and_name_every_cell(name, cells):
     if name.startswith("paper32"):  # the two seed sets of issue 23 are disjoint

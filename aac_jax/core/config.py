@@ -111,7 +111,7 @@ class TrainConfig:
     steady_state_window: int = 200
     """The sound steady-state error is the mean error over this many final steps; in [1, eval_horizon]."""
     eval_mode: str = "auto"
-    """lockstep (each chunk's end weights evaluated alongside the next chunk's training; needs eval_horizon <= eval_interval), separate (a rollout after each chunk), or auto: separate, which measured faster than lockstep on the 2-core CPU and on an H100 (BENCHMARKS.md)."""
+    """lockstep (each chunk's end weights evaluated alongside the next chunk's training; needs eval_horizon <= eval_interval), separate (a rollout after each chunk), or auto: lockstep on an accelerator where the horizon allows it (the paper sweep ran faster so on an H100), separate on a CPU (faster there; BENCHMARKS.md)."""
     settle_band: float = SETTLE_BAND
     """Settling band, as a fraction of the initial error; in (0, 1]."""
     scan_unroll: int = 1
@@ -141,8 +141,11 @@ class HParams:
 
 def lockstep_evaluation(config: TrainConfig) -> bool:
     """Whether the program evaluates in lockstep with training (``eval_mode``, resolved)."""
-    # auto was lockstep on an accelerator until an H100 measured it 12-14 % slower than separate
-    # rollouts and 6-8 s slower to compile (BENCHMARKS.md, "Changes tried"); lockstep stays opt-in.
+    # auto on an accelerator: lockstep.  A one-program MSD benchmark on an H100 ran separate
+    # rollouts 10-14 % faster, but the paper's sweep, on one H100 both ways, took 258 s separate
+    # against 177 s in lockstep (the quadcopter 136 s against 72 s): BENCHMARKS.md, "Second lease".
+    if config.eval_mode == "auto":
+        return jax.default_backend() != "cpu" and config.eval_horizon <= config.eval_interval
     return config.eval_mode == "lockstep"
 
 

@@ -20,14 +20,14 @@ store the plain transition, auto-reset, then one (or ``updates_per_step``) agent
 update on a HER-relabelled minibatch.  The weights at the end of every chunk are
 evaluated under every *evaluation adviser* on the env's fixed episodes.
 
-Evaluation in lockstep (``eval_mode="lockstep"``, opt-in: it measured slower than separate
-rollouts on both a 2-core CPU and an H100; it needs ``eval_horizon <= eval_interval``): the weights at the
+Evaluation in lockstep (``eval_mode="lockstep"``, and what ``"auto"`` means on an accelerator: the
+paper sweep ran faster so on an H100; it needs ``eval_horizon <= eval_interval``): the weights at the
 end of chunk k are kept as a snapshot in the state, and their evaluation episodes
 advance one step with every training step of chunk k+1, in the same batched env
 step as the training env.  So the evaluation adds no sequential chain of its own;
 only the last chunk's weights are evaluated after training, by the separate
-rollout of :mod:`aac_jax.core.evaluate` (where the lockstep grid lives too).  By default (``eval_mode="separate"``
-or ``"auto"``), and whenever the horizon is longer, every chunk's weights are evaluated by that
+rollout of :mod:`aac_jax.core.evaluate` (where the lockstep grid lives too).  With ``eval_mode="separate"`` (and
+``"auto"`` on a CPU, where it measured faster), and whenever the horizon is longer, every chunk's weights are evaluated by that
 rollout instead.  The metrics are the same
 either way (tests/test_evaluate.py).
 
