@@ -545,6 +545,28 @@ def sweep_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def modes_text(result: dict) -> str:
+    """The sweep timed cold in each evaluation mode on one machine, per env, from the lease's rows."""
+    ours = [r for r in result.get("ours", []) if "skipped" not in r]
+    meant = evaluation_of(ours[0], result["device"]) if ours else "auto"
+    cold = {}
+    for row in result.get("sweep", []):
+        if row["cache"] == "cold":
+            mode = spec_eval_mode(row["spec"])
+            cold[meant if mode == "auto" else mode] = row
+    if not {"lockstep", "separate"} <= set(cold):
+        return "This lease has no cold sweep in both evaluation modes."
+    lock, sep = cold["lockstep"], cold["separate"]
+    per_env = "; ".join(
+        f"{env} {sep['per_env'][env]['wall_s']:.0f} s against {t['wall_s']:.0f} s" for env, t in lock["per_env"].items()
+    )
+    return (
+        f"Device: **{result['device']['device_kind']}**, one machine. The paper sweep cold, process start to end: "
+        f"**{sep['process_wall_s']:.1f} s in separate rollouts, {lock['process_wall_s']:.1f} s in lockstep** "
+        f"({sep['process_wall_s'] / lock['process_wall_s']:.2f}x); per env, separate against lockstep: {per_env}."
+    )
+
+
 def lease_goals_table(result: dict) -> str:
     """The goals against one lease without the changes-tried rows: its default's rows, its grid in
     fresh processes, and each sweep it timed cold (by the eval_mode its spec sets)."""
@@ -703,6 +725,7 @@ def main(argv=None):
         doc = replace_block(doc, "second_gpu", gpu_table(second))
         doc = replace_block(doc, "second_compile", sweep_table(second))
         doc = replace_block(doc, "second_goals", lease_goals_table(second))
+        doc = replace_block(doc, "second_modes", modes_text(second))
     write_text(args.doc, doc)
     print(f"updated {args.doc}")
 

@@ -77,6 +77,7 @@ def test_report_renders_tables_from_json(tmp_path):
         assert f"| `aac-jax sweep {row['spec']}` |" in once
         assert (f"{row['process_wall_s']:.1f} s (`{row['spec']}`" in goals) == (row["cache"] == "cold")
     assert "eval_mode lockstep" in goals and "eval_mode auto, separate then" in goals
+    assert "s in lockstep** (" in once  # the two modes' sweeps side by side, from the same rows
     assert len(lease["parts"]) == 3  # the merged lease lists its three commands
 
 

@@ -142,8 +142,8 @@ class HParams:
 def lockstep_evaluation(config: TrainConfig) -> bool:
     """Whether the program evaluates in lockstep with training (``eval_mode``, resolved)."""
     # auto on an accelerator: lockstep.  A one-program MSD benchmark on an H100 ran separate
-    # rollouts 10-14 % faster, but the paper's sweep, on one H100 both ways, took 258 s separate
-    # against 177 s in lockstep (the quadcopter 136 s against 72 s): BENCHMARKS.md, "Second lease".
+    # rollouts a little faster, but the paper's sweep, timed both ways on one H100, ran faster in
+    # lockstep on every env, the quadcopter twice as fast (BENCHMARKS.md, "The second lease").
     if config.eval_mode == "auto":
         return jax.default_backend() != "cpu" and config.eval_horizon <= config.eval_interval
     return config.eval_mode == "lockstep"
