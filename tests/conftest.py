@@ -20,6 +20,16 @@ from aac_jax.xla import cpu_backend
 cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it (imports start nothing)
 
 
+def pytest_configure(config):
+    """The CLI subprocesses' compilation cache lives in pytest's own cache folder, not in the
+    user's ~/.cache: a fresh clone starts cold, as CI does, and a rerun (or the realtime pass,
+    or another xdist worker) loads what an earlier one compiled."""
+    from aac_jax.xla import compile_cache
+
+    if getattr(config, "cache", None) is not None:  # absent under -p no:cacheprovider
+        os.environ[compile_cache.ENV] = str(config.cache.mkdir("aac-jax-compile-cache"))
+
+
 @pytest.fixture(scope="session")
 def small_program():
     return TracedProgram(SMALL_CONFIG)

@@ -15,9 +15,14 @@ import jax
 
 from aac_jax.errors import BadInput
 
+ENV = "AAC_JAX_COMPILE_CACHE"
+"""The environment variable that moves the default folder (the test suite points it into its own cache)."""
+
 
 def default_dir() -> str:
-    """``$XDG_CACHE_HOME/aac-jax/xla`` (``~/.cache/aac-jax/xla`` without it)."""
+    """``$AAC_JAX_COMPILE_CACHE``, else ``$XDG_CACHE_HOME/aac-jax/xla`` (``~/.cache/aac-jax/xla`` without it)."""
+    if os.environ.get(ENV):
+        return os.environ[ENV]
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return os.path.join(base, "aac-jax", "xla")
 
