@@ -15,19 +15,10 @@ from typing import NamedTuple
 import pytest
 from helpers import SMALL_CONFIG, TINY_CLI, TracedProgram, load_experiment, run_script, run_with_deadline
 
-from aac_jax.xla import cpu_backend
+from aac_jax.xla import compile_cache, cpu_backend
 
 cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it (imports start nothing)
-
-
-def pytest_configure(config):
-    """The CLI subprocesses' compilation cache lives in pytest's own cache folder, not in the
-    user's ~/.cache: a fresh clone starts cold, as CI does, and a rerun (or the realtime pass,
-    or another xdist worker) loads what an earlier one compiled."""
-    from aac_jax.xla import compile_cache
-
-    if getattr(config, "cache", None) is not None:  # absent under -p no:cacheprovider
-        os.environ[compile_cache.ENV] = str(config.cache.mkdir("aac-jax-compile-cache"))
+compile_cache.enable()  # and, as the CLI does, it keeps what it compiles: a rerun loads it (docs/cli.md)
 
 
 @pytest.fixture(scope="session")
@@ -121,31 +112,6 @@ def small_run(tmp_path_factory):
         return TrainedRun(*pickle.load(f))
 
 
-@contextlib.contextmanager
-def _persistent_compile_cache():
-    """JAX's persistent compilation cache in this process, at the CLI's default folder, for the
-    block only: a program compiled here is then loaded, not compiled, by a CLI subprocess that
-    builds the same one (the cache key leaves out source locations)."""
-    import jax
-    from jax._src import compilation_cache  # its reset is the one way to switch the cache off again
-
-    from aac_jax.xla import compile_cache
-
-    compile_cache.enable()
-    compilation_cache.reset_cache()  # this process may have checked (and found no) cache already
-    try:
-        yield
-    finally:
-        jax.config.update("jax_compilation_cache_dir", None)
-        compilation_cache.reset_cache()
-
-
-@pytest.fixture(scope="session")
-def persistent_compile_cache():
-    """A context manager: see _persistent_compile_cache."""
-    return _persistent_compile_cache
-
-
 def _cli(*args, cwd=None, timeout=600):
     return subprocess.run(
         [sys.executable, "-m", "aac_jax.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=timeout
@@ -168,7 +134,7 @@ def _cli_in_process(*args) -> subprocess.CompletedProcess:
     """``aac-jax ARGS`` through the CLI's own ``main`` in this process, its output captured: for
     input refused before any work, where a real process would only add an interpreter and JAX
     start per case (each command keeps real-subprocess tests too).  A command that compiles gets
-    ``--no-compile-cache``, so this process's JAX keeps no persistent cache from it."""
+    ``--no-compile-cache``: the suite's own cache (switched on above) stays the one in use."""
     import io
 
     from aac_jax import cli as cli_lib

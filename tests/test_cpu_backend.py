@@ -99,11 +99,9 @@ def test_importing_changes_nothing(flags):
     assert not seen["backend_started"]
 
 
-def test_the_compile_cache_folder_follows_its_variable_then_xdg(monkeypatch, tmp_path, pytestconfig):
+def test_the_compile_cache_folder_follows_its_variable_then_xdg(monkeypatch, tmp_path):
     from aac_jax.xla import compile_cache
 
-    # the suite's own CLI subprocesses cache in pytest's cache folder, not in the user's ~/.cache
-    assert os.environ[compile_cache.ENV].startswith(str(pytestconfig.cache.mkdir("aac-jax-compile-cache")))
     monkeypatch.setenv(compile_cache.ENV, str(tmp_path / "mine"))
     assert compile_cache.default_dir() == str(tmp_path / "mine")
     monkeypatch.delenv(compile_cache.ENV)

@@ -122,16 +122,15 @@ def test_the_example_env_follows_the_protocol_and_shares_its_rules_with_her():
     assert float(rewards[0]) > float(rewards[1])
 
 
-def test_the_example_trains_from_the_python_api(capsys, persistent_compile_cache):
+def test_the_example_trains_from_the_python_api(capsys):
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("tilted_puck_example", PUCK.rsplit(":", 1)[0])
     example = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = example  # dataclasses look their module up
     spec.loader.exec_module(example)
-    # the persistent cache keeps this program for the CLI test below, which trains the same one
-    with persistent_compile_cache():
-        example.main(["--total-steps", "400", "--eval-interval", "200", "--seeds", "1", "--hidden-sizes", "16,16"])
+    # the suite's persistent cache (conftest) keeps this program for the CLI test below, which trains the same one
+    example.main(["--total-steps", "400", "--eval-interval", "200", "--seeds", "1", "--hidden-sizes", "16,16"])
     out = capsys.readouterr().out
     assert "none (1,0,0)" in out and "PID(1.3,0.1,0.1,T=0.1)" in out
 

@@ -16,7 +16,7 @@ import jax
 from aac_jax.errors import BadInput
 
 ENV = "AAC_JAX_COMPILE_CACHE"
-"""The environment variable that moves the default folder (the test suite points it into its own cache)."""
+"""The environment variable that moves the default folder (e.g. onto a faster or a shared disk)."""
 
 
 def default_dir() -> str:
