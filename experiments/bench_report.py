@@ -515,11 +515,16 @@ def spec_eval_mode(spec: str) -> str:
         return tomllib.load(f).get("train", {}).get("eval_mode", "auto")
 
 
+def auto_meant(result: dict) -> Optional[str]:
+    """What ``eval_mode=auto`` resolved to in a run, read from its own rows (None without rows)."""
+    ours = [r for r in result.get("ours", []) if "skipped" not in r]
+    return evaluation_of(ours[0], result["device"]) if ours else None
+
+
 def sweep_table(result: dict) -> str:
     """The grid and the sweeps in fresh processes, each with its spec's eval_mode (``auto``: what it
     resolved to in that run, read from the run's own rows)."""
-    ours = [r for r in result.get("ours", []) if "skipped" not in r]
-    meant = f"auto ({evaluation_of(ours[0], result['device'])} then)" if ours else "auto"
+    meant = f"auto ({auto_meant(result)} then)" if auto_meant(result) else "auto"
 
     def mode(spec):
         setting = spec_eval_mode(spec)
@@ -547,8 +552,7 @@ def sweep_table(result: dict) -> str:
 
 def modes_text(result: dict) -> str:
     """The sweep timed cold in each evaluation mode on one machine, per env, from the lease's rows."""
-    ours = [r for r in result.get("ours", []) if "skipped" not in r]
-    meant = evaluation_of(ours[0], result["device"]) if ours else "auto"
+    meant = auto_meant(result) or "auto"
     cold = {}
     for row in result.get("sweep", []):
         if row["cache"] == "cold":
@@ -573,7 +577,7 @@ def lease_goals_table(result: dict) -> str:
     brax = (result.get("brax") or {}).get("env_steps_per_s")
     ours = {r["seeds"]: r for r in result["ours"] if "skipped" not in r}
     floor = {r["seeds"]: r for r in result.get("floor", [])}
-    meant = evaluation_of(next(iter(ours.values())), result["device"]) if ours else "unknown"
+    meant = auto_meant(result) or "unknown"
     rows = []
 
     def add(goal, text, value, target, higher=True, why=""):
