@@ -31,8 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import fetch_model
-from ._mjx import mjx
+from . import _mjx, fetch_model
 from .base import GoalEnv, Rules
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
 
@@ -138,7 +137,7 @@ class FetchEnv(GoalEnv):
             self._object_qpos = fetch_model.joint_slices(m, fetch_model.OBJECT_JOINT)[0].start
         with jax.ensure_compile_time_eval():
             # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
-            self.mjx_model = mjx.put_model(m, device=jax.local_devices()[0])
+            self.mjx_model = _mjx.load().put_model(m, device=jax.local_devices()[0])
 
     @functools.cached_property
     def _eval_starts(self) -> tuple:
@@ -174,12 +173,12 @@ class FetchEnv(GoalEnv):
         return object_xy, goal
 
     def _start_data(self, object_xy):
-        data = mjx.make_data(self.mjx_model)
+        data = _mjx.load().make_data(self.mjx_model)
         qpos = jnp.asarray(self.settled.qpos, data.qpos.dtype)
         if self.has_object:
             qpos = qpos.at[self._object_qpos : self._object_qpos + 2].set(object_xy)
         data = data.replace(qpos=qpos, qvel=jnp.asarray(self.settled.qvel, data.qvel.dtype))
-        return mjx.forward(self.mjx_model, data)
+        return _mjx.load().forward(self.mjx_model, data)
 
     def _sample_initial(self, key):
         object_xy, goal = self._sample(key)
@@ -202,6 +201,7 @@ class FetchEnv(GoalEnv):
                     data.qpos[self._finger_qpos] + action[3].astype(data.qpos.dtype)
                 )
             )
+        mjx = _mjx.load()
         data = jax.lax.fori_loop(0, self.config.n_substeps, lambda _, d: mjx.step(m, d), data)
         if self.block_gripper:
             data = mjx.forward(m, data.replace(qpos=data.qpos.at[self._finger_qpos].set(0.0)))
@@ -209,7 +209,7 @@ class FetchEnv(GoalEnv):
 
     def _site_velocity(self, data, site):
         """(linear, angular) world velocity of a site: its Jacobian times qvel."""
-        jacp, jacr = mjx.jac(self.mjx_model, data, data.site_xpos[site], self.mj_model.site_bodyid[site])
+        jacp, jacr = _mjx.load().jac(self.mjx_model, data, data.site_xpos[site], self.mj_model.site_bodyid[site])
         return data.qvel @ jacp, data.qvel @ jacr
 
     def _observe(self, data):

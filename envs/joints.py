@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from ._mjx import mjx
+from . import _mjx
 
 PHYSICS = ("closed_form", "mjx")
 
@@ -53,6 +53,7 @@ def rk4(acceleration, state: JointState, dt: float, steps: int = 1) -> JointStat
 
 def mjx_step(mjx_model, state: JointState, ctrl, substeps: int = 1) -> JointState:
     """``substeps`` calls of ``mjx.step`` from ``state`` under a held ``ctrl``."""
+    mjx = _mjx.load()
     data = mjx.make_data(mjx_model).replace(qpos=state.qpos, qvel=state.qvel, ctrl=ctrl)
     if substeps == 1:
         data = mjx.step(mjx_model, data)

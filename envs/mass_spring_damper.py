@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from ._mjx import mjx
+from . import _mjx
 from .base import GoalEnv, Rules
 from .joints import PHYSICS, JointState, mjx_step, rk4
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
@@ -148,10 +148,11 @@ class MassSpringDamper(GoalEnv):
         self._eval_goals = np.concatenate([goals, np.zeros_like(goals)], axis=1)
         self.num_eval_episodes = len(goals)
         self.mj_model = self._build_model()
-        # Built eagerly: created lazily inside a trace it would leak tracers.
-        with jax.ensure_compile_time_eval():
-            # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
-            self.mjx_model = mjx.put_model(self.mj_model, device=jax.local_devices()[0])
+        if config.physics == "mjx":  # the closed form needs no MJX model (nor MJX's slow import)
+            # Built eagerly: created lazily inside a trace it would leak tracers.
+            with jax.ensure_compile_time_eval():
+                # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
+                self.mjx_model = _mjx.load().put_model(self.mj_model, device=jax.local_devices()[0])
 
     def _build_model(self) -> mujoco.MjModel:
         model = mujoco.MjModel.from_xml_path(XML_PATH)

@@ -34,7 +34,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 import jax
 import jax.numpy as jnp
@@ -44,9 +44,12 @@ from flax import struct
 
 from aac_jax.errors import BadInput
 
-from ._mjx import mjx
+from . import _mjx
 from .base import GoalEnv, Rules
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
+
+if TYPE_CHECKING:
+    from mujoco import mjx
 
 XML_PATH = os.path.join(os.path.dirname(__file__), "quadcopter.xml")
 VARIANTS = ("paper", "px4_1400g")
@@ -352,7 +355,7 @@ class Quadcopter(GoalEnv):
         self.mj_model = self._build_model()
         with jax.ensure_compile_time_eval():
             # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
-            self.mjx_model = mjx.put_model(self.mj_model, device=jax.local_devices()[0])
+            self.mjx_model = _mjx.load().put_model(self.mj_model, device=jax.local_devices()[0])
             keys = jax.random.split(jax.random.PRNGKey(config.eval_seed), self.num_eval_episodes)
             v, w, goal = jax.vmap(self._sample)(keys)
         self._eval = tuple(np.asarray(x) for x in (v, w, goal))
@@ -441,7 +444,9 @@ class Quadcopter(GoalEnv):
                     tuple(p.rotor_speed[i] for i in range(4)),
                     volts,
                 )
-                d = mjx.step(self.mjx_model, d.replace(xfrc_applied=d.xfrc_applied.at[1].set(jnp.stack(wrench))))
+                d = _mjx.load().step(
+                    self.mjx_model, d.replace(xfrc_applied=d.xfrc_applied.at[1].set(jnp.stack(wrench)))
+                )
                 return QuadPhysics(data=d, rotor_speed=jnp.stack(speed), specific_force=jnp.stack(specific_force)), None
 
             phys, _ = jax.lax.scan(mjx_body, phys, None, length=steps)
@@ -550,7 +555,7 @@ class Quadcopter(GoalEnv):
         return velocity, rates, goal
 
     def _physics(self, velocity, rates) -> QuadPhysics:
-        data = mjx.make_data(self.mjx_model)
+        data = _mjx.load().make_data(self.mjx_model)
         qvel = jnp.concatenate([velocity, rates]).astype(jnp.float32)
         return QuadPhysics(
             data=data.replace(qvel=qvel),

@@ -35,7 +35,7 @@ import numpy as np
 
 from aac_jax.errors import BadInput
 
-from ._mjx import mjx
+from . import _mjx
 from .base import GoalEnv, Rules
 from .joints import PHYSICS, JointState, mjx_step, rk4
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
@@ -167,8 +167,9 @@ class RobotArm(GoalEnv):
         self.num_eval_episodes = int(config.num_eval_episodes)
         self.mj_model = self._build_model()
         with jax.ensure_compile_time_eval():
-            # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
-            self.mjx_model = mjx.put_model(self.mj_model, device=jax.local_devices()[0])
+            if self.physics == "mjx":  # the closed form needs no MJX model (nor MJX's slow import)
+                # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
+                self.mjx_model = _mjx.load().put_model(self.mj_model, device=jax.local_devices()[0])
             keys = jax.random.split(jax.random.PRNGKey(config.eval_seed), self.num_eval_episodes)
             qpos, qvel, goal = jax.vmap(self._sample)(keys)
         self._eval_qpos, self._eval_qvel, self._eval_goal = (np.asarray(x) for x in (qpos, qvel, goal))

@@ -18,7 +18,10 @@ from helpers import SMALL_CONFIG, TINY_CLI, TracedProgram, load_experiment, run_
 from aac_jax.xla import compile_cache, cpu_backend
 
 cpu_backend.configure()  # the test suite is an entry point: XLA:CPU as the CLI runs it (imports start nothing)
-compile_cache.enable()  # and, as the CLI does, it keeps what it compiles: a rerun loads it (docs/cli.md)
+# and, as the CLI does, it keeps what it compiles: a rerun loads it (docs/cli.md).  The programs it
+# starts (README blocks run as pasted, tests/programs/, experiments) get the same folder through
+# JAX's own variable; the CLI's subprocesses enable the same default folder themselves.
+os.environ["JAX_COMPILATION_CACHE_DIR"] = compile_cache.enable()
 
 
 @pytest.fixture(scope="session")

@@ -16,7 +16,9 @@ import mujoco
 import numpy as np
 
 from aac_jax.envs import fetch, robotics
-from aac_jax.envs._mjx import mjx
+from aac_jax.envs._mjx import load as load_mjx
+
+mjx = load_mjx()  # a test helper: the fetch tests need MJX anyway
 
 
 class Paired(NamedTuple):

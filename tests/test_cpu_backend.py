@@ -97,6 +97,8 @@ def test_importing_changes_nothing(flags):
     assert seen["before"] == seen["after_envs"] == seen["after"]  # affinity, XLA_FLAGS, MUJOCO_GL, every variable
     assert seen["learner"] == []  # the physics does not import the learner
     assert not seen["backend_started"]
+    # MJX is imported only where an MJX model is built: not by an import, nor by the closed-form envs
+    assert not seen["mjx_after_import"] and not seen["mjx_after_closed_form_envs"]
 
 
 def test_the_compile_cache_folder_follows_its_variable_then_xdg(monkeypatch, tmp_path):

@@ -45,8 +45,9 @@ def test_the_first_observation_is_gymnasium_robotics_at_the_same_state(reach):
     import mujoco
     from fetch_reference import copied_state
 
-    from aac_jax.envs import robotics
-    from aac_jax.envs._mjx import mjx
+    from aac_jax.envs import _mjx, robotics
+
+    mjx = _mjx.load()
 
     theirs = robotics.make("FetchReach-v4").unwrapped
     obs, _ = theirs.reset(seed=3)

@@ -28,7 +28,7 @@ from aac_jax.advising.specs import spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.core.train import align_chunks, make_train
 from aac_jax.errors import BadInput
-from aac_jax.run import checkpoint, outputs, plotting, results, tracking
+from aac_jax.run import checkpoint, outputs, results, tracking
 from aac_jax.xla import sharding
 
 
@@ -390,6 +390,8 @@ def _run(program, config, seeds, out, show_progress, command, devices=None, wand
             labels = [f"seed{s}" for s in seeds]
             record = {**checkpoint.config_record(config), "command": command}
             tracking.log_runs(wandb, out, name, record, labels, [name] * len(seeds), arrays, steps, eval_gains)
+        from aac_jax.run import plotting  # matplotlib's import is half a second: only a run with a folder draws
+
         plotting.training_curves(
             os.path.join(out, "curves.png"),
             arrays,

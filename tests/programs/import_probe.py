@@ -1,4 +1,5 @@
-"""What importing aac_jax.envs and aac_jax changes in the process (JSON); a program of the test suite."""
+"""What importing aac_jax.envs and aac_jax changes in the process, and whether MJX got imported (JSON);
+a program of the test suite."""
 
 import json
 import os
@@ -29,6 +30,10 @@ from aac_jax import PID, TrainConfig  # noqa: E402, F401
 after = seen()
 import jax  # noqa: E402
 
+backend_started = jax._src.xla_bridge.backends_are_initialized()
+mjx_after_import = "mujoco.mjx" in sys.modules
+for name in ("mass_spring_damper", "robot_arm"):
+    aac_jax.envs.make(name)  # closed form: no MJX model, so no MJX import (over a second)
 print(
     json.dumps(
         {
@@ -36,7 +41,9 @@ print(
             "after_envs": after_envs,
             "after": after,
             "learner": learner,
-            "backend_started": jax._src.xla_bridge.backends_are_initialized(),
+            "backend_started": backend_started,
+            "mjx_after_import": mjx_after_import,
+            "mjx_after_closed_form_envs": "mujoco.mjx" in sys.modules,
         }
     )
 )
