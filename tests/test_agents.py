@@ -11,7 +11,7 @@ from aac_jax import agents
 from aac_jax.agents import networks as nets
 from aac_jax.agents.base import LearnBatch, NetworkSpec
 from aac_jax.agents.sac import losses
-from aac_jax.core.config import Hyperparameters
+from aac_jax.core.config import Hyperparameters, TrainConfig, traced_hparams
 from aac_jax.errors import BadInput
 
 
@@ -130,8 +130,11 @@ def test_twin_critics_are_different_networks():
 
 
 def HP():
-    """The update tests' settings: larger steps than the defaults, so that one update shows."""
-    return Hyperparameters(gamma=0.9, tau=0.05, q_lr=1e-2, actor_lr=2e-2, alpha_lr=3e-3, initial_alpha=0.2)
+    """The update tests' settings, traced: larger steps than the defaults, so that one update shows."""
+    sac = (("alpha_lr", 3e-3), ("initial_alpha", 0.2))
+    hp = traced_hparams(TrainConfig(), Hyperparameters(gamma=0.9, tau=0.05, q_lr=1e-2, actor_lr=2e-2, agent_hyper=sac))
+    # scalars as Python floats, so that the NumPy references compute in float64
+    return jax.tree.map(lambda v: float(v) if np.ndim(v) == 0 else v, hp)
 
 
 def learn_batch(key, batch=6, input_size=3, action_size=2):
@@ -172,7 +175,7 @@ def test_sac_update_equals_the_update_with_an_actor_pass_per_loss():
         updates, actor_opt = optax.adam(hp.actor_lr).update(actor_grads, sac.actor_opt_state, sac.actor_params)
         actor_params = optax.apply_updates(sac.actor_params, updates)
         alpha_grad = jax.grad(losses.alpha_loss)(sac.alpha, log_prob, -2.0)
-        updates, alpha_opt = optax.adam(hp.alpha_lr).update(alpha_grad, sac.alpha_opt_state, sac.alpha)
+        updates, alpha_opt = optax.adam(hp.agent.alpha_lr).update(alpha_grad, sac.alpha_opt_state, sac.alpha)
         target = optax.incremental_update(critic_params, sac.target_critic_params, hp.tau)
         return sac.replace(
             actor_params=actor_params, critic_params=critic_params, target_critic_params=target,
@@ -321,3 +324,28 @@ def test_td3_acts_inside_the_action_box_with_its_exploration_noise():
 def test_a_bad_agent_or_setting_is_refused(algo, settings, message):
     with pytest.raises(BadInput, match=message):
         agents.settings(algo, settings)
+
+
+def test_an_agents_own_hyperparameters_are_traced_checked_and_loaded_from_old_configs():
+    """SAC's alpha_lr and initial_alpha are its own Hyper, passed as ``hp.agent``: runs of one
+    program differ in them under vmap; the agent checks them; an agent without one refuses any;
+    a config saved when they were shared fields loads with them moved (defaults dropped)."""
+    from aac_jax.core import config as config_lib
+
+    agent = agents.make("sac", (), spec((8,)), 2)
+    hps = [traced_hparams(TrainConfig(), Hyperparameters(agent_hyper=(("initial_alpha", a),))) for a in (0.1, 0.5)]
+    states = jax.vmap(agent.init, in_axes=(None, None, 0))(jax.random.PRNGKey(0), 3, config_lib.stack_hparams(hps))
+    np.testing.assert_allclose(np.asarray(states.alpha), [0.1, 0.5])
+    assert traced_hparams(TrainConfig(algo="td3")).agent == ()
+    for algo, overrides, message in [
+        ("sac", (("alpha_lr", 0.0),), "alpha_lr must be a finite number > 0"),
+        ("sac", (("initial_alpha", -1.0),), "initial_alpha must be a finite number >= 0"),
+        ("sac", (("alpha", 1.0),), "sac has no traced hyperparameter 'alpha'; its traced hyperparameters: alpha_lr"),
+        ("td3", (("alpha_lr", 1e-3),), "td3 has no traced hyperparameter 'alpha_lr': it has none of its own"),
+    ]:
+        with pytest.raises(BadInput, match=message):
+            config_lib.validate(TrainConfig(algo=algo, hyper=Hyperparameters(agent_hyper=overrides)))
+    old = {"hyper": {"q_lr": 1e-3, "alpha_lr": 1e-3, "initial_alpha": 0.2}}
+    assert config_lib.from_dict(old).hyper.agent_hyper == (("alpha_lr", 1e-3),)
+    assert config_lib.from_dict({**old, "algo": "td3"}).hyper.agent_hyper == ()
+    assert config_lib.from_dict({"hyper": {"alpha_lr": 3e-4, "initial_alpha": 0.2}}) == TrainConfig()

@@ -47,13 +47,13 @@ def bad_float(low=None, high=None):
 BAD_TRAIN_FLAGS = {
     "--q-lr": bad_float(low=1e-300),
     "--actor-lr": st.one_of(negative, st.just("0"), non_finite),
-    "--alpha-lr": st.one_of(negative, not_a_number),
+    "--agent-hyper=alpha_lr": st.one_of(negative, not_a_number),  # an agent's own: the flag is NAME=VALUE
     "--gamma": bad_float(0.0, 1.0),
     "--tau": st.one_of(bad_float(1e-300, 1.0), st.just("0")),
-    "--initial-alpha": st.one_of(negative, non_finite),
+    "--agent-hyper=initial_alpha": st.one_of(negative, non_finite),
     "--her-relabel-prob": bad_float(0.0, 1.0),
     "--settle-band": st.one_of(negative, st.just("0"), st.just("1.5")),
-    "--initial-log-std": st.one_of(st.just("-25"), st.just("3"), non_finite),
+    "--agent-set=initial_log_std": st.one_of(st.just("-25"), st.just("3"), non_finite),
     "--total-steps": st.one_of(non_positive_int, not_a_number, st.just("401")),
     "--batch-size": st.one_of(non_positive_int, not_a_number),
     "--buffer-size": st.one_of(non_positive_int, st.just("10")),

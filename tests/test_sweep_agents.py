@@ -71,6 +71,17 @@ def test_an_agent_that_breaks_the_protocol_is_refused_naming_what_is_missing(mon
     agents.register("broken", "broken_agent", "Broken", "BROKEN")
     with pytest.raises(ValueError, match="breaks the protocol: no Settings dataclass; Broken has no build, act"):
         agents.settings("broken")
+    import dataclasses
+
+    @dataclasses.dataclass  # an agent's own traced hyperparameters: frozen, with problems()
+    class Hyper:
+        lr: float = 1e-3
+
+    module.Settings, module.Hyper = dataclasses.make_dataclass("Settings", [], frozen=True), Hyper
+    module.Settings.problems = lambda self: []
+    agents._CHECKED.discard("broken")
+    with pytest.raises(ValueError, match="breaks the protocol: its Hyper is not frozen; its Hyper has no problems"):
+        agents.settings("broken")
     with pytest.raises(ValueError, match="lower-case identifier"):
         agents.register("Not An Id", "x", "X", "X")
 
@@ -82,6 +93,8 @@ def test_an_agent_that_breaks_the_protocol_is_refused_naming_what_is_missing(mon
         ('algos = ["td3", "td3"]\n', "algos must be distinct agents"),
         ('[train]\nalgo = "td3"\n', r"choose the agents with algos = \[...\]"),
         ('algos = ["td3"]\n[train]\nagent_settings = [["policy_delay", 0]]\n', "policy_delay must be an integer"),
+        ('[train]\nhyper = {agent_hyper = [["alpha_lr", -1]]}\n', "alpha_lr must be a finite number > 0"),
+        ('algos = ["td3"]\n[train]\nhyper = {agent_hyper = [["alpha_lr", 1]]}\n', "td3 has no traced hyperparameter"),
     ],
 )
 def test_a_bad_agent_in_a_spec_is_refused(tmp_path, text, message):

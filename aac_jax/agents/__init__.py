@@ -9,7 +9,11 @@ registry built like the env and adviser-kind registries.
 An agent module defines ``Settings`` (a frozen dataclass of its own static settings, each field
 documented, with ``problems()``: given as ``TrainConfig.agent_settings`` / ``--agent-set
 NAME=VALUE``) and an agent class with ``build(settings, network_spec, action_size)`` and the
-protocol of :mod:`aac_jax.agents.base`.  :func:`register` checks all of that when the module is
+protocol of :mod:`aac_jax.agents.base`.  It may define ``Hyper`` too: a ``flax.struct``
+dataclass of its own traced hyperparameters (SAC's temperature learning rate and initial
+temperature), documented and checked the same way, given as
+``Hyperparameters.agent_hyper`` / ``--agent-hyper NAME=VALUE``; the trainer passes it as
+``hp.agent``, float32 leaves that a batch of runs of one program may differ in.  :func:`register` checks all of that when the module is
 first loaded; modules load on first use, so importing this package loads no learner.  Every list
 of agents (the CLI's help, sweep specs and their reports, the docs) reads :func:`names` and
 :func:`label`.
@@ -75,18 +79,9 @@ def check(name: str):
         module = importlib.import_module(entry.module)
     except ImportError as err:
         raise BadInput(f"agent {name!r}: cannot import {entry.module} ({err})") from None
-    problems = []
-    settings_cls = getattr(module, "Settings", None)
-    if settings_cls is None or not dataclasses.is_dataclass(settings_cls):
-        problems.append("no Settings dataclass")
-    else:
-        if not settings_cls.__dataclass_params__.frozen:
-            problems.append("its Settings is not frozen")
-        if not callable(getattr(settings_cls, "problems", None)):
-            problems.append("its Settings has no problems()")
-        missing = [f.name for f in dataclasses.fields(settings_cls) if f.default is dataclasses.MISSING]
-        if missing:
-            problems.append(f"Settings fields without a default: {', '.join(missing)}")
+    problems = _dataclass_problems(getattr(module, "Settings", None), "Settings")
+    if hasattr(module, "Hyper"):  # optional: an agent may have no traced hyperparameters of its own
+        problems += _dataclass_problems(module.Hyper, "Hyper")
     agent_cls = getattr(module, entry.cls, None)
     if agent_cls is None:
         problems.append(f"no agent class {entry.cls}")
@@ -100,17 +95,61 @@ def check(name: str):
     return module
 
 
+def _dataclass_problems(cls, what: str) -> list[str]:
+    """What keeps ``cls`` from being an agent's ``Settings`` or ``Hyper``."""
+    if cls is None or not dataclasses.is_dataclass(cls):
+        return [f"no {what} dataclass"]
+    problems = []
+    if not cls.__dataclass_params__.frozen:
+        problems.append(f"its {what} is not frozen")
+    if not callable(getattr(cls, "problems", None)):
+        problems.append(f"its {what} has no problems()")
+    missing = [f.name for f in dataclasses.fields(cls) if f.default is dataclasses.MISSING]
+    if missing:
+        problems.append(f"{what} fields without a default: {', '.join(missing)}")
+    return problems
+
+
 def _module(algo: str):
     return importlib.import_module(_entry(algo).module) if algo in _CHECKED else check(algo)
 
 
 def settings(algo: str, overrides=()):
     """The agent's Settings with ``overrides`` ((field, value), ...) applied; BadInput on a bad one."""
-    cls = _module(algo).Settings
+    return _with_overrides(algo, _module(algo).Settings, overrides, "setting")
+
+
+def hyper(algo: str, overrides=()):
+    """The agent's Hyper with ``overrides`` ((field, value), ...) applied, or None for an agent
+    without traced hyperparameters of its own (then any override is refused); BadInput on a bad one."""
+    cls = getattr(_module(algo), "Hyper", None)
+    if cls is None:
+        if overrides:
+            raise BadInput(f"{algo} has no traced hyperparameter {overrides[0][0]!r}: it has none of its own")
+        return None
+    return _with_overrides(algo, cls, overrides, "traced hyperparameter")
+
+
+def traced_hyper(algo: str, overrides=()):
+    """:func:`hyper` as the pytree the agent reads as ``hp.agent``: float32 leaves (``()`` if none)."""
+    import jax
+    import jax.numpy as jnp
+
+    value = hyper(algo, overrides)
+    return () if value is None else jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), value)
+
+
+def field_names(algo: str, what: str) -> tuple[str, ...]:
+    """The names of the agent's ``Settings`` or ``Hyper`` fields (none for a missing Hyper)."""
+    cls = getattr(_module(algo), what, None)
+    return tuple(f.name for f in dataclasses.fields(cls)) if cls is not None else ()
+
+
+def _with_overrides(algo: str, cls, overrides, what: str):
     known = {f.name for f in dataclasses.fields(cls)}
     for name, _ in overrides:
         if name not in known:
-            raise BadInput(f"{algo} has no setting {name!r}; its settings: {', '.join(sorted(known))}")
+            raise BadInput(f"{algo} has no {what} {name!r}; its {what}s: {', '.join(sorted(known))}")
     value = cls(**dict(overrides))
     problems = value.problems()
     if problems:

@@ -13,8 +13,9 @@ functions on its own state, a ``flax.struct`` dataclass with an ``actor_params``
 * ``temperature(state)``: SAC's entropy temperature (0 for agents without one), reported per chunk.
 
 ``hp`` is the program's traced :class:`aac_jax.core.config.HParams`; an agent reads the
-fields it uses (``gamma``, ``tau``, ``q_lr``, ``actor_lr``, and SAC's ``alpha_lr`` and
-``initial_alpha``).  Static settings of its own come in its ``Settings`` dataclass.
+shared fields it uses (``gamma``, ``tau``, ``q_lr``, ``actor_lr``) and its own traced
+hyperparameters as ``hp.agent`` (its ``Hyper``: SAC's ``alpha_lr`` and ``initial_alpha``).
+Static settings of its own come in its ``Settings`` dataclass.
 """
 
 from __future__ import annotations

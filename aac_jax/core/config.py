@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
+from typing import Any, Optional
 
 import jax
 import jax.numpy as jnp
@@ -46,10 +46,8 @@ class Hyperparameters:
     """Adam learning rate of the twin critics; > 0."""
     actor_lr: float = 3e-4
     """Adam learning rate of the actor; > 0."""
-    alpha_lr: float = 3e-4
-    """Adam learning rate of SAC's entropy temperature; > 0 (other agents ignore it)."""
-    initial_alpha: float = 0.2
-    """SAC's initial entropy temperature (a raw parameter, as in the authors' code, not its log); >= 0."""
+    agent_hyper: tuple = ()
+    """The agent's own traced hyperparameters as ((field, value), ...), e.g. SAC's alpha_lr and initial_alpha: see `aac-jax train --help` under --agent-hyper."""
     her_relabel_prob: Optional[float] = None
     """Fraction of sampled transitions given a HER goal, in [0, 1]; None = k/(k+1) from her_k (0 when her='none')."""
     train_adviser: AdviserSpec = IDENTITY
@@ -62,6 +60,7 @@ class Hyperparameters:
         # adviser hash (and compile) the same.
         object.__setattr__(self, "train_adviser", spec_of(self.train_adviser))
         object.__setattr__(self, "eval_advisers", tuple(spec_of(g) for g in self.eval_advisers))
+        object.__setattr__(self, "agent_hyper", tuple((str(k), v) for k, v in self.agent_hyper))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,9 +129,9 @@ class HParams:
     tau: jax.Array
     q_lr: jax.Array
     actor_lr: jax.Array
-    alpha_lr: jax.Array
-    initial_alpha: jax.Array
     her_relabel_prob: jax.Array
+    agent: Any
+    """The agent's own traced hyperparameters (its ``Hyper`` as float32 leaves; ``()`` for none)."""
     train_adviser: adviser_lib.Adviser
     """A PIDAdviser, or the one other kind of every adviser of the program."""
     eval_advisers: adviser_lib.Adviser
@@ -188,9 +187,8 @@ def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None,
         tau=f32(hyper.tau),
         q_lr=f32(hyper.q_lr),
         actor_lr=f32(hyper.actor_lr),
-        alpha_lr=f32(hyper.alpha_lr),
-        initial_alpha=f32(hyper.initial_alpha),
         her_relabel_prob=f32(relabel_probability(config, hyper)),
+        agent=agents_lib.traced_hyper(config.algo, hyper.agent_hyper),
         train_adviser=train_adviser,
         eval_advisers=eval_advisers,
     )
@@ -266,14 +264,14 @@ def validate(config: TrainConfig) -> None:
         f"settle_band must be in (0, 1], got {config.settle_band!r}",
     )
     hyper = config.hyper
-    for name in ("gamma", "tau", "q_lr", "actor_lr", "alpha_lr", "initial_alpha"):
+    for name in ("gamma", "tau", "q_lr", "actor_lr"):
         value = getattr(hyper, name)
         need(isinstance(value, (int, float)) and math.isfinite(value), f"{name} must be a finite number, got {value!r}")
     need(0.0 <= hyper.gamma <= 1.0, f"gamma must be in [0, 1], got {hyper.gamma}")
     need(0.0 < hyper.tau <= 1.0, f"tau must be in (0, 1], got {hyper.tau}")
-    for name in ("q_lr", "actor_lr", "alpha_lr"):
+    for name in ("q_lr", "actor_lr"):
         need(getattr(hyper, name) > 0, f"{name} must be > 0, got {getattr(hyper, name)}")
-    need(hyper.initial_alpha >= 0, f"initial_alpha must be >= 0, got {hyper.initial_alpha}")
+    agents_lib.hyper(config.algo, hyper.agent_hyper)  # the agent's own, checked by the agent
     if hyper.her_relabel_prob is not None:
         need(
             isinstance(hyper.her_relabel_prob, (int, float)) and 0.0 <= hyper.her_relabel_prob <= 1.0,
@@ -301,13 +299,30 @@ def from_dict(data: dict) -> TrainConfig:
     """Inverse of :func:`to_dict` (JSON lists become tuples).
 
     Configs saved before the agent protocol load too: their update path is the one that is left
-    (one whose shared_actor_pass was false is refused), and initial_log_std becomes a SAC setting."""
+    (one whose shared_actor_pass was false is refused), and initial_log_std becomes a SAC setting.
+    So do configs from before agents owned their traced hyperparameters: a SAC run's alpha_lr and
+    initial_alpha move into agent_hyper where they differ from SAC's defaults (other agents never
+    read them)."""
     data = dict(data)
     if data.pop("shared_actor_pass", True) is not True:
         raise BadInput("this config trained with shared_actor_pass false, an update path no longer offered")
     log_std = data.pop("initial_log_std", 0.0)
     if log_std != 0.0:
         data["agent_settings"] = list(data.get("agent_settings", [])) + [["initial_log_std", log_std]]
-    hyper = Hyperparameters(**{k: tuplify(v) for k, v in data.pop("hyper", {}).items()})
+    hyper_data = dict(data.pop("hyper", {}))
+    hyper_data["agent_hyper"] = list(hyper_data.get("agent_hyper", [])) + _moved_agent_hyper(
+        data.get("algo", "sac"), hyper_data
+    )
+    hyper = Hyperparameters(**{k: tuplify(v) for k, v in hyper_data.items()})
     fields = {k: tuplify(v) for k, v in data.items()}
     return TrainConfig(hyper=hyper, **fields)
+
+
+def _moved_agent_hyper(algo: str, hyper_data: dict) -> list:
+    """Pop the SAC hyperparameters an old config kept among the shared ones; [(field, value)] of
+    those that differ from the agent's defaults (a config at the defaults loads as a new one)."""
+    old = {name: hyper_data.pop(name) for name in ("alpha_lr", "initial_alpha") if name in hyper_data}
+    defaults = agents_lib.hyper(algo)
+    if defaults is None:
+        return []
+    return [[name, value] for name, value in old.items() if value != getattr(defaults, name)]

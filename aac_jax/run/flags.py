@@ -123,6 +123,7 @@ _FIELD_FLAGS = {
     # field: (flag type, flag name if not the field's) where the field's own annotation is not what the CLI takes
     "env_overrides": (tuple[NameValue, ...], "env-set"),
     "agent_settings": (tuple[NameValue, ...], "agent-set"),
+    "agent_hyper": (tuple[NameValue, ...], "agent-hyper"),
     "hidden_sizes": (Widths, None),
     "eval_advisers": (tuple[GainsFlag, ...], "eval-adviser"),
     "train_adviser": (GainsFlag, None),
@@ -151,6 +152,7 @@ _REPEATED_HELP = {
     "env_overrides": "Override an env constant, e.g. --env-set max_steps=500 (`aac-jax envs` lists the envs).",
     "eval_advisers": "An adviser evaluated on the same weights ({adviser_forms}).",
     "agent_settings": "A setting of the --algo agent, e.g. --agent-set policy_delay=3 ({settings}).",
+    "agent_hyper": "A traced hyperparameter of the --algo agent's own, e.g. --agent-hyper alpha_lr=1e-3 ({hyper}).",
 }
 
 
@@ -161,7 +163,9 @@ def _help(field, repeated: dict):
         return f"The off-policy agent: one of {', '.join(agents.names())} (sac is the paper's)."
     if field.name not in repeated:
         return field.helptext
-    text = _REPEATED_HELP[field.name].format(settings=_agent_settings(), adviser_forms=_adviser_forms())
+    text = _REPEATED_HELP[field.name].format(
+        settings=_agent_fields("Settings"), hyper=_agent_fields("Hyper"), adviser_forms=_adviser_forms()
+    )
     return f"{text} (default: {_show(repeated[field.name])})"
 
 
@@ -172,16 +176,11 @@ def _adviser_forms() -> str:
     return ", ".join(kinds.forms().values())
 
 
-def _agent_settings() -> str:
-    """Every agent's settings, as the registry defines them."""
-    import dataclasses
-
+def _agent_fields(what: str) -> str:
+    """Every agent's ``Settings`` or ``Hyper`` fields, as the registry defines them."""
     from aac_jax import agents
 
-    return "; ".join(
-        f"{algo}: " + ", ".join(f.name for f in dataclasses.fields(agents.settings(algo).__class__))
-        for algo in agents.names()
-    )
+    return "; ".join(f"{algo}: " + (", ".join(agents.field_names(algo, what)) or "none") for algo in agents.names())
 
 
 def _show(values) -> str:

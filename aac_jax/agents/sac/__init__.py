@@ -10,6 +10,7 @@ tests/test_agents.py checks it against the update with a pass each).
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import jax
@@ -32,6 +33,28 @@ class Settings:
     def problems(self) -> list[str]:
         ok = isinstance(self.initial_log_std, (int, float)) and -20.0 <= self.initial_log_std <= 2.0
         return [] if ok else [f"initial_log_std must be in [-20, 2], got {self.initial_log_std!r}"]
+
+
+@struct.dataclass
+class Hyper:
+    """SAC's own traced hyperparameters (``--agent-hyper NAME=VALUE``): runs of one compiled
+    program may differ in them; the trainer passes them as ``hp.agent``."""
+
+    alpha_lr: float = 3e-4
+    """Adam learning rate of the entropy temperature; > 0."""
+    initial_alpha: float = 0.2
+    """Initial entropy temperature (a raw parameter, as in the authors' code, not its log); >= 0."""
+
+    def problems(self) -> list[str]:
+        def finite(v):
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+        out = []
+        if not (finite(self.alpha_lr) and self.alpha_lr > 0):
+            out.append(f"alpha_lr must be a finite number > 0, got {self.alpha_lr!r}")
+        if not (finite(self.initial_alpha) and self.initial_alpha >= 0):
+            out.append(f"initial_alpha must be a finite number >= 0, got {self.initial_alpha!r}")
+        return out
 
 
 @struct.dataclass
@@ -70,9 +93,9 @@ class SAC:
 
     def init(self, key, input_size: int, hp) -> SACState:
         start = nets.init_learner(self.networks, key, input_size, self.action_size, hp)
-        alpha = jnp.asarray(hp.initial_alpha, jnp.float32)
+        alpha = jnp.asarray(hp.agent.initial_alpha, jnp.float32)
         return SACState(**start._asdict(), target_critic_params=start.critic_params, alpha=alpha,
-                        alpha_opt_state=optax.adam(hp.alpha_lr).init(alpha))  # fmt: skip
+                        alpha_opt_state=optax.adam(hp.agent.alpha_lr).init(alpha))  # fmt: skip
 
     def act(self, state: SACState, x, key):
         action, _ = nets.sample_action(self.networks, state.actor_params, x, key)
@@ -117,7 +140,7 @@ class SAC:
         actor_params = optax.apply_updates(sac.actor_params, updates)
 
         alpha_grad = jax.grad(losses.alpha_loss)(sac.alpha, log_prob, target_entropy(self.action_size))
-        updates, alpha_opt_state = optax.adam(hp.alpha_lr).update(alpha_grad, sac.alpha_opt_state, sac.alpha)
+        updates, alpha_opt_state = optax.adam(hp.agent.alpha_lr).update(alpha_grad, sac.alpha_opt_state, sac.alpha)
         alpha = optax.apply_updates(sac.alpha, updates)
 
         target = optax.incremental_update(critic_params, sac.target_critic_params, hp.tau)
