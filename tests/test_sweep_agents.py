@@ -79,7 +79,6 @@ def test_an_agent_that_breaks_the_protocol_is_refused_naming_what_is_missing(mon
 
     module.Settings, module.Hyper = dataclasses.make_dataclass("Settings", [], frozen=True), Hyper
     module.Settings.problems = lambda self: []
-    agents._CHECKED.discard("broken")
     with pytest.raises(ValueError, match="breaks the protocol: its Hyper is not frozen; its Hyper has no problems"):
         agents.settings("broken")
     with pytest.raises(ValueError, match="lower-case identifier"):

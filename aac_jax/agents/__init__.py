@@ -11,10 +11,10 @@ documented, with ``problems()``: given as ``TrainConfig.agent_settings`` / ``--a
 NAME=VALUE``) and an agent class with ``build(settings, network_spec, action_size)`` and the
 protocol of :mod:`aac_jax.agents.base`.  It may define ``Hyper`` too: a ``flax.struct``
 dataclass of its own traced hyperparameters (SAC's temperature learning rate and initial
-temperature), documented and checked the same way, given as
-``Hyperparameters.agent_hyper`` / ``--agent-hyper NAME=VALUE``; the trainer passes it as
-``hp.agent``, float32 leaves that a batch of runs of one program may differ in.  :func:`register` checks all of that when the module is
-first loaded; modules load on first use, so importing this package loads no learner.  Every list
+temperature), documented and checked the same way, given as ``Hyperparameters.agent_hyper`` /
+``--agent-hyper NAME=VALUE``; the trainer passes it as ``hp.agent``, float32 leaves that a
+batch of runs of one program may differ in.  :func:`register` checks all of that when the
+module is first loaded; modules load on first use, so importing this package loads no learner.  Every list
 of agents (the CLI's help, sweep specs and their reports, the docs) reads :func:`names` and
 :func:`label`.
 """

@@ -323,6 +323,8 @@ def _moved_agent_hyper(algo: str, hyper_data: dict) -> list:
     those that differ from the agent's defaults (a config at the defaults loads as a new one)."""
     old = {name: hyper_data.pop(name) for name in ("alpha_lr", "initial_alpha") if name in hyper_data}
     defaults = agents_lib.hyper(algo)
-    if defaults is None:
-        return []
-    return [[name, value] for name, value in old.items() if value != getattr(defaults, name)]
+    return [
+        [name, value]
+        for name, value in old.items()
+        if name in agents_lib.field_names(algo, "Hyper") and value != getattr(defaults, name)
+    ]
