@@ -41,6 +41,7 @@ nav:
   - Tutorials:
       - Your own env: tutorials/own-env.md
       - Your own adviser: tutorials/adviser.md
+      - "Plug-ins: your agent, adviser kind and env": tutorials/plugins.md
       - AAC on a pretrained policy: tutorials/pretrained.md
       - A sweep: tutorials/sweep.md
       - Choosing gains: tutorials/gains.md

@@ -75,46 +75,29 @@ class _Refused(Exception):
     """A command line tyro rejected, as one line (raised by :func:`_refusal` to take over tyro's report)."""
 
 
-def _flag(argument) -> str:
-    names = getattr(getattr(argument, "lowered", None), "name_or_flags", None) or ()
-    return names[0] if names else "the command line"
-
-
-def _refusal_line(event) -> str:
-    """One line for a rejected command line, from tyro's structured parse-error event (its hook is
-    experimental, so an event of a kind not known here gets a general line)."""
-    from tyro import _errors as events
-
-    if isinstance(event, events.InstantiationFailure):  # our value parsers' BadInput, with its flag
-        message = event.message
-        if "no type matching" in message and "]: " in message:  # an Optional flag: the value's own error
-            message = message.rsplit("]: ", 1)[1]
-        return f"{_flag(event.argument)}: {message}" if event.argument is not None else message
-    if isinstance(event, events.BadValue):
-        given = f" {event.offending_value!r}" if event.offending_value is not None else ""
-        return f"{_flag(event.argument)}{given}: {event.reason.replace('_', ' ')}"
-    if isinstance(event, events.InvalidChoice):
-        return f"{_flag(event.argument)}: {event.value!r} is not one of {', '.join(event.choices)}"
-    if isinstance(event, events.UnrecognizedArgs):
-        return f"unrecognized arguments: {' '.join(event.tokens)}"
-    if isinstance(event, events.MissingArgs):
-        return "missing " + ", ".join(_flag(getattr(a, "arg", None)) for a in event.missing_arguments)
-    if isinstance(event, events.MutexConflict):
-        return f"{event.first_token} and {event.second_token} cannot be given together"
-    return f"the command line was rejected ({type(event).__name__})"
-
-
 def _refusal(event) -> None:
-    raise _Refused(_refusal_line(event))
+    from aac_jax import adapters
+
+    raise _Refused(adapters.parse_error_line(event))
 
 
 def _tyro_cli(cls, prog: str, args: list, **kwargs):
     """``tyro.cli`` with bad input ending as :class:`_Refused` (one line) rather than tyro's box."""
     import tyro
-    from tyro import _errors as events
 
-    with events.on_parse_error(_refusal):
+    from aac_jax import adapters
+
+    with adapters.on_parse_error(_refusal):
         return tyro.cli(cls, prog=prog, args=args, config=(tyro.conf.FlagCreatePairsOff,), **kwargs)
+
+
+def load_plugins(argv: list) -> list:
+    """Import the plug-ins the ``AAC_JAX_PLUGINS`` variable and every ``--plugin`` of ``argv`` name,
+    before the command line is parsed (their registrations decide what its flags accept)."""
+    from aac_jax import plugins
+    from aac_jax.run import flags
+
+    return plugins.load(plugins.from_environment(os.environ) + flags.plugin_args(argv))
 
 
 def _config_file_flag() -> type:
@@ -140,9 +123,14 @@ def parse(argv: list) -> object:
     name, rest = argv[0], list(argv[1:])
     prog = f"{PROG} {name}"
     try:
+        load_plugins(rest)
         default = _train_default(prog, rest) if name == "train" else None
         extra = {} if default is None else {"default": default}
-        return _tyro_cli(table[name], prog, rest, registry=flags.config_registry(), **extra)
+        about = flags.HelpFor(
+            algo=flags.prescan(rest, "--algo") or (default.config.algo if default else "sac"),
+            env=flags.prescan(rest, "--env") or (default.config.env if default else "mass_spring_damper"),
+        )
+        return _tyro_cli(table[name], prog, rest, registry=flags.config_registry(about), **extra)
     except (_Refused, BadInput) as err:
         print(f"{prog}: error: {_one_line(err)}", file=sys.stderr)
         raise SystemExit(2) from None
@@ -155,6 +143,7 @@ def parse_script(cls, argv=None, description: Optional[str] = None, prog: Option
     prog = prog or os.path.basename(sys.argv[0])
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
+        load_plugins(argv)
         return _tyro_cli(cls, prog, argv, description=description)
     except (_Refused, BadInput) as err:
         print(f"{prog}: error: {_one_line(err)}", file=sys.stderr)
@@ -183,7 +172,7 @@ def _train_default(prog: str, rest: list):
 def main(argv=None) -> int:
     from aac_jax.xla import cpu_backend
 
-    cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
+    cpu_backend.configure()  # aac_jax.configure_cpu(): the CLI is an entry point (docs/cpu-backend.md)
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         command = parse(argv)

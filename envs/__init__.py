@@ -2,7 +2,9 @@
 
 ``make(name, **overrides)`` builds an env from the registry; overrides are fields of the
 env's frozen config dataclass.  ``register(name, env_cls, config_cls, variants)`` adds an
-env of your own, checked against the GoalEnv protocol (:mod:`aac_jax.envs.registry`), and
+env of your own (its class, or ``module:ClassName`` imported on first use), checked against
+the GoalEnv protocol (:mod:`aac_jax.envs.registry`); installed plug-ins register theirs as
+entry points of the group ``aac_jax.envs`` (:mod:`aac_jax.plugins`), and
 ``make("module:ClassName")`` or ``make("path/file.py:ClassName")`` imports and registers one.
 """
 
@@ -12,7 +14,7 @@ from .base import GoalEnv, GoalObs, Rules, State, config_with_overrides
 from .fetch import FetchConfig, FetchPickAndPlace, FetchPush, FetchReach
 from .mass_spring_damper import MassSpringDamper, MassSpringDamperConfig
 from .quadcopter import Quadcopter, QuadcopterConfig
-from .registry import check_built, make, names, protocol_problems, register, spec, variants
+from .registry import check_built, make, names, protocol_problems, register, spec, unregister, variants
 from .robot_arm import RobotArm, RobotArmConfig
 
 for _name, _env, _config in (
@@ -37,6 +39,7 @@ __all__ = [
     "protocol_problems",
     "register",
     "spec",
+    "unregister",
     "variants",
     "MassSpringDamper",
     "MassSpringDamperConfig",

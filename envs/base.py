@@ -94,6 +94,10 @@ class GoalEnv:
     rules: Rules
     """The env module's compute_reward / is_success / is_failure, shared by step and HER."""
     config: Any
+    config_ranges: dict = {}
+    """Config field -> the ``envs.validation.Range`` it must lie in (checked at ``make``; the help lists it)."""
+    config_choices: dict = {}
+    """Config field -> the values it may take (likewise)."""
 
     # ---- rules every env defines once, shared with HER --------------------
     def compute_reward(self, achieved_goal, desired_goal, action, observation):

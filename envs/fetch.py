@@ -103,6 +103,9 @@ def mat2euler(mat):
 class FetchEnv(GoalEnv):
     """A Fetch task on MJX; subclasses set the task's Gymnasium-Robotics constants."""
 
+    config_ranges = RANGES
+    config_choices = {"reward_type": REWARD_TYPES}
+
     rules = Rules(compute_reward, is_success, is_failure)
     terminates_on_success = False
     goal_size = 3
@@ -115,7 +118,7 @@ class FetchEnv(GoalEnv):
     base_qpos: dict = fetch_model.BASE_QPOS
 
     def __init__(self, config: FetchConfig = FetchConfig()):
-        validate(self.name, config, RANGES, {"reward_type": REWARD_TYPES})
+        validate(self.name, config, self.config_ranges, self.config_choices)
         self.config = config
         self.max_steps = int(config.max_steps)
         self.num_eval_episodes = int(config.num_eval_episodes)

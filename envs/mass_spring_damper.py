@@ -133,6 +133,9 @@ def is_failure(observation, config=DEFAULT_CONFIG):
 class MassSpringDamper(GoalEnv):
     """Position control of a 2-D mass-spring-damper (goal = position and velocity)."""
 
+    config_ranges = RANGES
+    config_choices = {"physics": PHYSICS}
+
     name = "mass_spring_damper"
     rules = Rules(compute_reward, is_success, is_failure)
     observation_size = 4
@@ -140,7 +143,7 @@ class MassSpringDamper(GoalEnv):
     action_size = 2
 
     def __init__(self, config: MassSpringDamperConfig = DEFAULT_CONFIG):
-        validate(self.name, config, RANGES, {"physics": PHYSICS})
+        validate(self.name, config, self.config_ranges, self.config_choices)
         self.config = config
         self.dt = float(config.dt)
         self.max_steps = int(config.max_steps)

@@ -327,6 +327,9 @@ def is_failure(observation, config=DEFAULT_CONFIG):
 class Quadcopter(GoalEnv):
     """Track a 3-D world-velocity goal with (vz, pitch, roll, yaw) setpoints."""
 
+    config_ranges = RANGES
+    config_choices = {"variant": VARIANTS, "rigid_body": ("closed_form", "mjx")}
+
     name = "quadcopter"
     rules = Rules(compute_reward, is_success, is_failure)
     variants = VARIANTS
@@ -337,7 +340,7 @@ class Quadcopter(GoalEnv):
     def __init__(self, config: QuadcopterConfig = DEFAULT_CONFIG):
         if config.variant not in VARIANTS:
             raise BadInput(f"unknown quadcopter variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
-        validate(self.name, config, RANGES, {"variant": VARIANTS, "rigid_body": ("closed_form", "mjx")})
+        validate(self.name, config, self.config_ranges, self.config_choices)
         if config.voltage_limits[0] >= config.voltage_limits[1]:
             raise BadInput(
                 f"quadcopter: voltage_limits must be (low, high) with low < high, got {config.voltage_limits}"

@@ -1,11 +1,14 @@
 """The public env registry: the shipped envs and any a researcher adds.
 
-``register(name, env_cls, config_cls, variants=("paper",))`` checks the class against the
-:class:`~aac_jax.envs.base.GoalEnv` protocol and adds it; ``make(name)`` builds one.  A name
-of the form ``module:ClassName`` or ``path/to/file.py:ClassName`` is imported and
-registered on first use, so an env defined outside the package runs from the CLI
-(``aac-jax train --env examples/tilted_puck.py:TiltedPuck``) and from sweep specs; its class
-names its config dataclass as ``config_class`` (and may list ``variants``).
+``register(name, env_cls, config_cls=None, variants=None)`` adds an env: its class, checked
+against the :class:`~aac_jax.envs.base.GoalEnv` protocol now, or the text ``module:ClassName``,
+imported and checked on first use (:mod:`aac_jax.plugins`, the mechanism of every registry;
+installed plug-ins declare theirs as entry points of the group ``aac_jax.envs``).
+``make(name)`` builds one.  A name of the form ``module:ClassName`` or
+``path/to/file.py:ClassName`` that nobody registered is imported and registered under itself,
+so an env defined outside the package runs from the CLI (``aac-jax train --env
+examples/tilted_puck.py:TiltedPuck``) and from sweep specs.  An env class names its config
+dataclass as ``config_class`` (and may list ``variants``) where ``register`` is not given them.
 
 The protocol, checked at registration:
 
@@ -31,16 +34,14 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import importlib
-import importlib.util
 import inspect
 import math
 import os
-import sys
 import warnings
 from numbers import Integral, Real
 from typing import NamedTuple
 
+from aac_jax import plugins
 from aac_jax.errors import BadInput
 
 from .base import GoalEnv, Rules, config_with_overrides
@@ -55,10 +56,6 @@ class EnvSpec(NamedTuple):
     env_cls: type
     config_cls: type
     variants: tuple
-
-
-_REGISTRY: dict[str, EnvSpec] = {}
-"""Name -> spec; filled by :func:`register` (the shipped envs register when ``aac_jax.envs`` loads)."""
 
 
 def protocol_problems(env_cls, config_cls) -> list[str]:
@@ -92,53 +89,42 @@ def protocol_problems(env_cls, config_cls) -> list[str]:
     return problems
 
 
-def register(name: str, env_cls, config_cls, variants: tuple = ("paper",), replace: bool = False) -> None:
-    """Add an env under ``name``; BadInput, naming what is missing, if it breaks the protocol."""
-    if not isinstance(name, str) or not name:
-        raise BadInput(f"an env name is a non-empty string, got {name!r}")
+def _checked(name: str, env_cls, options: dict) -> EnvSpec:
+    """The registry's protocol check: the env class (its config class and variants given at
+    registration, else its ``config_class`` and ``variants``) -> its EnvSpec, or BadInput."""
+    config_cls = options.get("config_cls") or getattr(env_cls, "config_class", None)
+    if config_cls is None:
+        raise BadInput(f"env {name!r}: the class names no config dataclass (class attribute config_class)")
+    variants = options.get("variants") or tuple(getattr(env_cls, "variants", ("paper",)))
     problems = protocol_problems(env_cls, config_cls)
-    variants = tuple(variants)
     if not variants or not all(isinstance(v, str) for v in variants):
         problems.append(f"variants must be a non-empty tuple of names, got {variants!r}")
     if problems:
         raise BadInput(f"cannot register env {name!r}: " + "; ".join(problems))
-    if name in _REGISTRY and not replace and _REGISTRY[name] != (env_cls, config_cls, variants):
-        raise BadInput(f"env {name!r} is already registered (pass replace=True to replace it)")
-    _REGISTRY[name] = EnvSpec(env_cls, config_cls, variants)
+    return EnvSpec(env_cls, config_cls, tuple(variants))
 
 
-def _import_entry(name: str):
-    """The class named by ``module:ClassName`` or ``path/file.py:ClassName``."""
-    where, _, attr = name.rpartition(":")
-    if where.endswith(".py"):
-        path = os.path.abspath(where)
-        if not os.path.isfile(path):
-            raise BadInput(f"env {name!r}: no file {where!r}")
-        module_name = "aac_jax_user_env_" + os.path.splitext(os.path.basename(path))[0]
-        module = sys.modules.get(module_name)
-        if module is None or getattr(module, "__file__", None) != path:
-            spec = importlib.util.spec_from_file_location(module_name, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[module_name] = module  # dataclasses look their module up while the class is made
-            try:
-                spec.loader.exec_module(module)
-            except Exception as err:  # the user's file: a syntax error, or anything it raises at import
-                del sys.modules[module_name]
-                where_line = f" (line {err.lineno})" if isinstance(err, SyntaxError) and err.lineno else ""
-                raise BadInput(
-                    f"env {name!r}: {where} failed to import{where_line}: {type(err).__name__}: "
-                    f"{str(err).splitlines()[0] if str(err) else ''}"
-                ) from None
-    else:
-        try:
-            module = importlib.import_module(where)
-        except ImportError as err:
-            raise BadInput(f"env {name!r}: cannot import module {where!r} ({err})") from None
-        except Exception as err:  # the module raised while importing
-            raise BadInput(f"env {name!r}: module {where!r} failed to import: {type(err).__name__}: {err}") from None
-    if not hasattr(module, attr):
-        raise BadInput(f"env {name!r}: module {where!r} has no {attr!r}")
-    return getattr(module, attr)
+_REGISTRY = plugins.Registry("env", "aac_jax.envs", _checked)
+"""Name -> EnvSpec (:mod:`aac_jax.plugins`); the shipped envs register when ``aac_jax.envs`` loads."""
+
+
+def register(name: str, env_cls, config_cls=None, variants: tuple | None = None, replace: bool = False) -> None:
+    """Add an env under ``name``: its class, or ``module:ClassName`` / ``file.py:ClassName`` text imported
+    on first use; ``config_cls`` and ``variants`` default to the class's ``config_class`` and
+    ``variants``.  BadInput, naming what is missing, if it breaks the protocol."""
+    if not isinstance(name, str) or not name:
+        raise BadInput(f"an env name is a non-empty string, got {name!r}")
+    options = {}
+    if config_cls is not None:
+        options["config_cls"] = config_cls
+    if variants is not None:
+        options["variants"] = tuple(variants)
+    _REGISTRY.register(name, env_cls, replace=replace, **options)
+
+
+def unregister(name: str) -> None:
+    """Remove an env registered by :func:`register` (a test's own, say)."""
+    _REGISTRY.unregister(name)
 
 
 def _file_entry(name: str):
@@ -181,23 +167,21 @@ def _sha256(path: str) -> str:
 
 
 def spec(name: str) -> EnvSpec:
-    """The registered env ``name``, importing and registering a ``module:ClassName`` on first use."""
-    if name not in _REGISTRY and isinstance(name, str) and ":" in name:
-        env_cls = _import_entry(name)
-        config_cls = getattr(env_cls, "config_class", None)
-        if config_cls is None:
-            raise BadInput(f"env {name!r}: the class names no config dataclass (class attribute config_class)")
-        register(name, env_cls, config_cls, tuple(getattr(env_cls, "variants", ("paper",))))
-    if name not in _REGISTRY:
+    """The registered env ``name``, importing a lazy one on first use; a name of the form
+    ``module:ClassName`` or ``path/file.py:ClassName`` is imported and registered under itself."""
+    if isinstance(name, str) and name not in _REGISTRY and plugins.is_reference(name):
+        register(name, plugins.resolve(name, "env"))
+    try:
+        return _REGISTRY.get(name)
+    except (KeyError, TypeError):
         raise BadInput(
             f"unknown env {name!r}; valid envs: {', '.join(names())} (or module:ClassName, path/file.py:ClassName)"
-        )
-    return _REGISTRY[name]
+        ) from None
 
 
 def names() -> list[str]:
-    """The registered env names."""
-    return sorted(_REGISTRY)
+    """The registered env names, installed plug-ins included."""
+    return sorted(_REGISTRY.names())
 
 
 def variants(name: str) -> tuple:

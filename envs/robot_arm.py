@@ -144,6 +144,9 @@ def is_failure(observation, config=DEFAULT_CONFIG):
 class RobotArm(GoalEnv):
     """Reach a 3-D goal with the end effector of a 3-DoF arm."""
 
+    config_ranges = RANGES
+    config_choices = {"physics": PHYSICS, "variant": VARIANTS}
+
     name = "robot_arm"
     rules = Rules(compute_reward, is_success, is_failure)
     variants = VARIANTS
@@ -154,7 +157,7 @@ class RobotArm(GoalEnv):
     def __init__(self, config: RobotArmConfig = DEFAULT_CONFIG):
         if config.variant not in VARIANTS:
             raise BadInput(f"unknown robot_arm variant {config.variant!r}; valid variants: {', '.join(VARIANTS)}")
-        validate(self.name, config, RANGES, {"physics": PHYSICS, "variant": VARIANTS})
+        validate(self.name, config, self.config_ranges, self.config_choices)
         if any(lo > hi for lo, hi in zip(config.goal_low, config.goal_high)):
             raise BadInput(
                 f"robot_arm: goal_low must be <= goal_high in every axis, got {config.goal_low} and {config.goal_high}"

@@ -43,6 +43,7 @@ from aac_jax.cli import parse_script, script_error
 from aac_jax.core import config as config_lib
 from aac_jax.core.presets import BENCH_EVAL_ADVISERS
 from aac_jax.files import read_json, write_json
+from aac_jax.run import benchmark
 from aac_jax.run import driver as runner
 from aac_jax.xla import compile_cache, cpu_backend, hlo_count, sharding
 
@@ -133,7 +134,7 @@ def bench_ours(
     chunks = runner.start_chunks(program, keys, devices=devices)  # the one driver, as the CLI runs it
     kernels = kernel_count(chunks.compiled, config.eval_interval)
     compile_s = time.perf_counter() - t0
-    state, metrics, times = runner.time_chunks(chunks, program.num_chunks, timed_chunks)
+    state, metrics, times = benchmark.time_chunks(chunks, program.num_chunks, timed_chunks)
     peak = _memory_stats().get("peak_bytes_in_use")
     return {
         "seeds": seeds,
@@ -147,7 +148,7 @@ def bench_ours(
         "buffer_reduced": reduced,
         "state_bytes": runner.state_bytes(program, seeds),
         "compile_s": compile_s,
-        **runner.chunk_rates(times, config, seeds),
+        **benchmark.chunk_rates(times, config, seeds),
         "peak_bytes_in_use": peak,
         "final_sse_no_adviser": float(np.mean(np.asarray(metrics.eval.steady_state_error)[:, 0])),
     }

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 from aac_jax import TrainConfig, make_train
 from aac_jax.cli import parse_script
 from aac_jax.files import write_json
+from aac_jax.run import benchmark
 from aac_jax.run import driver as runner
 from aac_jax.xla import cpu_backend
 
@@ -35,12 +36,12 @@ def bench_training(seeds: int, chunks: int, buffer_size: int) -> dict:
     t0 = time.perf_counter()
     driver = runner.start_chunks(program, keys)  # the one driver, as the CLI runs it
     compile_s = time.perf_counter() - t0
-    state, metrics, times = runner.time_chunks(driver, program.num_chunks, chunks)
+    state, metrics, times = benchmark.time_chunks(driver, program.num_chunks, chunks)
     return {
         "seeds": seeds,
         "buffer_size_per_seed": buffer_size,
         "compile_s": compile_s,
-        **runner.chunk_rates(times, config, seeds),
+        **benchmark.chunk_rates(times, config, seeds),
         "note": "each chunk = 1000 env steps + 1000 updates + evaluation of 2 advisers x 3 goals x 1000 steps",
     }
 

@@ -21,7 +21,7 @@ from aac_jax.advising import adviser
 from aac_jax.cli import parse_script
 from aac_jax.core.presets import random_batch_rollout
 from aac_jax.files import read_json, write_json
-from aac_jax.run.driver import time_compiled
+from aac_jax.run.benchmark import time_compiled
 from aac_jax.xla import cpu_backend
 
 

@@ -215,7 +215,7 @@ def test_advised_puts_an_attitude_adviser_in_front_of_a_quaternion_goal_policy()
     np.testing.assert_allclose(np.linalg.norm(advised._advise(advised.env._obs())["desired_goal"]), 1.0, atol=1e-6)
 
 
-def test_a_kind_of_ones_own_is_one_module_and_one_registration(monkeypatch):
+def test_a_kind_of_ones_own_is_one_module_and_one_registration(request):
     """A proportional-only kind, ``p:KP``, defined here as a kind module would be: once registered,
     the text, JSON, label, build, config and flag paths all take it, and nothing else changed."""
     from typing import NamedTuple
@@ -237,6 +237,8 @@ def test_a_kind_of_ones_own_is_one_module_and_one_registration(monkeypatch):
 
         @classmethod
         def from_gains(cls, gains):
+            if gains[1] or gains[2]:  # a P adviser cannot be a PID with an I or D term: refused, not dropped
+                raise BadInput(f"{gains} has an integral or derivative term; a P adviser has none")
             return cls("p", float(gains[0]))
 
         is_identity = property(lambda self: self.kp == 1.0)
@@ -256,10 +258,9 @@ def test_a_kind_of_ones_own_is_one_module_and_one_registration(monkeypatch):
         def apply(self, state, e, dt):
             return -self.kp * e, state
 
-    monkeypatch.setattr(kinds, "_KINDS", dict(kinds._KINDS))  # registered for this test only
-    kinds.register(
-        Kind("p", PGains, "p:kp", tagged(PGains, "p", "p:kp"), format_tagged, lambda s: PAdviser(*f32(*s[1:])))
-    )
+    kind = Kind("p", PGains, "p:kp", tagged(PGains, "p", "p:kp"), format_tagged, lambda s: PAdviser(*f32(*s[1:])))
+    kinds.register(kind)
+    request.addfinalizer(lambda: kinds.unregister("p"))  # registered for this test only
     spec = gains_lib.parse_spec("p:2.5")
     assert spec == PGains("p", 2.5) and spec.label == "P(2.5)" and gains_lib.format_spec(spec) == "p:2.5"
     assert gains_lib.spec_of(["p", 2.5]) == spec  # as JSON saves it
@@ -276,8 +277,18 @@ def test_a_kind_of_ones_own_is_one_module_and_one_registration(monkeypatch):
     stepped = jax.jit(env.step)(state, jnp.zeros(env.action_size), hp.train_adviser)
     error = np.asarray(stepped.obs.desired_goal - stepped.obs.achieved_goal)
     np.testing.assert_allclose(stepped.synthetic_error, -2.5 * error, rtol=1e-5)
-    with pytest.raises(BadInput, match="registered already"):
-        kinds.register(kinds.get("p"))
+    kinds.register(kinds.get("p"))  # the same record again: nothing changes
+    with pytest.raises(BadInput, match="already registered"):
+        kinds.register(kind._replace(form="p:KP"))
+
+    class Lossy(PGains):  # a from_gains that drops the I and D terms would be labelled as the PID it is not
+        @classmethod
+        def from_gains(cls, gains):
+            return cls("lossy", float(gains[0]))
+
+    with pytest.raises(BadInput, match=r"from_gains\(PID\(1.3,0.1,0.1,T=0.1\)\) gives .* are not the ones given"):
+        kinds.register(kind._replace(name="lossy", spec=Lossy))
+    assert "lossy" not in kinds.names()
 
 
 def test_advised_and_build_take_the_same_spec_text_as_the_cli():

@@ -279,7 +279,7 @@ def test_td3_updates_match_a_numpy_known_answer(twin):
             critics[i] = pairs(critic_adam[i].step(flat(critics[i]), flat(grads)))
         pre, actor_cache = mlp_forward(actor, x)
         q1, critic_cache = mlp_forward(critics[0], np.concatenate([x, np.tanh(pre)], -1))
-        np.testing.assert_allclose(float(info.actor_loss), -q1.mean(), rtol=1e-4, atol=1e-6)
+        np.testing.assert_allclose(float(info["actor_loss"]), -q1.mean(), rtol=1e-4, atol=1e-6)
         _, d_input = mlp_backward(critics[0], critic_cache, np.full_like(q1, -1.0 / len(q1)))
         d_pre = d_input[:, x.shape[1] :] * (1 - np.tanh(pre) ** 2)
         if n % 2 == 0:
@@ -308,7 +308,6 @@ def test_td3_acts_inside_the_action_box_with_its_exploration_noise():
     assert np.all(np.abs(explore) <= 1) and np.all(np.abs(mode) <= 1)
     inside = np.abs(mode) < 0.2  # far from the bounds the noise is unclipped: its spread is the setting's
     assert abs(np.std((explore - mode)[inside]) - 0.5) < 0.05
-    assert float(agent.temperature(state)) == 0.0
 
 
 @pytest.mark.parametrize(

@@ -351,7 +351,7 @@ def test_an_adaptive_adviser_trains_and_evaluates_from_the_cli(cli, tiny_args, t
 
 def test_td3_trains_from_the_cli_and_its_run_reloads(cli_in_process, tiny_args, tmp_path):
     """``--algo td3`` with a setting of its own (through the CLI's own main, in process: train has
-    real-subprocess tests of its own): the run records both, reports no temperature, and its
+    real-subprocess tests of its own): the run records both, reports its own metrics (no temperature), and its
     checkpoint (keyed on TD3's state) reloads into an actor that acts."""
     import jax
 
@@ -367,7 +367,7 @@ def test_td3_trains_from_the_cli_and_its_run_reloads(cli_in_process, tiny_args, 
     config = json.loads((out / "config.json").read_text())["train_config"]
     assert config["algo"] == "td3" and config["agent_settings"] == [["policy_delay", 3]]
     train = json.loads((out / "metrics.json").read_text())["train"]
-    assert np.all(np.asarray(train["alpha"]) == 0.0)  # TD3 has no temperature
+    assert "alpha" not in train and "entropy" not in train  # TD3 reports its own metrics: no temperature
     assert np.all(np.isfinite(np.asarray(train["critic_loss"])))
     summary = json.loads((out / "summary.json").read_text())["summary"]
     assert [row["adviser"] for row in summary] == ["none (1,0,0)", "PID(1.3,0.1,0.1,T=0.1)"]

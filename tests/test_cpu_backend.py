@@ -54,16 +54,21 @@ def api_probe(mode):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores to tell one worker from the default")
-def test_the_first_training_call_configures_the_cpu_backend():
+def test_the_python_api_leaves_the_process_alone():
+    """Loading and checking a sweep spec makes no JAX array (the backend stays unstarted, so a script
+    may still configure it), and make_train changes neither the environment nor the CPU affinity; on
+    a CPU left unconfigured it warns once, naming the public call that configures it."""
     seen = api_probe("first")
-    assert seen["workers"] == 1 and "--xla_cpu_use_xnnpack=false" in seen["flags"]
-    assert seen["warnings"] == []
+    assert seen["after"] == seen["before"]  # every environment variable, XLA_FLAGS included, and the affinity
+    assert not seen["started_by_load"]
+    hangs = [w for w in seen["warnings"] if "aac_jax.configure_cpu()" in w]
+    assert len(hangs) == 1, seen["warnings"]
 
 
 def test_a_backend_started_unconfigured_gets_one_warning_naming_the_fix():
     seen = api_probe("late")
-    hangs = [w for w in seen["warnings"] if "cpu_backend.configure()" in w]
+    assert seen["after"] == seen["before"]
+    hangs = [w for w in seen["warnings"] if "aac_jax.configure_cpu()" in w]
     assert len(hangs) == 1, seen["warnings"]
 
 

@@ -25,7 +25,7 @@ def test_diverged_runs_names_the_run_the_first_step_and_the_fields():
     from aac_jax.run import results
 
     runs, chunks = 3, 4
-    arrays = {k: np.zeros((runs, chunks)) for k in results.TRAIN_FIELDS}
+    arrays = {k: np.zeros((runs, chunks)) for k in results.RUN_FIELDS + ("critic_loss", "alpha")}
     arrays.update({"eval_" + k: np.zeros((runs, chunks, 2, 3)) for k in eval_lib.METRICS})
     arrays["train_return"][:] = np.nan  # no episode ended: not a divergence
     arrays["critic_loss"][1, 2:] = np.inf

@@ -1,10 +1,12 @@
 """The package's layers: every import of aac_jax goes down, never up or sideways into a higher
-layer, and no two packages import each other (a cycle), whatever their layers.
+layer, no two packages import each other, and no module is on an import cycle, whatever their layers.
 
-    errors, files, xla  <  advising  <  envs  <  agents  <  core  <  design  <  run  <  deploy  <  cli
+    errors, files, fields, plugins, adapters, xla  <  advising  <  envs  <  agents  <  core  <  design
+        <  run  <  deploy  <  cli  <  the package root
 
-Read from the source (imports inside functions included), so a lazy import cannot hide an
-upward dependency.
+The root (``aac_jax/__init__.py``) is the top: it re-exports names from below on first use, and
+no module of the package imports from it.  Read from the source (imports inside functions
+included), so a lazy import cannot hide an upward dependency.
 """
 
 import ast
@@ -14,17 +16,19 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 LAYERS = {
-    "errors": 0, "files": 0, "xla": 0, "advising": 1, "envs": 2, "agents": 3, "core": 4, "design": 5, "run": 6,
-    "deploy": 7, "cli": 8,
+    "errors": 0, "files": 0, "fields": 0, "plugins": 0, "adapters": 0, "xla": 0, "advising": 1, "envs": 2,
+    "agents": 3, "core": 4, "design": 5, "run": 6, "deploy": 7, "cli": 8,
 }  # fmt: skip
+ROOT_LAYER = 9
+"""The package root, above everything it re-exports."""
 
 
-def layer_of(module: str) -> int | None:
-    """The layer of a dotted aac_jax module name (None for the package root)."""
+def layer_of(module: str) -> int:
+    """The layer of a dotted aac_jax module name (the root's for ``aac_jax`` itself)."""
     parts = module.split(".")
-    if parts[0] != "aac_jax" or len(parts) == 1:
-        return None
-    return LAYERS[parts[1]]
+    if parts[0] != "aac_jax":
+        raise ValueError(module)
+    return ROOT_LAYER if len(parts) == 1 else LAYERS[parts[1]]
 
 
 def modules():
@@ -35,7 +39,13 @@ def modules():
         yield "aac_jax.envs" + ("" if path.stem == "__init__" else "." + path.stem), path
 
 
+ALL = list(modules())
+MODULES = {m for m, _ in ALL}
+
+
 def imported(path: pathlib.Path, module: str) -> set[str]:
+    """The aac_jax modules ``path`` (module ``module``) imports: ``from P import N`` counts as the
+    module ``P.N`` where that is one, else as ``P`` (the package root for ``from aac_jax import Name``)."""
     names = set()
     package = module if path.stem == "__init__" else module.rpartition(".")[0]
     for node in ast.walk(ast.parse(path.read_text())):
@@ -46,14 +56,10 @@ def imported(path: pathlib.Path, module: str) -> set[str]:
             if node.level:
                 up = package.split(".")
                 base = ".".join(up[: len(up) - node.level + 1] + ([base] if base else []))
-            if base == "aac_jax":  # "from aac_jax import envs": the names are modules
-                names.update(f"aac_jax.{a.name}" for a in node.names if a.name in LAYERS)
-            else:
-                names.add(base)
-    return {n for n in names if n.startswith("aac_jax.")}
-
-
-ALL = list(modules())
+            for alias in node.names:
+                sub = f"{base}.{alias.name}"
+                names.add(sub if sub in MODULES else base)
+    return {n for n in names if n == "aac_jax" or n.startswith("aac_jax.")}
 
 
 def test_every_module_is_in_a_layer():
@@ -65,17 +71,32 @@ def test_every_module_is_in_a_layer():
 @pytest.mark.parametrize("module,path", ALL, ids=[m for m, _ in ALL])
 def test_imports_only_go_down(module, path):
     own = layer_of(module)
-    if own is None:
-        return  # the package root re-exports the core's public names
     up = sorted(n for n in imported(path, module) if layer_of(n) > own)
     assert not up, f"{module} (layer {own}) imports from a higher layer: {up}"
 
 
+def test_the_root_imports_nothing_at_import_and_nothing_imports_it():
+    """The root's re-exports are names (module, attribute) it imports on first use, each of a module
+    that exists; ``import aac_jax.advising.pid`` therefore loads no core, agent or env."""
+    import subprocess
+    import sys
+
+    import aac_jax
+
+    assert imported(ROOT / "aac_jax" / "__init__.py", "aac_jax") == set()
+    assert all(module in MODULES for module, _ in aac_jax._EXPORTS.values())
+    probe = "import sys, aac_jax.advising.pid; print(sorted(m for m in sys.modules if m.startswith('aac_jax.')))"
+    loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert loaded.returncode == 0, loaded.stderr[-2000:]
+    assert all(m.split(".")[1] in ("advising", "errors") for m in eval(loaded.stdout)), loaded.stdout
+
+
 def test_the_checker_sees_an_upward_import(tmp_path):
     bad = tmp_path / "bad.py"
-    bad.write_text("def f():\n    from aac_jax.run import driver\n")
-    assert "aac_jax.run" in imported(bad, "aac_jax.core.bad")
+    bad.write_text("def f():\n    from aac_jax.run import driver\n    from aac_jax import TrainConfig\n")
+    assert {"aac_jax.run.driver", "aac_jax"} <= imported(bad, "aac_jax.core.bad")
     assert layer_of("aac_jax.run.driver") > layer_of("aac_jax.core.bad")
+    assert layer_of("aac_jax") > layer_of("aac_jax.cli")  # the root above all
 
 
 def package_of(module: str) -> str | None:
@@ -116,6 +137,13 @@ def test_no_two_packages_import_each_other():
 def test_the_cycle_check_sees_a_cycle():
     assert package_cycles({"core": {"envs"}, "envs": {"core"}}) == [["core", "envs", "core"]]
     assert package_cycles({"core": {"envs", "advising"}, "envs": {"advising"}}) == []
+
+
+def test_no_module_is_on_an_import_cycle():
+    """Module by module (a package's ``__init__`` counting as a module), not only package by package:
+    ``advising.kind`` and ``advising.pid`` once imported each other."""
+    edges = {module: imported(path, module) - {module} for module, path in ALL}
+    assert not package_cycles(edges), package_cycles(edges)
 
 
 LONGEST_FUNCTION = 80

@@ -48,7 +48,7 @@ def test_a_readme_block_runs_as_pasted(page, line, code, tmp_path):
     )
     took = time.perf_counter() - start
     assert proc.returncode == 0, f"{page}:{line} failed:\n{proc.stderr[-3000:]}"
-    assert "started before aac_jax could configure it" not in proc.stderr
+    assert "configure_cpu() was not called" not in proc.stderr  # every block that trains sets the CPU up first
     assert took < BUDGET_S, f"{page}:{line} took {took:.0f} s"
 
 

@@ -81,7 +81,7 @@ def test_smoke_sweep_writes_everything(smoke_run):
     assert len(meta["cells"]) == 8 and meta["wall_time_s"] > 0
     results = json.loads((out / "results.json").read_text())
     assert len(results["rows"]) == 8 and {c["algorithm"] for c in results["claims"]} == {"SAC", "SAC+HER"}
-    assert "Did the paper's claim hold?" in proc.stdout
+    assert "(the paper's claim)" in proc.stdout and "(this project's stricter test)" in proc.stdout
 
 
 def test_every_cell_evaluates_its_advisers_on_the_same_weights(smoke_run):
@@ -139,6 +139,7 @@ def _long_smoke(tmp_path, name="long", seeds="[1, 2]", filename="long.toml"):
     text = open(os.path.join(SPECS, "smoke.toml")).read()
     text = text.replace('name = "smoke"', f'name = "{name}"').replace("total_steps = 800", "total_steps = 2000")
     text = text.replace("seeds = [1, 2]", f"seeds = {seeds}")
+    text = text.replace('"claims/paper.toml"', repr(os.path.join(SPECS, "claims", "paper.toml")))  # from tmp_path
     path = tmp_path / filename
     path.write_text(text)
     return str(path)
@@ -303,11 +304,14 @@ def test_damaged_sweep_outputs_are_one_line_naming_the_file(smoke_run, tmp_path)
         report.regenerate(str(copy))
 
 
-def test_a_diverged_seed_shows_in_the_table_and_its_strategy_cannot_hold(smoke_run, tmp_path):
+def test_a_diverged_seed_shows_in_the_table_and_its_strategy_cannot_hold(smoke_run, tmp_path, monkeypatch):
     """One seed of an advised strategy blown up to NaN: the table says '1 diverged', the strategy
-    gets no interval and is inconclusive, though its other seed is 99 % better than no adviser."""
+    gets no interval and is inconclusive, though its other seed is 99 % better than no adviser
+    (the smoke sweep's 2 seeds are let through the minimum for a verdict, for this test only)."""
+    from aac_jax.run import stats
     from aac_jax.run.sweep import report
 
+    monkeypatch.setattr(stats, "MIN_SEEDS", 2)
     out, _ = smoke_run
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
@@ -327,3 +331,98 @@ def test_a_diverged_seed_shows_in_the_table_and_its_strategy_cannot_hold(smoke_r
     text = (copy / "RESULTS.md").read_text()
     assert "(1 diverged)" in text and "no interval (diverged seeds)" in text
     assert "When the rule was fixed" in text
+    monkeypatch.setattr(stats, "MIN_SEEDS", 5)
+    report.regenerate(str(copy))
+    assert "no verdict, too few seeds** (2; a verdict needs 5)" in (copy / "RESULTS.md").read_text()
+
+
+def test_a_sweep_over_an_env_file_keeps_everything_in_its_folder_and_keys_cells_by_what_ran(tmp_path):
+    """An env given by its file's absolute path: the group folder is a slug inside the sweep's folder
+    (os.path.join with an absolute name once dropped the sweep's folder), nothing lands beside the
+    file, and a second sweep with other seeds trains them (a finished cell is known by its identity,
+    not by a file's presence) and reports them."""
+    from helpers import TINY_TOML
+
+    from aac_jax.run.sweep import run as sweep_run
+    from aac_jax.run.sweep import state as sweep_state
+
+    source = tmp_path / "mine"
+    source.mkdir()
+    shutil.copy(os.path.join(SPECS, "..", "examples", "plugin", "aac_plugin_example", "env.py"), source / "line.py")
+    env = f"{source / 'line.py'}:PointLine"
+    before = sorted(os.listdir(source))
+    outs = {}
+    for seeds in ([1, 2], [3, 4]):
+        spec_file = tmp_path / f"line{seeds[0]}.toml"
+        spec_file.write_text(
+            f'name = "line"\nenvs = ["{env}"]\nseeds = {seeds}\nher = ["future"]\nfinal_evaluations = 1\n'
+            f"eval_advisers = [[1.0, 0.0, 0.0, 0.1], [1.3, 0.1, 0.0, 0.1]]\n[train]\n{TINY_TOML}\n"
+        )
+        spec = sweep.load_spec(str(spec_file))
+        assert [g.name for g in sweep.groups(spec)] == ["line-PointLine"]
+        out = tmp_path / "out"
+        sweep_run.run_sweep(spec, str(out), overwrite=True, show_progress=False)
+        outs[seeds[0]] = json.loads((out / "results.json").read_text())
+        assert set(os.listdir(source)) - set(before) <= {"__pycache__"}  # Python's own bytecode at most
+        assert f"Seeds {seeds[0]}, {seeds[1]} (2 per cell)" in (out / "RESULTS.md").read_text()
+        assert json.loads((out / "line-PointLine" / "checkpoint_meta.json").read_text())["cells"][0]["seed"] == seeds[0]
+        assert "paper" not in (out / "RESULTS.md").read_text().lower()  # a user's sweep: the default question
+    assert [r["seeds"] for r in outs[1]["rows"]] == [[1, 2]] * 2 and [r["seeds"] for r in outs[3]["rows"]] == [
+        [3, 4]
+    ] * 2
+    first, second = (outs[k]["rows"][0]["steady_state_error"]["per_seed"] for k in (1, 3))
+    assert first != second
+    group = tmp_path / "out" / "line-PointLine"
+    identity = sweep_state.recorded(str(group))
+    assert identity["cells"][0]["seed"] == 3 and sweep_run.finished(str(group), identity)
+    other = {**identity, "cells": [dict(c, seed=c["seed"] + 10) for c in identity["cells"]]}
+    assert not sweep_run.finished(str(group), other)  # its timing record is there, but of other cells
+
+
+def test_env_slugs_are_safe_distinct_folder_names():
+    assert sweep.env_slug("mass_spring_damper") == "mass_spring_damper"
+    assert sweep.env_slug("/abs/path/my env.py:Thing") == "my-env-Thing"
+    assert sweep.env_slug("pkg.module:Env") == "pkg.module-Env"
+    assert sweep.env_slug("../x.py:E") == "x-E"
+    slugs = sweep.env_slugs(["/a/env.py:E", "/b/env.py:E", "robot_arm"])
+    assert slugs["robot_arm"] == "robot_arm" and len(set(slugs.values())) == 3
+    assert all(s.startswith("env-E-") for s in (slugs["/a/env.py:E"], slugs["/b/env.py:E"]))
+
+
+COMMITTED_SWEEPS = ["paper", "beyond/sweeps/paper", "beyond/sweeps/arm_budget", "beyond/sweeps/quad_longer",
+                    "td3_msd", "paper32/paper32_a", "paper32/paper32_b", "fetch/reach_cpu", "fetch/push_cpu"]  # fmt: skip
+
+
+@pytest.mark.parametrize("where", COMMITTED_SWEEPS)
+def test_every_committed_report_asks_its_questions_and_quotes_the_deciding_interval(where):
+    """Each question with its source and level; each quoted strategy is the one that decides its
+    verdict, so a reader can check the verdict against the printed interval."""
+    folder = os.path.join(ROOT, "results", *where.split("/"))
+    meta = json.load(open(os.path.join(folder, "config.json")))
+    results = json.load(open(os.path.join(folder, "results.json")))
+    text = open(os.path.join(folder, "RESULTS.md")).read()
+    questions = meta["spec"].get("claims") or [{"name": "reduces", "question": None}]
+    if where.startswith(("paper", "beyond", "td3")):  # the paper's grid: the paper's question, then the stricter one
+        assert [q["name"] for q in questions] == ["reduces", "halves"]
+        assert "(the paper's claim)" in text and "(this project's stricter test)" in text
+    assert text.count("\nSource: ") == len(questions) and "**What the intervals cover:**" in text
+    thresholds = {q["name"]: q.get("threshold", 0.0) for q in questions}
+    rows = {(r["env"], r["algorithm"], r["strategy"]): r for r in results["rows"]}
+    for c in results["claims"]:
+        quoted = rows[(c["env"], c["algorithm"], c["best"])]["claims"][c["claim"]]
+        assert quoted["reduction_interval"] == c["reduction_interval"]
+        low, threshold = c["reduction_interval"]["low"], thresholds[c["claim"]]
+        if c["verdict"] == "held":
+            assert quoted["verdict"]["both"] == "held" and low > threshold
+        elif c["verdict"] == "inconclusive":
+            assert quoted["verdict"]["both"] == "inconclusive"
+        elif c["verdict"] == "did not hold":
+            assert quoted["verdict"]["both"] == "did not hold"
+            assert all(
+                r["claims"][c["claim"]]["verdict"]["both"] == "did not hold"
+                for k, r in rows.items()
+                if k[:2] == (c["env"], c["algorithm"]) and "claims" in r
+            )
+        else:
+            assert c["verdict"] == "too few seeds" and c["seeds"] < 5
+        assert sweep_report.level_text(c["reduction_interval"]["level"], c["strategies_judged"]) in text

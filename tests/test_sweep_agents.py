@@ -65,24 +65,32 @@ def test_an_agent_that_breaks_the_protocol_is_refused_naming_what_is_missing(mon
     class Broken:
         def init(self): ...
 
-    module.Settings, module.Broken = Settings, Broken
+    Broken.Settings = Settings
+    module.Broken = Broken
     monkeypatch.setitem(sys.modules, "broken_agent", module)
-    monkeypatch.setattr(agents, "_AGENTS", dict(agents._AGENTS))
-    agents.register("broken", "broken_agent", "Broken", "BROKEN")
-    with pytest.raises(ValueError, match="breaks the protocol: no Settings dataclass; Broken has no build, act"):
-        agents.settings("broken")
-    import dataclasses
+    agents.register("broken", "broken_agent:Broken", label="BROKEN")  # a reference: checked on first use
+    try:
+        with pytest.raises(
+            ValueError, match="breaks the protocol: Broken has no build, act, policy, update; no Settings"
+        ):
+            agents.settings("broken")
+        import dataclasses
 
-    @dataclasses.dataclass  # an agent's own traced hyperparameters: frozen, with problems()
-    class Hyper:
-        lr: float = 1e-3
+        @dataclasses.dataclass  # an agent's own traced hyperparameters: frozen, with problems()
+        class Hyper:
+            lr: float = 1e-3
 
-    module.Settings, module.Hyper = dataclasses.make_dataclass("Settings", [], frozen=True), Hyper
-    module.Settings.problems = lambda self: []
-    with pytest.raises(ValueError, match="breaks the protocol: its Hyper is not frozen; its Hyper has no problems"):
-        agents.settings("broken")
-    with pytest.raises(ValueError, match="lower-case identifier"):
-        agents.register("Not An Id", "x", "X", "X")
+        Broken.Settings, Broken.Hyper = dataclasses.make_dataclass("Settings", [], frozen=True), Hyper
+        Broken.Settings.problems = lambda self: []
+        with pytest.raises(ValueError, match="its Hyper is not frozen; its Hyper has no problems"):
+            agents.settings("broken")
+        with pytest.raises(ValueError, match="lower-case identifier"):
+            agents.register("Not An Id", "x:X")
+        with pytest.raises(ValueError, match="already registered"):
+            agents.register("sac", "broken_agent:Broken")
+    finally:
+        agents.unregister("broken")
+    assert "broken" not in agents.names()
 
 
 @pytest.mark.parametrize(

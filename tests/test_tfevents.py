@@ -68,7 +68,7 @@ def test_writing_a_runs_logs_imports_neither_tensorboardx_nor_torch(tmp_path):
         "import sys, numpy as np\n"
         "from aac_jax.run import results\n"
         "from aac_jax.core import evaluate\n"
-        "arrays = {k: np.ones((2, 3)) for k in results.TRAIN_FIELDS}\n"
+        "arrays = {k: np.ones((2, 3)) for k in results.RUN_FIELDS + ('critic_loss',)}\n"
         "arrays.update({'eval_' + k: np.ones((2, 3, 1, 4)) for k in evaluate.METRICS})\n"
         f"results.write_tensorboard({str(tmp_path)!r}, arrays, [1, 2, 3], [(1.0, 0.0, 0.0, 0.1)])\n"
         "print(sorted(m for m in ('torch', 'tensorboardX') if m in sys.modules))\n"

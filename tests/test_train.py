@@ -49,7 +49,8 @@ def test_metric_shapes_and_values(small_run):
     assert np.all(np.asarray(metrics.eval.success_rate) >= 0) and np.all(np.asarray(metrics.eval.success_rate) <= 1)
     assert np.all(np.asarray(metrics.eval.settling_time) <= SMALL_CONFIG.eval_horizon * 0.05 + 1e-6)
     # no updates in the first chunk's first 500 steps, then losses are finite
-    assert np.all(np.isfinite(np.asarray(metrics.critic_loss)))
+    assert list(metrics.agent) == ["critic_loss", "actor_loss", "q_value", "alpha", "entropy"]  # SAC's own names
+    assert all(np.all(np.isfinite(np.asarray(v))) for v in metrics.agent.values())
 
 
 def test_compiles_exactly_once(small_run):

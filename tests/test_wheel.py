@@ -1,68 +1,143 @@
 """The built wheel installs into a fresh venv and runs: ``aac-jax envs`` and a tiny ``train``,
-from outside the repository, with the wheel's own package (its envs and their XML files).
+from outside the repository, with the wheel's own package (its envs and their XML files); and
+the plug-in package of ``examples/plugin`` installs beside it, its agent, adviser kind and env
+found through their entry points by ``train``, ``sweep`` and ``eval``, with no edit to aac_jax.
 
 The fresh venv borrows the test venv's installed dependencies through a ``.pth`` line (no
 network); a ``.pth`` inside a borrowed folder is not read, so the repository's editable install
 stays out, and ``aac_jax`` comes from the wheel.
 """
 
+import json
 import os
+import re
 import site
 import subprocess
 import sys
 import venv
+from typing import NamedTuple
+
+import pytest
+from helpers import TINY_TOML
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def test_the_wheel_installs_into_a_fresh_venv_and_trains(tmp_path, tiny_args):
-    wheels = tmp_path / "wheels"
-    build = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", ROOT, "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert build.returncode == 0, build.stderr[-3000:]
-    assert "deprecat" not in (build.stdout + build.stderr).lower()  # the license metadata among them
+class FreshVenv(NamedTuple):
+    python: str
+    cli: str
+    purelib: str
+    work: str
+    """A folder outside the repository to run commands in."""
+
+
+def _pip(python: str, *args) -> None:
+    done = subprocess.run([python, "-m", "pip", *args], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, (done.stdout + done.stderr)[-3000:]
+    assert "deprecat" not in (done.stdout + done.stderr).lower()  # the license metadata among them
+
+
+@pytest.fixture(scope="module")
+def fresh_venv(tmp_path_factory) -> FreshVenv:
+    """A new venv with the aac-jax wheel built from this tree installed (its dependencies borrowed)."""
+    base = tmp_path_factory.mktemp("fresh")
+    wheels = base / "wheels"
+    _pip(sys.executable, "wheel", ROOT, "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels))
     (wheel,) = wheels.glob("aac_jax-*.whl")
-    env = tmp_path / "venv"
+    env = base / "venv"
     venv.create(env, with_pip=False)  # this pip installs into it (--python): no ensurepip
-    python = env / "bin" / "python"
-    target = subprocess.run(
-        [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], capture_output=True, text=True
+    python = str(env / "bin" / "python")
+    purelib = subprocess.run(
+        [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], capture_output=True, text=True
     ).stdout.strip()
-    with open(os.path.join(target, "borrowed_dependencies.pth"), "w") as f:
+    with open(os.path.join(purelib, "borrowed_dependencies.pth"), "w") as f:
         f.write("\n".join(site.getsitepackages()) + "\n")
-    install = subprocess.run(
-        [str(python), "-m", "pip", "install", "--no-deps", "--no-index", "-q", str(wheel)],
-        capture_output=True,
-        text=True,
-    )
-    assert install.returncode == 0, install.stderr[-3000:]
-    work = tmp_path / "elsewhere"
+    _pip(python, "install", "--no-deps", "--no-index", "-q", str(wheel))
+    work = base / "elsewhere"
     work.mkdir()
+    return FreshVenv(python, str(env / "bin" / "aac-jax"), purelib, str(work))
+
+
+def _run(v: FreshVenv, *args, timeout=300) -> subprocess.CompletedProcess:
+    done = subprocess.run([v.cli, *args], capture_output=True, text=True, cwd=v.work, timeout=timeout)
+    assert done.returncode == 0, (" ".join(args), done.stderr[-3000:])
+    return done
+
+
+def test_the_wheel_installs_into_a_fresh_venv_and_trains(fresh_venv, tiny_args):
+    v = fresh_venv
     where = subprocess.run(
-        [str(python), "-c", "import aac_jax, aac_jax.envs; print(aac_jax.__file__); print(aac_jax.envs.__file__)"],
+        [v.python, "-c", "import aac_jax, aac_jax.envs; print(aac_jax.__file__); print(aac_jax.envs.__file__)"],
         capture_output=True,
         text=True,
-        cwd=work,
+        cwd=v.work,
     )
     assert where.returncode == 0, where.stderr[-3000:]
-    assert all(line.startswith(target) for line in where.stdout.split()), where.stdout  # the wheel's, not the repo's
-    cli = str(env / "bin" / "aac-jax")
-    envs = subprocess.run([cli, "envs"], capture_output=True, text=True, cwd=work, timeout=120)
-    assert envs.returncode == 0 and all(n in envs.stdout for n in ("mass_spring_damper", "robot_arm", "quadcopter"))
+    assert all(line.startswith(v.purelib) for line in where.stdout.split()), where.stdout  # the wheel's, not the repo's
+    envs = _run(v, "envs", timeout=120)
+    assert all(n in envs.stdout for n in ("mass_spring_damper", "robot_arm", "quadcopter"))
     # the arguments of conftest's trained_run: the program the persistent compilation cache holds
     # by now (its key leaves out source locations, so the wheel's copy of the code hits it)
     args = ["--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01", "--eval-adviser", "1,0,0",
             "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2"]  # fmt: skip
-    train = subprocess.run(
-        [cli, "train", *args, "--out", "run", *tiny_args],
-        capture_output=True,
-        text=True,
-        cwd=work,
-        timeout=300,
+    _run(v, "train", *args, "--out", "run", *tiny_args)
+    assert all(os.path.isfile(os.path.join(v.work, "run", f)) for f in ("metrics.json", "config.json"))
+
+
+PLUGIN_SPEC = """name = "plugin"
+envs = ["point_line"]
+algos = ["fixed_sac"]
+seeds = [1, 2]
+her = ["future"]
+train_advisers = [[1.0, 0.0, 0.0, 0.1], ["leaky", 1.0, 0.2, 5.0]]
+eval_advisers = [[1.0, 0.0, 0.0, 0.1], ["leaky", 1.0, 0.5, 2.0]]
+final_evaluations = 1
+
+[train]
+{tiny}
+agent_settings = [["initial_log_std", -0.5]]
+hyper = {{agent_hyper = [["alpha", 0.02]]}}
+"""
+
+
+def test_an_installed_plugin_package_reaches_train_sweep_and_eval(fresh_venv, tiny_args):
+    """examples/plugin, pip-installed: its entry points name an agent (fixed_sac, with metrics of its
+    own names), an adviser kind (leaky) and an env (point_line), and every command finds them."""
+    v = fresh_venv
+    _pip(
+        v.python,
+        "install",
+        "--no-deps",
+        "--no-index",
+        "--no-build-isolation",
+        "-q",
+        os.path.join(ROOT, "examples", "plugin"),
     )
-    assert train.returncode == 0, train.stderr[-3000:]
-    assert (work / "run" / "metrics.json").is_file() and (work / "run" / "config.json").is_file()
+    listed = _run(v, "envs", timeout=120)
+    assert "point_line: observation 2, goal 2, action 1" in listed.stdout
+    helped = _run(v, "train", "--algo", "fixed_sac", "--help", timeout=120)
+    text = " ".join(re.sub("[│╭╮╰╯─]", " ", helped.stdout).split())  # tyro's boxes, unwrapped
+    assert "fixed_sac's: initial_log_std (float, default 0.0)" in text and "alpha (float, default 0.05)" in text
+
+    plugin = ["--env", "point_line", "--algo", "fixed_sac", "--train-adviser", "leaky:1,0.2,5",
+              "--eval-adviser", "1,0,0", "--eval-adviser", "leaky:1,0.5,2", "--agent-hyper", "alpha=0.02"]  # fmt: skip
+    trained = _run(v, "train", *plugin, "--seeds", "2", "--out", "plugin_run", *tiny_args)
+    assert "leaky(1,0.5,tau=2)" in trained.stdout
+    run = os.path.join(v.work, "plugin_run")
+    metrics = json.load(open(os.path.join(run, "metrics.json")))
+    assert list(metrics["train"])[3:] == ["bellman_loss", "policy_loss", "q_mean", "log_prob"]  # the agent's own
+    config = json.load(open(os.path.join(run, "config.json")))
+    assert config["plugins"]["agent"] == {"name": "fixed_sac", "module": "aac_plugin_example.agent",
+                                          "origin": "entry point of aac-plugin-example"}  # fmt: skip
+    evaluated = _run(v, "eval", "--run", "plugin_run", "--eval-adviser", "leaky:1,1,5")
+    assert "point_line" in evaluated.stdout and "leaky(1,1,tau=5)" in evaluated.stdout
+
+    spec = os.path.join(v.work, "plugin.toml")
+    with open(spec, "w") as f:
+        f.write(PLUGIN_SPEC.format(tiny=TINY_TOML))
+    swept = _run(v, "sweep", spec, "--out", "plugin_sweep", "--no-progress")
+    assert "point_line, FixedSAC+HER" in swept.stdout and "paper" not in swept.stdout.lower()
+    results = json.load(open(os.path.join(v.work, "plugin_sweep", "results.json")))
+    assert {r["strategy"].split(" [")[0] for r in results["rows"]} >= {"no adviser", "train + evaluate adviser"}
+    again = _run(v, "eval", "--run", "plugin_sweep", "--eval-adviser", "leaky:1,1,5")
+    assert "FixedSAC+HER, train leaky(1,0.2,tau=5)" in again.stdout

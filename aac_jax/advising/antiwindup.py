@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from aac_jax.advising.kind import BandedPI, banded_kind
+from aac_jax.advising.banded import BandedPI, banded_kind
 from aac_jax.advising.pid import Gains
 from aac_jax.errors import BadInput
 

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from aac_jax.advising.antiwindup import AntiWindupState
-from aac_jax.advising.kind import BandedPI, banded_kind
+from aac_jax.advising.banded import BandedPI, banded_kind
 from aac_jax.errors import BadInput
 
 ATTITUDE = "attitude"

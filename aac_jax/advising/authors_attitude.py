@@ -24,7 +24,7 @@ from flax import struct
 
 from aac_jax.advising.antiwindup import AntiWindupState
 from aac_jax.advising.attitude import AttitudeAdviser, AttitudeGains, quaternion_conjugate, quaternion_product
-from aac_jax.advising.kind import banded_kind
+from aac_jax.advising.banded import banded_kind
 
 AUTHORS_ATTITUDE = "authors_attitude"
 """The kind tag of :class:`AuthorsAttitudeGains`."""

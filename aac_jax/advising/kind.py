@@ -4,7 +4,8 @@ A kind is one module (``pid``, ``adaptive``, ``antiwindup``, ``attitude``, ``pos
 spec (a NamedTuple: what configs, sweep specs, CLIs and tables carry), its adviser (a pytree the
 env step runs) and a :class:`Kind` record of the four things the rest of the package asks of it:
 parse its command-line text, format it back, label it (the spec's ``label``), and build its
-adviser.  Every spec but the PID's serialises as ``(name, *numbers)``.
+adviser.  Every spec but the PID's serialises as ``(name, *numbers)``.  The helpers below parse
+and format that form; :mod:`aac_jax.advising.banded` is the base of the kinds with a windup band.
 """
 
 from __future__ import annotations
@@ -30,52 +31,9 @@ class Kind(NamedTuple):
     """Its spec -> the text :attr:`parse` reads back (with the ``NAME:`` prefix)."""
     build: Callable[[Any], Any]
     """Its spec -> its adviser."""
-
-
-class BandedPI(NamedTuple):
-    """The fields and shared methods of the PI kinds with a windup band (anti-windup, attitude):
-    ``(kind, kp, ki, sigma)``. A kind subclasses it with its ``TAG``, ``FORM``, ``NAME`` (its
-    label's word) and, where its band must be positive, nothing more: ``of`` checks it."""
-
-    kind: str
-    """The kind's tag."""
-    kp: float
-    """Proportional gain."""
-    ki: float
-    """Integral gain."""
-    sigma: float
-    """The windup band (> 0): what it bounds is the kind's (see its docstring)."""
-
-    TAG = ""
-    FORM = ""
-    NAME = ""
-
-    @classmethod
-    def of(cls, value):
-        kp, ki, sigma = numbers_of(cls.TAG, value, 3, cls.FORM)
-        if sigma <= 0:
-            raise BadInput(f"{cls.TAG} adviser needs sigma > 0, got {value_text(value)}")
-        return cls(cls.TAG, kp, ki, sigma)
-
-    @property
-    def is_identity(self) -> bool:
-        return (float(self.kp), float(self.ki)) == (1.0, 0.0)
-
-    @property
-    def label(self) -> str:
-        if self.is_identity:
-            return "none (1,0,0)"
-        return f"{self.NAME}({self.kp:g},{self.ki:g},sigma={self.sigma:g})"
-
-    @property
-    def pid(self):
-        """The PI inside the band (what Routh-Hurwitz judges)."""
-        from aac_jax.advising.pid import Gains
-
-        return Gains(self.kp, self.ki, 0.0)
-
-    def with_gains(self, kp, ki, kd, T):
-        return self._replace(kp=kp, ki=ki)
+    check: Any = None
+    """Its spec -> None, or BadInput when the spec cannot be built (pure Python: a config is checked
+    without making JAX arrays); None: the spec's own ``of`` is its check."""
 
 
 def value_text(values) -> str:
@@ -112,20 +70,6 @@ def tagged(spec_class, name: str, form: str) -> Callable[[str], Any]:
 def format_tagged(spec) -> str:
     """The usual format: ``NAME:n1,n2,...``."""
     return f"{spec[0]}:{','.join(f'{v:g}' for v in spec[1:])}"
-
-
-def banded_kind(spec_class, adviser_class) -> Kind:
-    """The :class:`Kind` of a :class:`BandedPI` spec class, written ``TAG:kp,ki,sigma``, whose
-    adviser is ``adviser_class(kp, ki, sigma)``."""
-    form = f"{spec_class.TAG}:kp,ki,sigma"
-    return Kind(
-        name=spec_class.TAG,
-        spec=spec_class,
-        form=form,
-        parse=tagged(spec_class, spec_class.TAG, form),
-        format=format_tagged,
-        build=lambda spec: adviser_class(*f32(*spec[1:])),
-    )
 
 
 def f32(*values):

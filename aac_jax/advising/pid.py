@@ -157,14 +157,10 @@ def _check_finite_limit(name: str, limit) -> None:
         raise BadInput(f"PID {name} must be a positive finite number or None, got {limit!r}")
 
 
-def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None, bumpless=False) -> "PIDAdviser":
-    """Build a validated PID adviser with float32 leaves.
-
-    Gains may be scalars or arrays of one shape (a batch of advisers).  A gain
-    that is not finite, or a filter constant ``T <= 0``, raises ``BadInput``.
-    """
-    values = {"kp": kp, "ki": ki, "kd": kd, "T": T}
-    for name, value in values.items():
+def check_gains(kp, ki, kd, T=DEFAULT_T) -> None:
+    """BadInput unless every gain is a number (or an array of them), finite, and ``T > 0``: NumPy
+    only, so checking a config makes no JAX array.  Traced values are left alone."""
+    for name, value in {"kp": kp, "ki": ki, "kd": kd, "T": T}.items():
         if _is_concrete(value):
             try:
                 arr = np.asarray(value, dtype=np.float64)
@@ -174,6 +170,15 @@ def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None, bumpless=Fals
                 raise BadInput(f"PID gain {name} must be finite, got {value!r}")
             if name == "T" and np.any(arr <= 0):
                 raise BadInput(f"PID filter constant T must be > 0, got {value!r}")
+
+
+def PID(kp, ki, kd, T=0.1, integral_limit=None, output_limit=None, bumpless=False) -> "PIDAdviser":
+    """Build a validated PID adviser with float32 leaves.
+
+    Gains may be scalars or arrays of one shape (a batch of advisers).  A gain
+    that is not finite, or a filter constant ``T <= 0``, raises ``BadInput``.
+    """
+    check_gains(kp, ki, kd, T)
     _check_finite_limit("integral_limit", integral_limit)
     _check_finite_limit("output_limit", output_limit)
     return PIDAdviser(
@@ -198,4 +203,5 @@ KIND = Kind(
     parse=Gains.parse,
     format=_format,
     build=lambda spec: PID(*spec),
+    check=lambda spec: check_gains(*spec),
 )

@@ -7,7 +7,10 @@ Each kind is one module (:mod:`~aac_jax.advising.pid`, :mod:`~aac_jax.advising.a
 :mod:`~aac_jax.advising.authors_attitude` and :mod:`~aac_jax.advising.authors_pose`, kept to
 reproduce their protocol) with a :class:`~aac_jax.advising.kind.Kind` record: its spec,
 how it is parsed from and formatted to text, its label (the spec's) and its adviser.
-:func:`register` adds a kind of one's own; nothing else changes for it.
+:func:`register` adds a kind of one's own (its record, or ``name, "module:KIND"`` imported on
+first use; installed plug-ins declare theirs as entry points of the group
+``aac_jax.adviser_kinds``: :mod:`aac_jax.plugins`); nothing else changes for it.  The shipped
+kinds are registered by reference too, so a kind's module loads when it is first asked for.
 
 * :func:`spec_of`: the spec of a value (a spec, PID numbers, or ``[kind, *numbers]`` as JSON saves it);
 * :func:`parse_spec` / :func:`format_spec`: ``kp,ki,kd[,T]`` or ``KIND:numbers``, both ways;
@@ -17,49 +20,113 @@ how it is parsed from and formatted to text, its label (the spec's) and its advi
 
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 import jax
 import jax.numpy as jnp
 
-from aac_jax.advising import adaptive, antiwindup, attitude, authors_attitude, authors_pose, pid, pose
+from aac_jax import plugins
+from aac_jax.advising import pid
 from aac_jax.advising.kind import Kind
 from aac_jax.errors import BadInput
 
-_KINDS: dict[str, Kind] = {}
+SPEC_METHODS = ("of", "is_identity", "label", "pid", "with_gains")
+"""What every kind's spec class offers (see :class:`~aac_jax.advising.kind.Kind`)."""
+PROBE_GAINS = (pid.Gains(1.3, 0.1, 0.1), pid.Gains(0.7, 0.25, 0.0, 0.2), pid.Gains(1.0, 0.0, 0.0))
+"""The PIDs a kind's ``from_gains`` is tried on at registration."""
 
 
-def register(kind: Kind) -> Kind:
-    """Add an adviser kind (its name unused so far, its spec a NamedTuple class whose tuple starts
-    with the name)."""
-    if kind.name in _KINDS:
-        raise BadInput(f"an adviser kind {kind.name!r} is registered already")
-    for method in ("of", "is_identity", "label", "pid", "with_gains"):
+def _same_pid(got, given: pid.Gains) -> bool:
+    """Whether a converted spec's PID gains are the ones it was made from (T counts only with a Kd)."""
+    try:
+        got = pid.Gains.of(got)
+    except (BadInput, TypeError):
+        return False
+    if not all(math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12) for a, b in zip(got[:3], given[:3])):
+        return False
+    return given.kd == 0 or math.isclose(float(got.T), float(given.T), rel_tol=1e-9)
+
+
+def _checked(name: str, kind, options: dict) -> Kind:
+    """The registry's protocol check: a :class:`Kind` of this name whose spec has every method of
+    :data:`SPEC_METHODS`, and whose ``from_gains`` (if it has one: PIDs then join its programs)
+    either refuses a PID it cannot express (BadInput) or keeps its gains: a kind that dropped a
+    Kd would be labelled, and tuned, as the PID it is not."""
+    if not isinstance(kind, Kind):
+        raise BadInput(f"adviser kind {name!r}: expected an aac_jax.advising.kind.Kind record, got {kind!r}")
+    if kind.name != name:
+        raise BadInput(f"adviser kind {name!r}: its Kind record is named {kind.name!r}")
+    for method in SPEC_METHODS:
         if not hasattr(kind.spec, method):
-            raise BadInput(f"adviser kind {kind.name!r}: its spec {kind.spec.__name__} has no {method!r}")
-    _KINDS[kind.name] = kind
+            raise BadInput(f"adviser kind {name!r}: its spec {kind.spec.__name__} has no {method!r}")
+    from_gains = getattr(kind.spec, "from_gains", None)
+    for gains in PROBE_GAINS if from_gains is not None else ():
+        try:
+            converted = from_gains(gains)
+        except BadInput:
+            continue  # it cannot express these gains, and says so
+        if not _same_pid(converted.pid, gains):
+            raise BadInput(
+                f"adviser kind {name!r}: from_gains({gains.label}) gives {converted.label}, whose PID gains "
+                f"{tuple(converted.pid)} are not the ones given; refuse (BadInput) a PID the kind cannot express"
+            )
     return kind
 
 
-for _module in (pid, adaptive, antiwindup, attitude, pose, authors_attitude, authors_pose):
-    register(_module.KIND)
+_KINDS = plugins.Registry("adviser kind", "aac_jax.adviser_kinds", _checked)
+
+
+def register(kind, reference: Optional[str] = None, replace: bool = False) -> None:
+    """Add an adviser kind: its :class:`Kind` record (checked now), or its name and the text
+    ``module:NAME`` of its record (imported and checked on first use)."""
+    if isinstance(kind, Kind):
+        if reference is not None:
+            raise BadInput("register a Kind record alone, or a name and a module:NAME reference")
+        _KINDS.register(kind.name, kind, replace=replace)
+        return
+    if not (isinstance(kind, str) and kind.isidentifier() and plugins.is_reference(reference)):
+        raise BadInput(f"register(KIND) or register(name, 'module:NAME'), got {kind!r}, {reference!r}")
+    _KINDS.register(kind, reference, replace=replace)
+
+
+def unregister(name: str) -> None:
+    """Remove an adviser kind (a test's own, say)."""
+    _KINDS.unregister(name)
+
+
+for _name in ("pid", "adaptive", "antiwindup", "attitude", "pose", "authors_attitude", "authors_pose"):
+    register(_name, f"aac_jax.advising.{_name}:KIND")
+
+
+def names() -> tuple[str, ...]:
+    """Every registered kind, installed plug-ins included."""
+    return _KINDS.names()
 
 
 def get(name: str) -> Kind:
-    if name not in _KINDS or name == "pid":
-        known = ", ".join(k for k in _KINDS if k != "pid")
+    if name == "pid" or name not in _KINDS:
+        known = ", ".join(k for k in names() if k != "pid")
         raise BadInput(f"unknown adviser kind {name!r}; known: pid (no prefix, or pid:), {known}")
-    return _KINDS[name]
+    return _KINDS.get(name)
+
+
+def _all() -> dict:
+    return _KINDS.resolved()
 
 
 def spec_types() -> tuple[type, ...]:
     """Every registered spec class."""
-    return tuple(k.spec for k in _KINDS.values())
+    return tuple(k.spec for k in _all().values())
 
 
 def of_spec(spec) -> Kind:
     """The kind of a spec."""
-    for kind in _KINDS.values():
+    if type(spec) is pid.Gains:
+        return pid.KIND
+    tag = spec[0] if isinstance(spec, tuple) and spec and isinstance(spec[0], str) else None
+    candidates = [_KINDS.get(tag)] if tag in _KINDS else list(_all().values())
+    for kind in candidates:
         if type(spec) is kind.spec:
             return kind
     raise BadInput(f"{spec!r} is not an adviser spec of a registered kind")
@@ -69,15 +136,17 @@ def spec_of(value):
     """The adviser spec of a value: a spec, its command-line text (``"1.3,0.1,0.1"``,
     ``"antiwindup:1,0.3,0.1"``: :func:`parse_spec`), a 3- or 4-sequence of numbers (PID gains), or
     a sequence that starts with its kind (``["adaptive", kp, ki, kd, ...]``, as JSON saves it)."""
-    if isinstance(value, spec_types()):
+    if type(value) is pid.Gains:
         return value
     if isinstance(value, str):
         return parse_spec(value)
+    if isinstance(value, tuple) and type(value) is not tuple and isinstance(value, spec_types()):
+        return value  # a spec (a NamedTuple) of a registered kind
     values = tuple(value)
     if values and isinstance(values[0], str):
-        if values[0] not in _KINDS or values[0] == "pid":
-            raise BadInput(f"unknown adviser kind {values[0]!r}; known: {', '.join(_KINDS)}")
-        return _KINDS[values[0]].spec.of(values)
+        if values[0] == "pid" or values[0] not in _KINDS:
+            raise BadInput(f"unknown adviser kind {values[0]!r}; known: {', '.join(k for k in names() if k != 'pid')}")
+        return _KINDS.get(values[0]).spec.of(values)
     return pid.Gains.of(values)
 
 
@@ -91,9 +160,9 @@ def parse_spec(text: str):
     if name == "pid":  # the explicit form of the default kind
         return pid.KIND.parse(rest)
     if name not in _KINDS:
-        known = ", ".join(k for k in _KINDS if k != "pid")
+        known = ", ".join(k for k in names() if k != "pid")
         raise BadInput(f"unknown adviser kind {name!r} in {text!r}; known: pid (no prefix, or pid:), {known}")
-    return _KINDS[name].parse(rest)
+    return _KINDS.get(name).parse(rest)
 
 
 def format_spec(spec) -> str:
@@ -104,18 +173,35 @@ def format_spec(spec) -> str:
 
 def forms() -> dict[str, str]:
     """How each kind is written on a command line."""
-    return {k.name: k.form for k in _KINDS.values()}
+    return {k.name: k.form for k in _all().values()}
+
+
+def convert(spec, kind: Optional[type] = None):
+    """The spec of ``spec`` (any form :func:`spec_of` reads) as kind ``kind`` (a spec class): a PID
+    joins another kind through its ``from_gains``, so that advisers of mixed specs share one
+    pytree and stack.  Pure Python."""
+    spec = spec_of(spec)
+    if kind is not None and kind is not type(spec) and isinstance(spec, pid.Gains):
+        if not hasattr(kind, "from_gains"):
+            raise BadInput(f"a PID cannot join {kind.__name__} advisers in one program")
+        spec = kind.from_gains(spec)
+    return spec
+
+
+def check(spec, kind: Optional[type] = None):
+    """:func:`convert`, then the kind's own check that its adviser can be built (BadInput if not),
+    without building it: checking a config makes no JAX array.  Returns the converted spec."""
+    spec = convert(spec, kind)
+    record = of_spec(spec)
+    (record.check or record.spec.of)(spec)
+    return spec
 
 
 def build(spec, kind: Optional[type] = None):
     """The adviser (a pytree) of an adviser spec (any registered kind's, or its JSON list).
     ``kind`` (a spec class with ``from_gains``) converts a PID spec to that kind's equivalent, so
     that advisers of mixed specs share one pytree and stack."""
-    spec = spec_of(spec)
-    if kind is not None and kind is not type(spec) and isinstance(spec, pid.Gains):
-        if not hasattr(kind, "from_gains"):
-            raise BadInput(f"a PID cannot join {kind.__name__} advisers in one program")
-        spec = kind.from_gains(spec)
+    spec = convert(spec, kind)
     return of_spec(spec).build(spec)
 
 

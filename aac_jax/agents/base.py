@@ -8,9 +8,16 @@ functions on its own state, a ``flax.struct`` dataclass with an ``actor_params``
 * ``act(state, x, key) -> action``: the behaviour policy while training (exploration included);
 * ``policy(actor_params) -> (x -> action)``: the deterministic policy that is evaluated and
   deployed; the one seam between an agent and everything that runs a trained actor;
-* ``update(state, batch, key, hp) -> (state, UpdateInfo)``: one gradient update on a
-  :class:`LearnBatch`;
-* ``temperature(state)``: SAC's entropy temperature (0 for agents without one), reported per chunk.
+* ``update(state, batch, key, hp) -> (state, metrics)``: one gradient update on a
+  :class:`LearnBatch`; ``metrics`` is a dict of scalars named by the agent (SAC's
+  ``critic_loss``, ``actor_loss``, ``q_value``, ``entropy``), which the trainer averages over
+  each chunk's updates;
+* optionally ``report(state, means) -> metrics``: what a chunk reports at its end, from those
+  means and the agent's state then (SAC adds its temperature ``alpha``); without it, the means.
+
+The names an agent reports are its own: they land in ``metrics.json``, the CSVs and
+TensorBoard as they are (:class:`Metrics` keeps them in the agent's order), and every one of
+them must stay finite in a healthy run (a non-finite one marks the run diverged).
 
 ``hp`` is the program's traced :class:`aac_jax.core.config.HParams`; an agent reads the
 shared fields it uses (``gamma``, ``tau``, ``q_lr``, ``actor_lr``) and its own traced
@@ -20,7 +27,10 @@ Static settings of its own come in its ``Settings`` dataclass.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any, NamedTuple
+
+import jax
 
 
 class LearnBatch(NamedTuple):
@@ -33,14 +43,32 @@ class LearnBatch(NamedTuple):
     terminated: Any
 
 
-class UpdateInfo(NamedTuple):
-    """Scalars one update reports (summed per chunk by the trainer)."""
+@jax.tree_util.register_pytree_node_class
+class Metrics(Mapping):
+    """An agent's named scalars as a pytree that keeps the agent's order of names (a dict's
+    pytree sorts its keys), so tables and files list them as the agent wrote them."""
 
-    critic_loss: Any
-    actor_loss: Any
-    q_value: Any
-    entropy: Any
-    """SAC's policy entropy estimate; 0 for a deterministic policy."""
+    def __init__(self, items=()):
+        self._items = dict(items)
+
+    def __getitem__(self, name):
+        return self._items[name]
+
+    def __iter__(self):
+        return iter(self._items)
+
+    def __len__(self):
+        return len(self._items)
+
+    def __repr__(self):
+        return f"Metrics({self._items!r})"
+
+    def tree_flatten(self):
+        return tuple(self._items.values()), tuple(self._items)
+
+    @classmethod
+    def tree_unflatten(cls, names, values):
+        return cls(zip(names, values))
 
 
 class NetworkSpec(NamedTuple):

@@ -33,6 +33,7 @@ class DDPG(td3.TD3):
     """TD3's learner with one critic, no smoothing and no delay."""
 
     name: str = "ddpg"
+    Settings = Settings
 
     @classmethod
     def build(cls, settings: Settings, spec, action_size: int) -> "DDPG":

@@ -26,7 +26,7 @@ from flax import struct
 
 from aac_jax.agents import losses
 from aac_jax.agents import networks as nets
-from aac_jax.agents.base import LearnBatch, NetworkSpec, UpdateInfo
+from aac_jax.agents.base import LearnBatch, NetworkSpec
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,6 +81,7 @@ class TD3:
     critic_loss: str
     settings: Settings
     name: str = "td3"
+    Settings = Settings
 
     @classmethod
     def build(cls, settings: Settings, spec: NetworkSpec, action_size: int) -> "TD3":
@@ -100,9 +101,6 @@ class TD3:
     def policy(self, actor_params):
         return lambda x: self.networks.actor.apply(actor_params, x)
 
-    def temperature(self, state: TD3State):
-        return jnp.zeros((), jnp.float32)
-
     def _critic_weights(self):
         return None if self.settings.twin_critics else jnp.array([1.0, 0.0], jnp.float32)
 
@@ -111,7 +109,7 @@ class TD3:
         q = nets.twin_q(self.networks, critic_params, x, action)
         return jnp.min(q, axis=0) if self.settings.twin_critics else q[0]
 
-    def update(self, td3: TD3State, batch: LearnBatch, key, hp) -> tuple[TD3State, UpdateInfo]:
+    def update(self, td3: TD3State, batch: LearnBatch, key, hp) -> tuple[TD3State, dict]:
         s, actor = self.settings, self.networks.actor
         noise = s.target_noise * jax.random.normal(key, batch.action.shape, batch.action.dtype)
         noise = jnp.clip(noise, -s.target_noise_clip, s.target_noise_clip)
@@ -155,5 +153,4 @@ class TD3:
             critic_opt_state=critic_opt_state,
             updates=td3.updates + 1,
         )
-        zero = jnp.zeros((), jnp.float32)
-        return new, UpdateInfo(critic_loss, actor_loss, q_value, zero)
+        return new, {"critic_loss": critic_loss, "actor_loss": actor_loss, "q_value": q_value}

@@ -158,19 +158,23 @@ def relabel_probability(config: TrainConfig, hyper: Optional[Hyperparameters] = 
     return config.her_k / (config.her_k + 1.0)
 
 
-def _advisers(hyper: Hyperparameters, also=()):
-    """(training adviser, stacked evaluation advisers), all built as one kind so they batch together,
-    with every spec of ``also`` counted (the other runs of a batch of HParams)."""
+def _advisers(hyper: Hyperparameters, also=(), make=None):
+    """Every adviser of ``hyper`` (the training one first) made by ``make(spec, kind)``, all as one
+    kind so they batch together, with every spec of ``also`` counted (the other runs of a batch of
+    HParams); ``make`` defaults to the pure check, which builds nothing."""
+    from aac_jax.advising import registry
+
+    make = make or registry.check
     kind = adviser_lib.common_kind((hyper.train_adviser,) + tuple(hyper.eval_advisers) + tuple(also))
-    built = []
+    made = []
     for what, spec in [("train adviser", hyper.train_adviser)] + [("eval adviser", g) for g in hyper.eval_advisers]:
         try:
-            built.append(adviser_lib.build(spec, kind))
+            made.append(make(spec, kind))
         except ValueError as err:
             raise BadInput(
                 f"{what}: {err} (the training and evaluation advisers of one program are built as one kind)"
             ) from None
-    return built[0], adviser_lib.stack(built[1:])
+    return made
 
 
 def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None, batch_with=()) -> HParams:
@@ -181,7 +185,7 @@ def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None,
     an adaptive adviser that does not adapt)."""
     hyper = hyper or config.hyper
     f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
-    train_adviser, eval_advisers = _advisers(hyper, batch_with)
+    train_adviser, *eval_advisers = _advisers(hyper, batch_with, adviser_lib.build)
     return HParams(
         gamma=f32(hyper.gamma),
         tau=f32(hyper.tau),
@@ -190,7 +194,7 @@ def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None,
         her_relabel_prob=f32(relabel_probability(config, hyper)),
         agent=agents_lib.traced_hyper(config.algo, hyper.agent_hyper),
         train_adviser=train_adviser,
-        eval_advisers=eval_advisers,
+        eval_advisers=adviser_lib.stack(eval_advisers),
     )
 
 
@@ -278,7 +282,7 @@ def validate(config: TrainConfig) -> None:
             f"her_relabel_prob must be in [0, 1], got {hyper.her_relabel_prob!r}",
         )
     need(len(hyper.eval_advisers) >= 1, "at least one evaluation adviser is needed")
-    traced_hparams(config)  # validates every gain set
+    _advisers(hyper)  # every adviser can be built, as one kind (checked in pure Python: no JAX array is made)
 
 
 def to_dict(config: TrainConfig) -> dict:

@@ -47,7 +47,7 @@ from flax import struct
 
 from aac_jax import agents as agents_lib
 from aac_jax import envs as envs_lib
-from aac_jax.agents.base import LearnBatch, NetworkSpec, UpdateInfo
+from aac_jax.agents.base import LearnBatch, Metrics, NetworkSpec
 from aac_jax.core import config as config_lib
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import her, replay
@@ -63,10 +63,8 @@ class TrainStats:
     episode_return: jax.Array
     episodes: jax.Array
     successes: jax.Array
-    critic_loss: jax.Array
-    actor_loss: jax.Array
-    q_value: jax.Array
-    entropy: jax.Array
+    agent: Metrics
+    """The sums of the metrics each update of the agent reports, by the agent's own names."""
     updates: jax.Array
 
 
@@ -94,19 +92,19 @@ class ChunkMetrics(NamedTuple):
     """Mean return of the training episodes that ended in the chunk (NaN if none)."""
     train_episodes: jax.Array
     train_success_rate: jax.Array
-    critic_loss: jax.Array
-    actor_loss: jax.Array
-    q_value: jax.Array
-    alpha: jax.Array
-    """SAC's entropy temperature at the chunk's end (0 for an agent without one)."""
-    entropy: jax.Array
+    agent: Metrics
+    """The agent's own metrics, by its names: its per-update means over the chunk, as its
+    ``report`` gives them with its state at the chunk's end (SAC: critic_loss, actor_loss,
+    q_value, alpha, entropy)."""
     eval: eval_lib.EvalMetrics
     """Per (evaluation adviser, evaluation episode); see the module docstring for which weights."""
 
 
-def _zero_stats() -> TrainStats:
+def _zero_stats(agent_metrics: Metrics) -> TrainStats:
+    """Empty sums, with the agent's metrics shaped like ``agent_metrics`` (abstract or concrete)."""
     z = jnp.zeros((), jnp.float32)
-    return TrainStats(z, z, z, z, z, z, z, z)
+    zeros = jax.tree.map(lambda m: jnp.zeros(m.shape, m.dtype), agent_metrics)
+    return TrainStats(z, z, z, zeros, z)
 
 
 class TrainProgram(NamedTuple):
@@ -211,7 +209,8 @@ def _learn(p: _Parts, agent_state, buffer, key, hp, num_inserted):
             hp.her_relabel_prob,
             config.recompute_termination,
         )
-        return p.agent.update(carry, learner_batch(config, batch), k_update, hp)
+        carry, metrics = p.agent.update(carry, learner_batch(config, batch), k_update, hp)
+        return carry, Metrics(metrics)
 
     if config.updates_per_step == 1:
         # No loop at UTD 1: one fewer nested while for XLA (see the note on nesting in _train).
@@ -219,11 +218,6 @@ def _learn(p: _Parts, agent_state, buffer, key, hp, num_inserted):
     keys = jax.random.split(key, config.updates_per_step)
     agent_state, infos = jax.lax.scan(one_update, agent_state, keys)
     return agent_state, jax.tree.map(jnp.mean, infos)
-
-
-def _skip_learn(p: _Parts, agent_state, buffer, key, hp, num_inserted):
-    z = jnp.zeros((), jnp.float32)
-    return agent_state, UpdateInfo(z, z, z, z)
 
 
 def _env_step(p: _Parts, state: RunnerState, step):
@@ -249,17 +243,17 @@ def _env_step(p: _Parts, state: RunnerState, step):
     done = nxt.done.astype(jnp.float32)
     num_inserted = step + 1
     learning = num_inserted >= max(config.learning_starts, 1)
-    learn, skip = functools.partial(_learn, p), functools.partial(_skip_learn, p)
-    agent_state, info = jax.lax.cond(learning, learn, skip, state.agent, buffer, k_learn, hp, num_inserted)
     s = state.stats
+    no_update = jax.tree.map(jnp.zeros_like, s.agent)
+    skip = lambda agent_state, *_: (agent_state, no_update)  # noqa: E731
+    agent_state, info = jax.lax.cond(
+        learning, functools.partial(_learn, p), skip, state.agent, buffer, k_learn, hp, num_inserted
+    )
     stats = TrainStats(
         episode_return=s.episode_return + done * episode_return,
         episodes=s.episodes + done,
         successes=s.successes + done * nxt.success.astype(jnp.float32),
-        critic_loss=s.critic_loss + info.critic_loss,
-        actor_loss=s.actor_loss + info.actor_loss,
-        q_value=s.q_value + info.q_value,
-        entropy=s.entropy + info.entropy,
+        agent=jax.tree.map(jnp.add, s.agent, info),
         updates=s.updates + learning.astype(jnp.float32),
     )
     return RunnerState(
@@ -290,14 +284,17 @@ def _init(p: _Parts, key, hparams: Optional[config_lib.HParams] = None) -> Runne
     agent_state = p.agent.init(k_params, obs_lib.input_size(p.env), hp)
     env_state = p.env.reset(k_env, hp.train_adviser)
     example = transition(env_state, jnp.zeros((p.env.action_size,), jnp.float32), env_state)
+    buffer = replay.init(p.config.buffer_size, example)
+    # the names and shapes of what the agent's update reports (traced abstractly, nothing runs)
+    reported = jax.eval_shape(functools.partial(_learn, p), agent_state, buffer, k_run, hp, 1)[1]
     state = RunnerState(
         agent=agent_state,
         env_state=env_state,
-        buffer=replay.init(p.config.buffer_size, example),
+        buffer=buffer,
         key=k_run,
         hparams=hp,
         episode_return=jnp.zeros((), jnp.float32),
-        stats=_zero_stats(),
+        stats=_zero_stats(reported),
     )
     return state.replace(evaluation=_start_evaluation(p, state))
 
@@ -321,18 +318,20 @@ def _lockstep_metrics(p: _Parts, state: RunnerState) -> eval_lib.EvalMetrics:
     return eval_lib.grid_metrics(p.env, advisers, trace, c.steady_state_window, c.settle_band)
 
 
+def agent_report(agent, state, means: Metrics) -> Metrics:
+    """What the agent reports for a chunk: its ``report(state, means)``, or the means without one."""
+    report = getattr(agent, "report", None)
+    return Metrics(report(state, means) if report is not None else means)
+
+
 def _chunk_metrics(p: _Parts, state: RunnerState, evaluation: eval_lib.EvalMetrics) -> ChunkMetrics:
     s = state.stats
-    per_update = lambda v: v / jnp.maximum(s.updates, 1.0)  # noqa: E731
+    means = jax.tree.map(lambda v: v / jnp.maximum(s.updates, 1.0), s.agent)
     return ChunkMetrics(
         train_return=jnp.where(s.episodes > 0, s.episode_return / jnp.maximum(s.episodes, 1.0), jnp.nan),
         train_episodes=s.episodes,
         train_success_rate=jnp.where(s.episodes > 0, s.successes / jnp.maximum(s.episodes, 1.0), jnp.nan),
-        critic_loss=per_update(s.critic_loss),
-        actor_loss=per_update(s.actor_loss),
-        q_value=per_update(s.q_value),
-        alpha=p.agent.temperature(state.agent),
-        entropy=per_update(s.entropy),
+        agent=agent_report(p.agent, state.agent, means),
         eval=evaluation,
     )
 
@@ -350,7 +349,7 @@ def _run_chunk(p: _Parts, state: RunnerState, chunk_index) -> tuple[RunnerState,
     c = p.config
     first_step = jnp.asarray(chunk_index, jnp.int32) * c.eval_interval
     steps = first_step + jnp.arange(c.eval_interval, dtype=jnp.int32)
-    state = state.replace(stats=_zero_stats())
+    state = state.replace(stats=_zero_stats(state.stats.agent))
     if not p.lockstep:
         evaluation = _finish(p, state)
     state, _ = jax.lax.scan(functools.partial(_env_step, p), state, steps, unroll=c.scan_unroll)
@@ -380,7 +379,7 @@ def _train(p: _Parts, key, hparams: Optional[config_lib.HParams] = None):
         carry, metrics = _end_of_chunk(p, carry)  # in lockstep: realigned below
         index = step // c.eval_interval
         rows = jax.tree.map(lambda r, m: jax.lax.dynamic_update_index_in_dim(r, m, index, 0), rows, metrics)
-        return carry.replace(stats=_zero_stats()), rows, step
+        return carry.replace(stats=_zero_stats(carry.stats.agent)), rows, step
 
     def body(carry, step):
         state, rows = carry
@@ -401,10 +400,9 @@ def _train(p: _Parts, key, hparams: Optional[config_lib.HParams] = None):
 def make_train(config: config_lib.TrainConfig) -> TrainProgram:
     """Build the training program for ``config`` (validated here; errors are BadInput).
 
-    On a CPU, the first call configures JAX's CPU backend if it has not started yet (one
-    intra-op worker and our XLA flags: docs/cpu-backend.md), and warns if it has
-    started unconfigured; importing aac_jax still changes nothing."""
-    cpu_backend.ensure_configured()
+    It changes nothing in the process; on a CPU that ``aac_jax.configure_cpu()`` has not set up it
+    warns once (docs/cpu-backend.md)."""
+    cpu_backend.warn_unconfigured()
     config_lib.validate(config)
     env = make_env(config)
     if config.buffer_size <= env.max_steps:

@@ -49,12 +49,57 @@ def _this_process_only():
 
 def config_record(config: config_lib.TrainConfig) -> dict:
     """What a run's ``config.json`` holds of its config: ``train_config`` (a ``file.py:Class``
-    env by its absolute path) and ``env_source`` (that file's path and hash, else None)."""
+    env by its absolute path), ``env_source`` (that file's path and hash, else None) and
+    ``plugins`` (where its agent, env and adviser kinds come from, for those not aac-jax's own)."""
     from aac_jax.envs import registry
 
     data = config_lib.to_dict(config)
     data["env"] = registry.portable_name(config.env)
-    return {"train_config": data, "env_source": registry.source_record(config.env)}
+    return {"train_config": data, "env_source": registry.source_record(config.env), "plugins": plugin_record(config)}
+
+
+def plugin_record(config: config_lib.TrainConfig) -> dict:
+    """``{"agent"|"env"|"adviser_kinds": ...}``: the module (and where it was registered from) of each
+    of the config's agent, env and adviser kinds that is not aac-jax's own; empty for a run of the
+    shipped ones.  A run loaded where they are missing says what to load."""
+    from aac_jax import agents, plugins
+    from aac_jax import envs as envs_lib
+    from aac_jax.advising import registry as kinds
+
+    def foreign(obj) -> bool:
+        return not getattr(obj, "__module__", "aac_jax.").startswith("aac_jax.")
+
+    out = {}
+    agent = agents.check(config.algo).cls
+    if foreign(agent):
+        out["agent"] = {"name": config.algo, "module": agent.__module__, "origin": agents.origin(config.algo)}
+    env_cls = envs_lib.spec(config.env).env_cls
+    if foreign(env_cls):
+        out["env"] = {"name": envs_lib.registry.portable_name(config.env), "module": env_cls.__module__}
+    specs = [config.hyper.train_adviser, *config.hyper.eval_advisers]
+    foreign_kinds = {kinds.of_spec(s).name: kinds.of_spec(s).spec.__module__ for s in specs if foreign(type(s))}
+    if foreign_kinds:
+        out["adviser_kinds"] = [{"name": k, "module": m} for k, m in foreign_kinds.items()]
+    if out and plugins.loaded():
+        out["loaded"] = list(plugins.loaded())
+    return out
+
+
+def _plugin_hint(record: dict) -> str:
+    """What to load for a run made with plug-ins (from its ``plugins`` record), as advice."""
+    parts = [f"{what} {r['name']!r} from module {r['module']!r}" for what, r in
+             [("agent", record.get("agent")), ("env", record.get("env"))] if r]  # fmt: skip
+    parts += [f"adviser kind {r['name']!r} from module {r['module']!r}" for r in record.get("adviser_kinds", [])]
+    if not parts:
+        return ""
+    loaded = record.get("loaded") or sorted(
+        {r["module"] for r in [record.get("agent"), *record.get("adviser_kinds", [])] if r}
+    )
+    return (
+        f" (this run was made with plug-ins: {'; '.join(parts)}; install them, or load them with "
+        + " ".join(f"--plugin {m}" for m in loaded)
+        + ")"
+    )
 
 
 def load_config(run_dir: str) -> config_lib.TrainConfig:
@@ -71,10 +116,19 @@ def config_from_record(data, path: str) -> config_lib.TrainConfig:
     from aac_jax.envs import registry
 
     saved = field(data, "train_config", path, "run config")
+    hint = _plugin_hint(data.get("plugins") or {}) if isinstance(data, dict) else ""
     try:
         config = config_lib.from_dict(saved)
+        if hint:  # the agent and env are known here, or the message says which plug-in to load
+            from aac_jax import agents
+            from aac_jax import envs as envs_lib
+
+            agents.check(config.algo)
+            envs_lib.spec(config.env)
     except (TypeError, KeyError, AttributeError) as err:
         raise CheckpointError(f"{path}: train_config is damaged or from another version ({first_line(err)})") from None
+    except BadInput as err:
+        raise CheckpointError(f"{path}: {err}{hint}") from None
     registry.check_source(data.get("env_source"), path)
     return config
 

@@ -72,7 +72,7 @@ def warn_unstable(model_path: Optional[str], gains) -> None:
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class CompiledCommand:
+class CompiledCommand(flags.PluginFlags):
     """Flags of every command that compiles a program."""
 
     compile_cache: Optional[str] = None
@@ -151,12 +151,7 @@ class Train(CompiledCommand, WandbFlags):
         config = self.config
         devices = sharding.parse_devices(self.devices)
         warn_unstable(self.stability_model, config.hyper.eval_advisers)
-        if not (0 <= self.seed and self.seed + self.seeds <= 2**32):
-            raise BadInput(
-                f"--seed {self.seed} with --seeds {self.seeds}: seed numbers must lie in [0, 2^32) (a key holds 32 "
-                "bits; a larger one would wrap onto a smaller one's run)"
-            )
-        seeds = range(self.seed, self.seed + self.seeds)  # a range: a huge --seeds is refused before it is listed
+        seeds = range(self.seed, self.seed + self.seeds)  # a range: driver.run checks its ends, never lists a huge one
         out = self.out or os.path.join("runs", f"{config.env}-{config.her}")
         result = driver.run(
             config,
@@ -558,8 +553,8 @@ class Render(CompiledCommand):
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class Envs:
-    """List the registered environments and their spaces."""
+class Envs(flags.PluginFlags):
+    """List the registered environments (installed plug-ins' and --plugin's included) and their spaces."""
 
     json: bool = False
     """Print JSON."""

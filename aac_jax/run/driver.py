@@ -95,7 +95,17 @@ MAX_RUN_DAYS = 30
 
 
 def check_seeds(seeds: Sequence[int], what: str = "seeds") -> None:
-    """Refuse seed numbers outside [0, 2^32) or repeated (a repeated seed is the same run twice)."""
+    """Refuse seed numbers outside [0, 2^32) or repeated (a repeated seed is the same run twice);
+    a ``range`` is checked by its ends, so a huge one is refused without being listed."""
+    if isinstance(seeds, range):
+        if not seeds:
+            raise BadInput(f"at least one seed is needed, got {seeds}")
+        if min(seeds[0], seeds[-1]) < 0 or max(seeds[0], seeds[-1]) >= SEED_LIMIT:
+            raise BadInput(
+                f"{what} {seeds[0]}..{seeds[-1]}: seed numbers must lie in [0, 2^32) (a key holds 32 bits; a larger "
+                "one would wrap onto a smaller one's run)"
+            )
+        return
     bad = [s for s in seeds if not (isinstance(s, (int, np.integer)) and 0 <= int(s) < SEED_LIMIT)]
     if bad:
         raise BadInput(f"{what} must be integers in [0, 2^32) (a key holds 32 bits), got {bad[:3]}")
@@ -116,8 +126,7 @@ def check_duration(total_steps: int, what: str) -> None:
 
 
 def seed_keys(seeds: Sequence[int]) -> jax.Array:
-    """One key per seed number, independent of how many seeds run together."""
-    check_seeds(seeds)
+    """One key per seed number (checked by :func:`check_seeds` first), independent of how many seeds run together."""
     return jnp.stack([jax.random.PRNGKey(int(s)) for s in seeds])
 
 
@@ -191,47 +200,6 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> 
         lambda host: sharding.place(host, where),
         compiled,
     )
-
-
-def time_chunks(driver: ChunkDriver, num_chunks: int, timed: int) -> tuple[Any, Any, list]:
-    """Wall seconds of each of the last ``timed`` chunks, after chunk 0 as a warm-up (learning
-    starts at its end): the benchmarks' clock.  Returns ``(state, last chunk's metrics, seconds)``."""
-    if not 1 <= timed < num_chunks:
-        raise BadInput(f"timed chunks must be in [1, {num_chunks - 1}], got {timed}")
-    state, metrics = driver.step(driver.state, 0)
-    jax.block_until_ready(state)
-    times = []
-    for c in range(num_chunks - timed, num_chunks):
-        start = time.perf_counter()
-        state, metrics = driver.step(state, c)
-        jax.block_until_ready(state)
-        times.append(time.perf_counter() - start)
-    return state, metrics, times
-
-
-def time_compiled(fn, *args) -> tuple[Any, float, float]:
-    """The jitted ``fn`` on ``args``, timed as the env benchmarks do: ``(output, seconds to
-    compile, seconds of one call after a warm-up call)``."""
-    start = time.perf_counter()
-    compiled = fn.lower(*args).compile()
-    compile_s = time.perf_counter() - start
-    jax.block_until_ready(compiled(*args))
-    start = time.perf_counter()
-    out = jax.block_until_ready(compiled(*args))
-    return out, compile_s, time.perf_counter() - start
-
-
-def chunk_rates(times: list, config, seeds: int) -> dict:
-    """The benchmarks' rates from :func:`time_chunks`'s seconds: env steps and updates per second,
-    per seed and over all ``seeds``, at the median chunk time."""
-    per_seed = config.eval_interval / float(np.median(times))
-    return {
-        "chunk_s": times,
-        "env_steps_per_s_per_seed": per_seed,
-        "env_steps_per_s_aggregate": per_seed * seeds,
-        "updates_per_s_per_seed": per_seed * config.updates_per_step,
-        "updates_per_s_aggregate": per_seed * seeds * config.updates_per_step,
-    }
 
 
 class ChunkDone(NamedTuple):
@@ -308,9 +276,15 @@ def run(
 ) -> RunResult:
     """Train ``len(seeds)`` runs of ``config`` together; write outputs if ``out_dir`` is given
     (by process 0 only).  ``devices``: split the seeds over that many devices.  ``wandb``: also
-    log each seed to Weights & Biases (:mod:`aac_jax.run.tracking`) when outputs are written."""
+    log each seed to Weights & Biases (:mod:`aac_jax.run.tracking`) when outputs are written.
+    ``command``: what the run's record says ran (default: this call)."""
+    command = (
+        command
+        or f"Python: aac_jax.run.driver.run(<a TrainConfig of {config.env!r}>, seeds={list(seeds[:8])}{'...' if len(seeds) > 8 else ''})"
+    )
     if not len(seeds):
         raise BadInput("at least one seed is needed")
+    check_seeds(seeds)  # once, here: a range by its ends, before anything is listed or compiled
     tracking.check(wandb)
     program = make_train(config)  # validates the config
     check_duration(config.total_steps, f"train {config.env}")
@@ -323,7 +297,6 @@ def run(
         "train fewer seeds at a time (--seeds), spread them over devices (--devices), or lower --buffer-size",
     )
     seeds = list(seeds)  # only now: a range of 10^9 seeds is refused above, not listed
-    check_seeds(seeds)
     if not sharding.is_writer():
         out_dir = None
     partial = outputs.begin(out_dir, overwrite) if out_dir else None

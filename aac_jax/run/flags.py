@@ -10,10 +10,12 @@ the CLI prints on one line.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-from typing import Annotated, Any, Callable, Optional
+from typing import Annotated, Any, Callable, NamedTuple, Optional
 
+import tyro
 from tyro.constructors import PrimitiveConstructorSpec
 
 from aac_jax.advising.specs import AdviserSpec, format_spec, parse_spec, spec_types
@@ -117,6 +119,40 @@ Devices = Annotated[str, value_spec("all|N", str.strip, str)]
 """``all`` or a device count; checked against the visible devices by ``xla.sharding.parse_devices``."""
 
 
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class PluginFlags:
+    """The flag every command has: plug-ins to import first (:mod:`aac_jax.plugins`)."""
+
+    plugin: Annotated[tuple[str, ...], tyro.conf.UseAppendAction] = ()
+    """A plug-in MODULE (or FILE.py) to import first, whose register() calls add envs, agents or adviser
+    kinds; repeat for more. Installed plug-ins (entry points) and the AAC_JAX_PLUGINS variable
+    (comma-separated) load without it."""
+
+
+def plugin_args(argv) -> list[str]:
+    """The values of every ``--plugin`` in ``argv`` (read before the command line is parsed, since
+    the plug-ins' registrations decide what the other flags accept)."""
+    found = []
+    for i, arg in enumerate(argv):
+        if arg == "--plugin" and i + 1 < len(argv):
+            found.append(argv[i + 1])
+        elif arg.startswith("--plugin="):
+            found.append(arg.split("=", 1)[1])
+    return found
+
+
+def prescan(argv, flag: str) -> Optional[str]:
+    """The last value of ``--FLAG`` in ``argv`` (None when absent): what the help of the flags that
+    depend on it (``--env-set`` on ``--env``, ``--agent-set`` on ``--algo``) describes."""
+    value = None
+    for i, arg in enumerate(argv):
+        if arg == flag and i + 1 < len(argv):
+            value = argv[i + 1]
+        elif arg.startswith(flag + "="):
+            value = arg.split("=", 1)[1]
+    return value
+
+
 # ---- TrainConfig and Hyperparameters as flags ------------------------------------------------
 
 _FIELD_FLAGS = {
@@ -149,14 +185,22 @@ def _field_type(name: str, annotation):
 
 
 _REPEATED_HELP = {
-    "env_overrides": "Override an env constant, e.g. --env-set max_steps=500 (`aac-jax envs` lists the envs).",
+    "env_overrides": "A setting of the --env env, e.g. --env-set max_steps=500 ({env_settings}).",
     "eval_advisers": "An adviser evaluated on the same weights ({adviser_forms}).",
     "agent_settings": "A setting of the --algo agent, e.g. --agent-set policy_delay=3 ({settings}).",
     "agent_hyper": "A traced hyperparameter of the --algo agent's own, e.g. --agent-hyper alpha_lr=1e-3 ({hyper}).",
 }
 
 
-def _help(field, repeated: dict):
+class HelpFor(NamedTuple):
+    """Which agent and env the help of ``--agent-set``, ``--agent-hyper`` and ``--env-set`` describes
+    (the ``--algo`` and ``--env`` of the command line, else the defaults)."""
+
+    algo: str = "sac"
+    env: str = "mass_spring_damper"
+
+
+def _help(field, repeated: dict, about: HelpFor):
     if field.name == "algo":  # the registry's agents, not a list typed here
         from aac_jax import agents
 
@@ -164,7 +208,10 @@ def _help(field, repeated: dict):
     if field.name not in repeated:
         return field.helptext
     text = _REPEATED_HELP[field.name].format(
-        settings=_agent_fields("Settings"), hyper=_agent_fields("Hyper"), adviser_forms=_adviser_forms()
+        settings=_agent_fields(about.algo, "Settings"),
+        hyper=_agent_fields(about.algo, "Hyper"),
+        env_settings=_env_fields(about.env),
+        adviser_forms=_adviser_forms(),
     )
     return f"{text} (default: {_show(repeated[field.name])})"
 
@@ -176,11 +223,28 @@ def _adviser_forms() -> str:
     return ", ".join(kinds.forms().values())
 
 
-def _agent_fields(what: str) -> str:
-    """Every agent's ``Settings`` or ``Hyper`` fields, as the registry defines them."""
+def _agent_fields(algo: str, what: str) -> str:
+    """The agent's ``Settings`` or ``Hyper`` fields with their types, defaults and docstrings."""
     from aac_jax import agents
 
-    return "; ".join(f"{algo}: " + (", ".join(agents.field_names(algo, what)) or "none") for algo in agents.names())
+    try:
+        lines = agents.describe(algo, what)
+    except BadInput:
+        return f"--algo {algo!r} is not a registered agent: one of {', '.join(agents.names())}"
+    other = "; `--algo NAME --help` for another agent's"
+    return f"{algo}'s: " + ("; ".join(lines) if lines else "none") + other
+
+
+def _env_fields(env: str) -> str:
+    """The env's config fields with their types, ranges, defaults and docstrings."""
+    from aac_jax import envs, fields
+
+    try:
+        env_cls, config_cls, _ = envs.spec(env)
+    except BadInput:
+        return f"--env {env!r} is not a registered env (`aac-jax envs` lists them)"
+    lines = fields.describe(config_cls, getattr(env_cls, "config_ranges", {}), getattr(env_cls, "config_choices", {}))
+    return f"{env}'s: " + "; ".join(lines) + "; `--env NAME --help` for another env's"
 
 
 def _show(values) -> str:
@@ -189,13 +253,14 @@ def _show(values) -> str:
     return ", ".join(v.label if isinstance(v, spec_types()) else f"{v[0]}={json.dumps(v[1])}" for v in values)
 
 
-def config_registry():
+def config_registry(about: HelpFor = HelpFor()):
     """A tyro registry that turns TrainConfig and Hyperparameters into the train command's flags.
 
     tyro reads each field's docstring for its help; this rule only swaps the value types above
-    in (and keeps the hyperparameters' flags unprefixed: ``--q-lr``, not ``--hyper.q-lr``).
+    in (and keeps the hyperparameters' flags unprefixed: ``--q-lr``, not ``--hyper.q-lr``);
+    ``about`` names the agent and env whose own settings the help lists.
     """
-    from tyro.constructors import ConstructorRegistry, StructConstructorSpec, StructFieldSpec
+    from tyro.constructors import ConstructorRegistry, StructConstructorSpec
 
     registry = ConstructorRegistry()
     inside: set = set()
@@ -213,12 +278,11 @@ def config_registry():
         # those fields start empty and an empty one gets its default back.
         repeated = {f.name: f.default for f in spec.fields if f.name in _FIELD_FLAGS and _FIELD_FLAGS[f.name][1]}
         fields = tuple(
-            StructFieldSpec(
-                f.name,
-                _field_type(f.name, f.type),
-                () if f.name in repeated else f.default,
-                _help(f, repeated),
-                f._call_argname,
+            dataclasses.replace(
+                f,
+                type=_field_type(f.name, f.type),
+                default=() if f.name in repeated else f.default,
+                helptext=_help(f, repeated, about),
             )
             for f in spec.fields
         )

@@ -26,7 +26,7 @@ from aac_jax.run import flags
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class PolicyCommand:
+class PolicyCommand(flags.PluginFlags):
     """Flags of both commands."""
 
     env: str

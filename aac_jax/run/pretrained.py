@@ -208,12 +208,16 @@ def make_env(env_id: str, steps: int, stop_at_terminated: bool = False):
     return gym_lib.Advised(_goal_distance_wrapper()(env), NO_ADVISER)
 
 
-def _worker_env(env_id: str, steps: int, stop_at_terminated: bool, imports: tuple, cwd: str):
+def _worker_env(env_id: str, steps: int, stop_at_terminated: bool, imports: tuple, plugin_modules: tuple, cwd: str):
+    """A worker process's env: the worker is an entry point of its own (spawned by
+    :func:`vector_env`), so it sets up its CPU backend and loads this process's plug-ins first."""
+    from aac_jax import plugins
     from aac_jax.xla import cpu_backend
 
     cpu_backend.configure()  # the worker's adviser runs on JAX's CPU backend, one thread of it
     os.chdir(cwd)
-    import_modules(imports)  # a spawned worker starts with none of this process's registrations
+    plugins.load(plugin_modules)  # a spawned worker starts with none of this process's registrations
+    import_modules(imports)
     return make_env(env_id, steps, stop_at_terminated)
 
 
@@ -224,7 +228,10 @@ def vector_env(env_id: str, steps: int, jobs: int, stop_at_terminated: bool = Fa
 
     if jobs == 1:
         return gymnasium.vector.SyncVectorEnv([functools.partial(make_env, env_id, steps, stop_at_terminated)])
-    make = functools.partial(_worker_env, env_id, steps, stop_at_terminated, tuple(imports), os.getcwd())
+    from aac_jax import plugins
+
+    loaded = plugins.loaded()
+    make = functools.partial(_worker_env, env_id, steps, stop_at_terminated, tuple(imports), loaded, os.getcwd())
     return gymnasium.vector.AsyncVectorEnv([make] * jobs, context="spawn")
 
 

@@ -12,27 +12,33 @@ import numpy as np
 
 from aac_jax.advising.specs import spec_of
 from aac_jax.core import evaluate as eval_lib
+from aac_jax.errors import BadInput
 
-TRAIN_FIELDS = (
-    "train_return",
-    "train_episodes",
-    "train_success_rate",
-    "critic_loss",
-    "actor_loss",
-    "q_value",
-    "alpha",
-    "entropy",
-)
-DIVERGENCE_FIELDS = ("critic_loss", "actor_loss", "q_value", "alpha")
-"""Training metrics that are finite in every healthy chunk (``train_return`` is NaN by design
-when no training episode ended in a chunk, so it is left out); every evaluation metric is too."""
+RUN_FIELDS = ("train_return", "train_episodes", "train_success_rate")
+"""The training metrics of every run, whatever its agent; the agent's own follow, by its names."""
+OPTIONAL_FIELDS = ("train_return", "train_success_rate")
+"""Training metrics that are NaN by design in a chunk where no training episode ended; every
+other metric, the agent's and the evaluation's, is finite in every healthy chunk."""
+
+
+def train_fields(arrays: dict) -> tuple[str, ...]:
+    """The training metrics of ``arrays`` (as :func:`to_numpy` gives them), in order: the run's,
+    then the agent's own."""
+    return tuple(k for k in arrays if not k.startswith("eval_"))
+
+
+def divergence_fields(arrays: dict) -> tuple[str, ...]:
+    """The training metrics that must stay finite: all but :data:`OPTIONAL_FIELDS`."""
+    return tuple(k for k in train_fields(arrays) if k not in OPTIONAL_FIELDS)
+
+
 DIVERGED_EXIT = 3
 """``aac-jax train``'s exit status when it finished and wrote its outputs, but a run diverged."""
 
 
 def nonfinite_fields(chunk) -> list[list[str]]:
     """Per run, the metrics of one chunk's ChunkMetrics (as NumPy, runs first) that are not finite."""
-    checks = {k: np.asarray(getattr(chunk, k)) for k in DIVERGENCE_FIELDS}
+    checks = {k: np.asarray(v) for k, v in chunk.agent.items()}
     checks.update({"eval " + k: np.asarray(getattr(chunk.eval, k)) for k in eval_lib.METRICS})
     runs = next(iter(checks.values())).shape[0]
     bad = [[] for _ in range(runs)]
@@ -45,7 +51,7 @@ def nonfinite_fields(chunk) -> list[list[str]]:
 def diverged_runs(arrays: dict, labels: Sequence, steps: Sequence[int]) -> list[dict]:
     """Every run whose metrics became non-finite: its label, the first step at which they did, and which."""
     out = []
-    names = list(DIVERGENCE_FIELDS) + ["eval_" + k for k in eval_lib.METRICS]
+    names = list(divergence_fields(arrays)) + ["eval_" + k for k in eval_lib.METRICS]
     for r, label in enumerate(labels):
         first, fields = None, []
         for name in names:
@@ -68,7 +74,11 @@ def diverged_text(diverged: list[dict]) -> str:
 
 def to_numpy(metrics) -> dict:
     """Stacked metrics of shape (seeds, chunks, ...) as a dict of NumPy arrays."""
-    out = {name: np.asarray(getattr(metrics, name)) for name in TRAIN_FIELDS}
+    out = {name: np.asarray(getattr(metrics, name)) for name in RUN_FIELDS}
+    for name, values in metrics.agent.items():
+        if name in out or name.startswith("eval_"):
+            raise BadInput(f"an agent metric may not be named {name!r} (a name of the trainer's own)")
+        out[name] = np.asarray(values)
     for name in eval_lib.METRICS:
         out["eval_" + name] = np.asarray(getattr(metrics.eval, name))  # (seeds, chunks, advisers, episodes)
     return out
@@ -85,12 +95,13 @@ def write_metrics(
 ) -> None:
     """metrics.json, train_metrics.csv and eval_metrics.csv (one row per seed x chunk [x adviser])."""
     n_seeds, n_chunks = arrays["train_return"].shape[:2]
+    fields = train_fields(arrays)
     payload = {
         "seeds": list(seeds),
         "steps": list(map(int, steps)),
         "diverged": diverged_runs(arrays, list(seeds), steps),
         "eval_advisers": [list(spec_of(g)) for g in eval_gains],
-        "train": {k: np.where(np.isfinite(arrays[k]), arrays[k], np.nan).tolist() for k in TRAIN_FIELDS},
+        "train": {k: np.where(np.isfinite(arrays[k]), arrays[k], np.nan).tolist() for k in fields},
         "eval": {k: np.mean(arrays["eval_" + k], axis=-1).tolist() for k in eval_lib.METRICS},
         "eval_per_episode": {k: arrays["eval_" + k].tolist() for k in eval_lib.METRICS},
     }
@@ -99,10 +110,10 @@ def write_metrics(
         f.write(text)
     with open(os.path.join(directory, "train_metrics.csv"), "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(("seed", "chunk", "step") + TRAIN_FIELDS)
+        w.writerow(("seed", "chunk", "step") + fields)
         for s in range(n_seeds):
             for c in range(n_chunks):
-                w.writerow([seeds[s], c, steps[c]] + [_clean(float(arrays[k][s, c])) for k in TRAIN_FIELDS])
+                w.writerow([seeds[s], c, steps[c]] + [_clean(float(arrays[k][s, c])) for k in fields])
     with open(os.path.join(directory, "eval_metrics.csv"), "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(("seed", "chunk", "step", "adviser", "kp", "ki", "kd", "T") + eval_lib.METRICS)
@@ -134,7 +145,7 @@ def write_tensorboard(directory: str, arrays: dict, steps: Sequence[int], eval_g
 
     with ScalarWriter(os.path.join(directory, "tensorboard")) as writer:
         for c, step in enumerate(steps):
-            for k in TRAIN_FIELDS:
+            for k in train_fields(arrays):
                 value = np.nanmean(arrays[k][:, c]) if np.any(np.isfinite(arrays[k][:, c])) else float("nan")
                 writer.add_scalar(f"train/{k}", float(value), int(step))
             for a, gains in enumerate(eval_gains):

@@ -33,10 +33,22 @@ import numpy as np
 ALPHA = 0.05
 """Family-wise error rate of a verdict; an interval alone is at 1 - ALPHA = 95 %."""
 REPS = 4000
-"""Bootstrap resamples per interval."""
+"""Bootstrap resamples per interval.  A verdict whose interval ends at its threshold flips with the
+bootstrap's seed at any number of resamples, so the reports mark those (:func:`reseed_verdicts`)
+rather than raise this."""
 SEED = 2025
 """Seed of the bootstrap's resampling (fixed: a regenerated report gives the same bytes)."""
+RESEEDS = 200
+"""Other bootstrap seeds (SEED + 1 ..) a verdict is tried under when its interval ends near its threshold."""
+NOISE_WIDTHS = 5.0
+"""An interval end further from its threshold than this many times the end's spread over a few
+reseeds cannot flip: the RESEEDS are tried only for ends nearer than that."""
+MIN_SEEDS = 5
+"""Fewer seeds than this give no verdict ("too few seeds"): a percentile bootstrap over 2 or 3
+seeds is their range, not an interval."""
 HELD, NOT_HELD, INCONCLUSIVE = "held", "did not hold", "inconclusive"
+TOO_FEW = "too few seeds"
+BORDERLINE = "borderline"
 
 
 class Interval(NamedTuple):
@@ -156,6 +168,34 @@ def verdict(interval: Interval, threshold: float) -> str:
     if interval.high < threshold:
         return NOT_HELD
     return INCONCLUSIVE
+
+
+def reseeded(statistic: Callable, *samples, level: float, seeds, reps: int = REPS) -> list[Interval]:
+    """:func:`bootstrap` of the same samples under each bootstrap seed of ``seeds``."""
+    return [bootstrap(statistic, *samples, level=level, reps=reps, seed=int(s)) for s in seeds]
+
+
+def reseed_verdicts(statistic: Callable, *samples, level: float, threshold: float, reps: int = REPS):
+    """The verdicts of ``statistic``'s interval against ``threshold`` under the :data:`RESEEDS` bootstrap
+    seeds after :data:`SEED`, or None where none can differ from the one at SEED: no interval
+    (diverged seeds), or ends further than :data:`NOISE_WIDTHS` spreads (over 10 reseeds) from the
+    threshold."""
+    if not RESEEDS:
+        return None
+    main = bootstrap(statistic, *samples, level=level, reps=reps)
+    if not (np.isfinite(main.low) and np.isfinite(main.high)):
+        return None
+    probe = reseeded(statistic, *samples, level=level, seeds=range(SEED + 1, SEED + 11), reps=reps)
+    spread = max(float(np.std([i.low for i in probe])), float(np.std([i.high for i in probe])), 1e-12)
+    if min(abs(main.low - threshold), abs(main.high - threshold)) > NOISE_WIDTHS * spread:
+        return None
+    others = reseeded(statistic, *samples, level=level, seeds=range(SEED + 1, SEED + 1 + RESEEDS), reps=reps)
+    return [verdict(i, threshold) for i in others]
+
+
+def flip_rate(main: str, verdicts) -> float:
+    """The fraction of ``verdicts`` (under other bootstrap seeds; None: all equal to ``main``) that differ from ``main``."""
+    return 0.0 if verdicts is None else float(np.mean([v != main for v in verdicts]))
 
 
 def combine(*verdicts: str) -> str:

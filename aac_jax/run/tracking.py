@@ -100,7 +100,9 @@ def log_runs(
         try:
             for c, step in enumerate(steps):
                 row = {
-                    f"train/{k}": float(arrays[k][i, c]) for k in results.TRAIN_FIELDS if np.isfinite(arrays[k][i, c])
+                    f"train/{k}": float(arrays[k][i, c])
+                    for k in results.train_fields(arrays)
+                    if np.isfinite(arrays[k][i, c])
                 }
                 for a, adviser in enumerate(advisers):
                     for k in eval_lib.METRICS:

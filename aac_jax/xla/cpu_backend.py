@@ -12,10 +12,11 @@ The pool is sized from the process's CPU affinity when the backend starts, so
 :func:`start` narrows the affinity to one core, starts the backend, then gives
 every thread its full affinity back: one worker, free to run on any core.
 
-Nothing here runs at import.  Entry points (the CLI's ``main``, the experiments, the test
-suite's conftest) call :func:`configure` before JAX starts a backend; so does the Python API's
-first training call (``make_train``, through :func:`ensure_configured`) when the backend has not
-started yet, and it warns when it has started unconfigured.  It does nothing when an accelerator plugin is
+Nothing here runs at import, and no library call runs it: entry points (the CLI's ``main``, the
+experiments, the test suite's conftest, a user's script) call :func:`configure`, public as
+``aac_jax.configure_cpu()``, before JAX starts a backend.  The Python API's training calls
+(``make_train``) change nothing; on a CPU left unconfigured they warn once, naming that call
+(:func:`warn_unconfigured`).  :func:`configure` does nothing when an accelerator plugin is
 installed or requested, when the backend is already running, or when
 ``AAC_JAX_CPU_BACKEND=default`` is set.
 """
@@ -84,9 +85,9 @@ def start() -> bool:
     """Start JAX's CPU backend with one intra-op worker; True if this call did it."""
     if _opted_out() or accelerator_expected() or not hasattr(os, "sched_setaffinity"):
         return False
-    from jax._src import xla_bridge
+    from aac_jax import adapters
 
-    if xla_bridge.backends_are_initialized():
+    if adapters.backends_started():
         return False
     import jax
 
@@ -107,25 +108,25 @@ def configure() -> bool:
     return start()
 
 
-def ensure_configured() -> bool:
-    """What the Python API's first training call does: :func:`configure` if JAX's backend has
-    not started yet (True then), else a warning, once per process, when it
-    started without our flags (the fix: call :func:`configure` before any JAX work)."""
-    if _opted_out() or accelerator_expected():
-        return False
-    from jax._src import xla_bridge
+def configured(environ=os.environ) -> bool:
+    """Whether :func:`configure` set this process up (its flags are in ``XLA_FLAGS``)."""
+    return all(flag in environ.get("XLA_FLAGS", "") for flag in FLAGS)
 
-    if not xla_bridge.backends_are_initialized():
-        return configure()
-    if not all(flag in os.environ.get("XLA_FLAGS", "") for flag in FLAGS):
-        warnings.warn(
-            "JAX's CPU backend was started before aac_jax could configure it; training on it may hang "
-            "(docs/cpu-backend.md). Call aac_jax.xla.cpu_backend.configure() before any "
-            "JAX work, or set AAC_JAX_CPU_BACKEND=default to silence this.",
-            RuntimeWarning,
-            stacklevel=1,  # one place, so Python's default filter shows it once per process
-        )
-    return False
+
+def warn_unconfigured() -> bool:
+    """What the Python API's training calls do about the CPU backend: nothing to the process, and
+    one warning (per process) when training is headed for a CPU that :func:`configure` has not set
+    up.  True when it warned."""
+    if _opted_out() or accelerator_expected() or configured():
+        return False
+    warnings.warn(
+        "aac_jax.configure_cpu() was not called before this training on a CPU: on JAX's default CPU set-up "
+        "training may hang (docs/cpu-backend.md). Call aac_jax.configure_cpu() first, before any JAX work "
+        "(the CLI does), or set AAC_JAX_CPU_BACKEND=default to silence this.",
+        RuntimeWarning,
+        stacklevel=1,  # one place, so Python's default filter shows it once per process
+    )
+    return True
 
 
 def intra_op_workers() -> int:

@@ -1,7 +1,8 @@
-"""What the Python API's first training call leaves (JSON): intra-op workers, XLA_FLAGS, warnings.
+"""What the Python API leaves in the process (JSON): its environment, CPU affinity, XLA:CPU's
+intra-op workers and the warnings it gave, around ``load_spec`` and two ``make_train`` calls.
 
-Run in a fresh interpreter as a user's script would be: it does not call cpu_backend.configure().
-``first``: make_train is the first JAX work; ``late``: JAX ran before it (the backend unconfigured).
+Run in a fresh interpreter as a user's script would be: it does not call aac_jax.configure_cpu().
+``first``: make_train is the first JAX work; ``late``: JAX ran before it.
 """
 
 import json
@@ -9,26 +10,38 @@ import os
 import sys
 import warnings
 
-import jax
-import jax.numpy as jnp
-
 import aac_jax
-from aac_jax.xla import cpu_backend
+from aac_jax import adapters
 
 mode = sys.argv[1]
+
+
+def seen():
+    return {"environ": dict(os.environ), "affinity": sorted(os.sched_getaffinity(0))}
+
+
+before = seen()
 if mode == "late":
+    import jax
+    import jax.numpy as jnp
+
     jax.block_until_ready(jnp.ones(3) * 2)  # starts JAX's backend the default way
+from aac_jax.run.sweep import spec  # noqa: E402
+
+spec.load_spec(os.path.join(os.path.dirname(__file__), "..", "..", "experiments", "paper.toml"))  # validates it
+started_by_load = adapters.backends_started()
 config = aac_jax.TrainConfig(total_steps=200, eval_interval=100, eval_horizon=50, steady_state_window=10)
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("default")
     aac_jax.make_train(config)
     aac_jax.make_train(config)  # a second call: still at most one warning from this place
-jax.block_until_ready(jax.jit(lambda x: x @ x)(jnp.ones((64, 64))))
+after = seen()
 print(
     json.dumps(
         {
-            "workers": cpu_backend.intra_op_workers(),
-            "flags": os.environ.get("XLA_FLAGS", ""),
+            "before": before,
+            "after": after,
+            "started_by_load": started_by_load,
             "warnings": [str(w.message) for w in caught],
         }
     )

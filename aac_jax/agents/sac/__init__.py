@@ -19,7 +19,7 @@ import optax
 from flax import struct
 
 from aac_jax.agents import networks as nets
-from aac_jax.agents.base import LearnBatch, NetworkSpec, UpdateInfo
+from aac_jax.agents.base import LearnBatch, NetworkSpec
 from aac_jax.agents.sac import losses
 
 
@@ -83,6 +83,8 @@ class SAC:
     action_size: int
     critic_loss: str
     name: str = "sac"
+    Settings = Settings
+    Hyper = Hyper
 
     @classmethod
     def build(cls, settings: Settings, spec: NetworkSpec, action_size: int) -> "SAC":
@@ -104,10 +106,12 @@ class SAC:
     def policy(self, actor_params):
         return lambda x: nets.deterministic_action(self.networks, actor_params, x)
 
-    def temperature(self, state: SACState):
-        return state.alpha
+    def report(self, state: SACState, means: dict) -> dict:
+        """A chunk's metrics: the update means, with the entropy temperature at the chunk's end."""
+        return {**{k: means[k] for k in ("critic_loss", "actor_loss", "q_value")}, "alpha": state.alpha,
+                "entropy": means["entropy"]}  # fmt: skip
 
-    def update(self, sac: SACState, batch: LearnBatch, key, hp) -> tuple[SACState, UpdateInfo]:
+    def update(self, sac: SACState, batch: LearnBatch, key, hp) -> tuple[SACState, dict]:
         networks, x, next_x = self.networks, batch.x, batch.next_x
         k_critic, k_actor = jax.random.split(key)
         batch_size = x.shape[0]
@@ -145,4 +149,5 @@ class SAC:
 
         target = optax.incremental_update(critic_params, sac.target_critic_params, hp.tau)
         new = SACState(actor_params, critic_params, target, alpha, actor_opt_state, critic_opt_state, alpha_opt_state)
-        return new, UpdateInfo(critic_loss, actor_loss, q_value, -jnp.mean(log_prob))
+        return new, {"critic_loss": critic_loss, "actor_loss": actor_loss, "q_value": q_value,
+                     "entropy": -jnp.mean(log_prob)}  # fmt: skip

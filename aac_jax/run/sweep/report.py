@@ -3,24 +3,25 @@
 A *strategy* is a (training adviser, evaluation adviser) pair; with the paper's two
 advisers they are its four: no adviser, evaluate adviser, train adviser, train +
 evaluate adviser.  The *algorithm* is the agent without HER (SAC, TD3) or with it (SAC+HER,
-TD3+HER).  The claim
-checked per env and algorithm is the paper's: some adviser strategy cuts the final
-steady-state error (the sound metric) by at least half against no adviser, without
-a lower return.
+TD3+HER).  The questions asked per env and algorithm are the spec's own claims
+(:mod:`aac_jax.run.sweep.claims`: a metric, a threshold on its reduction against no adviser, a
+return margin, and where they come from); a spec that declares none is asked this tool's
+default question, whether some strategy reduces the steady-state error at no lower return.
 
-The rule (:mod:`aac_jax.run.stats`; each RESULTS.md says whether it was fixed before or after
-the runs it judges, from the sweep's ``finished_at``):
+The rule (:mod:`aac_jax.run.stats`; where a claim records when it was fixed, each RESULTS.md
+says whether that was before or after the runs it judges, from the sweep's ``finished_at``):
 
 * a run's final metric is the mean over its last K evaluations (the spec's ``final_evaluations``,
   by default ``FINAL_EVALUATIONS``; the last snapshot alone stays as a column);
 * per strategy, the paired bootstrap interval over seeds of the reduction ``1 - mean(advised)
   / mean(no adviser)`` of the steady-state error, and of the mean per-seed return change, at
   level ``1 - 0.05 / m`` for the ``m`` strategies judged against one baseline (Bonferroni);
-* the error half holds when that interval lies above ``CLAIM_REDUCTION``, fails below it, and
-  is inconclusive across it; the return half likewise against ``-RETURN_MARGIN`` x |the
-  baseline's mean return| (a lower return only by more than 5 % counts as lower);
+* the error half holds when that interval lies above the claim's threshold, fails below it, and
+  is inconclusive across it; the return half likewise against ``-return_margin`` x |the
+  baseline's mean return| (by default a lower return only by more than 5 % counts as lower);
 * a strategy holds when both halves hold, fails when either fails; the claim holds when some
   strategy holds, fails when every one fails, and is inconclusive otherwise;
+* the strategy quoted beside a verdict is the one that decides it (:data:`DECIDING_RULE`);
 * a diverged seed (a non-finite metric) is counted, shown as "k diverged", and leaves its
   strategy's intervals NaN, so its verdict is inconclusive, never held.
 
@@ -30,16 +31,17 @@ median over seeds of the per-seed reduction, with its 95 % interval.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 
 import numpy as np
 
 from aac_jax.advising.specs import Gains, spec_of
-from aac_jax.core import config as config_lib
 from aac_jax.errors import BadInput
 from aac_jax.files import field, read_json, save_figure
 from aac_jax.run import stats
+from aac_jax.run.sweep import claims as claims_lib
 from aac_jax.run.sweep import spec as sweep_lib
 
 
@@ -51,14 +53,14 @@ def algorithm(algo: str, her: str) -> str:
     return agents.label(algo) + ("+HER" if her == "future" else "")
 
 
-CLAIM_REDUCTION = 0.5
-"""The paper's claim: the steady-state error at least halved."""
-RETURN_MARGIN = 0.05
+RETURN_MARGIN = claims_lib.RETURN_MARGIN
 """The return half: no lower return than the baseline's by more than this fraction of its magnitude."""
 FINAL_EVALUATIONS = sweep_lib.FINAL_EVALUATIONS
-RULE_COMMITTED = "2026-12-16T14:38:27Z"
-"""When the verdict rule above was committed (7e99f3e): a sweep that finished earlier was judged
-by a rule written after its outcomes were seen, and its RESULTS.md says so."""
+DECIDING_RULE = (
+    "the strategy quoted is the one that decides the verdict: where it held, the held strategy whose "
+    "reduction interval has the highest lower end; where it was inconclusive, the inconclusive one with the "
+    "highest lower end; where it did not hold, the one whose interval reaches highest (every one failed)"
+)
 
 
 def strategy_name(train_gains, eval_gains) -> str:
@@ -102,28 +104,70 @@ def seeds_halved(row: dict, baseline: dict) -> int:
     return int(sum(v <= HALVED * base[s] for s, v in zip(row["seeds"], row["steady_state_error"]["per_seed"])))
 
 
-def _judge(row: dict, baseline: dict, strategies: int) -> None:
-    """The row's paired intervals against ``baseline`` and its verdict (the module's rule)."""
+def _judge(row: dict, baseline: dict, strategies: int, claims: tuple) -> None:
+    """The row's paired intervals against ``baseline`` and its verdict under each claim (the
+    module's rule); the first claim's stay at the row's top level too."""
     if row["seeds"] != baseline["seeds"]:
         raise BadInput(f"{row['strategy']}: its seeds {row['seeds']} are not the baseline's {baseline['seeds']}")
     level = 1 - stats.ALPHA / max(strategies, 1)
-    base, advised = (np.asarray(r["steady_state_error"]["per_seed"]) for r in (baseline, row))
     base_return, advised_return = (np.asarray(r["episode_return"]["per_seed"]) for r in (baseline, row))
-    cut = stats.bootstrap(stats.reduction, base, advised, level=level)
     change = stats.bootstrap(stats.mean_difference, base_return, advised_return, level=level)
+    cuts = {}
+    for metric in dict.fromkeys(c.metric for c in claims):
+        base, advised = (np.asarray(r[metric]["per_seed"]) for r in (baseline, row))
+        cuts[metric] = stats.bootstrap(stats.reduction, base, advised, level=level)
+    base, advised = (np.asarray(r["steady_state_error"]["per_seed"]) for r in (baseline, row))
     row["median_reduction_interval"] = stats.bootstrap(stats.median_reduction, base, advised).as_dict()
-    margin = -RETURN_MARGIN * abs(baseline["episode_return"]["mean"])
-    error_half, return_half = stats.verdict(cut, CLAIM_REDUCTION), stats.verdict(change, margin)
-    row["reduction_interval"] = cut.as_dict()
     row["return_change_interval"] = change.as_dict()
-    row["return_margin"] = margin
     row["probability_of_improvement"] = stats.probability_of_improvement(advised, base)
-    row["verdict"] = {"error": error_half, "return": return_half, "both": stats.combine(error_half, return_half)}
+    row["claims"] = {}
+    few = len(row["seeds"]) < stats.MIN_SEEDS
+    for claim in claims:
+        row["claims"][claim.name] = _claim_verdict(
+            claim, cuts[claim.metric], change, level, few, baseline, row, (base_return, advised_return)
+        )
+    first = row["claims"][claims[0].name]
+    row["reduction_interval"], row["return_margin"], row["verdict"] = (
+        first["reduction_interval"],
+        first["return_margin"],
+        first["verdict"],
+    )
 
 
-def table(spec, cells, arrays: dict, k: int = FINAL_EVALUATIONS) -> list[dict]:
+def _claim_verdict(claim, cut, change, level, few, baseline, row, returns) -> dict:
+    """One strategy's verdict under one claim: both halves, their combination, and how often that
+    would differ under :data:`~aac_jax.run.stats.RESEEDS` other bootstrap seeds (``_reseeded``:
+    those verdicts, kept in memory for the claim's own flip rate; None where none can differ)."""
+    margin = -claim.return_margin * abs(baseline["episode_return"]["mean"])
+    if few:
+        halves = {"error": stats.TOO_FEW, "return": stats.TOO_FEW, "both": stats.TOO_FEW}
+        return {"reduction_interval": cut.as_dict(), "return_margin": margin, "verdict": halves, "flip_rate": 0.0,
+                "_reseeded": None}  # fmt: skip
+    error_half, return_half = stats.verdict(cut, claim.threshold), stats.verdict(change, margin)
+    both = stats.combine(error_half, return_half)
+    base, advised = (np.asarray(r[claim.metric]["per_seed"]) for r in (baseline, row))
+    errors = stats.reseed_verdicts(stats.reduction, base, advised, level=level, threshold=claim.threshold)
+    ups = stats.reseed_verdicts(stats.mean_difference, *returns, level=level, threshold=margin)
+    reseeded = None
+    if errors is not None or ups is not None:
+        reseeded = [
+            stats.combine(e, r)
+            for e, r in zip(errors or [error_half] * stats.RESEEDS, ups or [return_half] * stats.RESEEDS)
+        ]
+    return {
+        "reduction_interval": cut.as_dict(),
+        "return_margin": margin,
+        "verdict": {"error": error_half, "return": return_half, "both": both},
+        "flip_rate": stats.flip_rate(both, reseeded),
+        "_reseeded": reseeded,
+    }
+
+
+def table(spec, cells, arrays: dict, k: int = FINAL_EVALUATIONS, claims=None) -> list[dict]:
     """One row per env x algorithm x strategy: the mean of the last ``k`` evaluations per seed
-    (and the last one alone), with intervals over seeds, reductions and verdicts."""
+    (and the last one alone), with intervals over seeds, reductions and verdicts under each of
+    ``claims`` (default: the spec's, :func:`aac_jax.run.sweep.claims.declared`)."""
+    claims = tuple(claims) if claims is not None else claims_lib.declared(spec)
     rows = []
     for program in sweep_lib.groups(spec):
         a, env = arrays[program.name], program.env
@@ -141,6 +185,7 @@ def table(spec, cells, arrays: dict, k: int = FINAL_EVALUATIONS) -> list[dict]:
                         "eval_adviser": list(eval_gains),
                         "seeds": [cells[i].seed for i in index],
                         "final_evaluations": int(min(k, a["eval_steady_state_error"].shape[1])),
+                        "eval_episodes": int(a["eval_steady_state_error"].shape[-1]),
                         "steady_state_error": _stats(final("steady_state_error")),
                         "steady_state_error_snapshot": _stats(
                             np.mean(a["eval_steady_state_error"][index, -1, e], axis=-1)
@@ -159,12 +204,35 @@ def table(spec, cells, arrays: dict, k: int = FINAL_EVALUATIONS) -> list[dict]:
                         row[m + "_reduction"] = 1.0 - row[m]["mean"] / max(baseline[m]["mean"], 1e-12)
                 for row in advised:
                     row["seeds_halved"] = seeds_halved(row, baseline)
-                    _judge(row, baseline, len(advised))
+                    _judge(row, baseline, len(advised), claims)
             rows += group
     return rows
 
 
-def claims(rows: list[dict]) -> list[dict]:
+def _claim_of(row: dict, claim):
+    """The row's record under ``claim`` (its name; None: the row's first)."""
+    if claim is None:
+        return {k: row[k] for k in ("reduction_interval", "return_margin", "verdict")}
+    return row["claims"][claim]
+
+
+def deciding(advised: list, verdict: str, claim=None) -> dict:
+    """The strategy that decides ``verdict`` among the ``advised`` rows (:data:`DECIDING_RULE`)."""
+
+    def ends(r):
+        return _finite_or_lowest(_claim_of(r, claim)["reduction_interval"])
+
+    if verdict == stats.TOO_FEW:
+        return max(advised, key=ends)
+    if verdict == stats.NOT_HELD:
+        return max(advised, key=lambda r: _finite_or_lowest(_claim_of(r, claim)["reduction_interval"], "high"))
+    pool = [r for r in advised if _claim_of(r, claim)["verdict"]["both"] == verdict] or advised
+    return max(pool, key=ends)
+
+
+def claims(rows: list[dict], claim=None) -> list[dict]:
+    """Per env and algorithm, the verdict under ``claim`` (its name; None: the first the rows were
+    judged under) and the strategy that decides it, with its intervals."""
     verdicts = []
     for env in dict.fromkeys(r["env"] for r in rows):
         for algorithm in dict.fromkeys(r["algorithm"] for r in rows if r["env"] == env):
@@ -173,10 +241,10 @@ def claims(rows: list[dict]) -> list[dict]:
             advised = [r for r in group if r is not base and "verdict" in r]
             if base is None or not advised:
                 continue
-            verdict = stats.any_held([r["verdict"]["both"] for r in advised])
-            # the strategy quoted: one that held, else the one whose reduction interval reaches highest
-            held = [r for r in advised if r["verdict"]["both"] == stats.HELD]
-            best = max(held or advised, key=lambda r: _finite_or_lowest(r["reduction_interval"]))
+            boths = [_claim_of(r, claim)["verdict"]["both"] for r in advised]
+            verdict = stats.TOO_FEW if stats.TOO_FEW in boths else stats.any_held(boths)
+            best = deciding(advised, verdict, claim)
+            judged = _claim_of(best, claim)
             verdicts.append(
                 {
                     "env": env,
@@ -185,13 +253,39 @@ def claims(rows: list[dict]) -> list[dict]:
                     "held": verdict == stats.HELD,
                     "best": best["strategy"],
                     "reduction": best["steady_state_error_reduction"],
-                    "reduction_interval": best["reduction_interval"],
+                    "reduction_interval": judged["reduction_interval"],
+                    "strategy_verdict": judged["verdict"],
                     "return_change": best["episode_return"]["mean"] - base["episode_return"]["mean"],
                     "return_change_interval": best["return_change_interval"],
                     "strategies_judged": len(advised),
+                    "seeds": len(best["seeds"]),
+                    "flip_rate": _claim_flip_rate(verdict, [_claim_of(r, claim) for r in advised]),
                 }
             )
     return verdicts
+
+
+def _claim_flip_rate(verdict: str, judged: list) -> float:
+    """How often the claim's verdict would differ under the other bootstrap seeds (from its
+    strategies' verdicts under each, where they were kept; each strategy's own otherwise)."""
+    lists = [j.get("_reseeded") for j in judged]
+    if all(v is None for v in lists):
+        return 0.0
+    per_seed = zip(*[v if v is not None else [j["verdict"]["both"]] * stats.RESEEDS for v, j in zip(lists, judged)])
+    return stats.flip_rate(verdict, [stats.any_held(list(k)) for k in per_seed])
+
+
+def verdict_text(verdict: str, flip_rate: float) -> str:
+    """A verdict as printed: with its flip rate and "borderline" where other bootstrap seeds move it."""
+    if flip_rate > 0:
+        flips = round(flip_rate * stats.RESEEDS)
+        return f"{verdict} ({stats.BORDERLINE}: another under {flips} of {stats.RESEEDS} other bootstrap seeds)"
+    return verdict
+
+
+def all_claims(rows: list[dict], spec) -> list[dict]:
+    """:func:`claims` under every claim of the spec, each verdict naming its claim."""
+    return [{"claim": c.name, **v} for c in claims_lib.declared(spec) for v in claims(rows, c.name)]
 
 
 def diverged_cells(meta: dict) -> dict:
@@ -207,24 +301,30 @@ def _diverged_lines(meta: dict) -> list[str]:
     return [f"- Diverged runs (non-finite losses or metrics): {len(runs)}" + (f": {'; '.join(runs)}" if runs else "")]
 
 
-def _finite_or_lowest(interval: dict) -> tuple:
-    """Order intervals by their lower end then point; a NaN one (diverged seeds) comes last."""
-    return tuple(v if np.isfinite(v) else -np.inf for v in (interval["low"], interval["point"]))
+def _finite_or_lowest(interval: dict, end: str = "low") -> tuple:
+    """Order intervals by one end (the lower by default) then point; a NaN one (diverged seeds) comes last."""
+    return tuple(v if np.isfinite(v) else -np.inf for v in (interval[end], interval["point"]))
 
 
-def rule_timing(meta: dict) -> str:
-    """Whether the verdict rule was fixed before or after this sweep's runs, from its ``finished_at``."""
+def rule_timing(meta: dict, claim) -> str:
+    """Whether ``claim``'s rule was fixed before or after this sweep's runs, from its ``fixed`` and the
+    sweep's ``finished_at``; empty when the claim records no time."""
+    if not claim.fixed_at:
+        return ""
+    fixed = claim.fixed_at
+    commit = claim.fixed.split()[1] if len(claim.fixed.split()) > 1 else ""
+    where = f" ({commit})" if commit else ""
     finished = meta.get("finished_at")
     if not finished:
-        return "When the rule was fixed: not recorded for these runs (their config.json has no finished_at)."
+        return f"When the rule was fixed: {fixed[:10]}{where}; these runs' finishing time was not recorded."
     source = f" ({meta['finished_at_source']})" if meta.get("finished_at_source") else ""
-    if finished < RULE_COMMITTED:
+    if finished < fixed:
         return (
-            f"When the rule was fixed: **after these runs**. It was committed on {RULE_COMMITTED[:10]}; the runs "
+            f"When the rule was fixed: **after these runs**. It was committed on {fixed[:10]}{where}; the runs "
             f"had finished by {finished[:10]}{source}. Their outcomes were known when it was written: read its "
             "verdicts as post hoc."
         )
-    return f"When the rule was fixed: before these runs (committed {RULE_COMMITTED[:10]}; the runs finished {finished[:10]})."
+    return f"When the rule was fixed: before these runs (committed {fixed[:10]}{where}; the runs finished {finished[:10]})."
 
 
 def _pm(stat, digits=4) -> str:
@@ -256,19 +356,39 @@ def _interval(interval, percent=True) -> str:
     return stats.interval_text(interval, "+.0%" if percent else "+.1f", "no interval (diverged seeds)")
 
 
+def scope_text(rows) -> str:
+    """What every interval of a report covers: training seeds, on each env's fixed evaluation episodes."""
+    goals = ", ".join(f"{env} {n}" for env, n in dict.fromkeys((r["env"], r.get("eval_episodes")) for r in rows) if n)
+    return (
+        "**What the intervals cover:** every interval is over training seeds, each seed's policy evaluated on "
+        f"its env's fixed evaluation episodes (goals: {goals or 'not recorded'}), the same episodes for every "
+        "cell: the intervals are conditional on those goals, and say nothing of goals outside them."
+    )
+
+
 def _header(spec, rows, meta) -> list[str]:
-    """The report's title, its run's record, and how its figures were made."""
+    """The report's title, what its intervals cover, its run's record, and how its figures were made."""
     k = rows[0]["final_evaluations"] if rows else FINAL_EVALUATIONS
     return [
         f"# Results of sweep `{spec.name}`",
         "",
-        spec.description.strip(),
+        *([spec.description.strip(), ""] if spec.description.strip() else []),
+        scope_text(rows),
         "",
-        f"- Command: `{meta.get('command') or 'aac-jax sweep'}`",
+        f"- Command: `{meta['command']}`" if meta.get("command") else "- Command: not recorded",
         f"- Device{' of the invocation that finished it' if meta.get('resumed') else ''}: "
         f"{meta.get('device')} ({meta.get('platform')}), jax {meta.get('jax_version')}",
         _wall_time_line(meta),
         *_diverged_lines(meta),
+        *(
+            [
+                f"- Questions: asked of these results on {meta['claims_asked']['at'][:10]}, after the runs, from "
+                f"`{meta['claims_asked']['from']}` (the metrics are the runs' own); each says below when its rule "
+                "was fixed."
+            ]
+            if meta.get("claims_asked")
+            else []
+        ),
         f"- Seeds {', '.join(map(str, spec.seeds))} ({len(spec.seeds)} per cell). A run's final metric is "
         + (
             f"the mean over its **last {k} evaluations** (fixed horizon, deterministic policy); the last evaluation "
@@ -277,62 +397,96 @@ def _header(spec, rows, meta) -> list[str]:
             else "its **last evaluation** (fixed horizon, deterministic policy), as the snapshot column is. "
         )
         + "Steady-state error, sound: mean error over the last N steps of an evaluation episode; "
-        "authors': the error at the step their episode would end. Brackets: 95 % percentile-bootstrap intervals "
-        f"over seeds ({stats.REPS} resamples, seed {stats.SEED}); mean, median and IQM (interquartile mean) over "
-        "seeds. P(better): the probability that a random seed of the strategy leaves less error than a random seed "
-        "of no adviser. Seeds halved: seeds on which it left at most half of no adviser's error on the same seed. "
-        "With few seeds (under about 20) a percentile bootstrap is too narrow rather than too wide: read such "
-        "intervals and verdicts as provisional.",
+        "authors': the error at the step their episode would end. Brackets: percentile-bootstrap intervals over "
+        f"seeds ({stats.REPS:,} resamples, bootstrap seed {stats.SEED}): 95 % for the mean, median and IQM "
+        "(interquartile mean) over seeds and the median per-seed reduction; "
+        f"{_table_level(rows)} for the reductions and return changes that decide a verdict. A verdict marked borderline is another under some of "
+        f"{stats.RESEEDS} other bootstrap seeds (its rate beside it); under {stats.MIN_SEEDS} seeds there is no "
+        "verdict (too few seeds). P(better): the probability that a random seed of the strategy leaves less error "
+        "than a random seed of no adviser. Seeds halved: seeds on which it left at most half of no adviser's error "
+        "on the same seed. With few seeds (under about 20) a percentile bootstrap is too narrow rather than too "
+        "wide: read such intervals and verdicts as provisional.",
         "",
     ]
 
 
-def _claims(verdicts, meta) -> list[str]:
-    """The claim, the rule that judges it, and each env and algorithm's verdict."""
+def level_text(level: float, strategies: int) -> str:
+    """How an interval's level is printed: "95 %", or "98.3 % (Bonferroni over 3)"."""
+    if strategies <= 1 or abs(level - (1 - stats.ALPHA)) < 1e-9:
+        return f"{100 * level:.0f} %"
+    return f"{100 * level:.1f} % (Bonferroni over {strategies})"
+
+
+def _rule_lines() -> list[str]:
+    return [
+        "The rule, for every question below: per strategy, the paired bootstrap interval over seeds of the "
+        "reduction (1 - mean error / no adviser's: a ratio of means, the figure the verdict uses) and of the mean "
+        "per-seed return change, at 1 - 0.05/m for the m strategies judged against one baseline (Bonferroni). The "
+        "error half is **held** when the whole interval lies above the question's threshold, **did not hold** when "
+        "below, **inconclusive** when it straddles it; the return half likewise against a fall of the question's "
+        "margin of no adviser's mean return. A strategy holds when both halves hold and fails when either fails; "
+        "the claim holds when some strategy holds, fails when every one fails, and is inconclusive otherwise. A "
+        "diverged seed (a non-finite metric) is counted and shown as 'k diverged'; it leaves its strategy without "
+        f"an interval, so inconclusive, never held. Beside each verdict, {DECIDING_RULE}. Beside the ratio of means, "
+        "the per-seed picture: the median over seeds of each seed's own reduction (1 - its error / no adviser's on "
+        "that seed), 95 % interval; it decides nothing.",
+        "",
+    ]
+
+
+def _claim_lines(claim, verdicts, meta) -> list[str]:
+    """One claim: its question, threshold and source, and each env and algorithm's verdict."""
+    metric = "steady-state error (sound)" if claim.metric == "steady_state_error" else "final error (the authors')"
+    threshold = "any reduction" if claim.threshold == 0 else f"a reduction of at least {100 * claim.threshold:g} %"
     lines = [
-        "## Did the paper's claim hold?",
+        f"## {claim.question}",
         "",
-        f"Claim: some adviser strategy cuts the sound steady-state error by at least {CLAIM_REDUCTION:.0%} "
-        "against no adviser, without a lower return. The rule: per strategy, the paired "
-        "bootstrap interval over seeds of the reduction (1 - mean error / no adviser's: a ratio of means, the "
-        "figure the verdict uses) and of the mean per-seed "
-        "return change, at 1 - 0.05/m for the m strategies judged against one baseline (Bonferroni). The error "
-        f"half is **held** when the whole interval lies above {CLAIM_REDUCTION:.0%}, **did not hold** when below, "
-        f"**inconclusive** when it straddles it; the return half likewise against a fall of {RETURN_MARGIN:.0%} of "
-        "no adviser's mean return. A strategy holds when both halves hold and fails when either fails; the claim "
-        "holds when some strategy holds, fails when every one fails, and is inconclusive otherwise. A diverged seed "
-        "(a non-finite metric) is counted and shown as 'k diverged'; it leaves its strategy without an interval, "
-        "so inconclusive, never held. Beside the ratio of means, the per-seed picture: the median over seeds of "
-        "each seed's own reduction (1 - its error / no adviser's on that seed), 95 % interval; it decides nothing.",
-        "",
-        rule_timing(meta),
+        f"Source: {claim.source}. Tested as: {threshold} of the {metric} against no adviser, with a return no "
+        f"lower than no adviser's by more than {100 * claim.return_margin:g} % of its magnitude.",
         "",
     ]
+    timing = rule_timing(meta, claim)
+    lines += [timing, ""] if timing else []
     for v in verdicts:
-        level = v["reduction_interval"]["level"]
+        level = level_text(v["reduction_interval"]["level"], v["strategies_judged"])
+        halves = v["strategy_verdict"]
+        if v["verdict"] == stats.TOO_FEW:
+            lines.append(
+                f"- **{v['env']}, {v['algorithm']}: no verdict, {stats.TOO_FEW}** ({v['seeds']}; a verdict needs "
+                f"{stats.MIN_SEEDS}). The strategy with the highest interval: {v['best']}: reduction "
+                f"{_interval(v['reduction_interval'])} ({level} interval over {v['seeds']} seeds: their spread, not an "
+                "interval to judge by)."
+            )
+            continue
         lines.append(
-            f"- **{v['env']}, {v['algorithm']}: {v['verdict']}.** {'Held by' if v['held'] else 'Closest'}: "
-            f"{v['best']}: reduction {_interval(v['reduction_interval'])}, return change "
-            f"{_interval(v['return_change_interval'], percent=False)} ({level:.1%} intervals, "
-            f"{v['strategies_judged']} strategies judged)."
+            f"- **{v['env']}, {v['algorithm']}: {verdict_text(v['verdict'], v['flip_rate'])}.** Decided by {v['best']}: "
+            f"reduction {_interval(v['reduction_interval'])}, return change "
+            f"{_interval(v['return_change_interval'], percent=False)} ({level} intervals; error half {halves['error']}, "
+            f"return half {halves['return']})."
         )
+    return lines + [""]
+
+
+def _claims(spec, rows, meta) -> list[str]:
+    """Every claim the spec asks, with the rule that judges them."""
+    lines = _rule_lines()
+    for claim in claims_lib.declared(spec):
+        lines += _claim_lines(claim, claims(rows, claim.name), meta)
     return lines
 
 
-def _row_cells(r) -> list[str]:
-    """One strategy's cells of the final table."""
+def _row_cells(r, names: list) -> list[str]:
+    """One strategy's cells of the final table (``names``: the claims, one verdict column each)."""
     if "verdict" in r:
-        v = r["verdict"]
         judged = [
             _interval(r["reduction_interval"]),
             _interval(r["median_reduction_interval"]),
             f"{r['probability_of_improvement']:.2f}",
             f"{r['seeds_halved']}/{len(r['seeds'])}",
             _interval(r["return_change_interval"], percent=False),
-            f"{v['both']} ({v['error']}, {v['return']})",
-        ]
+        ] + [f"{v['both']} ({v['error']}, {v['return']})" for v in (r["claims"][n]["verdict"] for n in names)]
     else:
-        judged = ["", "", "", "", "", "baseline"]
+        judged = ["", "", "", "", ""] + ["baseline"] * len(names)
     return [
         r["env"],
         r["algorithm"],
@@ -348,25 +502,36 @@ def _row_cells(r) -> list[str]:
     ]
 
 
-def markdown(spec, rows, verdicts, meta) -> str:
-    lines = _header(spec, rows, meta) + _claims(verdicts, meta)
+def _table_level(rows) -> str:
+    """The level of the table's verdict intervals, named (one per table where every group judges as many strategies)."""
+    judged = [r for r in rows if "reduction_interval" in r]
+    counts = {sum(1 for x in judged if (x["env"], x["algorithm"]) == (r["env"], r["algorithm"])) for r in judged}
+    if len(counts) != 1:
+        return "Bonferroni over each group's strategies"
+    return level_text(judged[0]["reduction_interval"]["level"], counts.pop())
+
+
+def markdown(spec, rows, meta) -> str:
+    names = [c.name for c in claims_lib.declared(spec)]
+    lines = _header(spec, rows, meta) + _claims(spec, rows, meta)
+    level = _table_level(rows)
     lines += [
-        "",
         "## Final table",
         "",
         "| env | algorithm | strategy | steady-state error (sound), mean [95 %] | median [95 %] | IQM [95 %] | "
-        "snapshot (last evaluation) | reduction vs no adviser [Bonferroni] | median per-seed reduction [95 %] | "
-        "P(better) | seeds halved | return change [Bonferroni] | verdict (error, return) | final error (authors) | "
-        "success | return |",
-        "|---|---|---|---|---|---|---|---|---|---:|---:|---|---|---|---|---|",
+        f"snapshot (last evaluation) | reduction vs no adviser [{level}] | median per-seed reduction [95 %] | "
+        f"P(better) | seeds halved | return change [{level}] | "
+        + " | ".join(f"verdict, {n} (error, return)" for n in names)
+        + " | final error (authors) | success | return |",
+        "|---|---|---|---|---|---|---|---|---|---:|---:|---|" + "---|" * len(names) + "---|---|---|",
     ]
     for r in rows:
-        cells = _row_cells(r)
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join(_row_cells(r, names)) + " |")
     lines += [
         "",
         "Figures: `curves.png` (error and return against episode, per env and algorithm), "
-        "`pid_response.png` (the paper's error model under stable, marginal and unstable PID gains)"
+        "`pid_response.png` (the second-order error model e'' = a0 e + a1 e' + B eps of docs/method.md under "
+        "stable, marginal and unstable PID gains)"
         + (
             ", `fake_goals.png` (a trained actor's trajectory and the adviser's fake goals)"
             if "mass_spring_damper" in spec.envs
@@ -377,18 +542,27 @@ def markdown(spec, rows, verdicts, meta) -> str:
     return "\n".join(lines) + "\n"
 
 
+def public(rows: list[dict]) -> list[dict]:
+    """The rows as results.json keeps them: without what was kept in memory only (``_reseeded``)."""
+    return [
+        {**r, "claims": {n: {k: v for k, v in c.items() if not k.startswith("_")} for n, c in r["claims"].items()}}
+        if "claims" in r
+        else r
+        for r in rows
+    ]
+
+
 def write(directory: str, spec, cells, arrays: dict, meta: dict) -> str:
     rows = table(spec, cells, arrays, spec.final_evaluations)
-    verdicts = claims(rows)
     with open(os.path.join(directory, "results.json"), "w") as f:
-        json.dump({"rows": rows, "claims": verdicts}, f, indent=2)
+        json.dump({"rows": public(rows), "claims": all_claims(rows, spec)}, f, indent=2)
     curves(os.path.join(directory, "curves.png"), spec, cells, arrays)
     from aac_jax.design import figures
 
     figures.pid_error_response(os.path.join(directory, "pid_response.png"))
     path = os.path.join(directory, "RESULTS.md")
     with open(path, "w") as f:
-        f.write(markdown(spec, rows, verdicts, meta))
+        f.write(markdown(spec, rows, meta))
     return path
 
 
@@ -397,12 +571,26 @@ def regenerate(directory: str) -> str:
     return write(directory, *load(directory))
 
 
+def ask(directory: str, claims, source: str, when: str) -> str:
+    """Give a finished sweep the questions ``claims`` (replacing the ones it had), recorded in its
+    ``config.json`` as asked at ``when`` from ``source`` (so the report says they came after the
+    runs), and regenerate its report.  The metrics are untouched."""
+    from aac_jax import files
+
+    path = os.path.join(directory, "config.json")
+    meta = read_json(path, "sweep config")
+    field(meta, "spec", path)["claims"] = [dataclasses.asdict(c) for c in claims]
+    meta["claims_asked"] = {"at": when, "from": source}
+    files.write_json(path, meta)
+    return regenerate(directory)
+
+
 def load(directory: str) -> tuple:
     """A finished sweep's spec, cells, per-group evaluation arrays and config, from its saved files."""
     path = os.path.join(directory, "config.json")
     meta = read_json(path, "sweep config")
     try:
-        spec = sweep_lib.SweepSpec(**{k: config_lib.tuplify(v) for k, v in field(meta, "spec", path).items()})
+        spec = sweep_lib.from_dict(field(meta, "spec", path), path)
         cells = [sweep_lib.Cell(c["her"], spec_of(c["train_adviser"]), c["seed"]) for c in field(meta, "cells", path)]
     except (TypeError, KeyError, AttributeError) as err:
         raise BadInput(f"{path}: this sweep config is damaged ({type(err).__name__}: {err})") from None

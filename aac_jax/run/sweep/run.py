@@ -26,6 +26,7 @@ import platform
 import shutil
 import sys
 import time
+from typing import Any, NamedTuple
 
 import jax
 import numpy as np
@@ -55,10 +56,34 @@ def check_fits(spec, group: str, program, n_cells: int, limit) -> int:
 
 
 def _identity(spec, configs) -> dict:
+    """What the sweep runs, whole: its spec, each group's config and the env source behind it
+    (a ``file.py:Class`` env's hash), and its cells.  A resumed sweep must match it."""
     return {
         "spec": sweep_lib.spec_to_dict(spec),
         "train_configs": {name: checkpoint.config_record(c)["train_config"] for name, c in configs.items()},
+        "env_sources": {name: checkpoint.config_record(c)["env_source"] for name, c in configs.items()},
     }
+
+
+def group_identity(spec, config, cells) -> dict:
+    """What one group's folder holds the results of (its env, the env's source, its agent and
+    settings, every cell with its seed), as JSON: a finished group is recognised by this, never by
+    a file's presence."""
+    record = checkpoint.config_record(config)
+    return json.loads(json.dumps({**record, "cells": [c._asdict() for c in cells]}))
+
+
+def finished(env_dir: str, identity: dict) -> bool:
+    """Whether ``env_dir`` holds the finished results of exactly ``identity``: its timing record
+    (written last) carries that identity's digest."""
+    path = os.path.join(env_dir, "timing.json")
+    if not os.path.isfile(path):
+        return False
+    try:
+        with open(path) as f:
+            return json.load(f).get("identity_sha256") == sweep_state.digest(identity)
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
@@ -115,6 +140,8 @@ def run_sweep(
     if checkpoint_every < 1:
         raise BadInput(f"checkpoint_every must be >= 1, got {checkpoint_every}")
     tracking.check(wandb)
+    sweep_lib.validate(spec, configs=False)  # the spec's own fields; make_train checks each group's config
+    command = command or f"Python: aac_jax.run.sweep.run.run_sweep(<the spec {spec.name!r}>, {out_dir!r})"
     if not sharding.is_writer():
         import tempfile
 
@@ -136,7 +163,7 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     configs = {g.name: sweep_lib.program_config(spec, g.env, g.algo) for g in groups}
     for name, config in configs.items():
         runner.check_duration(config.total_steps, f"sweep {spec.name}, {name}")
-    programs = {name: make_train(config) for name, config in configs.items()}
+    programs = {g.name: _program(spec, g, configs[g.name]) for g in groups}
     limit = runner.memory_limit()
     per_device = -(-len(cells) // (devices or 1))
     needs = {name: check_fits(spec, name, programs[name], per_device, limit) for name in configs}
@@ -155,12 +182,16 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     with bar:
         for g in groups:
             env_dir = os.path.join(tmp, g.name)
-            if os.path.isfile(os.path.join(env_dir, "timing.json")):  # finished before an interruption
+            identity = group_identity(spec, configs[g.name], cells)
+            if finished(env_dir, identity):  # finished before an interruption
                 bar.update(configs[g.name].total_steps * len(cells))
                 continue
+            if os.path.isdir(env_dir) and sweep_state.recorded(env_dir) != identity:
+                shutil.rmtree(env_dir)  # another group's leftovers under this name: never mixed into these results
             figure = g.env == "mass_spring_damper" and g.algo == spec.algos[0]
             config, program, need = configs[g.name], programs[g.name], needs[g.name]
-            _train_env(spec, g.name, config, program, cells, env_dir, need, bar, checkpoint_every, devices, figure)
+            run = _GroupRun(g.name, config, program, cells, env_dir, need, identity)
+            _train_env(spec, run, bar, checkpoint_every, devices, figure)
             if wandb is not None:  # logged as each env finishes (one finished before a --resume was logged then)
                 name = os.path.basename(os.path.abspath(out_dir))
                 _log_env(wandb, env_dir, name, g.name, configs[g.name], cells, command)
@@ -188,9 +219,33 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     return meta
 
 
-def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint_every, devices=None, figure=False):
-    """Train every cell of one group (``env``: its name), from its newest progress checkpoint if there
-    is one; ``figure``: also draw the fake-goal figure from it."""
+def _program(spec, group, config):
+    """The group's training program (its config checked by make_train, with the sweep's name in front)."""
+    try:
+        return make_train(config)
+    except BadInput as err:
+        raise BadInput(f"sweep {spec.name!r}, env {sweep_lib.where(spec, group.env, group.algo)}: {err}") from None
+
+
+class _GroupRun(NamedTuple):
+    """What training one group of a sweep needs."""
+
+    name: str
+    config: Any
+    program: Any
+    cells: list
+    env_dir: str
+    need: int
+    """The estimated bytes of its batched state."""
+    identity: dict
+    """:func:`group_identity`."""
+
+
+def _train_env(spec, group: _GroupRun, bar, checkpoint_every, devices=None, figure=False):
+    """Train every cell of one group, from its newest progress checkpoint if there is one (only one
+    of this very group: its folder records the identity); ``figure``: also draw the fake-goal figure from it."""
+    env, config, program, cells, env_dir, need = group[:6]
+    sweep_state.begin(env_dir, group.identity)
     keys, hparams = sweep_lib.batch(spec, config)
     t_env = time.perf_counter()
     bar.set_postfix_str(f"{env}: compiling")
@@ -234,6 +289,7 @@ def _train_env(spec, env, config, program, cells, env_dir, need, bar, checkpoint
     with open(os.path.join(env_dir, "timing.json"), "w") as f:  # written last: marks the env finished
         json.dump(
             {
+                "identity_sha256": sweep_state.digest(group.identity),
                 "diverged": diverged,
                 "compile_s": compile_time,
                 "wall_s": time.perf_counter() - t_env,

@@ -17,25 +17,29 @@ A spec (TOML, in ``experiments/``) names every setting::
 Per env and agent (a *group*), every (HER setting, training adviser, seed) cell trains in
 one jitted, vmapped program: HER on/off is the traced relabel probability (0 for "none"),
 the training adviser a traced PID; every evaluation adviser is evaluated on the same
-weights after every episode.  No cell is trained twice.  A group's folder is named after
-its env, or ``<env>-<algo>`` when the spec names several agents.
+weights after every episode.  No cell is trained twice.  A group's folder is a safe slug of
+its env (the registered name itself; ``file-Class`` for an env given as ``path/file.py:Class``),
+or ``<slug>-<algo>`` when the spec names several agents, so nothing a sweep writes leaves its
+output folder whatever string named the env.
+
+The questions its report answers are the spec's own ``[[claims]]`` (:mod:`aac_jax.run.sweep.claims`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import os
+import re
 import tomllib
 from typing import NamedTuple
-
-import jax
-import jax.numpy as jnp
 
 from aac_jax import agents as agents_lib
 from aac_jax import envs as envs_lib
 from aac_jax.advising.specs import Gains, spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.errors import BadInput
+from aac_jax.run.sweep import claims as claims_lib
 
 SWEEP_HER = ("none", "future")
 
@@ -71,6 +75,8 @@ class SweepSpec:
     final_evaluations: int = FINAL_EVALUATIONS
     """A run's final metric is the mean over its last this many evaluations (>= 1; fewer when the run
     has fewer). Short runs whose first evaluations come before any learning want 1."""
+    claims: tuple = ()
+    """The questions the report answers (:class:`~aac_jax.run.sweep.claims.Claim`); none: the default one."""
 
 
 class Group(NamedTuple):
@@ -82,10 +88,43 @@ class Group(NamedTuple):
     algo: str
 
 
+_SAFE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
+
+
+def env_slug(env: str) -> str:
+    """A folder name for the env ``env``: a registered name as it is, where it is a safe file name;
+    ``path/file.py:Class`` as ``file-Class``, ``module:Class`` as ``module-Class``; anything else
+    with every unsafe character replaced."""
+    if _SAFE.match(env):
+        return env
+    where, _, attr = env.rpartition(":")
+    if where:
+        stem = os.path.splitext(os.path.basename(where))[0] if where.endswith(".py") else where
+        env = f"{stem}-{attr}"
+    slug = re.sub(r"[^A-Za-z0-9_.-]+", "-", env).strip("-.") or "env"
+    return slug if _SAFE.match(slug) else "env-" + slug
+
+
+def env_slugs(envs) -> dict:
+    """``{env: folder name}`` for the envs of one sweep, distinct: envs whose slugs collide (two
+    files of one name, say) each get a short hash of their full name."""
+    slugs = {env: env_slug(env) for env in envs}
+    counts = {}
+    for slug in slugs.values():
+        counts[slug] = counts.get(slug, 0) + 1
+    return {
+        env: slug if counts[slug] == 1 else f"{slug}-{hashlib.sha256(env.encode()).hexdigest()[:8]}"
+        for env, slug in slugs.items()
+    }
+
+
 def groups(spec: SweepSpec) -> list[Group]:
     """Every (env, agent) program, env-major."""
     several = len(spec.algos) > 1
-    return [Group(f"{env}-{algo}" if several else env, env, algo) for env in spec.envs for algo in spec.algos]
+    slugs = env_slugs(spec.envs)
+    return [
+        Group(f"{slugs[env]}-{algo}" if several else slugs[env], env, algo) for env in spec.envs for algo in spec.algos
+    ]
 
 
 class Cell(NamedTuple):
@@ -116,7 +155,7 @@ def load_spec(path: str) -> SweepSpec:
         raise BadInput(f"{path}: not valid TOML (not UTF-8 text)") from None
     except OSError as err:
         raise BadInput(f"{path}: cannot read this sweep spec ({err.strerror or err})") from None
-    known = {f.name for f in dataclasses.fields(SweepSpec)} | {"env"}
+    known = {f.name for f in dataclasses.fields(SweepSpec)} | {"env", "claims_file"}
     unknown = sorted(set(raw) - known)
     if unknown:
         raise BadInput(f"{path}: unknown keys {', '.join(unknown)}; valid: {', '.join(sorted(known))}")
@@ -124,12 +163,32 @@ def load_spec(path: str) -> SweepSpec:
         if key not in raw:
             raise BadInput(f"{path}: missing {key!r}")
     per_env = raw.pop("env", {})
-    spec = SweepSpec(**{k: config_lib.tuplify(v) for k, v in raw.items()}, per_env=config_lib.tuplify(per_env))
+    claims = claims_lib.of(raw.pop("claims", []), path)
+    if "claims_file" in raw:
+        claims += claims_lib.from_file(raw.pop("claims_file"), path)
+    spec = SweepSpec(
+        **{k: config_lib.tuplify(v) for k, v in raw.items()}, per_env=config_lib.tuplify(per_env), claims=claims
+    )
     validate(spec)
     return spec
 
 
-def validate(spec: SweepSpec) -> None:
+def from_dict(data: dict, where: str) -> SweepSpec:
+    """The spec a sweep's ``config.json`` saved (:func:`spec_to_dict`)."""
+    data = dict(data)
+    claims = claims_lib.of(data.pop("claims", []), where)
+    return SweepSpec(**{k: config_lib.tuplify(v) for k, v in data.items()}, claims=claims)
+
+
+def where(spec: SweepSpec, env: str, algo: str) -> str:
+    """How messages name one group of a sweep: the env, with the agent when the spec names several."""
+    return env if len(spec.algos) == 1 else f"{env}, {algo}"
+
+
+def validate(spec: SweepSpec, configs: bool = True) -> None:
+    """BadInput on any bad field of the spec and, with ``configs``, on any group's TrainConfig
+    (``make_train`` checks those too, so ``run_sweep`` asks for the spec's own fields alone)."""
+
     def need(cond, msg):
         if not cond:
             raise BadInput(f"sweep {spec.name!r}: {msg}")
@@ -161,8 +220,14 @@ def validate(spec: SweepSpec) -> None:
     )
     for env, _ in spec.per_env:
         need(env in spec.envs, f"[env.{env}] names an env that is not in envs")
-    for group in groups(spec):
-        program_config(spec, group.env, group.algo)  # TrainConfig's own validation, with the sweep's name in front
+    need(len(set(spec.envs)) == len(spec.envs), f"envs must be distinct, got {list(spec.envs)}")
+    need(all(isinstance(c, claims_lib.Claim) for c in spec.claims), "claims must be Claim records")
+    for group in groups(spec) if configs else ():
+        config = program_config(spec, group.env, group.algo)
+        try:
+            config_lib.validate(config)
+        except ValueError as err:
+            raise BadInput(f"sweep {spec.name!r}, env {where(spec, group.env, group.algo)}: {err}") from None
 
 
 def cells(spec: SweepSpec) -> list[Cell]:
@@ -172,24 +237,24 @@ def cells(spec: SweepSpec) -> list[Cell]:
 
 def program_config(spec: SweepSpec, env: str, algo: str = "sac") -> config_lib.TrainConfig:
     """The static config shared by every cell of ``env`` and agent ``algo``: HER "future" (a relabel
-    probability of 0 is the agent without HER)."""
-    where = env if len(spec.algos) == 1 else f"{env}, {algo}"
+    probability of 0 is the agent without HER); checked by :func:`validate` (``load_spec``) and by
+    ``make_train``, not here."""
     fields = dict(spec.train, algo=algo)
     fields.update(dict(dict(spec.per_env).get(env, ())))
     hyper_fields = dict(fields.pop("hyper", ()))
     try:
         hyper = config_lib.Hyperparameters(eval_advisers=tuple(spec_of(g) for g in spec.eval_advisers), **hyper_fields)
         config = config_lib.TrainConfig(env=env, her="future", hyper=hyper, **fields)
-        config_lib.validate(config)
-    except TypeError as err:
-        raise BadInput(f"sweep {spec.name!r}, env {where}: {err}") from None
-    except ValueError as err:
-        raise BadInput(f"sweep {spec.name!r}, env {where}: {err}") from None
+    except (TypeError, ValueError) as err:
+        raise BadInput(f"sweep {spec.name!r}, env {where(spec, env, algo)}: {err}") from None
     return config
 
 
 def batch(spec: SweepSpec, config: config_lib.TrainConfig):
     """(keys, stacked HParams) over :func:`cells`, for ``jax.vmap(program.init)``."""
+    import jax
+    import jax.numpy as jnp
+
     items, keys = [], []
     every_adviser = tuple(spec.train_advisers) + tuple(spec.eval_advisers)
     for cell in cells(spec):

@@ -1,14 +1,18 @@
 """Progress checkpoints of a sweep in flight: the whole batched RunnerState plus the metrics so far.
 
-``<partial>/<env>/progress/chunk-<c>/`` holds ``state.npz`` (every leaf of the state after
-chunk ``c``; NumPy rather than Orbax, which refuses the zero-size leaves of MJX data) and
-``rows.npz`` (the ChunkMetrics of chunks 0..c).  It is written into a temporary
+``<partial>/<env>/identity.json`` records what the group's folder holds (its env and the env's
+source, agent, settings and cells: ``run.group_identity``), so a checkpoint is resumed, and a
+finished group skipped, only for that very group.  ``<partial>/<env>/progress/chunk-<c>/`` holds
+``state.npz`` (every leaf of the state after chunk ``c``; NumPy rather than Orbax, which refuses
+the zero-size leaves of MJX data) and ``rows.npz`` (the ChunkMetrics of chunks 0..c).  It is written into a temporary
 sibling and renamed into place, so a kill during a write leaves the previous checkpoint
 whole; older ones are removed only after the new one is in place.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import re
 import shutil
@@ -19,7 +23,30 @@ import numpy as np
 from aac_jax.run.checkpoint import CheckpointError
 
 PROGRESS = "progress"
+IDENTITY = "identity.json"
 _NAME = re.compile(r"^chunk-(\d+)$")
+
+
+def digest(identity: dict) -> str:
+    """SHA-256 of an identity's canonical JSON."""
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
+
+
+def begin(env_dir: str, identity: dict) -> None:
+    """Record in the group's folder what it holds (kept as it is when it already holds this group)."""
+    os.makedirs(env_dir, exist_ok=True)
+    if recorded(env_dir) != identity:
+        with open(os.path.join(env_dir, IDENTITY), "w") as f:
+            json.dump(identity, f, indent=2)
+
+
+def recorded(env_dir: str):
+    """What the group's folder records it holds (None when it records nothing readable)."""
+    try:
+        with open(os.path.join(env_dir, IDENTITY)) as f:
+            return json.load(f)
+    except (OSError, ValueError):
+        return None
 
 
 def _dir(env_dir: str) -> str:
