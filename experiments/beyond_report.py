@@ -301,21 +301,31 @@ def per_seed_section(advisers: dict) -> tuple[list[str], dict]:
     return lines + [""], headline
 
 
-def prereg_lines() -> list[str]:
-    """The pre-registered stability test: its scored tables where they exist, else what is registered."""
+def _sha256(path: str) -> str:
     import hashlib
 
-    rule = os.path.join(ROOT, "experiments", "stability_rule.toml")
-    digest = hashlib.sha256(open(rule, "rb").read()).hexdigest()
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+def prereg_lines() -> list[str]:
+    """The pre-registered stability test: the rule that was scored (the second registration) and the
+    first, which it replaced before any judged actor existed; the scored tables where they exist."""
+    first = os.path.join(ROOT, "experiments", "stability_rule.toml")
+    second = os.path.join(ROOT, "experiments", "stability_rule_v2.toml")
     scored = os.path.join(BEYOND, "stability_prereg", "PREREG.md")
     lines = [
         "### The pre-registered stability test",
         "",
-        f"The rule (`experiments/stability_rule.toml`, SHA-256 `{digest}`, registered in "
-        "`experiments/stability_rule.sha256`) was committed before the actors it judges were trained: every actor "
-        "of the 32-seed sweeps `experiments/paper32_a` and `paper32_b`. Primary verdict: the coupled one at "
-        "R^2 >= 0.5 on PID(1.3, 0.1, 0.1); outcome: that adviser's error over the last 5 evaluations above no "
-        "adviser's. `experiments/stability_prereg.py` scores it and refuses an edited rule.",
+        "Two registrations, both committed before any actor they judge was trained (every actor of the 32-seed "
+        "sweeps `experiments/paper32_a` and `paper32_b`): the first, `experiments/stability_rule.toml` (SHA-256 "
+        f"`{_sha256(first)}`, commit 4a37e47, 2026-12-16), and the second, `experiments/stability_rule_v2.toml` "
+        f"(SHA-256 `{_sha256(second)}`, commit 4655d8d, 2026-12-17), which replaced it for three loopholes an "
+        "audit found in the first (it hashed only itself, not the code that scores it; it did not say which of "
+        "its informative flags decides; it set no minimum coverage). **The second is the rule scored below**; the "
+        "first stays as it was registered and is not scored. Primary verdict: the coupled one at R^2 >= 0.5 on "
+        "PID(1.3, 0.1, 0.1); outcome: that adviser's error over the last 5 evaluations above no adviser's. "
+        "`experiments/stability_prereg.py` scores it and refuses an edited rule or scorer.",
         "",
     ]
     if os.path.isfile(scored):

@@ -164,27 +164,101 @@ def realtime_load() -> str:
     return f"{r['green']} of {r['of']} passes green on {r['cpu_count']} cores at commit {r['commit'][:7]}{worst}"
 
 
-def paper32_claims() -> str:
-    """The paper's claim per env and algorithm on both 32-seed sets pooled, from results/paper32/seed_sets.json."""
-    r = _json("paper32", "seed_sets.json")
-    by_verdict: dict[str, list[str]] = {}
-    for c in r["claims"]:
-        p = c["pooled"]
-        best = p["best"].split(" [")[0]
-        by_verdict.setdefault(p["verdict"], []).append(
-            f"{c['key'][0]} under {c['key'][1]} ({best}, {_interval(p['reduction_interval'])})"
-        )
-    said = {stats.INCONCLUSIVE: "was inconclusive"}
-    parts = [f"**{said.get(verdict, verdict)}** on {'; '.join(which)}" for verdict, which in by_verdict.items()]
-    return (
-        f"On {r['pooled_seeds']} seeds (two disjoint sets of {len(next(iter(r['sets'].values()))['seeds'])}, "
-        f"pooled) the claim {'. It '.join(parts)}. The two sets alone agree on {r['claims_agree']} of "
-        f"{r['claims_judged']} claims (trained on {' and '.join(sorted(set(map(str, r['devices'].values()))))})"
+def _claim_text(c: dict) -> str:
+    """A claim verdict as the pages quote it: the verdict (and borderline), its deciding strategy and interval."""
+    if c["verdict"] == stats.TOO_FEW:
+        return f"{stats.TOO_FEW} ({c['seeds']})"
+    flips = round(c.get("flip_rate", 0.0) * stats.RESEEDS)
+    verdict = c["verdict"] + (
+        f" (borderline: another under {flips} of {stats.RESEEDS} bootstrap seeds)" if flips else ""
     )
+    return f"**{verdict}**: {c['best'].split(' [')[0]}, {_interval(c['reduction_interval'])}"
+
+
+def _question_name(claim: dict) -> str:
+    threshold = "any reduction" if claim["threshold"] == 0 else f"at least {100 * claim['threshold']:g} % less error"
+    owner = "the paper's claim" if claim["name"] == "reduces" else "this project's stricter test"
+    return f"{owner} ({threshold})"
+
+
+def paper32_sets() -> str:
+    """Each 32-seed set's verdict on each question, per env and algorithm, from results/paper32/seed_sets.json."""
+    r = _json("paper32", "seed_sets.json")
+    names = list(r["sets"])
+    first = r["claims"][0]["verdicts"][0]["sets"][names[0]]
+    level = f"{100 * first['reduction_interval']['level']:.1f} % (Bonferroni over {first['strategies_judged']})"
+    lines = [
+        "| question | env | algorithm | "
+        + " | ".join(f"set {n} ({len(r['sets'][n]['seeds'])} seeds)" for n in names)
+        + " | sets agree |",
+        "|---|---|---|" + "---|" * len(names) + "---|",
+    ]
+    for c in r["claims"]:
+        for v in c["verdicts"]:
+            cells = [_claim_text(v["sets"][n]) for n in names] + ["yes" if v["agree"] else "**no**"]
+            lines.append(
+                f"| {_question_name(c['claim'])} | {v['key'][0]} | {v['key'][1]} | " + " | ".join(cells) + " |"
+            )
+    lines.append("")
+    lines.append(
+        f"Each cell: the verdict, the strategy that decides it, and its reduction of the steady-state error against no "
+        f"adviser with its paired {level} interval over seeds (trained on "
+        f"{' and '.join(sorted(set(map(str, r['devices'].values()))))})."
+    )
+    return "\n".join(lines)
+
+
+def paper32_pooled() -> str:
+    """The verdicts on both sets pooled, per question, from results/paper32/seed_sets.json."""
+    r = _json("paper32", "seed_sets.json")
+    parts = []
+    for c in r["claims"]:
+        by_verdict: dict[str, list[str]] = {}
+        for v in c["verdicts"]:
+            flips = round(v["pooled"].get("flip_rate", 0.0) * stats.RESEEDS)
+            mark = f" (borderline: another under {flips} of {stats.RESEEDS} bootstrap seeds)" if flips else ""
+            by_verdict.setdefault(v["pooled"]["verdict"], []).append(f"{v['key'][0]} under {v['key'][1]}{mark}")
+        said = "; ".join(f"{verdict} on {', '.join(which)}" for verdict, which in by_verdict.items())
+        parts.append(f"{_question_name(c['claim'])}: {said}")
+    return f"on {r['pooled_seeds']} seeds, " + ". ".join(parts)
+
+
+def prereg_outcome() -> str:
+    """The pre-registered stability test's result per env, from its scored record."""
+    r = _json("beyond", "stability_prereg", "prereg.json")
+    parts = [f"{e['env']}: {e['result']} ({e['why']})" for e in r["results"] if e["group"] == "pooled"]
+    return "; ".join(parts)
+
+
+def held_out_replication() -> str:
+    """The gains chosen on each 32-seed set and their gain over the paper's PID on the other set's actors."""
+    parts = []
+    for folder, way in (
+        ("held_out", "chosen on set a, quoted on set b"),
+        ("held_out_reverse", "chosen on set b, quoted on set a"),
+    ):
+        report = _json("beyond", folder, "advisers.json")
+        cells = []
+        for env in report["envs"]:
+            sse = np.asarray(env["validation"]["steady_state_error"], np.float64)
+            names = list(env["quoted"])
+            paper, tuned = names.index("paper PID"), names.index("tuned PID")
+            cut = stats.bootstrap(stats.reduction, sse[:, paper], sse[:, tuned]).as_dict()
+            edge = (
+                f", at the grid's edge ({'; '.join(env['tuned_pid_on_grid_edge'])})"
+                if env["tuned_pid_on_grid_edge"]
+                else ""
+            )
+            cells.append(f"{env['env']} {env['labels']['tuned PID']}{edge}, {_interval(cut)} against the paper's PID")
+        parts.append(f"{way}: " + "; ".join(cells))
+    return ". ".join(parts) + " (95 % intervals, paired by actor)"
 
 
 FIGURES: dict[str, Callable[[], str]] = {
-    "paper32_claims": paper32_claims,
+    "paper32_sets": paper32_sets,
+    "paper32_pooled": paper32_pooled,
+    "prereg_outcome": prereg_outcome,
+    "held_out_replication": held_out_replication,
     "realtime_load": realtime_load,
     "fetch_validation": fetch_validation,
     "fetch_speed": fetch_speed,

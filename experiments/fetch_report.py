@@ -19,6 +19,7 @@ import sys
 
 from aac_jax.cli import parse_script
 from aac_jax.files import read_json, write_or_check_page
+from aac_jax.run import stats
 from aac_jax.run.stats import interval_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -71,7 +72,7 @@ def sweep_section(directory: str) -> list[str]:
         f"seeds {', '.join(map(str, spec['seeds']))}.",
         f"- Each run's figure is {f'the mean over its last {k} evaluations' if k > 1 else 'its last evaluation'} "
         f"({dict(spec['train'])['total_steps']:,} steps per run); brackets: 95 % bootstrap "
-        "intervals over seeds; the reduction's bracket is Bonferroni-corrected, as the verdict uses it"
+        f"intervals over seeds; the reduction's bracket is at {_reduction_level(rows)}, as the verdict uses it"
         + (
             f". With {len(spec['seeds'])} seeds a percentile bootstrap is too narrow rather than too wide: the "
             "intervals and verdicts are provisional."
@@ -85,7 +86,7 @@ def sweep_section(directory: str) -> list[str]:
     for r in rows:
         sse = r["steady_state_error"]
         reduction = interval_text(r["reduction_interval"]) if "reduction_interval" in r else ""
-        verdict = r["verdict"]["both"] if "verdict" in r else "baseline"
+        verdict = r["verdict"]["both"] if "verdict" in r else "baseline"  # the sweep's first question
         lines.append(
             f"| {r['algorithm']} | {r['strategy']} | {r['success_rate']['mean']:.0%} | {sse['mean']:.4f} "
             f"[{sse['mean_ci'][0]:.4f}, {sse['mean_ci'][1]:.4f}] | {reduction} | {verdict} |"
@@ -100,14 +101,34 @@ def sweep_section(directory: str) -> list[str]:
                 f"evaluation episodes at the end, under {LEARNT:.0%}: they have not learnt the task in this budget, so "
                 "the advisers are compared on actors that do not solve it. This says nothing yet about AAC on the task."
             )
-        else:
+        elif claim["verdict"] == stats.TOO_FEW:
             lines.append(
                 f"- {claim['env']}, {claim['algorithm']}: without an adviser the actors succeed in {success:.0%} and leave "
-                f"{base['steady_state_error']['mean']:.4f} m; the verdict on the claim (error at least halved, return "
-                f"kept): **{claim['verdict']}**; closest strategy: {claim['best']}, reduction "
+                f"{base['steady_state_error']['mean']:.4f} m; **{stats.TOO_FEW}** for a verdict ({claim['seeds']}; a "
+                f"verdict needs {stats.MIN_SEEDS}): the strategy with the highest interval, {claim['best']}, reduces the "
+                f"error by {interval_text(claim['reduction_interval'])}, the range of {claim['seeds']} seeds."
+            )
+        else:
+            question = next(
+                q for q in (config["spec"].get("claims") or [{"name": "reduces"}]) if q["name"] == claim["claim"]
+            )
+            lines.append(
+                f"- {claim['env']}, {claim['algorithm']}: without an adviser the actors succeed in {success:.0%} and leave "
+                f"{base['steady_state_error']['mean']:.4f} m; the verdict on '{question.get('question', claim['claim'])}': "
+                f"**{claim['verdict']}**; deciding strategy: {claim['best']}, reduction "
                 f"{interval_text(claim['reduction_interval'])}."
             )
     return lines
+
+
+def _reduction_level(rows: list) -> str:
+    from aac_jax.run.sweep import report as sweep_report
+
+    judged = [r for r in rows if "reduction_interval" in r]
+    if not judged:
+        return "no level (no strategy judged)"
+    per_group = max(sum(1 for x in judged if x["algorithm"] == r["algorithm"]) for r in judged)
+    return sweep_report.level_text(judged[0]["reduction_interval"]["level"], per_group)
 
 
 def markdown() -> str:

@@ -1,17 +1,20 @@
-"""One sweep spec run on disjoint seed sets, side by side: every row's interval and three-valued
-verdict in each set, whether the sets agree, the verdict on all seeds pooled, and, with
-``--baseline``, the verdict a smaller sweep of the same spec gave.
+"""One sweep spec run on disjoint seed sets, side by side: each question the spec asks, each set's
+verdict and whether the sets agree (the planned analysis), then the analyses added after the runs:
+the verdicts on all seeds pooled and, with ``--baseline``, those a smaller sweep of the spec gave.
 
     python experiments/seed_sets_report.py --set a=results/paper32/paper32_a \\
-        --set b=results/paper32/paper32_b --out results/paper32
+        --set b=results/paper32/paper32_b --baseline results/beyond/sweeps/paper --out results/paper32
 
-Reads each sweep's ``results.json`` (its rows and claims, as ``aac-jax sweep`` wrote them under
-the verdict rule of ``aac_jax.run.sweep.report``) and ``config.json``; refuses sets that share a
-seed or differ in anything but their seeds. The pooled rows are that same rule (``table`` and
-``claims`` of ``aac_jax.run.sweep.report``) on every set's per-seed metrics together, so a pooled
-verdict is held or did not hold only where its own interval clears the threshold: where the sets
-disagree, no vote between them decides it. Writes ``<out>/RESULTS.md`` and
-``<out>/seed_sets.json``. ``--check`` only says whether RESULTS.md is current.
+Reads each sweep's ``results.json`` and ``config.json`` (as ``aac-jax sweep`` wrote them under the
+verdict rule of ``aac_jax.run.sweep.report``); refuses sets that share a seed or differ in anything
+but their seeds. The pooled verdicts are that same rule on every set's per-seed metrics together,
+so a pooled verdict is held or did not hold only where its own interval clears the threshold:
+where the sets disagree, no vote between them decides it.
+
+Which analyses were planned: :data:`ANALYSES` records the commit and time at which each was
+written; the page sets each against when the runs finished, so an analysis written after them is
+labelled as such and never leads the page. Writes ``<out>/RESULTS.md`` and ``<out>/seed_sets.json``.
+``--check`` only says whether RESULTS.md is current.
 """
 
 from __future__ import annotations
@@ -20,16 +23,34 @@ import dataclasses
 import json
 import os
 import sys
-from typing import Annotated, Optional
+from typing import Annotated, NamedTuple, Optional
 
 import numpy as np
 import tyro
 
 from aac_jax.cli import parse_script
 from aac_jax.files import check_page, write_text
+from aac_jax.run import stats
 from aac_jax.run.stats import interval_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+class Analysis(NamedTuple):
+    """An analysis of this page, and when it was written."""
+
+    name: str
+    commit: str
+    written: str
+    """The commit's time (ISO, UTC)."""
+
+
+ANALYSES = {
+    "sets": Analysis("each set alone, and whether the sets agree", "8364676", "2026-12-16T17:08:13Z"),
+    "pooled": Analysis("both sets pooled", "ce54d6e", "2026-12-23T13:52:53Z"),
+    "baseline": Analysis("against the smaller sweep of the spec", "ce54d6e", "2026-12-23T13:52:53Z"),
+}
+"""When each analysis was committed (``git log`` of this file: 8364676 wrote the first, ce54d6e the others)."""
 
 
 class SetError(ValueError):
@@ -45,7 +66,7 @@ def load_set(directory: str) -> dict:
 
 
 def check_sets(sets: dict) -> None:
-    """Disjoint seeds, and the same spec otherwise (envs, cells, training settings)."""
+    """Disjoint seeds, and the same spec otherwise (envs, cells, training settings, questions)."""
     names = list(sets)
     seeds = {n: set(sets[n]["config"]["spec"]["seeds"]) for n in names}
     for i, a in enumerate(names):
@@ -66,16 +87,6 @@ def check_sets(sets: dict) -> None:
             raise SetError(f"set {n} is not the spec of set {names[0]} on other seeds")
 
 
-def _ci(row: dict, key: str = "steady_state_error") -> str:
-    m = row[key]
-    return interval_text((m["mean"], *m["mean_ci"]), ".4f")
-
-
-def _reduction(row: dict) -> str:
-    i = row.get("reduction_interval")
-    return interval_text(i) if i else "baseline"
-
-
 def _key(row: dict) -> tuple:
     return row["env"], row["algorithm"], row["strategy"]
 
@@ -93,51 +104,89 @@ def pooled(sets: dict) -> dict:
         for group in loaded[0][2]
     }
     rows = sweep_report.table(spec, cells, arrays, spec.final_evaluations)
-    return {"rows": rows, "claims": sweep_report.claims(rows)}
+    return {"rows": sweep_report.public(rows), "claims": sweep_report.all_claims(rows, spec), "spec": spec}
+
+
+def _by(entries: list, *keys) -> dict:
+    return {tuple(e[k] for k in keys): e for e in entries}
+
+
+def _strategy_verdict(row: dict, claim: str) -> str:
+    return row["claims"][claim]["verdict"]["both"] if "claims" in row else "baseline"
 
 
 def report(sets: dict, baseline: dict | None = None) -> dict:
-    """Rows and claims of every set, matched by (env, algorithm, strategy), with agreement, the
-    pooled rows and claims, and the baseline sweep's verdicts where it has the row."""
+    """Per question, each set's verdicts matched by (env, algorithm), with agreement, the pooled
+    verdict and the baseline sweep's; and every strategy row of every set and pooled."""
+    from aac_jax.run.sweep import claims as claims_lib
+
     names = list(sets)
     together = pooled(sets)
-    no_base = {"rows": [], "claims": []}
-
-    def match(kind: str, key_of, verdict_of) -> list[dict]:
-        """Each set's entries of one kind (rows or claims), the pooled one and the baseline's verdict, by key."""
-        per_set = {n: {key_of(e): e for e in sets[n]["results"][kind]} for n in names}
-        pooled_by_key = {key_of(e): e for e in together[kind]}
-        base_by_key = {key_of(e): e for e in (baseline["results"] if baseline else no_base)[kind]}
-        matched = []
-        for key in per_set[names[0]]:
+    questions = claims_lib.declared(together["spec"])
+    per_set = {n: _by(sets[n]["results"]["claims"], "claim", "env", "algorithm") for n in names}
+    pooled_claims = _by(together["claims"], "claim", "env", "algorithm")
+    base_claims = _by(baseline["results"]["claims"], "claim", "env", "algorithm") if baseline else {}
+    claims = []
+    for q in questions:
+        verdicts = []
+        for key in [k for k in per_set[names[0]] if k[0] == q.name]:
             entries = {n: per_set[n][key] for n in names}
-            base = base_by_key.get(key)
-            matched.append(
+            base = base_claims.get(key)
+            verdicts.append(
                 {
-                    "key": list(key),
+                    "key": list(key[1:]),
                     "sets": entries,
-                    "agree": len({verdict_of(e) for e in entries.values()}) == 1,
-                    "pooled": pooled_by_key[key],
-                    "baseline_verdict": None if base is None else verdict_of(base),
+                    "agree": len({e["verdict"] for e in entries.values()}) == 1,
+                    "pooled": pooled_claims[key],
+                    "baseline_verdict": None if base is None else base["verdict"],
                 }
             )
-        return matched
-
-    matched_rows = match("rows", _key, _verdict)
-    matched_claims = match("claims", lambda c: (c["env"], c["algorithm"]), lambda c: c["verdict"])
-    judged = [r for r in matched_rows if "verdict" in next(iter(r["sets"].values()))]
+        claims.append({"claim": dataclasses.asdict(q), "verdicts": verdicts})
+    rows_by_set = {n: _by(sets[n]["results"]["rows"], "env", "algorithm", "strategy") for n in names}
+    pooled_rows = _by(together["rows"], "env", "algorithm", "strategy")
+    base_rows = _by(baseline["results"]["rows"], "env", "algorithm", "strategy") if baseline else {}
+    rows = []
+    for key in rows_by_set[names[0]]:
+        entries = {n: rows_by_set[n][key] for n in names}
+        judged = "claims" in entries[names[0]]
+        rows.append(
+            {
+                "key": list(key),
+                "sets": entries,
+                "pooled": pooled_rows[key],
+                "agree": {q.name: len({_strategy_verdict(e, q.name) for e in entries.values()}) == 1 for q in questions}
+                if judged
+                else None,
+                "baseline_verdict": {q.name: _strategy_verdict(base_rows[key], q.name) for q in questions}
+                if key in base_rows and judged
+                else None,
+            }
+        )
+    judged = [r for r in rows if r["agree"] is not None]
+    finished = {n: sets[n]["config"].get("finished_at") for n in names}
     return {
         "sets": {
             n: {"dir": os.path.relpath(sets[n]["dir"], ROOT), "seeds": sets[n]["config"]["spec"]["seeds"]}
             for n in names
         },
         "spec": " and ".join(dict.fromkeys(sets[n]["config"]["spec"]["name"] for n in names)),
-        "rows": matched_rows,
-        "claims": matched_claims,
-        "rows_agree": sum(r["agree"] for r in judged),
-        "rows_judged": len(judged),
-        "claims_agree": sum(c["agree"] for c in matched_claims),
-        "claims_judged": len(matched_claims),
+        "claims": claims,
+        "rows": rows,
+        "agreement": {
+            q.name: {
+                "claims_agree": sum(v["agree"] for v in c["verdicts"]),
+                "claims_judged": len(c["verdicts"]),
+                "rows_agree": sum(r["agree"][q.name] for r in judged),
+                "rows_judged": len(judged),
+            }
+            for q, c in zip(questions, claims)
+        },
+        "analyses": {
+            name: {**a._asdict(), "planned": all(f and a.written < f for f in finished.values())}
+            for name, a in ANALYSES.items()
+            if name != "baseline" or baseline
+        },
+        "finished_at": finished,
         "pooled_seeds": sum(len(sets[n]["config"]["spec"]["seeds"]) for n in names),
         "devices": {n: sets[n]["config"].get("device") for n in names},
         "baseline": None
@@ -149,30 +198,66 @@ def report(sets: dict, baseline: dict | None = None) -> dict:
             "device": baseline["config"].get("device"),
         },
         "wall_s": {n: sets[n]["config"].get("wall_time_s") for n in names},
+        "scope": _scope(together["rows"]),
     }
+
+
+def _scope(rows: list) -> str:
+    from aac_jax.run.sweep import report as sweep_report
+
+    return sweep_report.scope_text(rows)
 
 
 def _seeds(seeds: list) -> str:
     return f"{seeds[0]}..{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ", ".join(map(str, seeds))
 
 
-PAPER_CLAIM = (
-    "The paper's claim (section 'Does the Adviser Improve Performance?' and its performance figure): an "
-    "adviser reduces the steady-state error of both SAC and SAC+HER on all three environments, with higher "
-    "cumulative reward. It gives no interval; the verdicts here test it as the sweep rule states it."
-)
-PAPER_READING = {"held": "reproduced", "did not hold": "not reproduced", "inconclusive": "undecided"}
+def _ci(row: dict, key: str = "steady_state_error") -> str:
+    m = row[key]
+    return interval_text((m["mean"], *m["mean_ci"]), ".4f")
+
+
+def _reduction(row: dict, claim: str) -> str:
+    return interval_text(row["claims"][claim]["reduction_interval"]) if "claims" in row else "baseline"
 
 
 def _claim_cell(c: dict) -> str:
-    return f"{c['verdict']} ({c['best'].split(' [')[0]}, {interval_text(c['reduction_interval'])})"
+    """A claim's verdict with the strategy that decides it and that strategy's interval."""
+    from aac_jax.run.sweep import report as sweep_report
+
+    if c["verdict"] == stats.TOO_FEW:
+        return f"{stats.TOO_FEW} ({c['seeds']})"
+    verdict = sweep_report.verdict_text(c["verdict"], c.get("flip_rate", 0.0))
+    return f"{verdict}: {c['best'].split(' [')[0]}, {interval_text(c['reduction_interval'])}"
 
 
-def _verdict(row: dict) -> str:
-    return row["verdict"]["both"] if "verdict" in row else "baseline"
+def _row_verdict(row: dict, claim: str) -> str:
+    from aac_jax.run.sweep import report as sweep_report
+
+    if "claims" not in row:
+        return "baseline"
+    c = row["claims"][claim]
+    return sweep_report.verdict_text(c["verdict"]["both"], c.get("flip_rate", 0.0))
 
 
-def markdown(r: dict) -> str:
+def _when(r: dict, name: str) -> str:
+    a = r["analyses"][name]
+    last = max(f for f in r["finished_at"].values() if f) if any(r["finished_at"].values()) else None
+    if a["planned"]:
+        return f"planned before the runs: written in commit {a['commit']} ({a['written'][:10]}), the runs finished {last[:16]}Z"
+    return (
+        f"**added after the runs**: written in commit {a['commit']} at {a['written'][:16]}Z, the runs had finished "
+        f"at {last[:16] if last else 'an unrecorded time'}Z; read it as post hoc"
+    )
+
+
+def _level(claim_entry: dict) -> str:
+    from aac_jax.run.sweep import report as sweep_report
+
+    return sweep_report.level_text(claim_entry["reduction_interval"]["level"], claim_entry["strategies_judged"])
+
+
+def _header(r: dict) -> list[str]:
     names = list(r["sets"])
     sets_text = "; ".join(
         f"set {n}: `{s['dir']}`, seeds {_seeds(s['seeds'])} ({len(s['seeds'])})" for n, s in r["sets"].items()
@@ -186,87 +271,117 @@ def markdown(r: dict) -> str:
             f"; together {total:.0f} s, {total / b['wall_s']:.1f}x the {b['seeds']}-seed sweep `{b['dir']}` "
             f"({b['wall_s']:.0f} s on {b['device']})"
         )
-    pooled_name = f"pooled ({r['pooled_seeds']} seeds)"
-    base_name = f"{b['seeds']}-seed sweep" if b else None
-    lines = [
-        f"# {r['spec']}: one sweep on disjoint seed sets, each alone and pooled\n",
+    first = r["claims"][0]["verdicts"][0]["sets"][names[0]] if r["claims"] and r["claims"][0]["verdicts"] else None
+    level = _level(first) if first else "the Bonferroni level"
+    return [
+        f"# {r['spec']}: one sweep on disjoint seed sets\n",
         f"{sets_text}. Devices: {devices}. Wall time, compile included: {cost or 'not recorded'}.\n",
+        r["scope"] + "\n",
         "Each set's figures and verdicts are its own sweep's (`aac_jax.run.sweep.report`): the final metric is the "
-        "mean over the last evaluations, intervals are 95 % percentile bootstraps over seeds (the reduction paired "
-        "by seed, at the Bonferroni level of the claim's strategies), and a verdict is 'held' when the interval "
-        "lies above the threshold, 'did not hold' below, 'inconclusive' when it straddles it. 'agree': the same "
-        f"verdict in every set. {pooled_name}: the same rule on every set's seeds together; its verdict is held or "
-        "did not hold only where its own interval clears the threshold, so where the sets disagree no vote "
-        "between them decides it."
-        + (f" {base_name}: the verdict of `{b['dir']}`, the same spec on {b['seeds']} seeds." if b else "")
-        + "\n",
-        f"**Agreement:** {r['claims_agree']} of {r['claims_judged']} claims and {r['rows_agree']} of "
-        f"{r['rows_judged']} strategy verdicts are the same in every set.\n",
+        f"mean over the last evaluations; a verdict's interval is the reduction paired by seed, at {level} (the "
+        f"m strategies judged against no adviser); error means are 95 %. Bootstraps: {stats.REPS:,} resamples, "
+        f"bootstrap seed {stats.SEED}; a verdict marked borderline is another under some of {stats.RESEEDS} other "
+        f"bootstrap seeds, and under {stats.MIN_SEEDS} seeds there is none. A verdict is 'held' when the interval lies "
+        "above the question's threshold, 'did not hold' below, 'inconclusive' when it straddles it; beside each "
+        "verdict is the strategy that decides it (the held one with the highest lower end; where inconclusive, the "
+        "inconclusive one with the highest lower end; where it did not hold, the one that reaches highest).\n",
     ]
-    counts = {v: sum(c["pooled"]["verdict"] == v for c in r["claims"]) for v in PAPER_READING}
-    lines.append(
-        f"**Pooled:** the claim held on {counts['held']} of {len(r['claims'])} env and algorithm pairs, did not "
-        f"hold on {counts['did not hold']}, and was inconclusive on {counts['inconclusive']}.\n"
-    )
-    if b:
-        moved = [
-            c
-            for c in r["claims"]
-            if c["baseline_verdict"] is not None and c["baseline_verdict"] != c["pooled"]["verdict"]
+
+
+def _question(q: dict) -> list[str]:
+    threshold = "any reduction" if q["threshold"] == 0 else f"a reduction of at least {100 * q['threshold']:g} %"
+    return [f"### {q['question']}\n", f"Source: {q['source']}. Tested as {threshold}.\n"]
+
+
+def markdown(r: dict) -> str:
+    names = list(r["sets"])
+    lines = _header(r)
+    lines += [f"## Each set alone ({_when(r, 'sets')})\n"]
+    for c in r["claims"]:
+        q, agreement = c["claim"], r["agreement"][c["claim"]["name"]]
+        lines += _question(q)
+        lines += [
+            f"**Agreement:** {agreement['claims_agree']} of {agreement['claims_judged']} claims and "
+            f"{agreement['rows_agree']} of {agreement['rows_judged']} strategy verdicts are the same in every set.\n",
+            "| env | algorithm | "
+            + " | ".join(f"set {n}: verdict: deciding strategy, reduction [interval]" for n in names)
+            + " | agree |",
+            "|---|---|" + "---|" * len(names) + "---|",
         ]
-        lines.append(
-            f"**Against the {base_name}:** "
-            + (
-                "; ".join(f"{' '.join(c['key'])}: {c['baseline_verdict']} -> {c['pooled']['verdict']}" for c in moved)
-                if moved
-                else "no claim verdict moved"
-            )
-            + f" ({len(moved)} of {len(r['claims'])} claims moved).\n"
+        for v in c["verdicts"]:
+            cells = [_claim_cell(v["sets"][n]) for n in names] + ["yes" if v["agree"] else "**no**"]
+            lines.append(f"| {v['key'][0]} | {v['key'][1]} | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += _after(r)
+    lines += _every_strategy(r)
+    return "\n".join(lines) + "\n"
+
+
+def _after(r: dict) -> list[str]:
+    """The analyses written after the runs: the pooled verdicts and the smaller sweep's."""
+    b = r["baseline"]
+    pooled_name = f"pooled ({r['pooled_seeds']} seeds)"
+    lines = [
+        f"## Both sets pooled ({_when(r, 'pooled')})\n",
+        f"The same rule on every set's seeds together ({pooled_name})"
+        + (
+            f", beside the verdict of `{b['dir']}`, the same spec on {b['seeds']} seeds ({_when(r, 'baseline')})"
+            if b
+            else ""
         )
-    lines += [
-        f"**Against the paper:** {PAPER_CLAIM} Pooled, it is "
-        + "; ".join(f"{' '.join(c['key'])}: {PAPER_READING[c['pooled']['verdict']]}" for c in r["claims"])
         + ".\n",
-        "## Claims (per env and algorithm: some adviser strategy cuts the error, at no lower return)\n",
-        "| env | algorithm | "
-        + " | ".join(f"set {n}: verdict (best strategy, reduction [CI])" for n in names)
-        + f" | agree | {pooled_name}: verdict (best strategy, reduction [CI])"
-        + (f" | {base_name}" if b else "")
-        + " | the paper's claim |",
-        "|---|---|" + "---|" * len(names) + "---|---|" + ("---|" if b else "") + "---|",
     ]
     for c in r["claims"]:
-        cells = [_claim_cell(c["sets"][n]) for n in names]
-        cells += ["yes" if c["agree"] else "**no**", _claim_cell(c["pooled"])]
+        lines += _question(c["claim"])
+        moved = [v for v in c["verdicts"] if b and v["baseline_verdict"] not in (None, v["pooled"]["verdict"])]
         if b:
-            cells.append(c["baseline_verdict"] or "not run")
-        cells.append(PAPER_READING[c["pooled"]["verdict"]])
-        lines.append(f"| {c['key'][0]} | {c['key'][1]} | " + " | ".join(cells) + " |")
-    lines += [
-        "",
+            lines.append(
+                f"Against the {b['seeds']}-seed sweep: "
+                + (
+                    "; ".join(
+                        f"{' '.join(v['key'])}: {v['baseline_verdict']} -> {v['pooled']['verdict']}" for v in moved
+                    )
+                    or "no verdict moved"
+                )
+                + f" ({len(moved)} of {len(c['verdicts'])}).\n"
+            )
+        lines += [
+            f"| env | algorithm | {pooled_name}: verdict: deciding strategy, reduction [interval]"
+            + (f" | {b['seeds']}-seed sweep" if b else "")
+            + " |",
+            "|---|---|---|" + ("---|" if b else ""),
+        ]
+        for v in c["verdicts"]:
+            cells = [_claim_cell(v["pooled"])] + ([v["baseline_verdict"] or "not run"] if b else [])
+            lines.append(f"| {v['key'][0]} | {v['key'][1]} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
+def _every_strategy(r: dict) -> list[str]:
+    names, questions = list(r["sets"]), [c["claim"]["name"] for c in r["claims"]]
+    pooled_name = f"pooled ({r['pooled_seeds']} seeds)"
+    head = "| env | algorithm | strategy | "
+    head += " | ".join(f"set {n}: steady-state error, mean [95 %] | set {n}: reduction [interval]" for n in names)
+    head += f" | {pooled_name}: reduction [interval] | "
+    head += " | ".join(f"{q}: " + ", ".join(f"set {n}" for n in names) + ", pooled" for q in questions) + " |"
+    lines = [
         "## Every strategy\n",
-        "| env | algorithm | strategy | "
-        + " | ".join(
-            f"set {n}: steady-state error, mean [95 % CI] | set {n}: reduction [CI] | set {n}: verdict" for n in names
-        )
-        + f" | agree | {pooled_name}: steady-state error | {pooled_name}: reduction [CI] | {pooled_name}: verdict"
-        + (f" | {base_name}: verdict" if b else "")
-        + " |",
-        "|---|---|---|" + "---:|---:|---|" * len(names) + "---|---:|---:|---|" + ("---|" if b else ""),
+        "Each strategy's verdict under each question, set by set and pooled (the pooled ones added after the runs).\n",
+        head,
+        "|---|---|---|" + "---:|---:|" * len(names) + "---:|" + "---|" * len(questions),
     ]
     for row in r["rows"]:
         cells = []
         for n in names:
-            s = row["sets"][n]
-            cells += [_ci(s), _reduction(s), _verdict(s)]
-        judged = "verdict" in row["sets"][names[0]]
-        cells.append("" if not judged else ("yes" if row["agree"] else "**no**"))
-        p = row["pooled"]
-        cells += [_ci(p), _reduction(p), _verdict(p)]
-        if b:
-            cells.append(row["baseline_verdict"] or "not run")
+            cells += [_ci(row["sets"][n]), _reduction(row["sets"][n], questions[0])]
+        cells.append(_reduction(row["pooled"], questions[0]))
+        for q in questions:
+            cells.append(
+                "; ".join(_row_verdict(row["sets"][n], q) for n in names) + "; " + _row_verdict(row["pooled"], q)
+            )
         lines.append(f"| {' | '.join(row['key'])} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -278,7 +393,7 @@ class Args:
     out: str
     """Folder of RESULTS.md and seed_sets.json."""
     baseline: Optional[str] = None
-    """A smaller sweep of the spec, to compare the cost with."""
+    """A smaller sweep of the spec, to compare the cost and the verdicts with."""
     check: bool = False
     """Only check that RESULTS.md is current."""
 

@@ -28,5 +28,17 @@ def test_a_sweep_whose_baseline_did_not_learn_is_said_to_say_nothing(tmp_path):
         (sweep / "results.json").write_text(json.dumps(results))
         text = "\n".join(report.sweep_section(str(sweep)))
         assert ("have not learnt the task" in text) is not learnt
-        assert (f"**{results['claims'][0]['verdict']}**" in text) is learnt
+        assert ("**too few seeds** for a verdict (2; a verdict needs 5)" in text) is learnt  # 2 seeds: no verdict
         assert f"| {success:.0%} |" in text
+
+
+def test_the_two_seed_cpu_sweeps_give_no_verdict():
+    """results/fetch/*_cpu: 2 seeds each, so every strategy and claim is "too few seeds", nowhere held or not."""
+    for name in ("reach_cpu", "push_cpu"):
+        folder = os.path.join(ROOT, "results", "fetch", name)
+        results = json.load(open(os.path.join(folder, "results.json")))
+        assert results["claims"] and all(c["verdict"] == "too few seeds" for c in results["claims"])
+        text = open(os.path.join(folder, "RESULTS.md")).read()
+        assert "no verdict, too few seeds** (2; a verdict needs 5)" in text
+        claim_lines = [line for line in text.splitlines() if line.startswith("- **")]
+        assert claim_lines and all("no verdict, too few seeds" in line for line in claim_lines)

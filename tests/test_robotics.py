@@ -80,3 +80,15 @@ def test_a_hand_rotation_with_the_attitude_adviser_in_front():
 def test_an_unknown_env_is_refused_with_examples():
     with pytest.raises(BadInput, match="no Gymnasium-Robotics env 'FetchReach-v2'"):
         robotics.make("FetchReach-v2")
+
+
+def test_the_authors_v2_ids_are_gone_and_their_v4_successors_are_registered():
+    """docs/tutorials/pretrained.md: the authors ran FetchReach-v2 and its kin; the installed
+    gymnasium-robotics registers none of those ids, and registers -v4 for each."""
+    import gymnasium
+    import gymnasium_robotics
+
+    gymnasium.register_envs(gymnasium_robotics)
+    for task in ("FetchReach", "FetchPush", "FetchPickAndPlace"):
+        assert f"{task}-v4" in gymnasium.registry
+        assert f"{task}-v2" not in gymnasium.registry

@@ -16,27 +16,22 @@ def _report(*args):
 
 
 def test_two_seed_sets_side_by_side_with_intervals_verdicts_and_agreement(smoke_run, smoke_b_run, tmp_path):
+    """2 seeds a set: every interval is there, every verdict is "too few seeds"; pooled (4 seeds) too."""
     a, _ = smoke_run
     smoke_b, _ = smoke_b_run
     proc = _report("--set", f"a={a}", "--set", f"b={smoke_b}", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr[-3000:]
     r = json.load(open(tmp_path / "seed_sets.json"))
     assert r["sets"]["a"]["seeds"] == [1, 2] and r["sets"]["b"]["seeds"] == [3, 4]
-    assert len(r["rows"]) == 8 and len(r["claims"]) == 2 and r["rows_judged"] == 6
+    assert [c["claim"]["name"] for c in r["claims"]] == ["reduces", "halves"]  # the paper's spec's questions
+    assert len(r["rows"]) == 8 and all(len(c["verdicts"]) == 2 for c in r["claims"])
+    assert {a["rows_judged"] for a in r["agreement"].values()} == {6}
     for row in r["rows"]:
-        verdicts = set()
         for s in row["sets"].values():
-            assert (
-                s["steady_state_error"]["mean_ci"][0]
-                <= s["steady_state_error"]["mean"]
-                <= s["steady_state_error"]["mean_ci"][1]
-            )
-            if "verdict" in s:
-                assert s["verdict"]["both"] in ("held", "did not hold", "inconclusive")
-                verdicts.add(s["verdict"]["both"])
-        if verdicts:
-            assert row["agree"] == (len(verdicts) == 1)
-    assert r["rows_agree"] == sum(row["agree"] for row in r["rows"] if "verdict" in row["sets"]["a"])
+            m = s["steady_state_error"]
+            assert m["mean_ci"][0] <= m["mean"] <= m["mean_ci"][1]
+            for c in s.get("claims", {}).values():
+                assert c["verdict"]["both"] == "too few seeds"  # 2 seeds: no verdict
     # pooled: the sweep rule on both sets' seeds together, checked against the sets' own per-seed values
     assert r["pooled_seeds"] == 4
     for row in r["rows"]:
@@ -45,29 +40,20 @@ def test_two_seed_sets_side_by_side_with_intervals_verdicts_and_agreement(smoke_
         both = sa["steady_state_error"]["per_seed"] + sb["steady_state_error"]["per_seed"]
         assert p["steady_state_error"]["per_seed"] == pytest.approx(both, rel=1e-12)
         assert p["steady_state_error"]["mean"] == pytest.approx(sum(both) / 4, rel=1e-12)
-        if "verdict" in p:
-            cut = p["reduction_interval"]
-            if p["verdict"]["error"] == "held":
-                assert cut["low"] > 0.5
-            if p["verdict"]["both"] == "held":
-                assert p["verdict"]["error"] == p["verdict"]["return"] == "held"
-            if not row["agree"]:  # no vote between the sets: only the pooled interval decides
-                assert p["verdict"]["both"] != "held" or cut["low"] > 0.5
     for c in r["claims"]:
-        assert c["pooled"]["verdict"] in ("held", "did not hold", "inconclusive") and c["baseline_verdict"] is None
+        assert all(v["pooled"]["verdict"] == "too few seeds" and v["baseline_verdict"] is None for v in c["verdicts"])
     text = open(tmp_path / "RESULTS.md").read()
-    assert f"{r['claims_agree']} of 2 claims" in text and "set a: verdict" in text and "set b: verdict" in text
-    assert "pooled (4 seeds): verdict" in text and "Against the paper" in text
+    assert "set a: verdict" in text and "(the paper's claim)" in text and "(this project's stricter test)" in text
+    assert text.index("## Each set alone") < text.index("## Both sets pooled")  # the planned analysis leads
+    assert "planned before the runs" in text.split("## Both sets pooled")[1].splitlines()[0]  # these runs are newer
     assert _report("--set", f"a={a}", "--set", f"b={smoke_b}", "--out", str(tmp_path), "--check").returncode == 0
-    # a smaller sweep of the spec beside them: its verdicts are quoted row by row
+    # a smaller sweep of the spec beside them: its verdicts are quoted claim by claim
     base = tmp_path / "base"
     proc = _report("--set", f"a={a}", "--set", f"b={smoke_b}", "--baseline", str(a), "--out", str(base))
     assert proc.returncode == 0, proc.stderr[-3000:]
     r = json.load(open(base / "seed_sets.json"))
-    for row in r["rows"]:
-        assert row["baseline_verdict"] == row["sets"]["a"].get("verdict", {}).get("both", "baseline")
     for c in r["claims"]:
-        assert c["baseline_verdict"] == c["sets"]["a"]["verdict"]
+        assert all(v["baseline_verdict"] == v["sets"]["a"]["verdict"] for v in c["verdicts"])
     assert "Against the 2-seed sweep" in open(base / "RESULTS.md").read()
 
 
@@ -95,3 +81,41 @@ def test_the_committed_32_seed_results_regenerate_from_their_metrics():
         *sets, "--baseline", os.path.join(ROOT, "results", "beyond", "sweeps", "paper"), "--out", folder, "--check"
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
+    text = open(os.path.join(folder, "RESULTS.md")).read()
+    assert "planned before the runs" in text.split("## Each set alone")[1].splitlines()[0]
+    assert "**added after the runs**" in text.split("## Both sets pooled")[1].splitlines()[0]  # ce54d6e, 50 min later
+
+
+@pytest.mark.parametrize("sweep", ["paper32/paper32_b", "paper"])
+def test_no_verdict_printed_without_borderline_moves_with_the_bootstrap_seed(sweep, monkeypatch):
+    """The committed verdicts under other bootstrap seeds: every strategy and claim verdict not marked
+    borderline (flip rate 0) is the same under each; the borderline ones may move, and say so."""
+    from aac_jax.run import stats
+    from aac_jax.run.sweep import report as sweep_report
+
+    directory = os.path.join(ROOT, "results", *sweep.split("/"))
+    committed = json.load(open(os.path.join(directory, "results.json")))
+    spec, cells, arrays, _ = sweep_report.load(directory)
+    stable_rows = {
+        (r["env"], r["algorithm"], r["strategy"], name): c["verdict"]["both"]
+        for r in committed["rows"]
+        if "claims" in r
+        for name, c in r["claims"].items()
+        if c["flip_rate"] == 0
+    }
+    stable_claims = {
+        (c["claim"], c["env"], c["algorithm"]): c["verdict"] for c in committed["claims"] if c["flip_rate"] == 0
+    }
+    assert stable_rows and stable_claims
+    for seed in (7, 31337):
+        monkeypatch.setattr(stats, "SEED", seed)
+        monkeypatch.setattr(stats, "RESEEDS", 0)  # only the verdicts themselves, under this seed
+        rows = sweep_report.table(spec, cells, arrays, spec.final_evaluations)
+        moved = [
+            key for key in stable_rows
+            for r in rows
+            if (r["env"], r["algorithm"], r["strategy"]) == key[:3] and r["claims"][key[3]]["verdict"]["both"] != stable_rows[key]
+        ]  # fmt: skip
+        assert not moved, (seed, moved)
+        claims = {(c["claim"], c["env"], c["algorithm"]): c["verdict"] for c in sweep_report.all_claims(rows, spec)}
+        assert all(claims[k] == v for k, v in stable_claims.items()), seed
