@@ -88,21 +88,74 @@ def is_our_file(path: str) -> bool:
     return token in head or token in tail
 
 
+FILE_HASH = "aac-jax-sha256"
+"""The key of a JSON file of ours that holds the SHA-256 of the rest of its content, so an edit
+to it (a key added by hand) makes it the user's file."""
+
+
+def _content_hash(payload: dict) -> str:
+    import hashlib
+
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, allow_nan=True).encode()).hexdigest()
+
+
+def edited_since_written(path: str) -> bool:
+    """True for a JSON file of ours whose content no longer matches the hash it was written with."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except (OSError, ValueError):
+        return False
+    if not isinstance(data, dict) or FILE_HASH not in data:
+        return False
+    rest = {k: v for k, v in data.items() if k not in (FILE_HASH,)}
+    return _content_hash(rest) != data[FILE_HASH]
+
+
+def check_writable(folder: str, what: str) -> None:
+    """BadInput, before any work, unless a file can be created in ``folder`` (tried, then removed):
+    permissions, a read-only file system and a full disk all show here rather than after the work."""
+    import tempfile
+
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".aac-jax-write-check-"):
+            pass
+    except OSError as err:
+        raise BadInput(f"{what}: its folder {folder!r} cannot be written ({err.strerror or err})") from None
+
+
+def check_out_text(path, flag: str) -> str:
+    """``path`` as given for an output flag, refused when empty (an empty --out would mean the default)."""
+    if path is not None and not str(path).strip():
+        raise BadInput(f"{flag} is empty: pass a path, or leave {flag} out for the default")
+    return path
+
+
 def file_target(path: str, overwrite: bool, flag: str) -> str:
-    """The absolute path a single-file output goes to, checked before any work: ``~`` expanded,
-    its folder must exist, it must not be a folder, and an existing file that aac-jax did not
-    write is refused unless ``overwrite``."""
+    """The absolute path a single-file output goes to, checked before any work: not empty, ``~``
+    expanded, its folder must exist and be writable, it must not be a folder, and an existing file
+    that aac-jax did not write (or wrote and someone edited since) is refused unless ``overwrite``."""
+    check_out_text(path, flag)
     path = os.path.abspath(os.path.expanduser(path))
     folder = os.path.dirname(path)
+    if os.path.lexists(folder) and not os.path.isdir(folder):
+        raise BadInput(f"{flag} {path!r}: {folder!r} is a file, not a folder; pass another path")
     if not os.path.isdir(folder):
         raise BadInput(f"{flag} {path!r}: its folder {folder!r} does not exist; create it or pass another path")
     if os.path.isdir(path):
         raise BadInput(f"{flag} {path!r} is a folder; pass a file name")
-    if os.path.lexists(path) and not overwrite and not is_our_file(path):
-        raise BadInput(
-            f"{flag} {path!r} exists and was not written by aac-jax; pass --overwrite to replace it, "
-            "or another path (nothing was changed)"
-        )
+    if os.path.lexists(path) and not overwrite:
+        if not is_our_file(path):
+            raise BadInput(
+                f"{flag} {path!r} exists and was not written by aac-jax; pass --overwrite to replace it, "
+                "or another path (nothing was changed)"
+            )
+        if edited_since_written(path):
+            raise BadInput(
+                f"{flag} {path!r} was written by aac-jax but edited since; pass --overwrite to replace it, "
+                "or another path (nothing was changed)"
+            )
+    check_writable(folder, f"{flag} {path!r}")
     return path
 
 
@@ -111,12 +164,16 @@ def write_file(path: str, write) -> str:
     made if needed), which is then renamed onto it; on any failure the hidden file is removed and
     ``path`` is untouched."""
     path = os.path.abspath(path)
-    os.makedirs(os.path.dirname(path), exist_ok=True)
     root, ext = os.path.splitext(os.path.basename(path))
     tmp = os.path.join(os.path.dirname(path), f".{root}.partial{ext}")  # keeps the extension writers look at
     try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
         write(tmp)
         os.replace(tmp, path)
+    except OSError as err:  # checked before the work, but a disk may fill or a mount turn read-only since
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise BadInput(f"cannot write {path!r} ({err.strerror or err})") from None
     except BaseException:
         if os.path.exists(tmp):
             os.remove(tmp)
@@ -172,6 +229,7 @@ def write_json(path: str, payload: Any, indent: int = 2, allow_nan: bool = True)
 
 
 def write_json_file(path: str, payload: dict, what: str) -> str:
-    """A JSON object written atomically, signed as ours (``"aac-jax-output": what`` first)."""
-
-    return write_json(path, {FILE_SIGNATURE: what, **payload})
+    """A JSON object written atomically, signed as ours (``"aac-jax-output": what`` first) and with
+    the hash of its content (:data:`FILE_HASH`), so a later edit makes it the user's."""
+    content = {FILE_SIGNATURE: what, **payload}
+    return write_json(path, {**content, FILE_HASH: _content_hash(json.loads(json.dumps(content, allow_nan=True)))})

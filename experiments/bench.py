@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import importlib.util
+import math
 import os
 import platform
 import re
@@ -43,7 +45,7 @@ from aac_jax.cli import parse_script, script_error
 from aac_jax.core import config as config_lib
 from aac_jax.core.presets import BENCH_EVAL_ADVISERS
 from aac_jax.files import read_json, write_json
-from aac_jax.run import benchmark
+from aac_jax.run import benchmark, roofline
 from aac_jax.run import driver as runner
 from aac_jax.xla import compile_cache, cpu_backend, hlo_count, sharding
 
@@ -72,15 +74,18 @@ def _memory_stats() -> dict:
 
 
 def fitting_buffer(config: TrainConfig, seeds: int, limit) -> tuple[int, bool]:
-    """The largest buffer <= config.buffer_size (a multiple of 1000) whose state the driver lets fit
-    (``runner.MEMORY_FRACTION`` of ``limit``, by the driver's own estimate ``runner.state_bytes``)."""
+    """The largest buffer <= config.buffer_size (a multiple of 1000 and of num_envs) whose state the
+    driver lets fit (``runner.MEMORY_FRACTION`` of ``limit``, by the driver's own estimate ``runner.state_bytes``)."""
     if not limit:
         return config.buffer_size, False
-    small = runner.state_bytes(make_train(dataclasses.replace(config, buffer_size=2000)), 1)
-    per_row = (runner.state_bytes(make_train(dataclasses.replace(config, buffer_size=3000)), 1) - small) / 1000.0
-    fixed = small - 2000 * per_row
+    lanes = config.num_envs
+    sizes = (2048 * lanes, 3072 * lanes)  # per-lane rings longer than an episode
+    small, large = (runner.state_bytes(make_train(dataclasses.replace(config, buffer_size=n)), 1) for n in sizes)
+    per_row = (large - small) / (sizes[1] - sizes[0])
+    fixed = small - sizes[0] * per_row
     budget = runner.MEMORY_FRACTION * limit / seeds - fixed
-    size = min(config.buffer_size, int(budget // per_row) // 1000 * 1000)
+    step = math.lcm(1000, lanes)
+    size = min(config.buffer_size, int(budget // per_row) // step * step)
     if size <= config.total_steps:
         size = max(size, 0)
     return size, size < config.buffer_size
@@ -121,13 +126,13 @@ def bench_ours(
     base = TrainConfig(total_steps=52_000, scan_unroll=unroll, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
     base = dataclasses.replace(base, **dict(changes))
     buffer_size, reduced = fitting_buffer(base, seeds, limit)
-    if buffer_size <= 2000:
+    if buffer_size <= 2000 or buffer_size // base.num_envs <= 1000:
         return {
             "seeds": seeds,
             "skipped": f"does not fit: even a 2000-row buffer per seed exceeds "
             f"{runner.MEMORY_FRACTION:.0%} of {limit / 2**30:.1f} GiB",
         }
-    config = dataclasses.replace(base, buffer_size=buffer_size)
+    config = dataclasses.replace(base, buffer_size=buffer_size - buffer_size % base.num_envs)
     program = make_train(config)
     keys = jax.random.split(jax.random.PRNGKey(0), seeds)
     t0 = time.perf_counter()
@@ -154,9 +159,10 @@ def bench_ours(
     }
 
 
-def bench_floor(seeds: int, repeats: int = 1000) -> dict:
+def bench_floor(seeds: int, repeats: int = 1000, changes: tuple = (), variant: str = "default") -> dict:
     """A scan of bare learner updates (HER sample + critic, actor and alpha steps): a training step's floor."""
     config = TrainConfig(total_steps=52_000, buffer_size=60_000, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS))
+    config = dataclasses.replace(config, **dict(changes))
     program = make_train(config)
     driver = runner.start_chunks(program, jax.random.split(jax.random.PRNGKey(0), seeds))
     state, _ = driver.step(driver.state, 0)  # 1000 rows to sample from
@@ -181,6 +187,9 @@ def bench_floor(seeds: int, repeats: int = 1000) -> dict:
     seconds = time.perf_counter() - t
     return {
         "seeds": seeds,
+        "variant": variant,
+        "changes": dict(changes),
+        "update_cost": roofline.update_cost(program)._asdict(),
         "updates_per_s_per_seed": repeats / seconds,
         "updates_per_s_aggregate": repeats * seeds / seconds,
         "kernels_per_update": kernels._asdict() | {"total": kernels.total},
@@ -296,6 +305,88 @@ def bench_brax(steps: int, epochs: int) -> dict:
     }
 
 
+# ---- rejax's SAC (a peer that vmaps whole training runs over seeds) ----------------------------
+
+
+def _shim_for_rejax():
+    """Environment fixes for rejax 0.1.3 under today's JAX (no edit to rejax itself):
+    tensorflow-probability 0.25 (through distrax) reads ``jax.interpreters.xla.pytype_aval_mappings``,
+    which JAX moved to ``jax._src.core``; gymnax imports matplotlib and seaborn for drawing only, so
+    where they are not installed (the GPU machine) empty modules stand in."""
+    import importlib.util
+    import types
+
+    from jax._src import core
+    from jax.interpreters import xla
+
+    if not hasattr(xla, "pytype_aval_mappings"):
+        xla.pytype_aval_mappings = core.pytype_aval_mappings
+    for top, subs in (("matplotlib", ("pyplot", "colors", "animation")), ("seaborn", ())):
+        if importlib.util.find_spec(top) is not None:
+            continue
+        sys.modules[top] = types.ModuleType(top)
+        for sub in subs:
+            module = types.ModuleType(f"{top}.{sub}")
+            setattr(sys.modules[top], sub, module)
+            sys.modules[f"{top}.{sub}"] = module
+
+
+REJAX_SETTINGS = {
+    "env": "Pendulum-v1",
+    "num_envs": 1,
+    "num_epochs": 1,
+    "batch_size": 64,
+    "learning_rate": 3e-4,
+    "gamma": 0.995,
+    "polyak": 0.995,
+    "fill_buffer": 1000,
+    "eval_freq": 1000,
+    "skip_initial_evaluation": True,
+    "agent_kwargs": {"activation": "selu"},
+    "hidden_layer_sizes": (128, 128, 128),
+}
+REJAX_EVAL = (45, 200)  # episodes x steps: the 9,000 evaluation steps per 1,000 of ours (3 advisers x 3 goals x 1000)
+
+
+def bench_rejax(seeds: int, buffer_size: int, timed: int = 2) -> dict:
+    """rejax 0.1.3's SAC, ``jax.jit(jax.vmap(train))`` over ``seeds`` as its docs run it, on gymnax's
+    Pendulum-v1: one call trains 1,000 env steps (one rejax evaluation period) from the state the
+    last call left; the first fills the buffer and compiles, the next ``timed`` are timed."""
+    _shim_for_rejax()
+    import rejax
+    from rejax.evaluate import evaluate
+
+    episodes, horizon = REJAX_EVAL
+
+    def eval_callback(algo, ts, rng):
+        return evaluate(algo.make_act(ts), rng, algo.env, algo.env_params, episodes, horizon)
+
+    algo = rejax.SAC.create(**REJAX_SETTINGS, buffer_size=buffer_size, total_timesteps=1000)
+    algo = algo.replace(eval_callback=eval_callback)
+    init = jax.jit(jax.vmap(algo.init_state))
+    train = jax.jit(jax.vmap(lambda ts: algo.train(train_state=ts)[0]), donate_argnums=0)
+    t0 = time.perf_counter()
+    state = jax.block_until_ready(train(init(jax.random.split(jax.random.PRNGKey(0), seeds))))
+    first_s = time.perf_counter() - t0
+    times = []
+    for _ in range(timed):
+        t = time.perf_counter()
+        state = jax.block_until_ready(train(state))
+        times.append(time.perf_counter() - t)
+    per_seed = 1000 / float(np.median(times))
+    return {
+        "seeds": seeds,
+        "buffer_size": buffer_size,
+        "settings": {k: v for k, v in REJAX_SETTINGS.items()},
+        "evaluation": f"{episodes} episodes x {horizon} steps after every 1000 env steps",
+        "rejax": getattr(rejax, "__version__", "0.1.3"),
+        "first_call_s": first_s,
+        "call_s": times,
+        "env_steps_per_s_per_seed": per_seed,
+        "env_steps_per_s_aggregate": per_seed * seeds,
+    }
+
+
 # ---- the paper's grid, end to end -----------------------------------------------------------
 
 
@@ -346,6 +437,75 @@ CHANGES = (
     ("closed-form step and lockstep evaluation", (("eval_mode", "lockstep"),)),
 )
 PRECISIONS = ("float32", "tensorfloat32", "bfloat16")
+# Changes to the update itself (issue 49), each timed as a bare update and in training beside the default.
+UPDATE_VARIANTS = (
+    ("flat optimiser", (("agent_settings", (("flat_optimizer", True),)),)),
+    ("bfloat16 matmuls", (("matmul_precision", "bfloat16"),)),
+)
+# XLA's GPU command buffers (CUDA graphs): off, the default set, and with the while loop and
+# conditionals captured too (the chunk's scan then runs without a host round trip per step).
+COMMAND_BUFFER_TYPES = "FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN"
+XLA_VARIANTS = (  # the default is the main process's own rows, on the same card in the same run
+    ("command buffers off", "--xla_gpu_enable_command_buffer="),
+    (
+        "command buffers with while and conditional",
+        f"--xla_gpu_enable_command_buffer={COMMAND_BUFFER_TYPES},WHILE,CONDITIONAL",
+    ),
+)
+
+
+# Several envs per seed: chunks of 1,024 env steps (a multiple of 16 and 128; the paper's 1,000 is
+# neither), 52 of them, the evaluation run apart (lockstep needs eval_horizon <= interval / num_envs).
+ENVS_SCHEDULE = (("eval_interval", 1024), ("total_steps", 52 * 1024))
+
+
+def bench_learning(num_envs: int, seeds: int, updates_per_step: int = 1) -> dict:
+    """A whole training run of the MSD schedule at ``num_envs`` envs per seed (:data:`ENVS_SCHEDULE`):
+    its end-to-end time and the final steady-state error of each evaluation adviser (the learning check)."""
+    config = TrainConfig(
+        num_envs=num_envs,
+        updates_per_step=updates_per_step,
+        eval_mode="separate",
+        hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS),
+        **dict(ENVS_SCHEDULE),
+    )
+    program = make_train(config)
+    t0 = time.perf_counter()
+    state, table, compile_s = runner.train_in_chunks(program, jax.random.split(jax.random.PRNGKey(0), seeds))
+    wall = time.perf_counter() - t0
+    sse = np.asarray(table.eval.steady_state_error)[:, -1].mean(-1)  # (seeds, eval advisers)
+    return {
+        "num_envs": num_envs,
+        "updates_per_step": updates_per_step,
+        "update_to_data": updates_per_step / num_envs,
+        "seeds": seeds,
+        "wall_s": wall,
+        "compile_s": compile_s,
+        "eval_advisers": EVAL_ADVISERS,
+        "final_sse_by_seed": sse.tolist(),
+        "final_sse_mean": sse.mean(0).tolist(),
+    }
+
+
+def xla_variant_rows(work: str, seeds: tuple, floor_seeds: tuple) -> list:
+    """Ours and the bare update under each of :data:`XLA_VARIANTS`, each in a fresh process (XLA
+    reads its flags once, at start); a variant this XLA rejects is kept as a failed row."""
+    rows = []
+    for name, flags in XLA_VARIANTS:
+        out = os.path.join(work, f"xla_{len(rows)}.json")
+        argv = [sys.executable, os.path.abspath(__file__), "--brax-steps", "0", "--no-grid", "--no-roofline",
+                "--rejax-seeds", "--seeds", *map(str, seeds), "--floor-seeds", *map(str, floor_seeds),
+                "--chunks", "3", "--tag", name, "--out", out]  # fmt: skip
+        env = {"XLA_FLAGS": (os.environ.get("XLA_FLAGS", "") + " " + flags).strip()}
+        try:
+            run = run_subprocess(argv, env)
+        except RuntimeError as err:
+            rows.append({"variant": name, "xla_flags": env["XLA_FLAGS"], "failed": str(err)[-1500:]})
+            continue
+        measured = read_json(out)
+        rows.append({"variant": name, "xla_flags": env["XLA_FLAGS"], "process_wall_s": run["wall_s"],
+                     "ours": measured["ours"], "floor": measured["floor"]})  # fmt: skip
+    return rows
 
 
 def run_subprocess(args: list, env_changes: dict) -> dict:
@@ -449,6 +609,22 @@ class Args:
     """Time each matmul precision at these seed counts (e.g. 256 1024)."""
     precision_grid: bool = False
     """Train the paper grid under each matmul precision (the learning check)."""
+    no_roofline: bool = False
+    """Skip the roofline: the device's measured ceilings and each row's update cost."""
+    rejax_seeds: tuple[int, ...] = (1, 16, 256)
+    """Seed counts of rejax's SAC (none: skip rejax)."""
+    rejax_buffers: tuple[int, ...] = (131_072, 1_000_000)
+    """rejax replay-buffer sizes (131,072 is its default; 1e6 the paper's)."""
+    update_variants: bool = False
+    """Also time the update variants (flat optimiser, bfloat16) as bare updates and in training at --floor-seeds."""
+    xla_variants: bool = False
+    """Also time ours and the bare update under XLA's command-buffer settings, each in a fresh process."""
+    num_envs: tuple[int, ...] = ()
+    """Envs per seed to time beside 1 (e.g. 16 128), at each of --floor-seeds seeds."""
+    learning_envs: tuple[int, ...] = ()
+    """Train the MSD schedule at each of these envs per seed (e.g. 1 16 128): the learning check."""
+    learning_seeds: int = 8
+    """Seeds of each learning-check run."""
     cache_grid: bool = False
     """The paper grid in two fresh processes sharing a new compilation cache (cold, warm)."""
     sweep: Annotated[Optional[str], tyro.conf.arg(metavar="SPEC")] = None
@@ -476,6 +652,11 @@ def main(argv=None):
         script_error(str(err))
     if any(s < 1 for s in args.seeds) or args.chunks < 1 or args.chunks > 50:
         script_error("--seeds must be positive and --chunks in 1..50")
+    if args.rejax_seeds and not args.grid_only and importlib.util.find_spec("rejax") is None:
+        script_error(
+            "rejax is not installed: pip install rejax==0.1.3 gymnax==0.0.9 tensorflow-probability==0.25.0 "
+            "(BENCHMARKS.md, 'rejax'), or pass --rejax-seeds with no values to leave it out"
+        )
     info = device_info()
     if args.memory_limit_gib:
         info["memory_limit_bytes"] = int(args.memory_limit_gib * 2**30)
@@ -489,6 +670,7 @@ def main(argv=None):
         "ours": [],
         "brax": None,
         "grid": None,
+        "rejax": [],
     }
 
     def save():
@@ -514,6 +696,19 @@ def main(argv=None):
     if args.brax_steps:
         row = bench_brax(args.brax_steps, args.brax_epochs)
         record("brax", row, f"brax sac, 1 env: {row['env_steps_per_s']:.0f} env steps/s ({row['wall_s']:.1f} s in all)")
+    if not args.no_roofline:
+        ceilings = roofline.device_ceilings()
+        record("ceilings", ceilings, f"ceilings: copy {ceilings['copy_bytes_per_s'] / 1e9:.0f} GB/s, matmul "
+               f"{ceilings['matmul_flops_per_s_float32'] / 1e12:.1f} TFLOP/s float32, launch "
+               f"{ceilings['launch']['seconds_per_kernel'] * 1e6:.2f} us a kernel")  # fmt: skip
+        small = make_train(TrainConfig(buffer_size=2000, hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS)))
+        record("update_cost", roofline.update_cost(small)._asdict())
+        result["xla_update_cost"] = {str(n): roofline.xla_update_cost(small, n) for n in args.floor_seeds}
+    for buffer_size in args.rejax_buffers if args.rejax_seeds else ():
+        for n in args.rejax_seeds:
+            row = bench_rejax(n, buffer_size)
+            said = f"rejax sac, {n} seeds, buffer {buffer_size}: {row['env_steps_per_s_per_seed']:.0f} env steps/s "
+            record("rejax", row, said + f"per seed, {row['env_steps_per_s_aggregate']:.0f} aggregate")
     if devices is not None:
         result["sharding"] = []
         for n in args.seeds:
@@ -540,6 +735,37 @@ def main(argv=None):
         row = bench_floor(n)
         said = f"{n:>5} seeds: bare learner update alone {row['updates_per_s_per_seed']:.0f}/s per seed, "
         record("floor", row, said + f"{row['updates_per_s_aggregate']:.0f}/s aggregate")
+    if args.update_variants:
+        result["update_variants"] = []
+        for name, changes in UPDATE_VARIANTS:
+            for n in args.floor_seeds:
+                floor = bench_floor(n, changes=changes, variant=name)
+                row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, changes=changes, variant=name)
+                said = f"{name}, {n} seeds: bare update {floor['updates_per_s_per_seed']:.0f}/s per seed, training "
+                record("update_variants", {"floor": floor, "ours": row}, said + f"{row['env_steps_per_s_per_seed']:.0f}"
+                       " env steps/s per seed")  # fmt: skip
+    for n_envs in args.num_envs:
+        result.setdefault("num_envs", [])
+        for n in args.floor_seeds:
+            changes = (("num_envs", n_envs), ("eval_mode", "separate"), *ENVS_SCHEDULE)
+            row = bench_ours(n, args.chunks, info["memory_limit_bytes"], args.unroll, changes=changes,
+                             variant=f"{n_envs} envs per seed")  # fmt: skip
+            said = f"{n_envs} envs per seed, {n} seeds: {row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
+            record("num_envs", row, said + f"{row['updates_per_s_per_seed']:.0f} updates/s per seed")
+    for n_envs in args.learning_envs:
+        result.setdefault("learning", [])
+        row = bench_learning(n_envs, args.learning_seeds)
+        said = f"learning at {n_envs} envs per seed, {args.learning_seeds} seeds: {row['wall_s']:.1f} s, final sse "
+        record("learning", row, said + " ".join(f"{v:.3g}" for v in row["final_sse_mean"]))
+    if args.xla_variants:
+        result["xla_variants"] = xla_variant_rows(work, (1,), args.floor_seeds)
+        for row in result["xla_variants"]:
+            if "failed" in row:
+                print(f"{row['variant']}: failed", flush=True)
+                continue
+            print(f"{row['variant']}: 1 seed {row['ours'][0]['env_steps_per_s_per_seed']:.0f} env steps/s, bare update "
+                  + ", ".join(f"{f['seeds']} seeds {f['updates_per_s_per_seed']:.0f}/s" for f in row["floor"]), flush=True)  # fmt: skip
+        save()
     if args.changes:
         result["changes"] = []
         for name, changes in CHANGES:

@@ -34,7 +34,9 @@ def record(run_dir: str, where: str = RECORD) -> None:
         shutil.copy(os.path.join(run_dir, name), os.path.join(where, name))
     meta = read_json(os.path.join(run_dir, "config.json"))
     keep = {
-        k: meta[k] for k in ("command", "device", "platform", "jax_version", "seeds", "wall_time_s", "compile_time_s")
+        k: meta[k]
+        for k in ("command", "device", "platform", "jax_version", "seeds", "wall_time_s", "compile_time_s", "cpu")
+        if k in meta
     }
     write_json(os.path.join(where, "run.json"), keep)
 
@@ -44,8 +46,9 @@ def block(where: str = RECORD) -> str:
     run = read_json(os.path.join(where, "run.json"))
     with open(os.path.join(where, "summary.txt")) as f:
         table = f.read().rstrip("\n")
+    cpu = f", {run['cpu']['model']} with XLA:CPU pinned to AVX2" if run.get("cpu") else ""
     return (
-        f"One run on the 2-core CPU machine ({run['wall_time_s']:.0f} s, {run['compile_time_s']:.0f} s of it "
+        f"One run on the 2-core CPU machine{cpu} ({run['wall_time_s']:.0f} s, {run['compile_time_s']:.0f} s of it "
         f"compiling; jax {run['jax_version']}; recorded in `results/demo/`) printed:\n\n```\n{table}\n```"
     )
 

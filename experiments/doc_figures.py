@@ -254,7 +254,31 @@ def held_out_replication() -> str:
     return ". ".join(parts) + " (95 % intervals, paired by actor)"
 
 
+def cpu_isa() -> str:
+    """make demo's table under each instruction set, and what the pin costs, from results/demo/isa.json."""
+    r = _json("demo", "isa.json")
+    runs = {row["isa"]: row for row in r["runs"]}
+    parts = []
+    for isa, row in runs.items():
+        none, pid = row["summary"][0]["steady_state_error"], row["summary"][1]["steady_state_error"]
+        name = f"{isa} (the pin)" if isa == r["pinned"] else ("native (no pin)" if isa == "native" else isa)
+        parts.append(
+            f"{name}: {none['mean']:.4f} ± {none['std']:.4f} without an adviser, {pid['mean']:.4f} ± {pid['std']:.4f} "
+            f"with PID(1.3,0.1,0.1)"
+        )
+    cpu = r["cpu"]
+    cost = ""
+    if r["pinned"] in runs and "native" in runs:
+        ratio = runs[r["pinned"]]["process_wall_s"] / runs["native"]["process_wall_s"] - 1
+        cost = f"; the pinned run's wall time was {_pct(ratio, 1)} against the native run's"
+    return (
+        f"on {cpu['model']} ({', '.join(cpu['vector_isa'])}; {r['cpu_count']} cores) the demo's steady-state error, "
+        f"mean ± std over its 3 seeds, is {'; '.join(parts)}{cost}"
+    )
+
+
 FIGURES: dict[str, Callable[[], str]] = {
+    "cpu_isa": cpu_isa,
     "paper32_sets": paper32_sets,
     "paper32_pooled": paper32_pooled,
     "prereg_outcome": prereg_outcome,

@@ -192,6 +192,29 @@ def test_sac_update_equals_the_update_with_an_actor_pass_per_loss():
     )
 
 
+def test_the_flat_optimiser_is_the_same_update_on_one_vector_per_network():
+    """flat_optimizer runs Adam and the Polyak average on raveled vectors: after three updates every
+    parameter agrees with the per-leaf update to float32 rounding, the moments are one vector per
+    network, and the setting is refused when it is not a boolean."""
+    per_leaf = agents.make("sac", (), spec((8,)), 2)
+    flat = agents.make("sac", (("flat_optimizer", True),), spec((8,)), 2)
+    hp = HP()
+    states = [a.init(jax.random.PRNGKey(0), 3, hp) for a in (per_leaf, flat)]
+    for i in range(3):
+        batch, key = learn_batch(jax.random.PRNGKey(10 + i)), jax.random.PRNGKey(20 + i)
+        states = [jax.jit(lambda s, b, k, a=a: a.update(s, b, k, hp)[0])(s, batch, key)
+                  for a, s in zip((per_leaf, flat), states)]  # fmt: skip
+    a, b = states
+    for name in ("actor_params", "critic_params", "target_critic_params", "alpha"):
+        for x, y in zip(jax.tree.leaves(getattr(a, name)), jax.tree.leaves(getattr(b, name))):
+            np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-5, atol=1e-6, err_msg=name)
+    moments = [leaf for leaf in jax.tree.leaves(b.critic_opt_state) if leaf.ndim == 1]
+    n_critic = sum(leaf.size for leaf in jax.tree.leaves(b.critic_params))
+    assert [m.size for m in moments] == [n_critic, n_critic]  # mu and nu, each one vector
+    with pytest.raises(ValueError, match="flat_optimizer must be true or false"):
+        agents.settings("sac", (("flat_optimizer", "yes"),))
+
+
 SELU_ALPHA, SELU_SCALE = 1.6732632423543772, 1.0507009873554805
 
 

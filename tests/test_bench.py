@@ -31,8 +31,8 @@ def test_brax_adapter_steps_our_env(experiment):
 def test_bench_writes_its_measurements(tmp_path):
     out = tmp_path / "bench.json"
     bench = os.path.join(ROOT, "experiments", "bench.py")
-    args = ["--seeds", "1", "--chunks", "1", "--brax-steps", "0", "--no-grid", "--floor-seeds",
-            "--memory-limit-gib", "0.05", "--out", str(out)]  # fmt: skip
+    args = ["--seeds", "1", "--chunks", "1", "--brax-steps", "0", "--no-grid", "--floor-seeds", "1",
+            "--rejax-seeds", "--num-envs", "16", "--memory-limit-gib", "0.05", "--out", str(out)]  # fmt: skip
     proc = run_with_deadline([sys.executable, bench, *args], timeout=400)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "wrote" in proc.stdout, proc.stdout[-2000:]
@@ -42,6 +42,17 @@ def test_bench_writes_its_measurements(tmp_path):
     # 0.05 GiB cannot hold a 1e6-row buffer: it is cut to fit and says so
     assert row["buffer_reduced"] and 2000 < row["buffer_size_per_seed"] < 1_000_000
     assert row["hlo"]["whiles"] >= 1 and row["hlo"]["per_step"]["total"] > 0
+    # the roofline: measured ceilings, and a byte count from shapes that XLA's own count bounds from above
+    ceilings, cost = result["ceilings"], result["update_cost"]
+    assert ceilings["copy_bytes_per_s"] > 0 and ceilings["launch"]["seconds_per_kernel"] > 0
+    assert 0 < cost["bytes"] <= result["xla_update_cost"]["1"]["bytes"]
+    assert 0.8 < cost["flops"] / result["xla_update_cost"]["1"]["flops"] <= 1.0  # XLA adds the elementwise work
+    (floor,) = result["floor"]
+    assert floor["update_cost"] == cost and floor["kernels_per_update"]["total"] > 0
+    # 16 envs per seed: 16 env steps per update at updates_per_step 1
+    (envs,) = result["num_envs"]
+    assert envs["changes"]["num_envs"] == 16
+    assert np.isclose(envs["env_steps_per_s_per_seed"], 16 * envs["updates_per_s_per_seed"])
 
 
 def test_report_renders_tables_from_json(tmp_path):

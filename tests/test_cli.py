@@ -121,18 +121,20 @@ def test_unwritable_output_path(tmp_path, cli, tiny_args):
     blocker.write_text("x")
     proc = cli("train", "--out", str(blocker / "run"), *tiny_args)
     assert proc.returncode == 2
-    assert "cannot write output directory" in proc.stderr
+    assert "is a file, not a folder; pass another --out" in proc.stderr
     assert "Traceback" not in proc.stderr
     assert os.listdir(tmp_path) == ["file"]
 
 
-def test_non_empty_output_needs_overwrite(tmp_path, cli, tiny_args):
+def test_a_users_folder_is_never_replaced(tmp_path, cli, tiny_args):
     out = tmp_path / "run"
     out.mkdir()
     (out / "keep").write_text("x")
-    proc = cli("train", "--out", str(out), *tiny_args)
-    assert proc.returncode == 2 and "--overwrite" in proc.stderr
-    assert (out / "keep").exists()
+    for extra in ((), ("--overwrite",)):
+        proc = cli("train", "--out", str(out), *tiny_args, *extra)
+        assert proc.returncode == 2 and "not written by aac-jax" in proc.stderr
+        assert "pass another --out" in proc.stderr and "--overwrite" not in proc.stderr.split("error:")[-1]
+        assert os.listdir(out) == ["keep"] and (out / "keep").read_text() == "x"
 
 
 def test_envs_lists_the_registry(cli, cli_in_process):

@@ -25,6 +25,17 @@ def probe(**env):
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def changed(seen) -> dict:
+    """What the API changed in the process: each environment variable whose value differs, and the affinity."""
+    before, after = seen["before"], seen["after"]
+    names = set(before["environ"]) | set(after["environ"])
+    out = {n: (before["environ"].get(n), after["environ"].get(n)) for n in names
+           if before["environ"].get(n) != after["environ"].get(n)}  # fmt: skip
+    if before["affinity"] != after["affinity"]:
+        out["affinity"] = (before["affinity"], after["affinity"])
+    return out
+
+
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two cores to tell one worker from the default")
 def test_one_worker_and_full_affinity_restored():
     full = sorted(os.sched_getaffinity(0))
@@ -59,7 +70,7 @@ def test_the_python_api_leaves_the_process_alone():
     may still configure it), and make_train changes neither the environment nor the CPU affinity; on
     a CPU left unconfigured it warns once, naming the public call that configures it."""
     seen = api_probe("first")
-    assert seen["after"] == seen["before"]  # every environment variable, XLA_FLAGS included, and the affinity
+    assert changed(seen) == {}  # every environment variable, XLA_FLAGS included, and the affinity
     assert not seen["started_by_load"]
     hangs = [w for w in seen["warnings"] if "aac_jax.configure_cpu()" in w]
     assert len(hangs) == 1, seen["warnings"]
@@ -67,7 +78,7 @@ def test_the_python_api_leaves_the_process_alone():
 
 def test_a_backend_started_unconfigured_gets_one_warning_naming_the_fix():
     seen = api_probe("late")
-    assert seen["after"] == seen["before"]
+    assert changed(seen) == {}
     hangs = [w for w in seen["warnings"] if "aac_jax.configure_cpu()" in w]
     assert len(hangs) == 1, seen["warnings"]
 
@@ -114,3 +125,18 @@ def test_the_compile_cache_folder_follows_its_variable_then_xdg(monkeypatch, tmp
     monkeypatch.delenv(compile_cache.ENV)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert compile_cache.default_dir() == str(tmp_path / "xdg" / "aac-jax" / "xla")
+
+
+def test_the_instruction_set_is_pinned_on_x86_unless_lifted(monkeypatch):
+    import platform
+
+    monkeypatch.setattr(platform, "machine", lambda: "x86_64")
+    assert "--xla_cpu_max_isa=AVX2" in cpu_backend.flags({})
+    assert not any("max_isa" in f for f in cpu_backend.flags({cpu_backend.ISA_ENV: "native"}))
+    mine = {"XLA_FLAGS": "--xla_cpu_max_isa=SSE4_2"}
+    assert "--xla_cpu_max_isa=SSE4_2" in cpu_backend.add_flags(mine) and "AVX2" not in mine["XLA_FLAGS"]
+    assert cpu_backend.configured(mine)  # the user's own value of our flag counts
+    monkeypatch.setattr(platform, "machine", lambda: "aarch64")
+    assert not any("max_isa" in f for f in cpu_backend.flags({}))
+    model = cpu_backend.cpu_model()
+    assert set(model) == {"model", "machine", "vector_isa"} and isinstance(model["vector_isa"], list)

@@ -32,3 +32,31 @@ def test_diverged_runs_names_the_run_the_first_step_and_the_fields():
     arrays["eval_steady_state_error"][1, 3, 0, 1] = np.nan
     found = results.diverged_runs(arrays, [10, 11, 12], [100, 200, 300, 400])
     assert found == [{"run": 11, "step": 300, "fields": ["critic_loss", "eval_steady_state_error"]}]
+
+
+def test_a_finite_blow_up_is_caught_before_it_is_nan(tmp_path, cli_in_process):
+    """The audit's run, shortened: learning rates of 10 blow the critic and the temperature up while
+    every metric stays finite; the agent's bounds (a multiple of max |r| / (1 - gamma)) call it
+    diverged, with exit 3, where it once passed as a good run."""
+    out = tmp_path / "run"
+    args = [*TINY_CLI, "--total-steps", "2000", "--q-lr", "10", "--actor-lr", "10", "--agent-hyper", "alpha_lr=10"]
+    done = cli_in_process("train", *args, "--out", str(out))
+    assert done.returncode == 3, done.stderr[-2000:]
+    assert "beyond its bound" in done.stderr and "non-finite" not in done.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert all(np.all(np.isfinite(metrics["train"][k])) for k in ("critic_loss", "q_value", "alpha"))
+    (diverged,) = metrics["diverged"]
+    assert "alpha beyond its bound" in diverged["fields"]
+    assert "beyond its bound" in (out / "summary.txt").read_text()
+
+
+def test_a_healthy_run_stays_within_every_bound(small_run):
+    """The small run the suite trains (3 seeds, SAC+HER): no metric comes near its bound."""
+    from aac_jax.agents import base
+    from aac_jax.run import results
+
+    arrays = results.to_numpy(small_run.metrics)
+    bounds = lambda v: {**base.value_bounds(v, "huber"), "alpha": base.TEMPERATURE_BOUND}  # noqa: E731  (SAC's)
+    steps = list(range(arrays["train_return"].shape[1]))
+    assert results.diverged_runs(arrays, [7, 8, 9], steps, bounds) == []
+    assert np.all(arrays["value_scale"] > 0)

@@ -141,3 +141,39 @@ def test_none_strategy_keeps_goals_and_stored_done():
     assert np.all(np.asarray(batch.desired_goal)[:, 0] == 9.0)
     episode_last = np.isin(np.asarray(batch.achieved_goal)[:, 1], [4, 10])
     np.testing.assert_array_equal(np.asarray(batch.terminated), episode_last)
+
+
+def test_lanes_keep_each_envs_episodes_apart():
+    """A buffer of 3 envs side by side (num_envs = 3), each with episodes of its own lengths: every
+    sampled transition is one that lane wrote, and a "future" goal comes from the same lane, the same
+    episode and no earlier step (against the per-lane bookkeeping in NumPy)."""
+    lengths = {0: [5, 9, 4, 7], 1: [12, 3, 10], 2: [25]}  # lane 2's episode is still running
+    example = replay.Transition(
+        *[jnp.zeros(4)] * 4, jnp.zeros(2), jnp.zeros(4), jnp.zeros(4), jnp.zeros(4), jnp.array(False)
+    )
+    buffer = replay.init(3 * 64, example, lanes=3)
+    insert = jax.jit(replay.insert_lanes)
+    ends = {lane: np.cumsum(ls) - 1 for lane, ls in lengths.items()}
+    steps = 25
+    for step in range(steps):
+        markers, done = [], []
+        for lane in range(3):
+            episode = int(np.searchsorted(ends[lane], step))
+            markers.append(example._replace(achieved_goal=jnp.array([lane, episode, step, 0.0]),
+                                            next_achieved_goal=jnp.array([lane, episode, step, 0.0])))  # fmt: skip
+            done.append(step in set(ends[lane].tolist()))
+        batch = jax.tree.map(lambda *xs: jnp.stack(xs), *markers)
+        buffer = insert(buffer, batch, step, jnp.array(done))
+
+    env = envs.make("mass_spring_damper")
+    sample = jax.jit(lambda k: her.sample(k, buffer, steps, 512, env, "future", 1.0), static_argnums=())
+    batch = sample(jax.random.PRNGKey(0))
+    lane, episode, step = (np.asarray(batch.achieved_goal[:, i]).astype(int) for i in range(3))
+    goal_lane, goal_episode, goal_step = (np.asarray(batch.desired_goal[:, i]).astype(int) for i in range(3))
+    assert set(lane.tolist()) == {0, 1, 2}
+    np.testing.assert_array_equal(goal_lane, lane)
+    np.testing.assert_array_equal(goal_episode, episode)
+    assert np.all(goal_step >= step)
+    for lane_id, ep, st in zip(lane, episode, goal_step):
+        end = ends[lane_id][ep] if ep < len(ends[lane_id]) else steps - 1
+        assert st <= min(end, steps - 1)

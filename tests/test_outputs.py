@@ -29,8 +29,7 @@ def test_overwrite_replaces_our_own_run_and_an_empty_folder(tmp_path):
     run = tmp_path / "run"
     _finish(run)
     assert (run / outputs.MARKER).is_file() and outputs.is_ours(str(run))
-    (run / "result.txt").write_text("old")
-    _finish(run)
+    _finish(run)  # (a file of ours edited meanwhile would be refused: test_a_file_of_ours_edited_since...)
     assert (run / "result.txt").read_text() == "new"
     empty = tmp_path / "empty"
     empty.mkdir()
@@ -107,11 +106,13 @@ def test_overwrite_refuses_our_run_when_a_user_added_a_file_and_names_it(tmp_pat
 
     run = tmp_path / "run"
     _finish(run)
-    assert outputs.manifest(str(run)) == ["result.txt"]
+    assert list(outputs.manifest(str(run))) == ["result.txt"]
     copy = tmp_path / "r"
     shutil.copytree(run, copy)
     (copy / "my_analysis.ipynb").write_text(json.dumps({"cells": []}))
-    with pytest.raises(BadInput, match=r"holds files aac-jax did not write \(my_analysis.ipynb\)"):
+    with pytest.raises(
+        BadInput, match=r"holds files aac-jax did not write, or wrote and were edited since \(my_analysis.ipynb\)"
+    ):
         outputs.begin(str(copy), overwrite=True)
     assert (copy / "my_analysis.ipynb").is_file() and not os.path.exists(outputs.partial_dir(str(copy)))
     # what aac-jax adds to a run later is its own: a signed file, a recorded one, a marked sub-folder
@@ -123,3 +124,16 @@ def test_overwrite_refuses_our_run_when_a_user_added_a_file_and_names_it(tmp_pat
     assert outputs.foreign_files(str(run)) == []
     _finish(run)
     assert sorted(os.listdir(run)) == sorted([outputs.MARKER, "result.txt"])
+
+
+def test_a_file_of_ours_edited_since_counts_as_the_users(tmp_path):
+    """Notes appended to a run's summary.txt survive --overwrite: the manifest holds each file's
+    SHA-256, and the folder is refused, naming the edited file."""
+    run = tmp_path / "run"
+    _finish(run)
+    assert outputs.foreign_files(str(run)) == []
+    with open(run / "result.txt", "a") as f:
+        f.write("my notes\n")
+    with pytest.raises(BadInput, match=r"were edited since \(result.txt \(edited\)\)"):
+        outputs.begin(str(run), overwrite=True)
+    assert (run / "result.txt").read_text().endswith("my notes\n")

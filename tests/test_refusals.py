@@ -201,3 +201,114 @@ def test_an_error_not_caused_by_an_interrupt_is_still_a_traceback(monkeypatch):
     monkeypatch.setattr(cli, "parse", lambda argv: Broken())
     with pytest.raises(SystemError, match="a real bug"):
         cli.main(["train"])
+
+
+# ---- issue 48: every write checked before the work, every numeric flag bounded, one message each ----
+
+
+@pytest.fixture
+def unwritable(tmp_path):
+    """A folder no file can be created in, as the user running the tests (root ignores a folder's
+    mode, so then a read-only system folder)."""
+    import tempfile
+
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    folder.chmod(0o555)
+    for candidate in (str(folder), "/sys/kernel", "/sys"):
+        try:
+            with tempfile.NamedTemporaryFile(dir=candidate):
+                continue
+        except OSError:
+            yield candidate
+            folder.chmod(0o755)
+            return
+    folder.chmod(0o755)
+    pytest.skip("no folder here refuses writes")
+
+
+def _copy(run, tmp_path, name="run"):
+    import shutil
+
+    copy = tmp_path / name
+    shutil.copytree(run, copy)
+    return copy
+
+
+def _damage_checkpoint(run):
+    data = run / "checkpoint" / "d"
+    target = data / sorted(os.listdir(data))[0]
+    target.write_bytes(target.read_bytes()[: target.stat().st_size // 2])
+
+
+CASES = {  # name: (argv with RUN, SWEEP, LOCKED, TMP placeholders, what the one line says)
+    "eval --json unwritable": (["eval", "--run", "RUN", "--eval-adviser", "1,0,0", "--json", "LOCKED/rows.json"],
+                               "cannot be written"),
+    "stability --json unwritable": (["stability", "--run", "RUN", "--json", "LOCKED/s.json"], "cannot be written"),
+    "tune --out unwritable": (["tune", "--run", "RUN", "--out", "LOCKED/h.png"], "cannot be written"),
+    "render --out unwritable": (["render", "--run", "RUN", "--out", "LOCKED/r.gif"], "cannot be written"),
+    "sim-vehicle --log unwritable": (["sim-vehicle", "--log", "LOCKED/v.log"], "cannot be written"),
+    "fly --out unwritable": (["fly", "--mode", "velocity", "--goal=0,0,0", "--out", "LOCKED/flight"],
+                             "cannot be written"),
+    "fly --out a file": (["fly", "--mode", "velocity", "--goal=0,0,0", "--out", "TMP/precious.txt"],
+                         "exists and is a file"),
+    "tune --kp a billion values": (["tune", "--run", "RUN", "--kp", "0:1e9:1e-9"], "more than the 10,000 a range may"),
+    "tune --kp --ki a huge grid": (["tune", "--run", "RUN", "--kp", "0:10:0.01", "--ki", "0:10:0.01"],
+                                   "the gain grid holds 1,001 x 1,001 x 11 = 11,022,011 sets"),
+    "tune --kp nan": (["tune", "--run", "RUN", "--kp", "nan"], "every number must be finite"),
+    "tune --kd inf": (["tune", "--run", "RUN", "--kd", "inf"], "every number must be finite"),
+    "tune --ki 0:nan:0.1": (["tune", "--run", "RUN", "--ki", "0:nan:0.1"], "every number must be finite"),
+    "eval-policy --first-seed -5": (["eval-policy", "--env", "mass_spring_damper", "--policy", "RUN",
+                                     "--first-seed", "-5"], "a seed must be in [0, 2^32), got -5"),
+    "tune-policy --tune-seed -3": (["tune-policy", "--env", "mass_spring_damper", "--policy", "RUN",
+                                    "--tune-seed", "-3"], "a seed must be in [0, 2^32), got -3"),
+    "stability a damaged checkpoint": (["stability", "--run", "DAMAGED"], "this checkpoint is damaged or incomplete"),
+    "render a damaged checkpoint": (["render", "--run", "DAMAGED", "--out", "TMP/r.gif"],
+                                    "this checkpoint is damaged or incomplete"),
+    "stability --min-r2 2": (["stability", "--run", "RUN", "--min-r2", "2"], "must be in (0, 1], got 2"),
+    "train --out ''": (["train", "--out", ""], "--out is empty"),
+    "render --run SWEEP": (["render", "--run", "SWEEP", "--out", "TMP/r.gif"], "is a whole sweep: pass one env's folder"),
+    "sim-vehicle --run SWEEP": (["sim-vehicle", "--run", "SWEEP"], "is a whole sweep: pass one env's folder"),
+    "train --overwrite an edited summary.txt": (["train", "--out", "EDITED", "--overwrite"],
+                                                "were edited since (summary.txt (edited))"),
+    "eval --json an edited file of ours": (["eval", "--run", "RUN", "--eval-adviser", "1,0,0", "--json",
+                                            "TMP/ours.json"], "written by aac-jax but edited since"),
+    "eval-policy --out unwritable": (["eval-policy", "--env", "mass_spring_damper", "--policy", "RUN",
+                                      "--adviser", "1,0,0", "--out", "LOCKED/out"], "cannot be written"),
+    "train --out a folder of the user's": (["train", "--out", "TMP/mine"],
+                                           "was not written by aac-jax; pass another --out (nothing was changed)"),
+    "eval --json under a file": (["eval", "--run", "RUN", "--eval-adviser", "1,0,0", "--json",
+                                  "TMP/precious.txt/out.json"], "is a file, not a folder"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_each_case_of_round_three_is_one_line_and_writes_nothing(case, trained_run, smoke_run, tmp_path, unwritable,
+                                                                  cli_in_process):  # fmt: skip
+    import json
+
+    from aac_jax import files
+
+    argv, says = CASES[case]
+    run = _copy(trained_run[0], tmp_path)
+    damaged = _copy(trained_run[0], tmp_path, "damaged")
+    _damage_checkpoint(damaged)
+    edited = _copy(trained_run[0], tmp_path, "edited")
+    with open(edited / "summary.txt", "a") as f:
+        f.write("my notes on this run\n")
+    (tmp_path / "precious.txt").write_text("mine\n")
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.md").write_text("mine\n")
+    files.write_json_file(str(tmp_path / "ours.json"), {"rows": []}, "aac-jax eval rows")
+    ours = json.loads((tmp_path / "ours.json").read_text())
+    (tmp_path / "ours.json").write_text(json.dumps({**ours, "my key": 1}))
+    before = sorted(os.listdir(tmp_path))
+    places = {"RUN": str(run), "SWEEP": str(smoke_run[0]), "LOCKED": unwritable, "TMP": str(tmp_path),
+              "DAMAGED": str(damaged), "EDITED": str(edited)}  # fmt: skip
+    for key in ("RUN", "SWEEP", "LOCKED", "TMP", "DAMAGED", "EDITED"):  # longest names are not prefixes of others
+        argv = [a.replace(key, places[key]) if key in a else a for a in argv]
+    line = _one_line(cli_in_process(*argv))
+    assert says in line, line
+    assert sorted(os.listdir(tmp_path)) == before  # nothing written beside the inputs
+    assert (edited / "summary.txt").read_text().endswith("my notes on this run\n")
+    assert json.loads((tmp_path / "ours.json").read_text())["my key"] == 1

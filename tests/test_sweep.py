@@ -343,8 +343,8 @@ def test_a_sweep_over_an_env_file_keeps_everything_in_its_folder_and_keys_cells_
     not by a file's presence) and reports them."""
     from helpers import TINY_TOML
 
+    from aac_jax.run import progress
     from aac_jax.run.sweep import run as sweep_run
-    from aac_jax.run.sweep import state as sweep_state
 
     source = tmp_path / "mine"
     source.mkdir()
@@ -373,7 +373,7 @@ def test_a_sweep_over_an_env_file_keeps_everything_in_its_folder_and_keys_cells_
     first, second = (outs[k]["rows"][0]["steady_state_error"]["per_seed"] for k in (1, 3))
     assert first != second
     group = tmp_path / "out" / "line-PointLine"
-    identity = sweep_state.recorded(str(group))
+    identity = progress.recorded(str(group))
     assert identity["cells"][0]["seed"] == 3 and sweep_run.finished(str(group), identity)
     other = {**identity, "cells": [dict(c, seed=c["seed"] + 10) for c in identity["cells"]]}
     assert not sweep_run.finished(str(group), other)  # its timing record is there, but of other cells
@@ -426,3 +426,28 @@ def test_every_committed_report_asks_its_questions_and_quotes_the_deciding_inter
         else:
             assert c["verdict"] == "too few seeds" and c["seeds"] < 5
         assert sweep_report.level_text(c["reduction_interval"]["level"], c["strategies_judged"]) in text
+
+
+def test_the_next_env_compiles_while_one_trains_and_gives_the_same_numbers(tmp_path):
+    """A two-env sweep compiles the second env's chunk in a thread while the first trains: its
+    timing record says so, and its metrics are those of a sweep of that env alone, to the bit."""
+    text = open(os.path.join(SPECS, "smoke.toml")).read()
+    text = text.replace('"claims/paper.toml"', repr(os.path.join(SPECS, "claims", "paper.toml")))
+    both, alone = tmp_path / "both.toml", tmp_path / "alone.toml"
+    both.write_text(text.replace('envs = ["mass_spring_damper"]', 'envs = ["mass_spring_damper", "robot_arm"]'))
+    alone.write_text(text.replace('envs = ["mass_spring_damper"]', 'envs = ["robot_arm"]'))
+    from aac_jax.run.sweep import run as sweep_run
+
+    runs = {}
+    for name, spec in (("both", both), ("alone", alone)):
+        out = tmp_path / name
+        sweep_run.run_sweep(sweep.load_spec(str(spec)), str(out), show_progress=False)
+        runs[name] = out
+    timing = json.loads((runs["both"] / "robot_arm" / "timing.json").read_text())
+    assert timing["compiled_ahead"] is True
+    assert "compiled while the env before it trained" in (runs["both"] / "RESULTS.md").read_text()
+    first = json.loads((runs["both"] / "mass_spring_damper" / "timing.json").read_text())
+    assert first["compiled_ahead"] is True  # the first env's compile is waited for, through the same path
+    got = json.loads((runs["both"] / "robot_arm" / "metrics.json").read_text())
+    want = json.loads((runs["alone"] / "robot_arm" / "metrics.json").read_text())
+    assert got["eval_per_episode"] == want["eval_per_episode"] and got["train"] == want["train"]

@@ -1,5 +1,8 @@
 """The whole training program: it learns, seeds differ, it compiles once."""
 
+import dataclasses
+import json
+
 import jax
 import numpy as np
 import pytest
@@ -86,3 +89,104 @@ def test_bad_config_is_rejected(changes, message):
 
     with pytest.raises(ValueError, match=message):
         make_train(dataclasses.replace(TrainConfig(), **changes))
+
+
+def test_a_killed_train_resumes_to_the_same_bytes(tmp_path, cli, cli_in_process, tiny_args):
+    """kill -9 of `aac-jax train` after a progress checkpoint; the partial folder says what it holds;
+    a plain rerun is refused (the progress would be lost), another config's --resume too; --resume
+    then finishes to the very metrics of an uninterrupted run."""
+    import glob
+    import subprocess
+    import sys
+    import time
+
+    from helpers import TINY
+
+    long = [*tiny_args, "--total-steps", "2000", "--checkpoint-every", "1"]
+    assert TINY["eval_interval"] == 200  # 10 chunks of 200 steps
+    reference = tmp_path / "reference"
+    done = cli("train", *long, "--out", str(reference), timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+
+    out, partial = tmp_path / "run", tmp_path / ".run.partial"
+    command = [sys.executable, "-m", "aac_jax.cli", "train", *long, "--out", str(out)]
+    running = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 400
+    while not glob.glob(str(partial / "progress" / "chunk-*")):
+        assert running.poll() is None, "the run ended before it could be killed"
+        assert time.time() < deadline
+        time.sleep(0.01)
+    running.kill()
+    running.wait()
+    assert not out.exists()
+    note = (partial / "RESUME.txt").read_text()
+    assert "An aac-jax train in progress, or interrupted: mass_spring_damper" in note and "--resume" in note
+    refused = cli_in_process("train", *long, "--out", str(out))
+    assert refused.returncode == 2 and "pass --resume to continue it" in refused.stderr
+    refused = cli_in_process("train", *long, "--out", str(out), "--resume", "--seed", "7")
+    assert refused.returncode == 2 and "other settings or seeds" in refused.stderr
+    resumed = cli("train", *long, "--out", str(out), "--resume", timeout=600)
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert not partial.exists() and not (out / "RESUME.txt").exists() and not (out / "progress").exists()
+    assert json.loads((out / "config.json").read_text())["resumed_from_chunk"] > 0
+    for name in ("metrics.json", "eval_metrics.csv", "train_metrics.csv", "summary.txt"):
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+
+
+REFERENCE = {"jax": "0.10.2", "cpu": ("AMD EPYC", ("sse4_2", "avx", "avx2", "avx512f", "avx512_bf16")),
+             "digest": "2d85499bd633417c"}  # fmt: skip
+"""The tiny run's metrics and final agent state (seeds 1, 2), hashed before ``num_envs`` existed,
+on the machine the suite was written on (XLA:CPU pinned to AVX2; another CPU model may differ)."""
+
+
+def _tiny_digest(**changes) -> str:
+    import hashlib
+
+    from helpers import tiny_config
+
+    from aac_jax.run import driver
+
+    program = make_train(tiny_config(eval_horizon=60, **changes))
+    state, metrics, _ = driver.train_in_chunks(program, driver.seed_keys([1, 2]))
+    digest = hashlib.sha256()
+    for leaf in jax.tree.leaves((metrics, state.agent)):
+        digest.update(np.asarray(leaf).tobytes())
+    return digest.hexdigest()[:16]
+
+
+def test_one_env_per_run_is_the_program_it_was_to_the_bit():
+    from aac_jax.xla import cpu_backend
+
+    cpu = cpu_backend.cpu_model()
+    if (jax.__version__, (cpu["model"], tuple(cpu["vector_isa"]))) != (REFERENCE["jax"], REFERENCE["cpu"]):
+        pytest.skip(f"the reference digest is of jax {REFERENCE['jax']} on {REFERENCE['cpu']}; this is {cpu}")
+    assert _tiny_digest(num_envs=1, eval_mode="separate") == REFERENCE["digest"]
+    assert _tiny_digest(num_envs=1, eval_mode="lockstep") == REFERENCE["digest"]
+
+
+def test_several_envs_per_run_collect_side_by_side():
+    """num_envs = 4: four times the episodes per collection step, the same transitions counted,
+    lockstep and separate evaluations agree, and the settings that must divide refuse otherwise."""
+    from helpers import tiny_config
+
+    from aac_jax.errors import BadInput
+    from aac_jax.run import driver
+
+    config = tiny_config(num_envs=4, total_steps=1600, eval_interval=400, buffer_size=4000, eval_horizon=40,
+                         steady_state_window=10)  # fmt: skip
+    rows = {}
+    for mode in ("separate", "lockstep"):
+        program = make_train(dataclasses.replace(config, eval_mode=mode))
+        _, metrics, _ = driver.train_in_chunks(program, driver.seed_keys([1, 2]))
+        rows[mode] = metrics
+        assert np.asarray(metrics.train_episodes).sum(axis=1).tolist() == [8, 8]  # 1,600 steps / 200 per episode
+    for a, b in zip(jax.tree.leaves(rows["separate"]), jax.tree.leaves(rows["lockstep"])):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    for changes, says in (
+        (dict(eval_interval=402, total_steps=1608), "eval_interval \\(402\\) must be a multiple of num_envs"),
+        (dict(buffer_size=4002), "buffer_size \\(4002\\) must be a multiple of num_envs"),
+        (dict(buffer_size=800), "over num_envs \\(4\\) must exceed the env's episode limit"),
+        (dict(eval_mode="lockstep", eval_horizon=200), "eval_horizon \\(200\\) <= eval_interval / num_envs"),
+    ):
+        with pytest.raises(BadInput, match=says):
+            make_train(dataclasses.replace(config, **changes))

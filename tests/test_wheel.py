@@ -125,7 +125,7 @@ def test_an_installed_plugin_package_reaches_train_sweep_and_eval(fresh_venv, ti
     assert "leaky(1,0.5,tau=2)" in trained.stdout
     run = os.path.join(v.work, "plugin_run")
     metrics = json.load(open(os.path.join(run, "metrics.json")))
-    assert list(metrics["train"])[3:] == ["bellman_loss", "policy_loss", "q_mean", "log_prob"]  # the agent's own
+    assert list(metrics["train"])[4:] == ["bellman_loss", "policy_loss", "q_mean", "log_prob"]  # the agent's own
     config = json.load(open(os.path.join(run, "config.json")))
     assert config["plugins"]["agent"] == {"name": "fixed_sac", "module": "aac_plugin_example.agent",
                                           "origin": "entry point of aac-plugin-example"}  # fmt: skip

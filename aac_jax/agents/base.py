@@ -17,7 +17,11 @@ functions on its own state, a ``flax.struct`` dataclass with an ``actor_params``
 
 The names an agent reports are its own: they land in ``metrics.json``, the CSVs and
 TensorBoard as they are (:class:`Metrics` keeps them in the agent's order), and every one of
-them must stay finite in a healthy run (a non-finite one marks the run diverged).
+them must stay finite in a healthy run (a non-finite one marks the run diverged).  An agent may
+also bound them, ``divergence_bounds(value_scale) -> {name: bound}`` (NumPy, elementwise): a
+finite metric beyond its bound marks the run diverged too.  ``value_scale`` is the largest
+|reward| seen over (1 - gamma), what a learnt value can reach; :func:`value_bounds` is SAC's and
+TD3's rule.
 
 ``hp`` is the program's traced :class:`aac_jax.core.config.HParams`; an agent reads the
 shared fields it uses (``gamma``, ``tau``, ``q_lr``, ``actor_lr``) and its own traced
@@ -69,6 +73,26 @@ class Metrics(Mapping):
     @classmethod
     def tree_unflatten(cls, names, values):
         return cls(zip(names, values))
+
+
+EXPLODED = 10.0
+"""A learnt value beyond this many value scales has exploded (a healthy critic stays within one)."""
+TEMPERATURE_BOUND = 1e3
+"""SAC's entropy temperature beyond this has exploded (it starts at 0.2 and learns slowly)."""
+
+
+def value_bounds(value_scale, critic_loss: str) -> dict:
+    """Bounds of the metrics every actor-critic reports: ``|q_value|`` and ``|actor_loss|`` (the
+    negated value, plus a temperature's term) within :data:`EXPLODED` value scales, and the critic's
+    regression within what a target and a value that far apart give (Huber: their distance; MSE:
+    its square)."""
+    value = EXPLODED * value_scale
+    distance = 2.0 * value
+    return {
+        "q_value": value,
+        "actor_loss": value + TEMPERATURE_BOUND,
+        "critic_loss": distance if critic_loss == "huber" else distance**2,
+    }
 
 
 class NetworkSpec(NamedTuple):

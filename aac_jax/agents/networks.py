@@ -125,13 +125,17 @@ class Learner(NamedTuple):
     critic_opt_state: Any
 
 
-def init_learner(networks: Networks, key, input_size: int, action_size: int, hp) -> Learner:
-    """:func:`init_params`, with Adam states at ``hp.actor_lr`` and ``hp.q_lr``."""
-    import optax
+def init_learner(networks: Networks, key, input_size: int, action_size: int, hp, flat: bool = False) -> Learner:
+    """:func:`init_params`, with Adam states at ``hp.actor_lr`` and ``hp.q_lr`` (one flat vector
+    per network where ``flat``: :mod:`aac_jax.agents.flat`)."""
+    from aac_jax.agents import flat as flat_lib
 
     actor_params, critic_params = init_params(networks, key, input_size, action_size)
     return Learner(
-        actor_params, critic_params, optax.adam(hp.actor_lr).init(actor_params), optax.adam(hp.q_lr).init(critic_params)
+        actor_params,
+        critic_params,
+        flat_lib.adam(hp.actor_lr, flat).init(actor_params),
+        flat_lib.adam(hp.q_lr, flat).init(critic_params),
     )
 
 

@@ -26,7 +26,7 @@ from flax import struct
 
 from aac_jax.agents import losses
 from aac_jax.agents import networks as nets
-from aac_jax.agents.base import LearnBatch, NetworkSpec
+from aac_jax.agents.base import LearnBatch, NetworkSpec, value_bounds
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,6 +100,10 @@ class TD3:
 
     def policy(self, actor_params):
         return lambda x: self.networks.actor.apply(actor_params, x)
+
+    def divergence_bounds(self, value_scale) -> dict:
+        """What marks a run diverged before it is NaN: the actor-critic's value bounds."""
+        return value_bounds(value_scale, self.critic_loss)
 
     def _critic_weights(self):
         return None if self.settings.twin_critics else jnp.array([1.0, 0.0], jnp.float32)

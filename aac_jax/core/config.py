@@ -88,7 +88,12 @@ class TrainConfig:
     buffer_size: int = 1_000_000
     """Replay capacity in transitions, per run; >= 1."""
     updates_per_step: int = 1
-    """Gradient updates per environment step (UTD ratio); >= 1."""
+    """Gradient updates per collection step (UTD ratio with one env); >= 1."""
+    num_envs: int = 1
+    """Envs each run collects from at once (Brax's and rejax's num_envs): every collection step
+    adds num_envs transitions, then updates_per_step updates follow, so the update-to-data ratio is
+    updates_per_step / num_envs. total_steps, eval_interval and buffer_size count transitions and
+    must be multiples of it; >= 1."""
     hidden_sizes: tuple = (128, 128)
     """Hidden layer widths of actor and critics (plus the output layer: 3 layers); each >= 1."""
     activation: str = "selu"
@@ -144,7 +149,7 @@ def lockstep_evaluation(config: TrainConfig) -> bool:
     # rollouts a little faster, but the paper's sweep, timed both ways on one H100, ran faster in
     # lockstep on every env, the quadcopter twice as fast (BENCHMARKS.md, "The second lease").
     if config.eval_mode == "auto":
-        return jax.default_backend() != "cpu" and config.eval_horizon <= config.eval_interval
+        return jax.default_backend() != "cpu" and config.eval_horizon <= config.eval_interval // config.num_envs
     return config.eval_mode == "lockstep"
 
 
@@ -203,13 +208,19 @@ def stack_hparams(items: list[HParams]) -> HParams:
     return jax.tree.map(lambda *xs: jnp.stack(xs), *items)
 
 
+def _need(cond, msg):
+    if not cond:
+        raise BadInput(msg)
+
+
 def validate(config: TrainConfig) -> None:
     """Raise BadInput with a clear message on any inconsistent setting."""
+    _validate_static(config)
+    _validate_hyper(config.algo, config.hyper)
 
-    def need(cond, msg):
-        if not cond:
-            raise BadInput(msg)
 
+def _validate_static(config: TrainConfig) -> None:
+    need = _need
     need(config.her in HER_STRATEGIES, f"unknown HER strategy {config.her!r}; valid: {', '.join(HER_STRATEGIES)}")
     need(config.activation in ACTIVATIONS, f"unknown activation {config.activation!r}; valid: {', '.join(ACTIVATIONS)}")
     need(
@@ -218,8 +229,9 @@ def validate(config: TrainConfig) -> None:
     )
     need(config.eval_mode in EVAL_MODES, f"unknown eval mode {config.eval_mode!r}; valid: {', '.join(EVAL_MODES)}")
     need(
-        config.eval_mode != "lockstep" or config.eval_horizon <= config.eval_interval,
-        f"eval_mode lockstep needs eval_horizon ({config.eval_horizon}) <= eval_interval ({config.eval_interval})",
+        config.eval_mode != "lockstep" or config.eval_horizon * max(config.num_envs, 1) <= config.eval_interval,
+        f"eval_mode lockstep needs eval_horizon ({config.eval_horizon}) <= eval_interval / num_envs "
+        f"({config.eval_interval} / {config.num_envs}): the evaluation steps once per collection step",
     )
     need(
         config.critic_loss in CRITIC_LOSSES,
@@ -230,6 +242,7 @@ def validate(config: TrainConfig) -> None:
         "batch_size",
         "buffer_size",
         "updates_per_step",
+        "num_envs",
         "eval_interval",
         "eval_horizon",
         "steady_state_window",
@@ -255,6 +268,12 @@ def validate(config: TrainConfig) -> None:
         config.total_steps % config.eval_interval == 0,
         f"total_steps ({config.total_steps}) must be a multiple of eval_interval ({config.eval_interval})",
     )
+    for name in ("eval_interval", "buffer_size"):
+        need(
+            getattr(config, name) % config.num_envs == 0,
+            f"{name} ({getattr(config, name)}) must be a multiple of num_envs ({config.num_envs}): each collection "
+            "step adds num_envs transitions",
+        )
     need(
         config.steady_state_window <= config.eval_horizon,
         f"steady_state_window ({config.steady_state_window}) must not exceed eval_horizon ({config.eval_horizon})",
@@ -267,7 +286,10 @@ def validate(config: TrainConfig) -> None:
         isinstance(config.settle_band, (int, float)) and 0 < config.settle_band <= 1,
         f"settle_band must be in (0, 1], got {config.settle_band!r}",
     )
-    hyper = config.hyper
+
+
+def _validate_hyper(algo: str, hyper: Hyperparameters) -> None:
+    need = _need
     for name in ("gamma", "tau", "q_lr", "actor_lr"):
         value = getattr(hyper, name)
         need(isinstance(value, (int, float)) and math.isfinite(value), f"{name} must be a finite number, got {value!r}")
@@ -275,7 +297,7 @@ def validate(config: TrainConfig) -> None:
     need(0.0 < hyper.tau <= 1.0, f"tau must be in (0, 1], got {hyper.tau}")
     for name in ("q_lr", "actor_lr"):
         need(getattr(hyper, name) > 0, f"{name} must be > 0, got {getattr(hyper, name)}")
-    agents_lib.hyper(config.algo, hyper.agent_hyper)  # the agent's own, checked by the agent
+    agents_lib.hyper(algo, hyper.agent_hyper)  # the agent's own, checked by the agent
     if hyper.her_relabel_prob is not None:
         need(
             isinstance(hyper.her_relabel_prob, (int, float)) and 0.0 <= hyper.her_relabel_prob <= 1.0,

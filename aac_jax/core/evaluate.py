@@ -235,23 +235,33 @@ def start_lockstep(env, actor_params, eval_advisers, horizon: int) -> LockstepEv
 
 
 def lockstep_step(
-    env, policy_of, evaluation: LockstepEval, current, action, train_adviser, t, horizon: int, interval: int
-):
-    """One env step of the training env (``current``, ``action``) and of the whole evaluation grid,
-    as one batch; ``t`` is the step's index within its chunk of ``interval`` steps.  Returns
-    (next training state, grid).
+    env, policy_of, evaluation: LockstepEval, current, action, train_adviser, t, horizon: int, interval: int,
+    lanes: int = 0,
+):  # fmt: skip
+    """One env step of the training env (``current``, ``action``; ``lanes`` envs side by side when
+    > 0) and of the whole evaluation grid, as one batch; ``t`` is the step's index within its chunk of
+    ``interval`` steps.  Returns (next training state, grid).
 
     ``policy_of(actor_params)`` is the agent's deterministic policy.  Past ``horizon`` the grid
     runs on unrecorded; its last row stays as written."""
     grid = evaluation.env_state
     eval_action = policy_of(evaluation.actor_params)(policy_input(grid))
-    stepped = jax.vmap(env.step)(
-        _with_first(current, grid),
-        _with_first(action, eval_action),
-        _with_first(train_adviser, evaluation.advisers),
-    )
-    nxt = jax.tree.map(lambda x: x[0], stepped)
-    grid = jax.tree.map(lambda x: x[1:], stepped)
+    if lanes:
+        front = lambda batch, rest: jax.tree.map(lambda a, b: jnp.concatenate([a, b], axis=0), batch, rest)  # noqa: E731
+        advisers = jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a), (lanes,) + jnp.shape(a)), train_adviser)
+        stepped = jax.vmap(env.step)(
+            front(current, grid), front(action, eval_action), front(advisers, evaluation.advisers)
+        )
+        nxt = jax.tree.map(lambda x: x[:lanes], stepped)
+        grid = jax.tree.map(lambda x: x[lanes:], stepped)
+    else:
+        stepped = jax.vmap(env.step)(
+            _with_first(current, grid),
+            _with_first(action, eval_action),
+            _with_first(train_adviser, evaluation.advisers),
+        )
+        nxt = jax.tree.map(lambda x: x[0], stepped)
+        grid = jax.tree.map(lambda x: x[1:], stepped)
     row = metric_trace(record(env, grid))
     if horizon == interval:
         index = t

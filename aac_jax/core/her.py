@@ -65,20 +65,27 @@ def sample(
     relabel_prob,
     recompute_termination: bool = True,
 ) -> Batch:
-    """Sample ``batch_size`` transitions uniformly and relabel them (see module docstring)."""
-    k_slot, k_goal, k_mask = jax.random.split(key, 3)
+    """Sample ``batch_size`` transitions uniformly and relabel them (see module docstring).
+    ``num_inserted`` counts the transitions of one lane (of every lane, which fill alike)."""
+    if buffer.lanes:
+        k_lane, k_rest = jax.random.split(key)
+        lanes = jax.random.randint(k_lane, (batch_size,), 0, buffer.lanes)
+    else:  # a single-env buffer draws no lane: its draws are the ones it always made
+        k_rest, lanes = key, None
+    k_slot, k_goal, k_mask = jax.random.split(k_rest, 3)
     filled = replay.size(buffer, num_inserted)
     slots = jax.random.randint(k_slot, (batch_size,), 0, jnp.maximum(filled, 1))
-    tr = replay.gather(buffer, slots)
+    tr = replay.gather(buffer, slots, lanes)
     goal = tr.desired_goal
     relabelled = jnp.zeros((batch_size,), bool)
     if strategy != "none":
-        start, end = replay.episode_bounds(buffer, slots, num_inserted, env.max_steps)
+        start, end = replay.episode_bounds(buffer, slots, num_inserted, env.max_steps, lanes)
         step = replay.absolute_step(buffer, slots, num_inserted)
         uniform = jax.random.uniform(k_goal, (batch_size,))
         source = goal_step(strategy, uniform, step, start, end) % buffer.capacity
         relabelled = jax.random.uniform(k_mask, (batch_size,)) < relabel_prob
-        goal = jnp.where(relabelled[:, None], buffer.field(buffer.rows[source], "next_achieved_goal"), goal)
+        source_rows = buffer._at(buffer.rows, lanes, source)
+        goal = jnp.where(relabelled[:, None], buffer.field(source_rows, "next_achieved_goal"), goal)
     reward = env.compute_reward(tr.next_achieved_goal, goal, tr.action, tr.next_observation)
     if recompute_termination:
         terminated = env.is_terminal(tr.next_achieved_goal, goal, tr.next_observation)

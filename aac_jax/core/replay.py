@@ -13,6 +13,12 @@ two integer arrays:
 
 A transition's episode is then ``[episode_start, end]`` with ``end`` the stored
 end, or the latest step while the episode is still running.
+
+With several envs per run (``TrainConfig.num_envs``), the buffer has a leading *lane* axis, one
+ring per env of ``capacity / lanes`` slots with its own episode bookkeeping, written all at
+once at the shared step (still one ``dynamic_update_slice``); every function then takes the
+lane of each transition it reads.  A buffer of one env has no lane axis (``lanes == 0``), so its
+arithmetic is the single-env one, op for op.
 """
 
 from __future__ import annotations
@@ -49,13 +55,19 @@ class ReplayBuffer:
     episode_end: jax.Array
     """(capacity,) int32: indexed by ``start % capacity``, the episode's last step (-1 = unknown)."""
     current_start: jax.Array
-    """() int32: absolute start step of the episode being collected."""
+    """() int32: absolute start step of the episode being collected (per lane: (lanes,))."""
     widths: tuple = struct.field(pytree_node=False, default=())
     """Width of each Transition field inside a row (static)."""
+    lanes: int = struct.field(pytree_node=False, default=0)
+    """Envs written side by side, each a ring of ``capacity`` slots (0: one env, no lane axis)."""
 
     @property
     def capacity(self) -> int:
+        """Slots per ring (per lane)."""
         return self.episode_start.shape[-1]
+
+    def _at(self, array, lane, slot):
+        return array[slot] if self.lanes == 0 else array[lane, slot]
 
     def field(self, rows, name: str):
         """Field ``name`` of packed ``rows`` (..., row_size), in its own dtype and shape."""
@@ -72,15 +84,19 @@ def _pack(transition: Transition) -> jax.Array:
     return jnp.concatenate(parts, axis=-1)
 
 
-def init(capacity: int, example: Transition) -> ReplayBuffer:
-    """An empty buffer for transitions shaped like ``example`` (one unbatched transition)."""
+def init(capacity: int, example: Transition, lanes: int = 0) -> ReplayBuffer:
+    """An empty buffer for transitions shaped like ``example`` (one unbatched transition):
+    ``capacity`` slots in all, split into ``lanes`` rings of one env each when ``lanes > 0``."""
     widths = tuple(int(jnp.atleast_1d(jnp.asarray(x)).shape[-1]) for x in example)
+    lead = () if lanes == 0 else (lanes,)
+    per_ring = capacity if lanes == 0 else capacity // lanes
     return ReplayBuffer(
-        rows=jnp.zeros((capacity, sum(widths)), jnp.float32),
+        rows=jnp.zeros(lead + (per_ring, sum(widths)), jnp.float32),
         widths=widths,
-        episode_start=jnp.zeros((capacity,), jnp.int32),
-        episode_end=jnp.full((capacity,), -1, jnp.int32),
-        current_start=jnp.zeros((), jnp.int32),
+        episode_start=jnp.zeros(lead + (per_ring,), jnp.int32),
+        episode_end=jnp.full(lead + (per_ring,), -1, jnp.int32),
+        current_start=jnp.zeros(lead, jnp.int32),
+        lanes=lanes,
     )
 
 
@@ -98,6 +114,24 @@ def insert(buffer: ReplayBuffer, transition: Transition, step, episode_done) -> 
     return buffer.replace(rows=rows, episode_start=episode_start, episode_end=episode_end, current_start=current_start)
 
 
+def insert_lanes(buffer: ReplayBuffer, transitions: Transition, step, episode_done) -> ReplayBuffer:
+    """Write one transition per lane (leading axis of ``transitions`` and ``episode_done``), taken at
+    the lanes' shared absolute ``step``: one column of rows, and each lane's episode bookkeeping."""
+    capacity = buffer.capacity
+    slot = jnp.asarray(step, jnp.int32) % capacity
+    packed = jax.vmap(_pack)(transitions)[:, None]
+    rows = jax.lax.dynamic_update_slice_in_dim(buffer.rows, packed, slot, axis=1)
+    column = jnp.broadcast_to(buffer.current_start[:, None], (buffer.lanes, 1))
+    episode_start = jax.lax.dynamic_update_slice_in_dim(buffer.episode_start, column, slot, axis=1)
+    lanes = jnp.arange(buffer.lanes)
+    start_slot = buffer.current_start % capacity
+    step = jnp.asarray(step, jnp.int32)
+    old_end = buffer.episode_end[lanes, start_slot]
+    episode_end = buffer.episode_end.at[lanes, start_slot].set(jnp.where(episode_done, step, old_end))
+    current_start = jnp.where(episode_done, step + 1, buffer.current_start)
+    return buffer.replace(rows=rows, episode_start=episode_start, episode_end=episode_end, current_start=current_start)
+
+
 def size(buffer: ReplayBuffer, num_inserted) -> jax.Array:
     """How many slots hold transitions after ``num_inserted`` inserts."""
     return jnp.minimum(jnp.asarray(num_inserted, jnp.int32), buffer.capacity)
@@ -109,8 +143,8 @@ def absolute_step(buffer: ReplayBuffer, slot, num_inserted) -> jax.Array:
     return head - (head % buffer.capacity - slot) % buffer.capacity
 
 
-def episode_bounds(buffer: ReplayBuffer, slot, num_inserted, max_episode_steps: int):
-    """``(start, end)`` absolute steps of the episode of the transition in ``slot``.
+def episode_bounds(buffer: ReplayBuffer, slot, num_inserted, max_episode_steps: int, lane=None):
+    """``(start, end)`` absolute steps of the episode of the transition in ``slot`` (of ``lane``).
 
     Both are clamped to what the buffer still holds; where the bookkeeping of a
     partly overwritten episode was lost, the episode is cut to the transition itself.
@@ -118,9 +152,10 @@ def episode_bounds(buffer: ReplayBuffer, slot, num_inserted, max_episode_steps: 
     capacity = buffer.capacity
     head = jnp.asarray(num_inserted, jnp.int32) - 1
     step = absolute_step(buffer, slot, num_inserted)
-    start = buffer.episode_start[slot]
-    stored_end = buffer.episode_end[start % capacity]
-    running = start == buffer.current_start
+    start = buffer._at(buffer.episode_start, lane, slot)
+    stored_end = buffer._at(buffer.episode_end, lane, start % capacity)
+    current = buffer.current_start if buffer.lanes == 0 else buffer.current_start[lane]
+    running = start == current
     end = jnp.where(running, head, stored_end)
     valid = (end >= step) & (end <= head) & (end - start < max_episode_steps)
     end = jnp.where(valid, end, step)
@@ -129,7 +164,7 @@ def episode_bounds(buffer: ReplayBuffer, slot, num_inserted, max_episode_steps: 
     return start, end
 
 
-def gather(buffer: ReplayBuffer, slots) -> Transition:
-    """The transitions at ``slots``."""
-    rows = buffer.rows[slots]
+def gather(buffer: ReplayBuffer, slots, lanes=None) -> Transition:
+    """The transitions at ``slots`` (of ``lanes``)."""
+    rows = buffer._at(buffer.rows, lanes, slots)
     return Transition(*[buffer.field(rows, name) for name in Transition._fields])

@@ -81,6 +81,8 @@ class RunnerState:
     episode_return: jax.Array
     """Return of the training episode in progress."""
     stats: TrainStats
+    reward_scale: jax.Array = 0.0
+    """The largest |reward| seen so far, in the env's steps and in the learner's (relabelled) batches."""
     evaluation: Optional[eval_lib.LockstepEval] = None
     """The evaluation in lockstep (None when evaluations are separate rollouts)."""
 
@@ -92,12 +94,19 @@ class ChunkMetrics(NamedTuple):
     """Mean return of the training episodes that ended in the chunk (NaN if none)."""
     train_episodes: jax.Array
     train_success_rate: jax.Array
+    value_scale: jax.Array
+    """The bound of a value the critic can learn: the largest |reward| seen so far over
+    max(1 - gamma, VALUE_SCALE_FLOOR); an agent's divergence bounds are multiples of it."""
     agent: Metrics
     """The agent's own metrics, by its names: its per-update means over the chunk, as its
     ``report`` gives them with its state at the chunk's end (SAC: critic_loss, actor_loss,
     q_value, alpha, entropy)."""
     eval: eval_lib.EvalMetrics
     """Per (evaluation adviser, evaluation episode); see the module docstring for which weights."""
+
+
+VALUE_SCALE_FLOOR = 1e-3
+"""1 - gamma below this counts as this (gamma = 1 would make the value scale infinite)."""
 
 
 def _zero_stats(agent_metrics: Metrics) -> TrainStats:
@@ -210,61 +219,102 @@ def _learn(p: _Parts, agent_state, buffer, key, hp, num_inserted):
             config.recompute_termination,
         )
         carry, metrics = p.agent.update(carry, learner_batch(config, batch), k_update, hp)
-        return carry, Metrics(metrics)
+        return carry, (Metrics(metrics), jnp.max(jnp.abs(batch.reward)))
 
     if config.updates_per_step == 1:
         # No loop at UTD 1: one fewer nested while for XLA (see the note on nesting in _train).
-        return one_update(agent_state, key)
+        agent_state, (info, reward) = one_update(agent_state, key)
+        return agent_state, info, reward
     keys = jax.random.split(key, config.updates_per_step)
-    agent_state, infos = jax.lax.scan(one_update, agent_state, keys)
-    return agent_state, jax.tree.map(jnp.mean, infos)
+    agent_state, (infos, rewards) = jax.lax.scan(one_update, agent_state, keys)
+    return agent_state, jax.tree.map(jnp.mean, infos), jnp.max(rewards)
+
+
+class _Envs(NamedTuple):
+    """How one collection step handles its envs: the calls of one env, or of ``num_envs`` side by
+    side (vmapped over the env axis, the agent and the adviser shared).  With one env the calls are
+    the plain ones, so its program is the single-env program, op for op."""
+
+    act: Callable
+    step: Callable
+    auto_reset: Callable
+    insert: Callable
+    total: Callable
+    """Sum over the envs (the identity for one)."""
+    largest: Callable
+
+
+def _envs(p: _Parts) -> _Envs:
+    n, env = p.config.num_envs, p.env
+    if n == 1:
+        return _Envs(p.agent.act, env.step, env.auto_reset, lambda b, c, a, x, step: replay.insert(
+            b, transition(c, a, x), step, x.done), lambda v: v, jnp.abs)  # fmt: skip
+
+    def act(agent_state, x, key):
+        return jax.vmap(p.agent.act, in_axes=(None, 0, 0))(agent_state, x, jax.random.split(key, n))
+
+    def auto_reset(state, key, adviser):
+        return jax.vmap(env.auto_reset, in_axes=(0, 0, None))(state, jax.random.split(key, n), adviser)
+
+    def insert(buffer, current, action, nxt, step):
+        return replay.insert_lanes(buffer, jax.vmap(transition)(current, action, nxt), step, nxt.done)
+
+    return _Envs(act, jax.vmap(env.step, in_axes=(0, 0, None)), auto_reset, insert, jnp.sum,
+                 lambda v: jnp.max(jnp.abs(v)))  # fmt: skip
+
+
+def _steps_per_chunk(config: config_lib.TrainConfig) -> int:
+    """Collection steps per chunk: ``eval_interval`` transitions, ``num_envs`` at a time."""
+    return config.eval_interval // config.num_envs
 
 
 def _env_step(p: _Parts, state: RunnerState, step):
-    """One environment step of training (and of the lockstep evaluation), then the learner's update."""
-    config, env, hp = p.config, p.env, state.hparams
+    """One collection step of training (``num_envs`` env steps, and one of the lockstep evaluation),
+    then the learner's update.  ``step`` counts collection steps."""
+    config, env, hp, envs = p.config, p.env, state.hparams, _envs(p)
     next_key, k_act, k_random, k_reset, k_learn = jax.random.split(state.key, 5)
     current = state.env_state
-    action = p.agent.act(state.agent, eval_lib.policy_input(current), k_act)
+    action = envs.act(state.agent, eval_lib.policy_input(current), k_act)
     if config.random_warmup and config.learning_starts > 0:
         random_action = jax.random.uniform(k_random, action.shape, minval=-1.0, maxval=1.0)
-        action = jnp.where(step < config.learning_starts, random_action, action)
+        action = jnp.where(step * config.num_envs < config.learning_starts, random_action, action)
     evaluation = state.evaluation
     if evaluation is None:
-        nxt = env.step(current, action, hp.train_adviser)
+        nxt = envs.step(current, action, hp.train_adviser)
     else:
-        t = step % config.eval_interval
-        horizon, interval = config.eval_horizon, config.eval_interval
+        interval = _steps_per_chunk(config)
         nxt, evaluation = eval_lib.lockstep_step(
-            env, p.agent.policy, evaluation, current, action, hp.train_adviser, t, horizon, interval
-        )
-    buffer = replay.insert(state.buffer, transition(current, action, nxt), step, nxt.done)
+            env, p.agent.policy, evaluation, current, action, hp.train_adviser, step % interval,
+            config.eval_horizon, interval, lanes=0 if config.num_envs == 1 else config.num_envs,
+        )  # fmt: skip
+    buffer = envs.insert(state.buffer, current, action, nxt, step)
     episode_return = state.episode_return + nxt.reward
     done = nxt.done.astype(jnp.float32)
-    num_inserted = step + 1
-    learning = num_inserted >= max(config.learning_starts, 1)
+    num_inserted = step + 1  # per env
+    learning = num_inserted * config.num_envs >= max(config.learning_starts, 1)
     s = state.stats
     no_update = jax.tree.map(jnp.zeros_like, s.agent)
-    skip = lambda agent_state, *_: (agent_state, no_update)  # noqa: E731
-    agent_state, info = jax.lax.cond(
+    skip = lambda agent_state, *_: (agent_state, no_update, jnp.zeros((), jnp.float32))  # noqa: E731
+    agent_state, info, batch_reward = jax.lax.cond(
         learning, functools.partial(_learn, p), skip, state.agent, buffer, k_learn, hp, num_inserted
     )
     stats = TrainStats(
-        episode_return=s.episode_return + done * episode_return,
-        episodes=s.episodes + done,
-        successes=s.successes + done * nxt.success.astype(jnp.float32),
+        episode_return=s.episode_return + envs.total(done * episode_return),
+        episodes=s.episodes + envs.total(done),
+        successes=s.successes + envs.total(done * nxt.success.astype(jnp.float32)),
         agent=jax.tree.map(jnp.add, s.agent, info),
         updates=s.updates + learning.astype(jnp.float32),
     )
     return RunnerState(
         agent=agent_state,
-        env_state=env.auto_reset(nxt, k_reset, hp.train_adviser),
+        env_state=envs.auto_reset(nxt, k_reset, hp.train_adviser),
         buffer=buffer,
         key=next_key,
         hparams=hp,
         episode_return=jnp.where(nxt.done, 0.0, episode_return),
         stats=stats,
         evaluation=evaluation,
+        reward_scale=jnp.maximum(state.reward_scale, jnp.maximum(envs.largest(nxt.reward), batch_reward)),
     ), None
 
 
@@ -282,9 +332,15 @@ def _init(p: _Parts, key, hparams: Optional[config_lib.HParams] = None) -> Runne
     hp = p.default_hparams if hparams is None else hparams
     k_params, k_env, k_run = jax.random.split(key, 3)
     agent_state = p.agent.init(k_params, obs_lib.input_size(p.env), hp)
-    env_state = p.env.reset(k_env, hp.train_adviser)
-    example = transition(env_state, jnp.zeros((p.env.action_size,), jnp.float32), env_state)
-    buffer = replay.init(p.config.buffer_size, example)
+    n = p.config.num_envs
+    if n == 1:
+        env_state = p.env.reset(k_env, hp.train_adviser)
+        one = env_state
+    else:
+        env_state = jax.vmap(p.env.reset, in_axes=(0, None))(jax.random.split(k_env, n), hp.train_adviser)
+        one = jax.tree.map(lambda x: x[0], env_state)
+    example = transition(one, jnp.zeros((p.env.action_size,), jnp.float32), one)
+    buffer = replay.init(p.config.buffer_size, example, lanes=0 if n == 1 else n)
     # the names and shapes of what the agent's update reports (traced abstractly, nothing runs)
     reported = jax.eval_shape(functools.partial(_learn, p), agent_state, buffer, k_run, hp, 1)[1]
     state = RunnerState(
@@ -293,8 +349,9 @@ def _init(p: _Parts, key, hparams: Optional[config_lib.HParams] = None) -> Runne
         buffer=buffer,
         key=k_run,
         hparams=hp,
-        episode_return=jnp.zeros((), jnp.float32),
+        episode_return=jnp.zeros(() if n == 1 else (n,), jnp.float32),
         stats=_zero_stats(reported),
+        reward_scale=jnp.zeros((), jnp.float32),
     )
     return state.replace(evaluation=_start_evaluation(p, state))
 
@@ -331,6 +388,7 @@ def _chunk_metrics(p: _Parts, state: RunnerState, evaluation: eval_lib.EvalMetri
         train_return=jnp.where(s.episodes > 0, s.episode_return / jnp.maximum(s.episodes, 1.0), jnp.nan),
         train_episodes=s.episodes,
         train_success_rate=jnp.where(s.episodes > 0, s.successes / jnp.maximum(s.episodes, 1.0), jnp.nan),
+        value_scale=state.reward_scale / jnp.maximum(1.0 - state.hparams.gamma, VALUE_SCALE_FLOOR),
         agent=agent_report(p.agent, state.agent, means),
         eval=evaluation,
     )
@@ -347,8 +405,9 @@ def _end_of_chunk(p: _Parts, state: RunnerState) -> tuple[RunnerState, ChunkMetr
 def _run_chunk(p: _Parts, state: RunnerState, chunk_index) -> tuple[RunnerState, ChunkMetrics]:
     """Train one chunk; its ``eval`` is of the weights it started with (see align_chunks)."""
     c = p.config
-    first_step = jnp.asarray(chunk_index, jnp.int32) * c.eval_interval
-    steps = first_step + jnp.arange(c.eval_interval, dtype=jnp.int32)
+    per_chunk = _steps_per_chunk(c)
+    first_step = jnp.asarray(chunk_index, jnp.int32) * per_chunk
+    steps = first_step + jnp.arange(per_chunk, dtype=jnp.int32)
     state = state.replace(stats=_zero_stats(state.stats.agent))
     if not p.lockstep:
         evaluation = _finish(p, state)
@@ -359,7 +418,7 @@ def _run_chunk(p: _Parts, state: RunnerState, chunk_index) -> tuple[RunnerState,
 
 
 def _update(p: _Parts, state: RunnerState, key, num_inserted) -> RunnerState:
-    agent_state, _ = _learn(p, state.agent, state.buffer, key, state.hparams, num_inserted)
+    agent_state, _, _ = _learn(p, state.agent, state.buffer, key, state.hparams, num_inserted)
     return state.replace(agent=agent_state)
 
 
@@ -374,21 +433,23 @@ def _train(p: _Parts, key, hparams: Optional[config_lib.HParams] = None):
     template = jax.eval_shape(lambda st: _chunk_metrics(p, st, _finish(p, st)), state)
     table = jax.tree.map(lambda t: jnp.zeros((p.num_chunks,) + t.shape, t.dtype), template)
 
+    per_chunk = _steps_per_chunk(c)
+
     def evaluate_chunk(args):
         carry, rows, step = args
         carry, metrics = _end_of_chunk(p, carry)  # in lockstep: realigned below
-        index = step // c.eval_interval
+        index = step // per_chunk
         rows = jax.tree.map(lambda r, m: jax.lax.dynamic_update_index_in_dim(r, m, index, 0), rows, metrics)
         return carry.replace(stats=_zero_stats(carry.stats.agent)), rows, step
 
     def body(carry, step):
         state, rows = carry
         state, _ = _env_step(p, state, step)
-        chunk_end = (step + 1) % c.eval_interval == 0
+        chunk_end = (step + 1) % per_chunk == 0
         state, rows, _ = jax.lax.cond(chunk_end, evaluate_chunk, lambda args: args, (state, rows, step))
         return (state, rows), None
 
-    steps = jnp.arange(c.total_steps, dtype=jnp.int32)
+    steps = jnp.arange(c.total_steps // c.num_envs, dtype=jnp.int32)
     (state, table), _ = jax.lax.scan(body, (state, table), steps, unroll=c.scan_unroll)
     if p.lockstep:
         final = _finish(p, state)
@@ -405,8 +466,11 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
     cpu_backend.warn_unconfigured()
     config_lib.validate(config)
     env = make_env(config)
-    if config.buffer_size <= env.max_steps:
-        raise BadInput(f"buffer_size ({config.buffer_size}) must exceed the env's episode limit ({env.max_steps})")
+    if config.buffer_size // config.num_envs <= env.max_steps:
+        raise BadInput(
+            f"buffer_size ({config.buffer_size}) over num_envs ({config.num_envs}) must exceed the env's episode "
+            f"limit ({env.max_steps}): each env keeps its own ring of buffer_size / num_envs transitions"
+        )
     p = _Parts(
         config=config,
         env=env,

@@ -155,6 +155,10 @@ def fly(args: Fly) -> int:
             f"--cell must be in [0, runs in --run), got {args.cell}" + ("" if args.run_dir else " without --run")
         )
     link.check_address(args.connect, "--connect")  # before the flight folder is made
+    from .flight_log import check_folder
+
+    if args.out is not None:
+        check_folder(args.out)  # before the policy is loaded and anything flies
     key = link.read_signing_key(args.signing_key) if args.signing_key else None
     if args.run_dir is not None:
         flight_policy = policy.load_policy(args.run_dir, args.cell, args.eval_adviser)
@@ -162,7 +166,7 @@ def fly(args: Fly) -> int:
     else:
         flight_policy, env = None, _env_of(None, args.variant)
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    out = args.out or os.path.join(args.run_dir or "flights", "flights" if args.run_dir else "", stamp)
+    out = check_folder(args.out or os.path.join(args.run_dir or "flights", "flights" if args.run_dir else "", stamp))
     same_name = ("mode", "duration", "hover_thrust", "speed", "takeoff", "stale_limit", "hold_limit", "link_timeout")
     same_name += ("heartbeat_timeout", "land_timeout", "steady_window")
     options = bridge.FlyOptions(goal_ned=args.goal, **{name: getattr(args, name) for name in same_name})

@@ -34,14 +34,36 @@ COLUMNS = (
 NAN3, NAN4 = [math.nan] * 3, [math.nan] * 4
 
 
+def check_folder(out_dir: str) -> str:
+    """The flight log folder, checked before anything flies: not a file, empty if it exists, and
+    creatable (its nearest existing folder writable)."""
+    from aac_jax.files import check_out_text, check_writable
+
+    check_out_text(out_dir, "--out")
+    out_dir = os.path.abspath(os.path.expanduser(out_dir))
+    if os.path.lexists(out_dir) and not os.path.isdir(out_dir):
+        raise BadInput(f"flight log folder {out_dir!r} exists and is a file; pass another --out")
+    if os.path.isdir(out_dir) and os.listdir(out_dir):
+        raise BadInput(f"flight log folder {out_dir!r} is not empty; pass another --out")
+    existing = out_dir
+    while not os.path.isdir(existing):
+        if os.path.lexists(existing):
+            raise BadInput(f"flight log folder {out_dir!r}: {existing!r} is a file, not a folder; pass another --out")
+        existing = os.path.dirname(existing)
+    check_writable(existing, f"flight log folder {out_dir!r}")
+    return out_dir
+
+
 class FlightLog:
     """Rows go to ``<out>/flight.csv`` as they come; ``close`` writes flight.json and flight.png."""
 
     def __init__(self, out_dir: str):
-        if os.path.isdir(out_dir) and os.listdir(out_dir):
-            raise BadInput(f"flight log folder {out_dir!r} is not empty; pass another --out")
-        os.makedirs(out_dir, exist_ok=True)
-        outputs.mark(out_dir)
+        out_dir = check_folder(out_dir)
+        try:
+            os.makedirs(out_dir, exist_ok=True)
+            outputs.mark(out_dir)
+        except OSError as err:
+            raise BadInput(f"cannot write flight log folder {out_dir!r} ({err.strerror or err})") from None
         self.out_dir = out_dir
         self._file = open(os.path.join(out_dir, "flight.csv"), "w", newline="")
         self._csv = csv.writer(self._file)

@@ -240,19 +240,41 @@ def search_gains(
     return SearchResult(kp, ki, kd, float(T), metrics, np.asarray(verdict))
 
 
+MAX_AXIS = 10_000
+"""Values one gain's range may hold."""
+MAX_GAIN_SETS = 200_000
+"""Gain sets one search may hold (the product of its three ranges): each is a vmapped rollout."""
+
+
 def parse_range(text: str, name: str) -> np.ndarray:
-    """``start:stop:step`` (stop included when it lands on the grid) or one number."""
+    """``start:stop:step`` (stop included when it lands on the grid) or one number; every number
+    finite, and at most :data:`MAX_AXIS` values (refused with the count, before any array is made)."""
     parts = text.split(":")
     try:
         values = [float(p) for p in parts]
     except ValueError:
         raise BadInput(f"--{name} must be a number or start:stop:step, got {text!r}") from None
+    if len(values) not in (1, 3):
+        raise BadInput(f"--{name} must be a number or start:stop:step, got {text!r}")
+    if not all(np.isfinite(values)):
+        raise BadInput(f"--{name} {text!r}: every number must be finite")
     if len(values) == 1:
         return np.asarray(values)
-    if len(values) != 3:
-        raise BadInput(f"--{name} must be a number or start:stop:step, got {text!r}")
     start, stop, step = values
     if not step > 0 or stop < start:
         raise BadInput(f"--{name} {text!r}: need step > 0 and stop >= start")
-    count = int(np.floor((stop - start) / step + 1e-9)) + 1
-    return start + step * np.arange(count)
+    count = np.floor((stop - start) / step + 1e-9) + 1
+    if count > MAX_AXIS:
+        raise BadInput(
+            f"--{name} {text!r} holds {count:,.0f} values, more than the {MAX_AXIS:,} a range may; widen the step"
+        )
+    return start + step * np.arange(int(count))
+
+
+def check_grid_size(*axes) -> int:
+    """The number of gain sets of ``axes`` (their product), refused above :data:`MAX_GAIN_SETS`."""
+    size = int(np.prod([len(a) for a in axes], dtype=np.float64))
+    if size > MAX_GAIN_SETS:
+        shape = " x ".join(f"{len(a):,}" for a in axes)
+        raise BadInput(f"the gain grid holds {shape} = {size:,} sets, more than the {MAX_GAIN_SETS:,} one search may")
+    return size

@@ -21,6 +21,7 @@ from aac_jax.design.gain_search import (  # noqa: F401  (this module gathers the
     GainMetrics,
     GainSearch,
     SearchResult,
+    check_grid_size,
     gain_grid,
     make_gain_search,
     parse_range,

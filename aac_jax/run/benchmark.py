@@ -43,12 +43,14 @@ def time_compiled(fn, *args) -> tuple[Any, float, float]:
 
 def chunk_rates(times: list, config, seeds: int) -> dict:
     """The benchmarks' rates from :func:`time_chunks`'s seconds: env steps and updates per second,
-    per seed and over all ``seeds``, at the median chunk time."""
+    per seed and over all ``seeds``, at the median chunk time (a chunk is ``eval_interval`` env
+    steps, ``eval_interval / num_envs`` collection steps of ``updates_per_step`` updates each)."""
     per_seed = config.eval_interval / float(np.median(times))
+    updates = per_seed * config.updates_per_step / config.num_envs  # updates_per_step per collection step of num_envs
     return {
         "chunk_s": times,
         "env_steps_per_s_per_seed": per_seed,
         "env_steps_per_s_aggregate": per_seed * seeds,
-        "updates_per_s_per_seed": per_seed * config.updates_per_step,
-        "updates_per_s_aggregate": per_seed * seeds * config.updates_per_step,
+        "updates_per_s_per_seed": updates,
+        "updates_per_s_aggregate": updates * seeds,
     }

@@ -115,6 +115,8 @@ def config_from_record(data, path: str) -> config_lib.TrainConfig:
     """The TrainConfig of a parsed ``config.json`` (``path`` names it in errors)."""
     from aac_jax.envs import registry
 
+    if isinstance(data, dict) and "spec" in data and "train_config" not in data:
+        raise CheckpointError(_whole_sweep(os.path.dirname(os.path.abspath(path)), data))
     saved = field(data, "train_config", path, "run config")
     hint = _plugin_hint(data.get("plugins") or {}) if isinstance(data, dict) else ""
     try:
@@ -135,9 +137,17 @@ def config_from_record(data, path: str) -> config_lib.TrainConfig:
 
 def restore(run_dir: str, target: Any) -> Any:
     """Restore the checkpoint of ``run_dir`` into the structure of ``target`` (arrays or ShapeDtypeStructs)."""
+    from aac_jax.run import outputs
+
     path = os.path.join(os.path.abspath(run_dir), CHECKPOINT_DIR)
     if not os.path.isdir(path):
         raise CheckpointError(f"no checkpoint in {run_dir!r} (expected {path})")
+    changed = outputs.changed_since_published(path)
+    if changed:  # found before Orbax reads it: a damaged file makes Orbax's threads print pages at exit
+        shown = ", ".join(changed[:3]) + (f" and {len(changed) - 3} more" if len(changed) > 3 else "")
+        raise CheckpointError(
+            f"{path}: this checkpoint is damaged or incomplete (changed since it was written: {shown})"
+        )
     # Every leaf lands whole on this process's first device, whatever devices wrote it (a GPU,
     # several, another host): the sharding of the saved arrays is not restored.
     sharding = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
@@ -241,13 +251,16 @@ def export_actors(run_dir: str) -> str:
     return path
 
 
+def _whole_sweep(run_dir: str, meta: dict) -> str:
+    """The one message for a sweep's folder given where one run's is wanted, naming its env folders."""
+    groups = meta.get("train_configs") if isinstance(meta.get("train_configs"), dict) else None
+    names = list(groups) if groups else list(meta.get("spec", {}).get("envs", []))
+    folders = ", ".join(os.path.join(run_dir, n) for n in names)
+    return f"{run_dir!r} is a whole sweep: pass one env's folder ({folders})"
+
+
 def load_actor(run_dir: str, cell: int):
     """``(program, run label, actor params)`` of run ``cell`` of ``run_dir``."""
-    if os.path.isfile(os.path.join(run_dir, CONFIG_FILE)):
-        meta = read_json(os.path.join(run_dir, CONFIG_FILE), "run config")
-        if isinstance(meta, dict) and "spec" in meta:
-            envs = ", ".join(os.path.join(run_dir, e) for e in meta["spec"]["envs"])
-            raise CheckpointError(f"{run_dir!r} is a whole sweep: pass one env's folder ({envs})")
     program, runs, actors = load_actors(run_dir)
     if not 0 <= cell < len(runs):
         raise BadInput(f"--cell must be in [0, {len(runs)}) for {run_dir!r}, got {cell}")

@@ -143,12 +143,29 @@ class Train(CompiledCommand, WandbFlags):
     """Split the seeds over all or N devices (of every host); default: one device, unsharded."""
     stability_model: Optional[str] = None
     """Warn when an evaluation adviser is unstable under this model (STABILITY_JSON from aac-jax stability)."""
+    checkpoint_every: flags.PositiveInt = 10
+    """Chunks (evaluation intervals) between progress checkpoints of the whole state, kept in the
+    partial output folder so that a killed run continues with --resume; >= 1."""
+    resume: bool = False
+    """Continue an interrupted train from its last progress checkpoint (the same command, --resume added)."""
+
+    def interrupted(self) -> str:
+        """What Ctrl-C or SIGTERM leaves: the run's progress, kept to be resumed, if any was checkpointed."""
+        from aac_jax.run import outputs, progress
+
+        out = self.out or os.path.join("runs", f"{self.config.env}-{self.config.her}")
+        partial = outputs.partial_dir(out)
+        if not os.path.isdir(partial) or progress.latest(partial) is None:
+            return "no output written"
+        return f"the run's progress is kept in {partial}; continue it with the same command and --resume"
 
     def run(self) -> int:
+        from aac_jax import files
         from aac_jax.run import driver
         from aac_jax.xla import sharding
 
         config = self.config
+        files.check_out_text(self.out, "--out")
         devices = sharding.parse_devices(self.devices)
         warn_unstable(self.stability_model, config.hyper.eval_advisers)
         seeds = range(self.seed, self.seed + self.seeds)  # a range: driver.run checks its ends, never lists a huge one
@@ -162,6 +179,8 @@ class Train(CompiledCommand, WandbFlags):
             command=_command_line(),
             devices=devices,
             wandb=self.wandb_settings(),
+            checkpoint_every=self.checkpoint_every,
+            resume=self.resume,
         )
         print(
             f"\n{config.env}, HER={config.her}, training adviser {config.hyper.train_adviser.label}, "
@@ -221,10 +240,12 @@ class Sweep(CompiledCommand, WandbFlags):
         )
 
     def run(self) -> int:
+        from aac_jax import files
         from aac_jax.run.sweep import run as sweep_run
         from aac_jax.run.sweep import spec as sweep_spec
         from aac_jax.xla import sharding
 
+        files.check_out_text(self.out, "--out")
         spec = sweep_spec.load_spec(self.spec)
         devices = sharding.parse_devices(self.devices)
         warn_unstable(self.stability_model, [spec_of(g) for g in spec.eval_advisers])
@@ -307,8 +328,8 @@ class DesignCommand(CompiledCommand):
     """Which trained actor: index of the seed or sweep cell, in [0, runs in the folder)."""
     dims: Optional[flags.Dims] = None
     """Goal dimensions the verdict covers, each in [0, goal size) (default all)."""
-    min_r2: flags.FiniteFloat = PROBE.min_r2
-    """Below this R^2 of any judged dimension, no verdict is given; a finite number (R^2 <= 1)."""
+    min_r2: flags.UnitInterval = PROBE.min_r2
+    """Below this R^2 of any judged dimension, no verdict is given; in (0, 1] (an R^2 is at most 1)."""
     seed: flags.Int = 0
     """Seed of the probing rollouts; any integer."""
 
@@ -418,6 +439,7 @@ class Tune(DesignCommand):
 
         devices = sharding.parse_devices(self.devices)
         kp, ki, kd = (stability.parse_range(getattr(self, n), n) for n in ("kp", "ki", "kd"))
+        stability.check_grid_size(kp, ki, kd)
         if not self.T > 0:
             raise BadInput(f"--T must be > 0, got {self.T}")
         if self.tune_seed == self.validation_seed:

@@ -28,8 +28,8 @@ from aac_jax.advising.specs import spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.core.train import align_chunks, make_train
 from aac_jax.errors import BadInput
-from aac_jax.run import checkpoint, outputs, results, tracking
-from aac_jax.xla import sharding
+from aac_jax.run import checkpoint, outputs, progress, results, tracking
+from aac_jax.xla import cpu_backend, sharding
 
 
 class RunResult(NamedTuple):
@@ -148,19 +148,35 @@ class ChunkDriver(NamedTuple):
     """The compiled chunk executable (its HLO is what the benchmarks count kernels in)."""
 
 
-def start_chunks(program, keys, hparams=None, devices: Optional[int] = None) -> ChunkDriver:
+def _chunk(program):
+    return jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
+
+
+def compile_chunk(program, keys, hparams=None):
+    """The vmapped chunk of ``program`` for this batch, compiled from the state's shapes alone (no
+    device memory), for :func:`start_chunks`'s ``compiled``: a sweep compiles its next program in a
+    thread while the current one trains."""
+    args = (keys,) if hparams is None else (keys, hparams)
+    state = jax.eval_shape(jax.vmap(program.init), *args)
+    return _chunk(program).lower(state, 0).compile()
+
+
+def start_chunks(program, keys, hparams=None, devices: Optional[int] = None, compiled=None) -> ChunkDriver:
     """Initialise ``program`` for a batch of keys and compile its vmapped chunk once.
 
     ``devices=None`` keeps every run on the default device; ``devices=N`` splits the run
     axis over the first N devices (``aac_jax.xla.sharding``), padding it to a multiple of N.
+    ``compiled``: the chunk already compiled by :func:`compile_chunk` (unsharded path only).
     """
     runs = int(keys.shape[0])
     args = (keys,) if hparams is None else (keys, hparams)
+    if compiled is not None and devices is not None:
+        raise ValueError("a chunk compiled ahead serves the unsharded path only")
     if devices is None:
         init = jax.jit(jax.vmap(program.init))
         state = init(*args)
-        chunk = jax.jit(jax.vmap(program.run_chunk, in_axes=(0, None)), donate_argnums=0)
-        compiled = chunk.lower(state, 0).compile()
+        if compiled is None:
+            compiled = _chunk(program).lower(state, 0).compile()
 
         def step(state, c):
             state, metrics = compiled(state, c)
@@ -215,14 +231,21 @@ class ChunkDone(NamedTuple):
     """``() -> the RunnerState as NumPy without padding`` (fetched only when called)."""
 
 
-def warn_diverged(done: ChunkDone, labels, interval: int, warned: set, bar=None) -> None:
-    """One warning line, at the chunk where it happens, for each run whose metrics turned non-finite."""
-    for run, fields in enumerate(results.nonfinite_fields(done.metrics)[: len(labels)]):  # not the padding
+def divergence_bounds(program):
+    """The agent's bounds on its own metrics (``divergence_bounds(value_scale) -> {name: bound}``), or None."""
+    return getattr(program.agent, "divergence_bounds", None)
+
+
+def warn_diverged(done: ChunkDone, labels, interval: int, warned: set, bar=None, bounds=None) -> None:
+    """One warning line, at the chunk where it happens, for each run whose metrics turned non-finite
+    or (``bounds``: the agent's) exploded beyond the agent's bound."""
+    for run, fields in enumerate(results.nonfinite_fields(done.metrics, bounds)[: len(labels)]):  # not the padding
         if fields and run not in warned:
             warned.add(run)
+            reasons = ", ".join(results.reason(f) for f in fields)
             line = (
                 f"warning: run {labels[run]} diverged in the chunk ending at step {(done.index + 1) * interval:,} "
-                f"(non-finite {', '.join(fields)}); training goes on, and the outputs will say so"
+                f"({reasons}); training goes on, and the outputs will say so"
             )
             (bar.write if bar is not None else print)(line, file=sys.stderr)
 
@@ -234,6 +257,7 @@ def train_in_chunks(
     on_chunk: Optional[Callable[[ChunkDone], None]] = None,
     devices: Optional[int] = None,
     restore: Optional[Callable[[ChunkDriver], Optional[tuple]]] = None,
+    compiled=None,
 ):
     """The one chunk loop: vmapped init, one compiled chunk at a time, the final evaluation.
 
@@ -243,10 +267,10 @@ def train_in_chunks(
     the evaluation of the weights that chunk started with.  ``restore(driver)`` may return
     ``(state, rows, first chunk)`` to continue an interrupted run (``aac-jax sweep --resume``).
     With ``devices`` the run axis is sharded (see ``start_chunks``) and the final state comes
-    back as NumPy without the padding.
+    back as NumPy without the padding.  ``compiled``: the chunk compiled ahead (:func:`compile_chunk`).
     """
     start = time.perf_counter()
-    driver = start_chunks(program, keys, hparams, devices)
+    driver = start_chunks(program, keys, hparams, devices, compiled)
     state, rows, first = driver.state, [], 0
     startup = time.perf_counter() - start
     resumed = restore(driver) if restore is not None else None
@@ -273,17 +297,25 @@ def run(
     command: str = "",
     devices: Optional[int] = None,
     wandb: Optional[tracking.Settings] = None,
+    checkpoint_every: Optional[int] = None,
+    resume: bool = False,
 ) -> RunResult:
     """Train ``len(seeds)`` runs of ``config`` together; write outputs if ``out_dir`` is given
     (by process 0 only).  ``devices``: split the seeds over that many devices.  ``wandb``: also
     log each seed to Weights & Biases (:mod:`aac_jax.run.tracking`) when outputs are written.
-    ``command``: what the run's record says ran (default: this call)."""
+    ``command``: what the run's record says ran (default: this call).  ``checkpoint_every``: keep
+    the whole state in the partial output folder every that many chunks (:mod:`aac_jax.run.progress`),
+    so that a killed run continues with ``resume=True`` to the same bytes."""
     command = (
         command
         or f"Python: aac_jax.run.driver.run(<a TrainConfig of {config.env!r}>, seeds={list(seeds[:8])}{'...' if len(seeds) > 8 else ''})"
     )
     if not len(seeds):
         raise BadInput("at least one seed is needed")
+    if checkpoint_every is not None and not (isinstance(checkpoint_every, int) and checkpoint_every >= 1):
+        raise BadInput(f"checkpoint_every must be an integer >= 1, got {checkpoint_every!r}")
+    if resume and not out_dir:
+        raise BadInput("resume continues a run written to a folder: give its out_dir (--out)")
     check_seeds(seeds)  # once, here: a range by its ends, before anything is listed or compiled
     tracking.check(wandb)
     program = make_train(config)  # validates the config
@@ -299,20 +331,81 @@ def run(
     seeds = list(seeds)  # only now: a range of 10^9 seeds is refused above, not listed
     if not sharding.is_writer():
         out_dir = None
-    partial = outputs.begin(out_dir, overwrite) if out_dir else None
+    identity = json.loads(json.dumps({**checkpoint.config_record(config), "seeds": seeds}))
+    partial = _prepare(out_dir, overwrite, resume, identity) if out_dir else None
+    kept = Kept(partial, checkpoint_every if partial else None, resume, command, program.num_chunks, config, seeds)
     try:
         name = os.path.basename(os.path.abspath(out_dir)) if out_dir else ""
-        result = _run(program, config, seeds, partial, show_progress, command, devices, wandb, name)
+        result = _run(program, config, seeds, kept, show_progress, devices, wandb, name)
+        if partial:
+            progress.finish(partial)
         return result._replace(out_dir=outputs.publish(partial, out_dir) if out_dir else None)
     except BaseException:
-        if partial:
-            outputs.discard(partial)
+        if partial and not (checkpoint_every and progress.latest(partial) is not None):
+            outputs.discard(partial)  # nothing kept to resume from: no half-written folder either
         raise
 
 
-def _run(program, config, seeds, out, show_progress, command, devices=None, wandb=None, name="") -> RunResult:
+class Kept(NamedTuple):
+    """Where a run in flight works (its partial output folder) and what it keeps there to resume from."""
+
+    partial: Optional[str]
+    every: Optional[int]
+    """Chunks between progress checkpoints (None: none)."""
+    resume: bool
+    command: str
+    chunks: int
+    config: Any
+    seeds: list
+
+    def note(self, done: int) -> None:
+        """The partial folder's RESUME.txt: what it holds, and the command that continues it."""
+        if not self.partial:
+            return
+        with open(os.path.join(self.partial, progress.NOTE), "w") as f:
+            f.write(
+                f"An aac-jax train in progress, or interrupted: {self.config.env}, seeds {self.seeds[:8]}"
+                f"{'...' if len(self.seeds) > 8 else ''}; {done} of {self.chunks} chunks of "
+                f"{self.config.eval_interval} steps kept here"
+                + (f" (a progress checkpoint every {self.every})" if self.every else " (no progress checkpoints)")
+                + ".\n"
+                + (f"Continue it with:\n  {_resume_command(self.command)}\n" if self.every else "")
+            )
+
+
+def _resume_command(command: str) -> str:
+    return command if " --resume" in command or command.startswith("Python") else command + " --resume"
+
+
+def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str:
+    """The partial folder to work in: a fresh one, or (``resume``) the interrupted one of this very run."""
+    partial = outputs.partial_dir(out_dir)
+    if resume:
+        if not os.path.isdir(partial):
+            raise BadInput(
+                f"nothing to resume: no interrupted run in {partial} (for --out {out_dir}); run without --resume"
+            )
+        if progress.recorded(partial) != identity:
+            raise BadInput(
+                f"the interrupted run in {partial} was started with other settings or seeds; resume it with the same "
+                "command, or start again with --overwrite instead of --resume"
+            )
+        outputs.check_target(out_dir, overwrite)
+        return partial
+    if progress.latest(partial) is not None and not overwrite:
+        raise BadInput(
+            f"an interrupted run is kept in {partial} (see its {progress.NOTE}): pass --resume to continue it, or "
+            "--overwrite to start again"
+        )
+    partial = outputs.begin(out_dir, overwrite)
+    progress.begin(partial, identity)
+    return partial
+
+
+def _run(program, config, seeds, kept: Kept, show_progress, devices=None, wandb=None, name="") -> RunResult:
     from tqdm import tqdm
 
+    out = kept.partial
     keys = seed_keys(seeds)
     start = time.perf_counter()
     bar = tqdm(
@@ -325,59 +418,101 @@ def _run(program, config, seeds, out, show_progress, command, devices=None, wand
         mininterval=0.5,
     )
 
-    warned = set()
+    warned, resumed_from = set(), 0
+    from_latest = progress.restorer(out, program) if kept.resume else None
+
+    def restore(driver):
+        nonlocal resumed_from
+        resumed = from_latest(driver)
+        if resumed is not None:
+            resumed_from = resumed[2]
+            bar.update(resumed_from * config.eval_interval)
+        return resumed
 
     def on_chunk(done: ChunkDone):
         bar.update(config.eval_interval)
         sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str("sse " + " ".join(f"{v:.3g}" for v in sse))
-        warn_diverged(done, seeds, config.eval_interval, warned, bar)
+        warn_diverged(done, seeds, config.eval_interval, warned, bar, divergence_bounds(program))
+        if kept.every and (done.index + 1) % kept.every == 0 and done.index + 1 < program.num_chunks:
+            progress.save(out, done.index, done.host_state(), done.rows)
+            kept.note(done.index + 1)
 
+    kept.note(0)
     with bar:
-        state, stacked, compile_time = train_in_chunks(program, keys, on_chunk=on_chunk, devices=devices)
+        state, stacked, compile_time = train_in_chunks(
+            program, keys, on_chunk=on_chunk, devices=devices, restore=restore if from_latest else None
+        )
     wall_time = time.perf_counter() - start
     arrays = results.to_numpy(stacked)
     eval_gains = [spec_of(g) for g in config.hyper.eval_advisers]
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
     summary = results.final_summary(arrays, eval_gains)
-    diverged = results.diverged_runs(arrays, seeds, steps)
+    diverged = results.diverged_runs(arrays, seeds, steps, divergence_bounds(program))
     table = results.format_table(summary) + ("\n" + results.diverged_text(diverged) if diverged else "")
     if out:
-        meta = {
-            **checkpoint.config_record(config),
-            "seeds": seeds,
-            "command": command,
-            "device": str(jax.devices()[0].device_kind),
-            "devices": devices or 1,
-            "platform": platform.platform(),
-            "jax_version": jax.__version__,
-            "wall_time_s": wall_time,
-            "compile_time_s": compile_time,
-        }
-        with open(os.path.join(out, checkpoint.CONFIG_FILE), "w") as f:
-            json.dump(meta, f, indent=2)
-        checkpoint.save(out, state.agent, {"chunks_done": program.num_chunks, "seeds": seeds})
-        results.write_metrics(out, arrays, seeds, steps, eval_gains)
-        results.write_tensorboard(out, arrays, steps, eval_gains)
-        if wandb is not None:
-            labels = [f"seed{s}" for s in seeds]
-            record = {**checkpoint.config_record(config), "command": command}
-            tracking.log_runs(wandb, out, name, record, labels, [name] * len(seeds), arrays, steps, eval_gains)
-        from aac_jax.run import plotting  # matplotlib's import is half a second: only a run with a folder draws
-
-        plotting.training_curves(
-            os.path.join(out, "curves.png"),
+        times = {"wall_time_s": wall_time, "compile_time_s": compile_time, "resumed_from_chunk": resumed_from}
+        _write_run(
+            out,
+            program,
+            config,
+            seeds,
+            kept.command,
+            state,
             arrays,
             steps,
-            eval_gains,
-            title=f"{config.env}, HER={config.her}, train adviser {spec_of(config.hyper.train_adviser).label}, {len(seeds)} seeds",
+            (summary, diverged, table),
+            times,
+            devices,
+            wandb,
+            name,
         )
-        with open(os.path.join(out, "summary.json"), "w") as f:
-            json.dump(
-                {"summary": summary, "diverged": diverged, "wall_time_s": wall_time, "compile_time_s": compile_time},
-                f,
-                indent=2,
-            )
-        with open(os.path.join(out, "summary.txt"), "w") as f:
-            f.write(table + "\n")
     return RunResult(out, summary, arrays, table, wall_time, compile_time, diverged)
+
+
+def _write_run(out, program, config, seeds, command, state, arrays, steps, tables, times, devices, wandb, name) -> None:
+    """Write a finished run's folder: its record, checkpoint, metrics, curves and summary."""
+    summary, diverged, table = tables
+    eval_gains = [spec_of(g) for g in config.hyper.eval_advisers]
+    meta = {
+        **checkpoint.config_record(config),
+        "seeds": seeds,
+        "command": command,
+        "device": str(jax.devices()[0].device_kind),
+        "devices": devices or 1,
+        "platform": platform.platform(),
+        "jax_version": jax.__version__,
+        **times,
+        "cpu": cpu_backend.cpu_model(),
+    }
+    with open(os.path.join(out, checkpoint.CONFIG_FILE), "w") as f:
+        json.dump(meta, f, indent=2)
+    checkpoint.save(out, state.agent, {"chunks_done": program.num_chunks, "seeds": seeds})
+    results.write_metrics(out, arrays, seeds, steps, eval_gains, divergence_bounds(program))
+    results.write_tensorboard(out, arrays, steps, eval_gains)
+    if wandb is not None:
+        labels = [f"seed{s}" for s in seeds]
+        record = {**checkpoint.config_record(config), "command": command}
+        tracking.log_runs(wandb, out, name, record, labels, [name] * len(seeds), arrays, steps, eval_gains)
+    from aac_jax.run import plotting  # matplotlib's import is half a second: only a run with a folder draws
+
+    plotting.training_curves(
+        os.path.join(out, "curves.png"),
+        arrays,
+        steps,
+        eval_gains,
+        title=f"{config.env}, HER={config.her}, train adviser {spec_of(config.hyper.train_adviser).label}, {len(seeds)} seeds",
+    )
+    with open(os.path.join(out, "summary.json"), "w") as f:
+        json.dump(
+            {
+                "summary": summary,
+                "diverged": diverged,
+                "wall_time_s": times["wall_time_s"],
+                "compile_time_s": times["compile_time_s"],
+            },
+            f,
+            indent=2,
+        )
+    with open(os.path.join(out, "summary.txt"), "w") as f:
+        f.write(table + "\n")

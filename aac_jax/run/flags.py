@@ -74,6 +74,20 @@ def parse_positive_int(text: str) -> int:
     return value
 
 
+def parse_unit_interval(text: str) -> float:
+    value = parse_finite(text)
+    if not 0 < value <= 1:
+        raise BadInput(f"must be in (0, 1], got {value:g}")
+    return value
+
+
+def parse_seed(text: str) -> int:
+    value = parse_int(text)
+    if not 0 <= value < 2**32:
+        raise BadInput(f"a seed must be in [0, 2^32), got {value}")
+    return value
+
+
 def parse_widths(text: str) -> tuple[int, ...]:
     try:
         widths = tuple(int(w) for w in str(text).split(","))
@@ -107,6 +121,10 @@ FiniteFloat = Annotated[float, value_spec("FLOAT", parse_finite, (int, float))]
 PositiveFloat = Annotated[float, value_spec("FLOAT", parse_positive_float, (int, float))]
 Int = Annotated[int, value_spec("INT", parse_int, int)]
 PositiveInt = Annotated[int, value_spec("N", parse_positive_int, int)]
+UnitInterval = Annotated[float, value_spec("FLOAT", parse_unit_interval, (int, float))]
+"""A number in (0, 1]."""
+Seed = Annotated[int, value_spec("SEED", parse_seed, int)]
+"""A reset or PRNG seed in [0, 2^32)."""
 GainsFlag = Annotated[AdviserSpec, value_spec("KP,KI,KD[,T]|KIND:GAINS", parse_spec, tuple, format_spec)]
 """An adviser: PID gains, or a kind and its gains (``adaptive:``, ``antiwindup:``, ``attitude:``, ``pose:``;
 see ``aac_jax.advising.specs``)."""

@@ -5,19 +5,21 @@ the end, so a failed or interrupted command never leaves a half-written ``<name>
 partial folder's name is fixed, so an interrupted sweep can be found again (``--resume``).
 
 Every folder we write starts with a marker file, :data:`MARKER`, written before anything
-else; when the folder is published the marker records every file in it (its manifest).
+else; when the folder is published the marker records every file in it with its SHA-256 (its
+manifest), so a file of ours edited since (notes added to ``summary.txt``) counts as the user's.
 ``--overwrite`` replaces only a folder that holds the marker (one of our own runs) or an empty
 one, and never the working directory, one of its parents, the home directory, the file
 system's root or a repository root, whatever they hold.  Nor does it replace one of our folders
 that holds a file aac-jax did not write: a file outside the manifest, without the signature of
 our single files (:func:`aac_jax.files.is_our_file`, which files aac-jax adds to a run later,
 such as ``stability.json`` or a heatmap, carry) and outside a marked sub-folder (a flight log's)
-is a user's, and the folder is refused, naming it.  Anything refused is refused before any work,
-with nothing touched.
+is a user's, and so is a file of the manifest whose content changed since: the folder is refused,
+naming them.  Anything refused is refused before any work, with nothing touched.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -29,15 +31,25 @@ MARKER = ".aac-jax-output"
 MARKER_TEXT = "written by aac-jax; --overwrite may replace this folder\n"
 
 
-def manifest(folder: str) -> list[str] | None:
-    """The files the marker of ``folder`` records (relative paths), or None: no marker, a folder
+def manifest(folder: str) -> dict | None:
+    """The files the marker of ``folder`` records, ``{relative path: SHA-256}`` (None as the hash of
+    a file recorded by name only, by a marker from before hashes), or None: no marker, a folder
     still in flight, or a marker from before manifests (its files are all taken as ours)."""
     try:
         with open(os.path.join(folder, MARKER)) as f:
             text = f.read()
-        return list(json.loads(text.split("\n", 1)[1])["files"])
+        files = json.loads(text.split("\n", 1)[1])["files"]
     except (OSError, IndexError, ValueError, KeyError, TypeError):
         return None
+    return dict(files) if isinstance(files, dict) else dict.fromkeys(files)
+
+
+def sha256(path: str) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _files_under(folder: str) -> list[str]:
@@ -49,27 +61,60 @@ def _files_under(folder: str) -> list[str]:
 
 
 def foreign_files(folder: str) -> list[str]:
-    """Files in one of our folders that aac-jax did not write (see the module docstring)."""
+    """Files in one of our folders that aac-jax did not write, or that it wrote and someone edited
+    since (named "NAME (edited)"); see the module docstring."""
     from aac_jax.files import is_our_file
 
     listed = manifest(folder)
     if listed is None:
         return []
-    listed = set(listed) | {MARKER}
     foreign = []
     for rel in _files_under(folder):
+        if rel == MARKER:
+            continue
         parts = rel.split(os.sep)
         marked = any(
             os.path.isfile(os.path.join(folder, *parts[:i], MARKER)) for i in range(1, len(parts))
         )  # inside a marked sub-folder (a flight log of ours)
-        if rel not in listed and not marked and not is_our_file(os.path.join(folder, rel)):
+        path = os.path.join(folder, rel)
+        if rel in listed:
+            if listed[rel] is not None and sha256(path) != listed[rel]:
+                foreign.append(f"{rel} (edited)")
+        elif not marked and not is_our_file(path):
             foreign.append(rel)
     return foreign
 
 
+def changed_since_published(path: str) -> list[str]:
+    """The files under ``path`` (a folder inside a published output of ours) that its manifest holds
+    with another hash, or lacks: a damaged or edited checkpoint is found so, before a library reads
+    it.  Empty where nothing is known (no marked folder above, or a manifest without hashes)."""
+    path = os.path.abspath(path)
+    folder = path
+    while not os.path.isfile(os.path.join(folder, MARKER)):
+        if os.path.dirname(folder) == folder:
+            return []
+        folder = os.path.dirname(folder)
+    listed = manifest(folder)
+    if not listed or any(h is None for h in listed.values()):
+        return []
+    prefix = os.path.relpath(path, folder)
+    prefix = "" if prefix == "." else prefix + os.sep
+    wanted = {rel: h for rel, h in listed.items() if rel.startswith(prefix)}
+    changed = [rel for rel, h in wanted.items() if not os.path.isfile(os.path.join(folder, rel))
+               or sha256(os.path.join(folder, rel)) != h]  # fmt: skip
+    present = {os.path.join(prefix, rel) for rel in _files_under(path)} if os.path.isdir(path) else set()
+    return sorted(changed + [rel for rel in present if rel not in wanted])
+
+
+def _write_manifest(folder: str, files: dict) -> None:
+    with open(os.path.join(folder, MARKER), "w") as f:
+        f.write(MARKER_TEXT + json.dumps({"files": dict(sorted(files.items()))}, indent=0) + "\n")
+
+
 def add_to_manifest(path: str) -> None:
-    """Record a file aac-jax adds to a published folder of ours later (``actors.msgpack``, say) in
-    the manifest of the nearest marked folder above it; nothing when there is none."""
+    """Record a file aac-jax adds to a published folder of ours later (``actors.msgpack``, say), with
+    its hash, in the manifest of the nearest marked folder above it; nothing when there is none."""
     path = os.path.abspath(path)
     folder = os.path.dirname(path)
     while not os.path.isfile(os.path.join(folder, MARKER)):
@@ -79,16 +124,12 @@ def add_to_manifest(path: str) -> None:
     listed = manifest(folder)
     if listed is None:
         return
-    rel = os.path.relpath(path, folder)
-    with open(os.path.join(folder, MARKER), "w") as f:
-        f.write(MARKER_TEXT + json.dumps({"files": sorted(set(listed) | {rel})}, indent=0) + "\n")
+    _write_manifest(folder, {**listed, os.path.relpath(path, folder): sha256(path)})
 
 
 def record_manifest(folder: str) -> None:
-    """Rewrite the marker of ``folder`` with the list of every file now in it."""
-    files = [f for f in _files_under(folder) if f != MARKER]
-    with open(os.path.join(folder, MARKER), "w") as f:
-        f.write(MARKER_TEXT + json.dumps({"files": files}, indent=0) + "\n")
+    """Rewrite the marker of ``folder`` with every file now in it and its hash."""
+    _write_manifest(folder, {f: sha256(os.path.join(folder, f)) for f in _files_under(folder) if f != MARKER})
 
 
 def partial_dir(out_dir: str) -> str:
@@ -137,8 +178,8 @@ def check_replaceable(folder: str, what: str = "output directory") -> None:
     if foreign:
         shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
         raise BadInput(
-            f"refusing to replace {what} {folder!r}: it holds files aac-jax did not write ({shown}); "
-            "move them out or pass another --out, nothing was changed"
+            f"refusing to replace {what} {folder!r}: it holds files aac-jax did not write, or wrote and "
+            f"were edited since ({shown}); move them out or pass another --out, nothing was changed"
         )
 
 
@@ -160,8 +201,26 @@ def check_target(out_dir: str, overwrite: bool) -> None:
             raise BadInput(f"output path {out_dir!r} exists and is a file, not a folder")
         if os.listdir(out_dir):
             if not overwrite:
+                if not is_ours(out_dir):  # --overwrite would be refused too: say so, not suggest it
+                    raise BadInput(
+                        f"output directory {out_dir!r} is not empty and was not written by aac-jax; pass another "
+                        "--out (nothing was changed)"
+                    )
                 raise BadInput(f"output directory {out_dir!r} is not empty (pass --overwrite to replace it)")
             check_replaceable(out_dir)
+    _check_parent_writable(out_dir)
+
+
+def _check_parent_writable(out_dir: str) -> None:
+    """The folder the output lands in can be created and written (its nearest existing folder writable)."""
+    from aac_jax.files import check_writable
+
+    existing = os.path.dirname(out_dir)
+    while not os.path.isdir(existing):
+        if os.path.lexists(existing):
+            raise BadInput(f"output directory {out_dir!r}: {existing!r} is a file, not a folder; pass another --out")
+        existing = os.path.dirname(existing)
+    check_writable(existing, f"output directory {out_dir!r}")
 
 
 def mark(folder: str) -> None:

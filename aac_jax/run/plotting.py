@@ -16,8 +16,10 @@ from aac_jax.files import save_figure
 
 
 def _band(ax, x, per_seed, label, log=False):
-    mean = np.nanmean(per_seed, axis=0)
-    std = np.nanstd(per_seed, axis=0)
+    with warnings.catch_warnings():  # a step where every seed diverged is drawn as a gap: no warning for it
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(per_seed, axis=0)
+        std = np.nanstd(per_seed, axis=0)
     (line,) = ax.plot(x, mean, label=label)
     low = mean - std
     if log:

@@ -72,8 +72,10 @@ class PolicyCommand(flags.PluginFlags):
         return found
 
     def settings(self, name: str):
+        from aac_jax import files
         from aac_jax.run import pretrained
 
+        files.check_out_text(self.out, "--out")
         pretrained.import_modules(self.imports)
         pretrained.check_env_id(self.env)
         steps = self.steps or pretrained.default_steps(self.env)
@@ -93,8 +95,9 @@ class PolicyCommand(flags.PluginFlags):
                 "steps": steps, "window": window, "jobs": jobs, "stop_at_terminated": self.stop_at_terminated,
                 **more}  # fmt: skip
 
-    def lengths(self, summaries, steps: int) -> str:
-        """The episode-length line; a one-line warning on stderr when episodes ended before --steps."""
+    def lengths(self, summaries, steps: int, episodes: int) -> str:
+        """The episode-length line (``episodes``: how many the summaries hold); a one-line warning on
+        stderr when episodes ended before --steps."""
         import sys
 
         from aac_jax.run import pretrained
@@ -107,7 +110,7 @@ class PolicyCommand(flags.PluginFlags):
                 "the steady-state error is then over fewer steps than asked",
                 file=sys.stderr,
             )
-        return pretrained.episode_lengths(summaries, steps)
+        return pretrained.episode_lengths(summaries, steps, episodes)
 
     def write(self, out: str, config: dict, episodes, traces: list, panels: list, markdown: str, steps: int) -> str:
         from aac_jax.run import outputs, plotting
@@ -209,8 +212,8 @@ class EvalPolicy(PolicyCommand):
 
     episodes: flags.PositiveInt = 50
     """Episodes per adviser (and per policy)."""
-    first_seed: flags.Int = 100
-    """Reset seed of the first episode (the authors' protocol: 100 + i)."""
+    first_seed: flags.Seed = 100
+    """Reset seed of the first episode (the authors' protocol: 100 + i); in [0, 2^32)."""
 
     def run(self) -> int:
         from aac_jax.advising.specs import format_spec
@@ -239,7 +242,7 @@ class EvalPolicy(PolicyCommand):
             f"{self.env}, {len(sources)} polic{'ies' if len(sources) > 1 else 'y'} ({', '.join(sources)}): "
             f"{len(everyone)} advisers x {self.episodes} episodes (seeds {seeds[0]}..{seeds[-1]}), up to {steps} "
             f"steps, steady-state error = mean distance over the last {window} steps run; intervals over {unit}; "
-            f"{pretrained.RANKING if best else pretrained.NO_WINNER}.\n\n{self.lengths(panels[0][1], steps)}"
+            f"{pretrained.RANKING if best else pretrained.NO_WINNER}.\n\n{self.lengths(panels[0][1], steps, len(rows))}"
         )
         tables = "\n\n".join(f"## {name}\n\n{pretrained.format_summaries(s, best)}" for name, s in panels)
         print(f"{head}\n\n{tables}")
@@ -266,12 +269,12 @@ class TunePolicy(PolicyCommand):
 
     tune_episodes: flags.PositiveInt = 30
     """Episodes of the tuning set, which the adviser is chosen on."""
-    tune_seed: flags.Int = 1000
-    """Reset seed of the first tuning episode."""
+    tune_seed: flags.Seed = 1000
+    """Reset seed of the first tuning episode; in [0, 2^32)."""
     validation_episodes: flags.PositiveInt = 50
     """Episodes of the validation set, the chosen adviser's quoted figures."""
-    validation_seed: flags.Int = 2000
-    """Reset seed of the first validation episode; the two sets may share no seed."""
+    validation_seed: flags.Seed = 2000
+    """Reset seed of the first validation episode, in [0, 2^32); the two sets may share no seed."""
     reference: Annotated[tuple[flags.GainsFlag, ...], tyro.conf.UseAppendAction] = ()
     """An adviser to quote beside the chosen one on the validation set (e.g. a published default)."""
     search: Optional[flags.GainsFlag] = None
@@ -318,7 +321,7 @@ class TunePolicy(PolicyCommand):
             f"the last {window} steps run; chosen on {self.tune_episodes} tuning episodes (seeds {tune_seeds[0]}..), "
             f"quoted on {self.validation_episodes} held-out ones (seeds {validation_seeds[0]}..); "
             f"{pretrained.RANKING.replace('* the adviser', '* chosen: the candidate')} on the tuning set.\n\n"
-            f"{self.lengths(tuning[0][1] + validation[0][1], steps)}"
+            f"{self.lengths(tuning[0][1] + validation[0][1], steps, len(tuned.tuning) + len(tuned.validation))}"
         )
         verdict = _chosen_line(tuned.chosen, validation[0][1])
         text = "\n\n".join(

@@ -497,10 +497,11 @@ NO_WINNER = (
 )
 
 
-def episode_lengths(summaries: Sequence[Summary], steps: int) -> str:
-    """One line on how long the episodes ran and what was measured past termination."""
+def episode_lengths(summaries: Sequence[Summary], steps: int, episodes: Optional[int] = None) -> str:
+    """One line on how long the episodes ran and what was measured past termination; ``episodes``:
+    how many episodes the summaries hold (their samples may be policies, each a mean of episodes)."""
     ended = sum(s.terminated for s in summaries)
-    total = sum(s.episodes for s in summaries)
+    total = episodes if episodes is not None else sum(s.episodes for s in summaries)
     shortest = min(s.shortest for s in summaries)
     past = sum(s.steps_past_termination for s in summaries)
     text = (

@@ -14,7 +14,7 @@ from aac_jax.advising.specs import spec_of
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.errors import BadInput
 
-RUN_FIELDS = ("train_return", "train_episodes", "train_success_rate")
+RUN_FIELDS = ("train_return", "train_episodes", "train_success_rate", "value_scale")
 """The training metrics of every run, whatever its agent; the agent's own follow, by its names."""
 OPTIONAL_FIELDS = ("train_return", "train_success_rate")
 """Training metrics that are NaN by design in a chunk where no training episode ended; every
@@ -32,12 +32,27 @@ def divergence_fields(arrays: dict) -> tuple[str, ...]:
     return tuple(k for k in train_fields(arrays) if k not in OPTIONAL_FIELDS)
 
 
+def _exploding(values: dict, value_scale, bounds) -> dict:
+    """``{name: mask}``: where a metric the agent bounds (``bounds(value_scale) -> {name: bound}``)
+    is finite but beyond its bound, in magnitude."""
+    if bounds is None:
+        return {}
+    limits = bounds(np.asarray(value_scale, np.float64))
+    out = {}
+    for name, limit in limits.items():
+        if name in values:
+            v = np.asarray(values[name], np.float64)
+            out[name] = np.isfinite(v) & (np.abs(v) > np.broadcast_to(limit, v.shape))
+    return out
+
+
 DIVERGED_EXIT = 3
 """``aac-jax train``'s exit status when it finished and wrote its outputs, but a run diverged."""
 
 
-def nonfinite_fields(chunk) -> list[list[str]]:
-    """Per run, the metrics of one chunk's ChunkMetrics (as NumPy, runs first) that are not finite."""
+def nonfinite_fields(chunk, bounds=None) -> list[list[str]]:
+    """Per run, the metrics of one chunk's ChunkMetrics (as NumPy, runs first) that are not finite,
+    or (with the agent's ``bounds``) finite but exploding, named "NAME beyond its bound"."""
     checks = {k: np.asarray(v) for k, v in chunk.agent.items()}
     checks.update({"eval " + k: np.asarray(getattr(chunk.eval, k)) for k in eval_lib.METRICS})
     runs = next(iter(checks.values())).shape[0]
@@ -45,13 +60,20 @@ def nonfinite_fields(chunk) -> list[list[str]]:
     for name, values in checks.items():
         for r in np.flatnonzero(~np.isfinite(values.reshape(runs, -1)).all(axis=1)):
             bad[r].append(name)
+    agent = {k: np.asarray(v) for k, v in chunk.agent.items()}
+    for name, mask in _exploding(agent, chunk.value_scale, bounds).items():
+        for r in np.flatnonzero(mask.reshape(runs, -1).any(axis=1)):
+            bad[r].append(f"{name} beyond its bound")
     return bad
 
 
-def diverged_runs(arrays: dict, labels: Sequence, steps: Sequence[int]) -> list[dict]:
-    """Every run whose metrics became non-finite: its label, the first step at which they did, and which."""
+def diverged_runs(arrays: dict, labels: Sequence, steps: Sequence[int], bounds=None) -> list[dict]:
+    """Every run whose metrics became non-finite, or (with the agent's ``bounds``, see
+    :func:`nonfinite_fields`) exploded: its label, the first step at which they did, and which."""
     out = []
     names = list(divergence_fields(arrays)) + ["eval_" + k for k in eval_lib.METRICS]
+    scale = arrays.get("value_scale")
+    exploding = _exploding(arrays, scale, bounds) if scale is not None else {}
     for r, label in enumerate(labels):
         first, fields = None, []
         for name in names:
@@ -59,6 +81,11 @@ def diverged_runs(arrays: dict, labels: Sequence, steps: Sequence[int]) -> list[
             bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
             if bad.size:
                 fields.append(name)
+                first = int(bad[0]) if first is None else min(first, int(bad[0]))
+        for name, mask in exploding.items():
+            bad = np.flatnonzero(np.asarray(mask[r]).reshape(len(steps), -1).any(axis=1))
+            if bad.size:
+                fields.append(f"{name} beyond its bound")
                 first = int(bad[0]) if first is None else min(first, int(bad[0]))
         if fields:
             out.append({"run": label, "step": int(steps[first]), "fields": fields})
@@ -68,8 +95,13 @@ def diverged_runs(arrays: dict, labels: Sequence, steps: Sequence[int]) -> list[
 def diverged_text(diverged: list[dict]) -> str:
     """One line per diverged run, for summaries and warnings."""
     return "\n".join(
-        f"diverged: run {d['run']} (non-finite {', '.join(d['fields'])} from step {d['step']:,})" for d in diverged
+        f"diverged: run {d['run']} ({', '.join(reason(f) for f in d['fields'])} from step {d['step']:,})"
+        for d in diverged
     )
+
+
+def reason(field: str) -> str:
+    return field if field.endswith("beyond its bound") else f"non-finite {field}"
 
 
 def to_numpy(metrics) -> dict:
@@ -91,7 +123,12 @@ def _clean(x):
 
 
 def write_metrics(
-    directory: str, arrays: dict, seeds: Sequence[int], steps: Sequence[int], eval_gains: Sequence[Sequence[float]]
+    directory: str,
+    arrays: dict,
+    seeds: Sequence[int],
+    steps: Sequence[int],
+    eval_gains: Sequence[Sequence[float]],
+    bounds=None,
 ) -> None:
     """metrics.json, train_metrics.csv and eval_metrics.csv (one row per seed x chunk [x adviser])."""
     n_seeds, n_chunks = arrays["train_return"].shape[:2]
@@ -99,7 +136,7 @@ def write_metrics(
     payload = {
         "seeds": list(seeds),
         "steps": list(map(int, steps)),
-        "diverged": diverged_runs(arrays, list(seeds), steps),
+        "diverged": diverged_runs(arrays, list(seeds), steps, bounds),
         "eval_advisers": [list(spec_of(g)) for g in eval_gains],
         "train": {k: np.where(np.isfinite(arrays[k]), arrays[k], np.nan).tolist() for k in fields},
         "eval": {k: np.mean(arrays["eval_" + k], axis=-1).tolist() for k in eval_lib.METRICS},

@@ -28,6 +28,33 @@ import os
 import warnings
 
 FLAGS = ("--xla_cpu_use_xnnpack=false", "--xla_cpu_multi_thread_eigen=false")
+ISA = "AVX2"
+"""The x86 instruction set XLA:CPU generates code for (``--xla_cpu_max_isa``): one for every x86
+machine that has it, so a run repeats across CPU models instead of following each one's widest
+vector unit (docs/cpu-backend.md measures the difference)."""
+PORTABLE = (
+    f"--xla_cpu_max_isa={ISA}",
+    "--xla_cpu_prefer_vector_width=256",
+    "--xla_cpu_enable_platform_dependent_math=false",
+)
+"""What pins the arithmetic on x86: the instruction set, the vector width, and math functions
+(exp, tanh, log) built the same way on every CPU rather than from each one's own features."""
+
+
+ISA_ENV = "AAC_JAX_CPU_ISA"
+"""Set to ``native`` to lift the pin (XLA:CPU then builds for the machine's widest vector unit)."""
+
+
+def flags(environ=os.environ) -> tuple[str, ...]:
+    """Our XLA:CPU flags: :data:`FLAGS`, and the instruction set pinned to :data:`ISA` on x86
+    (unless ``AAC_JAX_CPU_ISA=native``)."""
+    import platform
+
+    x86 = platform.machine().lower() in ("x86_64", "amd64")
+    pinned = x86 and environ.get(ISA_ENV, "").lower() != "native"
+    return FLAGS + (PORTABLE if pinned else ())
+
+
 OPT_OUT = "AAC_JAX_CPU_BACKEND"
 _ACCELERATOR_PLUGINS = (
     "jax_cuda12_plugin",
@@ -65,12 +92,12 @@ def accelerator_expected() -> bool:
 
 def add_flags(environ=os.environ) -> str:
     """Append our XLA:CPU flags to XLA_FLAGS, keeping any the user set."""
-    flags = environ.get("XLA_FLAGS", "")
-    for flag in FLAGS:
-        if flag.split("=")[0] not in flags:
-            flags = (flags + " " + flag).strip()
-    environ["XLA_FLAGS"] = flags
-    return flags
+    given = environ.get("XLA_FLAGS", "")
+    for flag in flags(environ):
+        if flag.split("=")[0] not in given:
+            given = (given + " " + flag).strip()
+    environ["XLA_FLAGS"] = given
+    return given
 
 
 def _set_all_threads(mask) -> None:
@@ -109,8 +136,8 @@ def configure() -> bool:
 
 
 def configured(environ=os.environ) -> bool:
-    """Whether :func:`configure` set this process up (its flags are in ``XLA_FLAGS``)."""
-    return all(flag in environ.get("XLA_FLAGS", "") for flag in FLAGS)
+    """Whether :func:`configure` set this process up (its flags, or the user's own values of them, are in ``XLA_FLAGS``)."""
+    return all(flag.split("=")[0] in environ.get("XLA_FLAGS", "") for flag in flags(environ))
 
 
 def warn_unconfigured() -> bool:
@@ -127,6 +154,28 @@ def warn_unconfigured() -> bool:
         stacklevel=1,  # one place, so Python's default filter shows it once per process
     )
     return True
+
+
+def cpu_model() -> dict:
+    """The host CPU as a run's record gives it: its model name, architecture and the vector
+    instruction sets XLA:CPU may use (from /proc/cpuinfo where there is one)."""
+    import platform
+
+    model, flags = platform.processor() or "", set()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name" and not model:
+                    model = value.strip()
+                elif key.strip() in ("flags", "Features") and not flags:
+                    flags = set(value.split())
+    except OSError:
+        pass
+    isa = [
+        name for name in ("sse4_2", "avx", "avx2", "avx512f", "avx512_bf16", "amx_tile", "neon", "sve") if name in flags
+    ]
+    return {"model": model, "machine": platform.machine(), "vector_isa": isa}
 
 
 def intra_op_workers() -> int:

@@ -18,8 +18,9 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from aac_jax.agents import flat
 from aac_jax.agents import networks as nets
-from aac_jax.agents.base import LearnBatch, NetworkSpec
+from aac_jax.agents.base import TEMPERATURE_BOUND, LearnBatch, NetworkSpec, value_bounds
 from aac_jax.agents.sac import losses
 
 
@@ -29,10 +30,17 @@ class Settings:
 
     initial_log_std: float = 0.0
     """Initial value of the actor's state-independent log standard deviation; in [-20, 2]."""
+    flat_optimizer: bool = False
+    """Adam and the target critics' Polyak average over one flat vector per network, not a pass
+    per parameter leaf (the same arithmetic; fewer, fuller kernels: BENCHMARKS.md)."""
 
     def problems(self) -> list[str]:
-        ok = isinstance(self.initial_log_std, (int, float)) and -20.0 <= self.initial_log_std <= 2.0
-        return [] if ok else [f"initial_log_std must be in [-20, 2], got {self.initial_log_std!r}"]
+        out = []
+        if not (isinstance(self.initial_log_std, (int, float)) and -20.0 <= self.initial_log_std <= 2.0):
+            out.append(f"initial_log_std must be in [-20, 2], got {self.initial_log_std!r}")
+        if not isinstance(self.flat_optimizer, bool):
+            out.append(f"flat_optimizer must be true or false, got {self.flat_optimizer!r}")
+        return out
 
 
 @struct.dataclass
@@ -82,6 +90,7 @@ class SAC:
     networks: nets.Networks
     action_size: int
     critic_loss: str
+    flat: bool = False
     name: str = "sac"
     Settings = Settings
     Hyper = Hyper
@@ -91,10 +100,10 @@ class SAC:
         networks = nets.make_networks(
             spec.hidden_sizes, action_size, spec.activation, settings.initial_log_std, spec.dtype
         )
-        return cls(networks, action_size, spec.critic_loss)
+        return cls(networks, action_size, spec.critic_loss, settings.flat_optimizer)
 
     def init(self, key, input_size: int, hp) -> SACState:
-        start = nets.init_learner(self.networks, key, input_size, self.action_size, hp)
+        start = nets.init_learner(self.networks, key, input_size, self.action_size, hp, self.flat)
         alpha = jnp.asarray(hp.agent.initial_alpha, jnp.float32)
         return SACState(**start._asdict(), target_critic_params=start.critic_params, alpha=alpha,
                         alpha_opt_state=optax.adam(hp.agent.alpha_lr).init(alpha))  # fmt: skip
@@ -105,6 +114,10 @@ class SAC:
 
     def policy(self, actor_params):
         return lambda x: nets.deterministic_action(self.networks, actor_params, x)
+
+    def divergence_bounds(self, value_scale) -> dict:
+        """What marks a run diverged before it is NaN: the actor-critic's value bounds, and the temperature's."""
+        return {**value_bounds(value_scale, self.critic_loss), "alpha": TEMPERATURE_BOUND}
 
     def report(self, state: SACState, means: dict) -> dict:
         """A chunk's metrics: the update means, with the entropy temperature at the chunk's end."""
@@ -131,7 +144,8 @@ class SAC:
         (critic_loss, q_value), critic_grads = jax.value_and_grad(losses.critic_regression, has_aux=True)(
             sac.critic_params, x, batch.action, target, networks, self.critic_loss
         )
-        updates, critic_opt_state = optax.adam(hp.q_lr).update(critic_grads, sac.critic_opt_state, sac.critic_params)
+        critic_adam = flat.adam(hp.q_lr, self.flat)
+        updates, critic_opt_state = critic_adam.update(critic_grads, sac.critic_opt_state, sac.critic_params)
         critic_params = optax.apply_updates(sac.critic_params, updates)
 
         own = jax.tree.map(lambda p: p[batch_size:], policy)
@@ -140,14 +154,15 @@ class SAC:
         )
         padded = jax.tree.map(lambda g: jnp.concatenate([jnp.zeros_like(g), g]), policy_grads)
         (actor_grads,) = actor_vjp(padded)
-        updates, actor_opt_state = optax.adam(hp.actor_lr).update(actor_grads, sac.actor_opt_state, sac.actor_params)
+        actor_adam = flat.adam(hp.actor_lr, self.flat)
+        updates, actor_opt_state = actor_adam.update(actor_grads, sac.actor_opt_state, sac.actor_params)
         actor_params = optax.apply_updates(sac.actor_params, updates)
 
         alpha_grad = jax.grad(losses.alpha_loss)(sac.alpha, log_prob, target_entropy(self.action_size))
         updates, alpha_opt_state = optax.adam(hp.agent.alpha_lr).update(alpha_grad, sac.alpha_opt_state, sac.alpha)
         alpha = optax.apply_updates(sac.alpha, updates)
 
-        target = optax.incremental_update(critic_params, sac.target_critic_params, hp.tau)
+        target = flat.polyak(critic_params, sac.target_critic_params, hp.tau, self.flat)
         new = SACState(actor_params, critic_params, target, alpha, actor_opt_state, critic_opt_state, alpha_opt_state)
         return new, {"critic_loss": critic_loss, "actor_loss": actor_loss, "q_value": q_value,
                      "entropy": -jnp.mean(log_prob)}  # fmt: skip

@@ -333,7 +333,12 @@ def _pm(stat, digits=4) -> str:
 
 def _wall_time_line(meta) -> str:
     per_env = ", ".join(
-        f"{e} {d['wall_s']:.1f} s (compile {d['compile_s']:.1f} s"
+        f"{e} {d['wall_s']:.1f} s ("
+        + (
+            f"compiled while the env before it trained, then init {d['compile_s']:.1f} s"
+            if d.get("compiled_ahead")
+            else f"compile {d['compile_s']:.1f} s"
+        )
         + (f", on {d['device']}" if d.get("device") else "")
         + ")"
         for e, d in meta.get("per_env", {}).items()

@@ -2,7 +2,7 @@
 
 ``run_sweep(spec, out_dir)`` works in ``.<out_dir>.partial`` beside ``out_dir`` and renames it
 at the end, so ``out_dir`` only ever holds a finished sweep.  Every ``checkpoint_every``
-episodes the env in flight is checkpointed whole (:mod:`aac_jax.run.sweep.state`); a sweep that
+episodes the env in flight is checkpointed whole (:mod:`aac_jax.run.progress`); a sweep that
 was killed continues from there with ``resume=True`` (``aac-jax sweep ... --resume``) and
 ends with the same numbers as an uninterrupted one.  Outputs:
 
@@ -35,12 +35,11 @@ from aac_jax.advising.specs import spec_of
 from aac_jax.core.train import make_train
 from aac_jax.errors import BadInput
 from aac_jax.files import read_json
-from aac_jax.run import checkpoint, outputs, results, tracking
+from aac_jax.run import checkpoint, outputs, progress, results, tracking
 from aac_jax.run import driver as runner
 from aac_jax.run.sweep import report as sweep_report
 from aac_jax.run.sweep import spec as sweep_lib
-from aac_jax.run.sweep import state as sweep_state
-from aac_jax.xla import sharding
+from aac_jax.xla import cpu_backend, sharding
 
 
 def check_fits(spec, group: str, program, n_cells: int, limit) -> int:
@@ -81,7 +80,7 @@ def finished(env_dir: str, identity: dict) -> bool:
         return False
     try:
         with open(path) as f:
-            return json.load(f).get("identity_sha256") == sweep_state.digest(identity)
+            return json.load(f).get("identity_sha256") == progress.digest(identity)
     except (OSError, ValueError, AttributeError):
         return False
 
@@ -179,18 +178,20 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
         desc=f"sweep {spec.name}: {len(groups)} programs x {len(cells)} cells",
         mininterval=0.5,
     )
-    with bar:
+    todo = [g for g in groups if not finished(os.path.join(tmp, g.name), group_identity(spec, configs[g.name], cells))]
+    ahead = _CompileAhead(spec, configs, programs, todo if devices is None else [])
+    with bar, ahead:
         for g in groups:
             env_dir = os.path.join(tmp, g.name)
             identity = group_identity(spec, configs[g.name], cells)
-            if finished(env_dir, identity):  # finished before an interruption
+            if g not in todo:  # finished before an interruption
                 bar.update(configs[g.name].total_steps * len(cells))
                 continue
-            if os.path.isdir(env_dir) and sweep_state.recorded(env_dir) != identity:
+            if os.path.isdir(env_dir) and progress.recorded(env_dir) != identity:
                 shutil.rmtree(env_dir)  # another group's leftovers under this name: never mixed into these results
             figure = g.env == "mass_spring_damper" and g.algo == spec.algos[0]
             config, program, need = configs[g.name], programs[g.name], needs[g.name]
-            run = _GroupRun(g.name, config, program, cells, env_dir, need, identity)
+            run = _GroupRun(g.name, config, program, cells, env_dir, need, identity, ahead.take(g))
             _train_env(spec, run, bar, checkpoint_every, devices, figure)
             if wandb is not None:  # logged as each env finishes (one finished before a --resume was logged then)
                 name = os.path.basename(os.path.abspath(out_dir))
@@ -205,6 +206,7 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
         "device": str(jax.devices()[0].device_kind),
         "platform": platform.platform(),
         "jax_version": jax.__version__,
+        "cpu": cpu_backend.cpu_model(),
         "wall_time_s": time.perf_counter() - start,
         "finished_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "resumed": bool(resume),
@@ -227,6 +229,46 @@ def _program(spec, group, config):
         raise BadInput(f"sweep {spec.name!r}, env {sweep_lib.where(spec, group.env, group.algo)}: {err}") from None
 
 
+class _CompileAhead:
+    """Each group's chunk compiled one group ahead, in a thread, while the group before it trains
+    (XLA's compiler leaves Python's lock while it works, and the trainer mostly waits on the
+    device): the first group's compile is the only one the sweep waits for in full."""
+
+    def __init__(self, spec, configs, programs, groups):
+        self._jobs, self._groups, self._next = {}, list(groups), 0
+        self._spec, self._configs, self._programs = spec, configs, programs
+        self._pool = None
+
+    def __enter__(self):
+        if self._groups:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(1, thread_name_prefix="aac-jax-compile")
+            self._submit()
+        return self
+
+    def __exit__(self, *exc):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+    def _submit(self):
+        if self._next < len(self._groups):
+            g = self._groups[self._next]
+            keys, hparams = sweep_lib.batch(self._spec, self._configs[g.name])
+            self._jobs[g.name] = self._pool.submit(runner.compile_chunk, self._programs[g.name], keys, hparams)
+            self._next += 1
+
+    def take(self, group):
+        """The group's compiled chunk (waiting for it if need be), with the next group's compile started;
+        None where nothing was compiled ahead (then the driver compiles)."""
+        job = self._jobs.pop(group.name, None)
+        if job is None:
+            return None
+        compiled = job.result()
+        self._submit()
+        return compiled
+
+
 class _GroupRun(NamedTuple):
     """What training one group of a sweep needs."""
 
@@ -239,59 +281,60 @@ class _GroupRun(NamedTuple):
     """The estimated bytes of its batched state."""
     identity: dict
     """:func:`group_identity`."""
+    compiled: Any = None
+    """Its chunk compiled ahead (:class:`_CompileAhead`), or None."""
 
 
 def _train_env(spec, group: _GroupRun, bar, checkpoint_every, devices=None, figure=False):
     """Train every cell of one group, from its newest progress checkpoint if there is one (only one
     of this very group: its folder records the identity); ``figure``: also draw the fake-goal figure from it."""
     env, config, program, cells, env_dir, need = group[:6]
-    sweep_state.begin(env_dir, group.identity)
+    progress.begin(env_dir, group.identity)
     keys, hparams = sweep_lib.batch(spec, config)
     t_env = time.perf_counter()
     bar.set_postfix_str(f"{env}: compiling")
     first = 0
 
+    from_latest = progress.restorer(env_dir, program)
+
     def restore(driver):
         nonlocal first
-        done = sweep_state.latest(env_dir)
-        if done is None:
-            return None
-        host_state = driver.to_host(driver.state)
-        chunk_shape = jax.eval_shape(jax.vmap(program.run_chunk, in_axes=(0, None)), host_state, 0)[1]
-        host_state, rows = sweep_state.restore(env_dir, done, host_state, chunk_shape)
-        first = done + 1
-        bar.update(first * config.eval_interval * len(cells))
-        return driver.adopt(host_state), rows, first
+        resumed = from_latest(driver)
+        if resumed is not None:
+            first = resumed[2]
+            bar.update(first * config.eval_interval * len(cells))
+        return resumed
 
     warned = set()
     labels = [f"{c.her}|{spec_of(c.train_adviser).label}|seed {c.seed}" for c in cells]
 
     def on_chunk(done: runner.ChunkDone):
         c = done.index
-        runner.warn_diverged(done, labels, config.eval_interval, warned, bar)
+        runner.warn_diverged(done, labels, config.eval_interval, warned, bar, runner.divergence_bounds(program))
         bar.update(config.eval_interval * len(cells))
         sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str(f"{env} ep {c + 1}: sse " + " ".join(f"{v:.3g}" for v in sse))
         if (c + 1) % checkpoint_every == 0 and c + 1 < program.num_chunks:
-            sweep_state.save(env_dir, c, done.host_state(), done.rows)
+            progress.save(env_dir, c, done.host_state(), done.rows)
 
     state, stacked, compile_time = runner.train_in_chunks(
-        program, keys, hparams, on_chunk=on_chunk, devices=devices, restore=restore
+        program, keys, hparams, on_chunk=on_chunk, devices=devices, restore=restore, compiled=group.compiled
     )
     state = jax.device_get(state)
     arrays = results.to_numpy(stacked)
     _write_env(env_dir, config, program, cells, state, arrays)
     if figure:
         _fake_goal_figure(os.path.join(os.path.dirname(env_dir), "fake_goals.png"), spec, program, cells, state)
-    sweep_state.clear(env_dir)
+    progress.clear(env_dir)
     steps = [(i + 1) * config.eval_interval for i in range(program.num_chunks)]
-    diverged = results.diverged_runs(arrays, labels, steps)
+    diverged = results.diverged_runs(arrays, labels, steps, runner.divergence_bounds(program))
     with open(os.path.join(env_dir, "timing.json"), "w") as f:  # written last: marks the env finished
         json.dump(
             {
-                "identity_sha256": sweep_state.digest(group.identity),
+                "identity_sha256": progress.digest(group.identity),
                 "diverged": diverged,
                 "compile_s": compile_time,
+                "compiled_ahead": group.compiled is not None,
                 "wall_s": time.perf_counter() - t_env,
                 "state_bytes": need,
                 "resumed_from_episode": first,
@@ -339,7 +382,7 @@ def _write_env(directory, config, program, cells, state, arrays):
     gains = [spec_of(g) for g in config.hyper.eval_advisers]
     checkpoint.save(directory, state.agent, {"chunks_done": program.num_chunks, "cells": [c._asdict() for c in cells]})
     labels = [f"{c.her}|{spec_of(c.train_adviser).label}|seed{c.seed}" for c in cells]
-    results.write_metrics(directory, arrays, labels, steps, gains)
+    results.write_metrics(directory, arrays, labels, steps, gains, runner.divergence_bounds(program))
     results.write_tensorboard(directory, arrays, steps, gains)
     with open(os.path.join(directory, "config.json"), "w") as f:
         json.dump({**checkpoint.config_record(config), "cells": [c._asdict() for c in cells]}, f, indent=2)

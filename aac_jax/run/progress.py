@@ -1,10 +1,12 @@
-"""Progress checkpoints of a sweep in flight: the whole batched RunnerState plus the metrics so far.
+"""Progress checkpoints of a run in flight (``aac-jax train``, or one group of a sweep): the whole
+batched RunnerState plus the metrics so far, so a killed run continues where it was.
 
-``<partial>/<env>/identity.json`` records what the group's folder holds (its env and the env's
-source, agent, settings and cells: ``run.group_identity``), so a checkpoint is resumed, and a
-finished group skipped, only for that very group.  ``<partial>/<env>/progress/chunk-<c>/`` holds
-``state.npz`` (every leaf of the state after chunk ``c``; NumPy rather than Orbax, which refuses
-the zero-size leaves of MJX data) and ``rows.npz`` (the ChunkMetrics of chunks 0..c).  It is written into a temporary
+``<folder>/identity.json`` records what the folder holds (the config and its env's source, the
+agent and its settings, the seeds or cells: a train run's partial folder, or a sweep group's), so
+a checkpoint is resumed, and a finished group skipped, only for that very run.
+``<folder>/progress/chunk-<c>/`` holds ``state.npz`` (every leaf of the state after chunk ``c``;
+NumPy rather than Orbax, which refuses the zero-size leaves of MJX data) and ``rows.npz`` (the
+ChunkMetrics of chunks 0..c).  It is written into a temporary
 sibling and renamed into place, so a kill during a write leaves the previous checkpoint
 whole; older ones are removed only after the new one is in place.
 """
@@ -24,6 +26,8 @@ from aac_jax.run.checkpoint import CheckpointError
 
 PROGRESS = "progress"
 IDENTITY = "identity.json"
+NOTE = "RESUME.txt"
+"""A partial train folder's note of what it holds and the command that continues it."""
 _NAME = re.compile(r"^chunk-(\d+)$")
 
 
@@ -33,7 +37,7 @@ def digest(identity: dict) -> str:
 
 
 def begin(env_dir: str, identity: dict) -> None:
-    """Record in the group's folder what it holds (kept as it is when it already holds this group)."""
+    """Record in the folder what it holds (kept as it is when it already holds this run)."""
     os.makedirs(env_dir, exist_ok=True)
     if recorded(env_dir) != identity:
         with open(os.path.join(env_dir, IDENTITY), "w") as f:
@@ -41,7 +45,7 @@ def begin(env_dir: str, identity: dict) -> None:
 
 
 def recorded(env_dir: str):
-    """What the group's folder records it holds (None when it records nothing readable)."""
+    """What the folder records it holds (None when it records nothing readable)."""
     try:
         with open(os.path.join(env_dir, IDENTITY)) as f:
             return json.load(f)
@@ -92,7 +96,7 @@ def restore(env_dir: str, chunk: int, state_template, row_template):
     except Exception as err:  # orbax, tensorstore and numpy raise many types for a damaged file
         raise CheckpointError(
             f"the progress checkpoint {path} cannot be read ({type(err).__name__}: "
-            f"{str(err)[:200]}); start the sweep again with --overwrite instead of --resume"
+            f"{str(err)[:200]}); start again with --overwrite instead of --resume"
         ) from None
     template = jax.tree.leaves(state_template)
     if len(state_leaves) != len(template) or any(
@@ -110,3 +114,27 @@ def restore(env_dir: str, chunk: int, state_template, row_template):
 
 def clear(env_dir: str) -> None:
     shutil.rmtree(_dir(env_dir), ignore_errors=True)
+
+
+def finish(folder: str) -> None:
+    """Remove what only a run in flight needs (progress checkpoints, its identity and note)."""
+    clear(folder)
+    for name in (IDENTITY, NOTE):
+        if os.path.isfile(os.path.join(folder, name)):
+            os.remove(os.path.join(folder, name))
+
+
+def restorer(folder: str, program):
+    """A ``restore`` for ``driver.train_in_chunks``: ``(state, rows, next chunk)`` from the newest
+    progress checkpoint in ``folder``, placed as the driver wants it, or None when there is none."""
+
+    def from_latest(driver):
+        done = latest(folder)
+        if done is None:
+            return None
+        host_state = driver.to_host(driver.state)
+        chunk_shape = jax.eval_shape(jax.vmap(program.run_chunk, in_axes=(0, None)), host_state, 0)[1]
+        host_state, rows = restore(folder, done, host_state, chunk_shape)
+        return driver.adopt(host_state), rows, done + 1
+
+    return from_latest
