@@ -146,8 +146,16 @@ def _cli_in_process(*args) -> subprocess.CompletedProcess:
     if argv and argv[0] in cli_lib.commands() and hasattr(cli_lib.commands()[argv[0]], "enable_cache"):
         argv.append("--no-compile-cache")
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = cli_lib.main(argv)
+    display = {name: os.environ.get(name) for name in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = cli_lib.main(argv)
+    finally:  # `render` sets MUJOCO_GL for its own process; the suite's later subprocesses must not inherit it
+        for name, value in display.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
     return subprocess.CompletedProcess(["aac-jax", *argv], code, out.getvalue(), err.getvalue())
 
 

@@ -53,7 +53,9 @@ def test_opt_out_leaves_jax_alone():
 
 
 def api_probe(mode):
-    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "AAC_JAX_CPU_BACKEND")}
+    # MUJOCO_GL=egl makes MuJoCo's own import set PYOPENGL_PLATFORM: a user's display choice, not ours
+    dropped = ("XLA_FLAGS", "AAC_JAX_CPU_BACKEND", "MUJOCO_GL", "PYOPENGL_PLATFORM")
+    env = {k: v for k, v in os.environ.items() if k not in dropped}
     proc = subprocess.run(
         [sys.executable, os.path.join(PROGRAMS, "api_probe.py"), mode],
         capture_output=True,
