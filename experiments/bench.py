@@ -63,6 +63,7 @@ def device_info() -> dict:
         "jax": jax.__version__,
         "host": platform.platform(),
         "cpu_count": os.cpu_count(),
+        "cpu": cpu_backend.cpu_model(),  # on a CPU backend, which one: its rates are that CPU's
     }
 
 
@@ -343,7 +344,7 @@ REJAX_SETTINGS = {
     "eval_freq": 1000,
     "skip_initial_evaluation": True,
     "agent_kwargs": {"activation": "selu"},
-    "hidden_layer_sizes": (128, 128, 128),
+    "hidden_layer_sizes": (128, 128),  # ours and Brax's: two hidden layers and the output (the paper's 3 layers)
 }
 REJAX_EVAL = (45, 200)  # episodes x steps: the 9,000 evaluation steps per 1,000 of ours (3 advisers x 3 goals x 1000)
 
@@ -365,14 +366,23 @@ def bench_rejax(seeds: int, buffer_size: int, timed: int = 2) -> dict:
     algo = algo.replace(eval_callback=eval_callback)
     init = jax.jit(jax.vmap(algo.init_state))
     train = jax.jit(jax.vmap(lambda ts: algo.train(train_state=ts)[0]), donate_argnums=0)
+
+    def strong(tree):
+        # rejax's state mixes weakly and strongly typed scalars from call to call, and jit compiles
+        # anew for each mix: fix the types (those few scalars) so every timed call reuses one program
+        return jax.tree.map(lambda x: jnp.array(x, dtype=x.dtype) if getattr(x, "weak_type", False) else x, tree)
+
     t0 = time.perf_counter()
-    state = jax.block_until_ready(train(init(jax.random.split(jax.random.PRNGKey(0), seeds))))
+    state = strong(jax.block_until_ready(train(strong(init(jax.random.split(jax.random.PRNGKey(0), seeds))))))
     first_s = time.perf_counter() - t0
+    misses = train._cache_size()
     times = []
     for _ in range(timed):
         t = time.perf_counter()
-        state = jax.block_until_ready(train(state))
+        state = strong(jax.block_until_ready(train(state)))
         times.append(time.perf_counter() - t)
+    if train._cache_size() != misses:
+        raise RuntimeError("rejax's training call compiled again between timed calls: the timing would include it")
     per_seed = 1000 / float(np.median(times))
     return {
         "seeds": seeds,
@@ -382,6 +392,7 @@ def bench_rejax(seeds: int, buffer_size: int, timed: int = 2) -> dict:
         "rejax": getattr(rejax, "__version__", "0.1.3"),
         "first_call_s": first_s,
         "call_s": times,
+        "compiled_once": True,  # checked above: no timed call compiled
         "env_steps_per_s_per_seed": per_seed,
         "env_steps_per_s_aggregate": per_seed * seeds,
     }
@@ -438,19 +449,17 @@ CHANGES = (
 )
 PRECISIONS = ("float32", "tensorfloat32", "bfloat16")
 # Changes to the update itself (issue 49), each timed as a bare update and in training beside the default.
-UPDATE_VARIANTS = (
-    ("flat optimiser", (("agent_settings", (("flat_optimizer", True),)),)),
-    ("bfloat16 matmuls", (("matmul_precision", "bfloat16"),)),
-)
+# (bfloat16 matmuls are the --precision-seeds rows, with their learning check --precision-grid.)
+UPDATE_VARIANTS = (("flat optimiser", (("agent_settings", (("flat_optimizer", True),)),)),)
 # XLA's GPU command buffers (CUDA graphs): off, the default set, and with the while loop and
 # conditionals captured too (the chunk's scan then runs without a host round trip per step).
 COMMAND_BUFFER_TYPES = "FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN"
 XLA_VARIANTS = (  # the default is the main process's own rows, on the same card in the same run
-    ("command buffers off", "--xla_gpu_enable_command_buffer="),
     (
         "command buffers with while and conditional",
         f"--xla_gpu_enable_command_buffer={COMMAND_BUFFER_TYPES},WHILE,CONDITIONAL",
     ),
+    ("command buffers off", "--xla_gpu_enable_command_buffer="),
 )
 
 
@@ -465,6 +474,7 @@ def bench_learning(num_envs: int, seeds: int, updates_per_step: int = 1) -> dict
     config = TrainConfig(
         num_envs=num_envs,
         updates_per_step=updates_per_step,
+        buffer_size=TrainConfig.buffer_size // num_envs * num_envs,  # a multiple of num_envs, as the env adds
         eval_mode="separate",
         hyper=Hyperparameters(eval_advisers=EVAL_ADVISERS),
         **dict(ENVS_SCHEDULE),
@@ -479,6 +489,7 @@ def bench_learning(num_envs: int, seeds: int, updates_per_step: int = 1) -> dict
         "updates_per_step": updates_per_step,
         "update_to_data": updates_per_step / num_envs,
         "seeds": seeds,
+        "buffer_size": config.buffer_size,
         "wall_s": wall,
         "compile_s": compile_s,
         "eval_advisers": EVAL_ADVISERS,
@@ -487,9 +498,10 @@ def bench_learning(num_envs: int, seeds: int, updates_per_step: int = 1) -> dict
     }
 
 
-def xla_variant_rows(work: str, seeds: tuple, floor_seeds: tuple) -> list:
+def xla_variant_rows(work: str, seeds: tuple, floor_seeds: tuple, keep=lambda row: None) -> list:
     """Ours and the bare update under each of :data:`XLA_VARIANTS`, each in a fresh process (XLA
-    reads its flags once, at start); a variant this XLA rejects is kept as a failed row."""
+    reads its flags once, at start); a variant this XLA rejects is kept as a failed row.
+    ``keep(row)`` is called with each row as it is measured."""
     rows = []
     for name, flags in XLA_VARIANTS:
         out = os.path.join(work, f"xla_{len(rows)}.json")
@@ -501,10 +513,12 @@ def xla_variant_rows(work: str, seeds: tuple, floor_seeds: tuple) -> list:
             run = run_subprocess(argv, env)
         except RuntimeError as err:
             rows.append({"variant": name, "xla_flags": env["XLA_FLAGS"], "failed": str(err)[-1500:]})
+            keep(rows[-1])
             continue
         measured = read_json(out)
         rows.append({"variant": name, "xla_flags": env["XLA_FLAGS"], "process_wall_s": run["wall_s"],
                      "ours": measured["ours"], "floor": measured["floor"]})  # fmt: skip
+        keep(rows[-1])
     return rows
 
 
@@ -625,6 +639,9 @@ class Args:
     """Train the MSD schedule at each of these envs per seed (e.g. 1 16 128): the learning check."""
     learning_seeds: int = 8
     """Seeds of each learning-check run."""
+    learning_same_updates: bool = False
+    """Also train each --learning-envs count above 1 at update-to-data 1 (updates_per_step = num_envs):
+    the same updates as 1 env per seed, from num_envs times the envs."""
     cache_grid: bool = False
     """The paper grid in two fresh processes sharing a new compilation cache (cold, warm)."""
     sweep: Annotated[Optional[str], tyro.conf.arg(metavar="SPEC")] = None
@@ -752,13 +769,19 @@ def main(argv=None):
                              variant=f"{n_envs} envs per seed")  # fmt: skip
             said = f"{n_envs} envs per seed, {n} seeds: {row['env_steps_per_s_per_seed']:.0f} env steps/s per seed, "
             record("num_envs", row, said + f"{row['updates_per_s_per_seed']:.0f} updates/s per seed")
-    for n_envs in args.learning_envs:
+    same = [(n, n) for n in args.learning_envs if n > 1] if args.learning_same_updates else []
+    for n_envs, updates in [(n, 1) for n in args.learning_envs] + same:
         result.setdefault("learning", [])
-        row = bench_learning(n_envs, args.learning_seeds)
-        said = f"learning at {n_envs} envs per seed, {args.learning_seeds} seeds: {row['wall_s']:.1f} s, final sse "
-        record("learning", row, said + " ".join(f"{v:.3g}" for v in row["final_sse_mean"]))
+        row = bench_learning(n_envs, args.learning_seeds, updates)
+        said = f"learning at {n_envs} envs per seed, update-to-data {updates / n_envs:g}, {args.learning_seeds} seeds: "
+        record(
+            "learning",
+            row,
+            said + f"{row['wall_s']:.1f} s, final sse " + " ".join(f"{v:.3g}" for v in row["final_sse_mean"]),
+        )
     if args.xla_variants:
-        result["xla_variants"] = xla_variant_rows(work, (1,), args.floor_seeds)
+        result["xla_variants"] = []
+        xla_variant_rows(work, (1,), (1,), lambda row: record("xla_variants", row))  # the launch-bound case
         for row in result["xla_variants"]:
             if "failed" in row:
                 print(f"{row['variant']}: failed", flush=True)

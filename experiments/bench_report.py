@@ -630,6 +630,280 @@ def lease_goals_table(result: dict) -> str:
     )
 
 
+# ---- issue 49: the roofline, the peers, the update's variants, envs per seed ----------------------
+
+
+def _roofline_row(label: str, seeds: int, per_seed_rate: float, kernels: int, cost: dict, ceilings: dict) -> str:
+    """One measured row against its three bounds: the time of one batched update (all ``seeds``)."""
+    measured = 1.0 / per_seed_rate
+    launch = kernels * ceilings["launch"]["seconds_per_kernel"]
+    memory = seeds * cost["bytes"] / ceilings["copy_bytes_per_s"]
+    compute = seeds * cost["flops"] / ceilings["matmul_flops_per_s_float32"]
+    bound = max(launch, memory, compute)
+    name = {launch: "launches", memory: "memory", compute: "compute"}[bound]
+    return (
+        f"| {label} | {seeds:,} | {measured * 1e6:,.1f} | {kernels:,} | {launch * 1e6:,.1f} | "
+        f"{memory * 1e6:,.1f} | {compute * 1e6:,.1f} | {name} | {bound / measured:.0%} |"
+    )
+
+
+def roofline_table(result: dict) -> str:
+    ceilings, cost = result["ceilings"], result["update_cost"]
+    xla = result.get("xla_update_cost", {})
+    parts = ", ".join(f"{k} {v / 1e6:.2f} MB" for k, v in cost["breakdown"].items())
+    lines = [
+        f"Device: **{result['device']['device_kind']}**, measured in the same run: copy bandwidth "
+        f"**{ceilings['copy_bytes_per_s'] / 1e9:,.0f} GB/s** (a {ceilings['copy_gib']:g} GiB elementwise pass, "
+        f"bytes read plus written), matmul **{ceilings['matmul_flops_per_s_float32'] / 1e12:,.1f} TFLOP/s** float32 "
+        f"({ceilings['matmul_flops_per_s_bfloat16'] / 1e12:,.1f} bfloat16; {ceilings['matmul_n']}-wide products), "
+        f"**{ceilings['launch']['seconds_per_kernel'] * 1e6:.2f} us per kernel** in a scan of "
+        f"{ceilings['launch']['kernels_per_iteration']} small dependent kernels.",
+        "",
+        f"One update of one run, counted from the shapes (`aac_jax/run/roofline.py`): "
+        f"**{cost['flops'] / 1e6:.1f} MFLOP** of matmuls, **{cost['bytes'] / 1e6:.2f} MB** that must move "
+        f"({parts}), {cost['parameters']:,} learnt parameters."
+        + (
+            " XLA's own count of the same update (built with a 2,000-row buffer, so its gathers charge little): "
+            + ", ".join(
+                f"{n} run(s) {v['flops'] / 1e6:,.1f} MFLOP and {v['bytes'] / 1e6:,.1f} MB" for n, v in xla.items()
+            )
+            + " (its bytes count every fusion's operands and results, activations included: an upper bound)."
+            if xla
+            else ""
+        ),
+        "",
+        "| row | seeds | measured us per update | kernels per update | launch bound us | memory bound us | "
+        "compute bound us | binding | reached |",
+        "|---|---:|---:|---:|---:|---:|---:|---|---:|",
+    ]
+    for row in result.get("floor", []):
+        kernels = row["kernels_per_update"]["total"]
+        lines.append(_roofline_row("bare update", row["seeds"], row["updates_per_s_per_seed"], kernels, cost, ceilings))
+    for row in result.get("ours", []):
+        if "skipped" in row:
+            continue
+        kernels = row["hlo"]["per_step"]["total"]
+        label = "training step (env, replay, evaluation and update)"
+        lines.append(_roofline_row(label, row["seeds"], row["updates_per_s_per_seed"], kernels, cost, ceilings))
+    lines += [
+        "",
+        "*measured*: one batched update (all seeds at once), 1 / (updates/s per seed); *kernels*: launches in one "
+        "update (bare) or one training step (the chunk's loop body), from the compiled HLO; *reached*: the "
+        "binding bound over the measured time (100 %: at the bound; above it, the row's kernels average less "
+        "than the probe's launch time, which is an estimate).",
+    ]
+    return "\n".join(lines)
+
+
+def valid_rejax(result: dict) -> list:
+    """rejax rows timed with the single-compile check (rows without it compiled in every timed call)."""
+    return [row for row in result.get("rejax", []) if row.get("compiled_once")]
+
+
+def peers_table(result: dict) -> str:
+    device = result["device"]["device_kind"]
+    brax = (result.get("brax") or {}).get("env_steps_per_s")
+    ours = {row["seeds"]: row for row in result.get("ours", []) if "skipped" not in row}
+    lines = [
+        f"Device: **{device}**, one run. rejax 0.1.3 SAC (`jax.jit(jax.vmap(train))` over seeds; gymnax "
+        "Pendulum-v1, 1 env, UTD 1, batch 64, two hidden layers of 128 with SELU as ours, 45 x 200 evaluation steps after every 1,000), "
+        "timed over whole 1,000-step calls after one call that fills and compiles:",
+        "",
+        "| peer | buffer | seeds | env steps/s per seed | aggregate | ours (1e6 buffer) aggregate, same seeds | ours / peer |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    if brax:
+        mine = ours.get(1)
+        ratio = f"{mine['env_steps_per_s_aggregate'] / brax:.2f}x" if mine else "n/a"
+        mine_text = f"{mine['env_steps_per_s_aggregate']:,.0f}" if mine else "n/a"
+        lines.append(f"| Brax 0.14.2 SAC, 1 env | 1,000,000 | 1 | {brax:,.0f} | {brax:,.0f} | {mine_text} | {ratio} |")
+    for row in valid_rejax(result):
+        mine = ours.get(row["seeds"])
+        mine_text = f"{mine['env_steps_per_s_aggregate']:,.0f}" if mine else "not timed"
+        ratio = f"{mine['env_steps_per_s_aggregate'] / row['env_steps_per_s_aggregate']:.2f}x" if mine else "n/a"
+        lines.append(
+            f"| rejax 0.1.3 SAC | {row['buffer_size']:,} | {row['seeds']:,} | {row['env_steps_per_s_per_seed']:,.0f} | "
+            f"{row['env_steps_per_s_aggregate']:,.0f} | {mine_text} | {ratio} |"
+        )
+    return "\n".join(lines)
+
+
+def update_variants_table(result: dict) -> str:
+    floors = {row["seeds"]: row for row in result.get("floor", [])}
+    ours = {row["seeds"]: row for row in result.get("ours", []) if "skipped" not in row}
+    lines = [
+        "| change | seeds | bare update /s per seed (default) | kernels per update (default) | "
+        "training env steps/s per seed (default) | SSE, no adviser, after the timed chunks (default) |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for pair in result.get("update_variants", []):
+        floor, row = pair["floor"], pair["ours"]
+        base_floor, base = floors.get(floor["seeds"], {}), ours.get(row["seeds"], {})
+        lines.append(
+            f"| {row['variant'].replace('|', '/')} | {row['seeds']:,} | {floor['updates_per_s_per_seed']:,.0f} "
+            f"({base_floor.get('updates_per_s_per_seed', float('nan')):,.0f}) | {floor['kernels_per_update']['total']} "
+            f"({(base_floor.get('kernels_per_update') or {}).get('total', 'n/a')}) | "
+            f"{row['env_steps_per_s_per_seed']:,.0f} ({base.get('env_steps_per_s_per_seed', float('nan')):,.0f}) | "
+            f"{row['final_sse_no_adviser']:.4f} ({base.get('final_sse_no_adviser', float('nan')):.4f}) |"
+        )
+    lines += [
+        "",
+        "*SSE after the timed chunks*: the runs train chunk 0 and the last timed chunks only (4 of 52), so the "
+        "column says the variant runs and stays finite; it is not a learning result.",
+    ]
+    return "\n".join(lines)
+
+
+def _added_flags(row: dict, base: str) -> str:
+    """The flags a variant adds to the run's own (which set only XLA:CPU's, on any machine)."""
+    return " ".join(flag for flag in row["xla_flags"].split() if flag not in base.split())
+
+
+def xla_variants_table(result: dict) -> str:
+    floors = {row["seeds"]: row for row in result.get("floor", [])}
+    ours = {row["seeds"]: row for row in result.get("ours", []) if "skipped" not in row}
+    lines = [
+        "| XLA setting | flags | 1-seed training env steps/s | bare update /s, 1 seed | kernels per training step |",
+        "|---|---|---:|---:|---:|",
+    ]
+    base_flags = result.get("xla_flags", "")
+    if 1 in ours and 1 in floors:
+        lines.append(
+            "| default (the rows above) | XLA's own | "
+            f"{ours[1]['env_steps_per_s_per_seed']:,.0f} | {floors[1]['updates_per_s_per_seed']:,.0f} | "
+            f"{ours[1]['hlo']['per_step']['total']} |"
+        )
+    for row in result.get("xla_variants", []):
+        if "failed" in row:
+            reason = row["failed"].strip().splitlines()[-1][:160].replace("|", "/")
+            lines.append(f"| {row['variant']} | `{_added_flags(row, base_flags)}` | failed: {reason} | | |")
+            continue
+        mine, floor = row["ours"][0], row["floor"][0]
+        lines.append(
+            f"| {row['variant']} | `{_added_flags(row, base_flags)}` | {mine['env_steps_per_s_per_seed']:,.0f} | "
+            f"{floor['updates_per_s_per_seed']:,.0f} | {mine['hlo']['per_step']['total']} |"
+        )
+    return "\n".join(lines)
+
+
+def num_envs_table(result: dict) -> str:
+    ours = {row["seeds"]: row for row in result.get("ours", []) if "skipped" not in row}
+    lines = [
+        "| envs per seed | seeds | env steps/s per seed | updates/s per seed | aggregate env steps/s | "
+        "1 env per seed, same seeds (env steps/s per seed) |",
+        "|---:|---:|---:|---:|---:|---:|",
+    ]
+    for row in result.get("num_envs", []):
+        base = ours.get(row["seeds"], {})
+        lines.append(
+            f"| {row['changes']['num_envs']} | {row['seeds']:,} | {row['env_steps_per_s_per_seed']:,.0f} | "
+            f"{row['updates_per_s_per_seed']:,.0f} | {row['env_steps_per_s_aggregate']:,.0f} | "
+            f"{base.get('env_steps_per_s_per_seed', float('nan')):,.0f} |"
+        )
+    return "\n".join(lines)
+
+
+def _ratio(value: float) -> str:
+    """An update-to-data ratio as people write it: 1, 0.5, or 1/128."""
+    if value < 1 and abs(1 / value - round(1 / value)) < 1e-9:
+        return f"1/{round(1 / value)}"
+    return f"{value:g}"
+
+
+def learning_table(result: dict) -> str:
+    """The learning check of several envs per seed: one whole MSD run per row, the same env steps."""
+    info = result["device"]
+    cpu = info.get("cpu") or {}
+    isa = [f for f in result.get("xla_flags", "").split() if "max_isa" in f]
+    where = f"{info['device_kind']}" + (
+        f" ({cpu.get('model', '?')}, {info.get('cpu_count')} cores{', `' + isa[0] + '`' if isa else ''})"
+        if info["platform"] == "cpu" and cpu
+        else ""
+    )
+    rows = result.get("learning", [])
+    advisers = rows[0]["eval_advisers"] if rows else []
+    names = [f"SSE under ({','.join(f'{g:g}' for g in a[:3])})" for a in advisers]
+    lines = [
+        f"Device: **{where}**, one process. Each row trains the MSD (SAC+HER future) for 52 x 1,024 env "
+        "steps per seed, from the same seeds; *SSE* is the sound steady-state error of the last evaluation, "
+        "mean over seeds (lower is better).",
+        "",
+        "| envs per seed | update-to-data | updates per seed | seeds | wall (s), compile included | compile (s) | "
+        + " | ".join(names)
+        + " |",
+        "|---:|---:|---:|---:|---:|---:|" + "---:|" * len(names),
+    ]
+    for row in rows:
+        updates = 52 * 1024 * row["update_to_data"]
+        spread = [statistics.pstdev(col) for col in zip(*row["final_sse_by_seed"])]
+        lines.append(
+            f"| {row['num_envs']} | {_ratio(row['update_to_data'])} | {updates:,.0f} | {row['seeds']} | {row['wall_s']:.1f} | "
+            f"{row['compile_s']:.1f} | "
+            + " | ".join(f"{m:.4f} +- {sd:.4f}" for m, sd in zip(row["final_sse_mean"], spread))
+            + " |"
+        )
+    lines += ["", "*+-*: the standard deviation over seeds."]
+    return "\n".join(lines)
+
+
+def goals49_table(result: dict) -> str:
+    """Issue 49's goals, each met or missed by how much, with the bound that stops it."""
+    brax = (result.get("brax") or {}).get("env_steps_per_s")
+    ours = {row["seeds"]: row for row in result.get("ours", []) if "skipped" not in row}
+    rejax = {(row["seeds"], row["buffer_size"]): row for row in valid_rejax(result)}
+    floors = {row["seeds"]: row for row in result.get("floor", [])}
+    ceilings, cost = result.get("ceilings"), result.get("update_cost")
+    lines = ["| goal | measured | verdict |", "|---|---|---|"]
+
+    def verdict(value, goal):
+        return "met" if value >= goal else f"missed: {value / goal:.0%} of the goal"
+
+    if brax and 1 in ours:
+        x = ours[1]["env_steps_per_s_aggregate"] / brax
+        lines.append(f"| one seed >= 3x Brax's 1-env rate | {x:.2f}x | {verdict(x, 3.0)} |")
+    unmeasured = "not measured in this run (no rejax timing free of compiles)"
+    if 1 in ours and (1, 131_072) in rejax:
+        x = ours[1]["env_steps_per_s_aggregate"] / rejax[(1, 131_072)]["env_steps_per_s_aggregate"]
+        lines.append(f"| one seed >= 2x rejax | {x:.2f}x | {verdict(x, 2.0)} |")
+    else:
+        lines.append(f"| one seed >= 2x rejax | {unmeasured} | undecided |")
+    if brax and 256 in ours:
+        x = ours[256]["env_steps_per_s_aggregate"] / brax
+        lines.append(f"| 256 seeds >= 300x Brax | {x:.0f}x | {verdict(x, 300.0)} |")
+    if 256 in ours and (256, 131_072) in rejax:
+        x = ours[256]["env_steps_per_s_aggregate"] / rejax[(256, 131_072)]["env_steps_per_s_aggregate"]
+        lines.append(f"| 256 seeds >= 5x rejax at its default buffer | {x:.1f}x | {verdict(x, 5.0)} |")
+    else:
+        lines.append(f"| 256 seeds >= 5x rejax at its default buffer | {unmeasured} | undecided |")
+    if ceilings and cost and 256 in floors:
+        memory = 256 * cost["bytes"] / ceilings["copy_bytes_per_s"]
+        measured = 1.0 / floors[256]["updates_per_s_per_seed"]
+        lines.append(
+            f"| 256 seeds >= 60 % of the memory roofline (bare update) | {memory / measured:.0%} "
+            f"({memory * 1e6:,.0f} us bound, {measured * 1e6:,.0f} us measured) | {verdict(memory / measured, 0.6)} |"
+        )
+    if ceilings and 1 in floors:
+        launch = floors[1]["kernels_per_update"]["total"] * ceilings["launch"]["seconds_per_kernel"]
+        measured = 1.0 / floors[1]["updates_per_s_per_seed"]
+        lines.append(
+            f"| (one seed's bound) launches of a bare update | {floors[1]['kernels_per_update']['total']} kernels, "
+            f"{launch * 1e6:,.1f} us bound, {measured * 1e6:,.1f} us measured | the bound that stops it |"
+        )
+    if not any(row["cache"] == "cold" for row in result.get("sweep", [])):
+        lines.append("| the paper sweep cold <= 120 s | not measured in this run | undecided |")
+    for row in result.get("sweep", []):
+        if row["cache"] == "cold":
+            wall = row["process_wall_s"]
+            said = "met" if wall <= 120 else f"missed by {wall - 120:.0f} s"
+            lines.append(f"| the paper sweep cold <= 120 s | {wall:.0f} s as a process | {said} |")
+    if 1 in ours:
+        x = ours[1]["compile_s"]
+        lines.append(
+            f"| compile of one training program <= 10 s | {x:.1f} s (1 seed) | {'met' if x <= 10 else f'missed by {x - 10:.1f} s'} |"
+        )
+    return "\n".join(lines)
+
+
 def replace_block(doc: str, name: str, body: str) -> str:
     fresh = splice(doc, f"<!-- bench:{name} -->", f"<!-- /bench:{name} -->", body)
     if fresh is None:
@@ -661,6 +935,11 @@ class Args:
     second: tuple[str, ...] = ()
     """bench.py JSON of a later lease of the same card type, merged (its sweep rows appended): blocks
     ``second_gpu``, ``second_compile`` and ``second_goals``."""
+    learning: Optional[str] = None
+    """bench.py JSON of the learning check (--learning-envs): block ``learning``."""
+    issue49: Optional[str] = None
+    """bench.py JSON of the roofline run (--update-variants --xla-variants --num-envs, rejax): blocks
+    ``roofline``, ``peers``, ``update_variants``, ``xla_variants``, ``num_envs`` and ``goals49``."""
     second_out: Optional[str] = None
     """Write the merged later lease here (e.g. results/bench_gpu_lease2.json)."""
     doc: str = "BENCHMARKS.md"
@@ -730,6 +1009,20 @@ def main(argv=None):
         doc = replace_block(doc, "second_compile", sweep_table(second))
         doc = replace_block(doc, "second_goals", lease_goals_table(second))
         doc = replace_block(doc, "second_modes", modes_text(second))
+    if args.learning:
+        doc = replace_block(doc, "learning", learning_table(read_json(args.learning)))
+    if args.issue49:
+        run = read_json(args.issue49)
+        for name, render, key in (
+            ("roofline", roofline_table, "ceilings"),
+            ("peers", peers_table, "brax"),
+            ("update_variants", update_variants_table, "update_variants"),
+            ("xla_variants", xla_variants_table, "xla_variants"),
+            ("num_envs", num_envs_table, "num_envs"),
+            ("goals49", goals49_table, "ours"),
+        ):
+            if run.get(key):
+                doc = replace_block(doc, name, render(run))
     write_text(args.doc, doc)
     print(f"updated {args.doc}")
 

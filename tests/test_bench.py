@@ -53,6 +53,17 @@ def test_bench_writes_its_measurements(tmp_path):
     (envs,) = result["num_envs"]
     assert envs["changes"]["num_envs"] == 16
     assert np.isclose(envs["env_steps_per_s_per_seed"], 16 * envs["updates_per_s_per_seed"])
+    # rendered into BENCHMARKS.md's issue-49 blocks from that JSON alone
+    doc = tmp_path / "doc.md"
+    doc.write_text(
+        "".join(f"<!-- bench:{n} -->\nSTALE BLOCK\n<!-- /bench:{n} -->\n" for n in ("roofline", "num_envs", "goals49"))
+    )
+    report = os.path.join(ROOT, "experiments", "bench_report.py")
+    proc = run_with_deadline([sys.executable, report, "--issue49", str(out), "--doc", str(doc)], timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    text = doc.read_text()
+    assert "STALE BLOCK" not in text and "| bare update | 1 |" in text and "| 16 | 1 |" in text
+    assert "compile of one training program <= 10 s" in text
 
 
 def test_report_renders_tables_from_json(tmp_path):
@@ -132,3 +143,34 @@ def test_profile_summary_counts_device_stream_kernels(experiment):
     assert abs(row["top"][0]["mean_us"] - 20.0) < 1e-9
     cpu = profile.summarise(events[-1:], {2: "/host:CPU"}, {(2, 3): "python"}, chunks=1, wall_s=1e-3, top=5)
     assert cpu["kernels_per_chunk"] == 0 and cpu["source"].startswith("none")
+
+
+def test_the_committed_issue49_tables_are_what_their_json_gives(tmp_path):
+    """BENCHMARKS.md's roofline, variants, command-buffer, envs-per-seed, peers and goals blocks
+    re-render from results/issue49/bench_h200.json, and its learning check from learning_cpu.json,
+    to the same bytes; a rejax row timed across a
+    compile is never a peer row nor decides a goal."""
+    doc = tmp_path / "BENCHMARKS.md"
+    shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
+    measured = os.path.join(ROOT, "results", "issue49", "bench_h200.json")
+    args = [
+        sys.executable,
+        os.path.join(ROOT, "experiments", "bench_report.py"),
+        "--issue49",
+        measured,
+        "--learning",
+        os.path.join(ROOT, "results", "issue49", "learning_cpu.json"),
+        "--doc",
+        str(doc),
+    ]
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    text = doc.read_text()
+    with open(os.path.join(ROOT, "BENCHMARKS.md")) as f:
+        assert text == f.read()
+    with open(measured) as f:
+        result = json.load(f)
+    assert result["rejax"] and not any(row.get("compiled_once") for row in result["rejax"])
+    assert "| rejax 0.1.3 SAC |" not in text and "one seed >= 2x rejax | not measured" in text
+    floor = result["floor"][1]
+    assert f"| bare update | {floor['seeds']} | {1e6 / floor['updates_per_s_per_seed']:,.1f} |" in text

@@ -24,16 +24,25 @@ def test_the_fastest_rate_bound_is_above_every_committed_benchmark():
 
         def collect(node):
             if isinstance(node, dict):
+                envs = (node.get("changes") or {}).get("num_envs", 1) if isinstance(node.get("changes"), dict) else 1
                 for k, v in node.items():
                     if k == "env_steps_per_s_per_seed" and isinstance(v, (int, float)):
-                        rates.append(v)
+                        rates.append(v / envs)  # collection steps: each steps num_envs envs
                     collect(v)
             elif isinstance(node, list):
                 for v in node:
                     collect(v)
 
         collect(json.loads(text))
-    assert rates and max(rates) < driver.FASTEST_PER_SEED_RATE
+    assert rates and max(rates) < driver.FASTEST_STEP_RATE
+
+
+def test_the_duration_bound_counts_collection_steps():
+    """Several envs per seed step together: 10^12 env steps at 1,000 envs per seed are 10^9 collection
+    steps (under a day at the bound), where one env per seed is refused."""
+    driver.check_duration(10**12, "train", num_envs=1000)
+    with pytest.raises(BadInput, match="days even at"):
+        driver.check_duration(10**12, "train")
 
 
 @pytest.mark.parametrize(

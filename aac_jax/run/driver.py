@@ -86,10 +86,11 @@ def check_memory(program, runs: int, what: str, unit: str, advice: str, limit: O
 
 SEED_LIMIT = 2**32
 """Seed numbers lie in [0, SEED_LIMIT): a PRNG key holds 32 bits of one, so larger ones would wrap onto others."""
-FASTEST_PER_SEED_RATE = 20_000
-"""Env steps per second per seed that no device has reached (the fastest measured is 5,176, one seed
-on an H100: results/bench_gpu.json; tests/test_driver_limits.py checks that every committed benchmark
-is below it): a lower bound on any run's time."""
+FASTEST_STEP_RATE = 20_000
+"""Collection steps per second per seed (each steps num_envs envs) that no device has reached (the
+fastest measured is 5,955, one seed on an H200: results/issue49/bench_h200.json;
+tests/test_driver_limits.py checks that every committed benchmark is below it): a lower bound on
+any run's time."""
 MAX_RUN_DAYS = 30
 """Runs whose lower-bound time exceeds this are refused before anything compiles."""
 
@@ -113,15 +114,16 @@ def check_seeds(seeds: Sequence[int], what: str = "seeds") -> None:
         raise BadInput(f"{what} must be distinct (a repeated seed trains the same run twice), got {list(seeds)[:10]}")
 
 
-def check_duration(total_steps: int, what: str) -> None:
+def check_duration(total_steps: int, what: str, num_envs: int = 1) -> None:
     """Refuse, before anything compiles, a run that could not finish within MAX_RUN_DAYS even at
-    FASTEST_PER_SEED_RATE."""
-    days = total_steps / FASTEST_PER_SEED_RATE / 86_400
+    FASTEST_STEP_RATE collection steps per second (``total_steps / num_envs`` of them)."""
+    days = total_steps / max(num_envs, 1) / FASTEST_STEP_RATE / 86_400
     if days > MAX_RUN_DAYS:
+        per = "" if num_envs == 1 else f" of {num_envs} envs each"
         raise BadInput(
-            f"{what}: {total_steps:,} steps per run take at least {days:,.0f} days even at {FASTEST_PER_SEED_RATE:,} "
-            f"env steps/s per seed (faster than any device measured), more than the {MAX_RUN_DAYS} days accepted; "
-            "lower --total-steps"
+            f"{what}: {total_steps:,} steps per run take at least {days:,.0f} days even at {FASTEST_STEP_RATE:,} "
+            f"collection steps/s per seed{per} (faster than any device measured), more than the {MAX_RUN_DAYS} days "
+            "accepted; lower --total-steps"
         )
 
 
@@ -319,7 +321,7 @@ def run(
     check_seeds(seeds)  # once, here: a range by its ends, before anything is listed or compiled
     tracking.check(wandb)
     program = make_train(config)  # validates the config
-    check_duration(config.total_steps, f"train {config.env}")
+    check_duration(config.total_steps, f"train {config.env}", config.num_envs)
     per_device = -(-len(seeds) // (devices or 1))
     check_memory(
         program,

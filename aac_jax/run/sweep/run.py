@@ -161,7 +161,7 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     groups = sweep_lib.groups(spec)
     configs = {g.name: sweep_lib.program_config(spec, g.env, g.algo) for g in groups}
     for name, config in configs.items():
-        runner.check_duration(config.total_steps, f"sweep {spec.name}, {name}")
+        runner.check_duration(config.total_steps, f"sweep {spec.name}, {name}", config.num_envs)
     programs = {g.name: _program(spec, g, configs[g.name]) for g in groups}
     limit = runner.memory_limit()
     per_device = -(-len(cells) // (devices or 1))
