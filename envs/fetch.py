@@ -14,7 +14,7 @@ The task definitions are Gymnasium-Robotics' (``gymnasium_robotics/envs/fetch``)
 * **goals**: the settled grip position plus U(-0.15, 0.15) per axis; with the block, at the
   table's height, and for pick-and-place lifted by U(0, 0.45) half the time;
 * **block**: U(-0.15, 0.15) around the gripper in x and y, at least 0.1 m from it;
-* **reward** sparse, ``-(d > 0.05)`` (dense: ``-d``); **success** ``d < 0.05``; episodes never
+* **reward** sparse, ``-(d >= 0.05)`` (dense: ``-d``); **success** ``d < 0.05``; episodes never
   terminate (``terminates_on_success = False``) and truncate at 50 steps.
 
 The model is Gymnasium-Robotics' own, with the collision changes of :mod:`.fetch_model`.
@@ -59,12 +59,23 @@ class FetchConfig:
     """Size of the fixed evaluation set, drawn once from the env's own distribution."""
     eval_seed: int = 2025
     """Seed of that draw (the set is the same on every machine)."""
+    solver_iterations: int = 10
+    """Newton iterations per physics step (Gymnasium-Robotics' model: 100).  MuJoCo's C solver
+    never needs more than 9 on these tasks (tests/test_fetch.py); batched MJX iterates until its
+    last env converges, so the cap sets the step's cost.  The cheaper cap tried first and the
+    originals are compared with Gymnasium-Robotics in results/fetch/validation.json
+    (docs/tutorials/fetch.md)."""
+    ls_iterations: int = 10
+    """Line-search iterations per Newton iteration (Gymnasium-Robotics' model: 50)."""
+    task_contacts: bool = True
+    """Leave out the contacts these tasks never make: the two fingers with each other and the
+    gripper with the floor (the table lies between); false keeps every contact of the model."""
 
 
 RANGES = {
     **dict.fromkeys(("distance_threshold",), POSITIVE),
     **dict.fromkeys(("target_range", "obj_range"), NONNEGATIVE),
-    **dict.fromkeys(("n_substeps", "max_steps", "num_eval_episodes"), COUNT),
+    **dict.fromkeys(("n_substeps", "max_steps", "num_eval_episodes", "solver_iterations", "ls_iterations"), COUNT),
 }
 
 
@@ -73,11 +84,16 @@ def goal_distance(achieved_goal, desired_goal):
 
 
 def compute_reward(achieved_goal, desired_goal, action, observation, config: FetchConfig = FetchConfig()):
-    """Gymnasium-Robotics' reward: ``-(d > threshold)`` (sparse) or ``-d`` (dense)."""
+    """Gymnasium-Robotics' reward: -1 until success, then 0 (sparse), or ``-d`` (dense).
+
+    Gymnasium-Robotics writes the sparse reward ``-(d > threshold)`` and success ``d < threshold``,
+    which disagree at ``d == threshold`` exactly (reward 0, no success), a distance float32 can
+    hit; here the reward is the success rule's own negation, ``-(d >= threshold)``, so the two
+    always agree (and match Gymnasium-Robotics everywhere else)."""
     d = goal_distance(achieved_goal, desired_goal)
     if config.reward_type == "dense":
         return -d
-    return -(d > config.distance_threshold).astype(jnp.float32)
+    return -(d >= config.distance_threshold).astype(jnp.float32)
 
 
 def is_success(achieved_goal, desired_goal, config: FetchConfig = FetchConfig()):
@@ -123,7 +139,10 @@ class FetchEnv(GoalEnv):
         self.max_steps = int(config.max_steps)
         self.num_eval_episodes = int(config.num_eval_episodes)
         self.observation_size = 25 if self.has_object else 10
-        self.mj_model = fetch_model.build_model(self.task, self.base_qpos)
+        excluded = fetch_model.UNUSED_CONTACTS if config.task_contacts else ()
+        self.mj_model = fetch_model.build_model(self.task, self.base_qpos, excluded)
+        self.mj_model.opt.iterations = int(config.solver_iterations)
+        self.mj_model.opt.ls_iterations = int(config.ls_iterations)
         self.dt = float(self.mj_model.opt.timestep * config.n_substeps)
         settled = fetch_model.settle(self.mj_model, self.has_object, self.gripper_extra_height, config.n_substeps)
         self.settled = settled

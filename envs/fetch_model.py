@@ -18,9 +18,10 @@ The assets are Gymnasium-Robotics' own (MIT licence), read from the installed pa
   float32, and at that precision a 1e-7 m/s rounding of a base velocity is a 1e4 N damping
   force: with the slides the gripper drifted 1.1 cm from Gymnasium-Robotics' in 50 random
   steps, with one substep agreeing to 1e-7.
-* Nothing else: masses, joints, the mocap weld, the solver (Newton, 100 iterations,
-  pyramidal cone, warm start), ``timestep`` 0.002 and the finger actuators are the
-  originals.
+* Nothing else: masses, joints, the mocap weld, the solver (Newton, pyramidal cone, warm
+  start), ``timestep`` 0.002 and the finger actuators are the originals.  The env
+  (:class:`.fetch.FetchConfig`) may cap the solver's iterations and leave out
+  :data:`UNUSED_CONTACTS`; it does both by default.
 
 :func:`settle` repeats Gymnasium-Robotics' ``_env_setup`` on CPU MuJoCo: the initial joint
 positions, the weld reset, the gripper moved above the table by the mocap for 10 control
@@ -51,6 +52,12 @@ BASE_SLIDES = ("robot0:slide0", "robot0:slide1", "robot0:slide2")
 BASE_QPOS = {"robot0:slide0": 0.405, "robot0:slide1": 0.48, "robot0:slide2": 0.0}
 """Gymnasium-Robotics' initial base pose for push and pick-and-place (reach: slide0 0.4049)."""
 OBJECT_QPOS = (1.25, 0.53, 0.4, 1.0, 0.0, 0.0, 0.0)
+FINGER_BODIES = ("robot0:r_gripper_finger_link", "robot0:l_gripper_finger_link")
+UNUSED_CONTACTS = (FINGER_BODIES, *(("world", body) for body in (GRIPPER_BODY, *FINGER_BODIES)))
+"""Body pairs whose contacts these tasks never make (none in 30 random and 30 scripted episodes of
+push and of pick-and-place on Gymnasium-Robotics' own env, at any substep: tests/test_fetch.py):
+the fingers with each other, the gripper's palm and fingers with the floor.
+Each is a box-box or plane-box pair MJX would test at every substep."""
 
 
 def asset_dir() -> str:
@@ -78,8 +85,9 @@ def _palm_box(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return model.geom_pos[gid] + offset, quat, half.copy()
 
 
-def build_model(task: str, base_qpos: dict) -> mujoco.MjModel:
-    """The task's Gymnasium-Robotics model with the collision changes of the module docstring."""
+def build_model(task: str, base_qpos: dict, exclude: tuple = ()) -> mujoco.MjModel:
+    """The task's Gymnasium-Robotics model with the collision changes of the module docstring;
+    ``exclude``: body pairs whose contacts are left out (``<exclude>`` elements)."""
     if task not in TASK_XML:
         raise BadInput(f"unknown Fetch task {task!r}; valid tasks: {', '.join(TASK_XML)}")
     path = os.path.join(asset_dir(), TASK_XML[task])
@@ -109,6 +117,8 @@ def build_model(task: str, base_qpos: dict) -> mujoco.MjModel:
         solref=palm.solref.copy(),
         friction=palm.friction.copy(),
     )
+    for body1, body2 in exclude:
+        spec.add_exclude(bodyname1=body1, bodyname2=body2)
     return spec.compile()
 
 

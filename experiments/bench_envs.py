@@ -21,12 +21,13 @@ from aac_jax.advising import adviser
 from aac_jax.cli import parse_script
 from aac_jax.core.presets import random_batch_rollout
 from aac_jax.files import read_json, write_json
+from aac_jax.run import flags
 from aac_jax.run.benchmark import time_compiled
 from aac_jax.xla import cpu_backend
 
 
-def measure(name: str, n: int, steps: int) -> dict:
-    env = envs.make(name)
+def measure(name: str, n: int, steps: int, overrides: tuple = ()) -> dict:
+    env = envs.make(name, **dict(overrides))
     pid = adviser.PID(1.3, 0.1, 0.1)
 
     run = jax.jit(random_batch_rollout(env, pid, n, steps))
@@ -38,6 +39,7 @@ def measure(name: str, n: int, steps: int) -> dict:
         "compile_s": compile_s,
         "run_s": elapsed,
         "env_steps_per_s": n * steps / elapsed,
+        "overrides": dict(overrides),
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
     }
 
@@ -55,24 +57,29 @@ class Args:
     out: str = "results/bench_envs.json"
     """JSON file to write."""
     merge: bool = False
-    """Keep the rows of ``--out`` for (env, parallel envs) pairs not timed now."""
+    """Keep the rows of ``--out`` for (env, parallel envs, overrides) rows not timed now."""
+    set: tuple[flags.NameValue, ...] = ()
+    """Env settings NAME=VALUE for every env timed (e.g. solver_iterations=100 ls_iterations=50
+    task_contacts=false: Gymnasium-Robotics' Fetch solver and contacts)."""
 
 
 def main():
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     args = parse_script(Args, None, __doc__)
+    overrides = tuple(args.set)
     rows = []
     for name in args.names or envs.names():
         for n in args.envs:
-            row = measure(name, n, args.steps)
+            row = measure(name, n, args.steps, overrides)
             rows.append(row)
             print(
                 f"{name:>20}: {row['env_steps_per_s']:,.0f} env steps/s at {n} envs (compile {row['compile_s']:.1f} s)",
                 flush=True,
             )
     if args.merge and os.path.exists(args.out):
-        timed = {(row["env"], row["parallel_envs"]) for row in rows}
-        kept = [row for row in read_json(args.out)["runs"] if (row["env"], row["parallel_envs"]) not in timed]
+        key = lambda row: (row["env"], row["parallel_envs"], sorted(row.get("overrides", {}).items()))  # noqa: E731
+        timed = {repr(key(row)) for row in rows}
+        kept = [row for row in read_json(args.out)["runs"] if repr(key(row)) not in timed]
         rows = kept + rows
     write_json(args.out, {"device": jax.devices()[0].device_kind, "runs": rows})
     print(f"wrote {args.out}")

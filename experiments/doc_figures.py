@@ -143,16 +143,70 @@ def fetch_validation() -> str:
     return "; ".join(parts).replace("%", " %")
 
 
+def fetch_statistics() -> str:
+    """100 paired episodes of push and pick-and-place, with intervals, from experiments/fetch_validation.py."""
+    parts = []
+    for r in _json("fetch", "validation.json").get("batched", []):
+        diff, ok = r["return_difference"], r["success_difference"]
+        parts.append(
+            f"{r['env'].removeprefix('fetch_').replace('_', '-')} under {r['policy']} actions: success "
+            f"{r['success_ours']['point']:.0%} here and {r['success_theirs']['point']:.0%} there (difference "
+            f"{ok['point']:+.0%}, 95% interval {ok['low']:+.0%} to {ok['high']:+.0%}), return {r['return_ours']:.2f} "
+            f"here and {r['return_theirs']:.2f} there (difference {diff['point']:+.2f}, {diff['low']:+.2f} to "
+            f"{diff['high']:+.2f}), over {r['episodes']} episodes"
+        )
+    return "; ".join(parts).replace("%", " %")
+
+
+def fetch_solver_checks() -> str:
+    """The scripted pushes under the env's other solver settings, from experiments/fetch_validation.py."""
+    parts = []
+    for r in _json("fetch", "validation.json")["solver_checks"]:
+        diff, ok = r["return_difference"], r["success_difference"]
+        inside = diff["low"] <= 0 <= diff["high"]
+        parts.append(
+            f"with {', '.join(f'{k}={v}' for k, v in r['overrides'].items())}: return {r['return_ours']:.2f} "
+            f"here and {r['return_theirs']:.2f} there (difference {diff['point']:+.2f}, 95% interval "
+            f"{diff['low']:+.2f} to {diff['high']:+.2f}: {'no difference shown' if inside else 'a difference'}), "
+            f"success difference {ok['point']:+.0%}"
+        )
+    return "; ".join(parts).replace("%", " %")
+
+
+def fetch_dynamics() -> str:
+    """The reach residual taken apart, from experiments/fetch_dynamics.py."""
+    r = _json("fetch", "dynamics.json")
+    gaps, moved = r["gaps_m"], r["one_state"][1]
+    return (
+        f"over {r['steps']} random steps ({r['episodes']} episodes, MJX in {r['mjx_precision']}), MJX is at most "
+        f"{gaps['mjx_vs_gymnasium']['max'] * 1e3:.1f} mm from Gymnasium-Robotics, MuJoCo's C solver on this "
+        f"project's model at most {gaps['c_ours_vs_gymnasium']['max'] * 1e3:.1f} mm, and MJX at most "
+        f"{gaps['mjx_vs_c_ours']['max'] * 1e3:.1f} mm from that C run; one physics step after an identical state, "
+        f"positions and velocities agree to {max(moved['efc_pos']['rel'], moved['efc_vel']['rel']):.0e}, MJX's weld "
+        f"reference acceleration is MuJoCo's documented formula to {moved['weld_aref_mjx_vs_documented']['rel']:.0e}, "
+        f"and C's departs from it by {moved['weld_aref_c_vs_documented']['rel']:.1e} (relative), moving the "
+        f"accelerations {moved['qacc']['rel']:.1e} apart"
+    )
+
+
 def fetch_speed() -> str:
     """One and 1,024 MJX Fetch envs stepping on CPU, from results/bench_envs.json."""
     rows = [r for r in _json("bench_envs.json")["runs"] if r["env"].startswith("fetch_")]
-    return (
-        ", ".join(
+
+    def settings(row) -> str:
+        if "overrides" not in row:  # measured before the env had solver settings: the originals then
+            return "with Gymnasium-Robotics' solver and contacts (measured before the env had these settings)"
+        given = row["overrides"]
+        return "with " + ", ".join(f"{k}={v}" for k, v in given.items()) if given else "with the defaults"
+
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault(settings(r), []).append(
             f"{r['env']} {r['env_steps_per_s']:,.0f} env steps/s at {r['parallel_envs']:,} env"
             f"{'' if r['parallel_envs'] == 1 else 's'}"
-            for r in rows
         )
-        + f" ({_json('bench_envs.json')['device']})"
+    return "; ".join(f"{label}: {', '.join(parts)}" for label, parts in groups.items()) + (
+        f" ({_json('bench_envs.json')['device']})"
     )
 
 
@@ -286,6 +340,9 @@ FIGURES: dict[str, Callable[[], str]] = {
     "realtime_load": realtime_load,
     "fetch_validation": fetch_validation,
     "fetch_speed": fetch_speed,
+    "fetch_statistics": fetch_statistics,
+    "fetch_dynamics": fetch_dynamics,
+    "fetch_solver_checks": fetch_solver_checks,
     "td3_msd_time": td3_msd_time,
     "flights": flights,
     "sound_protocol_time": sound_protocol_time,

@@ -25,7 +25,28 @@ from aac_jax.run.stats import interval_text
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LEARNT = 0.5
 """No adviser's success at the last evaluation below this: the actors have not learnt the task."""
-GPU_SPECS = ("experiments/fetch_reach.toml", "experiments/fetch_push.toml", "experiments/fetch_pick_and_place.toml")
+GPU_SPECS = ("experiments/fetch_push_gpu.toml", "experiments/fetch_pick_and_place_gpu.toml")
+
+
+def statistics_table(validation: dict) -> list[str]:
+    """The 100-episode paired statistics, and the scripted pushes under the env's other solver settings."""
+    lines = [
+        "| env | policy | env settings | episodes | success ours / theirs | success difference (95 %) "
+        "| return ours / theirs | return difference (95 %) |",
+        "|---|---|---|---:|---|---|---|---|",
+    ]
+    rows = [(r, "the defaults") for r in validation.get("batched", [])] + [
+        (r, ", ".join(f"{k}={v}" for k, v in r["overrides"].items())) for r in validation.get("solver_checks", [])
+    ]
+    for r, settings in rows:
+        ok, ret = r["success_difference"], r["return_difference"]
+        lines.append(
+            f"| {r['env']} | {r['policy']} | {settings} | {r['episodes']} | {r['success_ours']['point']:.0%} / "
+            f"{r['success_theirs']['point']:.0%} | {ok['point']:+.0%} [{ok['low']:+.0%}, {ok['high']:+.0%}] | "
+            f"{r['return_ours']:.2f} / {r['return_theirs']:.2f} | {ret['point']:+.2f} [{ret['low']:+.2f}, "
+            f"{ret['high']:+.2f}] |"
+        )
+    return lines
 
 
 def validation_table(validation: dict) -> list[str]:
@@ -45,13 +66,18 @@ def validation_table(validation: dict) -> list[str]:
 
 def speed_table(bench: dict) -> list[str]:
     lines = [
-        "| env | parallel envs | env steps/s (all envs together) | compile (s) |",
-        "|---|---:|---:|---:|",
+        "| env | env settings | parallel envs | env steps/s (all envs together) | compile (s) |",
+        "|---|---|---:|---:|---:|",
     ]
     for r in bench["runs"]:
         if r["env"].startswith("fetch_"):
+            if "overrides" not in r:  # measured before the env had solver settings: the originals then
+                settings = "Gymnasium-Robotics' solver and contacts (before the env had settings)"
+            else:
+                settings = ", ".join(f"{k}={v}" for k, v in r["overrides"].items()) or "the defaults"
             lines.append(
-                f"| {r['env']} | {r['parallel_envs']:,} | {r['env_steps_per_s']:,.0f} | {r['compile_s']:.0f} |"
+                f"| {r['env']} | {settings} | {r['parallel_envs']:,} | {r['env_steps_per_s']:,.0f} | "
+                f"{r['compile_s']:.0f} |"
             )
     return lines
 
@@ -150,6 +176,11 @@ def markdown() -> str:
         "",
         *validation_table(validation),
         "",
+        "Over more episodes (ours batched; the same starts and, for the random policy, the same actions), with "
+        "paired-bootstrap intervals of the differences (ours minus Gymnasium-Robotics'):",
+        "",
+        *statistics_table(validation),
+        "",
         "## Speed",
         "",
         f"`results/bench_envs.json` (`make bench-envs`), device {bench['device']}: one jitted step of random "
@@ -169,9 +200,11 @@ def markdown() -> str:
     lines += [
         "## Not run yet",
         "",
-        "The GPU-sized sweeps, SAC+HER and TD3+HER at 8 seeds and 10^5 steps per run, wait for a GPU: "
-        + ", ".join(f"`aac-jax sweep {s}`" for s in GPU_SPECS)
-        + ".",
+        "Push and pick-and-place learnt to 90 % success at 8 seeds, and the authors' question asked of them (no "
+        "adviser, evaluation-only advisers at the authors' grid, training plus evaluation advisers), wait for a GPU: "
+        + " and ".join(f"`{s}`" for s in GPU_SPECS)
+        + ", each run by the command in its header (16 envs per run; progress saved every 10^5 env steps, so "
+        "calls on one warm machine continue it). Not yet run.",
     ]
     return "\n".join(lines) + "\n"
 

@@ -6,7 +6,9 @@ Every episode starts our env from Gymnasium-Robotics' own reset and applies the 
 both (tests/fetch_reference.py, the reference the `fetch` tests use): reach under random actions
 (the gripper's distance from Gymnasium-Robotics' per step), push and pick-and-place under random
 actions, and pick-and-place under a scripted grasp (success at the last step and the return of
-both).  docs/tutorials/fetch.md quotes the file.
+both); then 100 paired episodes of push and pick-and-place under each policy, with intervals, and
+the scripted pushes again under the env's other solver settings (SOLVER_CHECKS). docs/tutorials/fetch.md
+quotes the file.
 """
 
 from __future__ import annotations
@@ -57,6 +59,37 @@ class Args:
 
     out: str = "results/fetch/validation.json"
     """JSON file to write."""
+    batched_episodes: int = 100
+    """Paired episodes of push and pick-and-place under each policy, ours batched (0: skip)."""
+    solver_checks: bool = True
+    """Also the scripted pushes under each of SOLVER_CHECKS' settings (how the env's solver cap was chosen)."""
+
+
+SOLVER_CHECKS = (  # the scripted pushes are the task most sensitive to the solver (contacts that drive the block)
+    {"solver_iterations": 4, "ls_iterations": 8},  # a cheaper cap, tried first and rejected
+    {"solver_iterations": 100, "ls_iterations": 50, "task_contacts": False},  # Gymnasium-Robotics' own
+)
+BATCHED = tuple((name, policy) for name in ("fetch_push", "fetch_pick_and_place") for policy in ("random", "scripted"))
+
+
+def statistics(name: str, policy: str, episodes: int, paired) -> dict:
+    """Success and return of both over ``episodes`` paired episodes, with 95 % intervals: Wilson's for
+    each success rate, a paired bootstrap for each difference (ours minus Gymnasium-Robotics')."""
+    from aac_jax.run import stats
+
+    difference = lambda a, b: np.mean(a - b, axis=-1)  # noqa: E731
+    ours_ok, theirs_ok = paired.ours_success.astype(float), paired.theirs_success.astype(float)
+    return {
+        "env": name,
+        "policy": policy,
+        "episodes": episodes,
+        "success_ours": stats.wilson(int(ours_ok.sum()), episodes).as_dict(),
+        "success_theirs": stats.wilson(int(theirs_ok.sum()), episodes).as_dict(),
+        "success_difference": stats.bootstrap(difference, ours_ok, theirs_ok).as_dict(),
+        "return_ours": float(paired.ours_return.mean()),
+        "return_theirs": float(paired.theirs_return.mean()),
+        "return_difference": stats.bootstrap(difference, paired.ours_return, paired.theirs_return).as_dict(),
+    }
 
 
 def main():
@@ -72,9 +105,29 @@ def main():
             f"(theirs {row['success_theirs']:.2f}), return {row['return_ours']:.1f} (theirs {row['return_theirs']:.1f})",
             flush=True,
         )
+    batched = []
+    for name, policy in BATCHED if args.batched_episodes else ():
+        row = statistics(
+            name, policy, args.batched_episodes, reference().paired_batch(name, args.batched_episodes, policy)
+        )
+        batched.append(row)
+        diff = row["return_difference"]
+        print(f"{name:>21} {policy:>8}, {args.batched_episodes} episodes: return {row['return_ours']:.2f} (theirs "
+              f"{row['return_theirs']:.2f}), difference {diff['point']:+.2f} [{diff['low']:+.2f}, {diff['high']:+.2f}]",
+              flush=True)  # fmt: skip
+    solver_checks = []
+    for overrides in SOLVER_CHECKS if args.solver_checks and args.batched_episodes else ():
+        paired = reference().paired_batch("fetch_push", args.batched_episodes, "scripted", **overrides)
+        row = {**statistics("fetch_push", "scripted", args.batched_episodes, paired), "overrides": overrides}
+        solver_checks.append(row)
+        diff = row["return_difference"]
+        print(f"fetch_push scripted under {overrides}: return difference {diff['point']:+.2f} "
+              f"[{diff['low']:+.2f}, {diff['high']:+.2f}]", flush=True)  # fmt: skip
     write_json(
-        args.out, {"runs": rows, "wall_s": time.perf_counter() - start, "xla_flags": os.environ.get("XLA_FLAGS", "")}
-    )
+        args.out,
+        {"runs": rows, "batched": batched, "solver_checks": solver_checks, "wall_s": time.perf_counter() - start,
+         "xla_flags": os.environ.get("XLA_FLAGS", "")},
+    )  # fmt: skip
     print(f"wrote {args.out}")
 
 

@@ -119,3 +119,48 @@ def paired_episodes(name: str, episodes: int, policy: str, seed: int = 0) -> Pai
         ours_ok.append(bool(state.success)), theirs_ok.append(bool(info["is_success"]))
         ours_ret.append(r_ours), theirs_ret.append(r_theirs)
     return Paired(*(np.asarray(x) for x in (ours, theirs, ours_ok, theirs_ok, ours_ret, theirs_ret)))
+
+
+def paired_batch(name: str, episodes: int, policy: str, seed: int = 0, **overrides) -> Paired:
+    """:func:`paired_episodes` with our side batched: every episode's Gymnasium-Robotics run first
+    (sequential, its actions kept), then all of ours at once under ``jax.vmap`` from the starts it
+    recorded (the same actions for "random"; for "scripted", each env answers its own observation);
+    ``overrides``: env settings (e.g. Gymnasium-Robotics' solver, ``solver_iterations=100``)."""
+    import aac_jax.envs as envs
+
+    env = envs.make(name, **overrides)
+    gym_env = robotics.make(fetch.GYMNASIUM_IDS[name]).unwrapped
+    forward = jax.jit(lambda d: mjx.forward(env.mjx_model, d))
+    starts, actions, theirs, theirs_ok, theirs_ret = [], [], [], [], []
+    for episode in range(episodes):
+        obs, _ = gym_env.reset(seed=seed + episode)
+        data = forward(copied_data(env, gym_env))
+        starts.append(env._start(data, jnp.asarray(obs["desired_goal"], jnp.float32), None))
+        rng = np.random.default_rng(seed + episode)
+        acts, achieved, total, info = [], [], 0.0, {}
+        for _ in range(env.max_steps):
+            if policy == "random":
+                act = rng.uniform(-1, 1, 4).astype(np.float32)
+            else:
+                act = scripted_action(obs["observation"], obs["desired_goal"], env.task)
+            obs, reward, _, _, info = gym_env.step(act)
+            acts.append(act), achieved.append(obs["achieved_goal"].copy())
+            total += float(reward)
+        actions.append(acts), theirs.append(achieved)
+        theirs_ok.append(bool(info["is_success"])), theirs_ret.append(total)
+    state = jax.tree.map(lambda *xs: jnp.stack(xs), *starts)
+    step = jax.jit(jax.vmap(env.step))
+    actions = np.asarray(actions, np.float32)
+    ours, total = [], np.zeros(episodes)
+    for t in range(env.max_steps):
+        if policy == "random":
+            act = actions[:, t]
+        else:
+            obs, goal = np.asarray(state.obs.observation), np.asarray(state.obs.desired_goal)
+            act = np.stack([scripted_action(obs[i], goal[i], env.task) for i in range(episodes)])
+        state = step(state, jnp.asarray(act))
+        ours.append(np.asarray(state.obs.achieved_goal))
+        total += np.asarray(state.reward, np.float64)
+    ours = np.stack(ours, axis=1)
+    return Paired(ours, np.asarray(theirs), np.asarray(state.success, bool), np.asarray(theirs_ok), total,
+                  np.asarray(theirs_ret))  # fmt: skip

@@ -26,8 +26,8 @@ SETTINGS = [
     ("docs/tutorials/sweep.md", r"3 x 3 grid|95 %"),  # the grid's shape, the level
     (
         "docs/tutorials/fetch.md",
-        r"\b0\.002 s\b|\b0\.04 s\b|90 %",
-    ),  # Gymnasium-Robotics' physics and control steps; the test's bar
+        r"\b0\.002 s\b|\b0\.04 s\b|90 %|95 %|100,000 env steps/s|under 30 s",
+    ),  # Gymnasium-Robotics' physics and control steps; the test's bar; the level; issue 50's speed goal
 ]
 
 

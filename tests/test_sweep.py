@@ -451,3 +451,28 @@ def test_the_next_env_compiles_while_one_trains_and_gives_the_same_numbers(tmp_p
     got = json.loads((runs["both"] / "robot_arm" / "metrics.json").read_text())
     want = json.loads((runs["alone"] / "robot_arm" / "metrics.json").read_text())
     assert got["eval_per_episode"] == want["eval_per_episode"] and got["train"] == want["train"]
+
+
+SWEEP_SPECS = sorted(f for f in os.listdir(SPECS) if f.endswith(".toml") and not f.startswith("stability_rule"))
+
+
+@pytest.mark.parametrize("name", SWEEP_SPECS)
+def test_every_committed_sweep_spec_loads(name):
+    """A spec committed for a device call is valid here first: a mistake costs no device time."""
+    loaded = sweep.load_spec(os.path.join(SPECS, name))
+    assert loaded.name and loaded.envs
+
+
+@pytest.mark.parametrize("name", ["fetch_push_gpu.toml", "fetch_pick_and_place_gpu.toml"])
+def test_the_fetch_gpu_specs_hold_the_authors_grid_in_their_command(name):
+    """The authors' anti-windup grid (kp 1; ki 0.3, 1; sigma 0.1, 0.2, 0.3) is another kind than the
+    sweep's PIDs, so each spec's header command evaluates it on the saved weights: every one parses."""
+    import re
+
+    text = open(os.path.join(SPECS, name)).read()
+    header = " ".join(line.lstrip("# ") for line in text.splitlines() if line.startswith("#"))
+    grid = re.search(r'EVAL_ADVISERS="([^"]+)"', header).group(1).split()
+    kinds = {(spec_of(a).kp, spec_of(a).ki, spec_of(a).sigma) for a in grid}
+    assert kinds == {(1.0, ki, s) for ki in (0.3, 1.0) for s in (0.1, 0.2, 0.3)}
+    loaded = sweep.load_spec(os.path.join(SPECS, name))
+    assert dict(loaded.train)["num_envs"] == 16 and len(loaded.seeds) == 8
