@@ -16,7 +16,8 @@ from typing import Annotated, Optional
 
 import tyro
 
-from aac_jax.cli import parse_script
+from aac_jax.cli import parse_script, script_error
+from aac_jax.errors import BadInput
 from aac_jax.files import read_json, splice, write_json, write_text
 
 CHUNK_STEPS = 1000  # env steps per timed chunk (bench.py's eval_interval)
@@ -975,6 +976,8 @@ def main(argv=None):
     second = merge_parts(args.second, concatenate=("sweep",))
     if args.second_out:
         write_json(args.second_out, second)
+    if not os.path.isfile(args.doc):
+        script_error(f"--doc {args.doc!r} is not a file: pass the document whose marked blocks are rewritten")
     with open(args.doc) as f:
         doc = f.read()
     if gpu:
@@ -1028,4 +1031,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except BadInput as err:  # a missing or damaged input JSON: one line, exit 2, the document untouched
+        script_error(str(err))

@@ -143,34 +143,32 @@ def fetch_validation() -> str:
     return "; ".join(parts).replace("%", " %")
 
 
+def _paired_text(r: dict) -> str:
+    """One row of paired Fetch statistics (experiments/fetch_validation.py) in words."""
+    diff, ok = r["return_difference"], r["success_difference"]
+    return (
+        f"success {r['success_ours']['point']:.0%} here and {r['success_theirs']['point']:.0%} there (difference "
+        f"{ok['point']:+.0%}, 95% interval {ok['low']:+.0%} to {ok['high']:+.0%}), return {r['return_ours']:.2f} "
+        f"here and {r['return_theirs']:.2f} there (difference {diff['point']:+.2f}, {diff['low']:+.2f} to "
+        f"{diff['high']:+.2f}), over {r['episodes']} episodes"
+    )
+
+
 def fetch_statistics() -> str:
     """100 paired episodes of push and pick-and-place, with intervals, from experiments/fetch_validation.py."""
-    parts = []
-    for r in _json("fetch", "validation.json").get("batched", []):
-        diff, ok = r["return_difference"], r["success_difference"]
-        parts.append(
-            f"{r['env'].removeprefix('fetch_').replace('_', '-')} under {r['policy']} actions: success "
-            f"{r['success_ours']['point']:.0%} here and {r['success_theirs']['point']:.0%} there (difference "
-            f"{ok['point']:+.0%}, 95% interval {ok['low']:+.0%} to {ok['high']:+.0%}), return {r['return_ours']:.2f} "
-            f"here and {r['return_theirs']:.2f} there (difference {diff['point']:+.2f}, {diff['low']:+.2f} to "
-            f"{diff['high']:+.2f}), over {r['episodes']} episodes"
-        )
-    return "; ".join(parts).replace("%", " %")
+    rows = _json("fetch", "validation.json").get("batched", [])
+    return "; ".join(
+        f"{r['env'].removeprefix('fetch_').replace('_', '-')} under {r['policy']} actions: {_paired_text(r)}"
+        for r in rows
+    ).replace("%", " %")
 
 
 def fetch_solver_checks() -> str:
     """The scripted pushes under the env's other solver settings, from experiments/fetch_validation.py."""
-    parts = []
-    for r in _json("fetch", "validation.json")["solver_checks"]:
-        diff, ok = r["return_difference"], r["success_difference"]
-        inside = diff["low"] <= 0 <= diff["high"]
-        parts.append(
-            f"with {', '.join(f'{k}={v}' for k, v in r['overrides'].items())}: return {r['return_ours']:.2f} "
-            f"here and {r['return_theirs']:.2f} there (difference {diff['point']:+.2f}, 95% interval "
-            f"{diff['low']:+.2f} to {diff['high']:+.2f}: {'no difference shown' if inside else 'a difference'}), "
-            f"success difference {ok['point']:+.0%}"
-        )
-    return "; ".join(parts).replace("%", " %")
+    rows = _json("fetch", "validation.json")["solver_checks"]
+    return "; ".join(
+        f"with {', '.join(f'{k}={v}' for k, v in r['overrides'].items())}: {_paired_text(r)}" for r in rows
+    ).replace("%", " %")
 
 
 def fetch_dynamics() -> str:

@@ -174,3 +174,18 @@ def test_the_committed_issue49_tables_are_what_their_json_gives(tmp_path):
     assert "| rejax 0.1.3 SAC |" not in text and "one seed >= 2x rejax | not measured" in text
     floor = result["floor"][1]
     assert f"| bare update | {floor['seeds']} | {1e6 / floor['updates_per_s_per_seed']:,.1f} |" in text
+
+
+@pytest.mark.parametrize("missing", ["doc", "json"])
+def test_the_report_refuses_a_missing_input_in_one_line_and_leaves_the_document(tmp_path, missing):
+    doc = tmp_path / "BENCHMARKS.md"
+    shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
+    learning = os.path.join(ROOT, "results", "issue49", "learning_cpu.json")
+    args = ["--learning", learning if missing == "doc" else str(tmp_path / "none.json"),
+            "--doc", str(tmp_path / "none.md") if missing == "doc" else str(doc)]  # fmt: skip
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "experiments", "bench_report.py"), *args],
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and "error:" in lines[0], proc.stderr
+    with open(os.path.join(ROOT, "BENCHMARKS.md")) as f:
+        assert doc.read_text() == f.read()
