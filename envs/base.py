@@ -120,6 +120,13 @@ class GoalEnv:
             return failure
         return jnp.logical_or(self.is_success(achieved_goal, desired_goal), failure)
 
+    def physics_overflow(self, data) -> jax.Array:
+        """The bits of a fixed-size physics buffer that ran out in this world since its episode
+        started (0: none ran out).  Only MJX's warp backend has such buffers (envs/mjx_backend.py);
+        a step after one ran out is not the model's physics, so its reward is NaN and a training
+        run that sees one stops."""
+        return jnp.zeros((), jnp.int32)
+
     def goal_error(self, achieved_goal, desired_goal):
         """The authors' error: the full norm of ``g_a - g_d``."""
         return jnp.linalg.norm(achieved_goal - desired_goal, axis=-1)
@@ -210,7 +217,9 @@ class GoalEnv:
             obs=obs,
             synthetic_error=synthetic_error,
             adviser=memory,
-            reward=self.compute_reward(achieved, goal, action, observation),
+            reward=jnp.where(
+                self.physics_overflow(data) != 0, jnp.nan, self.compute_reward(achieved, goal, action, observation)
+            ),
             terminated=terminated,
             truncated=truncated,
             success=success,

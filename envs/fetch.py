@@ -30,8 +30,9 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
+from flax import struct
 
-from . import _mjx, fetch_model
+from . import _mjx, fetch_model, mjx_backend
 from .base import GoalEnv, Rules
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
 
@@ -70,12 +71,22 @@ class FetchConfig:
     task_contacts: bool = True
     """Leave out the contacts these tasks never make: the two fingers with each other and the
     gripper with the floor (the table lies between); false keeps every contact of the model."""
+    physics: str = "mjx"
+    """The MJX backend: mjx (MJX's JAX implementation, any device) or mjx-warp (MuJoCo Warp, a CUDA
+    GPU with warp-lang; refused elsewhere).  See envs/mjx_backend.py."""
+    worlds: int = 4096
+    """mjx-warp only: the most worlds (parallel envs, times seeds, times evaluation lanes) that one
+    call steps at once.  Warp's contacts are one pool shared by a call's worlds, sized at this many
+    times the most contacts one world can have (counted from the model); a step that still runs out
+    stops the run with an error naming this setting."""
 
 
 RANGES = {
     **dict.fromkeys(("distance_threshold",), POSITIVE),
     **dict.fromkeys(("target_range", "obj_range"), NONNEGATIVE),
-    **dict.fromkeys(("n_substeps", "max_steps", "num_eval_episodes", "solver_iterations", "ls_iterations"), COUNT),
+    **dict.fromkeys(
+        ("n_substeps", "max_steps", "num_eval_episodes", "solver_iterations", "ls_iterations", "worlds"), COUNT
+    ),
 }
 
 
@@ -116,11 +127,47 @@ def mat2euler(mat):
     return jnp.stack([x, y, z])
 
 
+def quat2mat(quat):
+    """The rotation matrix of a unit quaternion (w, x, y, z), as MuJoCo's ``mju_quat2Mat``."""
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    return jnp.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+WARP_CARRIED = ("qpos", "qvel", "act", "ctrl", "mocap_pos", "mocap_quat", "qacc_warmstart", "time")
+"""The fields of MuJoCo's state that one control step hands the next on the warp backend (the
+rest is recomputed by every step; MuJoCo's ``mjSTATE_INTEGRATION`` less what these models lack)."""
+
+
+@struct.dataclass
+class WarpPhysics:
+    """A Fetch world between control steps on the warp backend: MuJoCo's state, what the next
+    action and the observation read of it, and the buffers' overflow since the episode started.
+
+    Warp's ``mjx.Data`` is not carried whole: its contacts are one pool shared by every world of a
+    call, which the batch slicing, stacking and ``where`` of the training loop must not touch."""
+
+    state: dict
+    """The fields of :data:`WARP_CARRIED`."""
+    gripper_pos: jax.Array
+    gripper_quat: jax.Array
+    observation: jax.Array
+    achieved: jax.Array
+    overflow: jax.Array
+    """Warp's overflow bits of :data:`envs.mjx_backend.FATAL_OVERFLOW` raised since the episode
+    started (0: every step was MuJoCo's)."""
+
+
 class FetchEnv(GoalEnv):
     """A Fetch task on MJX; subclasses set the task's Gymnasium-Robotics constants."""
 
     config_ranges = RANGES
-    config_choices = {"reward_type": REWARD_TYPES}
+    config_choices = {"reward_type": REWARD_TYPES, "physics": mjx_backend.BACKENDS}
 
     rules = Rules(compute_reward, is_success, is_failure)
     terminates_on_success = False
@@ -135,7 +182,9 @@ class FetchEnv(GoalEnv):
 
     def __init__(self, config: FetchConfig = FetchConfig()):
         validate(self.name, config, self.config_ranges, self.config_choices)
+        mjx_backend.require(config.physics, self.name)
         self.config = config
+        self.warp = config.physics == "mjx-warp"
         self.max_steps = int(config.max_steps)
         self.num_eval_episodes = int(config.num_eval_episodes)
         self.observation_size = 25 if self.has_object else 10
@@ -159,7 +208,25 @@ class FetchEnv(GoalEnv):
             self._object_qpos = fetch_model.joint_slices(m, fetch_model.OBJECT_JOINT)[0].start
         with jax.ensure_compile_time_eval():
             # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
-            self.mjx_model = _mjx.load().put_model(m, device=jax.local_devices()[0])
+            device = jax.local_devices()[0]
+            if self.warp:
+                self.contacts_per_world = mjx_backend.contacts_per_world(m)
+                self.constraints_per_world = mjx_backend.constraints_per_world(m)
+                mjx = _mjx.load()
+                model = mjx.put_model(m, device=device, impl="warp")
+                # warp's own overflow printf (of every capped line search, too) is silenced: the env
+                # carries the overflow bits and a run that raises one stops with its own error
+                option = model.opt.replace(_impl=model.opt._impl.replace(warn_overflow=0))
+                self.mjx_model = model.replace(opt=option)
+                self._warp_data = mjx.make_data(
+                    m,
+                    device=device,
+                    impl="warp",
+                    naconmax=self.contacts_per_world * int(config.worlds),
+                    njmax=self.constraints_per_world,
+                )
+            else:
+                self.mjx_model = _mjx.load().put_model(m, device=device)
 
     @functools.cached_property
     def _eval_starts(self) -> tuple:
@@ -195,12 +262,22 @@ class FetchEnv(GoalEnv):
         return object_xy, goal
 
     def _start_data(self, object_xy):
-        data = _mjx.load().make_data(self.mjx_model)
+        data = self._warp_data if self.warp else _mjx.load().make_data(self.mjx_model)
         qpos = jnp.asarray(self.settled.qpos, data.qpos.dtype)
         if self.has_object:
             qpos = qpos.at[self._object_qpos : self._object_qpos + 2].set(object_xy)
         data = data.replace(qpos=qpos, qvel=jnp.asarray(self.settled.qvel, data.qvel.dtype))
-        return _mjx.load().forward(self.mjx_model, data)
+        data = _mjx.load().forward(self.mjx_model, data)
+        return self._carry(data, jnp.zeros((), jnp.int32)) if self.warp else data
+
+    def start_from_state(self, qpos, qvel, goal, adviser=None):
+        """An episode ``State`` from a given MuJoCo joint state and goal, on the env's own backend
+        (how the validation starts both envs from Gymnasium-Robotics' reset)."""
+        data = self._warp_data if self.warp else _mjx.load().make_data(self.mjx_model)
+        data = data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype), qvel=jnp.asarray(qvel, data.qvel.dtype))
+        data = _mjx.load().forward(self.mjx_model, data)
+        physics = self._carry(data, jnp.zeros((), jnp.int32)) if self.warp else data
+        return self._start(physics, jnp.asarray(goal, jnp.float32), adviser)
 
     def _sample_initial(self, key):
         object_xy, goal = self._sample(key)
@@ -210,11 +287,40 @@ class FetchEnv(GoalEnv):
         object_xy, goal = self._eval_starts
         return self._start_data(jnp.asarray(object_xy)[index]), jnp.asarray(goal)[index]
 
+    # ---- the warp backend's carried state -------------------------------------------
+    def _carry(self, data, overflow) -> WarpPhysics:
+        """What a warp world hands the next control step (:class:`WarpPhysics`)."""
+        observation, achieved = self._observe_data(data)
+        fatal = jnp.bitwise_and(data._impl.overflow.astype(jnp.int32), mjx_backend.FATAL_OVERFLOW)
+        return WarpPhysics(
+            state={k: getattr(data, k) for k in WARP_CARRIED},
+            gripper_pos=data.xpos[self._gripper_body],
+            gripper_quat=data.xquat[self._gripper_body],
+            observation=observation,
+            achieved=achieved,
+            overflow=jnp.bitwise_or(overflow, fatal),
+        )
+
+    def physics_overflow(self, data) -> jax.Array:
+        """The warp buffers' overflow bits raised in this world since its episode started (0 on
+        the JAX backend, which has no such buffers)."""
+        if not self.warp:
+            return jnp.zeros((), jnp.int32)
+        return data.overflow
+
     # ---- physics -----------------------------------------------------------------
     def _physics_step(self, data, action):
+        if self.warp:
+            physics = data
+            # a fresh overflow mask each step (warp's own is sticky), OR'd into the episode's
+            data = self._warp_data.replace(**physics.state)
+            data = data.replace(_impl=data._impl.replace(overflow=jnp.zeros_like(data._impl.overflow)))
+            gripper_pos, gripper_quat = physics.gripper_pos, physics.gripper_quat
+        else:
+            gripper_pos, gripper_quat = data.xpos[self._gripper_body], data.xquat[self._gripper_body]
         m = self.mjx_model
-        pos = data.xpos[self._gripper_body] + 0.05 * action[:3].astype(data.xpos.dtype)
-        quat = data.xquat[self._gripper_body] + jnp.asarray(fetch_model.GRIPPER_ROTATION, data.xquat.dtype)
+        pos = gripper_pos + 0.05 * action[:3].astype(data.xpos.dtype)
+        quat = gripper_quat + jnp.asarray(fetch_model.GRIPPER_ROTATION, data.xquat.dtype)
         data = data.replace(mocap_pos=pos[None], mocap_quat=quat[None])
         if len(self._finger_actuators) and not self.block_gripper:
             # position actuators: the target is the finger's position plus the command
@@ -227,7 +333,7 @@ class FetchEnv(GoalEnv):
         data = jax.lax.fori_loop(0, self.config.n_substeps, lambda _, d: mjx.step(m, d), data)
         if self.block_gripper:
             data = mjx.forward(m, data.replace(qpos=data.qpos.at[self._finger_qpos].set(0.0)))
-        return data
+        return self._carry(data, physics.overflow) if self.warp else data
 
     def _site_velocity(self, data, site):
         """(linear, angular) world velocity of a site: its Jacobian times qvel."""
@@ -235,6 +341,18 @@ class FetchEnv(GoalEnv):
         return data.qvel @ jacp, data.qvel @ jacr
 
     def _observe(self, data):
+        if self.warp:
+            return data.observation, data.achieved
+        return self._observe_data(data)
+
+    def _site_rotation(self, data, site):
+        """A site's world rotation matrix (warp's Data keeps quaternions only)."""
+        if self.warp:
+            return quat2mat(data._impl.site_xquat[site])
+        return data.site_xmat[site]
+
+    def _observe_data(self, data):
+        """``(observation, achieved goal)`` of an ``mjx.Data``."""
         dt = self.dt
         grip_pos = data.site_xpos[self._grip_site]
         grip_velp = self._site_velocity(data, self._grip_site)[0] * dt
@@ -242,7 +360,7 @@ class FetchEnv(GoalEnv):
         gripper_vel = data.qvel[self._finger_qvel] * dt
         if self.has_object:
             object_pos = data.site_xpos[self._object_site]
-            object_rot = mat2euler(data.site_xmat[self._object_site])
+            object_rot = mat2euler(self._site_rotation(data, self._object_site))
             velp, velr = self._site_velocity(data, self._object_site)
             parts = [
                 grip_pos,

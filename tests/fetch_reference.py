@@ -36,15 +36,8 @@ def _joint_width(model, jid):
     return (7, 6) if model.jnt_type[jid] == mujoco.mjtJoint.mjJNT_FREE else (1, 1)
 
 
-def copied_data(env, gym_env):
-    """An mjx.Data of ``env`` holding gym_env's joint state, joint by joint (our model has no base slides)."""
-    qpos, qvel = copied_state(env, gym_env)
-    data = mjx.make_data(env.mjx_model)
-    return data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype), qvel=jnp.asarray(qvel, data.qvel.dtype))
-
-
 def copied_state(env, gym_env):
-    """(qpos, qvel) of ``env``'s model holding gym_env's joint state (see copied_data)."""
+    """(qpos, qvel) of ``env``'s model holding gym_env's joint state, joint by joint (our model has no base slides)."""
     m, gm, gd = env.mj_model, gym_env.model, gym_env.data
     qpos, qvel = np.zeros(m.nq), np.zeros(m.nv)
     for j in range(m.njnt):
@@ -88,18 +81,19 @@ def scripted_action(observation, goal, task: str) -> np.ndarray:
     return action
 
 
-def paired_episodes(name: str, episodes: int, policy: str, seed: int = 0) -> Paired:
-    """``episodes`` paired episodes of env ``name`` under ``policy`` ("random" or "scripted")."""
+def paired_episodes(name: str, episodes: int, policy: str, seed: int = 0, **overrides) -> Paired:
+    """``episodes`` paired episodes of env ``name`` under ``policy`` ("random" or "scripted");
+    ``overrides``: env settings (e.g. ``physics="mjx-warp"``)."""
     import aac_jax.envs as envs
 
-    env = envs.make(name)
+    env = envs.make(name, **overrides)
     gym_env = robotics.make(fetch.GYMNASIUM_IDS[name]).unwrapped
-    forward = jax.jit(lambda d: mjx.forward(env.mjx_model, d))
+    start = jax.jit(env.start_from_state)
     step = jax.jit(env.step)
     ours, theirs, ours_ok, theirs_ok, ours_ret, theirs_ret = [], [], [], [], [], []
     for episode in range(episodes):
         obs, _ = gym_env.reset(seed=seed + episode)
-        state = env._start(forward(copied_data(env, gym_env)), jnp.asarray(obs["desired_goal"], jnp.float32), None)
+        state = start(*copied_state(env, gym_env), obs["desired_goal"])
         rng = np.random.default_rng(seed + episode)
         a_ours, a_theirs, r_ours, r_theirs, info = [], [], 0.0, 0.0, {}
         for _ in range(env.max_steps):
@@ -130,12 +124,11 @@ def paired_batch(name: str, episodes: int, policy: str, seed: int = 0, **overrid
 
     env = envs.make(name, **overrides)
     gym_env = robotics.make(fetch.GYMNASIUM_IDS[name]).unwrapped
-    forward = jax.jit(lambda d: mjx.forward(env.mjx_model, d))
+    start = jax.jit(env.start_from_state)
     starts, actions, theirs, theirs_ok, theirs_ret = [], [], [], [], []
     for episode in range(episodes):
         obs, _ = gym_env.reset(seed=seed + episode)
-        data = forward(copied_data(env, gym_env))
-        starts.append(env._start(data, jnp.asarray(obs["desired_goal"], jnp.float32), None))
+        starts.append(start(*copied_state(env, gym_env), obs["desired_goal"]))
         rng = np.random.default_rng(seed + episode)
         acts, achieved, total, info = [], [], 0.0, {}
         for _ in range(env.max_steps):

@@ -149,7 +149,9 @@ def _tiny_digest(**changes) -> str:
     program = make_train(tiny_config(eval_horizon=60, **changes))
     state, metrics, _ = driver.train_in_chunks(program, driver.seed_keys([1, 2]))
     digest = hashlib.sha256()
-    for leaf in jax.tree.leaves((metrics, state.agent)):
+    # physics_overflow came after the reference: a field added beside the numbers, not one of them
+    assert not np.any(np.asarray(metrics.physics_overflow))
+    for leaf in jax.tree.leaves((metrics._replace(physics_overflow=None), state.agent)):
         digest.update(np.asarray(leaf).tobytes())
     return digest.hexdigest()[:16]
 

@@ -66,6 +66,9 @@ class TrainStats:
     agent: Metrics
     """The sums of the metrics each update of the agent reports, by the agent's own names."""
     updates: jax.Array
+    physics_overflow: jax.Array
+    """The physics buffers that ran out in any training env in the chunk (``env.physics_overflow``'s
+    bits, OR'd; 0 when none did)."""
 
 
 @struct.dataclass
@@ -103,6 +106,9 @@ class ChunkMetrics(NamedTuple):
     q_value, alpha, entropy)."""
     eval: eval_lib.EvalMetrics
     """Per (evaluation adviser, evaluation episode); see the module docstring for which weights."""
+    physics_overflow: jax.Array
+    """The physics buffers that ran out in the chunk's training envs (0: none; see
+    ``GoalEnv.physics_overflow``); a run that reports one is stopped by the driver."""
 
 
 VALUE_SCALE_FLOOR = 1e-3
@@ -113,7 +119,7 @@ def _zero_stats(agent_metrics: Metrics) -> TrainStats:
     """Empty sums, with the agent's metrics shaped like ``agent_metrics`` (abstract or concrete)."""
     z = jnp.zeros((), jnp.float32)
     zeros = jax.tree.map(lambda m: jnp.zeros(m.shape, m.dtype), agent_metrics)
-    return TrainStats(z, z, z, zeros, z)
+    return TrainStats(z, z, z, zeros, z, jnp.zeros((), jnp.int32))
 
 
 class TrainProgram(NamedTuple):
@@ -263,6 +269,11 @@ def _envs(p: _Parts) -> _Envs:
                  lambda v: jnp.max(jnp.abs(v)))  # fmt: skip
 
 
+def _any_bits(mask: jax.Array) -> jax.Array:
+    """The OR of an int32 mask over all its elements (the envs of one collection step)."""
+    return jax.lax.reduce(jnp.reshape(mask, (-1,)), jnp.int32(0), jax.lax.bitwise_or, (0,))
+
+
 def _steps_per_chunk(config: config_lib.TrainConfig) -> int:
     """Collection steps per chunk: ``eval_interval`` transitions, ``num_envs`` at a time."""
     return config.eval_interval // config.num_envs
@@ -304,6 +315,7 @@ def _env_step(p: _Parts, state: RunnerState, step):
         successes=s.successes + envs.total(done * nxt.success.astype(jnp.float32)),
         agent=jax.tree.map(jnp.add, s.agent, info),
         updates=s.updates + learning.astype(jnp.float32),
+        physics_overflow=jnp.bitwise_or(s.physics_overflow, _any_bits(env.physics_overflow(nxt.data))),
     )
     return RunnerState(
         agent=agent_state,
@@ -391,6 +403,7 @@ def _chunk_metrics(p: _Parts, state: RunnerState, evaluation: eval_lib.EvalMetri
         value_scale=state.reward_scale / jnp.maximum(1.0 - state.hparams.gamma, VALUE_SCALE_FLOOR),
         agent=agent_report(p.agent, state.agent, means),
         eval=evaluation,
+        physics_overflow=s.physics_overflow,
     )
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from aac_jax.advising.specs import spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.core.train import align_chunks, make_train
+from aac_jax.envs import mjx_backend
 from aac_jax.errors import BadInput
 from aac_jax.run import checkpoint, outputs, progress, results, tracking
 from aac_jax.xla import cpu_backend, sharding
@@ -238,6 +239,19 @@ def divergence_bounds(program):
     return getattr(program.agent, "divergence_bounds", None)
 
 
+def stop_on_physics_overflow(done: ChunkDone, labels, interval: int, env) -> None:
+    """Stop, with an error naming the buffers, at the first chunk in which a run's physics buffers
+    ran out (``GoalEnv.physics_overflow``): what it trained on after that was not the model."""
+    masks = np.asarray(done.metrics.physics_overflow).reshape(-1)[: len(labels)]  # not the padding
+    for run in np.flatnonzero(masks):
+        names = ", ".join(mjx_backend.overflow_names(int(masks[run]))) or f"bits {int(masks[run]):#x}"
+        raise BadInput(
+            f"run {labels[run]}: the physics ran out of its {names} buffer in the chunk ending at step "
+            f"{(done.index + 1) * interval:,}, so it is stopped; a larger --env-set worlds=N (now "
+            f"{getattr(env.config, 'worlds', '?')}) sizes warp's contact pool for more worlds"
+        )
+
+
 def warn_diverged(done: ChunkDone, labels, interval: int, warned: set, bar=None, bounds=None) -> None:
     """One warning line, at the chunk where it happens, for each run whose metrics turned non-finite
     or (``bounds``: the agent's) exploded beyond the agent's bound."""
@@ -435,6 +449,7 @@ def _run(program, config, seeds, kept: Kept, show_progress, devices=None, wandb=
         bar.update(config.eval_interval)
         sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str("sse " + " ".join(f"{v:.3g}" for v in sse))
+        stop_on_physics_overflow(done, seeds, config.eval_interval, program.env)
         warn_diverged(done, seeds, config.eval_interval, warned, bar, divergence_bounds(program))
         if kept.every and (done.index + 1) % kept.every == 0 and done.index + 1 < program.num_chunks:
             progress.save(out, done.index, done.host_state(), done.rows)

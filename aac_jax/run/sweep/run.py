@@ -310,6 +310,7 @@ def _train_env(spec, group: _GroupRun, bar, checkpoint_every, devices=None, figu
 
     def on_chunk(done: runner.ChunkDone):
         c = done.index
+        runner.stop_on_physics_overflow(done, labels, config.eval_interval, program.env)
         runner.warn_diverged(done, labels, config.eval_interval, warned, bar, runner.divergence_bounds(program))
         bar.update(config.eval_interval * len(cells))
         sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
