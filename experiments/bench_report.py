@@ -941,10 +941,28 @@ class Args:
     issue49: Optional[str] = None
     """bench.py JSON of the roofline run (--update-variants --xla-variants --num-envs, rejax): blocks
     ``roofline``, ``peers``, ``update_variants``, ``xla_variants``, ``num_envs`` and ``goals49``."""
+    fetch: Optional[str] = None
+    """experiments/bench_envs.py JSON of the Fetch envs on both MJX backends on one card
+    (results/fetch/gpu/bench_envs_h100.json): blocks ``fetch_backends`` and ``fetch_goals``."""
     second_out: Optional[str] = None
     """Write the merged later lease here (e.g. results/bench_gpu_lease2.json)."""
     doc: str = "BENCHMARKS.md"
     """The document whose marked blocks are rewritten."""
+
+
+def _fetch_report():
+    """experiments/fetch_report.py, whose Fetch tables this document shares, loaded by path."""
+    import importlib.util
+    import sys
+
+    if "experiments.fetch_report" in sys.modules:
+        return sys.modules["experiments.fetch_report"]
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fetch_report.py")
+    spec = importlib.util.spec_from_file_location("experiments.fetch_report", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses resolve their annotations through it
+    spec.loader.exec_module(module)
+    return module
 
 
 def merge_parts(paths, concatenate=()) -> dict:
@@ -1026,6 +1044,11 @@ def main(argv=None):
         ):
             if run.get(key):
                 doc = replace_block(doc, name, render(run))
+    if args.fetch:
+        fetch = _fetch_report()
+        bench = read_json(args.fetch)
+        doc = replace_block(doc, "fetch_backends", "\n".join(fetch.backends_table(bench)))
+        doc = replace_block(doc, "fetch_goals", "\n".join(fetch.backend_goals(bench)))
     write_text(args.doc, doc)
     print(f"updated {args.doc}")
 

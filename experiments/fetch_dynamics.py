@@ -34,7 +34,14 @@ def reference():
     return module
 
 
-def three_way(episodes: int, steps: int) -> dict:
+def jax_device() -> str:
+    """The device MJX ran on (its kind, e.g. "NVIDIA H100 80GB HBM3" or "cpu")."""
+    import jax
+
+    return jax.devices()[0].device_kind
+
+
+def three_way(episodes: int, steps: int, physics: str = "mjx") -> dict:
     """Per-step gripper gaps (m) of the three trajectories, (episodes, steps) each."""
     import jax
     import jax.numpy as jnp
@@ -44,15 +51,15 @@ def three_way(episodes: int, steps: int) -> dict:
     from aac_jax.envs import fetch, fetch_model, robotics
 
     ref = reference()
-    env = envs.make("fetch_reach")
+    env = envs.make("fetch_reach", physics=physics)
     gym_env = robotics.make(fetch.GYMNASIUM_IDS["fetch_reach"]).unwrapped
     step = jax.jit(env.step)
-    forward = jax.jit(lambda d: ref.mjx.forward(env.mjx_model, d))
+    start = jax.jit(env.start_from_state)
     m, gb = env.mj_model, env._gripper_body
     gaps = {"mjx_vs_gymnasium": [], "c_ours_vs_gymnasium": [], "mjx_vs_c_ours": []}
     for episode in range(episodes):
         obs, _ = gym_env.reset(seed=episode)
-        state = env._start(forward(ref.copied_data(env, gym_env)), jnp.asarray(obs["desired_goal"], jnp.float32), None)
+        state = start(*ref.copied_state(env, gym_env), obs["desired_goal"])
         c = mujoco.MjData(m)
         c.qpos[:], c.qvel[:] = ref.copied_state(env, gym_env)
         mujoco.mj_forward(m, c)
@@ -80,10 +87,12 @@ def three_way(episodes: int, steps: int) -> dict:
     return {k: np.asarray(v) for k, v in gaps.items()}
 
 
-def one_state(substeps: int) -> dict:
+def one_state(substeps: int, physics: str = "mjx") -> dict:
     """Both solvers from one identical float64 state (the settled start, one random action's mocap
     pose, ``substeps`` physics steps taken by each): the largest difference of each quantity, and
-    the weld's reference acceleration against MuJoCo's documented formula."""
+    the weld's reference acceleration against MuJoCo's documented formula.  On the warp backend
+    (``physics="mjx-warp"``, float32 only) the public quantities alone: its constraint rows are laid
+    out by world and padded, not as C's."""
     import jax
     import jax.numpy as jnp
     import mujoco
@@ -92,9 +101,10 @@ def one_state(substeps: int) -> dict:
     from aac_jax.envs import fetch_model
 
     mjx = reference().mjx
-    env = envs.make("fetch_reach")
+    env = envs.make("fetch_reach", physics=physics)
     m = env.mj_model
-    model = mjx.put_model(m)
+    warp = physics == "mjx-warp"
+    model = env.mjx_model
     c = mujoco.MjData(m)
     c.qpos[:], c.qvel[:] = env.settled.qpos, env.settled.qvel
     mujoco.mj_forward(m, c)
@@ -103,7 +113,7 @@ def one_state(substeps: int) -> dict:
     c.mocap_pos[0] = c.xpos[gb] + 0.05 * action[:3]
     c.mocap_quat[0] = c.xquat[gb] + fetch_model.GRIPPER_ROTATION
     mujoco.mj_forward(m, c)
-    x = mjx.make_data(model).replace(qpos=jnp.asarray(c.qpos), qvel=jnp.asarray(c.qvel),
+    x = (env._warp_data if warp else mjx.make_data(model)).replace(qpos=jnp.asarray(c.qpos), qvel=jnp.asarray(c.qvel),
                                      mocap_pos=jnp.asarray(c.mocap_pos), mocap_quat=jnp.asarray(c.mocap_quat))  # fmt: skip
     stepped = jax.jit(lambda d: mjx.step(model, d))
     for _ in range(substeps):
@@ -111,6 +121,21 @@ def one_state(substeps: int) -> dict:
         x = stepped(x)
     mujoco.mj_forward(m, c)
     x = jax.jit(lambda d: mjx.forward(model, d))(x)
+
+    def largest(a, b):
+        a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+        return {
+            "abs": float(np.max(np.abs(a - b))),
+            "rel": float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300)),
+        }
+
+    public = {
+        "qfrc_smooth": largest(x.qfrc_smooth, c.qfrc_smooth),
+        "qacc": largest(x.qacc, c.qacc),
+        "qvel_after": largest(x.qvel, c.qvel),
+    }
+    if warp:
+        return {"substeps": substeps, "physics": physics, "dtype": str(x.qpos.dtype), **public}
     impl = getattr(x, "_impl", x)
     n = int(c.nefc)
     kbip = c.efc_KBIP[: 4 * n].reshape(n, 4)
@@ -122,26 +147,19 @@ def one_state(substeps: int) -> dict:
     x_vel = np.asarray(impl.efc_J)[:n] @ np.asarray(x.qvel)
     x_documented = documented(x_vel, np.asarray(impl.efc_pos)[:n], np.asarray(impl.efc_margin)[:n])
     weld = [i for i in range(n) if c.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_EQUALITY]
-
-    def largest(a, b):
-        a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
-        return {
-            "abs": float(np.max(np.abs(a - b))),
-            "rel": float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300)),
-        }
-
     return {
         "substeps": substeps,
+        "physics": physics,
         "dtype": str(x.qpos.dtype),
-        "qfrc_smooth": largest(x.qfrc_smooth, c.qfrc_smooth),
+        "qfrc_smooth": public["qfrc_smooth"],
         "efc_pos": largest(np.asarray(impl.efc_pos)[:n], c.efc_pos[:n]),
         "efc_vel": largest(x_vel, c.efc_vel[:n]),
         "weld_aref_c_vs_documented": largest(c.efc_aref[weld], c_documented[weld]),
         "weld_aref_mjx_vs_documented": largest(np.asarray(impl.efc_aref)[weld], x_documented[weld]),
         "weld_aref_mjx_vs_c": largest(np.asarray(impl.efc_aref)[weld], c.efc_aref[weld]),
         "efc_force": largest(np.asarray(impl.efc_force)[:n], c.efc_force[:n]),
-        "qacc": largest(x.qacc, c.qacc),
-        "qvel_after": largest(x.qvel, c.qvel),
+        "qacc": public["qacc"],
+        "qvel_after": public["qvel_after"],
     }
 
 
@@ -154,7 +172,9 @@ class Args:
     steps: int = 50
     """Steps per episode (Gymnasium-Robotics' episode)."""
     x64: bool = False
-    """Run MJX in float64 (JAX's x64 mode), to tell precision from method."""
+    """Run MJX in float64 (JAX's x64 mode), to tell precision from method (the JAX backend only)."""
+    physics: str = "mjx"
+    """The MJX backend: mjx or mjx-warp (a CUDA GPU with warp-lang)."""
     out: str = "results/fetch/dynamics.json"
     """JSON file to write."""
 
@@ -162,13 +182,17 @@ class Args:
 def main(argv=None):
     args = parse_script(Args, argv, __doc__)
     cpu_backend.configure()
+    if args.x64 and args.physics != "mjx":
+        raise SystemExit(f"--x64 is for the JAX backend: {args.physics} steps in float32")
     if args.x64:
         import jax
 
         jax.config.update("jax_enable_x64", True)
-    gaps = three_way(args.episodes, args.steps)
-    states = [one_state(0), one_state(1), one_state(2)]
+    gaps = three_way(args.episodes, args.steps, args.physics)
+    states = [one_state(k, args.physics) for k in (0, 1, 2)]
     result = {
+        "physics": args.physics,
+        "device": jax_device(),
         "episodes": args.episodes,
         "steps": args.steps,
         "mjx_precision": "float64" if args.x64 else "float32",
@@ -188,8 +212,13 @@ def main(argv=None):
             f"{name}: {g['after_one_step_max'] * 1e3:.2f} mm after one step, {g['max'] * 1e3:.2f} mm at most over {args.steps}"
         )
     for s in states:
-        print(f"after {s['substeps']} substep(s) from one state: qacc rel {s['qacc']['rel']:.1e}, weld aref C vs "
-              f"documented rel {s['weld_aref_c_vs_documented']['rel']:.1e}, MJX vs documented {s['weld_aref_mjx_vs_documented']['rel']:.1e}")  # fmt: skip
+        weld = (
+            f", weld aref C vs documented rel {s['weld_aref_c_vs_documented']['rel']:.1e}, MJX vs documented "
+            f"{s['weld_aref_mjx_vs_documented']['rel']:.1e}"
+            if "weld_aref_c_vs_documented" in s
+            else ""
+        )
+        print(f"after {s['substeps']} substep(s) from one state: qacc rel {s['qacc']['rel']:.1e}{weld}")
     print(f"wrote {args.out}")
 
 

@@ -26,6 +26,135 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LEARNT = 0.5
 """No adviser's success at the last evaluation below this: the actors have not learnt the task."""
 GPU_SPECS = ("experiments/fetch_push_gpu.toml", "experiments/fetch_pick_and_place_gpu.toml")
+GPU = os.path.join(ROOT, "results", "fetch", "gpu")
+"""The Fetch measurements made on a GPU (experiments/device_fetch.sh), one file per stage."""
+STEP_GOAL = 200_000
+"""Env steps/s the whole FetchPush step should reach at 4,096 envs."""
+GOAL_ENVS = 4096
+OVERHEAD_GOAL = 1.3
+"""The whole env step's time over the bare physics loop of its backend, at most."""
+GAP_GOAL_M = 0.002
+"""Reach's gripper within this of Gymnasium-Robotics' over a random episode."""
+
+
+def _bench_rows(bench: dict) -> dict:
+    """``{(env, physics, parallel envs): {kind: row}}`` of an env benchmark's Fetch rows."""
+    rows = {}
+    for r in bench["runs"]:
+        if r["env"].startswith("fetch_"):
+            rows.setdefault((r["env"], r.get("physics", "mjx"), r["parallel_envs"]), {})[r.get("kind", "env")] = r
+    return rows
+
+
+def overhead(pair: dict):
+    """The whole env step's time over the bare physics loop's (None without both)."""
+    if "env" not in pair or "bare" not in pair:
+        return None
+    return pair["bare"]["env_steps_per_s"] / pair["env"]["env_steps_per_s"]
+
+
+def backends_table(bench: dict) -> list[str]:
+    """Per env, backend and parallel envs: the whole env step beside its physics alone."""
+    lines = [
+        "| env | backend | parallel envs | whole env step (env steps/s) | physics alone (env steps/s) "
+        "| env step time / physics time | compile of the whole step (s) |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for (env, physics, n), pair in sorted(_bench_rows(bench).items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2])):
+        rate = lambda kind: f"{pair[kind]['env_steps_per_s']:,.0f}" if kind in pair else "not run"  # noqa: E731
+        ratio = overhead(pair)
+        compile_s = f"{pair['env']['compile_s']:.1f}" if "env" in pair else "not run"
+        lines.append(
+            f"| {env} | {physics} | {n:,} | {rate('env')} | {rate('bare')} | "
+            f"{'not run' if ratio is None else f'{ratio:.2f}x'} | {compile_s} |"
+        )
+    return lines
+
+
+def backend_goals(bench: dict) -> list[str]:
+    """The step-rate and overhead goals at 4,096 envs, each met or missed, from the rows."""
+    rows = _bench_rows(bench)
+    push = {p: rows.get(("fetch_push", p, GOAL_ENVS), {}) for p in ("mjx-warp", "mjx")}
+    lines = []
+    if "env" in push["mjx-warp"]:
+        rate = push["mjx-warp"]["env"]["env_steps_per_s"]
+        verdict = "met" if rate >= STEP_GOAL else f"missed, {rate / STEP_GOAL:.0%} of it"
+        line = (
+            f"- FetchPush's whole env step at {GOAL_ENVS:,} envs on MuJoCo Warp: {rate:,.0f} env steps/s, against "
+            f"the goal of {STEP_GOAL:,} ({verdict})"
+        )
+        if "env" in push["mjx"]:
+            line += f"; {rate / push['mjx']['env']['env_steps_per_s']:.1f}x MJX's JAX backend on the same card"
+        lines.append(line + ".")
+    for physics, pair in push.items():
+        ratio = overhead(pair)
+        if ratio is not None:
+            verdict = "met" if ratio <= OVERHEAD_GOAL else "missed"
+            lines.append(
+                f"- FetchPush on {physics} at {GOAL_ENVS:,} envs: the whole env step takes {ratio:.2f}x the time of "
+                f"its physics alone (goal at most {OVERHEAD_GOAL}x: {verdict})."
+            )
+    return lines
+
+
+def dynamics_table(results: list) -> list[str]:
+    """The reach residual of each backend: to Gymnasium-Robotics, and to MuJoCo's C engine on the
+    same model, against the 2 mm goal."""
+    lines = [
+        "| backend | device | reach episodes x steps | largest gripper gap to Gymnasium-Robotics (mm) "
+        "| largest gap to MuJoCo C on this model (mm) | within 2 mm of Gymnasium-Robotics |",
+        "|---|---|---|---:|---:|---|",
+    ]
+    for path, d in results:
+        gap = d["gaps_m"]["mjx_vs_gymnasium"]["max"]
+        lines.append(
+            f"| {d.get('physics', 'mjx')} | {d.get('device', 'cpu')} | {d['episodes']} x {d['steps']} | "
+            f"{gap * 1e3:.2f} | {d['gaps_m']['mjx_vs_c_ours']['max'] * 1e3:.3f} | "
+            f"{'yes' if gap <= GAP_GOAL_M else 'no'} (`{os.path.relpath(path, ROOT)}`) |"
+        )
+    return lines
+
+
+def gpu_section() -> list[str]:
+    """MJX's two backends on a GPU: speed, and faithfulness on the warp backend."""
+    bench_path = os.path.join(GPU, "bench_envs_h100.json")
+    if not os.path.exists(bench_path):
+        return []
+    bench = read_json(bench_path, "Fetch GPU benchmark")
+    validation = read_json(os.path.join(GPU, "validation_warp_h100.json"), "Fetch validation on warp")
+    dynamics = [
+        (p, read_json(p, "Fetch dynamics"))
+        for p in (os.path.join(ROOT, "results", "fetch", "dynamics.json"), os.path.join(GPU, "dynamics_warp_h100.json"))
+    ]
+    return [
+        "## MJX's two backends on a GPU",
+        "",
+        f"`--env-set physics=mjx-warp` steps the Fetch envs on MuJoCo Warp (`envs/mjx_backend.py`); `physics=mjx`, "
+        f"the default, on MJX's JAX implementation. Measured on one {bench['device']} in one lease "
+        f"(`{os.path.relpath(bench_path, ROOT)}`: " + "; ".join(f"`{c}`" for c in bench["commands"]) + "). "
+        "Whole env step: random actions, the env step with a PID adviser, reward and success, and the auto-reset, "
+        "50 steps in a jitted scan (`experiments/bench_envs.py`); physics alone: the env's model stepped "
+        "`n_substeps` times per env step under constant controls, from the env's own starts.",
+        "",
+        *backends_table(bench),
+        "",
+        *backend_goals(bench),
+        "",
+        "The reach residual taken apart (`experiments/fetch_dynamics.py`, 3 random reach episodes from "
+        "Gymnasium-Robotics' resets): MuJoCo Warp follows MuJoCo's C engine on this project's model, and so "
+        "Gymnasium-Robotics, where the JAX backend departs from both by the weld's reference acceleration.",
+        "",
+        *dynamics_table(dynamics),
+        "",
+        f"Paired episodes on MuJoCo Warp (`{os.path.relpath(os.path.join(GPU, 'validation_warp_h100.json'), ROOT)}`, "
+        f"`python experiments/fetch_validation.py --physics mjx-warp`, on the {validation['device']}; each episode's "
+        "outcome is in the file):",
+        "",
+        *validation_table(validation),
+        "",
+        *statistics_table(validation),
+        "",
+    ]
 
 
 def statistics_table(validation: dict) -> list[str]:
@@ -197,14 +326,16 @@ def markdown() -> str:
     ]
     for directory in sweeps:
         lines += sweep_section(directory) + [""]
+    lines += gpu_section()
     lines += [
         "## Not run yet",
         "",
         "Push and pick-and-place learnt to 90 % success at 8 seeds, and the authors' question asked of them (no "
-        "adviser, evaluation-only advisers at the authors' grid, training plus evaluation advisers), wait for a GPU: "
-        + " and ".join(f"`{s}`" for s in GPU_SPECS)
-        + ", each run by the command in its header (16 envs per run; progress saved every 10^5 env steps, so "
-        "calls on one warm machine continue it). Not yet run.",
+        "adviser, evaluation-only advisers at the authors' grid, training plus evaluation advisers), wait for GPU "
+        "time: " + " and ".join(f"`{s}`" for s in GPU_SPECS) + ", each run by the command in its header (16 envs "
+        "per run on MuJoCo Warp; progress saved every 10^5 env steps, so calls on one warm machine continue it). "
+        "Also not yet measured on a GPU: the JAX backend's whole step and physics at 1, 256 and 16,384 envs (each "
+        "size compiles for minutes there), its validation on the GPU, and a profile of the env step's parts.",
     ]
     return "\n".join(lines) + "\n"
 

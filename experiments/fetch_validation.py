@@ -18,6 +18,7 @@ import importlib.util
 import os
 import time
 
+import jax
 import numpy as np
 
 from aac_jax.cli import parse_script
@@ -63,6 +64,8 @@ class Args:
     """Paired episodes of push and pick-and-place under each policy, ours batched (0: skip)."""
     solver_checks: bool = True
     """Also the scripted pushes under each of SOLVER_CHECKS' settings (how the env's solver cap was chosen)."""
+    physics: str = "mjx"
+    """The MJX backend of our side: mjx or mjx-warp (a CUDA GPU with warp-lang)."""
 
 
 SOLVER_CHECKS = (  # the scripted pushes are the task most sensitive to the solver (contacts that drive the block)
@@ -70,6 +73,17 @@ SOLVER_CHECKS = (  # the scripted pushes are the task most sensitive to the solv
     {"solver_iterations": 100, "ls_iterations": 50, "task_contacts": False},  # Gymnasium-Robotics' own
 )
 BATCHED = tuple((name, policy) for name in ("fetch_push", "fetch_pick_and_place") for policy in ("random", "scripted"))
+
+
+def episode_outcomes(paired) -> dict:
+    """Each paired episode's outcome on both sides, so that the intervals recompute from the file."""
+    return {
+        "success_ours": paired.ours_success.astype(bool).tolist(),
+        "success_theirs": paired.theirs_success.astype(bool).tolist(),
+        "return_ours": np.asarray(paired.ours_return, float).tolist(),
+        "return_theirs": np.asarray(paired.theirs_return, float).tolist(),
+        "final_gap_m": np.linalg.norm(paired.ours[:, -1] - paired.theirs[:, -1], axis=-1).tolist(),
+    }
 
 
 def statistics(name: str, policy: str, episodes: int, paired) -> dict:
@@ -89,6 +103,7 @@ def statistics(name: str, policy: str, episodes: int, paired) -> dict:
         "return_ours": float(paired.ours_return.mean()),
         "return_theirs": float(paired.theirs_return.mean()),
         "return_difference": stats.bootstrap(difference, paired.ours_return, paired.theirs_return).as_dict(),
+        "per_episode": episode_outcomes(paired),
     }
 
 
@@ -98,7 +113,7 @@ def main():
     paired_episodes = reference().paired_episodes
     rows, start = [], time.perf_counter()
     for name, policy, episodes in RUNS + SCRIPTED:
-        row = summary(name, policy, episodes, paired_episodes(name, episodes, policy))
+        row = summary(name, policy, episodes, paired_episodes(name, episodes, policy, physics=args.physics))
         rows.append(row)
         print(
             f"{name:>21} {policy:>8}: gap max {row['gap_max_m']:.4f} m, success {row['success_ours']:.2f} "
@@ -107,9 +122,8 @@ def main():
         )
     batched = []
     for name, policy in BATCHED if args.batched_episodes else ():
-        row = statistics(
-            name, policy, args.batched_episodes, reference().paired_batch(name, args.batched_episodes, policy)
-        )
+        paired = reference().paired_batch(name, args.batched_episodes, policy, physics=args.physics)
+        row = statistics(name, policy, args.batched_episodes, paired)
         batched.append(row)
         diff = row["return_difference"]
         print(f"{name:>21} {policy:>8}, {args.batched_episodes} episodes: return {row['return_ours']:.2f} (theirs "
@@ -117,7 +131,9 @@ def main():
               flush=True)  # fmt: skip
     solver_checks = []
     for overrides in SOLVER_CHECKS if args.solver_checks and args.batched_episodes else ():
-        paired = reference().paired_batch("fetch_push", args.batched_episodes, "scripted", **overrides)
+        paired = reference().paired_batch(
+            "fetch_push", args.batched_episodes, "scripted", physics=args.physics, **overrides
+        )
         row = {**statistics("fetch_push", "scripted", args.batched_episodes, paired), "overrides": overrides}
         solver_checks.append(row)
         diff = row["return_difference"]
@@ -125,7 +141,8 @@ def main():
               f"[{diff['low']:+.2f}, {diff['high']:+.2f}]", flush=True)  # fmt: skip
     write_json(
         args.out,
-        {"runs": rows, "batched": batched, "solver_checks": solver_checks, "wall_s": time.perf_counter() - start,
+        {"physics": args.physics, "device": jax.devices()[0].device_kind, "runs": rows, "batched": batched,
+         "solver_checks": solver_checks, "wall_s": time.perf_counter() - start,
          "xla_flags": os.environ.get("XLA_FLAGS", "")},
     )  # fmt: skip
     print(f"wrote {args.out}")

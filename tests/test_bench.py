@@ -189,3 +189,47 @@ def test_the_report_refuses_a_missing_input_in_one_line_and_leaves_the_document(
     assert proc.returncode == 2 and len(lines) == 1 and "error:" in lines[0], proc.stderr
     with open(os.path.join(ROOT, "BENCHMARKS.md")) as f:
         assert doc.read_text() == f.read()
+
+
+def test_the_committed_fetch_backend_tables_are_what_their_json_gives(tmp_path):
+    """BENCHMARKS.md's two Fetch blocks re-render from results/fetch/gpu/bench_envs_h100.json to the
+    same bytes, and each goal line is the verdict of its own row."""
+    doc = tmp_path / "BENCHMARKS.md"
+    shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
+    measured = os.path.join(ROOT, "results", "fetch", "gpu", "bench_envs_h100.json")
+    report = os.path.join(ROOT, "experiments", "bench_report.py")
+    proc = subprocess.run(
+        [sys.executable, report, "--fetch", measured, "--doc", str(doc)], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0, proc.stderr
+    with open(os.path.join(ROOT, "BENCHMARKS.md")) as f:
+        assert doc.read_text() == f.read()
+    with open(measured) as f:
+        runs = json.load(f)["runs"]
+    (push,) = [
+        r
+        for r in runs
+        if (r["env"], r["physics"], r["kind"], r["parallel_envs"]) == ("fetch_push", "mjx-warp", "env", 4096)
+    ]
+    verdict = "met" if push["env_steps_per_s"] >= 200_000 else "missed"
+    assert f"{push['env_steps_per_s']:,.0f} env steps/s, against the goal of 200,000 ({verdict}" in doc.read_text()
+
+
+def test_bench_envs_times_the_whole_step_and_the_physics_alone(tmp_path):
+    """experiments/bench_envs.py --bare: a row of each kind per (env, parallel envs) and backend,
+    each a measured rate."""
+    out = tmp_path / "bench_envs.json"
+    script = os.path.join(ROOT, "experiments", "bench_envs.py")
+    argv = [sys.executable, script, "--names", "mass_spring_damper", "--envs", "4", "--steps", "5", "--bare"]
+    proc = subprocess.run(
+        [*argv, "--set", "physics=mjx", "--out", str(out)], capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads(out.read_text())["runs"]
+    assert [(r["kind"], r["physics"], r["parallel_envs"]) for r in rows] == [("env", "mjx", 4), ("bare", "mjx", 4)]
+    assert all(r["env_steps_per_s"] > 0 and r["run_s"] > 0 for r in rows)
+    proc = subprocess.run([*argv, "--out", str(out), "--merge"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads(out.read_text())["runs"]
+    assert [(r["kind"], r["physics"]) for r in rows] == [("env", "mjx"), ("bare", "mjx"), ("env", "closed_form"),
+                                                         ("bare", "closed_form")]  # fmt: skip
