@@ -53,20 +53,27 @@ def overhead(pair: dict):
     return pair["bare"]["env_steps_per_s"] / pair["env"]["env_steps_per_s"]
 
 
+def extra_ms(pair: dict, n: int) -> float:
+    """Milliseconds one step of all ``n`` envs spends beyond its physics alone."""
+    return 1e3 * n * (1.0 / pair["env"]["env_steps_per_s"] - 1.0 / pair["bare"]["env_steps_per_s"])
+
+
 def backends_table(bench: dict) -> list[str]:
     """Per env, backend and parallel envs: the whole env step beside its physics alone."""
     lines = [
         "| env | backend | parallel envs | whole env step (env steps/s) | physics alone (env steps/s) "
-        "| env step time / physics time | compile of the whole step (s) |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| env step time / physics time | time beyond the physics per step of all envs (ms) "
+        "| compile of the whole step (s) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for (env, physics, n), pair in sorted(_bench_rows(bench).items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2])):
         rate = lambda kind: f"{pair[kind]['env_steps_per_s']:,.0f}" if kind in pair else "not run"  # noqa: E731
         ratio = overhead(pair)
         compile_s = f"{pair['env']['compile_s']:.1f}" if "env" in pair else "not run"
+        extra = "not run" if ratio is None else f"{extra_ms(pair, n):.1f}"
         lines.append(
             f"| {env} | {physics} | {n:,} | {rate('env')} | {rate('bare')} | "
-            f"{'not run' if ratio is None else f'{ratio:.2f}x'} | {compile_s} |"
+            f"{'not run' if ratio is None else f'{ratio:.2f}x'} | {extra} | {compile_s} |"
         )
     return lines
 
@@ -95,6 +102,33 @@ def backend_goals(bench: dict) -> list[str]:
                 f"its physics alone (goal at most {OVERHEAD_GOAL}x: {verdict})."
             )
     return lines
+
+
+def overhead_account(bench: dict) -> list[str]:
+    """The time beyond the physics per step at 4,096 envs on warp, env by env, beside the physics'
+    own time: whether it follows the physics' cost (as extra physics passes would)."""
+    rows = _bench_rows(bench)
+    parts, extras, physics = [], [], []
+    for env in ("fetch_reach", "fetch_push", "fetch_pick_and_place"):
+        pair = rows.get((env, "mjx-warp", GOAL_ENVS), {})
+        if overhead(pair) is not None:
+            physics.append(1e3 * GOAL_ENVS / pair["bare"]["env_steps_per_s"])
+            extras.append(extra_ms(pair, GOAL_ENVS))
+            parts.append(f"{env} {extras[-1]:.1f} ms beyond {physics[-1]:.1f} ms of physics")
+    if len(parts) < 2:
+        return []
+    # extra physics passes would cost in proportion to the physics: the spread of one against the other's
+    follows = max(extras) / min(extras) >= 0.8 * max(physics) / min(physics)
+    reading = (
+        "follows the physics' own cost from env to env, as extra physics passes would"
+        if follows
+        else "does not follow the physics' own cost from env to env, as the step's two extra physics passes (the "
+        "reset's forward and the blocked gripper's) would"
+    )
+    return [
+        f"Per step of all {GOAL_ENVS:,} envs on MuJoCo Warp: " + "; ".join(parts) + f". The time beyond the physics "
+        f"{reading}; where it goes is not yet profiled on a GPU."
+    ]
 
 
 def dynamics_table(results: list) -> list[str]:
@@ -139,6 +173,8 @@ def gpu_section() -> list[str]:
         *backends_table(bench),
         "",
         *backend_goals(bench),
+        "",
+        *overhead_account(bench),
         "",
         "The reach residual taken apart (`experiments/fetch_dynamics.py`, 3 random reach episodes from "
         "Gymnasium-Robotics' resets): MuJoCo Warp follows MuJoCo's C engine on this project's model, and so "
