@@ -206,27 +206,10 @@ class FetchEnv(GoalEnv):
         if self.has_object:
             self._object_site = m.site(fetch_model.OBJECT_SITE).id
             self._object_qpos = fetch_model.joint_slices(m, fetch_model.OBJECT_JOINT)[0].start
+        self.contacts_per_world = mjx_backend.contacts_per_world(m)
+        self.constraints_per_world = mjx_backend.constraints_per_world(m)
         with jax.ensure_compile_time_eval():
-            # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
-            device = jax.local_devices()[0]
-            if self.warp:
-                self.contacts_per_world = mjx_backend.contacts_per_world(m)
-                self.constraints_per_world = mjx_backend.constraints_per_world(m)
-                mjx = _mjx.load()
-                model = mjx.put_model(m, device=device, impl="warp")
-                # warp's own overflow printf (of every capped line search, too) is silenced: the env
-                # carries the overflow bits and a run that raises one stops with its own error
-                option = model.opt.replace(_impl=model.opt._impl.replace(warn_overflow=0))
-                self.mjx_model = model.replace(opt=option)
-                self._warp_data = mjx.make_data(
-                    m,
-                    device=device,
-                    impl="warp",
-                    naconmax=self.contacts_per_world * int(config.worlds),
-                    njmax=self.constraints_per_world,
-                )
-            else:
-                self.mjx_model = _mjx.load().put_model(m, device=device)
+            self.mjx_model, self._warp_data = mjx_backend.put_model(m, config.physics, config.worlds)
 
     @functools.cached_property
     def _eval_starts(self) -> tuple:

@@ -8,7 +8,9 @@ chosen by its config's ``physics`` field:
   with classic RK4 (:func:`rk4`), all elementwise, so XLA fuses a whole control step
   into a handful of kernels;
 * ``mjx``: :func:`mjx_step` builds an ``mjx.Data`` from the state and calls
-  ``mjx.step`` (the reference the closed form is tested against).
+  ``mjx.step`` (the reference the closed form is tested against);
+* ``mjx-warp``: the same on MuJoCo Warp (a CUDA GPU with warp-lang; envs/mjx_backend.py).  These
+  models have no contacts, so no buffer of warp's can run out.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from flax import struct
 
 from . import _mjx
 
-PHYSICS = ("closed_form", "mjx")
+PHYSICS = ("closed_form", "mjx", "mjx-warp")
 
 
 @struct.dataclass
@@ -51,10 +53,13 @@ def rk4(acceleration, state: JointState, dt: float, steps: int = 1) -> JointStat
     return JointState(q, v)
 
 
-def mjx_step(mjx_model, state: JointState, ctrl, substeps: int = 1) -> JointState:
-    """``substeps`` calls of ``mjx.step`` from ``state`` under a held ``ctrl``."""
+def mjx_step(mjx_model, state: JointState, ctrl, substeps: int = 1, warp_data=None) -> JointState:
+    """``substeps`` calls of ``mjx.step`` from ``state`` under a held ``ctrl`` (``warp_data``: the
+    warp backend's one-world data, :func:`envs.mjx_backend.put_model`)."""
     mjx = _mjx.load()
-    data = mjx.make_data(mjx_model).replace(qpos=state.qpos, qvel=state.qvel, ctrl=ctrl)
+    data = (mjx.make_data(mjx_model) if warp_data is None else warp_data).replace(
+        qpos=state.qpos, qvel=state.qvel, ctrl=ctrl
+    )
     if substeps == 1:
         data = mjx.step(mjx_model, data)
     else:

@@ -3,7 +3,7 @@
 Per axis ``m x'' = f - c x' - k x`` with m = 0.5, c = 0.25, k = 0.25, integrated by
 RK4 at the 0.05 s control step (docs/method.md, the three environments): by default that equation of the
 MJCF model written out (``physics="closed_form"``, a few fused kernels), or MuJoCo's own
-RK4 through ``mjx.step`` (``physics="mjx"``); the two agree to float32 rounding (tested).  Observation and
+RK4 through ``mjx.step`` (``physics="mjx"``, or ``"mjx-warp"`` on MuJoCo Warp); the two agree to float32 rounding (tested).  Observation and
 achieved goal are both ``(x, y, vx, vy)``; the desired goal is ``(gx, gy, 0, 0)``.
 """
 
@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from . import _mjx
+from . import mjx_backend
 from .base import GoalEnv, Rules
 from .joints import PHYSICS, JointState, mjx_step, rk4
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
@@ -32,7 +32,8 @@ class MassSpringDamperConfig:
     dt: float = 0.05
     """Control step and RK4 step, in seconds."""
     physics: str = "closed_form"
-    """closed_form (the model's equation, RK4 written out so it fuses) or mjx (mjx.step)."""
+    """closed_form (the model's equation, RK4 written out so it fuses), mjx (mjx.step) or mjx-warp
+    (mjx.step on MuJoCo Warp: a CUDA GPU with warp-lang)."""
     mass: float = 0.5
     """Mass of the body, kg."""
     damping: float = 0.25
@@ -151,11 +152,11 @@ class MassSpringDamper(GoalEnv):
         self._eval_goals = np.concatenate([goals, np.zeros_like(goals)], axis=1)
         self.num_eval_episodes = len(goals)
         self.mj_model = self._build_model()
-        if config.physics == "mjx":  # the closed form needs no MJX model (nor MJX's slow import)
+        mjx_backend.require(config.physics, self.name)
+        if config.physics != "closed_form":  # the closed form needs no MJX model (nor MJX's slow import)
             # Built eagerly: created lazily inside a trace it would leak tracers.
             with jax.ensure_compile_time_eval():
-                # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
-                self.mjx_model = _mjx.load().put_model(self.mj_model, device=jax.local_devices()[0])
+                self.mjx_model, self._warp_data = mjx_backend.put_model(self.mj_model, config.physics)
 
     def _build_model(self) -> mujoco.MjModel:
         model = mujoco.MjModel.from_xml_path(XML_PATH)
@@ -200,8 +201,8 @@ class MassSpringDamper(GoalEnv):
 
     def _physics_step(self, data, action):
         c = self.config
-        if c.physics == "mjx":
-            return mjx_step(self.mjx_model, data, action)
+        if c.physics != "closed_form":
+            return mjx_step(self.mjx_model, data, action, warp_data=self._warp_data)
         force = c.force_limit * action
         return rk4(lambda q, v: (force - c.damping * v - c.stiffness * q) / c.mass, data, self.dt)
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import importlib.util
 import itertools
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -88,9 +89,8 @@ def warp_missing() -> str | None:
 
 
 def require(physics: str, env_name: str) -> None:
-    """Refuse a backend this process cannot run, in one line."""
-    if physics not in BACKENDS:
-        raise BadInput(f"{env_name}: physics must be one of {', '.join(BACKENDS)}, got {physics!r}")
+    """Refuse, in one line, the warp backend where this process cannot run it (the env's own
+    ``config_choices`` refuse a name that is no backend)."""
     if physics == "mjx-warp":
         missing = warp_missing()
         if missing is not None:
@@ -98,6 +98,37 @@ def require(physics: str, env_name: str) -> None:
                 f"{env_name}: physics=mjx-warp runs on a CUDA GPU with warp-lang, and {missing}; "
                 "physics=mjx (the default) runs anywhere"
             )
+
+
+class Placed(NamedTuple):
+    """An MJX model on its backend, and (warp) the one-world data every step starts from."""
+
+    model: object
+    """The ``mjx.Model``."""
+    warp_data: object
+    """Warp only: an ``mjx.Data`` of one world with the buffers sized here, which a step fills from
+    the state an env carries (None on the JAX backend, whose ``make_data`` needs no sizes)."""
+
+
+def put_model(m: mujoco.MjModel, physics: str, worlds: int = 1) -> Placed:
+    """``m`` on this process's first local device (mjx defaults to ``jax.devices()[0]``, another
+    host's in a multi-host run) on backend ``physics``; on warp with its contact pool sized for
+    ``worlds`` worlds (irrelevant to a model whose geoms never collide) and its printout of overflows
+    silenced (an env carries the overflow bits and a run that raises one stops with its own error;
+    warp would also print every line search that reaches its cap, which the JAX backend does
+    silently).  Call it eagerly, outside any trace (``jax.ensure_compile_time_eval``)."""
+    import jax
+
+    from . import _mjx
+
+    mjx, device = _mjx.load(), jax.local_devices()[0]
+    if physics != "mjx-warp":
+        return Placed(mjx.put_model(m, device=device), None)
+    model = mjx.put_model(m, device=device, impl="warp")
+    model = model.replace(opt=model.opt.replace(_impl=model.opt._impl.replace(warn_overflow=0)))
+    pool = max(1, contacts_per_world(m) * int(worlds)) if candidate_pairs(m) else 1
+    data = mjx.make_data(m, device=device, impl="warp", naconmax=pool, njmax=constraints_per_world(m))
+    return Placed(model, data)
 
 
 def candidate_pairs(m: mujoco.MjModel) -> list[tuple[int, int]]:

@@ -35,7 +35,7 @@ import numpy as np
 
 from aac_jax.errors import BadInput
 
-from . import _mjx
+from . import mjx_backend
 from .base import GoalEnv, Rules
 from .joints import PHYSICS, JointState, mjx_step, rk4
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
@@ -54,7 +54,8 @@ class RobotArmConfig:
     dt: float = 0.1
     """Control step and RK4 step, in seconds."""
     physics: str = "closed_form"
-    """closed_form (paper variant: the joints' equation, RK4 written out) or mjx (mjx.step); physical uses mjx."""
+    """closed_form (paper variant: the joints' equation, RK4 written out), mjx (mjx.step) or mjx-warp
+    (mjx.step on MuJoCo Warp: a CUDA GPU with warp-lang); physical uses mjx unless mjx-warp is asked."""
     link_lengths: tuple = (0.5, 1.0, 1.0)
     """l1 (base height), l2, l3 in metres."""
     goal_low: tuple = (0.5, 0.5, 0.0)
@@ -164,15 +165,15 @@ class RobotArm(GoalEnv):
             )
         self.config = config
         self.dt = float(config.dt)
-        self.physics = "mjx" if config.variant == "physical" else config.physics
+        self.physics = config.physics if config.physics != "closed_form" or config.variant != "physical" else "mjx"
+        mjx_backend.require(self.physics, self.name)
         self.substeps = PHYSICAL_SUBSTEPS if config.variant == "physical" else 1
         self.max_steps = int(config.max_steps)
         self.num_eval_episodes = int(config.num_eval_episodes)
         self.mj_model = self._build_model()
         with jax.ensure_compile_time_eval():
-            if self.physics == "mjx":  # the closed form needs no MJX model (nor MJX's slow import)
-                # on this process's device: mjx defaults to jax.devices()[0], another host's in a multi-host run
-                self.mjx_model = _mjx.load().put_model(self.mj_model, device=jax.local_devices()[0])
+            if self.physics != "closed_form":  # the closed form needs no MJX model (nor MJX's slow import)
+                self.mjx_model, self._warp_data = mjx_backend.put_model(self.mj_model, self.physics)
             keys = jax.random.split(jax.random.PRNGKey(config.eval_seed), self.num_eval_episodes)
             qpos, qvel, goal = jax.vmap(self._sample)(keys)
         self._eval_qpos, self._eval_qvel, self._eval_goal = (np.asarray(x) for x in (qpos, qvel, goal))
@@ -236,8 +237,8 @@ class RobotArm(GoalEnv):
         )
 
     def _physics_step(self, data, action):
-        if self.physics == "mjx":
-            return mjx_step(self.mjx_model, data, action, self.substeps)
+        if self.physics != "closed_form":
+            return mjx_step(self.mjx_model, data, action, self.substeps, self._warp_data)
         torque = self._gear * action
         return rk4(lambda q, v: (torque - self._damping * v) / self._armature, data, self.dt)
 

@@ -22,6 +22,16 @@ def test_the_warp_backend_is_refused_in_one_line_where_there_is_no_cuda():
     assert "\n" not in text and "physics=mjx-warp runs on a CUDA GPU" in text and "no CUDA device" in text
 
 
+@pytest.mark.parametrize(
+    "name, extra", [("mass_spring_damper", {}), ("robot_arm", {}), ("robot_arm", {"variant": "physical"})]
+)
+def test_every_mjx_env_has_the_setting_and_refuses_warp_here(name, extra):
+    """The joint-chain envs take physics=mjx-warp too (contact-free: nothing of warp's can run out)."""
+    with pytest.raises(BadInput, match="physics=mjx-warp runs on a CUDA GPU"):
+        envs.make(name, physics="mjx-warp", **extra)
+    assert "mjx-warp" in envs.make(name, **extra).config_choices["physics"]
+
+
 def test_an_unknown_backend_is_refused_with_the_choices():
     with pytest.raises(BadInput, match="mjx-warp"):
         envs.make("fetch_push", physics="warp")
