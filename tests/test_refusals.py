@@ -312,3 +312,57 @@ def test_each_case_of_round_three_is_one_line_and_writes_nothing(case, trained_r
     assert sorted(os.listdir(tmp_path)) == before  # nothing written beside the inputs
     assert (edited / "summary.txt").read_text().endswith("my notes on this run\n")
     assert json.loads((tmp_path / "ours.json").read_text())["my key"] == 1
+
+
+ROUND_FOUR = {  # name: (argv, what the one line says): issue 55's misleading and silent cases
+    "--agent-hyper without =": (["train", "--agent-hyper", "alpha_lr"],
+                                "agent hyperparameters (--agent-hyper) are NAME=VALUE, got 'alpha_lr'"),
+    "--agent-set without =": (["train", "--agent-set", "width"], "agent settings (--agent-set) are NAME=VALUE"),
+    "--env-set twice": (["train", "--env-set", "max_steps=100", "--env-set", "max_steps=200"],
+                        "each env setting is given once, got max_steps more than once (--env-set)"),
+    "--resume --overwrite": (["train", "--resume", "--overwrite"],
+                             "--resume continues the interrupted run and --overwrite throws it away"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", sorted(ROUND_FOUR))
+def test_each_case_of_round_four_is_one_line_and_writes_nothing(case, tmp_path, cli_in_process):
+    argv, says = ROUND_FOUR[case]
+    out = tmp_path / "run"
+    line = _one_line(cli_in_process(*argv, "--total-steps", "400", "--out", str(out), "--no-progress"))
+    assert says in line and not out.exists()
+
+
+SPEC = """
+name = "repeats"
+envs = ["mass_spring_damper"]
+seeds = SEEDS
+her = HER
+train_advisers = TRAIN
+eval_advisers = [[1, 0, 0, 0.1]]
+"""
+
+
+@pytest.mark.parametrize(
+    "seeds, her, train, says",
+    [
+        ("[true]", '["future"]', "[[1, 0, 0, 0.1]]", "seeds must be distinct integers"),
+        ("[1]", '["future", "future"]', "[[1, 0, 0, 0.1]]", "her must be distinct"),
+        ("[1]", '["future"]', "[[1, 0, 0, 0.1], [1, 0, 0, 0.1]]", "train_advisers must be distinct"),
+    ],
+)
+def test_a_sweep_with_a_boolean_seed_or_a_repeated_cell_is_refused(tmp_path, seeds, her, train, says):
+    from aac_jax.errors import BadInput
+    from aac_jax.run.sweep import spec as sweep
+
+    spec = tmp_path / "repeats.toml"
+    spec.write_text(SPEC.replace("SEEDS", seeds).replace("HER", her).replace("TRAIN", train))
+    with pytest.raises(BadInput, match=says):
+        sweep.load_spec(str(spec))
+
+
+def test_a_sweep_refuses_resume_with_overwrite(tmp_path, cli_in_process):
+    spec = os.path.join(ROOT, "experiments", "smoke.toml")
+    out = tmp_path / "sweep"
+    line = _one_line(cli_in_process("sweep", spec, "--out", str(out), "--resume", "--overwrite", "--no-progress"))
+    assert "--resume continues the interrupted sweep and --overwrite throws it away" in line and not out.exists()

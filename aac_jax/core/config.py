@@ -257,6 +257,9 @@ def _validate_static(config: TrainConfig) -> None:
         "variant" not in dict(config.env_overrides),
         "choose the env variant with variant (--variant), not an env override",
     )
+    names = [name for name, _ in config.env_overrides]
+    twice = sorted({name for name in names if names.count(name) > 1})
+    need(not twice, f"each env setting is given once, got {', '.join(twice)} more than once (--env-set)")
     for name, low in (("her_k", 1), ("learning_starts", 0)):
         value = getattr(config, name)
         need(

@@ -332,6 +332,10 @@ def run(
         raise BadInput(f"checkpoint_every must be an integer >= 1, got {checkpoint_every!r}")
     if resume and not out_dir:
         raise BadInput("resume continues a run written to a folder: give its out_dir (--out)")
+    if resume and overwrite:
+        raise BadInput(
+            "--resume continues the interrupted run and --overwrite throws it away: give one of them, not both"
+        )
     check_seeds(seeds)  # once, here: a range by its ends, before anything is listed or compiled
     tracking.check(wandb)
     program = make_train(config)  # validates the config

@@ -103,10 +103,11 @@ def parse_dims(text: str) -> tuple[int, ...]:
         raise BadInput(f"--dims must be integers like 0,1, got {text!r}") from None
 
 
-def parse_env_setting(text: str) -> tuple[str, Any]:
-    """``NAME=VALUE``; the value is read as JSON when it parses (numbers, lists), else kept as text."""
+def parse_name_value(text: str, what: str = "env settings") -> tuple[str, Any]:
+    """``NAME=VALUE``; the value is read as JSON when it parses (numbers, lists), else kept as text;
+    ``what`` names the flag's values in the refusal."""
     if "=" not in text:
-        raise BadInput(f"env settings are NAME=VALUE, got {text!r}")
+        raise BadInput(f"{what} are NAME=VALUE, got {text!r}")
     key, value = text.split("=", 1)
     try:
         parsed = json.loads(value)
@@ -130,9 +131,17 @@ GainsFlag = Annotated[AdviserSpec, value_spec("KP,KI,KD[,T]|KIND:GAINS", parse_s
 see ``aac_jax.advising.specs``)."""
 Widths = Annotated[tuple, value_spec("W,W", parse_widths, tuple, lambda w: ",".join(map(str, w)))]
 Dims = Annotated[tuple, value_spec("I,J", parse_dims, tuple, lambda d: ",".join(map(str, d)))]
-NameValue = Annotated[
-    tuple, value_spec("NAME=VALUE", parse_env_setting, tuple, lambda kv: f"{kv[0]}={json.dumps(kv[1])}")
-]
+
+
+def _name_values(what: str):
+    """A NAME=VALUE flag whose refusal names what its values are."""
+    parse = lambda text: parse_name_value(text, what)  # noqa: E731
+    return Annotated[tuple, value_spec("NAME=VALUE", parse, tuple, lambda kv: f"{kv[0]}={json.dumps(kv[1])}")]
+
+
+NameValue = _name_values("env settings")
+AgentSetting = _name_values("agent settings (--agent-set)")
+AgentHyper = _name_values("agent hyperparameters (--agent-hyper)")
 Devices = Annotated[str, value_spec("all|N", str.strip, str)]
 """``all`` or a device count; checked against the visible devices by ``xla.sharding.parse_devices``."""
 
@@ -176,8 +185,8 @@ def prescan(argv, flag: str) -> Optional[str]:
 _FIELD_FLAGS = {
     # field: (flag type, flag name if not the field's) where the field's own annotation is not what the CLI takes
     "env_overrides": (tuple[NameValue, ...], "env-set"),
-    "agent_settings": (tuple[NameValue, ...], "agent-set"),
-    "agent_hyper": (tuple[NameValue, ...], "agent-hyper"),
+    "agent_settings": (tuple[AgentSetting, ...], "agent-set"),
+    "agent_hyper": (tuple[AgentHyper, ...], "agent-hyper"),
     "hidden_sizes": (Widths, None),
     "eval_advisers": (tuple[GainsFlag, ...], "eval-adviser"),
     "train_adviser": (GainsFlag, None),

@@ -87,6 +87,10 @@ def finished(env_dir: str, identity: dict) -> bool:
 
 def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
     """The partial folder to work in: a fresh one, or (``resume``) the interrupted one of this very sweep."""
+    if resume and overwrite:
+        raise BadInput(
+            "--resume continues the interrupted sweep and --overwrite throws it away: give one of them, not both"
+        )
     out_dir = os.path.abspath(out_dir)
     partial = outputs.partial_dir(out_dir)
     marker = os.path.join(partial, "sweep_identity.json")

@@ -207,11 +207,16 @@ def validate(spec: SweepSpec, configs: bool = True) -> None:
     need(
         spec.seeds
         and len(set(spec.seeds)) == len(spec.seeds)
-        and all(isinstance(s, int) and 0 <= s < 2**32 for s in spec.seeds),
+        and all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2**32 for s in spec.seeds),
         f"seeds must be distinct integers in [0, 2^32), got {list(spec.seeds)}",
     )
     need(spec.her and set(spec.her) <= set(SWEEP_HER), f"her must be among {SWEEP_HER}, got {list(spec.her)}")
     need(spec.train_advisers and spec.eval_advisers, "needs at least one training and one evaluation adviser")
+    for field in ("her", "train_advisers", "eval_advisers"):
+        values = list(getattr(spec, field))
+        repeated = sorted({repr(v) for v in values if values.count(v) > 1})
+        need(not repeated, f"{field} must be distinct (a repeat would train or evaluate the same cell twice), "
+             f"got {', '.join(repeated)} more than once")  # fmt: skip
     need(
         isinstance(spec.final_evaluations, int)
         and not isinstance(spec.final_evaluations, bool)
