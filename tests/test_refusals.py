@@ -322,6 +322,10 @@ ROUND_FOUR = {  # name: (argv, what the one line says): issue 55's misleading an
                         "each env setting is given once, got max_steps more than once (--env-set)"),
     "--resume --overwrite": (["train", "--resume", "--overwrite"],
                              "--resume continues the interrupted run and --overwrite throws it away"),
+    "--buffer-size 3e9": (["train", "--buffer-size", "3000000000"],
+                          "buffer_size must be an integer in [1, 2,147,483,647] (the program counts in int32)"),
+    "--learning-starts 10^14": (["train", "--learning-starts", "100000000000000"],
+                               "learning_starts must be an integer in [0, 2,147,483,647]"),
 }  # fmt: skip
 
 
@@ -366,3 +370,9 @@ def test_a_sweep_refuses_resume_with_overwrite(tmp_path, cli_in_process):
     out = tmp_path / "sweep"
     line = _one_line(cli_in_process("sweep", spec, "--out", str(out), "--resume", "--overwrite", "--no-progress"))
     assert "--resume continues the interrupted sweep and --overwrite throws it away" in line and not out.exists()
+
+
+def test_a_run_that_would_make_no_update_says_so(tmp_path, cli_in_process, tiny_args):
+    done = cli_in_process("train", *tiny_args, "--learning-starts", "999999", "--out", str(tmp_path / "run"))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "warning: learning_starts (999,999) is not below total_steps (400): no update will run" in done.stderr

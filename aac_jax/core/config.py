@@ -219,6 +219,10 @@ def validate(config: TrainConfig) -> None:
     _validate_hyper(config.algo, config.hyper)
 
 
+INT32_MAX = 2**31 - 1
+"""The largest step count, buffer size or batch the training program can index (its counters are int32)."""
+
+
 def _validate_static(config: TrainConfig) -> None:
     need = _need
     need(config.her in HER_STRATEGIES, f"unknown HER strategy {config.her!r}; valid: {', '.join(HER_STRATEGIES)}")
@@ -250,8 +254,8 @@ def _validate_static(config: TrainConfig) -> None:
     ):
         value = getattr(config, name)
         need(
-            isinstance(value, int) and not isinstance(value, bool) and value >= 1,
-            f"{name} must be a positive integer, got {value!r}",
+            isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= INT32_MAX,
+            f"{name} must be an integer in [1, {INT32_MAX:,}] (the program counts in int32), got {value!r}",
         )
     need(
         "variant" not in dict(config.env_overrides),
@@ -263,8 +267,8 @@ def _validate_static(config: TrainConfig) -> None:
     for name, low in (("her_k", 1), ("learning_starts", 0)):
         value = getattr(config, name)
         need(
-            isinstance(value, int) and not isinstance(value, bool) and value >= low,
-            f"{name} must be an integer >= {low}, got {value!r}",
+            isinstance(value, int) and not isinstance(value, bool) and low <= value <= INT32_MAX,
+            f"{name} must be an integer in [{low}, {INT32_MAX:,}] (the program counts in int32), got {value!r}",
         )
     agents_lib.settings(config.algo, config.agent_settings)  # a known agent with valid settings
     need(

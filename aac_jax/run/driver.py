@@ -339,6 +339,12 @@ def run(
     check_seeds(seeds)  # once, here: a range by its ends, before anything is listed or compiled
     tracking.check(wandb)
     program = make_train(config)  # validates the config
+    if config.learning_starts >= config.total_steps:
+        print(
+            f"warning: learning_starts ({config.learning_starts:,}) is not below total_steps ({config.total_steps:,}): "
+            "no update will run, and the actor stays as initialised",
+            file=sys.stderr,
+        )
     check_duration(config.total_steps, f"train {config.env}", config.num_envs)
     per_device = -(-len(seeds) // (devices or 1))
     check_memory(
