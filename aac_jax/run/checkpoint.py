@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from typing import Any
 
 import jax
@@ -27,11 +28,15 @@ class CheckpointError(BadInput):
     """A checkpoint is missing or does not match the program."""
 
 
-def save(directory: str, sac_state: Any, metadata: dict) -> str:
-    """Write ``sac_state`` (any pytree of arrays) and ``metadata`` (JSON) under ``directory``."""
+def save(directory: str, sac_state: Any, metadata: dict, replace: bool = False) -> str:
+    """Write ``sac_state`` (any pytree of arrays) and ``metadata`` (JSON) under ``directory``;
+    ``replace``: a checkpoint already there is removed first (a run's own partial folder, where a
+    stop during the final writes left one that its resume writes again)."""
     directory = os.path.abspath(directory)
     os.makedirs(directory, exist_ok=True)
     path = os.path.join(directory, CHECKPOINT_DIR)
+    if replace and os.path.isdir(path):
+        shutil.rmtree(path)
     checkpointer = ocp.StandardCheckpointer(multiprocessing_options=_this_process_only())
     checkpointer.save(path, sac_state)
     checkpointer.wait_until_finished()

@@ -514,7 +514,7 @@ def _write_run(out, program, config, seeds, command, state, arrays, steps, table
     }
     with open(os.path.join(out, checkpoint.CONFIG_FILE), "w") as f:
         json.dump(meta, f, indent=2)
-    checkpoint.save(out, state.agent, {"chunks_done": program.num_chunks, "seeds": seeds})
+    checkpoint.save(out, state.agent, {"chunks_done": program.num_chunks, "seeds": seeds}, replace=True)
     results.write_metrics(out, arrays, seeds, steps, eval_gains, divergence_bounds(program))
     results.write_tensorboard(out, arrays, steps, eval_gains)
     if wandb is not None:

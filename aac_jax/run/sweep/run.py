@@ -385,7 +385,9 @@ def _write_env(directory, config, program, cells, state, arrays):
     os.makedirs(directory, exist_ok=True)
     steps = [(c + 1) * config.eval_interval for c in range(program.num_chunks)]
     gains = [spec_of(g) for g in config.hyper.eval_advisers]
-    checkpoint.save(directory, state.agent, {"chunks_done": program.num_chunks, "cells": [c._asdict() for c in cells]})
+    checkpoint.save(
+        directory, state.agent, {"chunks_done": program.num_chunks, "cells": [c._asdict() for c in cells]}, replace=True
+    )
     labels = [f"{c.her}|{spec_of(c.train_adviser).label}|seed{c.seed}" for c in cells]
     results.write_metrics(directory, arrays, labels, steps, gains, runner.divergence_bounds(program))
     results.write_tensorboard(directory, arrays, steps, gains)
