@@ -1,6 +1,7 @@
 """aac_jax.run.tracking: Weights & Biases logging in its offline mode (no network), read back
 from the run files with a reader of their record format written here, against the run's own
-metrics.json; a sweep's cells grouped by setting; a clear error without wandb."""
+metrics.json; a sweep's cells grouped by setting; a clear error without wandb or with a bogus
+WANDB_MODE; and a run kept, its W&B runs written offline, when W&B fails at the end."""
 
 import json
 import os
@@ -149,3 +150,31 @@ def test_without_wandb_the_flag_is_one_clear_line(monkeypatch):
     with pytest.raises(BadInput, match="must not be empty"):
         monkeypatch.delitem(sys.modules, "wandb")
         tracking.check(tracking.Settings(project=" "))
+
+
+def test_a_wandb_mode_that_is_none_is_refused_before_training(cli_in_process, tmp_path, tiny_args, monkeypatch):
+    monkeypatch.setenv("WANDB_MODE", "bogus")
+    out = tmp_path / "run"
+    done = cli_in_process("train", *tiny_args, "--out", str(out), "--wandb")
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert done.returncode == 2 and len(lines) == 1 and "WANDB_MODE='bogus' is not a W&B mode" in lines[0]
+    assert not out.exists()
+
+
+def test_a_wandb_failure_keeps_the_run_and_its_curves_go_offline(cli_in_process, tmp_path, tiny_args, monkeypatch):
+    """W&B failing at the end (no API key, no network; issue 55: a whole train was thrown away):
+    the run's folder is written, and its runs are written offline for a later wandb sync."""
+    logged = tracking.log_runs
+
+    def online_fails(settings, *args):
+        if settings.mode != "offline":
+            raise RuntimeError("api_key not configured (no-tty)")
+        return logged(settings, *args)
+
+    monkeypatch.setattr(tracking, "log_runs", online_fails)
+    out = tmp_path / "run"
+    done = cli_in_process("train", *tiny_args, "--out", str(out), "--wandb", "--wandb-project", "aac-jax-test")
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "warning: W&B logging failed (api_key not configured (no-tty)); the runs are written offline" in done.stderr
+    assert (out / "summary.txt").is_file() and (out / "metrics.json").is_file() and (out / "curves.png").is_file()
+    assert [r["name"] for r in offline_runs(str(out))] == ["run-seed1"]

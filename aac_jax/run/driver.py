@@ -520,7 +520,7 @@ def _write_run(out, program, config, seeds, command, state, arrays, steps, table
     if wandb is not None:
         labels = [f"seed{s}" for s in seeds]
         record = {**checkpoint.config_record(config), "command": command}
-        tracking.log_runs(wandb, out, name, record, labels, [name] * len(seeds), arrays, steps, eval_gains)
+        tracking.log_or_keep(wandb, out, name, record, labels, [name] * len(seeds), arrays, steps, eval_gains)
     from aac_jax.run import plotting  # matplotlib's import is half a second: only a run with a folder draws
 
     plotting.training_curves(

@@ -59,12 +59,49 @@ def sync_hint(settings: Optional[Settings], out_dir: Optional[str]) -> Optional[
     return f"W&B runs written offline under {folder}; upload them with: wandb sync {folder}/offline-run-*"
 
 
+WANDB_MODES = ("online", "offline", "disabled", "dryrun", "run")
+"""The values W&B takes for WANDB_MODE (dryrun is offline, run is online)."""
+
+
 def check(settings: Optional[Settings]) -> None:
     """Fail before any work when W&B logging is asked for and cannot be done."""
+    import os
+
     if settings is not None:
         _wandb()
         if not settings.project.strip():
             raise BadInput("--wandb-project must not be empty")
+        mode = os.environ.get("WANDB_MODE")
+        if settings.mode is None and mode is not None and mode not in WANDB_MODES:
+            raise BadInput(
+                f"WANDB_MODE={mode!r} is not a W&B mode ({', '.join(WANDB_MODES[:3])}): set one, or pass --wandb-mode"
+            )
+
+
+def log_or_keep(settings: Settings, directory: str, *args) -> list[str]:
+    """:func:`log_runs`, and where W&B fails (no API key, no network), the same runs written
+    offline under ``directory/wandb`` for a later ``wandb sync``, with one warning line; a run's
+    own outputs are never lost to a W&B error."""
+    import os
+    import sys
+
+    from aac_jax.errors import first_line
+
+    try:
+        return log_runs(settings, directory, *args)
+    except Exception as err:  # W&B's errors have no common type; the run's outputs matter more
+        reason = first_line(err)
+    if settings.mode != "offline":
+        try:
+            ids = log_runs(dataclasses.replace(settings, mode="offline"), directory, *args)
+            folder = os.path.join(os.path.abspath(directory), "wandb")
+            print(f"warning: W&B logging failed ({reason}); the runs are written offline under {folder} instead: "
+                  f"upload them with wandb sync {folder}/offline-run-*", file=sys.stderr)  # fmt: skip
+            return ids
+        except Exception as err:
+            reason = f"{reason}; offline too: {first_line(err)}"
+    print(f"warning: W&B logging failed ({reason}); the run's own outputs are written all the same", file=sys.stderr)
+    return []
 
 
 def log_runs(

@@ -357,7 +357,7 @@ def _log_env(wandb, env_dir, name, env, config, cells, command):
     settings = [f"{env}|{c.her}|{spec_of(c.train_adviser).label}" for c in cells]
     labels = [f"{s}|seed{c.seed}" for s, c in zip(settings, cells)]
     record = {**checkpoint.config_record(config), "command": command}
-    tracking.log_runs(wandb, env_dir, name, record, labels, settings, arrays, steps, gains)
+    tracking.log_or_keep(wandb, env_dir, name, record, labels, settings, arrays, steps, gains)
 
 
 def _fake_goal_figure(path, spec, program, cells, state):
