@@ -400,3 +400,35 @@ def test_a_stop_during_the_final_writes_resumes_to_the_same_files(tmp_path, cli_
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     for name in ("metrics.json", "eval_metrics.csv", "train_metrics.csv", "summary.txt"):
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+
+
+def test_a_live_output_folder_is_locked(tmp_path, tiny_args, cli_in_process):
+    """A second train given the --out of one in progress (issue 55: it called the live run
+    interrupted, and --overwrite then removed the folder under it, crashing both) is refused in one
+    line, --overwrite and --resume alike; the live run, stopped, keeps its folder to resume and
+    releases the lock; a lock left by a process that is gone does not count."""
+    import glob
+    import json as json_lib
+
+    long = [*tiny_args, "--total-steps", "400000", "--checkpoint-every", "1"]
+    out, partial = tmp_path / "run", tmp_path / ".run.partial"
+    command = [sys.executable, "-m", "aac_jax.cli", "train", *long, "--out", str(out)]
+    running = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 400
+        while not glob.glob(str(partial / "progress" / "chunk-*")):
+            assert running.poll() is None, running.stderr.read()[-2000:]
+            assert time.time() < deadline
+            time.sleep(0.05)
+        for extra in ((), ("--overwrite",), ("--resume",)):
+            line = _one_line(cli_in_process("train", *long, "--out", str(out), *extra))
+            assert "is being written by a command in progress" in line and f"(pid {running.pid})" in line, extra
+            assert running.poll() is None  # still running, its folder untouched
+        running.send_signal(signal.SIGINT)
+        assert running.wait(timeout=120) == 130, running.stderr.read()[-2000:]
+    finally:
+        running.kill()
+    assert glob.glob(str(partial / "progress" / "chunk-*")) and not (partial / "LIVE.json").exists()
+    (partial / "LIVE.json").write_text(json_lib.dumps({"pid": running.pid, "host": "another host"}))
+    line = _one_line(cli_in_process("train", *long, "--out", str(out)))
+    assert "an interrupted run is kept" in line  # not in progress: the lock is not of a live process here

@@ -369,6 +369,8 @@ def run(
     except BaseException:
         if partial and not (checkpoint_every and progress.latest(partial) is not None):
             outputs.discard(partial)  # nothing kept to resume from: no half-written folder either
+        elif partial:
+            outputs.release(partial)  # kept for --resume
         raise
 
 
@@ -406,6 +408,7 @@ def _resume_command(command: str) -> str:
 def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str:
     """The partial folder to work in: a fresh one, or (``resume``) the interrupted one of this very run."""
     partial = outputs.partial_dir(out_dir)
+    outputs.check_not_live(partial)
     if resume:
         if not os.path.isdir(partial):
             raise BadInput(
@@ -417,6 +420,7 @@ def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str
                 "command, or start again with --overwrite instead of --resume"
             )
         outputs.check_target(out_dir, overwrite)
+        outputs.claim(partial)
         return partial
     if progress.latest(partial) is not None and not overwrite:
         raise BadInput(

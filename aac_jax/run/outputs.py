@@ -230,14 +230,69 @@ def mark(folder: str) -> None:
         f.write(MARKER_TEXT)
 
 
+LIVE = "LIVE.json"
+"""In a partial folder while a process writes it: that process's id and host, so that a second
+command given the same --out is refused instead of removing the folder under it."""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    return True
+
+
+def check_not_live(partial: str) -> None:
+    """Refuse, in one line, a partial folder that another live process on this host is writing (a
+    lock left by a killed process, or written on another host, does not count)."""
+    import json
+    import socket
+
+    try:
+        with open(os.path.join(partial, LIVE)) as f:
+            holder = json.load(f)
+        pid, host = int(holder["pid"]), str(holder["host"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return
+    if pid != os.getpid() and host == socket.gethostname() and _alive(pid):
+        raise BadInput(
+            f"{partial} is being written by a command in progress (pid {pid}): wait for it to finish, or stop it "
+            "(Ctrl-C keeps what it can resume) before you run again with this --out"
+        )
+
+
+def claim(partial: str) -> None:
+    """Mark ``partial`` as written by this process (:data:`LIVE`), after :func:`check_not_live`."""
+    import json
+    import socket
+
+    check_not_live(partial)
+    with open(os.path.join(partial, LIVE), "w") as f:
+        json.dump({"pid": os.getpid(), "host": socket.gethostname()}, f)
+
+
+def release(partial: str) -> None:
+    """This process no longer writes ``partial`` (kept to resume, or about to be published)."""
+    try:
+        os.remove(os.path.join(partial, LIVE))
+    except OSError:
+        pass
+
+
 def fresh_partial(out_dir: str) -> str:
-    """An empty, marked partial folder for ``out_dir`` (an earlier one of ours is removed)."""
+    """An empty, marked partial folder for ``out_dir`` (an earlier one of ours is removed, unless a
+    live command is writing it), claimed by this process."""
     partial = partial_dir(out_dir)
     check_replaceable(partial, "partial output folder")
+    check_not_live(partial)
     shutil.rmtree(partial, ignore_errors=True)
     try:
         os.makedirs(partial)
         mark(partial)
+        claim(partial)
     except OSError as err:
         raise BadInput(f"cannot write output directory {os.path.abspath(out_dir)!r}: {err.strerror or err}") from None
     return partial
@@ -252,6 +307,7 @@ def begin(out_dir: str, overwrite: bool = False) -> str:
 def publish(partial: str, out_dir: str) -> str:
     """Rename the finished ``partial`` to ``out_dir`` (replacing what was there, checked again) and return its path."""
     out_dir = os.path.abspath(os.path.expanduser(out_dir))
+    release(partial)
     record_manifest(partial)
     if os.path.isdir(out_dir):
         check_replaceable(out_dir)  # something may have been put there while we worked

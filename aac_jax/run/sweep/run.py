@@ -95,6 +95,7 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
     partial = outputs.partial_dir(out_dir)
     marker = os.path.join(partial, "sweep_identity.json")
     identity = json.loads(json.dumps(_identity(spec, configs)))
+    outputs.check_not_live(partial)
     if resume and not os.path.isdir(partial):
         raise BadInput(
             f"nothing to resume: no interrupted sweep in {partial} (for --out {out_dir}); run it without --resume"
@@ -113,6 +114,7 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
                 f"the interrupted sweep in {partial} was started with another spec or config; "
                 "resume it with the same spec, or start again with --overwrite instead of --resume"
             )
+        outputs.claim(partial)
         return partial
     if os.path.isdir(partial) and not overwrite:
         raise BadInput(
@@ -159,7 +161,6 @@ def run_sweep(
 
 
 def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpoint_every, devices, wandb) -> dict:
-    from tqdm import tqdm
 
     cells = sweep_lib.cells(spec)
     groups = sweep_lib.groups(spec)
@@ -171,6 +172,19 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     per_device = -(-len(cells) // (devices or 1))
     needs = {name: check_fits(spec, name, programs[name], per_device, limit) for name in configs}
     tmp = _prepare(spec, configs, out_dir, overwrite, resume)
+    try:
+        return _sweep_in(tmp, spec, out_dir, cells, groups, configs, programs, needs, show_progress, command, resume,
+                         checkpoint_every, devices, wandb)  # fmt: skip
+    except BaseException:
+        outputs.release(tmp)  # kept for --resume
+        raise
+
+
+def _sweep_in(tmp, spec, out_dir, cells, groups, configs, programs, needs, show_progress, command, resume,
+              checkpoint_every, devices, wandb) -> dict:  # fmt: skip
+    """The sweep's work in its partial folder ``tmp``, which it publishes when done."""
+    from tqdm import tqdm
+
     start = time.perf_counter()
     total = sum(c.total_steps for c in configs.values()) * len(cells)
     bar = tqdm(
