@@ -432,3 +432,32 @@ def test_a_live_output_folder_is_locked(tmp_path, tiny_args, cli_in_process):
     (partial / "LIVE.json").write_text(json_lib.dumps({"pid": running.pid, "host": "another host"}))
     line = _one_line(cli_in_process("train", *long, "--out", str(out)))
     assert "an interrupted run is kept" in line  # not in progress: the lock is not of a live process here
+
+
+@pytest.mark.parametrize(
+    "case, says",
+    [
+        ("hidden_sizes=16", "hidden_sizes is one width per hidden layer, e.g. (128, 128), got int 16"),
+        ("hyper=dict", "hyper must be a Hyperparameters"),
+        ("config=str", "a training run takes a TrainConfig, got str 'x'"),
+        ("seeds=3", "seeds is a list of seed numbers (e.g. [1, 2, 3] or range(1, 4)), got 3"),
+        ("run config=str", "a training run takes a TrainConfig, got str 'x'"),
+    ],
+)
+def test_the_python_api_refuses_wrong_types_in_one_line(case, says):
+    """Issue 55: each of these raised TypeError or AttributeError from deep inside."""
+    import aac_jax
+    from aac_jax import TrainConfig
+    from aac_jax.errors import BadInput
+    from aac_jax.run import driver
+
+    calls = {
+        "hidden_sizes=16": lambda: aac_jax.make_train(TrainConfig(hidden_sizes=16)),
+        "hyper=dict": lambda: aac_jax.make_train(TrainConfig(hyper={"gamma": 0.9})),
+        "config=str": lambda: aac_jax.make_train("x"),
+        "seeds=3": lambda: driver.run(TrainConfig(total_steps=400, eval_interval=200), seeds=3),
+        "run config=str": lambda: driver.run("x", seeds=[1]),
+    }
+    with pytest.raises(BadInput) as refused:
+        calls[case]()
+    assert says in str(refused.value) and "\n" not in str(refused.value)

@@ -213,8 +213,22 @@ def _need(cond, msg):
         raise BadInput(msg)
 
 
+def _kind(value) -> str:
+    text = repr(value)
+    return f"{type(value).__name__} {text if len(text) <= 60 else text[:57] + '...'}"
+
+
 def validate(config: TrainConfig) -> None:
     """Raise BadInput with a clear message on any inconsistent setting."""
+    _need(isinstance(config, TrainConfig), f"a training run takes a TrainConfig, got {_kind(config)}")
+    _need(
+        isinstance(config.hyper, Hyperparameters),
+        f"hyper must be a Hyperparameters (TrainConfig(hyper=Hyperparameters(gamma=...))), got {_kind(config.hyper)}",
+    )
+    _need(
+        isinstance(config.hidden_sizes, (tuple, list)),
+        f"hidden_sizes is one width per hidden layer, e.g. (128, 128), got {_kind(config.hidden_sizes)}",
+    )
     _validate_static(config)
     _validate_hyper(config.algo, config.hyper)
 

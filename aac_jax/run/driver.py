@@ -322,6 +322,10 @@ def run(
     ``command``: what the run's record says ran (default: this call).  ``checkpoint_every``: keep
     the whole state in the partial output folder every that many chunks (:mod:`aac_jax.run.progress`),
     so that a killed run continues with ``resume=True`` to the same bytes."""
+    if not isinstance(config, config_lib.TrainConfig):  # before its fields are read; make_train checks the rest
+        raise BadInput(f"a training run takes a TrainConfig, got {type(config).__name__} {config!r:.60}")
+    if isinstance(seeds, (str, bytes)) or not hasattr(seeds, "__len__"):
+        raise BadInput(f"seeds is a list of seed numbers (e.g. [1, 2, 3] or range(1, 4)), got {seeds!r}")
     command = (
         command
         or f"Python: aac_jax.run.driver.run(<a TrainConfig of {config.env!r}>, seeds={list(seeds[:8])}{'...' if len(seeds) > 8 else ''})"
