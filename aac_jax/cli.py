@@ -172,7 +172,11 @@ def _train_default(prog: str, rest: list):
 def main(argv=None) -> int:
     from aac_jax.xla import cpu_backend
 
-    cpu_backend.configure()  # aac_jax.configure_cpu(): the CLI is an entry point (docs/cpu-backend.md)
+    try:
+        cpu_backend.configure()  # aac_jax.configure_cpu(): the CLI is an entry point (docs/cpu-backend.md)
+    except BadInput as err:  # AAC_JAX_CPU_ISA not a setting
+        print(f"{PROG}: error: {_one_line(err)}", file=sys.stderr)
+        return 2
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         command = parse(argv)

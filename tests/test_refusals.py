@@ -461,3 +461,37 @@ def test_the_python_api_refuses_wrong_types_in_one_line(case, says):
     with pytest.raises(BadInput) as refused:
         calls[case]()
     assert says in str(refused.value) and "\n" not in str(refused.value)
+
+
+@pytest.mark.parametrize("value", ["AVX512", "bogus", " native"])
+def test_a_cpu_isa_setting_that_is_none_is_refused_in_one_line(value, tmp_path, tiny_args):
+    """Issue 55: these were the AVX2 pin, silently."""
+    env = {**os.environ, "AAC_JAX_CPU_ISA": value}
+    done = subprocess.run([sys.executable, "-m", "aac_jax.cli", "train", *tiny_args, "--out", str(tmp_path / "r")],
+                          capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
+    line = _one_line(done)
+    assert f"AAC_JAX_CPU_ISA={value!r} is not a setting" in line and not (tmp_path / "r").exists()
+
+
+def test_the_cpu_isa_is_recorded_and_a_resume_under_another_is_refused_naming_it(tmp_path, tiny_args):
+    """The run records its instruction-set setting, and it is part of what a resume must match."""
+    import glob
+    import json as json_lib
+
+    long = [*tiny_args, "--total-steps", "400000", "--checkpoint-every", "1"]
+    out, partial = tmp_path / "run", tmp_path / ".run.partial"
+    command = [sys.executable, "-m", "aac_jax.cli", "train", *long, "--out", str(out)]
+    running = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 400
+        while not glob.glob(str(partial / "progress" / "chunk-*")):
+            assert running.poll() is None and time.time() < deadline
+            time.sleep(0.05)
+    finally:
+        running.kill()
+        running.wait()
+    assert json_lib.loads((partial / "identity.json").read_text())["cpu_isa"] == "avx2"
+    env = {**os.environ, "AAC_JAX_CPU_ISA": "native"}
+    done = subprocess.run([*command, "--resume"], capture_output=True, text=True, env=env, timeout=300)
+    line = _one_line(done)
+    assert "started with other settings or seeds (they differ in cpu_isa)" in line

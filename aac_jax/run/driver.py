@@ -361,7 +361,9 @@ def run(
     seeds = list(seeds)  # only now: a range of 10^9 seeds is refused above, not listed
     if not sharding.is_writer():
         out_dir = None
-    identity = json.loads(json.dumps({**checkpoint.config_record(config), "seeds": seeds}))
+    # the CPU set-up too: a run resumed under another instruction set would mix two runs' arithmetic
+    cpu_isa = cpu_backend.isa_setting()
+    identity = json.loads(json.dumps({**checkpoint.config_record(config), "seeds": seeds, "cpu_isa": cpu_isa}))
     partial = _prepare(out_dir, overwrite, resume, identity) if out_dir else None
     kept = Kept(partial, checkpoint_every if partial else None, resume, command, program.num_chunks, config, seeds)
     try:
@@ -409,6 +411,18 @@ def _resume_command(command: str) -> str:
     return command if " --resume" in command or command.startswith("Python") else command + " --resume"
 
 
+def differing(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """The keys (``outer.inner`` within nested records) whose values differ between two records."""
+    keys = []
+    for k in sorted(set(a) | set(b)):
+        x, y = a.get(k), b.get(k)
+        if isinstance(x, dict) and isinstance(y, dict):
+            keys += differing(x, y, f"{prefix}{k}.")
+        elif x != y:
+            keys.append(prefix + k)
+    return keys
+
+
 def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str:
     """The partial folder to work in: a fresh one, or (``resume``) the interrupted one of this very run."""
     partial = outputs.partial_dir(out_dir)
@@ -418,10 +432,15 @@ def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str
             raise BadInput(
                 f"nothing to resume: no interrupted run in {partial} (for --out {out_dir}); run without --resume"
             )
-        if progress.recorded(partial) != identity:
+        recorded = progress.recorded(partial)
+        if recorded != identity:
+            if not isinstance(recorded, dict):
+                why = "its record of what it ran is missing or damaged"
+            else:
+                why = f"they differ in {', '.join(differing(recorded, identity))}"
             raise BadInput(
-                f"the interrupted run in {partial} was started with other settings or seeds; resume it with the same "
-                "command, or start again with --overwrite instead of --resume"
+                f"the interrupted run in {partial} was started with other settings or seeds ({why}); resume it with "
+                "the same command, or start again with --overwrite instead of --resume"
             )
         outputs.check_target(out_dir, overwrite)
         outputs.claim(partial)
@@ -519,6 +538,7 @@ def _write_run(out, program, config, seeds, command, state, arrays, steps, table
         "jax_version": jax.__version__,
         **times,
         "cpu": cpu_backend.cpu_model(),
+        "cpu_isa": cpu_backend.isa_setting(),
     }
     with open(os.path.join(out, checkpoint.CONFIG_FILE), "w") as f:
         json.dump(meta, f, indent=2)

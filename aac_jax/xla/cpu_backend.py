@@ -43,6 +43,24 @@ PORTABLE = (
 
 ISA_ENV = "AAC_JAX_CPU_ISA"
 """Set to ``native`` to lift the pin (XLA:CPU then builds for the machine's widest vector unit)."""
+ISA_SETTINGS = ("avx2", "native")
+"""What ``AAC_JAX_CPU_ISA`` may say (any case): ``avx2`` (the pin, as when it is unset) or ``native``."""
+
+
+def isa_setting(environ=os.environ) -> str:
+    """``AAC_JAX_CPU_ISA`` as a run records it: "avx2" (unset: the pin) or "native"; anything else
+    is refused, where it once meant the pin silently (``AVX512``, ``bogus``, `` native``)."""
+    value = environ.get(ISA_ENV)
+    if value is None or value == "":
+        return "avx2"
+    if value.lower() not in ISA_SETTINGS:
+        from aac_jax.errors import BadInput
+
+        raise BadInput(
+            f"{ISA_ENV}={value!r} is not a setting: native lifts the pin of XLA:CPU's instruction set, avx2 (or "
+            "leaving it unset) keeps it (docs/cpu-backend.md)"
+        )
+    return value.lower()
 
 
 def flags(environ=os.environ) -> tuple[str, ...]:
@@ -51,7 +69,7 @@ def flags(environ=os.environ) -> tuple[str, ...]:
     import platform
 
     x86 = platform.machine().lower() in ("x86_64", "amd64")
-    pinned = x86 and environ.get(ISA_ENV, "").lower() != "native"
+    pinned = x86 and isa_setting(environ) != "native"
     return FLAGS + (PORTABLE if pinned else ())
 
 
