@@ -97,7 +97,8 @@ def load_plugins(argv: list) -> list:
     from aac_jax import plugins
     from aac_jax.run import flags
 
-    return plugins.load(plugins.from_environment(os.environ) + flags.plugin_args(argv))
+    named = plugins.load(plugins.from_environment(os.environ), f"(from {plugins.ENV_VAR})")
+    return named + plugins.load(flags.plugin_args(argv), "(from --plugin)")
 
 
 def _config_file_flag() -> type:
@@ -108,11 +109,25 @@ def _config_file_flag() -> type:
     return dataclasses.make_dataclass("ConfigFile", [field], frozen=True)
 
 
+def _plugins_after_command(argv: list) -> list:
+    """``--plugin X`` given before the command (a global flag's usual place) moved after it, where
+    every command takes it: ``aac-jax --plugin X train ...`` is ``aac-jax train --plugin X ...``."""
+    leading, i = [], 0
+    while i < len(argv) and (argv[i] == "--plugin" or argv[i].startswith("--plugin=")):
+        step = 1 if argv[i].startswith("--plugin=") else 2
+        leading += argv[i : i + step]
+        i += step
+    if not leading or i >= len(argv):
+        return argv
+    return [argv[i], *leading, *argv[i + 1 :]]
+
+
 def parse(argv: list) -> object:
     """The command dataclass instance for ``argv``; bad input raises ``SystemExit(2)`` after one line."""
     from aac_jax.run import flags
 
     table = commands()
+    argv = _plugins_after_command(argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in table:
         if argv and argv[0] not in ("-h", "--help"):
             print(f"{PROG}: error: unknown command {argv[0]!r}; choose from {', '.join(table)}", file=sys.stderr)
@@ -177,7 +192,7 @@ def main(argv=None) -> int:
     except BadInput as err:  # AAC_JAX_CPU_ISA not a setting
         print(f"{PROG}: error: {_one_line(err)}", file=sys.stderr)
         return 2
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = _plugins_after_command(list(sys.argv[1:] if argv is None else argv))
     try:
         command = parse(argv)
     except SystemExit as done:

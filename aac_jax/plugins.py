@@ -112,13 +112,14 @@ _LOADED: list = []
 """What :func:`load` imported in this process, in order (a worker process it starts loads the same)."""
 
 
-def load(modules) -> list:
+def load(modules, source: str = "") -> list:
     """Import each plug-in module (dotted name or ``file.py``) for the ``register`` calls it makes;
-    the modules, in order.  What ``--plugin`` and ``AAC_JAX_PLUGINS`` do."""
+    the modules, in order.  What ``--plugin`` and ``AAC_JAX_PLUGINS`` do; ``source`` says where
+    the names came from, in a refusal (e.g. "from AAC_JAX_PLUGINS")."""
     out = []
     for name in (str(m).strip() for m in modules):
         if name:
-            out.append(import_module(name, f"plug-in {name!r}"))
+            out.append(import_module(name, f"plug-in {name!r}{' ' + source if source else ''}"))
             where = os.path.abspath(name) if name.endswith(".py") else name
             if where not in _LOADED:
                 _LOADED.append(where)

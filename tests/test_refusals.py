@@ -324,6 +324,7 @@ ROUND_FOUR = {  # name: (argv, what the one line says): issue 55's misleading an
                              "--resume continues the interrupted run and --overwrite throws it away"),
     "--buffer-size 3e9": (["train", "--buffer-size", "3000000000"],
                           "buffer_size must be an integer in [1, 2,147,483,647] (the program counts in int32)"),
+    "tune --run nope": (["tune", "--run", "nope"], "run directory 'nope' does not exist"),
     "--learning-starts 10^14": (["train", "--learning-starts", "100000000000000"],
                                "learning_starts must be an integer in [0, 2,147,483,647]"),
 }  # fmt: skip
@@ -333,7 +334,8 @@ ROUND_FOUR = {  # name: (argv, what the one line says): issue 55's misleading an
 def test_each_case_of_round_four_is_one_line_and_writes_nothing(case, tmp_path, cli_in_process):
     argv, says = ROUND_FOUR[case]
     out = tmp_path / "run"
-    line = _one_line(cli_in_process(*argv, "--total-steps", "400", "--out", str(out), "--no-progress"))
+    extra = ["--total-steps", "400", "--out", str(out), "--no-progress"] if argv[0] == "train" else []
+    line = _one_line(cli_in_process(*argv, *extra))
     assert says in line and not out.exists()
 
 
@@ -495,3 +497,29 @@ def test_the_cpu_isa_is_recorded_and_a_resume_under_another_is_refused_naming_it
     done = subprocess.run([*command, "--resume"], capture_output=True, text=True, env=env, timeout=300)
     line = _one_line(done)
     assert "started with other settings or seeds (they differ in cpu_isa)" in line
+
+
+def test_sweep_spec_mistakes_say_what_is_wrong(tmp_path):
+    """Issue 55's messages: a [train] typo named the dataclass's keyword, and an adviser list given as
+    text answered with one character of it."""
+    from aac_jax.errors import BadInput
+    from aac_jax.run.sweep import spec as sweep
+
+    base = SPEC.replace("SEEDS", "[1]").replace("HER", '["future"]').replace("TRAIN", "[[1, 0, 0, 0.1]]")
+    typo = tmp_path / "typo.toml"
+    typo.write_text(base + "[train]\ntotal_step = 400\n")
+    with pytest.raises(BadInput, match=r"unknown \[train\] key\(s\) \['total_step'\]; valid keys: .*total_steps"):
+        sweep.load_spec(str(typo))
+    text = tmp_path / "text.toml"
+    text.write_text(base.replace("eval_advisers = [[1, 0, 0, 0.1]]", 'eval_advisers = "1,0,0"'))
+    with pytest.raises(BadInput, match=r"eval_advisers must be a list \(e.g. \[\[1, 0, 0, 0.1\]\]\), got '1,0,0'"):
+        sweep.load_spec(str(text))
+
+
+def test_plugin_errors_say_where_the_name_came_from_and_plugin_may_come_first(cli_in_process, monkeypatch):
+    monkeypatch.setenv("AAC_JAX_PLUGINS", "no_such_plugin_module")
+    line = _one_line(cli_in_process("envs"))
+    assert "plug-in 'no_such_plugin_module' (from AAC_JAX_PLUGINS): cannot import" in line
+    monkeypatch.delenv("AAC_JAX_PLUGINS")
+    line = _one_line(cli_in_process("--plugin", "no_such_plugin_module", "envs"))  # before the command
+    assert "plug-in 'no_such_plugin_module' (from --plugin): cannot import" in line

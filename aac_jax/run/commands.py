@@ -444,6 +444,8 @@ class Tune(DesignCommand):
             raise BadInput(f"--T must be > 0, got {self.T}")
         if self.tune_seed == self.validation_seed:
             raise BadInput(f"--tune-seed and --validation-seed must differ, got {self.tune_seed} for both")
+        if not os.path.isdir(self.run_dir):  # before the default --out inside it is checked
+            raise BadInput(f"run directory {self.run_dir!r} does not exist")
         out = self.out or os.path.join(self.run_dir, "tune_heatmap.png")
         if not out.endswith(".png"):
             raise BadInput(f"--out must be a .png file, got {out!r}")

@@ -162,6 +162,10 @@ def load_spec(path: str) -> SweepSpec:
     for key in ("name", "envs", "seeds"):
         if key not in raw:
             raise BadInput(f"{path}: missing {key!r}")
+    for key in ("envs", "algos", "seeds", "her", "train_advisers", "eval_advisers"):
+        if key in raw and not isinstance(raw[key], list):
+            example = {"train_advisers": " (e.g. [[1, 0, 0, 0.1]])", "eval_advisers": " (e.g. [[1, 0, 0, 0.1]])"}
+            raise BadInput(f"{path}: {key} must be a list{example.get(key, '')}, got {raw[key]!r}")
     per_env = raw.pop("env", {})
     claims = claims_lib.of(raw.pop("claims", []), path)
     if "claims_file" in raw:
@@ -247,6 +251,13 @@ def program_config(spec: SweepSpec, env: str, algo: str = "sac") -> config_lib.T
     fields = dict(spec.train, algo=algo)
     fields.update(dict(dict(spec.per_env).get(env, ())))
     hyper_fields = dict(fields.pop("hyper", ()))
+    for given, cls, table in ((fields, config_lib.TrainConfig, "[train]"), (hyper_fields, config_lib.Hyperparameters,
+                                                                             "[train.hyper]")):  # fmt: skip
+        valid = {f.name for f in dataclasses.fields(cls)} - {"env", "her", "algo", "eval_advisers"}
+        unknown = sorted(set(given) - valid - {"algo"})
+        if unknown:
+            raise BadInput(f"sweep {spec.name!r}, env {where(spec, env, algo)}: unknown {table} key(s) {unknown}; "
+                           f"valid keys: {', '.join(sorted(valid))}")  # fmt: skip
     try:
         hyper = config_lib.Hyperparameters(eval_advisers=tuple(spec_of(g) for g in spec.eval_advisers), **hyper_fields)
         config = config_lib.TrainConfig(env=env, her="future", hyper=hyper, **fields)
