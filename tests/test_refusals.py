@@ -325,6 +325,10 @@ ROUND_FOUR = {  # name: (argv, what the one line says): issue 55's misleading an
     "--buffer-size 3e9": (["train", "--buffer-size", "3000000000"],
                           "buffer_size must be an integer in [1, 2,147,483,647] (the program counts in int32)"),
     "tune --run nope": (["tune", "--run", "nope"], "run directory 'nope' does not exist"),
+    "--eval-adviser 1e308,0,0": (["train", "--eval-adviser", "1e308,0,0"],
+                                 "adviser gains must be finite in float32 (at most 3.4e+38), got '1e308,0,0'"),
+    "--eval-adviser antiwindup 1e308": (["train", "--eval-adviser", "antiwindup:1e308,0.3,0.1"],
+                                        "antiwindup adviser gains must be finite in float32"),
     "--learning-starts 10^14": (["train", "--learning-starts", "100000000000000"],
                                "learning_starts must be an integer in [0, 2,147,483,647]"),
 }  # fmt: skip

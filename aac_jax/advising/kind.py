@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from typing import Any, Callable, NamedTuple
 
+import numpy as np
+
 from aac_jax.errors import BadInput
 
 
@@ -36,6 +38,15 @@ class Kind(NamedTuple):
     without making JAX arrays); None: the spec's own ``of`` is its check."""
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+"""The largest gain an adviser can hold: the program computes in float32 (1e308 became inf)."""
+
+
+def representable(value: float) -> bool:
+    """A gain float32 holds: finite, and within its range."""
+    return math.isfinite(value) and abs(value) <= FLOAT32_MAX
+
+
 def value_text(values) -> str:
     return repr(list(values))
 
@@ -49,8 +60,9 @@ def numbers_of(kind: str, values, count: int, form: str) -> tuple:
         numbers = tuple(float(v) for v in values[1:])
     except (TypeError, ValueError):
         raise BadInput(f"{kind} adviser gains must be numbers, got {value_text(values)}") from None
-    if not all(math.isfinite(v) for v in numbers):
-        raise BadInput(f"{kind} adviser gains must be finite, got {value_text(values)}")
+    if not all(representable(v) for v in numbers):
+        raise BadInput(f"{kind} adviser gains must be finite in float32 (at most {FLOAT32_MAX:.3g}), got "
+                       f"{value_text(values)}")  # fmt: skip
     return numbers
 
 

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from aac_jax.advising.kind import Kind
+from aac_jax.advising.kind import FLOAT32_MAX, Kind, representable
 from aac_jax.errors import BadInput
 
 DEFAULT_T = 0.1
@@ -64,8 +64,8 @@ class Gains(NamedTuple):
             gains = cls(*(float(p) for p in parts))
         except ValueError:
             raise BadInput(f"adviser gains must be numbers, got {text!r}") from None
-        if not all(math.isfinite(v) for v in gains):
-            raise BadInput(f"adviser gains must be finite, got {text!r}")
+        if not all(representable(v) for v in gains):
+            raise BadInput(f"adviser gains must be finite in float32 (at most {FLOAT32_MAX:.3g}), got {text!r}")
         if gains.T <= 0:
             raise BadInput(f"adviser filter constant T must be > 0, got {text!r}")
         return gains
@@ -166,8 +166,8 @@ def check_gains(kp, ki, kd, T=DEFAULT_T) -> None:
                 arr = np.asarray(value, dtype=np.float64)
             except (TypeError, ValueError):
                 raise BadInput(f"PID gain {name} must be a number, got {value!r}") from None
-            if not np.all(np.isfinite(arr)):
-                raise BadInput(f"PID gain {name} must be finite, got {value!r}")
+            if not np.all(np.isfinite(arr) & (np.abs(arr) <= FLOAT32_MAX)):
+                raise BadInput(f"PID gain {name} must be finite in float32 (at most {FLOAT32_MAX:.3g}), got {value!r}")
             if name == "T" and np.any(arr <= 0):
                 raise BadInput(f"PID filter constant T must be > 0, got {value!r}")
 
