@@ -371,7 +371,9 @@ def markdown() -> str:
         "time: " + " and ".join(f"`{s}`" for s in GPU_SPECS) + ", each run by the command in its header (16 envs "
         "per run on MuJoCo Warp; progress saved every 10^5 env steps, so calls on one warm machine continue it). "
         "Also not yet measured on a GPU: the JAX backend's whole step and physics at 1, 256 and 16,384 envs (each "
-        "size compiles for minutes there), its validation on the GPU, and a profile of the env step's parts.",
+        "size compiles for minutes there), its validation on the GPU, and a profile of the env step's parts. The "
+        "warp rows above were measured before warp's own overflow printout was silenced (it printed a line for "
+        "every line search that reached its cap, in the physics alone too); the next lease measures both again.",
     ]
     return "\n".join(lines) + "\n"
 
