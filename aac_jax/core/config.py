@@ -267,9 +267,13 @@ def _validate_static(config: TrainConfig) -> None:
         "scan_unroll",
     ):
         value = getattr(config, name)
+        # total_steps has its own bound, the duration a run could take (run.driver.check_duration)
+        top = float("inf") if name == "total_steps" else INT32_MAX
         need(
-            isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= INT32_MAX,
-            f"{name} must be an integer in [1, {INT32_MAX:,}] (the program counts in int32), got {value!r}",
+            isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= top,
+            f"{name} must be an integer in [1, {INT32_MAX:,}] (the program counts in int32), got {value!r}"
+            if top == INT32_MAX
+            else f"{name} must be a positive integer, got {value!r}",
         )
     need(
         "variant" not in dict(config.env_overrides),
