@@ -318,8 +318,6 @@ ROUND_FOUR = {  # name: (argv, what the one line says): issue 55's misleading an
     "--agent-hyper without =": (["train", "--agent-hyper", "alpha_lr"],
                                 "agent hyperparameters (--agent-hyper) are NAME=VALUE, got 'alpha_lr'"),
     "--agent-set without =": (["train", "--agent-set", "width"], "agent settings (--agent-set) are NAME=VALUE"),
-    "--env-set twice": (["train", "--env-set", "max_steps=100", "--env-set", "max_steps=200"],
-                        "each env setting is given once, got max_steps more than once (--env-set)"),
     "--resume --overwrite": (["train", "--resume", "--overwrite"],
                              "--resume continues the interrupted run and --overwrite throws it away"),
     "--buffer-size 3e9": (["train", "--buffer-size", "3000000000"],
@@ -527,3 +525,20 @@ def test_plugin_errors_say_where_the_name_came_from_and_plugin_may_come_first(cl
     monkeypatch.delenv("AAC_JAX_PLUGINS")
     line = _one_line(cli_in_process("--plugin", "no_such_plugin_module", "envs"))  # before the command
     assert "plug-in 'no_such_plugin_module' (from --plugin): cannot import" in line
+
+
+def test_an_env_setting_given_twice_is_recorded_once_the_last(tmp_path, cli_in_process, tiny_args):
+    """Issue 55: both were recorded; on the command line the last one given now overrides, and the
+    Python API refuses a config that holds one name twice."""
+    import json as json_lib
+
+    from aac_jax import TrainConfig, make_train
+    from aac_jax.errors import BadInput
+
+    out = tmp_path / "run"
+    done = cli_in_process("train", *tiny_args, "--env-set", "max_steps=150", "--out", str(out))
+    assert done.returncode == 0, done.stderr[-2000:]
+    overrides = json_lib.loads((out / "config.json").read_text())["train_config"]["env_overrides"]
+    assert overrides == [["max_steps", 150]]
+    with pytest.raises(BadInput, match="each env setting is given once, got max_steps more than once"):
+        make_train(TrainConfig(env_overrides=(("max_steps", 100), ("max_steps", 200))))

@@ -451,6 +451,7 @@ def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str
             "--overwrite to start again"
         )
     partial = outputs.begin(out_dir, overwrite)
+    outputs.claim(partial)
     progress.begin(partial, identity)
     return partial
 

@@ -182,6 +182,8 @@ def prescan(argv, flag: str) -> Optional[str]:
 
 # ---- TrainConfig and Hyperparameters as flags ------------------------------------------------
 
+_NAME_VALUE_FIELDS = ("env_overrides", "agent_settings", "agent_hyper")
+"""The NAME=VALUE fields, whose repeated names the command line folds into one (the last)."""
 _FIELD_FLAGS = {
     # field: (flag type, flag name if not the field's) where the field's own annotation is not what the CLI takes
     "env_overrides": (tuple[NameValue, ...], "env-set"),
@@ -318,6 +320,9 @@ def config_registry(about: HelpFor = HelpFor()):
             for name, default in repeated.items():
                 if kwargs.get(name) == ():
                     kwargs[name] = default
+            for name in _NAME_VALUE_FIELDS:  # a NAME given again overrides it: one value recorded, the last
+                if kwargs.get(name):
+                    kwargs[name] = tuple(dict(kwargs[name]).items())
             return spec.instantiate(*args, **kwargs)
 
         return StructConstructorSpec(instantiate=instantiate, fields=fields)

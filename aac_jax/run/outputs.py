@@ -284,7 +284,7 @@ def release(partial: str) -> None:
 
 def fresh_partial(out_dir: str) -> str:
     """An empty, marked partial folder for ``out_dir`` (an earlier one of ours is removed, unless a
-    live command is writing it), claimed by this process."""
+    live command is writing it: :func:`claim`)."""
     partial = partial_dir(out_dir)
     check_replaceable(partial, "partial output folder")
     check_not_live(partial)
@@ -292,7 +292,6 @@ def fresh_partial(out_dir: str) -> str:
     try:
         os.makedirs(partial)
         mark(partial)
-        claim(partial)
     except OSError as err:
         raise BadInput(f"cannot write output directory {os.path.abspath(out_dir)!r}: {err.strerror or err}") from None
     return partial

@@ -121,6 +121,7 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
             f"an interrupted sweep is in {partial}: pass --resume to continue it, or --overwrite to start again"
         )
     partial = outputs.begin(out_dir, overwrite)
+    outputs.claim(partial)
     with open(marker, "w") as f:
         json.dump(identity, f, indent=2)
     return partial
