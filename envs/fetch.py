@@ -32,6 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
+from aac_jax.advising.attitude import rotation_matrix
+
 from . import _mjx, fetch_model, mjx_backend
 from .base import GoalEnv, Rules
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
@@ -127,18 +129,6 @@ def mat2euler(mat):
     return jnp.stack([x, y, z])
 
 
-def quat2mat(quat):
-    """The rotation matrix of a unit quaternion (w, x, y, z), as MuJoCo's ``mju_quat2Mat``."""
-    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
-    return jnp.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 WARP_CARRIED = ("qpos", "qvel", "act", "ctrl", "mocap_pos", "mocap_quat", "qacc_warmstart", "time")
 """The fields of MuJoCo's state that one control step hands the next on the warp backend (the
 rest is recomputed by every step; MuJoCo's ``mjSTATE_INTEGRATION`` less what these models lack)."""
@@ -206,8 +196,6 @@ class FetchEnv(GoalEnv):
         if self.has_object:
             self._object_site = m.site(fetch_model.OBJECT_SITE).id
             self._object_qpos = fetch_model.joint_slices(m, fetch_model.OBJECT_JOINT)[0].start
-        self.contacts_per_world = mjx_backend.contacts_per_world(m)
-        self.constraints_per_world = mjx_backend.constraints_per_world(m)
         with jax.ensure_compile_time_eval():
             self.mjx_model, self._warp_data = mjx_backend.put_model(m, config.physics, config.worlds)
 
@@ -245,22 +233,22 @@ class FetchEnv(GoalEnv):
         return object_xy, goal
 
     def _start_data(self, object_xy):
-        data = self._warp_data if self.warp else _mjx.load().make_data(self.mjx_model)
-        qpos = jnp.asarray(self.settled.qpos, data.qpos.dtype)
+        qpos = jnp.asarray(self.settled.qpos)  # float64 where JAX runs in x64 (the validation does)
         if self.has_object:
             qpos = qpos.at[self._object_qpos : self._object_qpos + 2].set(object_xy)
-        data = data.replace(qpos=qpos, qvel=jnp.asarray(self.settled.qvel, data.qvel.dtype))
+        return self._physics_from(qpos, self.settled.qvel)
+
+    def _physics_from(self, qpos, qvel):
+        """The physics state of a MuJoCo joint state, its kinematics computed, on the env's backend."""
+        data = self._warp_data if self.warp else _mjx.load().make_data(self.mjx_model)
+        data = data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype), qvel=jnp.asarray(qvel, data.qvel.dtype))
         data = _mjx.load().forward(self.mjx_model, data)
         return self._carry(data, jnp.zeros((), jnp.int32)) if self.warp else data
 
     def start_from_state(self, qpos, qvel, goal, adviser=None):
         """An episode ``State`` from a given MuJoCo joint state and goal, on the env's own backend
         (how the validation starts both envs from Gymnasium-Robotics' reset)."""
-        data = self._warp_data if self.warp else _mjx.load().make_data(self.mjx_model)
-        data = data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype), qvel=jnp.asarray(qvel, data.qvel.dtype))
-        data = _mjx.load().forward(self.mjx_model, data)
-        physics = self._carry(data, jnp.zeros((), jnp.int32)) if self.warp else data
-        return self._start(physics, jnp.asarray(goal, jnp.float32), adviser)
+        return self._start(self._physics_from(qpos, qvel), jnp.asarray(goal, jnp.float32), adviser)
 
     def _sample_initial(self, key):
         object_xy, goal = self._sample(key)
@@ -331,7 +319,7 @@ class FetchEnv(GoalEnv):
     def _site_rotation(self, data, site):
         """A site's world rotation matrix (warp's Data keeps quaternions only)."""
         if self.warp:
-            return quat2mat(data._impl.site_xquat[site])
+            return rotation_matrix(data._impl.site_xquat[site])
         return data.site_xmat[site]
 
     def _observe_data(self, data):

@@ -126,7 +126,7 @@ def put_model(m: mujoco.MjModel, physics: str, worlds: int = 1) -> Placed:
         return Placed(mjx.put_model(m, device=device), None)
     model = mjx.put_model(m, device=device, impl="warp")
     model = model.replace(opt=model.opt.replace(_impl=model.opt._impl.replace(warn_overflow=0)))
-    pool = max(1, contacts_per_world(m) * int(worlds)) if candidate_pairs(m) else 1
+    pool = contacts_per_world(m) * int(worlds)
     data = mjx.make_data(m, device=device, impl="warp", naconmax=pool, njmax=constraints_per_world(m))
     return Placed(model, data)
 

@@ -42,6 +42,7 @@ import mujoco
 import numpy as np
 from flax import struct
 
+from aac_jax.advising.attitude import rotation_matrix
 from aac_jax.errors import BadInput
 
 from . import _mjx
@@ -206,18 +207,6 @@ def resolve(config: QuadcopterConfig) -> QuadConstants:
         config.hover_voltage if config.hover_voltage is not None else (5.0 if paper else hover_voltage(config, mass))
     )
     return QuadConstants(mass, inertia, arm, hover, cancel_gyroscopic=paper, true_accelerometer=not paper)
-
-
-def _rotation(quat):
-    """Body-to-world rotation matrix of a MuJoCo quaternion (w, x, y, z)."""
-    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
-    return jnp.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 # The internal step below is written in scalars (tuples of arrays, no small matmuls, no
@@ -483,7 +472,7 @@ class Quadcopter(GoalEnv):
 
     def collective(self, phys: QuadPhysics, vz_setpoint):
         """The collective voltage of the vertical-speed P law, ``vz_gain (vz_sp - body vz) + hover``."""
-        body_vz = (_rotation(phys.data.qpos[3:7]).T @ phys.data.qvel[:3])[2]
+        body_vz = (rotation_matrix(phys.data.qpos[3:7]).T @ phys.data.qvel[:3])[2]
         return self.config.vz_gain * (vz_setpoint - body_vz) + self.constants.hover_voltage
 
     def attitude_controller(
@@ -497,7 +486,7 @@ class Quadcopter(GoalEnv):
         own attitude control has; the policy was trained with the stated one.
         """
         c = self.config
-        pitch, roll, yaw = attitude(_rotation(phys.data.qpos[3:7]))
+        pitch, roll, yaw = attitude(rotation_matrix(phys.data.qpos[3:7]))
         yaw_error = jnp.mod(yaw_sp - yaw + jnp.pi, 2 * jnp.pi) - jnp.pi
         errors = jnp.stack([roll_sp - roll, pitch_sp - pitch, yaw_error])
         limits = jnp.asarray(c.rate_limits)
@@ -578,7 +567,7 @@ class Quadcopter(GoalEnv):
         return self.run_voltages(phys, self.controller(phys, action))
 
     def _observe(self, phys: QuadPhysics):
-        rotation = _rotation(phys.data.qpos[3:7])
+        rotation = rotation_matrix(phys.data.qpos[3:7])
         v_world = phys.data.qvel[:3]
         body_v = rotation.T @ v_world
         if self.constants.true_accelerometer:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from aac_jax import envs
+from aac_jax.advising.attitude import rotation_matrix
 from aac_jax.envs import quadcopter as quad
 
 
@@ -84,7 +85,7 @@ def test_matches_rlschool_under_the_same_voltages(env, run_voltages, seed):
     3e-2 (rlschool integrates an unnormalised rotation matrix, MuJoCo a unit quaternion).
     """
     phys, sim = fly_both(env, run_voltages, seed)
-    rotation = jax.jit(quad._rotation)
+    rotation = jax.jit(rotation_matrix)
     np.testing.assert_allclose(phys.rotor_speed, sim.propeller_angular_velocity, rtol=1e-4, atol=1e-3)
     np.testing.assert_allclose(phys.data.qvel[3:6], sim.body_angular_velocity, atol=1e-3)
     np.testing.assert_allclose(rotation(phys.data.qpos[3:7]), sim.rotation_matrix, atol=1e-2)
@@ -93,7 +94,7 @@ def test_matches_rlschool_under_the_same_voltages(env, run_voltages, seed):
 
 def test_paper_accelerometer_is_rotated_gravity_and_px4_reads_specific_force(env):
     state = jax.jit(env.step)(env.eval_reset(0), jnp.zeros(4))
-    rotation = quad._rotation(state.data.data.qpos[3:7])
+    rotation = rotation_matrix(state.data.data.qpos[3:7])
     np.testing.assert_allclose(state.obs.observation[3:6], rotation.T @ jnp.array([0.0, 0.0, -9.8]), atol=1e-5)
     heavy = envs.make("quadcopter", variant="px4_1400g")
     phys = heavy._physics(jnp.zeros(3), jnp.zeros(3))

@@ -43,6 +43,18 @@ def quaternion_conjugate(q: jax.Array) -> jax.Array:
     return q * jnp.array([1.0, -1.0, -1.0, -1.0], q.dtype)
 
 
+def rotation_matrix(quat: jax.Array) -> jax.Array:
+    """Body-to-world rotation matrix of a unit quaternion (w, x, y, z), as MuJoCo's ``mju_quat2Mat``."""
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    return jnp.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
 @struct.dataclass
 class AttitudeAdviser:
     """The PI on the rotation group of :class:`aac_jax.advising.specs.AttitudeGains`.
