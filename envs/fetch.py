@@ -239,11 +239,21 @@ class FetchEnv(GoalEnv):
         return self._physics_from(qpos, self.settled.qvel)
 
     def _physics_from(self, qpos, qvel):
-        """The physics state of a MuJoCo joint state, its kinematics computed, on the env's backend."""
+        """The physics state of a MuJoCo joint state, its positions computed, on the env's backend."""
         data = self._warp_data if self.warp else _mjx.load().make_data(self.mjx_model)
         data = data.replace(qpos=jnp.asarray(qpos, data.qpos.dtype), qvel=jnp.asarray(qvel, data.qvel.dtype))
-        data = _mjx.load().forward(self.mjx_model, data)
+        data = self._positions(data)
         return self._carry(data, jnp.zeros((), jnp.int32)) if self.warp else data
+
+    def _positions(self, data):
+        """``data`` with the positions of its ``qpos`` computed: what an observation reads (poses,
+        and the com frames a site's Jacobian uses).  Gymnasium-Robotics calls ``mj_forward`` here;
+        the rest of a forward pass (contacts, constraints, accelerations) is recomputed by the
+        next ``mj_step`` before anything reads it, and leaves ``qacc_warmstart`` alone, so these
+        two of its stages give the same observation and the same next step at a fraction of its
+        cost (and of its compile)."""
+        mjx = _mjx.load()
+        return mjx.com_pos(self.mjx_model, mjx.kinematics(self.mjx_model, data))
 
     def start_from_state(self, qpos, qvel, goal, adviser=None):
         """An episode ``State`` from a given MuJoCo joint state and goal, on the env's own backend
@@ -303,7 +313,7 @@ class FetchEnv(GoalEnv):
         mjx = _mjx.load()
         data = jax.lax.fori_loop(0, self.config.n_substeps, lambda _, d: mjx.step(m, d), data)
         if self.block_gripper:
-            data = mjx.forward(m, data.replace(qpos=data.qpos.at[self._finger_qpos].set(0.0)))
+            data = self._positions(data.replace(qpos=data.qpos.at[self._finger_qpos].set(0.0)))
         return self._carry(data, physics.overflow) if self.warp else data
 
     def _site_velocity(self, data, site):
