@@ -19,12 +19,7 @@ On CPU the trace has no device streams: the script says so and lists the host tr
 
 from __future__ import annotations
 
-import collections
 import dataclasses
-import glob
-import gzip
-import json
-import os
 import tempfile
 import time
 
@@ -35,6 +30,7 @@ from aac_jax.cli import parse_script, script_error
 from aac_jax.core.presets import BENCH_EVAL_ADVISERS
 from aac_jax.files import write_json
 from aac_jax.run import driver as runner
+from aac_jax.run.benchmark import summarise, trace_events
 from aac_jax.xla import cpu_backend
 
 EVAL_ADVISERS = BENCH_EVAL_ADVISERS
@@ -59,61 +55,6 @@ class Args:
     """Kernels listed per run, by device time."""
     out: str = "results/profile_gpu.json"
     """JSON file to write."""
-
-
-def trace_events(log_dir: str) -> tuple[list, dict, dict]:
-    """The complete events of the newest trace under ``log_dir``, with process and thread names."""
-    (path,) = sorted(glob.glob(os.path.join(log_dir, "plugins", "profile", "*", "*.trace.json.gz")))[-1:]
-    with gzip.open(path, "rb") as fp:
-        trace = json.load(fp)
-    processes, threads = {}, {}
-    for e in trace["traceEvents"]:
-        if e.get("ph") == "M" and e.get("name") == "process_name":
-            processes[e["pid"]] = e["args"]["name"]
-        elif e.get("ph") == "M" and e.get("name") == "thread_name":
-            threads[(e["pid"], e["tid"])] = e["args"]["name"]
-    return [e for e in trace["traceEvents"] if e.get("ph") == "X"], processes, threads
-
-
-def summarise(events: list, processes: dict, threads: dict, chunks: int, wall_s: float, top: int) -> dict:
-    """Device stream events (GPU) or host XLA ops (CPU), summed per kernel name."""
-    device_pids = {p for p, name in processes.items() if "/device:" in name and "CPU" not in name.upper()}
-
-    def on_stream(e):
-        return e["pid"] in device_pids and threads.get((e["pid"], e["tid"]), "").startswith("Stream")
-
-    picked = [e for e in events if on_stream(e)]
-    source = "device streams"
-    if not picked:
-        source = "none: the trace has no device streams (CPU traces record no per-kernel events)"
-    per_name = collections.defaultdict(lambda: [0, 0.0])
-    for e in picked:
-        entry = per_name[e["name"]]
-        entry[0] += 1
-        entry[1] += e.get("dur", 0.0) * 1e-6
-    busy = sum(v[1] for v in per_name.values())
-    tracks = collections.Counter()
-    track_s = collections.Counter()
-    for e in events:
-        track = f"{processes.get(e['pid'], e['pid'])} / {threads.get((e['pid'], e['tid']), e['tid'])}"
-        tracks[track] += 1
-        track_s[track] += e.get("dur", 0.0) * 1e-6
-    ranked = sorted(per_name.items(), key=lambda kv: -kv[1][1])[:top]
-    return {
-        "source": source,
-        "streams": sorted({threads.get((e["pid"], e["tid"]), "") for e in picked}),
-        "kernels_per_chunk": len(picked) / chunks,
-        "distinct_kernels": len(per_name),
-        "device_busy_s": busy,
-        "wall_s": wall_s,
-        "busy_fraction": busy / wall_s if wall_s else float("nan"),
-        "mean_kernel_us": 1e6 * busy / max(len(picked), 1),
-        "tracks": [{"track": k, "events": n, "total_s": track_s[k]} for k, n in tracks.most_common(12)],
-        "top": [
-            {"name": name[:120], "count_per_chunk": n / chunks, "total_s": s, "mean_us": 1e6 * s / n, "share": s / busy}
-            for name, (n, s) in ranked
-        ],
-    }
 
 
 def profile(seeds: int, changes: tuple, args: Args) -> dict:

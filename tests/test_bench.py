@@ -233,3 +233,22 @@ def test_bench_envs_times_the_whole_step_and_the_physics_alone(tmp_path):
     rows = json.loads(out.read_text())["runs"]
     assert [(r["kind"], r["physics"]) for r in rows] == [("env", "mjx"), ("bare", "mjx"), ("env", "closed_form"),
                                                          ("bare", "closed_form")]  # fmt: skip
+
+
+def test_bench_envs_profiles_the_parts_of_the_step(tmp_path):
+    """--profile: the parts of the step beside the whole step and the physics, compiled two at a time
+    before any is timed, and the whole step's trace (a CPU trace holds no device kernels: it says so)."""
+    out = tmp_path / "bench_envs.json"
+    script = os.path.join(ROOT, "experiments", "bench_envs.py")
+    argv = [sys.executable, script, "--names", "mass_spring_damper", "--envs", "3", "--steps", "4", "--set", "physics=mjx"]
+    argv += ["--bare", "--profile", "--compile-threads", "2", "--out", str(out)]
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads(out.read_text())["runs"]
+    assert [r["kind"] for r in rows] == ["env", "bare", "hook", "step", "reset"]
+    assert all(r["env_steps_per_s"] > 0 and r["compile_threads"] == 2 and r["graph_mode"] is None for r in rows)
+    trace = rows[0]["trace"]
+    assert trace["source"].startswith("none") and trace["kernels_per_env_step"] == 0 and trace["wall_s"] > 0
+    assert "trace" not in rows[1]
+    proc = subprocess.run(argv + ["--graph-mode", "sometimes"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 2 and "unknown --graph-mode ['sometimes']" in proc.stderr
