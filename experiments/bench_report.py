@@ -943,7 +943,7 @@ class Args:
     ``roofline``, ``peers``, ``update_variants``, ``xla_variants``, ``num_envs`` and ``goals49``."""
     fetch: Optional[str] = None
     """experiments/bench_envs.py JSON of the Fetch envs on both MJX backends on one card
-    (results/fetch/gpu/bench_envs_h100.json): blocks ``fetch_backends`` and ``fetch_goals``."""
+    (results/fetch/gpu/bench_envs_h200.json): blocks ``fetch_backends`` and ``fetch_goals``."""
     second_out: Optional[str] = None
     """Write the merged later lease here (e.g. results/bench_gpu_lease2.json)."""
     doc: str = "BENCHMARKS.md"

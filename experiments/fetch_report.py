@@ -104,30 +104,59 @@ def backend_goals(bench: dict) -> list[str]:
     return lines
 
 
-def overhead_account(bench: dict) -> list[str]:
-    """The time beyond the physics per step at 4,096 envs on warp, env by env, beside the physics'
-    own time: whether it follows the physics' cost (as extra physics passes would)."""
-    rows = _bench_rows(bench)
-    parts, extras, physics = [], [], []
-    for env in ("fetch_reach", "fetch_push", "fetch_pick_and_place"):
-        pair = rows.get((env, "mjx-warp", GOAL_ENVS), {})
-        if overhead(pair) is not None:
-            physics.append(1e3 * GOAL_ENVS / pair["bare"]["env_steps_per_s"])
-            extras.append(extra_ms(pair, GOAL_ENVS))
-            parts.append(f"{env} {extras[-1]:.1f} ms beyond {physics[-1]:.1f} ms of physics")
-    if len(parts) < 2:
+def profile_account(profile: dict, bench: dict) -> list[str]:
+    """Where a warp step of all 4,096 envs goes, env by env: the physics alone (the benchmark's
+    bare loop, same lease), the physics hook beyond it, the env step beyond the hook, and the
+    auto-reset beyond the step; then the trace's kernels and the device's busy share."""
+    bare = _bench_rows(bench)
+    parts = {}
+    for r in profile["runs"]:
+        if r["physics"] == "mjx-warp" and r["parallel_envs"] == GOAL_ENVS and r.get("graph_mode") in (None, "warp"):
+            parts.setdefault(r["env"], {})[r["kind"]] = r
+    ms = lambda row: 1e3 * GOAL_ENVS / row["env_steps_per_s"]  # noqa: E731
+    lines = [
+        "| env | physics alone (ms) | physics hook (ms) | env step (ms) | whole step with auto-reset (ms) "
+        "| a reset of all envs (ms) | kernels per env step | device busy |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for env, kinds in sorted(parts.items()):
+        physics = bare.get((env, "mjx-warp", GOAL_ENVS), {}).get("bare")
+        if physics is None or not all(k in kinds for k in ("env", "hook", "step", "reset")):
+            continue
+        trace = kinds["env"].get("trace", {})
+        lines.append(
+            f"| {env} | {ms(physics):.1f} | {ms(kinds['hook']):.1f} | {ms(kinds['step']):.1f} | {ms(kinds['env']):.1f} "
+            f"| {ms(kinds['reset']):.2f} | {trace.get('kernels_per_env_step', float('nan')):,.0f} "
+            f"| {trace.get('busy_fraction', float('nan')):.0%} |"
+        )
+    if len(lines) == 2:
         return []
-    # extra physics passes would cost in proportion to the physics: the spread of one against the other's
-    follows = max(extras) / min(extras) >= 0.8 * max(physics) / min(physics)
-    reading = (
-        "follows the physics' own cost from env to env, as extra physics passes would"
-        if follows
-        else "does not follow the physics' own cost from env to env, as the step's two extra physics passes (the "
-        "reset's forward and the blocked gripper's) would"
+    complete = {
+        e: k for e, k in parts.items() if all(x in k for x in ("env", "hook")) and (e, "mjx-warp", GOAL_ENVS) in bare
+    }
+    beyond_hook = max(1.0 - ms(k["hook"]) / ms(k["env"]) for k in complete.values())
+    hook_extra = [ms(k["hook"]) - ms(bare[(e, "mjx-warp", GOAL_ENVS)]["bare"]) for e, k in complete.items()]
+    push = parts.get("fetch_push", {}).get("env", {}).get("trace")
+    top = (
+        "; ".join(f"{k['name'].split('__locals__')[0].lstrip('_')} {k['share']:.0%}" for k in push["top"][:5])
+        if push
+        else "not traced"
     )
     return [
-        f"Per step of all {GOAL_ENVS:,} envs on MuJoCo Warp: " + "; ".join(parts) + f". The time beyond the physics "
-        f"{reading}; where it goes is not yet profiled on a GPU."
+        f"Per step of all {GOAL_ENVS:,} envs on MuJoCo Warp, each part timed alone (`experiments/bench_envs.py "
+        f"--profile`, `{os.path.relpath(os.path.join(GPU, GPU_FILES['profile']), ROOT)}`, {profile['device']}; the "
+        "physics alone from the benchmark above, same lease). The physics hook is the action's mocap and finger "
+        "targets, the 20 physics steps, the blocked gripper's positions and the carried state with its "
+        "observation; the env step adds the reward, success and the adviser; the whole step adds the auto-reset.",
+        "",
+        *lines,
+        "",
+        f"Beyond the physics hook, the reward, success, adviser and auto-reset take at most {beyond_hook:.0%} of the "
+        f"whole step. The hook takes {min(hook_extra):.1f} to {max(hook_extra):.1f} ms more than the physics alone. "
+        "Its physics runs under the env's random actions and the physics alone under constant controls from the "
+        "start, so the two do not do the same physics work; a trace of the physics alone (not yet run) would tell "
+        "that work from the hook's own. The kernels that take the most device time in the whole push step "
+        f"(share of device time): {top}.",
     ]
 
 
@@ -149,48 +178,70 @@ def dynamics_table(results: list) -> list[str]:
     return lines
 
 
+GPU_FILES = {
+    "bench": "bench_envs_h200.json",
+    "profile": "profile_warp_h200.json",
+    "validation": ("validation_jax_h200.json", "validation_warp_h200.json"),
+    "dynamics": ("dynamics_jax_h200.json", "dynamics_warp_h200.json"),
+}
+"""The committed GPU files under results/fetch/gpu/ the page renders: one lease of one card."""
+
+
 def gpu_section() -> list[str]:
-    """MJX's two backends on a GPU: speed, and faithfulness on the warp backend."""
-    bench_path = os.path.join(GPU, "bench_envs_h100.json")
+    """MJX's two backends on a GPU: speed, where the warp step's time goes, and faithfulness."""
+    bench_path = os.path.join(GPU, GPU_FILES["bench"])
     if not os.path.exists(bench_path):
         return []
     bench = read_json(bench_path, "Fetch GPU benchmark")
-    validation = read_json(os.path.join(GPU, "validation_warp_h100.json"), "Fetch validation on warp")
+    profile = read_json(os.path.join(GPU, GPU_FILES["profile"]), "Fetch GPU profile")
+    validations = [(p, read_json(os.path.join(GPU, p), "Fetch validation")) for p in GPU_FILES["validation"]]
     dynamics = [
-        (p, read_json(p, "Fetch dynamics"))
-        for p in (os.path.join(ROOT, "results", "fetch", "dynamics.json"), os.path.join(GPU, "dynamics_warp_h100.json"))
+        (
+            os.path.join(ROOT, "results", "fetch", "dynamics.json"),
+            read_json(os.path.join(ROOT, "results", "fetch", "dynamics.json"), "Fetch dynamics"),
+        )
     ]
-    return [
+    dynamics += [
+        (os.path.join(GPU, p), read_json(os.path.join(GPU, p), "Fetch dynamics")) for p in GPU_FILES["dynamics"]
+    ]
+    lines = [
         "## MJX's two backends on a GPU",
         "",
         f"`--env-set physics=mjx-warp` steps the Fetch envs on MuJoCo Warp (`envs/mjx_backend.py`); `physics=mjx`, "
         f"the default, on MJX's JAX implementation. Measured on one {bench['device']} in one lease "
         f"(`{os.path.relpath(bench_path, ROOT)}`: " + "; ".join(f"`{c}`" for c in bench["commands"]) + "). "
         "Whole env step: random actions, the env step with a PID adviser, reward and success, and the auto-reset, "
-        "50 steps in a jitted scan (`experiments/bench_envs.py`); physics alone: the env's model stepped "
-        "`n_substeps` times per env step under constant controls, from the env's own starts.",
+        "in a jitted scan (`experiments/bench_envs.py`; 50 steps on warp, 20 on the JAX backend); physics alone: "
+        "the env's model stepped `n_substeps` times per env step under constant controls, from the env's own "
+        "starts. The JAX backend's programs were compiled 12 at a time (its compile times are each one's own wall "
+        "time beside the others), warp's 8 at a time.",
         "",
         *backends_table(bench),
         "",
         *backend_goals(bench),
         "",
-        *overhead_account(bench),
+        *profile_account(profile, bench),
         "",
         "The reach residual taken apart (`experiments/fetch_dynamics.py`, 3 random reach episodes from "
         "Gymnasium-Robotics' resets): MuJoCo Warp follows MuJoCo's C engine on this project's model, and so "
-        "Gymnasium-Robotics, where the JAX backend departs from both by the weld's reference acceleration.",
+        "Gymnasium-Robotics, where the JAX backend departs from both by the weld's reference acceleration, on the "
+        "GPU as on the CPU.",
         "",
         *dynamics_table(dynamics),
         "",
-        f"Paired episodes on MuJoCo Warp (`{os.path.relpath(os.path.join(GPU, 'validation_warp_h100.json'), ROOT)}`, "
-        f"`python experiments/fetch_validation.py --physics mjx-warp`, on the {validation['device']}; each episode's "
-        "outcome is in the file):",
-        "",
-        *validation_table(validation),
-        "",
-        *statistics_table(validation),
-        "",
     ]
+    for path, validation in validations:
+        lines += [
+            f"Paired episodes on {validation['physics']} (`{os.path.relpath(os.path.join(GPU, path), ROOT)}`, "
+            f"`python experiments/fetch_validation.py --physics {validation['physics']}`, on the "
+            f"{validation['device']}; each episode's outcome is in the file):",
+            "",
+            *validation_table(validation),
+            "",
+            *statistics_table(validation),
+            "",
+        ]
+    return lines
 
 
 def statistics_table(validation: dict) -> list[str]:
@@ -370,10 +421,9 @@ def markdown() -> str:
         "adviser, evaluation-only advisers at the authors' grid, training plus evaluation advisers), wait for GPU "
         "time: " + " and ".join(f"`{s}`" for s in GPU_SPECS) + ", each run by the command in its header (16 envs "
         "per run on MuJoCo Warp; progress saved every 10^5 env steps, so calls on one warm machine continue it). "
-        "Also not yet measured on a GPU: the JAX backend's whole step and physics at 1, 256 and 16,384 envs (each "
-        "size compiles for minutes there), its validation on the GPU, and a profile of the env step's parts. The "
-        "warp rows above were measured before warp's own overflow printout was silenced (it printed a line for "
-        "every line search that reached its cap, in the physics alone too); the next lease measures both again.",
+        "Also not yet measured on a GPU: the JAX backend's whole step and physics of reach and pick-and-place at "
+        "1, 256 and 16,384 envs, and a trace of the physics alone beside the env's (to tell the physics work "
+        "that the env's actions add from the wrapper's own time).",
     ]
     return "\n".join(lines) + "\n"
 

@@ -192,11 +192,11 @@ def test_the_report_refuses_a_missing_input_in_one_line_and_leaves_the_document(
 
 
 def test_the_committed_fetch_backend_tables_are_what_their_json_gives(tmp_path):
-    """BENCHMARKS.md's two Fetch blocks re-render from results/fetch/gpu/bench_envs_h100.json to the
+    """BENCHMARKS.md's two Fetch blocks re-render from results/fetch/gpu/bench_envs_h200.json to the
     same bytes, and each goal line is the verdict of its own row."""
     doc = tmp_path / "BENCHMARKS.md"
     shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
-    measured = os.path.join(ROOT, "results", "fetch", "gpu", "bench_envs_h100.json")
+    measured = os.path.join(ROOT, "results", "fetch", "gpu", "bench_envs_h200.json")
     report = os.path.join(ROOT, "experiments", "bench_report.py")
     proc = subprocess.run(
         [sys.executable, report, "--fetch", measured, "--doc", str(doc)], capture_output=True, text=True, timeout=60
