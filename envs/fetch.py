@@ -76,6 +76,11 @@ class FetchConfig:
     physics: str = "mjx"
     """The MJX backend: mjx (MJX's JAX implementation, any device) or mjx-warp (MuJoCo Warp, a CUDA
     GPU with warp-lang; refused elsewhere).  See envs/mjx_backend.py."""
+    unroll_substeps: bool = False
+    """Write the ``n_substeps`` physics steps of a control step out one after another instead of
+    looping over one: on mjx-warp each is one opaque call, so this costs little compile and spares
+    the loop's per-iteration round trip to the host (measured in results/fetch/FETCH.md); on the
+    JAX backend it multiplies the compile by ``n_substeps``."""
     worlds: int = 4096
     """mjx-warp only: the most worlds (parallel envs, times seeds, times evaluation lanes) that one
     call steps at once.  Warp's contacts are one pool shared by a call's worlds, sized at this many
@@ -311,7 +316,11 @@ class FetchEnv(GoalEnv):
                 )
             )
         mjx = _mjx.load()
-        data = jax.lax.fori_loop(0, self.config.n_substeps, lambda _, d: mjx.step(m, d), data)
+        if self.config.unroll_substeps:
+            for _ in range(self.config.n_substeps):
+                data = mjx.step(m, data)
+        else:
+            data = jax.lax.fori_loop(0, self.config.n_substeps, lambda _, d: mjx.step(m, d), data)
         if self.block_gripper:
             data = self._positions(data.replace(qpos=data.qpos.at[self._finger_qpos].set(0.0)))
         return self._carry(data, physics.overflow) if self.warp else data

@@ -49,7 +49,7 @@ GRAPH_MODES = ("warp", "jax", "none")
 of buffer addresses and replays it (MJX's default on a GPU); JAX captures it inside its own
 program; none captures no graph."""
 
-PARTS = ("hook", "step", "reset")
+PARTS = ("substeps", "hook", "step", "reset")
 """The parts of the env step ``--profile`` times (:func:`part`)."""
 
 
@@ -114,6 +114,9 @@ def part(env, adviser, kind: str, n: int, steps: int):
     """A function of a key: one part of the env step, ``steps`` times over ``n`` envs, so that the
     differences between :data:`PARTS` and the whole step are each part's cost:
 
+    * ``substeps`` (envs whose state is MuJoCo's): the ``n_substeps`` physics steps of each
+      control step under constant controls, on warp from the carried state and back to it (the
+      bare loop cut into control steps);
     * ``hook``: the physics hook alone under random actions: the action's mocap and finger
       targets, the ``n_substeps`` physics steps and, on warp, the carried state and its observation;
     * ``step``: ``env.step``: the hook, then (JAX backend) the observation, the reward and success
@@ -122,6 +125,16 @@ def part(env, adviser, kind: str, n: int, steps: int):
       whole step's auto-reset runs for every env, keeping the fresh state where an episode ended)."""
     if kind not in PARTS:
         raise ValueError(f"unknown part {kind!r}; parts: {PARTS}")
+    from aac_jax.envs import _mjx
+
+    warp, substeps = getattr(env, "warp", False), int(getattr(env.config, "n_substeps", 1))
+
+    def control_step(data):
+        """``n_substeps`` physics steps, from and back to what the env carries."""
+        mjx = _mjx.load()
+        mujoco = env._warp_data.replace(**data.state) if warp else data
+        mujoco = jax.lax.fori_loop(0, substeps, lambda _, d: mjx.step(env.mjx_model, d), mujoco)
+        return data.replace(state={k: getattr(mujoco, k) for k in data.state}) if warp else mujoco
 
     def run(key):
         k_reset, k_act = jax.random.split(key)
@@ -133,6 +146,8 @@ def part(env, adviser, kind: str, n: int, steps: int):
 
             return jax.lax.scan(fresh, jnp.zeros(()), jax.random.split(k_reset, steps))[0]
         state = jax.vmap(lambda k: env.reset(k, adviser))(jax.random.split(k_reset, n))
+        if kind == "substeps":
+            return jax.lax.fori_loop(0, steps, lambda _, d: jax.vmap(control_step)(d), state.data)
         actions = jax.random.uniform(k_act, (steps, n, env.action_size), minval=-1, maxval=1)
         if kind == "hook":
             hook = jax.vmap(env._physics_step)
@@ -177,12 +192,14 @@ class Program(NamedTuple):
     run: object
 
 
-def program(name: str, n: int, steps: int, kind: str, overrides: tuple = (), graph_mode=None) -> Program:
+def program(name: str, n: int, steps: int, kind: str, overrides: tuple = (), graph_mode=None) -> Program | None:
     """The program of a row of ``kind``: "env" (the whole step,
     :func:`aac_jax.core.presets.random_batch_rollout`), "bare" (:func:`bare_physics`) or one of
-    :data:`PARTS` (:func:`part`)."""
+    :data:`PARTS` (:func:`part`); None for "substeps" on an env whose state is not MuJoCo's."""
     env = _make(name, n, overrides, graph_mode)
     pid = adviser.PID(1.3, 0.1, 0.1)
+    if kind == "substeps" and not hasattr(env, "_start_data"):
+        return None
     if kind == "env":
         run = random_batch_rollout(env, pid, n, steps)
     elif kind == "bare":
@@ -217,7 +234,7 @@ def time_program(p: Program, compiled, compile_s: float, steps: int, overrides: 
     start = time.perf_counter()
     jax.block_until_ready(compiled(key))
     row = _row(p.env, p.kind, p.n, steps, compile_s, time.perf_counter() - start, overrides)
-    if profile and p.kind == "env":
+    if profile:
         row["warp_graphs"] = warp_graphs()
         row["trace"] = trace_call(compiled, (key,), steps, "env_step")
     return row
@@ -302,6 +319,7 @@ def main():
 
     if args.compile_threads > 1:
         programs = [program(name, n, args.steps, kind, overrides, mode) for name, n, mode, kind in jobs]
+        programs = [p for p in programs if p is not None]
         compiled = compile_all(programs, args.compile_threads)
         print(f"compiled {len(programs)} programs, {args.compile_threads} at once", flush=True)
         wait_for(args.wait_for)
@@ -312,6 +330,8 @@ def main():
         wait_for(args.wait_for)
         for name, n, mode, kind in jobs:
             p = program(name, n, args.steps, kind, overrides, mode)
+            if p is None:
+                continue
             ((fn, compile_s),) = compile_all([p], 1)
             report(time_program(p, fn, compile_s, args.steps, overrides, args.profile))
     if args.merge and os.path.exists(args.out):

@@ -15,8 +15,8 @@
 #   bench-warp      bench_envs.py on MuJoCo Warp, whole env step and bare physics, reach, push and
 #                   pick-and-place at SIZES (default 1, 256, 4,096 and 16,384), 50 steps
 #                                                                   -> $OUT/bench_envs_warp.json
-#   profile-warp    the parts of the env step and a trace of it at 4,096 envs, each env; push also
-#                   under warp's other CUDA-graph modes             -> $OUT/profile_warp.json
+#   profile-warp    the parts of the env step, each traced, at 4,096 envs, each env (the bare physics
+#                   too); push also with its substeps unrolled      -> $OUT/profile_warp.json
 #   dynamics        fetch_dynamics.py on warp                      -> $OUT/dynamics_warp.json
 #   validation      fetch_validation.py on warp (100 paired episodes each)
 #                                                                   -> $OUT/validation_warp.json
@@ -48,10 +48,10 @@ for stage in "$@"; do
     bench-warp) run experiments/bench_envs.py --names $names --envs ${SIZES:-1 256 4096 16384} --steps 50 \
                   --set physics=mjx-warp --bare --compile-threads 8 --out "$OUT/bench_envs_warp.json" ;;
     profile-warp)
-      run experiments/bench_envs.py --names $names --envs 4096 --steps 50 --set physics=mjx-warp --profile \
+      run experiments/bench_envs.py --names $names --envs 4096 --steps 50 --set physics=mjx-warp --bare --profile \
         --compile-threads 8 --out "$OUT/profile_warp.json" \
-      && run experiments/bench_envs.py --names fetch_push --envs 4096 --steps 50 --set physics=mjx-warp --bare \
-        --profile --graph-mode jax none --compile-threads 8 --merge --out "$OUT/profile_warp.json" ;;
+      && run experiments/bench_envs.py --names fetch_push --envs 4096 --steps 50 --set physics=mjx-warp \
+        unroll_substeps=true --profile --compile-threads 8 --merge --out "$OUT/profile_warp.json" ;;
     dynamics) run experiments/fetch_dynamics.py --physics mjx-warp --out "$OUT/dynamics_warp.json" ;;
     validation) run experiments/fetch_validation.py --physics mjx-warp --out "$OUT/validation_warp.json" ;;
     *) echo "unknown stage $stage" >&2; exit 2 ;;

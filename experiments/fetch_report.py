@@ -109,25 +109,32 @@ def profile_account(profile: dict, bench: dict) -> list[str]:
     bare loop, same lease), the physics hook beyond it, the env step beyond the hook, and the
     auto-reset beyond the step; then the trace's kernels and the device's busy share."""
     bare = _bench_rows(bench)
-    parts = {}
+    parts, variants = {}, []
     for r in profile["runs"]:
         if r["physics"] == "mjx-warp" and r["parallel_envs"] == GOAL_ENVS and r.get("graph_mode") in (None, "warp"):
-            parts.setdefault(r["env"], {})[r["kind"]] = r
+            if set(r.get("overrides", {})) <= {"physics"}:
+                parts.setdefault(r["env"], {})[r["kind"]] = r
+            elif r["kind"] == "env":
+                variants.append(r)
     ms = lambda row: 1e3 * GOAL_ENVS / row["env_steps_per_s"]  # noqa: E731
+    busy = lambda row: f"{row['trace']['busy_fraction']:.0%}" if "trace" in row else "not traced"  # noqa: E731
     lines = [
-        "| env | physics alone (ms) | physics hook (ms) | env step (ms) | whole step with auto-reset (ms) "
-        "| a reset of all envs (ms) | kernels per env step | device busy |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| env | physics alone (ms) | its control steps from the carried state (ms) | physics hook (ms) "
+        "| env step (ms) | whole step with auto-reset (ms) | a reset of all envs (ms) | kernels per env step "
+        "| device busy: physics alone / whole step |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for env, kinds in sorted(parts.items()):
-        physics = bare.get((env, "mjx-warp", GOAL_ENVS), {}).get("bare")
+        # the physics alone of the same call where the profile timed it, else the benchmark's (same lease)
+        physics = kinds.get("bare") or bare.get((env, "mjx-warp", GOAL_ENVS), {}).get("bare")
         if physics is None or not all(k in kinds for k in ("env", "hook", "step", "reset")):
             continue
+        substeps = f"{ms(kinds['substeps']):.1f}" if "substeps" in kinds else "not run"
         trace = kinds["env"].get("trace", {})
         lines.append(
-            f"| {env} | {ms(physics):.1f} | {ms(kinds['hook']):.1f} | {ms(kinds['step']):.1f} | {ms(kinds['env']):.1f} "
-            f"| {ms(kinds['reset']):.2f} | {trace.get('kernels_per_env_step', float('nan')):,.0f} "
-            f"| {trace.get('busy_fraction', float('nan')):.0%} |"
+            f"| {env} | {ms(physics):.1f} | {substeps} | {ms(kinds['hook']):.1f} | {ms(kinds['step']):.1f} "
+            f"| {ms(kinds['env']):.1f} | {ms(kinds['reset']):.2f} | {trace.get('kernels_per_env_step', float('nan')):,.0f} "
+            f"| {busy(physics)} / {busy(kinds['env'])} |"
         )
     if len(lines) == 2:
         return []
@@ -135,7 +142,9 @@ def profile_account(profile: dict, bench: dict) -> list[str]:
         e: k for e, k in parts.items() if all(x in k for x in ("env", "hook")) and (e, "mjx-warp", GOAL_ENVS) in bare
     }
     beyond_hook = max(1.0 - ms(k["hook"]) / ms(k["env"]) for k in complete.values())
-    hook_extra = [ms(k["hook"]) - ms(bare[(e, "mjx-warp", GOAL_ENVS)]["bare"]) for e, k in complete.items()]
+    hook_extra = [
+        ms(k["hook"]) - ms(k.get("bare") or bare[(e, "mjx-warp", GOAL_ENVS)]["bare"]) for e, k in complete.items()
+    ]
     push = parts.get("fetch_push", {}).get("env", {}).get("trace")
     top = (
         "; ".join(f"{k['name'].split('__locals__')[0].lstrip('_')} {k['share']:.0%}" for k in push["top"][:5])
@@ -154,9 +163,14 @@ def profile_account(profile: dict, bench: dict) -> list[str]:
         f"Beyond the physics hook, the reward, success, adviser and auto-reset take at most {beyond_hook:.0%} of the "
         f"whole step. The hook takes {min(hook_extra):.1f} to {max(hook_extra):.1f} ms more than the physics alone. "
         "Its physics runs under the env's random actions and the physics alone under constant controls from the "
-        "start, so the two do not do the same physics work; a trace of the physics alone (not yet run) would tell "
-        "that work from the hook's own. The kernels that take the most device time in the whole push step "
+        "start, so the two do not do the same physics work. The kernels that take the most device time in the whole push step "
         f"(share of device time): {top}.",
+        *[
+            f"- {v['env']} with {', '.join(f'{k}={x}' for k, x in v['overrides'].items() if k != 'physics')}: the "
+            f"whole step takes {ms(v):.1f} ms, against {ms(parts[v['env']]['env']):.1f} ms with the defaults."
+            for v in variants
+            if "env" in parts.get(v["env"], {})
+        ],
     ]
 
 

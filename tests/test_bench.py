@@ -249,6 +249,6 @@ def test_bench_envs_profiles_the_parts_of_the_step(tmp_path):
     assert all(r["env_steps_per_s"] > 0 and r["compile_threads"] == 2 and r["graph_mode"] is None for r in rows)
     trace = rows[0]["trace"]
     assert trace["source"].startswith("none") and trace["kernels_per_env_step"] == 0 and trace["wall_s"] > 0
-    assert "trace" not in rows[1]
+    assert all(r["trace"]["wall_s"] > 0 for r in rows)  # every part traced ("substeps" is MuJoCo-state envs' only)
     proc = subprocess.run(argv + ["--graph-mode", "sometimes"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 2 and "unknown --graph-mode ['sometimes']" in proc.stderr
