@@ -387,6 +387,24 @@ def _reduction_level(rows: list) -> str:
     return sweep_report.level_text(judged[0]["reduction_interval"]["level"], per_group)
 
 
+def gpu_spec_summary(path: str) -> str:
+    """A GPU spec's size, from the spec itself: envs per run, env steps a run, runs, and how often its
+    header's command saves progress."""
+    import re
+
+    from aac_jax.run.sweep import spec as sweep_spec
+
+    spec = sweep_spec.load_spec(os.path.join(ROOT, path))
+    train = dict(spec.train)
+    every = re.search(r"CHECKPOINT_EVERY=(\d+)", open(os.path.join(ROOT, path)).read())
+    saved = f", progress saved every {int(every.group(1)) * train['eval_interval']:,} env steps" if every else ""
+    runs = len(spec.seeds) * len(spec.train_advisers)
+    return (
+        f"`{path}` ({runs} runs of {train['num_envs']} envs and {train['total_steps']:,} env steps each on "
+        f"{dict(train['env_overrides']).get('physics', 'mjx')}{saved})"
+    )
+
+
 def markdown() -> str:
     validation = read_json(os.path.join(ROOT, "results", "fetch", "validation.json"), "Fetch validation")
     bench = read_json(os.path.join(ROOT, "results", "bench_envs.json"), "env benchmark")
@@ -433,11 +451,11 @@ def markdown() -> str:
         "",
         "Push and pick-and-place learnt to 90 % success at 8 seeds, and the authors' question asked of them (no "
         "adviser, evaluation-only advisers at the authors' grid, training plus evaluation advisers), wait for GPU "
-        "time: " + " and ".join(f"`{s}`" for s in GPU_SPECS) + ", each run by the command in its header (16 envs "
-        "per run on MuJoCo Warp; progress saved every 10^5 env steps, so calls on one warm machine continue it). "
-        "Also not yet measured on a GPU: the JAX backend's whole step and physics of reach and pick-and-place at "
-        "1, 256 and 16,384 envs, and a trace of the physics alone beside the env's (to tell the physics work "
-        "that the env's actions add from the wrapper's own time).",
+        "time: " + "; ".join(gpu_spec_summary(s) for s in GPU_SPECS) + ". Each runs by the command in its header, "
+        "and calls on one warm machine continue it from its last progress checkpoint. Also not yet measured on a "
+        "GPU: the JAX backend's whole step and physics of reach and pick-and-place at 1, 256 and 16,384 envs, a "
+        "trace of the physics alone beside the env's (to tell the physics work that the env's actions add from "
+        "the wrapper's own time), the unrolled substeps, and the compile of a Fetch training program.",
     ]
     return "\n".join(lines) + "\n"
 

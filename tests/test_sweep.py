@@ -475,4 +475,4 @@ def test_the_fetch_gpu_specs_hold_the_authors_grid_in_their_command(name):
     kinds = {(spec_of(a).kp, spec_of(a).ki, spec_of(a).sigma) for a in grid}
     assert kinds == {(1.0, ki, s) for ki in (0.3, 1.0) for s in (0.1, 0.2, 0.3)}
     loaded = sweep.load_spec(os.path.join(SPECS, name))
-    assert dict(loaded.train)["num_envs"] == 16 and len(loaded.seeds) == 8
+    assert dict(loaded.train)["num_envs"] == 128 and len(loaded.seeds) == 8
