@@ -85,6 +85,30 @@ def test_a_backend_started_unconfigured_gets_one_warning_naming_the_fix():
     assert len(hangs) == 1, seen["warnings"]
 
 
+def test_configuring_after_jax_started_warns_and_changes_nothing():
+    """configure_cpu() once JAX's CPU backend runs cannot pin it: it says so, adds no flags, and a
+    second, early-enough call in another process still configures (returns True)."""
+    code = (
+        "import json, os, warnings, jax; jax.devices(); import aac_jax\n"
+        "before = os.environ.get('XLA_FLAGS', '')\n"
+        "with warnings.catch_warnings(record=True) as seen:\n"
+        "    warnings.simplefilter('always'); started = aac_jax.configure_cpu()\n"
+        "print(json.dumps({'started': started, 'same_flags': os.environ.get('XLA_FLAGS', '') == before,\n"
+        "                  'warnings': [str(w.message) for w in seen]}))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "AAC_JAX_CPU_BACKEND", "JAX_PLATFORMS")}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    seen = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert seen["started"] is False and seen["same_flags"]
+    assert len(seen["warnings"]) == 1 and "came after JAX started its CPU backend" in seen["warnings"][0]
+    early = subprocess.run(
+        [sys.executable, "-c", "import aac_jax; print(aac_jax.configure_cpu())"], capture_output=True, text=True,
+        timeout=120, env=env,
+    )  # fmt: skip
+    assert early.returncode == 0 and early.stdout.strip().splitlines()[-1] == "True", early.stderr[-2000:]
+
+
 @pytest.mark.parametrize("platforms, expected", [("cuda", True), ("cpu", False), ("cpu,cuda", True), ("tpu", True)])
 def test_requested_accelerator_is_left_alone(monkeypatch, platforms, expected):
     monkeypatch.setenv("JAX_PLATFORMS", platforms)

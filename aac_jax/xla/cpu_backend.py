@@ -146,8 +146,23 @@ def start() -> bool:
 
 
 def configure() -> bool:
-    """Add our XLA:CPU flags and start the CPU backend with one intra-op worker; True if it started it."""
+    """Add our XLA:CPU flags and start the CPU backend with one intra-op worker; True if it started it.
+
+    Called after JAX has started its backends it can do neither, so it changes nothing and warns
+    (unless an earlier call, or the user's own flags, set the process up already)."""
     if _opted_out():
+        return False
+    from aac_jax import adapters
+
+    if adapters.backends_started():
+        if not configured() and not accelerator_expected():
+            warnings.warn(
+                "aac_jax.configure_cpu() came after JAX started its CPU backend, so its XLA:CPU flags and its "
+                "one-worker start cannot take effect and nothing was changed: call it first, before any JAX "
+                "work (docs/cpu-backend.md)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         return False
     add_flags()
     return start()
