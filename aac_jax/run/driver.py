@@ -266,6 +266,13 @@ def warn_diverged(done: ChunkDone, labels, interval: int, warned: set, bar=None,
             (bar.write if bar is not None else print)(line, file=sys.stderr)
 
 
+def warn_restored(rows: list, labels, interval: int, warned: set, bar=None, bounds=None) -> None:
+    """:func:`warn_diverged` over the chunks a resume restored, so that a run that diverged before
+    the stop is named at the chunk where it did, as its files say, not at the first chunk after."""
+    for index, metrics in enumerate(rows):
+        warn_diverged(ChunkDone(index, metrics, rows[: index + 1], lambda: None), labels, interval, warned, bar, bounds)
+
+
 def train_in_chunks(
     program,
     keys,
@@ -481,6 +488,7 @@ def _run(program, config, seeds, kept: Kept, show_progress, devices=None, wandb=
         if resumed is not None:
             resumed_from = resumed[2]
             bar.update(resumed_from * config.eval_interval)
+            warn_restored(resumed[1], seeds, config.eval_interval, warned, bar, divergence_bounds(program))
         return resumed
 
     def on_chunk(done: ChunkDone):

@@ -322,6 +322,8 @@ def _train_env(spec, group: _GroupRun, bar, checkpoint_every, devices=None, figu
         if resumed is not None:
             first = resumed[2]
             bar.update(first * config.eval_interval * len(cells))
+            bounds = runner.divergence_bounds(program)
+            runner.warn_restored(resumed[1], labels, config.eval_interval, warned, bar, bounds)
         return resumed
 
     warned = set()
