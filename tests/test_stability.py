@@ -356,3 +356,20 @@ def test_train_and_sweep_warning_hook(tmp_path, capsys):
     (tmp_path / "bad.json").write_text("{}")
     with pytest.raises(ValueError, match="not a stability model"):
         commands.warn_unstable(str(tmp_path / "bad.json"), gains)
+
+
+def test_a_model_of_another_env_is_refused_before_training(tmp_path, cli_in_process):
+    """A stability model is one actor's error dynamics on its env: train and sweep refuse one
+    identified on another env (exit 2, one line naming both), and take one of their own env."""
+    from helpers import TINY_CLI
+
+    from aac_jax.run import commands
+
+    model = well_fitted_model(2)
+    path = st.save_model(str(tmp_path / "stability.json"), model, {"env": "robot_arm", "dims": [0, 1], "min_r2": 0.5})
+    commands.warn_unstable(path, [(1.0, 0.0, 0.0, 0.1)], ["robot_arm"])  # its own env: fine
+    with pytest.raises(ValueError, match="identified on robot_arm, not on mass_spring_damper"):
+        commands.warn_unstable(path, [(1.0, 0.0, 0.0, 0.1)], ["robot_arm", "mass_spring_damper"])
+    done = cli_in_process("train", *TINY_CLI, "--stability-model", path, "--out", str(tmp_path / "run"))
+    assert done.returncode == 2 and "identified on robot_arm, not on mass_spring_damper" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and not (tmp_path / "run").exists()

@@ -13,7 +13,7 @@ import json
 import os
 import shlex
 import sys
-from typing import Annotated, Literal, Optional
+from typing import Annotated, Literal, Optional, Sequence
 
 import tyro
 
@@ -57,8 +57,10 @@ def _not_the_writer() -> str:
     return f"process {jax.process_index()} of {jax.process_count()}: process 0 writes the outputs"
 
 
-def warn_unstable(model_path: Optional[str], gains) -> None:
-    """Print a warning for each adviser the model predicts unstable; changes nothing."""
+def warn_unstable(model_path: Optional[str], gains, envs: Optional[Sequence[str]] = None) -> None:
+    """Print a warning for each adviser the model predicts unstable; changes nothing.  ``envs``: the
+    envs the advisers will run on, which must be the one the model was identified on (a model is
+    an actor's error dynamics on its env: another env's says nothing about these advisers)."""
     if not model_path:
         return
     from aac_jax.design import stability
@@ -67,6 +69,12 @@ def warn_unstable(model_path: Optional[str], gains) -> None:
         raise BadInput(f"stability model {model_path!r} does not exist (write one with aac-jax stability)")
     model = stability.load_model(model_path)
     saved = read_json(model_path, "stability model")
+    other = sorted(set(envs or ()) - {saved.get("env")})
+    if other:
+        raise BadInput(
+            f"stability model {model_path} was identified on {saved.get('env') or 'an env it does not name'}, not on "
+            f"{', '.join(other)}: identify one on the run's env (aac-jax stability --run DIR)"
+        )
     for line in stability.unstable_warnings(model, list(gains), saved.get("min_r2", PROBE.min_r2), saved.get("dims")):
         print(f"{line} (model: {model_path})", file=sys.stderr)
 
@@ -167,7 +175,7 @@ class Train(CompiledCommand, WandbFlags):
         config = self.config
         files.check_out_text(self.out, "--out")
         devices = sharding.parse_devices(self.devices)
-        warn_unstable(self.stability_model, config.hyper.eval_advisers)
+        warn_unstable(self.stability_model, config.hyper.eval_advisers, [config.env])
         seeds = range(self.seed, self.seed + self.seeds)  # a range: driver.run checks its ends, never lists a huge one
         out = self.out or os.path.join("runs", f"{config.env}-{config.her}")
         result = driver.run(
@@ -248,7 +256,7 @@ class Sweep(CompiledCommand, WandbFlags):
         files.check_out_text(self.out, "--out")
         spec = sweep_spec.load_spec(self.spec)
         devices = sharding.parse_devices(self.devices)
-        warn_unstable(self.stability_model, [spec_of(g) for g in spec.eval_advisers])
+        warn_unstable(self.stability_model, [spec_of(g) for g in spec.eval_advisers], spec.envs)
         out = self.out or os.path.join("runs", spec.name)
         meta = sweep_run.run_sweep(
             spec,
