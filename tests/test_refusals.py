@@ -241,6 +241,9 @@ def _damage_checkpoint(run):
     target.write_bytes(target.read_bytes()[: target.stat().st_size // 2])
 
 
+SHORT = ["--total-steps", "400", "--eval-interval", "200", "--learning-starts", "100", "--no-progress"]
+"""A run short enough that only the size under test can be what is refused."""
+
 CASES = {  # name: (argv with RUN, SWEEP, LOCKED, TMP placeholders, what the one line says)
     "eval --json unwritable": (["eval", "--run", "RUN", "--eval-adviser", "1,0,0", "--json", "LOCKED/rows.json"],
                                "cannot be written"),
@@ -271,6 +274,10 @@ CASES = {  # name: (argv with RUN, SWEEP, LOCKED, TMP placeholders, what the one
                                           "--adviser", "1,0,0"], "this checkpoint is damaged or incomplete"),
     "stability --min-r2 2": (["stability", "--run", "RUN", "--min-r2", "2"], "must be in (0, 1], got 2"),
     "train --out ''": (["train", "--out", ""], "--out is empty"),
+    "train --eval-horizon a billion": (["train", *SHORT, "--eval-horizon", "1000000000", "--out", "TMP/big"],
+                                       "GiB of device memory at once"),
+    "train --batch-size 10^8": (["train", *SHORT, "--eval-horizon", "60", "--steady-state-window", "20",
+                                 "--batch-size", "100000000", "--out", "TMP/big"], "GiB of device memory at once"),
     "render --run SWEEP": (["render", "--run", "SWEEP", "--out", "TMP/r.gif"], "is a whole sweep: pass one env's folder"),
     "sim-vehicle --run SWEEP": (["sim-vehicle", "--run", "SWEEP"], "is a whole sweep: pass one env's folder"),
     "train --overwrite an edited summary.txt": (["train", "--out", "EDITED", "--overwrite"],

@@ -85,6 +85,29 @@ def check_memory(program, runs: int, what: str, unit: str, advice: str, limit: O
     return need
 
 
+def check_program_memory(compiled, what: str, limit: Optional[int] = None) -> None:
+    """Refuse, before it runs, a compiled chunk whose working memory would not fit the device: XLA's
+    own count of what it holds at once (its temporaries, arguments and outputs), which grows with
+    every size setting (the evaluation's horizon, the minibatch) where :func:`check_memory` counts the
+    carried state alone."""
+    try:
+        stats = compiled.memory_analysis()
+    except Exception:  # a backend without the analysis: nothing to check against
+        return
+    if stats is None:
+        return
+    need = stats.temp_size_in_bytes + stats.argument_size_in_bytes + stats.output_size_in_bytes
+    need -= stats.alias_size_in_bytes
+    limit = memory_limit() if limit is None else limit
+    if limit and need > MEMORY_FRACTION * limit:
+        raise BadInput(
+            f"{what}: the compiled training chunk needs about {need / 2**30:.1f} GiB of device memory at once (XLA's "
+            f"count: the state, the chunk's metrics and its temporaries), more than {MEMORY_FRACTION:.0%} of the "
+            f"device's {limit / 2**30:.1f} GiB: lower the sizes that scale it (--eval-horizon, --batch-size, "
+            "--num-envs, the seeds)"
+        )
+
+
 SEED_LIMIT = 2**32
 """Seed numbers lie in [0, SEED_LIMIT): a PRNG key holds 32 bits of one, so larger ones would wrap onto others."""
 FASTEST_STEP_RATE = 20_000
@@ -177,9 +200,11 @@ def start_chunks(program, keys, hparams=None, devices: Optional[int] = None, com
         raise ValueError("a chunk compiled ahead serves the unsharded path only")
     if devices is None:
         init = jax.jit(jax.vmap(program.init))
-        state = init(*args)
         if compiled is None:
-            compiled = _chunk(program).lower(state, 0).compile()
+            shapes = jax.eval_shape(init, *args)
+            compiled = _chunk(program).lower(shapes, 0).compile()
+        check_program_memory(compiled, f"{program.config.env} x{runs} runs")
+        state = init(*args)
 
         def step(state, c):
             state, metrics = compiled(state, c)
