@@ -553,3 +553,48 @@ def test_an_env_setting_given_twice_is_recorded_once_the_last(tmp_path, cli_in_p
     assert overrides == [["max_steps", 150]]
     with pytest.raises(BadInput, match="each env setting is given once, got max_steps more than once"):
         make_train(TrainConfig(env_overrides=(("max_steps", 100), ("max_steps", 200))))
+
+
+EDITED_PLUGIN = """
+from aac_jax import envs
+from aac_jax.envs.mass_spring_damper import MassSpringDamper, MassSpringDamperConfig
+
+
+class EditedSpring(MassSpringDamper):
+    name = "edited_spring"
+
+
+envs.register("edited_spring", EditedSpring, MassSpringDamperConfig, replace=True)
+"""
+
+
+def test_a_plugin_edited_between_the_stop_and_the_resume_is_named(tmp_path, cli_in_process, tiny_args):
+    """kill -9 after a progress checkpoint of a run of a plug-in env; the plug-in's file is edited;
+    --resume is refused (the two halves would be two programs), naming the plug-in's code, and
+    config.json records the code's digest."""
+    import glob
+    import json
+
+    from aac_jax.run import checkpoint
+
+    plugin = tmp_path / "edited_plugin.py"
+    plugin.write_text(EDITED_PLUGIN)
+    out, partial = tmp_path / "run", tmp_path / ".run.partial"
+    args = ["--plugin", str(plugin), *tiny_args, "--env", "edited_spring", "--total-steps", "2000"]
+    args += ["--checkpoint-every", "1", "--out", str(out)]
+    running = subprocess.Popen([sys.executable, "-m", "aac_jax.cli", "train", *args],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)  # fmt: skip
+    deadline = time.time() + 400
+    while not glob.glob(str(partial / "progress" / "chunk-*")):
+        assert running.poll() is None, "the run ended before it could be killed"
+        assert time.time() < deadline
+        time.sleep(0.01)
+    running.kill()
+    running.wait()
+    recorded = json.loads((partial / "identity.json").read_text())["plugins"]["env"]
+    assert recorded["source_sha256"] == checkpoint.hashlib.sha256(plugin.read_bytes()).hexdigest()
+    plugin.write_text(EDITED_PLUGIN + "\n# the step was changed here\n")
+    done = cli_in_process("train", *args, "--resume")
+    line = _one_line(done)
+    assert "the code of the plug-in env (edited since the run started)" in line, line
+    assert partial.is_dir() and not out.exists()  # the progress is kept for a resume with the original code

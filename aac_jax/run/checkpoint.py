@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
-from typing import Any
+from typing import Any, Optional
 
 import jax
 import numpy as np
@@ -77,17 +78,41 @@ def plugin_record(config: config_lib.TrainConfig) -> dict:
     out = {}
     agent = agents.check(config.algo).cls
     if foreign(agent):
-        out["agent"] = {"name": config.algo, "module": agent.__module__, "origin": agents.origin(config.algo)}
+        out["agent"] = {
+            "name": config.algo,
+            "module": agent.__module__,
+            "origin": agents.origin(config.algo),
+            "source_sha256": module_digest(agent.__module__),
+        }
     env_cls = envs_lib.spec(config.env).env_cls
     if foreign(env_cls):
-        out["env"] = {"name": envs_lib.registry.portable_name(config.env), "module": env_cls.__module__}
+        out["env"] = {
+            "name": envs_lib.registry.portable_name(config.env),
+            "module": env_cls.__module__,
+            "source_sha256": module_digest(env_cls.__module__),
+        }
     specs = [config.hyper.train_adviser, *config.hyper.eval_advisers]
     foreign_kinds = {kinds.of_spec(s).name: kinds.of_spec(s).spec.__module__ for s in specs if foreign(type(s))}
     if foreign_kinds:
-        out["adviser_kinds"] = [{"name": k, "module": m} for k, m in foreign_kinds.items()]
+        out["adviser_kinds"] = [
+            {"name": k, "module": m, "source_sha256": module_digest(m)} for k, m in foreign_kinds.items()
+        ]
     if out and plugins.loaded():
         out["loaded"] = list(plugins.loaded())
     return out
+
+
+def module_digest(name: str) -> Optional[str]:
+    """SHA-256 of a loaded module's source file (None where it has none): what a resumed run checks,
+    so that a plug-in edited between the stop and the resume is not mixed into one run."""
+    import sys
+
+    module = sys.modules.get(name)
+    path = getattr(module, "__file__", None)
+    if not path or not os.path.isfile(path):
+        return None
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
 
 
 def _plugin_hint(record: dict) -> str:

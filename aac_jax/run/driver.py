@@ -455,6 +455,22 @@ def differing(a: dict, b: dict, prefix: str = "") -> list[str]:
     return keys
 
 
+def explain_difference(keys: list[str]) -> list[str]:
+    """Differing identity keys as a user reads them: an env file's or a plug-in's code edited since
+    the run started, else the setting's own name."""
+    out = []
+    for key in keys:
+        if key.split(".")[0] in ("env_source", "env_sources"):
+            text = "the env's source file (edited since the run started)"
+        elif key.startswith("plugins.") and key.endswith(".source_sha256"):
+            text = f"the code of the plug-in {key.split('.')[-2]} (edited since the run started)"
+        else:
+            text = key
+        if text not in out:
+            out.append(text)
+    return out
+
+
 def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str:
     """The partial folder to work in: a fresh one, or (``resume``) the interrupted one of this very run."""
     partial = outputs.partial_dir(out_dir)
@@ -469,7 +485,7 @@ def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str
             if not isinstance(recorded, dict):
                 why = "its record of what it ran is missing or damaged"
             else:
-                why = f"they differ in {', '.join(differing(recorded, identity))}"
+                why = f"they differ in {', '.join(explain_difference(differing(recorded, identity)))}"
             raise BadInput(
                 f"the interrupted run in {partial} was started with other settings or seeds ({why}); resume it with "
                 "the same command, or start again with --overwrite instead of --resume"

@@ -57,10 +57,16 @@ def check_fits(spec, group: str, program, n_cells: int, limit) -> int:
 def _identity(spec, configs) -> dict:
     """What the sweep runs, whole: its spec, each group's config and the env source behind it
     (a ``file.py:Class`` env's hash), and its cells.  A resumed sweep must match it."""
+    from aac_jax.xla import cpu_backend
+
+    records = {name: checkpoint.config_record(c) for name, c in configs.items()}
     return {
         "spec": sweep_lib.spec_to_dict(spec),
-        "train_configs": {name: checkpoint.config_record(c)["train_config"] for name, c in configs.items()},
-        "env_sources": {name: checkpoint.config_record(c)["env_source"] for name, c in configs.items()},
+        "train_configs": {name: r["train_config"] for name, r in records.items()},
+        "env_sources": {name: r["env_source"] for name, r in records.items()},
+        # a plug-in edited, or the CPU set-up changed, between the stop and the resume would mix two sweeps
+        "plugins": {name: r["plugins"] for name, r in records.items()},
+        "cpu_isa": cpu_backend.isa_setting(),
     }
 
 
@@ -110,8 +116,13 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
                 "instead of --resume"
             ) from None
         if started != identity:
+            why = (
+                ", ".join(runner.explain_difference(runner.differing(started, identity)))
+                if isinstance(started, dict)
+                else "?"
+            )
             raise BadInput(
-                f"the interrupted sweep in {partial} was started with another spec or config; "
+                f"the interrupted sweep in {partial} was started with another spec or config (they differ in {why}); "
                 "resume it with the same spec, or start again with --overwrite instead of --resume"
             )
         outputs.claim(partial)
