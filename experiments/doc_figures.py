@@ -208,6 +208,22 @@ def fetch_speed() -> str:
     )
 
 
+def fetch_solver_speedup() -> str:
+    """How much faster the CPU FetchPush step is at the env's solver cap (10 and 10) than at
+    Gymnasium-Robotics' (100 and 50, every contact), from the paired rows of results/bench_envs.json."""
+    rows = [r for r in _json("bench_envs.json")["runs"] if r["env"] == "fetch_push" and "overrides" in r]
+    original = {"solver_iterations": 100, "ls_iterations": 50, "task_contacts": False}
+    capped = {r["parallel_envs"]: r["env_steps_per_s"] for r in rows if not r["overrides"]}
+    ratios = {
+        r["parallel_envs"]: capped[r["parallel_envs"]] / r["env_steps_per_s"]
+        for r in rows
+        if r["overrides"] == original and r["parallel_envs"] in capped
+    }
+    low, high = min(ratios.values()), max(ratios.values())
+    sizes = " and ".join(f"{n:,}" for n in sorted(ratios))
+    return f"{low:.1f} to {high:.1f} times as many env steps per second at {sizes} envs"
+
+
 def realtime_load() -> str:
     """The realtime pass under load, from results/deploy/realtime_under_load.json."""
     r = _json("deploy", "realtime_under_load.json")
@@ -341,6 +357,7 @@ FIGURES: dict[str, Callable[[], str]] = {
     "fetch_statistics": fetch_statistics,
     "fetch_dynamics": fetch_dynamics,
     "fetch_solver_checks": fetch_solver_checks,
+    "fetch_solver_speedup": fetch_solver_speedup,
     "td3_msd_time": td3_msd_time,
     "flights": flights,
     "sound_protocol_time": sound_protocol_time,

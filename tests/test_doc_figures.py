@@ -12,6 +12,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MEASURED = re.compile(
     r"(?<![\w.])\d[\d,]*(?:\.\d+)?\s?(?:%|x\b|s\b|ms\b|min\b|minutes\b|h\b|hours\b|env steps/s)"
     r"|\b(?:under|about|within|in) (?:a|one) (?:minute|hour)\b"
+    # a ratio in words: "2.5 to 2.7 times", "3 times faster", "4-fold", "twice as fast"
+    r"|(?<![\w.])\d[\d,]*(?:\.\d+)?(?:\s?(?:to|-|–)\s?\d[\d,]*(?:\.\d+)?)?[\s-]?(?:times\b|fold\b)"
+    r"|\b(?:twice|thrice|half) as (?:fast|slow|long|large|many|much)\b"
 )
 # (page, the figure with a little context): settings and definitions, not measurements
 SETTINGS = [
@@ -76,6 +79,10 @@ def test_no_measured_figure_outside_a_span(experiment):
         "The sweep takes about 15 min on the CPU."
     ]
     assert unbacked("docs/python-api.md", "runs in under a minute") != []
+    # and a ratio typed in words, the audit's own example among them
+    for typed in ("the sweep ran 2.5 to 2.7 times faster", "a 4-fold speed-up", "3 times the rate", "twice as fast"):
+        assert unbacked("README.md", f"On the H100 {typed} than before.") != [], typed
+    assert unbacked("README.md", "Each seed trains one actor.") == []
 
 
 def test_no_page_or_docstring_cites_a_reference_file_the_repository_does_not_have():
