@@ -267,9 +267,13 @@ def _header(r: dict) -> list[str]:
     b = r["baseline"]
     if b and b["wall_s"]:
         total = sum(w for w in r["wall_s"].values() if w is not None)
+        same_card = {r["devices"][n] for n in names} == {b["device"]}
         cost += (
             f"; together {total:.0f} s, {total / b['wall_s']:.1f}x the {b['seeds']}-seed sweep `{b['dir']}` "
             f"({b['wall_s']:.0f} s on {b['device']})"
+            if same_card  # a ratio of times holds only on one card
+            else f"; together {total:.0f} s; the {b['seeds']}-seed sweep `{b['dir']}` took {b['wall_s']:.0f} s on "
+            f"{b['device']}, another card, so the two times are not compared"
         )
     first = r["claims"][0]["verdicts"][0]["sets"][names[0]] if r["claims"] and r["claims"][0]["verdicts"] else None
     level = _level(first) if first else "the Bonferroni level"

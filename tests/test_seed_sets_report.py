@@ -119,3 +119,18 @@ def test_no_verdict_printed_without_borderline_moves_with_the_bootstrap_seed(swe
         assert not moved, (seed, moved)
         claims = {(c["claim"], c["env"], c["algorithm"]): c["verdict"] for c in sweep_report.all_claims(rows, spec)}
         assert all(claims[k] == v for k, v in stable_claims.items()), seed
+
+
+def test_wall_times_are_compared_only_on_one_card():
+    """The audit's finding: the 32-seed sets (an H200) were quoted as 1.4x a 5-seed sweep's H100 time. A
+    ratio of the two is given only where every set ran on the baseline's card."""
+    from helpers import load_experiment
+
+    report = load_experiment("seed_sets_report")
+    base = {"sets": {"a": {"dir": "A", "seeds": [1]}, "b": {"dir": "B", "seeds": [2]}}, "claims": [], "scope": ""}
+    base |= {"wall_s": {"a": 100.0, "b": 50.0}, "spec": "s"}
+    baseline = {"seeds": 5, "dir": "C", "wall_s": 200.0, "device": "H100"}
+    same = report._header({**base, "devices": {"a": "H100", "b": "H100"}, "baseline": baseline})[1]
+    other = report._header({**base, "devices": {"a": "H200", "b": "H200"}, "baseline": baseline})[1]
+    assert "together 150 s, 0.8x the 5-seed sweep" in same
+    assert "x the 5-seed sweep" not in other and "another card, so the two times are not compared" in other
