@@ -249,6 +249,28 @@ def _question_name(claim: dict) -> str:
     return f"{owner} ({threshold})"
 
 
+def paper_runs_agreement() -> str:
+    """On which env x algorithm pairs the two 5-seed runs of the paper's sweep give the same verdict,
+    per question, from results/paper/results.json and results/beyond/sweeps/paper/results.json."""
+    first, second = (_json(*where, "results.json")["claims"] for where in (("paper",), ("beyond", "sweeps", "paper")))
+    names = {
+        "reduces": "the paper's question (any reduction)",
+        "halves": "this project's stricter one (at least 50 % less error)",
+    }
+    parts = []
+    for question in dict.fromkeys(c["claim"] for c in first):
+        a = {(c["env"], c["algorithm"]): c["verdict"] for c in first if c["claim"] == question}
+        b = {(c["env"], c["algorithm"]): c["verdict"] for c in second if c["claim"] == question}
+        same = [k for k in a if b.get(k) == a[k]]
+        differ = [f"{env} under {algo} ({a[(env, algo)]} in one, {b.get((env, algo))} in the other)" for env, algo in a
+                  if (env, algo) not in same]  # fmt: skip
+        parts.append(
+            f"on {names.get(question, question)} they agree on {len(same)} of the {len(a)} env x algorithm pairs"
+            + (f" and differ on {', '.join(differ)}" if differ else "")
+        )
+    return "; ".join(parts)
+
+
 def paper32_sets() -> str:
     """Each 32-seed set's verdict on each question, per env and algorithm, from results/paper32/seed_sets.json."""
     r = _json("paper32", "seed_sets.json")
@@ -349,6 +371,7 @@ FIGURES: dict[str, Callable[[], str]] = {
     "cpu_isa": cpu_isa,
     "paper32_sets": paper32_sets,
     "paper32_pooled": paper32_pooled,
+    "paper_runs_agreement": paper_runs_agreement,
     "prereg_outcome": prereg_outcome,
     "held_out_replication": held_out_replication,
     "realtime_load": realtime_load,
