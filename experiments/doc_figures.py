@@ -320,6 +320,22 @@ def prereg_outcome() -> str:
     return "; ".join(parts)
 
 
+def prereg_arm_trusted() -> str:
+    """The pre-registered test's arm actors with every fit trusted (the coupled verdict at R^2 >= 0),
+    both seed sets pooled, from results/beyond/stability_prereg/prereg.json."""
+    r = _json("beyond", "stability_prereg", "prereg.json")
+    (t,) = [
+        t
+        for t in r["tables"]
+        if (t["env"], t["seed_set"], t["verdict"]) == ("robot_arm", "pooled", "coupled, R^2 >= 0")
+    ]
+    sens = t["sensitivity"]
+    return (
+        f"it flags {t['tp']} of the {t['made_worse']} arm actors that PID(1.3, 0.1, 0.1) made worse, with "
+        f"{t['fp']} false alarms (sensitivity {sens['point']:.2f} [{sens['low']:.2f}, {sens['high']:.2f}], 95 %)"
+    )
+
+
 def held_out_replication() -> str:
     """The gains chosen on each 32-seed set and their gain over the paper's PID on the other set's actors."""
     parts = []
@@ -373,6 +389,7 @@ FIGURES: dict[str, Callable[[], str]] = {
     "paper32_pooled": paper32_pooled,
     "paper_runs_agreement": paper_runs_agreement,
     "prereg_outcome": prereg_outcome,
+    "prereg_arm_trusted": prereg_arm_trusted,
     "held_out_replication": held_out_replication,
     "realtime_load": realtime_load,
     "fetch_validation": fetch_validation,
