@@ -127,8 +127,10 @@ def test_an_installed_plugin_package_reaches_train_sweep_and_eval(fresh_venv, ti
     metrics = json.load(open(os.path.join(run, "metrics.json")))
     assert list(metrics["train"])[4:] == ["bellman_loss", "policy_loss", "q_mean", "log_prob"]  # the agent's own
     config = json.load(open(os.path.join(run, "config.json")))
-    assert config["plugins"]["agent"] == {"name": "fixed_sac", "module": "aac_plugin_example.agent",
-                                          "origin": "entry point of aac-plugin-example"}  # fmt: skip
+    agent = dict(config["plugins"]["agent"])
+    assert re.fullmatch(r"[0-9a-f]{64}", agent.pop("source_sha256") or "")  # its code's digest, for a resume
+    assert agent == {"name": "fixed_sac", "module": "aac_plugin_example.agent",
+                     "origin": "entry point of aac-plugin-example"}  # fmt: skip
     evaluated = _run(v, "eval", "--run", "plugin_run", "--eval-adviser", "leaky:1,1,5")
     assert "point_line" in evaluated.stdout and "leaky(1,1,tau=5)" in evaluated.stdout
 

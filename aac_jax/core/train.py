@@ -484,10 +484,18 @@ def make_train(config: config_lib.TrainConfig) -> TrainProgram:
             f"buffer_size ({config.buffer_size}) over num_envs ({config.num_envs}) must exceed the env's episode "
             f"limit ({env.max_steps}): each env keeps its own ring of buffer_size / num_envs transitions"
         )
+    agent = make_agent(config, env.action_size)
+    if not type(agent).__module__.startswith("aac_jax."):  # a plug-in's: its contract, before anything compiles
+        from aac_jax.agents import contract
+
+        contract.check(
+            agent, config.algo, obs_lib.input_size(env), env.action_size, config.batch_size,
+            config_lib.traced_hparams(config),
+        )  # fmt: skip
     p = _Parts(
         config=config,
         env=env,
-        agent=make_agent(config, env.action_size),
+        agent=agent,
         lockstep=config_lib.lockstep_evaluation(config),
         num_chunks=config.total_steps // config.eval_interval,
         default_hparams=config_lib.traced_hparams(config),
