@@ -240,8 +240,8 @@ def test_bench_envs_profiles_the_parts_of_the_step(tmp_path):
     before any is timed, and the whole step's trace (a CPU trace holds no device kernels: it says so)."""
     out = tmp_path / "bench_envs.json"
     script = os.path.join(ROOT, "experiments", "bench_envs.py")
-    argv = [sys.executable, script, "--names", "mass_spring_damper", "--envs", "3", "--steps", "4", "--set", "physics=mjx"]
-    argv += ["--bare", "--profile", "--compile-threads", "2", "--out", str(out)]
+    argv = [sys.executable, script, "--names", "mass_spring_damper", "--envs", "3", "--steps", "4"]
+    argv += ["--set", "physics=mjx", "--bare", "--profile", "--compile-threads", "2", "--out", str(out)]
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = json.loads(out.read_text())["runs"]
