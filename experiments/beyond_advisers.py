@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import sys
 import time
 from typing import Optional
@@ -207,10 +208,15 @@ def table(report: dict, key: str = "validation") -> str:
     return "\n".join(lines)
 
 
+def actor_seeds(labels: list) -> list[int]:
+    """Each actor's training seed, from its label ("SAC, train none (1,0,0), seed 1001")."""
+    return [int(re.search(r"seed (\d+)$", label).group(1)) for label in labels]
+
+
 def intervals_table(report: dict) -> str:
     """Per env and quoted adviser, on the quoted actors' validation episodes: the mean error with its
-    95 % bootstrap interval over actors, and its reduction against no adviser and against the
-    paper's PID, paired by actor."""
+    95 % bootstrap interval over seeds (a seed's actors, one per cell, resampled together), and its
+    reduction against no adviser and against the paper's PID, paired by actor."""
     from aac_jax.run import stats
 
     lines = [
@@ -221,14 +227,15 @@ def intervals_table(report: dict) -> str:
         sse = np.asarray(env["validation"]["steady_state_error"], np.float64)
         names = list(env["quoted"])
         paper = names.index("paper PID") if "paper PID" in names else None
+        seeds = actor_seeds(env["actors"])
         for a, name in enumerate(env["quoted"]):
-            mean = stats.bootstrap(stats.mean, sse[:, a])
+            mean = stats.bootstrap_by_seed(stats.mean, seeds, sse[:, a])
             cells = [stats.interval_text(mean, ".4f")]
             for base in (0, paper):
                 cells.append(
                     ""
                     if base is None or a <= base
-                    else stats.interval_text(stats.bootstrap(stats.reduction, sse[:, base], sse[:, a]))
+                    else stats.interval_text(stats.bootstrap_by_seed(stats.reduction, seeds, sse[:, base], sse[:, a]))
                 )
             lines.append(f"| {env['env']} | {name}: {env['labels'][name]} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -260,8 +267,9 @@ def markdown(report: dict) -> str:
             "",
             *(
                 [
-                    "With intervals, on the held-out actors (percentile bootstrap over actors, the reductions "
-                    "paired by actor: 1 - mean error / the other's mean error):",
+                    "With intervals, on the held-out actors (percentile bootstrap over seeds, each seed's actors "
+                    "resampled together since they share it; the reductions paired by actor: 1 - mean error / the "
+                    "other's mean error):",
                     "",
                     intervals_table(report),
                     "",

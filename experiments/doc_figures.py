@@ -349,7 +349,8 @@ def held_out_replication() -> str:
             sse = np.asarray(env["validation"]["steady_state_error"], np.float64)
             names = list(env["quoted"])
             paper, tuned = names.index("paper PID"), names.index("tuned PID")
-            cut = stats.bootstrap(stats.reduction, sse[:, paper], sse[:, tuned]).as_dict()
+            seeds = [int(label.rsplit("seed ", 1)[1]) for label in env["actors"]]  # a seed's actors go together
+            cut = stats.bootstrap_by_seed(stats.reduction, seeds, sse[:, paper], sse[:, tuned]).as_dict()
             edge = (
                 f", at the grid's edge ({'; '.join(env['tuned_pid_on_grid_edge'])})"
                 if env["tuned_pid_on_grid_edge"]
@@ -357,7 +358,7 @@ def held_out_replication() -> str:
             )
             cells.append(f"{env['env']} {env['labels']['tuned PID']}{edge}, {_interval(cut)} against the paper's PID")
         parts.append(f"{way}: " + "; ".join(cells))
-    return ". ".join(parts) + " (95 % intervals, paired by actor)"
+    return ". ".join(parts) + " (95 % intervals over seeds, paired by actor)"
 
 
 def cpu_isa() -> str:

@@ -123,3 +123,27 @@ def test_the_median_per_seed_reduction_is_the_median_of_each_seeds_own_ratio():
     # per seed: 1 - 0.5, 1 - 1.5, 1 - 0.25 -> 0.5, -0.5, 0.75; median 0.5; ratio of means 1 - 4.5/7
     assert stats.median_reduction(base, advised) == 0.5
     assert np.isclose(stats.reduction(base, advised), 1 - 4.5 / 7)
+
+
+def test_the_seed_bootstrap_resamples_seeds_with_all_their_actors():
+    """Against a NumPy loop of the cluster bootstrap (same draws of seeds): 3 actors on each of 12
+    seeds; and actors identical within a seed give the one-actor-per-seed interval exactly."""
+    from aac_jax.run import stats
+
+    rng = np.random.default_rng(5)
+    seeds = np.repeat(np.arange(100, 112), 3)
+    base, advised = rng.uniform(1, 2, 36), rng.uniform(0.2, 1.5, 36)
+    got = stats.bootstrap_by_seed(stats.reduction, seeds, base, advised, reps=500)
+    draws = np.random.default_rng(stats.SEED).integers(0, 12, size=(500, 12))
+    values = []
+    for row in draws:
+        pick = np.concatenate([np.flatnonzero(seeds == 100 + k) for k in row])
+        values.append(1 - advised[pick].mean() / base[pick].mean())
+    low, high = np.percentile(values, [2.5, 97.5])
+    assert got.point == pytest.approx(1 - advised.mean() / base.mean())
+    assert (got.low, got.high) == pytest.approx((low, high))
+    same = stats.bootstrap_by_seed(stats.mean, seeds, np.repeat(base[::3], 3), reps=500)
+    one = stats.bootstrap(stats.mean, base[::3], reps=500)
+    assert (same.point, same.low, same.high) == pytest.approx((one.point, one.low, one.high))
+    with pytest.raises(ValueError, match="as many actors"):
+        stats.bootstrap_by_seed(stats.mean, [1, 1, 2], [0.1, 0.2, 0.3])

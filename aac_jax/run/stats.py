@@ -125,6 +125,26 @@ def bootstrap(statistic: Callable, *samples, level: float = 1 - ALPHA, reps: int
     return Interval(point, float(low), float(high), float(level))
 
 
+def bootstrap_by_seed(statistic: Callable, seeds, *samples, level: float = 1 - ALPHA, reps: int = REPS,
+                      seed: int = SEED) -> Interval:  # fmt: skip
+    """:func:`bootstrap` of values of actors that share seeds (a sweep's cells trained on one seed):
+    ``samples`` hold one value per actor and ``seeds`` each actor's seed; a resample draws seeds
+    with replacement and takes every actor of each, so actors of one seed are never counted as
+    independent draws.  ``statistic`` sees each resample's actors pooled along the last axis (as
+    :func:`bootstrap` passes seeds).  Every seed must hold the same number of actors."""
+    seeds = [int(s) for s in seeds]
+    groups = [[i for i, s in enumerate(seeds) if s == k] for k in sorted(set(seeds))]
+    if len({len(g) for g in groups}) != 1:
+        raise ValueError(f"every seed must hold as many actors as the others, got {sorted({len(g) for g in groups})}")
+    grid = np.asarray(groups).T  # (actors per seed, seeds): the seed is the resampled last axis
+    arrays = [np.asarray(x, np.float64)[grid] for x in samples]
+
+    def pooled(*xs):
+        return statistic(*[np.moveaxis(x, 0, -2).reshape(x.shape[1:-1] + (-1,)) for x in xs])
+
+    return bootstrap(pooled, *arrays, level=level, reps=reps, seed=seed)
+
+
 def diverged(*samples) -> int:
     """Seeds (positions along the last axis) holding a non-finite value in any of ``samples``."""
     bad = np.zeros(np.shape(samples[0])[-1], bool)
