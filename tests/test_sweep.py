@@ -476,3 +476,15 @@ def test_the_fetch_gpu_specs_hold_the_authors_grid_in_their_command(name):
     assert kinds == {(1.0, ki, s) for ki in (0.3, 1.0) for s in (0.1, 0.2, 0.3)}
     loaded = sweep.load_spec(os.path.join(SPECS, name))
     assert dict(loaded.train)["num_envs"] == 128 and len(loaded.seeds) == 8
+
+
+def test_each_verdict_shows_every_strategy_and_the_deciding_rule_is_dated():
+    """Record point 2: the deciding-strategy rule came after the paper runs, and the page says so; a
+    verdict is "some one of the strategies held", so each verdict line gives every strategy's figure."""
+    text = open(os.path.join(os.path.dirname(__file__), "..", "results", "paper", "RESULTS.md")).read()
+    assert "The rule that picks which strategy is quoted beside a verdict was written after these runs" in text
+    verdicts = [line for line in text.splitlines() if line.startswith("- **") and "Decided by" in line]
+    assert len(verdicts) == 12  # 6 env x algorithm pairs, 2 questions
+    for line in verdicts:
+        every = line.split("Every strategy judged: ", 1)[1]
+        assert every.count("adviser [train") == 3, line

@@ -63,6 +63,26 @@ DECIDING_RULE = (
 )
 
 
+DECIDING_RULE_FIXED = "2026-12-24T06:57:02Z d80ca8a"
+"""When (and at which commit) :data:`DECIDING_RULE` was written: after the 5- and 32-seed paper runs,
+whose pages say so (the rule picks which figure is quoted; it changes no verdict)."""
+
+
+def deciding_rule_timing(meta: dict) -> str:
+    """Whether :data:`DECIDING_RULE` was written before or after this sweep's runs."""
+    fixed, commit = DECIDING_RULE_FIXED.split()
+    finished = meta.get("finished_at")
+    if finished and finished < fixed:
+        return (
+            f"The rule that picks which strategy is quoted beside a verdict was written after these runs (on "
+            f"{fixed[:10]}, {commit}; they had finished by {finished[:10]}): it picks the figure quoted, not the "
+            "verdict, and every strategy's figure stands beside it."
+        )
+    if finished:
+        return f"The rule that picks which strategy is quoted was written before these runs ({fixed[:10]}, {commit})."
+    return f"The rule that picks which strategy is quoted was written on {fixed[:10]} ({commit})."
+
+
 def strategy_name(train_gains, eval_gains) -> str:
     trained, evaluated = not spec_of(train_gains).is_identity, not spec_of(eval_gains).is_identity
     name = {
@@ -439,8 +459,18 @@ def _rule_lines() -> list[str]:
     ]
 
 
-def _claim_lines(claim, verdicts, meta) -> list[str]:
-    """One claim: its question, threshold and source, and each env and algorithm's verdict."""
+def _every_strategy(rows, v, claim_name: str) -> str:
+    """Each strategy judged for one verdict: its reduction interval and its own verdict on the claim."""
+    judged = [r for r in rows if (r["env"], r["algorithm"]) == (v["env"], v["algorithm"]) and "verdict" in r]
+    return "; ".join(
+        f"{r['strategy']}: {_interval(r['reduction_interval'])}, {r['claims'][claim_name]['verdict']['both']}"
+        for r in judged
+    )
+
+
+def _claim_lines(claim, verdicts, meta, rows=()) -> list[str]:
+    """One claim: its question, threshold and source, and each env and algorithm's verdict, with
+    every strategy's figure beside the deciding one's."""
     metric = "steady-state error (sound)" if claim.metric == "steady_state_error" else "final error (the authors')"
     threshold = "any reduction" if claim.threshold == 0 else f"a reduction of at least {100 * claim.threshold:g} %"
     lines = [
@@ -463,20 +493,21 @@ def _claim_lines(claim, verdicts, meta) -> list[str]:
                 "interval to judge by)."
             )
             continue
+        every = _every_strategy(rows, v, claim.name)
         lines.append(
             f"- **{v['env']}, {v['algorithm']}: {verdict_text(v['verdict'], v['flip_rate'])}.** Decided by {v['best']}: "
             f"reduction {_interval(v['reduction_interval'])}, return change "
             f"{_interval(v['return_change_interval'], percent=False)} ({level} intervals; error half {halves['error']}, "
-            f"return half {halves['return']})."
+            f"return half {halves['return']})." + (f" Every strategy judged: {every}." if every else "")
         )
     return lines + [""]
 
 
 def _claims(spec, rows, meta) -> list[str]:
     """Every claim the spec asks, with the rule that judges them."""
-    lines = _rule_lines()
+    lines = _rule_lines() + [deciding_rule_timing(meta), ""]
     for claim in claims_lib.declared(spec):
-        lines += _claim_lines(claim, claims(rows, claim.name), meta)
+        lines += _claim_lines(claim, claims(rows, claim.name), meta, rows)
     return lines
 
 
