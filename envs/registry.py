@@ -44,6 +44,7 @@ from typing import NamedTuple
 from aac_jax import plugins
 from aac_jax.errors import BadInput
 
+from . import validation
 from .base import GoalEnv, Rules, config_with_overrides
 
 HOOKS = ("_sample_initial", "_eval_initial", "_physics_step", "_observe")
@@ -278,7 +279,13 @@ def make(name: str, variant: str | None = None, **overrides) -> GoalEnv:
         raise BadInput(f"unknown variant {variant!r} for env {name!r}; valid variants: {', '.join(valid)}")
     if "variant" in {f.name for f in dataclasses.fields(config_cls)}:
         overrides = dict(overrides, variant=variant)
-    env = env_cls(config_with_overrides(config_cls, name, overrides))
+    config = config_with_overrides(config_cls, name, overrides)
+    ranges, choices = getattr(env_cls, "config_ranges", {}), getattr(env_cls, "config_choices", {})
+    if not _shipped(env_cls) and (ranges or choices):
+        # the ranges an env declares are what its --help lists: enforced here for every env (the shipped
+        # ones check theirs in their own constructors), the declared fields alone
+        validation.validate(name, config, ranges, choices, only=set(ranges) | set(choices))
+    env = env_cls(config)
     check_built(env)
     if not _shipped(env_cls):
         check_hooks(env)

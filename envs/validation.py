@@ -47,9 +47,12 @@ def _shape(value):
     return ()
 
 
-def validate(env: str, config, ranges: dict, choices: dict = {}) -> None:
-    """Raise BadInput naming the first field of ``config`` that is out of its type or range."""
+def validate(env: str, config, ranges: dict, choices: dict = {}, only=None) -> None:
+    """Raise BadInput naming the first field of ``config`` that is out of its type or range
+    (``only``: check just these fields)."""
     for field in dataclasses.fields(config):
+        if only is not None and field.name not in only:
+            continue
         name, value, default = field.name, getattr(config, field.name), field.default
         where = f"{env}: {name}"
         if name in choices:

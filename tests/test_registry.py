@@ -218,3 +218,33 @@ def test_hooks_that_do_not_fit_the_declared_sizes_are_named_at_make():
     envs.register("step_changes_the_state", StepChangesTheState, GoodConfig, replace=True)
     with pytest.raises(BadInput, match=r"_physics_step\(data, action\) returns a physics state unlike"):
         envs.make("step_changes_the_state")
+
+
+def test_a_plugin_envs_declared_ranges_are_enforced_by_make():
+    """An env's config_ranges show in --help; envs.make enforces them for a plug-in env too (the
+    shipped envs check theirs themselves), the declared fields alone."""
+    import dataclasses
+
+    from aac_jax.envs.mass_spring_damper import MassSpringDamper, MassSpringDamperConfig
+    from aac_jax.envs.validation import POSITIVE
+
+    @dataclasses.dataclass(frozen=True)
+    class DampedConfig(MassSpringDamperConfig):
+        damping: float = 0.5
+        note: object = None  # an undeclared field of any type is left alone
+
+    class Damped(MassSpringDamper):
+        name = "damped_ranges"
+        config_ranges = {"damping": POSITIVE}
+
+        def __init__(self, config=DampedConfig()):
+            super().__init__(MassSpringDamperConfig())
+            self.config = config
+
+    envs.register("damped_ranges", Damped, DampedConfig, replace=True)
+    try:
+        assert envs.make("damped_ranges", damping=0.2, note=object()).config.damping == 0.2
+        with pytest.raises(BadInput, match="damped_ranges: damping must be"):
+            envs.make("damped_ranges", damping=-1.0)
+    finally:
+        envs.unregister("damped_ranges")

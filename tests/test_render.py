@@ -46,3 +46,38 @@ def test_render_bad_input(cli, cli_in_process, tmp_path, trained_run):
         assert proc.returncode == 2, (args, proc.stderr)
         assert message in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "x.gif").exists()
+
+
+def test_render_an_env_without_mujoco_state(cli_in_process, tmp_path):
+    """A plug-in env whose state is no MuJoCo data renders with the plot backend (auto picks it), and
+    --backend mujoco is refused in one line, instead of a traceback."""
+    plugin = tmp_path / "plain_state_plugin.py"
+    plugin.write_text(
+        "import jax.numpy as jnp\n"
+        "from aac_jax import envs\n"
+        "from aac_jax.envs.mass_spring_damper import MassSpringDamper, MassSpringDamperConfig\n"
+        "class PlainSpring(MassSpringDamper):\n"
+        "    name = 'plain_spring'\n"
+        "    def _sample_initial(self, key):\n"
+        "        data, goal = super()._sample_initial(key)\n"
+        "        return (data.qpos, data.qvel), goal\n"
+        "    def _eval_initial(self, index):\n"
+        "        data, goal = super()._eval_initial(index)\n"
+        "        return (data.qpos, data.qvel), goal\n"
+        "    def _physics_step(self, data, action):\n"
+        "        d = super()._physics_step(self._wrap(data), action)\n"
+        "        return (d.qpos, d.qvel)\n"
+        "    def _observe(self, data):\n"
+        "        return super()._observe(self._wrap(data))\n"
+        "    def _wrap(self, data):\n"
+        "        from aac_jax.envs.joints import JointState\n"
+        "        return JointState(qpos=data[0], qvel=data[1])\n"
+        "envs.register('plain_spring', PlainSpring, MassSpringDamperConfig, replace=True)\n"
+    )
+    out = tmp_path / "plain.gif"
+    args = ["--plugin", str(plugin), "--env", "plain_spring", "--steps", "12"]
+    done = cli_in_process("render", *args, "--out", str(out))
+    assert done.returncode == 0 and "rendered with matplotlib" in done.stdout, done.stderr[-2000:]
+    refused = cli_in_process("render", *args, "--backend", "mujoco", "--out", str(tmp_path / "m.gif"))
+    assert refused.returncode == 2 and "has no MuJoCo scene to draw" in refused.stderr
+    assert "Traceback" not in refused.stderr and not (tmp_path / "m.gif").exists()

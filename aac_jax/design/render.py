@@ -14,6 +14,7 @@ import shutil
 from typing import Callable, Optional
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from aac_jax.core import evaluate as eval_lib
@@ -21,7 +22,15 @@ from aac_jax.errors import BadInput
 
 
 def _qpos(data):
-    return data.qpos if hasattr(data, "qpos") else data.data.qpos
+    """The MuJoCo joint state a frame draws: the env's own, a wrapped one's, or (an env whose state is
+    not MuJoCo's) none, which the plot backend does without."""
+    for holder in (data, getattr(data, "data", None)):
+        if hasattr(holder, "qpos"):
+            return holder.qpos
+    state = getattr(data, "state", None)  # Fetch on MuJoCo Warp carries MuJoCo's state as a dict
+    if isinstance(state, dict) and "qpos" in state:
+        return state["qpos"]
+    return jnp.zeros((0,), jnp.float32)
 
 
 def rollout(env, policy: Callable, adviser, episode: int, steps: int, key=None):
@@ -181,7 +190,10 @@ def render(
     qpos, achieved, desired, fake = rollout(env, policy, adviser, episode, steps)
     stride = max(1, int(round(1.0 / (fps * env.dt))))
     frames, used = None, None
-    if backend in ("auto", "mujoco"):
+    drawable = hasattr(env, "mj_model") and qpos.shape[-1] > 0
+    if backend == "mujoco" and not drawable:
+        raise BadInput(f"{env.name} has no MuJoCo scene to draw (its state is not MuJoCo's); use --backend matplotlib")
+    if backend in ("auto", "mujoco") and drawable:
         try:
             frames, used = _mujoco_frames(env, qpos, desired, fake, width, height, stride), "mujoco"
         except Exception as err:  # no GL context on this machine
