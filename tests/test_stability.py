@@ -247,6 +247,7 @@ def test_stability_and_tune_commands(cli, cli_in_process, trained_run, tmp_path)
     assert "PID(1.3,0.1,0.1,T=0.1)" in proc.stdout
     saved = json.load(open(run / "stability.json"))
     assert len(saved["model"]["a0"]) == 4 and saved["cell"] == 0
+    assert saved["dims"] == [0, 1]  # without --dims, the env's steady_state_dims (the spring's positions) are judged
     assert json.load(open(tmp_path / "model.json"))["verdicts"]
     proc = cli_in_process(
         "tune", "--run", str(run), "--kp", "1:1.5:0.25", "--ki", "0:0.2:0.1", "--kd", "0,", "--horizon", "60"

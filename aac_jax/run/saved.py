@@ -30,7 +30,7 @@ def identify_run(run_dir: str, cell: int = 0, seed: int = 0, probe: st.ProbeSett
     Returns ``(program, run, actor params, model, judged dims)``.
     """
     program, run, params = load_actor(run_dir, cell)
-    dims = st.judged_dims(program.env.goal_size, dims)
+    dims = st.judged_dims(program.env.goal_size, program.env.steady_state_dims if dims is None else dims)
     model = st.identify(program.agent.policy(params), program.env, jax.random.PRNGKey(seed), probe)
     settings = dataclasses.asdict(probe)
     min_r2 = settings.pop("min_r2")
@@ -129,6 +129,8 @@ def tune_run(
         )
     else:
         program, _, params = load_actor(run_dir, cell)
+    if dims is None:  # the dimensions the env's steady-state error measures, as the verdicts elsewhere judge
+        dims = program.env.steady_state_dims
     config = program.config
     horizon = int(horizon or config.eval_horizon)
     window = min(config.steady_state_window, horizon)
