@@ -123,6 +123,12 @@ def register(name: str, env_cls, config_cls=None, variants: tuple | None = None,
     _REGISTRY.register(name, env_cls, replace=replace, **options)
 
 
+def origin(name: str):
+    """Where env ``name`` came from (shipped, ``register()``, an installed entry point), or None."""
+    entry = _REGISTRY.entry(name)
+    return entry.origin if entry else None
+
+
 def unregister(name: str) -> None:
     """Remove an env registered by :func:`register` (a test's own, say)."""
     _REGISTRY.unregister(name)

@@ -593,6 +593,7 @@ def test_a_plugin_edited_between_the_stop_and_the_resume_is_named(tmp_path, cli_
     running.wait()
     recorded = json.loads((partial / "identity.json").read_text())["plugins"]["env"]
     assert recorded["source_sha256"] == checkpoint.hashlib.sha256(plugin.read_bytes()).hexdigest()
+    assert recorded["origin"] == "register()"  # where it came from, as an agent's record says
     plugin.write_text(EDITED_PLUGIN + "\n# the step was changed here\n")
     done = cli_in_process("train", *args, "--resume")
     line = _one_line(done)

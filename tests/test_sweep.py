@@ -367,6 +367,10 @@ def test_a_sweep_over_an_env_file_keeps_everything_in_its_folder_and_keys_cells_
         assert f"Seeds {seeds[0]}, {seeds[1]} (2 per cell)" in (out / "RESULTS.md").read_text()
         assert json.loads((out / "line-PointLine" / "checkpoint_meta.json").read_text())["cells"][0]["seed"] == seeds[0]
         assert "paper" not in (out / "RESULTS.md").read_text().lower()  # a user's sweep: the default question
+        plugin = json.loads((out / "config.json").read_text())["plugins"]["line-PointLine"][
+            "env"
+        ]  # the sweep records it
+        assert plugin["module"] and plugin["origin"] and len(plugin["source_sha256"] or "") == 64, plugin
     assert [r["seeds"] for r in outs[1]["rows"]] == [[1, 2]] * 2 and [r["seeds"] for r in outs[3]["rows"]] == [
         [3, 4]
     ] * 2

@@ -90,6 +90,12 @@ def register(kind, reference: Optional[str] = None, replace: bool = False) -> No
     _KINDS.register(kind, reference, replace=replace)
 
 
+def origin(name: str) -> Optional[str]:
+    """Where adviser kind ``name`` came from (shipped, ``register()``, an installed entry point), or None."""
+    entry = _KINDS.entry(name)
+    return entry.origin if entry else None
+
+
 def unregister(name: str) -> None:
     """Remove an adviser kind (a test's own, say)."""
     _KINDS.unregister(name)

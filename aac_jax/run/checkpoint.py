@@ -89,13 +89,15 @@ def plugin_record(config: config_lib.TrainConfig) -> dict:
         out["env"] = {
             "name": envs_lib.registry.portable_name(config.env),
             "module": env_cls.__module__,
+            "origin": envs_lib.registry.origin(config.env),
             "source_sha256": module_digest(env_cls.__module__),
         }
     specs = [config.hyper.train_adviser, *config.hyper.eval_advisers]
     foreign_kinds = {kinds.of_spec(s).name: kinds.of_spec(s).spec.__module__ for s in specs if foreign(type(s))}
     if foreign_kinds:
         out["adviser_kinds"] = [
-            {"name": k, "module": m, "source_sha256": module_digest(m)} for k, m in foreign_kinds.items()
+            {"name": k, "module": m, "origin": kinds.origin(k), "source_sha256": module_digest(m)}
+            for k, m in foreign_kinds.items()
         ]
     if out and plugins.loaded():
         out["loaded"] = list(plugins.loaded())
