@@ -204,3 +204,24 @@ def run_script(program: str, args: list, marker: str, timeout: int = 300, **kwar
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert marker in proc.stdout, proc.stdout[-2000:]
     return proc.stdout
+
+
+def kill_train_after_checkpoint(args: list, partial, chunk: int = 0, cwd=None) -> None:
+    """Run ``aac-jax train ARGS`` as a real process and kill -9 it once its partial folder holds a
+    progress checkpoint of chunk ``chunk`` or later (the run must not end first)."""
+    import glob
+    import time
+
+    def newest() -> int:
+        found = glob.glob(os.path.join(str(partial), "progress", "chunk-*"))
+        return max((int(p.rsplit("-", 1)[1]) for p in found), default=-1)
+
+    running = subprocess.Popen([sys.executable, "-m", "aac_jax.cli", "train", *args],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=cwd)  # fmt: skip
+    deadline = time.time() + 400
+    while newest() < chunk:
+        assert running.poll() is None, "the run ended before it could be killed"
+        assert time.time() < deadline
+        time.sleep(0.01)
+    running.kill()
+    running.wait()

@@ -66,25 +66,11 @@ def test_a_resumed_diverged_run_names_the_step_its_files_give(tmp_path, cli, tin
     """kill -9 after progress checkpoints of a run that diverged early, then --resume: the warning
     names the chunk where it diverged (restored from the checkpoint), the step summary.json gives,
     not the first chunk trained after the resume."""
-    import glob
-    import subprocess
-    import sys
-    import time
+    from helpers import kill_train_after_checkpoint
 
     out, partial = tmp_path / "run", tmp_path / ".run.partial"
     args = [*tiny_args, "--total-steps", "2000", "--checkpoint-every", "1", "--q-lr", "1e30", "--out", str(out)]
-    running = subprocess.Popen([sys.executable, "-m", "aac_jax.cli", "train", *args],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    deadline = time.time() + 400
-    saved = lambda: max(
-        (int(p.rsplit("-", 1)[1]) for p in glob.glob(str(partial / "progress" / "chunk-*"))), default=-1
-    )  # noqa: E731
-    while saved() < 3:
-        assert running.poll() is None, "the run ended before it could be killed"
-        assert time.time() < deadline
-        time.sleep(0.01)
-    running.kill()
-    running.wait()
+    kill_train_after_checkpoint(args, partial, chunk=3)
     resumed = cli("train", *args, "--resume", timeout=600)
     assert resumed.returncode == 3, resumed.stderr[-3000:]
     (diverged,) = json.loads((out / "summary.json").read_text())["diverged"]

@@ -572,8 +572,9 @@ def test_a_plugin_edited_between_the_stop_and_the_resume_is_named(tmp_path, cli_
     """kill -9 after a progress checkpoint of a run of a plug-in env; the plug-in's file is edited;
     --resume is refused (the two halves would be two programs), naming the plug-in's code, and
     config.json records the code's digest."""
-    import glob
     import json
+
+    from helpers import kill_train_after_checkpoint
 
     from aac_jax.run import checkpoint
 
@@ -582,15 +583,7 @@ def test_a_plugin_edited_between_the_stop_and_the_resume_is_named(tmp_path, cli_
     out, partial = tmp_path / "run", tmp_path / ".run.partial"
     args = ["--plugin", str(plugin), *tiny_args, "--env", "edited_spring", "--total-steps", "2000"]
     args += ["--checkpoint-every", "1", "--out", str(out)]
-    running = subprocess.Popen([sys.executable, "-m", "aac_jax.cli", "train", *args],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path)  # fmt: skip
-    deadline = time.time() + 400
-    while not glob.glob(str(partial / "progress" / "chunk-*")):
-        assert running.poll() is None, "the run ended before it could be killed"
-        assert time.time() < deadline
-        time.sleep(0.01)
-    running.kill()
-    running.wait()
+    kill_train_after_checkpoint(args, partial, cwd=tmp_path)
     recorded = json.loads((partial / "identity.json").read_text())["plugins"]["env"]
     assert recorded["source_sha256"] == checkpoint.hashlib.sha256(plugin.read_bytes()).hexdigest()
     assert recorded["origin"] == "register()"  # where it came from, as an agent's record says

@@ -95,12 +95,7 @@ def test_a_killed_train_resumes_to_the_same_bytes(tmp_path, cli, cli_in_process,
     """kill -9 of `aac-jax train` after a progress checkpoint; the partial folder says what it holds;
     a plain rerun is refused (the progress would be lost), another config's --resume too; --resume
     then finishes to the very metrics of an uninterrupted run."""
-    import glob
-    import subprocess
-    import sys
-    import time
-
-    from helpers import TINY
+    from helpers import TINY, kill_train_after_checkpoint
 
     long = [*tiny_args, "--total-steps", "2000", "--checkpoint-every", "1"]
     assert TINY["eval_interval"] == 200  # 10 chunks of 200 steps
@@ -109,15 +104,7 @@ def test_a_killed_train_resumes_to_the_same_bytes(tmp_path, cli, cli_in_process,
     assert done.returncode == 0, done.stderr[-3000:]
 
     out, partial = tmp_path / "run", tmp_path / ".run.partial"
-    command = [sys.executable, "-m", "aac_jax.cli", "train", *long, "--out", str(out)]
-    running = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 400
-    while not glob.glob(str(partial / "progress" / "chunk-*")):
-        assert running.poll() is None, "the run ended before it could be killed"
-        assert time.time() < deadline
-        time.sleep(0.01)
-    running.kill()
-    running.wait()
+    kill_train_after_checkpoint([*long, "--out", str(out)], partial)
     assert not out.exists()
     note = (partial / "RESUME.txt").read_text()
     assert "An aac-jax train in progress, or interrupted: mass_spring_damper" in note and "--resume" in note
