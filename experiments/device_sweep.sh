@@ -19,8 +19,14 @@ mkdir -p "$work"
 start=--overwrite
 [ -d "$work/.$name.partial" ] && start=--resume
 rc=0
-PYTHONUNBUFFERED=1 timeout "${SWEEP_BUDGET_S:-0}" bash experiments/device_run.sh -m aac_jax.cli sweep "$spec" \
-  --out "$work/$name" $start --no-progress --checkpoint-every "${CHECKPOINT_EVERY:-1000}" || rc=$?
+# A sweep that finished in an earlier call (one whose evaluation or packing below outlasted it) is
+# kept: the same command goes on from there, instead of starting it again over its results.
+if [ -f "$work/$name/results.json" ] && [ "$start" = --overwrite ]; then
+  echo "sweep $name finished in an earlier call: kept"
+else
+  PYTHONUNBUFFERED=1 timeout "${SWEEP_BUDGET_S:-0}" bash experiments/device_run.sh -m aac_jax.cli sweep "$spec" \
+    --out "$work/$name" $start --no-progress --checkpoint-every "${CHECKPOINT_EVERY:-1000}" || rc=$?
+fi
 if [ "$rc" = 124 ]; then
   ls "$work/.$name.partial"/*/timing.json 2>/dev/null || true
   echo "sweep stopped after SWEEP_BUDGET_S=$SWEEP_BUDGET_S s; run the same command again to resume it" >&2
