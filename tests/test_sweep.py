@@ -207,6 +207,9 @@ def test_killed_sweep_resumes_to_identical_results(tmp_path, cli, cli_in_process
     assert not partial.exists()
     timing = json.loads((out / "mass_spring_damper" / "timing.json").read_text())
     assert timing["resumed_from_episode"] > 0
+    clock = timing["chunk_clock_s"]  # every chunk's training seconds, the restored ones included
+    assert len(clock) == len(json.loads((out / "mass_spring_damper" / "metrics.json").read_text())["steps"])
+    assert all(b > a for a, b in zip([0.0, *clock], clock))
     for name in ("mass_spring_damper/metrics.json", "mass_spring_damper/eval_metrics.csv"):
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name
     assert json.loads((out / "results.json").read_text()) == json.loads((reference / "results.json").read_text())

@@ -112,10 +112,17 @@ def test_a_killed_train_resumes_to_the_same_bytes(tmp_path, cli, cli_in_process,
     assert refused.returncode == 2 and "pass --resume to continue it" in refused.stderr
     refused = cli_in_process("train", *long, "--out", str(out), "--resume", "--seed", "7")
     assert refused.returncode == 2 and "other settings or seeds" in refused.stderr
+    saved = max((partial / "progress").glob("chunk-*"), key=lambda p: int(p.name.split("-")[1]))
+    saved_clock = json.loads((saved / "clock.json").read_text())
     resumed = cli("train", *long, "--out", str(out), "--resume", timeout=600)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert not partial.exists() and not (out / "RESUME.txt").exists() and not (out / "progress").exists()
-    assert json.loads((out / "config.json").read_text())["resumed_from_chunk"] > 0
+    record = json.loads((out / "config.json").read_text())
+    assert record["resumed_from_chunk"] == len(saved_clock) > 0
+    # the training clock goes on from the checkpoint's: the chunks before it keep their times
+    clock = record["chunk_clock_s"]
+    assert len(clock) == 10 and clock[: len(saved_clock)] == saved_clock
+    assert all(b > a for a, b in zip([0.0, *clock], clock))
     for name in ("metrics.json", "eval_metrics.csv", "train_metrics.csv", "summary.txt"):
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name
 

@@ -98,6 +98,9 @@ class TrainConfig:
     """Hidden layer widths of actor and critics (plus the output layer: 3 layers); each >= 1."""
     activation: str = "selu"
     """Hidden activation: selu (authors' code), silu (paper text), relu, elu, tanh."""
+    normalize_inputs: bool = False
+    """Standardise the actor's and critics' inputs by the running mean and standard deviation of the
+    learner's minibatches, clipped to +-5 (HER's Fetch recipe; aac_jax.agents.normalised)."""
     critic_loss: str = "huber"
     """Critic regression loss: huber (smooth L1, authors' code) or mse."""
     her: str = "future"

@@ -48,6 +48,7 @@ from flax import struct
 from aac_jax import agents as agents_lib
 from aac_jax import envs as envs_lib
 from aac_jax.agents.base import LearnBatch, Metrics, NetworkSpec
+from aac_jax.agents.normalised import Normalised
 from aac_jax.core import config as config_lib
 from aac_jax.core import evaluate as eval_lib
 from aac_jax.core import her, replay
@@ -172,7 +173,8 @@ def make_agent(config: config_lib.TrainConfig, action_size: int):
         critic_loss=config.critic_loss,
         dtype=jnp.bfloat16 if config.matmul_precision == "bfloat16" else None,
     )
-    return agents_lib.make(config.algo, config.agent_settings, spec, action_size)
+    agent = agents_lib.make(config.algo, config.agent_settings, spec, action_size)
+    return Normalised(agent) if config.normalize_inputs else agent
 
 
 # ---- learning --------------------------------------------------------------------------------

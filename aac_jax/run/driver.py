@@ -257,6 +257,12 @@ class ChunkDone(NamedTuple):
     """The metrics of every chunk so far (what a progress checkpoint saves)."""
     host_state: Callable
     """``() -> the RunnerState as NumPy without padding`` (fetched only when called)."""
+    clock: tuple = ()
+    """The training seconds at the end of every chunk so far, each taken once its metrics were on
+    the host: from the first chunk's start (compile and init excluded, progress checkpoints'
+    writes included); a resumed run goes on from the clock its progress checkpoint saved, so work
+    lost to a stop and the restart are not in it (NaN for chunks restored from a checkpoint
+    saved without a clock)."""
 
 
 def divergence_bounds(program):
@@ -322,13 +328,17 @@ def train_in_chunks(
     state, rows, first = driver.state, [], 0
     startup = time.perf_counter() - start
     resumed = restore(driver) if restore is not None else None
+    clock = []
     if resumed is not None:
-        state, rows, first = resumed
+        state, rows, first = resumed[:3]
+        clock = list(resumed[3]) if len(resumed) > 3 and len(resumed[3]) == len(rows) else [float("nan")] * len(rows)
+    begun, before = time.perf_counter(), (clock[-1] if clock else 0.0)
     for c in range(first, program.num_chunks):
         state, metrics = driver.step(state, c)
         rows.append(metrics)
+        clock.append(before + time.perf_counter() - begun)
         if on_chunk is not None:
-            on_chunk(ChunkDone(c, metrics, rows, lambda: driver.to_host(state)))
+            on_chunk(ChunkDone(c, metrics, rows, lambda: driver.to_host(state), tuple(clock)))
     rows = align_chunks(rows, driver.finish(state))
     jax.block_until_ready(state)
     if devices is not None:
@@ -520,7 +530,7 @@ def _run(program, config, seeds, kept: Kept, show_progress, devices=None, wandb=
         mininterval=0.5,
     )
 
-    warned, resumed_from = set(), 0
+    warned, resumed_from, clock = set(), 0, ()
     from_latest = progress.restorer(out, program) if kept.resume else None
 
     def restore(driver):
@@ -533,13 +543,15 @@ def _run(program, config, seeds, kept: Kept, show_progress, devices=None, wandb=
         return resumed
 
     def on_chunk(done: ChunkDone):
+        nonlocal clock
+        clock = done.clock
         bar.update(config.eval_interval)
         sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str("sse " + " ".join(f"{v:.3g}" for v in sse))
         stop_on_physics_overflow(done, seeds, config.eval_interval, program.env)
         warn_diverged(done, seeds, config.eval_interval, warned, bar, divergence_bounds(program))
         if kept.every and (done.index + 1) % kept.every == 0 and done.index + 1 < program.num_chunks:
-            progress.save(out, done.index, done.host_state(), done.rows)
+            progress.save(out, done.index, done.host_state(), done.rows, done.clock)
             kept.note(done.index + 1)
 
     kept.note(0)
@@ -555,7 +567,12 @@ def _run(program, config, seeds, kept: Kept, show_progress, devices=None, wandb=
     diverged = results.diverged_runs(arrays, seeds, steps, divergence_bounds(program))
     table = results.format_table(summary) + ("\n" + results.diverged_text(diverged) if diverged else "")
     if out:
-        times = {"wall_time_s": wall_time, "compile_time_s": compile_time, "resumed_from_chunk": resumed_from}
+        times = {
+            "wall_time_s": wall_time,
+            "compile_time_s": compile_time,
+            "resumed_from_chunk": resumed_from,
+            "chunk_clock_s": list(clock),
+        }
         _write_run(
             out,
             program,

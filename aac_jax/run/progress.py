@@ -6,7 +6,7 @@ agent and its settings, the seeds or cells: a train run's partial folder, or a s
 a checkpoint is resumed, and a finished group skipped, only for that very run.
 ``<folder>/progress/chunk-<c>/`` holds ``state.npz`` (every leaf of the state after chunk ``c``;
 NumPy rather than Orbax, which refuses the zero-size leaves of MJX data) and ``rows.npz`` (the
-ChunkMetrics of chunks 0..c).  It is written into a temporary
+ChunkMetrics of chunks 0..c) with ``clock.json`` (their training seconds).  It is written into a temporary
 sibling and renamed into place, so a kill during a write leaves the previous checkpoint
 whole; older ones are removed only after the new one is in place.
 """
@@ -26,6 +26,8 @@ from aac_jax.run.checkpoint import CheckpointError
 
 PROGRESS = "progress"
 IDENTITY = "identity.json"
+CLOCK = "clock.json"
+"""In a progress checkpoint: the training seconds at the end of each chunk so far."""
 NOTE = "RESUME.txt"
 """A partial train folder's note of what it holds and the command that continues it."""
 _NAME = re.compile(r"^chunk-(\d+)$")
@@ -57,8 +59,9 @@ def _dir(env_dir: str) -> str:
     return os.path.join(env_dir, PROGRESS)
 
 
-def save(env_dir: str, chunk: int, state, rows: list) -> str:
-    """Checkpoint ``state`` after ``chunk`` with the metrics ``rows`` of chunks 0..chunk."""
+def save(env_dir: str, chunk: int, state, rows: list, clock=()) -> str:
+    """Checkpoint ``state`` after ``chunk`` with the metrics ``rows`` of chunks 0..chunk and their
+    ``clock`` (the training seconds at each one's end, :class:`aac_jax.run.driver.ChunkDone`)."""
     folder = _dir(env_dir)
     os.makedirs(folder, exist_ok=True)
     final = os.path.join(folder, f"chunk-{chunk}")
@@ -68,6 +71,8 @@ def save(env_dir: str, chunk: int, state, rows: list) -> str:
     np.savez(os.path.join(tmp, "state.npz"), *[np.asarray(x) for x in jax.tree.leaves(jax.device_get(state))])
     stacked = jax.tree.map(lambda *xs: np.stack(xs), *rows)
     np.savez(os.path.join(tmp, "rows.npz"), *jax.tree.leaves(stacked))
+    with open(os.path.join(tmp, CLOCK), "w") as f:
+        json.dump([float(t) for t in clock], f)
     os.replace(tmp, final)
     for name in os.listdir(folder):
         match = _NAME.match(name)
@@ -86,7 +91,8 @@ def latest(env_dir: str):
 
 
 def restore(env_dir: str, chunk: int, state_template, row_template):
-    """(state, rows) of ``chunk``, into the structures of the templates; CheckpointError if unreadable."""
+    """(state, rows, clock) of ``chunk``, into the structures of the templates; CheckpointError if
+    unreadable.  ``clock`` is empty for a checkpoint saved before progress checkpoints kept one."""
     path = os.path.join(_dir(env_dir), f"chunk-{chunk}")
     try:
         with np.load(os.path.join(path, "state.npz")) as saved:
@@ -109,7 +115,12 @@ def restore(env_dir: str, chunk: int, state_template, row_template):
         raise CheckpointError(f"the progress checkpoint {path} holds metrics of another program")
     stacked = jax.tree.unflatten(treedef, leaves)
     rows = [jax.tree.map(lambda x, i=i: x[i], stacked) for i in range(chunk + 1)]
-    return state, rows
+    try:
+        with open(os.path.join(path, CLOCK)) as f:
+            clock = json.load(f)
+    except (OSError, ValueError):  # saved before checkpoints kept a clock: the times are not known
+        clock = []
+    return state, rows, clock if isinstance(clock, list) and len(clock) == chunk + 1 else []
 
 
 def clear(env_dir: str) -> None:
@@ -125,8 +136,8 @@ def finish(folder: str) -> None:
 
 
 def restorer(folder: str, program):
-    """A ``restore`` for ``driver.train_in_chunks``: ``(state, rows, next chunk)`` from the newest
-    progress checkpoint in ``folder``, placed as the driver wants it, or None when there is none."""
+    """A ``restore`` for ``driver.train_in_chunks``: ``(state, rows, next chunk, clock)`` from the
+    newest progress checkpoint in ``folder``, placed as the driver wants it, or None when there is none."""
 
     def from_latest(driver):
         done = latest(folder)
@@ -134,7 +145,7 @@ def restorer(folder: str, program):
             return None
         host_state = driver.to_host(driver.state)
         chunk_shape = jax.eval_shape(jax.vmap(program.run_chunk, in_axes=(0, None)), host_state, 0)[1]
-        host_state, rows = restore(folder, done, host_state, chunk_shape)
-        return driver.adopt(host_state), rows, done + 1
+        host_state, rows, clock = restore(folder, done, host_state, chunk_shape)
+        return driver.adopt(host_state), rows, done + 1, clock
 
     return from_latest

@@ -340,15 +340,18 @@ def _train_env(spec, group: _GroupRun, bar, checkpoint_every, devices=None, figu
     warned = set()
     labels = [f"{c.her}|{spec_of(c.train_adviser).label}|seed {c.seed}" for c in cells]
 
+    clock = ()
+
     def on_chunk(done: runner.ChunkDone):
-        c = done.index
+        nonlocal clock
+        c, clock = done.index, done.clock
         runner.stop_on_physics_overflow(done, labels, config.eval_interval, program.env)
         runner.warn_diverged(done, labels, config.eval_interval, warned, bar, runner.divergence_bounds(program))
         bar.update(config.eval_interval * len(cells))
         sse = np.mean(done.metrics.eval.steady_state_error, axis=(0, 2))
         bar.set_postfix_str(f"{env} ep {c + 1}: sse " + " ".join(f"{v:.3g}" for v in sse))
         if (c + 1) % checkpoint_every == 0 and c + 1 < program.num_chunks:
-            progress.save(env_dir, c, done.host_state(), done.rows)
+            progress.save(env_dir, c, done.host_state(), done.rows, done.clock)
 
     state, stacked, compile_time = runner.train_in_chunks(
         program, keys, hparams, on_chunk=on_chunk, devices=devices, restore=restore, compiled=group.compiled
@@ -371,6 +374,7 @@ def _train_env(spec, group: _GroupRun, bar, checkpoint_every, devices=None, figu
                 "wall_s": time.perf_counter() - t_env,
                 "state_bytes": need,
                 "resumed_from_episode": first,
+                "chunk_clock_s": list(clock),
                 "device": str(jax.devices()[0].device_kind),
             },
             f,
