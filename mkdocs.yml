@@ -68,5 +68,6 @@ nav:
       - Fetch, trained here: results/fetch.md
       - "Fetch sweep: reach on CPU": results/fetch-reach-cpu.md
       - "Fetch sweep: push on CPU": results/fetch-push-cpu.md
+      - "Fetch sweep: push on a GPU": results/fetch-push-gpu.md
   - Layout: layout.md
   - Notes on the CPU backend: cpu-backend.md

@@ -36,6 +36,7 @@ RESULTS = (  # (site page, committed report); the report's folder's figures come
     ("results/fetch.md", "results/fetch/FETCH.md"),
     ("results/fetch-reach-cpu.md", "results/fetch/reach_cpu/RESULTS.md"),
     ("results/fetch-push-cpu.md", "results/fetch/push_cpu/RESULTS.md"),
+    ("results/fetch-push-gpu.md", "results/fetch/push_gpu/RESULTS.md"),
 )
 LINK = re.compile(r"(!?)\[([^\]]*)\]\(([^)\s]+)\)")
 

@@ -25,7 +25,7 @@ from aac_jax.run.stats import interval_text
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LEARNT = 0.5
 """No adviser's success at the last evaluation below this: the actors have not learnt the task."""
-GPU_SPECS = ("experiments/fetch_push_gpu.toml", "experiments/fetch_pick_and_place_gpu.toml")
+GPU_SPECS = ("experiments/fetch_push_gpu_normalised.toml", "experiments/fetch_pick_and_place_gpu.toml")
 GPU = os.path.join(ROOT, "results", "fetch", "gpu")
 """The Fetch measurements made on a GPU (experiments/device_fetch.sh), one file per stage."""
 STEP_GOAL = 200_000
@@ -104,7 +104,31 @@ def backend_goals(bench: dict) -> list[str]:
     return lines
 
 
-def profile_account(profile: dict, bench: dict) -> list[str]:
+CONTACT_KERNELS = ("ccd_kernel", "efc_contact", "update_constraint", "update_gradient", "narrowphase")
+"""MuJoCo Warp's kernels whose work grows with the contacts (collision, the contact Jacobian, the
+constraint solver's initialisation and gradient), by part of their names."""
+
+
+def contact_account(kinds: dict):
+    """``(wall, device busy, contact kernels)`` in ms per env step: how much more the physics hook
+    (random actions) takes than its control steps alone (constant controls), from the two traces;
+    None without both traces."""
+    hook, alone = kinds.get("hook", {}).get("trace"), kinds.get("substeps", {}).get("trace")
+    if not hook or not alone:
+        return None
+    steps = kinds["hook"]["steps"]
+    contact = lambda trace: sum(  # noqa: E731
+        k["total_s"] for k in trace["top"] if any(part in k["name"] for part in CONTACT_KERNELS)
+    )
+    per_step = lambda seconds: 1e3 * seconds / steps  # noqa: E731
+    return (
+        per_step(hook["wall_s"] - alone["wall_s"]),
+        per_step(hook["device_busy_s"] - alone["device_busy_s"]),
+        per_step(contact(hook) - contact(alone)),
+    )
+
+
+def profile_account(profile: dict, bench: dict, path: str) -> list[str]:
     """Where a warp step of all 4,096 envs goes, env by env: the physics alone (the benchmark's
     bare loop, same lease), the physics hook beyond it, the env step beyond the hook, and the
     auto-reset beyond the step; then the trace's kernels and the device's busy share."""
@@ -153,7 +177,7 @@ def profile_account(profile: dict, bench: dict) -> list[str]:
     )
     return [
         f"Per step of all {GOAL_ENVS:,} envs on MuJoCo Warp, each part timed alone (`experiments/bench_envs.py "
-        f"--profile`, `{os.path.relpath(os.path.join(GPU, GPU_FILES['profile']), ROOT)}`, {profile['device']}; the "
+        f"--profile`, `{os.path.relpath(os.path.join(GPU, path), ROOT)}`, {profile['device']}; the "
         "physics alone from the benchmark above, same lease). The physics hook is the action's mocap and finger "
         "targets, the 20 physics steps, the blocked gripper's positions and the carried state with its "
         "observation; the env step adds the reward, success and the adviser; the whole step adds the auto-reset.",
@@ -165,6 +189,7 @@ def profile_account(profile: dict, bench: dict) -> list[str]:
         "Its physics runs under the env's random actions and the physics alone under constant controls from the "
         "start, so the two do not do the same physics work. The kernels that take the most device time in the whole push step "
         f"(share of device time): {top}.",
+        *contact_lines(parts),
         *[
             f"- {v['env']} with {', '.join(f'{k}={x}' for k, x in v['overrides'].items() if k != 'physics')}: the "
             f"whole step takes {ms(v):.1f} ms, against {ms(parts[v['env']]['env']):.1f} ms with the defaults."
@@ -172,6 +197,33 @@ def profile_account(profile: dict, bench: dict) -> list[str]:
             if "env" in parts.get(v["env"], {})
         ],
     ]
+
+
+def contact_lines(parts: dict) -> list[str]:
+    """What the hook's extra time over its control steps alone is made of, env by env, from the traces."""
+    lines = []
+    for env, kinds in sorted(parts.items()):
+        account = contact_account(kinds)
+        if account is None or "env" not in kinds or "bare" not in kinds:
+            continue
+        wall, busy, contact = account
+        ms = lambda row: 1e3 * GOAL_ENVS / row["env_steps_per_s"]  # noqa: E731
+        lines.append(
+            f"- {env}: in the traces, the hook takes {wall:.1f} ms per step more than its control steps alone: "
+            f"{busy:.1f} ms more device work, {wall - busy:.1f} ms more with the device idle between launches. "
+            f"The contact kernels ({', '.join(CONTACT_KERNELS)}) take {contact:.1f} ms more: the physics work "
+            "that the moving arm adds, not the wrapper's. "
+            f"The whole step less that contact work takes {(ms(kinds['env']) - contact) / ms(kinds['bare']):.2f}x "
+            "the physics alone (an estimate from the traces, not a timed loop)."
+        )
+    if lines:
+        lines[:0] = ["", ""]
+        lines.insert(
+            1,
+            "The hook against its control steps alone (the same 20 physics steps from the same carried state, "
+            "under constant controls), traced, per step of all envs:",
+        )
+    return lines
 
 
 def dynamics_table(results: list) -> list[str]:
@@ -198,7 +250,30 @@ GPU_FILES = {
     "validation": ("validation_jax_h200.json", "validation_warp_h200.json"),
     "dynamics": ("dynamics_jax_h200.json", "dynamics_warp_h200.json"),
 }
-"""The committed GPU files under results/fetch/gpu/ the page renders: one lease of one card."""
+"""The committed GPU files under results/fetch/gpu/ the page renders first: one lease of one card."""
+LATER_LEASES = ({"bench": "bench_envs_h100.json", "profile": "profile_warp_h100.json"},)
+"""Later leases' benchmark and profile files (other cards, so other tables)."""
+
+
+def lease_section(files: dict) -> list[str]:
+    """A later lease's tables: its card's two backends and the profile of its warp step."""
+    bench_path = os.path.join(GPU, files["bench"])
+    bench = read_json(bench_path, "Fetch GPU benchmark")
+    profile = read_json(os.path.join(GPU, files["profile"]), "Fetch GPU profile")
+    return [
+        f"### Another lease: {bench['device']}",
+        "",
+        f"The same stages on another card (`{os.path.relpath(bench_path, ROOT)}`: "
+        + "; ".join(f"`{c}`" for c in bench["commands"])
+        + f"; the profile: `{profile['command']}`), {bench['lease']}.",
+        "",
+        *backends_table(bench),
+        "",
+        *backend_goals(bench),
+        "",
+        *profile_account(profile, bench, files["profile"]),
+        "",
+    ]
 
 
 def gpu_section() -> list[str]:
@@ -234,7 +309,7 @@ def gpu_section() -> list[str]:
         "",
         *backend_goals(bench),
         "",
-        *profile_account(profile, bench),
+        *profile_account(profile, bench, GPU_FILES["profile"]),
         "",
         "The reach residual taken apart (`experiments/fetch_dynamics.py`, 3 random reach episodes from "
         "Gymnasium-Robotics' resets): MuJoCo Warp follows MuJoCo's C engine on this project's model, and so "
@@ -255,6 +330,8 @@ def gpu_section() -> list[str]:
             *statistics_table(validation),
             "",
         ]
+    for files in LATER_LEASES:
+        lines += lease_section(files)
     return lines
 
 
@@ -324,8 +401,9 @@ def sweep_section(directory: str) -> list[str]:
         " ".join(spec["description"].split()),
         "",
         f"- Command: `{config['command']}`; the sweep's own report, with its curves: [{rel}/RESULTS.md]({rel}/RESULTS.md).",
-        f"- Device: {config['device']}, wall time {config['wall_time_s']:.0f} s, compile included; "
-        f"seeds {', '.join(map(str, spec['seeds']))}.",
+        f"- Device: {config['device']}, {wall_text(config)}; seeds {', '.join(map(str, spec['seeds']))}.",
+        *training_rate(directory, config),
+        *learning_lines(directory, spec),
         f"- Each run's figure is {f'the mean over its last {k} evaluations' if k > 1 else 'its last evaluation'} "
         f"({dict(spec['train'])['total_steps']:,} steps per run); brackets: 95 % bootstrap "
         f"intervals over seeds; the reduction's bracket is at {_reduction_level(rows)}, as the verdict uses it"
@@ -377,6 +455,122 @@ def sweep_section(directory: str) -> list[str]:
     return lines
 
 
+def wall_text(config: dict) -> str:
+    """The sweep's wall time as its record measured it: a resumed sweep's is its last invocation's."""
+    if config.get("resumed"):
+        return (
+            f"wall time {config['wall_time_s']:.0f} s in the invocation that finished it (a resumed sweep: the "
+            "invocations before it are not in it)"
+        )
+    return f"wall time {config['wall_time_s']:.0f} s, compile included"
+
+
+def _env_records(directory: str):
+    """``(env, timing, metrics)`` of each env folder of a sweep."""
+    for env in sorted(os.listdir(directory)):
+        timing = os.path.join(directory, env, "timing.json")
+        if os.path.isfile(timing):
+            yield (
+                env,
+                read_json(timing, "sweep timing"),
+                read_json(os.path.join(directory, env, "metrics.json"), "metrics"),
+            )
+
+
+def training_rate(directory: str, config: dict) -> list[str]:
+    """Env steps per second of a sweep on an accelerator, over all its runs, from its timing records:
+    the chunks its last invocation trained over that invocation's time for the env."""
+    if config["device"] == "cpu":
+        return []
+    lines = []
+    for env, timing, metrics in _env_records(directory):
+        steps, runs = metrics["steps"], len(metrics["seeds"])
+        first = timing.get("resumed_from_episode", 0)
+        trained = (len(steps) - first) * (steps[0]) * runs
+        lines.append(
+            f"- Speed, {env}: its last invocation trained chunks {first + 1} to {len(steps)} ({trained:,} env steps "
+            f"over {runs} runs) in {timing['wall_s']:.0f} s on the {timing['device']} (restore, updates and "
+            f"evaluations included): {trained / timing['wall_s']:,.0f} env steps/s over all runs, "
+            f"{trained / runs / timing['wall_s']:,.0f} a run. Its compile: {timing['compile_s']:.1f} s"
+            + (" (from the persistent cache of the invocation before)" if first else "")
+            + "."
+        )
+    return lines
+
+
+def _cell_groups(labels: list) -> dict:
+    """``{training adviser: [run index, ...]}`` from a sweep env's run labels (``her|adviser|seedN``)."""
+    groups = {}
+    for i, label in enumerate(labels):
+        groups.setdefault(label.split("|")[1], []).append(i)
+    return groups
+
+
+def learning_figure(directory: str, path: str) -> bool:
+    """Success against env steps and (where the sweep recorded it) training seconds, the mean over
+    seeds of each training adviser with every seed faint; False where there is nothing to draw."""
+    import numpy as np
+
+    from aac_jax.files import save_figure
+
+    records = list(_env_records(directory))
+    if not records:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(records), 2, figsize=(11, 3.6 * len(records)), squeeze=False)
+    for row, (env, timing, metrics) in enumerate(records):
+        steps = np.asarray(metrics["steps"])
+        success = np.asarray(metrics["eval"]["success_rate"], dtype=float)[..., 0]  # no evaluation adviser
+        training = np.asarray(metrics["train"]["train_success_rate"], dtype=float)
+        clock = timing.get("chunk_clock_s")
+        for (adviser, runs), colour in zip(_cell_groups(metrics["seeds"]).items(), ("C0", "C3", "C2", "C1")):
+            for ax, x in ((axes[row, 0], steps), (axes[row, 1], np.asarray(clock) if clock else None)):
+                if x is None:
+                    continue
+                ax.plot(x, success[runs].T, color=colour, alpha=0.2, lw=0.8)
+                ax.plot(x, success[runs].mean(axis=0), color=colour, lw=2, label=f"train {adviser}, {len(runs)} seeds")
+                ax.plot(x, training[runs].mean(axis=0), color=colour, lw=1.2, ls="--")
+        axes[row, 0].set_xlabel("env steps per run")
+        axes[row, 1].set_xlabel("training seconds (compile excluded)")
+        for ax in axes[row]:
+            ax.set_ylabel(f"{env}: success rate")
+            ax.set_ylim(-0.02, 1.02)
+            ax.axhline(0.9, color="grey", ls=":", lw=1)
+        axes[row, 0].plot([], [], color="k", ls="--", lw=1.2, label="training episodes (dashed)")
+        axes[row, 0].legend(fontsize=8, loc="upper left")
+        if not clock:
+            axes[row, 1].text(0.5, 0.5, "not recorded by this run\n(training clocks are kept since it ran)",
+                              ha="center", va="center", transform=axes[row, 1].transAxes)  # fmt: skip
+    save_figure(fig, path)
+    return True
+
+
+def learning_lines(directory: str, spec: dict) -> list[str]:
+    """The learning-curve figure of a sweep on an accelerator, linked, with what it shows."""
+    path = os.path.join(os.path.dirname(directory), f"learning_{os.path.basename(directory)}.png")
+    if not os.path.isfile(path):
+        return []
+    import numpy as np
+
+    lines = [
+        f"- Learning curves: [{os.path.basename(path)}]({os.path.basename(path)}) (evaluation success without an "
+        "evaluation adviser, against env steps and training seconds; each seed faint, their mean bold; dashed: the "
+        "success of the training episodes, the behaviour policy's; the dotted line is the 90 % goal)."
+    ]
+    for env, _, metrics in _env_records(directory):
+        training = np.asarray(metrics["train"]["train_success_rate"], dtype=float).mean(axis=0)
+        lines.append(
+            f"- {env}: the training episodes succeed in {training[0]:.1%} in the first chunk and {training[-1]:.1%} "
+            f"in the last (the mean over {len(metrics['seeds'])} runs; {min(training):.1%} to {max(training):.1%} "
+            "over the chunks)."
+        )
+    return lines
+
+
 def _reduction_level(rows: list) -> str:
     from aac_jax.run.sweep import report as sweep_report
 
@@ -403,6 +597,17 @@ def gpu_spec_summary(path: str) -> str:
         f"`{path}` ({runs} runs of {train['num_envs']} envs and {train['total_steps']:,} env steps each on "
         f"{dict(train['env_overrides']).get('physics', 'mjx')}{saved})"
     )
+
+
+def accelerator_sweeps() -> list[str]:
+    """The finished sweep folders under results/fetch/ that ran on an accelerator."""
+    return [
+        d
+        for d in sorted(
+            os.path.dirname(p) for p in glob.glob(os.path.join(ROOT, "results", "fetch", "*", "results.json"))
+        )
+        if read_json(os.path.join(d, "config.json"), "sweep config")["device"] != "cpu"
+    ]
 
 
 def markdown() -> str:
@@ -449,13 +654,15 @@ def markdown() -> str:
     lines += [
         "## Not run yet",
         "",
-        "Push and pick-and-place learnt to 90 % success at 8 seeds, and the authors' question asked of them (no "
-        "adviser, evaluation-only advisers at the authors' grid, training plus evaluation advisers), wait for GPU "
-        "time: " + "; ".join(gpu_spec_summary(s) for s in GPU_SPECS) + ". Each runs by the command in its header, "
-        "and calls on one warm machine continue it from its last progress checkpoint. Also not yet measured on a "
-        "GPU: the JAX backend's whole step and physics of reach and pick-and-place at 1, 256 and 16,384 envs, a "
-        "trace of the physics alone beside the env's (to tell the physics work that the env's actions add from "
-        "the wrapper's own time), the unrolled substeps, and the compile of a Fetch training program.",
+        "Push and pick-and-place learnt to 90 % success at 8 seeds, and the authors' question asked of actors "
+        "that solve them (no adviser, evaluation-only advisers at the authors' grid, training plus evaluation "
+        "advisers), wait for GPU time: " + "; ".join(gpu_spec_summary(s) for s in GPU_SPECS) + ". Both standardise "
+        "the actor's and critics' inputs (`normalize_inputs`, HER's Fetch recipe), which the push run above did "
+        "not. Each runs by the command in its header, and calls on one warm machine continue it from its last "
+        "progress checkpoint. Also not yet measured on a GPU: the JAX backend's whole step and physics of reach "
+        "and pick-and-place at 1, 256 and 16,384 envs, and the cold compile of a Fetch training program (the "
+        "push sweep's first invocation, which compiled it, was stopped by its time budget before it wrote its "
+        "timing).",
     ]
     return "\n".join(lines) + "\n"
 
@@ -472,6 +679,11 @@ class Args:
 
 def main(argv=None) -> int:
     args = parse_script(Args, argv, __doc__)
+    if not args.check:  # the figures first: the page links those that exist
+        for directory in accelerator_sweeps():
+            learning_figure(
+                directory, os.path.join(os.path.dirname(directory), f"learning_{os.path.basename(directory)}.png")
+            )
     text = markdown()
     return write_or_check_page(args.out, text, args.check, "the committed results")
 

@@ -227,6 +227,7 @@ TD3_CLAIMS = {("mass_spring_damper", a) for a in ("SAC", "SAC+HER", "TD3", "TD3+
         ("td3_msd", TD3_CLAIMS),
         ("fetch/reach_cpu", {("fetch_reach", "SAC+HER")}),
         ("fetch/push_cpu", {("fetch_push", "SAC+HER")}),
+        ("fetch/push_gpu", {("fetch_push", "SAC+HER")}),
     ],
 )
 def test_committed_sweep_results_regenerate_byte_for_byte(tmp_path, where, claimed):
@@ -470,7 +471,9 @@ def test_every_committed_sweep_spec_loads(name):
     assert loaded.name and loaded.envs
 
 
-@pytest.mark.parametrize("name", ["fetch_push_gpu.toml", "fetch_pick_and_place_gpu.toml"])
+@pytest.mark.parametrize(
+    "name", ["fetch_push_gpu.toml", "fetch_push_gpu_normalised.toml", "fetch_pick_and_place_gpu.toml"]
+)
 def test_the_fetch_gpu_specs_hold_the_authors_grid_in_their_command(name):
     """The authors' anti-windup grid (kp 1; ki 0.3, 1; sigma 0.1, 0.2, 0.3) is another kind than the
     sweep's PIDs, so each spec's header command evaluates it on the saved weights: every one parses."""
