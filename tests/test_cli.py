@@ -148,6 +148,24 @@ def test_envs_lists_the_registry(cli, cli_in_process):
     assert "quadcopter:" in text.stdout and "variants: paper, px4_1400g" in text.stdout
 
 
+def test_envs_without_the_compat_extra_lists_the_fetch_envs_as_needing_it():
+    """A plain install has no Gymnasium-Robotics: `envs` still lists every env and exits 0, each
+    Fetch env with what it needs, in place of a refusal of the whole listing."""
+    import subprocess
+    import sys
+
+    program = (
+        "import sys; sys.modules['gymnasium_robotics'] = None  # as on an install without the compat extra\n"
+        "from aac_jax import cli; sys.exit(cli.main(['envs']))"
+    )
+    done = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = {line.split(":", 1)[0]: line for line in done.stdout.splitlines()}
+    for name in ("fetch_reach", "fetch_push", "fetch_pick_and_place"):
+        assert "not available here" in lines[name] and "pip install -e '.[compat]'" in lines[name]
+    assert "variants: paper, px4_1400g" in lines["quadcopter"]
+
+
 def test_help_documents_every_setting(cli):
     proc = cli("train", "--help")
     assert proc.returncode == 0

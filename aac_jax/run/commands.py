@@ -594,11 +594,19 @@ class Envs(flags.PluginFlags):
     def run(self) -> int:
         from aac_jax import envs
 
-        listing = {name: dict(envs.make(name).spaces(), variants=list(envs.variants(name))) for name in envs.names()}
+        listing = {}
+        for name in envs.names():
+            try:
+                listing[name] = dict(envs.make(name).spaces(), variants=list(envs.variants(name)))
+            except BadInput as err:  # an env whose optional dependency is not installed: listed, with what it needs
+                listing[name] = {"unavailable": str(err)}
         if self.json:
             print(json.dumps(listing, indent=2))
             return 0
         for name, spaces in listing.items():
+            if "unavailable" in spaces:
+                print(f"{name}: not available here: {spaces['unavailable']}")
+                continue
             print(
                 f"{name}: observation {spaces['observation']}, goal {spaces['goal']}, action {spaces['action']} "
                 f"in [-1, 1], dt {spaces['dt']} s, {spaces['max_steps']} steps, "
