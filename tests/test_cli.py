@@ -210,6 +210,7 @@ def test_cli_trains_the_other_envs(tmp_path, cli, tiny_args, env, variant):
     assert config["env"] == env and config["variant"] == variant
     rows = json.loads((out / "summary.json").read_text())["summary"]
     assert len(rows) == 2 and all(np.isfinite(row["steady_state_error"]["mean"]) for row in rows)
+    assert f"{env}, SAC+HER, HER=future, training adviser" in proc.stdout  # the agent is named in the header
 
 
 def test_every_command_has_help(cli, capsys):

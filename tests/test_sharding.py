@@ -84,7 +84,7 @@ def test_checkpoint_from_four_devices_restores_on_one_and_too_many_devices_are_r
     assert json.load(open(run / "config.json"))["devices"] == 4
     proc = _run(["-m", "aac_jax.cli", "eval", "--run", str(run), "--eval-adviser", "1.3,0.1,0.1"], dict(os.environ))
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "train run" in proc.stdout and "4" in proc.stdout
+    assert "SAC+HER, train none (1,0,0)" in proc.stdout and "4" in proc.stdout  # the agent names the rows
     proc = cli_in_process("train", "--devices", "2", "--out", str(tmp_path / "two"), *tiny_args)  # this process: 1
     assert proc.returncode == 2 and "only 1 device" in proc.stderr, proc.stderr[-2000:]
     assert not (tmp_path / "two").exists()

@@ -298,6 +298,11 @@ def test_stability_and_tune_commands(cli, cli_in_process, trained_run, tmp_path)
                "--json", str(tmp_path / "adaptive.json"))  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "adaptive(1,0,0,T=0.1,rate=5,max=1)" in proc.stdout
+    # the baseline row is the paper's gains inside the tuned kind, and the best line the whole spec
+    assert "the paper's evaluation gains in this kind, adaptive(1.3,0.1,0.1,T=0.1,rate=5,max=1)" in proc.stdout
+    assert "for the paper's PID" not in proc.stdout
+    best = next(line for line in proc.stdout.splitlines() if line.startswith("best "))
+    assert "rate=5,max=1) (the kind's other settings as given)" in best and "adaptive(1," in best
     assert json.load(open(tmp_path / "adaptive.json"))["adviser"] == ["adaptive", 1.0, 0.0, 0.0, 0.1, 5.0, 1.0]
 
 

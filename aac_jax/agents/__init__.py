@@ -121,6 +121,12 @@ def label(name: str) -> str:
     return check(name).label
 
 
+def run_label(algo: str, her: str) -> str:
+    """The name of an agent with a HER setting in tables, headers and titles: SAC, SAC+HER, TD3,
+    TD3+HER, ... (the agent's registered label; +HER for the future strategy, the paper's)."""
+    return label(algo) + ("+HER" if her == "future" else "")
+
+
 def settings(algo: str, overrides=()):
     """The agent's Settings with ``overrides`` ((field, value), ...) applied; BadInput on a bad one."""
     return _with_overrides(algo, check(algo).settings, overrides, "setting")

@@ -132,9 +132,12 @@ def agreement(result: st.SearchResult, size: int) -> str:
     return "prediction against simulation: " + "; ".join(parts)
 
 
-def format_search(result: st.SearchResult, size: int, top: int, validation: st.SearchResult = None) -> str:
-    """The ranking on ``result`` (best stable first, the paper's gains last), with the same gain
-    sets' figures on ``validation`` beside it when given."""
+def format_search(
+    result: st.SearchResult, size: int, top: int, validation: st.SearchResult = None, baseline: str = ""
+) -> str:
+    """The ranking on ``result`` (best stable first, the paper's gains last, named ``baseline``:
+    default the paper's evaluation gains), with the same gain sets' figures on ``validation``
+    beside it when given."""
     sse = result.metrics["steady_state_error"]
     order = [i for i in np.argsort(np.where(np.isfinite(sse), sse, np.inf)[:size]) if result.verdict[i] == st.STABLE]
     if not order:
@@ -158,6 +161,10 @@ def format_search(result: st.SearchResult, size: int, top: int, validation: st.S
             cells += figures(validation.metrics, i)
         return cells + (result.verdict[i] + tag,)
 
-    rows = [head] + [row(i) for i in order[:top]] + [row(len(sse) - 1, " (the paper's evaluation gains)")]
+    rows = (
+        [head]
+        + [row(i) for i in order[:top]]
+        + [row(len(sse) - 1, f" ({baseline or 'the paper' + chr(39) + 's evaluation gains'})")]
+    )
     widths = [max(len(r[c]) for r in rows) for c in range(len(head))]
     return "\n".join("  ".join(v.ljust(w) for v, w in zip(r, widths)) for r in rows)

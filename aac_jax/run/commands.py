@@ -17,6 +17,7 @@ from typing import Annotated, Literal, Optional, Sequence
 
 import tyro
 
+from aac_jax import agents as agents_lib
 from aac_jax.advising.specs import PAPER_EVAL, spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.design.stability import PROBE
@@ -191,7 +192,8 @@ class Train(CompiledCommand, WandbFlags):
             resume=self.resume,
         )
         print(
-            f"\n{config.env}, HER={config.her}, training adviser {config.hyper.train_adviser.label}, "
+            f"\n{config.env}, {agents_lib.run_label(config.algo, config.her)}, HER={config.her}, training adviser "
+            f"{config.hyper.train_adviser.label}, "
             f"{len(seeds)} seeds, final evaluation ({result.wall_time:.0f} s, {result.compile_time:.0f} s of it "
             "compiling):"
         )
@@ -480,22 +482,35 @@ class Tune(DesignCommand):
         )
         result, validation, size, program = tuned.tuning, tuned.validation, tuned.size, tuned.program
         best = result.best()
-        kind = "" if self.adviser is None else f", adviser kind {spec_of(self.adviser).label} (gains from the grid)"
+        template = spec_of(self.adviser) if self.adviser is not None else None
+        kind = "" if template is None else f", adviser kind {template.label} (gains from the grid)"
+        # the baseline row is the paper's evaluation gains, inside the tuned kind where there is one
+        baseline = (
+            f"the paper's evaluation gains, {PAPER_EVAL.label}"
+            if template is None
+            else f"the paper's evaluation gains in this kind, {template.with_gains(*PAPER_EVAL).label}"
+        )
         print(
-            f"{program.config.env}, run {self.cell}: {size} gain sets (+ the paper's {PAPER_EVAL.label}){kind}, "
+            f"{program.config.env}, run {self.cell}: {size} gain sets (+ {baseline}){kind}, "
             f"T = {self.T:g}; chosen on a tuning set of {self.tune_episodes} episodes (seed {self.tune_seed}), "
             f"quoted on a validation set of {self.validation_episodes} (seed {self.validation_seed})\n"
         )
-        print(tune.format_search(result, size, self.top, validation))
+        print(tune.format_search(result, size, self.top, validation, baseline))
         print("\ntuning set, " + tune.agreement(result, size))
         print("validation set, " + tune.agreement(validation, size))
         val = validation.metrics["steady_state_error"]
+        gains = (float(result.kp[best]), float(result.ki[best]), float(result.kd[best]), float(self.T))
+        chosen = (
+            f"Kp={gains[0]:.4g} Ki={gains[1]:.4g} Kd={gains[2]:.4g}"
+            if template is None
+            else f"{template.with_gains(*gains).label} (the kind's other settings as given)"
+        )
         print(
             f"\nbest {'stable ' if result.verdict[best] == stability.STABLE else ''}gains on the tuning set: "
-            f"Kp={result.kp[best]:.4g} Ki={result.ki[best]:.4g} Kd={result.kd[best]:.4g}\n"
+            f"{chosen}\n"
             f"  tuning set:     steady-state error {result.metrics['steady_state_error'][best]:.4g}, against "
-            f"{result.metrics['steady_state_error'][-1]:.4g} for the paper's {PAPER_EVAL.label}\n"
-            f"  validation set: steady-state error {val[best]:.4g}, against {val[-1]:.4g} for the paper's {PAPER_EVAL.label}"
+            f"{result.metrics['steady_state_error'][-1]:.4g} for {baseline}\n"
+            f"  validation set: steady-state error {val[best]:.4g}, against {val[-1]:.4g} for {baseline}"
         )
         tune.heatmap(out, result, size, kp, ki, kd, tuned.model, tuned.dims, self.min_r2)
         print(f"wrote {out}")

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aac_jax import agents as agents_lib
 from aac_jax.advising.specs import spec_of
 from aac_jax.core import config as config_lib
 from aac_jax.core.train import align_chunks, make_train
@@ -525,7 +526,7 @@ def _run(program, config, seeds, kept: Kept, show_progress, devices=None, wandb=
         unit="step",
         unit_scale=True,
         disable=not show_progress,
-        desc=f"train {config.env} x{len(seeds)} seeds",
+        desc=f"train {config.env} {agents_lib.run_label(config.algo, config.her)} x{len(seeds)} seeds",
         file=sys.stderr,
         mininterval=0.5,
     )
@@ -623,7 +624,8 @@ def _write_run(out, program, config, seeds, command, state, arrays, steps, table
         arrays,
         steps,
         eval_gains,
-        title=f"{config.env}, HER={config.her}, train adviser {spec_of(config.hyper.train_adviser).label}, {len(seeds)} seeds",
+        title=f"{config.env}, {agents_lib.run_label(config.algo, config.her)}, HER={config.her}, train adviser "
+        f"{spec_of(config.hyper.train_adviser).label}, {len(seeds)} seeds",
     )
     with open(os.path.join(out, "summary.json"), "w") as f:
         json.dump(

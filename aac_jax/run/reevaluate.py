@@ -30,12 +30,13 @@ def run_dirs(path: str) -> list[str]:
     raise checkpoint.CheckpointError(f"{config} is neither a training run's nor a sweep's config")
 
 
-def _label(run, algo: str) -> str:
-    if isinstance(run, dict):  # a sweep cell
-        from aac_jax.run.sweep.report import algorithm
+def _label(run, config) -> str:
+    """A row's runs: the agent, its HER setting and training adviser (a sweep cell's own, or the train run's)."""
+    from aac_jax import agents
 
-        return f"{algorithm(algo, run['her'])}, train {spec_of(run['train_adviser']).label}"
-    return "train run"
+    if isinstance(run, dict):  # a sweep cell
+        return f"{agents.run_label(config.algo, run['her'])}, train {spec_of(run['train_adviser']).label}"
+    return f"{agents.run_label(config.algo, config.her)}, train {spec_of(config.hyper.train_adviser).label}"
 
 
 def evaluation_env(program, env_set=(), perturbation=None):
@@ -79,7 +80,7 @@ def evaluate_dir(run_dir: str, gains: list, env_set=(), perturbation=None) -> li
     metrics = evaluate_actors(program, actors, adviser_lib.stack(adviser_lib.build_all(gains)), env)
     per_run = {k: np.asarray(getattr(metrics, k)).mean(-1) for k in eval_lib.METRICS}
     rows = []
-    labels = [_label(r, config.algo) for r in runs]
+    labels = [_label(r, config) for r in runs]
     for label in dict.fromkeys(labels):
         index = [i for i, lab in enumerate(labels) if lab == label]
         for a, g in enumerate(gains):

@@ -50,7 +50,7 @@ def algorithm(algo: str, her: str) -> str:
     agent's registered label)."""
     from aac_jax import agents
 
-    return agents.label(algo) + ("+HER" if her == "future" else "")
+    return agents.run_label(algo, her)
 
 
 RETURN_MARGIN = claims_lib.RETURN_MARGIN
