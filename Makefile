@@ -115,7 +115,7 @@ bench-envs: $(STAMP)
 	XLA_FLAGS="--xla_cpu_use_fusion_emitters=false $$XLA_FLAGS" $(PY) experiments/bench_envs.py \
 		--names fetch_reach fetch_push fetch_pick_and_place --envs 1 1024 --steps 10 --merge --out results/bench_envs.json
 
-# The CPU-sized Fetch sweeps (issue 38 without a GPU), each copied into results/fetch/ without its
+# The CPU-sized Fetch sweeps (the Fetch results without a GPU), each copied into results/fetch/ without its
 # checkpoints, then the Fetch results page results/fetch/FETCH.md.
 FETCH_XLA := XLA_FLAGS="--xla_cpu_use_fusion_emitters=false $$XLA_FLAGS"
 fetch-cpu: $(STAMP)

@@ -155,8 +155,8 @@ def differences(versions: dict) -> list[str]:
     rows = [
         ("Fetch env versions", "FetchReach/Push/PickAndPlace-v2", "-v4",
          "gymnasium-robotics 1.4.2 no longer registers -v2 (only -v1, on mujoco-py, and -v4). v3 made reset "
-         "restore the whole state (their issue 207); v4 made the initial state match its documentation (issue "
-         "251). Their pool ran each episode on a fresh copy of a never-reset env, so v2's reset bug did not reach "
+         "restore the whole state (github.com/Farama-Foundation/Gymnasium-Robotics/issues/207); v4 made the initial "
+         "state match its documentation (github.com/Farama-Foundation/Gymnasium-Robotics/issues/251). Their pool ran each episode on a fresh copy of a never-reset env, so v2's reset bug did not reach "
          "them; v4's documented initial state may differ from the one their actors met"),
         ("Hand env", "HandManipulateBlockRotateParallel-v1", "the same",
          "an earlier version of this report ran BlockRotateXYZ-v1, which their README does not evaluate"),

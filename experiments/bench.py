@@ -438,7 +438,7 @@ def bench_grid(seeds: int = 5, total_steps: int = 52_000, changes: tuple = ()) -
 
 # ---- the changes tried, each against the default -------------------------------------------------
 
-# The separate actor pass per loss is no longer a setting (one update path: issue 25); its
+# The separate actor pass per loss is no longer a setting (one update path); its
 # rows stay in the committed JSON of the runs that measured it.
 BEFORE = (("env_overrides", (("physics", "mjx"),)), ("eval_mode", "separate"))
 CHANGES = (
@@ -448,7 +448,7 @@ CHANGES = (
     ("closed-form step and lockstep evaluation", (("eval_mode", "lockstep"),)),
 )
 PRECISIONS = ("float32", "tensorfloat32", "bfloat16")
-# Changes to the update itself (issue 49), each timed as a bare update and in training beside the default.
+# Changes to the update itself, each timed as a bare update and in training beside the default.
 # (bfloat16 matmuls are the --precision-seeds rows, with their learning check --precision-grid.)
 UPDATE_VARIANTS = (("flat optimiser", (("agent_settings", (("flat_optimizer", True),)),)),)
 # XLA's GPU command buffers (CUDA graphs): off, the default set, and with the while loop and

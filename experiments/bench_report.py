@@ -3,7 +3,7 @@
 The tables sit between ``<!-- bench:NAME -->`` and ``<!-- /bench:NAME -->`` markers; the
 prose around them is kept.  Nothing in a table is typed by hand.
 
-    python experiments/bench_report.py results/bench_gpu.json --before results/bench_gpu_before_issue14.json --cpu results/bench_cpu.json --doc BENCHMARKS.md
+    python experiments/bench_report.py results/bench_gpu.json --before results/bench_gpu_before_speedups.json --cpu results/bench_cpu.json --doc BENCHMARKS.md
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ CHUNK_STEPS = 1000  # env steps per timed chunk (bench.py's eval_interval)
 def evaluation_of(row: dict, device: dict) -> str:
     """How a row's chunk evaluated: ``lockstep`` or ``separate``.  Rows written before bench.py
     recorded it are read from their changes, or else from what ``auto`` meant then: lockstep on an
-    accelerator for the rows of runs since issue 14 (they carry a variant), separate before."""
+    accelerator for the rows of runs since the speed changes (they carry a variant), separate before."""
     if "lockstep" in row:
         return "lockstep" if row["lockstep"] else "separate"
     mode = row.get("changes", {}).get("eval_mode")
@@ -631,7 +631,7 @@ def lease_goals_table(result: dict) -> str:
     )
 
 
-# ---- issue 49: the roofline, the peers, the update's variants, envs per seed ----------------------
+# ---- the update at the hardware's limit: the roofline, the peers, the update's variants, envs per seed ----------------------
 
 
 def _roofline_row(label: str, seeds: int, per_seed_rate: float, kernels: int, cost: dict, ceilings: dict) -> str:
@@ -847,8 +847,8 @@ def learning_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def goals49_table(result: dict) -> str:
-    """Issue 49's goals, each met or missed by how much, with the bound that stops it."""
+def update_goals_table(result: dict) -> str:
+    """The update-limit goals, each met or missed by how much, with the bound that stops it."""
     brax = (result.get("brax") or {}).get("env_steps_per_s")
     ours = {row["seeds"]: row for row in result.get("ours", []) if "skipped" not in row}
     rejax = {(row["seeds"], row["buffer_size"]): row for row in valid_rejax(result)}
@@ -938,9 +938,9 @@ class Args:
     ``second_gpu``, ``second_compile`` and ``second_goals``."""
     learning: Optional[str] = None
     """bench.py JSON of the learning check (--learning-envs): block ``learning``."""
-    issue49: Optional[str] = None
+    update_limit: Optional[str] = None
     """bench.py JSON of the roofline run (--update-variants --xla-variants --num-envs, rejax): blocks
-    ``roofline``, ``peers``, ``update_variants``, ``xla_variants``, ``num_envs`` and ``goals49``."""
+    ``roofline``, ``peers``, ``update_variants``, ``xla_variants``, ``num_envs`` and ``update_goals``."""
     fetch: Optional[str] = None
     """experiments/bench_envs.py JSON of the Fetch envs on both MJX backends on one card
     (results/fetch/gpu/bench_envs_h200.json): blocks ``fetch_backends`` and ``fetch_goals``."""
@@ -1032,15 +1032,15 @@ def main(argv=None):
         doc = replace_block(doc, "second_modes", modes_text(second))
     if args.learning:
         doc = replace_block(doc, "learning", learning_table(read_json(args.learning)))
-    if args.issue49:
-        run = read_json(args.issue49)
+    if args.update_limit:
+        run = read_json(args.update_limit)
         for name, render, key in (
             ("roofline", roofline_table, "ceilings"),
             ("peers", peers_table, "brax"),
             ("update_variants", update_variants_table, "update_variants"),
             ("xla_variants", xla_variants_table, "xla_variants"),
             ("num_envs", num_envs_table, "num_envs"),
-            ("goals49", goals49_table, "ours"),
+            ("update_goals", update_goals_table, "ours"),
         ):
             if run.get(key):
                 doc = replace_block(doc, name, render(run))

@@ -53,13 +53,13 @@ def test_bench_writes_its_measurements(tmp_path):
     (envs,) = result["num_envs"]
     assert envs["changes"]["num_envs"] == 16
     assert np.isclose(envs["env_steps_per_s_per_seed"], 16 * envs["updates_per_s_per_seed"])
-    # rendered into BENCHMARKS.md's issue-49 blocks from that JSON alone
+    # rendered into BENCHMARKS.md's update-limit blocks from that JSON alone
     doc = tmp_path / "doc.md"
     doc.write_text(
-        "".join(f"<!-- bench:{n} -->\nSTALE BLOCK\n<!-- /bench:{n} -->\n" for n in ("roofline", "num_envs", "goals49"))
+        "".join(f"<!-- bench:{n} -->\nSTALE BLOCK\n<!-- /bench:{n} -->\n" for n in ("roofline", "num_envs", "update_goals"))
     )
     report = os.path.join(ROOT, "experiments", "bench_report.py")
-    proc = run_with_deadline([sys.executable, report, "--issue49", str(out), "--doc", str(doc)], timeout=120)
+    proc = run_with_deadline([sys.executable, report, "--update-limit", str(out), "--doc", str(doc)], timeout=120)
     assert proc.returncode == 0, proc.stderr[-3000:]
     text = doc.read_text()
     assert "STALE BLOCK" not in text and "| bare update | 1 |" in text and "| 16 | 1 |" in text
@@ -70,7 +70,7 @@ def test_report_renders_tables_from_json(tmp_path):
     doc = tmp_path / "BENCHMARKS.md"
     shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
     gpu = os.path.join(ROOT, "results", "bench_gpu.json")
-    before = os.path.join(ROOT, "results", "bench_gpu_before_issue14.json")
+    before = os.path.join(ROOT, "results", "bench_gpu_before_speedups.json")
     profile = os.path.join(ROOT, "results", "profile_gpu.json")
     second = os.path.join(ROOT, "results", "bench_gpu_lease2.json")
     args = [sys.executable, os.path.join(ROOT, "experiments", "bench_report.py"), gpu, "--before", before,
@@ -145,21 +145,21 @@ def test_profile_summary_counts_device_stream_kernels(experiment):
     assert cpu["kernels_per_chunk"] == 0 and cpu["source"].startswith("none")
 
 
-def test_the_committed_issue49_tables_are_what_their_json_gives(tmp_path):
+def test_the_committed_update_limit_tables_are_what_their_json_gives(tmp_path):
     """BENCHMARKS.md's roofline, variants, command-buffer, envs-per-seed, peers and goals blocks
-    re-render from results/issue49/bench_h200.json, and its learning check from learning_cpu.json,
+    re-render from results/update_limit/bench_h200.json, and its learning check from learning_cpu.json,
     to the same bytes; a rejax row timed across a
     compile is never a peer row nor decides a goal."""
     doc = tmp_path / "BENCHMARKS.md"
     shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
-    measured = os.path.join(ROOT, "results", "issue49", "bench_h200.json")
+    measured = os.path.join(ROOT, "results", "update_limit", "bench_h200.json")
     args = [
         sys.executable,
         os.path.join(ROOT, "experiments", "bench_report.py"),
-        "--issue49",
+        "--update-limit",
         measured,
         "--learning",
-        os.path.join(ROOT, "results", "issue49", "learning_cpu.json"),
+        os.path.join(ROOT, "results", "update_limit", "learning_cpu.json"),
         "--doc",
         str(doc),
     ]
@@ -180,7 +180,7 @@ def test_the_committed_issue49_tables_are_what_their_json_gives(tmp_path):
 def test_the_report_refuses_a_missing_input_in_one_line_and_leaves_the_document(tmp_path, missing):
     doc = tmp_path / "BENCHMARKS.md"
     shutil.copy(os.path.join(ROOT, "BENCHMARKS.md"), doc)
-    learning = os.path.join(ROOT, "results", "issue49", "learning_cpu.json")
+    learning = os.path.join(ROOT, "results", "update_limit", "learning_cpu.json")
     args = ["--learning", learning if missing == "doc" else str(tmp_path / "none.json"),
             "--doc", str(tmp_path / "none.md") if missing == "doc" else str(doc)]  # fmt: skip
     proc = subprocess.run([sys.executable, os.path.join(ROOT, "experiments", "bench_report.py"), *args],

@@ -30,7 +30,7 @@ SETTINGS = [
     (
         "docs/tutorials/fetch.md",
         r"\b0\.002 s\b|\b0\.04 s\b|90 %|95 %|100,000 env steps/s|under 30 s",
-    ),  # Gymnasium-Robotics' physics and control steps; the test's bar; the level; issue 50's speed goal
+    ),  # Gymnasium-Robotics' physics and control steps; the test's bar; the level; the Fetch step's speed goal
 ]
 
 

@@ -203,7 +203,7 @@ def test_an_error_not_caused_by_an_interrupt_is_still_a_traceback(monkeypatch):
         cli.main(["train"])
 
 
-# ---- issue 48: every write checked before the work, every numeric flag bounded, one message each ----
+# ---- every write checked before the work, every numeric flag bounded, one message each ----
 
 
 @pytest.fixture
@@ -325,7 +325,7 @@ def test_each_case_of_round_three_is_one_line_and_writes_nothing(case, trained_r
     assert json.loads((tmp_path / "ours.json").read_text())["my key"] == 1
 
 
-ROUND_FOUR = {  # name: (argv, what the one line says): issue 55's misleading and silent cases
+ROUND_FOUR = {  # name: (argv, what the one line says): the misleading and silent cases a new user met
     "--agent-hyper without =": (["train", "--agent-hyper", "alpha_lr"],
                                 "agent hyperparameters (--agent-hyper) are NAME=VALUE, got 'alpha_lr'"),
     "--agent-set without =": (["train", "--agent-set", "width"], "agent settings (--agent-set) are NAME=VALUE"),
@@ -394,7 +394,7 @@ def test_a_run_that_would_make_no_update_says_so(tmp_path, cli_in_process, tiny_
 
 
 def test_a_stop_during_the_final_writes_resumes_to_the_same_files(tmp_path, cli_in_process, tiny_args, monkeypatch):
-    """A stop after the final checkpoint is written, before the metrics (issue 55: every --resume then
+    """A stop after the final checkpoint is written, before the metrics (every --resume then
     failed on Orbax's 'destination already exists'): the resume writes them all, as one run would."""
     from aac_jax.run import results
 
@@ -418,7 +418,7 @@ def test_a_stop_during_the_final_writes_resumes_to_the_same_files(tmp_path, cli_
 
 
 def test_a_live_output_folder_is_locked(tmp_path, tiny_args, cli_in_process):
-    """A second train given the --out of one in progress (issue 55: it called the live run
+    """A second train given the --out of one in progress (it called the live run
     interrupted, and --overwrite then removed the folder under it, crashing both) is refused in one
     line, --overwrite and --resume alike; the live run, stopped, keeps its folder to resume and
     releases the lock; a lock left by a process that is gone does not count."""
@@ -460,7 +460,7 @@ def test_a_live_output_folder_is_locked(tmp_path, tiny_args, cli_in_process):
     ],
 )
 def test_the_python_api_refuses_wrong_types_in_one_line(case, says):
-    """Issue 55: each of these raised TypeError or AttributeError from deep inside."""
+    """Each of these once raised TypeError or AttributeError from deep inside."""
     import aac_jax
     from aac_jax import TrainConfig
     from aac_jax.errors import BadInput
@@ -480,7 +480,7 @@ def test_the_python_api_refuses_wrong_types_in_one_line(case, says):
 
 @pytest.mark.parametrize("value", ["AVX512", "bogus", " native"])
 def test_a_cpu_isa_setting_that_is_none_is_refused_in_one_line(value, tmp_path, tiny_args):
-    """Issue 55: these were the AVX2 pin, silently."""
+    """These were once the AVX2 pin, silently."""
     env = {**os.environ, "AAC_JAX_CPU_ISA": value}
     done = subprocess.run([sys.executable, "-m", "aac_jax.cli", "train", *tiny_args, "--out", str(tmp_path / "r")],
                           capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
@@ -513,7 +513,7 @@ def test_the_cpu_isa_is_recorded_and_a_resume_under_another_is_refused_naming_it
 
 
 def test_sweep_spec_mistakes_say_what_is_wrong(tmp_path):
-    """Issue 55's messages: a [train] typo named the dataclass's keyword, and an adviser list given as
+    """Messages that misled: a [train] typo named the dataclass's keyword, and an adviser list given as
     text answered with one character of it."""
     from aac_jax.errors import BadInput
     from aac_jax.run.sweep import spec as sweep
@@ -539,7 +539,7 @@ def test_plugin_errors_say_where_the_name_came_from_and_plugin_may_come_first(cl
 
 
 def test_an_env_setting_given_twice_is_recorded_once_the_last(tmp_path, cli_in_process, tiny_args):
-    """Issue 55: both were recorded; on the command line the last one given now overrides, and the
+    """Both were once recorded; on the command line the last one given now overrides, and the
     Python API refuses a config that holds one name twice."""
     import json as json_lib
 

@@ -28,7 +28,7 @@ SPECS = os.path.join(ROOT, "experiments")
     ],
 )
 def test_shipped_specs_load_and_name_every_cell(name, cells):
-    if name.startswith("paper32"):  # the two seed sets of issue 23 are disjoint
+    if name.startswith("paper32"):  # the two seed sets are disjoint
         a, b = (set(sweep.load_spec(os.path.join(SPECS, f"paper32_{s}")).seeds) for s in "ab")
         assert len(a) == len(b) == 32 and not a & b
     spec = sweep.load_spec(os.path.join(SPECS, name))

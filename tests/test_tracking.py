@@ -162,7 +162,7 @@ def test_a_wandb_mode_that_is_none_is_refused_before_training(cli_in_process, tm
 
 
 def test_a_wandb_failure_keeps_the_run_and_its_curves_go_offline(cli_in_process, tmp_path, tiny_args, monkeypatch):
-    """W&B failing at the end (no API key, no network; issue 55: a whole train was thrown away):
+    """W&B failing at the end (no API key, no network; a whole train was once thrown away):
     the run's folder is written, and its runs are written offline for a later wandb sync."""
     logged = tracking.log_runs
 

@@ -113,7 +113,7 @@ SEED_LIMIT = 2**32
 """Seed numbers lie in [0, SEED_LIMIT): a PRNG key holds 32 bits of one, so larger ones would wrap onto others."""
 FASTEST_STEP_RATE = 20_000
 """Collection steps per second per seed (each steps num_envs envs) that no device has reached (the
-fastest measured is 5,955, one seed on an H200: results/issue49/bench_h200.json;
+fastest measured is 5,955, one seed on an H200: results/update_limit/bench_h200.json;
 tests/test_driver_limits.py checks that every committed benchmark is below it): a lower bound on
 any run's time."""
 MAX_RUN_DAYS = 30
