@@ -56,7 +56,9 @@ def test_bench_writes_its_measurements(tmp_path):
     # rendered into BENCHMARKS.md's update-limit blocks from that JSON alone
     doc = tmp_path / "doc.md"
     doc.write_text(
-        "".join(f"<!-- bench:{n} -->\nSTALE BLOCK\n<!-- /bench:{n} -->\n" for n in ("roofline", "num_envs", "update_goals"))
+        "".join(
+            f"<!-- bench:{n} -->\nSTALE BLOCK\n<!-- /bench:{n} -->\n" for n in ("roofline", "num_envs", "update_goals")
+        )
     )
     report = os.path.join(ROOT, "experiments", "bench_report.py")
     proc = run_with_deadline([sys.executable, report, "--update-limit", str(out), "--doc", str(doc)], timeout=120)
