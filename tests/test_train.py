@@ -91,6 +91,30 @@ def test_bad_config_is_rejected(changes, message):
         make_train(dataclasses.replace(TrainConfig(), **changes))
 
 
+def test_gamma_2_is_refused_by_the_one_check_from_the_cli_a_sweep_and_the_batch_path(tmp_path, cli_in_process):
+    """The traced hyperparameters pass one check whichever way they come: the CLI's flags, a sweep
+    spec's [train.hyper], and the batch path's per-run Hyperparameters (traced_hparams)."""
+    from helpers import tiny_config
+
+    from aac_jax import Hyperparameters, traced_hparams
+    from aac_jax.errors import BadInput
+
+    says = "gamma must be in [0, 1], got 2"
+    done = cli_in_process("train", "--gamma", "2", "--out", str(tmp_path / "run"))
+    assert done.returncode == 2 and says in done.stderr and not (tmp_path / "run").exists()
+    spec = tmp_path / "gamma.toml"
+    spec.write_text(
+        'name = "gamma"\nenvs = ["mass_spring_damper"]\nseeds = [1]\n[train]\ntotal_steps = 400\n'
+        "eval_interval = 200\n[train.hyper]\ngamma = 2.0\n"
+    )
+    done = cli_in_process("sweep", str(spec), "--out", str(tmp_path / "sweep"))
+    assert done.returncode == 2 and says in done.stderr and not (tmp_path / "sweep").exists()
+    with pytest.raises(BadInput, match=r"gamma must be in \[0, 1\], got 2"):
+        traced_hparams(tiny_config(), Hyperparameters(gamma=2.0))
+    with pytest.raises(BadInput, match="traced_hparams takes a Hyperparameters"):
+        traced_hparams(tiny_config(), {"gamma": 0.9})
+
+
 def test_a_killed_train_resumes_to_the_same_bytes(tmp_path, cli, cli_in_process, tiny_args):
     """kill -9 of `aac-jax train` after a progress checkpoint; the partial folder says what it holds;
     a plain rerun is refused (the progress would be lost), another config's --resume too; --resume

@@ -191,7 +191,14 @@ def traced_hparams(config: TrainConfig, hyper: Optional[Hyperparameters] = None,
     ``batch_with``: the adviser specs of every run this one is stacked with (``stack_hparams``),
     so that all of them are built as one adviser kind (a PID beside an adaptive adviser becomes
     an adaptive adviser that does not adapt)."""
-    hyper = hyper or config.hyper
+    if hyper is None:
+        hyper = config.hyper  # make_train checked it, with the config
+    else:  # a run of the batch path: the same checks as the config's own hyperparameters
+        _need(
+            isinstance(hyper, Hyperparameters),
+            f"traced_hparams takes a Hyperparameters (Hyperparameters(gamma=...)), got {_kind(hyper)}",
+        )
+        _validate_hyper(config.algo, hyper)
     f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
     train_adviser, *eval_advisers = _advisers(hyper, batch_with, adviser_lib.build)
     return HParams(
