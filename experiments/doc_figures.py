@@ -240,7 +240,10 @@ def _claim_text(c: dict) -> str:
     verdict = c["verdict"] + (
         f" (borderline: another under {flips} of {stats.RESEEDS} bootstrap seeds)" if flips else ""
     )
-    return f"**{verdict}**: {c['best'].split(' [')[0]}, {_interval(c['reduction_interval'])}"
+    from aac_jax.run.sweep import report as sweep_report
+
+    pick = sweep_report.pick_text(c, short=True)
+    return f"**{verdict}**: {c['best'].split(' [')[0]}{pick}, {_interval(c['reduction_interval'])}"
 
 
 def _question_name(claim: dict) -> str:

@@ -228,7 +228,7 @@ def _claim_cell(c: dict) -> str:
     if c["verdict"] == stats.TOO_FEW:
         return f"{stats.TOO_FEW} ({c['seeds']})"
     verdict = sweep_report.verdict_text(c["verdict"], c.get("flip_rate", 0.0))
-    return f"{verdict}: {c['best'].split(' [')[0]}, {interval_text(c['reduction_interval'])}"
+    return f"{verdict}: {c['best'].split(' [')[0]}{sweep_report.pick_text(c, short=True)}, {interval_text(c['reduction_interval'])}"
 
 
 def _row_verdict(row: dict, claim: str) -> str:

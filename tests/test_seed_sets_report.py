@@ -84,6 +84,14 @@ def test_the_committed_32_seed_results_regenerate_from_their_metrics():
     text = open(os.path.join(folder, "RESULTS.md")).read()
     assert "planned before the runs" in text.split("## Each set alone")[1].splitlines()[0]
     assert "**added after the runs**" in text.split("## Both sets pooled")[1].splitlines()[0]  # ce54d6e, 50 min later
+    # under the stricter test, the pooled quadcopter SAC+HER strategy quoted is picked under only 89 of
+    # the 200 other bootstrap seeds: marked as the minority pick, with the one picked instead
+    halves = next(
+        c for c in json.load(open(os.path.join(folder, "seed_sets.json")))["claims"] if c["claim"]["name"] == "halves"
+    )
+    quad = next(v["pooled"] for v in halves["verdicts"] if v["key"] == ["quadcopter", "SAC+HER"])
+    assert round(quad["pick_rate"] * 200) == 111 and quad["pick_other"].startswith("train + evaluate adviser")
+    assert "is quoted instead under 111 of 200 other bootstrap seeds; the strategy quoted is the minority pick" in text
 
 
 @pytest.mark.parametrize("sweep", ["paper32/paper32_b", "paper"])

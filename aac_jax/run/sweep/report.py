@@ -180,6 +180,7 @@ def _claim_verdict(claim, cut, change, level, few, baseline, row, returns) -> di
         "verdict": {"error": error_half, "return": return_half, "both": both},
         "flip_rate": stats.flip_rate(both, reseeded),
         "_reseeded": reseeded,
+        "_samples": (base, advised, level),
     }
 
 
@@ -280,9 +281,65 @@ def claims(rows: list[dict], claim=None) -> list[dict]:
                     "strategies_judged": len(advised),
                     "seeds": len(best["seeds"]),
                     "flip_rate": _claim_flip_rate(verdict, [_claim_of(r, claim) for r in advised]),
+                    **_pick_rate(verdict, advised, best, claim),
                 }
             )
     return verdicts
+
+
+def _pick_rate(verdict: str, advised: list, best: dict, claim=None) -> dict:
+    """How often :data:`DECIDING_RULE` would quote another strategy than ``best`` under the
+    :data:`~aac_jax.run.stats.RESEEDS` other bootstrap seeds (each strategy's reduction interval and
+    verdict, and so the claim's verdict, recomputed under each), and the one it quotes most often
+    then: ``{"pick_rate", "pick_other"}``.  Zero where the deciding end of ``best``'s interval is
+    further than :data:`~aac_jax.run.stats.NOISE_WIDTHS` spreads from every other strategy's."""
+    none = {"pick_rate": 0.0, "pick_other": ""}
+    records = [_claim_of(r, claim) for r in advised]
+    if verdict == stats.TOO_FEW or len(advised) < 2 or not stats.RESEEDS or any("_samples" not in x for x in records):
+        return none
+    end = "high" if verdict == stats.NOT_HELD else "low"
+    others = [r for r in advised if r is not best]
+    runner = max(others, key=lambda r: _finite_or_lowest(_claim_of(r, claim)["reduction_interval"], end))
+    gap = _claim_of(best, claim)["reduction_interval"][end] - _claim_of(runner, claim)["reduction_interval"][end]
+    if not np.isfinite(gap):
+        return none
+    probe = [
+        [getattr(i, end) for i in stats.reseeded(stats.reduction, *_claim_of(r, claim)["_samples"][:2],
+                                                 level=_claim_of(r, claim)["_samples"][2],
+                                                 seeds=range(stats.SEED + 1, stats.SEED + 11))]
+        for r in (best, runner)
+    ]  # fmt: skip
+    if abs(gap) > stats.NOISE_WIDTHS * max(float(np.std(probe[0])), float(np.std(probe[1])), 1e-12):
+        return none
+    seeds = range(stats.SEED + 1, stats.SEED + 1 + stats.RESEEDS)
+    intervals = [
+        stats.reseeded(stats.reduction, base, adv, level=level, seeds=seeds)
+        for base, adv, level in (x["_samples"] for x in records)
+    ]
+    verdicts = [x["_reseeded"] or [x["verdict"]["both"]] * stats.RESEEDS for x in records]
+    picks = []
+    for k in range(stats.RESEEDS):
+        alike = [
+            {"strategy": r["strategy"], "claims": {"_": {"reduction_interval": intervals[i][k].as_dict(),
+                                                         "verdict": {"both": verdicts[i][k]}}}}
+            for i, r in enumerate(advised)
+        ]  # fmt: skip
+        picks.append(deciding(alike, stats.any_held([v[k] for v in verdicts]), "_")["strategy"])
+    instead = [p for p in picks if p != best["strategy"]]
+    if not instead:
+        return none
+    return {"pick_rate": len(instead) / stats.RESEEDS, "pick_other": max(set(instead), key=instead.count)}
+
+
+def pick_text(v: dict, short: bool = False) -> str:
+    """Beside a deciding strategy: how often other bootstrap seeds quote another, and which
+    (``short``: the strategy's name without its advisers, as a compact table writes it)."""
+    if not v.get("pick_rate"):
+        return ""
+    n = round(v["pick_rate"] * stats.RESEEDS)
+    other = v["pick_other"].split(" [")[0] if short else v["pick_other"]
+    minority = "; the strategy quoted is the minority pick" if v["pick_rate"] > 0.5 else ""
+    return f" ({other} is quoted instead under {n} of {stats.RESEEDS} other bootstrap seeds{minority})"
 
 
 def _claim_flip_rate(verdict: str, judged: list) -> float:
@@ -495,7 +552,8 @@ def _claim_lines(claim, verdicts, meta, rows=()) -> list[str]:
             continue
         every = _every_strategy(rows, v, claim.name)
         lines.append(
-            f"- **{v['env']}, {v['algorithm']}: {verdict_text(v['verdict'], v['flip_rate'])}.** Decided by {v['best']}: "
+            f"- **{v['env']}, {v['algorithm']}: {verdict_text(v['verdict'], v['flip_rate'])}.** Decided by {v['best']}"
+            f"{pick_text(v)}: "
             f"reduction {_interval(v['reduction_interval'])}, return change "
             f"{_interval(v['return_change_interval'], percent=False)} ({level} intervals; error half {halves['error']}, "
             f"return half {halves['return']})." + (f" Every strategy judged: {every}." if every else "")
