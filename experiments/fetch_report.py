@@ -425,7 +425,7 @@ def sweep_section(directory: str) -> list[str]:
             f"| {r['algorithm']} | {r['strategy']} | {r['success_rate']['mean']:.0%} | {sse['mean']:.4f} "
             f"[{sse['mean_ci'][0]:.4f}, {sse['mean_ci'][1]:.4f}] | {reduction} | {verdict} |"
         )
-    lines += ["", "What it shows:", ""]
+    lines += ["", *antiwindup_lines(directory), "What it shows:", ""]
     for claim in results["claims"]:
         base = next(r for r in rows if r["algorithm"] == claim["algorithm"] and "verdict" not in r)
         success = base["success_rate"]["mean"]
@@ -569,6 +569,58 @@ def learning_lines(directory: str, spec: dict) -> list[str]:
             "over the chunks)."
         )
     return lines
+
+
+def antiwindup_lines(directory: str) -> list[str]:
+    """The sweep's final weights under the advisers evaluated after it (``eval_advisers.json``: the
+    authors' anti-windup grid, a kind the sweep's PID program cannot hold), each against the same
+    weights without an adviser on the same evaluation episodes (the sweep's last evaluation), paired
+    by seed, at a Bonferroni level over the advisers of each training adviser."""
+    import numpy as np
+
+    from aac_jax.advising.specs import spec_of
+    from aac_jax.run.sweep import report as sweep_report
+
+    path = os.path.join(directory, "eval_advisers.json")
+    if not os.path.isfile(path):
+        return []
+    rows = read_json(path, "evaluation rows")["rows"]
+    results = read_json(os.path.join(directory, "results.json"), "sweep results")["rows"]
+    lines = [
+        f"- The authors' anti-windup grid on each run's final weights (`{os.path.relpath(path, ROOT)}`, "
+        "`aac-jax eval` after the sweep), against the same weights without an adviser on the same evaluation "
+        "episodes (the sweep's last evaluation), paired by seed:",
+        "",
+    ]
+    groups = {}
+    for r in rows:
+        groups.setdefault(r["runs"], []).append(r)
+    levels = {sweep_report.level_text(1 - stats.ALPHA / len(g), len(g)) for g in groups.values()}
+    lines += [
+        "| training | evaluation adviser | success | steady-state error (m), mean [95 %] | reduction vs no "
+        f"evaluation adviser, same weights [{' or '.join(sorted(levels))}] |",
+        "|---|---|---:|---|---|",
+    ]
+    for label, group in groups.items():
+        algorithm, trained = label.split(", train ", 1)
+        base = next(
+            x for x in results
+            if x["algorithm"] == algorithm and spec_of(x["train_adviser"]).label == trained
+            and spec_of(x["eval_adviser"]).is_identity
+        )  # fmt: skip
+        baseline = np.asarray(base["steady_state_error_snapshot"]["per_seed"])
+        level = 1 - stats.ALPHA / len(group)
+        for r in group:
+            advised = np.asarray(r["steady_state_error"]["per_run"])
+            if advised.shape != baseline.shape:
+                raise ValueError(f"{path}: {label} has {advised.size} runs, the sweep's baseline {baseline.size}")
+            mean = stats.bootstrap(stats.mean, advised)
+            cut = stats.bootstrap(stats.reduction, baseline, advised, level=level)
+            lines.append(
+                f"| {trained} | {r['eval_label']} | {r['success_rate']['mean']:.0%} | "
+                f"{interval_text(mean, '.4f')} | {interval_text(cut)} |"
+            )
+    return lines + [""]
 
 
 def _reduction_level(rows: list) -> str:

@@ -42,3 +42,22 @@ def test_the_two_seed_cpu_sweeps_give_no_verdict():
         assert "no verdict, too few seeds** (2; a verdict needs 5)" in text
         claim_lines = [line for line in text.splitlines() if line.startswith("- **")]
         assert claim_lines and all("no verdict, too few seeds" in line for line in claim_lines)
+
+
+def test_the_advisers_evaluated_after_a_sweep_are_paired_with_the_same_weights_without_one(tmp_path):
+    """eval_advisers.json's rows against the sweep's last evaluation of the same runs without an
+    adviser: errors halved on every seed read as a +50 % reduction with no spread."""
+    report = _report()
+    sweep = tmp_path / "push_gpu"
+    shutil.copytree(os.path.join(ROOT, "results", "fetch", "push_gpu"), sweep)
+    rows = json.loads((sweep / "results.json").read_text())["rows"]
+    evaluated = json.loads((sweep / "eval_advisers.json").read_text())
+    for r in evaluated["rows"]:
+        trained = r["runs"].split(", train ", 1)[1]
+        base = next(
+            x for x in rows if x["strategy"].startswith(("no adviser", "train adviser")) and trained in x["strategy"]
+        )
+        r["steady_state_error"]["per_run"] = [0.5 * v for v in base["steady_state_error_snapshot"]["per_seed"]]
+    (sweep / "eval_advisers.json").write_text(json.dumps(evaluated))
+    lines = [line for line in report.antiwindup_lines(str(sweep)) if line.startswith("| ") and "antiwindup(" in line]
+    assert len(lines) == 12 and all(line.endswith("| +50% [+50%, +50%] |") for line in lines)
