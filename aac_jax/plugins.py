@@ -38,7 +38,7 @@ import os
 import sys
 from typing import Any, Callable, NamedTuple, Optional
 
-from aac_jax.errors import BadInput
+from aac_jax.errors import BadInput, first_line
 
 ENV_VAR = "AAC_JAX_PLUGINS"
 """The variable the CLI reads for plug-in modules to import first (comma-separated), beside --plugin."""
@@ -59,11 +59,13 @@ def is_reference(value) -> bool:
     return isinstance(value, str) and ":" in value
 
 
-def _module_from_file(path: str, given: str):
-    """The module of the Python file ``path``, imported once per path (a name derived from it, so two
-    files of one name in different folders are two modules)."""
-    tag = hashlib.sha256(path.encode()).hexdigest()[:8]
-    name = f"aac_jax_plugin_{os.path.splitext(os.path.basename(path))[0]}_{tag}"
+def _module_from_file(path: str, given: str, name: Optional[str] = None):
+    """The module of the Python file ``path``, imported once per path: as ``name``, or by default
+    under a name derived from the path (so two files of one name in different folders are two
+    modules)."""
+    if name is None:
+        tag = hashlib.sha256(path.encode()).hexdigest()[:8]
+        name = f"aac_jax_plugin_{os.path.splitext(os.path.basename(path))[0]}_{tag}"
     module = sys.modules.get(name)
     if module is not None and getattr(module, "__file__", None) == path:
         return module
@@ -80,19 +82,24 @@ def _module_from_file(path: str, given: str):
     return module
 
 
-def import_module(where: str, given: Optional[str] = None):
+def import_module(where: str, given: Optional[str] = None, as_name: Optional[str] = None):
     """The module ``where``: a dotted module name, or the path of a ``.py`` file; BadInput when it
-    cannot be imported (``given`` names it in the message)."""
+    cannot be imported, or raises at import (``given`` names it in the message).  The one loader of
+    user files: plug-ins, ``--import``'s Gymnasium modules and ``FILE.py:NAME`` policies.
+    ``as_name``: the name a file is imported as (default one derived from its path), for a file that
+    others import by its own name, as a Gymnasium registration's ``module:Class`` does."""
     given = given or repr(where)
     if where.endswith(".py"):
         path = os.path.abspath(where)
         if not os.path.isfile(path):
             raise BadInput(f"{given}: no file {where!r}")
-        return _module_from_file(path, given)
+        return _module_from_file(path, given, as_name)
     try:
         return importlib.import_module(where)
     except ImportError as err:
         raise BadInput(f"{given}: cannot import module {where!r} ({err})") from None
+    except Exception as err:  # the module itself raised at import
+        raise BadInput(f"{given} failed to import: {type(err).__name__}: {first_line(err)}") from None
     except Exception as err:  # the module raised while importing
         raise BadInput(f"{given}: module {where!r} failed to import: {type(err).__name__}: {err}") from None
 

@@ -85,3 +85,32 @@ def test_plugin_modules_and_files_load_once_and_say_what_fails(tmp_path):
         plugins.load([str(tmp_path / "absent.py")])
     assert plugins.from_environment({plugins.ENV_VAR: " a.b, ,c "}) == ["a.b", "c"]
     assert plugins.from_environment({}) == []
+
+
+def test_every_user_file_is_imported_by_the_one_loader(tmp_path):
+    """Plug-ins, --import's Gymnasium modules and FILE.py:NAME policies all import through
+    plugins.import_module: no other module of the package imports a file by itself, and a file that
+    fails says so in one line whichever way it came; --import keeps the file's own module name."""
+    import glob
+    import os
+
+    from aac_jax.run import policies, pretrained
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    loaders = [
+        os.path.relpath(p, root)
+        for p in glob.glob(os.path.join(root, "aac_jax", "**", "*.py"), recursive=True)
+        if "spec_from_file_location" in open(p).read()
+    ]
+    assert loaders == [os.path.join("aac_jax", "plugins.py")]
+    raising = tmp_path / "raising_policy.py"
+    raising.write_text("raise RuntimeError('boom at import')\n")
+    with pytest.raises(BadInput, match="raising_policy.py failed to import: RuntimeError: boom at import"):
+        policies.load_function(f"{raising}:act")
+    with pytest.raises(BadInput, match="--import .*raising_policy.py failed to import: RuntimeError: boom at import"):
+        pretrained.import_modules([str(raising)])
+    own = tmp_path / "own_named_module.py"
+    own.write_text("VALUE = 3\n")
+    pretrained.import_modules([str(own)])
+    assert sys.modules["own_named_module"].VALUE == 3
+    sys.modules.pop("own_named_module")

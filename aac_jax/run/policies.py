@@ -214,21 +214,13 @@ def load_run(run_dir: str, cell: int = 0) -> RunPolicy:
 
 def load_function(source: str) -> Policy:
     """``FILE.py:NAME``: the function NAME of a Python file, called on one observation dict."""
-    import importlib.util
-    import sys
+    from aac_jax import plugins
 
     path, _, name = source.rpartition(":")
     path = os.path.abspath(path)
     if not os.path.isfile(path):
         raise BadInput(f"no policy file {path!r}")
-    module_name = "aac_jax_user_policy_" + os.path.splitext(os.path.basename(path))[0]
-    spec = importlib.util.spec_from_file_location(module_name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[module_name] = module
-    try:
-        spec.loader.exec_module(module)
-    except Exception as err:
-        raise BadInput(f"{path} failed to import: {type(err).__name__}: {first_line(err)}") from None
+    module = plugins.import_module(path, path)
     policy = getattr(module, name, None)
     if not callable(policy):
         raise BadInput(f"{path} has no function {name!r}")

@@ -120,30 +120,20 @@ def import_modules(imports: Sequence[str]) -> None:
     """Import each ``MODULE`` (or ``path/file.py``) that registers Gymnasium envs, as ``--import``
     asks; the working directory is searched first, as ``python -m`` would.  BadInput names a
     module that cannot be imported, and what it raised."""
-    import importlib
-    import importlib.util
     import sys
 
+    from aac_jax import plugins
+
     for name in imports:
-        try:
-            if name.endswith(".py"):
-                path = os.path.abspath(name)
-                if not os.path.isfile(path):
-                    raise BadInput(f"--import {name}: no such file")
-                module_name = os.path.splitext(os.path.basename(path))[0]
-                if getattr(sys.modules.get(module_name), "__file__", None) != path:
-                    spec = importlib.util.spec_from_file_location(module_name, path)
-                    module = importlib.util.module_from_spec(spec)
-                    sys.modules[module_name] = module
-                    spec.loader.exec_module(module)
-            else:
-                if os.getcwd() not in sys.path:
-                    sys.path.insert(0, os.getcwd())
-                importlib.import_module(name)
-        except BadInput:
-            raise
-        except Exception as err:  # ModuleNotFoundError, or whatever the module raises at import
-            raise BadInput(f"--import {name}: cannot import it ({type(err).__name__}: {err})") from None
+        if name.endswith(".py"):
+            if not os.path.isfile(name):
+                raise BadInput(f"--import {name}: no such file")
+            # under its own name: a Gymnasium registration in it names its entry point "file:Class"
+            plugins.import_module(name, f"--import {name}", as_name=os.path.splitext(os.path.basename(name))[0])
+        else:
+            if os.getcwd() not in sys.path:
+                sys.path.insert(0, os.getcwd())
+            plugins.import_module(name, f"--import {name}")
 
 
 def _gymnasium_id(env_id: str) -> str:
