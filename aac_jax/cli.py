@@ -50,25 +50,46 @@ def _one_line(err: BaseException) -> str:
     return " ".join(str(err).split())
 
 
-def commands() -> dict:
-    """Command name -> its dataclass, in the order ``--help`` lists them."""
-    from aac_jax.deploy import commands as deploy
-    from aac_jax.run import commands as run
-    from aac_jax.run import policy_commands
+COMMANDS = {
+    "train": "aac_jax.run.commands:Train",
+    "sweep": "aac_jax.run.commands:Sweep",
+    "eval": "aac_jax.run.commands:Eval",
+    "stability": "aac_jax.run.commands:Stability",
+    "tune": "aac_jax.run.commands:Tune",
+    "eval-policy": "aac_jax.outside.commands:EvalPolicy",
+    "tune-policy": "aac_jax.outside.commands:TunePolicy",
+    "render": "aac_jax.run.commands:Render",
+    "fly": "aac_jax.deploy.commands:Fly",
+    "sim-vehicle": "aac_jax.deploy.commands:SimVehicle",
+    "envs": "aac_jax.run.commands:Envs",
+}
+"""Command name -> ``module:Class`` of its dataclass, in the order ``--help`` lists them. A command's
+module is imported only when it is asked for, so the training commands never import the products
+around the method (outside policies, MAVLink deployment)."""
 
-    return {
-        "train": run.Train,
-        "sweep": run.Sweep,
-        "eval": run.Eval,
-        "stability": run.Stability,
-        "tune": run.Tune,
-        "eval-policy": policy_commands.EvalPolicy,
-        "tune-policy": policy_commands.TunePolicy,
-        "render": run.Render,
-        "fly": deploy.Fly,
-        "sim-vehicle": deploy.SimVehicle,
-        "envs": run.Envs,
-    }
+
+def command(name: str) -> type:
+    """The dataclass of the command ``name``, its module imported; BadInput, in one line, where that
+    module cannot be imported here (a product whose dependencies are not installed)."""
+    import importlib
+
+    module, _, cls = COMMANDS[name].partition(":")
+    try:
+        return getattr(importlib.import_module(module), cls)
+    except ImportError as err:
+        raise BadInput(f"{name} needs {module}, which cannot be imported here ({_one_line(err)})") from None
+
+
+def commands() -> dict:
+    """Command name -> its dataclass, in the order ``--help`` lists them: every command whose module
+    imports here."""
+    table = {}
+    for name in COMMANDS:
+        try:
+            table[name] = command(name)
+        except BadInput:
+            continue
+    return table
 
 
 class _Refused(Exception):
@@ -126,11 +147,10 @@ def parse(argv: list) -> object:
     """The command dataclass instance for ``argv``; bad input raises ``SystemExit(2)`` after one line."""
     from aac_jax.run import flags
 
-    table = commands()
     argv = _plugins_after_command(argv)
-    if not argv or argv[0] in ("-h", "--help") or argv[0] not in table:
+    if not argv or argv[0] in ("-h", "--help") or argv[0] not in COMMANDS:
         if argv and argv[0] not in ("-h", "--help"):
-            print(f"{PROG}: error: unknown command {argv[0]!r}; choose from {', '.join(table)}", file=sys.stderr)
+            print(f"{PROG}: error: unknown command {argv[0]!r}; choose from {', '.join(COMMANDS)}", file=sys.stderr)
             raise SystemExit(2)
         print(f"usage: {PROG} COMMAND [FLAGS]   ({PROG} COMMAND --help for its flags)\n")
         print((__doc__ or "").split("\n\n")[1])
@@ -145,7 +165,7 @@ def parse(argv: list) -> object:
             algo=flags.prescan(rest, "--algo") or (default.config.algo if default else "sac"),
             env=flags.prescan(rest, "--env") or (default.config.env if default else "mass_spring_damper"),
         )
-        return _tyro_cli(table[name], prog, rest, registry=flags.config_registry(about), **extra)
+        return _tyro_cli(command(name), prog, rest, registry=flags.config_registry(about), **extra)
     except (_Refused, BadInput) as err:
         print(f"{prog}: error: {_one_line(err)}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -59,7 +59,7 @@ def arms_of(task: str) -> tuple[str, ...]:
 
 def advisers_of(task: str, arm: str = THEIRS) -> list[str]:
     """No adviser of the task's kind first (ki 0), then the authors' grid, as specs."""
-    from aac_jax.run.pretrained import AUTHORS_KI, AUTHORS_SIGMA
+    from aac_jax.outside.pretrained import AUTHORS_KI, AUTHORS_SIGMA
 
     grid = [(ki, s) for ki in AUTHORS_KI for s in AUTHORS_SIGMA]
     if task.startswith("Fetch"):
@@ -74,8 +74,8 @@ def run_chunk(job) -> list[dict]:
     from aac_jax.advising.specs import parse_spec
     from aac_jax.envs import robotics
     from aac_jax.envs.gymnasium import Advised
-    from aac_jax.run import policies
-    from aac_jax.run.pretrained import task_distance
+    from aac_jax.outside import policies
+    from aac_jax.outside.pretrained import task_distance
     from aac_jax.xla import cpu_backend
 
     cpu_backend.configure()
@@ -184,7 +184,7 @@ def differences(versions: dict) -> list[str]:
 
 def markdown(report: dict) -> str:
     from aac_jax.advising.specs import label_of
-    from aac_jax.run.pretrained import interval_text, reduction_text
+    from aac_jax.outside.pretrained import interval_text, reduction_text
 
     lines = [
         "# The authors' protocol on their pretrained actors\n",

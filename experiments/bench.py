@@ -41,13 +41,14 @@ import tyro
 
 from aac_jax import Hyperparameters, TrainConfig, make_train, stack_hparams, traced_hparams
 from aac_jax import envs as envs_lib
+from aac_jax.bench import hlo_count, roofline
+from aac_jax.bench import timing as benchmark
 from aac_jax.cli import parse_script, script_error
 from aac_jax.core import config as config_lib
 from aac_jax.core.presets import BENCH_EVAL_ADVISERS
 from aac_jax.files import read_json, write_json
-from aac_jax.run import benchmark, roofline
 from aac_jax.run import driver as runner
-from aac_jax.xla import compile_cache, cpu_backend, hlo_count, sharding
+from aac_jax.xla import compile_cache, cpu_backend, sharding
 
 EVAL_ADVISERS = BENCH_EVAL_ADVISERS
 TRAIN_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.01, 0.01, 0.1))  # naive, PID1, PID2

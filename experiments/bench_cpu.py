@@ -22,9 +22,9 @@ import jax
 import jax.numpy as jnp
 
 from aac_jax import TrainConfig, make_train
+from aac_jax.bench import timing as benchmark
 from aac_jax.cli import parse_script
 from aac_jax.files import write_json
-from aac_jax.run import benchmark
 from aac_jax.run import driver as runner
 from aac_jax.xla import cpu_backend
 

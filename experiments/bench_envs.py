@@ -37,11 +37,11 @@ import jax.numpy as jnp
 
 from aac_jax import envs
 from aac_jax.advising import adviser
+from aac_jax.bench.timing import trace_call
 from aac_jax.cli import parse_script, script_error
 from aac_jax.core.presets import random_batch_rollout
 from aac_jax.files import read_json, write_json
 from aac_jax.run import flags
-from aac_jax.run.benchmark import trace_call
 from aac_jax.xla import cpu_backend
 
 GRAPH_MODES = ("warp", "jax", "none")

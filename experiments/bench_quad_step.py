@@ -14,9 +14,9 @@ import jax.numpy as jnp
 
 import aac_jax  # noqa: F401  (sets up the CPU backend before JAX starts)
 from aac_jax import envs
+from aac_jax.bench.timing import time_compiled
 from aac_jax.cli import parse_script
 from aac_jax.files import write_json
-from aac_jax.run.benchmark import time_compiled
 from aac_jax.xla import cpu_backend
 
 

@@ -660,7 +660,7 @@ def roofline_table(result: dict) -> str:
         f"**{ceilings['launch']['seconds_per_kernel'] * 1e6:.2f} us per kernel** in a scan of "
         f"{ceilings['launch']['kernels_per_iteration']} small dependent kernels.",
         "",
-        f"One update of one run, counted from the shapes (`aac_jax/run/roofline.py`): "
+        f"One update of one run, counted from the shapes (`aac_jax/bench/roofline.py`): "
         f"**{cost['flops'] / 1e6:.1f} MFLOP** of matmuls, **{cost['bytes'] / 1e6:.2f} MB** that must move "
         f"({parts}), {cost['parameters']:,} learnt parameters."
         + (

@@ -21,7 +21,7 @@ the same episodes for choosing and reporting), per task and horizon:
   (the lowest final distance in ``authors_protocol.json``, chosen on its own test episodes).
 
 Writes ``<out>/sound_protocol.json``, ``<out>/SOUND_PROTOCOL.md`` and one figure per task,
-``<out>/sound_<task>.png``.  All runs go through :mod:`aac_jax.run.pretrained`, as
+``<out>/sound_<task>.png``.  All runs go through :mod:`aac_jax.outside.pretrained`, as
 ``aac-jax tune-policy`` does.
 """
 
@@ -78,7 +78,7 @@ def authors_pick(task: str, path: str):
 
 def run_task(task: str, args) -> list[dict]:
     from aac_jax.advising.specs import format_spec
-    from aac_jax.run import policies, pretrained
+    from aac_jax.outside import policies, pretrained
 
     policy = policies.load_policy(
         os.path.join(ROOT, "examples", "authors_policies", f"{CHECKPOINTS[task]}_pqe_sd100.pt")
@@ -133,7 +133,8 @@ def run_task(task: str, args) -> list[dict]:
 
 def figures(report: dict, out: str) -> list[str]:
     """One figure per task: each horizon's held-out advisers, the chosen one highlighted."""
-    from aac_jax.run import plotting, pretrained
+    from aac_jax.outside import pretrained
+    from aac_jax.run import plotting
 
     paths = []
     for task in dict.fromkeys(r["task"] for r in report["results"]):
@@ -154,7 +155,7 @@ def authors_section(report: dict, authors: dict) -> list[str]:
     """Three things side by side per task: the authors' protocol as they ran it, the same with our
     sound adviser, and the sound protocol; then each grid point's verdict under their protocol."""
     from aac_jax.advising.specs import label_of
-    from aac_jax.run.pretrained import reduction_text
+    from aac_jax.outside.pretrained import reduction_text
 
     lines = [
         "\n## Their protocol, the same with our sound adviser, and the sound protocol\n",
@@ -200,7 +201,7 @@ def authors_section(report: dict, authors: dict) -> list[str]:
 
 def markdown(report: dict, authors: dict) -> str:
     from aac_jax.advising.specs import label_of
-    from aac_jax.run.pretrained import interval_text, reduction_text
+    from aac_jax.outside.pretrained import interval_text, reduction_text
 
     lines = [
         "# The authors' pretrained actors: their protocol and a sound one\n",
@@ -284,7 +285,7 @@ def main(argv=None) -> int:
         script_error("need --tune-episodes and --validation-episodes >= 2 and --longer >= 2")
     if not os.path.isfile(args.authors):
         script_error(f"{args.authors} is missing: run experiments/authors_protocol.py first")
-    from aac_jax.run import pretrained
+    from aac_jax.outside import pretrained
     from aac_jax.xla import cpu_backend
 
     cpu_backend.configure()

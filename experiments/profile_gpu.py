@@ -26,11 +26,11 @@ import time
 import jax
 
 from aac_jax import Hyperparameters, TrainConfig, make_train
+from aac_jax.bench.timing import summarise, trace_events
 from aac_jax.cli import parse_script, script_error
 from aac_jax.core.presets import BENCH_EVAL_ADVISERS
 from aac_jax.files import write_json
 from aac_jax.run import driver as runner
-from aac_jax.run.benchmark import summarise, trace_events
 from aac_jax.xla import cpu_backend
 
 EVAL_ADVISERS = BENCH_EVAL_ADVISERS

@@ -2,7 +2,11 @@
 layer, no two packages import each other, and no module is on an import cycle, whatever their layers.
 
     errors, files, fields, plugins, adapters, xla  <  advising  <  envs  <  agents  <  core  <  design
-        <  run  <  deploy  <  cli  <  the package root
+        <  run  <  the products: outside, deploy, bench  <  cli  <  the package root
+
+The method (advising, envs, agents, core) and the training commands (run) import none of the
+products around them (outside policies, MAVLink deployment, benchmarking), and with the products
+made unimportable, train, sweep and eval still run.
 
 The root (``aac_jax/__init__.py``) is the top: it re-exports names from below on first use, and
 no module of the package imports from it.  Read from the source (imports inside functions
@@ -17,8 +21,10 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 LAYERS = {
     "errors": 0, "files": 0, "fields": 0, "plugins": 0, "adapters": 0, "xla": 0, "advising": 1, "envs": 2,
-    "agents": 3, "core": 4, "design": 5, "run": 6, "deploy": 7, "cli": 8,
+    "agents": 3, "core": 4, "design": 5, "run": 6, "outside": 7, "deploy": 7, "bench": 7, "cli": 8,
 }  # fmt: skip
+PRODUCTS = ("outside", "deploy", "bench")
+"""The packages around the method, each a product of its own that nothing below the CLI imports."""
 ROOT_LAYER = 9
 """The package root, above everything it re-exports."""
 
@@ -175,3 +181,47 @@ def test_no_experiment_script_imports_another_or_the_tests():
                 names = [(node.module or "").split(".")[0]]
             found += [f"{path.name}: {n}" for n in names if n in scripts | {"conftest", "helpers"}]
     assert not found, found
+
+
+def test_the_method_and_the_training_commands_import_no_product():
+    found = [
+        f"{module}: {name}"
+        for module, path in ALL
+        if package_of(module) not in (*PRODUCTS, "cli", None)
+        for name in imported(path, module)
+        if package_of(name) in PRODUCTS
+    ]
+    assert not found, found
+
+
+def test_train_sweep_and_eval_run_with_the_products_unimportable(tmp_path):
+    """Each product's package blocked from import: the training commands run end to end, and a
+    product's command says in one line what it needs."""
+    import subprocess
+    import sys
+
+    from helpers import TINY_CLI
+
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(
+        'name = "tiny"\nenvs = ["mass_spring_damper"]\nseeds = [1]\nher = ["future"]\n[train]\n'
+        "total_steps = 400\neval_interval = 200\neval_horizon = 60\nsteady_state_window = 20\n"
+        "learning_starts = 100\nbuffer_size = 3000\nhidden_sizes = [16, 16]\nbatch_size = 16\n"
+    )
+    blocked = tuple(f"aac_jax.{p}" for p in PRODUCTS)
+    program = f"""
+import sys
+for name in {blocked!r}:
+    sys.modules[name] = None  # as if the product's package could not be imported
+from aac_jax import cli
+run, sweep = {str(tmp_path / "run")!r}, {str(tmp_path / "sweep")!r}
+assert cli.main(["train", *{TINY_CLI!r}, "--seeds", "1", "--out", run]) == 0
+assert cli.main(["eval", "--run", run, "--eval-adviser", "1.3,0.1,0.1"]) == 0
+assert cli.main(["sweep", {str(spec)!r}, "--out", sweep, "--no-progress"]) == 0
+assert cli.main(["fly", "--help"]) == 2
+"""
+    done = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    assert "fly needs aac_jax.deploy.commands, which cannot be imported here" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert (tmp_path / "sweep" / "RESULTS.md").is_file() and (tmp_path / "run" / "metrics.json").is_file()

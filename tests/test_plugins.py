@@ -94,7 +94,7 @@ def test_every_user_file_is_imported_by_the_one_loader(tmp_path):
     import glob
     import os
 
-    from aac_jax.run import policies, pretrained
+    from aac_jax.outside import policies, pretrained
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     loaders = [

@@ -1,4 +1,4 @@
-"""aac_jax.run.policies: the authors' checkpoints against torch running their own architecture,
+"""aac_jax.outside.policies: the authors' checkpoints against torch running their own architecture,
 Stable-Baselines3 zips against SB3's predict, our runs by cell, and one-line refusals."""
 
 import glob
@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from aac_jax.errors import BadInput
-from aac_jax.run import policies
+from aac_jax.outside import policies
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CHECKPOINTS = sorted(glob.glob(os.path.join(ROOT, "examples", "authors_policies", "*.pt")))

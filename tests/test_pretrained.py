@@ -1,4 +1,4 @@
-"""aac_jax.run.pretrained and the eval-policy / tune-policy commands: the vector-env evaluation
+"""aac_jax.outside.pretrained and the eval-policy / tune-policy commands: the vector-env evaluation
 against a plain one-env loop (one and two worker processes; episodes held past ``terminated`` by
 default, stopped there on request), numbers independent of the worker count, the paired summary,
 the ranking against no adviser, held-out tuning, and the commands as real subprocesses."""
@@ -11,7 +11,8 @@ import pytest
 
 from aac_jax.advising.specs import format_spec, parse_spec
 from aac_jax.errors import BadInput
-from aac_jax.run import policy_commands, pretrained
+from aac_jax.outside import commands as policy_commands
+from aac_jax.outside import pretrained
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REACH = os.path.join(ROOT, "examples", "authors_policies", "FetchReach_pqe_sd100.pt")

@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from aac_jax.run import pretrained
+from aac_jax.outside import pretrained
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULTS = os.path.join(ROOT, "results", "pretrained")

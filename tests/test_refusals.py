@@ -39,7 +39,7 @@ def test_a_policy_for_another_env_is_refused_before_any_worker_starts(tmp_path, 
 
 def test_a_policy_that_returns_the_wrong_action_shape_is_refused():
     from aac_jax.errors import BadInput
-    from aac_jax.run import pretrained
+    from aac_jax.outside import pretrained
 
     env = pretrained.make_env("mass_spring_damper", 10)
     with pytest.raises(BadInput, match=r"returns actions of shape \(7,\), the env takes \(2,\)"):

@@ -11,7 +11,7 @@ from aac_jax.advising import specs as gains
 from aac_jax.envs import robotics
 from aac_jax.envs.gymnasium import Advised
 from aac_jax.errors import BadInput
-from aac_jax.run import policies
+from aac_jax.outside import policies
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 JOINTS = """

@@ -56,7 +56,7 @@ def test_the_tutorials_third_party_example_runs_as_pasted_and_holds_the_goal(pas
 
 def test_the_search_reports_its_cost_and_chooses_by_the_rule(pasted):
     from aac_jax.advising.specs import format_spec
-    from aac_jax.run import pretrained
+    from aac_jax.outside import pretrained
 
     where, _ = pasted
     out = where / "runs" / "goal-line-search"
@@ -87,7 +87,7 @@ def test_an_env_that_is_not_found_names_both_ways_to_find_it(cli_in_process, tmp
 
 
 def test_module_colon_id_gives_the_envs_own_episode_length(monkeypatch):
-    from aac_jax.run import pretrained
+    from aac_jax.outside import pretrained
 
     monkeypatch.chdir(ROOT)
     assert pretrained.default_steps("examples.goal_line:GoalLine-v0") == 100

@@ -402,6 +402,20 @@ class Stability(DesignCommand):
         return 0
 
 
+def _tune_labels(template, result, best: int, T: float) -> tuple[str, str, str]:
+    """``tune``'s words for its kind, its baseline row (the paper's evaluation gains, inside the tuned
+    kind where there is one) and its best gain set (the whole spec of a kind)."""
+    if template is None:
+        gains = f"Kp={result.kp[best]:.4g} Ki={result.ki[best]:.4g} Kd={result.kd[best]:.4g}"
+        return "", f"the paper's evaluation gains, {PAPER_EVAL.label}", gains
+    best_spec = template.with_gains(float(result.kp[best]), float(result.ki[best]), float(result.kd[best]), float(T))
+    return (
+        f", adviser kind {template.label} (gains from the grid)",
+        f"the paper's evaluation gains in this kind, {template.with_gains(*PAPER_EVAL).label}",
+        f"{best_spec.label} (the kind's other settings as given)",
+    )
+
+
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Tune(DesignCommand):
     """Evaluate every (Kp, Ki, Kd) of a grid on a trained actor's weights, with the steady-state
@@ -483,13 +497,7 @@ class Tune(DesignCommand):
         result, validation, size, program = tuned.tuning, tuned.validation, tuned.size, tuned.program
         best = result.best()
         template = spec_of(self.adviser) if self.adviser is not None else None
-        kind = "" if template is None else f", adviser kind {template.label} (gains from the grid)"
-        # the baseline row is the paper's evaluation gains, inside the tuned kind where there is one
-        baseline = (
-            f"the paper's evaluation gains, {PAPER_EVAL.label}"
-            if template is None
-            else f"the paper's evaluation gains in this kind, {template.with_gains(*PAPER_EVAL).label}"
-        )
+        kind, baseline, chosen = _tune_labels(template, result, best, self.T)
         print(
             f"{program.config.env}, run {self.cell}: {size} gain sets (+ {baseline}){kind}, "
             f"T = {self.T:g}; chosen on a tuning set of {self.tune_episodes} episodes (seed {self.tune_seed}), "
@@ -499,12 +507,6 @@ class Tune(DesignCommand):
         print("\ntuning set, " + tune.agreement(result, size))
         print("validation set, " + tune.agreement(validation, size))
         val = validation.metrics["steady_state_error"]
-        gains = (float(result.kp[best]), float(result.ki[best]), float(result.kd[best]), float(self.T))
-        chosen = (
-            f"Kp={gains[0]:.4g} Ki={gains[1]:.4g} Kd={gains[2]:.4g}"
-            if template is None
-            else f"{template.with_gains(*gains).label} (the kind's other settings as given)"
-        )
         print(
             f"\nbest {'stable ' if result.verdict[best] == stability.STABLE else ''}gains on the tuning set: "
             f"{chosen}\n"

@@ -73,7 +73,7 @@ class PolicyCommand(flags.PluginFlags):
 
     def settings(self, name: str):
         from aac_jax import files
-        from aac_jax.run import pretrained
+        from aac_jax.outside import pretrained
 
         files.check_out_text(self.out, "--out")
         pretrained.import_modules(self.imports)
@@ -100,7 +100,7 @@ class PolicyCommand(flags.PluginFlags):
         stderr when episodes ended before --steps."""
         import sys
 
-        from aac_jax.run import pretrained
+        from aac_jax.outside import pretrained
 
         shortest = min(s.shortest for s in summaries)
         if shortest < steps:
@@ -167,7 +167,7 @@ def _command_line() -> str:
 
 def _evaluate_all(command: PolicyCommand, env_vec, sources, advisers, seeds, steps, window, traces) -> list:
     """Every policy on the same episodes, through one set of workers; rows name their policy."""
-    from aac_jax.run import policies, pretrained
+    from aac_jax.outside import policies, pretrained
 
     rows = []
     for source in sources:
@@ -187,7 +187,7 @@ def summaries_of(rows, several: bool):
     """The panels of a set of episodes: over policies first when there are several, then per policy
     (or, with one, over its episodes); the second item of each is what the star is chosen on."""
     from aac_jax.advising.specs import format_spec
-    from aac_jax.run import pretrained
+    from aac_jax.outside import pretrained
 
     baseline = format_spec(pretrained.NO_ADVISER)
     if not several:
@@ -217,7 +217,8 @@ class EvalPolicy(PolicyCommand):
 
     def run(self) -> int:
         from aac_jax.advising.specs import format_spec
-        from aac_jax.run import outputs, pretrained
+        from aac_jax.outside import pretrained
+        from aac_jax.run import outputs
 
         steps, window, advisers, jobs, out, sources = self.settings("eval-policy")
         outputs.check_target(out, self.overwrite)
@@ -286,7 +287,8 @@ class TunePolicy(PolicyCommand):
 
     def run(self) -> int:
         from aac_jax.advising.specs import format_spec, spec_of
-        from aac_jax.run import outputs, pretrained
+        from aac_jax.outside import pretrained
+        from aac_jax.run import outputs
 
         steps, window, advisers, jobs, out, sources = self.settings("tune-policy")
         tune_seeds = list(range(self.tune_seed, self.tune_seed + self.tune_episodes))
@@ -360,7 +362,7 @@ class TunePolicy(PolicyCommand):
         """The listed candidates on every policy: the choice on the tuning set (over policies when
         several), the baseline, the choice and the references on the validation set."""
         from aac_jax.advising.specs import format_spec
-        from aac_jax.run import pretrained
+        from aac_jax.outside import pretrained
 
         baseline = format_spec(pretrained.NO_ADVISER)
         candidates = [a for a in advisers if format_spec(a) != baseline]
@@ -385,7 +387,7 @@ class TunePolicy(PolicyCommand):
 
     def _search(self, source, tune_seeds, validation_seeds, steps, window, jobs):
         from aac_jax.advising.specs import spec_of
-        from aac_jax.run import policies, pretrained
+        from aac_jax.outside import policies, pretrained
 
         policy = policies.load_policy(source)
         searched = pretrained.search(
@@ -410,7 +412,7 @@ class _Tuned(NamedTuple):
 
 def _chosen_line(chosen, validation) -> str:
     from aac_jax.advising.specs import label_of
-    from aac_jax.run import pretrained
+    from aac_jax.outside import pretrained
 
     if chosen is None:
         return (

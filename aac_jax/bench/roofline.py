@@ -5,7 +5,7 @@ ceilings for each, so a measured update rate can be set against the bound that s
   minibatch, the matmul FLOPs of one SAC/TD3-style update, the bytes that must move through
   device memory (parameters, optimiser moments and gradients read and written, the target copies'
   Polyak pass, the rows gathered from the replay buffer and written as the batch), and takes the
-  kernel launches of one update from the compiled program (``aac_jax.xla.hlo_count``).  XLA's own
+  kernel launches of one update from the compiled program (``aac_jax.bench.hlo_count``).  XLA's own
   cost analysis is no substitute for the byte count: it charges every gather the whole replay
   buffer it indexes.
 * :func:`device_ceilings` measures the device: copy bandwidth (bytes read plus written by a large
@@ -121,7 +121,7 @@ def matmul_rate(n: int = 8192, dtype=jnp.float32) -> float:
 def launch_time(ops: int = 32, iterations: int = 1000) -> dict:
     """Seconds per kernel of a scan whose body is ``ops`` small dependent matrix products (each a
     library call of its own, which XLA cannot fuse): the one-seed regime, where launches bound."""
-    from aac_jax.xla import hlo_count
+    from aac_jax.bench import hlo_count
 
     w = jax.random.normal(jax.random.PRNGKey(3), (ops, 32, 32), jnp.float32) * 0.1
 

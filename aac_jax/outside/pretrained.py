@@ -2,7 +2,7 @@
 on a vector env (one worker process per core), and gain tuning with held-out validation.
 
 A policy is anything that maps a batch of goal-env observation dicts to actions
-(:mod:`aac_jax.run.policies` loads the authors' ``.pt`` actors, Stable-Baselines3 zips and our
+(:mod:`aac_jax.outside.policies` loads the authors' ``.pt`` actors, Stable-Baselines3 zips and our
 own runs).  The env is one of ours (``mass_spring_damper``, ...), a Gymnasium-Robotics task
 (``FetchReach-v4``, ``HandManipulateBlockRotateXYZ-v1``, ...) or any registered Gymnasium goal
 env.  Each worker holds ``Advised(GoalDistance(env))``: the adviser is reset with every episode,
