@@ -225,3 +225,15 @@ assert cli.main(["fly", "--help"]) == 2
     assert "fly needs aac_jax.deploy.commands, which cannot be imported here" in done.stderr
     assert "Traceback" not in done.stderr
     assert (tmp_path / "sweep" / "RESULTS.md").is_file() and (tmp_path / "run" / "metrics.json").is_file()
+
+
+def test_every_package_folder_is_shipped():
+    """Each folder of aac_jax with an __init__.py is in pyproject.toml's package list, so the wheel
+    holds it (the list is explicit, for envs/ shipped as aac_jax.envs)."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    folders = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "aac_jax").rglob("__init__.py")} | {
+        "aac_jax.envs"
+    }
+    assert folders == listed, (folders - listed, listed - folders)
