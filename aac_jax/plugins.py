@@ -97,7 +97,7 @@ def import_module(where: str, given: Optional[str] = None, as_name: Optional[str
     try:
         return importlib.import_module(where)
     except ImportError as err:
-        raise BadInput(f"{given}: cannot import module {where!r} ({err})") from None
+        raise BadInput(f"{given}: cannot import module {where!r} ({type(err).__name__}: {err})") from None
     except Exception as err:  # the module itself raised at import
         raise BadInput(f"{given} failed to import: {type(err).__name__}: {first_line(err)}") from None
     except Exception as err:  # the module raised while importing
