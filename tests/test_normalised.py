@@ -2,6 +2,8 @@
 against NumPy over the same rows, and a run trained with it whose saved actor carries the statistics
 and standardises through ``policy`` alone."""
 
+import shutil
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -61,3 +63,10 @@ def test_a_normalised_run_saves_an_actor_that_standardises_through_policy(tmp_pa
     inner = program.agent.inner.policy(one["network"])
     np.testing.assert_array_equal(program.agent.policy(one)(x), inner(normalised.standardised(one["input_stats"], x)))
     assert not np.allclose(program.agent.policy(one)(x), inner(x))
+    # the exported actors file (what a GPU sweep brings back) holds the statistics too
+    exported = tmp_path / "exported"
+    shutil.copytree(tmp_path / "run", exported, ignore=shutil.ignore_patterns("checkpoint"))
+    shutil.copy(checkpoint.export_actors(str(tmp_path / "run")), exported / checkpoint.ACTORS_FILE)
+    _, _, loaded = checkpoint.load_actors(str(exported))
+    for a, b in zip(jax.tree.leaves(loaded), jax.tree.leaves(params)):
+        np.testing.assert_array_equal(a, b)
