@@ -108,7 +108,7 @@ def run_chunk(job) -> list[dict]:
 def summarise(rows: list[dict], tasks: list[str]) -> dict:
     """Per task and arm, per adviser: intervals over episodes, and reductions paired by episode
     against that arm's no adviser (ratio of means and median per episode)."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     out = {}
     for task in tasks:

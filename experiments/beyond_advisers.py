@@ -39,7 +39,7 @@ import numpy as np
 
 from aac_jax.cli import parse_script, script_error
 from aac_jax.files import read_json, replace_between, write_text
-from aac_jax.run.stats import mean_pm_std
+from aac_jax.reports.stats import mean_pm_std
 from aac_jax.xla import cpu_backend
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -217,7 +217,7 @@ def intervals_table(report: dict) -> str:
     """Per env and quoted adviser, on the quoted actors' validation episodes: the mean error with its
     95 % bootstrap interval over seeds (a seed's actors, one per cell, resampled together), and its
     reduction against no adviser and against the paper's PID, paired by actor."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     lines = [
         "| env | adviser | steady-state error, mean [95 % CI] | reduction vs none [95 % CI] | reduction vs the paper's PID [95 % CI] |",

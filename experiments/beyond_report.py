@@ -27,8 +27,8 @@ import numpy as np
 from aac_jax.cli import parse_script
 from aac_jax.design.stability import PROBE
 from aac_jax.files import read_json, save_figure, write_or_check_page
-from aac_jax.run.stats import interval_text
-from aac_jax.run.stats import mean_pm_std as _pm
+from aac_jax.reports.stats import interval_text
+from aac_jax.reports.stats import mean_pm_std as _pm
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BEYOND = os.path.join(ROOT, "results", "beyond")

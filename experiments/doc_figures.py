@@ -24,7 +24,7 @@ import numpy as np
 
 from aac_jax.cli import parse_script
 from aac_jax.files import read_json, write_text
-from aac_jax.run import stats
+from aac_jax.reports import stats
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SPAN = re.compile(r"<!-- fig:([a-z0-9_]+) -->(.*?)<!-- /fig -->", re.S)
@@ -98,7 +98,7 @@ def authors_push_grid() -> str:
 
 def pointmaze() -> str:
     """The PointMaze policy behind the paper's PID, paired over the committed episodes."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     env = _json("compat", "compat.json")["envs"]["PointMaze_Open-v3"]
     none, advised = np.asarray(env["none"]), np.asarray(env["PID(1.3,0.1,0.1)"])

@@ -19,8 +19,8 @@ import sys
 
 from aac_jax.cli import parse_script
 from aac_jax.files import read_json, write_or_check_page
-from aac_jax.run import stats
-from aac_jax.run.stats import interval_text
+from aac_jax.reports import stats
+from aac_jax.reports.stats import interval_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LEARNT = 0.5

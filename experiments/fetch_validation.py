@@ -89,7 +89,7 @@ def episode_outcomes(paired) -> dict:
 def statistics(name: str, policy: str, episodes: int, paired) -> dict:
     """Success and return of both over ``episodes`` paired episodes, with 95 % intervals: Wilson's for
     each success rate, a paired bootstrap for each difference (ours minus Gymnasium-Robotics')."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     difference = lambda a, b: np.mean(a - b, axis=-1)  # noqa: E731
     ours_ok, theirs_ok = paired.ours_success.astype(float), paired.theirs_success.astype(float)

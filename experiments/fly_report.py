@@ -39,7 +39,7 @@ from aac_jax.deploy import frames
 from aac_jax.deploy import policy as policy_lib
 from aac_jax.deploy.link import free_port
 from aac_jax.files import read_json, save_figure, write_json, write_text
-from aac_jax.run.stats import interval_text
+from aac_jax.reports.stats import interval_text
 from aac_jax.xla import cpu_backend
 
 
@@ -182,7 +182,7 @@ def summarise(flights: dict, records: list, goals: list, sims: dict) -> dict:
     """Per controller: the mean over goals of each goal's mean over repeats, its 95 % bootstrap
     interval over goals, the spread between repeats and between goals, and paired ratios to both
     vehicle loops."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     per_goal = {
         name: np.array(
@@ -456,7 +456,7 @@ def markdown(report: dict) -> str:
         "velocity from the LOCAL_POSITION_NED the vehicle sends (`sim-vehicle --velocity-loop-rate "
         f"{report['policy_rate_hz']:g} --velocity-from-telemetry`): like for like with the policy.\n",
         f"Intervals: 95 % percentile bootstrap over the {len(goals)} goals of each goal's mean over its repeats "
-        "(`aac_jax.run.stats`); the ratios are paired by goal (ratio of the means).\n",
+        "(`aac_jax.reports.stats`); the ratios are paired by goal (ratio of the means).\n",
         f"Command: `{report['command']}`\n",
         "| controller | over MAVLink, mean [95 % CI] (m/s) | spread between repeats (std, m/s) | spread between goals (std, m/s) | pure sim, same policy [95 % CI] (m/s) | x the vehicle loop [95 % CI] | x the loop at the policy's rate [95 % CI] |",
         "|---|---:|---:|---:|---:|---:|---:|",

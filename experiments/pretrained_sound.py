@@ -48,8 +48,8 @@ THEIRS, SOUND = "theirs", "sound adviser"  # the arms of authors_protocol.json
 
 def verdict(interval: dict, threshold: float = 0.0) -> str:
     """held / did not hold / inconclusive for "the reduction exceeds ``threshold``" (the project's
-    one rule, ``aac_jax.run.stats.verdict``, on an interval as the JSON stores it)."""
-    from aac_jax.run import stats
+    one rule, ``aac_jax.reports.stats.verdict``, on an interval as the JSON stores it)."""
+    from aac_jax.reports import stats
 
     point = interval.get("point", (interval["low"] + interval["high"]) / 2)
     return stats.verdict(
@@ -134,7 +134,7 @@ def run_task(task: str, args) -> list[dict]:
 def figures(report: dict, out: str) -> list[str]:
     """One figure per task: each horizon's held-out advisers, the chosen one highlighted."""
     from aac_jax.outside import pretrained
-    from aac_jax.run import plotting
+    from aac_jax.reports import plotting
 
     paths = []
     for task in dict.fromkeys(r["task"] for r in report["results"]):

@@ -30,8 +30,8 @@ import tyro
 
 from aac_jax.cli import parse_script
 from aac_jax.files import check_page, write_text
-from aac_jax.run import stats
-from aac_jax.run.stats import interval_text
+from aac_jax.reports import stats
+from aac_jax.reports.stats import interval_text
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

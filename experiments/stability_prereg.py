@@ -37,7 +37,7 @@ import tyro
 
 from aac_jax.cli import parse_script, script_error
 from aac_jax.files import write_json, write_text
-from aac_jax.run.stats import interval_text
+from aac_jax.reports.stats import interval_text
 from aac_jax.xla import cpu_backend
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -146,7 +146,7 @@ def classify(verdicts: list[str], positive: list[str]) -> np.ndarray:
 
 def confusion(predicted: np.ndarray, worse: np.ndarray, level: float) -> dict:
     """Counts and the four rates with Wilson intervals; abstentions counted apart."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     judged = predicted >= 0
     tp = int(np.sum(judged & (predicted == 1) & worse))
@@ -202,7 +202,8 @@ def score_env(env_dir: str, rule: dict) -> dict:
     from aac_jax.advising.specs import spec_of
     from aac_jax.design import stability as st
     from aac_jax.files import read_json
-    from aac_jax.run import checkpoint, stats
+    from aac_jax.reports import stats
+    from aac_jax.run import checkpoint
 
     program, runs, actors = checkpoint.load_actors(env_dir)
     env = program.env

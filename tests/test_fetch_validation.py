@@ -52,7 +52,7 @@ def test_push_and_pick_match_gymnasium_robotics_over_100_episodes(name, policy):
     return hold 0."""
     from fetch_reference import paired_batch
 
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     paired = paired_batch(name, episodes=100, policy=policy)
     mean_diff = lambda a, b: np.mean(a - b, axis=-1)  # noqa: E731

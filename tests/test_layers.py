@@ -1,7 +1,7 @@
 """The package's layers: every import of aac_jax goes down, never up or sideways into a higher
 layer, no two packages import each other, and no module is on an import cycle, whatever their layers.
 
-    errors, files, fields, plugins, adapters, xla  <  advising  <  envs  <  agents  <  core  <  design
+    errors, files, fields, plugins, adapters, xla  <  advising  <  envs  <  agents  <  core  <  design, reports
         <  run  <  the products: outside, deploy, bench  <  cli  <  the package root
 
 The method (advising, envs, agents, core) and the training commands (run) import none of the
@@ -21,7 +21,7 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 LAYERS = {
     "errors": 0, "files": 0, "fields": 0, "plugins": 0, "adapters": 0, "xla": 0, "advising": 1, "envs": 2,
-    "agents": 3, "core": 4, "design": 5, "run": 6, "outside": 7, "deploy": 7, "bench": 7, "cli": 8,
+    "agents": 3, "core": 4, "design": 5, "reports": 5, "run": 6, "outside": 7, "deploy": 7, "bench": 7, "cli": 8,
 }  # fmt: skip
 PRODUCTS = ("outside", "deploy", "bench")
 """The packages around the method, each a product of its own that nothing below the CLI imports."""

@@ -98,7 +98,7 @@ def test_the_committed_32_seed_results_regenerate_from_their_metrics():
 def test_no_verdict_printed_without_borderline_moves_with_the_bootstrap_seed(sweep, monkeypatch):
     """The committed verdicts under other bootstrap seeds: every strategy and claim verdict not marked
     borderline (flip rate 0) is the same under each; the borderline ones may move, and say so."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
     from aac_jax.run.sweep import report as sweep_report
 
     directory = os.path.join(ROOT, "results", *sweep.split("/"))

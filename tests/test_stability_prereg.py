@@ -97,11 +97,11 @@ def test_the_scorer_refuses_code_that_differs_from_the_registered_code(tmp_path,
     text = _with_pins(open(RULE_V2).read(), now)
     rule, _ = prereg.load_rule(_register(tmp_path, text))
     prereg.check_code(rule)  # the code as it is: accepted
-    stats_hash = rule["code"]["modules"]["aac_jax.run.stats"]
+    stats_hash = rule["code"]["modules"]["aac_jax.reports.stats"]
     for altered, named in [
-        (text.replace(stats_hash, "1" * 64), "aac_jax.run.stats"),
+        (text.replace(stats_hash, "1" * 64), "aac_jax.reports.stats"),
         (text.replace(f'scorer = "{rule["code"]["scorer"]}"', f'scorer = "{"2" * 64}"'), "the scorer"),
-        (text.replace(f'"aac_jax.run.stats" = "{stats_hash}"\n', ""), "aac_jax.run.stats (not registered)"),
+        (text.replace(f'"aac_jax.reports.stats" = "{stats_hash}"\n', ""), "aac_jax.reports.stats (not registered)"),
     ]:
         path = _register(tmp_path, altered)
         with pytest.raises(prereg.RuleError, match="differs from the registered code") as err:
@@ -115,7 +115,7 @@ def test_the_scorer_refuses_code_that_differs_from_the_registered_code(tmp_path,
 
 def _matrix(tp, fp, tn, fn, nv_worse=0, nv_not=0):
     prereg_confusion = {"tp": tp, "fp": fp, "tn": tn, "fn": fn}
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     rate = lambda k, n: stats.wilson(k, n, 0.95).as_dict()  # noqa: E731
     return {

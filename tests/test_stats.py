@@ -1,10 +1,10 @@
-"""aac_jax.run.stats against known answers: interval coverage in a seeded simulation, rliable's
+"""aac_jax.reports.stats against known answers: interval coverage in a seeded simulation, rliable's
 IQM and intervals as the oracle, the paired bootstrap, and the three-valued verdict rule."""
 
 import numpy as np
 import pytest
 
-from aac_jax.run import stats
+from aac_jax.reports import stats
 
 
 def test_the_interval_of_the_mean_covers_a_known_mean_at_about_its_nominal_rate():
@@ -91,7 +91,7 @@ def test_wilson_intervals_match_known_answers_and_cover_at_about_their_rate():
 
 
 def test_mean_pm_std_counts_what_diverged():
-    from aac_jax.run.stats import mean_pm_std
+    from aac_jax.reports.stats import mean_pm_std
 
     values = np.array([1.0, 2.0, 3.0, np.nan, np.inf])
     assert mean_pm_std(values, 2) == f"2.00 ± {np.std([1.0, 2.0, 3.0]):.2f} (2 diverged)"
@@ -100,7 +100,7 @@ def test_mean_pm_std_counts_what_diverged():
 
 def test_a_diverged_seed_is_counted_and_never_leaves_a_held_verdict():
     """The audit's case: one NaN seed among five. Resamples that miss it must not make an interval."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     base = np.array([0.5, 0.6, 0.55, 0.52, 0.58])
     advised = np.array([0.018, 0.084, 0.058, 0.017, np.nan])
@@ -116,7 +116,7 @@ def test_a_diverged_seed_is_counted_and_never_leaves_a_held_verdict():
 
 
 def test_the_median_per_seed_reduction_is_the_median_of_each_seeds_own_ratio():
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     base = np.array([1.0, 2.0, 4.0])
     advised = np.array([0.5, 3.0, 1.0])
@@ -128,7 +128,7 @@ def test_the_median_per_seed_reduction_is_the_median_of_each_seeds_own_ratio():
 def test_the_seed_bootstrap_resamples_seeds_with_all_their_actors():
     """Against a NumPy loop of the cluster bootstrap (same draws of seeds): 3 actors on each of 12
     seeds; and actors identical within a seed give the one-actor-per-seed interval exactly."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
 
     rng = np.random.default_rng(5)
     seeds = np.repeat(np.arange(100, 112), 3)

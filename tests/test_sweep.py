@@ -314,7 +314,7 @@ def test_a_diverged_seed_shows_in_the_table_and_its_strategy_cannot_hold(smoke_r
     """One seed of an advised strategy blown up to NaN: the table says '1 diverged', the strategy
     gets no interval and is inconclusive, though its other seed is 99 % better than no adviser
     (the smoke sweep's 2 seeds are let through the minimum for a verdict, for this test only)."""
-    from aac_jax.run import stats
+    from aac_jax.reports import stats
     from aac_jax.run.sweep import report
 
     monkeypatch.setattr(stats, "MIN_SEEDS", 2)

@@ -1,4 +1,4 @@
-"""aac_jax/run/tfevents.py writes event files that TensorBoard's own protobuf schema reads back
+"""aac_jax/reports/tfevents.py writes event files that TensorBoard's own protobuf schema reads back
 (tensorboardX's generated event_pb2 and its checksum are the reference), and a run writes its
 logs without importing tensorboardX or torch."""
 
@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from aac_jax.run import tfevents
+from aac_jax.reports import tfevents
 
 
 def test_crc32c_is_castagnoli():

@@ -113,7 +113,8 @@ class PolicyCommand(flags.PluginFlags):
         return pretrained.episode_lengths(summaries, steps, episodes)
 
     def write(self, out: str, config: dict, episodes, traces: list, panels: list, markdown: str, steps: int) -> str:
-        from aac_jax.run import outputs, plotting
+        from aac_jax.reports import plotting
+        from aac_jax.run import outputs
 
         partial = outputs.begin(out, self.overwrite)
         try:

@@ -32,7 +32,7 @@ import numpy as np
 
 from aac_jax.advising.specs import format_spec, label_of, parse_spec
 from aac_jax.errors import BadInput
-from aac_jax.run import stats
+from aac_jax.reports import stats
 
 NO_ADVISER = parse_spec("1,0,0")
 """The identity adviser: the policy sees the real goal (every kind's baseline)."""

@@ -617,7 +617,7 @@ def _write_run(out, program, config, seeds, command, state, arrays, steps, table
         labels = [f"seed{s}" for s in seeds]
         record = {**checkpoint.config_record(config), "command": command}
         tracking.log_or_keep(wandb, out, name, record, labels, [name] * len(seeds), arrays, steps, eval_gains)
-    from aac_jax.run import plotting  # matplotlib's import is half a second: only a run with a folder draws
+    from aac_jax.reports import plotting  # matplotlib's import is half a second: only a run with a folder draws
 
     plotting.training_curves(
         os.path.join(out, "curves.png"),

@@ -178,7 +178,7 @@ def read_arrays(directory: str) -> tuple[dict, list]:
 
 def write_tensorboard(directory: str, arrays: dict, steps: Sequence[int], eval_gains) -> None:
     """Scalars averaged over seeds, one series per metric and evaluation adviser."""
-    from aac_jax.run.tfevents import ScalarWriter
+    from aac_jax.reports.tfevents import ScalarWriter
 
     with ScalarWriter(os.path.join(directory, "tensorboard")) as writer:
         for c, step in enumerate(steps):

@@ -8,7 +8,7 @@ TD3+HER).  The questions asked per env and algorithm are the spec's own claims
 return margin, and where they come from); a spec that declares none is asked this tool's
 default question, whether some strategy reduces the steady-state error at no lower return.
 
-The rule (:mod:`aac_jax.run.stats`; where a claim records when it was fixed, each RESULTS.md
+The rule (:mod:`aac_jax.reports.stats`; where a claim records when it was fixed, each RESULTS.md
 says whether that was before or after the runs it judges, from the sweep's ``finished_at``):
 
 * a run's final metric is the mean over its last K evaluations (the spec's ``final_evaluations``,
@@ -40,7 +40,7 @@ import numpy as np
 from aac_jax.advising.specs import Gains, spec_of
 from aac_jax.errors import BadInput
 from aac_jax.files import field, read_json, save_figure
-from aac_jax.run import stats
+from aac_jax.reports import stats
 from aac_jax.run.sweep import claims as claims_lib
 from aac_jax.run.sweep import spec as sweep_lib
 
@@ -156,7 +156,7 @@ def _judge(row: dict, baseline: dict, strategies: int, claims: tuple) -> None:
 
 def _claim_verdict(claim, cut, change, level, few, baseline, row, returns) -> dict:
     """One strategy's verdict under one claim: both halves, their combination, and how often that
-    would differ under :data:`~aac_jax.run.stats.RESEEDS` other bootstrap seeds (``_reseeded``:
+    would differ under :data:`~aac_jax.reports.stats.RESEEDS` other bootstrap seeds (``_reseeded``:
     those verdicts, kept in memory for the claim's own flip rate; None where none can differ)."""
     margin = -claim.return_margin * abs(baseline["episode_return"]["mean"])
     if few:
@@ -289,10 +289,10 @@ def claims(rows: list[dict], claim=None) -> list[dict]:
 
 def _pick_rate(verdict: str, advised: list, best: dict, claim=None) -> dict:
     """How often :data:`DECIDING_RULE` would quote another strategy than ``best`` under the
-    :data:`~aac_jax.run.stats.RESEEDS` other bootstrap seeds (each strategy's reduction interval and
+    :data:`~aac_jax.reports.stats.RESEEDS` other bootstrap seeds (each strategy's reduction interval and
     verdict, and so the claim's verdict, recomputed under each), and the one it quotes most often
     then: ``{"pick_rate", "pick_other"}``.  Zero where the deciding end of ``best``'s interval is
-    further than :data:`~aac_jax.run.stats.NOISE_WIDTHS` spreads from every other strategy's."""
+    further than :data:`~aac_jax.reports.stats.NOISE_WIDTHS` spreads from every other strategy's."""
     none = {"pick_rate": 0.0, "pick_other": ""}
     records = [_claim_of(r, claim) for r in advised]
     if verdict == stats.TOO_FEW or len(advised) < 2 or not stats.RESEEDS or any("_samples" not in x for x in records):
