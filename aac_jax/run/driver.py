@@ -439,15 +439,18 @@ class Kept(NamedTuple):
         """The partial folder's RESUME.txt: what it holds, and the command that continues it."""
         if not self.partial:
             return
-        with open(os.path.join(self.partial, progress.NOTE), "w") as f:
-            f.write(
-                f"An aac-jax train in progress, or interrupted: {self.config.env}, seeds {self.seeds[:8]}"
-                f"{'...' if len(self.seeds) > 8 else ''}; {done} of {self.chunks} chunks of "
-                f"{self.config.eval_interval} steps kept here"
-                + (f" (a progress checkpoint every {self.every})" if self.every else " (no progress checkpoints)")
-                + ".\n"
-                + (f"Continue it with:\n  {_resume_command(self.command)}\n" if self.every else "")
-            )
+        from aac_jax.files import write_text
+
+        # rewritten after every progress checkpoint: atomically, so that a kill mid-write leaves the last note whole
+        write_text(
+            os.path.join(self.partial, progress.NOTE),
+            f"An aac-jax train in progress, or interrupted: {self.config.env}, seeds {self.seeds[:8]}"
+            f"{'...' if len(self.seeds) > 8 else ''}; {done} of {self.chunks} chunks of "
+            f"{self.config.eval_interval} steps kept here"
+            + (f" (a progress checkpoint every {self.every})" if self.every else " (no progress checkpoints)")
+            + ".\n"
+            + (f"Continue it with:\n  {_resume_command(self.command)}\n" if self.every else ""),
+        )
 
 
 def _resume_command(command: str) -> str:
