@@ -69,5 +69,6 @@ nav:
       - "Fetch sweep: reach on CPU": results/fetch-reach-cpu.md
       - "Fetch sweep: push on CPU": results/fetch-push-cpu.md
       - "Fetch sweep: push on a GPU": results/fetch-push-gpu.md
+      - "Fetch sweep: push on a GPU, inputs standardised": results/fetch-push-gpu-normalised.md
   - Layout: layout.md
   - Notes on the CPU backend: cpu-backend.md

@@ -37,6 +37,7 @@ RESULTS = (  # (site page, committed report); the report's folder's figures come
     ("results/fetch-reach-cpu.md", "results/fetch/reach_cpu/RESULTS.md"),
     ("results/fetch-push-cpu.md", "results/fetch/push_cpu/RESULTS.md"),
     ("results/fetch-push-gpu.md", "results/fetch/push_gpu/RESULTS.md"),
+    ("results/fetch-push-gpu-normalised.md", "results/fetch/push_gpu_normalised/RESULTS.md"),
 )
 LINK = re.compile(r"(!?)\[([^\]]*)\]\(([^)\s]+)\)")
 

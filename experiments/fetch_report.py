@@ -25,7 +25,12 @@ from aac_jax.reports.stats import interval_text
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LEARNT = 0.5
 """No adviser's success at the last evaluation below this: the actors have not learnt the task."""
-GPU_SPECS = ("experiments/fetch_push_gpu_normalised.toml", "experiments/fetch_pick_and_place_gpu.toml")
+GPU_SPECS = (
+    "experiments/fetch_push_gpu_normalised.toml",
+    "experiments/fetch_push_gpu_update_heavy.toml",
+    "experiments/fetch_pick_and_place_gpu.toml",
+)
+"""The GPU sweeps the page waits for; one is listed as not run until its folder is committed."""
 GPU = os.path.join(ROOT, "results", "fetch", "gpu")
 """The Fetch measurements made on a GPU (experiments/device_fetch.sh), one file per stage."""
 STEP_GOAL = 200_000
@@ -494,8 +499,25 @@ def training_rate(directory: str, config: dict) -> list[str]:
             f"{trained / runs / timing['wall_s']:,.0f} a run. Its compile: {timing['compile_s']:.1f} s"
             + (" (from the persistent cache of the invocation before)" if first else "")
             + "."
+            + first_chunk_text(timing)
         )
     return lines
+
+
+def first_chunk_text(timing: dict) -> str:
+    """How much longer the first chunk's training took than the median chunk (where the training clock
+    was kept): on mjx-warp the first launch of each warp kernel compiles it, after XLA's compile."""
+    import numpy as np
+
+    clock = timing.get("chunk_clock_s")
+    if not clock or len(clock) < 3:
+        return ""
+    chunks = np.diff(np.concatenate([[0.0], clock]))
+    return (
+        f" Its training clock: the first chunk took {chunks[0]:.0f} s, the median chunk {np.median(chunks[1:]):.0f} s "
+        f"(the first chunk holds the first launch of each warp kernel, which builds it, in its "
+        f"{chunks[0] - np.median(chunks[1:]):.0f} s more); the clock counts every invocation's chunks."
+    )
 
 
 def _cell_groups(labels: list) -> dict:
@@ -662,6 +684,30 @@ def accelerator_sweeps() -> list[str]:
     ]
 
 
+def spec_folder(path: str) -> str:
+    """Where a GPU spec's sweep is committed: results/fetch/ and its name less the ``fetch_`` prefix."""
+    return os.path.join(ROOT, "results", "fetch", os.path.basename(path).removesuffix(".toml").removeprefix("fetch_"))
+
+
+def not_run_lines() -> list[str]:
+    """The GPU specs whose sweeps are not committed yet, and the measurements still to make."""
+    pending = [s for s in GPU_SPECS if not os.path.isfile(os.path.join(spec_folder(s), "results.json"))]
+    lines = ["## Not run yet", ""]
+    if pending:
+        lines += [
+            "These sweeps wait for GPU time: " + "; ".join(gpu_spec_summary(s) for s in pending) + ". Each runs by the "
+            "command in its header, and calls on one warm machine continue it from its last progress checkpoint.",
+            "",
+        ]
+    return lines + [
+        "Push and pick-and-place learnt to 90 % success at 8 seeds, and the authors' question asked of actors that "
+        "solve them (no adviser, evaluation-only advisers at the authors' grid, training plus evaluation advisers), "
+        "are not measured yet. Also not yet measured on a GPU: the JAX backend's whole step and physics of reach and "
+        "pick-and-place at 1, 256 and 16,384 envs, and the XLA compile of a Fetch training program from a cold cache "
+        "(every committed GPU sweep's last invocation compiled from the persistent cache of the one before).",
+    ]
+
+
 def markdown() -> str:
     validation = read_json(os.path.join(ROOT, "results", "fetch", "validation.json"), "Fetch validation")
     bench = read_json(os.path.join(ROOT, "results", "bench_envs.json"), "env benchmark")
@@ -703,19 +749,7 @@ def markdown() -> str:
     for directory in sweeps:
         lines += sweep_section(directory) + [""]
     lines += gpu_section()
-    lines += [
-        "## Not run yet",
-        "",
-        "Push and pick-and-place learnt to 90 % success at 8 seeds, and the authors' question asked of actors "
-        "that solve them (no adviser, evaluation-only advisers at the authors' grid, training plus evaluation "
-        "advisers), wait for GPU time: " + "; ".join(gpu_spec_summary(s) for s in GPU_SPECS) + ". Both standardise "
-        "the actor's and critics' inputs (`normalize_inputs`, HER's Fetch recipe), which the push run above did "
-        "not. Each runs by the command in its header, and calls on one warm machine continue it from its last "
-        "progress checkpoint. Also not yet measured on a GPU: the JAX backend's whole step and physics of reach "
-        "and pick-and-place at 1, 256 and 16,384 envs, and the cold compile of a Fetch training program (the "
-        "push sweep's first invocation, which compiled it, was stopped by its time budget before it wrote its "
-        "timing).",
-    ]
+    lines += not_run_lines()
     return "\n".join(lines) + "\n"
 
 

@@ -228,6 +228,7 @@ TD3_CLAIMS = {("mass_spring_damper", a) for a in ("SAC", "SAC+HER", "TD3", "TD3+
         ("fetch/reach_cpu", {("fetch_reach", "SAC+HER")}),
         ("fetch/push_cpu", {("fetch_push", "SAC+HER")}),
         ("fetch/push_gpu", {("fetch_push", "SAC+HER")}),
+        ("fetch/push_gpu_normalised", {("fetch_push", "SAC+HER")}),
         ("beyond/sweeps/arm_budget", {("robot_arm", "SAC")}),
         ("beyond/sweeps/quad_longer", set()),
     ],
