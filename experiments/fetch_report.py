@@ -684,6 +684,48 @@ def accelerator_sweeps() -> list[str]:
     ]
 
 
+def behaviour_lines() -> list[str]:
+    """What the push actors do (results/fetch/push_behaviour.json, experiments/fetch_push_behaviour.py):
+    per training adviser, the mean over runs of each per-episode count, beside random actions."""
+    import numpy as np
+
+    from aac_jax.advising.specs import spec_of
+
+    path = os.path.join(ROOT, "results", "fetch", "push_behaviour.json")
+    if not os.path.isfile(path):
+        return []
+    data = read_json(path, "push behaviour")
+    groups = {}
+    for r in data["rows"]:
+        label = r["policy"] if "run" not in r else f"trained, train {spec_of(r['run']['train_adviser']).label}"
+        groups.setdefault(label, []).append(r)
+    lines = [
+        "## What the push actors do",
+        "",
+        f"Each run's actor of `{data['run_dir']}` rolled out deterministically from {data['rows'][0]['episodes']} of "
+        f"the env's random starts, beside uniformly random actions from the same starts (`{os.path.relpath(path, ROOT)}`: "
+        f"`{data['command']}`, XLA flags `{data['xla_flags']}`; MJX's JAX backend (`physics={data['physics']}`) on the {data['device']}; the actors' sha256 "
+        f"`{data['actors_sha256'][:16]}`, the file the sweep exported). Reached: the grip site came within "
+        f"{data['reached_m'] * 100:.0f} cm of the block's centre; moved: the block got {data['moved_m'] * 100:.0f} cm "
+        "from where the episode found it. Means over runs, their range in brackets.",
+        "",
+        "| policy | runs | episodes that reach the block | episodes that move the block | success | median closest "
+        "approach (m) | median block displacement (m) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for label, rows in groups.items():
+        cell = lambda key, fmt: (  # noqa: E731
+            f"{np.mean([r[key] for r in rows]):{fmt}}"
+            + ("" if len(rows) == 1 else f" [{min(r[key] for r in rows):{fmt}}, {max(r[key] for r in rows):{fmt}}]")
+        )
+        lines.append(
+            f"| {label} | {len(rows)} | {cell('reached_block', '.0%')} | {cell('block_moved', '.0%')} | "
+            f"{cell('success', '.0%')} | {cell('median_closest_approach_m', '.3f')} | "
+            f"{cell('median_block_displacement_m', '.3f')} |"
+        )
+    return lines + [""]
+
+
 def spec_folder(path: str) -> str:
     """Where a GPU spec's sweep is committed: results/fetch/ and its name less the ``fetch_`` prefix."""
     return os.path.join(ROOT, "results", "fetch", os.path.basename(path).removesuffix(".toml").removeprefix("fetch_"))
@@ -748,6 +790,7 @@ def markdown() -> str:
     ]
     for directory in sweeps:
         lines += sweep_section(directory) + [""]
+    lines += behaviour_lines()
     lines += gpu_section()
     lines += not_run_lines()
     return "\n".join(lines) + "\n"

@@ -69,6 +69,12 @@ def test_exported_actors_stand_in_for_the_checkpoint(trained_run, tmp_path):
         np.testing.assert_array_equal(np.asarray(saved), np.asarray(loaded))
     _, run, params = checkpoint.load_actor(str(slim), 1)
     assert run == 2 and jax.tree.leaves(params)[0].shape == jax.tree.leaves(actors)[0].shape[1:]
+    # the same actors in a program of other env settings (a GPU run's actors on a CPU's backend)
+    other, _, same = checkpoint.load_actors(str(slim), {"max_steps": 123})
+    assert other.env.max_steps == 123 and program.env.max_steps != 123
+    assert all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(actors), jax.tree.leaves(same)))
+    with pytest.raises(checkpoint.CheckpointError, match="exported actors only"):
+        checkpoint.load_actors(str(out), {"max_steps": 123})
     (slim / checkpoint.ACTORS_FILE).write_bytes(b"\x80")
     with pytest.raises(checkpoint.CheckpointError, match="does not match"):
         checkpoint.load_actors(str(slim))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -226,13 +227,16 @@ def load_run(run_dir: str):
     return program, runs, restore(run_dir, target)
 
 
-def _program_and_runs(run_dir: str):
+def _program_and_runs(run_dir: str, env_settings: Optional[dict] = None):
     from aac_jax.core.train import make_train
 
     if not os.path.isdir(run_dir):
         raise CheckpointError(f"run directory {run_dir!r} does not exist")
     path = os.path.join(run_dir, CONFIG_FILE)
     config = load_config(run_dir)
+    if env_settings:
+        kept = tuple((k, v) for k, v in config.env_overrides if k not in env_settings)
+        config = dataclasses.replace(config, env_overrides=kept + tuple(env_settings.items()))
     meta = read_json(path, "run config")
     runs = meta.get("seeds", meta.get("cells")) if isinstance(meta, dict) else None
     if not isinstance(runs, list) or not runs:
@@ -245,14 +249,18 @@ def _actor_target(program, count: int):
     return jax.eval_shape(jax.vmap(program.init), keys).agent.actor_params
 
 
-def load_actors(run_dir: str):
+def load_actors(run_dir: str, env_settings: Optional[dict] = None):
     """``(program, runs, actor params with a run axis)``, from the checkpoint of ``run_dir``
-    or, where it has none, from the ``actors.msgpack`` that :func:`export_actors` wrote."""
+    or, where it has none, from the ``actors.msgpack`` that :func:`export_actors` wrote.
+    ``env_settings`` replace the run's own env settings in the program built for the actors
+    (``{"physics": "mjx"}``: a GPU run's actors on a CPU); exported actors only."""
     exported = os.path.join(run_dir, ACTORS_FILE)
     if os.path.isdir(os.path.join(run_dir, CHECKPOINT_DIR)) or not os.path.isfile(exported):
+        if env_settings:
+            raise CheckpointError(f"{run_dir}: other env settings apply to exported actors only ({ACTORS_FILE})")
         program, runs, sac = load_run(run_dir)
         return program, runs, sac.actor_params
-    program, runs = _program_and_runs(run_dir)
+    program, runs = _program_and_runs(run_dir, env_settings)
     target = jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), _actor_target(program, len(runs)))
     with open(exported, "rb") as f:
         data = f.read()
