@@ -206,11 +206,22 @@ def smoke_b_run(tmp_path_factory):
     return _sweep_once(tmp_path_factory, "smoke_b")
 
 
+HEAVY_FIRST = ("test_sweep.py", "test_cli.py", "test_sharding.py", "test_bench.py", "test_refusals.py",
+               "test_readme.py", "test_train.py", "test_wheel.py", "test_stability.py", "test_registry.py")  # fmt: skip
+"""The slowest files of the parallel pass (pytest --durations=0, 40 to 110 s each), handed out first:
+`make test` gives each worker whole files in collection order, and one of these last kept one
+worker busy for a minute after the other had finished (640 s against 584)."""
+
+
 def pytest_collection_modifyitems(config, items):
     """Flights against the real-time sim vehicle are marked ``realtime``: `make test` runs them in
     a pass of their own, after the parallel one. They hold with every core busy (the load test,
     and results/deploy/realtime_under_load.json), but beside the parallel pass the load test's
-    busy processes slowed it by more than the pass they would save (907 s against 681 + 170)."""
+    busy processes slowed it by more than the pass they would save (907 s against 681 + 170);
+    and two at once, in a pass of their own, took longer than one after another (177 s against 171).
+    The heaviest files come first, each file's tests in their own order."""
     for item in items:
         if "vehicle" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.realtime)
+    rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(HEAVY_FIRST)))  # stable: the rest keep their order
