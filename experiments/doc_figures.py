@@ -240,9 +240,9 @@ def _claim_text(c: dict) -> str:
     verdict = c["verdict"] + (
         f" (borderline: another under {flips} of {stats.RESEEDS} bootstrap seeds)" if flips else ""
     )
-    from aac_jax.run.sweep import report as sweep_report
+    from aac_jax.run.sweep import verdicts as sweep_verdicts
 
-    pick = sweep_report.pick_text(c, short=True)
+    pick = sweep_verdicts.pick_text(c, short=True)
     return f"**{verdict}**: {c['best'].split(' [')[0]}{pick}, {_interval(c['reduction_interval'])}"
 
 

@@ -95,6 +95,7 @@ def pooled(sets: dict) -> dict:
     """The sweep rule's rows and claims on the seeds of every set together (checked disjoint and of
     one spec): each set's per-seed evaluation arrays are stacked, cell by cell."""
     from aac_jax.run.sweep import report as sweep_report
+    from aac_jax.run.sweep import verdicts as sweep_verdicts
 
     loaded = [sweep_report.load(s["dir"]) for s in sets.values()]
     spec = loaded[0][0]
@@ -103,8 +104,8 @@ def pooled(sets: dict) -> dict:
         group: {key: np.concatenate([a[group][key] for _, _, a, _ in loaded]) for key in loaded[0][2][group]}
         for group in loaded[0][2]
     }
-    rows = sweep_report.table(spec, cells, arrays, spec.final_evaluations)
-    return {"rows": sweep_report.public(rows), "claims": sweep_report.all_claims(rows, spec), "spec": spec}
+    rows = sweep_verdicts.table(spec, cells, arrays, spec.final_evaluations)
+    return {"rows": sweep_report.public(rows), "claims": sweep_verdicts.all_claims(rows, spec), "spec": spec}
 
 
 def _by(entries: list, *keys) -> dict:
@@ -223,21 +224,21 @@ def _reduction(row: dict, claim: str) -> str:
 
 def _claim_cell(c: dict) -> str:
     """A claim's verdict with the strategy that decides it and that strategy's interval."""
-    from aac_jax.run.sweep import report as sweep_report
+    from aac_jax.run.sweep import verdicts as sweep_verdicts
 
     if c["verdict"] == stats.TOO_FEW:
         return f"{stats.TOO_FEW} ({c['seeds']})"
-    verdict = sweep_report.verdict_text(c["verdict"], c.get("flip_rate", 0.0))
-    return f"{verdict}: {c['best'].split(' [')[0]}{sweep_report.pick_text(c, short=True)}, {interval_text(c['reduction_interval'])}"
+    verdict = sweep_verdicts.verdict_text(c["verdict"], c.get("flip_rate", 0.0))
+    return f"{verdict}: {c['best'].split(' [')[0]}{sweep_verdicts.pick_text(c, short=True)}, {interval_text(c['reduction_interval'])}"
 
 
 def _row_verdict(row: dict, claim: str) -> str:
-    from aac_jax.run.sweep import report as sweep_report
+    from aac_jax.run.sweep import verdicts as sweep_verdicts
 
     if "claims" not in row:
         return "baseline"
     c = row["claims"][claim]
-    return sweep_report.verdict_text(c["verdict"]["both"], c.get("flip_rate", 0.0))
+    return sweep_verdicts.verdict_text(c["verdict"]["both"], c.get("flip_rate", 0.0))
 
 
 def _when(r: dict, name: str) -> str:

@@ -100,6 +100,7 @@ def test_no_verdict_printed_without_borderline_moves_with_the_bootstrap_seed(swe
     borderline (flip rate 0) is the same under each; the borderline ones may move, and say so."""
     from aac_jax.reports import stats
     from aac_jax.run.sweep import report as sweep_report
+    from aac_jax.run.sweep import verdicts as sweep_verdicts
 
     directory = os.path.join(ROOT, "results", *sweep.split("/"))
     committed = json.load(open(os.path.join(directory, "results.json")))
@@ -118,14 +119,14 @@ def test_no_verdict_printed_without_borderline_moves_with_the_bootstrap_seed(swe
     for seed in (7, 31337):
         monkeypatch.setattr(stats, "SEED", seed)
         monkeypatch.setattr(stats, "RESEEDS", 0)  # only the verdicts themselves, under this seed
-        rows = sweep_report.table(spec, cells, arrays, spec.final_evaluations)
+        rows = sweep_verdicts.table(spec, cells, arrays, spec.final_evaluations)
         moved = [
             key for key in stable_rows
             for r in rows
             if (r["env"], r["algorithm"], r["strategy"]) == key[:3] and r["claims"][key[3]]["verdict"]["both"] != stable_rows[key]
         ]  # fmt: skip
         assert not moved, (seed, moved)
-        claims = {(c["claim"], c["env"], c["algorithm"]): c["verdict"] for c in sweep_report.all_claims(rows, spec)}
+        claims = {(c["claim"], c["env"], c["algorithm"]): c["verdict"] for c in sweep_verdicts.all_claims(rows, spec)}
         assert all(claims[k] == v for k, v in stable_claims.items()), seed
 
 

@@ -10,6 +10,7 @@ import pytest
 from aac_jax.advising.specs import spec_of
 from aac_jax.run.sweep import report as sweep_report
 from aac_jax.run.sweep import spec as sweep
+from aac_jax.run.sweep import verdicts as sweep_verdicts
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SPECS = os.path.join(ROOT, "experiments")
@@ -278,7 +279,7 @@ def test_a_sweep_of_pid_and_adaptive_advisers_batches_as_one_kind_and_reports_ea
             for k in ("steady_state_error", "final_error", "success_rate", "episode_return")
         }
     }
-    rows = sweep_report.table(spec, cells, arrays)
+    rows = sweep_verdicts.table(spec, cells, arrays)
     assert [r["seeds"] for r in rows] == [[1, 2]] * 4
     assert "adaptive(1.3,0.01,0.01,T=0.1,rate=3,max=2)" in rows[2]["strategy"]
 
