@@ -184,7 +184,7 @@ def differences(versions: dict) -> list[str]:
 
 def markdown(report: dict) -> str:
     from aac_jax.advising.specs import label_of
-    from aac_jax.outside.pretrained import interval_text, reduction_text
+    from aac_jax.outside.summaries import interval_text, reduction_text
 
     lines = [
         "# The authors' protocol on their pretrained actors\n",

@@ -78,7 +78,7 @@ def authors_pick(task: str, path: str):
 
 def run_task(task: str, args) -> list[dict]:
     from aac_jax.advising.specs import format_spec
-    from aac_jax.outside import policies, pretrained
+    from aac_jax.outside import policies, pretrained, summaries, tuning
 
     policy = policies.load_policy(
         os.path.join(ROOT, "examples", "authors_policies", f"{CHECKPOINTS[task]}_pqe_sd100.pt")
@@ -92,7 +92,7 @@ def run_task(task: str, args) -> list[dict]:
     for horizon in (trained, args.longer * trained):
         window = max(1, horizon // 10)
         start = time.perf_counter()
-        tuned = pretrained.tune(
+        tuned = tuning.tune(
             task,
             policy,
             pretrained.authors_grid(task),
@@ -104,7 +104,7 @@ def run_task(task: str, args) -> list[dict]:
             references=[reference],
             progress=not args.no_progress,
         )
-        validation = pretrained.summarise(tuned.validation, baseline)
+        validation = summaries.summarise(tuned.validation, baseline)
         chosen = next((s for s in validation if s.adviser == tuned.chosen), None)
         results.append(
             {
@@ -115,7 +115,7 @@ def run_task(task: str, args) -> list[dict]:
                 "chosen": tuned.chosen,
                 "authors_pick": format_spec(reference),
                 "verdict": verdict(chosen.steady_state_reduction) if chosen else "no candidate beat no adviser",
-                "tuning": [s._asdict() for s in pretrained.summarise(tuned.tuning, baseline)],
+                "tuning": [s._asdict() for s in summaries.summarise(tuned.tuning, baseline)],
                 "validation": [s._asdict() for s in validation],
                 "episodes": {
                     "tuning": [r._asdict() for r in tuned.tuning],
@@ -133,7 +133,7 @@ def run_task(task: str, args) -> list[dict]:
 
 def figures(report: dict, out: str) -> list[str]:
     """One figure per task: each horizon's held-out advisers, the chosen one highlighted."""
-    from aac_jax.outside import pretrained
+    from aac_jax.outside import summaries
     from aac_jax.reports import plotting
 
     paths = []
@@ -145,8 +145,8 @@ def figures(report: dict, out: str) -> list[str]:
                 if r["horizon"] == r["trained_horizon"]
                 else f"{r['horizon'] // r['trained_horizon']}x trained"
             )
-            summaries = [pretrained.Summary(**s) for s in r["validation"]]
-            panels.append((f"{r['horizon']} steps ({what}), held-out episodes", summaries, r["chosen"]))
+            rows = [summaries.Summary(**s) for s in r["validation"]]
+            panels.append((f"{r['horizon']} steps ({what}), held-out episodes", rows, r["chosen"]))
         paths.append(plotting.adviser_errors(os.path.join(out, f"sound_{task}.png"), panels, title=task))
     return paths
 
@@ -155,7 +155,7 @@ def authors_section(report: dict, authors: dict) -> list[str]:
     """Three things side by side per task: the authors' protocol as they ran it, the same with our
     sound adviser, and the sound protocol; then each grid point's verdict under their protocol."""
     from aac_jax.advising.specs import label_of
-    from aac_jax.outside.pretrained import reduction_text
+    from aac_jax.outside.summaries import reduction_text
 
     lines = [
         "\n## Their protocol, the same with our sound adviser, and the sound protocol\n",
@@ -201,7 +201,7 @@ def authors_section(report: dict, authors: dict) -> list[str]:
 
 def markdown(report: dict, authors: dict) -> str:
     from aac_jax.advising.specs import label_of
-    from aac_jax.outside.pretrained import interval_text, reduction_text
+    from aac_jax.outside.summaries import interval_text, reduction_text
 
     lines = [
         "# The authors' pretrained actors: their protocol and a sound one\n",

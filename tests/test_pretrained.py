@@ -12,7 +12,7 @@ import pytest
 from aac_jax.advising.specs import format_spec, parse_spec
 from aac_jax.errors import BadInput
 from aac_jax.outside import commands as policy_commands
-from aac_jax.outside import pretrained
+from aac_jax.outside import pretrained, summaries, tuning
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REACH = os.path.join(ROOT, "examples", "authors_policies", "FetchReach_pqe_sd100.pt")
@@ -102,11 +102,11 @@ def test_a_steady_state_holds_the_goal_past_an_env_that_terminates_on_success():
     assert all(
         r.final_distance < goal_line.SUCCESS_DISTANCE < goal_line.OFFSET for r in ended
     )  # the approach, not the hold
-    summary = pretrained.summarise(held, format_spec(pretrained.NO_ADVISER))
-    line = pretrained.episode_lengths(summary, 60)
+    summary = summaries.summarise(held, format_spec(pretrained.NO_ADVISER))
+    line = summaries.episode_lengths(summary, 60)
     assert f"every episode ran 60 steps; in {len(ended)} of 6 episodes the env said terminated" in line
-    assert "ended before 60" in pretrained.episode_lengths(
-        pretrained.summarise(stopped, format_spec(pretrained.NO_ADVISER)), 60
+    assert "ended before 60" in summaries.episode_lengths(
+        summaries.summarise(stopped, format_spec(pretrained.NO_ADVISER)), 60
     )
 
 
@@ -134,27 +134,27 @@ def test_the_star_goes_to_the_adviser_that_surely_beats_no_adviser_or_to_none():
     erratic = none * np.where(np.arange(40) % 2 == 0, 0.05, 1.4)  # lower mean error, but half the episodes worse
     steady = none * 0.8  # a smaller cut, on every episode
     rows = _episodes(base, none) + _episodes("1,2,0", erratic) + _episodes("1,1,0", steady)
-    summaries = pretrained.summarise(rows, base)
-    lowest = min(summaries[1:], key=lambda s: s.steady_state_error["point"]).adviser
-    assert lowest == "1,2,0" and pretrained.best_against_baseline(summaries) == "1,1,0"
-    worse = pretrained.summarise(_episodes(base, none) + _episodes("1,2,0", none * 1.2), base)
-    assert pretrained.best_against_baseline(worse) is None
-    assert " *" not in pretrained.format_summaries(worse, None)
+    table = summaries.summarise(rows, base)
+    lowest = min(table[1:], key=lambda s: s.steady_state_error["point"]).adviser
+    assert lowest == "1,2,0" and summaries.best_against_baseline(table) == "1,1,0"
+    worse = summaries.summarise(_episodes(base, none) + _episodes("1,2,0", none * 1.2), base)
+    assert summaries.best_against_baseline(worse) is None
+    assert " *" not in summaries.format_summaries(worse, None)
 
 
 def test_the_summary_pairs_episodes_against_no_adviser():
     base, other = format_spec(pretrained.NO_ADVISER), "antiwindup:1,2,0.5"
     rows = [pretrained.Episode(base, s, d, d, d < 0.05, 10) for s, d in enumerate([0.02, 0.04, 0.06, 0.08])]
     rows += [pretrained.Episode(other, r.seed, r.final_distance / 2, r.steady_state_error / 4, True, 10) for r in rows]
-    none, advised = pretrained.summarise(rows, base)
+    none, advised = summaries.summarise(rows, base)
     assert none.final_reduction is None and none.success["point"] == 0.5
     assert (
         abs(advised.final_reduction["point"] - 0.5) < 1e-12
         and abs(advised.steady_state_reduction["point"] - 0.75) < 1e-12
     )
     with pytest.raises(BadInput, match="paired by episode"):
-        pretrained.summarise(rows + [pretrained.Episode(other, 99, 0.1, 0.1, True, 10)], base)
-    assert "antiwindup(1,2,sigma=0.5)" in pretrained.format_summaries([none, advised], other)
+        summaries.summarise(rows + [pretrained.Episode(other, 99, 0.1, 0.1, True, 10)], base)
+    assert "antiwindup(1,2,sigma=0.5)" in summaries.format_summaries([none, advised], other)
 
 
 def test_tuning_chooses_on_its_own_episodes_and_quotes_the_held_out_ones():
@@ -164,16 +164,16 @@ def test_tuning_chooses_on_its_own_episodes_and_quotes_the_held_out_ones():
         parse_spec("antiwindup:0.5,0,0.1"),
     ]
     reference = parse_spec("antiwindup:1,1,0.5")
-    tuned = pretrained.tune(
+    tuned = tuning.tune(
         ENV, away_from_the_goal, candidates, [0, 1], [10, 11], 40, 5, references=[reference], progress=False
     )
-    chosen = pretrained.best_against_baseline(pretrained.summarise(tuned.tuning, format_spec(pretrained.NO_ADVISER)))
+    chosen = summaries.best_against_baseline(summaries.summarise(tuned.tuning, format_spec(pretrained.NO_ADVISER)))
     assert tuned.chosen == chosen
     quoted = [format_spec(pretrained.NO_ADVISER), *([chosen] if chosen else []), format_spec(reference)]
     assert list(dict.fromkeys(r.adviser for r in tuned.validation)) == quoted
     assert {r.seed for r in tuned.tuning} == {0, 1} and {r.seed for r in tuned.validation} == {10, 11}
     with pytest.raises(BadInput, match="share seeds"):
-        pretrained.tune(ENV, away_from_the_goal, candidates, [0, 1], [1, 2], 40, 5, progress=False)
+        tuning.tune(ENV, away_from_the_goal, candidates, [0, 1], [1, 2], 40, 5, progress=False)
 
 
 def test_the_authors_grid_and_bad_input():
@@ -234,7 +234,7 @@ def test_eval_policy_and_tune_policy_from_the_command_line(cli, tmp_path):
     assert done.returncode == 0, done.stderr
     config, episodes = (json.loads((tuned / n).read_text()) for n in ("config.json", "episodes.json"))
     rows = [pretrained.Episode(**e) for e in episodes["tuning"]]
-    assert config["chosen"] == pretrained.best_against_baseline(
-        pretrained.summarise(rows, format_spec(pretrained.NO_ADVISER))
+    assert config["chosen"] == summaries.best_against_baseline(
+        summaries.summarise(rows, format_spec(pretrained.NO_ADVISER))
     )
     assert {e["seed"] for e in episodes["validation"]}.isdisjoint({e["seed"] for e in episodes["tuning"]})

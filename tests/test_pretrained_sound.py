@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from aac_jax.outside import pretrained
+from aac_jax.outside import pretrained, summaries
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 RESULTS = os.path.join(ROOT, "results", "pretrained")
@@ -46,9 +46,9 @@ def test_the_committed_intervals_follow_from_the_committed_episodes(report, expe
         assert {e.seed for e in tuning}.isdisjoint({e.seed for e in validation})  # held out
         assert all(e.steps == r["horizon"] for e in tuning + validation)
         baseline = validation[0].adviser
-        assert [s._asdict() for s in pretrained.summarise(validation, baseline)] == r["validation"]
+        assert [s._asdict() for s in summaries.summarise(validation, baseline)] == r["validation"]
         # chosen on the tuning episodes only, by the ranking against no adviser
-        assert r["chosen"] == pretrained.best_against_baseline(pretrained.summarise(tuning, baseline))
+        assert r["chosen"] == summaries.best_against_baseline(summaries.summarise(tuning, baseline))
         if r["chosen"] is not None:
             chosen = next(s for s in r["validation"] if s["adviser"] == r["chosen"])
             assert r["verdict"] == sound.verdict(chosen["steady_state_reduction"])

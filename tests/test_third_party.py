@@ -56,7 +56,7 @@ def test_the_tutorials_third_party_example_runs_as_pasted_and_holds_the_goal(pas
 
 def test_the_search_reports_its_cost_and_chooses_by_the_rule(pasted):
     from aac_jax.advising.specs import format_spec
-    from aac_jax.outside import pretrained
+    from aac_jax.outside import pretrained, summaries
 
     where, _ = pasted
     out = where / "runs" / "goal-line-search"
@@ -65,8 +65,8 @@ def test_the_search_reports_its_cost_and_chooses_by_the_rule(pasted):
     tuning = [pretrained.Episode(**e) for e in episodes["tuning"]]
     assert config["episodes_run"] == len(episodes["tuning"]) + len(episodes["validation"])
     assert len(config["search_rounds"]) == 2 and len(config["candidates"]) > 16  # the grid, then a refinement
-    assert config["chosen"] == pretrained.best_against_baseline(
-        pretrained.summarise(tuning, format_spec(pretrained.NO_ADVISER))
+    assert config["chosen"] == summaries.best_against_baseline(
+        summaries.summarise(tuning, format_spec(pretrained.NO_ADVISER))
     )
     assert "cost:" in (out / "SUMMARY.md").read_text() and "round by round" in (out / "SUMMARY.md").read_text()
 

@@ -95,14 +95,14 @@ class PolicyCommand(flags.PluginFlags):
                 "steps": steps, "window": window, "jobs": jobs, "stop_at_terminated": self.stop_at_terminated,
                 **more}  # fmt: skip
 
-    def lengths(self, summaries, steps: int, episodes: int) -> str:
-        """The episode-length line (``episodes``: how many the summaries hold); a one-line warning on
+    def lengths(self, rows, steps: int, episodes: int) -> str:
+        """The episode-length line (``episodes``: how many the summaries ``rows`` hold); a one-line warning on
         stderr when episodes ended before --steps."""
         import sys
 
-        from aac_jax.outside import pretrained
+        from aac_jax.outside import summaries
 
-        shortest = min(s.shortest for s in summaries)
+        shortest = min(s.shortest for s in rows)
         if shortest < steps:
             cause = "at terminated (--stop-at-terminated)" if self.stop_at_terminated else "at the env's own time limit"
             print(
@@ -110,7 +110,7 @@ class PolicyCommand(flags.PluginFlags):
                 "the steady-state error is then over fewer steps than asked",
                 file=sys.stderr,
             )
-        return pretrained.episode_lengths(summaries, steps, episodes)
+        return summaries.episode_lengths(rows, steps, episodes)
 
     def write(self, out: str, config: dict, episodes, traces: list, panels: list, markdown: str, steps: int) -> str:
         from aac_jax.reports import plotting
@@ -188,19 +188,19 @@ def summaries_of(rows, several: bool):
     """The panels of a set of episodes: over policies first when there are several, then per policy
     (or, with one, over its episodes); the second item of each is what the star is chosen on."""
     from aac_jax.advising.specs import format_spec
-    from aac_jax.outside import pretrained
+    from aac_jax.outside import pretrained, summaries
 
     baseline = format_spec(pretrained.NO_ADVISER)
     if not several:
-        return [("over episodes", pretrained.summarise(rows, baseline))]
+        return [("over episodes", summaries.summarise(rows, baseline))]
     panels = [
-        ("over policies (each a policy's mean over its episodes)", pretrained.summarise_over_policies(rows, baseline))
+        ("over policies (each a policy's mean over its episodes)", summaries.summarise_over_policies(rows, baseline))
     ]
     for source in dict.fromkeys(r.policy for r in rows):
         panels.append(
             (
                 f"policy {source}, over its episodes",
-                pretrained.summarise([r for r in rows if r.policy == source], baseline),
+                summaries.summarise([r for r in rows if r.policy == source], baseline),
             )
         )
     return panels  # fmt: skip
@@ -218,7 +218,7 @@ class EvalPolicy(PolicyCommand):
 
     def run(self) -> int:
         from aac_jax.advising.specs import format_spec
-        from aac_jax.outside import pretrained
+        from aac_jax.outside import pretrained, summaries
         from aac_jax.run import outputs
 
         steps, window, advisers, jobs, out, sources = self.settings("eval-policy")
@@ -238,15 +238,15 @@ class EvalPolicy(PolicyCommand):
         finally:
             vec.close()
         panels = summaries_of(rows, len(sources) > 1)
-        best = pretrained.best_against_baseline(panels[0][1])
+        best = summaries.best_against_baseline(panels[0][1])
         unit = "policies" if len(sources) > 1 else "episodes"
         head = (
             f"{self.env}, {len(sources)} polic{'ies' if len(sources) > 1 else 'y'} ({', '.join(sources)}): "
             f"{len(everyone)} advisers x {self.episodes} episodes (seeds {seeds[0]}..{seeds[-1]}), up to {steps} "
             f"steps, steady-state error = mean distance over the last {window} steps run; intervals over {unit}; "
-            f"{pretrained.RANKING if best else pretrained.NO_WINNER}.\n\n{self.lengths(panels[0][1], steps, len(rows))}"
+            f"{summaries.RANKING if best else summaries.NO_WINNER}.\n\n{self.lengths(panels[0][1], steps, len(rows))}"
         )
-        tables = "\n\n".join(f"## {name}\n\n{pretrained.format_summaries(s, best)}" for name, s in panels)
+        tables = "\n\n".join(f"## {name}\n\n{summaries.format_summaries(s, best)}" for name, s in panels)
         print(f"{head}\n\n{tables}")
         config = self.record(steps, window, jobs, sources, seeds=seeds, advisers=[format_spec(a) for a in everyone])
         path = self.write(
@@ -288,7 +288,7 @@ class TunePolicy(PolicyCommand):
 
     def run(self) -> int:
         from aac_jax.advising.specs import format_spec, spec_of
-        from aac_jax.outside import pretrained
+        from aac_jax.outside import pretrained, summaries, tuning
         from aac_jax.run import outputs
 
         steps, window, advisers, jobs, out, sources = self.settings("tune-policy")
@@ -311,10 +311,10 @@ class TunePolicy(PolicyCommand):
         else:
             tuned, rounds, cost = self._listed(sources, advisers, tune_seeds, validation_seeds, steps, window, jobs)
             candidates = [format_spec(a) for a in advisers]
-        tuning = summaries_of([r for r in tuned.tuning], len(sources) > 1)
+        tuning_panels = summaries_of([r for r in tuned.tuning], len(sources) > 1)
         validation = summaries_of([r for r in tuned.validation], len(sources) > 1)
         how = (
-            f"a gain search of {spec_of(self.search).label}'s kind over {', '.join(pretrained.searched_gains(self.search))} "
+            f"a gain search of {spec_of(self.search).label}'s kind over {', '.join(tuning.searched_gains(self.search))} "
             f"({len(candidates)} candidates in {len(rounds)} rounds; cost: {cost} episodes)"
             if self.search is not None
             else f"{len(candidates)} listed candidates"
@@ -323,14 +323,14 @@ class TunePolicy(PolicyCommand):
             f"{self.env}, {', '.join(sources)}: {how}, up to {steps} steps, steady-state error = mean distance over "
             f"the last {window} steps run; chosen on {self.tune_episodes} tuning episodes (seeds {tune_seeds[0]}..), "
             f"quoted on {self.validation_episodes} held-out ones (seeds {validation_seeds[0]}..); "
-            f"{pretrained.RANKING.replace('* the adviser', '* chosen: the candidate')} on the tuning set.\n\n"
-            f"{self.lengths(tuning[0][1] + validation[0][1], steps, len(tuned.tuning) + len(tuned.validation))}"
+            f"{summaries.RANKING.replace('* the adviser', '* chosen: the candidate')} on the tuning set.\n\n"
+            f"{self.lengths(tuning_panels[0][1] + validation[0][1], steps, len(tuned.tuning) + len(tuned.validation))}"
         )
         verdict = _chosen_line(tuned.chosen, validation[0][1])
         text = "\n\n".join(
             [head]
-            + [f"## tuning set, {n}\n\n{pretrained.format_summaries(s, tuned.chosen)}" for n, s in tuning]
-            + [f"## validation set, {n}\n\n{pretrained.format_summaries(s, tuned.chosen)}" for n, s in validation]
+            + [f"## tuning set, {n}\n\n{summaries.format_summaries(s, tuned.chosen)}" for n, s in tuning_panels]
+            + [f"## validation set, {n}\n\n{summaries.format_summaries(s, tuned.chosen)}" for n, s in validation]
             + ([_rounds_table(rounds)] if rounds else [])
             + [verdict]
         )
@@ -349,7 +349,7 @@ class TunePolicy(PolicyCommand):
             episodes_run=cost,
             chosen=tuned.chosen,
         )
-        panels = [(f"tuning set, {n}", s, tuned.chosen) for n, s in tuning[:1]]
+        panels = [(f"tuning set, {n}", s, tuned.chosen) for n, s in tuning_panels[:1]]
         panels += [(f"validation set (held out), {n}", s, tuned.chosen) for n, s in validation[:1]]
         episodes = {
             "tuning": [r._asdict() for r in tuned.tuning],
@@ -363,7 +363,7 @@ class TunePolicy(PolicyCommand):
         """The listed candidates on every policy: the choice on the tuning set (over policies when
         several), the baseline, the choice and the references on the validation set."""
         from aac_jax.advising.specs import format_spec
-        from aac_jax.outside import pretrained
+        from aac_jax.outside import pretrained, summaries
 
         baseline = format_spec(pretrained.NO_ADVISER)
         candidates = [a for a in advisers if format_spec(a) != baseline]
@@ -377,7 +377,7 @@ class TunePolicy(PolicyCommand):
             tuning = _evaluate_all(
                 self, vec, sources, [pretrained.NO_ADVISER, *candidates], tune_seeds, steps, window, traces
             )
-            chosen = pretrained.best_against_baseline(summaries_of(tuning, len(sources) > 1)[0][1])
+            chosen = summaries.best_against_baseline(summaries_of(tuning, len(sources) > 1)[0][1])
             picked = [c for c in candidates if format_spec(c) == chosen]
             others = [r for r in self.reference if format_spec(r) not in (chosen, baseline)]
             everyone = [pretrained.NO_ADVISER, *picked, *others]
@@ -388,17 +388,17 @@ class TunePolicy(PolicyCommand):
 
     def _search(self, source, tune_seeds, validation_seeds, steps, window, jobs):
         from aac_jax.advising.specs import spec_of
-        from aac_jax.outside import policies, pretrained
+        from aac_jax.outside import policies, tuning
 
         policy = policies.load_policy(source)
-        searched = pretrained.search(
+        searched = tuning.search(
             self.env, policy, spec_of(self.search), tune_seeds, validation_seeds, steps, window, jobs,
             rounds=self.search_rounds, references=self.reference, progress=not self.no_progress,
             stop_at_terminated=self.stop_at_terminated, imports=self.imports,
         )  # fmt: skip
-        tuning = [r._replace(policy=source) for r in searched.tuning]
+        tuned = [r._replace(policy=source) for r in searched.tuning]
         validation = [r._replace(policy=source) for r in searched.validation]
-        return _Tuned(searched.chosen, tuning, validation, searched.traces), searched.rounds, searched.episodes_run
+        return _Tuned(searched.chosen, tuned, validation, searched.traces), searched.rounds, searched.episodes_run
 
 
 class _Tuned(NamedTuple):
@@ -413,7 +413,7 @@ class _Tuned(NamedTuple):
 
 def _chosen_line(chosen, validation) -> str:
     from aac_jax.advising.specs import label_of
-    from aac_jax.outside import pretrained
+    from aac_jax.outside import summaries
 
     if chosen is None:
         return (
@@ -423,9 +423,9 @@ def _chosen_line(chosen, validation) -> str:
     quoted = next(s for s in validation if s.adviser == chosen)
     return (
         f"chosen: {label_of(chosen)}; on the validation set its steady-state error is "
-        f"{pretrained.interval_text(quoted.steady_state_error)}, a reduction of "
-        f"{pretrained.reduction_text(quoted.steady_state_reduction)} against no adviser (median "
-        f"{pretrained.reduction_text(quoted.steady_state_median_reduction)})"
+        f"{summaries.interval_text(quoted.steady_state_error)}, a reduction of "
+        f"{summaries.reduction_text(quoted.steady_state_reduction)} against no adviser (median "
+        f"{summaries.reduction_text(quoted.steady_state_median_reduction)})"
     )
 
 

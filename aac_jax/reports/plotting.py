@@ -77,7 +77,7 @@ def _distance_traces(ax, traces: dict) -> None:
 
 def adviser_errors(path: str, panels: list, title: str = "", traces: dict | None = None) -> str:
     """One horizontal bar chart per panel ``(name, summaries, highlight)``: each adviser's mean
-    steady-state error with its 95 % interval (``pretrained.Summary`` rows), the highlighted
+    steady-state error with its 95 % interval (``aac_jax.outside.summaries.Summary`` rows), the highlighted
     adviser in another colour; with ``traces`` ({adviser: (episodes, steps) distances, NaN past an
     episode's end}), a last panel of each adviser's mean distance against the step, shaded over
     its spread (one standard deviation over episodes)."""
