@@ -738,7 +738,8 @@ def not_run_lines() -> list[str]:
     if pending:
         lines += [
             "These sweeps wait for GPU time: " + "; ".join(gpu_spec_summary(s) for s in pending) + ". Each runs by the "
-            "command in its header, and calls on one warm machine continue it from its last progress checkpoint.",
+            "command in its header; one that saves progress is continued from its last progress checkpoint by the "
+            "next call on the same warm machine.",
             "",
         ]
     return lines + [
