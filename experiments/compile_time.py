@@ -16,7 +16,9 @@ from typing import Annotated
 
 import tyro
 
+from aac_jax import files
 from aac_jax.cli import parse_script
+from aac_jax.errors import BadInput
 from aac_jax.xla import cpu_backend
 
 
@@ -27,20 +29,23 @@ class Args:
     spec: Annotated[str, tyro.conf.Positional]
     """A sweep spec (TOML)."""
     out: str = "compile.json"
-    """The JSON to write (a new file: an existing one is refused)."""
+    """The JSON to write (an existing file is refused unless --overwrite)."""
+    overwrite: bool = False
+    """Replace an existing --out file."""
 
 
 def main(argv=None) -> int:
     args = parse_script(Args, argv, __doc__)
-    if os.path.exists(args.out):
-        print(f"error: {args.out} exists; choose another --out", file=sys.stderr)
+    try:  # checked before any work: the folder exists, and a file already there is not replaced unasked
+        out = files.file_target(args.out, args.overwrite, "--out")
+    except BadInput as err:
+        print(f"{os.path.basename(sys.argv[0])}: error: {err}", file=sys.stderr)
         return 2
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     import jax
 
     jax.config.update("jax_enable_compilation_cache", False)  # cold: whatever the environment asks for
     from aac_jax.core.train import make_train
-    from aac_jax.files import write_json
     from aac_jax.run import driver
     from aac_jax.run.sweep import spec as sweep_lib
 
@@ -61,12 +66,12 @@ def main(argv=None) -> int:
         print(
             f"{group.name}: make_train {rows[-1]['make_train_s']:.1f} s, compile {rows[-1]['trace_lower_compile_s']:.1f} s"
         )
-    write_json(args.out, {
+    files.write_json(out, {
         "command": "python experiments/compile_time.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         "spec": spec.name, "device": jax.devices()[0].device_kind, "jax": jax.__version__,
         "persistent_cache": jax.config.jax_enable_compilation_cache, "rows": rows,
     })  # fmt: skip
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
     return 0
 
 

@@ -22,7 +22,9 @@ from typing import Annotated
 
 import tyro
 
+from aac_jax import files
 from aac_jax.cli import parse_script
+from aac_jax.errors import BadInput
 from aac_jax.xla import cpu_backend
 
 MOVED_M = 0.01
@@ -38,7 +40,9 @@ class Args:
     run_dir: Annotated[str, tyro.conf.Positional]
     """A push sweep's env folder (config.json, actors.msgpack)."""
     out: str = "results/fetch/push_behaviour.json"
-    """The JSON to write (a new file: an existing one is refused)."""
+    """The JSON to write (an existing file is refused unless --overwrite)."""
+    overwrite: bool = False
+    """Replace an existing --out file."""
     episodes: int = 50
     """Random-start episodes per run, and for the random actions."""
     seed: int = 0
@@ -91,15 +95,16 @@ def rollouts(env, act, keys, horizon: int, params=None):
 
 def main(argv=None) -> int:
     args = parse_script(Args, argv, __doc__)
-    if os.path.exists(args.out):
-        print(f"error: {args.out} exists; choose another --out", file=sys.stderr)
+    try:  # checked before any work: the folder exists, and a file already there is not replaced unasked
+        out = files.file_target(args.out, args.overwrite, "--out")
+    except BadInput as err:
+        print(f"{os.path.basename(sys.argv[0])}: error: {err}", file=sys.stderr)
         return 2
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     import jax
     import numpy as np
 
     from aac_jax.core.evaluate import policy_input
-    from aac_jax.files import write_json
     from aac_jax.run import checkpoint
 
     program, runs, params = checkpoint.load_actors(args.run_dir, {"physics": "mjx"})
@@ -118,14 +123,14 @@ def main(argv=None) -> int:
         print(f"run {i + 1}/{len(runs)} {run}: {stats}", flush=True)
     with open(os.path.join(args.run_dir, checkpoint.ACTORS_FILE), "rb") as f:
         digest = hashlib.sha256(f.read()).hexdigest()
-    write_json(args.out, {
+    files.write_json(out, {
         "command": "python experiments/fetch_push_behaviour.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         "run_dir": args.run_dir, "actors_sha256": digest, "physics": "mjx", "device": jax.devices()[0].device_kind,
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "horizon": horizon, "seed": args.seed, "moved_m": MOVED_M, "reached_m": REACHED_M,
         "wall_s": time.perf_counter() - begin, "rows": rows,
     })  # fmt: skip
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
     return 0
 
 
