@@ -29,6 +29,7 @@ GPU_SPECS = (
     "experiments/fetch_push_gpu_normalised.toml",
     "experiments/fetch_push_gpu_update_heavy.toml",
     "experiments/fetch_pick_and_place_gpu.toml",
+    "experiments/fetch_pick_and_place_gpu_update_heavy.toml",
 )
 """The GPU sweeps the page waits for; one is listed as not run until its folder is committed."""
 GPU = os.path.join(ROOT, "results", "fetch", "gpu")
