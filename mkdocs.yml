@@ -70,5 +70,8 @@ nav:
       - "Fetch sweep: push on CPU": results/fetch-push-cpu.md
       - "Fetch sweep: push on a GPU": results/fetch-push-gpu.md
       - "Fetch sweep: push on a GPU, inputs standardised": results/fetch-push-gpu-normalised.md
+      - "Fetch sweep: push on a GPU, one update per env step": results/fetch-push-gpu-update-heavy.md
+      - "Fetch sweep: push on a GPU, one update per env step, 8 seeds": results/fetch-push-gpu-8-seeds.md
+      - "Fetch sweep: pick-and-place on a GPU, one update per env step": results/fetch-pick-and-place-gpu-update-heavy.md
   - Layout: layout.md
   - Notes on the CPU backend: cpu-backend.md

@@ -38,6 +38,9 @@ RESULTS = (  # (site page, committed report); the report's folder's figures come
     ("results/fetch-push-cpu.md", "results/fetch/push_cpu/RESULTS.md"),
     ("results/fetch-push-gpu.md", "results/fetch/push_gpu/RESULTS.md"),
     ("results/fetch-push-gpu-normalised.md", "results/fetch/push_gpu_normalised/RESULTS.md"),
+    ("results/fetch-push-gpu-update-heavy.md", "results/fetch/push_gpu_update_heavy/RESULTS.md"),
+    ("results/fetch-push-gpu-8-seeds.md", "results/fetch/push_gpu_8_seeds/RESULTS.md"),
+    ("results/fetch-pick-and-place-gpu-update-heavy.md", "results/fetch/pick_and_place_gpu_update_heavy/RESULTS.md"),
 )
 LINK = re.compile(r"(!?)\[([^\]]*)\]\(([^)\s]+)\)")
 

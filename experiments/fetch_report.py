@@ -32,6 +32,14 @@ GPU_SPECS = (
     "experiments/fetch_pick_and_place_gpu_update_heavy.toml",
 )
 """The GPU sweeps the page waits for; one is listed as not run until its folder is committed."""
+GOAL_SUCCESS = 0.9
+GOAL_SEEDS = 8
+"""Push and pick-and-place count as learnt at this success without an adviser, over this many seeds."""
+BUILT_AHEAD = 1.5
+"""A first chunk under this many median chunks holds no warp kernel build (the kernels were built earlier)."""
+FRESH_MACHINE = ("push_gpu_update_heavy",)
+"""Sweep folders that ran first on a freshly started device machine (the device tool's reply said it
+was not warm): no XLA compile cache and no warp kernel cache, so their compile and first chunk are cold."""
 GPU = os.path.join(ROOT, "results", "fetch", "gpu")
 """The Fetch measurements made on a GPU (experiments/device_fetch.sh), one file per stage."""
 STEP_GOAL = 200_000
@@ -499,6 +507,12 @@ def training_rate(directory: str, config: dict) -> list[str]:
             f"evaluations included): {trained / timing['wall_s']:,.0f} env steps/s over all runs, "
             f"{trained / runs / timing['wall_s']:,.0f} a run. Its compile: {timing['compile_s']:.1f} s"
             + (" (from the persistent cache of the invocation before)" if first else "")
+            + (
+                " (cold: this sweep ran first on a freshly started machine, with no XLA compile cache and no warp "
+                "kernel cache)"
+                if os.path.basename(directory) in FRESH_MACHINE and not first
+                else ""
+            )
             + "."
             + first_chunk_text(timing)
         )
@@ -514,10 +528,16 @@ def first_chunk_text(timing: dict) -> str:
     if not clock or len(clock) < 3:
         return ""
     chunks = np.diff(np.concatenate([[0.0], clock]))
+    first, median = chunks[0], np.median(chunks[1:])
+    where = (
+        f"the first chunk holds the first launch of each warp kernel, which builds it, in its {first - median:.0f} s more"
+        if first > BUILT_AHEAD * median
+        else "no kernel build shows in the first chunk: warp reuses the kernels it built for an earlier run on the "
+        "same machine"
+    )
     return (
-        f" Its training clock: the first chunk took {chunks[0]:.0f} s, the median chunk {np.median(chunks[1:]):.0f} s "
-        f"(the first chunk holds the first launch of each warp kernel, which builds it, in its "
-        f"{chunks[0] - np.median(chunks[1:]):.0f} s more); the clock counts every invocation's chunks."
+        f" Its training clock: the first chunk took {first:.0f} s, the median chunk {median:.0f} s ({where}); the "
+        "clock counts every invocation's chunks."
     )
 
 
@@ -619,6 +639,7 @@ def antiwindup_lines(directory: str) -> list[str]:
     for r in rows:
         groups.setdefault(r["runs"], []).append(r)
     levels = {sweep_report.level_text(1 - stats.ALPHA / len(g), len(g)) for g in groups.values()}
+    lowered, raised, unclear = [], [], []
     lines += [
         "| training | evaluation adviser | success | steady-state error (m), mean [95 %] | reduction vs no "
         f"evaluation adviser, same weights [{' or '.join(sorted(levels))}] |",
@@ -633,17 +654,45 @@ def antiwindup_lines(directory: str) -> list[str]:
         )  # fmt: skip
         baseline = np.asarray(base["steady_state_error_snapshot"]["per_seed"])
         level = 1 - stats.ALPHA / len(group)
+        lines.append(
+            f"| {trained} | none: the same weights, the sweep's last evaluation | "
+            f"{last_success(directory, base['env'], trained):.0%} | "
+            f"{interval_text(stats.bootstrap(stats.mean, baseline), '.4f')} | |"
+        )
         for r in group:
             advised = np.asarray(r["steady_state_error"]["per_run"])
             if advised.shape != baseline.shape:
                 raise ValueError(f"{path}: {label} has {advised.size} runs, the sweep's baseline {baseline.size}")
             mean = stats.bootstrap(stats.mean, advised)
             cut = stats.bootstrap(stats.reduction, baseline, advised, level=level)
+            (lowered if cut[1] > 0 else raised if cut[2] < 0 else unclear).append(f"{r['eval_label']} ({trained})")
             lines.append(
                 f"| {trained} | {r['eval_label']} | {r['success_rate']['mean']:.0%} | "
                 f"{interval_text(mean, '.4f')} | {interval_text(cut)} |"
             )
-    return lines + [""]
+    said = lambda found: "; ".join(found) if found else "no adviser of the grid"  # noqa: E731
+    return lines + [
+        "",
+        "On the same weights, by those intervals: the error is lower under "
+        + said(lowered)
+        + "; higher under "
+        + said(raised)
+        + f"; the other {len(unclear)} intervals straddle zero.",
+        "",
+    ]
+
+
+def last_success(directory: str, env: str, trained: str) -> float:
+    """The success at a sweep's last evaluation without an evaluation adviser, the mean over the runs
+    trained under the adviser labelled ``trained``: the baseline of the advisers evaluated after it."""
+    import numpy as np
+
+    from aac_jax.advising.specs import spec_of
+
+    metrics = read_json(os.path.join(directory, env, "metrics.json"), "metrics")
+    (none,) = [i for i, a in enumerate(metrics["eval_advisers"]) if spec_of(a).is_identity]
+    runs = _cell_groups(metrics["seeds"])[trained]
+    return float(np.mean(np.asarray(metrics["eval"]["success_rate"])[runs, -1, none]))
 
 
 def _reduction_level(rows: list) -> str:
@@ -744,11 +793,44 @@ def not_run_lines() -> list[str]:
             "",
         ]
     return lines + [
-        "Push and pick-and-place learnt to 90 % success at 8 seeds, and the authors' question asked of actors that "
-        "solve them (no adviser, evaluation-only advisers at the authors' grid, training plus evaluation advisers), "
-        "are not measured yet. Also not yet measured on a GPU: the JAX backend's whole step and physics of reach and "
-        "pick-and-place at 1, 256 and 16,384 envs, and the XLA compile of a Fetch training program from a cold cache "
-        "(every committed GPU sweep's last invocation compiled from the persistent cache of the one before).",
+        *goal_lines(),
+        "",
+        "Also not yet measured on a GPU: the JAX backend's whole step and physics of reach and pick-and-place at 1, "
+        "256 and 16,384 envs.",
+    ]
+
+
+def goal_lines() -> list[str]:
+    """Per task, how near its most-seeded GPU sweep came to the goal (90 % success at 8 seeds without
+    an adviser): the mean over the sweep's final evaluations and the last evaluation alone."""
+    from aac_jax.advising.specs import spec_of
+
+    lines = []
+    for env in ("fetch_push", "fetch_pick_and_place"):
+        found = []
+        for directory in accelerator_sweeps():
+            config = read_json(os.path.join(directory, "config.json"), "sweep config")
+            if env in config["spec"]["envs"]:
+                found.append((len(config["spec"]["seeds"]), config["finished_at"], directory))
+        if not found:
+            lines.append(f"- {env}: no GPU sweep committed yet.")
+            continue
+        seeds, _, directory = max(found)
+        rows = read_json(os.path.join(directory, "results.json"), "sweep results")["rows"]
+        base = next(r for r in rows if r["env"] == env and "verdict" not in r)
+        last = last_success(directory, env, spec_of(base["train_adviser"]).label)
+        met = seeds >= GOAL_SEEDS and min(base["success_rate"]["mean"], last) >= GOAL_SUCCESS
+        lines.append(
+            f"- {env}, at its most seeds (`{os.path.relpath(directory, ROOT)}`, {seeds} seeds): without an adviser, "
+            f"{base['success_rate']['mean']:.0%} success over the last {base['final_evaluations']} evaluations and "
+            f"{last:.0%} at the last, against the goal of {GOAL_SUCCESS:.0%} at {GOAL_SEEDS} seeds: "
+            + ("met." if met else "not met yet.")
+        )
+    return [
+        f"How near each task came to being learnt ({GOAL_SUCCESS:.0%} success at {GOAL_SEEDS} seeds, both the mean "
+        "over the final evaluations and the last evaluation):",
+        "",
+        *lines,
     ]
 
 

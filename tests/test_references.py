@@ -13,7 +13,8 @@ GENERATED = {
     # the site's results pages, made from the committed reports when the site is built (docs/hooks.py)
     *(f"results/{page}.md" for page in ("advisers", "benchmarks", "beyond", "compat", "flights", "paper",
                                          "pretrained-authors", "pretrained-sound", "td3", "fetch",
-                                         "fetch-reach-cpu", "fetch-push-cpu", "fetch-push-gpu", "fetch-push-gpu-normalised", "paper32", "stability-prereg",
+                                         "fetch-reach-cpu", "fetch-push-cpu", "fetch-push-gpu", "fetch-push-gpu-normalised", "fetch-push-gpu-update-heavy", "fetch-push-gpu-8-seeds",
+                                         "fetch-pick-and-place-gpu-update-heavy", "paper32", "stability-prereg",
                                          "held-out", "held-out-reverse")),
 }  # fmt: skip
 

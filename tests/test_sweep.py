@@ -230,6 +230,9 @@ TD3_CLAIMS = {("mass_spring_damper", a) for a in ("SAC", "SAC+HER", "TD3", "TD3+
         ("fetch/push_cpu", {("fetch_push", "SAC+HER")}),
         ("fetch/push_gpu", {("fetch_push", "SAC+HER")}),
         ("fetch/push_gpu_normalised", {("fetch_push", "SAC+HER")}),
+        ("fetch/push_gpu_update_heavy", {("fetch_push", "SAC+HER")}),
+        ("fetch/push_gpu_8_seeds", {("fetch_push", "SAC+HER")}),
+        ("fetch/pick_and_place_gpu_update_heavy", {("fetch_pick_and_place", "SAC+HER")}),
         ("beyond/sweeps/arm_budget", {("robot_arm", "SAC")}),
         ("beyond/sweeps/quad_longer", set()),
     ],
@@ -476,9 +479,16 @@ def test_every_committed_sweep_spec_loads(name):
 
 
 @pytest.mark.parametrize(
-    "name", ["fetch_push_gpu.toml", "fetch_push_gpu_normalised.toml", "fetch_pick_and_place_gpu.toml"]
+    "name, num_envs, seeds",
+    [
+        ("fetch_push_gpu.toml", 128, 8),
+        ("fetch_push_gpu_normalised.toml", 128, 8),
+        ("fetch_pick_and_place_gpu.toml", 128, 8),
+        ("fetch_push_gpu_8_seeds.toml", 64, 8),
+        ("fetch_pick_and_place_gpu_update_heavy.toml", 64, 4),
+    ],
 )
-def test_the_fetch_gpu_specs_hold_the_authors_grid_in_their_command(name):
+def test_the_fetch_gpu_specs_hold_the_authors_grid_in_their_command(name, num_envs, seeds):
     """The authors' anti-windup grid (kp 1; ki 0.3, 1; sigma 0.1, 0.2, 0.3) is another kind than the
     sweep's PIDs, so each spec's header command evaluates it on the saved weights: every one parses."""
     import re
@@ -489,7 +499,7 @@ def test_the_fetch_gpu_specs_hold_the_authors_grid_in_their_command(name):
     kinds = {(spec_of(a).kp, spec_of(a).ki, spec_of(a).sigma) for a in grid}
     assert kinds == {(1.0, ki, s) for ki in (0.3, 1.0) for s in (0.1, 0.2, 0.3)}
     loaded = sweep.load_spec(os.path.join(SPECS, name))
-    assert dict(loaded.train)["num_envs"] == 128 and len(loaded.seeds) == 8
+    assert dict(loaded.train)["num_envs"] == num_envs and len(loaded.seeds) == seeds
 
 
 def test_each_verdict_shows_every_strategy_and_the_deciding_rule_is_dated():
