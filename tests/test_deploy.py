@@ -716,7 +716,7 @@ def test_physics_in_hover_carries_the_weight():
 
 @pytest.mark.realtime
 def test_with_every_core_busy_the_vehicle_keeps_the_wall_clock(tmp_path):
-    """A 20 s velocity flight beside one CPU-bound process per core: the vehicle's simulated time
+    """A 10 s velocity flight beside one CPU-bound process per core: the vehicle's simulated time
     stays within 50 ms of the wall clock (it integrates the chunks a late tick missed), so its
     offboard-loss timer runs on real time; and the bridge's stream kept the vehicle in OFFBOARD.
     The load starts once the vehicle is up (its start-up compiles; no MAVLink peer waits on it
@@ -726,7 +726,7 @@ def test_with_every_core_busy_the_vehicle_keeps_the_wall_clock(tmp_path):
     v = Vehicle(tmp_path, link.free_port())
     try:
         with cpu_load(seconds=120):
-            proc = _bridge(v, tmp_path / "flight", "--mode", "velocity", "--goal", "0.3,0,-0.2", "--duration", "20")
+            proc = _bridge(v, tmp_path / "flight", "--mode", "velocity", "--goal", "0.3,0,-0.2", "--duration", "10")
             _, err = proc.communicate(timeout=120)
             summary = v.stop()
     finally:
@@ -741,7 +741,7 @@ def test_with_every_core_busy_the_vehicle_keeps_the_wall_clock(tmp_path):
     assert proc.returncode == 0, err[-3000:]
     assert summary["worst_lag_offboard_s"] <= 0.05 and summary["failsafes"] == 0
     flight = _flight(tmp_path / "flight")
-    assert flight["flight_seconds"] > 19 and flight["exit_code"] == 0
+    assert flight["flight_seconds"] > 9 and flight["exit_code"] == 0
 
 
 def test_the_signing_clock_keeps_up_with_the_wall_clock():

@@ -103,8 +103,7 @@ def test_the_contacts_left_out_never_occur_in_gymnasium_robotics_episodes(name):
         for _ in range(gym_env.n_substeps):
             mujoco.mj_step(model, data)
             iterations.append(int(data.solver_niter[0]))
-            for c in data.contact[: data.ncon]:
-                seen.add(frozenset(model.body(model.geom_bodyid[g]).name for g in (c.geom1, c.geom2)))
+            seen.update(map(frozenset, model.geom_bodyid[data.contact.geom[: data.ncon]].tolist()))
 
     gym_env._mujoco_step = substeps
     rng = np.random.default_rng(0)
@@ -116,6 +115,7 @@ def test_the_contacts_left_out_never_occur_in_gymnasium_robotics_episodes(name):
             else:
                 action = scripted_action(obs["observation"], obs["desired_goal"], name.removeprefix("fetch_"))
             obs, *_ = gym_env.step(action)
+    seen = {frozenset(model.body(b).name for b in pair) for pair in seen}  # body ids to names, once
     assert not seen & left_out, seen & left_out
     assert any("object0" in pair and any("finger" in b for b in pair) for pair in seen), seen
     # the env's default cap (FetchConfig.solver_iterations) is what C's solver needs at most, here

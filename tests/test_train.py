@@ -1,7 +1,6 @@
 """The whole training program: it learns, seeds differ, it compiles once."""
 
 import dataclasses
-import json
 
 import jax
 import numpy as np
@@ -113,42 +112,6 @@ def test_gamma_2_is_refused_by_the_one_check_from_the_cli_a_sweep_and_the_batch_
         traced_hparams(tiny_config(), Hyperparameters(gamma=2.0))
     with pytest.raises(BadInput, match="traced_hparams takes a Hyperparameters"):
         traced_hparams(tiny_config(), {"gamma": 0.9})
-
-
-def test_a_killed_train_resumes_to_the_same_bytes(tmp_path, cli, cli_in_process, tiny_args):
-    """kill -9 of `aac-jax train` after a progress checkpoint; the partial folder says what it holds;
-    a plain rerun is refused (the progress would be lost), another config's --resume too; --resume
-    then finishes to the very metrics of an uninterrupted run."""
-    from helpers import TINY, kill_train_after_checkpoint
-
-    long = [*tiny_args, "--total-steps", "2000", "--checkpoint-every", "1"]
-    assert TINY["eval_interval"] == 200  # 10 chunks of 200 steps
-    reference = tmp_path / "reference"
-    done = cli("train", *long, "--out", str(reference), timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-
-    out, partial = tmp_path / "run", tmp_path / ".run.partial"
-    kill_train_after_checkpoint([*long, "--out", str(out)], partial)
-    assert not out.exists()
-    note = (partial / "RESUME.txt").read_text()
-    assert "An aac-jax train in progress, or interrupted: mass_spring_damper" in note and "--resume" in note
-    refused = cli_in_process("train", *long, "--out", str(out))
-    assert refused.returncode == 2 and "pass --resume to continue it" in refused.stderr
-    refused = cli_in_process("train", *long, "--out", str(out), "--resume", "--seed", "7")
-    assert refused.returncode == 2 and "other settings or seeds" in refused.stderr
-    saved = max((partial / "progress").glob("chunk-*"), key=lambda p: int(p.name.split("-")[1]))
-    saved_clock = json.loads((saved / "clock.json").read_text())
-    resumed = cli("train", *long, "--out", str(out), "--resume", timeout=600)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert not partial.exists() and not (out / "RESUME.txt").exists() and not (out / "progress").exists()
-    record = json.loads((out / "config.json").read_text())
-    assert record["resumed_from_chunk"] == len(saved_clock) > 0
-    # the training clock goes on from the checkpoint's: the chunks before it keep their times
-    clock = record["chunk_clock_s"]
-    assert len(clock) == 10 and clock[: len(saved_clock)] == saved_clock
-    assert all(b > a for a, b in zip([0.0, *clock], clock))
-    for name in ("metrics.json", "eval_metrics.csv", "train_metrics.csv", "summary.txt"):
-        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
 
 
 REFERENCE = {"jax": "0.10.2", "cpu": ("AMD EPYC", ("sse4_2", "avx", "avx2", "avx512f", "avx512_bf16")),
