@@ -30,6 +30,7 @@ GPU_SPECS = (
     "experiments/fetch_push_gpu_update_heavy.toml",
     "experiments/fetch_pick_and_place_gpu.toml",
     "experiments/fetch_pick_and_place_gpu_update_heavy.toml",
+    "experiments/fetch_pick_and_place_gpu_8_seeds.toml",
 )
 """The GPU sweeps the page waits for; one is listed as not run until its folder is committed."""
 GOAL_SUCCESS = 0.9

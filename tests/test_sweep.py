@@ -406,6 +406,7 @@ def test_every_committed_sweep_spec_loads(name):
         ("fetch_pick_and_place_gpu.toml", 128, 8),
         ("fetch_push_gpu_8_seeds.toml", 64, 8),
         ("fetch_pick_and_place_gpu_update_heavy.toml", 64, 4),
+        ("fetch_pick_and_place_gpu_8_seeds.toml", 64, 8),
     ],
 )
 def test_the_fetch_gpu_specs_hold_the_authors_grid_in_their_command(name, num_envs, seeds):
