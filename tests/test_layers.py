@@ -155,7 +155,6 @@ def test_no_module_is_on_an_import_cycle():
 LONGEST_FUNCTION = 80
 LONGEST_MODULE = 500
 STILL_LONGER = {
-    "aac_jax/core/train.py": 520,
     "envs/quadcopter.py": 579,
     "aac_jax/deploy/vehicle.py": 619,
     "aac_jax/run/commands.py": 632,

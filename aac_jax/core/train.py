@@ -43,7 +43,6 @@ from typing import Any, Callable, NamedTuple, Optional
 
 import jax
 import jax.numpy as jnp
-from flax import struct
 
 from aac_jax import agents as agents_lib
 from aac_jax import envs as envs_lib
@@ -51,76 +50,11 @@ from aac_jax.agents.base import LearnBatch, Metrics, NetworkSpec
 from aac_jax.agents.normalised import Normalised
 from aac_jax.core import config as config_lib
 from aac_jax.core import evaluate as eval_lib
-from aac_jax.core import her, replay
+from aac_jax.core import her, replay, run_state
 from aac_jax.core import observation as obs_lib
+from aac_jax.core.run_state import VALUE_SCALE_FLOOR, ChunkMetrics, RunnerState, TrainStats  # noqa: F401 (re-exported)
 from aac_jax.errors import BadInput
 from aac_jax.xla import cpu_backend
-
-
-@struct.dataclass
-class TrainStats:
-    """Sums accumulated over one chunk (reset at its start)."""
-
-    episode_return: jax.Array
-    episodes: jax.Array
-    successes: jax.Array
-    agent: Metrics
-    """The sums of the metrics each update of the agent reports, by the agent's own names."""
-    updates: jax.Array
-    physics_overflow: jax.Array
-    """The physics buffers that ran out in any training env in the chunk (``env.physics_overflow``'s
-    bits, OR'd; 0 when none did)."""
-
-
-@struct.dataclass
-class RunnerState:
-    """Everything one training run carries between steps."""
-
-    agent: Any
-    """The agent's state (parameters and optimiser states; ``agent.actor_params`` is the actor)."""
-    env_state: envs_lib.State
-    buffer: replay.ReplayBuffer
-    key: jax.Array
-    hparams: config_lib.HParams
-    episode_return: jax.Array
-    """Return of the training episode in progress."""
-    stats: TrainStats
-    reward_scale: jax.Array = 0.0
-    """The largest |reward| seen so far, in the env's steps and in the learner's (relabelled) batches."""
-    evaluation: Optional[eval_lib.LockstepEval] = None
-    """The evaluation in lockstep (None when evaluations are separate rollouts)."""
-
-
-class ChunkMetrics(NamedTuple):
-    """What each chunk reports; under vmap every field gains leading axes."""
-
-    train_return: jax.Array
-    """Mean return of the training episodes that ended in the chunk (NaN if none)."""
-    train_episodes: jax.Array
-    train_success_rate: jax.Array
-    value_scale: jax.Array
-    """The bound of a value the critic can learn: the largest |reward| seen so far over
-    max(1 - gamma, VALUE_SCALE_FLOOR); an agent's divergence bounds are multiples of it."""
-    agent: Metrics
-    """The agent's own metrics, by its names: its per-update means over the chunk, as its
-    ``report`` gives them with its state at the chunk's end (SAC: critic_loss, actor_loss,
-    q_value, alpha, entropy)."""
-    eval: eval_lib.EvalMetrics
-    """Per (evaluation adviser, evaluation episode); see the module docstring for which weights."""
-    physics_overflow: jax.Array
-    """The physics buffers that ran out in the chunk's training envs (0: none; see
-    ``GoalEnv.physics_overflow``); a run that reports one is stopped by the driver."""
-
-
-VALUE_SCALE_FLOOR = 1e-3
-"""1 - gamma below this counts as this (gamma = 1 would make the value scale infinite)."""
-
-
-def _zero_stats(agent_metrics: Metrics) -> TrainStats:
-    """Empty sums, with the agent's metrics shaped like ``agent_metrics`` (abstract or concrete)."""
-    z = jnp.zeros((), jnp.float32)
-    zeros = jax.tree.map(lambda m: jnp.zeros(m.shape, m.dtype), agent_metrics)
-    return TrainStats(z, z, z, zeros, z, jnp.zeros((), jnp.int32))
 
 
 class TrainProgram(NamedTuple):
@@ -364,7 +298,7 @@ def _init(p: _Parts, key, hparams: Optional[config_lib.HParams] = None) -> Runne
         key=k_run,
         hparams=hp,
         episode_return=jnp.zeros(() if n == 1 else (n,), jnp.float32),
-        stats=_zero_stats(reported),
+        stats=run_state.zero_stats(reported),
         reward_scale=jnp.zeros((), jnp.float32),
     )
     return state.replace(evaluation=_start_evaluation(p, state))
@@ -423,7 +357,7 @@ def _run_chunk(p: _Parts, state: RunnerState, chunk_index) -> tuple[RunnerState,
     per_chunk = _steps_per_chunk(c)
     first_step = jnp.asarray(chunk_index, jnp.int32) * per_chunk
     steps = first_step + jnp.arange(per_chunk, dtype=jnp.int32)
-    state = state.replace(stats=_zero_stats(state.stats.agent))
+    state = state.replace(stats=run_state.zero_stats(state.stats.agent))
     if not p.lockstep:
         evaluation = _finish(p, state)
     state, _ = jax.lax.scan(functools.partial(_env_step, p), state, steps, unroll=c.scan_unroll)
@@ -455,7 +389,7 @@ def _train(p: _Parts, key, hparams: Optional[config_lib.HParams] = None):
         carry, metrics = _end_of_chunk(p, carry)  # in lockstep: realigned below
         index = step // per_chunk
         rows = jax.tree.map(lambda r, m: jax.lax.dynamic_update_index_in_dim(r, m, index, 0), rows, metrics)
-        return carry.replace(stats=_zero_stats(carry.stats.agent)), rows, step
+        return carry.replace(stats=run_state.zero_stats(carry.stats.agent)), rows, step
 
     def body(carry, step):
         state, rows = carry
