@@ -141,6 +141,26 @@ def test_specs_parse_format_and_serialise_back(text, label):
     assert gains_lib.spec_of(list(spec)) == spec  # as JSON saves it
 
 
+def test_the_pid_is_one_kind_among_the_others():
+    """Only its text is special (bare numbers are a PID): it is looked up, read from its tagged JSON
+    form, typed and built through the registry as every kind is, and listed with them."""
+    from aac_jax.advising import registry
+    from aac_jax.advising.kind import Spec
+
+    pid_kind = registry.get("pid")
+    assert registry.of_spec(gains_lib.Gains(1.3, 0.1, 0.1)) is pid_kind and pid_kind.spec is gains_lib.Gains
+    assert (
+        gains_lib.spec_of(["pid", 1.3, 0.1, 0.1])
+        == gains_lib.spec_of([1.3, 0.1, 0.1])
+        == gains_lib.Gains(1.3, 0.1, 0.1)
+    )
+    assert gains_lib.parse_spec("pid:1.3,0.1,0.1") == gains_lib.parse_spec("1.3,0.1,0.1")
+    for text in ("1.3,0.1,0.1", "antiwindup:1,0.3,0.1", "pose:1,0.5,0.2/1,0.3,0.1"):
+        assert isinstance(gains_lib.parse_spec(text), Spec) and gains_lib.AdviserSpec is Spec
+    with pytest.raises(BadInput, match=r"known: pid \(no prefix, or pid:\), adaptive, antiwindup"):
+        registry.get("spline")
+
+
 @pytest.mark.parametrize(
     "text, message",
     [

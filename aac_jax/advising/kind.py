@@ -11,11 +11,41 @@ and format that form; :mod:`aac_jax.advising.banded` is the base of the kinds wi
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, NamedTuple
+from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
 from aac_jax.errors import BadInput
+
+
+@runtime_checkable
+class Spec(Protocol):
+    """What every kind's spec offers, whatever its kind (a NamedTuple, usually): the PID's
+    :class:`~aac_jax.advising.pid.Gains` is one, a plug-in kind's spec another."""
+
+    @classmethod
+    def of(cls, value) -> "Spec":
+        """The spec from its serialised form (BadInput if it is not one)."""
+        ...
+
+    @property
+    def is_identity(self) -> bool:
+        """True for the spec that leaves the error as it is ("no adviser")."""
+        ...
+
+    @property
+    def label(self) -> str:
+        """How tables and legends name it."""
+        ...
+
+    @property
+    def pid(self) -> Any:
+        """Its PID gains (``Gains``): what Routh-Hurwitz, ``tune`` and the gain columns read."""
+        ...
+
+    def with_gains(self, kp, ki, kd, T) -> "Spec":
+        """The same kind with other PID gains."""
+        ...
 
 
 class Kind(NamedTuple):

@@ -31,6 +31,9 @@ from aac_jax.advising import pid
 from aac_jax.advising.kind import Kind
 from aac_jax.errors import BadInput
 
+DEFAULT_KIND = "pid"
+"""The kind of an adviser written without a ``KIND:`` prefix (bare numbers, ``kp,ki,kd[,T]``): the
+paper's. Only its text form is special: it is registered, looked up, built and stacked as any kind."""
 SPEC_METHODS = ("of", "is_identity", "label", "pid", "with_gains")
 """What every kind's spec class offers (see :class:`~aac_jax.advising.kind.Kind`)."""
 PROBE_GAINS = (pid.Gains(1.3, 0.1, 0.1), pid.Gains(0.7, 0.25, 0.0, 0.2), pid.Gains(1.0, 0.0, 0.0))
@@ -110,10 +113,15 @@ def names() -> tuple[str, ...]:
     return _KINDS.names()
 
 
+def _unknown(name: str, where: str = "") -> BadInput:
+    known = ", ".join(f"{k} (no prefix, or {k}:)" if k == DEFAULT_KIND else k for k in names())
+    return BadInput(f"unknown adviser kind {name!r}{where}; known: {known}")
+
+
 def get(name: str) -> Kind:
-    if name == "pid" or name not in _KINDS:
-        known = ", ".join(k for k in names() if k != "pid")
-        raise BadInput(f"unknown adviser kind {name!r}; known: pid (no prefix, or pid:), {known}")
+    """The kind registered as ``name`` (BadInput naming every kind if none is)."""
+    if name not in _KINDS:
+        raise _unknown(name)
     return _KINDS.get(name)
 
 
@@ -128,8 +136,6 @@ def spec_types() -> tuple[type, ...]:
 
 def of_spec(spec) -> Kind:
     """The kind of a spec."""
-    if type(spec) is pid.Gains:
-        return pid.KIND
     tag = spec[0] if isinstance(spec, tuple) and spec and isinstance(spec[0], str) else None
     candidates = [_KINDS.get(tag)] if tag in _KINDS else list(_all().values())
     for kind in candidates:
@@ -142,18 +148,16 @@ def spec_of(value):
     """The adviser spec of a value: a spec, its command-line text (``"1.3,0.1,0.1"``,
     ``"antiwindup:1,0.3,0.1"``: :func:`parse_spec`), a 3- or 4-sequence of numbers (PID gains), or
     a sequence that starts with its kind (``["adaptive", kp, ki, kd, ...]``, as JSON saves it)."""
-    if type(value) is pid.Gains:
-        return value
     if isinstance(value, str):
         return parse_spec(value)
     if isinstance(value, tuple) and type(value) is not tuple and isinstance(value, spec_types()):
         return value  # a spec (a NamedTuple) of a registered kind
     values = tuple(value)
     if values and isinstance(values[0], str):
-        if values[0] == "pid" or values[0] not in _KINDS:
-            raise BadInput(f"unknown adviser kind {values[0]!r}; known: {', '.join(k for k in names() if k != 'pid')}")
-        return _KINDS.get(values[0]).spec.of(values)
-    return pid.Gains.of(values)
+        if values[0] == DEFAULT_KIND:  # its tagged form; it serialises as bare numbers
+            return get(DEFAULT_KIND).spec.of(values[1:])
+        return get(values[0]).spec.of(values)
+    return get(DEFAULT_KIND).spec.of(values)
 
 
 def parse_spec(text: str):
@@ -161,13 +165,10 @@ def parse_spec(text: str):
     text = str(text).strip()
     name, sep, rest = text.partition(":")
     if not sep:
-        return pid.KIND.parse(text)
+        return get(DEFAULT_KIND).parse(text)
     name = name.strip()
-    if name == "pid":  # the explicit form of the default kind
-        return pid.KIND.parse(rest)
     if name not in _KINDS:
-        known = ", ".join(k for k in names() if k != "pid")
-        raise BadInput(f"unknown adviser kind {name!r} in {text!r}; known: pid (no prefix, or pid:), {known}")
+        raise _unknown(name, f" in {text!r}")
     return _KINDS.get(name).parse(rest)
 
 

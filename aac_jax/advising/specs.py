@@ -9,11 +9,10 @@ functions that read any of them: :func:`spec_of`, :func:`parse_spec`, :func:`for
 
 from __future__ import annotations
 
-from typing import Union
-
 from aac_jax.advising.adaptive import ADAPTIVE, AdaptiveGains
 from aac_jax.advising.antiwindup import ANTIWINDUP, AntiWindupGains
 from aac_jax.advising.attitude import ATTITUDE, AttitudeGains
+from aac_jax.advising.kind import Spec
 from aac_jax.advising.pid import DEFAULT_T, Gains
 from aac_jax.advising.pose import POSE, PoseGains
 from aac_jax.advising.registry import format_spec, parse_spec, spec_of, spec_types
@@ -21,11 +20,12 @@ from aac_jax.advising.registry import format_spec, parse_spec, spec_of, spec_typ
 __all__ = [
     "ADAPTIVE", "ANTIWINDUP", "ATTITUDE", "POSE", "DEFAULT_T", "IDENTITY", "PAPER_EVAL",
     "AdaptiveGains", "AdviserSpec", "AntiWindupGains", "AttitudeGains", "Gains", "PoseGains",
-    "format_spec", "label_of", "parse_spec", "spec_of", "spec_types",
+    "Spec", "format_spec", "label_of", "parse_spec", "spec_of", "spec_types",
 ]  # fmt: skip
 
-AdviserSpec = Union[Gains, AdaptiveGains, AntiWindupGains, AttitudeGains, PoseGains]
-"""What configs, sweep specs, CLIs and tables carry for one adviser (the shipped kinds)."""
+AdviserSpec = Spec
+"""What configs, sweep specs, CLIs and tables carry for one adviser: the spec of any registered kind,
+the shipped ones and plug-ins' alike (:class:`~aac_jax.advising.kind.Spec`)."""
 
 
 def label_of(text: str) -> str:
