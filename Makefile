@@ -3,9 +3,10 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 # Test workers: two processes, one per core of the CI machine; each test file stays on one worker
-# (--dist loadfile), so its module fixtures compile once.  The real-time MAVLink flights run
-# after, alone (a compile beside them would starve their clock).
+# (--dist loadfile), so its module fixtures compile once.  The real-time MAVLink flights fly beside
+# them (they hold with every core busy: the flight under load), that flight alone after.
 TEST_WORKERS ?= 2
+NOT_LOADED := not every_core_busy
 STAMP := $(VENV)/.installed
 # Every install takes its versions from the lock (a pip constraints file of the whole tree, made by
 # `make lock`); pyproject.toml keeps loose ranges for library users.
@@ -67,8 +68,13 @@ test: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mkdocs build --strict --quiet --site-dir site
-	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime and not fetch" --durations=40
-	$(VENV)/bin/pytest tests -m realtime --durations=10
+	@# the flights mostly wait on the wall clock: they fly beside the parallel pass (their log follows
+	@# it), and the flight under load, whose busy processes would slow the pass, flies alone after
+	log=$$(mktemp); $(VENV)/bin/pytest tests -m realtime -k "$(NOT_LOADED)" --durations=10 >$$log 2>&1 & flights=$$!; \
+	$(VENV)/bin/pytest tests -n $(TEST_WORKERS) --dist loadfile -m "not realtime and not fetch" --durations=40; \
+	passed=$$?; wait $$flights; flown=$$?; echo "== the realtime flights, beside the parallel pass"; cat $$log; \
+	rm -f $$log; [ $$passed = 0 ] && [ $$flown = 0 ]
+	$(VENV)/bin/pytest tests -m realtime -k "not ($(NOT_LOADED))" --durations=5
 
 # the MJX Fetch envs against Gymnasium-Robotics, and a FetchReach training run: minutes of CPU each
 test-fetch: $(STAMP)

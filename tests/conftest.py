@@ -206,7 +206,7 @@ def smoke_b_run(tmp_path_factory):
     return _sweep_once(tmp_path_factory, "smoke_b")
 
 
-HEAVY_FIRST = ("test_sweep.py", "test_cli.py", "test_sharding.py", "test_bench.py", "test_refusals.py",
+HEAVY_FIRST = ("test_stop_anywhere.py", "test_sweep.py", "test_cli.py", "test_sharding.py", "test_bench.py", "test_refusals.py",
                "test_readme.py", "test_train.py", "test_wheel.py", "test_stability.py", "test_registry.py")  # fmt: skip
 """The slowest files of the parallel pass (pytest --durations=0, 40 to 110 s each), handed out first:
 `make test` gives each worker whole files in collection order, and one of these last kept one
@@ -214,11 +214,11 @@ worker busy for a minute after the other had finished (640 s against 584)."""
 
 
 def pytest_collection_modifyitems(config, items):
-    """Flights against the real-time sim vehicle are marked ``realtime``: `make test` runs them in
-    a pass of their own, after the parallel one. They hold with every core busy (the load test,
-    and results/deploy/realtime_under_load.json), but beside the parallel pass the load test's
-    busy processes slowed it by more than the pass they would save (907 s against 681 + 170);
-    and two at once, in a pass of their own, took longer than one after another (177 s against 171).
+    """Flights against the real-time sim vehicle are marked ``realtime``: `make test` flies them one
+    after another beside the parallel pass (they hold with every core busy: the load test, and
+    results/deploy/realtime_under_load.json), all but the load test, whose busy processes beside the
+    pass slowed it by more than the flights saved (907 s against 681 + 170): it flies alone after.
+    Two flights at once took longer than one after another (177 s against 171).
     The heaviest files come first, each file's tests in their own order."""
     for item in items:
         if "vehicle" in getattr(item, "fixturenames", ()):

@@ -28,7 +28,7 @@ from helpers import EXPERIMENTS
 def _long_smoke(tmp_path, name="long", seeds="[1, 2]", filename="long.toml"):
     text = open(os.path.join(EXPERIMENTS, "smoke.toml")).read()
     text = text.replace('name = "smoke"', f'name = "{name}"').replace("total_steps = 800", "total_steps = 1200")
-    text = text.replace("seeds = [1, 2]", f"seeds = {seeds}")
+    text = text.replace("seeds = [1, 2]", f"seeds = {seeds}").replace('her = ["none", "future"]', 'her = ["future"]')
     text = text.replace('"claims/paper.toml"', repr(os.path.join(EXPERIMENTS, "claims", "paper.toml")))  # from tmp_path
     path = tmp_path / filename
     path.write_text(text)
