@@ -136,6 +136,9 @@ def spec_types() -> tuple[type, ...]:
 
 def of_spec(spec) -> Kind:
     """The kind of a spec."""
+    default = get(DEFAULT_KIND)
+    if type(spec) is default.spec:  # looked up first: a PID never loads the other kinds' modules
+        return default
     tag = spec[0] if isinstance(spec, tuple) and spec and isinstance(spec[0], str) else None
     candidates = [_KINDS.get(tag)] if tag in _KINDS else list(_all().values())
     for kind in candidates:
@@ -148,6 +151,8 @@ def spec_of(value):
     """The adviser spec of a value: a spec, its command-line text (``"1.3,0.1,0.1"``,
     ``"antiwindup:1,0.3,0.1"``: :func:`parse_spec`), a 3- or 4-sequence of numbers (PID gains), or
     a sequence that starts with its kind (``["adaptive", kp, ki, kd, ...]``, as JSON saves it)."""
+    if type(value) is get(DEFAULT_KIND).spec:  # before spec_types(), which loads every kind's module
+        return value
     if isinstance(value, str):
         return parse_spec(value)
     if isinstance(value, tuple) and type(value) is not tuple and isinstance(value, spec_types()):
