@@ -23,7 +23,7 @@ from typing import Annotated
 import tyro
 
 from aac_jax import files
-from aac_jax.cli import parse_script
+from aac_jax.cli import parse_script, script_error
 from aac_jax.errors import BadInput
 from aac_jax.xla import cpu_backend
 
@@ -98,8 +98,7 @@ def main(argv=None) -> int:
     try:  # checked before any work: the folder exists, and a file already there is not replaced unasked
         out = files.file_target(args.out, args.overwrite, "--out")
     except BadInput as err:
-        print(f"{os.path.basename(sys.argv[0])}: error: {err}", file=sys.stderr)
-        return 2
+        script_error(str(err))
     cpu_backend.configure()  # before JAX starts its CPU backend (docs/cpu-backend.md)
     import jax
     import numpy as np
