@@ -2,6 +2,8 @@
 
 import json
 import os
+import subprocess
+import sys
 
 import jax
 import numpy as np
@@ -314,6 +316,46 @@ def test_a_checkpoint_of_another_env_is_one_line_without_orbax_advice(trained_ru
     with pytest.raises(BadInput) as err:
         checkpoint.load_run(str(copy))
     assert "does not match" in _one_line_naming(err, copy / "checkpoint")
+
+
+@pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning")
+def test_a_checkpoint_of_another_env_is_refused_before_orbax_reads_an_array(trained_run, tmp_path):
+    """A read that fails part-way leaves Orbax's reads pending; collected later, inside another
+    test's ast.parse, their errors broke Python 3.11.7's parser (CI). Nothing is left pending."""
+    import gc
+
+    from aac_jax.run import checkpoint
+
+    copy = _copy_run(trained_run, tmp_path)
+    meta = json.loads((copy / "config.json").read_text())
+    meta["train_config"]["env"] = "robot_arm"
+    meta["train_config"]["env_overrides"] = []
+    (copy / "config.json").write_text(json.dumps(meta))
+    with pytest.raises(BadInput, match="does not match"):
+        checkpoint.load_run(str(copy))
+    gc.collect()  # anything Orbax left pending raises here, as an unraisable exception
+
+
+def test_a_damaged_checkpoint_moved_out_of_its_folder_is_one_line(trained_run, tmp_path):
+    """Copied without the output folder's manifest, the checkpoint's own record of its files finds the
+    damage before Orbax reads it, so stderr is the one line and no page of asyncio errors."""
+    import shutil
+
+    out, _ = trained_run
+    loose = tmp_path / "loose"
+    loose.mkdir()
+    for name in ("checkpoint", "config.json", "checkpoint_meta.json"):
+        (shutil.copytree if (out / name).is_dir() else shutil.copy)(out / name, loose / name)
+    data = loose / "checkpoint" / "d"
+    target = data / sorted(os.listdir(data))[0]
+    target.write_bytes(target.read_bytes()[: target.stat().st_size // 2])
+    proc = subprocess.run([sys.executable, "-m", "aac_jax.cli", "eval", "--run", str(loose), "--eval-adviser", "1,0,0"],
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr[-2000:]
+    assert proc.stderr.strip().splitlines() == [
+        f"aac-jax: error: {loose / 'checkpoint'}: this checkpoint is damaged or incomplete (changed since it was "
+        f"written: d/{target.name})"
+    ]
 
 
 @pytest.mark.parametrize("damage", ["truncated", "not a run's", "binary"])

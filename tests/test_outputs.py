@@ -19,7 +19,8 @@ def _user_folder(path):
 def _finish(out, marker_first=True):
     partial = outputs.begin(str(out), overwrite=True)
     if marker_first:
-        assert sorted(os.listdir(partial)) == [outputs.MARKER]  # the marker is the first thing written
+        # the marker and this process's claim are all there is before the command writes
+        assert sorted(os.listdir(partial)) == sorted([outputs.MARKER, outputs.LIVE])
     with open(os.path.join(partial, "result.txt"), "w") as f:
         f.write("new")
     return outputs.publish(partial, str(out))
@@ -137,3 +138,33 @@ def test_a_file_of_ours_edited_since_counts_as_the_users(tmp_path):
     with pytest.raises(BadInput, match=r"were edited since \(result.txt \(edited\)\)"):
         outputs.begin(str(run), overwrite=True)
     assert (run / "result.txt").read_text().endswith("my notes\n")
+
+
+@pytest.mark.parametrize("stop", [KeyboardInterrupt, SystemExit])
+def test_a_stop_while_the_first_files_are_written_leaves_no_folder(tmp_path, stop):
+    """Ctrl-C or SIGTERM just after the partial folder is made (CI caught it there) must not leave a
+    folder that is neither resumable nor removed."""
+    out = tmp_path / "run"
+
+    def first_files(partial):
+        assert os.path.exists(os.path.join(partial, outputs.LIVE))  # claimed before anything else is written
+        with open(os.path.join(partial, "identity.json"), "w") as f:
+            f.write("{")
+        raise stop
+
+    with pytest.raises(stop):
+        outputs.begin(str(out), first_files=first_files)
+    assert not os.path.exists(outputs.partial_dir(str(out))) and not out.exists()
+
+
+def test_a_failed_first_write_is_one_line_and_leaves_no_folder(tmp_path):
+    out = tmp_path / "run"
+
+    def first_files(partial):
+        raise PermissionError(13, "Permission denied")
+
+    with pytest.raises(BadInput, match="cannot write output directory .*Permission denied"):
+        outputs.begin(str(out), first_files=first_files)
+    assert not os.path.exists(outputs.partial_dir(str(out)))
+    partial = outputs.begin(str(out), first_files=lambda p: None)  # and the next start is clean
+    assert sorted(os.listdir(partial)) == sorted([outputs.MARKER, outputs.LIVE])

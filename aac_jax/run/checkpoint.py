@@ -39,12 +39,38 @@ def save(directory: str, sac_state: Any, metadata: dict, replace: bool = False) 
     path = os.path.join(directory, CHECKPOINT_DIR)
     if replace and os.path.isdir(path):
         shutil.rmtree(path)
-    checkpointer = ocp.StandardCheckpointer(multiprocessing_options=_this_process_only())
-    checkpointer.save(path, sac_state)
-    checkpointer.wait_until_finished()
-    with open(os.path.join(directory, "checkpoint_meta.json"), "w") as f:
-        json.dump(metadata, f, indent=2)
+    with ocp.StandardCheckpointer(multiprocessing_options=_this_process_only()) as checkpointer:
+        checkpointer.save(path, sac_state)
+        checkpointer.wait_until_finished()
+    from aac_jax.run import outputs
+
+    files = {rel: outputs.sha256(os.path.join(path, rel)) for rel in outputs.files_under(path)}
+    with open(os.path.join(directory, META_FILE), "w") as f:
+        json.dump({**metadata, "checkpoint_files": files}, f, indent=2)
     return path
+
+
+META_FILE = "checkpoint_meta.json"
+"""Beside the checkpoint: what the saving command recorded (chunks, seeds) and ``checkpoint_files``,
+the sha256 of each of its files, so that a damaged copy is refused wherever it was moved."""
+
+
+def _damaged(path: str) -> list[str]:
+    """The checkpoint's files that differ from what was saved: by the manifest of the published
+    folder it is in, else by its own record beside it; empty where neither is known (an older run)."""
+    from aac_jax.run import outputs
+
+    changed = outputs.changed_since_published(path)
+    if changed is not None:
+        return changed
+    try:
+        with open(os.path.join(os.path.dirname(path), META_FILE)) as f:
+            listed = json.load(f)["checkpoint_files"]
+        if not isinstance(listed, dict):
+            return []
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    return outputs.changed_files(path, listed)
 
 
 def _this_process_only():
@@ -170,13 +196,11 @@ def config_from_record(data, path: str) -> config_lib.TrainConfig:
 
 def restore(run_dir: str, target: Any) -> Any:
     """Restore the checkpoint of ``run_dir`` into the structure of ``target`` (arrays or ShapeDtypeStructs)."""
-    from aac_jax.run import outputs
-
     path = os.path.join(os.path.abspath(run_dir), CHECKPOINT_DIR)
     if not os.path.isdir(path):
         raise CheckpointError(f"no checkpoint in {run_dir!r} (expected {path})")
-    changed = outputs.changed_since_published(path)
-    if changed:  # found before Orbax reads it: a damaged file makes Orbax's threads print pages at exit
+    changed = _damaged(path)
+    if changed:  # found before Orbax reads it: a read failing part-way makes Orbax's threads print pages
         shown = ", ".join(changed[:3]) + (f" and {len(changed) - 3} more" if len(changed) > 3 else "")
         raise CheckpointError(
             f"{path}: this checkpoint is damaged or incomplete (changed since it was written: {shown})"
@@ -185,34 +209,36 @@ def restore(run_dir: str, target: Any) -> Any:
     # several, another host): the sharding of the saved arrays is not restored.
     sharding = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
     abstract = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), target)
+    saved = _saved_shapes(path)
+    if saved is None:
+        raise CheckpointError(f"{path}: this checkpoint is damaged or incomplete (its metadata cannot be read)")
+    if saved != sorted(tuple(x.shape) for x in jax.tree.leaves(abstract)):
+        # told from the metadata, before any array is read: a read that fails part-way leaves
+        # Orbax's reads pending, and their clean-up later prints pages of asyncio errors
+        raise CheckpointError(
+            f"{path}: this checkpoint does not match the run's config.json (it was saved by another env or "
+            "other settings, or the config was edited)"
+        )
     try:
-        return ocp.StandardCheckpointer(multiprocessing_options=_this_process_only()).restore(path, abstract)
+        with ocp.StandardCheckpointer(multiprocessing_options=_this_process_only()) as checkpointer:
+            return checkpointer.restore(path, abstract)
     except Exception as err:  # orbax and tensorstore raise many types, with pages of text, for a bad checkpoint
-        raise CheckpointError(f"{path}: {_why_unrestorable(path, abstract, err)}") from None
+        # not the reader's own message: TensorStore's runs to pages and ends in advice that does not apply
+        raise CheckpointError(
+            f"{path}: this checkpoint is damaged or incomplete (reading it failed with {type(err).__name__})"
+        ) from None
 
 
 def _saved_shapes(path: str):
     """The sorted leaf shapes the checkpoint's own metadata records (None when it cannot be read)."""
     try:
-        meta = ocp.StandardCheckpointer().metadata(path)
+        with ocp.StandardCheckpointer() as checkpointer:
+            meta = checkpointer.metadata(path)
         tree = getattr(meta, "item_metadata", meta)
         shapes = [tuple(leaf.shape) for leaf in jax.tree.leaves(tree) if hasattr(leaf, "shape")]
     except Exception:  # the metadata itself is damaged
         return None
     return sorted(shapes) or None
-
-
-def _why_unrestorable(path: str, abstract, err: Exception) -> str:
-    """Mismatch (the checkpoint records other shapes than the run's config builds) or damage."""
-    saved = _saved_shapes(path)
-    wanted = sorted(tuple(x.shape) for x in jax.tree.leaves(abstract))
-    if saved is not None and saved != wanted:
-        return (
-            "this checkpoint does not match the run's config.json (it was saved by another env or other "
-            "settings, or the config was edited)"
-        )
-    # not the reader's own message: TensorStore's runs to pages and ends in advice that does not apply
-    return f"this checkpoint is damaged or incomplete (reading it failed with {type(err).__name__})"
 
 
 def load_run(run_dir: str):

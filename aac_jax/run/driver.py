@@ -408,8 +408,8 @@ def run(
     cpu_isa = cpu_backend.isa_setting()
     identity = json.loads(json.dumps({**checkpoint.config_record(config), "seeds": seeds, "cpu_isa": cpu_isa}))
     partial = _prepare(out_dir, overwrite, resume, identity) if out_dir else None
-    kept = Kept(partial, checkpoint_every if partial else None, resume, command, program.num_chunks, config, seeds)
     try:
+        kept = Kept(partial, checkpoint_every if partial else None, resume, command, program.num_chunks, config, seeds)
         name = os.path.basename(os.path.abspath(out_dir)) if out_dir else ""
         result = _run(program, config, seeds, kept, show_progress, devices, wandb, name)
         if partial:
@@ -512,10 +512,7 @@ def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str
             f"an interrupted run is kept in {partial} (see its {progress.NOTE}): pass --resume to continue it, or "
             "--overwrite to start again"
         )
-    partial = outputs.begin(out_dir, overwrite)
-    outputs.claim(partial)
-    progress.begin(partial, identity)
-    return partial
+    return outputs.begin(out_dir, overwrite, first_files=lambda partial: progress.begin(partial, identity))
 
 
 def _run(program, config, seeds, kept: Kept, show_progress, devices=None, wandb=None, name="") -> RunResult:

@@ -23,6 +23,7 @@ import hashlib
 import json
 import os
 import shutil
+from typing import Optional
 
 from aac_jax.errors import BadInput
 
@@ -52,7 +53,7 @@ def sha256(path: str) -> str:
     return digest.hexdigest()
 
 
-def _files_under(folder: str) -> list[str]:
+def files_under(folder: str) -> list[str]:
     found = []
     for where, dirs, names in os.walk(folder):
         dirs.sort()
@@ -69,7 +70,7 @@ def foreign_files(folder: str) -> list[str]:
     if listed is None:
         return []
     foreign = []
-    for rel in _files_under(folder):
+    for rel in files_under(folder):
         if rel == MARKER:
             continue
         parts = rel.split(os.sep)
@@ -85,25 +86,33 @@ def foreign_files(folder: str) -> list[str]:
     return foreign
 
 
-def changed_since_published(path: str) -> list[str]:
+def changed_since_published(path: str) -> Optional[list[str]]:
     """The files under ``path`` (a folder inside a published output of ours) that its manifest holds
     with another hash, or lacks: a damaged or edited checkpoint is found so, before a library reads
-    it.  Empty where nothing is known (no marked folder above, or a manifest without hashes)."""
+    it.  None where nothing is known (no marked folder above, or a manifest without hashes)."""
     path = os.path.abspath(path)
     folder = path
     while not os.path.isfile(os.path.join(folder, MARKER)):
         if os.path.dirname(folder) == folder:
-            return []
+            return None
         folder = os.path.dirname(folder)
     listed = manifest(folder)
     if not listed or any(h is None for h in listed.values()):
-        return []
+        return None
+    return changed_files(path, listed, folder)
+
+
+def changed_files(path: str, listed: dict, folder: Optional[str] = None) -> list[str]:
+    """The files under ``path`` that ``listed`` (``{path relative to folder: sha256}``, ``folder``
+    defaulting to ``path``) holds with another hash or lacks, and those it does not list."""
+    folder = os.path.abspath(folder or path)
+    path = os.path.abspath(path)
     prefix = os.path.relpath(path, folder)
     prefix = "" if prefix == "." else prefix + os.sep
     wanted = {rel: h for rel, h in listed.items() if rel.startswith(prefix)}
     changed = [rel for rel, h in wanted.items() if not os.path.isfile(os.path.join(folder, rel))
                or sha256(os.path.join(folder, rel)) != h]  # fmt: skip
-    present = {os.path.join(prefix, rel) for rel in _files_under(path)} if os.path.isdir(path) else set()
+    present = {os.path.join(prefix, rel) for rel in files_under(path)} if os.path.isdir(path) else set()
     return sorted(changed + [rel for rel in present if rel not in wanted])
 
 
@@ -129,7 +138,7 @@ def add_to_manifest(path: str) -> None:
 
 def record_manifest(folder: str) -> None:
     """Rewrite the marker of ``folder`` with every file now in it and its hash."""
-    _write_manifest(folder, {f: sha256(os.path.join(folder, f)) for f in _files_under(folder) if f != MARKER})
+    _write_manifest(folder, {f: sha256(os.path.join(folder, f)) for f in files_under(folder) if f != MARKER})
 
 
 def partial_dir(out_dir: str) -> str:
@@ -282,25 +291,35 @@ def release(partial: str) -> None:
         pass
 
 
-def fresh_partial(out_dir: str) -> str:
-    """An empty, marked partial folder for ``out_dir`` (an earlier one of ours is removed, unless a
-    live command is writing it: :func:`claim`)."""
+def begin(out_dir: str, overwrite: bool = False, first_files=None) -> str:
+    """Check ``out_dir`` and return a fresh partial folder for it, marked and claimed by this
+    process (:func:`claim`), after ``first_files(partial)`` has written what must be there from the
+    start (a run's identity). An earlier partial folder of ours is removed, unless a live command
+    is writing it. A stop or failure before this returns leaves no folder: a signal can land just
+    after the folder is made, and a folder without its first files could be neither resumed nor
+    told apart from one that can."""
+    check_target(out_dir, overwrite)
     partial = partial_dir(out_dir)
     check_replaceable(partial, "partial output folder")
     check_not_live(partial)
     shutil.rmtree(partial, ignore_errors=True)
     try:
         os.makedirs(partial)
-        mark(partial)
     except OSError as err:
         raise BadInput(f"cannot write output directory {os.path.abspath(out_dir)!r}: {err.strerror or err}") from None
+    try:
+        mark(partial)
+        claim(partial)
+        if first_files is not None:
+            first_files(partial)
+    except BaseException as err:
+        shutil.rmtree(partial, ignore_errors=True)
+        if isinstance(err, OSError):
+            raise BadInput(
+                f"cannot write output directory {os.path.abspath(out_dir)!r}: {err.strerror or err}"
+            ) from None
+        raise
     return partial
-
-
-def begin(out_dir: str, overwrite: bool = False) -> str:
-    """Check ``out_dir`` and return a fresh partial folder to write into."""
-    check_target(out_dir, overwrite)
-    return fresh_partial(out_dir)
 
 
 def publish(partial: str, out_dir: str) -> str:

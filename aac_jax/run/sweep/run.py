@@ -131,11 +131,12 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
         raise BadInput(
             f"an interrupted sweep is in {partial}: pass --resume to continue it, or --overwrite to start again"
         )
-    partial = outputs.begin(out_dir, overwrite)
-    outputs.claim(partial)
-    with open(marker, "w") as f:
-        json.dump(identity, f, indent=2)
-    return partial
+
+    def first_files(partial):
+        with open(marker, "w") as f:
+            json.dump(identity, f, indent=2)
+
+    return outputs.begin(out_dir, overwrite, first_files)
 
 
 def run_sweep(
