@@ -14,7 +14,7 @@ Commands (aac-jax COMMAND --help documents every flag):
   envs         list the registered environments and their spaces
 
 The flags are built by tyro from the command dataclasses (:mod:`aac_jax.run.commands`,
-:mod:`aac_jax.deploy.commands`) and, for ``train``, from ``TrainConfig`` and
+:mod:`aac_jax.run.saved`, :mod:`aac_jax.outside.commands`, :mod:`aac_jax.deploy.commands`) and, for ``train``, from ``TrainConfig`` and
 ``Hyperparameters`` with their field docstrings as the help.  tyro was chosen because it
 is the JAX RL field's convention for exactly this (typed flags from frozen config
 dataclasses and their docstrings), and it is kept up to date.
@@ -54,11 +54,11 @@ COMMANDS = {
     "train": "aac_jax.run.commands:Train",
     "sweep": "aac_jax.run.commands:Sweep",
     "eval": "aac_jax.run.commands:Eval",
-    "stability": "aac_jax.run.commands:Stability",
-    "tune": "aac_jax.run.commands:Tune",
+    "stability": "aac_jax.run.saved:Stability",
+    "tune": "aac_jax.run.saved:Tune",
     "eval-policy": "aac_jax.outside.commands:EvalPolicy",
     "tune-policy": "aac_jax.outside.commands:TunePolicy",
-    "render": "aac_jax.run.commands:Render",
+    "render": "aac_jax.run.saved:Render",
     "fly": "aac_jax.deploy.commands:Fly",
     "sim-vehicle": "aac_jax.deploy.commands:SimVehicle",
     "envs": "aac_jax.run.commands:Envs",

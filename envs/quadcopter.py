@@ -45,7 +45,7 @@ from flax import struct
 from aac_jax.advising.attitude import rotation_matrix
 from aac_jax.errors import BadInput
 
-from . import _mjx
+from . import _mjx, rigid_body
 from .base import GoalEnv, Rules
 from .validation import COUNT, NONNEGATIVE, POSITIVE, validate
 
@@ -131,43 +131,17 @@ class QuadcopterConfig:
 DEFAULT_CONFIG = QuadcopterConfig()
 RANGES = {
     **dict.fromkeys(
-        (
-            "dt",
-            "internal_dt",
-            "mass",
-            "inertia",
-            "motor_jm",
-            "motor_ra",
-            "motor_phi",
-            "arm_length",
-            "gravity",
-            "rate_limits",
-            "hover_voltage",
-            "mixer_arm",
-            "vz_limit",
-            "angle_limit",
-            "success_velocity",
-            "goal_range",
-        ),
+        ("dt", "internal_dt", "mass", "inertia", "motor_jm", "motor_ra", "motor_phi", "arm_length", "gravity",
+         "rate_limits", "hover_voltage", "mixer_arm", "vz_limit", "angle_limit", "success_velocity", "goal_range"),
         POSITIVE,
     ),
     **dict.fromkeys(
-        (
-            "force_drag",
-            "moment_drag",
-            "motor_mm",
-            "voltage_limits",
-            "attitude_gains",
-            "rate_gains",
-            "vz_gain",
-            "init_velocity_range",
-            "init_rate_range",
-            "success_bonus",
-        ),
+        ("force_drag", "moment_drag", "motor_mm", "voltage_limits", "attitude_gains", "rate_gains", "vz_gain",
+         "init_velocity_range", "init_rate_range", "success_bonus"),
         NONNEGATIVE,
     ),
     **dict.fromkeys(("max_steps", "num_eval_episodes"), COUNT),
-}
+}  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -207,80 +181,6 @@ def resolve(config: QuadcopterConfig) -> QuadConstants:
         config.hover_voltage if config.hover_voltage is not None else (5.0 if paper else hover_voltage(config, mass))
     )
     return QuadConstants(mass, inertia, arm, hover, cancel_gyroscopic=paper, true_accelerometer=not paper)
-
-
-# The internal step below is written in scalars (tuples of arrays, no small matmuls, no
-# gathers): XLA then fuses a whole internal step into a handful of kernels, where 3x3 dots
-# and concatenations would each cost a kernel launch on a GPU, 50 times per control step.
-def _rotation_entries(qw, qx, qy, qz):
-    return (
-        (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)),
-        (2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)),
-        (2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)),
-    )
-
-
-def _apply(r, v):
-    return tuple(r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2] for i in range(3))
-
-
-def _apply_transpose(r, v):
-    return tuple(r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2] for i in range(3))
-
-
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _norm(v):
-    return jnp.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-
-
-def free_body_euler(qpos, qvel, wrench, mass, inertia, gravity, dt):
-    """One step of MuJoCo's Euler integrator for a lone free body with its centre of mass at
-    the body origin and a diagonal inertia: ``(qpos, qvel)`` after ``dt`` under the world
-    ``wrench`` (force, torque) applied at the centre of mass. All arguments but the constants
-    are tuples of scalars (7, 6 and 6 of them), and so are the results.
-
-    As ``mj_Euler`` does: the velocity first (linear in the world frame, angular in the body
-    frame, with the gyroscopic bias), then the position with the new velocity, the quaternion
-    turned by the body rates and renormalised.
-    """
-    r = _rotation_entries(*qpos[3:7])
-    w = qvel[3:6]
-    torque_body = _apply_transpose(r, wrench[3:6])
-    momentum = tuple(inertia[i] * w[i] for i in range(3))
-    gyroscopic = _cross(w, momentum)
-    v_new = (
-        qvel[0] + dt * wrench[0] / mass,
-        qvel[1] + dt * wrench[1] / mass,
-        qvel[2] + dt * (wrench[2] / mass - gravity),
-    )
-    w_new = tuple(w[i] + dt * (torque_body[i] - gyroscopic[i]) / inertia[i] for i in range(3))
-    rate = _norm(w_new)
-    half = 0.5 * dt * rate
-    # sin(half) / rate, finite at rate 0
-    scale = jnp.where(rate > 0, jnp.sin(half) / jnp.where(rate > 0, rate, 1.0), 0.5 * dt)
-    tw, tx, ty, tz = jnp.cos(half), scale * w_new[0], scale * w_new[1], scale * w_new[2]
-    aw, ax, ay, az = qpos[3:7]
-    quat = (
-        aw * tw - ax * tx - ay * ty - az * tz,
-        aw * tx + ax * tw + ay * tz - az * ty,
-        aw * ty - ax * tz + ay * tw + az * tx,
-        aw * tz + ax * ty - ay * tx + az * tw,
-    )
-    length = jnp.sqrt(sum(e * e for e in quat))
-    position = tuple(qpos[i] + dt * v_new[i] for i in range(3))
-    return position + tuple(e / length for e in quat), v_new + w_new
-
-
-def attitude(rotation):
-    """(pitch, roll, yaw) of a body-to-world rotation, as rlschool computes them."""
-    r = rotation
-    roll = jnp.arctan2(r[2, 1], r[2, 2])
-    pitch = jnp.arctan2(-r[2, 0], jnp.sqrt(r[2, 1] ** 2 + r[2, 2] ** 2))
-    yaw = jnp.arctan2(r[1, 0], r[0, 0])
-    return pitch, roll, yaw
 
 
 @struct.dataclass
@@ -375,7 +275,7 @@ class Quadcopter(GoalEnv):
         """(new rotor speeds, world wrench at the centre of mass, body specific force), all as
         tuples of scalars (4, 6 and 3 of them), from tuples of qpos, qvel, speeds and volts."""
         c, k = self.config, self.constants
-        r = _rotation_entries(*qpos[3:7])
+        r = rigid_body.rotation_entries(*qpos[3:7])
         v_world, w_body = qvel[:3], qvel[3:6]
         low, high = c.voltage_limits
         motor_torque, speed = [], []
@@ -383,7 +283,7 @@ class Quadcopter(GoalEnv):
             volts = jnp.clip(voltage[i], low, high)
             motor_torque.append(c.motor_phi / c.motor_ra * (volts - c.motor_phi * rotor_speed[i]))
             speed.append(rotor_speed[i] + c.internal_dt * (motor_torque[i] - c.motor_mm) / c.motor_jm)
-        body_v = _apply_transpose(r, v_world)
+        body_v = rigid_body.apply_transpose(r, v_world)
         ct0, ct1, ct2 = c.thrust_coeffs
         thrust, torque = [], [0.0, 0.0, 0.0]
         for i, (rx, ry, _) in enumerate(self.rotors.tolist()):
@@ -395,20 +295,20 @@ class Quadcopter(GoalEnv):
             torque[0] = torque[0] + ry * t
             torque[1] = torque[1] - rx * t
         torque[2] = -motor_torque[0] + motor_torque[1] - motor_torque[2] + motor_torque[3]
-        speed_norm, rate_norm = _norm(v_world), _norm(w_body)
+        speed_norm, rate_norm = rigid_body.norm(v_world), rigid_body.norm(w_body)
         force_body = tuple(-speed_norm * c.force_drag[i] * body_v[i] for i in range(3))
         force_body = (force_body[0], force_body[1], force_body[2] + sum(thrust))
         torque_body = tuple(torque[i] - rate_norm * c.moment_drag[i] * w_body[i] for i in range(3))
         if k.cancel_gyroscopic:
-            gyroscopic = _cross(w_body, tuple(k.inertia[i] * w_body[i] for i in range(3)))
+            gyroscopic = rigid_body.cross(w_body, tuple(k.inertia[i] * w_body[i] for i in range(3)))
             torque_body = tuple(torque_body[i] + gyroscopic[i] for i in range(3))
-        wrench = _apply(r, force_body) + _apply(r, torque_body)
+        wrench = rigid_body.apply(r, force_body) + rigid_body.apply(r, torque_body)
         return tuple(speed), wrench, tuple(f / k.mass for f in force_body)
 
     def _closed_form_step(self, carry, voltage):
         qpos, qvel, rotor_speed, _ = carry
         speed, wrench, specific_force = self._forces(qpos, qvel, rotor_speed, voltage)
-        qpos, qvel = free_body_euler(
+        qpos, qvel = rigid_body.free_body_euler(
             qpos,
             qvel,
             wrench,
@@ -486,7 +386,7 @@ class Quadcopter(GoalEnv):
         own attitude control has; the policy was trained with the stated one.
         """
         c = self.config
-        pitch, roll, yaw = attitude(rotation_matrix(phys.data.qpos[3:7]))
+        pitch, roll, yaw = rigid_body.attitude(rotation_matrix(phys.data.qpos[3:7]))
         yaw_error = jnp.mod(yaw_sp - yaw + jnp.pi, 2 * jnp.pi) - jnp.pi
         errors = jnp.stack([roll_sp - roll, pitch_sp - pitch, yaw_error])
         limits = jnp.asarray(c.rate_limits)
@@ -574,6 +474,6 @@ class Quadcopter(GoalEnv):
             accelerometer = phys.specific_force
         else:  # rlschool's reading: gravity rotated into the body frame, never the body's acceleration
             accelerometer = rotation.T @ jnp.array([0.0, 0.0, -self.config.gravity])
-        pitch, roll, yaw = attitude(rotation)
+        pitch, roll, yaw = rigid_body.attitude(rotation)
         observation = jnp.concatenate([body_v, accelerometer, phys.data.qvel[3:6], jnp.stack([pitch, roll, yaw])])
         return observation.astype(jnp.float32), v_world.astype(jnp.float32)

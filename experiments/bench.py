@@ -48,7 +48,7 @@ from aac_jax.core import config as config_lib
 from aac_jax.core.presets import BENCH_EVAL_ADVISERS
 from aac_jax.files import read_json, write_json
 from aac_jax.run import driver as runner
-from aac_jax.xla import compile_cache, cpu_backend, sharding
+from aac_jax.xla import compile_cache, cpu_backend, memory, sharding
 
 EVAL_ADVISERS = BENCH_EVAL_ADVISERS
 TRAIN_ADVISERS = ((1.0, 0.0, 0.0, 0.1), (1.3, 0.0, 0.0, 0.1), (1.3, 0.01, 0.01, 0.1))  # naive, PID1, PID2
@@ -77,15 +77,15 @@ def _memory_stats() -> dict:
 
 def fitting_buffer(config: TrainConfig, seeds: int, limit) -> tuple[int, bool]:
     """The largest buffer <= config.buffer_size (a multiple of 1000 and of num_envs) whose state the
-    driver lets fit (``runner.MEMORY_FRACTION`` of ``limit``, by the driver's own estimate ``runner.state_bytes``)."""
+    driver lets fit (``memory.MEMORY_FRACTION`` of ``limit``, by the driver's own estimate ``memory.state_bytes``)."""
     if not limit:
         return config.buffer_size, False
     lanes = config.num_envs
     sizes = (2048 * lanes, 3072 * lanes)  # per-lane rings longer than an episode
-    small, large = (runner.state_bytes(make_train(dataclasses.replace(config, buffer_size=n)), 1) for n in sizes)
+    small, large = (memory.state_bytes(make_train(dataclasses.replace(config, buffer_size=n)), 1) for n in sizes)
     per_row = (large - small) / (sizes[1] - sizes[0])
     fixed = small - sizes[0] * per_row
-    budget = runner.MEMORY_FRACTION * limit / seeds - fixed
+    budget = memory.MEMORY_FRACTION * limit / seeds - fixed
     step = math.lcm(1000, lanes)
     size = min(config.buffer_size, int(budget // per_row) // step * step)
     if size <= config.total_steps:
@@ -132,7 +132,7 @@ def bench_ours(
         return {
             "seeds": seeds,
             "skipped": f"does not fit: even a 2000-row buffer per seed exceeds "
-            f"{runner.MEMORY_FRACTION:.0%} of {limit / 2**30:.1f} GiB",
+            f"{memory.MEMORY_FRACTION:.0%} of {limit / 2**30:.1f} GiB",
         }
     config = dataclasses.replace(base, buffer_size=buffer_size - buffer_size % base.num_envs)
     program = make_train(config)
@@ -153,7 +153,7 @@ def bench_ours(
         "hlo": kernels,
         "buffer_size_per_seed": buffer_size,
         "buffer_reduced": reduced,
-        "state_bytes": runner.state_bytes(program, seeds),
+        "state_bytes": memory.state_bytes(program, seeds),
         "compile_s": compile_s,
         **benchmark.chunk_rates(times, config, seeds),
         "peak_bytes_in_use": peak,

@@ -13,7 +13,15 @@ import sys
 from typing import NamedTuple
 
 import pytest
-from helpers import SMALL_CONFIG, TINY_CLI, TracedProgram, load_experiment, run_script, run_with_deadline
+from helpers import (
+    SMALL_CONFIG,
+    TINY_CLI,
+    TRAINED_RUN_CLI,
+    TracedProgram,
+    load_experiment,
+    run_script,
+    run_with_deadline,
+)
 
 from aac_jax.xla import compile_cache, cpu_backend
 
@@ -176,9 +184,7 @@ def trained_run(tmp_path_factory):
     run; tests copy it before writing into it)."""
 
     def run(out):
-        args = ["train", "--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
-                "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2", "--out", str(out),
-                "--overwrite", *TINY_CLI]  # fmt: skip
+        args = ["train", *TRAINED_RUN_CLI, "--out", str(out), "--overwrite"]
         return run_with_deadline([sys.executable, "-m", "aac_jax.cli", *args], timeout=240)
 
     return _cli_once(tmp_path_factory, "trained_run", run)

@@ -52,6 +52,9 @@ def _flags(fields: dict) -> list[str]:
 
 TINY_CLI = _flags(TINY) + ["--no-progress"]
 """The same tiny run as ``aac-jax train`` flags."""
+TRAINED_RUN_CLI = ["--env", "mass_spring_damper", "--her", "future", "--train-adviser", "1.3,0.01,0.01",
+                   "--eval-adviser", "1,0,0", "--eval-adviser", "1.3,0.1,0.1", "--seeds", "2", *TINY_CLI]  # fmt: skip
+"""The ``aac-jax train`` flags of the shared ``trained_run`` (conftest), but its --out."""
 
 
 def _toml(fields: dict) -> str:

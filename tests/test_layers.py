@@ -154,27 +154,16 @@ def test_no_module_is_on_an_import_cycle():
 
 LONGEST_FUNCTION = 80
 LONGEST_MODULE = 500
-STILL_LONGER = {
-    "envs/quadcopter.py": 579,
-    "aac_jax/deploy/vehicle.py": 619,
-    "aac_jax/run/commands.py": 632,
-    "aac_jax/run/driver.py": 645,
-    "aac_jax/deploy/bridge.py": 663,
-}
-"""The modules still over LONGEST_MODULE lines, each at most its length when the limit came in:
-each may only shrink, and leaves the list once it is within the limit."""
 
 
-def test_no_module_is_longer_than_the_limit_and_none_of_those_still_over_it_grows():
+def test_no_module_is_longer_than_the_limit():
+    """Every module of the package (envs included) is at most LONGEST_MODULE lines: one job each."""
     over = {}
     for _, path in ALL:
-        rel = path.relative_to(ROOT).as_posix()
         lines = len(path.read_text().splitlines())
-        if lines > STILL_LONGER.get(rel, LONGEST_MODULE):
-            over[rel] = lines
-    assert not over, f"over {LONGEST_MODULE} lines (or grown past their listed length): {over}"
-    within = [rel for rel, cap in STILL_LONGER.items() if len((ROOT / rel).read_text().splitlines()) <= LONGEST_MODULE]
-    assert not within, f"now within {LONGEST_MODULE} lines: take them off STILL_LONGER: {within}"
+        if lines > LONGEST_MODULE:
+            over[path.relative_to(ROOT).as_posix()] = lines
+    assert not over, f"over {LONGEST_MODULE} lines: {over}"
 
 
 def test_no_function_is_longer_than_the_limit():

@@ -393,13 +393,15 @@ def test_a_run_that_would_make_no_update_says_so(tmp_path, cli_in_process, tiny_
     assert "warning: learning_starts (999,999) is not below total_steps (400): no update will run" in done.stderr
 
 
-def test_a_stop_during_the_final_writes_resumes_to_the_same_files(tmp_path, cli_in_process, tiny_args, monkeypatch):
+def test_a_stop_during_the_final_writes_resumes_to_the_same_files(tmp_path, cli_in_process, trained_run, monkeypatch):
     """A stop after the final checkpoint is written, before the metrics (every --resume then
-    failed on Orbax's 'destination already exists'): the resume writes them all, as one run would."""
+    failed on Orbax's 'destination already exists'): the resume writes them all, as one run would
+    (the shared trained run, of the same flags)."""
+    from helpers import TRAINED_RUN_CLI as args
+
     from aac_jax.run import results
 
-    reference = tmp_path / "reference"
-    assert cli_in_process("train", *tiny_args, "--out", str(reference)).returncode == 0
+    reference, _ = trained_run
     written = results.write_metrics
 
     def stop(*args, **kwargs):
@@ -407,11 +409,11 @@ def test_a_stop_during_the_final_writes_resumes_to_the_same_files(tmp_path, cli_
 
     monkeypatch.setattr(results, "write_metrics", stop)
     out = tmp_path / "run"
-    stopped = cli_in_process("train", *tiny_args, "--out", str(out), "--checkpoint-every", "1")
+    stopped = cli_in_process("train", *args, "--out", str(out), "--checkpoint-every", "1")
     assert stopped.returncode == 130 and not out.exists(), stopped.stderr[-2000:]
     assert (tmp_path / ".run.partial" / "checkpoint").is_dir()  # the final checkpoint was written
     monkeypatch.setattr(results, "write_metrics", written)
-    resumed = cli_in_process("train", *tiny_args, "--out", str(out), "--resume", "--checkpoint-every", "1")
+    resumed = cli_in_process("train", *args, "--out", str(out), "--resume", "--checkpoint-every", "1")
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     for name in ("metrics.json", "eval_metrics.csv", "train_metrics.csv", "summary.txt"):
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name

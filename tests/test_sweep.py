@@ -368,6 +368,10 @@ def test_the_next_env_compiles_while_one_trains_and_gives_the_same_numbers(tmp_p
     timing record says so, and its metrics are those of a sweep of that env alone, to the bit."""
     text = open(os.path.join(SPECS, "smoke.toml")).read()
     text = text.replace('"claims/paper.toml"', repr(os.path.join(SPECS, "claims", "paper.toml")))
+    # the smoke grid cut to one HER setting and two chunks: what is checked is the order of compiles
+    text = text.replace('her = ["none", "future"]', 'her = ["future"]').replace(
+        "total_steps = 800", "total_steps = 400"
+    )
     both, alone = tmp_path / "both.toml", tmp_path / "alone.toml"
     both.write_text(text.replace('envs = ["mass_spring_damper"]', 'envs = ["mass_spring_damper", "robot_arm"]'))
     alone.write_text(text.replace('envs = ["mass_spring_damper"]', 'envs = ["robot_arm"]'))

@@ -33,7 +33,6 @@ per flight (p50, p99, max). Every clock is ``time.monotonic()`` (times ``speed``
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import signal
 import sys
@@ -46,133 +45,12 @@ import numpy as np
 from . import frames
 from . import link as link_lib
 from . import policy as policy_lib
-from .flight_log import FlightLog, strict_json
+from .flight_log import FlightLog, flight_summary, strict_json, target_row, vector_fields
 from .link import mavlink
+from .link_thread import LinkThread
+from .options import EXIT_LINK, EXIT_NOT_LANDED, EXIT_OK, EXIT_REFUSED, EXIT_STALE, FlightError, FlyOptions
 
 SYSTEM_ID, COMPONENT_ID = 255, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
-EXIT_OK, EXIT_STALE, EXIT_LINK, EXIT_REFUSED, EXIT_NOT_LANDED = 0, 3, 4, 5, 6
-
-
-class FlightError(RuntimeError):
-    """A flight that had to stop; ``code`` is the process exit code."""
-
-    def __init__(self, code: int, message: str):
-        super().__init__(message)
-        self.code = code
-
-
-@dataclasses.dataclass(frozen=True)
-class FlyOptions:
-    """How the bridge flies; the defaults suit PX4."""
-
-    goal_ned: tuple
-    """Commanded velocity (north, east, down), m/s."""
-    mode: str = "attitude"
-    """attitude (the policy, SET_ATTITUDE_TARGET) or velocity (the goal as a velocity setpoint)."""
-    rate: float = 20.0
-    """Control ticks per second (the env's 1/dt)."""
-    telemetry_rate: float = 100.0
-    """Rate asked for each telemetry message, Hz."""
-    heartbeat_timeout: float = 10.0
-    """Seconds to wait for the first heartbeat and the first telemetry."""
-    link_timeout: float = 3.0
-    """No heartbeat for this long (s) means the link is lost."""
-    stale_limit: float = 0.5
-    """Telemetry older than this (s) is stale: hold setpoints are sent."""
-    hold_limit: float = 2.0
-    """Stale for longer than this (s): ask to land and stop."""
-    prestream: float = 1.5
-    """Seconds of setpoints before asking for OFFBOARD (PX4 needs more than 1)."""
-    takeoff: float = 0.0
-    """Climb to this many metres with the vehicle's takeoff before OFFBOARD (0: start on the ground)."""
-    duration: Optional[float] = None
-    """Seconds of OFFBOARD flight before landing (None: until Ctrl-C or SIGTERM)."""
-    land_timeout: float = 60.0
-    """Seconds to wait for the vehicle to report landed."""
-    hover_thrust: Optional[float] = None
-    """Normalised hover thrust of the airframe (None: the loopback vehicle's, V_hover/V_max)."""
-    speed: float = 1.0
-    """Simulated seconds per wall second, to match a sim-vehicle run with --speed."""
-    steady_window: float = 3.0
-    """The steady-state error is the mean |v - goal| over the flight's last this many seconds."""
-    late_hold: float = 0.25
-    """The policy's setpoint older than this (s; five control periods at 20 Hz): the stream hovers."""
-    late_land: float = 1.0
-    """... older than this (s): the stream asks the vehicle to land, and the flight ends (exit 3)."""
-    heartbeat_rate: float = 1.0
-    """Heartbeats sent to the vehicle per second (MAVLink's 1 Hz)."""
-
-
-class LinkThread(threading.Thread):
-    """The bridge's link, on its own thread: every message received and handled (the bridge's
-    state and its link-loss timer), a heartbeat at ``heartbeat_rate`` and the latest setpoint at
-    the control rate, sent whatever the control loop is doing (see the module docstring)."""
-
-    PERIOD = 0.002
-    """Seconds between the thread's rounds (its receive and send checks)."""
-
-    def __init__(self, bridge: "Bridge"):
-        super().__init__(name="aac-jax-link", daemon=True)
-        self.bridge = bridge
-        self.stop_event = threading.Event()
-        self.setpoint = None  # (send function, arguments, handed over at)
-        self.hover = None  # the hover setpoint to send while the policy is late
-        self.late_held = 0
-        self.land_asked = False
-        self.error: Optional[BaseException] = None
-
-    def offer(self, send, args: tuple, hover=None) -> None:
-        """The control loop's newest setpoint (``send(*args)``), and the hover to fall back to."""
-        self.setpoint, self.hover = (send, args, self.bridge.now()), hover or self.hover
-
-    def end_stream(self) -> None:
-        """No more setpoints (landing: the vehicle flies its own descent); heartbeats go on."""
-        self.setpoint = None
-
-    def run(self) -> None:
-        b, o = self.bridge, self.bridge.options
-        next_heartbeat = next_setpoint = b.now()
-        try:
-            while not self.stop_event.is_set():
-                b.poll()
-                now = b.now()
-                with b.send_lock:
-                    link_lib.keep_signing_clock(b.conn)
-                if now >= next_heartbeat:
-                    with b.send_lock:
-                        link_lib.send_heartbeat(
-                            b.conn, mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                            mavlink.MAV_STATE_ACTIVE,
-                        )  # fmt: skip
-                    next_heartbeat = max(next_heartbeat + 1.0 / o.heartbeat_rate, now)
-                if self.setpoint is not None and now >= next_setpoint:
-                    self._send_setpoint(now)
-                    next_setpoint = max(next_setpoint + 1.0 / o.rate, now)
-                time.sleep(self.PERIOD / o.speed)
-        except BaseException as err:  # noqa: BLE001 - handed to the control loop, which raises it
-            self.error = err
-
-    def _send_setpoint(self, now: float) -> None:
-        b, o = self.bridge, self.bridge.options
-        send, args, at = self.setpoint
-        age = now - at
-        if age > o.late_land and not self.land_asked and b.vehicle is not None:
-            self.land_asked = True
-            b.event("policy_late", seconds=round(age, 2), action="asked to land")
-            b.requested[mavlink.MAV_CMD_NAV_LAND] = (link_lib.MAIN_AUTO, link_lib.SUB_AUTO_LAND)
-            b.command(mavlink.MAV_CMD_NAV_LAND)
-        if age > o.late_hold and self.hover is not None:
-            if self.late_held == 0:
-                b.event("policy_late", seconds=round(age, 2), action="hover")
-            self.late_held += 1
-            send, args = self.hover
-        with b.send_lock:
-            send(*args)
-
-    def stop(self) -> None:
-        self.stop_event.set()
-        if self.is_alive():
-            self.join(timeout=2.0)
 
 
 class Bridge:
@@ -359,7 +237,7 @@ class Bridge:
             return {"v_sp_ned_x": 0.0, "v_sp_ned_y": 0.0, "v_sp_ned_z": 0.0}
         target = policy_lib.hold_target(self.env, self.options.hover_thrust)
         self.send_attitude(target)
-        return _target_row(target)
+        return target_row(target)
 
     def control(self, phase: str, telemetry, fresh: bool) -> dict:
         """Send this tick's setpoint; returns the log fields it adds."""
@@ -375,9 +253,9 @@ class Bridge:
         action, synthetic, self.memory = self.policy.act(self.memory, observation, achieved, self.goal_sim)
         self.latency.append(time.monotonic() - started)
         row = {
-            **_vector("obs_", range(12), observation),
-            **_vector("synthetic_", "xyz", synthetic),
-            **_vector("integral_", "xyz", np.asarray(self.memory.integral)),
+            **vector_fields("obs_", range(12), observation),
+            **vector_fields("synthetic_", "xyz", synthetic),
+            **vector_fields("integral_", "xyz", np.asarray(self.memory.integral)),
         }
         if not np.all(np.isfinite(action)):
             self.counts["hold_nan"] += 1
@@ -395,7 +273,7 @@ class Bridge:
         )
         target = policy_lib.attitude_target(setpoint, body_vz, self.env, self.options.hover_thrust)
         self.send_attitude(target)
-        return {**row, **_vector("action_", range(4), action), **_target_row(target)}
+        return {**row, **vector_fields("action_", range(4), action), **target_row(target)}
 
     # ---- the flight ---------------------------------------------------------------------------
     def connect(self) -> None:
@@ -559,58 +437,16 @@ class Bridge:
             "fresh": int(bool(fresh)),
             "hold": row.pop("hold", 0),
             "clipped": row.pop("clipped", 0),
-            **_vector("goal_", "xyz", self.goal_sim),
+            **vector_fields("goal_", "xyz", self.goal_sim),
             **row,
         }
         if telemetry is not None:
-            fields.update(_vector("v_ned_", "xyz", telemetry.velocity_ned))
-            fields.update(_vector("euler_ned_", ("roll", "pitch", "yaw"), telemetry.euler_ned))
-            fields.update(_vector("gyro_frd_", "xyz", telemetry.gyro_frd))
-            fields.update(_vector("accel_frd_", "xyz", telemetry.accel_frd))
-            fields.update(_vector("achieved_", "xyz", frames.ned_to_sim(telemetry.velocity_ned)))
+            fields.update(vector_fields("v_ned_", "xyz", telemetry.velocity_ned))
+            fields.update(vector_fields("euler_ned_", ("roll", "pitch", "yaw"), telemetry.euler_ned))
+            fields.update(vector_fields("gyro_frd_", "xyz", telemetry.gyro_frd))
+            fields.update(vector_fields("accel_frd_", "xyz", telemetry.accel_frd))
+            fields.update(vector_fields("achieved_", "xyz", frames.ned_to_sim(telemetry.velocity_ned)))
         self.log.write(**fields)
-
-    def summary(self, exit_code: int, message: str = "") -> dict:
-        from .flight_log import column
-
-        rows = [r for r in self.log.rows if r[1] == "flight"]
-        t = column(rows, "t") if rows else np.zeros(0)
-        v = np.stack([column(rows, f"achieved_{a}") for a in "xyz"], axis=-1) if rows else np.zeros((0, 3))
-        flight_s = float(t[-1] - t[0]) if rows else 0.0
-        sse = policy_lib.steady_state_error(t, v, self.goal_sim, self.options.steady_window) if rows else math.nan
-        return {
-            "exit_code": exit_code,
-            "message": message,
-            "mode": self.options.mode,
-            "goal_ned": list(map(float, self.options.goal_ned)),
-            "goal_sim": self.goal_sim.tolist(),
-            "adviser": None if self.policy is None or self.policy.spec is None else list(self.policy.spec),
-            "policy": None if self.policy is None else self.policy.label,
-            "flight_seconds": round(flight_s, 3),
-            "steady_state_window_s": self.options.steady_window,
-            "steady_state_error": sse,
-            "final_velocity_sim": v[-1].tolist() if len(v) else None,
-            "counts": {**self.counts, "late_hover": self.link.late_held},
-            "policy_latency_s": _percentiles(self.latency),
-            "messages": self.counters.as_dict(),
-            "acks": self.acks,
-            "vehicle_texts": self.texts,
-            "events": self.events,
-            "options": dataclasses.asdict(self.options),
-        }
-
-
-def _percentiles(seconds: list) -> Optional[dict]:
-    """p50, p99 and max of the policy's step times (None when it never acted)."""
-    if not seconds:
-        return None
-    x = np.asarray(seconds)
-    return {
-        "p50": float(np.percentile(x, 50)),
-        "p99": float(np.percentile(x, 99)),
-        "max": float(x.max()),
-        "steps": len(x),
-    }
 
 
 def _finite_fields(msg) -> bool:
@@ -619,14 +455,6 @@ def _finite_fields(msg) -> bool:
         if isinstance(value, float) and not math.isfinite(value):
             return False
     return True
-
-
-def _vector(prefix, names, values) -> dict:
-    return {f"{prefix}{n}": float(v) for n, v in zip(names, np.asarray(values).ravel())}
-
-
-def _target_row(target: policy_lib.AttitudeTarget) -> dict:
-    return {**_vector("q_", "wxyz", target.q), "thrust": float(target.thrust)}
 
 
 def fly(
@@ -657,7 +485,7 @@ def fly(
         bridge.link.stop()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        summary = strict_json(bridge.summary(code, message))  # NaN -> None, as flight.json holds it
+        summary = strict_json(flight_summary(bridge, code, message))  # NaN -> None, as flight.json holds it
         log.close(summary)
         conn.close()
     return code, summary

@@ -7,14 +7,18 @@ import dataclasses
 import datetime
 import json
 import os
+import signal
 import sys
-from typing import Annotated, Literal, Optional
+from typing import TYPE_CHECKING, Annotated, Literal, Optional
 
 import tyro
 
 from aac_jax.errors import BadInput
 from aac_jax.run import flags
 from aac_jax.run.commands import CompiledCommand
+
+if TYPE_CHECKING:  # pymavlink loads only when a MAVLink command runs
+    from .vehicle_config import VehicleConfig
 
 
 def parse_velocity(text: str) -> tuple:
@@ -145,6 +149,7 @@ def _env_of(run_dir, variant, env_set=()):
 
 def fly(args: Fly) -> int:
     from . import bridge, link, policy
+    from . import options as options_lib
 
     if not 0 <= args.takeoff <= 100:
         raise BadInput(f"--takeoff must be in [0, 100] m, got {args.takeoff:g}")
@@ -169,7 +174,7 @@ def fly(args: Fly) -> int:
     out = check_folder(args.out or os.path.join(args.run_dir or "flights", "flights" if args.run_dir else "", stamp))
     same_name = ("mode", "duration", "hover_thrust", "speed", "takeoff", "stale_limit", "hold_limit", "link_timeout")
     same_name += ("heartbeat_timeout", "land_timeout", "steady_window")
-    options = bridge.FlyOptions(goal_ned=args.goal, **{name: getattr(args, name) for name in same_name})
+    options = options_lib.FlyOptions(goal_ned=args.goal, **{name: getattr(args, name) for name in same_name})
     code, summary = bridge.fly(args.connect, options, env, flight_policy, out, key)
     sse = summary["steady_state_error"]
     sse_text = "none (no flight)" if sse is None else f"{sse:.4g} m/s"
@@ -203,6 +208,77 @@ def sim_vehicle(args: SimVehicle) -> int:
         velocity_loop_period=None if args.velocity_loop_rate is None else 1.0 / args.velocity_loop_rate,
         velocity_from_telemetry=args.velocity_from_telemetry,
     )
-    summary = vehicle.run_vehicle(args.listen, env, config, key, args.duration, log)
+    summary = run_vehicle(args.listen, env, config, key, args.duration, log)
     print(json.dumps(summary))
     return 0
+
+
+VEHICLE_NICE = -20
+"""The scheduling priority the vehicle asks for: a real autopilot runs on its own processor, so a
+busy companion computer never slows its clock; on a shared machine a higher priority stands in."""
+
+
+def raise_priority() -> str:
+    """Ask the OS for :data:`VEHICLE_NICE` for every thread of this process (Linux keeps a nice
+    value per thread, and XLA computes on threads of its own), where that is allowed (root, or
+    CAP_SYS_NICE); says what was granted. Not a real-time class: a spinning worker thread of
+    XLA's at a real-time priority could starve the very bridge it serves."""
+    tasks = [int(t) for t in os.listdir("/proc/self/task")] if os.path.isdir("/proc/self/task") else [0]
+    try:
+        for tid in tasks:
+            os.setpriority(os.PRIO_PROCESS, tid, VEHICLE_NICE)
+        return f"nice {os.getpriority(os.PRIO_PROCESS, 0)}"
+    except (OSError, AttributeError):
+        return "ordinary priority (a higher one was not granted)"
+
+
+def run_vehicle(
+    listen: str,
+    env,
+    config: VehicleConfig,
+    signing_key: Optional[bytes] = None,
+    duration: Optional[float] = None,
+    log_path: Optional[str] = None,
+) -> dict:
+    """Open ``listen``, fly until SIGINT/SIGTERM (or ``duration`` s), return the summary."""
+    from . import link as link_lib
+    from . import vehicle as vehicle_lib
+
+    priority = raise_priority()
+    counters = link_lib.Counters()
+    conn = link_lib.connect(listen, vehicle_lib.SYSTEM_ID, vehicle_lib.COMPONENT_ID, signing_key, counters)
+    stopping = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stopping.append(True))
+    events = open(log_path, "w") if log_path else None
+    if events is not None:  # the first line says who wrote the log (files.is_our_file reads it)
+        from aac_jax.files import FILE_SIGNATURE
+
+        events.write(json.dumps({"t": 0.0, "event": "log", FILE_SIGNATURE: "aac-jax sim-vehicle events"}) + "\n")
+    try:
+        vehicle = vehicle_lib.SimVehicle(env, conn, counters, config, events)
+        vehicle.warm_up()
+        local_port = None
+        if listen.startswith("udpout:"):  # bind now, so the event log can say where it listens
+            conn.port.bind(("", 0))
+            local_port = conn.port.getsockname()[1]
+        vehicle.event(
+            "start", listen=listen, local_port=local_port, signing=signing_key is not None, speed=config.speed
+        )
+        print(
+            f"sim-vehicle: {env.name} ({env.config.variant}) on {listen}, signing "
+            f"{'on' if signing_key else 'off'}, speed x{config.speed:g}, {priority}",
+            file=sys.stderr,
+            flush=True,
+        )
+        import gc
+
+        gc.collect()
+        gc.freeze()  # the compiled programs and the env stay alive: no collection walks them mid-flight
+        vehicle.run(duration, stop=lambda: bool(stopping))
+        vehicle.event("stop", **vehicle.summary(), priority=priority)
+    finally:
+        if events is not None:
+            events.close()
+        conn.close()
+    return {**vehicle.summary(), "priority": priority}

@@ -4,8 +4,10 @@ flown), a JSON summary at the end, and a plot."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
+from typing import Optional
 
 import numpy as np
 
@@ -139,3 +141,59 @@ def plot(out_dir: str, rows, summary: dict) -> None:
         else "flight"
     )
     save_figure(fig, os.path.join(out_dir, "flight.png"))
+
+
+def percentiles(seconds: list) -> Optional[dict]:
+    """p50, p99 and max of the policy's step times (None when it never acted)."""
+    if not seconds:
+        return None
+    x = np.asarray(seconds)
+    return {
+        "p50": float(np.percentile(x, 50)),
+        "p99": float(np.percentile(x, 99)),
+        "max": float(x.max()),
+        "steps": len(x),
+    }
+
+
+def vector_fields(prefix, names, values) -> dict:
+    """``values`` as log columns ``prefix + name``, one per name."""
+    return {f"{prefix}{n}": float(v) for n, v in zip(names, np.asarray(values).ravel())}
+
+
+def target_row(target) -> dict:
+    """An attitude setpoint (``policy.AttitudeTarget``) as log columns."""
+    return {**vector_fields("q_", "wxyz", target.q), "thrust": float(target.thrust)}
+
+
+def flight_summary(bridge, exit_code: int, message: str = "") -> dict:
+    """What ``flight.json`` holds of a flight of ``bridge`` (:class:`aac_jax.deploy.bridge.Bridge`)
+    that ended with ``exit_code``: its goal, adviser and policy, the steady-state error over its
+    last ``steady_window`` s, the counts, latencies, messages and events."""
+    from .policy import steady_state_error
+
+    rows = [r for r in bridge.log.rows if r[1] == "flight"]
+    t = column(rows, "t") if rows else np.zeros(0)
+    v = np.stack([column(rows, f"achieved_{a}") for a in "xyz"], axis=-1) if rows else np.zeros((0, 3))
+    flight_s = float(t[-1] - t[0]) if rows else 0.0
+    sse = steady_state_error(t, v, bridge.goal_sim, bridge.options.steady_window) if rows else math.nan
+    return {
+        "exit_code": exit_code,
+        "message": message,
+        "mode": bridge.options.mode,
+        "goal_ned": list(map(float, bridge.options.goal_ned)),
+        "goal_sim": bridge.goal_sim.tolist(),
+        "adviser": None if bridge.policy is None or bridge.policy.spec is None else list(bridge.policy.spec),
+        "policy": None if bridge.policy is None else bridge.policy.label,
+        "flight_seconds": round(flight_s, 3),
+        "steady_state_window_s": bridge.options.steady_window,
+        "steady_state_error": sse,
+        "final_velocity_sim": v[-1].tolist() if len(v) else None,
+        "counts": {**bridge.counts, "late_hover": bridge.link.late_held},
+        "policy_latency_s": percentiles(bridge.latency),
+        "messages": bridge.counters.as_dict(),
+        "acks": bridge.acks,
+        "vehicle_texts": bridge.texts,
+        "events": bridge.events,
+        "options": dataclasses.asdict(bridge.options),
+    }

@@ -34,12 +34,8 @@ PX4's fast attitude control does. The rigid body steps at the env's 1 ms in chun
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
-import os
-import signal
-import sys
 import time
 from collections import deque
 from typing import Optional
@@ -53,65 +49,9 @@ from aac_jax.errors import BadInput
 from . import frames
 from . import link as link_lib
 from .link import mavlink
+from .vehicle_config import BATCHES, MESSAGE_IDS, OWN_LOOP_BATCH, STREAMS, VehicleConfig
 
 SYSTEM_ID, COMPONENT_ID = 1, 1
-STREAMS = {
-    "HEARTBEAT": 1.0,
-    "ATTITUDE": 100.0,
-    "LOCAL_POSITION_NED": 30.0,
-    "HIGHRES_IMU": 50.0,
-    "EXTENDED_SYS_STATE": 5.0,
-}
-"""PX4's default rates (Hz) on an onboard link."""
-MESSAGE_IDS = {
-    "HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
-    "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
-    "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-    "HIGHRES_IMU": mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
-    "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-}
-
-
-@dataclasses.dataclass(frozen=True)
-class VehicleConfig:
-    """The loopback vehicle's behaviour; the defaults are PX4's."""
-
-    speed: float = 1.0
-    """Simulated seconds per wall-clock second."""
-    physics_period: float = 0.005
-    """Simulated seconds per physics chunk (telemetry is sent between chunks)."""
-    inner_period: Optional[float] = None
-    """Seconds between inner-controller updates (None: the env's control step)."""
-    offboard_min_stream: float = 1.0
-    """Setpoints must have streamed this long (s) before OFFBOARD is accepted."""
-    offboard_max_gap: float = 0.5
-    """... with no gap this long (s) or longer, i.e. at more than 2 Hz."""
-    offboard_loss_timeout: float = 1.0
-    """No setpoint for this long (s) in OFFBOARD triggers the failsafe (PX4's COM_OF_LOSS_T)."""
-    takeoff_speed: float = 1.5
-    """Climb speed of AUTO.TAKEOFF, m/s (MPC_TKO_SPEED)."""
-    land_speed: float = 0.7
-    """Descent speed of AUTO.LAND, m/s (MPC_LAND_SPEED)."""
-    disarm_after_landing: float = 2.0
-    """Seconds on the ground after which a landed vehicle disarms itself (COM_DISARM_LAND)."""
-    max_tilt: float = 0.35
-    """Tilt limit of the velocity loop, rad."""
-    velocity_gains: tuple = (1.8, 0.4, 4.0, 2.0)
-    """(xy P, xy I, z P, z I) of the velocity loop, acceleration per m/s (PX4's defaults)."""
-    velocity_loop_period: Optional[float] = None
-    """Seconds between the OFFBOARD velocity loop's updates, its output (through the inner loop)
-    held between them, as a policy's attitude setpoints are (None: every physics chunk, as
-    PX4's fast loop runs; the policy's 0.05 makes the loop act at the policy's 20 Hz)."""
-    velocity_from_telemetry: bool = False
-    """The velocity loop reads the velocity this vehicle last sent in LOCAL_POSITION_NED
-    (float32, at the telemetry rate: what an offboard policy sees), not the true state."""
-
-
-BATCHES = (1, 2, 4, 8, 16)
-"""Physics chunks one compiled call integrates when the vehicle has fallen behind the wall clock."""
-OWN_LOOP_BATCH = 4
-"""The most chunks a batch takes while the vehicle's own loops (velocity, hold, land) fly it: when
-late, they run once per batch, at worst every 20 ms instead of every 5 ms chunk."""
 
 
 class SimVehicle:
@@ -549,71 +489,3 @@ HANDLERS = {
     "COMMAND_LONG": SimVehicle.on_command,
     "HEARTBEAT": lambda self, msg: None,
 }
-
-
-VEHICLE_NICE = -20
-"""The scheduling priority the vehicle asks for: a real autopilot runs on its own processor, so a
-busy companion computer never slows its clock; on a shared machine a higher priority stands in."""
-
-
-def raise_priority() -> str:
-    """Ask the OS for :data:`VEHICLE_NICE` for every thread of this process (Linux keeps a nice
-    value per thread, and XLA computes on threads of its own), where that is allowed (root, or
-    CAP_SYS_NICE); says what was granted. Not a real-time class: a spinning worker thread of
-    XLA's at a real-time priority could starve the very bridge it serves."""
-    tasks = [int(t) for t in os.listdir("/proc/self/task")] if os.path.isdir("/proc/self/task") else [0]
-    try:
-        for tid in tasks:
-            os.setpriority(os.PRIO_PROCESS, tid, VEHICLE_NICE)
-        return f"nice {os.getpriority(os.PRIO_PROCESS, 0)}"
-    except (OSError, AttributeError):
-        return "ordinary priority (a higher one was not granted)"
-
-
-def run_vehicle(
-    listen: str,
-    env,
-    config: VehicleConfig,
-    signing_key: Optional[bytes] = None,
-    duration: Optional[float] = None,
-    log_path: Optional[str] = None,
-) -> dict:
-    """Open ``listen``, fly until SIGINT/SIGTERM (or ``duration`` s), return the summary."""
-    priority = raise_priority()
-    counters = link_lib.Counters()
-    conn = link_lib.connect(listen, SYSTEM_ID, COMPONENT_ID, signing_key, counters)
-    stopping = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stopping.append(True))
-    events = open(log_path, "w") if log_path else None
-    if events is not None:  # the first line says who wrote the log (files.is_our_file reads it)
-        from aac_jax.files import FILE_SIGNATURE
-
-        events.write(json.dumps({"t": 0.0, "event": "log", FILE_SIGNATURE: "aac-jax sim-vehicle events"}) + "\n")
-    try:
-        vehicle = SimVehicle(env, conn, counters, config, events)
-        vehicle.warm_up()
-        local_port = None
-        if listen.startswith("udpout:"):  # bind now, so the event log can say where it listens
-            conn.port.bind(("", 0))
-            local_port = conn.port.getsockname()[1]
-        vehicle.event(
-            "start", listen=listen, local_port=local_port, signing=signing_key is not None, speed=config.speed
-        )
-        print(
-            f"sim-vehicle: {env.name} ({env.config.variant}) on {listen}, signing "
-            f"{'on' if signing_key else 'off'}, speed x{config.speed:g}, {priority}",
-            file=sys.stderr,
-            flush=True,
-        )
-        import gc
-
-        gc.collect()
-        gc.freeze()  # the compiled programs and the env stay alive: no collection walks them mid-flight
-        vehicle.run(duration, stop=lambda: bool(stopping))
-        vehicle.event("stop", **vehicle.summary(), priority=priority)
-    finally:
-        if events is not None:
-            events.close()
-        conn.close()
-    return {**vehicle.summary(), "priority": priority}

@@ -91,7 +91,7 @@ class PolicyCommand(flags.PluginFlags):
 
     def record(self, steps: int, window: int, jobs: int, sources: list, **more) -> dict:
         """config.json: the command line and the settings it ran with."""
-        return {"command": _command_line(), "env": self.env, "policies": sources, "imports": list(self.imports),
+        return {"command": command_line(), "env": self.env, "policies": sources, "imports": list(self.imports),
                 "steps": steps, "window": window, "jobs": jobs, "stop_at_terminated": self.stop_at_terminated,
                 **more}  # fmt: skip
 
@@ -160,8 +160,8 @@ def policy_label(sources: list) -> str:
     return one(sources[0]) if len(sources) == 1 else f"{one(sources[0])}-and-{len(sources) - 1}-more"
 
 
-def _command_line() -> str:
-    from aac_jax.run.commands import _command_line as line
+def command_line() -> str:
+    from aac_jax.run.commands import command_line as line
 
     return line()
 

@@ -32,6 +32,7 @@ from aac_jax.envs import mjx_backend
 from aac_jax.errors import BadInput
 from aac_jax.run import checkpoint, outputs, progress, results, tracking
 from aac_jax.xla import cpu_backend, sharding
+from aac_jax.xla.memory import check_memory, check_program_memory
 
 
 class RunResult(NamedTuple):
@@ -43,70 +44,6 @@ class RunResult(NamedTuple):
     compile_time: float
     diverged: list = []
     """Each run whose metrics became non-finite (``results.diverged_runs``); empty when none did."""
-
-
-MEMORY_FRACTION = 0.8
-"""Of the device's memory, what the batched training state may take (the rest: XLA's scratch)."""
-
-
-def state_bytes(program, runs: int) -> int:
-    """Bytes of the batched RunnerState of ``runs`` runs (replay buffers included), from shapes only."""
-    keys = jax.ShapeDtypeStruct((runs, 2), np.uint32)
-    shapes = jax.eval_shape(jax.vmap(program.init), keys)
-    return int(sum(np.prod(x.shape) * x.dtype.itemsize for x in jax.tree.leaves(shapes)))
-
-
-def memory_limit() -> Optional[int]:
-    """What the default device can hold: its reported limit, or the host's RAM for the CPU."""
-    device = jax.devices()[0]
-    try:
-        stats = device.memory_stats() or {}
-    except Exception:
-        stats = {}
-    if stats.get("bytes_limit"):
-        return int(stats["bytes_limit"])
-    if device.platform == "cpu" and hasattr(os, "sysconf"):
-        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
-    return None
-
-
-def check_memory(program, runs: int, what: str, unit: str, advice: str, limit: Optional[int] = None) -> int:
-    """Refuse, before anything compiles, ``runs`` runs whose state would not fit on one device.
-
-    Returns the estimate in bytes; the error gives it, the limit, how many ``unit`` fit and ``advice``.
-    """
-    need = state_bytes(program, runs)
-    limit = memory_limit() if limit is None else limit
-    if limit and need > MEMORY_FRACTION * limit:
-        fit = max(int(MEMORY_FRACTION * limit // (need / runs)), 0)
-        raise BadInput(
-            f"{what}: {runs} {unit} need about {need / 2**30:.1f} GiB of state (replay buffers included), more "
-            f"than {MEMORY_FRACTION:.0%} of the device's {limit / 2**30:.1f} GiB; about {fit} {unit} fit: {advice}"
-        )
-    return need
-
-
-def check_program_memory(compiled, what: str, limit: Optional[int] = None) -> None:
-    """Refuse, before it runs, a compiled chunk whose working memory would not fit the device: XLA's
-    own count of what it holds at once (its temporaries, arguments and outputs), which grows with
-    every size setting (the evaluation's horizon, the minibatch) where :func:`check_memory` counts the
-    carried state alone."""
-    try:
-        stats = compiled.memory_analysis()
-    except Exception:  # a backend without the analysis: nothing to check against
-        return
-    if stats is None:
-        return
-    need = stats.temp_size_in_bytes + stats.argument_size_in_bytes + stats.output_size_in_bytes
-    need -= stats.alias_size_in_bytes
-    limit = memory_limit() if limit is None else limit
-    if limit and need > MEMORY_FRACTION * limit:
-        raise BadInput(
-            f"{what}: the compiled training chunk needs about {need / 2**30:.1f} GiB of device memory at once (XLA's "
-            f"count: the state, the chunk's metrics and its temporaries), more than {MEMORY_FRACTION:.0%} of the "
-            f"device's {limit / 2**30:.1f} GiB: lower the sizes that scale it (--eval-horizon, --batch-size, "
-            "--num-envs, the seeds)"
-        )
 
 
 SEED_LIMIT = 2**32
@@ -407,9 +344,11 @@ def run(
     # the CPU set-up too: a run resumed under another instruction set would mix two runs' arithmetic
     cpu_isa = cpu_backend.isa_setting()
     identity = json.loads(json.dumps({**checkpoint.config_record(config), "seeds": seeds, "cpu_isa": cpu_isa}))
-    partial = _prepare(out_dir, overwrite, resume, identity) if out_dir else None
+    partial = progress.prepare(out_dir, overwrite, resume, identity) if out_dir else None
     try:
-        kept = Kept(partial, checkpoint_every if partial else None, resume, command, program.num_chunks, config, seeds)
+        kept = progress.Kept(
+            partial, checkpoint_every if partial else None, resume, command, program.num_chunks, config, seeds
+        )
         name = os.path.basename(os.path.abspath(out_dir)) if out_dir else ""
         result = _run(program, config, seeds, kept, show_progress, devices, wandb, name)
         if partial:
@@ -423,99 +362,7 @@ def run(
         raise
 
 
-class Kept(NamedTuple):
-    """Where a run in flight works (its partial output folder) and what it keeps there to resume from."""
-
-    partial: Optional[str]
-    every: Optional[int]
-    """Chunks between progress checkpoints (None: none)."""
-    resume: bool
-    command: str
-    chunks: int
-    config: Any
-    seeds: list
-
-    def note(self, done: int) -> None:
-        """The partial folder's RESUME.txt: what it holds, and the command that continues it."""
-        if not self.partial:
-            return
-        from aac_jax.files import write_text
-
-        # rewritten after every progress checkpoint: atomically, so that a kill mid-write leaves the last note whole
-        write_text(
-            os.path.join(self.partial, progress.NOTE),
-            f"An aac-jax train in progress, or interrupted: {self.config.env}, seeds {self.seeds[:8]}"
-            f"{'...' if len(self.seeds) > 8 else ''}; {done} of {self.chunks} chunks of "
-            f"{self.config.eval_interval} steps kept here"
-            + (f" (a progress checkpoint every {self.every})" if self.every else " (no progress checkpoints)")
-            + ".\n"
-            + (f"Continue it with:\n  {_resume_command(self.command)}\n" if self.every else ""),
-        )
-
-
-def _resume_command(command: str) -> str:
-    return command if " --resume" in command or command.startswith("Python") else command + " --resume"
-
-
-def differing(a: dict, b: dict, prefix: str = "") -> list[str]:
-    """The keys (``outer.inner`` within nested records) whose values differ between two records."""
-    keys = []
-    for k in sorted(set(a) | set(b)):
-        x, y = a.get(k), b.get(k)
-        if isinstance(x, dict) and isinstance(y, dict):
-            keys += differing(x, y, f"{prefix}{k}.")
-        elif x != y:
-            keys.append(prefix + k)
-    return keys
-
-
-def explain_difference(keys: list[str]) -> list[str]:
-    """Differing identity keys as a user reads them: an env file's or a plug-in's code edited since
-    the run started, else the setting's own name."""
-    out = []
-    for key in keys:
-        if key.split(".")[0] in ("env_source", "env_sources"):
-            text = "the env's source file (edited since the run started)"
-        elif key.startswith("plugins.") and key.endswith(".source_sha256"):
-            text = f"the code of the plug-in {key.split('.')[-2]} (edited since the run started)"
-        else:
-            text = key
-        if text not in out:
-            out.append(text)
-    return out
-
-
-def _prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str:
-    """The partial folder to work in: a fresh one, or (``resume``) the interrupted one of this very run."""
-    partial = outputs.partial_dir(out_dir)
-    outputs.check_not_live(partial)
-    if resume:
-        if not os.path.isdir(partial):
-            raise BadInput(
-                f"nothing to resume: no interrupted run in {partial} (for --out {out_dir}); run without --resume"
-            )
-        recorded = progress.recorded(partial)
-        if recorded != identity:
-            if not isinstance(recorded, dict):
-                why = "its record of what it ran is missing or damaged"
-            else:
-                why = f"they differ in {', '.join(explain_difference(differing(recorded, identity)))}"
-            raise BadInput(
-                f"the interrupted run in {partial} was started with other settings or seeds ({why}); resume it with "
-                "the same command, or start again with --overwrite instead of --resume"
-            )
-        outputs.check_target(out_dir, overwrite)
-        outputs.claim(partial)
-        return partial
-    if progress.latest(partial) is not None and not overwrite:
-        raise BadInput(
-            f"an interrupted run is kept in {partial} (see its {progress.NOTE}): pass --resume to continue it, or "
-            "--overwrite to start again"
-        )
-    return outputs.begin(out_dir, overwrite, first_files=lambda partial: progress.begin(partial, identity))
-
-
-def _run(program, config, seeds, kept: Kept, show_progress, devices=None, wandb=None, name="") -> RunResult:
+def _run(program, config, seeds, kept: progress.Kept, show_progress, devices=None, wandb=None, name="") -> RunResult:
     from tqdm import tqdm
 
     out = kept.partial

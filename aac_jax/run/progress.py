@@ -9,6 +9,10 @@ NumPy rather than Orbax, which refuses the zero-size leaves of MJX data) and ``r
 ChunkMetrics of chunks 0..c) with ``clock.json`` (their training seconds).  It is written into a temporary
 sibling and renamed into place, so a kill during a write leaves the previous checkpoint
 whole; older ones are removed only after the new one is in place.
+
+:func:`prepare` gives a train its partial folder (fresh, or the interrupted one of this very
+run), :class:`Kept` says what it keeps there, and :func:`differing` names what differs when a
+resume is refused.
 """
 
 from __future__ import annotations
@@ -18,10 +22,13 @@ import json
 import os
 import re
 import shutil
+from typing import Any, NamedTuple, Optional
 
 import jax
 import numpy as np
 
+from aac_jax.errors import BadInput
+from aac_jax.run import outputs
 from aac_jax.run.checkpoint import CheckpointError
 
 PROGRESS = "progress"
@@ -149,3 +156,96 @@ def restorer(folder: str, program):
         return driver.adopt(host_state), rows, done + 1, clock
 
     return from_latest
+
+
+class Kept(NamedTuple):
+    """Where a run in flight works (its partial output folder) and what it keeps there to resume from."""
+
+    partial: Optional[str]
+    every: Optional[int]
+    """Chunks between progress checkpoints (None: none)."""
+    resume: bool
+    command: str
+    chunks: int
+    config: Any
+    seeds: list
+
+    def note(self, done: int) -> None:
+        """The partial folder's RESUME.txt: what it holds, and the command that continues it."""
+        if not self.partial:
+            return
+        from aac_jax.files import write_text
+
+        # rewritten after every progress checkpoint: atomically, so that a kill mid-write leaves the last note whole
+        write_text(
+            os.path.join(self.partial, NOTE),
+            f"An aac-jax train in progress, or interrupted: {self.config.env}, seeds {self.seeds[:8]}"
+            f"{'...' if len(self.seeds) > 8 else ''}; {done} of {self.chunks} chunks of "
+            f"{self.config.eval_interval} steps kept here"
+            + (f" (a progress checkpoint every {self.every})" if self.every else " (no progress checkpoints)")
+            + ".\n"
+            + (f"Continue it with:\n  {resume_command(self.command)}\n" if self.every else ""),
+        )
+
+
+def resume_command(command: str) -> str:
+    return command if " --resume" in command or command.startswith("Python") else command + " --resume"
+
+
+def differing(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """The keys (``outer.inner`` within nested records) whose values differ between two records."""
+    keys = []
+    for k in sorted(set(a) | set(b)):
+        x, y = a.get(k), b.get(k)
+        if isinstance(x, dict) and isinstance(y, dict):
+            keys += differing(x, y, f"{prefix}{k}.")
+        elif x != y:
+            keys.append(prefix + k)
+    return keys
+
+
+def explain_difference(keys: list[str]) -> list[str]:
+    """Differing identity keys as a user reads them: an env file's or a plug-in's code edited since
+    the run started, else the setting's own name."""
+    out = []
+    for key in keys:
+        if key.split(".")[0] in ("env_source", "env_sources"):
+            text = "the env's source file (edited since the run started)"
+        elif key.startswith("plugins.") and key.endswith(".source_sha256"):
+            text = f"the code of the plug-in {key.split('.')[-2]} (edited since the run started)"
+        else:
+            text = key
+        if text not in out:
+            out.append(text)
+    return out
+
+
+def prepare(out_dir: str, overwrite: bool, resume: bool, identity: dict) -> str:
+    """A train's partial folder to work in: a fresh one, claimed, its identity written, or
+    (``resume``) the interrupted one of this very run, claimed again."""
+    partial = outputs.partial_dir(out_dir)
+    outputs.check_not_live(partial)
+    if resume:
+        if not os.path.isdir(partial):
+            raise BadInput(
+                f"nothing to resume: no interrupted run in {partial} (for --out {out_dir}); run without --resume"
+            )
+        started = recorded(partial)
+        if started != identity:
+            if not isinstance(started, dict):
+                why = "its record of what it ran is missing or damaged"
+            else:
+                why = f"they differ in {', '.join(explain_difference(differing(started, identity)))}"
+            raise BadInput(
+                f"the interrupted run in {partial} was started with other settings or seeds ({why}); resume it with "
+                "the same command, or start again with --overwrite instead of --resume"
+            )
+        outputs.check_target(out_dir, overwrite)
+        outputs.claim(partial)
+        return partial
+    if latest(partial) is not None and not overwrite:
+        raise BadInput(
+            f"an interrupted run is kept in {partial} (see its {NOTE}): pass --resume to continue it, or "
+            "--overwrite to start again"
+        )
+    return outputs.begin(out_dir, overwrite, first_files=lambda partial: begin(partial, identity))

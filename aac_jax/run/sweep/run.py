@@ -39,12 +39,12 @@ from aac_jax.run import checkpoint, outputs, progress, results, tracking
 from aac_jax.run import driver as runner
 from aac_jax.run.sweep import report as sweep_report
 from aac_jax.run.sweep import spec as sweep_lib
-from aac_jax.xla import cpu_backend, sharding
+from aac_jax.xla import cpu_backend, memory, sharding
 
 
 def check_fits(spec, group: str, program, n_cells: int, limit) -> int:
     """Refuse, before anything runs, a group whose cells' state would not fit; suggest a split."""
-    return runner.check_memory(
+    return memory.check_memory(
         program,
         n_cells,
         f"sweep {spec.name!r}, env {group}",
@@ -117,7 +117,7 @@ def _prepare(spec, configs, out_dir: str, overwrite: bool, resume: bool) -> str:
             ) from None
         if started != identity:
             why = (
-                ", ".join(runner.explain_difference(runner.differing(started, identity)))
+                ", ".join(progress.explain_difference(progress.differing(started, identity)))
                 if isinstance(started, dict)
                 else "?"
             )
@@ -181,7 +181,7 @@ def _run_sweep(spec, out_dir, overwrite, show_progress, command, resume, checkpo
     for name, config in configs.items():
         runner.check_duration(config.total_steps, f"sweep {spec.name}, {name}", config.num_envs)
     programs = {g.name: _program(spec, g, configs[g.name]) for g in groups}
-    limit = runner.memory_limit()
+    limit = memory.memory_limit()
     per_device = -(-len(cells) // (devices or 1))
     needs = {name: check_fits(spec, name, programs[name], per_device, limit) for name in configs}
     tmp = _prepare(spec, configs, out_dir, overwrite, resume)
