@@ -1,7 +1,8 @@
 """The built wheel installs into a fresh venv and runs: ``aac-jax envs`` and a tiny ``train``,
 from outside the repository, with the wheel's own package (its envs and their XML files); and
 the plug-in package of ``examples/plugin`` installs beside it, its agent, adviser kind and env
-found through their entry points by ``train``, ``sweep`` and ``eval``, with no edit to aac_jax.
+found through their entry points by ``train``, ``sweep``, ``eval``, ``stability``, ``tune`` and
+``render``, with no edit to aac_jax.
 
 The fresh venv borrows the test venv's installed dependencies through a ``.pth`` line (no
 network); a ``.pth`` inside a borrowed folder is not read, so the repository's editable install
@@ -100,9 +101,10 @@ hyper = {{agent_hyper = [["alpha", 0.02]]}}
 """
 
 
-def test_an_installed_plugin_package_reaches_train_sweep_and_eval(fresh_venv, tiny_args):
+def test_an_installed_plugin_package_reaches_every_command(fresh_venv, tiny_args):
     """examples/plugin, pip-installed: its entry points name an agent (fixed_sac, with metrics of its
-    own names), an adviser kind (leaky) and an env (point_line), and every command finds them."""
+    own names), an adviser kind (leaky) and an env (point_line), and every command finds them:
+    train, eval, sweep and the design commands on its run, its own kind tuned."""
     v = fresh_venv
     _pip(
         v.python,
@@ -113,16 +115,30 @@ def test_an_installed_plugin_package_reaches_train_sweep_and_eval(fresh_venv, ti
         "-q",
         os.path.join(ROOT, "examples", "plugin"),
     )
-    listed = _run(v, "envs", timeout=120)
+    listed = _run(v, "envs", timeout=120)  # the console script itself; the rest through its cli.main
     assert "point_line: observation 2, goal 2, action 1" in listed.stdout
-    helped = _run(v, "train", "--algo", "fixed_sac", "--help", timeout=120)
-    text = " ".join(re.sub("[│╭╮╰╯─]", " ", helped.stdout).split())  # tyro's boxes, unwrapped
-    assert "fixed_sac's: initial_log_std (float, default 0.0)" in text and "alpha (float, default 0.05)" in text
-
+    spec = os.path.join(v.work, "plugin.toml")
+    with open(spec, "w") as f:
+        f.write(PLUGIN_SPEC.format(tiny=TINY_TOML))
     plugin = ["--env", "point_line", "--algo", "fixed_sac", "--train-adviser", "leaky:1,0.2,5",
               "--eval-adviser", "1,0,0", "--eval-adviser", "leaky:1,0.5,2", "--agent-hyper", "alpha=0.02"]  # fmt: skip
-    trained = _run(v, "train", *plugin, "--seeds", "2", "--out", "plugin_run", *tiny_args)
-    assert "leaky(1,0.5,tau=2)" in trained.stdout
+    said = _in_one_process(v, {
+        "help": ["train", "--algo", "fixed_sac", "--help"],
+        "train": ["train", *plugin, "--seeds", "2", "--out", "plugin_run", *tiny_args],
+        "eval": ["eval", "--run", "plugin_run", "--eval-adviser", "leaky:1,1,5"],
+        "sweep": ["sweep", spec, "--out", "plugin_sweep", "--no-progress"],
+        "eval sweep": ["eval", "--run", "plugin_sweep", "--eval-adviser", "leaky:1,1,5"],
+        "stability": ["stability", "--run", "plugin_run", "--episodes", "2", "--steps", "60", "--skip", "10"],
+        "tune": ["tune", "--run", "plugin_run", "--adviser", "leaky:1,0.2,5", "--kp", "0.5:1.5:0.5", "--ki",
+                 "0:0.2:0.2", "--kd", "0", "--tune-episodes", "2", "--validation-episodes", "2", "--horizon", "40",
+                 "--json", "tune.json"],
+        "render": ["render", "--run", "plugin_run", "--eval-adviser", "leaky:1,0.5,2", "--steps", "20", "--out",
+                   "plugin.gif"],
+    })  # fmt: skip
+    text = " ".join(re.sub("[│╭╮╰╯─]", " ", said["help"]).split())  # tyro's boxes, unwrapped
+    assert "fixed_sac's: initial_log_std (float, default 0.0)" in text and "alpha (float, default 0.05)" in text
+
+    assert "leaky(1,0.5,tau=2)" in said["train"]
     run = os.path.join(v.work, "plugin_run")
     metrics = json.load(open(os.path.join(run, "metrics.json")))
     assert list(metrics["train"])[4:] == ["bellman_loss", "policy_loss", "q_mean", "log_prob"]  # the agent's own
@@ -131,15 +147,35 @@ def test_an_installed_plugin_package_reaches_train_sweep_and_eval(fresh_venv, ti
     assert re.fullmatch(r"[0-9a-f]{64}", agent.pop("source_sha256") or "")  # its code's digest, for a resume
     assert agent == {"name": "fixed_sac", "module": "aac_plugin_example.agent",
                      "origin": "entry point of aac-plugin-example"}  # fmt: skip
-    evaluated = _run(v, "eval", "--run", "plugin_run", "--eval-adviser", "leaky:1,1,5")
-    assert "point_line" in evaluated.stdout and "leaky(1,1,tau=5)" in evaluated.stdout
+    assert "point_line" in said["eval"] and "leaky(1,1,tau=5)" in said["eval"]
 
-    spec = os.path.join(v.work, "plugin.toml")
-    with open(spec, "w") as f:
-        f.write(PLUGIN_SPEC.format(tiny=TINY_TOML))
-    swept = _run(v, "sweep", spec, "--out", "plugin_sweep", "--no-progress")
-    assert "point_line, FixedSAC+HER" in swept.stdout and "paper" not in swept.stdout.lower()
+    assert "point_line, FixedSAC+HER" in said["sweep"] and "paper" not in said["sweep"].lower()
     results = json.load(open(os.path.join(v.work, "plugin_sweep", "results.json")))
     assert {r["strategy"].split(" [")[0] for r in results["rows"]} >= {"no adviser", "train + evaluate adviser"}
-    again = _run(v, "eval", "--run", "plugin_sweep", "--eval-adviser", "leaky:1,1,5")
-    assert "FixedSAC+HER, train leaky(1,0.2,tau=5)" in again.stdout
+    assert "FixedSAC+HER, train leaky(1,0.2,tau=5)" in said["eval sweep"]
+
+    assert "point_line, run 0" in said["stability"] and "identified error model" in said["stability"]
+    assert "adviser kind leaky(1,0.2,tau=5)" in said["tune"]  # the plug-in kind's gains varied, its tau kept
+    tuned = json.load(open(os.path.join(v.work, "tune.json")))
+    assert tuned["adviser"][0] == "leaky" and len(tuned["kp"]) == 3 * 2 + 1  # the grid, then the baseline
+    assert os.path.getsize(os.path.join(v.work, "plugin.gif")) > 0 and "wrote" in said["render"]
+
+
+def _in_one_process(v: FreshVenv, commands: dict) -> dict:
+    """Each ``aac-jax`` argv of ``commands`` run by the venv's ``aac_jax.cli.main`` (what the console
+    script calls), in one process to spare an interpreter and JAX start-up each; every one must
+    exit 0 (a --help too). Returns what each printed."""
+    marker = "=== aac-jax command "
+    program = (
+        "import json, sys\nfrom aac_jax import cli\n"
+        f"for name, argv in json.loads({json.dumps(json.dumps(commands))}).items():\n"
+        f"    print({marker!r} + name, flush=True)\n"
+        "    try:\n        code = cli.main(argv)\n    except SystemExit as done:\n        code = done.code\n"
+        "    assert code in (0, None), (name, code)\n"
+    )
+    done = subprocess.run([v.python, "-c", program], capture_output=True, text=True, cwd=v.work, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    parts = done.stdout.split(marker)[1:]
+    said = {part.split("\n", 1)[0]: part.split("\n", 1)[1] for part in parts}
+    assert list(said) == list(commands), list(said)
+    return said
