@@ -44,9 +44,8 @@ def save(directory: str, sac_state: Any, metadata: dict, replace: bool = False) 
         checkpointer.wait_until_finished()
     from aac_jax.run import outputs
 
-    files = {rel: outputs.sha256(os.path.join(path, rel)) for rel in outputs.files_under(path)}
     with open(os.path.join(directory, META_FILE), "w") as f:
-        json.dump({**metadata, "checkpoint_files": files}, f, indent=2)
+        json.dump({**metadata, "checkpoint_files": outputs.file_hashes(path)}, f, indent=2)
     return path
 
 

@@ -136,9 +136,14 @@ def add_to_manifest(path: str) -> None:
     _write_manifest(folder, {**listed, os.path.relpath(path, folder): sha256(path)})
 
 
+def file_hashes(folder: str) -> dict:
+    """``{path relative to folder: sha256}`` of every file under ``folder`` but the marker."""
+    return {f: sha256(os.path.join(folder, f)) for f in files_under(folder) if f != MARKER}
+
+
 def record_manifest(folder: str) -> None:
     """Rewrite the marker of ``folder`` with every file now in it and its hash."""
-    _write_manifest(folder, {f: sha256(os.path.join(folder, f)) for f in files_under(folder) if f != MARKER})
+    _write_manifest(folder, file_hashes(folder))
 
 
 def partial_dir(out_dir: str) -> str:
